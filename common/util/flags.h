@@ -1,0 +1,76 @@
+// Command-line flags for every tool: typed flags bound to variables (their
+// current values are the defaults), --help text, and errors that name the flag.
+//
+//   lf::Flags f("lftool sphere stats", "Uniformity of a sphere subdivision.");
+//   std::string gen = "2sp"; int level = 5; bool json = false;
+//   f.Add("--generator", &gen, "2sp or spp");
+//   f.Add("--level", &level, "subdivision level");
+//   f.Add("--json", &json, "print one JSON object");
+//   if (int rc = f.ParseOrExit(argc, argv); rc >= 0) return rc;
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "common/util/status.h"
+
+namespace lf {
+
+class Flags {
+ public:
+  Flags(std::string command, std::string description);
+
+  // `names` is "--long" or "-s,--long". Value flags take "--x V" or "--x=V".
+  void Add(const std::string& names, std::string* out, const std::string& help);
+  void Add(const std::string& names, int* out, const std::string& help);
+  void Add(const std::string& names, int64_t* out, const std::string& help);
+  void Add(const std::string& names, uint64_t* out, const std::string& help);
+  void Add(const std::string& names, double* out, const std::string& help);
+  void Add(const std::string& names, bool* out, const std::string& help);  // a switch
+  // "X,Y,Z"
+  void Add(const std::string& names, std::array<double, 3>* out, const std::string& help);
+  // One of `choices`.
+  void AddChoice(const std::string& names, std::string* out, std::vector<std::string> choices,
+                 const std::string& help);
+  void Require(const std::string& name);
+  // Free-standing arguments (not starting with '-') are collected here.
+  void AllowPositional(const std::string& label, std::vector<std::string>* out);
+
+  // Parses argv[first..argc). On --help sets help_requested().
+  Status Parse(int argc, char** argv, int first = 1);
+  // Parses; on --help prints usage to stdout and returns 0; on error prints the
+  // error and a hint to stderr and returns 2; otherwise returns -1 (go on).
+  int ParseOrExit(int argc, char** argv, int first = 1);
+
+  bool help_requested() const { return help_; }
+  bool WasSet(const std::string& name) const;
+  std::string Usage() const;
+
+ private:
+  struct Flag {
+    std::vector<std::string> names;
+    std::string help, default_text, value_hint;
+    bool takes_value = true;
+    bool required = false;
+    bool set = false;
+    std::function<Status(const std::string&)> apply;
+  };
+  Flag& NewFlag(const std::string& names, const std::string& help);
+  Flag* Find(const std::string& name);
+  const Flag* Find(const std::string& name) const;
+
+  std::string command_, description_;
+  std::vector<Flag> flags_;
+  std::vector<std::string>* positional_ = nullptr;
+  std::string positional_label_;
+  bool help_ = false;
+};
+
+// Strict number parsing (whole string, finite where it matters).
+bool ParseInt64(const std::string& s, int64_t* out);
+bool ParseDouble(const std::string& s, double* out);
+
+}  // namespace lf

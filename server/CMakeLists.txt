@@ -1,0 +1,21 @@
+# lfserve (the daemon), lfbuild (model builder) and lftool (inspection tool).
+# Each tool's sources are every .cc in its directory; subcommands live in their
+# own files (see lftool/commands.h), so parts add commands without touching main.
+set(LF_COMMON_LIBS)
+foreach(lib lf_util lf_geometry lf_codec lf_acquire lf_render lf_model lf_client)
+  if(TARGET ${lib})
+    list(APPEND LF_COMMON_LIBS ${lib})
+  endif()
+endforeach()
+
+file(GLOB LFTOOL_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/lftool/*.cc)
+add_executable(lftool ${LFTOOL_SOURCES})
+target_link_libraries(lftool PRIVATE ${LF_COMMON_LIBS})
+
+file(GLOB LFBUILD_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/lfbuild/*.cc)
+add_executable(lfbuild ${LFBUILD_SOURCES})
+target_link_libraries(lfbuild PRIVATE ${LF_COMMON_LIBS})
+
+if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/lfserve/CMakeLists.txt)
+  add_subdirectory(lfserve)
+endif()

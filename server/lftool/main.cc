@@ -1,0 +1,80 @@
+// lftool: inspects sphere subdivisions and model files, renders, compares
+// images and measures the speed/accuracy trade.
+#include <cstdio>
+#include <cstring>
+#include <exception>
+#include <string>
+
+#include "server/lftool/commands.h"
+
+namespace lf::tool {
+namespace {
+
+int NotBuilt(const char* name) {
+  std::fprintf(stderr, "lftool: '%s' is not available in this build\n", name);
+  return 2;
+}
+
+}  // namespace
+
+// Weak defaults: the file that implements a command provides the strong symbol.
+__attribute__((weak)) int RunSphere(int, char**) { return NotBuilt("sphere"); }
+__attribute__((weak)) int RunModel(int, char**) { return NotBuilt("model"); }
+__attribute__((weak)) int RunRender(int, char**) { return NotBuilt("render"); }
+__attribute__((weak)) int RunCompare(int, char**) { return NotBuilt("compare"); }
+__attribute__((weak)) int RunEval(int, char**) { return NotBuilt("eval"); }
+
+}  // namespace lf::tool
+
+namespace {
+
+struct Command {
+  const char* name;
+  int (*run)(int, char**);
+  const char* help;
+};
+
+const Command kCommands[] = {
+    {"sphere", lf::tool::RunSphere, "sphere subdivisions: stats, locate, raster"},
+    {"model", lf::tool::RunModel, "model files: info, verify"},
+    {"render", lf::tool::RunRender, "render a model (2SP or SPP) or the ground truth to EXR/PNG"},
+    {"compare", lf::tool::RunCompare, "PSNR and SSIM between two images"},
+    {"eval", lf::tool::RunEval, "sweep parameters and measure bytes, time and accuracy"},
+};
+
+void Usage(FILE* out) {
+  std::fputs(
+      "Usage: lftool COMMAND [args]\n\n"
+      "Inspects sphere subdivisions and light-field models, renders and measures.\n\n"
+      "Commands:\n",
+      out);
+  for (const auto& c : kCommands) std::fprintf(out, "  %-10s %s\n", c.name, c.help);
+  std::fputs("\nRun 'lftool COMMAND --help' for a command's flags.\n", out);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  if (argc < 2) {
+    Usage(stderr);
+    return 2;
+  }
+  std::string cmd = argv[1];
+  if (cmd == "--help" || cmd == "-h" || cmd == "help") {
+    Usage(stdout);
+    return 0;
+  }
+  for (const auto& c : kCommands) {
+    if (cmd == c.name) {
+      try {
+        return c.run(argc - 1, argv + 1);
+      } catch (const std::exception& e) {
+        std::fprintf(stderr, "lftool %s: error: %s\n", c.name, e.what());
+        return 1;
+      }
+    }
+  }
+  std::fprintf(stderr, "lftool: unknown command '%s'\n\n", cmd.c_str());
+  Usage(stderr);
+  return 2;
+}

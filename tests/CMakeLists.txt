@@ -1,0 +1,10 @@
+include(GoogleTest)
+# Each area has its own directory of tests with its own CMakeLists.txt.
+foreach(area util geometry codec acquire render model protocol server client tools)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/CMakeLists.txt)
+    add_subdirectory(${area})
+  endif()
+endforeach()
+if(LF_BUILD_BENCHMARKS AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/bench/CMakeLists.txt)
+  add_subdirectory(bench)
+endif()

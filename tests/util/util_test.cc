@@ -1,0 +1,106 @@
+#include <gtest/gtest.h>
+
+#include <cstring>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "common/util/checksum.h"
+#include "common/util/file.h"
+#include "common/util/flags.h"
+#include "common/util/parallel.h"
+
+namespace lf {
+namespace {
+
+TEST(Crc32c, KnownVectors) {
+  // RFC 3720 B.4 test vectors.
+  std::vector<uint8_t> zeros(32, 0), ones(32, 0xFF), inc(32);
+  for (int i = 0; i < 32; ++i) inc[i] = static_cast<uint8_t>(i);
+  EXPECT_EQ(Crc32c(zeros), 0x8A9136AAu);
+  EXPECT_EQ(Crc32c(ones), 0x62A8AB43u);
+  EXPECT_EQ(Crc32c(inc), 0x46DD794Eu);
+  EXPECT_EQ(Crc32c("123456789", 9), 0xE3069283u);
+}
+
+TEST(Crc32c, IncrementalEqualsWhole) {
+  std::string s = "the quick brown fox jumps over the lazy dog, twice over";
+  uint32_t whole = Crc32c(s.data(), s.size());
+  for (size_t cut = 0; cut <= s.size(); ++cut)
+    EXPECT_EQ(Crc32c(s.data() + cut, s.size() - cut, Crc32c(s.data(), cut)), whole) << cut;
+}
+
+TEST(File, AtomicWriteReplacesAndLeavesNoTemporary) {
+  auto dir = std::filesystem::temp_directory_path() / ("lf_util_test_" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  std::string path = (dir / "a.bin").string();
+  std::vector<uint8_t> a = {1, 2, 3}, b = {4, 5, 6, 7};
+  ASSERT_TRUE(WriteFileAtomic(path, a).ok());
+  ASSERT_TRUE(WriteFileAtomic(path, b).ok());
+  auto got = ReadFileBytes(path);
+  ASSERT_TRUE(got.ok());
+  EXPECT_EQ(*got, b);
+  int files = 0;
+  for (auto& e : std::filesystem::directory_iterator(dir)) (void)e, ++files;
+  EXPECT_EQ(files, 1);
+  auto m = MappedFile::Open(path);
+  ASSERT_TRUE(m.ok());
+  EXPECT_EQ(m->size(), 4u);
+  EXPECT_EQ(m->data()[3], 7);
+  {
+    AtomicFileWriter w;
+    ASSERT_TRUE(w.Open(path).ok());
+    ASSERT_TRUE(w.Append(a).ok());
+    // Destroyed without Commit: the old content stays.
+  }
+  EXPECT_EQ(*ReadFileBytes(path), b);
+  auto missing = ReadFileBytes((dir / "nope").string());
+  EXPECT_EQ(missing.status().code(), Status::Code::kNotFound);
+  EXPECT_NE(missing.status().message().find("nope"), std::string::npos);
+  std::filesystem::remove_all(dir);
+}
+
+TEST(Flags, ParsesTypesAndReportsErrors) {
+  std::string gen = "2sp";
+  int level = 5;
+  double t = 0.5;
+  bool json = false;
+  std::array<double, 3> eye{0, 0, 3};
+  Flags f("t", "test");
+  f.AddChoice("--generator", &gen, {"2sp", "spp"}, "g");
+  f.Add("--level", &level, "l");
+  f.Add("--threshold", &t, "t");
+  f.Add("--json", &json, "j");
+  f.Add("--eye", &eye, "e");
+  const char* argv[] = {"t", "--generator", "spp", "--level=7", "--threshold", "-0.25", "--json", "--eye", "1,2,-3"};
+  ASSERT_TRUE(f.Parse(9, const_cast<char**>(argv)).ok());
+  EXPECT_EQ(gen, "spp");
+  EXPECT_EQ(level, 7);
+  EXPECT_DOUBLE_EQ(t, -0.25);
+  EXPECT_TRUE(json);
+  EXPECT_EQ(eye[2], -3);
+  EXPECT_TRUE(f.WasSet("--level"));
+
+  Flags g("t", "test");
+  g.AddChoice("--generator", &gen, {"2sp", "spp"}, "g");
+  g.Add("--level", &level, "l");
+  const char* bad1[] = {"t", "--generator", "cube"};
+  Status s = g.Parse(3, const_cast<char**>(bad1));
+  EXPECT_EQ(s.code(), Status::Code::kInvalidArgument);
+  EXPECT_NE(s.message().find("--generator"), std::string::npos);
+  const char* bad2[] = {"t", "--level", "x5"};
+  EXPECT_NE(g.Parse(3, const_cast<char**>(bad2)).message().find("integer"), std::string::npos);
+  const char* bad3[] = {"t", "--nope"};
+  EXPECT_NE(g.Parse(2, const_cast<char**>(bad3)).message().find("unknown flag --nope"), std::string::npos);
+  const char* bad4[] = {"t", "--level"};
+  EXPECT_NE(g.Parse(2, const_cast<char**>(bad4)).message().find("missing value"), std::string::npos);
+}
+
+TEST(Parallel, CoversEveryIndexOnce) {
+  std::vector<int> hits(10007, 0);
+  ParallelFor(static_cast<int64_t>(hits.size()), 4, [&](int64_t i) { hits[i]++; }, 13);
+  for (int h : hits) ASSERT_EQ(h, 1);
+}
+
+}  // namespace
+}  // namespace lf
