@@ -10,7 +10,7 @@ PACKAGES=(
   protobuf-compiler libprotobuf-dev
   libembree-dev libtbb-dev libassimp-dev assimp-testmodels
   libgtest-dev libgmock-dev libbenchmark-dev
-  libssl-dev libpng-dev
+  libssl-dev libpng-dev libstb-dev
   nlohmann-json3-dev libtomlplusplus-dev
   libhealpix-cxx-dev libs2-dev
   xvfb xauth libgl1-mesa-dri libglx-mesa0 libegl-mesa0 libegl-dev libgles-dev libepoxy-dev
