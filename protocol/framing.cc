@@ -1,0 +1,181 @@
+#include "protocol/framing.h"
+
+#include <algorithm>
+#include <cstring>
+
+#include <google/protobuf/message_lite.h>
+
+namespace lf::proto {
+
+size_t Varint32Size(uint32_t n) {
+  size_t s = 1;
+  while (n >= 0x80) {
+    n >>= 7;
+    ++s;
+  }
+  return s;
+}
+
+uint8_t* WriteVarint32(uint32_t n, uint8_t* p) {
+  while (n >= 0x80) {
+    *p++ = static_cast<uint8_t>(n | 0x80);
+    n >>= 7;
+  }
+  *p++ = static_cast<uint8_t>(n);
+  return p;
+}
+
+void AppendVarint32(uint32_t n, std::string* out) {
+  uint8_t tmp[kMaxVarint32Bytes];
+  uint8_t* e = WriteVarint32(n, tmp);
+  out->append(reinterpret_cast<const char*>(tmp), e - tmp);
+}
+
+Status AppendFrame(const google::protobuf::MessageLite& message, size_t max_frame_bytes, std::string* out) {
+  size_t n = message.ByteSizeLong();
+  if (n > max_frame_bytes || n > UINT32_MAX) {
+    return Status::InvalidArgument("message of " + std::to_string(n) + " bytes exceeds the frame limit of " +
+                                   std::to_string(max_frame_bytes) + " bytes");
+  }
+  AppendVarint32(static_cast<uint32_t>(n), out);
+  size_t at = out->size();
+  out->resize(at + n);
+  if (!message.SerializeWithCachedSizesToArray(reinterpret_cast<uint8_t*>(out->data() + at))) {
+    out->resize(at);
+    return Status::Internal("message does not serialize");
+  }
+  return Status::Ok();
+}
+
+FrameDecoder::FrameDecoder(size_t max_frame_bytes, size_t initial_capacity)
+    : max_frame_(std::min<size_t>(max_frame_bytes, UINT32_MAX)),
+      initial_capacity_(std::max<size_t>(initial_capacity, kMaxVarint32Bytes)) {}
+
+int FrameDecoder::ParsePrefix(uint32_t* n, size_t* prefix_len) {
+  uint32_t v = 0;
+  size_t avail = end_ - begin_;
+  for (size_t i = 0; i < kMaxVarint32Bytes; ++i) {
+    if (i >= avail) return 0;
+    uint8_t b = buf_[begin_ + i];
+    if (i == kMaxVarint32Bytes - 1) {
+      if (b & 0x80) {
+        status_ = Status::Corruption("frame length prefix is longer than 5 bytes");
+        return -1;
+      }
+      if (b > 0x0F) {
+        status_ = Status::Corruption("frame length prefix exceeds 32 bits");
+        return -1;
+      }
+    }
+    v |= static_cast<uint32_t>(b & 0x7F) << (7 * i);
+    if (!(b & 0x80)) {
+      *n = v;
+      *prefix_len = i + 1;
+      return 1;
+    }
+  }
+  return 0;  // unreachable
+}
+
+std::span<uint8_t> FrameDecoder::Prepare(size_t min_bytes) {
+  if (consumed_last_) {
+    begin_ += last_frame_size_;
+    consumed_last_ = false;
+  }
+  if (begin_ == end_) begin_ = end_ = 0;
+  // The most this frame can still need, so a prefix never grows the buffer past
+  // its own (already limit-checked) size.
+  size_t target = initial_capacity_;
+  uint32_t n = 0;
+  size_t plen = 0;
+  if (status_.ok() && end_ > begin_) {
+    Status saved = status_;
+    int r = ParsePrefix(&n, &plen);
+    if (r == 1 && n <= max_frame_) target = std::max(target, plen + n);
+    if (r < 0) status_ = saved;  // reported by Next()
+  }
+  size_t buffered = end_ - begin_;
+  target = std::max(target, std::min(buffered + min_bytes, kMaxVarint32Bytes + max_frame_));
+  if (begin_ > 0) {
+    std::memmove(buf_.data(), buf_.data() + begin_, buffered);
+    begin_ = 0;
+    end_ = buffered;
+  }
+  if (buf_.size() < target) buf_.resize(target);
+  return {buf_.data() + end_, buf_.size() - end_};
+}
+
+void FrameDecoder::Commit(size_t n) { end_ = std::min(end_ + n, buf_.size()); }
+
+void FrameDecoder::Append(std::span<const uint8_t> bytes) {
+  while (!bytes.empty()) {
+    std::span<uint8_t> room = Prepare(bytes.size());
+    size_t k = std::min(room.size(), bytes.size());
+    if (k == 0) {  // cannot happen: Prepare always leaves room for an incomplete frame
+      room = Prepare(1);
+      k = std::min(room.size(), bytes.size());
+      if (k == 0) return;
+    }
+    std::memcpy(room.data(), bytes.data(), k);
+    Commit(k);
+    bytes = bytes.subspan(k);
+  }
+}
+
+FrameDecoder::Result FrameDecoder::Next(std::span<const uint8_t>* frame) {
+  if (!status_.ok()) return Result::kError;
+  if (consumed_last_) {
+    begin_ += last_frame_size_;
+    consumed_last_ = false;
+  }
+  if (begin_ == end_) {
+    begin_ = end_ = 0;
+    return Result::kNeedMore;
+  }
+  uint32_t n = 0;
+  size_t plen = 0;
+  int r = ParsePrefix(&n, &plen);
+  if (r < 0) return Result::kError;
+  if (r == 0) return Result::kNeedMore;
+  if (n > max_frame_) {
+    status_ = Status::ResourceExhausted("frame of " + std::to_string(n) + " bytes exceeds the limit of " +
+                                        std::to_string(max_frame_) + " bytes");
+    return Result::kError;
+  }
+  if (end_ - begin_ < plen + n) return Result::kNeedMore;
+  *frame = std::span<const uint8_t>(buf_.data() + begin_ + plen, n);
+  consumed_last_ = true;
+  last_frame_size_ = plen + n;
+  return Result::kFrame;
+}
+
+Status FrameDecoder::Finish() const {
+  if (!status_.ok()) return status_;
+  size_t buffered = end_ - begin_;
+  if (consumed_last_) buffered -= last_frame_size_;
+  if (buffered == 0) return Status::Ok();
+  const uint8_t* p = buf_.data() + begin_ + (consumed_last_ ? last_frame_size_ : 0);
+  uint32_t v = 0;
+  for (size_t i = 0; i < std::min(buffered, kMaxVarint32Bytes); ++i) {
+    v |= static_cast<uint32_t>(p[i] & 0x7F) << (7 * i);
+    if (!(p[i] & 0x80)) {
+      return Status::Corruption("truncated frame: connection closed after " + std::to_string(buffered - i - 1) +
+                                " of " + std::to_string(v) + " bytes");
+    }
+  }
+  return Status::Corruption("truncated frame: connection closed inside the length prefix (" +
+                            std::to_string(buffered) + " bytes)");
+}
+
+void FrameDecoder::ShrinkIfIdle() {
+  if (consumed_last_) {
+    begin_ += last_frame_size_;
+    consumed_last_ = false;
+  }
+  if (begin_ == end_ && buf_.capacity() > initial_capacity_) {
+    std::vector<uint8_t>().swap(buf_);
+    begin_ = end_ = 0;
+  }
+}
+
+}  // namespace lf::proto

@@ -1,0 +1,85 @@
+// Framing of the wire protocol: Protobuf's standard length-delimited form, a
+// varint32 byte count followed by that many bytes of one envelope message.
+//
+//   frame = varint32(n) . n bytes          n <= the receiver's limit
+//   varint32: 1..5 bytes, 7 bits each, least significant group first, the high
+//             bit of every byte but the last set; the 5th byte may hold only the
+//             top 4 bits (values above 2^32 - 1 are malformed)
+//
+// FrameDecoder is incremental (after the Asio HTTP parser): bytes go in as they
+// arrive, and Next() answers a frame, "need more" or an error. The limit is
+// checked on the length prefix, before any buffer grows to hold the frame.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "common/util/status.h"
+
+namespace google::protobuf {
+class MessageLite;
+}
+
+namespace lf::proto {
+
+inline constexpr uint32_t kProtocolVersion = 1;
+inline constexpr size_t kMaxVarint32Bytes = 5;
+
+// Bytes of varint32(n).
+size_t Varint32Size(uint32_t n);
+// Writes varint32(n) at p (room for kMaxVarint32Bytes) and returns the end.
+uint8_t* WriteVarint32(uint32_t n, uint8_t* p);
+void AppendVarint32(uint32_t n, std::string* out);
+
+// Appends the frame of `message` to `out`. InvalidArgument if the serialized
+// message is larger than `max_frame_bytes`.
+Status AppendFrame(const google::protobuf::MessageLite& message, size_t max_frame_bytes, std::string* out);
+
+class FrameDecoder {
+ public:
+  enum class Result { kFrame, kNeedMore, kError };
+
+  // REQUIRES: max_frame_bytes < 2^32.
+  explicit FrameDecoder(size_t max_frame_bytes, size_t initial_capacity = 2048);
+
+  // Room for at least `min_bytes` (at most what the current frame can still
+  // need, so a huge length prefix never grows the buffer); fill it, then Commit.
+  std::span<uint8_t> Prepare(size_t min_bytes = 1);
+  void Commit(size_t n);
+  // Copies `bytes` in (for callers that do not read into Prepare()'s span).
+  void Append(std::span<const uint8_t> bytes);
+
+  // kFrame: *frame is the next frame's payload, valid until the next call of
+  // any method. kError: status() says why; the decoder stays in error.
+  Result Next(std::span<const uint8_t>* frame);
+
+  // Called when the peer closed: OK if no partial frame is buffered, otherwise
+  // Corruption naming how much of what was missing.
+  Status Finish() const;
+
+  const Status& status() const { return status_; }
+  // Bytes of an incomplete frame (or prefix) are buffered.
+  bool InPartialFrame() const { return end_ > begin_; }
+  size_t buffered_bytes() const { return end_ - begin_; }
+  size_t capacity() const { return buf_.size(); }
+  size_t max_frame_bytes() const { return max_frame_; }
+  // Frees the buffer while nothing is buffered (keeps idle sessions small).
+  void ShrinkIfIdle();
+
+ private:
+  // Parses the prefix at begin_: 1 = complete (*n, *prefix_len), 0 = need more, -1 = error.
+  int ParsePrefix(uint32_t* n, size_t* prefix_len);
+
+  size_t max_frame_;
+  size_t initial_capacity_;
+  std::vector<uint8_t> buf_;
+  size_t begin_ = 0, end_ = 0;
+  bool consumed_last_ = false;  // the previous Next() returned a frame at begin_
+  size_t last_frame_size_ = 0;
+  Status status_;
+};
+
+}  // namespace lf::proto

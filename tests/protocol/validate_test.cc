@@ -1,0 +1,132 @@
+#include "protocol/validate.h"
+
+#include <cmath>
+#include <limits>
+
+#include <gtest/gtest.h>
+
+namespace lf::proto {
+namespace {
+
+std::string Serialize(const google::protobuf::MessageLite& m) { return m.SerializeAsString(); }
+std::span<const uint8_t> Span(const std::string& s) { return {reinterpret_cast<const uint8_t*>(s.data()), s.size()}; }
+
+ClientMessage GoodView() {
+  ClientMessage m;
+  View* v = m.mutable_view_update()->mutable_view();
+  v->mutable_eye()->set_z(3);
+  v->mutable_direction()->set_z(-1);
+  v->set_fov_y_deg(40);
+  return m;
+}
+
+TEST(ParseClientMessage, CorruptedBytes) {
+  const std::string junk = "\xff\xff\xff\xff";
+  EXPECT_EQ(ParseClientMessage(Span(junk), {}).status().ToString(),
+            "Corruption: frame of 4 bytes is not a ClientMessage");
+  // A valid Hello with its last byte cut off.
+  ClientMessage m;
+  m.mutable_hello()->set_client_name("abcdef");
+  std::string s = Serialize(m);
+  s.pop_back();
+  EXPECT_EQ(ParseClientMessage(Span(s), {}).status().ToString(), "Corruption: frame of " +
+                                                                      std::to_string(s.size()) +
+                                                                      " bytes is not a ClientMessage");
+}
+
+TEST(ParseClientMessage, EmptyEnvelope) {
+  EXPECT_EQ(ParseClientMessage({}, {}).status().ToString(), "InvalidArgument: empty or unknown message");
+  // A field number this version does not know is skipped: still "unknown".
+  const std::string future("\xfa\x06\x00", 3);  // field 111, length 0
+  EXPECT_EQ(ParseClientMessage(Span(future), {}).status().ToString(), "InvalidArgument: empty or unknown message");
+}
+
+TEST(ValidateClientMessage, Limits) {
+  ClientLimits lim;
+  lim.max_name_bytes = 4;
+  lim.max_token_bytes = 3;
+  lim.max_held_bitmap_bytes = 2;
+  ClientMessage m;
+  m.mutable_hello()->set_client_name("12345");
+  EXPECT_EQ(ValidateClientMessage(m, lim).ToString(),
+            "InvalidArgument: hello.client_name is 5 bytes, over the limit of 4");
+  m.mutable_hello()->set_client_name("1234");
+  m.mutable_hello()->set_access_token("abcd");
+  EXPECT_EQ(ValidateClientMessage(m, lim).ToString(),
+            "InvalidArgument: hello.access_token is 4 bytes, over the limit of 3");
+  m.mutable_subscribe()->set_model("");
+  EXPECT_EQ(ValidateClientMessage(m, lim).ToString(), "InvalidArgument: subscribe.model is empty");
+  m.mutable_subscribe()->set_model("abcde");
+  EXPECT_EQ(ValidateClientMessage(m, lim).ToString(),
+            "InvalidArgument: subscribe.model is 5 bytes, over the limit of 4");
+  m.mutable_subscribe()->set_model("ab");
+  m.mutable_subscribe()->set_held_chunks("xyz");
+  EXPECT_EQ(ValidateClientMessage(m, lim).ToString(),
+            "InvalidArgument: subscribe.held_chunks is 3 bytes, over the limit of 2");
+  m.mutable_subscribe()->set_held_chunks("xy");
+  EXPECT_TRUE(ValidateClientMessage(m, lim).ok());
+}
+
+TEST(ValidateView, Extremes) {
+  ClientLimits lim;
+  ClientMessage m = GoodView();
+  EXPECT_TRUE(ValidateClientMessage(m, lim).ok());
+  View* v = m.mutable_view_update()->mutable_view();
+  const double nan = std::numeric_limits<double>::quiet_NaN(), inf = std::numeric_limits<double>::infinity();
+  v->mutable_eye()->set_x(nan);
+  EXPECT_EQ(ValidateClientMessage(m, lim).ToString(), "InvalidArgument: view_update: view has a NaN or infinite value");
+  v->mutable_eye()->set_x(inf);
+  EXPECT_EQ(ValidateClientMessage(m, lim).ToString(), "InvalidArgument: view_update: view has a NaN or infinite value");
+  v->mutable_eye()->set_x(2e6);
+  EXPECT_EQ(ValidateClientMessage(m, lim).ToString(),
+            "InvalidArgument: view_update: view eye is farther than 1000000.000000 from the centre");
+  v->mutable_eye()->set_x(0);
+  v->mutable_direction()->set_z(0);
+  EXPECT_EQ(ValidateClientMessage(m, lim).ToString(), "InvalidArgument: view_update: view direction is zero");
+  v->mutable_direction()->set_z(-1e-300);
+  EXPECT_TRUE(ValidateClientMessage(m, lim).ok());
+  for (double fov : {0.0, -1.0, 180.0, 1000.0}) {
+    v->set_fov_y_deg(fov);
+    EXPECT_EQ(ValidateClientMessage(m, lim).ToString(), "InvalidArgument: view_update: view fov_y_deg must be in (0, 180)");
+  }
+  v->set_fov_y_deg(1e-9);
+  EXPECT_TRUE(ValidateClientMessage(m, lim).ok());
+  v->set_aspect(-1);
+  EXPECT_EQ(ValidateClientMessage(m, lim).ToString(), "InvalidArgument: view_update: view aspect must be in [0, 100]");
+  ClientMessage none;
+  none.mutable_view_update();
+  EXPECT_EQ(ValidateClientMessage(none, lim).ToString(), "InvalidArgument: view_update has no view");
+}
+
+TEST(ValidateServerMessage, StreamStartAndChunk) {
+  ServerLimits lim;
+  lim.max_chunk_bytes = 10;
+  lim.max_levels = 3;
+  ServerMessage m;
+  StreamStart* s = m.mutable_stream_start();
+  EXPECT_EQ(ValidateServerMessage(m, lim).ToString(),
+            "InvalidArgument: stream_start.chunks_per_level has 0 levels, expected 1 to 3");
+  s->add_chunks_per_level(2);
+  s->add_chunks_per_level(3);
+  s->set_chunk_count(4);
+  EXPECT_EQ(ValidateServerMessage(m, lim).ToString(),
+            "InvalidArgument: stream_start.chunks_per_level sums to 5, not chunk_count 4");
+  s->set_chunk_count(5);
+  s->set_max_level(2);
+  EXPECT_EQ(ValidateServerMessage(m, lim).ToString(),
+            "InvalidArgument: stream_start.max_level 2 is beyond the model's levels");
+  s->set_max_level(1);
+  EXPECT_TRUE(ValidateServerMessage(m, lim).ok());
+  Chunk* c = m.mutable_chunk();
+  c->set_data(std::string(11, 'x'));
+  EXPECT_EQ(ValidateServerMessage(m, lim).ToString(), "InvalidArgument: chunk.data is 11 bytes, over the limit of 10");
+  c->set_data("x");
+  c->set_raw_size(11);
+  EXPECT_EQ(ValidateServerMessage(m, lim).ToString(), "InvalidArgument: chunk.raw_size 11 is over the limit of 10");
+  c->set_raw_size(1);
+  c->set_compression(7);
+  EXPECT_EQ(ValidateServerMessage(m, lim).ToString(), "InvalidArgument: chunk.compression 7 is unknown");
+}
+
+}  // namespace
+}  // namespace lf::proto
