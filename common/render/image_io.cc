@@ -10,6 +10,7 @@
 #include <limits>
 
 #include <png.h>
+#include <zlib.h>
 
 #include <OpenEXR/ImfArray.h>
 #include <OpenEXR/ImfHeader.h>
@@ -106,7 +107,42 @@ class MemIStream : public Imf::IStream {
   uint64_t pos_ = 0;
 };
 
+uint32_t Be32(const uint8_t* p) {
+  return (uint32_t{p[0]} << 24) | (uint32_t{p[1]} << 16) | (uint32_t{p[2]} << 8) | p[3];
+}
+
+// Walks the chunk list before decoding: every chunk's length inside the file,
+// every CRC right (libpng only warns on ancillary chunks), IEND last. So a
+// truncated or bit-flipped file is refused with the chunk named.
+Status CheckPngChunks(const std::string& path, const std::vector<uint8_t>& bytes) {
+  size_t pos = 8;
+  int index = 0;
+  while (true) {
+    if (bytes.size() - pos < 12)
+      return Status::Corruption(path + ": PNG truncated at byte " + std::to_string(pos) + " (no IEND chunk)");
+    uint32_t len = Be32(&bytes[pos]);
+    std::string type(reinterpret_cast<const char*>(&bytes[pos + 4]), 4);
+    for (char& c : type)
+      if (c < 32 || c > 126) c = '?';
+    if (len > bytes.size() - pos - 12)
+      return Status::Corruption(path + ": PNG chunk " + std::to_string(index) + " (" + type + ") of " +
+                                std::to_string(len) + " bytes runs past the end of the file");
+    uint32_t want = Be32(&bytes[pos + 8 + len]);
+    uint32_t got = static_cast<uint32_t>(crc32(crc32(0L, Z_NULL, 0), &bytes[pos + 4], len + 4));
+    if (want != got)
+      return Status::Corruption(path + ": PNG chunk " + std::to_string(index) + " (" + type + ") CRC mismatch");
+    pos += 12 + len;
+    ++index;
+    if (type == "IEND") {
+      if (pos != bytes.size())
+        return Status::Corruption(path + ": " + std::to_string(bytes.size() - pos) + " bytes after the PNG's IEND");
+      return Status::Ok();
+    }
+  }
+}
+
 StatusOr<Image> DecodePng(const std::string& path, const std::vector<uint8_t>& bytes) {
+  LF_RETURN_IF_ERROR(CheckPngChunks(path, bytes));
   png_image image;
   std::memset(&image, 0, sizeof(image));
   image.version = PNG_IMAGE_VERSION;
@@ -138,9 +174,12 @@ StatusOr<Image> DecodeExr(const std::string& path, const std::vector<uint8_t>& b
     Imath::Box2i dw = file.dataWindow();
     long long w = static_cast<long long>(dw.max.x) - dw.min.x + 1;
     long long h = static_cast<long long>(dw.max.y) - dw.min.y + 1;
-    if (w <= 0 || h <= 0 || w * h > kMaxImagePixels)
+    // Beyond the absolute cap, a window cannot hold more pixels than the file's
+    // bytes could expand to (no EXR compression beats ~1000:1 on 6-byte pixels).
+    if (w <= 0 || h <= 0 || w * h > kMaxImagePixels ||
+        w * h > 1100LL * static_cast<long long>(bytes.size()) + 4096)
       return Status::Corruption(path + ": EXR data window " + std::to_string(w) + "x" + std::to_string(h) +
-                                " is out of range");
+                                " is out of range for a " + std::to_string(bytes.size()) + "-byte file");
     Imf::Array2D<Imf::Rgba> px(h, w);
     file.setFrameBuffer(&px[0][0] - dw.min.x - static_cast<long long>(dw.min.y) * w, 1, w);
     file.readPixels(dw.min.y, dw.max.y);

@@ -30,6 +30,6 @@ StatusOr<Image> ReadImage(const std::string& path);
 
 // Upper limit on width * height accepted by the readers (guards allocation
 // against oversized headers).
-inline constexpr long long kMaxImagePixels = 1LL << 28;
+inline constexpr long long kMaxImagePixels = 1LL << 26;  // 8192 x 8192
 
 }  // namespace lf
