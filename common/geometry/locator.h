@@ -1,0 +1,115 @@
+// Point to patch: which patch of a level contains a direction.
+//
+//   Locator loc(Generator::k2SP, /*max_level=*/6);
+//   PatchId id = loc.Locate({0.3, -0.2, 0.93}, 6);   // None() for NaN/inf/zero
+//
+// The answer is the partition of sphere.h: exact predicates, the tie rule
+// p + e*(1, e, e^2), so each nonzero finite direction gets exactly one patch.
+// Input need not be unit length (only its direction matters); NaN, infinite
+// or zero input returns PatchId::None(); components below 2^-500 of the
+// largest are treated as zero (predicates.h).
+//
+// Fast path (the paper's compact space subdivision):
+//   1. Cells: a uniform grid of G^3 cubic cells per octant of [-1, 1]^3; only
+//      the cells that the unit sphere's surface crosses are kept, in a linear
+//      array addressed row by row: for row (x, y), first_z[x][y] is the
+//      smallest z-cell kept and row_start[x][y] the number of kept cells before
+//      the row. The octant symmetry (reflections x, y, z -> -x, -y, -z map the
+//      sphere and the cell grid to themselves) lets one octant's tables address
+//      all eight octants: cell = octant * cells_per_octant + row_start + z - first_z.
+//      The point is located by its projection onto the unit sphere, so points
+//      off the surface use the cell their direction crosses.
+//   2. Each cell stores a start patch: the deepest common ancestor (level <=
+//      kCellLevel, the paper's refined level 3) of the level-kCellLevel
+//      patches of the cell's corners and centre, or, where those lie in
+//      different top-level faces, a short list of candidate top-level faces,
+//      tested exactly.
+//   3. Descent: at most 3 side-of-plane tests per level against the centre
+//      child's edges, with the midpoints of levels < kTableLevels taken from
+//      per-level tables (the cached boundary geometry; no topology stored)
+//      and computed on the fly deeper.
+//   4. Check: the final patch's remaining edges are tested exactly; in the
+//      rare case (points within ~1e-16 rad of an edge, where the hierarchy
+//      does not nest exactly) the locator walks to the neighbour across the
+//      failing edge until all three tests pass.
+// Brute force (LocateBruteForce): tests all top-level faces exactly, then
+// descends keeping every child that contains the point within 1e-12 rad and
+// returns the one that contains it exactly: an independent reference.
+//
+// Deepest exact level: the predicates are exact, so classification is exact
+// at every level <= kMaxLevel (24) in double; no hot path uses float. What
+// limits depth is the id width; see /work/notes/geom.md for the measurements
+// (triangle validity through level 24).
+//
+// Thread-safety: a Locator is immutable after construction; Locate may be
+// called from any number of threads.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+#include <glm/glm.hpp>
+
+#include "common/geometry/patch_id.h"
+#include "common/geometry/predicates.h"
+#include "common/geometry/sphere.h"
+
+namespace lf::geometry {
+
+class Locator {
+ public:
+  static constexpr int kCellsPerOctantAxis = 64;  // G
+  static constexpr int kCellLevel = 3;
+  static constexpr int kTableLevels = 6;  // midpoint tables for levels 0..5
+
+  // Builds the tables for queries up to `max_level`.
+  // REQUIRES: 0 <= max_level <= kMaxLevel.
+  Locator(Generator g, int max_level);
+
+  Generator generator() const { return g_; }
+  int max_level() const { return max_level_; }
+
+  // The patch at `level` containing direction p; None() for NaN/inf/zero p or
+  // a level outside [0, max_level()].
+  PatchId Locate(const glm::dvec3& p, int level) const;
+  // Same as Locate, but first tries `hint` (a patch of the same level, e.g.
+  // the previous pixel's): 3 exact tests when the hint is right.
+  PatchId LocateWithHint(const glm::dvec3& p, int level, PatchId hint) const;
+  // Reference: from all top-level faces (see above).
+  PatchId LocateBruteForce(const glm::dvec3& p, int level) const;
+
+  // True if direction p is inside the closed patch (exact, with the tie rule).
+  bool Contains(const glm::dvec3& p, PatchId id) const;
+
+  size_t cell_count() const { return cells_.size(); }
+  size_t table_bytes() const;
+
+ private:
+  struct Start {
+    PatchId patch;                   // valid when faces_count == 0
+    uint16_t faces_begin = 0, faces_count = 0;  // into candidate_faces_
+  };
+  int CellOf(const glm::dvec3& unit) const;
+  PatchId Descend(const Direction& d, PatchId start, const Corners& start_corners, int level) const;
+  PatchId Walk(const Direction& d, PatchId id, Corners c) const;
+  Corners CornersOf(PatchId id) const;  // uses the tables where it can
+  static bool Inside(const Direction& d, const Corners& c);
+
+  Generator g_;
+  int max_level_;
+  int table_levels_;
+  // mids_[k][dense] = the 3 edge midpoints of patch `dense` at level k, in the
+  // centre child's corner order (m12, m20, m01).
+  std::vector<std::vector<Corners>> mids_;
+  std::array<glm::dvec3, 3 * kMaxTopFaces> top_normals_;  // edge k of face f
+  // Cell addressing (one octant) and per-cell start patches (all octants).
+  std::vector<int32_t> row_start_;  // [x * G + y]
+  std::vector<int16_t> first_z_;    // [x * G + y], -1 if the row is empty
+  std::vector<int16_t> last_z_;
+  int cells_per_octant_ = 0;
+  std::vector<Start> cells_;
+  std::vector<uint8_t> candidate_faces_;
+};
+
+}  // namespace lf::geometry
