@@ -1,7 +1,7 @@
 # protobuf_generate passes the .proto's own directory as the first -I, so protoc
 # writes model_header.pb.h straight into PROTOC_OUT_DIR: point that at
 # <build>/common/codec so the include is "common/codec/model_header.pb.h".
-add_library(lf_codec STATIC model_file.cc vq.cc)
+add_library(lf_codec STATIC model_file.cc vq.cc image_codec.cc)
 protobuf_generate(TARGET lf_codec
   PROTOS ${CMAKE_CURRENT_SOURCE_DIR}/model_header.proto
   IMPORT_DIRS ${PROJECT_SOURCE_DIR}

@@ -1,0 +1,299 @@
+#include "common/codec/image_codec.h"
+
+#include <zstd.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <cstring>
+#include <limits>
+#include <string>
+
+namespace lf::codec {
+namespace {
+
+enum BlobType : uint8_t { kImage = 1, kResidual = 2, kStencil = 3, kDepth = 4 };
+constexpr uint8_t kBlobMagic = 'L';
+
+void Put32(uint8_t* p, uint32_t v) {
+  for (int i = 0; i < 4; ++i) p[i] = static_cast<uint8_t>(v >> (8 * i));
+}
+uint32_t Get32(const uint8_t* p) {
+  uint32_t v = 0;
+  for (int i = 3; i >= 0; --i) v = (v << 8) | p[i];
+  return v;
+}
+
+Status CheckDims(uint32_t w, uint32_t h, uint32_t c) {
+  if (w == 0 || h == 0 || w > kMaxImageSide || h > kMaxImageSide ||
+      uint64_t{w} * h > kMaxImagePixels)
+    return Status::InvalidArgument("image size " + std::to_string(w) + "x" + std::to_string(h) +
+                                   " outside 1.." + std::to_string(kMaxImageSide) +
+                                   " per side and " + std::to_string(kMaxImagePixels) + " pixels");
+  if (c < 1 || c > 4)
+    return Status::InvalidArgument("channels " + std::to_string(c) + " outside 1..4");
+  return Status::Ok();
+}
+
+uint8_t Paeth(int a, int b, int c) {
+  int p = a + b - c, pa = std::abs(p - a), pb = std::abs(p - b), pc = std::abs(p - c);
+  if (pa <= pb && pa <= pc) return static_cast<uint8_t>(a);
+  return static_cast<uint8_t>(pb <= pc ? b : c);
+}
+
+uint8_t Predict(int f, const uint8_t* row, const uint8_t* prev, size_t i, uint32_t bpp) {
+  int a = i >= bpp ? row[i - bpp] : 0;
+  int b = prev ? prev[i] : 0;
+  int c = (prev && i >= bpp) ? prev[i - bpp] : 0;
+  switch (f) {
+    case 1: return static_cast<uint8_t>(a);
+    case 2: return static_cast<uint8_t>(b);
+    case 3: return static_cast<uint8_t>((a + b) / 2);
+    case 4: return Paeth(a, b, c);
+  }
+  return 0;
+}
+
+// Rows of `stride` bytes, `bpp` bytes per pixel -> [filter byte][filtered row] per row.
+void FilterPlane(const uint8_t* src, uint32_t rows, size_t stride, uint32_t bpp,
+                 std::vector<uint8_t>& out) {
+  std::vector<uint8_t> trial(stride), best(stride);
+  for (uint32_t y = 0; y < rows; ++y) {
+    const uint8_t* row = src + y * stride;
+    const uint8_t* prev = y ? row - stride : nullptr;
+    uint64_t best_cost = std::numeric_limits<uint64_t>::max();
+    uint8_t best_f = 0;
+    for (int f = 0; f < 5; ++f) {
+      uint64_t cost = 0;
+      for (size_t i = 0; i < stride; ++i) {
+        uint8_t r = static_cast<uint8_t>(row[i] - Predict(f, row, prev, i, bpp));
+        trial[i] = r;
+        cost += static_cast<uint64_t>(std::abs(static_cast<int8_t>(r)));
+      }
+      if (cost < best_cost) {
+        best_cost = cost;
+        best_f = static_cast<uint8_t>(f);
+        best.swap(trial);
+      }
+    }
+    out.push_back(best_f);
+    out.insert(out.end(), best.begin(), best.end());
+  }
+}
+
+Status UnfilterPlane(const uint8_t* in, uint32_t rows, size_t stride, uint32_t bpp, uint8_t* dst) {
+  for (uint32_t y = 0; y < rows; ++y) {
+    const uint8_t f = in[y * (stride + 1)];
+    if (f > 4)
+      return Status::Corruption("row " + std::to_string(y) + ": unknown filter " +
+                                std::to_string(f));
+    const uint8_t* src = in + y * (stride + 1) + 1;
+    uint8_t* row = dst + y * stride;
+    const uint8_t* prev = y ? row - stride : nullptr;
+    for (size_t i = 0; i < stride; ++i)
+      row[i] = static_cast<uint8_t>(src[i] + Predict(f, row, prev, i, bpp));
+  }
+  return Status::Ok();
+}
+
+StatusOr<std::vector<uint8_t>> Wrap(BlobType type, uint32_t w, uint32_t h, uint32_t c,
+                                    const std::vector<uint8_t>& extra,
+                                    const std::vector<uint8_t>& payload, int level) {
+  if (level < ZSTD_minCLevel() || level > ZSTD_maxCLevel())
+    return Status::InvalidArgument("zstd level " + std::to_string(level) + " out of range");
+  std::vector<uint8_t> out(kImageBlobHeaderSize + extra.size() + ZSTD_compressBound(payload.size()));
+  out[0] = kBlobMagic;
+  out[1] = type;
+  out[2] = static_cast<uint8_t>(c);
+  out[3] = 0;
+  Put32(&out[4], w);
+  Put32(&out[8], h);
+  Put32(&out[12], 0);
+  if (!extra.empty()) std::memcpy(&out[kImageBlobHeaderSize], extra.data(), extra.size());
+  const size_t at = kImageBlobHeaderSize + extra.size();
+  size_t n = ZSTD_compress(&out[at], out.size() - at, payload.data(), payload.size(), level);
+  if (ZSTD_isError(n)) return Status::Internal(std::string("zstd: ") + ZSTD_getErrorName(n));
+  out.resize(at + n);
+  return out;
+}
+
+// Checks the header and decompresses exactly `payload_size` bytes.
+StatusOr<std::vector<uint8_t>> Unwrap(std::span<const uint8_t> blob, BlobType type, uint32_t w,
+                                      uint32_t h, uint32_t c, size_t extra_size,
+                                      uint64_t payload_size, const uint8_t** extra) {
+  static const char* kNames[] = {"", "image", "residual", "stencil", "depth"};
+  const std::string what = kNames[type];
+  if (Status s = CheckDims(w, h, c); !s.ok()) return s;
+  if (blob.size() < kImageBlobHeaderSize + extra_size)
+    return Status::Corruption(what + " blob of " + std::to_string(blob.size()) +
+                              " bytes is shorter than its header");
+  const uint8_t* p = blob.data();
+  if (p[0] != kBlobMagic || p[3] != 0 || Get32(p + 12) != 0)
+    return Status::Corruption(what + " blob: bad header");
+  if (p[1] != type)
+    return Status::Corruption(what + " blob: type " + std::to_string(p[1]) + ", expected " +
+                              std::to_string(type));
+  if (p[2] != c || Get32(p + 4) != w || Get32(p + 8) != h)
+    return Status::Corruption(what + " blob: " + std::to_string(Get32(p + 4)) + "x" +
+                              std::to_string(Get32(p + 8)) + "x" + std::to_string(p[2]) +
+                              ", expected " + std::to_string(w) + "x" + std::to_string(h) + "x" +
+                              std::to_string(c));
+  *extra = p + kImageBlobHeaderSize;
+  const uint8_t* z = p + kImageBlobHeaderSize + extra_size;
+  const size_t zn = blob.size() - kImageBlobHeaderSize - extra_size;
+  unsigned long long content = ZSTD_getFrameContentSize(z, zn);
+  if (content == ZSTD_CONTENTSIZE_ERROR || content == ZSTD_CONTENTSIZE_UNKNOWN)
+    return Status::Corruption(what + " blob: not a zstd frame with a content size");
+  if (content != payload_size)
+    return Status::Corruption(what + " blob: zstd frame holds " + std::to_string(content) +
+                              " bytes, expected " + std::to_string(payload_size));
+  std::vector<uint8_t> out(payload_size);
+  size_t got = ZSTD_decompress(out.data(), out.size(), z, zn);
+  if (ZSTD_isError(got))
+    return Status::Corruption(what + " blob: zstd: " + ZSTD_getErrorName(got));
+  if (got != payload_size)
+    return Status::Corruption(what + " blob: decompressed " + std::to_string(got) + " bytes");
+  return out;
+}
+
+StatusOr<std::vector<uint8_t>> EncodeFiltered(BlobType type, const uint8_t* px, uint32_t w,
+                                              uint32_t h, uint32_t c, int level) {
+  LF_RETURN_IF_ERROR(CheckDims(w, h, c));
+  std::vector<uint8_t> payload;
+  payload.reserve(size_t{h} * (size_t{w} * c + 1));
+  FilterPlane(px, h, size_t{w} * c, c, payload);
+  return Wrap(type, w, h, c, {}, payload, level);
+}
+
+StatusOr<std::vector<uint8_t>> DecodeFiltered(std::span<const uint8_t> blob, BlobType type,
+                                              uint32_t w, uint32_t h, uint32_t c) {
+  const uint8_t* extra;
+  const size_t stride = size_t{w} * c;
+  LF_ASSIGN_OR_RETURN(std::vector<uint8_t> payload,
+                      Unwrap(blob, type, w, h, c, 0, uint64_t{h} * (stride + 1), &extra));
+  std::vector<uint8_t> out(size_t{h} * stride);
+  LF_RETURN_IF_ERROR(UnfilterPlane(payload.data(), h, stride, c, out.data()));
+  return out;
+}
+
+// The decoder's value of a quantised depth q >= 1 (shared so the encoder's
+// reported error is the decoder's).
+float Dequantize(uint16_t q, float lo, double range) {
+  return static_cast<float>(range > 0 ? lo + (q - 1) / 65534.0 * range : lo);
+}
+
+}  // namespace
+
+StatusOr<std::vector<uint8_t>> EncodeImage(const uint8_t* px, uint32_t w, uint32_t h, uint32_t c,
+                                           int level) {
+  return EncodeFiltered(kImage, px, w, h, c, level);
+}
+
+StatusOr<std::vector<uint8_t>> DecodeImage(std::span<const uint8_t> blob, uint32_t w, uint32_t h,
+                                           uint32_t c) {
+  return DecodeFiltered(blob, kImage, w, h, c);
+}
+
+StatusOr<std::vector<uint8_t>> EncodeResidual(const uint8_t* image, const uint8_t* prediction,
+                                              uint32_t w, uint32_t h, uint32_t c, int level) {
+  LF_RETURN_IF_ERROR(CheckDims(w, h, c));
+  std::vector<uint8_t> r(size_t{w} * h * c);
+  for (size_t i = 0; i < r.size(); ++i) r[i] = static_cast<uint8_t>(image[i] - prediction[i]);
+  return EncodeFiltered(kResidual, r.data(), w, h, c, level);
+}
+
+StatusOr<std::vector<uint8_t>> DecodeResidual(std::span<const uint8_t> blob,
+                                              const uint8_t* prediction, uint32_t w, uint32_t h,
+                                              uint32_t c) {
+  LF_ASSIGN_OR_RETURN(std::vector<uint8_t> r, DecodeFiltered(blob, kResidual, w, h, c));
+  for (size_t i = 0; i < r.size(); ++i) r[i] = static_cast<uint8_t>(r[i] + prediction[i]);
+  return r;
+}
+
+StatusOr<std::vector<uint8_t>> EncodeStencil(const uint8_t* mask, uint32_t w, uint32_t h,
+                                             int level) {
+  LF_RETURN_IF_ERROR(CheckDims(w, h, 1));
+  const size_t stride = (size_t{w} + 7) / 8;
+  std::vector<uint8_t> bits(stride * h, 0);
+  for (uint32_t y = 0; y < h; ++y)
+    for (uint32_t x = 0; x < w; ++x)
+      if (mask[size_t{y} * w + x]) bits[y * stride + x / 8] |= static_cast<uint8_t>(0x80 >> (x % 8));
+  return Wrap(kStencil, w, h, 1, {}, bits, level);
+}
+
+StatusOr<std::vector<uint8_t>> DecodeStencil(std::span<const uint8_t> blob, uint32_t w,
+                                             uint32_t h) {
+  const uint8_t* extra;
+  const size_t stride = (size_t{w} + 7) / 8;
+  LF_ASSIGN_OR_RETURN(std::vector<uint8_t> bits,
+                      Unwrap(blob, kStencil, w, h, 1, 0, uint64_t{stride} * h, &extra));
+  std::vector<uint8_t> mask(size_t{w} * h);
+  for (uint32_t y = 0; y < h; ++y)
+    for (uint32_t x = 0; x < w; ++x)
+      mask[size_t{y} * w + x] = (bits[y * stride + x / 8] >> (7 - x % 8)) & 1;
+  return mask;
+}
+
+StatusOr<EncodedDepth> EncodeDepth(const float* depth, const uint8_t* mask, uint32_t w, uint32_t h,
+                                   int level) {
+  LF_RETURN_IF_ERROR(CheckDims(w, h, 1));
+  const size_t n = size_t{w} * h;
+  float lo = std::numeric_limits<float>::infinity(), hi = -lo;
+  for (size_t i = 0; i < n; ++i) {
+    if (mask && !mask[i]) continue;
+    if (!std::isfinite(depth[i]))
+      return Status::InvalidArgument("depth at pixel " + std::to_string(i) + " is not finite");
+    lo = std::min(lo, depth[i]);
+    hi = std::max(hi, depth[i]);
+  }
+  if (lo > hi) lo = hi = 0;  // no valid pixel
+  const double range = double{hi} - lo;
+  EncodedDepth e;
+  e.min = lo;
+  e.max = hi;
+  // Two planes: high bytes then low bytes, so the smooth high plane filters well.
+  std::vector<uint8_t> planes(2 * n);
+  for (size_t i = 0; i < n; ++i) {
+    uint16_t q = 0;
+    if (!mask || mask[i]) {
+      double t = range > 0 ? (depth[i] - double{lo}) / range : 0.0;
+      q = static_cast<uint16_t>(1 + std::lround(t * 65534.0));
+      e.max_error =
+          std::max(e.max_error, std::fabs(double{Dequantize(q, lo, range)} - depth[i]));
+    }
+    planes[i] = static_cast<uint8_t>(q >> 8);
+    planes[n + i] = static_cast<uint8_t>(q & 0xff);
+  }
+  std::vector<uint8_t> payload;
+  payload.reserve(2 * (n + h));
+  FilterPlane(planes.data(), 2 * h, w, 1, payload);
+  std::vector<uint8_t> extra(8);
+  std::memcpy(&extra[0], &lo, 4);
+  std::memcpy(&extra[4], &hi, 4);
+  LF_ASSIGN_OR_RETURN(e.bytes, Wrap(kDepth, w, h, 1, extra, payload, level));
+  return e;
+}
+
+StatusOr<std::vector<float>> DecodeDepth(std::span<const uint8_t> blob, uint32_t w, uint32_t h) {
+  const uint8_t* extra;
+  const size_t n = size_t{w} * h;
+  LF_ASSIGN_OR_RETURN(std::vector<uint8_t> payload,
+                      Unwrap(blob, kDepth, w, h, 1, 8, 2 * uint64_t{h} * (w + 1), &extra));
+  float lo, hi;
+  std::memcpy(&lo, extra, 4);
+  std::memcpy(&hi, extra + 4, 4);
+  if (!std::isfinite(lo) || !std::isfinite(hi) || lo > hi)
+    return Status::Corruption("depth blob: bad range [" + std::to_string(lo) + ", " +
+                              std::to_string(hi) + "]");
+  std::vector<uint8_t> planes(2 * n);
+  LF_RETURN_IF_ERROR(UnfilterPlane(payload.data(), 2 * h, w, 1, planes.data())
+                         .WithContext("depth blob"));
+  const double range = double{hi} - lo;
+  std::vector<float> d(n);
+  for (size_t i = 0; i < n; ++i) {
+    uint16_t q = static_cast<uint16_t>((planes[i] << 8) | planes[n + i]);
+    d[i] = q == 0 ? std::numeric_limits<float>::infinity() : Dequantize(q, lo, range);
+  }
+  return d;
+}
+
+}  // namespace lf::codec
