@@ -1,0 +1,2 @@
+// Two-sphere (2SP) light-field model: see two_sphere.h.
+namespace lf::model {}
