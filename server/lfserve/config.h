@@ -1,0 +1,68 @@
+// lfserve's configuration: defaults, an optional TOML file, then command-line
+// flags (a flag that is given wins over the file). Every limit has a safe
+// default, so `lfserve --listen 127.0.0.1:0 --models DIR` needs no file.
+//
+// TOML layout (every key optional; unknown keys are errors):
+//   listen = "127.0.0.1:7878"        models = "/srv/models"
+//   metrics_listen = "127.0.0.1:9464" threads = 2   log_level = "info"
+//   server_name = "lfserve"           access_token = "..."  access_token_file = "..."
+//   [tls]    cert = "server.pem"  key = "server.key"
+//   [limits] max_clients, max_connections_per_address, max_frame_bytes,
+//            send_queue_bytes, control_queue_bytes, max_held_bitmap_bytes,
+//            handshake_timeout_ms, frame_timeout_ms, idle_timeout_ms,
+//            write_timeout_ms, shutdown_grace_ms
+#pragma once
+
+#include <cstdint>
+#include <string>
+
+#include "common/util/status.h"
+
+namespace lf::serve {
+
+struct Limits {
+  int64_t max_clients = 1024;                 // sessions at once; more are refused with ERROR_LIMIT
+  int64_t max_connections_per_address = 64;   // per remote IP address
+  int64_t max_frame_bytes = 65536;            // largest frame a client may send
+  int64_t send_queue_bytes = 256 * 1024;      // chunk bytes queued per session before pulling stops
+  int64_t control_queue_bytes = 1 << 20;      // replies queued for a client that does not read
+  int64_t max_held_bitmap_bytes = 65536;      // Subscribe.held_chunks
+  int64_t handshake_timeout_ms = 5000;        // connect (and TLS) to Hello
+  int64_t frame_timeout_ms = 10000;           // first to last byte of one client frame
+  int64_t idle_timeout_ms = 120000;           // no stream and nothing received
+  int64_t write_timeout_ms = 30000;           // one write making no progress
+  int64_t shutdown_grace_ms = 5000;           // SIGTERM: time for sessions to flush
+};
+
+struct ServerConfig {
+  std::string listen = "127.0.0.1:7878";
+  std::string models_dir;
+  std::string metrics_listen;  // empty: no metrics endpoint
+  int64_t threads = 2;
+  std::string log_level = "info";
+  std::string server_name = "lfserve";
+  std::string access_token;       // empty: no token required
+  std::string access_token_file;  // read at start; overrides access_token
+  std::string tls_cert, tls_key;  // both set: TLS
+  Limits limits;
+  // Testing aid: drop every connection after it has sent this many chunks (0: off).
+  int64_t debug_drop_after_chunks = 0;
+
+  bool tls() const { return !tls_cert.empty(); }
+};
+
+// Parses TOML text into `config` (keys absent from the text keep their values).
+// Errors name the file (`origin`), the key and, for syntax errors, the line.
+Status ParseConfigToml(const std::string& text, const std::string& origin, ServerConfig* config);
+
+// Checks ranges and combinations; reads access_token_file.
+Status FinishConfig(ServerConfig* config);
+
+// The whole command line: flags, --config FILE, --help. Returns -1 to go on,
+// otherwise the exit code (0 after --help, 2 on a bad flag or file).
+int ParseCommandLine(int argc, char** argv, ServerConfig* config);
+
+// "host:port" or "[v6]:port"; port 0 allowed.
+Status SplitHostPort(const std::string& address, std::string* host, uint16_t* port);
+
+}  // namespace lf::serve

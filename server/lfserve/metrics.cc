@@ -1,0 +1,62 @@
+#include "server/lfserve/metrics.h"
+
+namespace lf::serve {
+namespace {
+
+void Family(std::string* out, const char* name, const char* type, const char* help) {
+  *out += "# HELP lfserve_";
+  *out += name;
+  *out += ' ';
+  *out += help;
+  *out += "\n# TYPE lfserve_";
+  *out += name;
+  *out += ' ';
+  *out += type;
+  *out += '\n';
+}
+
+template <class T>
+void Sample(std::string* out, const char* name, const T& v, const std::string& labels = "") {
+  *out += "lfserve_";
+  *out += name;
+  if (!labels.empty()) *out += "{" + labels + "}";
+  *out += ' ';
+  *out += std::to_string(v.load(std::memory_order_relaxed));
+  *out += '\n';
+}
+
+template <class T>
+void One(std::string* out, const char* name, const char* type, const char* help, const T& v) {
+  Family(out, name, type, help);
+  Sample(out, name, v);
+}
+
+}  // namespace
+
+std::string Metrics::RenderPrometheus() const {
+  std::string o;
+  One(&o, "sessions_active", "gauge", "Client sessions open now.", sessions_active);
+  One(&o, "sessions_total", "counter", "Client sessions accepted.", sessions_total);
+  Family(&o, "connections_rejected_total", "counter", "Connections refused by a limit.");
+  const char* reasons[] = {"max_clients", "per_address", "shutting_down"};
+  for (size_t i = 0; i < rejected.size(); ++i) Sample(&o, "connections_rejected_total", rejected[i], std::string("reason=\"") + reasons[i] + "\"");
+  One(&o, "bytes_sent_total", "counter", "Bytes written to clients (frames).", bytes_sent);
+  One(&o, "bytes_received_total", "counter", "Bytes read from clients.", bytes_received);
+  One(&o, "chunks_sent_total", "counter", "Model chunks sent.", chunks_sent);
+  One(&o, "streams_started_total", "counter", "Subscriptions started.", streams_started);
+  One(&o, "streams_completed_total", "counter", "Streams that sent everything asked for.", streams_completed);
+  One(&o, "streams_cancelled_total", "counter", "Streams ended by Cancel.", streams_cancelled);
+  Family(&o, "errors_total", "counter", "Error messages sent, by protocol error code.");
+  for (int c = 1; c < kErrorCodes; ++c) {
+    if (!proto::ErrorCode_IsValid(c)) continue;
+    Sample(&o, "errors_total", errors[c], "code=\"" + proto::ErrorCode_Name(static_cast<proto::ErrorCode>(c)) + "\"");
+  }
+  One(&o, "send_queue_bytes", "gauge", "Bytes queued for sending, all sessions.", send_queue_bytes);
+  One(&o, "send_queue_bytes_max", "gauge", "Largest send queue one session has had.", send_queue_bytes_max);
+  One(&o, "models", "gauge", "Models in the catalog.", models);
+  One(&o, "models_skipped", "gauge", "Model files refused at the last (re)load.", models_skipped);
+  One(&o, "catalog_reloads_total", "counter", "Catalog reloads (SIGHUP).", catalog_reloads);
+  return o;
+}
+
+}  // namespace lf::serve

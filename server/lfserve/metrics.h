@@ -1,0 +1,50 @@
+// Server-wide counters and gauges, rendered in Prometheus's text exposition
+// format (version 0.0.4) by the metrics endpoint. Lock-free: sessions update
+// them from any thread.
+//
+// Names (all prefixed lfserve_):
+//   sessions_active (gauge), sessions_total, connections_rejected_total{reason},
+//   bytes_sent_total, bytes_received_total, chunks_sent_total,
+//   streams_started_total, streams_completed_total, streams_cancelled_total,
+//   errors_total{code}, send_queue_bytes (gauge, all sessions),
+//   send_queue_bytes_max (gauge, the largest seen in one session), models (gauge),
+//   models_skipped (gauge), catalog_reloads_total
+#pragma once
+
+#include <array>
+#include <atomic>
+#include <cstdint>
+#include <string>
+
+#include "protocol/lfproto.pb.h"
+
+namespace lf::serve {
+
+enum class RejectReason { kMaxClients = 0, kPerAddress, kShuttingDown, kCount };
+
+struct Metrics {
+  std::atomic<int64_t> sessions_active{0};
+  std::atomic<uint64_t> sessions_total{0};
+  std::array<std::atomic<uint64_t>, static_cast<size_t>(RejectReason::kCount)> rejected{};
+  std::atomic<uint64_t> bytes_sent{0}, bytes_received{0}, chunks_sent{0};
+  std::atomic<uint64_t> streams_started{0}, streams_completed{0}, streams_cancelled{0};
+  static constexpr int kErrorCodes = 16;
+  std::array<std::atomic<uint64_t>, kErrorCodes> errors{};
+  std::atomic<int64_t> send_queue_bytes{0};
+  std::atomic<int64_t> send_queue_bytes_max{0};
+  std::atomic<int64_t> models{0}, models_skipped{0};
+  std::atomic<uint64_t> catalog_reloads{0};
+
+  void CountError(proto::ErrorCode code) {
+    int c = static_cast<int>(code);
+    errors[c >= 0 && c < kErrorCodes ? c : 0].fetch_add(1, std::memory_order_relaxed);
+  }
+  void NoteQueue(int64_t session_bytes) {
+    int64_t m = send_queue_bytes_max.load(std::memory_order_relaxed);
+    while (session_bytes > m && !send_queue_bytes_max.compare_exchange_weak(m, session_bytes)) {
+    }
+  }
+  std::string RenderPrometheus() const;
+};
+
+}  // namespace lf::serve

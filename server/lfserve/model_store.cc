@@ -1,0 +1,138 @@
+#include "server/lfserve/model_store.h"
+
+#include <dirent.h>
+#include <sys/stat.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <cstring>
+
+#include "common/util/checksum.h"
+#include "common/util/log.h"
+
+namespace lf::serve {
+namespace {
+
+void PutLe(uint8_t* p, uint64_t v, int n) {
+  for (int i = 0; i < n; ++i) p[i] = static_cast<uint8_t>(v >> (8 * i));
+}
+
+constexpr char kExt[] = ".lfm";
+
+}  // namespace
+
+uint64_t ModelFingerprint(const codec::ModelReader& r) {
+  std::span<const uint8_t> h = r.header_message();
+  uint32_t crc = Crc32c(h.data(), h.size());
+  uint64_t data = 0;
+  for (const codec::ChunkInfo& c : r.chunks()) {
+    uint8_t e[33];
+    PutLe(e, c.index, 4);
+    PutLe(e + 4, c.level, 4);
+    PutLe(e + 8, c.key, 8);
+    PutLe(e + 16, c.stored_size, 4);
+    PutLe(e + 20, c.raw_size, 4);
+    PutLe(e + 24, c.crc32c, 4);
+    PutLe(e + 28, static_cast<uint8_t>(c.compression), 1);
+    PutLe(e + 29, static_cast<uint32_t>(r.kind()), 4);
+    crc = Crc32c(e, sizeof e, crc);
+    data += c.stored_size;
+  }
+  uint8_t tail[16];
+  PutLe(tail, r.chunks().size(), 8);
+  PutLe(tail + 8, data, 8);
+  uint32_t low = Crc32c(tail, sizeof tail);
+  return (uint64_t{crc} << 32) | low;
+}
+
+StatusOr<std::shared_ptr<const Model>> LoadModel(const std::string& path, const std::string& name) {
+  LF_ASSIGN_OR_RETURN(codec::ModelReader reader, codec::ModelReader::Open(path));
+  LF_RETURN_IF_ERROR(reader.VerifyAll());
+  auto m = std::make_shared<Model>(Model{name, path, std::move(reader)});
+  const auto& chunks = m->reader.chunks();
+  uint32_t levels = chunks.empty() ? 1 : chunks.back().level + 1;
+  m->chunks_per_level.assign(levels, 0);
+  for (const codec::ChunkInfo& c : chunks) m->chunks_per_level[c.level]++;
+  m->level_begin.assign(levels + 1, 0);
+  for (uint32_t l = 0; l < levels; ++l) m->level_begin[l + 1] = m->level_begin[l] + m->chunks_per_level[l];
+  m->fingerprint = ModelFingerprint(m->reader);
+  m->priority = MakeViewPriority(m->reader);
+  proto::CatalogEntry& e = m->entry;
+  e.set_name(name);
+  e.set_kind(static_cast<proto::ModelKind>(static_cast<uint32_t>(m->reader.kind())));
+  e.set_max_level(levels - 1);
+  e.set_chunk_count(static_cast<uint32_t>(chunks.size()));
+  e.set_file_bytes(m->reader.file_bytes().size());
+  e.set_fingerprint(m->fingerprint);
+  for (uint32_t n : m->chunks_per_level) e.add_chunks_per_level(n);
+  struct stat st;
+  if (::stat(path.c_str(), &st) == 0) {
+    m->file_size = st.st_size;
+    m->device = st.st_dev;
+    m->inode = st.st_ino;
+    m->mtime_ns = int64_t{st.st_mtim.tv_sec} * 1000000000 + st.st_mtim.tv_nsec;
+  }
+  return std::shared_ptr<const Model>(std::move(m));
+}
+
+Status ModelStore::Reload() {
+  std::lock_guard<std::mutex> reload_lock(reload_mu_);
+  DIR* d = ::opendir(dir_.c_str());
+  if (!d) return Status::IOError(dir_ + ": cannot list the models directory: " + std::strerror(errno));
+  std::vector<std::string> files;
+  while (dirent* ent = ::readdir(d)) {
+    std::string f = ent->d_name;
+    if (f.size() > sizeof(kExt) - 1 && f.compare(f.size() - (sizeof(kExt) - 1), std::string::npos, kExt) == 0 &&
+        f[0] != '.') {
+      files.push_back(f);
+    }
+  }
+  ::closedir(d);
+  std::sort(files.begin(), files.end());
+
+  std::shared_ptr<const Catalog> old = snapshot();
+  auto next = std::make_shared<Catalog>();
+  for (const std::string& f : files) {
+    std::string path = dir_ + "/" + f;
+    std::string name = f.substr(0, f.size() - (sizeof(kExt) - 1));
+    struct stat st;
+    if (::stat(path.c_str(), &st) != 0 || !S_ISREG(st.st_mode)) continue;
+    if (old) {
+      auto it = old->models.find(name);
+      if (it != old->models.end()) {
+        const Model& m = *it->second;
+        int64_t mt = int64_t{st.st_mtim.tv_sec} * 1000000000 + st.st_mtim.tv_nsec;
+        if (m.file_size == static_cast<uint64_t>(st.st_size) && m.inode == st.st_ino && m.device == st.st_dev &&
+            m.mtime_ns == mt) {
+          next->models[name] = it->second;
+          continue;
+        }
+      }
+    }
+    StatusOr<std::shared_ptr<const Model>> m = LoadModel(path, name);
+    if (!m.ok()) {
+      log::Error("model_skipped", {{"file", path}, {"error", m.status().ToString()}});
+      next->skipped.push_back(path + ": " + m.status().ToString());
+      continue;
+    }
+    log::Info("model_loaded", {{"name", name},
+                               {"kind", (*m)->reader.kind() == codec::ModelKind::kTwoSphere ? "2sp" : "spp"},
+                               {"levels", (*m)->levels()},
+                               {"chunks", (*m)->reader.chunks().size()},
+                               {"bytes", (*m)->reader.file_bytes().size()},
+                               {"view_priority", (*m)->priority != nullptr}});
+    next->models[name] = *std::move(m);
+  }
+  for (const auto& [name, m] : next->models) *next->message.add_models() = m->entry;
+  log::Info("catalog_loaded", {{"dir", dir_}, {"models", next->models.size()}, {"skipped", next->skipped.size()}});
+  std::lock_guard<std::mutex> lock(mu_);
+  catalog_ = std::move(next);
+  return Status::Ok();
+}
+
+std::shared_ptr<const Catalog> ModelStore::snapshot() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  return catalog_;
+}
+
+}  // namespace lf::serve

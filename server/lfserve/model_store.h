@@ -1,0 +1,72 @@
+// The models directory: every `*.lfm` file is opened through a memory map,
+// fully verified (all checksums) and served under its file name without
+// ".lfm". Damaged files are skipped with a logged error naming them. A reload
+// (SIGHUP) builds a new catalog and swaps it in; sessions keep the snapshot
+// (and therefore the mapping) they subscribed with until they end.
+//
+// Names come only from directory entries; nothing from the wire is ever a path:
+// sessions look names up in the snapshot's map.
+#pragma once
+
+#include <cstdint>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <vector>
+
+#include "common/codec/model_file.h"
+#include "common/util/status.h"
+#include "protocol/lfproto.pb.h"
+#include "server/lfserve/view_priority.h"
+
+namespace lf::serve {
+
+struct Model {
+  std::string name;  // catalog name
+  std::string path;
+  codec::ModelReader reader;
+  uint64_t fingerprint = 0;                // identifies the file's content for resume
+  std::vector<uint32_t> chunks_per_level;  // levels 0 .. last chunk level (at least one entry)
+  std::vector<uint32_t> level_begin;       // first chunk index of each level (size levels + 1)
+  std::unique_ptr<ViewPriority> priority;  // may be null: file order
+  proto::CatalogEntry entry;
+  // Identity of the file on disk, to skip re-verifying unchanged files on reload.
+  uint64_t file_size = 0, device = 0, inode = 0;
+  int64_t mtime_ns = 0;
+
+  uint32_t levels() const { return static_cast<uint32_t>(chunks_per_level.size()); }
+};
+
+struct Catalog {
+  std::map<std::string, std::shared_ptr<const Model>> models;
+  proto::Catalog message;  // what a CatalogRequest answers
+  std::vector<std::string> skipped;  // files refused at load, with the reason
+};
+
+// The fingerprint: CRC-32C of the model header, then of every chunk table
+// entry (index, level, key, stored size, raw size, CRC, compression), in the
+// high 32 bits; the chunk count and data size in the low ones.
+uint64_t ModelFingerprint(const codec::ModelReader& reader);
+
+// Opens, verifies and indexes one file.
+StatusOr<std::shared_ptr<const Model>> LoadModel(const std::string& path, const std::string& name);
+
+class ModelStore {
+ public:
+  explicit ModelStore(std::string dir) : dir_(std::move(dir)) {}
+
+  // Scans the directory; returns an error only if it cannot be listed.
+  // Unchanged files (same size, inode and mtime) keep their loaded Model.
+  Status Reload();
+  std::shared_ptr<const Catalog> snapshot() const;
+  const std::string& dir() const { return dir_; }
+
+ private:
+  std::string dir_;
+  mutable std::mutex mu_;
+  std::shared_ptr<const Catalog> catalog_;  // guarded by mu_
+  std::mutex reload_mu_;                    // one reload at a time
+};
+
+}  // namespace lf::serve

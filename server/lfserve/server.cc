@@ -1,0 +1,231 @@
+#include "server/lfserve/server.h"
+
+#include <csignal>
+#include <cstdio>
+#include <thread>
+#include <vector>
+
+#include <boost/asio.hpp>
+#include <boost/asio/ssl.hpp>
+
+#include "common/util/log.h"
+#include "protocol/framing.h"
+#include "server/lfserve/metrics.h"
+#include "server/lfserve/metrics_server.h"
+#include "server/lfserve/model_store.h"
+#include "server/lfserve/session.h"
+#include "server/lfserve/session_registry.h"
+
+namespace lf::serve {
+
+namespace asio = boost::asio;
+using asio::ip::tcp;
+using boost::system::error_code;
+
+namespace {
+
+std::string EndpointText(const tcp::endpoint& ep) {
+  std::string h = ep.address().to_string();
+  if (ep.address().is_v6()) h = "[" + h + "]";
+  return h + ":" + std::to_string(ep.port());
+}
+
+}  // namespace
+
+struct Server::Impl {
+  explicit Impl(ServerConfig c)
+      : config(std::move(c)),
+        store(config.models_dir),
+        registry(config.limits, metrics),
+        ctx{config, store, metrics, registry, {}},
+        acceptor(ioc),
+        signals(ioc, SIGINT, SIGTERM, SIGHUP),
+        tls(asio::ssl::context::tls_server) {
+    ctx.client_limits.max_held_bitmap_bytes = static_cast<size_t>(config.limits.max_held_bitmap_bytes);
+  }
+
+  ServerConfig config;
+  Metrics metrics;
+  ModelStore store;
+  SessionRegistry registry;
+  ServerContext ctx;
+  asio::io_context ioc;
+  tcp::acceptor acceptor;
+  asio::signal_set signals;
+  asio::ssl::context tls;
+  std::unique_ptr<MetricsServer> metrics_server;
+  std::vector<std::thread> reloads;
+  std::atomic<bool> stopping{false};
+
+  Status Setup() {
+    LF_RETURN_IF_ERROR(store.Reload());
+    UpdateModelGauges();
+    if (config.tls()) {
+      error_code ec;
+      tls.set_options(asio::ssl::context::default_workarounds | asio::ssl::context::no_sslv2 |
+                      asio::ssl::context::no_sslv3 | asio::ssl::context::no_tlsv1 | asio::ssl::context::no_tlsv1_1);
+      tls.use_certificate_chain_file(config.tls_cert, ec);
+      if (ec) return Status::InvalidArgument(config.tls_cert + ": TLS certificate: " + ec.message());
+      tls.use_private_key_file(config.tls_key, asio::ssl::context::pem, ec);
+      if (ec) return Status::InvalidArgument(config.tls_key + ": TLS key: " + ec.message());
+    }
+    std::string host;
+    uint16_t port;
+    LF_RETURN_IF_ERROR(SplitHostPort(config.listen, &host, &port));
+    error_code ec;
+    auto addr = asio::ip::make_address(host, ec);
+    if (ec) return Status::InvalidArgument("listen address '" + host + "': " + ec.message());
+    tcp::endpoint ep(addr, port);
+    acceptor.open(ep.protocol(), ec);
+    if (!ec) acceptor.set_option(asio::socket_base::reuse_address(true), ec);
+    if (!ec) acceptor.bind(ep, ec);
+    if (!ec) acceptor.listen(asio::socket_base::max_listen_connections, ec);
+    if (ec) return Status::IOError("listen on " + config.listen + ": " + ec.message());
+    if (!config.metrics_listen.empty()) {
+      metrics_server = std::make_unique<MetricsServer>(ioc, metrics);
+      LF_RETURN_IF_ERROR(SplitHostPort(config.metrics_listen, &host, &port));
+      LF_RETURN_IF_ERROR(metrics_server->Listen(host, port));
+    }
+    return Status::Ok();
+  }
+
+  void UpdateModelGauges() {
+    auto snap = store.snapshot();
+    metrics.models.store(static_cast<int64_t>(snap->models.size()));
+    metrics.models_skipped.store(static_cast<int64_t>(snap->skipped.size()));
+  }
+
+  asio::awaitable<void> Reject(tcp::socket s, std::string message) {
+    // Plain TCP only: a TLS client could not read the frame, it just sees the close.
+    if (!config.tls()) {
+      proto::ServerMessage m;
+      m.mutable_error()->set_code(proto::ERROR_LIMIT);
+      m.mutable_error()->set_message(message);
+      m.mutable_error()->set_fatal(true);
+      std::string frame;
+      (void)proto::AppendFrame(m, UINT32_MAX, &frame);
+      error_code ec;
+      asio::steady_timer t(s.get_executor());
+      t.expires_after(std::chrono::seconds(2));
+      t.async_wait([&s](error_code e) {
+        if (!e) {
+          error_code ignored;
+          s.close(ignored);
+        }
+      });
+      co_await asio::async_write(s, asio::buffer(frame), asio::redirect_error(asio::use_awaitable, ec));
+      s.shutdown(tcp::socket::shutdown_send, ec);
+      uint8_t sink[256];
+      while (!ec) co_await s.async_read_some(asio::buffer(sink), asio::redirect_error(asio::use_awaitable, ec));
+      t.cancel();
+    }
+    error_code ec;
+    s.close(ec);
+  }
+
+  asio::awaitable<void> do_accept() {
+    for (;;) {
+      error_code ec;
+      tcp::socket s = co_await acceptor.async_accept(asio::make_strand(ioc), asio::redirect_error(asio::use_awaitable, ec));
+      if (ec) {
+        if (!acceptor.is_open() || stopping) co_return;
+        log::Warn("accept_failed", {{"error", ec.message()}});
+        if (ec == asio::error::no_descriptors) {
+          asio::steady_timer t(ioc);
+          t.expires_after(std::chrono::milliseconds(100));
+          co_await t.async_wait(asio::redirect_error(asio::use_awaitable, ec));
+        }
+        continue;
+      }
+      tcp::endpoint remote = s.remote_endpoint(ec);
+      if (ec) continue;
+      s.set_option(tcp::no_delay(true), ec);
+      std::string address = remote.address().to_string();
+      SessionRegistry::Admission a = registry.TryAdmit(address);
+      if (a != SessionRegistry::Admission::kOk) {
+        std::string why = a == SessionRegistry::Admission::kMaxClients
+                              ? "too many connections: the server's limit of " + std::to_string(config.limits.max_clients) +
+                                    " sessions is reached"
+                          : a == SessionRegistry::Admission::kPerAddress
+                              ? "too many connections from " + address + " (limit " +
+                                    std::to_string(config.limits.max_connections_per_address) + ")"
+                              : std::string("the server is shutting down");
+        log::Info("connection_rejected", {{"peer", EndpointText(remote)}, {"reason", why}});
+        metrics.CountError(proto::ERROR_LIMIT);
+        auto ex = s.get_executor();
+        asio::co_spawn(ex, Reject(std::move(s), why), asio::detached);
+        continue;
+      }
+      auto session = std::make_shared<Session>(ctx, std::move(s), config.tls() ? &tls : nullptr, address,
+                                               EndpointText(remote));
+      session->Start();
+    }
+  }
+
+  asio::awaitable<void> do_signals() {
+    for (;;) {
+      error_code ec;
+      int sig = co_await signals.async_wait(asio::redirect_error(asio::use_awaitable, ec));
+      if (ec) co_return;
+      if (sig == SIGHUP) {
+        log::Info("catalog_reload", {{"dir", store.dir()}});
+        metrics.catalog_reloads.fetch_add(1);
+        reloads.emplace_back([this] {
+          Status s = store.Reload();
+          if (!s.ok()) log::Error("catalog_reload_failed", {{"error", s.ToString()}});
+          UpdateModelGauges();
+        });
+        continue;
+      }
+      log::Info("shutdown", {{"signal", sig}, {"sessions", registry.size()}});
+      co_await Stop();
+      co_return;
+    }
+  }
+
+  asio::awaitable<void> Stop() {
+    stopping = true;
+    error_code ec;
+    acceptor.close(ec);
+    if (metrics_server) metrics_server->Stop();
+    registry.ShutdownAll(proto::ERROR_SHUTTING_DOWN, "the server is shutting down");
+    auto deadline = std::chrono::steady_clock::now() + std::chrono::milliseconds(config.limits.shutdown_grace_ms);
+    asio::steady_timer t(ioc);
+    while (registry.size() > 0 && std::chrono::steady_clock::now() < deadline) {
+      t.expires_after(std::chrono::milliseconds(20));
+      co_await t.async_wait(asio::redirect_error(asio::use_awaitable, ec));
+    }
+    log::Info("shutdown_done", {{"sessions_left", registry.size()}});
+    ioc.stop();
+  }
+
+  int Run() {
+    Status s = Setup();
+    if (!s.ok()) {
+      std::fprintf(stderr, "lfserve: %s\n", s.ToString().c_str());
+      return 1;
+    }
+    if (metrics_server) {
+      std::printf("metrics on %s\n", EndpointText(metrics_server->local_endpoint()).c_str());
+      metrics_server->Start();
+    }
+    std::printf("listening on %s\n", EndpointText(acceptor.local_endpoint()).c_str());
+    std::fflush(stdout);
+    log::Info("listening", {{"address", EndpointText(acceptor.local_endpoint())}, {"tls", config.tls()},
+                            {"threads", config.threads}, {"token", !config.access_token.empty()}});
+    asio::co_spawn(ioc, do_accept(), asio::detached);
+    asio::co_spawn(ioc, do_signals(), asio::detached);
+    std::vector<std::thread> pool;
+    for (int64_t i = 1; i < config.threads; ++i) pool.emplace_back([this] { ioc.run(); });
+    ioc.run();
+    for (auto& t : pool) t.join();
+    for (auto& t : reloads) t.join();
+    return 0;
+  }
+};
+
+Server::Server(ServerConfig config) : impl_(std::make_unique<Impl>(std::move(config))) {}
+Server::~Server() = default;
+int Server::Run() { return impl_->Run(); }
+
+}  // namespace lf::serve

@@ -1,0 +1,464 @@
+#include "server/lfserve/session.h"
+
+#include <openssl/crypto.h>
+
+#include <algorithm>
+
+#include <boost/asio.hpp>
+
+#include "common/util/log.h"
+#include "protocol/framing.h"
+
+namespace lf::serve {
+
+namespace asio = boost::asio;
+using boost::system::error_code;
+
+namespace {
+
+// Model names and other client text in messages and logs: printable ASCII only.
+std::string Printable(const std::string& s) {
+  std::string out;
+  for (char c : s.substr(0, 256)) out += (c >= 0x20 && c < 0x7f) ? c : '?';
+  return out;
+}
+
+std::chrono::milliseconds Ms(int64_t ms) { return std::chrono::milliseconds(ms); }
+
+}  // namespace
+
+Session::Session(ServerContext& ctx, asio::ip::tcp::socket socket, asio::ssl::context* tls, std::string address,
+                 std::string peer)
+    : ctx_(ctx),
+      transport_(std::move(socket), tls),
+      address_(std::move(address)),
+      peer_(std::move(peer)),
+      reader_(static_cast<size_t>(ctx.config.limits.max_frame_bytes), ctx_.client_limits),
+      wake_(transport_.socket().get_executor()),
+      watchdog_timer_(transport_.socket().get_executor()) {
+  ctx_.metrics.sessions_active.fetch_add(1, std::memory_order_relaxed);
+  ctx_.metrics.sessions_total.fetch_add(1, std::memory_order_relaxed);
+}
+
+Session::~Session() {
+  ctx_.metrics.send_queue_bytes.fetch_sub(queued_reported_, std::memory_order_relaxed);
+  ctx_.metrics.sessions_active.fetch_sub(1, std::memory_order_relaxed);
+  ctx_.registry.Remove(id_, address_);
+  log::Info("session_close", {{"id", id_}, {"peer", peer_}, {"reason", close_reason_},
+                              {"bytes_in", bytes_in_}, {"bytes_out", bytes_out_},
+                              {"chunks", chunks_this_connection_}});
+}
+
+void Session::Start() {
+  id_ = ctx_.registry.Register(address_, weak_from_this());
+  auto now = Clock::now();
+  last_activity_ = now;
+  handshake_deadline_ = now + Ms(ctx_.config.limits.handshake_timeout_ms);
+  log::Debug("session_open", {{"id", id_}, {"peer", peer_}, {"tls", transport_.tls()}});
+  auto ex = transport_.socket().get_executor();
+  asio::co_spawn(ex, [self = shared_from_this()] { return self->do_read(); }, asio::detached);
+  asio::co_spawn(ex, [self = shared_from_this()] { return self->watchdog(); }, asio::detached);
+}
+
+void Session::Shutdown(proto::ErrorCode code, std::string message) {
+  asio::post(transport_.socket().get_executor(), [self = shared_from_this(), code, m = std::move(message)] {
+    if (!self->closed_ && !self->closing_) self->Fail(code, m);
+  });
+}
+
+void Session::Wake() { wake_.cancel(); }
+
+void Session::Close(const char* reason) {
+  if (closed_) return;
+  closed_ = true;
+  if (!*close_reason_) close_reason_ = reason;
+  stream_.reset();
+  transport_.Close();
+  wake_.cancel();
+  watchdog_timer_.cancel();
+}
+
+void Session::Queue(const proto::ServerMessage& m) {
+  std::string frame;
+  Status s = proto::AppendFrame(m, UINT32_MAX, &frame);
+  if (!s.ok()) {
+    log::Error("encode_failed", {{"id", id_}, {"error", s.ToString()}});
+    return;
+  }
+  control_bytes_ += frame.size();
+  control_.push_back(std::move(frame));
+  if (control_bytes_ > static_cast<size_t>(ctx_.config.limits.control_queue_bytes)) {
+    // The client sends requests but does not read the replies.
+    log::Warn("session_dropped", {{"id", id_}, {"peer", peer_}, {"reason", "control queue over limit"},
+                                  {"bytes", control_bytes_}});
+    ctx_.metrics.CountError(proto::ERROR_LIMIT);
+    close_reason_ = "control queue over limit";
+    Close("control queue over limit");
+    return;
+  }
+  Wake();
+}
+
+void Session::Error(proto::ErrorCode code, const std::string& message, uint32_t stream_id) {
+  ctx_.metrics.CountError(code);
+  log::Info("client_error", {{"id", id_}, {"peer", peer_}, {"code", proto::ErrorCode_Name(code)}, {"message", message}});
+  proto::ServerMessage m;
+  proto::Error* e = m.mutable_error();
+  e->set_code(code);
+  e->set_message(message);
+  e->set_stream_id(stream_id);
+  Queue(m);
+}
+
+void Session::Fail(proto::ErrorCode code, const std::string& message) {
+  if (closing_ || closed_) return;
+  ctx_.metrics.CountError(code);
+  log::Info("session_fail", {{"id", id_}, {"peer", peer_}, {"code", proto::ErrorCode_Name(code)}, {"message", message}});
+  proto::ServerMessage m;
+  proto::Error* e = m.mutable_error();
+  e->set_code(code);
+  e->set_message(message);
+  e->set_fatal(true);
+  if (stream_) e->set_stream_id(stream_->id);
+  stream_.reset();
+  close_reason_ = proto::ErrorCode_Name(code).c_str();
+  Queue(m);
+  closing_ = true;
+  // Upper bound for flushing the error; the writer shortens it after flushing.
+  linger_deadline_ = Clock::now() + Ms(ctx_.config.limits.write_timeout_ms + 2000);
+  Wake();
+}
+
+// ---- Reading -----------------------------------------------------------------
+
+asio::awaitable<void> Session::do_read() {
+  auto self = shared_from_this();
+  error_code ec;
+  co_await transport_.Handshake(ec);
+  if (ec) {
+    Close("tls handshake failed");
+    co_return;
+  }
+  asio::co_spawn(transport_.socket().get_executor(), [self] { return self->do_write(); }, asio::detached);
+  while (!closed_ && !closing_) {
+    uint64_t before = bytes_in_;
+    FrameReader::Result r = co_await reader_.Read(transport_, &bytes_in_);
+    ctx_.metrics.bytes_received.fetch_add(bytes_in_ - before, std::memory_order_relaxed);
+    if (closed_) break;
+    switch (r.kind) {
+      case FrameReader::Result::Kind::kMessage:
+        last_activity_ = Clock::now();
+        if (!closing_) Handle(r.message);
+        continue;
+      case FrameReader::Result::Kind::kClosed:
+        if (!r.status.ok()) {
+          ctx_.metrics.CountError(proto::ERROR_BAD_FRAME);
+          log::Info("client_truncated", {{"id", id_}, {"peer", peer_}, {"error", r.status.ToString()}});
+        }
+        Close("client closed");
+        co_return;
+      case FrameReader::Result::Kind::kIOError:
+        Close("read error");
+        co_return;
+      case FrameReader::Result::Kind::kBadFrame:
+        Fail(proto::ERROR_BAD_FRAME, r.status.ToString());
+        break;
+      case FrameReader::Result::Kind::kBadMessage:
+        Fail(proto::ERROR_BAD_MESSAGE, r.status.ToString());
+        break;
+    }
+  }
+  if (closing_ && !closed_) {
+    co_await reader_.Drain(transport_);
+    Close(close_reason_);
+  }
+}
+
+void Session::Handle(proto::ClientMessage& m) {
+  if (!handshake_done_ && m.msg_case() != proto::ClientMessage::kHello) {
+    Fail(proto::ERROR_UNEXPECTED_MESSAGE, std::string("expected hello first, got ") + proto::MessageName(m));
+    return;
+  }
+  switch (m.msg_case()) {
+    case proto::ClientMessage::kHello:
+      HandleHello(m.hello());
+      return;
+    case proto::ClientMessage::kCatalogRequest: {
+      proto::ServerMessage r;
+      *r.mutable_catalog() = ctx_.store.snapshot()->message;
+      Queue(r);
+      return;
+    }
+    case proto::ClientMessage::kSubscribe:
+      HandleSubscribe(m.subscribe());
+      return;
+    case proto::ClientMessage::kViewUpdate:
+      // A stale id (the stream just ended) is not an error: the messages crossed.
+      if (stream_ && stream_->id == m.view_update().stream_id()) stream_->scheduler.SetView(m.view_update().view());
+      return;
+    case proto::ClientMessage::kCancel:
+      if (stream_ && stream_->id == m.cancel().stream_id()) {
+        proto::ServerMessage r;
+        proto::StreamComplete* c = r.mutable_stream_complete();
+        c->set_stream_id(stream_->id);
+        c->set_cancelled(true);
+        c->set_chunks_sent(stream_->scheduler.chunks_sent());
+        c->set_bytes_sent(stream_->bytes_sent);
+        ctx_.metrics.streams_cancelled.fetch_add(1, std::memory_order_relaxed);
+        stream_.reset();
+        Queue(r);
+      }
+      return;
+    case proto::ClientMessage::kPing: {
+      proto::ServerMessage r;
+      r.mutable_pong()->set_nonce(m.ping().nonce());
+      Queue(r);
+      return;
+    }
+    case proto::ClientMessage::MSG_NOT_SET:
+      break;
+  }
+  Fail(proto::ERROR_BAD_MESSAGE, "empty or unknown message");
+}
+
+void Session::HandleHello(const proto::Hello& h) {
+  if (handshake_done_) {
+    Fail(proto::ERROR_UNEXPECTED_MESSAGE, "hello sent twice");
+    return;
+  }
+  if (h.protocol_version() != proto::kProtocolVersion) {
+    Fail(proto::ERROR_VERSION_MISMATCH, "protocol version " + std::to_string(h.protocol_version()) +
+                                            " is not supported; this server speaks version " +
+                                            std::to_string(proto::kProtocolVersion));
+    return;
+  }
+  const std::string& want = ctx_.config.access_token;
+  if (!want.empty()) {
+    const std::string& got = h.access_token();
+    bool ok = got.size() == want.size() && CRYPTO_memcmp(got.data(), want.data(), want.size()) == 0;
+    if (!ok) {
+      Fail(proto::ERROR_UNAUTHENTICATED, got.empty() ? "this server requires an access token"
+                                                     : "the access token is wrong");
+      return;
+    }
+  }
+  handshake_done_ = true;
+  log::Info("session_hello", {{"id", id_}, {"peer", peer_}, {"client", Printable(h.client_name())}});
+  proto::ServerMessage r;
+  proto::Welcome* w = r.mutable_welcome();
+  w->set_protocol_version(proto::kProtocolVersion);
+  w->set_server_name(ctx_.config.server_name);
+  w->set_max_client_frame_bytes(static_cast<uint32_t>(ctx_.config.limits.max_frame_bytes));
+  w->set_max_server_frame_bytes(codec::kMaxChunkStoredSize + 1024);
+  Queue(r);
+}
+
+void Session::HandleSubscribe(const proto::Subscribe& s) {
+  if (stream_) {
+    Error(proto::ERROR_ALREADY_SUBSCRIBED,
+          "stream " + std::to_string(stream_->id) + " is still active; cancel it first", s.stream_id());
+    return;
+  }
+  std::shared_ptr<const Catalog> cat = ctx_.store.snapshot();
+  auto it = cat->models.find(s.model());
+  if (it == cat->models.end()) {
+    Error(proto::ERROR_UNKNOWN_MODEL, "unknown model '" + Printable(s.model()) + "'", s.stream_id());
+    return;
+  }
+  std::shared_ptr<const Model> model = it->second;
+  if (s.fingerprint() != 0 && s.fingerprint() != model->fingerprint) {
+    Error(proto::ERROR_MODEL_CHANGED, "model '" + model->name + "' changed since the held chunks were received",
+          s.stream_id());
+    return;
+  }
+  size_t chunks = model->reader.chunks().size();
+  if (s.held_chunks().size() > (chunks + 7) / 8) {
+    Fail(proto::ERROR_BAD_MESSAGE, "subscribe.held_chunks has " + std::to_string(s.held_chunks().size()) +
+                                       " bytes but model '" + model->name + "' has only " + std::to_string(chunks) +
+                                       " chunks");
+    return;
+  }
+  uint32_t max_level = std::min(s.max_level(), model->levels() - 1);
+  std::span<const uint8_t> held(reinterpret_cast<const uint8_t*>(s.held_chunks().data()), s.held_chunks().size());
+  stream_.emplace(Stream{s.stream_id(), model,
+                         Scheduler(model->level_begin, max_level, held, model->priority.get(),
+                                   s.has_view() ? &s.view() : nullptr)});
+  ctx_.metrics.streams_started.fetch_add(1, std::memory_order_relaxed);
+  proto::ServerMessage r;
+  proto::StreamStart* st = r.mutable_stream_start();
+  st->set_stream_id(s.stream_id());
+  st->set_model(model->name);
+  st->set_kind(model->entry.kind());
+  st->set_fingerprint(model->fingerprint);
+  std::span<const uint8_t> header = model->reader.header_message();
+  st->set_header(header.data(), header.size());
+  st->set_chunk_count(static_cast<uint32_t>(chunks));
+  for (uint32_t n : model->chunks_per_level) st->add_chunks_per_level(n);
+  st->set_max_level(max_level);
+  st->set_chunks_to_send(stream_->scheduler.chunks_to_send());
+  log::Info("stream_start", {{"id", id_}, {"stream", s.stream_id()}, {"model", model->name},
+                             {"max_level", max_level}, {"chunks_to_send", stream_->scheduler.chunks_to_send()}});
+  Queue(r);
+}
+
+// ---- Writing -----------------------------------------------------------------
+
+asio::awaitable<void> Session::do_write() {
+  auto self = shared_from_this();
+  const size_t watermark = static_cast<size_t>(ctx_.config.limits.send_queue_bytes);
+  const uint64_t drop_after = static_cast<uint64_t>(ctx_.config.debug_drop_after_chunks);
+  struct Segment {
+    std::string head;
+    std::span<const uint8_t> data;
+  };
+  std::vector<Segment> batch;
+  std::vector<asio::const_buffer> buffers;
+  while (!closed_) {
+    batch.clear();
+    size_t bytes = 0;
+    while (!control_.empty()) {
+      bytes += control_.front().size();
+      batch.push_back({std::move(control_.front()), {}});
+      control_.pop_front();
+    }
+    control_bytes_ = 0;
+    std::shared_ptr<const Model> model;  // keeps the mapping alive during the write
+    bool drop = false;
+    size_t batch_chunks = 0;
+    if (stream_ && !closing_) {
+      model = stream_->model;
+      while (bytes < watermark && stream_) {
+        std::optional<Scheduler::Item> item = stream_->scheduler.Next();
+        if (!item) break;
+        proto::ServerMessage m;
+        if (item->kind == Scheduler::Item::Kind::kChunk) {
+          const codec::ChunkInfo& c = model->reader.chunks()[item->value];
+          proto::Chunk meta;
+          meta.set_stream_id(stream_->id);
+          meta.set_index(c.index);
+          meta.set_level(c.level);
+          meta.set_key(c.key);
+          meta.set_offset(c.offset);
+          meta.set_raw_size(c.raw_size);
+          meta.set_crc32c(c.crc32c);
+          meta.set_compression(static_cast<uint32_t>(c.compression));
+          Segment seg;
+          proto::AppendChunkFrameHeader(meta, c.stored_size, &seg.head);
+          seg.data = model->reader.stored_chunk(item->value);
+          bytes += seg.head.size() + seg.data.size();
+          stream_->bytes_sent += seg.data.size();
+          batch.push_back(std::move(seg));
+          ++chunks_this_connection_;
+          ++batch_chunks;
+          if (drop_after > 0 && chunks_this_connection_ >= drop_after) {
+            drop = true;
+            break;
+          }
+          continue;
+        }
+        if (item->kind == Scheduler::Item::Kind::kLevelComplete) {
+          proto::LevelComplete* lc = m.mutable_level_complete();
+          lc->set_stream_id(stream_->id);
+          lc->set_level(item->value);
+          lc->set_chunks_in_level(model->chunks_per_level[item->value]);
+        } else {
+          proto::StreamComplete* sc = m.mutable_stream_complete();
+          sc->set_stream_id(stream_->id);
+          sc->set_chunks_sent(stream_->scheduler.chunks_sent());
+          sc->set_bytes_sent(stream_->bytes_sent);
+          ctx_.metrics.streams_completed.fetch_add(1, std::memory_order_relaxed);
+          log::Info("stream_complete", {{"id", id_}, {"stream", stream_->id}, {"chunks", stream_->scheduler.chunks_sent()},
+                                        {"bytes", stream_->bytes_sent}});
+          stream_.reset();
+        }
+        Segment seg;
+        (void)proto::AppendFrame(m, UINT32_MAX, &seg.head);
+        bytes += seg.head.size();
+        batch.push_back(std::move(seg));
+      }
+    }
+    if (batch.empty()) {
+      if (closing_) {
+        transport_.ShutdownSend();
+        linger_deadline_ = Clock::now() + Ms(std::min<int64_t>(2000, ctx_.config.limits.handshake_timeout_ms));
+        co_return;
+      }
+      wake_.expires_at(Clock::time_point::max());
+      error_code ec;
+      co_await wake_.async_wait(asio::redirect_error(asio::use_awaitable, ec));
+      continue;
+    }
+    buffers.clear();
+    for (const Segment& s : batch) {
+      buffers.emplace_back(s.head.data(), s.head.size());
+      if (!s.data.empty()) buffers.emplace_back(s.data.data(), s.data.size());
+    }
+    int64_t q = static_cast<int64_t>(bytes);
+    ctx_.metrics.send_queue_bytes.fetch_add(q - queued_reported_, std::memory_order_relaxed);
+    queued_reported_ = q;
+    ctx_.metrics.NoteQueue(q);
+    write_in_flight_ = true;
+    write_started_ = Clock::now();
+    error_code ec;
+    size_t n = co_await transport_.Write(buffers, ec);
+    write_in_flight_ = false;
+    last_activity_ = Clock::now();
+    ctx_.metrics.send_queue_bytes.fetch_sub(queued_reported_, std::memory_order_relaxed);
+    queued_reported_ = 0;
+    bytes_out_ += n;
+    ctx_.metrics.bytes_sent.fetch_add(n, std::memory_order_relaxed);
+    if (ec) {
+      Close(closed_ ? close_reason_ : "write error");
+      co_return;
+    }
+    ctx_.metrics.chunks_sent.fetch_add(batch_chunks, std::memory_order_relaxed);
+    if (drop) {
+      log::Info("debug_drop", {{"id", id_}, {"chunks", chunks_this_connection_}});
+      close_reason_ = "debug drop";
+      Close("debug drop");
+      co_return;
+    }
+  }
+}
+
+// ---- Timeouts ----------------------------------------------------------------
+
+asio::awaitable<void> Session::watchdog() {
+  auto self = shared_from_this();
+  const Limits& l = ctx_.config.limits;
+  int64_t tick = std::min({l.handshake_timeout_ms, l.frame_timeout_ms, l.idle_timeout_ms, l.write_timeout_ms}) / 4;
+  tick = std::clamp<int64_t>(tick, 20, 1000);
+  while (!closed_) {
+    watchdog_timer_.expires_after(Ms(tick));
+    error_code ec;
+    co_await watchdog_timer_.async_wait(asio::redirect_error(asio::use_awaitable, ec));
+    if (closed_) break;
+    auto now = Clock::now();
+    if (write_in_flight_ && now - write_started_ > Ms(l.write_timeout_ms)) {
+      log::Info("session_timeout", {{"id", id_}, {"peer", peer_}, {"what", "write"}});
+      ctx_.metrics.CountError(proto::ERROR_TIMEOUT);
+      close_reason_ = "write timeout";
+      Close("write timeout");
+      break;
+    }
+    if (linger_deadline_ && now > *linger_deadline_) {
+      Close(close_reason_);
+      break;
+    }
+    if (closing_) continue;
+    if (!handshake_done_ && now > handshake_deadline_) {
+      Fail(proto::ERROR_TIMEOUT, "no hello within " + std::to_string(l.handshake_timeout_ms) + " ms");
+      continue;
+    }
+    if (auto since = reader_.partial_since(); since && now - *since > Ms(l.frame_timeout_ms)) {
+      Fail(proto::ERROR_TIMEOUT, "a frame took longer than " + std::to_string(l.frame_timeout_ms) + " ms to arrive");
+      continue;
+    }
+    if (!stream_ && !write_in_flight_ && now - last_activity_ > Ms(l.idle_timeout_ms)) {
+      Fail(proto::ERROR_TIMEOUT, "idle for " + std::to_string(l.idle_timeout_ms) + " ms");
+      continue;
+    }
+  }
+}
+
+}  // namespace lf::serve

@@ -1,0 +1,102 @@
+// One client connection. Three coroutines on the session's strand:
+//   do_read   frames in -> handle (handshake, catalog, subscribe, view, cancel)
+//   do_write  one write in flight: queued replies, then chunks pulled from the
+//             scheduler only while the batch is under send_queue_bytes, sent
+//             as gathered buffers straight from the model's memory map
+//   watchdog  handshake, frame, idle and write timeouts
+// Lifetime through shared_from_this: the session ends when all three have
+// returned. A fatal error is queued as an Error message, flushed, the socket
+// half-closed, and the remaining input drained (so the peer sees the error,
+// not a reset).
+#pragma once
+
+#include <chrono>
+#include <cstdint>
+#include <deque>
+#include <memory>
+#include <optional>
+#include <string>
+
+#include <boost/asio/awaitable.hpp>
+#include <boost/asio/steady_timer.hpp>
+#include <boost/asio/strand.hpp>
+
+#include "protocol/lfproto.pb.h"
+#include "protocol/validate.h"
+#include "server/lfserve/config.h"
+#include "server/lfserve/frame_reader.h"
+#include "server/lfserve/metrics.h"
+#include "server/lfserve/model_store.h"
+#include "server/lfserve/scheduler.h"
+#include "server/lfserve/session_registry.h"
+#include "server/lfserve/transport.h"
+
+namespace lf::serve {
+
+// Shared by every session of a server.
+struct ServerContext {
+  const ServerConfig& config;
+  ModelStore& store;
+  Metrics& metrics;
+  SessionRegistry& registry;
+  proto::ClientLimits client_limits;
+};
+
+class Session final : public SessionHandle, public std::enable_shared_from_this<Session> {
+ public:
+  using Clock = std::chrono::steady_clock;
+
+  // The socket's executor must be a strand (accept into make_strand(ioc)); the
+  // caller has admitted `address` in the registry.
+  Session(ServerContext& ctx, boost::asio::ip::tcp::socket socket, boost::asio::ssl::context* tls,
+          std::string address, std::string peer);
+  ~Session() override;
+
+  void Start();
+  void Shutdown(proto::ErrorCode code, std::string message) override;
+
+ private:
+  struct Stream {
+    uint32_t id;
+    std::shared_ptr<const Model> model;
+    Scheduler scheduler;
+    uint64_t bytes_sent = 0;
+  };
+
+  boost::asio::awaitable<void> do_read();
+  boost::asio::awaitable<void> do_write();
+  boost::asio::awaitable<void> watchdog();
+
+  void Handle(proto::ClientMessage& m);
+  void HandleHello(const proto::Hello& h);
+  void HandleSubscribe(const proto::Subscribe& s);
+  void Queue(const proto::ServerMessage& m);
+  void Error(proto::ErrorCode code, const std::string& message, uint32_t stream_id = 0);
+  void Fail(proto::ErrorCode code, const std::string& message);  // fatal
+  void Wake();
+  void Close(const char* reason);
+
+  ServerContext& ctx_;
+  Transport transport_;
+  std::string address_, peer_;
+  uint64_t id_ = 0;
+  FrameReader reader_;
+  boost::asio::steady_timer wake_, watchdog_timer_;
+
+  // All below: touched only on the strand.
+  bool handshake_done_ = false;
+  bool closing_ = false;  // fatal error queued: flush, half-close, drain
+  bool closed_ = false;
+  const char* close_reason_ = "";
+  std::deque<std::string> control_;  // serialized frames of replies
+  size_t control_bytes_ = 0;
+  std::optional<Stream> stream_;
+  bool write_in_flight_ = false;
+  Clock::time_point write_started_, last_activity_, handshake_deadline_;
+  std::optional<Clock::time_point> linger_deadline_;
+  int64_t queued_reported_ = 0;  // this session's share of metrics.send_queue_bytes
+  uint64_t chunks_this_connection_ = 0;
+  uint64_t bytes_in_ = 0, bytes_out_ = 0;
+};
+
+}  // namespace lf::serve
