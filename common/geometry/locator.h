@@ -73,9 +73,13 @@ class Locator {
   // The patch at `level` containing direction p; None() for NaN/inf/zero p or
   // a level outside [0, max_level()].
   PatchId Locate(const glm::dvec3& p, int level) const;
-  // Same as Locate, but first tries `hint` (a patch of the same level, e.g.
-  // the previous pixel's): 3 exact tests when the hint is right.
-  PatchId LocateWithHint(const glm::dvec3& p, int level, PatchId hint) const;
+  // Coherent queries (rasters): the hint holds the previous answer and its
+  // corners; when p is in it, 3 exact tests decide. Updates the hint.
+  struct Hint {
+    PatchId id;
+    Corners corners;
+  };
+  PatchId LocateWithHint(const glm::dvec3& p, int level, Hint* hint) const;
   // Reference: from all top-level faces (see above).
   PatchId LocateBruteForce(const glm::dvec3& p, int level) const;
 
@@ -86,29 +90,33 @@ class Locator {
   size_t table_bytes() const;
 
  private:
-  struct Start {
-    PatchId patch;                   // valid when faces_count == 0
-    uint16_t faces_begin = 0, faces_count = 0;  // into candidate_faces_
-  };
-  int CellOf(const glm::dvec3& unit) const;
-  PatchId Descend(const Direction& d, PatchId start, const Corners& start_corners, int level) const;
-  PatchId Walk(const Direction& d, PatchId id, Corners c) const;
+  int CellOf(const glm::dvec3& p) const;
+  PatchId TopFaceExact(const Direction& d, const uint8_t* faces, int count) const;
+  PatchId Locate(const Direction& d, int level) const;
+  // Descends from `id` (corners c; `unknown` = bit mask of its edges not yet
+  // tested) to `level`, checks, and walks if needed.
+  PatchId Descend(const Direction& d, PatchId id, Corners c, int unknown, int level) const;
+  PatchId Walk(const Direction& d, PatchId id, int failed_edge) const;
   Corners CornersOf(PatchId id) const;  // uses the tables where it can
   static bool Inside(const Direction& d, const Corners& c);
 
   Generator g_;
   int max_level_;
-  int table_levels_;
+  int table_levels_;  // mids_ has levels [0, table_levels_)
+  int cell_level_;    // corners_ has levels [0, cell_level_]
   // mids_[k][dense] = the 3 edge midpoints of patch `dense` at level k, in the
   // centre child's corner order (m12, m20, m01).
   std::vector<std::vector<Corners>> mids_;
-  std::array<glm::dvec3, 3 * kMaxTopFaces> top_normals_;  // edge k of face f
-  // Cell addressing (one octant) and per-cell start patches (all octants).
+  std::vector<std::vector<Corners>> corners_;
+  std::array<EdgePlane, 3 * kMaxTopFaces> top_planes_;  // edge k of face f
+  // Cell addressing (one octant) and per-cell start entries (all octants).
   std::vector<int32_t> row_start_;  // [x * G + y]
-  std::vector<int16_t> first_z_;    // [x * G + y], -1 if the row is empty
+  std::vector<int16_t> first_z_;    // [x * G + y], first kept z cell; -1 if none
   std::vector<int16_t> last_z_;
   int cells_per_octant_ = 0;
-  std::vector<Start> cells_;
+  // Cell entry: bit 31 clear: a PatchId (level <= kCellLevel); bit 31 set:
+  // bits 0..15 offset into candidate_faces_, bits 16..23 count.
+  std::vector<uint32_t> cells_;
   std::vector<uint8_t> candidate_faces_;
 };
 

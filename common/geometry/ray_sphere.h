@@ -95,9 +95,9 @@ class SphereRaster {
   double cos2_;    // cos^2(alpha) for an eye outside
   glm::dvec3 c_;   // -o/|o|
   int y0_ = 0, y1_ = 0;
-  // D(x, y) = E . (d.c)^2 - cos2 * d.d with d = F + sx R + sy U, as a quadratic
-  // form in (sx, sy): D = A sx^2 + B sx sy + C sy^2 + Dq sx + Eq sy + Fq.
-  double qa_, qb_, qc_, qd_, qe_, qf_;
+  // Cone form E = (d.c)^2 - cos2 * d.d with d = F + sx R + sy U: the frame's
+  // components of c.
+  double fc_ = 0, rc_ = 0, uc_ = 0;
 };
 
 template <class Fn>
@@ -138,9 +138,11 @@ RasterStats SphereRaster::Run(Fn&& fn, int y_begin, int y_end) const {
           double q = -(b + std::copysign(std::sqrt(disc), b));
           double t0 = q != 0 ? q / a : 0.0, t1 = q != 0 ? c / q : 0.0;
           if (t0 > t1) std::swap(t0, t1);
-          SphereHit hit{t0, t1, o_ + t0 * d, o_ + t1 * d};
-          ++st.pixels_hit;
-          fn(x, y, hit);
+          if (t1 >= 0) {  // the sphere is (partly) in front of the eye
+            SphereHit hit{t0, t1, o_ + t0 * d, o_ + t1 * d};
+            ++st.pixels_hit;
+            fn(x, y, hit);
+          }
         }
         sx += dsx;
         b += db;

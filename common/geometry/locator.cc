@@ -1,0 +1,298 @@
+#include "common/geometry/locator.h"
+
+#include <algorithm>
+#include <cassert>
+#include <cmath>
+
+namespace lf::geometry {
+
+namespace {
+
+constexpr int G = Locator::kCellsPerOctantAxis;
+
+inline glm::dvec3 Normalize(const glm::dvec3& v) { return v * (1.0 / std::sqrt(glm::dot(v, v))); }
+
+// Child `slot` of corners c given the parent's midpoints m = (m12, m20, m01).
+inline Corners Select(const Corners& c, const Corners& m, int slot) {
+  switch (slot) {
+    case 0: return m;
+    case 1: return Corners{c[0], m[2], m[1]};
+    case 2: return Corners{m[2], c[1], m[0]};
+    default: return Corners{m[1], m[0], c[2]};
+  }
+}
+
+inline Corners Mids(const Corners& c) {
+  return Corners{Midpoint(c[1], c[2]), Midpoint(c[2], c[0]), Midpoint(c[0], c[1])};
+}
+
+}  // namespace
+
+bool Locator::Inside(const Direction& d, const Corners& c) {
+  return Orient(d, c[1], c[2]) > 0 && Orient(d, c[2], c[0]) > 0 && Orient(d, c[0], c[1]) > 0;
+}
+
+Locator::Locator(Generator g, int max_level) : g_(g), max_level_(max_level) {
+  assert(max_level >= 0 && max_level <= kMaxLevel);
+  const int faces = TopFaces(g);
+  table_levels_ = std::min(max_level, kTableLevels);
+  cell_level_ = std::min(max_level, kCellLevel);
+  for (int f = 0; f < faces; ++f) {
+    const Corners& c = TopCorners(g, f);
+    for (int k = 0; k < 3; ++k) top_planes_[3 * f + k] = MakeEdgePlane(c[(k + 1) % 3], c[(k + 2) % 3]);
+  }
+  // Per-level corner and midpoint tables, level by level in dense order.
+  std::vector<Corners> level_corners(faces);
+  for (int f = 0; f < faces; ++f) level_corners[f] = TopCorners(g, f);
+  const int deepest = std::max(cell_level_, table_levels_ - 1);
+  for (int k = 0; k <= deepest; ++k) {
+    if (k <= cell_level_) corners_.push_back(level_corners);
+    std::vector<Corners> mids(level_corners.size());
+    for (size_t i = 0; i < level_corners.size(); ++i) mids[i] = Mids(level_corners[i]);
+    if (k < deepest) {
+      std::vector<Corners> next(level_corners.size() * 4);
+      for (size_t i = 0; i < level_corners.size(); ++i)
+        for (int s = 0; s < 4; ++s) next[4 * i + s] = Select(level_corners[i], mids[i], s);
+      level_corners = std::move(next);
+    }
+    if (k < table_levels_) mids_.push_back(std::move(mids));
+  }
+
+  // Cell addressing for one octant.
+  const double h = 1.0 / G;
+  row_start_.assign(G * G, 0);
+  first_z_.assign(G * G, -1);
+  last_z_.assign(G * G, -2);
+  int count = 0;
+  for (int x = 0; x < G; ++x)
+    for (int y = 0; y < G; ++y) {
+      int row = x * G + y;
+      row_start_[row] = count;
+      for (int z = 0; z < G; ++z) {
+        double lo = (x * h) * (x * h) + (y * h) * (y * h) + (z * h) * (z * h);
+        double hi = ((x + 1) * h) * ((x + 1) * h) + ((y + 1) * h) * ((y + 1) * h) + ((z + 1) * h) * ((z + 1) * h);
+        if (lo <= 1.0 + 1e-9 && hi >= 1.0 - 1e-9) {
+          if (first_z_[row] < 0) first_z_[row] = static_cast<int16_t>(z);
+          last_z_[row] = static_cast<int16_t>(z);
+          ++count;
+        }
+      }
+    }
+  cells_per_octant_ = count;
+  cells_.assign(static_cast<size_t>(count) * 8, 0);
+  for (int oct = 0; oct < 8; ++oct) {
+    glm::dvec3 sign((oct & 1) ? -1.0 : 1.0, (oct & 2) ? -1.0 : 1.0, (oct & 4) ? -1.0 : 1.0);
+    for (int x = 0; x < G; ++x)
+      for (int y = 0; y < G; ++y) {
+        int row = x * G + y;
+        for (int z = first_z_[row]; z >= 0 && z <= last_z_[row]; ++z) {
+          std::array<PatchId, 9> ids;
+          int n = 0;
+          for (int s = 0; s < 9; ++s) {
+            glm::dvec3 q = s < 8 ? glm::dvec3(x + (s & 1), y + ((s >> 1) & 1), z + ((s >> 2) & 1))
+                                 : glm::dvec3(x + 0.5, y + 0.5, z + 0.5);
+            auto dir = PrepareDirection(q * sign);
+            if (!dir) continue;
+            ids[n++] = Descend(*dir, TopFaceExact(*dir, nullptr, 0), TopCorners(g, 0), -1, cell_level_);
+          }
+          uint32_t entry;
+          bool same_face = true;
+          for (int s = 1; s < n; ++s) same_face &= ids[s].face() == ids[0].face();
+          if (same_face) {
+            int l = cell_level_;
+            for (; l > 0; --l) {
+              bool same = true;
+              for (int s = 1; s < n; ++s) same &= ids[s].Ancestor(l) == ids[0].Ancestor(l);
+              if (same) break;
+            }
+            entry = static_cast<uint32_t>(ids[0].Ancestor(l).id());
+          } else {
+            std::array<uint8_t, 9> f;
+            for (int s = 0; s < n; ++s) f[s] = static_cast<uint8_t>(ids[s].face());
+            std::sort(f.begin(), f.begin() + n);
+            int m = static_cast<int>(std::unique(f.begin(), f.begin() + n) - f.begin());
+            assert(candidate_faces_.size() + m < 65536);
+            entry = 0x80000000u | (static_cast<uint32_t>(m) << 16) | static_cast<uint32_t>(candidate_faces_.size());
+            candidate_faces_.insert(candidate_faces_.end(), f.begin(), f.begin() + m);
+          }
+          cells_[static_cast<size_t>(oct) * count + row_start_[row] + (z - first_z_[row])] = entry;
+        }
+      }
+  }
+}
+
+size_t Locator::table_bytes() const {
+  size_t b = cells_.size() * sizeof(uint32_t) + candidate_faces_.size() + row_start_.size() * 8;
+  for (auto& t : mids_) b += t.size() * sizeof(Corners);
+  for (auto& t : corners_) b += t.size() * sizeof(Corners);
+  return b;
+}
+
+PatchId Locator::TopFaceExact(const Direction& d, const uint8_t* faces, int count) const {
+  const int all = TopFaces(g_);
+  for (int i = 0; i < (faces ? count : all); ++i) {
+    int f = faces ? faces[i] : i;
+    const Corners& c = TopCorners(g_, f);
+    if (Orient(d, top_planes_[3 * f], c[1], c[2]) > 0 && Orient(d, top_planes_[3 * f + 1], c[2], c[0]) > 0 &&
+        Orient(d, top_planes_[3 * f + 2], c[0], c[1]) > 0)
+      return PatchId::FromFace(f);
+  }
+  if (faces) return TopFaceExact(d, nullptr, 0);
+  return PatchId::None();  // unreachable for a valid direction (partition)
+}
+
+int Locator::CellOf(const glm::dvec3& p) const {
+  glm::dvec3 u = Normalize(p);
+  int x = std::min(static_cast<int>(std::abs(u.x) * G), G - 1);
+  int y = std::min(static_cast<int>(std::abs(u.y) * G), G - 1);
+  int z = std::min(static_cast<int>(std::abs(u.z) * G), G - 1);
+  int row = x * G + y;
+  int fz = first_z_[row];
+  if (fz < 0) return -1;
+  z = std::clamp(z, fz, static_cast<int>(last_z_[row]));
+  int oct = (std::signbit(p.x) ? 1 : 0) | (std::signbit(p.y) ? 2 : 0) | (std::signbit(p.z) ? 4 : 0);
+  return oct * cells_per_octant_ + row_start_[row] + (z - fz);
+}
+
+Corners Locator::CornersOf(PatchId id) const {
+  int l = id.level();
+  if (l <= cell_level_) return corners_[l][id.Dense()];
+  PatchId a = id.Ancestor(cell_level_);
+  Corners c = corners_[cell_level_][a.Dense()];
+  uint64_t dense = a.Dense();
+  for (int k = cell_level_; k < l; ++k) {
+    int slot = id.SlotAtDepth(k + 1);
+    Corners m = k < table_levels_ ? mids_[k][dense] : Mids(c);
+    c = Select(c, m, slot);
+    dense = 4 * dense + slot;
+  }
+  return c;
+}
+
+PatchId Locator::Descend(const Direction& d, PatchId id, Corners c, int unknown, int level) const {
+  if (id.is_none()) return id;
+  if (unknown < 0) {  // corners not given: id is a top-level face
+    c = TopCorners(g_, id.face());
+    unknown = 0;
+  }
+  uint64_t dense = id.Dense();
+  uint64_t q = id.index();
+  for (int k = id.level(); k < level; ++k) {
+    Corners m = k < table_levels_ ? mids_[k][dense] : Mids(c);
+    int slot;
+    if (Orient(d, m[1], m[2]) < 0) slot = 1;
+    else if (Orient(d, m[2], m[0]) < 0) slot = 2;
+    else if (Orient(d, m[0], m[1]) < 0) slot = 3;
+    else slot = 0;
+    c = Select(c, m, slot);
+    unknown = slot == 0 ? 0 : (7 & ~(1 << (slot - 1)));
+    dense = 4 * dense + slot;
+    q = 4 * q + 1 + slot;
+  }
+  PatchId out = PatchId::FromFaceIndex(id.face(), q);
+  for (int k = 0; k < 3; ++k) {
+    if ((unknown >> k) & 1) {
+      if (Orient(d, c[(k + 1) % 3], c[(k + 2) % 3]) < 0) return Walk(d, out, k);
+    }
+  }
+  return out;
+}
+
+PatchId Locator::Walk(const Direction& d, PatchId id, int failed) const {
+  for (int step = 0; step < 64; ++step) {
+    id = Neighbour(g_, id, failed);
+    Corners c = CornersOf(id);
+    failed = -1;
+    for (int k = 0; k < 3 && failed < 0; ++k)
+      if (Orient(d, c[(k + 1) % 3], c[(k + 2) % 3]) < 0) failed = k;
+    if (failed < 0) return id;
+  }
+  // Not reached in practice; fall back to the full search from the top.
+  return Descend(d, TopFaceExact(d, nullptr, 0), Corners{}, -1, id.level());
+}
+
+PatchId Locator::Locate(const Direction& d, int level) const {
+  int cell = CellOf(d.p);
+  if (cell < 0) return Descend(d, TopFaceExact(d, nullptr, 0), Corners{}, -1, level);
+  uint32_t e = cells_[cell];
+  if (e & 0x80000000u) {
+    PatchId top = TopFaceExact(d, &candidate_faces_[e & 0xFFFF], (e >> 16) & 0xFF);
+    return Descend(d, top, Corners{}, -1, level);
+  }
+  PatchId s(e);
+  if (s.level() > level) s = s.Ancestor(level);
+  return Descend(d, s, corners_[s.level()][s.Dense()], 7, level);
+}
+
+PatchId Locator::Locate(const glm::dvec3& p, int level) const {
+  if (level < 0 || level > max_level_) return PatchId::None();
+  auto d = PrepareDirection(p);
+  if (!d) return PatchId::None();
+  return Locate(*d, level);
+}
+
+PatchId Locator::LocateWithHint(const glm::dvec3& p, int level, Hint* hint) const {
+  if (level < 0 || level > max_level_) return PatchId::None();
+  auto d = PrepareDirection(p);
+  if (!d) return PatchId::None();
+  if (!hint->id.is_none() && hint->id.level() == level && Inside(*d, hint->corners)) return hint->id;
+  PatchId id = Locate(*d, level);
+  hint->id = id;
+  hint->corners = CornersOf(id);
+  return id;
+}
+
+bool Locator::Contains(const glm::dvec3& p, PatchId id) const {
+  auto d = PrepareDirection(p);
+  if (!d || !id.IsValid(TopFaces(g_)) || id.level() > max_level_) return false;
+  return Inside(*d, CornersOf(id));
+}
+
+PatchId Locator::LocateBruteForce(const glm::dvec3& p, int level) const {
+  if (level < 0 || level > max_level_) return PatchId::None();
+  auto d = PrepareDirection(p);
+  if (!d) return PatchId::None();
+  const glm::dvec3 u = Normalize(d->p);
+  auto near = [&](const Corners& c) {
+    for (int k = 0; k < 3; ++k) {
+      const glm::dvec3& a = c[(k + 1) % 3];
+      glm::dvec3 n = glm::cross(a, c[(k + 2) % 3] - a);  // accurate for tiny patches
+      if (glm::dot(u, n) < -1e-12 * glm::length(n)) return false;
+    }
+    return true;
+  };
+  constexpr int kCap = 64;
+  std::array<PatchId, kCap> ids, next_ids;
+  std::array<Corners, kCap> cs, next_cs;
+  int n = 0;
+  for (int f = 0; f < TopFaces(g_); ++f) {
+    const Corners& c = TopCorners(g_, f);
+    if (near(c) && n < kCap) {
+      ids[n] = PatchId::FromFace(f);
+      cs[n++] = c;
+    }
+  }
+  for (int k = 0; k < level; ++k) {
+    int m = 0;
+    for (int i = 0; i < n; ++i) {
+      auto ch = ChildCorners(cs[i]);
+      for (int s = 0; s < 4; ++s)
+        if (near(ch[s]) && m < kCap) {
+          next_ids[m] = ids[i].Child(s);
+          next_cs[m++] = ch[s];
+        }
+    }
+    ids = next_ids;
+    cs = next_cs;
+    n = m;
+  }
+  PatchId found = PatchId::None();
+  int hits = 0;
+  for (int i = 0; i < n; ++i)
+    if (Inside(*d, cs[i])) {
+      if (hits++ == 0) found = ids[i];
+    }
+  return hits == 1 ? found : PatchId::None();
+}
+
+}  // namespace lf::geometry

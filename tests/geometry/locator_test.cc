@@ -1,0 +1,217 @@
+// Point to patch: fast == brute force, the point lies in the returned patch
+// (exact predicates), exactly one patch contains each point, extremes.
+#include "common/geometry/locator.h"
+
+#include <cmath>
+#include <limits>
+#include <memory>
+#include <random>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "common/util/parallel.h"
+
+namespace lf::geometry {
+namespace {
+
+const Locator& Loc(Generator g) {
+  static const Locator k2sp(Generator::k2SP, kMaxLevel);
+  static const Locator kspp(Generator::kSPP, kMaxLevel);
+  return g == Generator::k2SP ? k2sp : kspp;
+}
+
+// Checks one point at one level; returns a message or "".
+std::string Check(Generator g, const glm::dvec3& p, int level) {
+  const Locator& loc = Loc(g);
+  PatchId fast = loc.Locate(p, level);
+  PatchId brute = loc.LocateBruteForce(p, level);
+  if (fast.is_none() || brute.is_none() || fast != brute || fast.level() != level)
+    return "fast " + std::to_string(fast.id()) + " brute " + std::to_string(brute.id());
+  if (!loc.Contains(p, fast)) return "not inside the returned patch";
+  return "";
+}
+
+// Exactly one of the patches around the returned patch's corners contains p.
+std::string CheckUnique(Generator g, const glm::dvec3& p, int level) {
+  const Locator& loc = Loc(g);
+  PatchId id = loc.Locate(p, level);
+  int containing = 0;
+  std::vector<PatchId> seen;
+  for (VertexId v : PatchVertices(g, id)) {
+    std::array<PatchId, kMaxValence> around;
+    int n = PatchesAroundVertex(g, v, &around);
+    for (int i = 0; i < n; ++i) {
+      if (std::find(seen.begin(), seen.end(), around[i]) != seen.end()) continue;
+      seen.push_back(around[i]);
+      containing += loc.Contains(p, around[i]);
+    }
+  }
+  return containing == 1 ? "" : "contained in " + std::to_string(containing) + " patches";
+}
+
+class RandomPoints : public ::testing::TestWithParam<std::tuple<Generator, int>> {};
+
+TEST_P(RandomPoints, FastEqualsBruteForceAndInside) {
+  auto [g, level] = GetParam();
+  constexpr int64_t kPoints = 1'000'000;
+  std::atomic<int64_t> failures{0};
+  std::atomic<int64_t> not_nested{0};
+  std::string first;
+  std::mutex mu;
+  ParallelForBlocks(kPoints, 1 << 14, 0, [&](int64_t b, int64_t e) {
+    std::mt19937_64 rng(1234567 + 977 * level + static_cast<int>(g) * 31 + b);
+    std::normal_distribution<double> nd;
+    for (int64_t i = b; i < e; ++i) {
+      glm::dvec3 p(nd(rng), nd(rng), nd(rng));
+      // Every point: exactly inside the returned patch; every 4th point (250,000
+      // per level) also against the brute force (which costs ~2 us a point).
+      std::string m;
+      if (i % 4 == 0) {
+        m = Check(g, p, level);
+      } else if (!Loc(g).Contains(p, Loc(g).Locate(p, level))) {
+        m = "not inside the returned patch";
+      }
+      if (!m.empty()) {
+        if (failures.fetch_add(1) == 0) {
+          std::lock_guard<std::mutex> lock(mu);
+          first = m;
+        }
+      }
+      if (level > 0 && Loc(g).Locate(p, level).Parent() != Loc(g).Locate(p, level - 1)) not_nested.fetch_add(1);
+    }
+  });
+  EXPECT_EQ(failures.load(), 0) << first;
+  // The hierarchy nests except for points within ~1e-16 rad of an edge.
+  EXPECT_LE(not_nested.load(), 2);
+}
+
+INSTANTIATE_TEST_SUITE_P(Levels0To8, RandomPoints,
+                         ::testing::Combine(::testing::Values(Generator::k2SP, Generator::kSPP),
+                                            ::testing::Range(0, 9)));
+
+std::vector<glm::dvec3> Adversarial(Generator g, int level) {
+  std::vector<glm::dvec3> pts;
+  // Poles, axes, +0/-0 components, diagonals.
+  const double z[] = {0.0, -0.0};
+  for (double a : z)
+    for (double b : z)
+      for (double s : {1.0, -1.0}) {
+        pts.push_back({s, a, b});
+        pts.push_back({a, s, b});
+        pts.push_back({a, b, s});
+      }
+  for (double sx : {1.0, -1.0, 0.0, -0.0})
+    for (double sy : {1.0, -1.0, 0.0, -0.0})
+      for (double sz : {1.0, -1.0, 0.0, -0.0})
+        if (sx != 0 || sy != 0 || sz != 0) pts.push_back({sx, sy, sz});
+  // Tiny and subnormal components, huge and tiny vectors.
+  pts.push_back({1e-300, 1, 0});
+  pts.push_back({std::numeric_limits<double>::denorm_min(), -1, -0.0});
+  pts.push_back({1e300, 1e300, -1e300});
+  pts.push_back({1e-310, 2e-310, 3e-310});
+  pts.push_back({std::numeric_limits<double>::max(), 0, 0});
+  // Vertices of this level and the next (= edge midpoints) and points within
+  // 1e-15 rad of edges, on both sides.
+  std::mt19937_64 rng(99 + level);
+  const int samples = level <= 2 ? static_cast<int>(PatchCount(g, level)) : 150;
+  for (int s = 0; s < samples; ++s) {
+    PatchId id = level <= 2 ? PatchId::FromDense(level, s)
+                            : PatchId::FromDense(level, rng() % PatchCount(g, level));
+    Corners c = PatchCorners(g, id);
+    for (int k = 0; k < 3; ++k) {
+      const glm::dvec3 &u = c[(k + 1) % 3], &v = c[(k + 2) % 3];
+      pts.push_back(c[k]);
+      pts.push_back(-c[k]);
+      glm::dvec3 m = Midpoint(u, v);
+      pts.push_back(m);
+      glm::dvec3 n = glm::normalize(glm::cross(u, v));
+      for (double eps : {1e-15, -1e-15, 1e-16, -1e-16, 3e-17})
+        for (double t : {0.5, 0.25, 1e-9, 1 - 1e-9}) pts.push_back(glm::normalize(u + t * (v - u)) + eps * n);
+    }
+  }
+  return pts;
+}
+
+TEST(Locator, AdversarialPoints) {
+  for (Generator g : {Generator::k2SP, Generator::kSPP}) {
+    for (int level = 0; level <= 8; ++level) {
+      auto pts = Adversarial(g, level);
+      int bad = 0;
+      for (auto& p : pts) {
+        std::string m = Check(g, p, level);
+        if (m.empty()) m = CheckUnique(g, p, level);
+        if (!m.empty() && bad++ < 5)
+          ADD_FAILURE() << GeneratorName(g) << " level " << level << " p=(" << p.x << "," << p.y << "," << p.z
+                        << "): " << m;
+      }
+      EXPECT_EQ(bad, 0);
+    }
+  }
+}
+
+TEST(Locator, ScaleInvarianceByPowersOfTwo) {
+  std::mt19937_64 rng(5);
+  std::normal_distribution<double> nd;
+  for (int i = 0; i < 2000; ++i) {
+    glm::dvec3 p(nd(rng), nd(rng), nd(rng));
+    for (double s : {0x1p-900, 0x1p-20, 0x1p30, 0x1p900})
+      ASSERT_EQ(Loc(Generator::k2SP).Locate(p * s, 7), Loc(Generator::k2SP).Locate(p, 7));
+  }
+}
+
+TEST(Locator, BadInputGivesNone) {
+  const double nan = std::numeric_limits<double>::quiet_NaN(), inf = std::numeric_limits<double>::infinity();
+  for (Generator g : {Generator::k2SP, Generator::kSPP}) {
+    const Locator& loc = Loc(g);
+    for (glm::dvec3 p : {glm::dvec3(nan, 0, 1), glm::dvec3(0, inf, 0), glm::dvec3(-inf, 1, 1), glm::dvec3(0, 0, 0),
+                         glm::dvec3(-0.0, 0.0, -0.0), glm::dvec3(nan, nan, nan)}) {
+      EXPECT_TRUE(loc.Locate(p, 3).is_none());
+      EXPECT_TRUE(loc.LocateBruteForce(p, 3).is_none());
+      Locator::Hint hint;
+      EXPECT_TRUE(loc.LocateWithHint(p, 3, &hint).is_none());
+      EXPECT_FALSE(loc.Contains(p, PatchId::FromFace(0)));
+    }
+    EXPECT_TRUE(loc.Locate({0, 0, 1}, -1).is_none());
+    EXPECT_TRUE(loc.Locate({0, 0, 1}, kMaxLevel + 1).is_none());
+    EXPECT_FALSE(loc.Contains({0, 0, 1}, PatchId::None()));
+  }
+  Locator small(Generator::kSPP, 2);
+  EXPECT_TRUE(small.Locate({0, 0, 1}, 3).is_none());
+  EXPECT_FALSE(small.Locate({0, 0, 1}, 2).is_none());
+}
+
+TEST(Locator, DeepLevelsExact) {
+  std::mt19937_64 rng(77);
+  std::normal_distribution<double> nd;
+  for (Generator g : {Generator::k2SP, Generator::kSPP}) {
+    for (int level : {10, 12, 16, 20, 24}) {
+      for (int i = 0; i < 3000; ++i) {
+        glm::dvec3 p(nd(rng), nd(rng), nd(rng));
+        ASSERT_EQ(Check(g, p, level), "") << level;
+      }
+      // Corners of deep patches stay valid (positively oriented) triangles,
+      // and points near their edges classify consistently.
+      PatchId id = Loc(g).Locate({0.3, 0.4, 0.8}, level);
+      Corners c = PatchCorners(g, id);
+      EXPECT_GT(OrientExact(c[0], c[1], c[2]), 0);
+      for (int k = 0; k < 3; ++k) EXPECT_EQ(Check(g, Midpoint(c[(k + 1) % 3], c[(k + 2) % 3]), level), "");
+      EXPECT_EQ(CheckUnique(g, c[0], level), "");
+    }
+  }
+}
+
+TEST(Locator, HintAgreesWithLocate) {
+  const Locator& loc = Loc(Generator::k2SP);
+  Locator::Hint hint;
+  std::mt19937_64 rng(3);
+  std::normal_distribution<double> nd;
+  glm::dvec3 p(0.2, 0.3, 0.9);
+  for (int i = 0; i < 100000; ++i) {
+    p = glm::normalize(p + 0.003 * glm::dvec3(nd(rng), nd(rng), nd(rng)));
+    ASSERT_EQ(loc.LocateWithHint(p, 6, &hint), loc.Locate(p, 6));
+  }
+}
+
+}  // namespace
+}  // namespace lf::geometry
