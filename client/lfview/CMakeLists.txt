@@ -1,0 +1,27 @@
+# lfview: the remote viewer (GLFW/OpenGL window and headless EGL/CPU mode).
+#
+#   lf_view_core  no GL: frame-rate controller, orbit camera, bitmap font,
+#                 JSON frame log, --simulate-cost schedule (unit-tested)
+#   lf_view_gl    GL context (EGL surfaceless / GLFW), shaders, render targets,
+#                 overlay
+#   lfview        the binary (needs lf_client, lf_model, lf_render)
+find_package(glm REQUIRED)
+add_library(lf_view_core STATIC
+  bitmap_font.cc frame_log.cc orbit_camera.cc sim_cost.cc)
+target_link_libraries(lf_view_core PUBLIC lf_util glm::glm)
+
+if(NOT LF_BUILD_VIEWER)
+  return()
+endif()
+
+find_package(glfw3 3.3 REQUIRED)
+find_package(OpenGL REQUIRED COMPONENTS OpenGL EGL)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(EPOXY REQUIRED IMPORTED_TARGET epoxy)
+
+add_library(lf_view_gl STATIC gl_context.cc gl_util.cc)
+target_link_libraries(lf_view_gl PUBLIC lf_view_core lf_render PkgConfig::EPOXY glfw OpenGL::EGL)
+
+set(LFVIEW_SOURCES main.cc)
+add_executable(lfview ${LFVIEW_SOURCES})
+target_link_libraries(lfview PRIVATE lf_view_gl lf_view_core lf_render lf_util)

@@ -1,0 +1,64 @@
+#include "client/lfview/frame_log.h"
+
+#include <cerrno>
+#include <cmath>
+#include <cstring>
+
+namespace lf::view {
+namespace {
+// JSON has no NaN/inf: write null instead.
+nlohmann::json Num(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); }
+double Round(double v, double q) { return std::isfinite(v) ? std::round(v / q) * q : v; }
+}  // namespace
+
+nlohmann::json FrameRecord::ToJson() const {
+  nlohmann::json j;
+  j["frame"] = frame;
+  j["t_ms"] = Num(Round(t_ms, 0.01));
+  j["levels_complete"] = levels_complete;
+  j["bytes_received"] = bytes_received;
+  j["depth"] = Num(Round(depth, 0.001));
+  j["level"] = level;
+  j["kernel"] = kernel;
+  j["frame_ms"] = Num(Round(frame_ms, 0.001));
+  j["target_ms"] = Num(Round(target_ms, 0.001));
+  j["units"] = Num(Round(units, 0.01));
+  j["ms_per_unit"] = Num(ms_per_unit);
+  j["sim_factor"] = Num(sim_factor);
+  j["renderer"] = renderer;
+  j["kind"] = kind;
+  j["model"] = model;
+  j["depth_correction"] = depth_correction;
+  j["complete"] = complete;
+  return j;
+}
+
+FrameLog::~FrameLog() { (void)Close(); }
+
+Status FrameLog::Open(const std::string& path) {
+  LF_RETURN_IF_ERROR(Close());
+  file_ = std::fopen(path.c_str(), "w");
+  if (!file_) return Status::IOError(path + ": cannot create the JSON log: " + std::strerror(errno));
+  path_ = path;
+  return Status::Ok();
+}
+
+Status FrameLog::Write(const FrameRecord& r) {
+  if (!file_) return Status::Internal("FrameLog::Write before Open");
+  std::string line = r.ToJson().dump();
+  line.push_back('\n');
+  if (std::fwrite(line.data(), 1, line.size(), file_) != line.size() || std::fflush(file_) != 0) {
+    return Status::IOError(path_ + ": writing the JSON log: " + std::strerror(errno));
+  }
+  return Status::Ok();
+}
+
+Status FrameLog::Close() {
+  if (!file_) return Status::Ok();
+  int rc = std::fclose(file_);
+  file_ = nullptr;
+  if (rc != 0) return Status::IOError(path_ + ": closing the JSON log: " + std::strerror(errno));
+  return Status::Ok();
+}
+
+}  // namespace lf::view

@@ -1,0 +1,258 @@
+#include "client/lib/connection.h"
+
+#include <fcntl.h>
+#include <netdb.h>
+#include <netinet/in.h>
+#include <netinet/tcp.h>
+#include <poll.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <openssl/err.h>
+#include <openssl/ssl.h>
+#include <openssl/x509v3.h>
+
+#include <cerrno>
+#include <chrono>
+#include <csignal>
+#include <cstring>
+
+namespace lf::client {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+std::string SslErrorText() {
+  unsigned long e = ERR_get_error();
+  if (e == 0) return "unknown TLS error";
+  char buf[256];
+  ERR_error_string_n(e, buf, sizeof buf);
+  ERR_clear_error();
+  return buf;
+}
+
+int RemainingMs(Clock::time_point deadline) {
+  auto left = std::chrono::duration_cast<std::chrono::milliseconds>(deadline - Clock::now()).count();
+  return left < 0 ? 0 : static_cast<int>(left);
+}
+
+}  // namespace
+
+Status StatusFromError(const proto::Error& e) {
+  std::string text = proto::ErrorCode_Name(e.code()) + ": " + e.message();
+  switch (e.code()) {
+    case proto::ERROR_UNKNOWN_MODEL: return Status::NotFound(text);
+    case proto::ERROR_LIMIT: return Status::ResourceExhausted(text);
+    case proto::ERROR_TIMEOUT:
+    case proto::ERROR_SHUTTING_DOWN: return Status::Unavailable(text);
+    case proto::ERROR_BAD_FRAME:
+    case proto::ERROR_BAD_MESSAGE: return Status::Corruption(text);
+    case proto::ERROR_INTERNAL: return Status::Internal(text);
+    default: return Status::InvalidArgument(text);
+  }
+}
+
+StatusOr<std::unique_ptr<Connection>> Connection::Open(const ConnectOptions& o) {
+  std::unique_ptr<Connection> c(new Connection());
+  c->limits_ = o.limits;
+  c->decoder_ = std::make_unique<proto::FrameDecoder>(o.max_frame_bytes, 64 * 1024);
+  const std::string where = o.host + ":" + std::to_string(o.port);
+  addrinfo hints{};
+  hints.ai_family = AF_UNSPEC;
+  hints.ai_socktype = SOCK_STREAM;
+  addrinfo* res = nullptr;
+  int g = ::getaddrinfo(o.host.c_str(), std::to_string(o.port).c_str(), &hints, &res);
+  if (g != 0) return Status::NotFound(where + ": " + gai_strerror(g));
+  auto deadline = Clock::now() + std::chrono::milliseconds(o.connect_timeout_ms);
+  std::string last_error = "no address";
+  for (addrinfo* a = res; a; a = a->ai_next) {
+    int fd = ::socket(a->ai_family, a->ai_socktype | SOCK_CLOEXEC | SOCK_NONBLOCK, a->ai_protocol);
+    if (fd < 0) {
+      last_error = std::strerror(errno);
+      continue;
+    }
+    int r = ::connect(fd, a->ai_addr, a->ai_addrlen);
+    if (r != 0 && errno == EINPROGRESS) {
+      pollfd p{fd, POLLOUT, 0};
+      r = ::poll(&p, 1, RemainingMs(deadline));
+      if (r == 1) {
+        int err = 0;
+        socklen_t len = sizeof err;
+        ::getsockopt(fd, SOL_SOCKET, SO_ERROR, &err, &len);
+        r = err == 0 ? 0 : -1;
+        if (err) errno = err;
+      } else {
+        if (r == 0) errno = ETIMEDOUT;
+        r = -1;
+      }
+    }
+    if (r != 0) {
+      last_error = std::strerror(errno);
+      ::close(fd);
+      continue;
+    }
+    ::fcntl(fd, F_SETFL, ::fcntl(fd, F_GETFL) & ~O_NONBLOCK);
+    int one = 1;
+    ::setsockopt(fd, IPPROTO_TCP, TCP_NODELAY, &one, sizeof one);
+    timeval tv{60, 0};  // a safety net under the poll-based timeouts
+    ::setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
+    ::setsockopt(fd, SOL_SOCKET, SO_SNDTIMEO, &tv, sizeof tv);
+    c->fd_ = fd;
+    break;
+  }
+  ::freeaddrinfo(res);
+  if (c->fd_ < 0) return Status::Unavailable("cannot connect to " + where + ": " + last_error);
+
+  if (o.tls) {
+    // SSL_write may raise SIGPIPE on a closed socket; a process that did not
+    // choose a SIGPIPE policy gets "ignore".
+    struct sigaction old {};
+    if (::sigaction(SIGPIPE, nullptr, &old) == 0 && old.sa_handler == SIG_DFL) std::signal(SIGPIPE, SIG_IGN);
+    c->ssl_ctx_ = SSL_CTX_new(TLS_client_method());
+    if (!c->ssl_ctx_) return Status::Internal("TLS: " + SslErrorText());
+    SSL_CTX_set_min_proto_version(c->ssl_ctx_, TLS1_2_VERSION);
+    if (o.tls_verify) {
+      SSL_CTX_set_verify(c->ssl_ctx_, SSL_VERIFY_PEER, nullptr);
+      int ok = o.tls_ca_file.empty() ? SSL_CTX_set_default_verify_paths(c->ssl_ctx_)
+                                     : SSL_CTX_load_verify_locations(c->ssl_ctx_, o.tls_ca_file.c_str(), nullptr);
+      if (ok != 1) return Status::InvalidArgument("TLS CA file '" + o.tls_ca_file + "': " + SslErrorText());
+    }
+    c->ssl_ = SSL_new(c->ssl_ctx_);
+    SSL_set_fd(c->ssl_, c->fd_);
+    SSL_set_tlsext_host_name(c->ssl_, o.host.c_str());
+    if (o.tls_verify) SSL_set1_host(c->ssl_, o.host.c_str());
+    if (SSL_connect(c->ssl_) != 1) {
+      long v = SSL_get_verify_result(c->ssl_);
+      std::string why = v != X509_V_OK ? X509_verify_cert_error_string(v) : SslErrorText();
+      return Status::Unavailable("TLS handshake with " + where + " failed: " + why);
+    }
+  }
+  return c;
+}
+
+Connection::~Connection() {
+  if (ssl_) SSL_free(ssl_);
+  if (ssl_ctx_) SSL_CTX_free(ssl_ctx_);
+  if (fd_ >= 0) ::close(fd_);
+}
+
+void Connection::Abort() {
+  aborted_ = true;
+  if (fd_ >= 0) ::shutdown(fd_, SHUT_RDWR);
+}
+
+Status Connection::WriteAll(const uint8_t* p, size_t n) {
+  if (aborted_) return Status::Unavailable("connection aborted");
+  while (n > 0) {
+    long w;
+    if (ssl_) {
+      w = SSL_write(ssl_, p, static_cast<int>(std::min<size_t>(n, 1 << 30)));
+      if (w <= 0) return Status::Unavailable("TLS write failed: " + SslErrorText());
+    } else {
+      w = ::send(fd_, p, n, MSG_NOSIGNAL);
+      if (w < 0) {
+        if (errno == EINTR) continue;
+        return Status::Unavailable(std::string("write failed: ") + std::strerror(errno));
+      }
+    }
+    p += w;
+    n -= static_cast<size_t>(w);
+  }
+  return Status::Ok();
+}
+
+Status Connection::Send(const proto::ClientMessage& m) {
+  std::string frame;
+  LF_RETURN_IF_ERROR(proto::AppendFrame(m, UINT32_MAX, &frame));
+  return WriteAll(reinterpret_cast<const uint8_t*>(frame.data()), frame.size());
+}
+
+Status Connection::SendRaw(std::span<const uint8_t> bytes) { return WriteAll(bytes.data(), bytes.size()); }
+
+long Connection::ReadSome(uint8_t* p, size_t n, int timeout_ms, int wake_fd, std::string* error) {
+  if (!(ssl_ && SSL_pending(ssl_) > 0)) {
+    pollfd fds[2] = {{fd_, POLLIN, 0}, {wake_fd, POLLIN, 0}};
+    int r;
+    do {
+      r = ::poll(fds, wake_fd >= 0 ? 2 : 1, timeout_ms);
+    } while (r < 0 && errno == EINTR);
+    if (r < 0) {
+      *error = std::strerror(errno);
+      return -1;
+    }
+    if (r == 0) return -2;
+    if (!(fds[0].revents & (POLLIN | POLLHUP | POLLERR))) return -2;  // woken
+  }
+  if (ssl_) {
+    int k = SSL_read(ssl_, p, static_cast<int>(std::min<size_t>(n, 1 << 30)));
+    if (k > 0) return k;
+    int e = SSL_get_error(ssl_, k);
+    if (e == SSL_ERROR_ZERO_RETURN || (e == SSL_ERROR_SYSCALL && errno == 0)) return 0;
+    if (e == SSL_ERROR_WANT_READ) return -2;
+    *error = "TLS read failed: " + SslErrorText();
+    return -1;
+  }
+  for (;;) {
+    long k = ::recv(fd_, p, n, 0);
+    if (k >= 0) return k;
+    if (errno == EINTR) continue;
+    if (errno == EAGAIN || errno == EWOULDBLOCK) return -2;
+    *error = std::strerror(errno);
+    return -1;
+  }
+}
+
+StatusOr<std::optional<proto::ServerMessage>> Connection::Receive(int timeout_ms, int wake_fd) {
+  auto deadline = timeout_ms < 0 ? Clock::time_point::max() : Clock::now() + std::chrono::milliseconds(timeout_ms);
+  for (;;) {
+    std::span<const uint8_t> f;
+    switch (decoder_->Next(&f)) {
+      case proto::FrameDecoder::Result::kFrame: {
+        LF_ASSIGN_OR_RETURN(proto::ServerMessage m, proto::ParseServerMessage(f, limits_));
+        return std::optional<proto::ServerMessage>(std::move(m));
+      }
+      case proto::FrameDecoder::Result::kError:
+        return decoder_->status();
+      case proto::FrameDecoder::Result::kNeedMore:
+        break;
+    }
+    if (closed_by_peer_) {
+      Status s = decoder_->Finish();
+      if (!s.ok()) return s;
+      return Status::Unavailable(aborted_ ? "connection aborted" : "the server closed the connection");
+    }
+    std::span<uint8_t> room = decoder_->Prepare(256 * 1024);
+    std::string error;
+    int wait = timeout_ms < 0 ? -1 : RemainingMs(deadline);
+    long n = ReadSome(room.data(), room.size(), wait, wake_fd, &error);
+    if (n == -2) return std::optional<proto::ServerMessage>();
+    if (n == 0) {
+      closed_by_peer_ = true;
+      continue;
+    }
+    if (n < 0) {
+      closed_by_peer_ = true;
+      if (decoder_->InPartialFrame() || aborted_) {
+        return Status::Unavailable(aborted_ ? "connection aborted" : "connection lost: " + error);
+      }
+      return Status::Unavailable("connection lost: " + error);
+    }
+    decoder_->Commit(static_cast<size_t>(n));
+    bytes_received_ += static_cast<uint64_t>(n);
+  }
+}
+
+StatusOr<proto::Welcome> Connection::Handshake(const std::string& token, const std::string& name, int timeout_ms) {
+  proto::ClientMessage hello;
+  hello.mutable_hello()->set_protocol_version(proto::kProtocolVersion);
+  hello.mutable_hello()->set_client_name(name);
+  hello.mutable_hello()->set_access_token(token);
+  LF_RETURN_IF_ERROR(Send(hello));
+  LF_ASSIGN_OR_RETURN(std::optional<proto::ServerMessage> m, Receive(timeout_ms));
+  if (!m) return Status::Unavailable("no answer to hello within " + std::to_string(timeout_ms) + " ms");
+  if (m->has_error()) return StatusFromError(m->error());
+  if (!m->has_welcome()) return Status::Corruption(std::string("expected welcome, got ") + proto::MessageName(*m));
+  return m->welcome();
+}
+
+}  // namespace lf::client

@@ -1,0 +1,314 @@
+#include "client/lib/stream_client.h"
+
+#include <sys/eventfd.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
+
+namespace lf::client {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+// Errors that reconnecting cannot fix.
+bool Permanent(proto::ErrorCode c) {
+  switch (c) {
+    case proto::ERROR_TIMEOUT:
+    case proto::ERROR_SHUTTING_DOWN:
+    case proto::ERROR_LIMIT:
+    case proto::ERROR_INTERNAL:
+      return false;
+    default:
+      return true;
+  }
+}
+
+}  // namespace
+
+StreamClient::StreamClient(StreamOptions options) : opt_(std::move(options)) {
+  wake_fd_ = ::eventfd(0, EFD_NONBLOCK | EFD_CLOEXEC);
+  latest_view_ = opt_.view;
+}
+
+StreamClient::~StreamClient() {
+  Stop();
+  if (wake_fd_ >= 0) ::close(wake_fd_);
+}
+
+void StreamClient::Emit(StreamEvent e) {
+  e.connection = connection_number_;
+  if (opt_.on_event) opt_.on_event(e);
+}
+
+void StreamClient::Finish(Status s) {
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    if (done_) return;
+    done_ = true;
+    final_ = std::move(s);
+  }
+  cv_.notify_all();
+}
+
+void StreamClient::WakeIo() {
+  uint64_t one = 1;
+  if (wake_fd_ >= 0) (void)!::write(wake_fd_, &one, sizeof one);
+}
+
+Status StreamClient::ConnectAndSubscribe(int number) {
+  connection_number_ = number;
+  LF_ASSIGN_OR_RETURN(std::unique_ptr<Connection> conn, Connection::Open(opt_.connect));
+  LF_ASSIGN_OR_RETURN(proto::Welcome w, conn->Handshake(opt_.access_token, opt_.client_name, opt_.io_timeout_ms));
+  (void)w;
+  proto::ClientMessage m;
+  proto::Subscribe* s = m.mutable_subscribe();
+  s->set_stream_id(++stream_id_);
+  s->set_model(opt_.model);
+  s->set_max_level(opt_.max_level);
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    if (model_) {
+      s->set_held_chunks(model_->HeldBitmap());
+      s->set_fingerprint(model_->fingerprint());
+    }
+    if (latest_view_) *s->mutable_view() = *latest_view_;
+    outbox_.clear();  // view updates are folded into the Subscribe; a Cancel is re-sent below
+    ++stats_.connections;
+  }
+  LF_RETURN_IF_ERROR(conn->Send(m));
+  {
+    std::lock_guard<std::mutex> lock(conn_mu_);
+    conn_ = std::move(conn);
+  }
+  chunks_this_connection_ = 0;
+  Emit({StreamEvent::Kind::kConnected});
+  return Status::Ok();
+}
+
+Status StreamClient::Start() {
+  LF_RETURN_IF_ERROR(ConnectAndSubscribe(1));
+  thread_ = std::thread([this] { Run(); });
+  return Status::Ok();
+}
+
+std::shared_ptr<PartialModel> StreamClient::model() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  return model_;
+}
+
+void StreamClient::SetView(const proto::View& view) {
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    latest_view_ = view;
+    proto::ClientMessage m;
+    m.mutable_view_update()->set_stream_id(stream_id_);
+    *m.mutable_view_update()->mutable_view() = view;
+    outbox_.push_back(std::move(m));
+  }
+  WakeIo();
+}
+
+void StreamClient::Cancel() {
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    proto::ClientMessage m;
+    m.mutable_cancel()->set_stream_id(stream_id_);
+    outbox_.push_back(std::move(m));
+  }
+  WakeIo();
+}
+
+void StreamClient::DropConnection() {
+  drop_now_ = true;
+  WakeIo();
+}
+
+void StreamClient::Stop() {
+  stop_ = true;
+  WakeIo();
+  cv_.notify_all();
+  if (thread_.joinable()) thread_.join();
+  Finish(Status::Unavailable("stopped"));
+}
+
+StreamClient::Outcome StreamClient::Pump() {
+  auto last_receive = Clock::now();
+  for (;;) {
+    if (stop_) return Outcome::kFail;
+    if (drop_now_.exchange(false)) conn_->Abort();
+    std::deque<proto::ClientMessage> out;
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      out.swap(outbox_);
+    }
+    for (auto& m : out) {
+      if (m.has_view_update()) m.mutable_view_update()->set_stream_id(stream_id_);
+      if (m.has_cancel()) m.mutable_cancel()->set_stream_id(stream_id_);
+      Status s = conn_->Send(m);
+      if (!s.ok()) {
+        Emit({StreamEvent::Kind::kDisconnected, 0, 0, 0, s.ToString()});
+        return Outcome::kReconnect;
+      }
+    }
+    StatusOr<std::optional<proto::ServerMessage>> r = conn_->Receive(opt_.io_timeout_ms, wake_fd_);
+    if (!r.ok()) {
+      Emit({StreamEvent::Kind::kDisconnected, 0, 0, 0, r.status().ToString()});
+      return Outcome::kReconnect;
+    }
+    if (!*r) {
+      uint64_t v;
+      (void)!::read(wake_fd_, &v, sizeof v);
+      if (Clock::now() - last_receive > std::chrono::milliseconds(opt_.io_timeout_ms)) {
+        Emit({StreamEvent::Kind::kDisconnected, 0, 0, 0, "no message for " + std::to_string(opt_.io_timeout_ms) + " ms"});
+        return Outcome::kReconnect;
+      }
+      continue;
+    }
+    last_receive = Clock::now();
+    proto::ServerMessage& m = **r;
+    switch (m.msg_case()) {
+      case proto::ServerMessage::kStreamStart: {
+        const proto::StreamStart& st = m.stream_start();
+        if (st.stream_id() != stream_id_) break;
+        std::lock_guard<std::mutex> lock(mu_);
+        if (!model_) {
+          StatusOr<std::shared_ptr<PartialModel>> pm = PartialModel::Create(st);
+          if (!pm.ok()) {
+            final_ = pm.status();
+            done_ = true;
+            cv_.notify_all();
+            return Outcome::kFail;
+          }
+          model_ = *pm;
+        } else if (model_->fingerprint() != st.fingerprint()) {
+          final_ = Status::Corruption("model '" + opt_.model + "' changed while resuming");
+          done_ = true;
+          cv_.notify_all();
+          return Outcome::kFail;
+        }
+        cv_.notify_all();
+        break;
+      }
+      case proto::ServerMessage::kChunk: {
+        const proto::Chunk& c = m.chunk();
+        if (c.stream_id() != stream_id_) break;
+        std::shared_ptr<PartialModel> pm = model();
+        if (!pm) {
+          Finish(Status::Corruption("chunk before stream_start"));
+          return Outcome::kFail;
+        }
+        if (pm->has_chunk(c.index())) {
+          std::lock_guard<std::mutex> lock(mu_);
+          ++stats_.duplicate_chunks;
+        } else {
+          Status s = pm->Insert(c);
+          if (!s.ok()) {
+            Emit({StreamEvent::Kind::kError, c.index(), c.level(), 0, s.ToString()});
+            Finish(s);
+            return Outcome::kFail;
+          }
+        }
+        {
+          std::lock_guard<std::mutex> lock(mu_);
+          ++stats_.chunks_received;
+          stats_.bytes_received += c.data().size();
+        }
+        cv_.notify_all();
+        Emit({StreamEvent::Kind::kChunk, c.index(), c.level()});
+        if (opt_.debug_drop_after_chunks > 0 && ++chunks_this_connection_ == opt_.debug_drop_after_chunks) {
+          conn_->Abort();
+        }
+        break;
+      }
+      case proto::ServerMessage::kLevelComplete:
+        if (m.level_complete().stream_id() != stream_id_) break;
+        Emit({StreamEvent::Kind::kLevelComplete, m.level_complete().level()});
+        cv_.notify_all();
+        break;
+      case proto::ServerMessage::kStreamComplete:
+        if (m.stream_complete().stream_id() != stream_id_) break;
+        Emit({StreamEvent::Kind::kStreamComplete, m.stream_complete().cancelled() ? 1u : 0u});
+        Finish(Status::Ok());
+        return Outcome::kDone;
+      case proto::ServerMessage::kError: {
+        const proto::Error& e = m.error();
+        Emit({StreamEvent::Kind::kError, static_cast<uint32_t>(e.code()), 0, 0, e.message()});
+        if (Permanent(e.code())) {
+          Finish(StatusFromError(e));
+          return Outcome::kFail;
+        }
+        if (e.fatal()) return Outcome::kReconnect;
+        break;
+      }
+      default:
+        break;
+    }
+  }
+}
+
+void StreamClient::Run() {
+  int failures = 0;
+  for (;;) {
+    uint64_t before;
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      before = stats_.chunks_received;
+    }
+    Outcome o = Pump();
+    {
+      std::lock_guard<std::mutex> lock(conn_mu_);
+      conn_.reset();
+    }
+    if (o != Outcome::kReconnect || stop_) return;
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      if (stats_.chunks_received > before) failures = 0;
+    }
+    for (;;) {
+      if (stop_) return;
+      int backoff = std::min(2000, opt_.reconnect_backoff_ms << std::min(failures, 6));
+      {
+        std::unique_lock<std::mutex> lock(mu_);
+        cv_.wait_for(lock, std::chrono::milliseconds(backoff), [&] { return stop_.load(); });
+      }
+      if (stop_) return;
+      Status s = ConnectAndSubscribe(connection_number_ + 1);
+      if (s.ok()) break;
+      Emit({StreamEvent::Kind::kDisconnected, 0, 0, 0, s.ToString()});
+      ++failures;
+      bool permanent = s.code() == Status::Code::kNotFound || s.code() == Status::Code::kInvalidArgument;
+      if (permanent || failures > opt_.reconnect_attempts) {
+        Finish(s);
+        return;
+      }
+    }
+  }
+}
+
+Status StreamClient::Wait(int timeout_ms) {
+  std::unique_lock<std::mutex> lock(mu_);
+  if (!cv_.wait_for(lock, std::chrono::milliseconds(timeout_ms), [&] { return done_; })) {
+    return Status::Unavailable("timed out after " + std::to_string(timeout_ms) + " ms waiting for the stream");
+  }
+  return final_;
+}
+
+bool StreamClient::WaitForLevel(uint32_t level, int timeout_ms) {
+  std::unique_lock<std::mutex> lock(mu_);
+  return cv_.wait_for(lock, std::chrono::milliseconds(timeout_ms),
+                      [&] { return done_ || (model_ && model_->complete_levels() > level); }) &&
+         model_ && model_->complete_levels() > level;
+}
+
+StreamStats StreamClient::stats() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  return stats_;
+}
+
+bool StreamClient::done() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  return done_;
+}
+
+}  // namespace lf::client
