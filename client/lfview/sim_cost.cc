@@ -15,7 +15,9 @@ StatusOr<CostSchedule> CostSchedule::Parse(const std::string& text) {
   int index = 0;
   while (std::getline(in, item, ',')) {
     std::string factor_text = item, frame_text;
+    bool has_at = false;
     if (auto at = item.find('@'); at != std::string::npos) {
+      has_at = true;
       factor_text = item.substr(0, at);
       frame_text = item.substr(at + 1);
     }
@@ -25,7 +27,7 @@ StatusOr<CostSchedule> CostSchedule::Parse(const std::string& text) {
                                      "': factor must be a number in [1, 1000]");
     }
     int64_t frame = 0;
-    if (!frame_text.empty() && (!ParseInt64(frame_text, &frame) || frame < 0)) {
+    if (has_at && (!ParseInt64(frame_text, &frame) || frame < 0)) {
       return Status::InvalidArgument("--simulate-cost: item '" + item + "': frame must be an integer >= 0");
     }
     if (index == 0 && frame != 0) s.steps_.push_back({0, 1.0});
