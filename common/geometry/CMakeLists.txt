@@ -1,6 +1,6 @@
 # lf_geometry: sphere generators, patch ids and implicit topology, exact
 # predicates, point -> patch, ray -> sphere raster.
-add_library(lf_geometry STATIC locator.cc predicates.cc ray_sphere.cc sphere.cc)
+add_library(lf_geometry STATIC locator.cc patch_map.cc predicates.cc ray_sphere.cc sphere.cc)
 target_include_directories(lf_geometry PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(lf_geometry PUBLIC lf_util glm::glm)
 # Bit-identical vertices from every side need the same rounding everywhere:

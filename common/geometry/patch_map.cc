@@ -1,0 +1,47 @@
+#include "common/geometry/patch_map.h"
+
+#include <algorithm>
+#include <atomic>
+#include <cstring>
+
+#include "common/util/parallel.h"
+
+namespace lf::geometry {
+
+void PatchColour(PatchId id, uint8_t rgb[3]) {
+  uint64_t z = id.id() + 0x9E3779B97F4A7C15ull;  // splitmix64
+  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+  z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+  z ^= z >> 31;
+  for (int c = 0; c < 3; ++c) rgb[c] = static_cast<uint8_t>(48 + ((z >> (16 * c)) & 0xFFFF) * 207 / 0xFFFF);
+}
+
+RasterStats RenderPatchMap(const Locator& loc, int level, const Camera& cam, uint8_t* rgb, int threads) {
+  const int w = cam.width, h = cam.height;
+  for (int i = 0; i < w * h; ++i) std::memcpy(rgb + 3 * i, kPatchMapBackground, 3);
+  SphereRaster raster(cam);
+  auto rows = [&](int y0, int y1) {
+    Locator::Hint hint;
+    return raster.Run(
+        [&](int x, int y, const SphereHit& hit) {
+          PatchId id = loc.LocateWithHint(hit.entry, level, &hint);
+          if (!id.is_none()) PatchColour(id, rgb + 3 * (static_cast<size_t>(y) * w + x));
+        },
+        y0, y1);
+  };
+  if (threads == 1) return rows(0, h);
+  std::atomic<int64_t> tested{0}, hits{0}, visited{0};
+  ParallelForBlocks(h, 8, threads, [&](int64_t b, int64_t e) {
+    RasterStats s = rows(static_cast<int>(b), static_cast<int>(e));
+    tested += s.pixels_tested;
+    hits += s.pixels_hit;
+    visited += s.rows_visited;
+  });
+  RasterStats st;
+  st.pixels_tested = tested;
+  st.pixels_hit = hits;
+  st.rows_visited = visited;
+  return st;
+}
+
+}  // namespace lf::geometry
