@@ -1,0 +1,33 @@
+# Google Benchmark executables: built with the normal build, run by hand (never
+# registered with ctest). Pattern: one executable per bench file group,
+#   lf_add_bench(<name> SOURCES <files...> LIBS <libraries...>)
+# then `build/tests/bench/<name> --benchmark_format=json` (see the README).
+function(lf_add_bench name)
+  cmake_parse_arguments(B "" "" "SOURCES;LIBS" ${ARGN})
+  add_executable(${name} ${B_SOURCES})
+  target_link_libraries(${name} PRIVATE ${B_LIBS} benchmark::benchmark benchmark::benchmark_main)
+endfunction()
+
+# ---- geometry: point -> patch (vs HEALPix and S2), patch-map raster ----------
+# HEALPix's and S2's headers both define `uint64`: each has its own translation
+# unit in the one executable, so the comparison runs side by side.
+set(GEOM_BENCH_SOURCES geometry_bench.cc)
+set(GEOM_BENCH_LIBS lf_geometry lf_util)
+set(GEOM_BENCH_DEFS)
+pkg_check_modules(HEALPIX IMPORTED_TARGET healpix_cxx)
+if(HEALPIX_FOUND)
+  list(APPEND GEOM_BENCH_SOURCES geometry_bench_healpix.cc)
+  list(APPEND GEOM_BENCH_LIBS PkgConfig::HEALPIX)
+endif()
+find_path(S2_INCLUDE_DIR s2/s2cell_id.h)
+find_library(S2_LIBRARY s2)
+if(S2_INCLUDE_DIR AND S2_LIBRARY)
+  list(APPEND GEOM_BENCH_SOURCES geometry_bench_s2.cc)
+  list(APPEND GEOM_BENCH_LIBS ${S2_LIBRARY})
+endif()
+lf_add_bench(geometry_bench SOURCES ${GEOM_BENCH_SOURCES} LIBS ${GEOM_BENCH_LIBS})
+if(S2_INCLUDE_DIR AND S2_LIBRARY)
+  target_include_directories(geometry_bench PRIVATE ${S2_INCLUDE_DIR})
+endif()
+
+# Other parts: add your group below with lf_add_bench(...).

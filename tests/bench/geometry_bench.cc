@@ -1,0 +1,100 @@
+// Point -> patch (fast vs brute force) and the patch-map raster.
+//   build/tests/bench/geometry_bench --benchmark_counters_tabular=true
+// ns_per_point = the time of one Locate; the HEALPix and S2 rows of the same
+// run are in geometry_bench_healpix.cc / geometry_bench_s2.cc.
+#include <benchmark/benchmark.h>
+
+#include <memory>
+#include <vector>
+
+#include "common/geometry/locator.h"
+#include "common/geometry/patch_map.h"
+#include "common/util/parallel.h"
+#include "tests/bench/bench_points.h"
+
+namespace lf::geometry {
+namespace {
+
+const Locator& Loc(Generator g) {
+  static const Locator k2sp(Generator::k2SP, 9);
+  static const Locator kspp(Generator::kSPP, 9);
+  return g == Generator::k2SP ? k2sp : kspp;
+}
+
+const std::vector<glm::dvec3>& Points() {
+  static const std::vector<glm::dvec3> v = [] {
+    std::vector<glm::dvec3> out;
+    for (auto& p : bench::BenchPoints()) out.push_back({p[0], p[1], p[2]});
+    return out;
+  }();
+  return v;
+}
+
+template <bool kBrute>
+void BM_Locate(benchmark::State& state, Generator g) {
+  const int level = static_cast<int>(state.range(0));
+  const Locator& loc = Loc(g);
+  const auto& pts = Points();
+  size_t i = 0;
+  for (auto _ : state) {
+    PatchId id = kBrute ? loc.LocateBruteForce(pts[i], level) : loc.Locate(pts[i], level);
+    benchmark::DoNotOptimize(id);
+    i = (i + 1) & (pts.size() - 1);
+  }
+  state.SetItemsProcessed(state.iterations());
+  state.counters["ns_per_point"] =
+      benchmark::Counter(static_cast<double>(state.iterations()), benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
+  state.counters["cells"] = static_cast<double>(PatchCount(g, level));
+}
+
+void BM_Locate2sp(benchmark::State& s) { BM_Locate<false>(s, Generator::k2SP); }
+void BM_LocateBrute2sp(benchmark::State& s) { BM_Locate<true>(s, Generator::k2SP); }
+void BM_LocateSpp(benchmark::State& s) { BM_Locate<false>(s, Generator::kSPP); }
+BENCHMARK(BM_Locate2sp)->Arg(3)->Arg(5)->Arg(6)->Arg(9);
+BENCHMARK(BM_LocateBrute2sp)->Arg(3)->Arg(5)->Arg(6)->Arg(9);
+BENCHMARK(BM_LocateSpp)->Arg(3)->Arg(5)->Arg(6)->Arg(9);
+
+// Coherent queries: points along a slow random walk, with the hint.
+void BM_LocateCoherent2sp(benchmark::State& state) {
+  const int level = static_cast<int>(state.range(0));
+  const Locator& loc = Loc(Generator::k2SP);
+  std::vector<glm::dvec3> walk(1 << 16);
+  glm::dvec3 p(0.3, 0.4, 0.85);
+  const auto& r = Points();
+  for (size_t i = 0; i < walk.size(); ++i) walk[i] = p = glm::normalize(p + 0.002 * r[i]);
+  Locator::Hint hint;
+  size_t i = 0;
+  for (auto _ : state) {
+    benchmark::DoNotOptimize(loc.LocateWithHint(walk[i], level, &hint));
+    i = (i + 1) & (walk.size() - 1);
+  }
+  state.SetItemsProcessed(state.iterations());
+  state.counters["ns_per_point"] =
+      benchmark::Counter(static_cast<double>(state.iterations()), benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
+}
+BENCHMARK(BM_LocateCoherent2sp)->Arg(6);
+
+// The 300x300 patch map at level 6, the sphere filling the view.
+void BM_PatchMap300(benchmark::State& state) {
+  const int threads = state.range(0) == 0 ? ThreadCount() : static_cast<int>(state.range(0));
+  const int level = 6;
+  const Locator& loc = Loc(Generator::k2SP);
+  Camera cam;
+  cam.eye = {0, 0.4, 2.6};
+  cam.fov_y_deg = 50;
+  cam.width = cam.height = 300;
+  std::vector<uint8_t> rgb(3 * 300 * 300);
+  int64_t hits = 0;
+  for (auto _ : state) {
+    RasterStats st = RenderPatchMap(loc, level, cam, rgb.data(), threads);
+    hits = st.pixels_hit;
+    benchmark::ClobberMemory();
+  }
+  state.counters["frames_per_s"] = benchmark::Counter(static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
+  state.counters["threads"] = threads;
+  state.counters["pixels_hit"] = static_cast<double>(hits);
+}
+BENCHMARK(BM_PatchMap300)->Arg(1)->Arg(0)->UseRealTime()->Unit(benchmark::kMicrosecond);
+
+}  // namespace
+}  // namespace lf::geometry
