@@ -1,2 +1,539 @@
-// Two-sphere (2SP) light-field model: see two_sphere.h.
-namespace lf::model {}
+// Two-sphere (2SP) model: codec (encode to chunk payloads, decode from any set
+// of chunks). Layout: TWO_SPHERE_FORMAT.md; constants: two_sphere_format.h.
+#include "common/model/two_sphere.h"
+
+#include <algorithm>
+#include <bit>
+#include <cmath>
+#include <cstring>
+#include <map>
+
+#include "common/util/parallel.h"
+
+namespace lf::model {
+
+uint64_t TwoSphereModel::node_count() const {
+  uint64_t n = 0;
+  for (const auto& l : levels) n += l.size();
+  return n;
+}
+
+std::vector<uint64_t> TwoSphereModel::NodesPerLevel() const {
+  std::vector<uint64_t> v;
+  for (const auto& l : levels) v.push_back(l.size());
+  return v;
+}
+
+namespace {
+
+void PutU16(std::vector<uint8_t>* b, uint16_t v) {
+  b->push_back(static_cast<uint8_t>(v));
+  b->push_back(static_cast<uint8_t>(v >> 8));
+}
+void PutU32(std::vector<uint8_t>* b, uint32_t v) {
+  for (int i = 0; i < 4; ++i) b->push_back(static_cast<uint8_t>(v >> (8 * i)));
+}
+uint16_t GetU16(const uint8_t* p) { return static_cast<uint16_t>(p[0] | (p[1] << 8)); }
+uint32_t GetU32(const uint8_t* p) {
+  return uint32_t{p[0]} | (uint32_t{p[1]} << 8) | (uint32_t{p[2]} << 16) | (uint32_t{p[3]} << 24);
+}
+
+void PutHeader(std::vector<uint8_t>* b, uint32_t level, uint32_t first, uint32_t last, uint32_t nodes,
+               uint32_t groups, uint32_t vq) {
+  PutU32(b, kChunkMagic);
+  b->push_back(static_cast<uint8_t>(kTwoSphereFormatVersion));
+  b->push_back(static_cast<uint8_t>(level));
+  PutU16(b, 0);
+  PutU32(b, first);
+  PutU32(b, last);
+  PutU32(b, nodes);
+  PutU32(b, groups);
+  PutU32(b, vq);
+}
+
+uint8_t ClampByte(double v) {
+  long r = std::lround(v);
+  return static_cast<uint8_t>(r < 0 ? 0 : r > 255 ? 255 : r);
+}
+
+// The all-leaf groups of one level L >= 1 of a complete model: for each refined
+// parent at L-1 (in order), whether its 16 children are all leaves.
+struct LevelGroups {
+  std::vector<uint32_t> parent;   // node index at L-1 per group
+  std::vector<uint8_t> is_vq;     // per group
+  std::vector<uint64_t> pair_groups_start;  // kTopPairs + 1
+};
+
+LevelGroups ClassifyGroups(const TwoSphereModel& m, int level, bool use_vq) {
+  LevelGroups g;
+  const auto& up = m.levels[level - 1];
+  const auto& cur = m.levels[level];
+  g.pair_groups_start.assign(kTopPairs + 1, 0);
+  for (uint32_t p = 0; p < kTopPairs; ++p) {
+    g.pair_groups_start[p] = g.parent.size();
+    for (uint64_t i = up.pair_start[p]; i < up.pair_start[p + 1]; ++i) {
+      uint32_t c = up.child[i];
+      if (c == kLeaf) continue;
+      bool all_leaves = use_vq;
+      for (uint32_t k = 0; k < kChildren && all_leaves; ++k) all_leaves = cur.child[c + k] == kLeaf;
+      g.parent.push_back(static_cast<uint32_t>(i));
+      g.is_vq.push_back(all_leaves ? 1 : 0);
+    }
+  }
+  g.pair_groups_start[kTopPairs] = g.parent.size();
+  return g;
+}
+
+// Residual vector (child - parent, in 1/255 units) of a group.
+void GroupVector(const TwoSphereModel& m, int level, uint32_t parent, float* out) {
+  uint32_t prgb = m.levels[level - 1].rgb[parent];
+  uint32_t c0 = m.levels[level - 1].child[parent];
+  for (uint32_t k = 0; k < kChildren; ++k) {
+    uint32_t rgb = m.levels[level].rgb[c0 + k];
+    for (int ch = 0; ch < 3; ++ch)
+      out[3 * k + ch] = (static_cast<float>(RgbChannel(rgb, ch)) - static_cast<float>(RgbChannel(prgb, ch))) / 255.0f;
+  }
+}
+
+Status CheckComplete(const TwoSphereModel& m) {
+  if (m.levels.empty()) return Status::InvalidArgument("2SP encode: the model has no levels");
+  if (m.levels_held() > m.max_level() + 1)
+    return Status::InvalidArgument("2SP encode: more levels than params.max_level + 1");
+  for (int l = 0; l < m.levels_held(); ++l) {
+    const auto& lev = m.levels[l];
+    if (lev.pair_start.size() != kTopPairs + 1 || lev.child.size() != lev.rgb.size() ||
+        lev.pair_start.back() != lev.rgb.size())
+      return Status::InvalidArgument("2SP encode: level " + std::to_string(l) + " is malformed");
+    for (uint32_t p = 0; p < kTopPairs; ++p)
+      if (!lev.pair_held[p] && l + 1 < m.levels_held())
+        return Status::InvalidArgument("2SP encode: level " + std::to_string(l) + " misses pair " + std::to_string(p));
+    bool last = l + 1 == m.levels_held();
+    for (uint32_t c : lev.child)
+      if (c == kAbsent || (last && c != kLeaf))
+        return Status::InvalidArgument("2SP encode: level " + std::to_string(l) + " has nodes with absent children");
+  }
+  if (m.levels[0].size() != kTopPairs) return Status::InvalidArgument("2SP encode: level 0 must hold 3600 roots");
+  return Status::Ok();
+}
+
+// Splits [0, kTopPairs) into ranges of about `target` bytes (pair sizes in `bytes`).
+std::vector<std::pair<uint32_t, uint32_t>> SplitRanges(const std::vector<uint64_t>& bytes, uint64_t target) {
+  uint64_t total = 0;
+  for (uint64_t b : bytes) total += b;
+  target = std::max<uint64_t>({target, 1, (total + kMaxChunksPerLevel - 1) / kMaxChunksPerLevel});
+  std::vector<std::pair<uint32_t, uint32_t>> r;
+  uint32_t first = 0;
+  uint64_t acc = 0;
+  for (uint32_t p = 0; p < kTopPairs; ++p) {
+    acc += bytes[p];
+    if (acc >= target || p + 1 == kTopPairs) {
+      r.push_back({first, p});
+      first = p + 1;
+      acc = 0;
+    }
+  }
+  return r;
+}
+
+}  // namespace
+
+StatusOr<TwoSphereEncoded> EncodeTwoSphere(const TwoSphereModel& m, const TwoSphereEncodeOptions& opt) {
+  LF_RETURN_IF_ERROR(CheckComplete(m));
+  if (opt.codebook_size > codec::kMaxCodebookSize)
+    return Status::InvalidArgument("2SP encode: codebook size " + std::to_string(opt.codebook_size) +
+                                   " is above 65536");
+  TwoSphereEncoded out;
+  const int held = m.levels_held();
+  const bool use_vq = opt.codebook_size > 0;
+  std::vector<LevelGroups> groups(held);
+  uint64_t vq_total = 0;
+  for (int l = 1; l < held; ++l) {
+    groups[l] = ClassifyGroups(m, l, use_vq);
+    for (uint8_t v : groups[l].is_vq) vq_total += v;
+  }
+
+  // ---- Train the block codebook on a deterministic sample of VQ groups.
+  codec::VqCodebook book;
+  std::vector<std::vector<uint16_t>> codes(held);
+  if (vq_total > 0) {
+    uint64_t want = std::min<uint64_t>(vq_total, opt.max_training_vectors);
+    std::vector<float> train;
+    train.reserve(want * kBlockDimension);
+    uint64_t seen = 0;
+    for (int l = 1; l < held; ++l) {
+      const auto& g = groups[l];
+      for (size_t i = 0; i < g.parent.size(); ++i) {
+        if (!g.is_vq[i]) continue;
+        // Keep exactly `want` of the vq_total vectors, evenly spread.
+        bool keep = (seen * want) / vq_total != ((seen + 1) * want) / vq_total;
+        ++seen;
+        if (!keep) continue;
+        size_t at = train.size();
+        train.resize(at + kBlockDimension);
+        GroupVector(m, l, g.parent[i], train.data() + at);
+      }
+    }
+    codec::VqOptions vo;
+    vo.codebook_size = opt.codebook_size;
+    vo.seed = opt.seed;
+    vo.threads = opt.threads;
+    vo.max_training_vectors = opt.max_training_vectors;
+    LF_ASSIGN_OR_RETURN(book, codec::TrainVq(train, kBlockDimension, vo));
+    book.ToProto(&out.codebook, /*quantize_8bit=*/true, /*include_tree=*/false, "2sp_block_rgb_residual");
+    out.has_codebook = true;
+    out.stats.codebook_entries = book.size();
+    out.stats.codebook_bytes = out.codebook.ByteSizeLong();
+    // Decode with the stored (8-bit) entries, as a reader will.
+    LF_ASSIGN_OR_RETURN(codec::VqCodebook stored, codec::VqCodebook::FromProto(out.codebook));
+    double sse = 0;
+    uint64_t n = 0;
+    for (int l = 1; l < held; ++l) {
+      const auto& g = groups[l];
+      std::vector<uint32_t> idx;
+      for (size_t i = 0; i < g.parent.size(); ++i)
+        if (g.is_vq[i]) idx.push_back(static_cast<uint32_t>(i));
+      std::vector<float> vecs(idx.size() * kBlockDimension);
+      ParallelFor(static_cast<int64_t>(idx.size()), opt.threads, [&](int64_t k) {
+        GroupVector(m, l, g.parent[idx[k]], vecs.data() + k * kBlockDimension);
+      }, 1024);
+      codes[l].assign(idx.size(), 0);
+      LF_RETURN_IF_ERROR(book.EncodeAll(vecs, codes[l], opt.threads));
+      std::vector<float> dec(kBlockDimension);
+      for (size_t k = 0; k < idx.size(); ++k) {
+        stored.Decode(codes[l][k], dec.data());
+        uint32_t prgb = m.levels[l - 1].rgb[g.parent[idx[k]]];
+        for (uint32_t d = 0; d < kBlockDimension; ++d) {
+          double p = RgbChannel(prgb, d % 3);
+          double v = ClampByte(p + 255.0 * dec[d]);
+          double e = v - (p + 255.0 * vecs[k * kBlockDimension + d]);
+          sse += e * e;
+          ++n;
+        }
+      }
+    }
+    out.stats.vq_rmse = n ? std::sqrt(sse / n) : 0;
+  }
+
+  // ---- Level 0: one chunk of 3600 roots.
+  {
+    EncodedChunk c;
+    c.level = 0;
+    c.first_pair = 0;
+    c.last_pair = kTopPairs - 1;
+    const auto& l0 = m.levels[0];
+    PutHeader(&c.payload, 0, 0, kTopPairs - 1, kTopPairs, kTopPairs, 0);
+    for (uint32_t p = 0; p < kTopPairs; ++p) c.payload.push_back(l0.child[p] == kLeaf ? 0 : 1);
+    for (uint32_t p = 0; p < kTopPairs; ++p)
+      for (int ch = 0; ch < 3; ++ch) c.payload.push_back(RgbChannel(l0.rgb[p], ch));
+    out.chunks.push_back(std::move(c));
+  }
+
+  // ---- Levels >= 1: chunks by ranges of pairs.
+  for (int l = 1; l < held; ++l) {
+    const auto& g = groups[l];
+    // Code index of each VQ group, in group order.
+    std::vector<uint32_t> vq_rank(g.parent.size(), 0);
+    {
+      uint32_t r = 0;
+      for (size_t i = 0; i < g.parent.size(); ++i) vq_rank[i] = g.is_vq[i] ? r++ : 0;
+    }
+    std::vector<uint64_t> pair_bytes(kTopPairs);
+    for (uint32_t p = 0; p < kTopPairs; ++p) {
+      uint64_t b = 0;
+      for (uint64_t i = g.pair_groups_start[p]; i < g.pair_groups_start[p + 1]; ++i)
+        b += g.is_vq[i] ? 2 : kExplicitGroupBytes;
+      pair_bytes[p] = b + (g.pair_groups_start[p + 1] - g.pair_groups_start[p] + 7) / 8;
+    }
+    const auto& cur = m.levels[l];
+    const auto& up = m.levels[l - 1];
+    for (auto [first, last] : SplitRanges(pair_bytes, opt.target_chunk_raw_bytes)) {
+      uint64_t g0 = g.pair_groups_start[first], g1 = g.pair_groups_start[last + 1];
+      uint32_t G = static_cast<uint32_t>(g1 - g0), V = 0;
+      for (uint64_t i = g0; i < g1; ++i) V += g.is_vq[i];
+      EncodedChunk c;
+      c.level = l;
+      c.first_pair = first;
+      c.last_pair = last;
+      c.payload.reserve(kChunkHeaderSize + (G + 7) / 8 + 2 * V + kExplicitGroupBytes * (G - V));
+      PutHeader(&c.payload, l, first, last, 16 * G, G, V);
+      size_t bm = c.payload.size();
+      c.payload.resize(bm + (G + 7) / 8, 0);
+      for (uint64_t i = g0; i < g1; ++i)
+        if (g.is_vq[i]) c.payload[bm + (i - g0) / 8] |= static_cast<uint8_t>(1u << ((i - g0) % 8));
+      for (uint64_t i = g0; i < g1; ++i)
+        if (g.is_vq[i]) PutU16(&c.payload, codes[l][vq_rank[i]]);
+      for (uint64_t i = g0; i < g1; ++i) {
+        if (g.is_vq[i]) continue;
+        uint32_t c0 = up.child[g.parent[i]];
+        uint16_t mask = 0;
+        for (uint32_t k = 0; k < kChildren; ++k)
+          if (cur.child[c0 + k] != kLeaf) mask |= static_cast<uint16_t>(1u << k);
+        PutU16(&c.payload, mask);
+      }
+      for (uint64_t i = g0; i < g1; ++i) {
+        if (g.is_vq[i]) continue;
+        uint32_t prgb = up.rgb[g.parent[i]];
+        uint32_t c0 = up.child[g.parent[i]];
+        for (uint32_t k = 0; k < kChildren; ++k)
+          for (int ch = 0; ch < 3; ++ch)
+            c.payload.push_back(static_cast<uint8_t>(RgbChannel(cur.rgb[c0 + k], ch) - RgbChannel(prgb, ch)));
+      }
+      out.stats.vq_groups += V;
+      out.stats.explicit_groups += G - V;
+      out.chunks.push_back(std::move(c));
+    }
+  }
+  for (const auto& c : out.chunks) out.stats.raw_payload_bytes += c.payload.size();
+  return out;
+}
+
+// ---- Decoding ---------------------------------------------------------------
+
+StatusOr<TwoSphereParams> ParseTwoSphereParams(const std::string& bytes) {
+  TwoSphereParams p;
+  if (!p.ParseFromString(bytes)) return Status::Corruption("2SP params do not parse");
+  if (p.format_version() != kTwoSphereFormatVersion)
+    return Status::Corruption("2SP params: unsupported payload format version " +
+                              std::to_string(p.format_version()));
+  if (p.max_level() > static_cast<uint32_t>(kMaxTwoSphereLevel))
+    return Status::Corruption("2SP params: max_level " + std::to_string(p.max_level()) + " is above " +
+                              std::to_string(kMaxTwoSphereLevel));
+  return p;
+}
+
+namespace {
+
+std::string ChunkName(const codec::ChunkInfo& info) {
+  return "chunk " + std::to_string(info.index) + " (level " + std::to_string(info.level) + ", pairs " +
+         std::to_string(info.key >> 32) + ".." + std::to_string(info.key & 0xFFFFFFFFu) + ")";
+}
+
+// Appends the nodes of one chunk to `lev` (pairs first..last, in order) and
+// sets their child fields to kLeaf / kAbsent (refined). `up` is the level above
+// (null for level 0).
+Status DecodeChunkInto(const RawChunk& rc, int max_level, const TwoSphereModel::Level* up,
+                       const codec::VqCodebook* book, TwoSphereModel::Level* lev) {
+  const auto& info = rc.info;
+  const std::vector<uint8_t>& b = rc.payload;
+  auto bad = [&](const std::string& what) { return Status::Corruption(ChunkName(info) + ": " + what); };
+  if (b.size() < kChunkHeaderSize)
+    return bad("payload of " + std::to_string(b.size()) + " bytes is shorter than the 28-byte header");
+  if (GetU32(&b[kOffMagic]) != kChunkMagic) return bad("bad payload magic");
+  if (b[kOffVersion] != kTwoSphereFormatVersion)
+    return bad("unsupported payload version " + std::to_string(b[kOffVersion]));
+  const uint32_t level = b[kOffLevel];
+  if (level != info.level) return bad("payload level " + std::to_string(level) + " differs from the table's");
+  if (GetU16(&b[kOffReserved]) != 0) return bad("reserved bytes are not zero");
+  const uint32_t first = GetU32(&b[kOffFirstPair]), last = GetU32(&b[kOffLastPair]);
+  if (((uint64_t{first} << 32) | last) != info.key) return bad("payload pair range differs from the table key");
+  const uint32_t nodes = GetU32(&b[kOffNodeCount]), G = GetU32(&b[kOffGroupCount]), V = GetU32(&b[kOffVqCount]);
+  const uint32_t npairs = last - first + 1;
+  const uint8_t* p = b.data() + kChunkHeaderSize;
+  const size_t body = b.size() - kChunkHeaderSize;
+  if (level == 0) {
+    if (nodes != npairs || G != npairs || V != 0) return bad("level-0 counts do not match the pair range");
+    if (body != 4ull * npairs)
+      return bad("level-0 payload has " + std::to_string(body) + " body bytes, expected " + std::to_string(4ull * npairs));
+    for (uint32_t i = 0; i < npairs; ++i) {
+      if (p[i] > 1) return bad("root flag " + std::to_string(p[i]) + " is not 0 or 1");
+      if (p[i] == 1 && max_level == 0) return bad("refined node at the deepest level");
+      lev->rgb.push_back(PackRgb(p[npairs + 3 * i], p[npairs + 3 * i + 1], p[npairs + 3 * i + 2]));
+      lev->child.push_back(p[i] ? kAbsent : kLeaf);
+    }
+    for (uint32_t q = first; q <= last; ++q) lev->pair_held[q] = 1;
+    return Status::Ok();
+  }
+  // Refined parents of the range, in order.
+  std::vector<uint32_t> parents;
+  for (uint32_t q = first; q <= last; ++q)
+    for (uint64_t i = up->pair_start[q]; i < up->pair_start[q + 1]; ++i)
+      if (up->child[i] != kLeaf) parents.push_back(static_cast<uint32_t>(i));
+  if (G != parents.size())
+    return bad("group count " + std::to_string(G) + " differs from the " + std::to_string(parents.size()) +
+               " refined nodes of level " + std::to_string(level - 1));
+  if (nodes != 16ull * G) return bad("node count " + std::to_string(nodes) + " is not 16 x the group count");
+  if (V > G) return bad("VQ group count " + std::to_string(V) + " exceeds the group count");
+  const uint64_t E = G - V;
+  const uint64_t want = (G + 7) / 8 + 2ull * V + uint64_t{kExplicitGroupBytes} * E;
+  if (body != want)
+    return bad("payload has " + std::to_string(body) + " body bytes, expected " + std::to_string(want));
+  if (V > 0 && (book == nullptr || book->size() == 0)) return bad("VQ groups but the model has no block codebook");
+  const uint8_t* bitmap = p;
+  const uint8_t* cw = bitmap + (G + 7) / 8;
+  const uint8_t* masks = cw + 2ull * V;
+  const uint8_t* deltas = masks + 2 * E;
+  uint32_t popcount = 0;
+  for (uint32_t i = 0; i < (G + 7) / 8; ++i) popcount += std::popcount(bitmap[i]);
+  if (G % 8 && (bitmap[G / 8] >> (G % 8)) != 0) return bad("group bitmap padding bits are not zero");
+  if (popcount != V) return bad("group bitmap marks " + std::to_string(popcount) + " VQ groups, header says " + std::to_string(V));
+  float vec[kBlockDimension];
+  uint32_t vi = 0, ei = 0;
+  const size_t base = lev->rgb.size();
+  lev->rgb.resize(base + 16ull * G);
+  lev->child.resize(base + 16ull * G);
+  for (uint32_t gi = 0; gi < G; ++gi) {
+    uint32_t prgb = up->rgb[parents[gi]];
+    uint32_t* rgb = &lev->rgb[base + 16ull * gi];
+    uint32_t* child = &lev->child[base + 16ull * gi];
+    if ((bitmap[gi / 8] >> (gi % 8)) & 1) {
+      uint16_t code = GetU16(cw + 2ull * vi++);
+      if (code >= book->size())
+        return bad("codeword " + std::to_string(code) + " is outside the codebook of " + std::to_string(book->size()));
+      book->Decode(code, vec);
+      for (uint32_t k = 0; k < kChildren; ++k) {
+        uint8_t c[3];
+        for (int ch = 0; ch < 3; ++ch) c[ch] = ClampByte(RgbChannel(prgb, ch) + 255.0 * vec[3 * k + ch]);
+        rgb[k] = PackRgb(c[0], c[1], c[2]);
+        child[k] = kLeaf;
+      }
+    } else {
+      uint16_t mask = GetU16(masks + 2ull * ei);
+      if (mask != 0 && static_cast<int>(level) >= max_level) return bad("refined node at the deepest level");
+      const uint8_t* d = deltas + 48ull * ei;
+      ++ei;
+      for (uint32_t k = 0; k < kChildren; ++k) {
+        rgb[k] = PackRgb(static_cast<uint8_t>(RgbChannel(prgb, 0) + d[3 * k]),
+                         static_cast<uint8_t>(RgbChannel(prgb, 1) + d[3 * k + 1]),
+                         static_cast<uint8_t>(RgbChannel(prgb, 2) + d[3 * k + 2]));
+        child[k] = (mask >> k) & 1 ? kAbsent : kLeaf;
+      }
+    }
+  }
+  for (uint32_t q = first; q <= last; ++q) lev->pair_held[q] = 1;
+  return Status::Ok();
+}
+
+}  // namespace
+
+StatusOr<TwoSphereModel> DecodeTwoSphereChunks(std::span<const uint8_t> header_message, std::vector<RawChunk> chunks,
+                                               int* pending) {
+  if (pending) *pending = 0;
+  codec::ModelHeader header;
+  if (!header.ParseFromArray(header_message.data(), static_cast<int>(header_message.size())))
+    return Status::Corruption("2SP model header does not parse");
+  if (header.kind() != lf::model::MODEL_KIND_TWO_SPHERE)
+    return Status::Corruption("model header kind is not 2SP");
+  TwoSphereModel m;
+  LF_ASSIGN_OR_RETURN(m.params, ParseTwoSphereParams(header.params()));
+  m.background_rgb = m.params.background_rgb() & 0xFFFFFFu;
+  const int max_level = m.max_level();
+  codec::VqCodebook book;
+  const codec::VqCodebook* bookp = nullptr;
+  if (m.params.block_codebook() >= 0) {
+    if (m.params.block_codebook() >= header.codebooks_size())
+      return Status::Corruption("2SP params name block codebook " + std::to_string(m.params.block_codebook()) +
+                                " but the header has " + std::to_string(header.codebooks_size()));
+    auto b = codec::VqCodebook::FromProto(header.codebooks(m.params.block_codebook()));
+    if (!b.ok()) return b.status().WithContext("2SP block codebook");
+    book = std::move(b).value();
+    if (book.dimension() != kBlockDimension)
+      return Status::Corruption("2SP block codebook has dimension " + std::to_string(book.dimension()) + ", not 48");
+    bookp = &book;
+  }
+  // Check table entries and order by (level, first pair).
+  for (const auto& c : chunks) {
+    uint32_t first = static_cast<uint32_t>(c.info.key >> 32), last = static_cast<uint32_t>(c.info.key);
+    if (first > last || last >= kTopPairs)
+      return Status::Corruption(ChunkName(c.info) + ": pair range outside 0..3599");
+    if (c.info.level > static_cast<uint32_t>(max_level))
+      return Status::Corruption(ChunkName(c.info) + ": level above the model's max_level " + std::to_string(max_level));
+  }
+  std::sort(chunks.begin(), chunks.end(), [](const RawChunk& a, const RawChunk& b) {
+    return a.info.level != b.info.level ? a.info.level < b.info.level : a.info.key < b.info.key;
+  });
+  for (size_t i = 1; i < chunks.size(); ++i)
+    if (chunks[i].info.level == chunks[i - 1].info.level &&
+        (chunks[i].info.key >> 32) <= (chunks[i - 1].info.key & 0xFFFFFFFFu))
+      return Status::Corruption(ChunkName(chunks[i].info) + ": overlaps " + ChunkName(chunks[i - 1].info));
+  size_t ci = 0;
+  for (int l = 0; l <= max_level; ++l) {
+    TwoSphereModel::Level lev;
+    lev.pair_held.assign(kTopPairs, 0);
+    lev.pair_start.assign(kTopPairs + 1, 0);
+    const TwoSphereModel::Level* up = l > 0 ? &m.levels[l - 1] : nullptr;
+    bool any = false;
+    uint32_t next_pair = 0;
+    for (; ci < chunks.size() && chunks[ci].info.level == static_cast<uint32_t>(l); ++ci) {
+      const RawChunk& rc = chunks[ci];
+      uint32_t first = static_cast<uint32_t>(rc.info.key >> 32), last = static_cast<uint32_t>(rc.info.key);
+      bool ready = true;
+      if (up)
+        for (uint32_t q = first; q <= last && ready; ++q) ready = up->pair_held[q] != 0;
+      if (!ready) {
+        if (pending) ++*pending;
+        continue;
+      }
+      for (; next_pair <= first; ++next_pair) lev.pair_start[next_pair] = lev.rgb.size();
+      LF_RETURN_IF_ERROR(DecodeChunkInto(rc, max_level, up, bookp, &lev));
+      if (lev.rgb.size() >= kAbsent)
+        return Status::ResourceExhausted(ChunkName(rc.info) + ": more than 2^32 - 2 nodes in a level");
+      for (uint32_t q = first + 1; q <= last; ++q) {
+        // Nodes per pair inside the chunk: 1 at level 0, 16 per refined parent.
+        uint64_t n = 1;
+        if (up) {
+          n = 0;
+          for (uint64_t i = up->pair_start[q - 1]; i < up->pair_start[q]; ++i) n += up->child[i] != kLeaf ? 16 : 0;
+        }
+        lev.pair_start[q] = lev.pair_start[q - 1] + n;
+      }
+      next_pair = last + 1;
+      any = true;
+    }
+    for (; next_pair <= kTopPairs; ++next_pair) lev.pair_start[next_pair] = lev.rgb.size();
+    if (l == 0) {
+      bool complete = any;
+      for (uint32_t q = 0; q < kTopPairs && complete; ++q) complete = lev.pair_held[q] != 0;
+      if (!complete) {  // the roots are needed as a whole
+        for (; ci < chunks.size(); ++ci) if (pending) ++*pending;
+        if (pending && any) ++*pending;
+        return m;
+      }
+    }
+    if (!any) {
+      for (; ci < chunks.size(); ++ci) if (pending) ++*pending;
+      break;
+    }
+    // Link the level above to this one.
+    if (up) {
+      auto& upm = m.levels[l - 1];
+      for (uint32_t q = 0; q < kTopPairs; ++q) {
+        if (!upm.pair_held[q]) continue;
+        uint64_t next = lev.pair_start[q];
+        for (uint64_t i = upm.pair_start[q]; i < upm.pair_start[q + 1]; ++i) {
+          if (upm.child[i] == kLeaf) continue;
+          if (lev.pair_held[q]) {
+            upm.child[i] = static_cast<uint32_t>(next);
+            next += 16;
+          } else {
+            upm.child[i] = kAbsent;
+          }
+        }
+      }
+    }
+    m.levels.push_back(std::move(lev));
+  }
+  return m;
+}
+
+StatusOr<TwoSphereModel> DecodeTwoSphere(const codec::ModelReader& reader, int max_levels) {
+  if (reader.kind() != codec::ModelKind::kTwoSphere)
+    return Status::InvalidArgument(reader.name() + ": not a 2SP model (kind " +
+                                   codec::ModelKindName(reader.kind()) + ")");
+  std::vector<RawChunk> chunks;
+  for (const auto& info : reader.chunks()) {
+    if (max_levels >= 0 && static_cast<int>(info.level) >= max_levels) continue;
+    auto raw = reader.ReadChunk(info.index);
+    if (!raw.ok()) return raw.status();
+    chunks.push_back(RawChunk{info, std::move(raw).value()});
+  }
+  auto m = DecodeTwoSphereChunks(reader.header_message(), std::move(chunks));
+  if (!m.ok()) return m.status().WithContext(reader.name());
+  return m;
+}
+
+StatusOr<TwoSphereModel> LoadTwoSphere(const std::string& path, int max_levels) {
+  LF_ASSIGN_OR_RETURN(codec::ModelReader r, codec::ModelReader::Open(path));
+  return DecodeTwoSphere(r, max_levels);
+}
+
+}  // namespace lf::model

@@ -1,0 +1,172 @@
+// CPU renderer of 2SP light fields (see render_2sp.h).
+#include "common/render/render_2sp.h"
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+
+#include "common/geometry/ray_sphere.h"
+#include "common/util/parallel.h"
+
+namespace lf {
+
+using geometry::Locator;
+using geometry::PatchId;
+
+const char* TwoSphereKernelName(TwoSphereKernel k) {
+  return k == TwoSphereKernel::kLinear ? "linear" : "constant";
+}
+
+TwoSphereRenderer::TwoSphereRenderer(const model::TwoSphereModel& model) : model_(model) {
+  int deepest = std::max(0, model.levels_held() - 1);
+  locator_ = std::make_unique<Locator>(geometry::Generator::k2SP, deepest);
+  for (int i = 0; i < 256; ++i) lut_[i] = SrgbToLinear(i / 255.0f);
+  double sum = 0;
+  for (int f = 0; f < 60; ++f) {
+    const auto& c = geometry::TopCorners(geometry::Generator::k2SP, f);
+    for (int k = 0; k < 3; ++k) sum += geometry::Angle(c[k], c[(k + 1) % 3]);
+  }
+  edge0_ = sum / 180.0;
+}
+
+namespace {
+
+inline double Det(const glm::dvec3& a, const glm::dvec3& b, const glm::dvec3& c) {
+  return glm::dot(a, glm::cross(b, c));
+}
+
+// Gnomonic barycentric weights of direction p in the triangle c (clamped >= 0,
+// summing to 1).
+inline void Barycentric(const glm::dvec3& p, const geometry::Corners& c, double w[3]) {
+  w[0] = std::max(0.0, Det(p, c[1], c[2]));
+  w[1] = std::max(0.0, Det(p, c[2], c[0]));
+  w[2] = std::max(0.0, Det(p, c[0], c[1]));
+  double s = w[0] + w[1] + w[2];
+  if (s > 0) {
+    w[0] /= s;
+    w[1] /= s;
+    w[2] /= s;
+  } else {
+    w[0] = 1;
+    w[1] = w[2] = 0;
+  }
+}
+
+}  // namespace
+
+void TwoSphereRenderer::Render(const Camera& cam, const TwoSphereRenderOptions& o, Image* out,
+                               TwoSphereRenderStats* stats) const {
+  if (out->width != cam.width || out->height != cam.height || out->rgb.size() != size_t{3} * cam.width * cam.height)
+    *out = Image(cam.width, cam.height);
+  const uint32_t bg = model_.background_rgb;
+  const float bgr = lut_[bg & 255], bgg = lut_[(bg >> 8) & 255], bgb = lut_[(bg >> 16) & 255];
+  for (size_t i = 0; i < out->pixel_count(); ++i) {
+    out->rgb[3 * i] = bgr;
+    out->rgb[3 * i + 1] = bgg;
+    out->rgb[3 * i + 2] = bgb;
+  }
+  TwoSphereRenderStats st;
+  if (model_.levels.empty()) {
+    if (stats) *stats = st;
+    return;
+  }
+  int deepest = model_.levels_held() - 1;
+  if (o.levels >= 0) deepest = std::min(deepest, o.levels - 1);
+  if (deepest < 0) {  // zero levels: nothing held
+    if (stats) *stats = st;
+    return;
+  }
+  deepest = std::min(deepest, locator_->max_level());
+  const geometry::SphereRaster raster(cam);
+  const Camera::Frame& f = raster.frame();
+  // Pixel angle (radians) near the view centre; footprint = distance x angle.
+  const double pixel_angle = 2.0 * f.tan_half_y / cam.height * std::max(o.footprint_scale, 1e-6);
+  const bool prefilter = o.prefilter;
+  const bool linear = o.kernel == TwoSphereKernel::kLinear;
+  const double log2_edge0 = std::log2(edge0_);
+  const float* lut = lut_.data();
+  const model::TwoSphereModel& m = model_;
+  const Locator& loc = *locator_;
+  std::atomic<int64_t> hit_total{0}, lookup_total{0}, level_sum_total{0};
+  std::atomic<int> deepest_used{-1};
+  constexpr int kRowsPerBlock = 4;
+  ParallelForBlocks(cam.height, kRowsPerBlock, o.threads, [&](int64_t y0, int64_t y1) {
+    Locator::Hint hs{PatchId::None(), {}}, hd{PatchId::None(), {}};
+    Locator::Hint hv[6];
+    for (auto& h : hv) h.id = PatchId::None();
+    int64_t hits = 0, lookups = 0, level_sum = 0;
+    int used = -1;
+    raster.Run(
+        [&](int x, int y, const geometry::SphereHit& hit) {
+          int level = deepest;
+          if (prefilter) {
+            glm::dvec3 d = hit.exit - hit.entry;
+            double dl = glm::length(d);
+            double t = hit.t_entry > 0 ? hit.t_entry : hit.t_exit;
+            // |o + t d - o| = t |d_pixel|; recover |d_pixel| from the chord.
+            double chord_t = hit.t_exit - hit.t_entry;
+            double dist = chord_t > 0 ? t * dl / chord_t : glm::length(hit.entry - cam.eye);
+            double fp = dist * pixel_angle;
+            if (fp > 0) {
+              double l = std::floor(log2_edge0 - std::log2(fp) + 0.5);
+              if (l < level) level = l < 0 ? 0 : static_cast<int>(l);
+            }
+          }
+          ++hits;
+          level_sum += level;
+          if (level > used) used = level;
+          float* px = out->at(x, y);
+          PatchId s = loc.LocateWithHint(hit.entry, level, &hs);
+          PatchId e = loc.LocateWithHint(hit.exit, level, &hd);
+          if (s.is_none() || e.is_none()) return;
+          if (!linear) {
+            uint32_t rgb = m.Lookup(s, e, level);
+            ++lookups;
+            px[0] = lut[rgb & 255];
+            px[1] = lut[(rgb >> 8) & 255];
+            px[2] = lut[(rgb >> 16) & 255];
+            return;
+          }
+          double ws[3], we[3];
+          Barycentric(hit.entry, hs.corners, ws);
+          Barycentric(hit.exit, hd.corners, we);
+          PatchId vs[3], ve[3];
+          for (int k = 0; k < 3; ++k) {
+            vs[k] = ws[k] > 0 ? loc.LocateWithHint(hs.corners[k], level, &hv[k]) : s;
+            ve[k] = we[k] > 0 ? loc.LocateWithHint(hd.corners[k], level, &hv[3 + k]) : e;
+            if (vs[k].is_none()) vs[k] = s;
+            if (ve[k].is_none()) ve[k] = e;
+          }
+          float r = 0, g = 0, b = 0;
+          for (int i = 0; i < 3; ++i) {
+            if (ws[i] == 0) continue;
+            for (int j = 0; j < 3; ++j) {
+              float w = static_cast<float>(ws[i] * we[j]);
+              if (w == 0) continue;
+              uint32_t rgb = m.Lookup(vs[i], ve[j], level);
+              ++lookups;
+              r += w * lut[rgb & 255];
+              g += w * lut[(rgb >> 8) & 255];
+              b += w * lut[(rgb >> 16) & 255];
+            }
+          }
+          px[0] = r;
+          px[1] = g;
+          px[2] = b;
+        },
+        static_cast<int>(y0), static_cast<int>(y1));
+    hit_total += hits;
+    lookup_total += lookups;
+    level_sum_total += level_sum;
+    int cur = deepest_used.load();
+    while (used > cur && !deepest_used.compare_exchange_weak(cur, used)) {
+    }
+  });
+  st.pixels_hit = hit_total.load();
+  st.lookups = lookup_total.load();
+  st.mean_level = st.pixels_hit ? static_cast<double>(level_sum_total.load()) / st.pixels_hit : 0;
+  st.deepest_level = deepest_used.load();
+  if (stats) *stats = st;
+}
+
+}  // namespace lf

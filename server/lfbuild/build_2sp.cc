@@ -1,0 +1,213 @@
+// lfbuild 2sp: builds a two-sphere light-field model (common/acquire/build_2sp.h)
+// and writes it as a model file (common/model/TWO_SPHERE_FORMAT.md).
+//
+//   lfbuild 2sp --scene spheres --max-level 3 -o spheres.lfm --json
+#include <unistd.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+#include "common/acquire/build_2sp.h"
+#include "common/acquire/scene.h"
+#include "common/acquire/tracer.h"
+#include "common/codec/model_file.h"
+#include "common/model/two_sphere.h"
+#include "common/util/flags.h"
+#include "common/util/log.h"
+#include "common/util/parallel.h"
+#include "server/lfbuild/commands.h"
+
+namespace lf::build {
+namespace {
+
+int Fail(const Status& s) {
+  std::fprintf(stderr, "lfbuild 2sp: %s\n", s.ToString().c_str());
+  return 1;
+}
+
+// The output's directory must exist and be writable (checked before the build).
+Status CheckWritable(const std::string& out) {
+  std::filesystem::path p(out);
+  if (p.filename().empty()) return Status::InvalidArgument("-o " + out + ": not a file name");
+  std::filesystem::path dir = p.parent_path().empty() ? std::filesystem::path(".") : p.parent_path();
+  std::error_code ec;
+  if (!std::filesystem::is_directory(dir, ec))
+    return Status::IOError("-o " + out + ": directory " + dir.string() + " does not exist");
+  if (::access(dir.c_str(), W_OK) != 0) return Status::IOError("-o " + out + ": directory " + dir.string() + " is not writable");
+  if (std::filesystem::is_directory(p, ec)) return Status::IOError("-o " + out + ": is a directory");
+  return Status::Ok();
+}
+
+}  // namespace
+
+int RunBuild2sp(int argc, char** argv) {
+  Flags flags("lfbuild 2sp",
+              "Builds a two-sphere (2SP) light field of a scene: one tree of patch pairs per\n"
+              "ordered pair of the 60 top-level patches, refined where the children's\n"
+              "weighted-YUV variance exceeds --threshold, coded with hierarchical 4x4 VQ and\n"
+              "zstd chunks (common/model/TWO_SPHERE_FORMAT.md).");
+  std::string scene_name, out;
+  TwoSphereBuildOptions bo;
+  int codebook = 4096, display_size = 0, zstd_level = 19;
+  double threshold = bo.threshold;
+  int64_t rays = bo.rays_per_pair;
+  uint64_t seed = bo.seed;
+  bool json = false, no_cull = false, quiet = false;
+  flags.Add("--scene", &scene_name, "a mesh file or a built-in scene (lfbuild --list-scenes)");
+  flags.Add("-o,--out", &out, "output model file (.lfm), written atomically");
+  flags.Add("--max-level", &bo.max_level, "deepest tree level (0.." + std::to_string(model::kMaxTwoSphereLevel) + ")");
+  flags.Add("--display-size", &display_size,
+            "choose the level for a view this many pixels across (300 -> 5; instead of --max-level)");
+  flags.Add("--threshold", &threshold, "refine where the weighted-YUV variance of the 16 children exceeds this (>= 0, inf = never)");
+  flags.Add("--rays-per-pair", &rays, "K: stratified rays per evaluated node");
+  flags.Add("--codebook", &codebook, "VQ codebook size for 4x4 blocks (1..65536; 0 = no VQ)");
+  flags.Add("--seed", &seed, "random seed (the model is the same for a seed whatever --threads)");
+  flags.Add("--threads", &bo.threads, "worker threads (0 = all cores)");
+  flags.Add("--zstd-level", &zstd_level, "zstd level of the chunks (1..22)");
+  flags.Add("--no-cull", &no_cull, "trace every pair (no bounds test)");
+  flags.Add("--quiet", &quiet, "no progress output");
+  flags.Add("--json", &json, "print one JSON object with the build statistics at the end");
+  flags.Require("--scene");
+  flags.Require("--out");
+  if (int rc = flags.ParseOrExit(argc, argv); rc >= 0) return rc;
+
+  auto usage = [](const std::string& m) {
+    std::fprintf(stderr, "lfbuild 2sp: %s\n", m.c_str());
+    return 2;
+  };
+  if (flags.WasSet("--display-size")) {
+    if (flags.WasSet("--max-level")) return usage("give --max-level or --display-size, not both");
+    if (display_size < 1 || display_size > 16384) return usage("--display-size must be in 1..16384");
+    bo.max_level = LevelForDisplaySize(display_size);
+  }
+  if (bo.max_level < 0 || bo.max_level > model::kMaxTwoSphereLevel)
+    return usage("--max-level " + std::to_string(bo.max_level) + " is above the supported maximum " +
+                 std::to_string(model::kMaxTwoSphereLevel) + " (or negative)");
+  if (std::isnan(threshold) || threshold < 0) return usage("--threshold must be >= 0 (or inf)");
+  if (rays < 1 || rays > kMaxRaysPerPair) return usage("--rays-per-pair must be in 1.." + std::to_string(kMaxRaysPerPair));
+  if (codebook < 0 || codebook > 65536) return usage("--codebook must be in 0..65536");
+  if (zstd_level < 1 || zstd_level > 22) return usage("--zstd-level must be in 1..22");
+  if (bo.threads < 0) return usage("--threads must be >= 0");
+  bo.threshold = threshold;
+  bo.rays_per_pair = static_cast<uint32_t>(rays);
+  bo.seed = seed;
+  bo.cull = !no_cull;
+  bo.quiet = quiet;
+  if (Status s = CheckWritable(out); !s.ok()) return Fail(s);
+
+  auto t0 = std::chrono::steady_clock::now();
+  StatusOr<Scene> scene = LoadScene(scene_name);
+  if (!scene.ok()) return Fail(scene.status());
+  Scene sc = std::move(scene).value();
+  const SceneTransform xf = sc.transform;
+  StatusOr<std::unique_ptr<Tracer>> tracer = Tracer::Create(std::move(sc));
+  if (!tracer.ok()) return Fail(tracer.status());
+  auto t1 = std::chrono::steady_clock::now();
+
+  TwoSphereBuildStats bs;
+  StatusOr<model::TwoSphereModel> built = BuildTwoSphere(**tracer, bo, &bs);
+  if (!built.ok()) return Fail(built.status());
+  model::TwoSphereModel m = std::move(built).value();
+  auto t2 = std::chrono::steady_clock::now();
+
+  model::TwoSphereEncodeOptions eo;
+  eo.codebook_size = static_cast<uint32_t>(codebook);
+  eo.seed = seed;
+  eo.threads = bo.threads;
+  eo.zstd_level = zstd_level;
+  StatusOr<model::TwoSphereEncoded> enc = model::EncodeTwoSphere(m, eo);
+  if (!enc.ok()) return Fail(enc.status());
+  codec::ModelWriter writer(codec::ModelKind::kTwoSphere);
+  for (const auto& c : enc->chunks)
+    if (Status s = writer.AddChunk(c.level, c.key(), c.payload, zstd_level); !s.ok()) return Fail(s);
+
+  m.params.set_codebook_size_requested(static_cast<uint32_t>(codebook));
+  m.params.set_display_size(static_cast<uint32_t>(flags.WasSet("--display-size") ? display_size : 0));
+  codec::ModelHeader header;
+  header.set_kind(lf::model::MODEL_KIND_TWO_SPHERE);
+  header.set_name(std::filesystem::path(out).stem().string());
+  header.set_scene(scene_name);
+  header.mutable_bounds()->set_center_x(xf.center.x);
+  header.mutable_bounds()->set_center_y(xf.center.y);
+  header.mutable_bounds()->set_center_z(xf.center.z);
+  header.mutable_bounds()->set_radius(xf.scale > 0 ? 1.0 / xf.scale : 0.0);
+  header.mutable_transform()->set_scale(xf.scale);
+  header.mutable_transform()->set_translation_x(-xf.scale * xf.center.x);
+  header.mutable_transform()->set_translation_y(-xf.scale * xf.center.y);
+  header.mutable_transform()->set_translation_z(-xf.scale * xf.center.z);
+  header.set_max_level(bo.max_level);
+  for (uint64_t n : bs.nodes_per_level) header.add_nodes_per_level(n);
+  if (enc->has_codebook) {
+    m.params.set_block_codebook(header.codebooks_size());
+    *header.add_codebooks() = enc->codebook;
+  } else {
+    m.params.set_block_codebook(-1);
+  }
+  header.set_params(m.params.SerializeAsString());
+
+  const auto& es = enc->stats;
+  uint64_t nodes_total = 0;
+  for (uint64_t n : bs.nodes_per_level) nodes_total += n;
+  nlohmann::json j = {
+      {"kind", "2sp"},
+      {"scene", scene_name},
+      {"out", out},
+      {"max_level", bo.max_level},
+      {"display_size", flags.WasSet("--display-size") ? display_size : 0},
+      {"threshold", std::isinf(bo.threshold) ? nlohmann::json("inf") : nlohmann::json(bo.threshold)},
+      {"rays_per_pair", bo.rays_per_pair},
+      {"seed", seed},
+      {"threads", ThreadCount(bo.threads)},
+      {"triangles", (*tracer)->stats().triangles},
+      {"nodes_per_level", bs.nodes_per_level},
+      {"nodes_total", nodes_total},
+      {"nodes_evaluated", bs.nodes_evaluated},
+      {"nodes_culled", bs.nodes_culled},
+      {"bound_spheres", bs.bound_spheres},
+      {"rays_traced", bs.rays_traced},
+      {"rays_uniform_equivalent", bs.rays_uniform_equivalent},
+      {"rays_fraction_of_uniform",
+       bs.rays_uniform_equivalent ? static_cast<double>(bs.rays_traced) / bs.rays_uniform_equivalent : 0.0},
+      {"vq_groups", es.vq_groups},
+      {"explicit_groups", es.explicit_groups},
+      {"codebook", {{"requested", codebook}, {"entries", es.codebook_entries}, {"bytes", es.codebook_bytes},
+                    {"vq_rmse_8bit", es.vq_rmse}}},
+      {"chunks", enc->chunks.size()},
+  };
+  // The header's build_json is the statistics without the file size (which
+  // depends on the header itself).
+  header.set_build_json(j.dump());
+  std::string header_bytes = header.SerializeAsString();
+  Status fin = writer.Finish(out, std::span<const uint8_t>(reinterpret_cast<const uint8_t*>(header_bytes.data()),
+                                                          header_bytes.size()));
+  if (!fin.ok()) return Fail(fin);
+  auto t3 = std::chrono::steady_clock::now();
+  std::error_code ec;
+  uint64_t file_bytes = std::filesystem::file_size(out, ec);
+  j["bytes"] = {{"raw_full", model::RawFullBytes(bo.max_level)},
+                {"pure_vq", model::PureVqBytes(bo.max_level, es.codebook_bytes)},
+                {"hvq", es.raw_payload_bytes + es.codebook_bytes},
+                {"hvq_zstd_chunks", writer.stored_bytes()},
+                {"file", file_bytes}};
+  j["load_seconds"] = std::chrono::duration<double>(t1 - t0).count();
+  j["trace_seconds"] = std::chrono::duration<double>(t2 - t1).count();
+  j["encode_seconds"] = std::chrono::duration<double>(t3 - t2).count();
+  j["build_seconds"] = std::chrono::duration<double>(t3 - t0).count();
+  if (json) {
+    std::printf("%s\n", j.dump().c_str());
+  } else {
+    std::fprintf(stderr, "lfbuild 2sp: %s: level %d, %llu nodes, %llu rays (%.1f%% of uniform), %llu bytes -> %s\n",
+                 scene_name.c_str(), bo.max_level, static_cast<unsigned long long>(nodes_total),
+                 static_cast<unsigned long long>(bs.rays_traced),
+                 100.0 * j["rays_fraction_of_uniform"].get<double>(), static_cast<unsigned long long>(file_bytes),
+                 out.c_str());
+  }
+  return 0;
+}
+
+}  // namespace lf::build
