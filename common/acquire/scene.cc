@@ -313,6 +313,54 @@ Material ConvertMaterial(const aiMaterial* m) {
   return out;
 }
 
+// PLY headers declare element counts that assimp allocates up front. Refuse a
+// header whose counts cannot fit in the file (each property of each element
+// takes at least 1 byte in binary, 2 in ASCII: a digit and a separator).
+Status CheckPlyHeader(const std::string& path) {
+  FILE* f = std::fopen(path.c_str(), "rb");
+  if (!f) return Status::IOError(path + ": cannot open");
+  std::string head(65536, '\0');
+  size_t got = std::fread(head.data(), 1, head.size(), f);
+  std::fseek(f, 0, SEEK_END);
+  long long file_size = std::ftell(f);
+  std::fclose(f);
+  head.resize(got);
+  if (head.rfind("ply", 0) != 0) return Status::Ok();
+  size_t end = head.find("end_header");
+  if (end == std::string::npos) return Status::Ok();  // let assimp report it
+  bool ascii = head.find("format ascii") != std::string::npos;
+  long double need = 0;
+  long long count = 0;
+  int props = 0;
+  std::string name;
+  auto flush = [&] { need += static_cast<long double>(count) * std::max(props, 1) * (ascii ? 2 : 1); };
+  size_t pos = 0;
+  while (pos < end) {
+    size_t nl = head.find('\n', pos);
+    if (nl == std::string::npos || nl > end) nl = end;
+    std::string line = head.substr(pos, nl - pos);
+    pos = nl + 1;
+    if (line.rfind("element ", 0) == 0) {
+      flush();
+      char buf[64] = {0};
+      long long n = 0;
+      if (std::sscanf(line.c_str(), "element %63s %lld", buf, &n) == 2) {
+        if (n < 0) return Status::Corruption(path + ": PLY element '" + buf + "' has a negative count");
+        count = n;
+        name = buf;
+      }
+      props = 0;
+    } else if (line.rfind("property ", 0) == 0) {
+      ++props;
+    }
+  }
+  flush();
+  if (need > static_cast<long double>(file_size))
+    return Status::Corruption(path + ": PLY header declares more elements than the " + std::to_string(file_size) +
+                              "-byte file can hold (truncated or corrupt)");
+  return Status::Ok();
+}
+
 }  // namespace
 
 StatusOr<Scene> LoadMeshScene(const std::string& path) {
@@ -321,14 +369,28 @@ StatusOr<Scene> LoadMeshScene(const std::string& path) {
     return Status::NotFound(path + ": no such file or built-in scene (see 'lfbuild --list-scenes')");
   if (is_dir) return Status::InvalidArgument(path + ": is a directory, not a mesh file");
 
+  LF_RETURN_IF_ERROR(CheckPlyHeader(path));
   Assimp::Importer importer;
   importer.SetPropertyInteger(AI_CONFIG_PP_SBP_REMOVE, aiPrimitiveType_POINT | aiPrimitiveType_LINE);
   const unsigned flags = aiProcess_Triangulate | aiProcess_JoinIdenticalVertices | aiProcess_PreTransformVertices |
                          aiProcess_GenSmoothNormals | aiProcess_SortByPType | aiProcess_ValidateDataStructure;
-  const aiScene* ai = importer.ReadFile(path, flags);
+  // Read raw first: non-finite coordinates must be caught before post-processing
+  // (joining vertices would silently merge NaNs away).
+  const aiScene* ai = importer.ReadFile(path, 0);
   if (!ai) return Status::Corruption(path + ": cannot read mesh: " + importer.GetErrorString());
   if (ai->mFlags & AI_SCENE_FLAGS_INCOMPLETE)
     return Status::Corruption(path + ": mesh file is incomplete (assimp flagged the scene as incomplete)");
+  for (unsigned mi = 0; mi < ai->mNumMeshes; ++mi) {
+    const aiMesh* m = ai->mMeshes[mi];
+    for (unsigned v = 0; v < m->mNumVertices; ++v) {
+      const aiVector3D& p = m->mVertices[v];
+      if (!std::isfinite(p.x) || !std::isfinite(p.y) || !std::isfinite(p.z))
+        return Status::InvalidArgument(path + ": vertex " + std::to_string(v) + " of mesh " + std::to_string(mi) +
+                                       " has a non-finite coordinate");
+    }
+  }
+  ai = importer.ApplyPostProcessing(flags);
+  if (!ai) return Status::Corruption(path + ": cannot process mesh: " + importer.GetErrorString());
 
   Scene scene;
   scene.name = path;

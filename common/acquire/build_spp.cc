@@ -1,0 +1,562 @@
+// SPP builder: see build_spp.h.
+#include "common/acquire/build_spp.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <map>
+#include <memory>
+#include <set>
+#include <unordered_map>
+
+#include "common/codec/model_file.h"
+#include "common/geometry/sphere.h"
+#include "common/render/image.h"
+#include "common/util/parallel.h"
+#include "common/util/progress.h"
+
+namespace lf {
+
+using geometry::Generator;
+using geometry::PatchId;
+using model::SppFrame;
+using model::SppLayer;
+using model::SppPencil;
+using model::SppPlane;
+
+namespace {
+
+// Points whose projections bound the scene's projection on any plane.
+struct ScenePoints {
+  std::vector<glm::dvec3> hull;     // at most kMaxHullPoints (stride subset + sphere outlines later)
+  std::vector<glm::dvec3> all;      // every vertex
+  std::vector<SphereObject> spheres;
+};
+constexpr size_t kMaxHullPoints = 20000;
+
+ScenePoints CollectPoints(const Scene& s) {
+  ScenePoints p;
+  p.all = s.positions;
+  size_t stride = std::max<size_t>(1, (s.positions.size() + kMaxHullPoints - 1) / kMaxHullPoints);
+  for (size_t i = 0; i < s.positions.size(); i += stride) p.hull.push_back(s.positions[i]);
+  p.spheres = s.spheres;
+  return p;
+}
+
+using P2 = glm::dvec2;
+double Cross2(const P2& o, const P2& a, const P2& b) { return (a.x - o.x) * (b.y - o.y) - (a.y - o.y) * (b.x - o.x); }
+
+// Andrew's monotone chain; returns the hull counter-clockwise.
+std::vector<P2> ConvexHull(std::vector<P2> pts) {
+  std::sort(pts.begin(), pts.end(), [](const P2& a, const P2& b) { return a.x < b.x || (a.x == b.x && a.y < b.y); });
+  pts.erase(std::unique(pts.begin(), pts.end()), pts.end());
+  if (pts.size() < 3) return pts;
+  std::vector<P2> h(2 * pts.size());
+  size_t k = 0;
+  for (size_t i = 0; i < pts.size(); ++i) {
+    while (k >= 2 && Cross2(h[k - 2], h[k - 1], pts[i]) <= 0) --k;
+    h[k++] = pts[i];
+  }
+  for (size_t i = pts.size() - 1, t = k + 1; i > 0; --i) {
+    while (k >= t && Cross2(h[k - 2], h[k - 1], pts[i - 1]) <= 0) --k;
+    h[k++] = pts[i - 1];
+  }
+  h.resize(k - 1);
+  return h;
+}
+
+SppFrame FrameFor(const ScenePoints& sp, const glm::dvec3& dir, int resolution) {
+  SppFrame f;
+  f.dir = dir;
+  glm::dvec3 helper = std::abs(dir.x) < 0.6 ? glm::dvec3(1, 0, 0) : (std::abs(dir.y) < 0.6 ? glm::dvec3(0, 1, 0) : glm::dvec3(0, 0, 1));
+  glm::dvec3 e1 = glm::normalize(glm::cross(dir, helper));
+  glm::dvec3 e2 = glm::cross(dir, e1);
+  std::vector<P2> pts;
+  pts.reserve(sp.hull.size() + 32 * sp.spheres.size());
+  for (const auto& p : sp.hull) pts.emplace_back(glm::dot(p, e1), glm::dot(p, e2));
+  for (const auto& s : sp.spheres)
+    for (int k = 0; k < 32; ++k) {
+      double a = 2 * M_PI * k / 32;
+      P2 c(glm::dot(s.center, e1), glm::dot(s.center, e2));
+      pts.push_back(c + s.radius / std::cos(M_PI / 32) * P2(std::cos(a), std::sin(a)));
+    }
+  // Minimum-area rectangle: one side on a hull edge.
+  std::vector<P2> hull = ConvexHull(std::move(pts));
+  double best_area = std::numeric_limits<double>::infinity(), best_angle = 0;
+  for (size_t i = 0; i < hull.size(); ++i) {
+    P2 e = hull[(i + 1) % hull.size()] - hull[i];
+    double len = glm::length(e);
+    if (!(len > 1e-12)) continue;
+    e /= len;
+    P2 n(-e.y, e.x);
+    double a0 = 1e300, a1 = -1e300, b0 = 1e300, b1 = -1e300;
+    for (const auto& q : hull) {
+      double a = glm::dot(q, e), b = glm::dot(q, n);
+      a0 = std::min(a0, a); a1 = std::max(a1, a);
+      b0 = std::min(b0, b); b1 = std::max(b1, b);
+    }
+    double area = (a1 - a0) * (b1 - b0);
+    if (area < best_area * (1 - 1e-12)) {
+      best_area = area;
+      best_angle = std::atan2(e.y, e.x);
+    }
+  }
+  glm::dvec3 ax = std::cos(best_angle) * e1 + std::sin(best_angle) * e2;
+  glm::dvec3 ay = glm::cross(dir, ax);
+  // Exact extents from every point and the analytic spheres.
+  auto extent = [&](const glm::dvec3& axis, double* lo, double* hi) {
+    *lo = 1e300;
+    *hi = -1e300;
+    for (const auto& p : sp.all) {
+      double v = glm::dot(p, axis);
+      *lo = std::min(*lo, v);
+      *hi = std::max(*hi, v);
+    }
+    for (const auto& s : sp.spheres) {
+      double v = glm::dot(s.center, axis);
+      *lo = std::min(*lo, v - s.radius);
+      *hi = std::max(*hi, v + s.radius);
+    }
+    *lo = std::max(*lo, -1.0);
+    *hi = std::min(*hi, 1.0);
+    if (*hi < *lo) *lo = *hi = 0;
+  };
+  double s_lo, s_hi, t_lo, t_hi;
+  extent(ax, &s_lo, &s_hi);
+  extent(ay, &t_lo, &t_hi);
+  if (t_hi - t_lo > s_hi - s_lo) {  // make s the longer side (rotate by 90 degrees)
+    ax = ay;
+    ay = glm::cross(dir, ax);
+    extent(ax, &s_lo, &s_hi);
+    extent(ay, &t_lo, &t_hi);
+  }
+  f.axis_s = ax;
+  f.axis_t = glm::cross(dir, ax);
+  double ls = std::max(s_hi - s_lo, 1e-6), lt = t_hi - t_lo;
+  int r = std::max(resolution, 3);
+  f.texel = ls / (r - 2);
+  f.width = static_cast<uint32_t>(r);
+  f.height = static_cast<uint32_t>(std::clamp<double>(std::ceil(lt / f.texel - 1e-9) + 2, 1, r));
+  f.s0 = s_lo - f.texel;
+  f.t0 = 0.5 * (t_lo + t_hi) - 0.5 * f.height * f.texel;
+  return f;
+}
+
+std::vector<double> LayerStarts(SppPlane plane, int layers) {
+  constexpr double kTop = 1.001;  // just outside the unit sphere
+  if (plane != SppPlane::kMulti) return {kTop};
+  std::vector<double> z;
+  for (int k = 0; k < layers; ++k) z.push_back(kTop - 2.0 * k / layers);
+  return z;
+}
+
+// Least-squares plane z = c0 + c1 s + c2 t over covered texels (a constant
+// when the texels are too few or collinear).
+std::array<double, 3> FitPlane(const SppFrame& f, const SppLayer& l, const std::vector<float>& z) {
+  double m[3][3] = {}, rhs[3] = {};
+  size_t count = 0;
+  double zsum = 0;
+  for (uint32_t j = 0; j < f.height; ++j) {
+    double t = f.t0 + (j + 0.5) * f.texel;
+    for (uint32_t i = 0; i < f.width; ++i) {
+      size_t k = static_cast<size_t>(j) * f.width + i;
+      if (!l.stencil[k]) continue;
+      double s = f.s0 + (i + 0.5) * f.texel;
+      double row[3] = {1, s, t};
+      for (int a = 0; a < 3; ++a) {
+        for (int b = 0; b < 3; ++b) m[a][b] += row[a] * row[b];
+        rhs[a] += row[a] * z[k];
+      }
+      ++count;
+      zsum += z[k];
+    }
+  }
+  if (count == 0) return {0, 0, 0};
+  // Cramer's rule on the 3x3 normal equations.
+  auto det3 = [](double a[3][3]) {
+    return a[0][0] * (a[1][1] * a[2][2] - a[1][2] * a[2][1]) - a[0][1] * (a[1][0] * a[2][2] - a[1][2] * a[2][0]) +
+           a[0][2] * (a[1][0] * a[2][1] - a[1][1] * a[2][0]);
+  };
+  double d = det3(m);
+  double scale = m[0][0] * m[1][1] * m[2][2];
+  if (count >= 3 && std::abs(d) > 1e-9 * std::max(scale, 1e-300)) {
+    std::array<double, 3> c;
+    for (int col = 0; col < 3; ++col) {
+      double mm[3][3];
+      for (int a = 0; a < 3; ++a)
+        for (int b = 0; b < 3; ++b) mm[a][b] = b == col ? rhs[a] : m[a][b];
+      c[col] = det3(mm) / d;
+    }
+    // A proxy steeper than 60 degrees is useless for reprojection: fall back.
+    if (std::isfinite(c[0] + c[1] + c[2]) && c[1] * c[1] + c[2] * c[2] < 3.0) return c;
+  }
+  return {zsum / count, 0, 0};
+}
+
+struct RenderedPencil {
+  SppPencil pencil;
+  double depth_rms = 0;  // layer 0, against its proxy
+};
+
+RenderedPencil RenderPencil(const Tracer& tracer, const ScenePoints& sp, PatchId id, const SppBuildOptions& o) {
+  RenderedPencil out;
+  SppPencil& p = out.pencil;
+  p.id = id;
+  glm::dvec3 dir = model::SppDirection(id);
+  p.frame = FrameFor(sp, dir, o.resolution);
+  const SppFrame& f = p.frame;
+  const size_t n = f.texels();
+  std::vector<double> starts = LayerStarts(o.plane, o.layers);
+  std::vector<Ray> rays(f.width);
+  std::vector<Radiance> rad(f.width);
+  std::vector<float> hit(f.width);
+  for (size_t li = 0; li < starts.size(); ++li) {
+    SppLayer l;
+    l.z_start = starts[li];
+    l.rgb.assign(3 * n, 0);
+    l.stencil.assign(n, 0);
+    std::vector<float> z(n, std::numeric_limits<float>::infinity());
+    for (uint32_t j = 0; j < f.height; ++j) {
+      double t = f.t0 + (j + 0.5) * f.texel;
+      for (uint32_t i = 0; i < f.width; ++i) {
+        double s = f.s0 + (i + 0.5) * f.texel;
+        Ray& r = rays[i];
+        r.origin = s * f.axis_s + t * f.axis_t + l.z_start * f.dir;
+        r.direction = -f.dir;
+        r.tnear = 0;
+        r.tfar = l.z_start + 1.001;
+      }
+      tracer.TraceRays(rays.data(), static_cast<int>(f.width), rad.data(), hit.data());
+      for (uint32_t i = 0; i < f.width; ++i) {
+        size_t k = static_cast<size_t>(j) * f.width + i;
+        if (!std::isfinite(hit[i])) continue;
+        l.stencil[k] = 1;
+        z[k] = static_cast<float>(l.z_start - hit[i]);
+        l.rgb[3 * k] = LinearToSrgb8(rad[i].r);
+        l.rgb[3 * k + 1] = LinearToSrgb8(rad[i].g);
+        l.rgb[3 * k + 2] = LinearToSrgb8(rad[i].b);
+        // A covered texel must be distinguishable from background only by the
+        // stencil; colour 0 is allowed.
+      }
+    }
+    if (o.plane != SppPlane::kCenter) l.fit = FitPlane(f, l, z);
+    if (li == 0) {
+      double sum = 0;
+      size_t c = 0;
+      for (uint32_t j = 0; j < f.height; ++j)
+        for (uint32_t i = 0; i < f.width; ++i) {
+          size_t k = static_cast<size_t>(j) * f.width + i;
+          if (!l.stencil[k]) continue;
+          double d = z[k] - l.ProxyZ(f.s0 + (i + 0.5) * f.texel, f.t0 + (j + 0.5) * f.texel);
+          sum += d * d;
+          ++c;
+        }
+      out.depth_rms = c ? std::sqrt(sum / c) : 0.0;
+    }
+    if (model::SppPlaneHasDepth(o.plane)) l.depth = std::move(z);
+    p.layers.push_back(std::move(l));
+  }
+  return out;
+}
+
+// The node of the hierarchy: which image it shows and its error.
+struct Node {
+  int image = -1;      // index into the owners list
+  double radius = 0;   // angular radius, radians
+  double error = 0;    // tan(radius) * depth_rms of its image
+  bool split = false;
+};
+
+}  // namespace
+
+SppFrame SppFrameFor(const Scene& scene, const glm::dvec3& dir, int resolution) {
+  return FrameFor(CollectPoints(scene), dir, resolution);
+}
+
+Status ValidateSppOptions(const SppBuildOptions& o) {
+  if (o.level < 0 || o.level > model::kSppMaxLevel)
+    return Status::InvalidArgument("--level must be in 0.." + std::to_string(model::kSppMaxLevel));
+  if (o.resolution < 4 || o.resolution > static_cast<int>(model::kSppMaxResolution))
+    return Status::InvalidArgument("--resolution must be in 4.." + std::to_string(model::kSppMaxResolution));
+  if (o.plane == SppPlane::kMulti && (o.layers < 2 || o.layers > static_cast<int>(model::kSppMaxLayers)))
+    return Status::InvalidArgument("--layers must be in 2.." + std::to_string(model::kSppMaxLayers) + " for --plane multi");
+  if (o.zstd_level < 1 || o.zstd_level > 22) return Status::InvalidArgument("--zstd-level must be in 1..22");
+  if (!(o.tolerance >= 0) || std::isnan(o.tolerance)) return Status::InvalidArgument("--tolerance must be >= 0");
+  if (o.adaptive && o.max_pencils != 0 && o.max_pencils < 20)
+    return Status::InvalidArgument("--max-pencils must be at least 20 (the level-0 pencils)");
+  // Texel budget: uniform images * texels must stay sane (about 4 GiB of rays).
+  double images = o.adaptive && o.max_pencils ? static_cast<double>(o.max_pencils)
+                                              : static_cast<double>(geometry::PatchCount(Generator::kSPP, o.level));
+  double texels = images * o.resolution * o.resolution * (o.plane == SppPlane::kMulti ? o.layers : 1);
+  if (texels > 4e9)
+    return Status::InvalidArgument("--level/--resolution too large: " + std::to_string(texels) + " texels to trace");
+  return Status::Ok();
+}
+
+StatusOr<SppBuildResult> BuildSpp(const Tracer& tracer, const SppBuildOptions& o) {
+  LF_RETURN_IF_ERROR(ValidateSppOptions(o));
+  const Scene& scene = tracer.scene();
+  if (scene.triangles.empty() && scene.spheres.empty())
+    return Status::InvalidArgument("scene '" + scene.name + "' is empty: nothing to build an SPP model of");
+  ScenePoints sp = CollectPoints(scene);
+  const bool has_depth = model::SppPlaneHasDepth(o.plane);
+
+  std::vector<RenderedPencil> owners;          // image-owning pencils, render order
+  std::unordered_map<uint64_t, Node> nodes;    // every node of the hierarchy
+  std::unordered_map<uint64_t, int> owner_of;  // pencil id -> owners index
+
+  auto corners_radius = [](PatchId id) { return geometry::AngularRadius(geometry::PatchCorners(Generator::kSPP, id)); };
+  // Renders a batch of image owners in parallel (index order is fixed).
+  auto render_batch = [&](const std::vector<PatchId>& ids, Progress* prog) {
+    size_t base = owners.size();
+    owners.resize(base + ids.size());
+    ParallelFor(static_cast<int64_t>(ids.size()), o.threads, [&](int64_t i) {
+      owners[base + i] = RenderPencil(tracer, sp, ids[i], o);
+      if (prog) prog->Add(1);
+    }, 1);
+    for (size_t i = 0; i < ids.size(); ++i) owner_of[ids[i].id()] = static_cast<int>(base + i);
+  };
+  auto make_node = [&](PatchId id, int image) {
+    Node nd;
+    nd.image = image;
+    nd.radius = corners_radius(id);
+    nd.error = std::tan(nd.radius) * owners[image].depth_rms;
+    nodes[id.id()] = nd;
+  };
+
+  uint64_t budget = o.max_pencils ? o.max_pencils : geometry::PatchCount(Generator::kSPP, o.level);
+  if (!o.adaptive) {
+    std::vector<PatchId> ids;
+    for (int l = 0; l <= o.level; ++l) {
+      uint64_t count = geometry::PatchCount(Generator::kSPP, l);
+      for (uint64_t d = 0; d < count; ++d) {
+        PatchId id = PatchId::FromDense(l, d);
+        if (l == 0 || id.ChildSlot() != 0) ids.push_back(id);
+      }
+    }
+    Progress prog("spp", ids.size(), "images", !o.progress);
+    render_batch(ids, &prog);
+    prog.Finish();
+    for (int l = 0; l <= o.level; ++l) {
+      uint64_t count = geometry::PatchCount(Generator::kSPP, l);
+      for (uint64_t d = 0; d < count; ++d) {
+        PatchId id = PatchId::FromDense(l, d);
+        PatchId owner = id;
+        while (owner.level() > 0 && owner.ChildSlot() == 0) owner = owner.Parent();
+        make_node(id, owner_of.at(owner.id()));
+        if (l < o.level) nodes[id.id()].split = true;
+      }
+    }
+  } else {
+    Progress prog("spp adaptive", budget, "pencils", !o.progress);
+    std::vector<PatchId> roots;
+    for (int f = 0; f < 20; ++f) roots.push_back(PatchId::FromFace(f));
+    render_batch(roots, &prog);
+    // Leaves ordered by error (largest first), ties by id.
+    auto cmp = [](const std::pair<double, uint64_t>& a, const std::pair<double, uint64_t>& b) {
+      return a.first > b.first || (a.first == b.first && a.second < b.second);
+    };
+    std::set<std::pair<double, uint64_t>, decltype(cmp)> leaves(cmp);
+    for (PatchId r : roots) {
+      make_node(r, owner_of.at(r.id()));
+      leaves.insert({nodes[r.id()].error, r.id()});
+    }
+    uint64_t leaf_count = 20;
+    for (;;) {
+      uint64_t room = budget > leaf_count ? (budget - leaf_count) / 3 : 0;
+      size_t batch = static_cast<size_t>(std::min<uint64_t>(64, room));
+      std::vector<PatchId> split;
+      for (auto it = leaves.begin(); it != leaves.end() && split.size() < batch; ++it) {
+        if (!(it->first > o.tolerance)) break;  // sorted: nothing later is worse
+        PatchId id(it->second);
+        if (id.level() >= o.level) continue;
+        split.push_back(id);
+      }
+      if (split.empty()) break;
+      std::sort(split.begin(), split.end());
+      std::vector<PatchId> children;
+      for (PatchId id : split)
+        for (int s = 1; s < 4; ++s) children.push_back(id.Child(s));
+      render_batch(children, &prog);
+      for (PatchId id : split) {
+        Node& nd = nodes[id.id()];
+        leaves.erase({nd.error, id.id()});
+        nd.split = true;
+        make_node(id.Child(0), nd.image);
+        for (int s = 1; s < 4; ++s) make_node(id.Child(s), owner_of.at(id.Child(s).id()));
+        for (int s = 0; s < 4; ++s) leaves.insert({nodes[id.Child(s).id()].error, id.Child(s).id()});
+      }
+      leaf_count += 3 * split.size();
+    }
+    prog.Finish();
+  }
+
+  // Transmission order: level, then dense index.
+  std::vector<int> order(owners.size());
+  for (size_t i = 0; i < order.size(); ++i) order[i] = static_cast<int>(i);
+  std::sort(order.begin(), order.end(), [&](int a, int b) {
+    PatchId x = owners[a].pencil.id, y = owners[b].pencil.id;
+    if (x.level() != y.level()) return x.level() < y.level();
+    return x.Dense() < y.Dense();
+  });
+  // Encode every chunk (parallel; each against its parent's image owner).
+  std::vector<std::vector<uint8_t>> payloads(owners.size());
+  std::vector<model::SppChunkStats> stats(owners.size());
+  std::vector<Status> errors(owners.size());
+  ParallelFor(static_cast<int64_t>(owners.size()), o.threads, [&](int64_t i) {
+    const SppPencil& p = owners[i].pencil;
+    const SppPencil* parent = nullptr;
+    if (p.id.level() > 0) parent = &owners[nodes.at(p.id.Parent().id()).image].pencil;
+    auto c = model::EncodeSppChunk(p, parent, has_depth, o.warp, o.zstd_level, &stats[i]);
+    if (!c.ok()) {
+      errors[i] = c.status();
+      return;
+    }
+    payloads[i] = std::move(c).value();
+  }, 4);
+  for (const Status& s : errors) LF_RETURN_IF_ERROR(s);
+
+  codec::ModelWriter writer(codec::ModelKind::kSpherePlane);
+  model::SppChunkStats total;
+  for (int i : order) {
+    const SppPencil& p = owners[i].pencil;
+    LF_RETURN_IF_ERROR(writer.AddChunk(static_cast<uint32_t>(p.id.level()), p.id.id(), payloads[i], 3));
+    const auto& s = stats[i];
+    total.raw += s.raw;
+    total.stencil += s.stencil;
+    total.depth += s.depth;
+    total.image_predictive += s.image_predictive;
+    total.image_residual += s.image_residual;
+    total.image_chosen += s.image_chosen;
+    total.residual_layers += s.residual_layers;
+    total.chunk += s.chunk;
+  }
+  // Predictive-only bytes of the pencils that had a parent (the warp's baseline).
+  uint64_t child_predictive = 0, child_chosen = 0;
+  for (size_t i = 0; i < owners.size(); ++i)
+    if (owners[i].pencil.id.level() > 0) {
+      child_predictive += stats[i].image_predictive;
+      child_chosen += stats[i].image_chosen;
+    }
+
+  // Statistics per level: nodes, leaves, errors.
+  int max_level = 0;
+  for (const auto& [id, nd] : nodes) max_level = std::max(max_level, PatchId(id).level());
+  std::vector<uint64_t> nodes_per_level(max_level + 1, 0), leaves_per_level(max_level + 1, 0);
+  std::vector<double> err_sum(max_level + 1, 0), err_max(max_level + 1, 0), rms_sum(max_level + 1, 0);
+  uint64_t leaf_total = 0;
+  double err_total = 0, err_worst = 0;
+  for (const auto& [idv, nd] : nodes) {
+    int l = PatchId(idv).level();
+    ++nodes_per_level[l];
+    if (nd.split) continue;
+    ++leaves_per_level[l];
+    ++leaf_total;
+    err_sum[l] += nd.error;
+    err_max[l] = std::max(err_max[l], nd.error);
+    rms_sum[l] += owners[nd.image].depth_rms;
+    err_total += nd.error;
+    err_worst = std::max(err_worst, nd.error);
+  }
+  double depth_max_error = 0;
+  for (const auto& st : stats) depth_max_error = std::max(depth_max_error, st.depth_max_error);
+
+  model::SppParams params;
+  params.set_format_version(model::kSppChunkVersion);
+  params.set_resolution(static_cast<uint32_t>(o.resolution));
+  params.set_plane(static_cast<model::SppPlaneMode>(static_cast<int>(o.plane)));
+  std::vector<double> starts = LayerStarts(o.plane, o.layers);
+  params.set_layers(static_cast<uint32_t>(starts.size()));
+  for (double z : starts) params.add_layer_z(z);
+  params.set_adaptive(o.adaptive);
+  params.set_max_pencils(static_cast<uint32_t>(o.adaptive ? budget : 0));
+  params.set_tolerance(o.tolerance);
+  params.set_max_level(static_cast<uint32_t>(max_level));
+  std::vector<double> bounds_deg;
+  for (int l = 0; l <= max_level; ++l) {
+    bounds_deg.push_back(model::SppAngularBoundDeg(l));
+    params.add_angular_bound_deg(bounds_deg.back());
+    auto* le = params.add_level_errors();
+    le->set_level(static_cast<uint32_t>(l));
+    le->set_pencils(leaves_per_level[l]);
+    le->set_angular_bound_deg(bounds_deg.back());
+    if (leaves_per_level[l]) {
+      le->set_longitudinal_mean(err_sum[l] / leaves_per_level[l]);
+      le->set_longitudinal_max(err_max[l]);
+      le->set_depth_rms_mean(rms_sum[l] / leaves_per_level[l]);
+    }
+  }
+  params.set_depth_max_error(depth_max_error);
+  glm::vec3 bg = tracer.background();
+  params.set_background_r(bg.r);
+  params.set_background_g(bg.g);
+  params.set_background_b(bg.b);
+  params.set_warp_residual(o.warp);
+  params.set_leaf_pencils(leaf_total);
+  params.set_images(owners.size());
+
+  nlohmann::json bytes = {{"raw", total.raw},
+                          {"stencil", total.stencil},
+                          {"depth", total.depth},
+                          {"image_predictive", total.image_predictive},
+                          {"image_warp_residual_tried", total.image_residual},
+                          {"image_stored", total.image_chosen},
+                          {"chunks_payload", total.chunk},
+                          {"chunks_stored", writer.stored_bytes()},
+                          {"warp", {{"child_images_predictive_only", child_predictive},
+                                    {"child_images_with_warp", child_chosen},
+                                    {"saved", static_cast<int64_t>(child_predictive) - static_cast<int64_t>(child_chosen)},
+                                    {"saved_fraction", child_predictive ? 1.0 - double(child_chosen) / child_predictive : 0.0},
+                                    {"residual_layers", total.residual_layers}}}};
+  nlohmann::json report = {
+      {"kind", "spp"},
+      {"scene", o.scene},
+      {"plane", model::SppPlaneName(o.plane)},
+      {"layers", starts.size()},
+      {"resolution", o.resolution},
+      {"adaptive", o.adaptive},
+      {"level", o.level},
+      {"max_level", max_level},
+      {"pencils_per_level", nodes_per_level},
+      {"leaf_pencils_per_level", leaves_per_level},
+      {"leaf_pencils", leaf_total},
+      {"images", owners.size()},
+      {"angular_bound_deg", bounds_deg},
+      {"longitudinal_error", {{"mean", leaf_total ? err_total / leaf_total : 0.0}, {"max", err_worst}}},
+      {"depth_max_error", depth_max_error},
+      {"bytes", bytes}};
+  if (o.adaptive) {
+    report["max_pencils"] = budget;
+    report["tolerance"] = o.tolerance;
+  }
+
+  model::ModelHeader header;
+  header.set_kind(model::MODEL_KIND_SPHERE_PLANE);
+  header.set_name(o.name);
+  header.set_scene(o.scene);
+  const SceneTransform& tf = scene.transform;
+  header.mutable_bounds()->set_center_x(tf.center.x);
+  header.mutable_bounds()->set_center_y(tf.center.y);
+  header.mutable_bounds()->set_center_z(tf.center.z);
+  header.mutable_bounds()->set_radius(tf.scale > 0 ? 1.0 / tf.scale : 0.0);
+  header.mutable_transform()->set_scale(tf.scale);
+  header.mutable_transform()->set_translation_x(-tf.scale * tf.center.x);
+  header.mutable_transform()->set_translation_y(-tf.scale * tf.center.y);
+  header.mutable_transform()->set_translation_z(-tf.scale * tf.center.z);
+  header.set_max_level(static_cast<uint32_t>(max_level));
+  for (uint64_t c : nodes_per_level) header.add_nodes_per_level(c);
+  header.set_build_json(report.dump());
+  header.set_params(params.SerializeAsString());
+  std::string hb = header.SerializeAsString();
+  LF_ASSIGN_OR_RETURN(std::vector<uint8_t> file,
+                      writer.FinishToBytes(std::span<const uint8_t>(reinterpret_cast<const uint8_t*>(hb.data()), hb.size())));
+  report["bytes"]["file"] = file.size();
+  report["bytes"]["header"] = hb.size();
+  report["compression_ratio"] = file.empty() ? 0.0 : double(total.raw) / file.size();
+  SppBuildResult res;
+  res.file = std::move(file);
+  res.report = std::move(report);
+  return res;
+}
+
+}  // namespace lf

@@ -1,0 +1,72 @@
+// SPP builder: the pencil hierarchy of a scene, one orthographic Embree render
+// per image-owning pencil, uniform or adaptive, coded into a model file
+// (common/model/spp_model.h describes the model and its chunks).
+//
+//   SppBuildOptions o;  o.level = 3;  o.resolution = 96;  o.plane = SppPlane::kDepth;
+//   LF_ASSIGN_OR_RETURN(SppBuildResult r, BuildSpp(tracer, o));
+//   LF_RETURN_IF_ERROR(WriteFileAtomic("m.lfm", r.file));
+//
+// Image plane: for each pencil direction, the scene's points (mesh vertices,
+// sphere outlines) are projected onto the plane orthogonal to it and the 2D
+// axes are those of the minimum-area rectangle around their convex hull (a
+// side of that rectangle lies on a hull edge: every edge is tried). The
+// longer side gets `resolution` texels (one texel of margin each side), the
+// shorter side as many square texels as it needs.
+//
+// Adaptive subdivision: the error of a pencil is its longitudinal error per
+// unit solid angle, e = tan(angular radius) * RMS(depth - proxy depth) over
+// its covered texels (the largest sideways displacement, in unit-sphere
+// units, that a view direction inside the pencil sees between the true
+// surface and the plane the pencil is drawn on). Starting from the 20 roots,
+// the leaves with the largest e are split in batches of up to 64 (ties by id,
+// so the result is the same for every thread count) until the leaf count
+// would exceed max_pencils, no leaf above the tolerance is left, or the
+// remaining leaves are at `level` (the depth limit).
+//
+// Deterministic: the file bytes depend only on the scene and the options (no
+// timings or thread counts in the file).
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "common/acquire/tracer.h"
+#include "common/model/spp_model.h"
+#include "common/util/status.h"
+
+namespace lf {
+
+struct SppBuildOptions {
+  int level = 3;                 // uniform level, or the adaptive depth limit
+  bool adaptive = false;
+  uint64_t max_pencils = 0;      // adaptive leaf budget; 0 = 20 * 4^level
+  double tolerance = 0.0;        // adaptive: leaves with error <= tolerance are not split
+  int resolution = 96;           // texels along the image's longer axis
+  model::SppPlane plane = model::SppPlane::kDepth;
+  int layers = 3;                // multi only
+  bool warp = true;              // code corner children against their warped parent
+  int zstd_level = 9;            // image blobs (1..22)
+  int threads = 0;               // 0 = all cores
+  bool progress = false;         // progress bar on stderr
+  std::string name;              // model name in the header
+  std::string scene;             // scene name or path in the header
+};
+
+struct SppBuildResult {
+  std::vector<uint8_t> file;     // the whole model file
+  nlohmann::json report;         // kind, pencils_per_level, images, bytes, errors...
+};
+
+// Checks the options (InvalidArgument naming the flag) without building.
+Status ValidateSppOptions(const SppBuildOptions& o);
+
+StatusOr<SppBuildResult> BuildSpp(const Tracer& tracer, const SppBuildOptions& options);
+
+// The orthographic frame of one pencil direction for the given scene
+// (exposed for tests: the minimum-area rectangle orientation).
+model::SppFrame SppFrameFor(const Scene& scene, const glm::dvec3& dir, int resolution);
+
+}  // namespace lf
