@@ -5,3 +5,14 @@ if(TARGET lf_view_core)
   target_link_libraries(lfview_core_test PRIVATE lf_view_core GTest::gtest_main)
   gtest_discover_tests(lfview_core_test)
 endif()
+
+# ---- lfload (issue 7): parsers of outside data, and the binary against a real
+# lfserve (synthetic model, 20 clients). Owned by the load part.
+if(TARGET lfload AND TARGET lfserve)
+  add_executable(lfload_test lfload_test.cc)
+  target_link_libraries(lfload_test PRIVATE lfload_lib lf_codec GTest::gtest_main)
+  target_compile_definitions(lfload_test PRIVATE
+    LFSERVE_BIN="$<TARGET_FILE:lfserve>" LFLOAD_BIN="$<TARGET_FILE:lfload>")
+  add_dependencies(lfload_test lfload lfserve)
+  gtest_discover_tests(lfload_test DISCOVERY_TIMEOUT 30)
+endif()

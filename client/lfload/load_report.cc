@@ -1,0 +1,238 @@
+#include "client/lfload/load_report.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <map>
+
+namespace lf::load {
+namespace {
+
+nlohmann::json ToJson(const Percentiles& p) {
+  return {{"p50", p.p50}, {"p95", p.p95}, {"p99", p.p99}, {"max", p.max}, {"mean", p.mean}, {"n", p.n}};
+}
+
+double Round3(double v) { return std::round(v * 1000) / 1000; }
+
+// Counter families lfload compares with its own counts.
+const char* kDeltaMetrics[] = {
+    "lfserve_sessions_total",        "lfserve_bytes_sent_total",        "lfserve_bytes_received_total",
+    "lfserve_chunks_sent_total",     "lfserve_streams_started_total",   "lfserve_streams_completed_total",
+    "lfserve_streams_cancelled_total",
+};
+
+}  // namespace
+
+Percentiles ComputePercentiles(std::vector<double> v) {
+  v.erase(std::remove_if(v.begin(), v.end(), [](double x) { return !(x >= 0); }), v.end());
+  Percentiles p;
+  p.n = v.size();
+  if (v.empty()) return p;
+  std::sort(v.begin(), v.end());
+  auto rank = [&](double q) {
+    size_t k = static_cast<size_t>(std::ceil(q / 100.0 * static_cast<double>(v.size())));
+    return v[std::min(v.size() - 1, k == 0 ? 0 : k - 1)];
+  };
+  p.p50 = rank(50);
+  p.p95 = rank(95);
+  p.p99 = rank(99);
+  p.max = v.back();
+  double sum = 0;
+  for (double x : v) sum += x;
+  p.mean = sum / static_cast<double>(v.size());
+  return p;
+}
+
+nlohmann::json BuildReport(const LoadOptions& o, const LoadResult& r, const ReportContext& ctx) {
+  using nlohmann::json;
+  size_t completed = 0, errors = 0, unfinished = 0;
+  uint64_t bytes = 0, chunks = 0, data = 0, raw = 0, views = 0;
+  std::vector<double> ttfl, ttc, conn;
+  std::map<std::string, size_t> kinds;
+  size_t max_levels = 0;
+  for (const StreamRecord& s : r.streams) max_levels = std::max(max_levels, s.level_ms.size());
+  std::vector<std::vector<double>> level(max_levels);
+  struct PerModel {
+    size_t completed = 0, errors = 0, unfinished = 0;
+    std::vector<double> ttfl, ttc;
+  };
+  std::vector<PerModel> pm(o.models.size());
+  for (const StreamRecord& s : r.streams) {
+    PerModel& m = pm[static_cast<size_t>(s.model)];
+    switch (s.outcome) {
+      case Outcome::kCompleted: ++completed; ++m.completed; break;
+      case Outcome::kError: ++errors; ++m.errors; break;
+      case Outcome::kUnfinished: ++unfinished; ++m.unfinished; break;
+    }
+    if (!s.error.empty()) {
+      // Group by the text before any per-stream numbers get too specific.
+      std::string k = s.error.substr(0, 160);
+      if (kinds.size() < 20 || kinds.count(k)) ++kinds[k];
+    }
+    bytes += s.bytes;
+    chunks += s.chunks;
+    data += s.chunk_data_bytes;
+    raw += s.raw_bytes;
+    views += s.view_updates;
+    ttfl.push_back(s.first_level_ms);
+    conn.push_back(s.connect_ms);
+    if (s.outcome == Outcome::kCompleted) {
+      ttc.push_back(s.complete_ms);
+      m.ttc.push_back(s.complete_ms);
+    }
+    m.ttfl.push_back(s.first_level_ms);
+    for (size_t l = 0; l < s.level_ms.size(); ++l) level[l].push_back(s.level_ms[l]);
+  }
+  json j;
+  j["target"] = ctx.target;
+  j["clients"] = o.clients;
+  j["streams"] = r.streams.size();
+  j["completed"] = completed;
+  j["errors"] = errors;
+  j["unfinished"] = unfinished;
+  j["elapsed_s"] = Round3(r.elapsed_s);
+  j["active_s"] = Round3(r.active_s);
+  j["ttfl_ms"] = ToJson(ComputePercentiles(ttfl));
+  j["ttc_ms"] = ToJson(ComputePercentiles(ttc));
+  j["connect_ms"] = ToJson(ComputePercentiles(conn));
+  json lv = json::array();
+  for (size_t l = 0; l < level.size(); ++l) {
+    Percentiles p = ComputePercentiles(level[l]);
+    lv.push_back({{"level", l}, {"p50", p.p50}, {"p99", p.p99}, {"n", p.n}});
+  }
+  j["level_ms"] = lv;
+  j["bytes_received"] = bytes;
+  j["chunks"] = chunks;
+  j["chunk_data_bytes"] = data;
+  j["raw_bytes"] = raw;
+  j["view_updates_sent"] = views;
+  j["throughput_mbps"] = Round3(static_cast<double>(bytes) * 8 / 1e6 / std::max(r.active_s, 1e-6));
+  j["peak_open_connections"] = r.peak_open;
+  j["error_kinds"] = json::object();
+  for (const auto& [k, n] : kinds) j["error_kinds"][k] = n;
+  j["options"] = {{"duration_s", o.duration_s}, {"ramp_up_s", o.ramp_up_s},   {"repeat", o.repeat},
+                  {"hold", o.hold},             {"threads", o.threads},       {"max_level", o.max_level},
+                  {"decode", o.decode},         {"view_updates_hz", o.view_updates_hz}};
+  j["per_model"] = json::object();
+  for (size_t i = 0; i < o.models.size(); ++i) {
+    Percentiles a = ComputePercentiles(pm[i].ttfl), b = ComputePercentiles(pm[i].ttc);
+    j["per_model"][o.models[i].name] = {{"weight", o.models[i].weight},
+                                        {"completed", pm[i].completed},
+                                        {"errors", pm[i].errors},
+                                        {"unfinished", pm[i].unfinished},
+                                        {"ttfl_p99_ms", a.p99},
+                                        {"ttc_p99_ms", b.p99}};
+  }
+  j["client"] = {{"cpu_seconds", Round3(ctx.client_cpu_seconds)},
+                 {"max_rss_bytes", ctx.client_max_rss_bytes},
+                 {"decode_seconds", Round3(r.decode_seconds)},
+                 {"fd_limit", ctx.fd_limit}};
+
+  if (ctx.probe && ctx.probe->enabled()) {
+    const ServerSample& b = ctx.probe->before();
+    const ServerSample& a = ctx.probe->after();
+    std::vector<ServerSample> samples = ctx.probe->samples();
+    json srv;
+    if (b.has_proc && a.has_proc) {
+      double peak = std::max(a.rss_bytes, b.rss_bytes);
+      for (const auto& s : samples) peak = std::max(peak, s.rss_bytes);
+      double cpu = a.cpu_seconds - b.cpu_seconds;
+      double span = std::max(a.t - b.t, 1e-6);
+      srv["cpu_seconds"] = Round3(cpu);
+      srv["cpu_percent"] = Round3(100 * cpu / span);
+      srv["rss_bytes_before"] = b.rss_bytes;
+      srv["rss_bytes_peak"] = peak;
+      srv["rss_bytes_after"] = a.rss_bytes;
+      srv["rss_per_client_bytes"] = Round3((peak - b.rss_bytes) / std::max(1, o.clients));
+    }
+    if (b.has_metrics && a.has_metrics) {
+      json d = json::object();
+      for (const char* name : kDeltaMetrics) {
+        auto x = a.metrics.find(name), y = b.metrics.find(name);
+        if (x != a.metrics.end() && y != b.metrics.end()) d[name] = x->second - y->second;
+      }
+      double errs = 0;
+      for (const auto& [k, v] : a.metrics) {
+        if (k.rfind("lfserve_errors_total", 0) == 0 || k.rfind("lfserve_connections_rejected_total", 0) == 0) {
+          auto y = b.metrics.find(k);
+          double dv = v - (y == b.metrics.end() ? 0 : y->second);
+          if (dv != 0) d[k] = dv;
+          if (k.rfind("lfserve_errors_total", 0) == 0) errs += dv;
+        }
+      }
+      d["lfserve_errors_total(all codes)"] = errs;
+      srv["metrics_delta"] = d;
+      double peak_sessions = 0;
+      for (const auto& s : samples) {
+        auto it = s.metrics.find("lfserve_sessions_active");
+        if (it != s.metrics.end()) peak_sessions = std::max(peak_sessions, it->second);
+      }
+      srv["sessions_active_peak"] = peak_sessions;
+    }
+    json ss = json::array();
+    for (const auto& s : samples) {
+      json e = {{"t", Round3(s.t)}};
+      if (s.has_proc) {
+        e["cpu_seconds"] = Round3(s.cpu_seconds - b.cpu_seconds);
+        e["rss_bytes"] = s.rss_bytes;
+      }
+      auto it = s.metrics.find("lfserve_sessions_active");
+      if (it != s.metrics.end()) e["sessions_active"] = it->second;
+      ss.push_back(e);
+    }
+    srv["samples"] = ss;
+    j["server"] = srv;
+  }
+  return j;
+}
+
+std::string FormatReport(const nlohmann::json& j) {
+  std::string o;
+  char line[256];
+  auto row = [&](const char* name, const nlohmann::json& p) {
+    std::snprintf(line, sizeof(line), "  %-18s %9.1f %9.1f %9.1f %9.1f %7zu\n", name, p["p50"].get<double>(),
+                  p["p95"].get<double>(), p["p99"].get<double>(), p["max"].get<double>(), p["n"].get<size_t>());
+    o += line;
+  };
+  std::snprintf(line, sizeof(line), "lfload -> %s: %d clients, %zu streams: %zu completed, %zu errors, %zu unfinished\n",
+                j["target"].get<std::string>().c_str(), j["clients"].get<int>(), j["streams"].get<size_t>(),
+                j["completed"].get<size_t>(), j["errors"].get<size_t>(), j["unfinished"].get<size_t>());
+  o += line;
+  std::snprintf(line, sizeof(line), "  %-18s %9s %9s %9s %9s %7s\n", "ms", "p50", "p95", "p99", "max", "n");
+  o += line;
+  row("connect", j["connect_ms"]);
+  row("first level", j["ttfl_ms"]);
+  row("complete", j["ttc_ms"]);
+  std::snprintf(line, sizeof(line), "  received %llu bytes (%llu chunks) in %.3f s: %.1f Mbit/s; peak %d open\n",
+                static_cast<unsigned long long>(j["bytes_received"].get<uint64_t>()),
+                static_cast<unsigned long long>(j["chunks"].get<uint64_t>()), j["active_s"].get<double>(),
+                j["throughput_mbps"].get<double>(), j["peak_open_connections"].get<int>());
+  o += line;
+  std::snprintf(line, sizeof(line), "  lfload: %.2f s CPU, %.1f MiB max RSS\n", j["client"]["cpu_seconds"].get<double>(),
+                j["client"]["max_rss_bytes"].get<double>() / 1048576.0);
+  o += line;
+  if (j.contains("server")) {
+    const auto& s = j["server"];
+    if (s.contains("cpu_seconds")) {
+      std::snprintf(line, sizeof(line),
+                    "  server: %.2f s CPU (%.0f%%), RSS %.1f -> peak %.1f MiB (%.0f bytes per client)\n",
+                    s["cpu_seconds"].get<double>(), s["cpu_percent"].get<double>(),
+                    s["rss_bytes_before"].get<double>() / 1048576.0, s["rss_bytes_peak"].get<double>() / 1048576.0,
+                    s["rss_per_client_bytes"].get<double>());
+      o += line;
+    }
+    if (s.contains("metrics_delta")) {
+      for (const auto& [k, v] : s["metrics_delta"].items()) {
+        std::snprintf(line, sizeof(line), "  server %-44s %+.0f\n", k.c_str(), v.get<double>());
+        o += line;
+      }
+    }
+  }
+  for (const auto& [k, v] : j["error_kinds"].items()) {
+    std::snprintf(line, sizeof(line), "  error x%zu: %s\n", v.get<size_t>(), k.c_str());
+    o += line;
+  }
+  return o;
+}
+
+}  // namespace lf::load

@@ -1,0 +1,682 @@
+// The only Asio translation unit of lfload (they are slow to compile).
+#include "client/lfload/load_runner.h"
+
+#include <netinet/tcp.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <memory>
+#include <random>
+#include <thread>
+#include <unordered_set>
+
+#include <boost/asio.hpp>
+
+#include "client/lfload/chunk_peek.h"
+#include "common/codec/model_file.h"
+#include "common/util/flags.h"
+#include "protocol/framing.h"
+#include "protocol/lfproto.pb.h"
+#include "protocol/validate.h"
+
+namespace lf::load {
+
+StatusOr<std::vector<ModelWeight>> ParseModelMix(const std::string& text) {
+  std::vector<ModelWeight> out;
+  size_t at = 0;
+  while (at <= text.size()) {
+    size_t comma = text.find(',', at);
+    std::string item = text.substr(at, comma == std::string::npos ? std::string::npos : comma - at);
+    at = comma == std::string::npos ? text.size() + 1 : comma + 1;
+    ModelWeight m;
+    size_t colon = item.rfind(':');
+    m.name = item.substr(0, colon);
+    if (colon != std::string::npos) {
+      std::string w = item.substr(colon + 1);
+      if (!ParseDouble(w, &m.weight) || !(m.weight > 0) || !std::isfinite(m.weight)) {
+        return Status::InvalidArgument("--model: weight '" + w + "' of '" + m.name + "' must be a positive number");
+      }
+    }
+    if (m.name.empty()) return Status::InvalidArgument("--model: empty model name in '" + text + "'");
+    out.push_back(m);
+  }
+  if (out.empty()) return Status::InvalidArgument("--model: no model given");
+  return out;
+}
+
+namespace {
+
+namespace asio = boost::asio;
+using tcp = asio::ip::tcp;
+using Clock = std::chrono::steady_clock;
+constexpr uint32_t kStreamId = 1;
+constexpr size_t kReadBuffer = 16384;
+
+double Ms(Clock::time_point a, Clock::time_point b) {
+  return std::chrono::duration<double, std::milli>(b - a).count();
+}
+
+struct Shared {
+  const LoadOptions* opt = nullptr;
+  tcp::endpoint endpoint;
+  std::vector<std::shared_ptr<const std::string>> opening;  // Hello + Subscribe per model
+  proto::ServerLimits limits;
+  Clock::time_point t0, deadline;
+  std::atomic<int> open{0}, peak{0};
+};
+
+class Worker;
+
+class Session : public std::enable_shared_from_this<Session> {
+ public:
+  Session(Worker* w, int client, int model);
+  void Start();
+  void Stop();  // the deadline: close now
+  int client() const { return rec_.client; }
+
+ private:
+  void OnConnect(const boost::system::error_code& ec);
+  void DoRead();
+  void OnRead(const boost::system::error_code& ec, size_t n);
+  // false when the session has ended
+  bool HandleFrame(std::span<const uint8_t> frame);
+  bool HandleChunk(const ChunkView& c);
+  bool HandleMessage(const proto::ServerMessage& m);
+  void AdvanceLevels();
+  void ScheduleView();
+  void SendView();
+  void Fail(const std::string& why);
+  void Done(Outcome outcome);
+
+  Worker* w_;
+  Shared* sh_;
+  tcp::socket sock_;
+  asio::steady_timer timer_;
+  proto::FrameDecoder dec_;
+  StreamRecord rec_;
+  Clock::time_point begin_;
+  bool connected_ = false, started_ = false, complete_ = false, done_ = false;
+  bool writing_ = false;
+  std::string view_buf_;
+  // Stream state (after StreamStart).
+  uint32_t chunk_count_ = 0, max_level_ = 0;
+  std::vector<uint32_t> level_begin_, per_level_, held_per_level_;
+  std::vector<bool> held_;
+  uint32_t next_level_ = 0;
+};
+
+class Worker {
+ public:
+  Worker(Shared* sh, std::vector<int> clients, std::vector<int> models, std::vector<double> start_at)
+      : sh_(sh), clients_(std::move(clients)), models_(std::move(models)), start_at_(std::move(start_at)),
+        launch_(io_), deadline_(io_) {}
+
+  void Run() {
+    deadline_.expires_at(sh_->deadline);
+    deadline_.async_wait([this](const boost::system::error_code& ec) {
+      if (!ec) OnDeadline();
+    });
+    ScheduleLaunch();
+    io_.run();
+  }
+
+  asio::io_context& io() { return io_; }
+  Shared* shared() { return sh_; }
+  std::vector<StreamRecord>& records() { return records_; }
+  double decode_seconds = 0;
+
+  void Finished(Session* s, StreamRecord rec, bool again) {
+    live_.erase(s);
+    bool ok = rec.outcome == Outcome::kCompleted;
+    int client = rec.client, model = rec.model;
+    records_.push_back(std::move(rec));
+    if (again && ok && !past_deadline_ && sh_->opt->repeat) {
+      Launch(client, model);
+      return;
+    }
+    --active_;
+    MaybeEnd();
+  }
+
+ private:
+  void Launch(int client, int model) {
+    auto s = std::make_shared<Session>(this, client, model);
+    live_.insert(s.get());
+    s->Start();
+  }
+
+  void ScheduleLaunch() {
+    auto now = Clock::now();
+    while (next_ < clients_.size() &&
+           sh_->t0 + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(start_at_[next_])) <= now) {
+      ++active_;
+      Launch(clients_[next_], models_[next_]);
+      ++next_;
+    }
+    if (next_ < clients_.size()) {
+      launch_.expires_at(sh_->t0 +
+                         std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(start_at_[next_])));
+      launch_.async_wait([this](const boost::system::error_code& ec) {
+        if (!ec && !past_deadline_) ScheduleLaunch();
+      });
+    }
+    MaybeEnd();
+  }
+
+  void OnDeadline() {
+    past_deadline_ = true;
+    launch_.cancel();
+    for (; next_ < clients_.size(); ++next_) {
+      StreamRecord r;
+      r.client = clients_[next_];
+      r.model = models_[next_];
+      r.start_s = start_at_[next_];
+      r.outcome = Outcome::kUnfinished;
+      r.error = "not started before the time bound";
+      records_.push_back(std::move(r));
+    }
+    std::vector<Session*> live(live_.begin(), live_.end());
+    for (Session* s : live) s->Stop();
+  }
+
+  void MaybeEnd() {
+    if (active_ == 0 && next_ == clients_.size()) deadline_.cancel();
+  }
+
+  Shared* sh_;
+  std::vector<int> clients_, models_;
+  std::vector<double> start_at_;
+  asio::io_context io_;
+  asio::steady_timer launch_, deadline_;
+  size_t next_ = 0;
+  int active_ = 0;
+  bool past_deadline_ = false;
+  std::unordered_set<Session*> live_;
+  std::vector<StreamRecord> records_;
+};
+
+Session::Session(Worker* w, int client, int model)
+    : w_(w), sh_(w->shared()), sock_(w->io()), timer_(w->io()), dec_((256u << 20) + 4096, kReadBuffer) {
+  rec_.client = client;
+  rec_.model = model;
+}
+
+void Session::Start() {
+  begin_ = Clock::now();
+  rec_.start_s = std::chrono::duration<double>(begin_ - sh_->t0).count();
+  auto self = shared_from_this();
+  timer_.expires_after(std::chrono::milliseconds(sh_->opt->connect_timeout_ms));
+  timer_.async_wait([this, self](const boost::system::error_code& ec) {
+    if (!ec && !connected_ && !done_) Fail("connect to " + sh_->endpoint.address().to_string() + ":" +
+                                           std::to_string(sh_->endpoint.port()) + " timed out");
+  });
+  sock_.async_connect(sh_->endpoint, [this, self](const boost::system::error_code& ec) { OnConnect(ec); });
+}
+
+void Session::Stop() {
+  if (done_) return;
+  Done(complete_ ? Outcome::kCompleted : Outcome::kUnfinished);
+}
+
+void Session::OnConnect(const boost::system::error_code& ec) {
+  if (done_) return;
+  if (ec) {
+    Fail("connect to " + sh_->endpoint.address().to_string() + ":" + std::to_string(sh_->endpoint.port()) + ": " +
+         ec.message());
+    return;
+  }
+  connected_ = true;
+  timer_.cancel();
+  rec_.connect_ms = Ms(begin_, Clock::now());
+  int open = ++sh_->open;
+  int peak = sh_->peak.load();
+  while (open > peak && !sh_->peak.compare_exchange_weak(peak, open)) {
+  }
+  boost::system::error_code ignored;
+  sock_.set_option(tcp::no_delay(true), ignored);
+  auto self = shared_from_this();
+  auto buf = sh_->opening[rec_.model];
+  writing_ = true;
+  asio::async_write(sock_, asio::buffer(*buf), [this, self, buf](const boost::system::error_code& ec, size_t) {
+    writing_ = false;
+    if (done_) return;
+    if (ec) Fail("sending hello/subscribe: " + ec.message());
+  });
+  DoRead();
+}
+
+void Session::DoRead() {
+  std::span<uint8_t> room = dec_.Prepare(1);
+  auto self = shared_from_this();
+  sock_.async_read_some(asio::buffer(room.data(), std::min(room.size(), kReadBuffer)),
+                        [this, self](const boost::system::error_code& ec, size_t n) { OnRead(ec, n); });
+}
+
+void Session::OnRead(const boost::system::error_code& ec, size_t n) {
+  if (done_) return;
+  if (ec) {
+    if (ec == asio::error::eof) {
+      if (complete_) {  // held open, then closed by the server (e.g. its idle timeout)
+        Done(Outcome::kCompleted);
+        return;
+      }
+      Status s = dec_.Finish();
+      Fail("server closed the connection after " + std::to_string(rec_.chunks) + " of " +
+           (started_ ? std::to_string(rec_.chunks_expected) : std::string("?")) + " chunks" +
+           (s.ok() ? "" : " (" + s.message() + ")"));
+    } else {
+      Fail("read: " + ec.message());
+    }
+    return;
+  }
+  dec_.Commit(n);
+  rec_.bytes += n;
+  for (;;) {
+    std::span<const uint8_t> frame;
+    proto::FrameDecoder::Result r = dec_.Next(&frame);
+    if (r == proto::FrameDecoder::Result::kNeedMore) break;
+    if (r == proto::FrameDecoder::Result::kError) {
+      Fail("bad frame: " + dec_.status().message());
+      return;
+    }
+    if (!HandleFrame(frame)) return;
+  }
+  if (complete_) dec_.ShrinkIfIdle();
+  DoRead();
+}
+
+bool Session::HandleFrame(std::span<const uint8_t> frame) {
+  if (IsChunkFrame(frame)) {
+    auto c = PeekChunk(frame, sh_->limits);
+    if (!c.ok()) {
+      Fail(c.status().ToString());
+      return false;
+    }
+    return HandleChunk(*c);
+  }
+  auto m = proto::ParseServerMessage(frame, sh_->limits);
+  if (!m.ok()) {
+    Fail(m.status().ToString());
+    return false;
+  }
+  return HandleMessage(*m);
+}
+
+bool Session::HandleChunk(const ChunkView& c) {
+  if (!started_) {
+    Fail("chunk before stream_start");
+    return false;
+  }
+  if (c.stream_id != kStreamId) {
+    Fail("chunk of stream " + std::to_string(c.stream_id) + ", expected " + std::to_string(kStreamId));
+    return false;
+  }
+  if (c.index >= chunk_count_) {
+    Fail("chunk index " + std::to_string(c.index) + " >= chunk_count " + std::to_string(chunk_count_));
+    return false;
+  }
+  uint32_t level = static_cast<uint32_t>(
+      std::upper_bound(level_begin_.begin(), level_begin_.end(), c.index) - level_begin_.begin() - 1);
+  if (c.level != level) {
+    Fail("chunk " + std::to_string(c.index) + " says level " + std::to_string(c.level) + ", stream_start says " +
+         std::to_string(level));
+    return false;
+  }
+  if (level > max_level_) {
+    Fail("chunk " + std::to_string(c.index) + " of level " + std::to_string(level) + " beyond max_level " +
+         std::to_string(max_level_));
+    return false;
+  }
+  if (held_[c.index]) {
+    Fail("chunk " + std::to_string(c.index) + " received twice");
+    return false;
+  }
+  if (sh_->opt->decode) {
+    if (c.compression > 1) {
+      Fail("chunk " + std::to_string(c.index) + ": unknown compression " + std::to_string(c.compression));
+      return false;
+    }
+    codec::ChunkInfo info;
+    info.index = c.index;
+    info.level = c.level;
+    info.key = c.key;
+    info.offset = c.offset;
+    info.stored_size = static_cast<uint32_t>(c.data.size());
+    info.raw_size = c.raw_size;
+    info.crc32c = c.crc32c;
+    info.compression = static_cast<codec::Compression>(c.compression);
+    auto t = Clock::now();
+    auto raw = codec::DecodeChunk(info, c.data, static_cast<uint32_t>(sh_->limits.max_chunk_bytes));
+    w_->decode_seconds += std::chrono::duration<double>(Clock::now() - t).count();
+    if (!raw.ok()) {
+      Fail(raw.status().ToString());
+      return false;
+    }
+    rec_.raw_bytes += raw->size();
+  }
+  held_[c.index] = true;
+  ++held_per_level_[level];
+  ++rec_.chunks;
+  rec_.chunk_data_bytes += c.data.size();
+  AdvanceLevels();
+  return true;
+}
+
+void Session::AdvanceLevels() {
+  auto now = Clock::now();
+  while (next_level_ <= max_level_ && next_level_ < per_level_.size() &&
+         held_per_level_[next_level_] >= per_level_[next_level_]) {
+    rec_.level_ms[next_level_] = Ms(begin_, now);
+    if (next_level_ == 0) rec_.first_level_ms = rec_.level_ms[0];
+    ++next_level_;
+  }
+}
+
+bool Session::HandleMessage(const proto::ServerMessage& m) {
+  switch (m.msg_case()) {
+    case proto::ServerMessage::kWelcome:
+      rec_.welcome_ms = Ms(begin_, Clock::now());
+      return true;
+    case proto::ServerMessage::kStreamStart: {
+      const proto::StreamStart& s = m.stream_start();
+      if (started_) {
+        Fail("second stream_start");
+        return false;
+      }
+      started_ = true;
+      chunk_count_ = s.chunk_count();
+      max_level_ = s.max_level();
+      rec_.chunks_expected = s.chunks_to_send();
+      size_t levels = s.chunks_per_level_size();
+      if (levels == 0 || max_level_ >= levels) {
+        Fail("stream_start: max_level " + std::to_string(max_level_) + " with " + std::to_string(levels) + " levels");
+        return false;
+      }
+      per_level_.assign(s.chunks_per_level().begin(), s.chunks_per_level().end());
+      level_begin_.assign(levels, 0);
+      for (size_t l = 1; l < levels; ++l) level_begin_[l] = level_begin_[l - 1] + per_level_[l - 1];
+      held_per_level_.assign(levels, 0);
+      held_.assign(chunk_count_, false);
+      rec_.level_ms.assign(max_level_ + 1, -1);
+      AdvanceLevels();  // empty levels
+      if (sh_->opt->view_updates_hz > 0) ScheduleView();
+      return true;
+    }
+    case proto::ServerMessage::kLevelComplete:
+      return true;  // the client's own count decides (AdvanceLevels)
+    case proto::ServerMessage::kStreamComplete: {
+      const proto::StreamComplete& c = m.stream_complete();
+      if (!started_) {
+        Fail("stream_complete before stream_start");
+        return false;
+      }
+      if (c.cancelled()) {
+        Fail("stream cancelled by the server");
+        return false;
+      }
+      if (rec_.chunks != rec_.chunks_expected) {
+        Fail("stream_complete after " + std::to_string(rec_.chunks) + " of " + std::to_string(rec_.chunks_expected) +
+             " chunks");
+        return false;
+      }
+      rec_.server_bytes_reported = c.bytes_sent();
+      rec_.complete_ms = Ms(begin_, Clock::now());
+      complete_ = true;
+      timer_.cancel();
+      if (sh_->opt->hold) return true;  // keep reading until the server or the deadline closes it
+      Done(Outcome::kCompleted);
+      return false;
+    }
+    case proto::ServerMessage::kError: {
+      const proto::Error& e = m.error();
+      Fail("server error " + proto::ErrorCode_Name(e.code()) + ": " + e.message());
+      return false;
+    }
+    case proto::ServerMessage::kPong:
+    case proto::ServerMessage::kCatalog:
+      return true;
+    case proto::ServerMessage::kChunk:  // parsed by the fast path; cannot get here
+    case proto::ServerMessage::MSG_NOT_SET:
+      break;
+  }
+  Fail(std::string("unexpected message ") + proto::MessageName(m));
+  return false;
+}
+
+void Session::ScheduleView() {
+  auto self = shared_from_this();
+  timer_.expires_after(std::chrono::duration_cast<Clock::duration>(
+      std::chrono::duration<double>(1.0 / sh_->opt->view_updates_hz)));
+  timer_.async_wait([this, self](const boost::system::error_code& ec) {
+    if (ec || done_ || complete_) return;
+    SendView();
+    ScheduleView();
+  });
+}
+
+void Session::SendView() {
+  if (writing_) return;  // one write in flight; this update is skipped
+  // An orbit at distance 3, a different phase per client.
+  double t = std::chrono::duration<double>(Clock::now() - begin_).count();
+  double a = 0.7 * rec_.client + 0.8 * t;
+  proto::ClientMessage m;
+  proto::ViewUpdate* u = m.mutable_view_update();
+  u->set_stream_id(kStreamId);
+  proto::View* v = u->mutable_view();
+  v->mutable_eye()->set_x(3 * std::cos(a));
+  v->mutable_eye()->set_y(0.6);
+  v->mutable_eye()->set_z(3 * std::sin(a));
+  v->mutable_direction()->set_x(-std::cos(a));
+  v->mutable_direction()->set_y(-0.2);
+  v->mutable_direction()->set_z(-std::sin(a));
+  v->set_fov_y_deg(40);
+  v->set_aspect(1);
+  view_buf_.clear();
+  if (!proto::AppendFrame(m, 65536, &view_buf_).ok()) return;
+  ++rec_.view_updates;
+  writing_ = true;
+  auto self = shared_from_this();
+  asio::async_write(sock_, asio::buffer(view_buf_), [this, self](const boost::system::error_code& ec, size_t) {
+    writing_ = false;
+    if (!done_ && ec) Fail("sending view update: " + ec.message());
+  });
+}
+
+void Session::Fail(const std::string& why) {
+  if (done_) return;
+  if (rec_.error.empty()) rec_.error = why;
+  Done(Outcome::kError);
+}
+
+void Session::Done(Outcome outcome) {
+  if (done_) return;
+  done_ = true;
+  rec_.outcome = outcome;
+  rec_.end_ms = Ms(begin_, Clock::now());
+  boost::system::error_code ignored;
+  timer_.cancel();
+  if (connected_) --sh_->open;
+  sock_.shutdown(tcp::socket::shutdown_both, ignored);
+  sock_.close(ignored);
+  bool again = outcome == Outcome::kCompleted && !sh_->opt->hold;
+  w_->Finished(this, std::move(rec_), again);
+}
+
+StatusOr<tcp::endpoint> Resolve(const LoadOptions& o) {
+  asio::io_context io;
+  tcp::resolver resolver(io);
+  boost::system::error_code ec;
+  auto results = resolver.resolve(o.host, std::to_string(o.port), ec);
+  if (ec || results.empty()) {
+    return Status::Unavailable("cannot resolve '" + o.host + "': " + (ec ? ec.message() : "no address"));
+  }
+  tcp::endpoint ep = results.begin()->endpoint();
+  if (!ep.address().is_loopback() && !o.allow_remote) {
+    return Status::InvalidArgument("'" + o.host + "' (" + ep.address().to_string() +
+                                   ") is not a loopback address; pass --allow-remote to load a remote server");
+  }
+  return ep;
+}
+
+}  // namespace
+
+StatusOr<std::vector<CatalogModel>> Preflight(const LoadOptions& o) {
+  LF_ASSIGN_OR_RETURN(tcp::endpoint ep, Resolve(o));
+  const std::string where = ep.address().to_string() + ":" + std::to_string(ep.port());
+  asio::io_context io;
+  tcp::socket sock(io);
+  boost::system::error_code ec;
+  // Blocking connect with a timeout: async on a private io_context.
+  bool connected = false, timed_out = false;
+  asio::steady_timer timer(io);
+  timer.expires_after(std::chrono::milliseconds(o.connect_timeout_ms));
+  timer.async_wait([&](const boost::system::error_code& e) {
+    if (!e && !connected) {
+      timed_out = true;
+      boost::system::error_code ig;
+      sock.close(ig);
+    }
+  });
+  sock.async_connect(ep, [&](const boost::system::error_code& e) {
+    ec = e;
+    connected = !e;
+    timer.cancel();
+  });
+  io.run();
+  if (timed_out) return Status::Unavailable("cannot connect to " + where + ": timed out");
+  if (ec) return Status::Unavailable("cannot connect to " + where + ": " + ec.message());
+  std::string out;
+  proto::ClientMessage hello;
+  hello.mutable_hello()->set_protocol_version(proto::kProtocolVersion);
+  hello.mutable_hello()->set_client_name("lfload-preflight");
+  hello.mutable_hello()->set_access_token(o.access_token);
+  LF_RETURN_IF_ERROR(proto::AppendFrame(hello, 65536, &out));
+  proto::ClientMessage cat;
+  cat.mutable_catalog_request();
+  LF_RETURN_IF_ERROR(proto::AppendFrame(cat, 65536, &out));
+  asio::write(sock, asio::buffer(out), ec);
+  if (ec) return Status::Unavailable(where + ": sending hello: " + ec.message());
+  proto::FrameDecoder dec(64u << 20);
+  proto::ServerLimits limits;
+  // A read timeout via SO_RCVTIMEO on the blocking socket.
+  struct timeval tv{5, 0};
+  ::setsockopt(sock.native_handle(), SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
+  for (;;) {
+    std::span<uint8_t> room = dec.Prepare(1);
+    size_t n = sock.read_some(asio::buffer(room.data(), room.size()), ec);
+    if (ec) {
+      return Status::Unavailable(where + ": " +
+                                 (ec == asio::error::eof ? std::string("closed the connection before the catalog")
+                                                         : "reading the catalog: " + ec.message()));
+    }
+    dec.Commit(n);
+    std::span<const uint8_t> frame;
+    for (;;) {
+      auto r = dec.Next(&frame);
+      if (r == proto::FrameDecoder::Result::kNeedMore) break;
+      if (r == proto::FrameDecoder::Result::kError) return dec.status().WithContext(where);
+      LF_ASSIGN_OR_RETURN(proto::ServerMessage m, proto::ParseServerMessage(frame, limits));
+      if (m.has_error()) {
+        return Status::Unavailable(where + ": server error " + proto::ErrorCode_Name(m.error().code()) + ": " +
+                                   m.error().message());
+      }
+      if (!m.has_catalog()) continue;
+      std::vector<CatalogModel> models;
+      std::string names;
+      for (const proto::CatalogEntry& e : m.catalog().models()) {
+        CatalogModel c;
+        c.name = e.name();
+        c.kind = e.kind() == proto::MODEL_KIND_TWO_SPHERE ? "2sp" : e.kind() == proto::MODEL_KIND_SPHERE_PLANE ? "spp" : "?";
+        c.max_level = e.max_level();
+        c.chunk_count = e.chunk_count();
+        c.file_bytes = e.file_bytes();
+        models.push_back(c);
+        names += (names.empty() ? "" : ", ") + c.name;
+      }
+      for (const ModelWeight& w : o.models) {
+        bool found = std::any_of(models.begin(), models.end(), [&](const CatalogModel& c) { return c.name == w.name; });
+        if (!found) {
+          return Status::NotFound("unknown model '" + w.name + "' on " + where + " (catalog: " +
+                                  (names.empty() ? std::string("empty") : names) + ")");
+        }
+      }
+      boost::system::error_code ig;
+      sock.shutdown(tcp::socket::shutdown_both, ig);
+      return models;
+    }
+  }
+}
+
+StatusOr<LoadResult> RunLoad(const LoadOptions& o) {
+  if (o.clients < 1) return Status::InvalidArgument("--clients must be at least 1");
+  if (o.threads < 1 || o.threads > 64) return Status::InvalidArgument("--threads must be in 1..64");
+  if (!(o.duration_s > 0) || !std::isfinite(o.duration_s)) return Status::InvalidArgument("--duration must be > 0 seconds");
+  if (!(o.ramp_up_s >= 0) || !std::isfinite(o.ramp_up_s)) return Status::InvalidArgument("--ramp-up must be >= 0 seconds");
+  if (!(o.view_updates_hz >= 0) || o.view_updates_hz > 1000) return Status::InvalidArgument("--view-updates must be in 0..1000 Hz");
+  if (o.models.empty()) return Status::InvalidArgument("--model: no model given");
+
+  Shared sh;
+  sh.opt = &o;
+  LF_ASSIGN_OR_RETURN(sh.endpoint, Resolve(o));
+  for (const ModelWeight& m : o.models) {
+    auto s = std::make_shared<std::string>();
+    proto::ClientMessage hello;
+    hello.mutable_hello()->set_protocol_version(proto::kProtocolVersion);
+    hello.mutable_hello()->set_client_name("lfload");
+    hello.mutable_hello()->set_access_token(o.access_token);
+    LF_RETURN_IF_ERROR(proto::AppendFrame(hello, 65536, s.get()));
+    proto::ClientMessage sub;
+    sub.mutable_subscribe()->set_stream_id(kStreamId);
+    sub.mutable_subscribe()->set_model(m.name);
+    sub.mutable_subscribe()->set_max_level(o.max_level < 0 ? UINT32_MAX : static_cast<uint32_t>(o.max_level));
+    LF_RETURN_IF_ERROR(proto::AppendFrame(sub, 65536, s.get()));
+    sh.opening.push_back(s);
+  }
+
+  // The model of each client: weighted, seeded, the same for a seed.
+  std::vector<double> w;
+  for (const auto& m : o.models) w.push_back(m.weight);
+  std::mt19937_64 rng(o.seed);
+  std::discrete_distribution<int> pick(w.begin(), w.end());
+  std::vector<std::vector<int>> clients(o.threads), models(o.threads);
+  std::vector<std::vector<double>> starts(o.threads);
+  for (int i = 0; i < o.clients; ++i) {
+    int t = i % o.threads;
+    clients[t].push_back(i);
+    models[t].push_back(o.models.size() == 1 ? 0 : pick(rng));
+    starts[t].push_back(o.clients > 1 ? o.ramp_up_s * i / o.clients : 0.0);
+  }
+
+  sh.t0 = Clock::now();
+  sh.deadline = sh.t0 + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(o.duration_s));
+  std::vector<std::unique_ptr<Worker>> workers;
+  for (int t = 0; t < o.threads; ++t) {
+    workers.push_back(std::make_unique<Worker>(&sh, clients[t], models[t], starts[t]));
+  }
+  std::vector<std::thread> threads;
+  for (int t = 1; t < o.threads; ++t) threads.emplace_back([&, t] { workers[t]->Run(); });
+  workers[0]->Run();
+  for (auto& th : threads) th.join();
+
+  LoadResult r;
+  double last_end = 0;
+  for (auto& wk : workers) {
+    r.decode_seconds += wk->decode_seconds;
+    for (StreamRecord& rec : wk->records()) {
+      double end_ms = rec.complete_ms >= 0 ? rec.complete_ms : std::max(rec.end_ms, 0.0);
+      last_end = std::max(last_end, rec.start_s + end_ms / 1000.0);
+      r.streams.push_back(std::move(rec));
+    }
+  }
+  r.elapsed_s = std::chrono::duration<double>(Clock::now() - sh.t0).count();
+  r.active_s = std::max(last_end, 1e-6);
+  r.peak_open = sh.peak.load();
+  std::sort(r.streams.begin(), r.streams.end(), [](const StreamRecord& a, const StreamRecord& b) {
+    return a.client != b.client ? a.client < b.client : a.start_s < b.start_s;
+  });
+  return r;
+}
+
+}  // namespace lf::load

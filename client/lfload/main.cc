@@ -1,0 +1,154 @@
+// lfload: many concurrent client sessions against one lfserve, with a report
+// of times to first level and to completion, throughput, errors and (given
+// its metrics endpoint or pid) the server's CPU and memory.
+//
+//   lfload --connect 127.0.0.1:7878 --model bunny --clients 1000 --ramp-up 1
+//          --duration 60 --metrics-url http://127.0.0.1:9464/metrics --json
+#include <sys/resource.h>
+
+#include <cstdio>
+#include <exception>
+#include <string>
+
+#include "client/lfload/load_report.h"
+#include "client/lfload/load_runner.h"
+#include "client/lfload/server_probe.h"
+#include "common/util/flags.h"
+
+namespace {
+
+int Fail(const std::string& what) {
+  std::fprintf(stderr, "lfload: %s\n", what.c_str());
+  return 1;
+}
+
+// Raises the soft RLIMIT_NOFILE to the hard limit; returns the soft limit now.
+int RaiseFdLimit() {
+  rlimit r{};
+  if (::getrlimit(RLIMIT_NOFILE, &r) != 0) return 0;
+  if (r.rlim_cur < r.rlim_max) {
+    rlimit want = r;
+    want.rlim_cur = r.rlim_max;
+    if (::setrlimit(RLIMIT_NOFILE, &want) == 0) r = want;
+  }
+  return r.rlim_cur == RLIM_INFINITY ? 1 << 30 : static_cast<int>(std::min<rlim_t>(r.rlim_cur, 1 << 30));
+}
+
+int Run(int argc, char** argv) {
+  lf::load::LoadOptions o;
+  std::string connect = "127.0.0.1:7878", models, metrics_url;
+  int server_pid = 0, sample_ms = 250;
+  bool json = false, no_preflight = false;
+  int64_t seed = 1;
+  lf::Flags f("lfload",
+              "Load test for lfserve: N concurrent client sessions, each connecting, subscribing to a model and\n"
+              "reading its stream (counting, or decoding with --decode). Connects only to --connect (loopback\n"
+              "unless --allow-remote) and scrapes only --metrics-url. Exit 0 when every stream completed, 1 when\n"
+              "any failed or was unfinished at --duration, 2 on bad flags.");
+  f.Add("--connect", &connect, "lfserve address HOST:PORT");
+  f.Add("--model", &models, "model(s) to stream: NAME, NAME,NAME or NAME:WEIGHT,NAME:WEIGHT (a weighted mix)");
+  f.Add("--clients", &o.clients, "concurrent client sessions");
+  f.Add("--duration", &o.duration_s, "bound on time, seconds: whatever is open then is closed (unfinished)");
+  f.Add("--ramp-up", &o.ramp_up_s, "seconds over which the clients start (client i at i*ramp/clients)");
+  f.Add("--repeat", &o.repeat, "a client that completes connects again and streams anew until --duration");
+  f.Add("--hold", &o.hold, "keep each connection open after its stream completes, until --duration");
+  f.Add("--max-level", &o.max_level, "deepest level to subscribe to (-1: all); a streaming prefix");
+  f.Add("--decode", &o.decode, "check each chunk's CRC-32C and decompress it (otherwise only count)");
+  f.Add("--view-updates", &o.view_updates_hz, "send this many view updates per second while streaming (0: none)");
+  f.Add("--threads", &o.threads, "I/O threads of lfload (sessions are spread over them)");
+  f.Add("--connect-timeout-ms", &o.connect_timeout_ms, "per-connection connect timeout");
+  f.Add("--access-token", &o.access_token, "access token for servers that require one");
+  f.Add("--seed", &seed, "seed of the model mix");
+  f.Add("--metrics-url", &metrics_url, "lfserve's metrics endpoint, http://HOST:PORT/metrics: scraped before, during, after");
+  f.Add("--server-pid", &server_pid, "lfserve's pid on this machine: CPU and RSS from /proc/<pid>");
+  f.Add("--sample-ms", &sample_ms, "server sampling interval during the run");
+  f.Add("--allow-remote", &o.allow_remote, "allow a --connect address that is not loopback");
+  f.Add("--no-preflight", &no_preflight, "skip the catalog check (one extra session) before the run");
+  f.Add("--json", &json, "print one JSON object instead of the table");
+  f.Require("--model");
+  if (int rc = f.ParseOrExit(argc, argv); rc >= 0) return rc;
+  auto usage = [](const std::string& m) {
+    std::fprintf(stderr, "lfload: %s\n", m.c_str());
+    return 2;
+  };
+  o.seed = static_cast<uint64_t>(seed);
+  {
+    size_t colon = connect.rfind(':');
+    int64_t port = 0;
+    if (colon == std::string::npos || colon == 0 || !lf::ParseInt64(connect.substr(colon + 1), &port) || port < 1 ||
+        port > 65535) {
+      return usage("--connect must be HOST:PORT with a port in 1..65535, got '" + connect + "'");
+    }
+    o.host = connect.substr(0, colon);
+    if (o.host.size() > 2 && o.host.front() == '[' && o.host.back() == ']') o.host = o.host.substr(1, o.host.size() - 2);
+    o.port = static_cast<uint16_t>(port);
+  }
+  auto mix = lf::load::ParseModelMix(models);
+  if (!mix.ok()) return usage(mix.status().message());
+  o.models = std::move(mix).value();
+  if (o.clients < 1 || o.clients > 1000000) return usage("--clients must be in 1..1000000");
+  if (!(o.duration_s > 0)) return usage("--duration must be > 0 seconds");
+  if (!(o.ramp_up_s >= 0)) return usage("--ramp-up must be >= 0 seconds");
+  if (o.threads < 1 || o.threads > 64) return usage("--threads must be in 1..64");
+  if (!(o.view_updates_hz >= 0 && o.view_updates_hz <= 1000)) return usage("--view-updates must be in 0..1000 Hz");
+  if (o.connect_timeout_ms < 1) return usage("--connect-timeout-ms must be positive");
+  if (o.max_level < -1 || o.max_level > 31) return usage("--max-level must be -1..31");
+  if (sample_ms < 10) return usage("--sample-ms must be at least 10");
+  if (server_pid < 0) return usage("--server-pid must be a pid");
+
+  int fd_limit = RaiseFdLimit();
+  int needed = o.clients + 64;
+  if (needed > fd_limit) {
+    return Fail("--clients " + std::to_string(o.clients) + " needs about " + std::to_string(needed) +
+                " file descriptors but RLIMIT_NOFILE is " + std::to_string(fd_limit) + " (hard limit reached)");
+  }
+
+  if (!no_preflight) {
+    auto cat = lf::load::Preflight(o);
+    if (!cat.ok()) return Fail(cat.status().message());
+  }
+  lf::load::ServerProbe probe(metrics_url, server_pid, sample_ms);
+  if (probe.enabled()) {
+    if (lf::Status s = probe.Begin(); !s.ok()) return Fail(s.message());
+    probe.StartSampling();
+  }
+  auto result = lf::load::RunLoad(o);
+  if (probe.enabled()) {
+    if (lf::Status s = probe.End(); !s.ok()) return Fail("after the run: " + s.message());
+  }
+  if (!result.ok()) return Fail(result.status().message());
+
+  rusage ru{};
+  ::getrusage(RUSAGE_SELF, &ru);
+  lf::load::ReportContext ctx;
+  ctx.target = connect;
+  ctx.fd_limit = fd_limit;
+  ctx.client_cpu_seconds = ru.ru_utime.tv_sec + ru.ru_utime.tv_usec / 1e6 + ru.ru_stime.tv_sec + ru.ru_stime.tv_usec / 1e6;
+  ctx.client_max_rss_bytes = static_cast<double>(ru.ru_maxrss) * 1024;
+  ctx.probe = &probe;
+  nlohmann::json report = lf::load::BuildReport(o, *result, ctx);
+  if (json) {
+    std::printf("%s\n", report.dump().c_str());
+  } else {
+    std::fputs(lf::load::FormatReport(report).c_str(), stdout);
+  }
+  size_t bad = report["errors"].get<size_t>() + report["unfinished"].get<size_t>();
+  if (bad > 0) {
+    std::string first = report["error_kinds"].empty() ? "" : report["error_kinds"].begin().key();
+    std::fprintf(stderr, "lfload: %zu of %zu streams did not complete%s%s\n", bad, report["streams"].get<size_t>(),
+                 first.empty() ? "" : "; first: ", first.c_str());
+    return 1;
+  }
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  try {
+    return Run(argc, argv);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "lfload: error: %s\n", e.what());
+    return 1;
+  }
+}
