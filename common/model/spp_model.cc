@@ -1,0 +1,452 @@
+// SPP model and pencil chunk codec: see spp_model.h.
+#include "common/model/spp_model.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <functional>
+#include <limits>
+
+#include "common/codec/image_codec.h"
+
+namespace lf::model {
+
+using geometry::Generator;
+using geometry::PatchId;
+
+const char* SppPlaneName(SppPlane p) {
+  switch (p) {
+    case SppPlane::kCenter: return "center";
+    case SppPlane::kFit: return "fit";
+    case SppPlane::kDepth: return "depth";
+    case SppPlane::kMulti: return "multi";
+  }
+  return "unknown";
+}
+
+std::optional<SppPlane> ParseSppPlane(std::string_view n) {
+  if (n == "center" || n == "centre") return SppPlane::kCenter;
+  if (n == "fit") return SppPlane::kFit;
+  if (n == "depth") return SppPlane::kDepth;
+  if (n == "multi") return SppPlane::kMulti;
+  return std::nullopt;
+}
+
+glm::dvec3 SppDirection(PatchId id) {
+  return geometry::Centre(geometry::PatchCorners(Generator::kSPP, id));
+}
+
+double SppAngularBoundDeg(int level) {
+  double worst = 0;
+  std::function<void(const geometry::Corners&, int)> walk = [&](const geometry::Corners& c, int l) {
+    if (l == level) {
+      worst = std::max(worst, geometry::AngularRadius(c));
+      return;
+    }
+    for (const auto& ch : geometry::ChildCorners(c)) walk(ch, l + 1);
+  };
+  for (int f = 0; f < 20; ++f) walk(geometry::TopCorners(Generator::kSPP, f), 0);
+  return worst * 180.0 / M_PI;
+}
+
+namespace {
+
+// ---- little-endian byte helpers --------------------------------------------
+class Writer {
+ public:
+  explicit Writer(std::vector<uint8_t>* out) : out_(out) {}
+  void U8(uint8_t v) { out_->push_back(v); }
+  void U32(uint32_t v) {
+    for (int i = 0; i < 4; ++i) out_->push_back(static_cast<uint8_t>(v >> (8 * i)));
+  }
+  void U64(uint64_t v) {
+    for (int i = 0; i < 8; ++i) out_->push_back(static_cast<uint8_t>(v >> (8 * i)));
+  }
+  void F64(double d) {
+    uint64_t v;
+    std::memcpy(&v, &d, 8);
+    U64(v);
+  }
+  void Blob(const std::vector<uint8_t>& b) {
+    U32(static_cast<uint32_t>(b.size()));
+    out_->insert(out_->end(), b.begin(), b.end());
+  }
+
+ private:
+  std::vector<uint8_t>* out_;
+};
+
+class Reader {
+ public:
+  Reader(std::span<const uint8_t> b, std::string ctx) : b_(b), ctx_(std::move(ctx)) {}
+  Status Need(size_t n, const char* what) {
+    if (b_.size() - pos_ < n)
+      return Status::Corruption(ctx_ + ": truncated at " + what + " (offset " + std::to_string(pos_) + ", need " +
+                                std::to_string(n) + " bytes, " + std::to_string(b_.size() - pos_) + " left)");
+    return Status::Ok();
+  }
+  StatusOr<uint8_t> U8(const char* what) {
+    LF_RETURN_IF_ERROR(Need(1, what));
+    return b_[pos_++];
+  }
+  StatusOr<uint32_t> U32(const char* what) {
+    LF_RETURN_IF_ERROR(Need(4, what));
+    uint32_t v = 0;
+    for (int i = 0; i < 4; ++i) v |= uint32_t{b_[pos_ + i]} << (8 * i);
+    pos_ += 4;
+    return v;
+  }
+  StatusOr<uint64_t> U64(const char* what) {
+    LF_RETURN_IF_ERROR(Need(8, what));
+    uint64_t v = 0;
+    for (int i = 0; i < 8; ++i) v |= uint64_t{b_[pos_ + i]} << (8 * i);
+    pos_ += 8;
+    return v;
+  }
+  StatusOr<double> F64(const char* what) {
+    LF_ASSIGN_OR_RETURN(uint64_t v, U64(what));
+    double d;
+    std::memcpy(&d, &v, 8);
+    if (!std::isfinite(d)) return Status::Corruption(ctx_ + ": " + what + " is not finite");
+    return d;
+  }
+  StatusOr<std::span<const uint8_t>> Blob(const char* what) {
+    LF_ASSIGN_OR_RETURN(uint32_t n, U32(what));
+    LF_RETURN_IF_ERROR(Need(n, what));
+    auto s = b_.subspan(pos_, n);
+    pos_ += n;
+    return s;
+  }
+  size_t remaining() const { return b_.size() - pos_; }
+  const std::string& ctx() const { return ctx_; }
+
+ private:
+  std::span<const uint8_t> b_;
+  size_t pos_ = 0;
+  std::string ctx_;
+};
+
+inline uint8_t Round8(double v) {
+  v = std::floor(v + 0.5);
+  return static_cast<uint8_t>(v < 0 ? 0 : (v > 255 ? 255 : v));
+}
+
+std::string PencilName(PatchId id) {
+  return "pencil " + std::to_string(id.id()) + " (level " + std::to_string(id.level()) + ")";
+}
+
+}  // namespace
+
+void WarpPrediction(const SppPencil& parent, int layer, const SppFrame& cf, const SppLayer& cl, uint8_t* out) {
+  const SppFrame& pf = parent.frame;
+  const SppLayer& pl = parent.layers[layer];
+  const int pw = static_cast<int>(pf.width), ph = static_cast<int>(pf.height);
+  const double inv = 1.0 / pf.texel;
+  const bool depth = !cl.depth.empty();
+  for (uint32_t j = 0; j < cf.height; ++j) {
+    const double t = cf.t0 + (j + 0.5) * cf.texel;
+    for (uint32_t i = 0; i < cf.width; ++i) {
+      const size_t k = static_cast<size_t>(j) * cf.width + i;
+      uint8_t* o = out + 3 * k;
+      if (!cl.stencil[k]) {
+        o[0] = o[1] = o[2] = 0;
+        continue;
+      }
+      const double s = cf.s0 + (i + 0.5) * cf.texel;
+      const double z = depth ? static_cast<double>(cl.depth[k]) : cl.ProxyZ(s, t);
+      const glm::dvec3 x = s * cf.axis_s + t * cf.axis_t + z * cf.dir;
+      double fi = (glm::dot(x, pf.axis_s) - pf.s0) * inv - 0.5;
+      double fj = (glm::dot(x, pf.axis_t) - pf.t0) * inv - 0.5;
+      fi = std::clamp(fi, 0.0, pw - 1.0);
+      fj = std::clamp(fj, 0.0, ph - 1.0);
+      int i0 = static_cast<int>(fi), j0 = static_cast<int>(fj);
+      int i1 = std::min(i0 + 1, pw - 1), j1 = std::min(j0 + 1, ph - 1);
+      double ai = fi - i0, aj = fj - j0;
+      const uint8_t* p00 = &pl.rgb[3 * (static_cast<size_t>(j0) * pw + i0)];
+      const uint8_t* p10 = &pl.rgb[3 * (static_cast<size_t>(j0) * pw + i1)];
+      const uint8_t* p01 = &pl.rgb[3 * (static_cast<size_t>(j1) * pw + i0)];
+      const uint8_t* p11 = &pl.rgb[3 * (static_cast<size_t>(j1) * pw + i1)];
+      for (int c = 0; c < 3; ++c) {
+        double v = (1 - aj) * ((1 - ai) * p00[c] + ai * p10[c]) + aj * ((1 - ai) * p01[c] + ai * p11[c]);
+        o[c] = Round8(v);
+      }
+    }
+  }
+}
+
+StatusOr<std::vector<uint8_t>> EncodeSppChunk(const SppPencil& p, const SppPencil* parent, bool has_depth,
+                                              bool warp, int zstd_level, SppChunkStats* stats) {
+  const SppFrame& f = p.frame;
+  const std::string ctx = PencilName(p.id);
+  if (f.width == 0 || f.height == 0 || f.width > kSppMaxResolution || f.height > kSppMaxResolution)
+    return Status::InvalidArgument(ctx + ": image size out of range");
+  if (p.layers.empty() || p.layers.size() > kSppMaxLayers)
+    return Status::InvalidArgument(ctx + ": layer count out of range");
+  const size_t n = f.texels();
+  bool use_warp = warp && parent != nullptr && parent->layers.size() == p.layers.size();
+  std::vector<uint8_t> out;
+  Writer w(&out);
+  w.U32(kSppChunkMagic);
+  w.U8(kSppChunkVersion);
+  w.U8(static_cast<uint8_t>(p.layers.size()));
+  w.U8(has_depth ? 1 : 0);
+  w.U8(0);
+  w.U64(p.id.id());
+  w.F64(f.axis_s.x);
+  w.F64(f.axis_s.y);
+  w.F64(f.axis_s.z);
+  w.F64(f.s0);
+  w.F64(f.t0);
+  w.F64(f.texel);
+  w.U32(f.width);
+  w.U32(f.height);
+  SppChunkStats st;
+  std::vector<uint8_t> prediction;
+  for (size_t li = 0; li < p.layers.size(); ++li) {
+    const SppLayer& l = p.layers[li];
+    if (l.rgb.size() != 3 * n || l.stencil.size() != n || (has_depth && l.depth.size() != n))
+      return Status::InvalidArgument(ctx + ": layer buffers do not match the image size");
+    for (size_t k = 0; k < n; ++k)
+      if (!l.stencil[k] && (l.rgb[3 * k] | l.rgb[3 * k + 1] | l.rgb[3 * k + 2]))
+        return Status::InvalidArgument(ctx + ": uncovered texel with a colour");
+    st.raw += 3 * n + (n + 7) / 8 + (has_depth ? 2 * n : 0);
+    w.F64(l.z_start);
+    for (double c : l.fit) w.F64(c);
+    LF_ASSIGN_OR_RETURN(std::vector<uint8_t> stencil,
+                        codec::EncodeStencil(l.stencil.data(), f.width, f.height, zstd_level));
+    std::vector<uint8_t> depth_blob;
+    SppLayer decoded;  // what the decoder will see for the warp: stencil, depth, fit
+    decoded.fit = l.fit;
+    decoded.stencil = l.stencil;
+    if (has_depth) {
+      LF_ASSIGN_OR_RETURN(codec::EncodedDepth ed,
+                          codec::EncodeDepth(l.depth.data(), l.stencil.data(), f.width, f.height, zstd_level));
+      depth_blob = std::move(ed.bytes);
+      st.depth_max_error = std::max(st.depth_max_error, ed.max_error);
+      LF_ASSIGN_OR_RETURN(decoded.depth, codec::DecodeDepth(depth_blob, f.width, f.height));
+    }
+    LF_ASSIGN_OR_RETURN(std::vector<uint8_t> image,
+                        codec::EncodeImage(l.rgb.data(), f.width, f.height, 3, zstd_level));
+    st.image_predictive += image.size();
+    uint8_t coding = 0;
+    if (use_warp) {
+      prediction.resize(3 * n);
+      WarpPrediction(*parent, static_cast<int>(li), f, decoded, prediction.data());
+      LF_ASSIGN_OR_RETURN(std::vector<uint8_t> residual,
+                          codec::EncodeResidual(l.rgb.data(), prediction.data(), f.width, f.height, 3, zstd_level));
+      st.image_residual += residual.size();
+      if (residual.size() < image.size()) {
+        image = std::move(residual);
+        coding = 1;
+        ++st.residual_layers;
+      }
+    }
+    st.image_chosen += image.size();
+    st.stencil += stencil.size();
+    st.depth += depth_blob.size();
+    w.U8(coding);
+    w.Blob(stencil);
+    if (has_depth) w.Blob(depth_blob);
+    w.Blob(image);
+  }
+  st.chunk = out.size();
+  if (stats) *stats = st;
+  return out;
+}
+
+StatusOr<SppPencil> DecodeSppChunk(std::span<const uint8_t> payload, PatchId expected, uint32_t layers,
+                                   bool has_depth, uint32_t max_side, const SppPencil* parent) {
+  Reader r(payload, PencilName(expected));
+  const std::string& ctx = r.ctx();
+  LF_ASSIGN_OR_RETURN(uint32_t magic, r.U32("magic"));
+  if (magic != kSppChunkMagic) return Status::Corruption(ctx + ": bad chunk magic");
+  LF_ASSIGN_OR_RETURN(uint8_t version, r.U8("version"));
+  if (version != kSppChunkVersion)
+    return Status::Corruption(ctx + ": unsupported chunk version " + std::to_string(version));
+  LF_ASSIGN_OR_RETURN(uint8_t nl, r.U8("layer count"));
+  if (nl != layers)
+    return Status::Corruption(ctx + ": " + std::to_string(nl) + " layers, the model has " + std::to_string(layers));
+  LF_ASSIGN_OR_RETURN(uint8_t flags, r.U8("flags"));
+  if (flags != (has_depth ? 1 : 0)) return Status::Corruption(ctx + ": depth flag disagrees with the model");
+  LF_ASSIGN_OR_RETURN(uint8_t reserved, r.U8("reserved"));
+  if (reserved != 0) return Status::Corruption(ctx + ": reserved byte is not zero");
+  LF_ASSIGN_OR_RETURN(uint64_t id, r.U64("pencil id"));
+  if (id != expected.id())
+    return Status::Corruption(ctx + ": payload names pencil " + std::to_string(id) + ", the chunk table " +
+                              std::to_string(expected.id()));
+  SppPencil p;
+  p.id = expected;
+  SppFrame& f = p.frame;
+  f.dir = SppDirection(expected);
+  LF_ASSIGN_OR_RETURN(f.axis_s.x, r.F64("axis"));
+  LF_ASSIGN_OR_RETURN(f.axis_s.y, r.F64("axis"));
+  LF_ASSIGN_OR_RETURN(f.axis_s.z, r.F64("axis"));
+  if (std::abs(glm::length(f.axis_s) - 1.0) > 1e-6 || std::abs(glm::dot(f.axis_s, f.dir)) > 1e-6)
+    return Status::Corruption(ctx + ": image axis is not a unit vector orthogonal to the direction");
+  f.axis_t = glm::cross(f.dir, f.axis_s);
+  LF_ASSIGN_OR_RETURN(f.s0, r.F64("origin"));
+  LF_ASSIGN_OR_RETURN(f.t0, r.F64("origin"));
+  LF_ASSIGN_OR_RETURN(f.texel, r.F64("texel"));
+  if (!(f.texel > 0) || f.texel > 4 || std::abs(f.s0) > 4 || std::abs(f.t0) > 4)
+    return Status::Corruption(ctx + ": image placement out of range");
+  LF_ASSIGN_OR_RETURN(f.width, r.U32("width"));
+  LF_ASSIGN_OR_RETURN(f.height, r.U32("height"));
+  if (f.width == 0 || f.height == 0 || f.width > max_side || f.height > max_side)
+    return Status::Corruption(ctx + ": image size " + std::to_string(f.width) + "x" + std::to_string(f.height) +
+                              " out of range (at most " + std::to_string(max_side) + ")");
+  const size_t n = f.texels();
+  p.layers.resize(nl);
+  for (uint32_t li = 0; li < nl; ++li) {
+    SppLayer& l = p.layers[li];
+    const std::string lctx = ctx + ": layer " + std::to_string(li);
+    LF_ASSIGN_OR_RETURN(l.z_start, r.F64("layer depth"));
+    for (double& c : l.fit) {
+      LF_ASSIGN_OR_RETURN(c, r.F64("fit plane"));
+    }
+    LF_ASSIGN_OR_RETURN(uint8_t coding, r.U8("image coding"));
+    if (coding > 1) return Status::Corruption(lctx + ": unknown image coding " + std::to_string(coding));
+    LF_ASSIGN_OR_RETURN(auto sblob, r.Blob("stencil"));
+    auto st = codec::DecodeStencil(sblob, f.width, f.height);
+    if (!st.ok()) return st.status().WithContext(lctx + ": stencil");
+    l.stencil = std::move(st).value();
+    if (has_depth) {
+      LF_ASSIGN_OR_RETURN(auto dblob, r.Blob("depth"));
+      auto d = codec::DecodeDepth(dblob, f.width, f.height);
+      if (!d.ok()) return d.status().WithContext(lctx + ": depth");
+      l.depth = std::move(d).value();
+      for (size_t k = 0; k < n; ++k)
+        if ((l.stencil[k] != 0) != std::isfinite(l.depth[k]))
+          return Status::Corruption(lctx + ": depth and stencil disagree at texel " + std::to_string(k));
+    }
+    LF_ASSIGN_OR_RETURN(auto iblob, r.Blob("image"));
+    if (coding == 0) {
+      auto img = codec::DecodeImage(iblob, f.width, f.height, 3);
+      if (!img.ok()) return img.status().WithContext(lctx + ": image");
+      l.rgb = std::move(img).value();
+    } else {
+      if (parent == nullptr || parent->layers.size() != nl)
+        return Status::Corruption(lctx + ": residual-coded image but no parent image to predict from");
+      std::vector<uint8_t> pred(3 * n);
+      WarpPrediction(*parent, static_cast<int>(li), f, l, pred.data());
+      auto img = codec::DecodeResidual(iblob, pred.data(), f.width, f.height, 3);
+      if (!img.ok()) return img.status().WithContext(lctx + ": image");
+      l.rgb = std::move(img).value();
+    }
+  }
+  if (r.remaining() != 0)
+    return Status::Corruption(ctx + ": " + std::to_string(r.remaining()) + " trailing bytes");
+  return p;
+}
+
+// ---- SppModel ---------------------------------------------------------------
+
+StatusOr<SppModel> SppModel::FromHeader(std::span<const uint8_t> hm) {
+  SppModel m;
+  if (!m.header_.ParseFromArray(hm.data(), static_cast<int>(hm.size())))
+    return Status::Corruption("SPP model header does not parse");
+  if (m.header_.kind() != MODEL_KIND_SPHERE_PLANE)
+    return Status::InvalidArgument("not an SPP model (kind " + std::to_string(m.header_.kind()) + ")");
+  if (!m.params_.ParseFromString(m.header_.params()))
+    return Status::Corruption("SPP parameters do not parse");
+  const SppParams& p = m.params_;
+  if (p.format_version() != kSppChunkVersion)
+    return Status::Corruption("unsupported SPP format version " + std::to_string(p.format_version()));
+  if (p.plane() < SPP_PLANE_CENTER || p.plane() > SPP_PLANE_MULTI)
+    return Status::Corruption("unknown SPP plane option " + std::to_string(p.plane()));
+  if (p.layers() < 1 || p.layers() > kSppMaxLayers)
+    return Status::Corruption("SPP layer count " + std::to_string(p.layers()) + " out of range");
+  if (p.resolution() < 1 || p.resolution() > kSppMaxResolution)
+    return Status::Corruption("SPP resolution " + std::to_string(p.resolution()) + " out of range");
+  if (p.max_level() > static_cast<uint32_t>(kSppMaxLevel))
+    return Status::Corruption("SPP level " + std::to_string(p.max_level()) + " out of range");
+  return m;
+}
+
+Status SppModel::AddChunk(const codec::ChunkInfo& info, std::span<const uint8_t> raw) {
+  const std::string ctx = "chunk " + std::to_string(info.index);
+  PatchId id(info.key);
+  if (!id.IsValid(20) || id.level() > kSppMaxLevel)
+    return Status::Corruption(ctx + ": key " + std::to_string(info.key) + " is not an SPP pencil id");
+  if (static_cast<int>(info.level) != id.level())
+    return Status::Corruption(ctx + ": level " + std::to_string(info.level) + " disagrees with pencil level " +
+                              std::to_string(id.level()));
+  if (id.level() > 0 && id.ChildSlot() == 0)
+    return Status::Corruption(ctx + ": a centre child has no image of its own");
+  if (Direct(id) >= 0) return Status::InvalidArgument(ctx + ": pencil " + std::to_string(id.id()) + " received twice");
+  const SppPencil* parent = nullptr;
+  if (id.level() > 0) {
+    int pi = ImageOf(id.Parent());
+    if (pi < 0 || Resolve(id.Parent()) != id.Parent())
+      return Status::InvalidArgument(ctx + ": pencil " + std::to_string(id.id()) + " arrived before its parent");
+    parent = &pencils_[pi];
+  }
+  // Max side: the longer image axis has `resolution` texels; allow slack.
+  uint32_t max_side = params_.resolution() + 2;
+  auto p = DecodeSppChunk(raw, id, params_.layers(), has_depth(), max_side, parent);
+  if (!p.ok()) return p.status().WithContext(ctx);
+  index_[id.id()] = static_cast<int>(pencils_.size());
+  pencils_.push_back(std::move(p).value());
+  max_level_ = std::max(max_level_, id.level());
+  return Status::Ok();
+}
+
+StatusOr<SppModel> SppModel::FromReader(const codec::ModelReader& r, size_t max_chunks) {
+  if (r.kind() != codec::ModelKind::kSpherePlane) return Status::InvalidArgument(r.name() + ": not an SPP model");
+  auto m = FromHeader(r.header_message());
+  if (!m.ok()) return m.status().WithContext(r.name());
+  size_t n = std::min(max_chunks, r.chunks().size());
+  for (size_t i = 0; i < n; ++i) {
+    auto raw = r.ReadChunk(static_cast<uint32_t>(i));
+    if (!raw.ok()) return raw.status();
+    Status s = m->AddChunk(r.chunks()[i], *raw);
+    if (!s.ok()) return s.WithContext(r.name());
+  }
+  return m;
+}
+
+StatusOr<SppModel> SppModel::Load(const std::string& path) {
+  LF_ASSIGN_OR_RETURN(codec::ModelReader r, codec::ModelReader::Open(path));
+  return FromReader(r);
+}
+
+int SppModel::ImageOf(PatchId id) const {
+  for (;;) {
+    int d = Direct(id);
+    if (d >= 0) return d;
+    if (id.level() == 0 || id.ChildSlot() != 0) return -1;
+    id = id.Parent();
+  }
+}
+
+bool SppModel::IsSplit(PatchId id) const {
+  if (id.level() >= kSppMaxLevel) return false;
+  return Direct(id.Child(1)) >= 0 && Direct(id.Child(2)) >= 0 && Direct(id.Child(3)) >= 0;
+}
+
+PatchId SppModel::Resolve(PatchId id) const {
+  PatchId cur = PatchId::FromFace(id.face());
+  if (Direct(cur) < 0) return PatchId::None();
+  for (int k = 1; k <= id.level(); ++k) {
+    if (!IsSplit(cur)) break;
+    cur = id.Ancestor(k);
+  }
+  return cur;
+}
+
+uint64_t SppModel::LeafCount() const {
+  // Every image-owning received pencil that is a root or whose parent is split
+  // contributes its node; split nodes are replaced by their 4 children.
+  uint64_t leaves = 0;
+  std::function<void(PatchId)> walk = [&](PatchId id) {
+    if (IsSplit(id)) {
+      for (int s = 0; s < 4; ++s) walk(id.Child(s));
+    } else {
+      ++leaves;
+    }
+  };
+  for (int f = 0; f < 20; ++f)
+    if (Direct(PatchId::FromFace(f)) >= 0) walk(PatchId::FromFace(f));
+  return leaves;
+}
+
+}  // namespace lf::model

@@ -1,0 +1,190 @@
+// Sphere-plane (SPP) light-field model: the pencil hierarchy, its per-pencil
+// images, and the chunk codec that stores one pencil per model-file chunk.
+//
+// Coordinates. Unit-sphere coordinates (common/acquire/scene.h). A pencil is a
+// patch of the SPP generator (common/geometry/sphere.h: icosahedron, 20 faces,
+// 4 children per level); its direction d = Centre(corners) is the direction
+// the light-field lines travel, from the object TOWARDS the viewer. An eye ray
+// r (from the eye into the scene) belongs to the pencil containing -r.
+// Each pencil has a right-handed orthonormal frame (axis_s, axis_t, d) with
+// axis_s x axis_t = d, and plane coordinates of a point X:
+//     s = X . axis_s,  t = X . axis_t,  z = X . d  (depth, towards the viewer).
+// Texel (i, j) (i < width, j < height, row-major, j = 0 first) has its centre
+// at s = s0 + (i + 0.5) texel, t = t0 + (j + 0.5) texel. The image is the
+// orthographic view along -d of the part of the scene with z <= layer z_start.
+//
+// Hierarchy. The centre child (slot 0) keeps its parent's direction, frame and
+// image, so only the 20 roots and the corner children (slots 1..3) own an
+// image and a chunk: each split adds 3 images. A pencil is split when all
+// three of its corner children are present (a progressive prefix may hold only
+// some of them; then the parent is drawn as a leaf).
+//
+// Proxy geometry (for rendering without depth correction and for warping):
+// per layer a plane z = fit[0] + fit[1] s + fit[2] t (all zero for the centre
+// plane option). Depth maps (plane options depth and multi) hold z per covered
+// texel; the stencil (1 = covered) is always stored losslessly.
+//
+// Chunk payload (before the container's own zstd), little-endian:
+//   u32 magic "SPPC" | u8 version | u8 layers | u8 flags (bit 0: depth) | u8 0
+//   u64 pencil id
+//   f64 axis_s.x, axis_s.y, axis_s.z | f64 s0, t0, texel | u32 width, height
+//   per layer:
+//     f64 z_start | f64 fit[3] | u8 image coding (0 predictive, 1 residual
+//     against the parent's image warped to this pencil) |
+//     u32 n + n bytes stencil blob | [u32 n + n bytes depth blob] |
+//     u32 n + n bytes image blob
+// Blobs are common/codec/image_codec.h blobs. The warp prediction uses only
+// data the decoder has in the same order (the parent's decoded image and this
+// pencil's decoded stencil and depth, or its proxy plane), so it is
+// reproduced exactly.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <optional>
+#include <span>
+#include <string>
+#include <string_view>
+#include <unordered_map>
+#include <vector>
+
+#include <glm/glm.hpp>
+
+#include "common/codec/model_file.h"
+#include "common/geometry/patch_id.h"
+#include "common/geometry/sphere.h"
+#include "common/model/spp.pb.h"
+#include "common/util/status.h"
+
+namespace lf::model {
+
+inline constexpr uint32_t kSppChunkMagic = 0x43505053;  // "SPPC" little-endian
+inline constexpr uint32_t kSppChunkVersion = 1;
+inline constexpr uint32_t kSppMaxLayers = 16;
+inline constexpr uint32_t kSppMaxResolution = 4096;
+inline constexpr int kSppMaxLevel = 10;
+inline constexpr size_t kSppChunkFixedSize = 16 + 8 + 6 * 8 + 8;
+
+enum class SppPlane { kCenter = 1, kFit = 2, kDepth = 3, kMulti = 4 };
+const char* SppPlaneName(SppPlane p);  // "center", "fit", "depth", "multi"
+std::optional<SppPlane> ParseSppPlane(std::string_view name);
+// Depth maps are stored for the depth and multi options.
+inline bool SppPlaneHasDepth(SppPlane p) { return p == SppPlane::kDepth || p == SppPlane::kMulti; }
+
+struct SppFrame {
+  glm::dvec3 dir{0, 0, 1}, axis_s{1, 0, 0}, axis_t{0, 1, 0};
+  double s0 = 0, t0 = 0, texel = 1;
+  uint32_t width = 0, height = 0;
+  size_t texels() const { return static_cast<size_t>(width) * height; }
+};
+
+struct SppLayer {
+  double z_start = 0;  // rays of the orthographic render start at this depth
+  std::array<double, 3> fit{0, 0, 0};
+  std::vector<uint8_t> rgb;      // width*height*3, sRGB 8-bit
+  std::vector<uint8_t> stencil;  // width*height, 0/1
+  std::vector<float> depth;      // width*height (z; +inf uncovered), empty without depth
+  double ProxyZ(double s, double t) const { return fit[0] + fit[1] * s + fit[2] * t; }
+};
+
+struct SppPencil {
+  geometry::PatchId id;
+  SppFrame frame;
+  std::vector<SppLayer> layers;
+};
+
+// Sizes produced while coding one chunk (build statistics).
+struct SppChunkStats {
+  uint64_t raw = 0;            // uncompressed: 3 B/texel rgb + 1 bit stencil + 2 B depth
+  uint64_t stencil = 0;        // stencil blobs
+  uint64_t depth = 0;          // depth blobs
+  uint64_t image_predictive = 0;  // image blobs coded on their own
+  uint64_t image_residual = 0;    // image blobs coded against the warped parent (0 if not tried)
+  uint64_t image_chosen = 0;      // what was stored (the smaller)
+  uint64_t residual_layers = 0;   // layers stored as residuals
+  uint64_t chunk = 0;             // the whole payload
+  double depth_max_error = 0;     // largest |decoded - true| depth
+};
+
+// The direction of a pencil: geometry::Centre of its corners.
+glm::dvec3 SppDirection(geometry::PatchId id);
+
+// The warp prediction of `child`'s layer image from `parent`'s layer image:
+// every covered child texel's surface point (from the child's depth, else its
+// proxy plane) projected into the parent's frame and sampled bilinearly (8-bit
+// rounding). Uncovered texels predict 0. out: width*height*3.
+void WarpPrediction(const SppPencil& parent, int layer, const SppFrame& child_frame,
+                    const SppLayer& child_layer, uint8_t* out);
+
+// Encodes one pencil. `parent` is the image-owning node whose image the
+// pencil's parent shows (needed when warp is true and the pencil is not a
+// root). Stencil texels are forced consistent: rgb of uncovered texels must be
+// 0 (InvalidArgument otherwise).
+StatusOr<std::vector<uint8_t>> EncodeSppChunk(const SppPencil& pencil, const SppPencil* parent,
+                                              bool has_depth, bool warp, int zstd_level,
+                                              SppChunkStats* stats);
+
+// Decodes one chunk. `expected` is the id the chunk table names; `layers` and
+// `has_depth` come from the model's params; `max_side` bounds width/height;
+// `parent` as for the encoder (required if the chunk is residual-coded).
+// Errors are Corruption naming the pencil and the field.
+StatusOr<SppPencil> DecodeSppChunk(std::span<const uint8_t> payload, geometry::PatchId expected,
+                                   uint32_t layers, bool has_depth, uint32_t max_side,
+                                   const SppPencil* parent);
+
+// A full or partial (progressive) SPP model: the header, and the pencils
+// received so far. Not thread-safe for writing; readers of a const model may
+// run concurrently.
+class SppModel {
+ public:
+  // Parses a serialized ModelHeader of kind SPP and its SppParams.
+  static StatusOr<SppModel> FromHeader(std::span<const uint8_t> header_message);
+  // Every chunk of a model file (chunk CRCs checked).
+  static StatusOr<SppModel> Load(const std::string& path);
+  // The first `max_chunks` chunks of an open file (a progressive prefix).
+  static StatusOr<SppModel> FromReader(const codec::ModelReader& reader, size_t max_chunks = SIZE_MAX);
+
+  // Adds one decompressed chunk. Chunks must arrive parent before child (the
+  // file's level order guarantees it). Errors: InvalidArgument for a
+  // duplicate or an orphan (parent not received), Corruption for bad bytes.
+  Status AddChunk(const codec::ChunkInfo& info, std::span<const uint8_t> raw);
+
+  const ModelHeader& header() const { return header_; }
+  const SppParams& params() const { return params_; }
+  SppPlane plane() const { return static_cast<SppPlane>(params_.plane()); }
+  bool has_depth() const { return SppPlaneHasDepth(plane()); }
+  glm::vec3 background() const { return {params_.background_r(), params_.background_g(), params_.background_b()}; }
+
+  size_t pencil_count() const { return pencils_.size(); }
+  const SppPencil& pencil(size_t i) const { return pencils_[i]; }
+  const std::vector<SppPencil>& pencils() const { return pencils_; }
+  // Deepest level of any received pencil.
+  int max_level() const { return max_level_; }
+  // Index of the pencil owning `id`'s image: id itself, or for a centre child
+  // its nearest ancestor through centre slots. -1 if not received.
+  int ImageOf(geometry::PatchId id) const;
+  // True when all three corner children of `id` were received.
+  bool IsSplit(geometry::PatchId id) const;
+  // The deepest received node on the way from the root to `id` (a node is
+  // received when its parent is split, or it is a root with an image).
+  // None() if even the root is missing.
+  geometry::PatchId Resolve(geometry::PatchId id) const;
+  // Leaf pencils (unsplit received nodes).
+  uint64_t LeafCount() const;
+
+ private:
+  int Direct(geometry::PatchId id) const {
+    auto it = index_.find(id.id());
+    return it == index_.end() ? -1 : it->second;
+  }
+  ModelHeader header_;
+  SppParams params_;
+  std::vector<SppPencil> pencils_;
+  std::unordered_map<uint64_t, int> index_;
+  int max_level_ = -1;
+};
+
+// Largest angular radius (degrees) of the SPP pencils of `level` (exhaustive).
+double SppAngularBoundDeg(int level);
+
+}  // namespace lf::model

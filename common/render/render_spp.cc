@@ -1,0 +1,686 @@
+// CPU SPP renderer: see render_spp.h.
+#include "common/render/render_spp.h"
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <functional>
+#include <limits>
+#include <unordered_map>
+
+#include "common/geometry/sphere.h"
+#include "common/util/parallel.h"
+
+namespace lf {
+
+using geometry::Generator;
+using geometry::PatchId;
+using model::SppModel;
+
+const char* SppKernelName(SppKernel k) {
+  switch (k) {
+    case SppKernel::kConstant: return "constant";
+    case SppKernel::kLinearSmall: return "linear-small";
+    case SppKernel::kLinearLarge: return "linear-large";
+  }
+  return "unknown";
+}
+
+std::optional<SppKernel> ParseSppKernel(std::string_view n) {
+  if (n == "constant") return SppKernel::kConstant;
+  if (n == "linear-small") return SppKernel::kLinearSmall;
+  if (n == "linear-large") return SppKernel::kLinearLarge;
+  return std::nullopt;
+}
+
+namespace {
+
+constexpr int kMaxNeighbours = 14;
+
+const float* SrgbLut() {
+  static const std::array<float, 256> lut = [] {
+    std::array<float, 256> t{};
+    for (int i = 0; i < 256; ++i) t[i] = SrgbToLinear(i / 255.0f);
+    return t;
+  }();
+  return lut.data();
+}
+
+struct Frustum {
+  Camera::Frame f;
+  double half_angle;  // half-diagonal angle
+};
+
+Frustum MakeFrustum(const Camera& cam) {
+  Frustum fr;
+  fr.f = cam.MakeFrame();
+  fr.half_angle = std::atan(std::sqrt(fr.f.tan_half_x * fr.f.tan_half_x + fr.f.tan_half_y * fr.f.tan_half_y));
+  return fr;
+}
+
+// Can some direction of the cone (centre c, radius rho) be an eye ray -w in the frustum?
+bool ConeVisible(const Frustum& fr, const glm::dvec3& c, double rho) {
+  double ang = geometry::Angle(-c, fr.f.forward);
+  return ang <= fr.half_angle + rho + 1e-9;
+}
+
+int ChooseLayer(const model::SppPencil& p, const glm::dvec3& eye) {
+  double ze = glm::dot(eye, p.frame.dir);
+  int best = -1;
+  for (size_t k = 0; k < p.layers.size(); ++k)
+    if (p.layers[k].z_start <= ze && (best < 0 || p.layers[k].z_start > p.layers[best].z_start)) best = static_cast<int>(k);
+  if (best < 0) {  // eye below every start plane: the lowest layer
+    best = 0;
+    for (size_t k = 1; k < p.layers.size(); ++k)
+      if (p.layers[k].z_start < p.layers[best].z_start) best = static_cast<int>(k);
+  }
+  return best;
+}
+
+// Where the line E + lambda r meets the proxy plane X . n = c0 (falls back to
+// the plane z = 0 for grazing rays).
+inline glm::dvec3 ProxyPoint(const SppRenderer::PencilView& v, const SppRenderer::LayerView& l, const glm::dvec3& e,
+                             const glm::dvec3& r) {
+  double den = glm::dot(r, l.n);
+  if (std::abs(den) > 1e-6) return e + ((l.c0 - glm::dot(e, l.n)) / den) * r;
+  double dz = glm::dot(r, v.d);
+  if (std::abs(dz) > 1e-12) return e + (-glm::dot(e, v.d) / dz) * r;
+  return e;
+}
+
+// Bilinear sample at continuous texel coordinates (u, v) (texel centres at
+// i + 0.5); uncovered and outside texels are the background.
+inline glm::vec3 Sample(const SppRenderer::PencilView& v, const SppRenderer::LayerView& l, double u, double t,
+                        const glm::vec3& bg, const float* lut) {
+  double fi = u - 0.5, fj = t - 0.5;
+  if (!(fi > -1.0 && fj > -1.0 && fi < v.w && fj < v.h)) return bg;
+  int i0 = static_cast<int>(std::floor(fi)), j0 = static_cast<int>(std::floor(fj));
+  float ai = static_cast<float>(fi - i0), aj = static_cast<float>(fj - j0);
+  glm::vec3 acc(0.0f);
+  const float wts[4] = {(1 - ai) * (1 - aj), ai * (1 - aj), (1 - ai) * aj, ai * aj};
+  for (int q = 0; q < 4; ++q) {
+    int i = i0 + (q & 1), j = j0 + (q >> 1);
+    glm::vec3 c = bg;
+    if (i >= 0 && j >= 0 && i < v.w && j < v.h) {
+      size_t k = static_cast<size_t>(j) * v.w + i;
+      if (l.stencil[k]) {
+        const uint8_t* p = l.rgb + 3 * k;
+        c = glm::vec3(lut[p[0]], lut[p[1]], lut[p[2]]);
+      }
+    }
+    acc += wts[q] * c;
+  }
+  return acc;
+}
+
+inline glm::dvec2 TexCoord(const SppRenderer::PencilView& v, const glm::dvec3& x) {
+  return {(glm::dot(x, v.a) - v.s0) * v.inv_texel, (glm::dot(x, v.b) - v.t0) * v.inv_texel};
+}
+
+// Nearest-texel depth at X's position; -inf where nothing is stored.
+inline double DepthAt(const SppRenderer::PencilView& v, const SppRenderer::LayerView& l, double s, double t) {
+  int i = static_cast<int>(std::floor((s - v.s0) * v.inv_texel));
+  int j = static_cast<int>(std::floor((t - v.t0) * v.inv_texel));
+  if (i < 0 || j < 0 || i >= v.w || j >= v.h) return -std::numeric_limits<double>::infinity();
+  size_t k = static_cast<size_t>(j) * v.w + i;
+  return l.stencil[k] ? static_cast<double>(l.depth[k]) : -std::numeric_limits<double>::infinity();
+}
+
+struct MarchResult {
+  bool hit = false;
+  glm::dvec3 x{0.0};
+  double z = 0;  // depth along the pencil's direction
+  int steps = 0;
+};
+
+// Marches the eye ray E + lambda r (r unit, into the scene) through the depth map.
+MarchResult March(const SppRenderer::PencilView& v, const SppRenderer::LayerView& l, const glm::dvec3& e,
+                  const glm::dvec3& r) {
+  MarchResult m;
+  double rz = glm::dot(r, v.d);
+  if (!(rz < -1e-9) || !(l.zmax >= l.zmin)) return m;
+  double ze = glm::dot(e, v.d), se = glm::dot(e, v.a), te = glm::dot(e, v.b);
+  double rs = glm::dot(r, v.a), rt = glm::dot(r, v.b);
+  double lt = std::max(0.0, (l.zmax - ze) / rz), lb = (l.zmin - ze) / rz;
+  if (!(lb >= lt)) return m;
+  double lateral = std::sqrt(rs * rs + rt * rt) * v.inv_texel;  // texels per unit lambda
+  int n = static_cast<int>(std::clamp(std::ceil((lb - lt) * lateral) + 1.0, 1.0, 512.0));
+  double dl = (lb - lt) / n;
+  double prev_l = lt;
+  double prev_f = ze + lt * rz - DepthAt(v, l, se + lt * rs, te + lt * rt);
+  for (int k = 1; k <= n + 1; ++k) {
+    double lam = k <= n ? lt + k * dl : lb + 1e-9;
+    double z = ze + lam * rz;
+    double f = z - DepthAt(v, l, se + lam * rs, te + lam * rt);
+    ++m.steps;
+    if (f <= 0) {
+      double hit_l = lam;
+      if (std::isfinite(prev_f) && prev_f > 0) hit_l = prev_l + (lam - prev_l) * prev_f / (prev_f - f);
+      m.hit = true;
+      m.x = e + hit_l * r;
+      m.z = glm::dot(m.x, v.d);
+      return m;
+    }
+    prev_f = f;
+    prev_l = lam;
+  }
+  return m;
+}
+
+// A screen triangle ready for rasterisation.
+struct ScreenTri {
+  int pencil, layer, nbr;  // nbr: index into the frame's neighbour table (-1 none)
+  glm::dvec2 scr[3];
+  double inv_z[3];
+  glm::dvec2 uv[3];   // pencil texel coordinates at the corners
+  glm::dvec3 x[3];    // corner points
+  glm::dvec3 c[3];    // the node's corner directions (linear-small)
+  double hit[3];      // depth correction: 1 where the corner ray met the surface
+};
+
+struct Neighbours {
+  int count = 0;
+  int pencil[kMaxNeighbours];
+  int layer[kMaxNeighbours];
+  double r2 = 0;  // linear-large radius^2 (chord)
+};
+
+}  // namespace
+
+// ---- triangle collection ------------------------------------------------------
+
+std::vector<SppTriangle> CollectSppTriangles(const SppModel& m, const Camera& cam, int level, SppRenderStats* stats) {
+  std::vector<SppTriangle> out;
+  SppRenderStats local;
+  SppRenderStats& st = stats ? *stats : local;
+  Frustum fr = MakeFrustum(cam);
+  const int max_level = level < 0 ? std::max(m.max_level(), 0) : std::min(level, std::max(m.max_level(), 0));
+  st.level_drawn = 0;
+  // Emits (sub-)triangle `c` of node `id`, splitting triangles that reach
+  // behind the eye.
+  std::function<void(PatchId, int, int, const geometry::Corners&, int)> emit = [&](PatchId id, int pencil, int layer,
+                                                                                   const geometry::Corners& c, int depth) {
+    if (!ConeVisible(fr, geometry::Centre(c), geometry::AngularRadius(c))) return;
+    bool front = true;
+    for (int k = 0; k < 3; ++k)
+      if (glm::dot(-c[k], fr.f.forward) < 0.05) front = false;
+    if (!front) {
+      if (depth < 8)
+        for (const auto& ch : geometry::ChildCorners(c)) emit(id, pencil, layer, ch, depth + 1);
+      return;
+    }
+    const auto& p = m.pencil(pencil);
+    const auto& l = p.layers[layer];
+    SppTriangle t;
+    t.pencil = pencil;
+    t.layer = layer;
+    t.node = id;
+    // Proxy plane: z = f0 + f1 s + f2 t  <=>  X . (d - f1 a - f2 b) = f0.
+    glm::dvec3 n = p.frame.dir - l.fit[1] * p.frame.axis_s - l.fit[2] * p.frame.axis_t;
+    SppRenderer::PencilView v{p.frame.dir, p.frame.axis_s, p.frame.axis_t, p.frame.s0, p.frame.t0,
+                              1.0 / p.frame.texel, p.frame.texel, static_cast<int>(p.frame.width),
+                              static_cast<int>(p.frame.height), {}};
+    SppRenderer::LayerView lv;
+    lv.n = n;
+    lv.c0 = l.fit[0];
+    for (int k = 0; k < 3; ++k) {
+      glm::dvec3 r = -c[k];
+      t.dirs[k] = c[k];
+      double px = 0, py = 0;
+      Camera::Project(fr.f, cam.width, cam.height, r, &px, &py);
+      t.screen[k] = {px, py};
+      glm::dvec3 x = ProxyPoint(v, lv, cam.eye, r);
+      double vz = glm::dot(x - cam.eye, fr.f.forward);
+      if (!(vz > 0)) return;  // proxy behind the eye (eye inside): not drawable
+      t.view_z[k] = vz;
+      t.points[k] = x;
+      t.tex[k] = TexCoord(v, x);
+    }
+    out.push_back(t);
+  };
+  std::function<void(PatchId, const geometry::Corners&)> walk = [&](PatchId id, const geometry::Corners& c) {
+    ++st.nodes_visited;
+    if (!ConeVisible(fr, geometry::Centre(c), geometry::AngularRadius(c))) return;
+    if (id.level() < max_level && m.IsSplit(id)) {
+      auto ch = geometry::ChildCorners(c);
+      for (int s = 0; s < 4; ++s) walk(id.Child(s), ch[s]);
+      return;
+    }
+    int pencil = m.ImageOf(id);
+    if (pencil < 0) return;
+    st.level_drawn = std::max(st.level_drawn, id.level());
+    ++st.pencils_drawn;
+    emit(id, pencil, ChooseLayer(m.pencil(pencil), cam.eye), c, 0);
+  };
+  for (int f = 0; f < 20; ++f) {
+    PatchId root = PatchId::FromFace(f);
+    if (m.ImageOf(root) < 0) continue;
+    walk(root, geometry::TopCorners(Generator::kSPP, f));
+  }
+  return out;
+}
+
+// ---- renderer -----------------------------------------------------------------
+
+SppRenderer::SppRenderer(const SppModel& m) : model_(m) {
+  views_.resize(m.pencil_count());
+  for (size_t i = 0; i < m.pencil_count(); ++i) {
+    const auto& p = m.pencil(i);
+    PencilView& v = views_[i];
+    v.d = p.frame.dir;
+    v.a = p.frame.axis_s;
+    v.b = p.frame.axis_t;
+    v.s0 = p.frame.s0;
+    v.t0 = p.frame.t0;
+    v.texel = p.frame.texel;
+    v.inv_texel = 1.0 / p.frame.texel;
+    v.w = static_cast<int>(p.frame.width);
+    v.h = static_cast<int>(p.frame.height);
+    for (const auto& l : p.layers) {
+      LayerView lv;
+      lv.rgb = l.rgb.data();
+      lv.stencil = l.stencil.data();
+      lv.depth = l.depth.empty() ? nullptr : l.depth.data();
+      lv.n = v.d - l.fit[1] * v.a - l.fit[2] * v.b;
+      lv.c0 = l.fit[0];
+      lv.z_start = l.z_start;
+      lv.zmin = std::numeric_limits<double>::infinity();
+      lv.zmax = -lv.zmin;
+      if (lv.depth)
+        for (size_t k = 0; k < l.depth.size(); ++k)
+          if (l.stencil[k]) {
+            lv.zmin = std::min(lv.zmin, static_cast<double>(l.depth[k]));
+            lv.zmax = std::max(lv.zmax, static_cast<double>(l.depth[k]));
+          }
+      v.layers.push_back(lv);
+    }
+  }
+}
+
+namespace {
+
+struct FrameContext {
+  const SppModel* model;
+  const std::vector<SppRenderer::PencilView>* views;
+  Camera cam;
+  Camera::Frame f;
+  SppRenderOptions opt;
+  glm::vec3 bg;
+  const float* lut;
+  bool dc;
+};
+
+inline const SppRenderer::LayerView& LayerOf(const FrameContext& fc, int pencil, int layer) {
+  return (*fc.views)[pencil].layers[layer];
+}
+
+// Shades one pixel: line direction w (unit, towards the eye), eye ray r = -w,
+// p's interpolated texel coordinates uv and surface/proxy point x.
+template <SppKernel K>
+inline glm::vec3 Shade(const FrameContext& fc, const ScreenTri& t, const Neighbours* nb, const glm::dvec3& w,
+                       const glm::dvec2& uv, const glm::dvec3& x) {
+  const auto& views = *fc.views;
+  const auto& vp = views[t.pencil];
+  const auto& lp = vp.layers[t.layer];
+  glm::vec3 cp = Sample(vp, lp, uv.x, uv.y, fc.bg, fc.lut);
+  if constexpr (K == SppKernel::kConstant) {
+    return cp;
+  } else {
+    const glm::dvec3 r = -w;
+    auto sample_q = [&](int q, int layer, float* weight) -> glm::vec3 {
+      const auto& vq = views[q];
+      const auto& lq = vq.layers[layer];
+      glm::dvec3 xq;
+      if (fc.dc) {
+        xq = x;
+        if (lq.depth) {  // visibility of the surface point in q
+          double zs = DepthAt(vq, lq, glm::dot(x, vq.a), glm::dot(x, vq.b));
+          double tol = fc.opt.depth_tolerance * vq.texel * 2.0;
+          if (!(std::abs(zs - glm::dot(x, vq.d)) <= tol)) *weight = 0;
+        }
+      } else {
+        xq = ProxyPoint(vq, lq, fc.cam.eye, r);
+      }
+      if (*weight == 0) return glm::vec3(0.0f);
+      glm::dvec2 u = TexCoord(vq, xq);
+      return Sample(vq, lq, u.x, u.y, fc.bg, fc.lut);
+    };
+    if constexpr (K == SppKernel::kLinearSmall) {
+      // Gnomonic barycentrics of w in the node's triangle.
+      double beta[3];
+      for (int k = 0; k < 3; ++k) beta[k] = glm::dot(w, glm::cross(t.c[(k + 1) % 3], t.c[(k + 2) % 3]));
+      double sum = beta[0] + beta[1] + beta[2];
+      if (!(std::abs(sum) > 1e-300)) return cp;
+      int k = 0;
+      for (int q = 1; q < 3; ++q)
+        if (beta[q] < beta[k]) k = q;
+      double a = std::clamp(0.5 * (1.0 - 3.0 * beta[k] / sum), 0.0, 0.5);
+      int q = nb->pencil[k];
+      if (q < 0 || q == t.pencil || a <= 0) return cp;
+      float wq = 1.0f;
+      glm::vec3 cq = sample_q(q, nb->layer[k], &wq);
+      if (wq == 0) return cp;
+      return static_cast<float>(1.0 - a) * cp + static_cast<float>(a) * cq;
+    } else {
+      double wp_d = 1.0 - glm::dot(w - vp.d, w - vp.d) / nb->r2;
+      float wp = static_cast<float>(wp_d > 0 ? wp_d * wp_d : 1e-6);
+      glm::vec3 acc = wp * cp;
+      float wsum = wp;
+      for (int i = 0; i < nb->count; ++i) {
+        int q = nb->pencil[i];
+        const auto& vq = views[q];
+        double u = 1.0 - glm::dot(w - vq.d, w - vq.d) / nb->r2;
+        if (u <= 0) continue;
+        float wq = static_cast<float>(u * u);
+        glm::vec3 cq = sample_q(q, nb->layer[i], &wq);
+        acc += wq * cq;
+        wsum += wq;
+      }
+      return acc / wsum;
+    }
+  }
+}
+
+template <SppKernel K>
+void RasterRows(const FrameContext& fc, const std::vector<ScreenTri>& tris, const std::vector<Neighbours>& nbrs,
+                const std::vector<int>& list, int y0, int y1, Image* img, double* min_dot, int64_t* pixels) {
+  const int W = fc.cam.width;
+  double md = 1.0;
+  int64_t px_count = 0;
+  for (int ti : list) {
+    const ScreenTri& t = tris[ti];
+    const Neighbours* nb = t.nbr >= 0 ? &nbrs[t.nbr] : nullptr;
+    const glm::dvec2 &p0 = t.scr[0], &p1 = t.scr[1], &p2 = t.scr[2];
+    double area2 = (p1.x - p0.x) * (p2.y - p0.y) - (p1.y - p0.y) * (p2.x - p0.x);
+    if (!(std::abs(area2) > 0)) continue;
+    // Orient counter-clockwise in (x, y-down) terms: area2 > 0.
+    int i0 = 0, i1 = 1, i2 = 2;
+    if (area2 < 0) std::swap(i1, i2);
+    const glm::dvec2 &a = t.scr[i0], &b = t.scr[i1], &c = t.scr[i2];
+    double ar = std::abs(area2);
+    int xmin = std::max(0, static_cast<int>(std::floor(std::min({a.x, b.x, c.x}) - 0.5)));
+    int xmax = std::min(W - 1, static_cast<int>(std::ceil(std::max({a.x, b.x, c.x}) - 0.5)));
+    int ymin = std::max(y0, static_cast<int>(std::floor(std::min({a.y, b.y, c.y}) - 0.5)));
+    int ymax = std::min(y1 - 1, static_cast<int>(std::ceil(std::max({a.y, b.y, c.y}) - 0.5)));
+    if (xmin > xmax || ymin > ymax) continue;
+    // Edge function of edge (u -> v) at point p: (v - u) x (p - u); inside when
+    // all are >= 0 with the top-left rule for zeros.
+    // Edge functions computed from the edge's endpoints in a canonical
+    // (lexicographic) order and negated when the triangle runs the other way,
+    // so two triangles sharing an edge get exactly opposite values; with the
+    // top-left rule for zeros every pixel centre on a shared edge belongs to
+    // exactly one of them.
+    auto setup = [](const glm::dvec2& u, const glm::dvec2& v, double* A, double* B, double* C, bool* incl) {
+      bool flip = (v.x < u.x) || (v.x == u.x && v.y < u.y);
+      const glm::dvec2& p = flip ? v : u;
+      const glm::dvec2& q = flip ? u : v;
+      double a = -(q.y - p.y), b = q.x - p.x;
+      double c = -(a * p.x + b * p.y);
+      if (flip) {
+        a = -a;
+        b = -b;
+        c = -c;
+      }
+      *A = a;
+      *B = b;
+      *C = c;
+      *incl = (a > 0) || (a == 0 && b < 0);
+    };
+    double A[3], B[3], C[3];
+    bool incl[3];
+    setup(b, c, &A[0], &B[0], &C[0], &incl[0]);  // weight of a
+    setup(c, a, &A[1], &B[1], &C[1], &incl[1]);  // weight of b
+    setup(a, b, &A[2], &B[2], &C[2], &incl[2]);  // weight of c
+    const int idx[3] = {i0, i1, i2};
+    double iz[3], u_iz[3], v_iz[3], h_iz[3];
+    glm::dvec3 x_iz[3];
+    for (int k = 0; k < 3; ++k) {
+      iz[k] = t.inv_z[idx[k]];
+      u_iz[k] = t.uv[idx[k]].x * iz[k];
+      v_iz[k] = t.uv[idx[k]].y * iz[k];
+      x_iz[k] = t.x[idx[k]] * iz[k];
+      h_iz[k] = t.hit[idx[k]] * iz[k];
+    }
+    const bool all_hit = t.hit[0] == 1.0 && t.hit[1] == 1.0 && t.hit[2] == 1.0;
+    for (int y = ymin; y <= ymax; ++y) {
+      double py = y + 0.5;
+      for (int x = xmin; x <= xmax; ++x) {
+        double pxx = x + 0.5;
+        double e[3];
+        bool in = true;
+        for (int k = 0; k < 3; ++k) {
+          e[k] = A[k] * pxx + B[k] * py + C[k];
+          if (e[k] < 0 || (e[k] == 0 && !incl[k])) {
+            in = false;
+            break;
+          }
+        }
+        if (!in) continue;
+        double l0 = e[0] / ar, l1 = e[1] / ar, l2 = e[2] / ar;
+        double wz = l0 * iz[0] + l1 * iz[1] + l2 * iz[2];
+        double inv = 1.0 / wz;
+        glm::dvec2 uv((l0 * u_iz[0] + l1 * u_iz[1] + l2 * u_iz[2]) * inv, (l0 * v_iz[0] + l1 * v_iz[1] + l2 * v_iz[2]) * inv);
+        if (!all_hit && (l0 * h_iz[0] + l1 * h_iz[1] + l2 * h_iz[2]) * inv < 0.5) {
+          // Depth correction: the line misses the surface here.
+          img->set(x, y, fc.bg.r, fc.bg.g, fc.bg.b);
+          ++px_count;
+          continue;
+        }
+        glm::dvec3 xp(0.0);
+        if constexpr (K != SppKernel::kConstant) xp = (l0 * x_iz[0] + l1 * x_iz[1] + l2 * x_iz[2]) * inv;
+        glm::dvec3 ray = Camera::Direction(fc.f, fc.cam.width, fc.cam.height, pxx, py);
+        glm::dvec3 w = -ray / std::sqrt(glm::dot(ray, ray));
+        md = std::min(md, glm::dot(w, (*fc.views)[t.pencil].d));
+        glm::vec3 col = Shade<K>(fc, t, nb, w, uv, xp);
+        img->set(x, y, col.r, col.g, col.b);
+        ++px_count;
+      }
+    }
+  }
+  *min_dot = std::min(*min_dot, md);
+  *pixels += px_count;
+}
+
+}  // namespace
+
+Image SppRenderer::Render(const Camera& cam, const SppRenderOptions& opt, SppRenderStats* stats) const {
+  SppRenderStats st;
+  std::vector<SppTriangle> tris = CollectSppTriangles(model_, cam, opt.level, &st);
+  FrameContext fc;
+  fc.model = &model_;
+  fc.views = &views_;
+  fc.cam = cam;
+  fc.f = cam.MakeFrame();
+  fc.opt = opt;
+  fc.bg = model_.background();
+  fc.lut = SrgbLut();
+  fc.dc = opt.depth_correct && model_.has_depth();
+  st.depth_corrected = fc.dc;
+
+  // Neighbour tables per node drawn (linear kernels).
+  std::vector<Neighbours> nbrs;
+  std::vector<int> tri_nbr(tris.size(), -1);
+  if (opt.kernel != SppKernel::kConstant) {
+    std::unordered_map<uint64_t, int> by_node;
+    for (size_t i = 0; i < tris.size(); ++i) {
+      PatchId id = tris[i].node;
+      auto it = by_node.find(id.id());
+      if (it != by_node.end()) {
+        tri_nbr[i] = it->second;
+        continue;
+      }
+      Neighbours nb;
+      auto resolve = [&](PatchId q) -> int {
+        PatchId r = model_.Resolve(q);
+        return r.is_none() ? -1 : model_.ImageOf(r);
+      };
+      if (opt.kernel == SppKernel::kLinearSmall) {
+        nb.count = 3;
+        for (int k = 0; k < 3; ++k) {
+          int q = resolve(geometry::Neighbour(Generator::kSPP, id, k));
+          nb.pencil[k] = q;
+          nb.layer[k] = q >= 0 ? ChooseLayer(model_.pencil(q), cam.eye) : 0;
+        }
+      } else {
+        auto verts = geometry::PatchVertices(Generator::kSPP, id);
+        std::array<PatchId, geometry::kMaxValence> ring;
+        for (const auto& v : verts) {
+          int cnt = geometry::PatchesAroundVertex(Generator::kSPP, v, &ring);
+          for (int k = 0; k < cnt; ++k) {
+            int q = resolve(ring[k]);
+            if (q < 0 || q == tris[i].pencil) continue;
+            bool dup = false;
+            for (int j = 0; j < nb.count; ++j) dup |= nb.pencil[j] == q;
+            if (dup || nb.count >= kMaxNeighbours) continue;
+            nb.pencil[nb.count] = q;
+            nb.layer[nb.count] = ChooseLayer(model_.pencil(q), cam.eye);
+            ++nb.count;
+          }
+        }
+        auto c = geometry::PatchCorners(Generator::kSPP, id);
+        double chord = (glm::length(c[0] - c[1]) + glm::length(c[1] - c[2]) + glm::length(c[2] - c[0])) / 3.0;
+        nb.r2 = (0.9 * chord) * (0.9 * chord);
+      }
+      by_node[id.id()] = static_cast<int>(nbrs.size());
+      tri_nbr[i] = static_cast<int>(nbrs.size());
+      nbrs.push_back(nb);
+    }
+  }
+
+  // Screen triangles: corners from the proxy, or depth-corrected and split.
+  std::vector<ScreenTri> screen;
+  screen.reserve(tris.size());
+  int64_t marches = 0, steps = 0;
+  for (size_t i = 0; i < tris.size(); ++i) {
+    const SppTriangle& t = tris[i];
+    auto node_c = geometry::PatchCorners(Generator::kSPP, t.node);
+    if (!fc.dc) {
+      ScreenTri s;
+      s.pencil = t.pencil;
+      s.layer = t.layer;
+      s.nbr = tri_nbr[i];
+      for (int k = 0; k < 3; ++k) {
+        s.scr[k] = t.screen[k];
+        s.inv_z[k] = 1.0 / t.view_z[k];
+        s.uv[k] = t.tex[k];
+        s.x[k] = t.points[k];
+        s.c[k] = node_c[k];
+        s.hit[k] = 1.0;
+      }
+      screen.push_back(s);
+      continue;
+    }
+    const PencilView& v = views_[t.pencil];
+    const LayerView& l = v.layers[t.layer];
+    struct Corner {
+      glm::dvec3 dir;
+      glm::dvec2 scr;
+      glm::dvec3 x;
+      double vz;
+      bool hit;
+      double z;
+    };
+    auto make = [&](const glm::dvec3& dir) {
+      Corner c;
+      c.dir = dir;
+      glm::dvec3 r = -dir;
+      Camera::Project(fc.f, cam.width, cam.height, r, &c.scr.x, &c.scr.y);
+      MarchResult mr = March(v, l, cam.eye, r);
+      ++marches;
+      steps += mr.steps;
+      c.hit = mr.hit;
+      c.x = mr.hit ? mr.x : ProxyPoint(v, l, cam.eye, r);
+      c.z = glm::dot(c.x, v.d);
+      c.vz = glm::dot(c.x - cam.eye, fc.f.forward);
+      return c;
+    };
+    const double ztol = opt.depth_tolerance * v.texel;
+    std::function<void(const Corner&, const Corner&, const Corner&, int)> rec = [&](const Corner& a, const Corner& b,
+                                                                                 const Corner& c, int depth) {
+      double area = 0.5 * std::abs((b.scr.x - a.scr.x) * (c.scr.y - a.scr.y) - (b.scr.y - a.scr.y) * (c.scr.x - a.scr.x));
+      bool split = false;
+      if (depth < 12) {
+        if (area > opt.tmax) {
+          split = true;
+        } else if (area > opt.tmin) {
+          int hits = a.hit + b.hit + c.hit;
+          if (hits != 0 && hits != 3) split = true;
+          else if (hits == 3 && std::max({a.z, b.z, c.z}) - std::min({a.z, b.z, c.z}) > ztol) split = true;
+        }
+      }
+      if (split) {
+        Corner ab = make(geometry::Midpoint(a.dir, b.dir));
+        Corner bc = make(geometry::Midpoint(b.dir, c.dir));
+        Corner ca = make(geometry::Midpoint(c.dir, a.dir));
+        rec(bc, ca, ab, depth + 1);
+        rec(a, ab, ca, depth + 1);
+        rec(ab, b, bc, depth + 1);
+        rec(ca, bc, c, depth + 1);
+        return;
+      }
+      if (!(a.vz > 0 && b.vz > 0 && c.vz > 0)) return;
+      ScreenTri s;
+      s.pencil = t.pencil;
+      s.layer = t.layer;
+      s.nbr = tri_nbr[i];
+      const Corner* cs[3] = {&a, &b, &c};
+      for (int k = 0; k < 3; ++k) {
+        s.scr[k] = cs[k]->scr;
+        s.inv_z[k] = 1.0 / cs[k]->vz;
+        s.uv[k] = TexCoord(v, cs[k]->x);
+        s.x[k] = cs[k]->x;
+        s.c[k] = node_c[k];
+        s.hit[k] = cs[k]->hit ? 1.0 : 0.0;
+      }
+      screen.push_back(s);
+    };
+    rec(make(t.dirs[0]), make(t.dirs[1]), make(t.dirs[2]), 0);
+  }
+  st.triangles = static_cast<int64_t>(screen.size());
+  st.marches = marches;
+  st.march_steps = steps;
+
+  // Bin by bands of rows and rasterise in parallel.
+  Image img(cam.width, cam.height);
+  for (size_t k = 0; k < img.pixel_count(); ++k) {
+    img.rgb[3 * k] = fc.bg.r;
+    img.rgb[3 * k + 1] = fc.bg.g;
+    img.rgb[3 * k + 2] = fc.bg.b;
+  }
+  constexpr int kBand = 16;
+  int bands = (cam.height + kBand - 1) / kBand;
+  std::vector<std::vector<int>> lists(bands);
+  for (size_t i = 0; i < screen.size(); ++i) {
+    const auto& s = screen[i];
+    double y_lo = std::min({s.scr[0].y, s.scr[1].y, s.scr[2].y}), y_hi = std::max({s.scr[0].y, s.scr[1].y, s.scr[2].y});
+    double x_lo = std::min({s.scr[0].x, s.scr[1].x, s.scr[2].x}), x_hi = std::max({s.scr[0].x, s.scr[1].x, s.scr[2].x});
+    if (!(y_hi >= 0 && y_lo <= cam.height && x_hi >= 0 && x_lo <= cam.width)) continue;
+    int b0 = std::clamp(static_cast<int>(std::floor((y_lo - 1) / kBand)), 0, bands - 1);
+    int b1 = std::clamp(static_cast<int>(std::floor((y_hi + 1) / kBand)), 0, bands - 1);
+    for (int b = b0; b <= b1; ++b) lists[b].push_back(static_cast<int>(i));
+  }
+  std::vector<double> min_dot(bands, 1.0);
+  std::vector<int64_t> pixels(bands, 0);
+  ParallelFor(bands, opt.threads, [&](int64_t b) {
+    int y0 = static_cast<int>(b) * kBand, y1 = std::min(cam.height, y0 + kBand);
+    switch (opt.kernel) {
+      case SppKernel::kConstant: RasterRows<SppKernel::kConstant>(fc, screen, nbrs, lists[b], y0, y1, &img, &min_dot[b], &pixels[b]); break;
+      case SppKernel::kLinearSmall: RasterRows<SppKernel::kLinearSmall>(fc, screen, nbrs, lists[b], y0, y1, &img, &min_dot[b], &pixels[b]); break;
+      case SppKernel::kLinearLarge: RasterRows<SppKernel::kLinearLarge>(fc, screen, nbrs, lists[b], y0, y1, &img, &min_dot[b], &pixels[b]); break;
+    }
+  }, 1);
+  double md = 1.0;
+  for (int b = 0; b < bands; ++b) {
+    md = std::min(md, min_dot[b]);
+    st.pixels += pixels[b];
+  }
+  st.max_angle_deg = std::acos(std::clamp(md, -1.0, 1.0)) * 180.0 / M_PI;
+  if (stats) *stats = st;
+  return img;
+}
+
+Image RenderSpp(const SppModel& m, const Camera& cam, const SppRenderOptions& opt, SppRenderStats* stats) {
+  return SppRenderer(m).Render(cam, opt, stats);
+}
+
+}  // namespace lf

@@ -1,0 +1,135 @@
+// CPU renderer of SPP light fields (common/model/spp_model.h): the paper's
+// adapted lumigraph. For a camera, the level-0 pencils whose directions the
+// view frustum covers are found (a cone test per pencil: angle between the
+// pencil's centre and the view direction <= frustum half-diagonal + the
+// pencil's angular radius), their subtrees are walked to the chosen level (or
+// the deepest received pencil), and each pencil becomes one screen triangle:
+// its corners are the pencil's corner directions c_k seen from the eye (the
+// eye ray with direction -c_k), its texture coordinates the points where those
+// rays meet the pencil's proxy plane, interpolated perspective-correctly (exact
+// for a plane: screen and proxy are related by a homography). Great-circle
+// edges project to straight screen edges, so neighbouring pencils tile the
+// screen without cracks, also across levels.
+//
+// Kernels (per pixel, w = -(pixel ray) the line's direction, p the pencil
+// whose triangle covers the pixel):
+//   constant:      p's image.
+//   linear-small:  p's triangle is cut into 3 sub-triangles (centre, edge k);
+//                  in the one towards edge k the colour is (1 - a) p + a n_k
+//                  with n_k the neighbour across edge k and a = 0.5 at the
+//                  edge, 0 at p's centre (the paper's alpha-blended
+//                  quadrilaterals; seams at the 0.5-alpha corners remain).
+//   linear-large:  normalised weights (1 - |w - d_q|^2 / R^2)^2 over p and the
+//                  pencils sharing a corner with it (12 at valence 6, the
+//                  paper's "9-12 neighbouring directions"), R = 0.9 x the
+//                  mean chord of p's edges.
+//   Each neighbour is sampled where the pixel's line meets ITS proxy plane (no
+//   depth correction) or at the surface point found through p's depth map
+//   (depth correction; a neighbour whose own depth says that point is hidden
+//   gets weight 0).
+// Depth correction (the paper's section 4): each triangle corner's eye ray is
+// marched through the pencil's depth map, one texel per step, until it passes
+// below the stored surface (secant refinement); a screen triangle is split
+// into 4 (at its directions' midpoints) while its area exceeds tmax, and
+// further while its corners disagree (some rays miss, or corner depths differ
+// by more than depth_tolerance texels) and its area exceeds tmin; the corner
+// surface points are interpolated perspective-correctly inside.
+// Multi-layer models draw, per pencil, the layer whose start plane is the
+// closest one in front of the eye (largest z_start <= eye . d).
+//
+// Deterministic: every pixel is written by the one triangle that covers it
+// (top-left fill rule), whatever the thread count. Eyes should be outside the
+// unit sphere (inside, only multi-layer models with depth make sense).
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <optional>
+#include <string_view>
+#include <vector>
+
+#include <glm/glm.hpp>
+
+#include "common/geometry/camera.h"
+#include "common/model/spp_model.h"
+#include "common/render/image.h"
+
+namespace lf {
+
+enum class SppKernel { kConstant, kLinearSmall, kLinearLarge };
+const char* SppKernelName(SppKernel k);  // "constant", "linear-small", "linear-large"
+std::optional<SppKernel> ParseSppKernel(std::string_view name);
+
+struct SppRenderOptions {
+  SppKernel kernel = SppKernel::kConstant;
+  bool depth_correct = false;  // needs a model with depth (plane depth or multi)
+  double tmax = 64.0;          // px^2, see above
+  double tmin = 0.5;           // px^2
+  double depth_tolerance = 2.0;  // texels
+  int level = -1;              // deepest level drawn; -1 = everything received
+  int threads = 0;             // 0 = all cores
+};
+
+// One pencil triangle of a frame: what a GPU renderer draws.
+struct SppTriangle {
+  int pencil = -1;                 // index into SppModel::pencils() (the image)
+  int layer = 0;                   // layer of that image
+  geometry::PatchId node;          // hierarchy node (may be a centre child)
+  std::array<glm::dvec3, 3> dirs;  // corner line directions (unit; towards the eye)
+  std::array<glm::dvec2, 3> screen;  // pixel coordinates (x right, y down; centres at +0.5)
+  std::array<double, 3> view_z;      // camera-space depth of the proxy points (> 0)
+  std::array<glm::dvec2, 3> tex;     // texel coordinates (s - s0) / texel, (t - t0) / texel
+  std::array<glm::dvec3, 3> points;  // the proxy points (unit-sphere coordinates)
+};
+
+struct SppRenderStats {
+  int64_t nodes_visited = 0;
+  int64_t pencils_drawn = 0;      // pencil triangles before depth-correction splits
+  int64_t triangles = 0;          // screen triangles rasterised
+  int64_t marches = 0;            // depth-correction corner rays
+  int64_t march_steps = 0;
+  int64_t pixels = 0;             // pixels shaded
+  double max_angle_deg = 0;       // largest angle between a pixel's line and its pencil's direction
+  int level_drawn = 0;            // deepest level drawn
+  bool depth_corrected = false;   // false if asked but the model has no depth
+};
+
+// The frame's pencil triangles (frustum walk, clipping splits for triangles
+// reaching behind the eye). level < 0: deepest received.
+std::vector<SppTriangle> CollectSppTriangles(const model::SppModel& model, const Camera& camera, int level,
+                                             SppRenderStats* stats = nullptr);
+
+// Holds per-pencil lookups for a model; the model must outlive it. Render is
+// const and may run from several threads.
+class SppRenderer {
+ public:
+  explicit SppRenderer(const model::SppModel& model);
+  Image Render(const Camera& camera, const SppRenderOptions& options, SppRenderStats* stats = nullptr) const;
+
+  // Internal per-pencil data (public for the implementation's helpers).
+  struct LayerView {
+    const uint8_t* rgb = nullptr;
+    const uint8_t* stencil = nullptr;
+    const float* depth = nullptr;  // null without depth
+    glm::dvec3 n{0.0};             // proxy plane: X . n = c0
+    double c0 = 0;
+    double zmin = 0, zmax = 0;     // depth range of covered texels
+    double z_start = 0;
+  };
+  struct PencilView {
+    glm::dvec3 d, a, b;
+    double s0, t0, inv_texel, texel;
+    int w, h;
+    std::vector<LayerView> layers;
+  };
+
+ private:
+  const model::SppModel& model_;
+  std::vector<PencilView> views_;
+};
+
+// Convenience: SppRenderer(model).Render(...).
+Image RenderSpp(const model::SppModel& model, const Camera& camera, const SppRenderOptions& options,
+                SppRenderStats* stats = nullptr);
+
+}  // namespace lf

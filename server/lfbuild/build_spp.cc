@@ -1,0 +1,104 @@
+// lfbuild spp: builds a sphere-plane (SPP) light-field model.
+//
+//   lfbuild spp --scene spheres --level 3 --resolution 96 --plane depth -o m.lfm --json
+//   lfbuild spp --scene Wuson.ply --adaptive --level 5 --max-pencils 2000 --tolerance 1e-3 -o m.lfm
+#include <chrono>
+#include <cstdio>
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+#include "common/acquire/build_spp.h"
+#include "common/acquire/scene.h"
+#include "common/acquire/tracer.h"
+#include "common/util/file.h"
+#include "common/util/flags.h"
+#include "common/util/log.h"
+#include "common/util/parallel.h"
+#include "server/lfbuild/commands.h"
+
+namespace lf::build {
+
+int RunBuildSpp(int argc, char** argv) {
+  Flags flags("lfbuild spp",
+              "Builds a sphere-plane (SPP) light field: pencils of the geodesic icosahedron\n"
+              "(20 at level 0, x4 per level), one orthographic Embree render per pencil on\n"
+              "its plane, uniform or adaptive, coded one chunk per pencil (row prediction +\n"
+              "zstd, stencil lossless, children against their warped parent).");
+  std::string scene_name, out, plane = "depth";
+  int level = 3, resolution = 96, layers = 3, threads = 0, zstd_level = 9;
+  int64_t max_pencils = 0;
+  double tolerance = 0;
+  bool adaptive = false, json = false, no_warp = false, quiet = false;
+  flags.Add("--scene", &scene_name, "built-in scene name or mesh file (lfbuild --list-scenes)");
+  flags.Add("-o,--out", &out, "output model file (.lfm), written atomically");
+  flags.Add("--level", &level, "pencil level (uniform), or the depth limit with --adaptive");
+  flags.Add("--adaptive", &adaptive, "split the pencils with the largest longitudinal error first");
+  flags.Add("--max-pencils", &max_pencils, "adaptive: leaf pencil budget (0 = 20 * 4^level)");
+  flags.Add("--tolerance", &tolerance, "adaptive: do not split pencils whose error is at most this (unit-sphere units)");
+  flags.Add("--resolution", &resolution, "texels along each image's longer axis");
+  flags.AddChoice("--plane", &plane, {"center", "fit", "depth", "multi"},
+                  "center: plane through the centre; fit: least-squares plane; depth: + depth map; multi: layers");
+  flags.Add("--layers", &layers, "--plane multi: number of layers along each direction");
+  flags.Add("--zstd-level", &zstd_level, "zstd level of the image blobs (1..22)");
+  flags.Add("--no-warp", &no_warp, "code every image on its own (no warped-parent residuals)");
+  flags.Add("--threads", &threads, "worker threads (0 = all cores)");
+  flags.Add("--json", &json, "print one JSON object with the build statistics");
+  flags.Add("--quiet", &quiet, "no progress bar");
+  flags.Require("--scene");
+  flags.Require("--out");
+  if (int rc = flags.ParseOrExit(argc, argv); rc >= 0) return rc;
+
+  auto fail = [](const Status& s) {
+    std::fprintf(stderr, "lfbuild spp: %s\n", s.ToString().c_str());
+    return 1;
+  };
+  if (max_pencils < 0) return fail(Status::InvalidArgument("--max-pencils must be >= 0"));
+  if (!adaptive && (flags.WasSet("--max-pencils") || flags.WasSet("--tolerance")))
+    return fail(Status::InvalidArgument("--max-pencils and --tolerance need --adaptive"));
+  if (plane != "multi" && flags.WasSet("--layers"))
+    return fail(Status::InvalidArgument("--layers needs --plane multi"));
+  SppBuildOptions o;
+  o.level = level;
+  o.adaptive = adaptive;
+  o.max_pencils = static_cast<uint64_t>(max_pencils);
+  o.tolerance = tolerance;
+  o.resolution = resolution;
+  o.plane = *model::ParseSppPlane(plane);
+  o.layers = layers;
+  o.warp = !no_warp;
+  o.zstd_level = zstd_level;
+  o.threads = threads;
+  o.progress = !quiet;
+  o.scene = scene_name;
+  o.name = scene_name.substr(scene_name.find_last_of('/') + 1);
+  if (Status s = ValidateSppOptions(o); !s.ok()) return fail(s);
+
+  auto t0 = std::chrono::steady_clock::now();
+  StatusOr<Scene> scene = LoadScene(scene_name);
+  if (!scene.ok()) return fail(scene.status());
+  StatusOr<std::unique_ptr<Tracer>> tracer = Tracer::Create(std::move(scene).value());
+  if (!tracer.ok()) return fail(tracer.status());
+  auto t1 = std::chrono::steady_clock::now();
+  StatusOr<SppBuildResult> r = BuildSpp(**tracer, o);
+  if (!r.ok()) return fail(r.status());
+  auto t2 = std::chrono::steady_clock::now();
+  if (Status s = WriteFileAtomic(out, r->file); !s.ok()) return fail(s);
+  nlohmann::json rep = r->report;
+  rep["out"] = out;
+  rep["threads"] = ThreadCount(threads);
+  rep["load_seconds"] = std::chrono::duration<double>(t1 - t0).count();
+  rep["build_seconds"] = std::chrono::duration<double>(t2 - t1).count();
+  if (json) {
+    std::printf("%s\n", rep.dump().c_str());
+  } else {
+    std::fprintf(stderr, "lfbuild spp: %s: %llu images, %llu leaf pencils, %llu bytes (%.1f:1) in %.2f s -> %s\n",
+                 scene_name.c_str(), static_cast<unsigned long long>(rep["images"].get<uint64_t>()),
+                 static_cast<unsigned long long>(rep["leaf_pencils"].get<uint64_t>()),
+                 static_cast<unsigned long long>(r->file.size()), rep["compression_ratio"].get<double>(),
+                 rep["build_seconds"].get<double>(), out.c_str());
+  }
+  return 0;
+}
+
+}  // namespace lf::build
