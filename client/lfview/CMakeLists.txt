@@ -22,6 +22,5 @@ pkg_check_modules(EPOXY REQUIRED IMPORTED_TARGET epoxy)
 add_library(lf_view_gl STATIC gl_context.cc gl_util.cc)
 target_link_libraries(lf_view_gl PUBLIC lf_view_core lf_render PkgConfig::EPOXY glfw OpenGL::EGL)
 
-set(LFVIEW_SOURCES main.cc)
-add_executable(lfview ${LFVIEW_SOURCES})
-target_link_libraries(lfview PRIVATE lf_view_gl lf_view_core lf_render lf_util)
+add_executable(lfview main.cc viewer.cc view_common.cc tsp_view.cc spp_view.cc)
+target_link_libraries(lfview PRIVATE lf_view_gl lf_view_core lf_client lf_render lf_model lf_util)

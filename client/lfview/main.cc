@@ -1,23 +1,68 @@
-// placeholder main while the viewer is assembled
+// lfview: the remote light-field viewer. See viewer.h and --help.
 #include <cstdio>
-#include "client/lfview/gl_context.h"
-#include "client/lfview/gl_util.h"
-#include "common/render/image_io.h"
+#include <exception>
+
+#include "client/lfview/viewer.h"
+#include "common/util/flags.h"
+#include "common/util/log.h"
+
 int main(int argc, char** argv) {
-  auto ctx = argc > 1 ? lf::view::GlContext::CreateWindow(320, 240, "t") : lf::view::GlContext::CreateHeadless();
-  if (!ctx.ok()) { std::fprintf(stderr, "%s\n", ctx.status().ToString().c_str()); return 1; }
-  std::printf("%s %s\n", (*ctx)->backend_name(), (*ctx)->Describe().c_str());
-  lf::view::RenderTarget rt;
-  auto s = rt.Resize(320, 240);
-  if (!s.ok()) { std::fprintf(stderr, "%s\n", s.ToString().c_str()); return 1; }
-  rt.Bind();
-  glClearColor(0.2f, 0.5f, 0.8f, 1);
-  glClear(GL_COLOR_BUFFER_BIT);
-  lf::view::TextOverlay ov; s = ov.Init();
-  if (!s.ok()) { std::fprintf(stderr, "%s\n", s.ToString().c_str()); return 1; }
-  ov.Draw({"LEVELS 3/5  BYTES 12345", "fps 29.9 depth 2.35 kernel linear"}, 320, 240);
-  auto img = rt.ReadLinear();
-  s = lf::WriteImage("/tmp/lfview_t.png", img);
-  std::printf("%s\n", s.ToString().c_str());
-  return 0;
+  try {
+    lf::view::ViewerOptions o;
+    std::string log_level = "warn";
+    lf::Flags f("lfview",
+                "Streams a light-field model from lfserve and shows it while it sharpens, at a steady frame\n"
+                "rate: in a GLFW/OpenGL window (mouse: left drag orbit, right drag or shift+left pan, wheel\n"
+                "zoom; keys: M/N next/previous model, K kernel, D depth correction, +/- target fps, R reset\n"
+                "view, Esc/Q quit), or with --headless through EGL (no display needed) or the CPU\n"
+                "renderers, writing frames and one JSON log line per frame.");
+    f.Add("--headless", &o.headless, "no window: EGL surfaceless OpenGL, else the CPU renderers");
+    f.Add("--connect", &o.connect, "lfserve address HOST:PORT");
+    f.Add("--model", &o.model, "catalog name of the model (window: default the first)");
+    f.Add("--access-token", &o.access_token, "token the server requires, if any");
+    f.Add("--tls", &o.tls, "connect with TLS");
+    f.Add("--tls-ca", &o.tls_ca_file, "PEM file of the CA to trust (TLS)");
+    f.Add("--frames", &o.frames, "frames to render, then exit (headless default 60; window: until closed)");
+    f.Add("--out", &o.out_dir, "directory for frames (PNG; EXR with --exr); created if missing");
+    f.Add("--json-log", &o.json_log, "JSON lines log, one line per frame");
+    f.Add("--exr", &o.exr, "write frames as OpenEXR (linear half floats) instead of PNG");
+    f.Add("--save-every", &o.save_every, "write every k-th frame (the last one always)");
+    f.Add("--save-on-level", &o.save_on_level, "also write a frame (level_<k>.png) when a level completes");
+    f.Add("--save-overlay", &o.save_overlay, "window: write the frame as shown, overlay included");
+    f.AddChoice("--camera-path", &o.camera_path, {"fixed", "orbit"}, "camera motion over the frames");
+    f.Add("--target-fps", &o.target_fps, "frame rate the controller aims at");
+    f.Add("--simulate-cost", &o.simulate_cost,
+          "multiply each frame's drawing time: FACTOR or a schedule FACTOR,FACTOR@FRAME,... (>= 1)");
+    f.Add("--simulate-bandwidth", &o.simulate_bandwidth,
+          "use received chunks only as fast as a link of this many bytes/s would bring them (0: off)");
+    f.Add("--kernel", &o.kernel, "2SP: constant, linear; SPP: constant, linear-small, linear-large");
+    f.Add("--depth-correction", &o.depth_correction, "SPP: depth correction (models with depth maps)");
+    f.Add("--depth", &o.fixed_depth, "draw this depth instead of letting the controller choose (>= 0)");
+    f.AddChoice("--renderer", &o.renderer, {"auto", "gl", "cpu"}, "headless: auto = EGL if it works, else CPU");
+    f.Add("--width", &o.width, "image width in pixels");
+    f.Add("--height", &o.height, "image height in pixels");
+    f.Add("--yaw", &o.yaw, "initial camera yaw, degrees (0 = from +z)");
+    f.Add("--pitch", &o.pitch, "initial camera elevation, degrees");
+    f.Add("--distance", &o.distance, "initial eye distance from the centre, unit-sphere radii (> 1.25)");
+    f.Add("--fov", &o.fov, "vertical field of view, degrees");
+    f.Add("--threads", &o.threads, "CPU renderer threads (0: all cores)");
+    f.Add("--until-complete", &o.until_complete, "headless: render past --frames until the stream is complete");
+    f.Add("--timeout-ms", &o.timeout_ms, "headless: give up after this long; both: wait this long for level 0");
+    f.Add("--debug-drop-after-chunks", &o.debug_drop_after_chunks,
+          "testing: cut the connection after this many chunks on each connection (the client resumes)");
+    f.Add("--hidden", &o.hidden_window, "window mode with an invisible window (tests)");
+    f.Add("--quiet", &o.quiet, "no summary on stdout");
+    f.Add("--log-level", &log_level, "debug, info, warn, error, off (stderr)");
+    if (int rc = f.ParseOrExit(argc, argv); rc >= 0) return rc;
+    lf::log::Level lvl;
+    if (!lf::log::ParseLevel(log_level, &lvl)) {
+      std::fprintf(stderr, "lfview: --log-level: unknown level '%s'\n", log_level.c_str());
+      return 2;
+    }
+    lf::log::SetLevel(lvl);
+    return lf::view::RunViewer(o);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "lfview: internal error: %s\n", e.what());
+    return 1;
+  }
 }

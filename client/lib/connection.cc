@@ -71,6 +71,9 @@ StatusOr<std::unique_ptr<Connection>> Connection::Open(const ConnectOptions& o) 
       last_error = std::strerror(errno);
       continue;
     }
+    if (o.receive_buffer_bytes > 0) {
+      ::setsockopt(fd, SOL_SOCKET, SO_RCVBUF, &o.receive_buffer_bytes, sizeof o.receive_buffer_bytes);
+    }
     int r = ::connect(fd, a->ai_addr, a->ai_addrlen);
     if (r != 0 && errno == EINPROGRESS) {
       pollfd p{fd, POLLOUT, 0};
@@ -205,6 +208,8 @@ long Connection::ReadSome(uint8_t* p, size_t n, int timeout_ms, int wake_fd, std
 StatusOr<std::optional<proto::ServerMessage>> Connection::Receive(int timeout_ms, int wake_fd) {
   auto deadline = timeout_ms < 0 ? Clock::time_point::max() : Clock::now() + std::chrono::milliseconds(timeout_ms);
   for (;;) {
+    // After Abort, what is buffered is dropped too, as a real cut would lose it.
+    if (aborted_) return Status::Unavailable("connection aborted");
     std::span<const uint8_t> f;
     switch (decoder_->Next(&f)) {
       case proto::FrameDecoder::Result::kFrame: {

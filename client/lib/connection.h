@@ -32,6 +32,7 @@ struct ConnectOptions {
   std::string tls_ca_file;      // PEM; empty: the system's trust store
   bool tls_verify = true;       // verify the certificate chain and the host name
   int connect_timeout_ms = 5000;
+  int receive_buffer_bytes = 0;  // SO_RCVBUF; 0: the OS default
   size_t max_frame_bytes = (256u << 20) + 4096;  // largest server frame accepted
   proto::ServerLimits limits;
 };

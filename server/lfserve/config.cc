@@ -86,7 +86,8 @@ Status ParseConfigToml(const std::string& text, const std::string& origin, Serve
         {"frame_timeout_ms", IntKey(&l.frame_timeout_ms)},
         {"idle_timeout_ms", IntKey(&l.idle_timeout_ms)},
         {"write_timeout_ms", IntKey(&l.write_timeout_ms)},
-        {"shutdown_grace_ms", IntKey(&l.shutdown_grace_ms)}}},
+        {"shutdown_grace_ms", IntKey(&l.shutdown_grace_ms)},
+        {"socket_send_buffer_bytes", IntKey(&l.socket_send_buffer_bytes)}}},
   };
   return ApplyTable(table, "", root, tables).WithContext(origin);
 }
@@ -141,6 +142,7 @@ Status FinishConfig(ServerConfig* c) {
       {"idle_timeout_ms", l.idle_timeout_ms, 1, 86400000},
       {"write_timeout_ms", l.write_timeout_ms, 1, 3600000},
       {"shutdown_grace_ms", l.shutdown_grace_ms, 0, 3600000},
+      {"socket_send_buffer_bytes", l.socket_send_buffer_bytes, 0, 1ll << 30},
       {"debug_drop_after_chunks", c->debug_drop_after_chunks, 0, INT32_MAX},
   };
   for (const Range& r : ranges) {
@@ -190,6 +192,7 @@ int ParseCommandLine(int argc, char** argv, ServerConfig* out) {
   flags.Add("--idle-timeout-ms", &l.idle_timeout_ms, "no stream and no message");
   flags.Add("--write-timeout-ms", &l.write_timeout_ms, "a write making no progress");
   flags.Add("--shutdown-grace-ms", &l.shutdown_grace_ms, "SIGTERM: time for sessions to flush");
+  flags.Add("--socket-send-buffer-bytes", &l.socket_send_buffer_bytes, "SO_SNDBUF per session (0: OS default)");
   flags.Add("--debug-drop-after-chunks", &f.debug_drop_after_chunks,
             "testing: drop each connection after it sent N chunks (0: off)");
   if (int rc = flags.ParseOrExit(argc, argv); rc >= 0) return rc;
@@ -230,6 +233,7 @@ int ParseCommandLine(int argc, char** argv, ServerConfig* out) {
   LF_OVERRIDE("--idle-timeout-ms", limits.idle_timeout_ms);
   LF_OVERRIDE("--write-timeout-ms", limits.write_timeout_ms);
   LF_OVERRIDE("--shutdown-grace-ms", limits.shutdown_grace_ms);
+  LF_OVERRIDE("--socket-send-buffer-bytes", limits.socket_send_buffer_bytes);
   LF_OVERRIDE("--debug-drop-after-chunks", debug_drop_after_chunks);
 #undef LF_OVERRIDE
   Status s = FinishConfig(&c);

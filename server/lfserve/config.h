@@ -10,7 +10,7 @@
 //   [limits] max_clients, max_connections_per_address, max_frame_bytes,
 //            send_queue_bytes, control_queue_bytes, max_held_bitmap_bytes,
 //            handshake_timeout_ms, frame_timeout_ms, idle_timeout_ms,
-//            write_timeout_ms, shutdown_grace_ms
+//            write_timeout_ms, shutdown_grace_ms, socket_send_buffer_bytes
 #pragma once
 
 #include <cstdint>
@@ -32,6 +32,7 @@ struct Limits {
   int64_t idle_timeout_ms = 120000;           // no stream and nothing received
   int64_t write_timeout_ms = 30000;           // one write making no progress
   int64_t shutdown_grace_ms = 5000;           // SIGTERM: time for sessions to flush
+  int64_t socket_send_buffer_bytes = 0;       // SO_SNDBUF per session; 0: the OS default
 };
 
 struct ServerConfig {

@@ -140,6 +140,9 @@ struct Server::Impl {
       tcp::endpoint remote = s.remote_endpoint(ec);
       if (ec) continue;
       s.set_option(tcp::no_delay(true), ec);
+      if (config.limits.socket_send_buffer_bytes > 0) {
+        s.set_option(asio::socket_base::send_buffer_size(static_cast<int>(config.limits.socket_send_buffer_bytes)), ec);
+      }
       std::string address = remote.address().to_string();
       SessionRegistry::Admission a = registry.TryAdmit(address);
       if (a != SessionRegistry::Admission::kOk) {

@@ -127,6 +127,7 @@ float ScoreRayDirection(const ViewCone& cone, const glm::dvec3& ray_dir, double 
   bool in_frustum = to_axis <= cone.half_angle + radius;
   bool hits_sphere = cone.eye_inside || AngleBetween(ray_dir, cone.to_centre) <= cone.sphere_half_angle + radius;
   float closeness = static_cast<float>(1.0 - to_axis / M_PI);  // [0, 1]
+  if (!(closeness >= 0.f)) return 0.f;  // NaN direction
   if (in_frustum && hits_sphere) return 1.f + std::max(closeness, 1e-6f);
   return std::min(closeness, 0.999f);
 }

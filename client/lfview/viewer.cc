@@ -1,0 +1,630 @@
+#include "client/lfview/viewer.h"
+
+#include <algorithm>
+#include <cerrno>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <memory>
+#include <optional>
+#include <thread>
+#include <vector>
+
+#include <epoxy/gl.h>
+#define GLFW_INCLUDE_NONE
+#include <GLFW/glfw3.h>
+
+#include "client/lib/connection.h"
+#include "client/lib/stream_client.h"
+#include "client/lfview/frame_controller.h"
+#include "client/lfview/frame_log.h"
+#include "client/lfview/gl_context.h"
+#include "client/lfview/gl_util.h"
+#include "client/lfview/model_view.h"
+#include "client/lfview/orbit_camera.h"
+#include "client/lfview/sim_cost.h"
+#include "common/render/image_io.h"
+#include "common/util/flags.h"
+#include "common/util/log.h"
+
+namespace lf::view {
+namespace {
+
+int Fail(const std::string& message) {
+  std::fprintf(stderr, "lfview: %s\n", message.c_str());
+  return 1;
+}
+
+struct CatalogInfo {
+  std::vector<proto::CatalogEntry> models;
+  std::string Names() const {
+    std::string s;
+    for (const auto& m : models) s += (s.empty() ? "" : ", ") + m.name();
+    return s.empty() ? "(empty)" : s;
+  }
+  const proto::CatalogEntry* Find(const std::string& name) const {
+    for (const auto& m : models) if (m.name() == name) return &m;
+    return nullptr;
+  }
+};
+
+StatusOr<CatalogInfo> FetchCatalog(const client::ConnectOptions& copt, const std::string& token) {
+  LF_ASSIGN_OR_RETURN(auto conn, client::Connection::Open(copt));
+  LF_ASSIGN_OR_RETURN(proto::Welcome w, conn->Handshake(token, "lfview", 5000));
+  (void)w;
+  proto::ClientMessage m;
+  m.mutable_catalog_request();
+  LF_RETURN_IF_ERROR(conn->Send(m));
+  for (int i = 0; i < 16; ++i) {
+    LF_ASSIGN_OR_RETURN(auto reply, conn->Receive(5000));
+    if (!reply) return Status::Unavailable("no catalog from the server within 5 s");
+    if (reply->has_error()) return client::StatusFromError(reply->error());
+    if (reply->has_catalog()) {
+      CatalogInfo c;
+      for (const auto& e : reply->catalog().models()) c.models.push_back(e);
+      return c;
+    }
+  }
+  return Status::Unavailable("the server sent no catalog");
+}
+
+proto::View ToProtoView(const Camera& c) {
+  proto::View v;
+  v.mutable_eye()->set_x(c.eye.x);
+  v.mutable_eye()->set_y(c.eye.y);
+  v.mutable_eye()->set_z(c.eye.z);
+  glm::dvec3 d = c.target - c.eye;
+  v.mutable_direction()->set_x(d.x);
+  v.mutable_direction()->set_y(d.y);
+  v.mutable_direction()->set_z(d.z);
+  v.set_fov_y_deg(c.fov_y_deg);
+  v.set_aspect(static_cast<double>(c.width) / c.height);
+  return v;
+}
+
+std::string Fixed(double v, int digits) {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.*f", digits, v);
+  return buf;
+}
+
+// One streamed model: its client and view.
+struct Stream {
+  std::string name;
+  std::unique_ptr<client::StreamClient> client;
+  std::unique_ptr<ModelView> view;
+  std::string failure;       // set once the stream failed
+  bool complete = false;
+  int connections_seen = 0;
+};
+
+// Everything the window's input callbacks change.
+struct Input {
+  OrbitCamera orbit;
+  OrbitCamera home;
+  bool dragging = false, panning = false;
+  double last_x = 0, last_y = 0;
+  int model_step = 0;        // +1 / -1 requested
+  bool next_kernel = false, toggle_depth = false, camera_moved = true;
+  double fps_scale = 1.0;
+};
+
+void OnMouseButton(GLFWwindow* w, int button, int action, int mods) {
+  auto* in = static_cast<Input*>(glfwGetWindowUserPointer(w));
+  bool down = action == GLFW_PRESS;
+  if (button == GLFW_MOUSE_BUTTON_LEFT) {
+    in->dragging = down && !(mods & GLFW_MOD_SHIFT);
+    in->panning = down && (mods & GLFW_MOD_SHIFT);
+  } else if (button == GLFW_MOUSE_BUTTON_RIGHT || button == GLFW_MOUSE_BUTTON_MIDDLE) {
+    in->panning = down;
+  }
+  glfwGetCursorPos(w, &in->last_x, &in->last_y);
+}
+
+void OnCursor(GLFWwindow* w, double x, double y) {
+  auto* in = static_cast<Input*>(glfwGetWindowUserPointer(w));
+  double dx = x - in->last_x, dy = y - in->last_y;
+  in->last_x = x;
+  in->last_y = y;
+  int ww, wh;
+  glfwGetWindowSize(w, &ww, &wh);
+  if (in->dragging) { in->orbit.Orbit(dx, dy); in->camera_moved = true; }
+  if (in->panning) { in->orbit.Pan(dx, dy, wh); in->camera_moved = true; }
+}
+
+void OnScroll(GLFWwindow* w, double, double dy) {
+  auto* in = static_cast<Input*>(glfwGetWindowUserPointer(w));
+  in->orbit.Zoom(dy);
+  in->camera_moved = true;
+}
+
+void OnKey(GLFWwindow* w, int key, int, int action, int) {
+  if (action != GLFW_PRESS && action != GLFW_REPEAT) return;
+  auto* in = static_cast<Input*>(glfwGetWindowUserPointer(w));
+  switch (key) {
+    case GLFW_KEY_ESCAPE: case GLFW_KEY_Q: glfwSetWindowShouldClose(w, GLFW_TRUE); break;
+    case GLFW_KEY_M: in->model_step = 1; break;
+    case GLFW_KEY_N: in->model_step = -1; break;
+    case GLFW_KEY_K: in->next_kernel = true; break;
+    case GLFW_KEY_D: in->toggle_depth = true; break;
+    case GLFW_KEY_EQUAL: case GLFW_KEY_KP_ADD: in->fps_scale *= 1.25; break;
+    case GLFW_KEY_MINUS: case GLFW_KEY_KP_SUBTRACT: in->fps_scale /= 1.25; break;
+    case GLFW_KEY_R: in->orbit = in->home; in->camera_moved = true; break;
+    default: break;
+  }
+}
+
+class Viewer {
+ public:
+  explicit Viewer(const ViewerOptions& o) : o_(o), controller_(o.target_fps) {}
+
+  int Run();
+
+ private:
+  Status OpenStream(const std::string& name);
+  uint32_t ChunkLimit(const client::PartialModel& pm, uint64_t* visible_bytes) const;
+  int LevelsComplete(const client::PartialModel& pm, uint32_t limit) const;
+  std::string FramePath(const std::string& stem) const;
+  Status SaveImage(const std::string& stem, const Image& img);
+  void PollStream();
+  std::vector<std::string> OverlayLines(const FrameRecord& r, double fps) const;
+
+  ViewerOptions o_;
+  client::ConnectOptions copt_;
+  CatalogInfo catalog_;
+  FrameRateController controller_;
+  CostSchedule schedule_;
+  CameraPath path_ = CameraPath::kFixed;
+  std::unique_ptr<GlContext> gl_;
+  std::unique_ptr<Stream> stream_;
+  double t0_ = 0;
+  double stream_t0_ = 0;
+  bool gl_ok_ = false;
+};
+
+Status Viewer::OpenStream(const std::string& name) {
+  if (stream_) stream_->client->Stop();
+  stream_.reset();
+  auto s = std::make_unique<Stream>();
+  s->name = name;
+  const proto::CatalogEntry* e = catalog_.Find(name);
+  if (!e) return Status::NotFound("unknown model '" + name + "' (the catalog has: " + catalog_.Names() + ")");
+  s->view = e->kind() == proto::MODEL_KIND_SPHERE_PLANE ? MakeSppView(o_.threads) : MakeTwoSphereView(o_.threads);
+  Status ks = s->view->SetKernel(o_.kernel);
+  if (!ks.ok()) {
+    // In a window, a kernel that does not fit the new model's kind falls back.
+    if (o_.headless) return ks.WithContext("--kernel");
+    LF_RETURN_IF_ERROR(s->view->SetKernel("constant"));
+  }
+  if (gl_ok_) LF_RETURN_IF_ERROR(s->view->InitGl());
+  client::StreamOptions so;
+  so.connect = copt_;
+  so.access_token = o_.access_token;
+  so.client_name = "lfview";
+  so.model = name;
+  so.debug_drop_after_chunks = static_cast<uint64_t>(std::max<int64_t>(0, o_.debug_drop_after_chunks));
+  s->client = std::make_unique<client::StreamClient>(so);
+  stream_t0_ = NowMs();
+  LF_RETURN_IF_ERROR(s->client->Start().WithContext("subscribing to '" + name + "' at " + o_.connect));
+  stream_ = std::move(s);
+  controller_.Reset();
+  return Status::Ok();
+}
+
+uint32_t Viewer::ChunkLimit(const client::PartialModel& pm, uint64_t* visible_bytes) const {
+  uint64_t bytes = 0;
+  uint32_t limit = pm.chunk_count();
+  double budget = o_.simulate_bandwidth > 0 ? o_.simulate_bandwidth * (NowMs() - stream_t0_) / 1000.0 : INFINITY;
+  for (uint32_t i = 0; i < pm.chunk_count(); ++i) {
+    auto c = pm.chunk(i);
+    if (!c) continue;
+    if (static_cast<double>(bytes + c->stored.size()) > budget) { limit = i; break; }
+    bytes += c->stored.size();
+  }
+  *visible_bytes = bytes;
+  return limit;
+}
+
+int Viewer::LevelsComplete(const client::PartialModel& pm, uint32_t limit) const {
+  int n = 0;
+  for (uint32_t l = 0; l < pm.levels(); ++l) {
+    if (pm.level_begin(l + 1) > limit || !pm.level_complete(l)) break;
+    ++n;
+  }
+  return n;
+}
+
+std::string Viewer::FramePath(const std::string& stem) const {
+  return (std::filesystem::path(o_.out_dir) / (stem + (o_.exr ? ".exr" : ".png"))).string();
+}
+
+Status Viewer::SaveImage(const std::string& stem, const Image& img) {
+  return WriteImage(FramePath(stem), img);
+}
+
+void Viewer::PollStream() {
+  if (!stream_ || stream_->complete || !stream_->failure.empty()) return;
+  if (stream_->client->stats().connections > std::max(1, stream_->connections_seen)) {
+    if (stream_->connections_seen > 0) log::Info("stream_resumed", {{"model", stream_->name}, {"connections", stream_->client->stats().connections}});
+  }
+  stream_->connections_seen = stream_->client->stats().connections;
+  if (!stream_->client->done()) return;
+  Status s = stream_->client->Wait(0);
+  if (s.ok()) {
+    stream_->complete = true;
+  } else {
+    stream_->failure = s.ToString();
+    std::fprintf(stderr, "lfview: stream of '%s' failed: %s (showing what arrived)\n", stream_->name.c_str(),
+                 stream_->failure.c_str());
+  }
+}
+
+std::vector<std::string> Viewer::OverlayLines(const FrameRecord& r, double fps) const {
+  std::vector<std::string> l;
+  int levels = 0;
+  if (stream_ && stream_->client->model()) levels = static_cast<int>(stream_->client->model()->levels());
+  l.push_back(r.model + " (" + r.kind + ")  levels " + std::to_string(r.levels_complete) + "/" +
+              std::to_string(levels) + (r.complete ? " complete" : ""));
+  l.push_back("received " + Fixed(r.bytes_received / 1024.0, 1) + " KiB");
+  l.push_back("fps " + Fixed(fps, 1) + "  target " + Fixed(1000.0 / r.target_ms, 1) + "  frame " +
+              Fixed(r.frame_ms, 1) + " ms");
+  l.push_back("depth " + Fixed(r.depth, 2) + "  level " + std::to_string(r.level) + "  kernel " + r.kernel +
+              (r.depth_correction ? "  depth-corr" : ""));
+  if (stream_ && !stream_->failure.empty()) l.push_back("stream failed - showing what arrived");
+  l.push_back("[drag] orbit [shift/right] pan [wheel] zoom  M/N model K kernel D depth +/- fps R Q");
+  return l;
+}
+
+int Viewer::Run() {
+  t0_ = NowMs();
+  auto sched = CostSchedule::Parse(o_.simulate_cost);
+  if (!sched.ok()) return Fail(sched.status().message());
+  schedule_ = *sched;
+  auto path = ParseCameraPath(o_.camera_path);
+  if (!path.ok()) return Fail(path.status().message());
+  path_ = *path;
+  if (!(o_.target_fps > 0) || !std::isfinite(o_.target_fps) || o_.target_fps > 10000) {
+    return Fail("--target-fps must be in (0, 10000]");
+  }
+  if (o_.width < 16 || o_.height < 16 || o_.width > 8192 || o_.height > 8192) {
+    return Fail("--width and --height must be in [16, 8192]");
+  }
+  if (!(o_.distance > 1.0) || !std::isfinite(o_.distance)) return Fail("--distance must be > 1 (outside the unit sphere)");
+  if (o_.simulate_bandwidth < 0 || !std::isfinite(o_.simulate_bandwidth)) return Fail("--simulate-bandwidth must be >= 0");
+  if (o_.save_every < 1) return Fail("--save-every must be >= 1");
+  if (o_.timeout_ms < 1) return Fail("--timeout-ms must be >= 1");
+  int64_t frames = o_.frames >= 0 ? o_.frames : (o_.headless ? 60 : -1);
+  if (o_.headless && frames == 0) return Fail("--frames must be >= 1");
+  if (o_.headless && o_.model.empty()) return Fail("--model is required with --headless");
+  if (!o_.out_dir.empty()) {
+    std::error_code ec;
+    std::filesystem::create_directories(o_.out_dir, ec);
+    if (ec) return Fail("--out: cannot create directory '" + o_.out_dir + "': " + ec.message());
+  }
+  FrameLog log;
+  if (!o_.json_log.empty()) {
+    Status s = log.Open(o_.json_log);
+    if (!s.ok()) return Fail(s.message());
+  }
+
+  // Server address and catalog.
+  {
+    auto colon = o_.connect.rfind(':');
+    int64_t port = 0;
+    if (colon == std::string::npos || !ParseInt64(o_.connect.substr(colon + 1), &port) || port < 1 || port > 65535) {
+      return Fail("--connect: expected HOST:PORT, got '" + o_.connect + "'");
+    }
+    copt_.host = o_.connect.substr(0, colon);
+    if (copt_.host.size() > 2 && copt_.host.front() == '[') copt_.host = copt_.host.substr(1, copt_.host.size() - 2);
+    copt_.port = static_cast<uint16_t>(port);
+    copt_.tls = o_.tls;
+    copt_.tls_ca_file = o_.tls_ca_file;
+  }
+  auto cat = FetchCatalog(copt_, o_.access_token);
+  if (!cat.ok()) return Fail("cannot reach lfserve at " + o_.connect + ": " + cat.status().ToString());
+  catalog_ = *cat;
+  std::string model = o_.model;
+  if (model.empty()) {
+    if (catalog_.models.empty()) return Fail("the server at " + o_.connect + " serves no models");
+    model = catalog_.models.front().name();
+  }
+  if (!catalog_.Find(model)) {
+    return Fail("unknown model '" + model + "' (the catalog at " + o_.connect + " has: " + catalog_.Names() + ")");
+  }
+
+  // Rendering backend.
+  std::string renderer = "cpu";
+  if (o_.headless) {
+    if (o_.renderer != "cpu") {
+      auto ctx = GlContext::CreateHeadless();
+      if (ctx.ok()) {
+        gl_ = std::move(*ctx);
+        gl_ok_ = true;
+        renderer = gl_->backend_name();
+        log::Info("renderer", {{"renderer", renderer}, {"gl", gl_->Describe()}});
+      } else if (o_.renderer == "gl") {
+        return Fail("--renderer gl: " + ctx.status().message());
+      } else {
+        std::fprintf(stderr, "lfview: no OpenGL (%s); using the CPU renderers\n", ctx.status().message().c_str());
+      }
+    }
+  } else {
+    auto ctx = GlContext::CreateWindow(o_.width, o_.height, "lfview - " + model, !o_.hidden_window);
+    if (!ctx.ok()) return Fail(ctx.status().message());
+    gl_ = std::move(*ctx);
+    gl_ok_ = true;
+    renderer = gl_->backend_name();
+    log::Info("renderer", {{"renderer", renderer}, {"gl", gl_->Describe()}});
+  }
+  RenderTarget target;
+  Blitter blitter;
+  TextOverlay overlay;
+  if (gl_ok_) {
+    Status s = blitter.Init();
+    if (s.ok()) s = overlay.Init();
+    if (!s.ok()) return Fail(s.ToString());
+  }
+
+  Status os = OpenStream(model);
+  if (!os.ok()) return Fail(os.message());
+
+  Input input;
+  input.orbit.yaw_deg = o_.yaw;
+  input.orbit.pitch_deg = o_.pitch;
+  input.orbit.distance = o_.distance;
+  input.orbit.fov_y_deg = o_.fov;
+  input.orbit.Normalize();
+  input.home = input.orbit;
+  if (gl_ && gl_->window()) {
+    GLFWwindow* w = gl_->window();
+    glfwSetWindowUserPointer(w, &input);
+    glfwSetMouseButtonCallback(w, OnMouseButton);
+    glfwSetCursorPosCallback(w, OnCursor);
+    glfwSetScrollCallback(w, OnScroll);
+    glfwSetKeyCallback(w, OnKey);
+  }
+
+  const bool window = gl_ && gl_->window();
+  int64_t frame = 0;
+  int last_saved_level = 0;
+  double last_view_sent = -1e9;
+  double fps_ema = 0, last_frame_end = NowMs();
+  bool final_frame = false;
+  int exit_code = 0;
+  std::optional<FrameRecord> last_record;
+  Image last_image;
+
+  for (;;) {
+    if (window) {
+      gl_->PollEvents();
+      if (gl_->ShouldClose()) {
+        if (stream_ && !stream_->complete) std::fprintf(stderr, "lfview: window closed while streaming; stopping\n");
+        break;
+      }
+      if (input.model_step != 0 && !catalog_.models.empty()) {
+        int n = static_cast<int>(catalog_.models.size());
+        int cur = 0;
+        for (int i = 0; i < n; ++i) if (catalog_.models[i].name() == stream_->name) cur = i;
+        std::string next = catalog_.models[((cur + input.model_step) % n + n) % n].name();
+        input.model_step = 0;
+        Status s = OpenStream(next);
+        if (!s.ok()) {
+          std::fprintf(stderr, "lfview: %s\n", s.ToString().c_str());
+          return 1;
+        }
+        gl_->SetTitle("lfview - " + next);
+        input.camera_moved = true;
+      }
+      if (input.next_kernel) {
+        input.next_kernel = false;
+        auto ks = stream_->view->kernels();
+        auto it = std::find(ks.begin(), ks.end(), stream_->view->kernel());
+        size_t i = it == ks.end() ? 0 : (it - ks.begin() + 1) % ks.size();
+        (void)stream_->view->SetKernel(ks[i]);
+      }
+      if (input.toggle_depth) {
+        input.toggle_depth = false;
+        stream_->view->set_depth_correction(!stream_->view->depth_correction());
+      }
+      if (input.fps_scale != 1.0) {
+        controller_.set_target_fps(std::clamp(controller_.target_fps() * input.fps_scale, 1.0, 1000.0));
+        input.fps_scale = 1.0;
+      }
+    } else if (o_.depth_correction && frame == 0) {
+      // applied below once the model's header is known
+    }
+    PollStream();
+
+    // What has arrived.
+    auto pm = stream_->client->model();
+    uint64_t visible_bytes = 0;
+    uint32_t limit = 0;
+    int levels_complete = 0;
+    double update_ms = 0;
+    if (pm) {
+      limit = ChunkLimit(*pm, &visible_bytes);
+      levels_complete = LevelsComplete(*pm, limit);
+      double tu = NowMs();
+      bool done_visible = (stream_->complete || !stream_->failure.empty()) && limit >= pm->chunk_count();
+      auto changed = stream_->view->Update(*pm, limit, done_visible);
+      update_ms = NowMs() - tu;
+      if (!changed.ok()) {
+        std::fprintf(stderr, "lfview: model '%s': %s\n", stream_->name.c_str(), changed.status().ToString().c_str());
+        return 1;
+      }
+      if (o_.depth_correction && !stream_->view->depth_correction() && stream_->view->supports_depth_correction()) {
+        stream_->view->set_depth_correction(true);
+      }
+    }
+    bool stream_visible_complete = stream_->complete && pm && limit >= pm->chunk_count();
+
+    if (!stream_->view->ready()) {
+      // Nothing drawable yet: wait (window: keep the window responsive).
+      if (!stream_->failure.empty()) {
+        return Fail("no data for '" + stream_->name + "': " + stream_->failure);
+      }
+      if (NowMs() - stream_t0_ > static_cast<double>(o_.timeout_ms)) {
+        return Fail("no data: level 0 of '" + stream_->name + "' did not arrive within " +
+                    std::to_string(o_.timeout_ms) + " ms");
+      }
+      if (window) {
+        int fw, fh;
+        gl_->FramebufferSize(&fw, &fh);
+        glBindFramebuffer(GL_FRAMEBUFFER, 0);
+        glViewport(0, 0, fw, fh);
+        glClearColor(0.05f, 0.05f, 0.08f, 1.0f);
+        glClear(GL_COLOR_BUFFER_BIT);
+        overlay.Draw({"connecting to " + o_.connect + " / waiting for '" + stream_->name + "' level 0"}, fw, fh);
+        gl_->SwapBuffers();
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
+      continue;
+    }
+
+    // Camera.
+    int fw = o_.width, fh = o_.height;
+    if (window) {
+      gl_->FramebufferSize(&fw, &fh);
+      if (fw < 16 || fh < 16) {  // minimised
+        std::this_thread::sleep_for(std::chrono::milliseconds(20));
+        continue;
+      }
+    }
+    OrbitCamera orbit = window ? input.orbit : CameraOnPath(path_, input.orbit, frame, std::max<int64_t>(frames, 1));
+    Camera camera = orbit.ToCamera(fw, fh);
+    double now = NowMs();
+    if ((input.camera_moved || path_ == CameraPath::kOrbit) && now - last_view_sent > 100) {
+      stream_->client->SetView(ToProtoView(camera));
+      last_view_sent = now;
+      input.camera_moved = false;
+    }
+
+    // Choose the depth, draw, measure.
+    ModelView& view = *stream_->view;
+    double depth = o_.fixed_depth >= 0 ? std::min(o_.fixed_depth, view.max_depth())
+                                       : controller_.Choose(0.0, view.max_depth(),
+                                                            [&](double q) { return view.Units(q, camera); });
+    if (gl_ok_) {
+      Status s = target.Resize(fw, fh);
+      if (!s.ok()) return Fail(s.ToString());
+      target.Bind();
+    }
+    DrawResult dr;
+    Image cpu_image;
+    double t_draw = NowMs();
+    Status ds = view.Draw(depth, camera, gl_ok_, &target, &cpu_image, &dr);
+    if (!ds.ok()) return Fail("drawing '" + stream_->name + "': " + ds.ToString());
+    if (gl_ok_) glFinish();
+    double real_ms = NowMs() - t_draw;
+    double factor = schedule_.FactorAt(frame);
+    if (factor > 1.0) BusyWaitUntil(t_draw, factor * real_ms);
+    double frame_ms = NowMs() - t_draw;
+    controller_.Observe(dr.units, frame_ms);
+
+    FrameRecord r;
+    r.frame = frame;
+    r.t_ms = t_draw - t0_;
+    r.levels_complete = levels_complete;
+    r.bytes_received = o_.simulate_bandwidth > 0 ? visible_bytes : stream_->client->stats().bytes_received;
+    r.depth = depth;
+    r.level = dr.level;
+    r.kernel = view.kernel();
+    r.frame_ms = frame_ms;
+    r.target_ms = controller_.target_ms();
+    r.units = dr.units;
+    r.ms_per_unit = controller_.ms_per_unit();
+    r.sim_factor = factor;
+    r.renderer = renderer;
+    r.kind = view.kind_name();
+    r.model = stream_->name;
+    r.depth_correction = view.depth_correction();
+    r.complete = stream_visible_complete;
+    (void)update_ms;
+
+    // Present / read back.
+    bool is_last = o_.headless ? (frame + 1 >= frames && (!o_.until_complete || stream_visible_complete ||
+                                                        !stream_->failure.empty()))
+                               : (frames >= 0 && frame + 1 >= frames);
+    bool want_save = !o_.out_dir.empty() && (frame % o_.save_every == 0 || is_last);
+    bool level_save = !o_.out_dir.empty() && o_.save_on_level && levels_complete > last_saved_level;
+    Image shown;
+    double fps_now = fps_ema;
+    if (window) {
+      glBindFramebuffer(GL_FRAMEBUFFER, 0);
+      glViewport(0, 0, fw, fh);
+      blitter.Draw(target.color_texture(), true, false);
+      if ((want_save || level_save) && !o_.save_overlay) shown = ReadBackBufferSrgb(fw, fh);
+      overlay.Draw(OverlayLines(r, fps_now), fw, fh);
+      if ((want_save || level_save) && o_.save_overlay) shown = ReadBackBufferSrgb(fw, fh);
+      gl_->SwapBuffers();
+    } else if (want_save || level_save || is_last) {
+      shown = gl_ok_ ? target.ReadLinear() : std::move(cpu_image);
+    }
+    if (want_save) {
+      char stem[32];
+      std::snprintf(stem, sizeof stem, "frame_%05lld", static_cast<long long>(frame));
+      Status s = SaveImage(stem, shown);
+      if (!s.ok()) return Fail(s.ToString());
+    }
+    if (level_save) {
+      Status s = SaveImage("level_" + std::to_string(levels_complete - 1), shown);
+      if (!s.ok()) return Fail(s.ToString());
+      last_saved_level = levels_complete;
+    }
+    if (log.is_open()) {
+      Status s = log.Write(r);
+      if (!s.ok()) return Fail(s.ToString());
+    }
+    double end = NowMs();
+    double interval = end - last_frame_end;
+    last_frame_end = end;
+    if (interval > 0) fps_ema = fps_ema == 0 ? 1000.0 / interval : 0.9 * fps_ema + 0.1 * 1000.0 / interval;
+    last_record = r;
+    ++frame;
+
+    if (window) {
+      // Pace to the target: do not spin faster than asked.
+      double spare = controller_.target_ms() - (NowMs() - t_draw);
+      if (spare > 1) std::this_thread::sleep_for(std::chrono::microseconds(static_cast<int64_t>(spare * 1000)));
+      if (is_last) break;
+    } else {
+      if (is_last) { final_frame = true; break; }
+      if (NowMs() - t0_ > static_cast<double>(o_.timeout_ms)) {
+        std::fprintf(stderr, "lfview: timed out after %lld ms (%lld frames; stream %s)\n",
+                     static_cast<long long>(o_.timeout_ms), static_cast<long long>(frame),
+                     stream_->complete ? "complete" : "incomplete");
+        exit_code = 1;
+        break;
+      }
+    }
+  }
+  (void)final_frame;
+  if (stream_ && !stream_->failure.empty()) exit_code = 1;
+  if (!o_.quiet && last_record) {
+    std::printf("lfview: %s '%s' (%s): %lld frames, levels %d complete%s, %llu bytes, last depth %.2f "
+                "kernel %s, frame %.2f ms (target %.2f), renderer %s\n",
+                last_record->kind.c_str(), last_record->model.c_str(), o_.connect.c_str(),
+                static_cast<long long>(frame), last_record->levels_complete,
+                last_record->complete ? " (stream complete)" : "", last_record->bytes_received,
+                last_record->depth, last_record->kernel.c_str(), last_record->frame_ms, last_record->target_ms,
+                last_record->renderer.c_str());
+  }
+  // Stop streaming and release GL objects before the context goes.
+  if (stream_) {
+    stream_->client->Stop();
+    stream_.reset();
+  }
+  Status cs = log.Close();
+  if (!cs.ok()) return Fail(cs.ToString());
+  return exit_code;
+}
+
+}  // namespace
+
+int RunViewer(const ViewerOptions& options) {
+  Viewer v(options);
+  return v.Run();
+}
+
+}  // namespace lf::view
