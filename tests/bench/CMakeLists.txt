@@ -31,3 +31,6 @@ if(S2_INCLUDE_DIR AND S2_LIBRARY)
 endif()
 
 # Other parts: add your group below with lf_add_bench(...).
+
+# ---- acquire: Embree tracer ray throughput, ground-truth frames --------------
+lf_add_bench(acquire_bench SOURCES acquire_bench.cc LIBS lf_acquire lf_render lf_util)
