@@ -38,7 +38,7 @@ Locator::Locator(Generator g, int max_level) : g_(g), max_level_(max_level) {
   table_levels_ = std::min(max_level, kTableLevels);
   cell_level_ = std::min(max_level, kCellLevel);
   for (int f = 0; f < faces; ++f) {
-    const Corners& c = TopCorners(g, f);
+    const Corners& c = top_corners_[f] = TopCorners(g, f);
     for (int k = 0; k < 3; ++k) top_planes_[3 * f + k] = MakeEdgePlane(c[(k + 1) % 3], c[(k + 2) % 3]);
   }
   // Per-level corner and midpoint tables, level by level in dense order.
@@ -109,8 +109,16 @@ Locator::Locator(Generator g, int max_level) : g_(g), max_level_(max_level) {
           } else {
             std::array<uint8_t, 9> f;
             for (int s = 0; s < n; ++s) f[s] = static_cast<uint8_t>(ids[s].face());
-            std::sort(f.begin(), f.begin() + n);
-            int m = static_cast<int>(std::unique(f.begin(), f.begin() + n) - f.begin());
+            int m = 0;  // sorted unique faces (insertion; n <= 9)
+            for (int s = 0; s < n; ++s) {
+              uint8_t v = f[s];
+              int k = 0;
+              while (k < m && f[k] < v) ++k;
+              if (k < m && f[k] == v) continue;
+              for (int t = m; t > k; --t) f[t] = f[t - 1];
+              f[k] = v;
+              ++m;
+            }
             assert(candidate_faces_.size() + m < 65536);
             entry = 0x80000000u | (static_cast<uint32_t>(m) << 16) | static_cast<uint32_t>(candidate_faces_.size());
             candidate_faces_.insert(candidate_faces_.end(), f.begin(), f.begin() + m);
@@ -132,7 +140,7 @@ PatchId Locator::TopFaceExact(const Direction& d, const uint8_t* faces, int coun
   const int all = TopFaces(g_);
   for (int i = 0; i < (faces ? count : all); ++i) {
     int f = faces ? faces[i] : i;
-    const Corners& c = TopCorners(g_, f);
+    const Corners& c = top_corners_[f];
     if (Orient(d, top_planes_[3 * f], c[1], c[2]) > 0 && Orient(d, top_planes_[3 * f + 1], c[2], c[0]) > 0 &&
         Orient(d, top_planes_[3 * f + 2], c[0], c[1]) > 0)
       return PatchId::FromFace(f);
@@ -172,12 +180,16 @@ Corners Locator::CornersOf(PatchId id) const {
 PatchId Locator::Descend(const Direction& d, PatchId id, Corners c, int unknown, int level) const {
   if (id.is_none()) return id;
   if (unknown < 0) {  // corners not given: id is a top-level face
-    c = TopCorners(g_, id.face());
+    c = top_corners_[id.face()];
     unknown = 0;
   }
   uint64_t dense = id.Dense();
   uint64_t q = id.index();
   for (int k = id.level(); k < level; ++k) {
+    if (k + 1 < table_levels_ && k + 1 < level) {  // the next level's 4 candidates
+      const char* next = reinterpret_cast<const char*>(&mids_[k + 1][4 * dense]);
+      for (int b = 0; b < 4 * static_cast<int>(sizeof(Corners)); b += 64) __builtin_prefetch(next + b);
+    }
     Corners m = k < table_levels_ ? mids_[k][dense] : Mids(c);
     int slot;
     if (Orient(d, m[1], m[2]) < 0) slot = 1;
@@ -235,10 +247,25 @@ PatchId Locator::LocateWithHint(const glm::dvec3& p, int level, Hint* hint) cons
   if (level < 0 || level > max_level_) return PatchId::None();
   auto d = PrepareDirection(p);
   if (!d) return PatchId::None();
-  if (!hint->id.is_none() && hint->id.level() == level && Inside(*d, hint->corners)) return hint->id;
+  auto in_hint = [&](const HintEntry& h) {
+    const Corners& c = h.corners;
+    return h.id.level() == level && Orient(*d, h.planes[0], c[1], c[2]) > 0 && Orient(*d, h.planes[1], c[2], c[0]) > 0 &&
+           Orient(*d, h.planes[2], c[0], c[1]) > 0;
+  };
+  if (!hint->id.is_none() && in_hint(*hint)) return hint->id;
+  if (!hint->second.id.is_none() && in_hint(hint->second)) {
+    std::swap(hint->id, hint->second.id);
+    std::swap(hint->corners, hint->second.corners);
+    std::swap(hint->planes, hint->second.planes);
+    return hint->id;
+  }
   PatchId id = Locate(*d, level);
+  hint->second.id = hint->id;
+  hint->second.corners = hint->corners;
+  hint->second.planes = hint->planes;
   hint->id = id;
   hint->corners = CornersOf(id);
+  for (int k = 0; k < 3; ++k) hint->planes[k] = MakeEdgePlane(hint->corners[(k + 1) % 3], hint->corners[(k + 2) % 3]);
   return id;
 }
 

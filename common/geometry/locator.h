@@ -73,11 +73,16 @@ class Locator {
   // The patch at `level` containing direction p; None() for NaN/inf/zero p or
   // a level outside [0, max_level()].
   PatchId Locate(const glm::dvec3& p, int level) const;
-  // Coherent queries (rasters): the hint holds the previous answer and its
-  // corners; when p is in it, 3 exact tests decide. Updates the hint.
-  struct Hint {
+  // Coherent queries (rasters): the hint holds the last two answers with
+  // their corners and edge planes; when p is in one, 3 exact tests decide.
+  // Updates the hint. A default Hint is empty.
+  struct HintEntry {
     PatchId id;
     Corners corners;
+    std::array<EdgePlane, 3> planes;
+  };
+  struct Hint : HintEntry {
+    HintEntry second;
   };
   PatchId LocateWithHint(const glm::dvec3& p, int level, Hint* hint) const;
   // Reference: from all top-level faces (see above).
@@ -108,6 +113,7 @@ class Locator {
   // centre child's corner order (m12, m20, m01).
   std::vector<std::vector<Corners>> mids_;
   std::vector<std::vector<Corners>> corners_;
+  std::array<Corners, kMaxTopFaces> top_corners_;
   std::array<EdgePlane, 3 * kMaxTopFaces> top_planes_;  // edge k of face f
   // Cell addressing (one octant) and per-cell start entries (all octants).
   std::vector<int32_t> row_start_;  // [x * G + y]

@@ -1,6 +1,7 @@
 #include "common/geometry/predicates.h"
 
 #include <cmath>
+#include <cstring>
 
 namespace lf::geometry {
 
@@ -110,10 +111,22 @@ int OrientExact(const glm::dvec3& p, const glm::dvec3& u, const glm::dvec3& v) {
 
 std::optional<Direction> PrepareDirection(const glm::dvec3& raw) {
   double m = std::max(std::abs(raw.x), std::max(std::abs(raw.y), std::abs(raw.z)));
-  if (!(m > 0) || !std::isfinite(m) || std::isnan(raw.x + raw.y + raw.z)) return std::nullopt;
-  int e = std::ilogb(m);  // m in [2^e, 2^(e+1))
+  if (!(m > 0) || std::isnan(raw.x + raw.y + raw.z)) return std::nullopt;
+  uint64_t bits;
+  std::memcpy(&bits, &m, 8);
+  const int biased = static_cast<int>(bits >> 52);  // m is positive
+  if (biased == 0x7FF) return std::nullopt;          // infinite
   Direction d;
-  d.p = glm::dvec3(std::ldexp(raw.x, -e - 1), std::ldexp(raw.y, -e - 1), std::ldexp(raw.z, -e - 1));
+  const int scale_biased = 2046 - biased;  // 2^(-e-1) for m in [2^e, 2^(e+1))
+  if (biased > 0 && scale_biased > 0 && scale_biased < 0x7FF) {
+    uint64_t sb = static_cast<uint64_t>(scale_biased) << 52;
+    double s;
+    std::memcpy(&s, &sb, 8);
+    d.p = raw * s;  // exact unless a product falls below 2^-1022 (flushed below)
+  } else {
+    int e = std::ilogb(m);
+    d.p = glm::dvec3(std::ldexp(raw.x, -e - 1), std::ldexp(raw.y, -e - 1), std::ldexp(raw.z, -e - 1));
+  }
   constexpr double kFlush = 0x1p-500;
   for (int i = 0; i < 3; ++i) {
     if (std::abs(d.p[i]) < kFlush) d.p[i] = 0.0;  // also turns -0 into +0
