@@ -55,7 +55,7 @@ Status StatusFromError(const proto::Error& e) {
 StatusOr<std::unique_ptr<Connection>> Connection::Open(const ConnectOptions& o) {
   std::unique_ptr<Connection> c(new Connection());
   c->limits_ = o.limits;
-  c->decoder_ = std::make_unique<proto::FrameDecoder>(o.max_frame_bytes, 64 * 1024);
+  c->decoder_ = std::make_unique<proto::FrameDecoder>(o.max_frame_bytes, 16 * 1024);
   const std::string where = o.host + ":" + std::to_string(o.port);
   addrinfo hints{};
   hints.ai_family = AF_UNSPEC;
@@ -226,7 +226,7 @@ StatusOr<std::optional<proto::ServerMessage>> Connection::Receive(int timeout_ms
       if (!s.ok()) return s;
       return Status::Unavailable(aborted_ ? "connection aborted" : "the server closed the connection");
     }
-    std::span<uint8_t> room = decoder_->Prepare(256 * 1024);
+    std::span<uint8_t> room = decoder_->Prepare(1);
     std::string error;
     int wait = timeout_ms < 0 ? -1 : RemainingMs(deadline);
     long n = ReadSome(room.data(), room.size(), wait, wake_fd, &error);

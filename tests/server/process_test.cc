@@ -298,7 +298,9 @@ TEST_F(ProcessTest, ConnectionLimits) {
 }
 
 TEST_F(ProcessTest, ManyIdleConnectionsAndReaderThatNeverReads) {
-  Start({"--max-clients", "6000", "--max-connections-per-address", "6000", "--write-timeout-ms", "1500"});
+  Start({"--max-clients", "6000", "--max-connections-per-address", "6000", "--write-timeout-ms", "1500",
+         "--socket-send-buffer-bytes", "16384"});
+  auto t0 = std::chrono::steady_clock::now();
   int64_t rss0 = server_->RssKiB();
   // 5,000 idle sessions that completed the handshake.
   const int kIdle = 5000;
@@ -310,13 +312,19 @@ TEST_F(ProcessTest, ManyIdleConnectionsAndReaderThatNeverReads) {
     idle.push_back(std::move(*c));
   }
   int64_t rss1 = server_->RssKiB();
+  std::printf("%d connections with handshake in %.2f s\n", kIdle,
+              std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
   double per_session = static_cast<double>(rss1 - rss0) * 1024.0 / kIdle;
   std::printf("memory per idle session: %.0f bytes (RSS %lld KiB -> %lld KiB for %d sessions)\n", per_session,
               static_cast<long long>(rss0), static_cast<long long>(rss1), kIdle);
   EXPECT_LT(per_session, 64 * 1024);
   // A reader that subscribes and never reads: its queue stays bounded and it
   // is dropped after the write timeout.
-  auto stuck = Open();
+  ConnectOptions small = Co();
+  small.receive_buffer_bytes = 4096;
+  auto stuck_or = Connection::Open(small);
+  ASSERT_TRUE(stuck_or.ok());
+  auto stuck = std::move(*stuck_or);
   ASSERT_TRUE(stuck->Handshake("", "stuck", kWaitMs).ok());
   proto::ClientMessage sub;
   sub.mutable_subscribe()->set_stream_id(1);
@@ -411,7 +419,10 @@ TEST_F(ProcessTest, SigtermShutsDownGracefully) {
   ASSERT_TRUE(c->Handshake("", "t", kWaitMs).ok());
   server_->Signal(SIGTERM);
   EXPECT_EQ(ExpectError(*c), "ERROR_SHUTTING_DOWN: the server is shutting down [fatal]");
+  ExpectClosed(*c);
+  c.reset();
   EXPECT_EQ(server_->Stop(SIGTERM, kWaitMs), 0);
+  EXPECT_TRUE(server_->Log().find("shutdown_done sessions_left=0") != std::string::npos) << server_->Log();
 }
 
 }  // namespace
