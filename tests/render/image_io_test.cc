@@ -1,6 +1,7 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
 #include <limits>
 #include <random>
 #include <string>
@@ -36,8 +37,11 @@ Image Gradient(int w, int h) {
   return img;
 }
 
+// Plain write (no fsync): the damaged copies are many and short-lived.
 void WriteBytes(const std::string& path, const std::vector<uint8_t>& b) {
-  ASSERT_TRUE(WriteFileAtomic(path, b).ok());
+  std::ofstream out(path, std::ios::binary | std::ios::trunc);
+  out.write(reinterpret_cast<const char*>(b.data()), static_cast<std::streamsize>(b.size()));
+  ASSERT_TRUE(out.good()) << path;
 }
 
 TEST(Srgb, RoundTripsAndExtremes) {
