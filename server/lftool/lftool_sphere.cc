@@ -10,6 +10,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <filesystem>
 #include <iostream>
 #include <string>
 #include <vector>
@@ -232,6 +233,10 @@ int RunRaster(int argc, char** argv) {
   auto t0 = std::chrono::steady_clock::now();
   geometry::RasterStats st = geometry::RenderPatchMap(loc, gl.level, cam, img.rgb.data(), threads);
   double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  std::error_code ec;  // create the output's directory if it is missing
+  std::filesystem::path parent = std::filesystem::path(out).parent_path();
+  if (!parent.empty()) std::filesystem::create_directories(parent, ec);
+  if (ec) return Fail("raster", "cannot create directory " + parent.string() + ": " + ec.message());
   Status s = WritePng8(out, img);
   if (!s.ok()) return Fail("raster", s.ToString());
   nlohmann::ordered_json j;
