@@ -39,7 +39,7 @@
 // Deepest exact level: the predicates are exact, so classification is exact
 // at every level <= kMaxLevel (24, set by the id widths) in double; no hot path
 // uses float. Tested: fast == brute force and exact containment for 10^6
-// random points per level at 0..8 and at 10, 12, 16, 20, 24; corner triangles
+// random points per level at 0..8, 3,000 at 10, 12, 16, 20, 24; corner triangles
 // stay positively oriented at level 24. The filter's exact fallback runs for
 // 0 of 200,000 random points at levels 6 and 12 and 5e-6 per point at level 24.
 //
