@@ -52,6 +52,32 @@ inline void Barycentric(const glm::dvec3& p, const geometry::Corners& c, double 
   }
 }
 
+
+// The linear kernel's 3 samples at one end: the patch P holding p and its
+// neighbours across the two edges nearest p, each taken as the sample at its
+// centre (found by mirroring P's centre across that edge: no topology needed);
+// the weights are p's barycentric coordinates in the triangle of the three
+// centres (clamped, normalised).
+inline void DualSamples(const Locator& loc, const glm::dvec3& p, int level, PatchId own,
+                        const geometry::Corners& c, Locator::Hint* hints, PatchId out[3], double w[3]) {
+  double b[3];
+  Barycentric(p, c, b);
+  // The two edges nearest p: those opposite the two corners with the smallest weights.
+  int far = b[0] >= b[1] && b[0] >= b[2] ? 0 : b[1] >= b[2] ? 1 : 2;
+  int i = (far + 1) % 3, j = (far + 2) % 3;
+  glm::dvec3 centre = glm::normalize(c[0] + c[1] + c[2]);
+  glm::dvec3 ni = glm::normalize(glm::cross(c[(i + 1) % 3], c[(i + 2) % 3]));
+  glm::dvec3 nj = glm::normalize(glm::cross(c[(j + 1) % 3], c[(j + 2) % 3]));
+  glm::dvec3 ri = centre - 2.0 * glm::dot(centre, ni) * ni;
+  glm::dvec3 rj = centre - 2.0 * glm::dot(centre, nj) * nj;
+  out[0] = own;
+  out[1] = loc.LocateWithHint(ri, level, &hints[0]);
+  out[2] = loc.LocateWithHint(rj, level, &hints[1]);
+  if (out[1].is_none()) out[1] = own;
+  if (out[2].is_none()) out[2] = own;
+  geometry::Corners t{centre, ri, rj};
+  Barycentric(p, t, w);
+}
 }  // namespace
 
 void TwoSphereRenderer::Render(const Camera& cam, const TwoSphereRenderOptions& o, Image* out,
@@ -127,16 +153,10 @@ void TwoSphereRenderer::Render(const Camera& cam, const TwoSphereRenderOptions& 
             px[2] = lut[(rgb >> 16) & 255];
             return;
           }
-          double ws[3], we[3];
-          Barycentric(hit.entry, hs.corners, ws);
-          Barycentric(hit.exit, hd.corners, we);
           PatchId vs[3], ve[3];
-          for (int k = 0; k < 3; ++k) {
-            vs[k] = ws[k] > 0 ? loc.LocateWithHint(hs.corners[k], level, &hv[k]) : s;
-            ve[k] = we[k] > 0 ? loc.LocateWithHint(hd.corners[k], level, &hv[3 + k]) : e;
-            if (vs[k].is_none()) vs[k] = s;
-            if (ve[k].is_none()) ve[k] = e;
-          }
+          double ws[3], we[3];
+          DualSamples(loc, hit.entry, level, s, hs.corners, &hv[0], vs, ws);
+          DualSamples(loc, hit.exit, level, e, hd.corners, &hv[3], ve, we);
           float r = 0, g = 0, b = 0;
           for (int i = 0; i < 3; ++i) {
             if (ws[i] == 0) continue;

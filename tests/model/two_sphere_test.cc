@@ -1,0 +1,528 @@
+// 2SP model: sampling, builder, codec (round trip, progressive prefixes,
+// partial chunk sets, corruption), renderer against the ground truth, and the
+// lfbuild 2sp command line on bad input.
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <limits>
+#include <memory>
+#include <random>
+#include <string>
+
+#include <gtest/gtest.h>
+
+#include "common/acquire/build_2sp.h"
+#include "common/acquire/ground_truth.h"
+#include "common/acquire/scene.h"
+#include "common/acquire/tracer.h"
+#include "common/codec/model_file.h"
+#include "common/geometry/locator.h"
+#include "common/geometry/sphere.h"
+#include "common/model/two_sphere.h"
+#include "common/render/metrics.h"
+#include "common/render/render_2sp.h"
+
+namespace lf {
+namespace {
+
+using geometry::Corners;
+using geometry::Generator;
+using geometry::PatchId;
+using model::TwoSphereModel;
+
+std::unique_ptr<Tracer> MakeTracer(const std::string& name) {
+  auto s = LoadScene(name);
+  EXPECT_TRUE(s.ok()) << s.status().ToString();
+  auto t = Tracer::Create(std::move(s).value());
+  EXPECT_TRUE(t.ok()) << t.status().ToString();
+  return std::move(t).value();
+}
+
+TwoSphereModel Build(const Tracer& tr, int level, double threshold, uint32_t K, int threads,
+                     TwoSphereBuildStats* st = nullptr, uint64_t seed = 7) {
+  TwoSphereBuildOptions o;
+  o.max_level = level;
+  o.threshold = threshold;
+  o.rays_per_pair = K;
+  o.threads = threads;
+  o.seed = seed;
+  o.quiet = true;
+  auto m = BuildTwoSphere(tr, o, st);
+  EXPECT_TRUE(m.ok()) << m.status().ToString();
+  return std::move(m).value();
+}
+
+// Model file bytes (header with params and codebook) of an encoded model.
+std::vector<uint8_t> FileBytes(TwoSphereModel m, uint32_t codebook, int threads = 0) {
+  model::TwoSphereEncodeOptions eo;
+  eo.codebook_size = codebook;
+  eo.threads = threads;
+  eo.zstd_level = 3;
+  auto enc = model::EncodeTwoSphere(m, eo);
+  EXPECT_TRUE(enc.ok()) << enc.status().ToString();
+  codec::ModelWriter w(codec::ModelKind::kTwoSphere);
+  for (const auto& c : enc->chunks) EXPECT_TRUE(w.AddChunk(c.level, c.key(), c.payload, 3).ok());
+  codec::ModelHeader h;
+  h.set_kind(lf::model::MODEL_KIND_TWO_SPHERE);
+  h.set_max_level(m.params.max_level());
+  if (enc->has_codebook) {
+    m.params.set_block_codebook(0);
+    *h.add_codebooks() = enc->codebook;
+  } else {
+    m.params.set_block_codebook(-1);
+  }
+  h.set_params(m.params.SerializeAsString());
+  std::string hb = h.SerializeAsString();
+  auto bytes = w.FinishToBytes(std::span<const uint8_t>(reinterpret_cast<const uint8_t*>(hb.data()), hb.size()));
+  EXPECT_TRUE(bytes.ok()) << bytes.status().ToString();
+  return std::move(bytes).value();
+}
+
+codec::ModelReader Reader(std::vector<uint8_t> bytes) {
+  auto r = codec::ModelReader::FromBytes(std::move(bytes), "t.lfm");
+  EXPECT_TRUE(r.ok()) << r.status().ToString();
+  return std::move(r).value();
+}
+
+std::vector<model::RawChunk> RawChunks(const codec::ModelReader& r) {
+  std::vector<model::RawChunk> v;
+  for (const auto& info : r.chunks()) {
+    auto raw = r.ReadChunk(info.index);
+    EXPECT_TRUE(raw.ok());
+    v.push_back({info, std::move(raw).value()});
+  }
+  return v;
+}
+
+// ---- Sampling ---------------------------------------------------------------
+
+TEST(SphericalTriangleSampling, InsideAndUniformAtLevels0And6) {
+  geometry::Locator loc(Generator::k2SP, 7);
+  for (int level : {0, 6}) {
+    PatchId id = PatchId::FromDense(level, 12345 % geometry::PatchCount(Generator::k2SP, level));
+    Corners c = geometry::PatchCorners(Generator::k2SP, id);
+    auto kids = geometry::ChildCorners(c);
+    double area = geometry::SphericalArea(c);
+    std::mt19937_64 rng(3);
+    std::uniform_real_distribution<double> u(0, 1);
+    const int n = 40000;
+    int counts[4] = {0, 0, 0, 0};
+    for (int i = 0; i < n; ++i) {
+      glm::dvec3 p = SampleSphericalTriangle(c, u(rng), u(rng));
+      ASSERT_NEAR(glm::length(p), 1.0, 1e-12);
+      PatchId got = loc.Locate(p, level + 1);
+      ASSERT_EQ(got.Parent(), id) << "level " << level << " sample " << i;
+      counts[got.ChildSlot()]++;
+    }
+    // Chi-square against the children's area fractions (3 dof; 16.3 = p 0.001).
+    double chi2 = 0;
+    for (int s = 0; s < 4; ++s) {
+      double expect = n * geometry::SphericalArea(kids[s]) / area;
+      chi2 += (counts[s] - expect) * (counts[s] - expect) / expect;
+    }
+    EXPECT_LT(chi2, 16.3) << "level " << level;
+  }
+}
+
+TEST(SphericalTriangleSampling, CornersOfTheUnitSquare) {
+  Corners c = geometry::TopCorners(Generator::k2SP, 5);
+  // u1 = 0 gives corner A's edge to... every output stays on the sphere and
+  // within the triangle's cone (up to rounding).
+  for (double u1 : {0.0, 1e-300, 0.5, 1.0 - 1e-16, 1.0})
+    for (double u2 : {0.0, 0.5, 1.0}) {
+      glm::dvec3 p = SampleSphericalTriangle(c, u1, u2);
+      EXPECT_TRUE(std::isfinite(p.x) && std::isfinite(p.y) && std::isfinite(p.z));
+      EXPECT_NEAR(glm::length(p), 1.0, 1e-12);
+      for (int k = 0; k < 3; ++k)
+        EXPECT_GE(glm::dot(p, glm::cross(c[(k + 1) % 3], c[(k + 2) % 3])), -1e-12) << u1 << " " << u2;
+    }
+}
+
+TEST(TwoSphereLevel, DisplaySizeRule) {
+  EXPECT_EQ(LevelForDisplaySize(300), 5);
+  EXPECT_EQ(LevelForDisplaySize(600), 6);
+  EXPECT_EQ(LevelForDisplaySize(150), 4);
+  EXPECT_EQ(LevelForDisplaySize(1), 0);
+  EXPECT_EQ(LevelForDisplaySize(1 << 30), model::kMaxTwoSphereLevel);
+}
+
+// ---- Builder ----------------------------------------------------------------
+
+TEST(TwoSphereBuild, SameBytesWithOneAndTwoThreads) {
+  auto tr = MakeTracer("spheres");
+  TwoSphereModel a = Build(*tr, 1, 1e-3, 2, 1);
+  TwoSphereModel b = Build(*tr, 1, 1e-3, 2, 2);
+  EXPECT_EQ(FileBytes(a, 64, 1), FileBytes(b, 64, 2));
+  TwoSphereModel c = Build(*tr, 1, 1e-3, 2, 2, nullptr, /*seed=*/8);
+  EXPECT_NE(FileBytes(a, 0), FileBytes(c, 0)) << "a different seed should change the colours";
+}
+
+TEST(TwoSphereBuild, ThresholdInfinityAndZero) {
+  auto tr = MakeTracer("torus");
+  TwoSphereBuildStats inf_st, zero_st, mid_st;
+  TwoSphereModel inf = Build(*tr, 2, std::numeric_limits<double>::infinity(), 1, 0, &inf_st);
+  EXPECT_EQ(inf_st.nodes_per_level, (std::vector<uint64_t>{3600, 0, 0}));
+  EXPECT_EQ(inf_st.rays_uniform_equivalent, 3600ull * 256);
+  // Roots are evaluated (their 16 children traced) but never refined.
+  EXPECT_LE(inf_st.rays_traced, 3600ull * 16);
+  for (uint32_t c : inf.levels[0].child) EXPECT_EQ(c, model::kLeaf);
+  TwoSphereModel zero = Build(*tr, 2, 0.0, 1, 0, &zero_st);
+  TwoSphereModel mid = Build(*tr, 2, 1e-2, 1, 0, &mid_st);
+  EXPECT_GT(zero_st.nodes_per_level[1], mid_st.nodes_per_level[1]);
+  EXPECT_GE(mid_st.nodes_per_level[1], 1u);
+  // Threshold 0 refines every node whose children differ at all: the only
+  // leaves above the last level are uniform ones (background) or culled ones.
+  EXPECT_LT(zero_st.rays_traced, zero_st.rays_uniform_equivalent) << "culling saves rays even at threshold 0";
+  EXPECT_GT(zero_st.nodes_culled, 0u) << "the torus leaves many pairs that cannot see it";
+}
+
+TEST(TwoSphereBuild, RejectsBadOptions) {
+  auto tr = MakeTracer("cube");
+  TwoSphereBuildOptions o;
+  o.quiet = true;
+  o.max_level = model::kMaxTwoSphereLevel + 1;
+  EXPECT_EQ(BuildTwoSphere(*tr, o, nullptr).status().code(), Status::Code::kInvalidArgument);
+  o.max_level = 1;
+  o.threshold = -1e-9;
+  EXPECT_EQ(BuildTwoSphere(*tr, o, nullptr).status().code(), Status::Code::kInvalidArgument);
+  o.threshold = std::nan("");
+  EXPECT_EQ(BuildTwoSphere(*tr, o, nullptr).status().code(), Status::Code::kInvalidArgument);
+  o.threshold = 1e-3;
+  o.rays_per_pair = 0;
+  EXPECT_EQ(BuildTwoSphere(*tr, o, nullptr).status().code(), Status::Code::kInvalidArgument);
+}
+
+TEST(TwoSphereBuild, CulledPairsSeeOnlyBackground) {
+  auto tr = MakeTracer("torus");
+  auto bounds = SceneBoundSpheres(tr->scene());
+  ASSERT_FALSE(bounds.empty());
+  std::mt19937_64 rng(5);
+  int culled = 0;
+  for (int trial = 0; trial < 4000 && culled < 200; ++trial) {
+    PatchId a = PatchId::FromDense(3, rng() % geometry::PatchCount(Generator::k2SP, 3));
+    PatchId b = PatchId::FromDense(3, rng() % geometry::PatchCount(Generator::k2SP, 3));
+    Corners ca = geometry::PatchCorners(Generator::k2SP, a), cb = geometry::PatchCorners(Generator::k2SP, b);
+    if (!PairMissesBounds(ca, cb, bounds)) continue;
+    ++culled;
+    std::uniform_real_distribution<double> u(0, 1);
+    for (int k = 0; k < 20; ++k) {
+      glm::dvec3 p = SampleSphericalTriangle(ca, u(rng), u(rng)), q = SampleSphericalTriangle(cb, u(rng), u(rng));
+      EXPECT_TRUE(std::isinf(tr->HitDistance(Ray{p, q - p})));
+    }
+  }
+  EXPECT_GT(culled, 50);
+  // The unit sphere itself (a bound that touches every chord) culls nothing.
+  Corners c0 = geometry::TopCorners(Generator::k2SP, 0);
+  EXPECT_FALSE(PairMissesBounds(c0, c0, {BoundSphere{glm::dvec3(0), 1.0}}));
+}
+
+// ---- Codec ------------------------------------------------------------------
+
+class TwoSphereCodec : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    tracer_ = MakeTracer("cube").release();
+    built_ = new TwoSphereModel(Build(*tracer_, 2, 5e-4, 2, 0, &stats_));
+    vq_file_ = new std::vector<uint8_t>(FileBytes(*built_, 256));
+    plain_file_ = new std::vector<uint8_t>(FileBytes(*built_, 0));
+  }
+  static void TearDownTestSuite() {
+    delete tracer_;
+    delete built_;
+    delete vq_file_;
+    delete plain_file_;
+  }
+  static Tracer* tracer_;
+  static TwoSphereModel* built_;
+  static TwoSphereBuildStats stats_;
+  static std::vector<uint8_t>* vq_file_;
+  static std::vector<uint8_t>* plain_file_;
+};
+Tracer* TwoSphereCodec::tracer_ = nullptr;
+TwoSphereModel* TwoSphereCodec::built_ = nullptr;
+TwoSphereBuildStats TwoSphereCodec::stats_;
+std::vector<uint8_t>* TwoSphereCodec::vq_file_ = nullptr;
+std::vector<uint8_t>* TwoSphereCodec::plain_file_ = nullptr;
+
+TEST_F(TwoSphereCodec, LosslessWithoutVq) {
+  auto m = model::DecodeTwoSphere(Reader(*plain_file_));
+  ASSERT_TRUE(m.ok()) << m.status().ToString();
+  ASSERT_EQ(m->levels_held(), 3);
+  ASSERT_GT(built_->levels[2].size(), 0u);
+  for (int l = 0; l < 3; ++l) {
+    EXPECT_EQ(m->levels[l].rgb, built_->levels[l].rgb) << l;
+    EXPECT_EQ(m->levels[l].child, built_->levels[l].child) << l;
+    EXPECT_EQ(m->levels[l].pair_start, built_->levels[l].pair_start) << l;
+  }
+}
+
+TEST_F(TwoSphereCodec, VqKeepsStructureAndRefinedColours) {
+  auto m = model::DecodeTwoSphere(Reader(*vq_file_));
+  ASSERT_TRUE(m.ok()) << m.status().ToString();
+  ASSERT_EQ(m->levels_held(), 3);
+  double sse = 0;
+  uint64_t n = 0;
+  for (int l = 0; l < 3; ++l) {
+    EXPECT_EQ(m->levels[l].child, built_->levels[l].child) << l;
+    for (size_t i = 0; i < m->levels[l].size(); ++i) {
+      if (m->levels[l].child[i] != model::kLeaf) EXPECT_EQ(m->levels[l].rgb[i], built_->levels[l].rgb[i]);
+      for (int c = 0; c < 3; ++c) {
+        double d = double(model::RgbChannel(m->levels[l].rgb[i], c)) - model::RgbChannel(built_->levels[l].rgb[i], c);
+        sse += d * d;
+        ++n;
+      }
+    }
+  }
+  EXPECT_LT(std::sqrt(sse / n), 12.0) << "VQ error per channel, 8-bit units";
+  EXPECT_LT(vq_file_->size(), plain_file_->size() + 256 * 48 + 200);
+}
+
+TEST_F(TwoSphereCodec, ProgressivePrefixEqualsLevelCap) {
+  auto full = model::DecodeTwoSphere(Reader(*vq_file_));
+  ASSERT_TRUE(full.ok());
+  TwoSphereRenderer rf(*full);
+  Camera cam;
+  cam.eye = {1.8, 1.1, 2.0};
+  cam.width = cam.height = 64;
+  for (int k = 1; k <= 3; ++k) {
+    auto prefix = model::DecodeTwoSphere(Reader(*vq_file_), k);
+    ASSERT_TRUE(prefix.ok());
+    EXPECT_EQ(prefix->levels_held(), k);
+    TwoSphereRenderer rp(*prefix);
+    for (auto kernel : {TwoSphereKernel::kConstant, TwoSphereKernel::kLinear}) {
+      TwoSphereRenderOptions o;
+      o.kernel = kernel;
+      o.prefilter = false;
+      o.levels = k;
+      Image a = rf.Render(cam, o);
+      o.levels = -1;
+      Image b = rp.Render(cam, o);
+      EXPECT_EQ(a.rgb, b.rgb) << "k=" << k << " " << TwoSphereKernelName(kernel);
+    }
+  }
+}
+
+TEST_F(TwoSphereCodec, PartialChunkSets) {
+  codec::ModelReader r = Reader(*vq_file_);
+  auto chunks = RawChunks(r);
+  ASSERT_GE(chunks.size(), 3u);
+  // Without level 1, the level-2 chunks are pending and only the roots decode.
+  std::vector<model::RawChunk> no_l1;
+  for (const auto& c : chunks)
+    if (c.info.level != 1) no_l1.push_back(c);
+  int pending = 0;
+  auto m = model::DecodeTwoSphereChunks(r.header_message(), no_l1, &pending);
+  ASSERT_TRUE(m.ok()) << m.status().ToString();
+  EXPECT_EQ(m->levels_held(), 1);
+  EXPECT_GE(pending, 1);
+  for (size_t i = 0; i < m->levels[0].size(); ++i)
+    EXPECT_EQ(m->levels[0].child[i] == model::kLeaf, built_->levels[0].child[i] == model::kLeaf);
+  // Any order gives the same model as the file order.
+  std::vector<model::RawChunk> rev(chunks.rbegin(), chunks.rend());
+  auto a = model::DecodeTwoSphereChunks(r.header_message(), rev, &pending);
+  ASSERT_TRUE(a.ok());
+  EXPECT_EQ(pending, 0);
+  EXPECT_EQ(a->levels[2].rgb, model::DecodeTwoSphere(r)->levels[2].rgb);
+  // No chunks at all: an empty model that renders the background.
+  auto e = model::DecodeTwoSphereChunks(r.header_message(), {}, &pending);
+  ASSERT_TRUE(e.ok());
+  EXPECT_EQ(e->levels_held(), 0);
+}
+
+// Re-encodes the VQ model's chunks with one payload modified by `edit`.
+Status DecodeWithEdit(const std::vector<uint8_t>& file, uint32_t level,
+                      const std::function<void(std::vector<uint8_t>*)>& edit) {
+  codec::ModelReader r = Reader(file);
+  auto chunks = RawChunks(r);
+  for (auto& c : chunks)
+    if (c.info.level == level) {
+      edit(&c.payload);
+      break;
+    }
+  return model::DecodeTwoSphereChunks(r.header_message(), chunks).status();
+}
+
+void ExpectCorruption(const Status& s, const std::string& needle) {
+  EXPECT_EQ(s.code(), Status::Code::kCorruption) << s.ToString();
+  EXPECT_NE(s.message().find(needle), std::string::npos) << s.ToString();
+  EXPECT_NE(s.message().find("chunk "), std::string::npos) << s.ToString();
+}
+
+TEST_F(TwoSphereCodec, CorruptPayloadsAreRefusedNamingTheChunk) {
+  const auto& f = *vq_file_;
+  ExpectCorruption(DecodeWithEdit(f, 1, [](auto* p) { p->resize(10); }), "shorter than the 28-byte header");
+  ExpectCorruption(DecodeWithEdit(f, 1, [](auto* p) { (*p)[0] ^= 1; }), "bad payload magic");
+  ExpectCorruption(DecodeWithEdit(f, 1, [](auto* p) { (*p)[4] = 9; }), "unsupported payload version 9");
+  ExpectCorruption(DecodeWithEdit(f, 1, [](auto* p) { (*p)[5] = 2; }), "differs from the table's");
+  ExpectCorruption(DecodeWithEdit(f, 1, [](auto* p) { (*p)[6] = 1; }), "reserved bytes");
+  ExpectCorruption(DecodeWithEdit(f, 1, [](auto* p) { (*p)[8] ^= 1; }), "differs from the table key");
+  ExpectCorruption(DecodeWithEdit(f, 1, [](auto* p) { (*p)[20] ^= 1; }), "group count");
+  ExpectCorruption(DecodeWithEdit(f, 1, [](auto* p) { (*p)[16] ^= 1; }), "not 16 x the group count");
+  ExpectCorruption(DecodeWithEdit(f, 2, [](auto* p) { p->pop_back(); }), "body bytes, expected");
+  ExpectCorruption(DecodeWithEdit(f, 2, [](auto* p) { p->push_back(0); }), "body bytes, expected");
+  ExpectCorruption(DecodeWithEdit(f, 0, [](auto* p) { (*p)[28] = 7; }), "root flag 7");
+  // A codeword outside the 256-entry codebook (first VQ group of level 2).
+  ExpectCorruption(DecodeWithEdit(f, 2,
+                                  [](std::vector<uint8_t>* p) {
+                                    uint32_t G = (*p)[20] | ((*p)[21] << 8) | ((*p)[22] << 16) | ((*p)[23] << 24);
+                                    size_t cw = 28 + (G + 7) / 8;
+                                    (*p)[cw + 1] = 0xFF;
+                                  }),
+                   "outside the codebook");
+}
+
+TEST_F(TwoSphereCodec, RefinedNodeAtTheDeepestLevelIsRefused) {
+  codec::ModelReader r = Reader(*plain_file_);
+  auto chunks = RawChunks(r);
+  for (auto& c : chunks) {
+    if (c.info.level != 2) continue;
+    auto& p = c.payload;
+    uint32_t G = p[20] | (p[21] << 8) | (p[22] << 16) | (p[23] << 24);
+    ASSERT_GT(G, 0u);
+    p[28 + (G + 7) / 8] = 1;  // first explicit group's mask (no VQ: V = 0)
+    break;
+  }
+  ExpectCorruption(model::DecodeTwoSphereChunks(r.header_message(), chunks).status(), "deepest level");
+}
+
+TEST_F(TwoSphereCodec, OverlappingAndOutOfRangeChunks) {
+  codec::ModelReader r = Reader(*vq_file_);
+  auto chunks = RawChunks(r);
+  auto dup = chunks;
+  dup.push_back(chunks[0]);
+  ExpectCorruption(model::DecodeTwoSphereChunks(r.header_message(), dup).status(), "overlaps");
+  auto bad = chunks;
+  bad[0].info.key = (uint64_t{5} << 32) | 4000;
+  ExpectCorruption(model::DecodeTwoSphereChunks(r.header_message(), bad).status(), "outside 0..3599");
+  auto deep = chunks;
+  deep.back().info.level = 9;
+  ExpectCorruption(model::DecodeTwoSphereChunks(r.header_message(), deep).status(), "above the model's max_level");
+}
+
+TEST_F(TwoSphereCodec, DamagedFilesAreRefusedNamingTheChunk) {
+  const auto& f = *vq_file_;
+  codec::ModelReader r = Reader(f);
+  // Flip one byte inside every chunk in turn: the CRC catches it.
+  for (const auto& info : r.chunks()) {
+    std::vector<uint8_t> bad = f;
+    bad[info.offset + info.stored_size / 2] ^= 0x40;
+    auto rr = codec::ModelReader::FromBytes(bad, "t.lfm");
+    ASSERT_TRUE(rr.ok());
+    auto m = model::DecodeTwoSphere(*rr);
+    ASSERT_FALSE(m.ok());
+    EXPECT_EQ(m.status().code(), Status::Code::kCorruption);
+    EXPECT_NE(m.status().message().find("chunk " + std::to_string(info.index)), std::string::npos)
+        << m.status().ToString();
+  }
+  // Truncated anywhere: refused at open.
+  for (size_t cut : {size_t{10}, size_t{100}, f.size() / 2, f.size() - 1}) {
+    std::vector<uint8_t> t(f.begin(), f.begin() + cut);
+    EXPECT_FALSE(codec::ModelReader::FromBytes(t, "t.lfm").ok()) << cut;
+  }
+  // Bad params: version and level.
+  auto h = r.header();
+  model::TwoSphereParams p;
+  ASSERT_TRUE(p.ParseFromString(h.params()));
+  p.set_format_version(2);
+  EXPECT_EQ(model::ParseTwoSphereParams(p.SerializeAsString()).status().code(), Status::Code::kCorruption);
+  p.set_format_version(1);
+  p.set_max_level(11);
+  EXPECT_EQ(model::ParseTwoSphereParams(p.SerializeAsString()).status().code(), Status::Code::kCorruption);
+  EXPECT_EQ(model::ParseTwoSphereParams("\xff\xff").status().code(), Status::Code::kCorruption);
+}
+
+// ---- Renderer ---------------------------------------------------------------
+
+// Measured (cube, level 2, K = 2, threshold 5e-4, 256-entry codebook, 96x96,
+// 8 standard viewpoints): constant about 24 dB mean; the background-only image
+// scores about 12 dB. The bound below sits well under the measurement and well
+// above a wrong render (a swapped src/dst or a shifted lookup falls below it).
+TEST_F(TwoSphereCodec, RenderIsCloseToTheGroundTruth) {
+  auto m = model::DecodeTwoSphere(Reader(*vq_file_));
+  ASSERT_TRUE(m.ok());
+  TwoSphereRenderer r(*m);
+  double sum_c = 0, sum_l = 0, sum_bg = 0;
+  auto views = StandardViewpoints(96, 96);
+  for (const Camera& cam : views) {
+    Image truth = RenderGroundTruth(*tracer_, cam, 0, 2);
+    TwoSphereRenderOptions o;
+    Image c = r.Render(cam, o);
+    o.kernel = TwoSphereKernel::kLinear;
+    Image l = r.Render(cam, o);
+    Image bg(cam.width, cam.height);
+    TwoSphereModel empty;
+    empty.background_rgb = m->background_rgb;
+    TwoSphereRenderer(empty).Render(cam, o, &bg);
+    sum_c += PsnrDb(c, truth);
+    sum_l += PsnrDb(l, truth);
+    sum_bg += PsnrDb(bg, truth);
+  }
+  double n = static_cast<double>(views.size());
+  std::printf("mean PSNR: constant %.2f dB, linear %.2f dB, background only %.2f dB\n", sum_c / n, sum_l / n,
+              sum_bg / n);
+  EXPECT_GT(sum_c / n, 20.0);
+  EXPECT_GT(sum_l / n, 20.0);
+  EXPECT_GT(sum_c / n, sum_bg / n + 5.0);
+}
+
+TEST_F(TwoSphereCodec, ExtremeCameras) {
+  auto m = model::DecodeTwoSphere(Reader(*vq_file_));
+  ASSERT_TRUE(m.ok());
+  TwoSphereRenderer r(*m);
+  TwoSphereRenderStats st;
+  Camera inside;
+  inside.eye = {0.1, 0.2, 0.3};
+  inside.target = {0, 0, -1};
+  inside.width = inside.height = 16;
+  for (auto kernel : {TwoSphereKernel::kConstant, TwoSphereKernel::kLinear}) {
+    TwoSphereRenderOptions o;
+    o.kernel = kernel;
+    Image img = r.Render(inside, o, &st);
+    EXPECT_EQ(st.pixels_hit, 16 * 16) << "an eye inside the sphere sees it everywhere";
+    for (float v : img.rgb) EXPECT_TRUE(std::isfinite(v));
+  }
+  Camera far;
+  far.eye = {0, 0, 100};
+  far.fov_y_deg = 5;
+  far.width = far.height = 16;
+  Image img = r.Render(far, {}, &st);
+  EXPECT_GT(st.pixels_hit, 0);
+  EXPECT_EQ(st.deepest_level, 0) << "a distant view pre-filters to the roots";
+  Camera tiny = far;
+  tiny.eye = {0, 0, 3};
+  tiny.fov_y_deg = 170;
+  tiny.width = tiny.height = 256;
+  r.Render(tiny, {}, &st);
+  EXPECT_GT(st.pixels_hit, 0);
+}
+
+// ---- lfbuild 2sp on bad input ---------------------------------------------
+
+int RunCmd(const std::string& cmd) {
+  int rc = std::system((cmd + " >/dev/null 2>&1").c_str());
+  return WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
+}
+
+TEST(Lfbuild2sp, BadInputFailsAndLeavesNoFile) {
+  std::string dir = ::testing::TempDir() + "/lfbuild2sp_" + std::to_string(::getpid());
+  std::filesystem::create_directories(dir);
+  std::string out = dir + "/m.lfm";
+  std::string base = std::string(LFBUILD_PATH) + " 2sp --quiet --rays-per-pair 1 --max-level 1 -o " + out;
+  EXPECT_NE(RunCmd(base + " --scene /nonexistent/mesh.obj"), 0);
+  EXPECT_NE(RunCmd(base + " --scene cube --threshold -1"), 0);
+  EXPECT_NE(RunCmd(std::string(LFBUILD_PATH) + " 2sp --scene cube --max-level 11 -o " + out), 0);
+  EXPECT_NE(RunCmd(base + " --scene cube --codebook 70000"), 0);
+  EXPECT_NE(RunCmd(std::string(LFBUILD_PATH) + " 2sp --scene cube -o /nonexistent-dir/m.lfm"), 0);
+  EXPECT_FALSE(std::filesystem::exists(out));
+  // And a good one works, with the JSON contract.
+  EXPECT_EQ(RunCmd(base + " --scene cube --codebook 16 --json"), 0);
+  EXPECT_TRUE(std::filesystem::exists(out));
+  std::filesystem::remove_all(dir);
+}
+
+}  // namespace
+}  // namespace lf
