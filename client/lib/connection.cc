@@ -226,7 +226,9 @@ StatusOr<std::optional<proto::ServerMessage>> Connection::Receive(int timeout_ms
       if (!s.ok()) return s;
       return Status::Unavailable(aborted_ ? "connection aborted" : "the server closed the connection");
     }
-    std::span<uint8_t> room = decoder_->Prepare(1);
+    // Reads grow while they fill the buffer (a stream in full flow), so an idle
+    // connection stays small and a busy one makes few system calls.
+    std::span<uint8_t> room = decoder_->Prepare(read_hint_);
     std::string error;
     int wait = timeout_ms < 0 ? -1 : RemainingMs(deadline);
     long n = ReadSome(room.data(), room.size(), wait, wake_fd, &error);
@@ -244,6 +246,7 @@ StatusOr<std::optional<proto::ServerMessage>> Connection::Receive(int timeout_ms
     }
     decoder_->Commit(static_cast<size_t>(n));
     bytes_received_ += static_cast<uint64_t>(n);
+    if (static_cast<size_t>(n) == room.size()) read_hint_ = std::min<size_t>(read_hint_ * 2, 1 << 20);
   }
 }
 

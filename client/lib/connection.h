@@ -73,6 +73,7 @@ class Connection {
   proto::ServerLimits limits_;
   std::atomic<bool> aborted_{false};
   uint64_t bytes_received_ = 0;
+  size_t read_hint_ = 4096;
   bool closed_by_peer_ = false;
 };
 

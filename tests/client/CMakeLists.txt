@@ -2,3 +2,7 @@
 add_executable(client_test stream_test.cc partial_model_test.cc)
 target_link_libraries(client_test PRIVATE lf_client lf_serve_test_support lfserve_lib GTest::gtest_main)
 gtest_discover_tests(client_test DISCOVERY_TIMEOUT 30)
+
+# A measuring tool, not a test: loopback throughput and connect-to-level-0 time.
+add_executable(client_throughput throughput_main.cc)
+target_link_libraries(client_throughput PRIVATE lf_client lf_serve_test_support)
