@@ -1,6 +1,7 @@
 // lfserve as a process: bad input, limits, timeouts, metrics, reload, TLS and
 // shutdown. Each bad client runs while a well-behaved one streams correctly.
 #include <signal.h>
+#include <sys/resource.h>
 #include <sys/socket.h>
 #include <unistd.h>
 
@@ -298,6 +299,12 @@ TEST_F(ProcessTest, ConnectionLimits) {
 }
 
 TEST_F(ProcessTest, ManyIdleConnectionsAndReaderThatNeverReads) {
+  // 5,000 sockets here and 5,000 in the server (which inherits the limit).
+  rlimit rl{};
+  ::getrlimit(RLIMIT_NOFILE, &rl);
+  rl.rlim_cur = rl.rlim_max;
+  ::setrlimit(RLIMIT_NOFILE, &rl);
+  if (rl.rlim_cur < 5200) GTEST_SKIP() << "needs 5,200 file descriptors, the hard limit is " << rl.rlim_max;
   Start({"--max-clients", "6000", "--max-connections-per-address", "6000", "--write-timeout-ms", "1500",
          "--socket-send-buffer-bytes", "16384"});
   auto t0 = std::chrono::steady_clock::now();
