@@ -139,7 +139,7 @@ class SppView final : public ModelView {
       auto c = pm.chunk(i);
       if (!c) continue;
       size_t before = model_->pencil_count();
-      Status s = model_->AddChunk(c->info, c->raw);
+      Status s = model_->AddChunk(c->info, c->raw());
       if (s.code() == Status::Code::kInvalidArgument) continue;  // orphan: retry later
       LF_RETURN_IF_ERROR(s);
       added_[i] = 1;

@@ -53,7 +53,8 @@ class TwoSphereView final : public ModelView {
     for (uint32_t i = 0; i < limit; ++i) {
       auto c = pm.chunk(i);
       if (!c) continue;
-      raw.push_back({c->info, c->raw});
+      auto bytes = c->raw();
+      raw.push_back({c->info, std::vector<uint8_t>(bytes.begin(), bytes.end())});
     }
     LF_ASSIGN_OR_RETURN(model::TwoSphereModel m,
                         model::DecodeTwoSphereChunks(pm.header_message(), std::move(raw)));

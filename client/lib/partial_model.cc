@@ -1,6 +1,9 @@
 #include "client/lib/partial_model.h"
 
 #include <chrono>
+#include <cstdio>
+
+#include "common/util/checksum.h"
 
 namespace lf::client {
 
@@ -36,7 +39,7 @@ StatusOr<std::shared_ptr<PartialModel>> PartialModel::Create(const proto::Stream
   return m;
 }
 
-Status PartialModel::Insert(const proto::Chunk& c) {
+Status PartialModel::Insert(proto::Chunk c) {
   if (c.index() >= chunk_count()) {
     return Status::Corruption("chunk " + std::to_string(c.index()) + " is beyond the model's " +
                               std::to_string(chunk_count()) + " chunks");
@@ -56,8 +59,22 @@ Status PartialModel::Insert(const proto::Chunk& c) {
   info.raw_size = c.raw_size();
   info.crc32c = c.crc32c();
   info.compression = static_cast<codec::Compression>(c.compression());
-  rc->stored.assign(c.data().begin(), c.data().end());
-  LF_ASSIGN_OR_RETURN(rc->raw, codec::DecodeChunk(info, rc->stored));
+  rc->stored = std::move(*c.mutable_data());
+  if (info.compression == codec::Compression::kNone) {
+    // The same checks (and words) as codec::DecodeChunk, without its copy.
+    uint32_t crc = Crc32c(rc->stored_bytes());
+    if (crc != info.crc32c) {
+      char buf[96];
+      std::snprintf(buf, sizeof buf, ": checksum mismatch (stored 0x%08x, computed 0x%08x)", info.crc32c, crc);
+      return Status::Corruption("chunk " + std::to_string(info.index) + buf);
+    }
+    if (info.raw_size != info.stored_size) {
+      return Status::Corruption("chunk " + std::to_string(info.index) + ": uncompressed chunk with raw size " +
+                                std::to_string(info.raw_size) + " != stored size " + std::to_string(info.stored_size));
+    }
+  } else {
+    LF_ASSIGN_OR_RETURN(rc->decoded, codec::DecodeChunk(info, rc->stored_bytes()));
+  }
   {
     std::lock_guard<std::mutex> lock(mu_);
     if (chunks_[c.index()]) return Status::InvalidArgument("chunk " + std::to_string(c.index()) + " received twice");
@@ -148,7 +165,7 @@ StatusOr<std::vector<uint8_t>> PartialModel::AssembleFile() const {
   stored.reserve(all.size());
   for (const auto& c : all) {
     infos.push_back(c->info);
-    stored.emplace_back(c->stored);
+    stored.push_back(c->stored_bytes());
   }
   return codec::AssembleModelFile(kind_, header_bytes_, infos, stored);
 }

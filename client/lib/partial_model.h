@@ -25,8 +25,16 @@ namespace lf::client {
 
 struct ReceivedChunk {
   codec::ChunkInfo info;
-  std::vector<uint8_t> stored;  // as on the wire (compressed)
-  std::vector<uint8_t> raw;     // decompressed payload
+  std::string stored;            // as on the wire (compressed or not), moved out of the message
+  std::vector<uint8_t> decoded;  // the decompressed payload when compressed
+  // The payload; for an uncompressed chunk, the stored bytes themselves.
+  std::span<const uint8_t> raw() const {
+    if (info.compression == codec::Compression::kNone) return stored_bytes();
+    return decoded;
+  }
+  std::span<const uint8_t> stored_bytes() const {
+    return {reinterpret_cast<const uint8_t*>(stored.data()), stored.size()};
+  }
 };
 
 class PartialModel {
@@ -65,7 +73,8 @@ class PartialModel {
   // Client thread: checks the chunk against the StreamStart (index, level),
   // decodes it and publishes it. AlreadyExists-like InvalidArgument
   // "chunk N received twice" for a duplicate (nothing changes).
-  Status Insert(const proto::Chunk& c);
+  // Takes the message by value so its data moves in without a copy.
+  Status Insert(proto::Chunk c);
 
  private:
   PartialModel() = default;

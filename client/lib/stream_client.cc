@@ -191,20 +191,22 @@ StreamClient::Outcome StreamClient::Pump() {
         break;
       }
       case proto::ServerMessage::kChunk: {
-        const proto::Chunk& c = m.chunk();
+        proto::Chunk& c = *m.mutable_chunk();
         if (c.stream_id() != stream_id_) break;
         std::shared_ptr<PartialModel> pm = model();
         if (!pm) {
           Finish(Status::Corruption("chunk before stream_start"));
           return Outcome::kFail;
         }
-        if (pm->has_chunk(c.index())) {
+        const uint32_t index = c.index(), level = c.level();
+        const uint64_t size = c.data().size();
+        if (pm->has_chunk(index)) {
           std::lock_guard<std::mutex> lock(mu_);
           ++stats_.duplicate_chunks;
         } else {
-          Status s = pm->Insert(c);
+          Status s = pm->Insert(std::move(c));
           if (!s.ok()) {
-            Emit({StreamEvent::Kind::kError, c.index(), c.level(), 0, s.ToString()});
+            Emit({StreamEvent::Kind::kError, index, level, 0, s.ToString()});
             Finish(s);
             return Outcome::kFail;
           }
@@ -212,10 +214,11 @@ StreamClient::Outcome StreamClient::Pump() {
         {
           std::lock_guard<std::mutex> lock(mu_);
           ++stats_.chunks_received;
-          stats_.bytes_received += c.data().size();
+          stats_.bytes_received += size;
         }
-        cv_.notify_all();
-        Emit({StreamEvent::Kind::kChunk, c.index(), c.level()});
+        // Waiters wait for whole levels: wake them only when one completes, not per chunk.
+        if (pm->held_in_level(level) == pm->chunks_in_level(level)) cv_.notify_all();
+        Emit({StreamEvent::Kind::kChunk, index, level});
         if (opt_.debug_drop_after_chunks > 0 && ++chunks_this_connection_ == opt_.debug_drop_after_chunks) {
           conn_->Abort();
         }

@@ -67,7 +67,10 @@ TEST_F(PartialModelTest, AssemblesTheExactFile) {
   auto file = (*pm)->AssembleFile();
   ASSERT_TRUE(file.ok());
   EXPECT_TRUE(*file == model_.bytes);
-  EXPECT_EQ((*pm)->chunk(2)->raw, *reader_->ReadChunk(2));
+  auto raw = (*pm)->chunk(2)->raw();
+  EXPECT_TRUE(std::vector<uint8_t>(raw.begin(), raw.end()) == *reader_->ReadChunk(2));
+  auto raw1 = (*pm)->chunk(1)->raw();
+  EXPECT_TRUE(std::vector<uint8_t>(raw1.begin(), raw1.end()) == *reader_->ReadChunk(1));
 }
 
 TEST_F(PartialModelTest, RejectsBadChunks) {
@@ -82,6 +85,21 @@ TEST_F(PartialModelTest, RejectsBadChunks) {
   std::snprintf(hex[1], 16, "0x%08x", crc);
   EXPECT_EQ(pm->Insert(bad).ToString(),
             std::string("Corruption: chunk 1: checksum mismatch (stored ") + hex[0] + ", computed " + hex[1] + ")");
+  // The same for an uncompressed chunk (checked without the codec's copy).
+  proto::Chunk plain = WireChunk(0);
+  ASSERT_EQ(plain.compression(), 0u);
+  (*plain.mutable_data())[0] ^= 1;
+  uint32_t crc0 = Crc32c(reinterpret_cast<const uint8_t*>(plain.data().data()), plain.data().size());
+  char hex0[2][16];
+  std::snprintf(hex0[0], 16, "0x%08x", WireChunk(0).crc32c());
+  std::snprintf(hex0[1], 16, "0x%08x", crc0);
+  EXPECT_EQ(pm->Insert(plain).ToString(),
+            std::string("Corruption: chunk 0: checksum mismatch (stored ") + hex0[0] + ", computed " + hex0[1] + ")");
+  proto::Chunk liar = WireChunk(0);
+  liar.set_raw_size(liar.raw_size() + 1);
+  EXPECT_EQ(pm->Insert(liar).ToString(), "Corruption: chunk 0: uncompressed chunk with raw size " +
+                                             std::to_string(liar.raw_size()) + " != stored size " +
+                                             std::to_string(liar.data().size()));
   // Truncated data: the CRC no longer matches.
   proto::Chunk cut = c;
   cut.mutable_data()->resize(c.data().size() - 1);

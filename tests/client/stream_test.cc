@@ -136,7 +136,8 @@ class StreamTest : public ::testing::Test {
       auto rc = pm->chunk(i);
       ASSERT_NE(rc, nullptr);
       EXPECT_EQ(rc->info.crc32c, reader->chunks()[i].crc32c);
-      EXPECT_TRUE(rc->raw == *reader->ReadChunk(i)) << i;
+      auto raw = rc->raw();
+      EXPECT_TRUE(std::vector<uint8_t>(raw.begin(), raw.end()) == *reader->ReadChunk(i)) << i;
     }
   }
 
