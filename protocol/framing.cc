@@ -5,6 +5,8 @@
 
 #include <google/protobuf/message_lite.h>
 
+#include "protocol/lfproto.pb.h"
+
 namespace lf::proto {
 
 size_t Varint32Size(uint32_t n) {
@@ -175,6 +177,26 @@ void FrameDecoder::ShrinkIfIdle() {
   if (begin_ == end_ && buf_.capacity() > initial_capacity_) {
     std::vector<uint8_t>().swap(buf_);
     begin_ = end_ = 0;
+  }
+}
+
+void AppendChunkFrameHeader(const Chunk& meta, size_t data_size, std::string* out) {
+  constexpr uint8_t kEnvelopeChunkTag = (ServerMessage::kChunkFieldNumber << 3) | 2;
+  constexpr uint8_t kDataTag = (Chunk::kDataFieldNumber << 3) | 2;
+  static_assert(ServerMessage::kChunkFieldNumber < 16 && Chunk::kDataFieldNumber < 16, "one-byte tags");
+  size_t meta_size = meta.ByteSizeLong();
+  size_t data_part = data_size == 0 ? 0 : 1 + Varint32Size(static_cast<uint32_t>(data_size)) + data_size;
+  size_t chunk_len = meta_size + data_part;
+  size_t envelope_len = 1 + Varint32Size(static_cast<uint32_t>(chunk_len)) + chunk_len;
+  AppendVarint32(static_cast<uint32_t>(envelope_len), out);
+  out->push_back(static_cast<char>(kEnvelopeChunkTag));
+  AppendVarint32(static_cast<uint32_t>(chunk_len), out);
+  size_t at = out->size();
+  out->resize(at + meta_size);
+  meta.SerializeWithCachedSizesToArray(reinterpret_cast<uint8_t*>(out->data() + at));
+  if (data_size > 0) {
+    out->push_back(static_cast<char>(kDataTag));
+    AppendVarint32(static_cast<uint32_t>(data_size), out);
   }
 }
 

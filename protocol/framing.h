@@ -83,3 +83,15 @@ class FrameDecoder {
 };
 
 }  // namespace lf::proto
+
+namespace lf::proto {
+
+class Chunk;
+
+// Zero-copy chunk frames: the bytes of a complete frame holding
+// ServerMessage{chunk = meta + data} except `data` itself, which the caller
+// sends right after (e.g. straight from a memory map). `meta` must not have
+// its data field set. The result equals AppendFrame of the full message.
+void AppendChunkFrameHeader(const Chunk& meta, size_t data_size, std::string* out);
+
+}  // namespace lf::proto

@@ -201,3 +201,34 @@ TEST(FrameDecoder, ShrinkIfIdleFreesLargeBuffers) {
 
 }  // namespace
 }  // namespace lf::proto
+
+namespace lf::proto {
+namespace {
+
+TEST(ChunkFrameHeader, EqualsFullSerialization) {
+  for (size_t size : {size_t{0}, size_t{1}, size_t{127}, size_t{128}, size_t{70000}}) {
+    Chunk meta;
+    meta.set_stream_id(7);
+    meta.set_index(123456);
+    meta.set_level(3);
+    meta.set_key(0xFFFFFFFF00000001ull);
+    meta.set_offset(1ull << 40);
+    meta.set_raw_size(99);
+    meta.set_crc32c(0xDEADBEEF);
+    meta.set_compression(1);
+    std::string data(size, '\0');
+    for (size_t i = 0; i < size; ++i) data[i] = static_cast<char>(i * 31);
+    std::string zero_copy;
+    AppendChunkFrameHeader(meta, data.size(), &zero_copy);
+    zero_copy += data;
+    ServerMessage full;
+    *full.mutable_chunk() = meta;
+    full.mutable_chunk()->set_data(data);
+    std::string expected;
+    ASSERT_TRUE(AppendFrame(full, 1 << 20, &expected).ok());
+    EXPECT_EQ(zero_copy, expected) << size;
+  }
+}
+
+}  // namespace
+}  // namespace lf::proto
