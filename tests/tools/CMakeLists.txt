@@ -16,3 +16,14 @@ if(TARGET lfload AND TARGET lfserve)
   add_dependencies(lfload_test lfload lfserve)
   gtest_discover_tests(lfload_test DISCOVERY_TIMEOUT 30)
 endif()
+
+# ---- lftool eval (issue 7): the tiny grid end to end, bad grids. Owned by the
+# load part. Runs the lftool binary, which finds lfbuild, lfserve and lfload
+# next to itself in the build tree.
+if(TARGET lftool AND TARGET lfbuild AND TARGET lfserve AND TARGET lfload)
+  add_executable(lftool_eval_test lftool_eval_test.cc)
+  target_link_libraries(lftool_eval_test PRIVATE lf_codec nlohmann_json::nlohmann_json GTest::gtest_main)
+  target_compile_definitions(lftool_eval_test PRIVATE LFTOOL_BIN="$<TARGET_FILE:lftool>")
+  add_dependencies(lftool_eval_test lftool lfbuild lfserve lfload)
+  gtest_discover_tests(lftool_eval_test DISCOVERY_TIMEOUT 30 PROPERTIES TIMEOUT 120)
+endif()
