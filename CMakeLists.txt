@@ -64,7 +64,7 @@ include(CTest)
 enable_testing()
 
 add_subdirectory(common)
-foreach(dir protocol server client)
+foreach(dir protocol client server)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/CMakeLists.txt)
     add_subdirectory(${dir})
   endif()
