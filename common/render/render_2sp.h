@@ -15,12 +15,15 @@
 //
 // Kernels:
 //   constant: 1 sample, the node of (entry patch, exit patch).
-//   linear:   3 x 3 = 9 samples: at each end the barycentric weights of the
-//             point in its patch (gnomonic: w_k proportional to
-//             det(p, c_k+1, c_k+2)), the samples being the nodes of the pairs
-//             of patches holding the corner vertices (a vertex lies in exactly
-//             one patch by the geometry core's tie rule, the same patch from
-//             every side, so the result is continuous across patch edges);
+//   linear:   3 x 3 = 9 samples, barycentric at both ends: a node is taken
+//             as the sample at its patches' centres; at each end the samples
+//             are the patch holding the point and its neighbours across the
+//             two edges nearest the point (found by mirroring the patch centre
+//             across those edges: no topology is stored), weighted by the
+//             point's gnomonic barycentric coordinates in the triangle of the
+//             three centres (clamped to >= 0, normalised). The result equals the
+//             node at the patch centre and the mean of both nodes on an edge's
+//             midpoint, so it is continuous across edges away from vertices;
 //             colours are blended in linear light.
 //
 // Pixels that miss the sphere get the model's background. The inner loop has

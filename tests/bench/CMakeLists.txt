@@ -34,3 +34,9 @@ endif()
 
 # ---- acquire: Embree tracer ray throughput, ground-truth frames --------------
 lf_add_bench(acquire_bench SOURCES acquire_bench.cc LIBS lf_acquire lf_render lf_util)
+
+# ---- 2SP renderer (owned by the 2SP part) -----------------------------------
+lf_add_bench(render_2sp_bench SOURCES render_2sp_bench.cc LIBS lf_render lf_acquire lf_model)
+
+# ---- SPP: 512x512 render speed per kernel, with and without depth correction --
+lf_add_bench(render_spp_bench SOURCES render_spp_bench.cc LIBS lf_render lf_acquire lf_model)

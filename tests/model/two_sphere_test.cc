@@ -438,9 +438,11 @@ TEST_F(TwoSphereCodec, DamagedFilesAreRefusedNamingTheChunk) {
 // ---- Renderer ---------------------------------------------------------------
 
 // Measured (cube, level 2, K = 2, threshold 5e-4, 256-entry codebook, 96x96,
-// 8 standard viewpoints): constant about 24 dB mean; the background-only image
-// scores about 12 dB. The bound below sits well under the measurement and well
-// above a wrong render (a swapped src/dst or a shifted lookup falls below it).
+// mean over the 8 standard viewpoints): constant 27.85 dB, linear 28.47 dB;
+// the background-only image scores 16.47 dB. The 20 dB bound sits 8 dB under
+// the measurement (room for other seeds and codebooks) and 3.5 dB above the
+// background, so a render that lost the object (background only: 16.5 dB)
+// fails it; the second bound asks for a clear margin over the background.
 TEST_F(TwoSphereCodec, RenderIsCloseToTheGroundTruth) {
   auto m = model::DecodeTwoSphere(Reader(*vq_file_));
   ASSERT_TRUE(m.ok());
