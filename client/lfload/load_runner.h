@@ -41,7 +41,7 @@ struct LoadOptions {
   double ramp_up_s = 0;
   bool repeat = false;
   bool hold = false;
-  int threads = 1;
+  int threads = 2;
   int64_t max_level = -1;           // < 0: all levels
   bool decode = false;              // CRC + zstd per chunk (codec::DecodeChunk)
   double view_updates_hz = 0;       // 0: none

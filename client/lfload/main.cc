@@ -13,6 +13,7 @@
 #include "client/lfload/load_report.h"
 #include "client/lfload/load_runner.h"
 #include "client/lfload/server_probe.h"
+#include "common/util/file.h"
 #include "common/util/flags.h"
 
 namespace {
@@ -39,6 +40,7 @@ int Run(int argc, char** argv) {
   std::string connect = "127.0.0.1:7878", models, metrics_url;
   int server_pid = 0, sample_ms = 250;
   bool json = false, no_preflight = false;
+  std::string trace;
   int64_t seed = 1;
   lf::Flags f("lfload",
               "Load test for lfserve: N concurrent client sessions, each connecting, subscribing to a model and\n"
@@ -65,6 +67,7 @@ int Run(int argc, char** argv) {
   f.Add("--allow-remote", &o.allow_remote, "allow a --connect address that is not loopback");
   f.Add("--no-preflight", &no_preflight, "skip the catalog check (one extra session) before the run");
   f.Add("--json", &json, "print one JSON object instead of the table");
+  f.Add("--trace", &trace, "write one CSV row per stream to this file (times in ms since its connect began)");
   f.Require("--model");
   if (int rc = f.ParseOrExit(argc, argv); rc >= 0) return rc;
   auto usage = [](const std::string& m) {
@@ -127,6 +130,27 @@ int Run(int argc, char** argv) {
   ctx.client_max_rss_bytes = static_cast<double>(ru.ru_maxrss) * 1024;
   ctx.probe = &probe;
   nlohmann::json report = lf::load::BuildReport(o, *result, ctx);
+  if (!trace.empty()) {
+    std::string csv = "client,model,start_s,outcome,connect_ms,welcome_ms,first_level_ms,complete_ms,end_ms,bytes,chunks,error\n";
+    for (const lf::load::StreamRecord& s : result->streams) {
+      char b[512];
+      std::snprintf(b, sizeof b, "%d,%s,%.6f,%s,%.3f,%.3f,%.3f,%.3f,%.3f,%llu,%llu,", s.client,
+                    o.models[static_cast<size_t>(s.model)].name.c_str(), s.start_s,
+                    s.outcome == lf::load::Outcome::kCompleted ? "completed"
+                    : s.outcome == lf::load::Outcome::kError   ? "error"
+                                                               : "unfinished",
+                    s.connect_ms, s.welcome_ms, s.first_level_ms, s.complete_ms, s.end_ms,
+                    static_cast<unsigned long long>(s.bytes), static_cast<unsigned long long>(s.chunks));
+      std::string err = s.error;
+      for (char& c : err)
+        if (c == ',' || c == '\n' || c == '"') c = ' ';
+      csv += b + err + "\n";
+    }
+    if (lf::Status st = lf::WriteFileAtomic(trace, std::span<const uint8_t>(reinterpret_cast<const uint8_t*>(csv.data()), csv.size()));
+        !st.ok()) {
+      return Fail(st.message());
+    }
+  }
   if (json) {
     std::printf("%s\n", report.dump().c_str());
   } else {
