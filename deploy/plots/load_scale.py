@@ -62,6 +62,8 @@ def main():
     ap.add_argument("--hold", type=float, default=3.0, help="seconds the clients stay connected after the ramp")
     ap.add_argument("--prefix", default="")
     ap.add_argument("--nice", type=int, default=0, help="run lfserve and lfload under nice -n N")
+    ap.add_argument("--repeats", type=int, default=1, help="runs per count (fresh server each); the plot shows "
+                    "the median run by p99 time to first level, with the others as error bars")
     ap.add_argument("--extra", default="", help="extra lfload flags, e.g. '--decode --view-updates 10'")
     a = ap.parse_args()
     for b in (a.lfserve, a.lfload):
@@ -76,11 +78,11 @@ def main():
     os.makedirs(models)
     name = "small"
     shutil.copy(a.model_file, os.path.join(models, name + ".lfm"))
-    results = []
+    runs = {}
     try:
-        for n in counts:
+        for n, rep in [(n, k) for n in counts for k in range(a.repeats)]:
             ramp = n / a.rate
-            with open(os.path.join(a.out, f"{a.prefix}lfserve_{n}.log"), "w") as log:
+            with open(os.path.join(a.out, f"{a.prefix}lfserve_{n}_{rep}.log"), "w") as log:
                 srv, addr, metrics = start_server(a.lfserve, models, n, a.nice, log)
                 try:
                     time.sleep(0.3)
@@ -95,11 +97,11 @@ def main():
                         sys.exit(f"load_scale: lfload failed for {n} clients: {r.stderr.strip()}")
                     j = json.loads(r.stdout)
                     j["command"] = " ".join(cmd)
-                    with open(os.path.join(a.out, f"{a.prefix}load_{n}.json"), "w") as f:
+                    with open(os.path.join(a.out, f"{a.prefix}load_{n}_{rep}.json"), "w") as f:
                         json.dump(j, f, indent=1)
-                    results.append(j)
+                    runs.setdefault(n, []).append(j)
                     s = j.get("server", {})
-                    print(f"load_scale: {n} clients: completed {j['completed']}, errors {j['errors']}, "
+                    print(f"load_scale: {n} clients (run {rep + 1}/{a.repeats}): completed {j['completed']}, errors {j['errors']}, "
                           f"ttfl p99 {j['ttfl_ms']['p99']:.1f} ms, server cpu {s.get('cpu_seconds')} s, "
                           f"rss/client {s.get('rss_per_client_bytes')} B", flush=True)
                 finally:
@@ -111,8 +113,15 @@ def main():
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
 
+    # Per count, the median run by p99 time to first level.
+    results = []
+    for n in counts:
+        rs = sorted(runs[n], key=lambda j: j["ttfl_ms"]["p99"])
+        results.append(rs[len(rs) // 2])
     xs = [j["clients"] for j in results]
     srv = [j.get("server", {}) for j in results]
+    lo = [min(j["ttfl_ms"]["p99"] for j in runs[n]) for n in counts]
+    hi = [max(j["ttfl_ms"]["p99"] for j in runs[n]) for n in counts]
     fig, axes = plt.subplots(1, 3, figsize=(12, 3.8))
     axes[0].plot(xs, [s.get("cpu_seconds", 0) for s in srv], marker="o")
     axes[0].set_ylabel("server CPU seconds for the run")
@@ -121,7 +130,9 @@ def main():
     ax1b = axes[1].twinx()
     ax1b.plot(xs, [s.get("rss_bytes_peak", 0) / 2**20 for s in srv], marker="s", color="tab:gray", label="peak RSS")
     ax1b.set_ylabel("server peak RSS (MiB)")
-    axes[2].plot(xs, [j["ttfl_ms"]["p99"] for j in results], marker="o", label="p99")
+    p99 = [j["ttfl_ms"]["p99"] for j in results]
+    axes[2].errorbar(xs, p99, yerr=[[m - l for m, l in zip(p99, lo)], [h - m for m, h in zip(p99, hi)]],
+                     marker="o", capsize=3, label=f"p99 (median of {a.repeats} runs, bars: min..max)")
     axes[2].plot(xs, [j["ttfl_ms"]["p50"] for j in results], marker="s", label="p50")
     axes[2].axhline(200, color="red", lw=0.8, ls="--", label="200 ms target")
     axes[2].set_ylabel("time to first level (ms)")
@@ -139,15 +150,22 @@ def main():
     plt.close(fig)
 
     with open(os.path.join(a.out, f"{a.prefix}load_table.md"), "w") as f:
-        f.write("| clients | completed | errors | peak open | TTFL p50 ms | TTFL p99 ms | TTC p99 ms | "
+        f.write("| clients | run | completed | errors | peak open | TTFL p50 ms | TTFL p99 ms | TTC p99 ms | "
                 "server CPU s | server CPU % | RSS idle MiB | RSS peak MiB | RSS/client B | MB/s |\n")
-        f.write("|---|---|---|---|---|---|---|---|---|---|---|---|---|\n")
-        for j, s in zip(results, srv):
-            f.write(f"| {j['clients']} | {j['completed']} | {j['errors']} | {j['peak_open_connections']} | "
-                    f"{j['ttfl_ms']['p50']:.1f} | {j['ttfl_ms']['p99']:.1f} | {j['ttc_ms']['p99']:.1f} | "
-                    f"{s.get('cpu_seconds', 0):.2f} | {s.get('cpu_percent', 0):.0f} | "
-                    f"{s.get('rss_bytes_before', 0) / 2**20:.1f} | {s.get('rss_bytes_peak', 0) / 2**20:.1f} | "
-                    f"{s.get('rss_per_client_bytes', 0):.0f} | {j['throughput_mbps'] / 8:.1f} |\n")
+        f.write("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n")
+        for n in counts:
+            for k, j in enumerate(runs[n]):
+                s = j.get("server", {})
+                mark = " (median)" if j is results[counts.index(n)] else ""
+                f.write(f"| {j['clients']} | {k + 1}{mark} | {j['completed']} | {j['errors']} | {j['peak_open_connections']} | "
+                        f"{j['ttfl_ms']['p50']:.1f} | {j['ttfl_ms']['p99']:.1f} | {j['ttc_ms']['p99']:.1f} | "
+                        f"{s.get('cpu_seconds', 0):.2f} | {s.get('cpu_percent', 0):.0f} | "
+                        f"{s.get('rss_bytes_before', 0) / 2**20:.1f} | {s.get('rss_bytes_peak', 0) / 2**20:.1f} | "
+                        f"{s.get('rss_per_client_bytes', 0):.0f} | {j['throughput_mbps'] / 8:.1f} |\n")
+    with open(os.path.join(a.out, f"{a.prefix}load_table.md"), "a") as f:
+        f.write("\nCommand of the last run of each count:\n\n")
+        for n in counts:
+            f.write(f"    {runs[n][-1]['command']}\n")
     print(f"load_scale: wrote {a.prefix}load_scale.png, {a.prefix}load_table.md")
 
 

@@ -15,6 +15,7 @@ import argparse
 import csv
 import math
 import os
+import re
 import sys
 
 import matplotlib
@@ -137,20 +138,26 @@ def main():
     for r in full:
         models.setdefault(r["model"], r)
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(9.6, 4.0))
-    for kind in sorted({r["kind"] for r in models.values()}):
-        ms = sorted((r for r in models.values() if r["kind"] == kind), key=lambda r: r["nodes"])
-        for axis, key, label in ((a1, "build_s", "build time (s)"), (a2, "bytes", "model bytes")):
+    # One line per build series: the same parameters but the level.
+    series = {}
+    for r in models.values():
+        series.setdefault(re.sub(r"_L\d+", "", r["model"]), []).append(r)
+    for name, ms in sorted(series.items()):
+        ms.sort(key=lambda r: r["nodes"])
+        kind = ms[0]["kind"]
+        for axis, key in ((a1, "build_s"), (a2, "bytes")):
             axis.plot([r["nodes"] for r in ms], [r[key] for r in ms], marker="o", color=COLORS.get(kind, "gray"),
-                      label=kind, lw=0.8)
+                      label=name, lw=0.8, alpha=0.85)
             for r in ms:
                 axis.annotate(f"L{r['level']}", (r["nodes"], r[key]), fontsize=7, xytext=(3, 3),
                               textcoords="offset points")
-            axis.set_xscale("log")
-            axis.set_yscale("log")
-            axis.set_xlabel("nodes created (2SP nodes / SPP pencils)")
-            axis.set_ylabel(label)
-            axis.grid(True, which="both", alpha=0.3)
-            axis.legend(fontsize=8)
+    for axis, label in ((a1, "build time (s, wall)"), (a2, "model bytes")):
+        axis.set_xscale("log")
+        axis.set_yscale("log")
+        axis.set_xlabel("nodes created (2SP nodes / SPP pencils)")
+        axis.set_ylabel(label)
+        axis.grid(True, which="both", alpha=0.3)
+        axis.legend(fontsize=6)
     a1.set_title("build time against level" + title)
     a2.set_title("bytes against level" + title)
     fig.tight_layout()
