@@ -157,19 +157,22 @@ void WarpPrediction(const SppPencil& parent, int layer, const SppFrame& cf, cons
       const glm::dvec3 x = s * cf.axis_s + t * cf.axis_t + z * cf.dir;
       double fi = (glm::dot(x, pf.axis_s) - pf.s0) * inv - 0.5;
       double fj = (glm::dot(x, pf.axis_t) - pf.t0) * inv - 0.5;
-      fi = std::clamp(fi, 0.0, pw - 1.0);
-      fj = std::clamp(fj, 0.0, ph - 1.0);
-      int i0 = static_cast<int>(fi), j0 = static_cast<int>(fj);
-      int i1 = std::min(i0 + 1, pw - 1), j1 = std::min(j0 + 1, ph - 1);
-      double ai = fi - i0, aj = fj - j0;
-      const uint8_t* p00 = &pl.rgb[3 * (static_cast<size_t>(j0) * pw + i0)];
-      const uint8_t* p10 = &pl.rgb[3 * (static_cast<size_t>(j0) * pw + i1)];
-      const uint8_t* p01 = &pl.rgb[3 * (static_cast<size_t>(j1) * pw + i0)];
-      const uint8_t* p11 = &pl.rgb[3 * (static_cast<size_t>(j1) * pw + i1)];
-      for (int c = 0; c < 3; ++c) {
-        double v = (1 - aj) * ((1 - ai) * p00[c] + ai * p10[c]) + aj * ((1 - ai) * p01[c] + ai * p11[c]);
-        o[c] = Round8(v);
+      // Nearest texel: keeps the sharp edges of the parent's image (bilinear
+      // blurs them and the residual pays for it at every edge).
+      fi = std::clamp(fi, -1.0, static_cast<double>(pw));
+      fj = std::clamp(fj, -1.0, static_cast<double>(ph));
+      int ii = static_cast<int>(std::floor(fi + 0.5)), jj = static_cast<int>(std::floor(fj + 0.5));
+      ii = std::clamp(ii, 0, pw - 1);
+      jj = std::clamp(jj, 0, ph - 1);
+      size_t pk = static_cast<size_t>(jj) * pw + ii;
+      if (!pl.stencil[pk]) {  // the parent saw nothing there: no prediction
+        o[0] = o[1] = o[2] = 0;
+        continue;
       }
+      const uint8_t* src = &pl.rgb[3 * pk];
+      o[0] = src[0];
+      o[1] = src[1];
+      o[2] = src[2];
     }
   }
 }

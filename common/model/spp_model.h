@@ -63,7 +63,7 @@ inline constexpr uint32_t kSppChunkVersion = 1;
 inline constexpr uint32_t kSppMaxLayers = 16;
 inline constexpr uint32_t kSppMaxResolution = 4096;
 inline constexpr int kSppMaxLevel = 10;
-inline constexpr size_t kSppChunkFixedSize = 16 + 8 + 6 * 8 + 8;
+inline constexpr size_t kSppChunkFixedSize = 8 + 8 + 6 * 8 + 8;  // bytes before the first layer
 
 enum class SppPlane { kCenter = 1, kFit = 2, kDepth = 3, kMulti = 4 };
 const char* SppPlaneName(SppPlane p);  // "center", "fit", "depth", "multi"
@@ -111,8 +111,10 @@ glm::dvec3 SppDirection(geometry::PatchId id);
 
 // The warp prediction of `child`'s layer image from `parent`'s layer image:
 // every covered child texel's surface point (from the child's depth, else its
-// proxy plane) projected into the parent's frame and sampled bilinearly (8-bit
-// rounding). Uncovered texels predict 0. out: width*height*3.
+// proxy plane) projected into the parent's frame and sampled at the nearest
+// texel (sharp edges survive; bilinear blurs them and the residual pays).
+// Texels uncovered in the child, or landing on an uncovered parent texel,
+// predict 0. out: width*height*3.
 void WarpPrediction(const SppPencil& parent, int layer, const SppFrame& child_frame,
                     const SppLayer& child_layer, uint8_t* out);
 

@@ -36,6 +36,10 @@ std::optional<SppKernel> ParseSppKernel(std::string_view n) {
 namespace {
 
 constexpr int kMaxNeighbours = 14;
+// Depth-correction splits stop at this depth (4^8 sub-triangles per pencil) or
+// below this screen area, whatever tmax / tmin ask for.
+constexpr int kMaxSplitDepth = 8;
+constexpr double kMinSplitArea = 0.05;
 
 const float* SrgbLut() {
   static const std::array<float, 256> lut = [] {
@@ -146,22 +150,39 @@ MarchResult March(const SppRenderer::PencilView& v, const SppRenderer::LayerView
   double lateral = std::sqrt(rs * rs + rt * rt) * v.inv_texel;  // texels per unit lambda
   int n = static_cast<int>(std::clamp(std::ceil((lb - lt) * lateral) + 1.0, 1.0, 512.0));
   double dl = (lb - lt) / n;
+  // Heightfield walls: the depth map is a heightfield seen along -d, so a ray
+  // passing behind an object (a region the pencil cannot see) would "hit" the
+  // object's silhouette. A crossing where the stored depth jumps by more than
+  // kWall texels (plus the ray's own step) between two samples is a wall: the
+  // ray passes it and may hit what lies beyond once it is above the surface
+  // again.
+  const double wall = 4.0 * v.texel + std::abs(rz * dl);
   double prev_l = lt;
-  double prev_f = ze + lt * rz - DepthAt(v, l, se + lt * rs, te + lt * rt);
+  double prev_d = DepthAt(v, l, se + lt * rs, te + lt * rt);
+  double prev_f = ze + lt * rz - prev_d;
+  bool armed = true;
   for (int k = 1; k <= n + 1; ++k) {
     double lam = k <= n ? lt + k * dl : lb + 1e-9;
     double z = ze + lam * rz;
-    double f = z - DepthAt(v, l, se + lam * rs, te + lam * rt);
+    double d = DepthAt(v, l, se + lam * rs, te + lam * rt);
+    double f = z - d;
     ++m.steps;
-    if (f <= 0) {
-      double hit_l = lam;
-      if (std::isfinite(prev_f) && prev_f > 0) hit_l = prev_l + (lam - prev_l) * prev_f / (prev_f - f);
-      m.hit = true;
-      m.x = e + hit_l * r;
-      m.z = glm::dot(m.x, v.d);
-      return m;
+    if (f <= 0 && armed) {
+      bool is_wall = std::isfinite(prev_d) ? std::abs(d - prev_d) > wall : f < -wall;
+      if (!is_wall) {
+        double hit_l = lam;
+        if (std::isfinite(prev_f) && prev_f > 0) hit_l = prev_l + (lam - prev_l) * prev_f / (prev_f - f);
+        m.hit = true;
+        m.x = e + hit_l * r;
+        m.z = glm::dot(m.x, v.d);
+        return m;
+      }
+      armed = false;
+    } else if (f > 0) {
+      armed = true;
     }
     prev_f = f;
+    prev_d = d;
     prev_l = lam;
   }
   return m;
@@ -220,23 +241,33 @@ std::vector<SppTriangle> CollectSppTriangles(const SppModel& m, const Camera& ca
     SppRenderer::PencilView v{p.frame.dir, p.frame.axis_s, p.frame.axis_t, p.frame.s0, p.frame.t0,
                               1.0 / p.frame.texel, p.frame.texel, static_cast<int>(p.frame.width),
                               static_cast<int>(p.frame.height), {}};
-    SppRenderer::LayerView lv;
-    lv.n = n;
-    lv.c0 = l.fit[0];
-    for (int k = 0; k < 3; ++k) {
-      glm::dvec3 r = -c[k];
-      t.dirs[k] = c[k];
-      double px = 0, py = 0;
-      Camera::Project(fr.f, cam.width, cam.height, r, &px, &py);
-      t.screen[k] = {px, py};
-      glm::dvec3 x = ProxyPoint(v, lv, cam.eye, r);
-      double vz = glm::dot(x - cam.eye, fr.f.forward);
-      if (!(vz > 0)) return;  // proxy behind the eye (eye inside): not drawable
-      t.view_z[k] = vz;
-      t.points[k] = x;
-      t.tex[k] = TexCoord(v, x);
+    // The proxy plane; if a corner's ray meets it behind the eye (a steep fit
+    // plane seen edge-on), the whole triangle uses the untilted plane
+    // z = fit[0], then z = 0.
+    for (int attempt = 0; attempt < 3; ++attempt) {
+      SppRenderer::LayerView lv;
+      lv.n = attempt == 0 ? n : p.frame.dir;
+      lv.c0 = attempt == 2 ? 0.0 : l.fit[0];
+      bool ok = true;
+      for (int k = 0; k < 3 && ok; ++k) {
+        glm::dvec3 r = -c[k];
+        t.dirs[k] = c[k];
+        double px = 0, py = 0;
+        Camera::Project(fr.f, cam.width, cam.height, r, &px, &py);
+        t.screen[k] = {px, py};
+        glm::dvec3 x = ProxyPoint(v, lv, cam.eye, r);
+        double vz = glm::dot(x - cam.eye, fr.f.forward);
+        if (!(vz > 1e-9) || !std::isfinite(vz)) ok = false;
+        t.view_z[k] = vz;
+        t.points[k] = x;
+        t.tex[k] = TexCoord(v, x);
+      }
+      if (ok) {
+        out.push_back(t);
+        return;
+      }
     }
-    out.push_back(t);
+    ++st.dropped;  // eye inside the sphere: the line meets no plane in front of it
   };
   std::function<void(PatchId, const geometry::Corners&)> walk = [&](PatchId id, const geometry::Corners& c) {
     ++st.nodes_visited;
@@ -599,7 +630,7 @@ Image SppRenderer::Render(const Camera& cam, const SppRenderOptions& opt, SppRen
                                                                                  const Corner& c, int depth) {
       double area = 0.5 * std::abs((b.scr.x - a.scr.x) * (c.scr.y - a.scr.y) - (b.scr.y - a.scr.y) * (c.scr.x - a.scr.x));
       bool split = false;
-      if (depth < 12) {
+      if (depth < kMaxSplitDepth && area > kMinSplitArea) {
         if (area > opt.tmax) {
           split = true;
         } else if (area > opt.tmin) {

@@ -32,7 +32,8 @@
 // below the stored surface (secant refinement); a screen triangle is split
 // into 4 (at its directions' midpoints) while its area exceeds tmax, and
 // further while its corners disagree (some rays miss, or corner depths differ
-// by more than depth_tolerance texels) and its area exceeds tmin; the corner
+// by more than depth_tolerance texels) and its area exceeds tmin (splits stop
+// at depth 8 below a pencil or below 0.05 pixels^2 whatever the thresholds say); the corner
 // surface points are interpolated perspective-correctly inside.
 // Multi-layer models draw, per pencil, the layer whose start plane is the
 // closest one in front of the eye (largest z_start <= eye . d).
@@ -85,6 +86,7 @@ struct SppTriangle {
 struct SppRenderStats {
   int64_t nodes_visited = 0;
   int64_t pencils_drawn = 0;      // pencil triangles before depth-correction splits
+  int64_t dropped = 0;            // (sub-)triangles whose lines meet no proxy in front of the eye
   int64_t triangles = 0;          // screen triangles rasterised
   int64_t marches = 0;            // depth-correction corner rays
   int64_t march_steps = 0;

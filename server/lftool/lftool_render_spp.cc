@@ -4,6 +4,7 @@
 //   lftool render --model m.lfm --eye 2,1,2 --out f.png --kernel linear-small --depth-correct
 //   lftool render --model m.lfm --scene spheres --standard-views --width 128 --height 128
 //                 --levels 2,3 --configs constant,constant+dc@64/0.5,linear-large --json
+#include <cctype>
 #include <chrono>
 #include <cstdio>
 #include <sstream>
@@ -90,7 +91,8 @@ Status CheckOptions(const SppRenderOptions& o) {
 nlohmann::json StatsJson(const SppRenderStats& s) {
   return {{"nodes_visited", s.nodes_visited}, {"pencils_drawn", s.pencils_drawn}, {"triangles", s.triangles},
           {"marches", s.marches},             {"march_steps", s.march_steps},     {"pixels", s.pixels},
-          {"max_angle_deg", s.max_angle_deg}, {"level_drawn", s.level_drawn},     {"depth_corrected", s.depth_corrected}};
+          {"max_angle_deg", s.max_angle_deg}, {"level_drawn", s.level_drawn},     {"depth_corrected", s.depth_corrected},
+          {"dropped", s.dropped}};
 }
 
 // Ground truth of the standard views, cached as EXR in `dir` when given.
@@ -98,8 +100,11 @@ StatusOr<std::vector<Image>> Truth(const std::string& scene_name, const std::vec
                                    int threads, const std::string& dir) {
   std::vector<Image> out(cams.size());
   std::vector<bool> have(cams.size(), false);
+  std::string tag = scene_name.substr(scene_name.find_last_of('/') + 1);
+  for (char& ch : tag)
+    if (!std::isalnum(static_cast<unsigned char>(ch))) ch = '_';
   auto path = [&](size_t i) {
-    return dir + "/truth-" + std::to_string(cams[i].width) + "x" + std::to_string(cams[i].height) + "-s" +
+    return dir + "/truth-" + tag + "-" + std::to_string(cams[i].width) + "x" + std::to_string(cams[i].height) + "-s" +
            std::to_string(ss) + "-" + std::to_string(i) + ".exr";
   };
   bool all = !dir.empty();

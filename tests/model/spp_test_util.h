@@ -1,0 +1,55 @@
+// Shared helpers of the SPP tests: tiny models of built-in scenes, built once
+// per process and cached.
+#pragma once
+
+#include <map>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "common/acquire/build_spp.h"
+#include "common/acquire/scene.h"
+#include "common/acquire/tracer.h"
+#include "common/codec/model_file.h"
+#include "common/model/spp_model.h"
+
+namespace lf::testing {
+
+inline const Tracer& SceneTracer(const std::string& name) {
+  static std::map<std::string, std::unique_ptr<Tracer>> cache;
+  auto it = cache.find(name);
+  if (it != cache.end()) return *it->second;
+  auto scene = LoadScene(name);
+  EXPECT_TRUE(scene.ok()) << scene.status().ToString();
+  auto t = Tracer::Create(std::move(scene).value());
+  EXPECT_TRUE(t.ok()) << t.status().ToString();
+  return *(cache[name] = std::move(t).value());
+}
+
+inline SppBuildOptions Tiny(int level = 1, int resolution = 24, model::SppPlane plane = model::SppPlane::kDepth) {
+  SppBuildOptions o;
+  o.level = level;
+  o.resolution = resolution;
+  o.plane = plane;
+  o.zstd_level = 3;
+  o.scene = "test";
+  return o;
+}
+
+inline SppBuildResult MustBuild(const std::string& scene, const SppBuildOptions& o) {
+  auto r = BuildSpp(SceneTracer(scene), o);
+  EXPECT_TRUE(r.ok()) << r.status().ToString();
+  return r.ok() ? std::move(r).value() : SppBuildResult{};
+}
+
+inline model::SppModel MustLoad(const std::vector<uint8_t>& file, size_t max_chunks = SIZE_MAX) {
+  auto r = codec::ModelReader::FromBytes(file, "test.lfm");
+  EXPECT_TRUE(r.ok()) << r.status().ToString();
+  auto m = model::SppModel::FromReader(*r, max_chunks);
+  EXPECT_TRUE(m.ok()) << m.status().ToString();
+  return std::move(m).value();
+}
+
+}  // namespace lf::testing
