@@ -1,5 +1,6 @@
 #include "client/lfview/gl_util.h"
 
+#include <algorithm>
 #include <cstdio>
 #include <vector>
 
@@ -39,12 +40,15 @@ out vec4 color;
 uniform sampler2D tex;
 uniform int encode_srgb;
 uniform int flip_y;
+uniform vec2 uv_scale;
 vec3 ToSrgb(vec3 c) {
   c = clamp(c, 0.0, 1.0);
   return mix(c * 12.92, 1.055 * pow(c, vec3(1.0 / 2.4)) - 0.055, step(vec3(0.0031308), c));
 }
 void main() {
   vec2 t = flip_y != 0 ? vec2(uv.x, 1.0 - uv.y) : uv;
+  vec2 half_texel = 0.5 / vec2(textureSize(tex, 0));
+  t = clamp(t * uv_scale, half_texel, uv_scale - half_texel);
   vec3 c = texture(tex, t).rgb;
   color = vec4(encode_srgb != 0 ? ToSrgb(c) : c, 1.0);
 })";
@@ -197,13 +201,14 @@ void ImageTexture::Upload(const Image& img, bool nearest) {
   if (!tex_) glGenTextures(1, &tex_);
   glBindTexture(GL_TEXTURE_2D, tex_);
   glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
-  if (img.width != w_ || img.height != h_) {
-    glTexImage2D(GL_TEXTURE_2D, 0, GL_RGB32F, img.width, img.height, 0, GL_RGB, GL_FLOAT, img.rgb.data());
-    w_ = img.width;
-    h_ = img.height;
-  } else {
-    glTexSubImage2D(GL_TEXTURE_2D, 0, 0, 0, img.width, img.height, GL_RGB, GL_FLOAT, img.rgb.data());
+  if (img.width > cap_w_ || img.height > cap_h_) {
+    cap_w_ = std::max(cap_w_, img.width);
+    cap_h_ = std::max(cap_h_, img.height);
+    glTexImage2D(GL_TEXTURE_2D, 0, GL_RGB32F, cap_w_, cap_h_, 0, GL_RGB, GL_FLOAT, nullptr);
   }
+  glTexSubImage2D(GL_TEXTURE_2D, 0, 0, 0, img.width, img.height, GL_RGB, GL_FLOAT, img.rgb.data());
+  w_ = img.width;
+  h_ = img.height;
   GLint f = nearest ? GL_NEAREST : GL_LINEAR;
   glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, f);
   glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, f);
@@ -223,17 +228,19 @@ Status Blitter::Init() {
   loc_tex_ = glGetUniformLocation(program_, "tex");
   loc_srgb_ = glGetUniformLocation(program_, "encode_srgb");
   loc_flip_ = glGetUniformLocation(program_, "flip_y");
+  loc_scale_ = glGetUniformLocation(program_, "uv_scale");
   glGenVertexArrays(1, &vao_);
   return CheckGl("Blitter::Init");
 }
 
-void Blitter::Draw(GLuint texture, bool encode_srgb, bool flip_y) const {
+void Blitter::Draw(GLuint texture, bool encode_srgb, bool flip_y, float u_scale, float v_scale) const {
   glUseProgram(program_);
   glActiveTexture(GL_TEXTURE0);
   glBindTexture(GL_TEXTURE_2D, texture);
   glUniform1i(loc_tex_, 0);
   glUniform1i(loc_srgb_, encode_srgb ? 1 : 0);
   glUniform1i(loc_flip_, flip_y ? 1 : 0);
+  glUniform2f(loc_scale_, u_scale, v_scale);
   glDisable(GL_DEPTH_TEST);
   glDisable(GL_BLEND);
   glBindVertexArray(vao_);

@@ -57,15 +57,20 @@ class ImageTexture {
   ~ImageTexture();
   ImageTexture(const ImageTexture&) = delete;
   ImageTexture& operator=(const ImageTexture&) = delete;
-  // GL_NEAREST when `nearest`, else GL_LINEAR.
+  // GL_NEAREST when `nearest`, else GL_LINEAR. The texture's storage only
+  // grows (an image smaller than it goes into its top-left corner), so a size
+  // that changes every frame costs no reallocation.
   void Upload(const Image& img, bool nearest);
   GLuint id() const { return tex_; }
-  int width() const { return w_; }
+  int width() const { return w_; }    // of the last image
   int height() const { return h_; }
+  // The last image's share of the storage, for Blitter::Draw's uv_scale.
+  float u_scale() const { return cap_w_ ? static_cast<float>(w_) / cap_w_ : 1.0f; }
+  float v_scale() const { return cap_h_ ? static_cast<float>(h_) / cap_h_ : 1.0f; }
 
  private:
   GLuint tex_ = 0;
-  int w_ = 0, h_ = 0;
+  int w_ = 0, h_ = 0, cap_w_ = 0, cap_h_ = 0;
 };
 
 // Draws a texture over the whole viewport with one triangle.
@@ -78,11 +83,13 @@ class Blitter {
   Status Init();
   // encode_srgb: write sRGB-encoded values (for a non-sRGB default framebuffer);
   // flip_y: the texture's first row is the top (an lf::Image upload).
-  void Draw(GLuint texture, bool encode_srgb, bool flip_y) const;
+  // uv_scale: the part of the texture that holds the image (ImageTexture's
+  // u_scale/v_scale); sampling is clamped half a texel inside it.
+  void Draw(GLuint texture, bool encode_srgb, bool flip_y, float u_scale = 1.0f, float v_scale = 1.0f) const;
 
  private:
   GLuint program_ = 0, vao_ = 0;
-  GLint loc_tex_ = -1, loc_srgb_ = -1, loc_flip_ = -1;
+  GLint loc_tex_ = -1, loc_srgb_ = -1, loc_flip_ = -1, loc_scale_ = -1;
 };
 
 // Text lines in a translucent box at the top-left corner of the viewport.

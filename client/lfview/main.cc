@@ -1,4 +1,6 @@
 // lfview: the remote light-field viewer. See viewer.h and --help.
+#include <malloc.h>
+
 #include <cstdio>
 #include <exception>
 
@@ -7,6 +9,12 @@
 #include "common/util/log.h"
 
 int main(int argc, char** argv) {
+  // Frames allocate images whose size follows the chosen depth. Keep freed
+  // blocks in the heap instead of returning them to the kernel, so a size that
+  // changes every frame does not cost fresh page faults every frame (they
+  // showed up as frame-time spikes the controller chased).
+  mallopt(M_MMAP_THRESHOLD, 256 << 20);
+  mallopt(M_TRIM_THRESHOLD, 512 << 20);
   try {
     lf::view::ViewerOptions o;
     std::string log_level = "warn";
@@ -46,6 +54,10 @@ int main(int argc, char** argv) {
     f.Add("--distance", &o.distance, "initial eye distance from the centre, unit-sphere radii (> 1.25)");
     f.Add("--fov", &o.fov, "vertical field of view, degrees");
     f.Add("--threads", &o.threads, "CPU renderer threads (0: all cores)");
+    f.AddChoice("--clock", &o.clock, {"wall", "cpu"},
+                "frame_ms measure: wall time, or this thread's CPU time (shared machines; CPU renderers "
+                "with --threads 1)");
+    f.Add("--reconnect-attempts", &o.reconnect_attempts, "consecutive failed reconnects before giving up");
     f.Add("--until-complete", &o.until_complete, "headless: render past --frames until the stream is complete");
     f.Add("--timeout-ms", &o.timeout_ms, "headless: give up after this long; both: wait this long for level 0");
     f.Add("--debug-drop-after-chunks", &o.debug_drop_after_chunks,

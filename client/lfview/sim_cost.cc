@@ -1,5 +1,7 @@
 #include "client/lfview/sim_cost.h"
 
+#include <time.h>
+
 #include <chrono>
 #include <cmath>
 #include <sstream>
@@ -52,6 +54,17 @@ double CostSchedule::FactorAt(long long frame) const {
 double NowMs() {
   using namespace std::chrono;
   return duration<double, std::milli>(steady_clock::now().time_since_epoch()).count();
+}
+
+double ThreadCpuMs() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return ts.tv_sec * 1000.0 + ts.tv_nsec / 1e6;
+}
+
+void BusyWaitCpuUntil(double start_ms, double total_ms) {
+  while (ThreadCpuMs() - start_ms < total_ms) {
+  }
 }
 
 void BusyWaitUntil(double start_ms, double total_ms) {

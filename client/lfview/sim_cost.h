@@ -34,5 +34,12 @@ class CostSchedule {
 void BusyWaitUntil(double start_ms, double total_ms);
 // Milliseconds on std::chrono::steady_clock.
 double NowMs();
+// CPU time of the calling thread in milliseconds (CLOCK_THREAD_CPUTIME_ID):
+// the --clock cpu measure, blind to time the thread spends preempted on a
+// shared machine (and to work done by other threads, such as llvmpipe's).
+double ThreadCpuMs();
+// Spins until the calling thread has used `total_ms` of CPU since `start_ms`
+// (ThreadCpuMs()).
+void BusyWaitCpuUntil(double start_ms, double total_ms);
 
 }  // namespace lf::view

@@ -209,7 +209,7 @@ class SppView final : public ModelView {
     if (gl) {
       texture_.Upload(image_, true);
       target->Bind();
-      blitter_.Draw(texture_.id(), false, true);
+      blitter_.Draw(texture_.id(), false, true, texture_.u_scale(), texture_.v_scale());
       result->path = "cpu-image";
     } else {
       *cpu_out = image_;

@@ -7,7 +7,7 @@
 // count) using the levels 0 .. floor(q); the renderer's pre-filter then looks
 // up the level whose patches match the pixel footprint. Cost model ("pixels and
 // level"): units = sphere pixels at that scale x samples per pixel of the
-// kernel (1 constant, 9 linear) x (1 + lookup level).
+// kernel (1 constant, 9 linear) x (1 + q) (the lookup level follows q smoothly).
 #include <algorithm>
 #include <cmath>
 #include <memory>
@@ -85,7 +85,7 @@ class TwoSphereView final : public ModelView {
     int w, h;
     ScaledSize(camera, q, &w, &h);
     double samples = kernel_ == TwoSphereKernel::kLinear ? 9.0 : 1.0;
-    return std::max(1.0, SpherePixels(camera, w, h)) * samples * (1.0 + (LevelsFor(q) - 1));
+    return std::max(1.0, SpherePixels(camera, w, h)) * samples * (1.0 + q);
   }
 
   Status Draw(double q, const Camera& camera, bool gl, RenderTarget* target, Image* cpu_out,
@@ -104,7 +104,7 @@ class TwoSphereView final : public ModelView {
     if (gl) {
       texture_.Upload(image_, full);
       target->Bind();
-      blitter_.Draw(texture_.id(), false, true);
+      blitter_.Draw(texture_.id(), false, true, texture_.u_scale(), texture_.v_scale());
       result->path = full ? "cpu-image" : "cpu-image-scaled";
     } else {
       *cpu_out = full ? image_ : ResizeBilinear(image_, camera.width, camera.height);

@@ -203,6 +203,7 @@ Status Viewer::OpenStream(const std::string& name) {
   so.access_token = o_.access_token;
   so.client_name = "lfview";
   so.model = name;
+  so.reconnect_attempts = std::max(1, o_.reconnect_attempts);
   so.debug_drop_after_chunks = static_cast<uint64_t>(std::max<int64_t>(0, o_.debug_drop_after_chunks));
   s->client = std::make_unique<client::StreamClient>(so);
   stream_t0_ = NowMs();
@@ -512,14 +513,23 @@ int Viewer::Run() {
     }
     DrawResult dr;
     Image cpu_image;
+    const bool cpu_clock = o_.clock == "cpu";
     double t_draw = NowMs();
+    double c_draw = cpu_clock ? ThreadCpuMs() : 0.0;
     Status ds = view.Draw(depth, camera, gl_ok_, &target, &cpu_image, &dr);
     if (!ds.ok()) return Fail("drawing '" + stream_->name + "': " + ds.ToString());
     if (gl_ok_) glFinish();
-    double real_ms = NowMs() - t_draw;
     double factor = schedule_.FactorAt(frame);
-    if (factor > 1.0) BusyWaitUntil(t_draw, factor * real_ms);
-    double frame_ms = NowMs() - t_draw;
+    double frame_ms;
+    if (cpu_clock) {
+      double real_ms = ThreadCpuMs() - c_draw;
+      if (factor > 1.0) BusyWaitCpuUntil(c_draw, factor * real_ms);
+      frame_ms = ThreadCpuMs() - c_draw;
+    } else {
+      double real_ms = NowMs() - t_draw;
+      if (factor > 1.0) BusyWaitUntil(t_draw, factor * real_ms);
+      frame_ms = NowMs() - t_draw;
+    }
     controller_.Observe(dr.units, frame_ms);
 
     FrameRecord r;

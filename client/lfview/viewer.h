@@ -34,6 +34,8 @@ struct ViewerOptions {
   int width = 640, height = 480;
   double yaw = 30, pitch = 20, distance = 3.0, fov = 40;
   int threads = 0;
+  std::string clock = "wall";        // frame_ms measure: wall, or cpu (this thread's CPU time)
+  int reconnect_attempts = 10;
   bool until_complete = false;       // headless: keep going until the stream is complete
   int64_t timeout_ms = 60000;        // headless: whole run; both: waiting for level 0
   int64_t debug_drop_after_chunks = 0;

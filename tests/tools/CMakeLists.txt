@@ -27,3 +27,15 @@ if(TARGET lftool AND TARGET lfbuild AND TARGET lfserve AND TARGET lfload)
   add_dependencies(lftool_eval_test lftool lfbuild lfserve lfload)
   gtest_discover_tests(lftool_eval_test DISCOVERY_TIMEOUT 30 PROPERTIES TIMEOUT 120)
 endif()
+
+# ---- lfview (issue 6): integration against a real lfserve with two small
+# models built by lfbuild in the suite's fixture. Owned by the viewer part.
+if(TARGET lfview AND TARGET lfserve AND TARGET lfbuild)
+  add_executable(lfview_integration_test lfview_integration_test.cc)
+  target_link_libraries(lfview_integration_test PRIVATE lf_render lf_util GTest::gtest_main)
+  target_compile_definitions(lfview_integration_test PRIVATE
+    LFVIEW_BIN="$<TARGET_FILE:lfview>" LFSERVE_BIN="$<TARGET_FILE:lfserve>" LFBUILD_BIN="$<TARGET_FILE:lfbuild>"
+    LFVIEW_TEST_MODELS="${CMAKE_CURRENT_BINARY_DIR}/lfview_models")
+  add_dependencies(lfview_integration_test lfview lfserve lfbuild)
+  gtest_discover_tests(lfview_integration_test DISCOVERY_TIMEOUT 30 PROPERTIES RUN_SERIAL TRUE TIMEOUT 240)
+endif()

@@ -1,0 +1,329 @@
+// lfview against a real lfserve on 127.0.0.1 (port 0) serving two small models
+// built here with lfbuild: a 2SP and an SPP torus. Everything is asserted on
+// lfview's JSON log and its frames, never by timing the test.
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <string>
+#include <vector>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "common/render/image_io.h"
+#include "common/render/metrics.h"
+
+namespace {
+
+namespace fs = std::filesystem;
+
+struct Result {
+  int code = -1;
+  std::string out;  // stdout + stderr
+};
+
+Result Sh(const std::string& cmd) {
+  Result r;
+  std::string full = cmd + " 2>&1";
+  FILE* p = popen(full.c_str(), "r");
+  if (!p) return r;
+  char buf[4096];
+  size_t n;
+  while ((n = fread(buf, 1, sizeof buf, p)) > 0) r.out.append(buf, n);
+  int st = pclose(p);
+  r.code = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+  return r;
+}
+
+std::vector<nlohmann::json> ReadLog(const std::string& path) {
+  std::vector<nlohmann::json> v;
+  std::ifstream in(path);
+  std::string line;
+  while (std::getline(in, line)) v.push_back(nlohmann::json::parse(line));
+  return v;
+}
+
+double Median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  return v.empty() ? 0 : v[v.size() / 2];
+}
+
+lf::Image Load(const std::string& path) {
+  auto img = lf::ReadImage(path);
+  EXPECT_TRUE(img.ok()) << img.status().ToString();
+  return img.ok() ? *img : lf::Image();
+}
+
+double Psnr(const std::string& a, const std::string& b) {
+  auto c = lf::CompareImages(Load(a), Load(b));
+  EXPECT_TRUE(c.ok()) << c.status().ToString();
+  return c.ok() ? c->psnr_db : 0;
+}
+
+class LfviewTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = fs::temp_directory_path() / ("lfview_it_" + std::to_string(getpid()));
+    fs::create_directories(dir_);
+    // The models are deterministic and kept in the build tree, so each test
+    // process (ctest runs them one by one) builds them only the first time.
+    std::string m = LFVIEW_TEST_MODELS;
+    fs::create_directories(m);
+    if (!fs::exists(m + "/t2.lfm")) {
+      Result a = Sh(std::string(LFBUILD_BIN) + " 2sp --scene torus --max-level 2 --rays-per-pair 1 --codebook 64 "
+                    "--zstd-level 3 --quiet -o " + m + "/t2.lfm");
+      ASSERT_EQ(a.code, 0) << a.out;
+    }
+    if (!fs::exists(m + "/tp.lfm")) {
+      Result b = Sh(std::string(LFBUILD_BIN) + " spp --scene torus --level 2 --resolution 32 --zstd-level 3 --quiet -o " +
+                    m + "/tp.lfm");
+      ASSERT_EQ(b.code, 0) << b.out;
+    }
+    StartServer();
+  }
+  static void StartServer() {
+    std::string out = (dir_ / "serve.out").string();
+    std::string cmd = std::string(LFSERVE_BIN) + " --listen 127.0.0.1:0 --models " + std::string(LFVIEW_TEST_MODELS) +
+                      " --log-level warn > " + out + " 2>" + (dir_ / "serve.err").string() + " & echo $!";
+    Result r = Sh(cmd);
+    server_pid_ = std::atoi(r.out.c_str());
+    for (int i = 0; i < 200 && address_.empty(); ++i) {
+      usleep(25000);
+      std::ifstream in(out);
+      std::string w1, w2, addr;
+      if (in >> w1 >> w2 >> addr && w1 == "listening") address_ = addr;
+    }
+    ASSERT_FALSE(address_.empty()) << "lfserve did not print its address";
+  }
+  static void TearDownTestSuite() {
+    if (server_pid_ > 0) {
+      kill(server_pid_, SIGTERM);
+      for (int i = 0; i < 100 && kill(server_pid_, 0) == 0; ++i) usleep(20000);
+    }
+    std::error_code ec;
+    fs::remove_all(dir_, ec);
+  }
+
+  static std::string View(const std::string& args) {
+    return std::string(LFVIEW_BIN) + " --connect " + address_ + " " + args;
+  }
+  static std::string Dir(const std::string& name) { return (dir_ / name).string(); }
+
+  static fs::path dir_;
+  static std::string address_;
+  static int server_pid_;
+};
+
+fs::path LfviewTest::dir_;
+std::string LfviewTest::address_;
+int LfviewTest::server_pid_ = -1;
+
+TEST_F(LfviewTest, HeadlessWritesFramesAndOneLogLinePerFrame) {
+  for (const char* model : {"t2", "tp"}) {
+    std::string out = Dir(std::string("hl_") + model), log = out + ".jsonl";
+    Result r = Sh(View(std::string("--headless --model ") + model + " --frames 8 --out " + out + " --json-log " + log +
+                    " --width 160 --height 120 --camera-path orbit"));
+    ASSERT_EQ(r.code, 0) << r.out;
+    auto lines = ReadLog(log);
+    ASSERT_EQ(lines.size(), 8u);
+    for (size_t i = 0; i < lines.size(); ++i) {
+      for (const char* k : {"frame", "t_ms", "levels_complete", "bytes_received", "depth", "kernel", "frame_ms"}) {
+        ASSERT_TRUE(lines[i].contains(k)) << k;
+      }
+      EXPECT_EQ(lines[i]["frame"], i);
+      EXPECT_GE(lines[i]["levels_complete"].get<int>(), 1);
+      EXPECT_GT(lines[i]["bytes_received"].get<uint64_t>(), 0u);
+      EXPECT_GT(lines[i]["frame_ms"].get<double>(), 0.0);
+      std::string renderer = lines[i]["renderer"];
+      EXPECT_TRUE(renderer == "gl-egl" || renderer == "cpu") << renderer;
+      if (i > 0) EXPECT_GE(lines[i]["t_ms"].get<double>(), lines[i - 1]["t_ms"].get<double>());
+    }
+    EXPECT_TRUE(fs::exists(out + "/frame_00000.png"));
+    EXPECT_TRUE(fs::exists(out + "/frame_00007.png"));
+    EXPECT_NE(r.out.find("8 frames"), std::string::npos) << r.out;
+  }
+}
+
+TEST_F(LfviewTest, ExrAndCpuFallbackAgreeWithGl) {
+  // The same deepest frame through EGL and through the forced CPU path.
+  for (const char* model : {"t2", "tp"}) {
+    std::string gl = Dir(std::string("gl_") + model), cpu = Dir(std::string("cpu_") + model);
+    std::string common = std::string("--headless --model ") + model +
+                         " --frames 1 --until-complete --depth 9 --width 200 --height 150 --save-every 1000";
+    Result a = Sh(View(common + " --out " + gl + " --json-log " + gl + ".jsonl"));
+    ASSERT_EQ(a.code, 0) << a.out;
+    Result b = Sh(View(common + " --renderer cpu --exr --out " + cpu + " --json-log " + cpu + ".jsonl"));
+    ASSERT_EQ(b.code, 0) << b.out;
+    auto la = ReadLog(gl + ".jsonl"), lb = ReadLog(cpu + ".jsonl");
+    ASSERT_FALSE(lb.empty());
+    EXPECT_EQ(lb.back()["renderer"], "cpu");
+    EXPECT_TRUE(lb.back()["complete"].get<bool>());
+    std::string last_a = gl + "/frame_" + std::string(5 - std::to_string(la.size() - 1).size(), '0') +
+                         std::to_string(la.size() - 1) + ".png";
+    std::string last_b = cpu + "/frame_" + std::string(5 - std::to_string(lb.size() - 1).size(), '0') +
+                         std::to_string(lb.size() - 1) + ".exr";
+    EXPECT_GE(Psnr(last_a, last_b), 35.0) << model;
+  }
+}
+
+TEST_F(LfviewTest, WindowUnderXvfbMatchesHeadless) {
+  if (Sh("command -v xvfb-run").code != 0) GTEST_SKIP() << "xvfb-run not installed";
+  for (const char* model : {"t2", "tp"}) {
+    std::string win = Dir(std::string("win_") + model), hl = Dir(std::string("hlw_") + model);
+    std::string common = std::string("--model ") + model + " --frames 3 --depth 9 --width 320 --height 240 --save-every 1000";
+    // Wait for the whole model first in both runs: headless by --until-complete,
+    // the window by a first headless pass being done (the stream is fast).
+    Result h = Sh(View("--headless --until-complete " + common + " --out " + hl + " --json-log " + hl + ".jsonl"));
+    ASSERT_EQ(h.code, 0) << h.out;
+    Result w = Sh("xvfb-run -a -s '-screen 0 1280x720x24' " +
+               View(common + " --frames 40 --out " + win + " --json-log " + win + ".jsonl"));
+    ASSERT_EQ(w.code, 0) << w.out;
+    auto lw = ReadLog(win + ".jsonl");
+    ASSERT_EQ(lw.size(), 40u);
+    EXPECT_EQ(lw.back()["renderer"], "gl-window");
+    ASSERT_TRUE(lw.back()["complete"].get<bool>()) << "stream not complete after 40 window frames";
+    auto lh = ReadLog(hl + ".jsonl");
+    std::string last_h = hl + "/frame_" + std::string(5 - std::to_string(lh.size() - 1).size(), '0') +
+                         std::to_string(lh.size() - 1) + ".png";
+    double p = Psnr(win + "/frame_00039.png", last_h);
+    EXPECT_GE(p, 35.0) << model;
+  }
+}
+
+TEST_F(LfviewTest, PsnrAgainstFinalRisesAsLevelsComplete) {
+  for (auto [model, rate] : std::vector<std::pair<std::string, std::string>>{{"t2", "150000"}, {"tp", "600000"}}) {
+    std::string out = Dir("prog_" + model), log = out + ".jsonl";
+    // A simulated slow link (about a second per model): the levels complete
+    // one after another; --depth 9 always draws the deepest level arrived.
+    Result r = Sh(View("--headless --model " + model + " --frames 1 --until-complete --depth 9 --simulate-bandwidth " +
+                    rate + " --save-on-level "
+                    "--save-every 100000 --width 200 --height 150 --out " + out + " --json-log " + log));
+    ASSERT_EQ(r.code, 0) << r.out;
+    auto lines = ReadLog(log);
+    ASSERT_FALSE(lines.empty());
+    int levels = lines.back()["levels_complete"];
+    ASSERT_EQ(levels, 3) << model;
+    // levels_complete never decreases and visibly grows during the run.
+    for (size_t i = 1; i < lines.size(); ++i) {
+      EXPECT_GE(lines[i]["levels_complete"].get<int>(), lines[i - 1]["levels_complete"].get<int>());
+    }
+    EXPECT_LE(lines.front()["levels_complete"].get<int>(), 1);
+    std::string final_frame = out + "/level_" + std::to_string(levels - 1) + ".png";
+    double prev = -1;
+    for (int k = 0; k < levels - 1; ++k) {
+      double p = Psnr(out + "/level_" + std::to_string(k) + ".png", final_frame);
+      EXPECT_GT(p, prev) << model << " level " << k;
+      EXPECT_LT(p, 60.0) << model << " level " << k << " should differ from the final frame";
+      prev = p;
+    }
+  }
+}
+
+TEST_F(LfviewTest, ControllerFollowsSimulatedCostAndSettlesNearTarget) {
+  // 2SP (the CPU renderer on one thread; --clock cpu so a busy shared machine
+  // does not inflate the measure): factor 4, then 16 from frame 40, then 4
+  // again from frame 80, at 30 frames/s (33.3 ms).
+  std::string log = Dir("ctl.jsonl");
+  Result r = Sh(View("--headless --model t2 --frames 120 --target-fps 30 --simulate-cost 4,16@40,4@80 "
+                  "--clock cpu --threads 1 --json-log " + log));
+  ASSERT_EQ(r.code, 0) << r.out;
+  auto lines = ReadLog(log);
+  ASSERT_EQ(lines.size(), 120u);
+  auto phase = [&](int a, int b, std::vector<double>* ms, std::vector<double>* depth) {
+    for (int i = a; i < b; ++i) {
+      ms->push_back(lines[i]["frame_ms"]);
+      depth->push_back(lines[i]["depth"]);
+      EXPECT_DOUBLE_EQ(lines[i]["sim_factor"].get<double>(), (i >= 40 && i < 80) ? 16.0 : 4.0) << i;
+    }
+  };
+  const double target = 1000.0 / 30;
+  std::vector<double> m1, d1, m2, d2, m3, d3;
+  phase(25, 40, &m1, &d1);
+  phase(65, 80, &m2, &d2);
+  phase(105, 120, &m3, &d3);
+  EXPECT_NEAR(Median(m1), target, 0.2 * target);
+  EXPECT_NEAR(Median(m2), target, 0.2 * target);
+  EXPECT_NEAR(Median(m3), target, 0.2 * target);
+  EXPECT_LT(Median(d2), Median(d1) - 0.5) << "raising the cost must lower the depth";
+  EXPECT_GT(Median(d3), Median(d2) + 0.5) << "lowering it must raise the depth again";
+}
+
+TEST_F(LfviewTest, ServerGone) {
+  // A port nobody listens on: bind-and-close to find one.
+  Result r = Sh(std::string(LFVIEW_BIN) + " --headless --connect 127.0.0.1:1 --model t2 --frames 2");
+  EXPECT_EQ(r.code, 1) << r.out;
+  EXPECT_NE(r.out.find("cannot reach lfserve at 127.0.0.1:1"), std::string::npos) << r.out;
+}
+
+TEST_F(LfviewTest, UnknownModelNamesTheCatalog) {
+  Result r = Sh(View("--headless --model nope --frames 2"));
+  EXPECT_EQ(r.code, 1) << r.out;
+  EXPECT_NE(r.out.find("unknown model 'nope'"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("t2"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("tp"), std::string::npos) << r.out;
+}
+
+TEST_F(LfviewTest, BadFlagsAreRefused) {
+  struct Case { std::string args, message; };
+  std::vector<Case> cases = {
+      {"--headless --model t2 --simulate-cost 0.5", "--simulate-cost: item '0.5': factor must be a number in [1, 1000]"},
+      {"--headless --model t2 --kernel cubic", "kernel 'cubic' is not a 2SP kernel (constant, linear)"},
+      {"--headless --model tp --kernel linear", "kernel 'linear' is not an SPP kernel"},
+      {"--headless --frames 2", "--model is required with --headless"},
+      {"--headless --model t2 --target-fps 0", "--target-fps must be in (0, 10000]"},
+      {"--headless --model t2 --distance 0.5", "--distance must be > 1"},
+  };
+  for (const auto& c : cases) {
+    Result r = Sh(View(c.args));
+    EXPECT_NE(r.code, 0) << c.args;
+    EXPECT_NE(r.out.find(c.message), std::string::npos) << c.args << "\n" << r.out;
+  }
+  Result bad = Sh(std::string(LFVIEW_BIN) + " --headless --connect nowhere --model t2");
+  EXPECT_EQ(bad.code, 1);
+  EXPECT_NE(bad.out.find("--connect: expected HOST:PORT, got 'nowhere'"), std::string::npos) << bad.out;
+  Result help = Sh(std::string(LFVIEW_BIN) + " --help");
+  EXPECT_EQ(help.code, 0);
+  EXPECT_NE(help.out.find("--simulate-cost"), std::string::npos);
+}
+
+TEST_F(LfviewTest, ConnectionCutMidStreamResumesToTheSameImage) {
+  // The client cuts its connection after every 40 chunks (the SPP model has
+  // 320); the library resumes and the final frame equals an uncut run's.
+  std::string cut = Dir("cut"), ref = Dir("ref");
+  std::string common = " --headless --model tp --frames 1 --until-complete --depth 9 --width 200 --height 150 "
+                       "--save-every 100000";
+  Result a = Sh(View(common + " --debug-drop-after-chunks 40 --out " + cut + " --json-log " + cut + ".jsonl"));
+  ASSERT_EQ(a.code, 0) << a.out;
+  Result b = Sh(View(common + " --out " + ref + " --json-log " + ref + ".jsonl"));
+  ASSERT_EQ(b.code, 0) << b.out;
+  auto la = ReadLog(cut + ".jsonl"), lb = ReadLog(ref + ".jsonl");
+  ASSERT_TRUE(la.back()["complete"].get<bool>());
+  EXPECT_EQ(la.back()["bytes_received"], lb.back()["bytes_received"]) << "a resumed stream re-sent chunks";
+  auto name = [](const std::string& d, size_t n) {
+    std::string s = std::to_string(n - 1);
+    return d + "/frame_" + std::string(5 - s.size(), '0') + s + ".png";
+  };
+  // Chunks may be decoded in another order after a resume (another atlas
+  // layout), so allow float-level differences, far above visible ones.
+  EXPECT_GE(Psnr(name(cut, la.size()), name(ref, lb.size())), 60.0);
+}
+
+TEST_F(LfviewTest, StopsCleanlyWhileStreaming) {
+  // Exit after one frame while the stream keeps being cut (every 5 chunks):
+  // the viewer must stop its client and leave, not hang. (In a window this is
+  // the path of closing it while streaming.)
+  Result r = Sh("timeout 30 " + View("--headless --model tp --frames 1 --debug-drop-after-chunks 5 --json-log " +
+                                  Dir("stop.jsonl")));
+  EXPECT_EQ(r.code, 0) << r.out;
+  auto lines = ReadLog(Dir("stop.jsonl"));
+  ASSERT_EQ(lines.size(), 1u);
+}
+
+}  // namespace
