@@ -3,12 +3,30 @@
 #include <algorithm>
 #include <cassert>
 #include <cmath>
+#include <cstring>
+
+#include "common/util/parallel.h"
 
 namespace lf::geometry {
 
 namespace {
 
 constexpr int G = Locator::kCellsPerOctantAxis;
+constexpr int G2 = Locator::kFastCellsPerOctantAxis;
+// Float fast path error bound (see locator.h): |computed float dot - exact
+// u.n| <= 4.2e-7 for unit u, n; decisions need |dot| > kFastBound.
+constexpr float kFastBound = 1e-6f;
+// A fast cell's start patch contains all 8 cell corners with this margin
+// (unit dot products), so it robustly contains every direction of the cell.
+constexpr double kCellMargin = 2e-6;
+// Child slot from the mask of negative centre-plane dots (bit k: plane k):
+// the first negative plane k gives slot k + 1, none gives slot 0.
+constexpr uint32_t kSlotLut = 0x12131210u;
+
+inline glm::dvec3 UnitNormal(const glm::dvec3& a, const glm::dvec3& b) {
+  glm::dvec3 n = Cross(a, b - a);  // = a x b, accurate for close a, b
+  return n * (1.0 / std::sqrt(glm::dot(n, n)));
+}
 
 inline glm::dvec3 Normalize(const glm::dvec3& v) { return v * (1.0 / std::sqrt(glm::dot(v, v))); }
 
@@ -127,12 +145,234 @@ Locator::Locator(Generator g, int max_level) : g_(g), max_level_(max_level) {
         }
       }
   }
+  BuildFast();
+}
+
+void Locator::BuildFast() {
+  fast_levels_ = std::min(max_level_, kFastLevels);
+  const int faces = TopFaces(g_);
+  const int own_levels = std::max(fast_levels_, 1);  // own_[0]: top faces, always
+  size_t total = 0;
+  for (int k = 0; k < own_levels; ++k) total += static_cast<size_t>(faces) << (2 * k);
+  for (int k = 0; k < fast_levels_; ++k) total += static_cast<size_t>(faces) << (2 * k);
+  fast_tables_.assign(total + 1, FPlanes{});  // +1: slack for vector loads
+  auto store = [](FPlanes* t, int k, const glm::dvec3& n) {
+    t->x[k] = static_cast<float>(n.x);
+    t->y[k] = static_cast<float>(n.y);
+    t->z[k] = static_cast<float>(n.z);
+  };
+  // Double unit normals of the centre planes, for the cell construction.
+  std::vector<std::vector<std::array<glm::dvec3, 3>>> centre_d(fast_levels_);
+  std::array<glm::dvec3, 3 * kMaxTopFaces> own_top;
+  std::vector<Corners> level_corners(faces);
+  for (int f = 0; f < faces; ++f) level_corners[f] = TopCorners(g_, f);
+  FPlanes* next_table = fast_tables_.data();
+  for (int k = 0; k < own_levels; ++k) {
+    const size_t n = level_corners.size();
+    own_[k] = next_table;
+    next_table += n;
+    for (size_t i = 0; i < n; ++i)
+      for (int e = 0; e < 3; ++e) {
+        const Corners& c = level_corners[i];
+        glm::dvec3 nn = UnitNormal(c[(e + 1) % 3], c[(e + 2) % 3]);
+        store(const_cast<FPlanes*>(own_[k]) + i, e, nn);
+        if (k == 0) own_top[3 * i + e] = nn;
+      }
+    if (k >= fast_levels_) break;
+    centre_[k] = next_table;
+    next_table += n;
+    centre_d[k].resize(n);
+    std::vector<Corners> next(k + 1 < own_levels ? 4 * n : 0);
+    for (size_t i = 0; i < n; ++i) {
+      const Corners& c = level_corners[i];
+      Corners m = Mids(c);
+      for (int e = 0; e < 3; ++e) {
+        centre_d[k][i][e] = UnitNormal(m[(e + 1) % 3], m[(e + 2) % 3]);
+        store(const_cast<FPlanes*>(centre_[k]) + i, e, centre_d[k][i][e]);
+      }
+      if (!next.empty())
+        for (int s = 0; s < 4; ++s) next[4 * i + s] = Select(c, m, s);
+    }
+    level_corners = std::move(next);
+  }
+
+  // Fine cell grid, one octant's addressing (cells meeting the shell
+  // 1 +- 1e-5, so approximately normalised directions find a cell).
+  const double h = 1.0 / G2;
+  fast_rows_.assign(G2 * G2, FastRow{0, -1, -2});
+  int count = 0;
+  for (int x = 0; x < G2; ++x)
+    for (int y = 0; y < G2; ++y) {
+      FastRow& r = fast_rows_[x * G2 + y];
+      r.start = count;
+      for (int z = 0; z < G2; ++z) {
+        double lo = (x * h) * (x * h) + (y * h) * (y * h) + (z * h) * (z * h);
+        double hi = ((x + 1) * h) * ((x + 1) * h) + ((y + 1) * h) * ((y + 1) * h) + ((z + 1) * h) * ((z + 1) * h);
+        if (lo <= 1.0 + 1e-5 && hi >= 1.0 - 1e-5) {
+          if (r.first_z < 0) r.first_z = static_cast<int16_t>(z);
+          r.last_z = static_cast<int16_t>(z);
+          ++count;
+        }
+      }
+    }
+  fast_cells_per_octant_ = count;
+  fast_cells_.assign(static_cast<size_t>(count) * 8, 0);
+  // Per cell: the deepest patch (level <= fast_levels_) holding all 8 corners
+  // with margin kCellMargin; else the top faces not excluded by one plane.
+  std::vector<std::vector<uint8_t>> lists(static_cast<size_t>(count) * 8);
+  ParallelFor(8 * G2, 0, [&](int64_t task) {
+    const int oct = static_cast<int>(task / G2), x = static_cast<int>(task % G2);
+    const glm::dvec3 sign((oct & 1) ? -1.0 : 1.0, (oct & 2) ? -1.0 : 1.0, (oct & 4) ? -1.0 : 1.0);
+    for (int y = 0; y < G2; ++y) {
+      const FastRow& r = fast_rows_[x * G2 + y];
+      for (int z = r.first_z; z >= 0 && z <= r.last_z; ++z) {
+        std::array<glm::dvec3, 8> cc;
+        for (int s = 0; s < 8; ++s) {
+          glm::dvec3 q(x + (s & 1), y + ((s >> 1) & 1), z + ((s >> 2) & 1));
+          cc[s] = glm::normalize(q * sign);
+        }
+        auto inside = [&](const glm::dvec3* n3) {
+          for (int s = 0; s < 8; ++s)
+            for (int e = 0; e < 3; ++e)
+              if (glm::dot(cc[s], n3[e]) < kCellMargin) return false;
+          return true;
+        };
+        int face = -1;
+        auto cd = PrepareDirection(glm::dvec3(x + 0.5, y + 0.5, z + 0.5) * sign);
+        PatchId guess = Locate(*cd, 0);
+        if (inside(&own_top[3 * guess.face()])) face = guess.face();
+        const size_t idx = static_cast<size_t>(oct) * count + r.start + (z - r.first_z);
+        if (face < 0) {
+          for (int f = 0; f < faces; ++f) {
+            bool excluded = false;
+            for (int e = 0; e < 3 && !excluded; ++e) {
+              double mx = -2;
+              for (int s = 0; s < 8; ++s) mx = std::max(mx, glm::dot(cc[s], own_top[3 * f + e]));
+              excluded = mx < -kCellMargin;
+            }
+            if (!excluded) lists[idx].push_back(static_cast<uint8_t>(f));
+          }
+          fast_cells_[idx] = 0x80000000u;  // candidate list, filled in below
+          continue;
+        }
+        uint32_t dense = static_cast<uint32_t>(face);
+        int k = 0;
+        for (; k < fast_levels_; ++k) {
+          const auto& n3 = centre_d[k][dense];
+          int slot = -1;
+          for (int s = 0; s < 8 && slot != -2; ++s) {
+            uint32_t mask = 0;
+            for (int e = 0; e < 3; ++e) {
+              double dd = glm::dot(cc[s], n3[e]);
+              if (std::abs(dd) < kCellMargin) slot = -2;
+              mask |= (dd < 0 ? 1u : 0u) << e;
+            }
+            int sl = static_cast<int>((kSlotLut >> (4 * mask)) & 15);
+            if (slot == -1) slot = sl;
+            else if (slot != sl) slot = -2;
+          }
+          if (slot < 0) break;
+          dense = 4 * dense + static_cast<uint32_t>(slot);
+        }
+        fast_cells_[idx] = (static_cast<uint32_t>(k) << 24) | dense;
+      }
+    }
+  });
+  for (size_t i = 0; i < lists.size(); ++i) {
+    if (!(fast_cells_[i] & 0x80000000u)) continue;
+    assert(fast_faces_.size() + lists[i].size() < 65536);
+    fast_cells_[i] = 0x80000000u | (static_cast<uint32_t>(lists[i].size()) << 16) |
+                     static_cast<uint32_t>(fast_faces_.size());
+    fast_faces_.insert(fast_faces_.end(), lists[i].begin(), lists[i].end());
+  }
+}
+
+bool Locator::FastDescend(const FastDir& u, int k, uint32_t* dense_io, int level) const {
+  uint32_t dense = *dense_io;
+  bool bad = false;
+  for (; k < level; ++k) {
+    const FPlanes& t = centre_[k][dense];
+    if (k + 1 < level) {
+      const char* nx = reinterpret_cast<const char*>(centre_[k + 1] + 4 * dense);
+      __builtin_prefetch(nx);
+      __builtin_prefetch(nx + 64);
+      __builtin_prefetch(nx + 4 * sizeof(FPlanes) - 1);
+    }
+    float d0 = u.x * t.x[0] + u.y * t.y[0] + u.z * t.z[0];
+    float d1 = u.x * t.x[1] + u.y * t.y[1] + u.z * t.z[1];
+    float d2 = u.x * t.x[2] + u.y * t.y[2] + u.z * t.z[2];
+    bad |= (std::fabs(d0) <= kFastBound) | (std::fabs(d1) <= kFastBound) | (std::fabs(d2) <= kFastBound);
+    uint32_t mask = static_cast<uint32_t>(d0 < 0) | (static_cast<uint32_t>(d1 < 0) << 1) |
+                    (static_cast<uint32_t>(d2 < 0) << 2);
+    dense = 4 * dense + ((kSlotLut >> (4 * mask)) & 15);
+  }
+  *dense_io = dense;
+  return !bad;
+}
+
+namespace {
+// Approximately normalised float direction; false for zero, NaN, infinite or
+// extreme input (left to the exact path).
+inline bool FastPrepareImpl(const glm::dvec3& p, float* u) {
+  double n2 = p.x * p.x + p.y * p.y + p.z * p.z;
+  if (!(n2 >= 1e-200 && n2 <= 1e200)) return false;
+  double s = 1.0 / std::sqrt(n2);
+  u[0] = static_cast<float>(p.x * s);
+  u[1] = static_cast<float>(p.y * s);
+  u[2] = static_cast<float>(p.z * s);
+  return true;
+}
+inline bool RobustInside(const float* t, float x, float y, float z) {
+  float d0 = x * t[0] + y * t[3] + z * t[6];
+  float d1 = x * t[1] + y * t[4] + z * t[7];
+  float d2 = x * t[2] + y * t[5] + z * t[8];
+  return (d0 > kFastBound) & (d1 > kFastBound) & (d2 > kFastBound);
+}
+}  // namespace
+
+bool Locator::FastLocate(const FastDir& u, int level, uint32_t* dense) const {
+  const float ax = std::fabs(u.x) * G2, ay = std::fabs(u.y) * G2, az = std::fabs(u.z) * G2;
+  if (!(ax < G2 && ay < G2 && az < G2)) return false;
+  const int x = static_cast<int>(ax), y = static_cast<int>(ay), z = static_cast<int>(az);
+  const FastRow& r = fast_rows_[x * G2 + y];
+  if (z < r.first_z || z > r.last_z) return false;
+  const int oct = (std::signbit(u.x) ? 1 : 0) | (std::signbit(u.y) ? 2 : 0) | (std::signbit(u.z) ? 4 : 0);
+  const uint32_t e = fast_cells_[static_cast<size_t>(oct) * fast_cells_per_octant_ + r.start + (z - r.first_z)];
+  int k;
+  uint32_t d;
+  if (e & 0x80000000u) {
+    const uint8_t* f = &fast_faces_[e & 0xFFFF];
+    const int n = static_cast<int>((e >> 16) & 0xFF);
+    int i = 0;
+    while (i < n && !RobustInside(&own_[0][f[i]].x[0], u.x, u.y, u.z)) ++i;
+    if (i == n) return false;
+    k = 0;
+    d = f[i];
+  } else {
+    k = static_cast<int>(e >> 24);
+    d = e & 0xFFFFFF;
+    if (k > level) {
+      d >>= 2 * (k - level);
+      k = level;
+    }
+  }
+  *dense = d;
+  return FastDescend(u, k, dense, level);
+}
+
+PatchId Locator::FinishFast(const glm::dvec3& p, int lv, uint32_t dense, int level) const {
+  PatchId id = PatchId::FromDense(lv, dense);
+  if (level == lv) return id;
+  auto d = PrepareDirection(p);  // succeeds: the fast path accepted p
+  return Descend(*d, id, CornersOf(id), 0, level);
 }
 
 size_t Locator::table_bytes() const {
   size_t b = cells_.size() * sizeof(uint32_t) + candidate_faces_.size() + row_start_.size() * 8;
   for (auto& t : mids_) b += t.size() * sizeof(Corners);
   for (auto& t : corners_) b += t.size() * sizeof(Corners);
+  b += fast_tables_.size() * sizeof(FPlanes) + fast_rows_.size() * sizeof(FastRow) +
+       fast_cells_.size() * sizeof(uint32_t) + fast_faces_.size();
   return b;
 }
 
@@ -238,6 +478,12 @@ PatchId Locator::Locate(const Direction& d, int level) const {
 
 PatchId Locator::Locate(const glm::dvec3& p, int level) const {
   if (level < 0 || level > max_level_) return PatchId::None();
+  FastDir u;
+  uint32_t dense;
+  // Deeper than the float tables the exact descent from the cell is cheaper
+  // than the float descent followed by CornersOf.
+  if (level <= fast_levels_ && FastPrepareImpl(p, &u.x) && FastLocate(u, level, &dense))
+    return PatchId::FromDense(level, dense);
   auto d = PrepareDirection(p);
   if (!d) return PatchId::None();
   return Locate(*d, level);
@@ -245,6 +491,24 @@ PatchId Locator::Locate(const glm::dvec3& p, int level) const {
 
 PatchId Locator::LocateWithHint(const glm::dvec3& p, int level, Hint* hint) const {
   if (level < 0 || level > max_level_) return PatchId::None();
+  FastDir u;
+  if (FastPrepareImpl(p, &u.x)) {
+    const int lv = std::min(level, fast_levels_);
+    uint32_t dense;
+    if (hint->fast_query_level == level && RobustInside(hint->fast_planes, u.x, u.y, u.z)) {
+      dense = hint->fast_dense;
+      if (FastDescend(u, hint->fast_anc_level, &dense, lv)) return FinishFast(p, lv, dense, level);
+    }
+    if (FastLocate(u, lv, &dense)) {
+      const int a = std::max(0, std::min(level - kHintLevelsUp, fast_levels_ - 1));
+      const uint32_t da = dense >> (2 * (lv - a));
+      std::memcpy(hint->fast_planes, &own_[a][da], sizeof(FPlanes));
+      hint->fast_anc_level = static_cast<int8_t>(a);
+      hint->fast_dense = da;
+      hint->fast_query_level = static_cast<int8_t>(level);
+      return FinishFast(p, lv, dense, level);
+    }
+  }
   auto d = PrepareDirection(p);
   if (!d) return PatchId::None();
   auto in_hint = [&](const HintEntry& h) {

@@ -32,6 +32,26 @@
 //      rare case (points within ~1e-16 rad of an edge, where the hierarchy
 //      does not nest exactly) the locator walks to the neighbour across the
 //      failing edge until all three tests pass.
+// Float fast path (tried first by Locate for levels <= kFastLevels and by
+// LocateWithHint; anything it cannot decide goes to the exact path above, so
+// the answers are identical):
+//   - a finer grid (kFastCellsPerOctantAxis^3 cells per octant, same row/octant
+//     addressing) whose cells store the deepest patch (level <= kFastLevels)
+//     that contains all 8 cell corners with margin 2e-6 (unit dot products),
+//     i.e. every direction of the cell; cells across top-face edges store the
+//     top faces no single edge plane excludes;
+//   - per-level tables of the centre child's 3 edge planes as float unit
+//     normals (36 B per patch, levels < kFastLevels) and of each patch's own
+//     3 edge planes (hint ancestors, candidate top faces);
+//   - descent = 3 float dot products per level, branch-free slot choice.
+//   Error bound: the float direction u (double normalisation, rounded) and the
+//   float normals are each within ~1.2e-7 of the exact unit vectors, and the
+//   float dot product adds <= 1.8e-7, so |computed - exact| <= 4.2e-7 < 1e-6.
+//   A decision is taken only if every |dot| > 1e-6; the planes of deeper
+//   patches along the same edge (rounded midpoints) deviate by < 1e-14, so
+//   every accepted test has the sign of the exact predicate on the answer's
+//   own edges: the answer is the exact partition's patch (ties cannot occur
+//   at that margin). Fallback rate: a few 1e-4 per point at level 6.
 // Brute force (LocateBruteForce): tests all top-level faces exactly, then
 // descends keeping every child that contains the point within 1e-12 rad and
 // returns the one that contains it exactly: an independent reference.
@@ -64,6 +84,12 @@ class Locator {
   static constexpr int kCellsPerOctantAxis = 64;  // G
   static constexpr int kCellLevel = 3;
   static constexpr int kTableLevels = 6;  // midpoint tables for levels 0..5
+  // Float fast path: cells of the fine grid, float plane tables for levels
+  // 0..kFastLevels-1 (answers at levels <= kFastLevels without exact work).
+  static constexpr int kFastCellsPerOctantAxis = 128;
+  static constexpr int kFastLevels = 6;
+  // LocateWithHint keeps the ancestor this many levels above the answer.
+  static constexpr int kHintLevelsUp = 2;
 
   // Builds the tables for queries up to `max_level`.
   // REQUIRES: 0 <= max_level <= kMaxLevel.
@@ -75,9 +101,11 @@ class Locator {
   // The patch at `level` containing direction p; None() for NaN/inf/zero p or
   // a level outside [0, max_level()].
   PatchId Locate(const glm::dvec3& p, int level) const;
-  // Coherent queries (rasters): the hint holds the last two answers with
-  // their corners and edge planes; when p is in one, 3 exact tests decide.
-  // Updates the hint. A default Hint is empty.
+  // Coherent queries (rasters): the hint holds the level-(L - kHintLevelsUp)
+  // ancestor of the last fast answer with its float edge planes (when p is
+  // robustly inside it, the descent starts there), and for the exact path the
+  // last two exact answers with their corners and edge planes. Same answers
+  // as Locate. Updates the hint. A default Hint is empty.
   struct HintEntry {
     PatchId id;
     Corners corners;
@@ -85,6 +113,13 @@ class Locator {
   };
   struct Hint : HintEntry {
     HintEntry second;
+    // Fast path (see "Float fast path" above): an ancestor of the last answer
+    // and its own edge planes as float unit normals; fast_query_level is the
+    // level of the query that set it (-1: empty).
+    int8_t fast_query_level = -1;
+    int8_t fast_anc_level = 0;
+    uint32_t fast_dense = 0;
+    float fast_planes[9] = {};
   };
   PatchId LocateWithHint(const glm::dvec3& p, int level, Hint* hint) const;
   // Reference: from all top-level faces (see above).
@@ -106,6 +141,34 @@ class Locator {
   PatchId Walk(const Direction& d, PatchId id, int failed_edge) const;
   Corners CornersOf(PatchId id) const;  // uses the tables where it can
   static bool Inside(const Direction& d, const Corners& c);
+
+  // Float fast path.
+  struct FPlanes {  // three unit plane normals, structure of arrays
+    float x[3], y[3], z[3];
+  };
+  struct FastDir {
+    float x, y, z;
+  };
+  struct FastRow {
+    int32_t start;
+    int16_t first_z, last_z;
+  };
+  void BuildFast();
+  // Dense index at `level` (<= fast_levels_) of the patch containing u, or
+  // false if some test was within the error bound.
+  bool FastLocate(const FastDir& u, int level, uint32_t* dense) const;
+  bool FastDescend(const FastDir& u, int k, uint32_t* dense, int level) const;
+  PatchId FinishFast(const glm::dvec3& p, int lv, uint32_t dense, int level) const;
+  int fast_levels_ = 0;
+  std::vector<FPlanes> fast_tables_;          // centre planes, then own planes
+  std::array<const FPlanes*, kFastLevels + 1> centre_{};  // centre_[k][dense]
+  std::array<const FPlanes*, kFastLevels + 1> own_{};     // own_[k][dense]
+  std::vector<FastRow> fast_rows_;            // [x * G2 + y]
+  int fast_cells_per_octant_ = 0;
+  // bit 31 clear: (level << 24) | dense of a patch containing the whole cell;
+  // set: bits 0..15 offset into fast_faces_, bits 16..23 count.
+  std::vector<uint32_t> fast_cells_;
+  std::vector<uint8_t> fast_faces_;
 
   Generator g_;
   int max_level_;

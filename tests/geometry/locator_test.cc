@@ -126,7 +126,9 @@ std::vector<glm::dvec3> Adversarial(Generator g, int level) {
       glm::dvec3 m = Midpoint(u, v);
       pts.push_back(m);
       glm::dvec3 n = glm::normalize(glm::cross(u, v));
-      for (double eps : {1e-15, -1e-15, 1e-16, -1e-16, 3e-17})
+      // 1e-15 and below: the exact fallback; around the float fast path's
+      // bound (1e-6 on unit dot products): its decisions at their margin.
+      for (double eps : {1e-15, -1e-15, 1e-16, -1e-16, 3e-17, 5e-7, -5e-7, 1.1e-6, -1.1e-6, 2e-6, -2e-6, 1e-5, -1e-5})
         for (double t : {0.5, 0.25, 1e-9, 1 - 1e-9}) pts.push_back(glm::normalize(u + t * (v - u)) + eps * n);
     }
   }
@@ -210,6 +212,30 @@ TEST(Locator, HintAgreesWithLocate) {
   for (int i = 0; i < 100000; ++i) {
     p = glm::normalize(p + 0.003 * glm::dvec3(nd(rng), nd(rng), nd(rng)));
     ASSERT_EQ(loc.LocateWithHint(p, 6, &hint), loc.Locate(p, 6));
+  }
+}
+
+// The hint across changing levels (it is keyed by level), including levels
+// past the float tables, and points near edges (fast-path margins).
+TEST(Locator, HintAcrossLevelsAndNearEdges) {
+  for (Generator g : {Generator::k2SP, Generator::kSPP}) {
+    const Locator& loc = Loc(g);
+    Locator::Hint hint;
+    std::mt19937_64 rng(11);
+    std::normal_distribution<double> nd;
+    glm::dvec3 p(-0.5, 0.3, 0.7);
+    for (int i = 0; i < 20000; ++i) {
+      p = glm::normalize(p + 0.01 * glm::dvec3(nd(rng), nd(rng), nd(rng)));
+      const int level = static_cast<int>((i / 7) % 9);
+      glm::dvec3 q = p;
+      if (i % 3 == 0) {  // near an edge of p's patch, on either side
+        Corners c = PatchCorners(g, loc.Locate(p, level));
+        glm::dvec3 n = glm::normalize(glm::cross(c[1], c[2]));
+        double eps = (i % 2 ? 1.0 : -1.0) * (i % 5 == 0 ? 1e-6 : 2e-7);
+        q = glm::normalize(c[1] + 0.37 * (c[2] - c[1])) + eps * n;
+      }
+      ASSERT_EQ(loc.LocateWithHint(q, level, &hint), loc.LocateBruteForce(q, level)) << i;
+    }
   }
 }
 
