@@ -3,6 +3,10 @@
 #include <array>
 #include <cstring>
 
+#if defined(__x86_64__)
+#include <nmmintrin.h>
+#endif
+
 namespace lf {
 namespace {
 
@@ -22,9 +26,7 @@ struct Tables {
 };
 constexpr Tables kTables;
 
-}  // namespace
-
-uint32_t Crc32c(const void* data, size_t size, uint32_t crc) {
+uint32_t SoftwareCrc32c(const void* data, size_t size, uint32_t crc) {
   const auto* p = static_cast<const uint8_t*>(data);
   const auto& t = kTables.t;
   crc = ~crc;
@@ -40,6 +42,51 @@ uint32_t Crc32c(const void* data, size_t size, uint32_t crc) {
   }
   while (size--) crc = (crc >> 8) ^ t[0][(crc ^ *p++) & 0xFF];
   return ~crc;
+}
+
+#if defined(__x86_64__)
+// The SSE4.2 crc32 instruction computes the same reflected Castagnoli update as
+// the tables above (no pre/post inversion), 8 bytes per instruction.
+__attribute__((target("sse4.2"))) uint32_t HardwareCrc32c(const void* data, size_t size, uint32_t crc) {
+  const auto* p = static_cast<const uint8_t*>(data);
+  uint64_t c = static_cast<uint32_t>(~crc);
+  while (size >= 32) {
+    uint64_t w[4];
+    std::memcpy(w, p, sizeof w);
+    c = _mm_crc32_u64(c, w[0]);
+    c = _mm_crc32_u64(c, w[1]);
+    c = _mm_crc32_u64(c, w[2]);
+    c = _mm_crc32_u64(c, w[3]);
+    p += 32;
+    size -= 32;
+  }
+  while (size >= 8) {
+    uint64_t w;
+    std::memcpy(&w, p, 8);
+    c = _mm_crc32_u64(c, w);
+    p += 8;
+    size -= 8;
+  }
+  auto c32 = static_cast<uint32_t>(c);
+  while (size--) c32 = _mm_crc32_u8(c32, *p++);
+  return ~c32;
+}
+#endif
+
+using CrcFn = uint32_t (*)(const void*, size_t, uint32_t);
+
+CrcFn ChooseCrc32c() {
+#if defined(__x86_64__)
+  if (__builtin_cpu_supports("sse4.2")) return HardwareCrc32c;
+#endif
+  return SoftwareCrc32c;
+}
+
+}  // namespace
+
+uint32_t Crc32c(const void* data, size_t size, uint32_t crc) {
+  static const CrcFn fn = ChooseCrc32c();  // a function-local static: safe during static initialization
+  return fn(data, size, crc);
 }
 
 }  // namespace lf

@@ -1,5 +1,7 @@
 // CRC-32C (Castagnoli), the checksum of model chunks and wire chunks.
-// Software, slicing-by-8; the polynomial and test vectors are those of RFC 3720.
+// The SSE4.2 crc32 instruction where the CPU has it (chosen once, at start-up),
+// else software slicing-by-8; both give identical results. The polynomial and
+// test vectors are those of RFC 3720.
 #pragma once
 
 #include <cstddef>
