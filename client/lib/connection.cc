@@ -36,6 +36,67 @@ int RemainingMs(Clock::time_point deadline) {
   return left < 0 ? 0 : static_cast<int>(left);
 }
 
+// Reads a varint at *p (< end); false if truncated or longer than 10 bytes.
+bool ReadVarint(const uint8_t** p, const uint8_t* end, uint64_t* v) {
+  *v = 0;
+  for (int shift = 0; shift < 64 && *p < end; shift += 7) {
+    uint8_t b = *(*p)++;
+    *v |= static_cast<uint64_t>(b & 0x7F) << shift;
+    if (!(b & 0x80)) return true;
+  }
+  return false;
+}
+
+constexpr uint8_t kChunkTag = (proto::ServerMessage::kChunkFieldNumber << 3) | 2;
+constexpr uint64_t kDataTag = (proto::Chunk::kDataFieldNumber << 3) | 2;
+
+// The zero-copy form of a chunk frame as lfserve writes it:
+//   tag(ServerMessage.chunk) . varint(len) . [Chunk fields] . tag(data) . varint(n) . n bytes
+// with `data` last and ending the frame. On success *meta_end is where the
+// data tag starts inside the Chunk (so [body, meta_end) parses as the Chunk
+// without data) and *data spans the data. False for any other layout (the
+// caller then parses the frame the ordinary way, which reports any error).
+bool SplitChunkFrame(std::span<const uint8_t> frame, std::span<const uint8_t>* meta,
+                     std::span<const uint8_t>* data) {
+  const uint8_t* p = frame.data();
+  const uint8_t* end = p + frame.size();
+  if (frame.empty() || *p++ != kChunkTag) return false;
+  uint64_t len;
+  if (!ReadVarint(&p, end, &len) || len != static_cast<uint64_t>(end - p)) return false;
+  const uint8_t* body = p;
+  while (p < end) {
+    const uint8_t* field = p;
+    uint64_t tag, v;
+    if (!ReadVarint(&p, end, &tag)) return false;
+    switch (tag & 7) {
+      case 0:
+        if (!ReadVarint(&p, end, &v)) return false;
+        break;
+      case 1:
+        if (end - p < 8) return false;
+        p += 8;
+        break;
+      case 5:
+        if (end - p < 4) return false;
+        p += 4;
+        break;
+      case 2:
+        if (!ReadVarint(&p, end, &v) || v > static_cast<uint64_t>(end - p)) return false;
+        if (tag == kDataTag) {
+          if (v != static_cast<uint64_t>(end - p)) return false;  // data must end the frame
+          *meta = {body, field};
+          *data = {p, end};
+          return true;
+        }
+        p += v;
+        break;
+      default:
+        return false;
+    }
+  }
+  return false;  // no data field
+}
+
 }  // namespace
 
 Status StatusFromError(const proto::Error& e) {
@@ -206,6 +267,12 @@ long Connection::ReadSome(uint8_t* p, size_t n, int timeout_ms, int wake_fd, std
 }
 
 StatusOr<std::optional<proto::ServerMessage>> Connection::Receive(int timeout_ms, int wake_fd) {
+  return Receive(timeout_ms, wake_fd, nullptr);
+}
+
+StatusOr<std::optional<proto::ServerMessage>> Connection::Receive(int timeout_ms, int wake_fd,
+                                                                  std::span<const uint8_t>* chunk_data) {
+  if (chunk_data) *chunk_data = {};
   auto deadline = timeout_ms < 0 ? Clock::time_point::max() : Clock::now() + std::chrono::milliseconds(timeout_ms);
   for (;;) {
     // After Abort, what is buffered is dropped too, as a real cut would lose it.
@@ -213,6 +280,20 @@ StatusOr<std::optional<proto::ServerMessage>> Connection::Receive(int timeout_ms
     std::span<const uint8_t> f;
     switch (decoder_->Next(&f)) {
       case proto::FrameDecoder::Result::kFrame: {
+        std::span<const uint8_t> meta, data;
+        if (chunk_data && SplitChunkFrame(f, &meta, &data)) {
+          if (data.size() > limits_.max_chunk_bytes) {
+            return Status::InvalidArgument("chunk.data is " + std::to_string(data.size()) +
+                                           " bytes, over the limit of " + std::to_string(limits_.max_chunk_bytes));
+          }
+          proto::ServerMessage m;
+          if (!m.mutable_chunk()->ParseFromArray(meta.data(), static_cast<int>(meta.size()))) {
+            return Status::Corruption("frame of " + std::to_string(f.size()) + " bytes is not a ServerMessage");
+          }
+          LF_RETURN_IF_ERROR(proto::ValidateServerMessage(m, limits_));
+          *chunk_data = data;
+          return std::optional<proto::ServerMessage>(std::move(m));
+        }
         LF_ASSIGN_OR_RETURN(proto::ServerMessage m, proto::ParseServerMessage(f, limits_));
         return std::optional<proto::ServerMessage>(std::move(m));
       }

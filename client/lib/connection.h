@@ -53,6 +53,12 @@ class Connection {
   // when `wake_fd` (if >= 0) became readable. Unavailable when the server closed
   // the connection (after any complete frames), Corruption on a bad frame.
   StatusOr<std::optional<proto::ServerMessage>> Receive(int timeout_ms, int wake_fd = -1);
+  // The same, but a Chunk's data is not copied into the message: its data
+  // field stays empty and *chunk_data spans the bytes inside the receive
+  // buffer, valid until the next call on this connection (empty for other
+  // messages). Checked against the same limits as Receive.
+  StatusOr<std::optional<proto::ServerMessage>> Receive(int timeout_ms, int wake_fd,
+                                                        std::span<const uint8_t>* chunk_data);
   // Sends Hello and waits for Welcome; a server Error becomes the Status.
   StatusOr<proto::Welcome> Handshake(const std::string& access_token, const std::string& client_name, int timeout_ms);
 

@@ -1,7 +1,10 @@
 #include "client/lib/partial_model.h"
 
+#include <sys/mman.h>
+
 #include <chrono>
 #include <cstdio>
+#include <cstring>
 
 #include "common/util/checksum.h"
 
@@ -39,7 +42,56 @@ StatusOr<std::shared_ptr<PartialModel>> PartialModel::Create(const proto::Stream
   return m;
 }
 
-Status PartialModel::Insert(proto::Chunk c) {
+namespace {
+
+constexpr size_t kHugePage = 2u << 20;
+constexpr size_t kBlockBytes = 4u << 20;
+
+// An anonymous mapping aligned to 2 MiB (so transparent huge pages can back
+// it), unmapped when the last chunk in it goes.
+std::shared_ptr<void> MapBlock(size_t bytes) {
+  size_t span = bytes + kHugePage;
+  void* p = ::mmap(nullptr, span, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
+  if (p == MAP_FAILED) return nullptr;
+  auto base = reinterpret_cast<uintptr_t>(p);
+  uintptr_t aligned = (base + kHugePage - 1) & ~(kHugePage - 1);
+  if (aligned > base) ::munmap(p, aligned - base);
+  size_t tail = (base + span) - (aligned + bytes);
+  if (tail > 0) ::munmap(reinterpret_cast<void*>(aligned + bytes), tail);
+#ifdef MADV_HUGEPAGE
+  ::madvise(reinterpret_cast<void*>(aligned), bytes, MADV_HUGEPAGE);
+#endif
+  return std::shared_ptr<void>(reinterpret_cast<void*>(aligned), [bytes](void* q) { ::munmap(q, bytes); });
+}
+
+}  // namespace
+
+std::span<uint8_t> PartialModel::Allocate(size_t n, std::shared_ptr<const void>* block) {
+  n = std::max<size_t>(64, (n + 63) & ~size_t{63});  // cache-line aligned slices, never empty
+  if (n > block_left_) {
+    size_t size = std::max(kBlockBytes, (n + kHugePage - 1) & ~(kHugePage - 1));
+    std::shared_ptr<void> b = MapBlock(size);
+    if (!b) return {};
+    if (n > kBlockBytes / 2) {  // a big one gets its own block; the current one stays open
+      *block = b;
+      return {static_cast<uint8_t*>(b.get()), n};
+    }
+    block_ = std::move(b);
+    block_next_ = static_cast<uint8_t*>(block_.get());
+    block_left_ = size;
+  }
+  std::span<uint8_t> out(block_next_, n);
+  block_next_ += n;
+  block_left_ -= n;
+  *block = block_;
+  return out;
+}
+
+Status PartialModel::Insert(const proto::Chunk& c) {
+  return Insert(c, {reinterpret_cast<const uint8_t*>(c.data().data()), c.data().size()});
+}
+
+Status PartialModel::Insert(const proto::Chunk& c, std::span<const uint8_t> data) {
   if (c.index() >= chunk_count()) {
     return Status::Corruption("chunk " + std::to_string(c.index()) + " is beyond the model's " +
                               std::to_string(chunk_count()) + " chunks");
@@ -55,25 +107,39 @@ Status PartialModel::Insert(proto::Chunk c) {
   info.level = c.level();
   info.key = c.key();
   info.offset = c.offset();
-  info.stored_size = static_cast<uint32_t>(c.data().size());
+  info.stored_size = static_cast<uint32_t>(data.size());
   info.raw_size = c.raw_size();
   info.crc32c = c.crc32c();
   info.compression = static_cast<codec::Compression>(c.compression());
-  rc->stored = std::move(*c.mutable_data());
-  if (info.compression == codec::Compression::kNone) {
-    // The same checks (and words) as codec::DecodeChunk, without its copy.
-    uint32_t crc = Crc32c(rc->stored_bytes());
-    if (crc != info.crc32c) {
-      char buf[96];
-      std::snprintf(buf, sizeof buf, ": checksum mismatch (stored 0x%08x, computed 0x%08x)", info.crc32c, crc);
-      return Status::Corruption("chunk " + std::to_string(info.index) + buf);
+  {
+    std::lock_guard<std::mutex> lock(insert_mu_);
+    const bool compressed = info.compression != codec::Compression::kNone;
+    if (compressed && info.raw_size > codec::kMaxChunkRawSize) {
+      return decoder_.Decode(info, data).status();  // the exact error, before any allocation
     }
-    if (info.raw_size != info.stored_size) {
-      return Status::Corruption("chunk " + std::to_string(info.index) + ": uncompressed chunk with raw size " +
-                                std::to_string(info.raw_size) + " != stored size " + std::to_string(info.stored_size));
+    const size_t stored_room = (data.size() + 63) & ~size_t{63};
+    std::span<uint8_t> mem = Allocate(stored_room + (compressed ? info.raw_size : 0), &rc->memory);
+    if (mem.data() == nullptr) return Status::ResourceExhausted("chunk " + std::to_string(info.index) + ": out of memory");
+    if (!data.empty()) std::memcpy(mem.data(), data.data(), data.size());
+    rc->stored = mem.first(data.size());
+    if (!compressed) {
+      // The same checks (and words) as codec::DecodeChunk, without its copy.
+      uint32_t crc = Crc32c(rc->stored);
+      if (crc != info.crc32c) {
+        char buf[96];
+        std::snprintf(buf, sizeof buf, ": checksum mismatch (stored 0x%08x, computed 0x%08x)", info.crc32c, crc);
+        return Status::Corruption("chunk " + std::to_string(info.index) + buf);
+      }
+      if (info.raw_size != info.stored_size) {
+        return Status::Corruption("chunk " + std::to_string(info.index) + ": uncompressed chunk with raw size " +
+                                  std::to_string(info.raw_size) + " != stored size " +
+                                  std::to_string(info.stored_size));
+      }
+    } else {
+      std::span<uint8_t> raw = mem.subspan(stored_room, info.raw_size);
+      LF_RETURN_IF_ERROR(decoder_.DecodeInto(info, rc->stored, raw));
+      rc->decoded = raw;
     }
-  } else {
-    LF_ASSIGN_OR_RETURN(rc->decoded, codec::DecodeChunk(info, rc->stored_bytes()));
   }
   {
     std::lock_guard<std::mutex> lock(mu_);

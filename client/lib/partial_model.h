@@ -25,16 +25,15 @@ namespace lf::client {
 
 struct ReceivedChunk {
   codec::ChunkInfo info;
-  std::string stored;            // as on the wire (compressed or not), moved out of the message
-  std::vector<uint8_t> decoded;  // the decompressed payload when compressed
+  std::span<const uint8_t> stored;   // as on the wire (compressed or not)
+  std::span<const uint8_t> decoded;  // the decompressed payload when compressed, else empty
+  std::shared_ptr<const void> memory;  // keeps `stored` and `decoded` alive (the model's arena)
   // The payload; for an uncompressed chunk, the stored bytes themselves.
   std::span<const uint8_t> raw() const {
     if (info.compression == codec::Compression::kNone) return stored_bytes();
     return decoded;
   }
-  std::span<const uint8_t> stored_bytes() const {
-    return {reinterpret_cast<const uint8_t*>(stored.data()), stored.size()};
-  }
+  std::span<const uint8_t> stored_bytes() const { return stored; }
 };
 
 class PartialModel {
@@ -73,11 +72,16 @@ class PartialModel {
   // Client thread: checks the chunk against the StreamStart (index, level),
   // decodes it and publishes it. AlreadyExists-like InvalidArgument
   // "chunk N received twice" for a duplicate (nothing changes).
-  // Takes the message by value so its data moves in without a copy.
-  Status Insert(proto::Chunk c);
+  Status Insert(const proto::Chunk& c);
+  // The same with the data given apart (c.data() is ignored), e.g. straight
+  // from Connection::Receive's receive buffer: copied once, into the arena.
+  Status Insert(const proto::Chunk& c, std::span<const uint8_t> data);
 
  private:
   PartialModel() = default;
+  // Bytes from the arena: large blocks (huge pages where the kernel offers
+  // them), so a model arriving costs few page faults. Guarded by insert_mu_.
+  std::span<uint8_t> Allocate(size_t n, std::shared_ptr<const void>* block);
 
   std::string name_;
   codec::ModelKind kind_ = codec::ModelKind::kTwoSphere;
@@ -86,6 +90,12 @@ class PartialModel {
   codec::ModelHeader header_;
   std::vector<uint32_t> chunks_per_level_, level_begin_;
   std::vector<uint8_t> level_of_;  // per chunk index
+
+  std::mutex insert_mu_;  // one insert at a time: the decoder and the arena
+  codec::ChunkDecoder decoder_;             // guarded by insert_mu_
+  std::shared_ptr<void> block_;             // guarded by insert_mu_: the arena block being filled
+  uint8_t* block_next_ = nullptr;           // guarded by insert_mu_
+  size_t block_left_ = 0;                   // guarded by insert_mu_
 
   mutable std::mutex mu_;
   mutable std::condition_variable changed_;

@@ -151,7 +151,8 @@ StreamClient::Outcome StreamClient::Pump() {
         return Outcome::kReconnect;
       }
     }
-    StatusOr<std::optional<proto::ServerMessage>> r = conn_->Receive(opt_.io_timeout_ms, wake_fd_);
+    std::span<const uint8_t> chunk_data;  // a chunk's data, in the connection's receive buffer
+    StatusOr<std::optional<proto::ServerMessage>> r = conn_->Receive(opt_.io_timeout_ms, wake_fd_, &chunk_data);
     if (!r.ok()) {
       Emit({StreamEvent::Kind::kDisconnected, 0, 0, 0, r.status().ToString()});
       return Outcome::kReconnect;
@@ -199,12 +200,13 @@ StreamClient::Outcome StreamClient::Pump() {
           return Outcome::kFail;
         }
         const uint32_t index = c.index(), level = c.level();
-        const uint64_t size = c.data().size();
+        if (chunk_data.empty()) chunk_data = {reinterpret_cast<const uint8_t*>(c.data().data()), c.data().size()};
+        const uint64_t size = chunk_data.size();
         if (pm->has_chunk(index)) {
           std::lock_guard<std::mutex> lock(mu_);
           ++stats_.duplicate_chunks;
         } else {
-          Status s = pm->Insert(std::move(c));
+          Status s = pm->Insert(c, chunk_data);
           if (!s.ok()) {
             Emit({StreamEvent::Kind::kError, index, level, 0, s.ToString()});
             Finish(s);

@@ -123,8 +123,10 @@ Status CheckChunkInfo(const ChunkInfo& c, const std::string& where) {
   return Status::Ok();
 }
 
-StatusOr<std::vector<uint8_t>> Decode(const ChunkInfo& info, std::span<const uint8_t> stored,
-                                      uint32_t max_raw_size, const std::string& where) {
+// Every check DecodeChunk makes before it writes a byte: sizes, CRC, the raw
+// size cap, the compression and (zstd) the frame's content size.
+Status CheckStored(const ChunkInfo& info, std::span<const uint8_t> stored, uint32_t max_raw_size,
+                   const std::string& where) {
   if (stored.size() != info.stored_size)
     return Status::Corruption(where + ": " + std::to_string(stored.size()) +
                               " stored bytes, the chunk table says " +
@@ -141,7 +143,7 @@ StatusOr<std::vector<uint8_t>> Decode(const ChunkInfo& info, std::span<const uin
       return Status::Corruption(where + ": uncompressed chunk with raw size " +
                                 std::to_string(info.raw_size) + " != stored size " +
                                 std::to_string(stored.size()));
-    return std::vector<uint8_t>(stored.begin(), stored.end());
+    return Status::Ok();
   }
   if (info.compression != Compression::kZstd)
     return Status::Corruption(where + ": unknown compression " +
@@ -154,13 +156,33 @@ StatusOr<std::vector<uint8_t>> Decode(const ChunkInfo& info, std::span<const uin
   if (content != info.raw_size)
     return Status::Corruption(where + ": zstd frame holds " + std::to_string(content) +
                               " bytes, the chunk table says " + std::to_string(info.raw_size));
-  std::vector<uint8_t> raw(info.raw_size);
-  size_t got = ZSTD_decompress(raw.data(), raw.size(), stored.data(), stored.size());
+  return Status::Ok();
+}
+
+// REQUIRES: CheckStored passed; out has info.raw_size bytes. dctx may be null.
+Status Expand(ZSTD_DCtx* dctx, const ChunkInfo& info, std::span<const uint8_t> stored, uint8_t* out,
+              const std::string& where) {
+  if (info.compression == Compression::kNone) {
+    if (!stored.empty()) std::memcpy(out, stored.data(), stored.size());
+    return Status::Ok();
+  }
+  size_t got = dctx ? ZSTD_decompressDCtx(dctx, out, info.raw_size, stored.data(), stored.size())
+                    : ZSTD_decompress(out, info.raw_size, stored.data(), stored.size());
   if (ZSTD_isError(got))
     return Status::Corruption(where + ": zstd: " + ZSTD_getErrorName(got));
   if (got != info.raw_size)
     return Status::Corruption(where + ": decompressed " + std::to_string(got) +
                               " bytes, expected " + std::to_string(info.raw_size));
+  return Status::Ok();
+}
+
+StatusOr<std::vector<uint8_t>> Decode(ZSTD_DCtx* dctx, const ChunkInfo& info,
+                                      std::span<const uint8_t> stored, uint32_t max_raw_size,
+                                      const std::string& where) {
+  LF_RETURN_IF_ERROR(CheckStored(info, stored, max_raw_size, where));
+  if (info.compression == Compression::kNone) return std::vector<uint8_t>(stored.begin(), stored.end());
+  std::vector<uint8_t> raw(info.raw_size);
+  LF_RETURN_IF_ERROR(Expand(dctx, info, stored, raw.data(), where));
   return raw;
 }
 
@@ -447,7 +469,7 @@ StatusOr<std::vector<uint8_t>> ModelReader::ReadChunk(uint32_t i) const {
   if (i >= chunks_.size())
     return Status::InvalidArgument(name_ + ": chunk " + std::to_string(i) + " of " +
                                    std::to_string(chunks_.size()));
-  return Decode(chunks_[i], stored_chunk(i), kMaxChunkRawSize, name_ + ": " + ChunkName(i));
+  return Decode(nullptr, chunks_[i], stored_chunk(i), kMaxChunkRawSize, name_ + ": " + ChunkName(i));
 }
 
 Status ModelReader::VerifyAll() const {
@@ -457,7 +479,39 @@ Status ModelReader::VerifyAll() const {
 
 StatusOr<std::vector<uint8_t>> DecodeChunk(const ChunkInfo& info, std::span<const uint8_t> stored,
                                            uint32_t max_raw_size) {
-  return Decode(info, stored, max_raw_size, ChunkName(info.index));
+  return Decode(nullptr, info, stored, max_raw_size, ChunkName(info.index));
+}
+
+// ---- ChunkDecoder -------------------------------------------------------------
+
+ChunkDecoder::ChunkDecoder() : dctx_(ZSTD_createDCtx()) {}
+
+ChunkDecoder::~ChunkDecoder() { ZSTD_freeDCtx(dctx_); }
+
+ChunkDecoder::ChunkDecoder(ChunkDecoder&& o) noexcept : dctx_(std::exchange(o.dctx_, nullptr)) {}
+
+ChunkDecoder& ChunkDecoder::operator=(ChunkDecoder&& o) noexcept {
+  if (this != &o) {
+    ZSTD_freeDCtx(dctx_);
+    dctx_ = std::exchange(o.dctx_, nullptr);
+  }
+  return *this;
+}
+
+StatusOr<std::vector<uint8_t>> ChunkDecoder::Decode(const ChunkInfo& info,
+                                                    std::span<const uint8_t> stored,
+                                                    uint32_t max_raw_size) {
+  return codec::Decode(dctx_, info, stored, max_raw_size, ChunkName(info.index));
+}
+
+Status ChunkDecoder::DecodeInto(const ChunkInfo& info, std::span<const uint8_t> stored,
+                                std::span<uint8_t> out, uint32_t max_raw_size) {
+  const std::string where = ChunkName(info.index);
+  LF_RETURN_IF_ERROR(CheckStored(info, stored, max_raw_size, where));
+  if (out.size() != info.raw_size)
+    return Status::InvalidArgument(where + ": output of " + std::to_string(out.size()) +
+                                   " bytes for a raw size of " + std::to_string(info.raw_size));
+  return Expand(dctx_, info, stored, out.data(), where);
 }
 
 }  // namespace lf::codec

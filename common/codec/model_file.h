@@ -37,6 +37,8 @@
 #include "common/util/file.h"
 #include "common/util/status.h"
 
+struct ZSTD_DCtx_s;  // zstd.h's ZSTD_DCtx
+
 namespace lf::codec {
 
 using ModelHeader = lf::model::ModelHeader;
@@ -135,6 +137,34 @@ class ModelReader {
 // raw_size capped by `max_raw_size` before allocating). Errors name "chunk <index>".
 StatusOr<std::vector<uint8_t>> DecodeChunk(const ChunkInfo& info, std::span<const uint8_t> stored,
                                            uint32_t max_raw_size = kMaxChunkRawSize);
+
+// DecodeChunk with a reusable zstd context (a receiver decoding chunk after
+// chunk should keep one per thread: a context costs ~100 KiB to set up), and
+// with the option of decoding into memory the caller owns. Same checks and
+// error messages as DecodeChunk. Not thread-safe; one per thread.
+//
+//   ChunkDecoder d;
+//   LF_ASSIGN_OR_RETURN(std::vector<uint8_t> raw, d.Decode(info, stored));
+class ChunkDecoder {
+ public:
+  ChunkDecoder();
+  ~ChunkDecoder();
+  ChunkDecoder(ChunkDecoder&&) noexcept;
+  ChunkDecoder& operator=(ChunkDecoder&&) noexcept;
+  ChunkDecoder(const ChunkDecoder&) = delete;
+  ChunkDecoder& operator=(const ChunkDecoder&) = delete;
+
+  StatusOr<std::vector<uint8_t>> Decode(const ChunkInfo& info, std::span<const uint8_t> stored,
+                                        uint32_t max_raw_size = kMaxChunkRawSize);
+  // Writes the raw_size payload bytes into `out`; InvalidArgument when
+  // out.size() != info.raw_size (checked after the stored-bytes checks, so
+  // the caller caps info.raw_size before it allocates `out`).
+  Status DecodeInto(const ChunkInfo& info, std::span<const uint8_t> stored, std::span<uint8_t> out,
+                    uint32_t max_raw_size = kMaxChunkRawSize);
+
+ private:
+  ::ZSTD_DCtx_s* dctx_ = nullptr;
+};
 
 // Conversions between the fixed header's kind and the proto enum.
 inline lf::model::ModelKind ToProtoKind(ModelKind k) {
