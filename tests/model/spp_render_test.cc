@@ -97,9 +97,11 @@ TEST(SppRender, MeasuredAngularErrorWithinTheBound) {
   }
 }
 
-// Thresholds: measured 28.3 dB (constant) / 30.9 dB (constant + depth
-// correction) mean over the 8 views at 96x96 for torus level 2, resolution 64;
-// this smaller model (48 texels, 64x64 views) is checked 3 dB below that.
+// Thresholds: this model (torus, level 2, 48 texels, plane depth) measured
+// 28.53 dB constant and 29.86 dB constant + depth correction, mean over the 8
+// standard views at 64x64 (lftool render --standard-views, the same numbers);
+// the test allows 3.5 dB of slack for the first and asks for +0.5 dB from depth
+// correction (measured +1.33).
 TEST(SppRender, AccuracyAgainstGroundTruth) {
   const SppModel& m = TorusL2();
   double sum = 0, sum_dc = 0;
@@ -198,7 +200,7 @@ TEST(SppRender, NumericalExtremes) {
   SppRenderStats deep;
   EXPECT_TRUE(AllFinite(RenderSpp(m, View(0, 32), o, &deep)));
   EXPECT_GT(deep.triangles, 1000);
-  EXPECT_LE(deep.triangles, 32 * 32 / 0.05 * 4);  // the split floor bounds the work
+  EXPECT_LE(deep.triangles, 32 * 32 / 0.05 * 16);  // the split floor bounds the work (pencils reach off screen)
 }
 
 TEST(SppRender, KernelNames) {
