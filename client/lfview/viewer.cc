@@ -273,7 +273,8 @@ std::vector<std::string> Viewer::OverlayLines(const FrameRecord& r, double fps) 
   l.push_back("depth " + Fixed(r.depth, 2) + "  level " + std::to_string(r.level) + "  kernel " + r.kernel +
               (r.depth_correction ? "  depth-corr" : ""));
   if (stream_ && !stream_->failure.empty()) l.push_back("stream failed - showing what arrived");
-  l.push_back("[drag] orbit [shift/right] pan [wheel] zoom  M/N model K kernel D depth +/- fps R Q");
+  l.push_back("drag orbit, shift/right pan, wheel zoom");
+  l.push_back("M/N model K kernel D depth-corr +/- fps R home Q quit");
   return l;
 }
 
