@@ -8,10 +8,13 @@
 #
 # Environment: BUILD_DIR (default build), OUT (default docs/img), WORK (scratch,
 # default /tmp/lf-trade), QUICK=1 (the --tiny grids and 100,1000 clients: a
-# smoke run of a minute), NICE=-10 (run lfserve/lfload at that priority when
-# the machine is shared; needs root), CLIENTS (default 100,1000,5000),
+# smoke run of a minute), NICE=-10 (run lfserve and lfload each in its own
+# session at that autogroup nice when the machine is shared; needs root: plain
+# nice(1) does not rank across sessions when CONFIG_SCHED_AUTOGROUP is on), CLIENTS (default 100,1000,5000),
 # THREADS (build/render threads, default 0 = all cores), REPEATS (load runs per
-# client count, default 3: the median run is plotted, all are tabled).
+# client count, default 3: the median run is plotted, all are tabled),
+# PARTS (default "eval load"; "plots" redraws the eval plots from the CSVs
+# already in $WORK without measuring again).
 set -euo pipefail
 ROOT=$(cd "$(dirname "$0")/.." && pwd)
 BUILD_DIR=${BUILD_DIR:-$ROOT/build}
@@ -23,6 +26,7 @@ NICE=${NICE:-0}
 CLIENTS=${CLIENTS:-100,1000,5000}
 THREADS=${THREADS:-0}
 REPEATS=${REPEATS:-3}
+PARTS=${PARTS:-eval load}
 PY=/usr/bin/python3   # Debian's python3 with python3-matplotlib
 
 LFTOOL=$BUILD_DIR/server/lftool
@@ -52,12 +56,16 @@ if [ "$QUICK" = 1 ]; then
   REPEATS=1
 fi
 
+has() { case " $PARTS " in *" $1 "*) return 0 ;; esac; return 1; }
+
 run_eval() {  # NAME ARGS...
   local name=$1; shift
   local dir=$WORK/eval-$name
-  rm -rf "$dir"
-  echo "trade.sh: lftool eval $name -> $dir" >&2
-  "$LFTOOL" eval --out "$dir" --no-plots "$@" >"$WORK/eval-$name.summary.json"
+  if ! has plots; then
+    rm -rf "$dir"
+    echo "trade.sh: lftool eval $name -> $dir" >&2
+    "$LFTOOL" eval --out "$dir" --no-plots "$@" >"$WORK/eval-$name.summary.json"
+  fi
   $PY "$ROOT/deploy/plots/trade_plots.py" --csv "$dir/eval.csv" --out "$OUT" --prefix "trade-$name-" \
       --title "$name" >&2
   mv "$OUT/trade-$name-trade_table.md" "$OUT/trade-$name-table.md"
@@ -65,8 +73,11 @@ run_eval() {  # NAME ARGS...
 }
 
 T0=$(date +%s)
-run_eval spheres "${SPHERES[@]}"
-run_eval wuson "${WUSON_GRID[@]}"
+if has eval || has plots; then
+  run_eval spheres "${SPHERES[@]}"
+  run_eval wuson "${WUSON_GRID[@]}"
+fi
+has load || { echo "trade.sh: done in $(( $(date +%s) - T0 )) s; plots and tables in $OUT" >&2; exit 0; }
 
 # How the server holds as clients grow: a small 2SP model of the built-in scene.
 echo "trade.sh: load scale ($CLIENTS clients)" >&2

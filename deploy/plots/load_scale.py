@@ -27,13 +27,25 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 
+def boost(pid, nice):
+    """Gives the process (alone in its session, so its own autogroup) the autogroup
+    nice value: with CONFIG_SCHED_AUTOGROUP, plain nice(1) only ranks tasks inside
+    one session, so it cannot lift a measurement above other sessions' builds."""
+    if not nice:
+        return
+    try:
+        with open(f"/proc/{pid}/autogroup", "w") as f:
+            f.write(str(nice))
+    except OSError as e:
+        print(f"load_scale: cannot set the autogroup nice of {pid}: {e}", file=sys.stderr)
+
+
 def start_server(lfserve, models, clients, nice, log):
     cmd = [lfserve, "--listen", "127.0.0.1:0", "--models", models, "--metrics-listen", "127.0.0.1:0",
            "--log-level", "warn", "--max-clients", str(clients + 100),
            "--max-connections-per-address", str(clients + 100)]
-    if nice:
-        cmd = ["nice", "-n", str(nice)] + cmd
-    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=log, text=True)
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=log, text=True, start_new_session=True)
+    boost(p.pid, nice)
     addr = metrics = None
     deadline = time.time() + 20
     while time.time() < deadline:
@@ -61,9 +73,11 @@ def main():
     ap.add_argument("--rate", type=float, default=1000.0, help="client arrivals per second (ramp-up = N / rate)")
     ap.add_argument("--hold", type=float, default=3.0, help="seconds the clients stay connected after the ramp")
     ap.add_argument("--prefix", default="")
-    ap.add_argument("--nice", type=int, default=0, help="run lfserve and lfload under nice -n N")
+    ap.add_argument("--nice", type=int, default=0,
+                    help="run lfserve and lfload each in its own session with autogroup nice N (-20..19; < 0 needs root)")
     ap.add_argument("--repeats", type=int, default=1, help="runs per count (fresh server each); the plot shows "
                     "the median run by p99 time to first level, with the others as error bars")
+    ap.add_argument("--plot-only", action="store_true", help="redraw from the JSON files already in --out")
     ap.add_argument("--extra", default="", help="extra lfload flags, e.g. '--decode --view-updates 10'")
     a = ap.parse_args()
     for b in (a.lfserve, a.lfload):
@@ -79,8 +93,13 @@ def main():
     name = "small"
     shutil.copy(a.model_file, os.path.join(models, name + ".lfm"))
     runs = {}
+    if a.plot_only:
+        for n in counts:
+            for rep in range(a.repeats):
+                with open(os.path.join(a.out, f"{a.prefix}load_{n}_{rep}.json")) as f:
+                    runs.setdefault(n, []).append(json.load(f))
     try:
-        for n, rep in [(n, k) for n in counts for k in range(a.repeats)]:
+        for n, rep in ([] if a.plot_only else [(n, k) for n in counts for k in range(a.repeats)]):
             ramp = n / a.rate
             with open(os.path.join(a.out, f"{a.prefix}lfserve_{n}_{rep}.log"), "w") as log:
                 srv, addr, metrics = start_server(a.lfserve, models, n, a.nice, log)
@@ -89,14 +108,16 @@ def main():
                     cmd = [a.lfload, "--connect", addr, "--model", name, "--clients", str(n), "--ramp-up", str(ramp),
                            "--hold", "--duration", str(ramp + a.hold), "--metrics-url", f"http://{metrics}/metrics",
                            "--server-pid", str(srv.pid), "--sample-ms", "100", "--json"] + a.extra.split()
-                    if a.nice:
-                        cmd = ["nice", "-n", str(a.nice)] + cmd
-                    # lfload's pid under nice is the same process (nice execs).
-                    r = subprocess.run(cmd, capture_output=True, text=True)
+                    lp = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                          start_new_session=True)
+                    boost(lp.pid, a.nice)
+                    out, err = lp.communicate()
+                    r = subprocess.CompletedProcess(cmd, lp.returncode, out, err)
                     if not r.stdout.strip():
                         sys.exit(f"load_scale: lfload failed for {n} clients: {r.stderr.strip()}")
                     j = json.loads(r.stdout)
                     j["command"] = " ".join(cmd)
+                    j["autogroup_nice"] = a.nice
                     with open(os.path.join(a.out, f"{a.prefix}load_{n}_{rep}.json"), "w") as f:
                         json.dump(j, f, indent=1)
                     runs.setdefault(n, []).append(j)
@@ -127,9 +148,11 @@ def main():
     axes[0].set_ylabel("server CPU seconds for the run")
     axes[1].plot(xs, [s.get("rss_per_client_bytes", 0) / 1024 for s in srv], marker="o", label="(peak - idle) / clients")
     axes[1].set_ylabel("server RSS per client (KiB)")
+    axes[1].set_ylim(0, 1.3 * max(s.get("rss_per_client_bytes", 0) / 1024 for s in srv) + 1)
     ax1b = axes[1].twinx()
     ax1b.plot(xs, [s.get("rss_bytes_peak", 0) / 2**20 for s in srv], marker="s", color="tab:gray", label="peak RSS")
-    ax1b.set_ylabel("server peak RSS (MiB)")
+    ax1b.set_ylabel("server peak RSS (MiB, grey)")
+    ax1b.set_ylim(0, 1.3 * max(s.get("rss_bytes_peak", 0) / 2**20 for s in srv) + 1)
     p99 = [j["ttfl_ms"]["p99"] for j in results]
     axes[2].errorbar(xs, p99, yerr=[[m - l for m, l in zip(p99, lo)], [h - m for m, h in zip(p99, hi)]],
                      marker="o", capsize=3, label=f"p99 (median of {a.repeats} runs, bars: min..max)")

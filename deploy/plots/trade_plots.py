@@ -79,7 +79,7 @@ def scatter_by_kind(ax, rows, xkey, xlabel, logx=True):
     ax.set_xlabel(xlabel)
     ax.set_ylabel("PSNR (dB, mean over standard views)")
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=7)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
 
 
 def main():
@@ -97,14 +97,14 @@ def main():
     title = f" ({a.title})" if a.title else ""
     out = lambda name: os.path.join(a.out, a.prefix + name)  # noqa: E731
 
-    fig, ax = plt.subplots(figsize=(6.4, 4.4))
+    fig, ax = plt.subplots(figsize=(8.8, 4.4))
     scatter_by_kind(ax, full, "bytes", "model bytes")
     ax.set_title("PSNR against bytes" + title)
     fig.tight_layout()
     fig.savefig(out("psnr_vs_bytes.png"), dpi=110)
     plt.close(fig)
 
-    fig, ax = plt.subplots(figsize=(6.4, 4.4))
+    fig, ax = plt.subplots(figsize=(8.8, 4.4))
     scatter_by_kind(ax, full, "render_ms", "render time per frame (ms)")
     ax.set_title("PSNR against render time" + title)
     fig.tight_layout()
@@ -112,7 +112,7 @@ def main():
     plt.close(fig)
 
     # Streaming: per model, the first configuration rendered at every prefix.
-    fig, ax = plt.subplots(figsize=(6.4, 4.4))
+    fig, ax = plt.subplots(figsize=(8.8, 4.4))
     for model in sorted({r["model"] for r in rows}):
         mr = [r for r in rows if r["model"] == model]
         first = config(mr[0])
@@ -128,7 +128,7 @@ def main():
     ax.set_ylabel("PSNR of the levels held (dB)")
     ax.set_title("PSNR while streaming" + title)
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=6)
+    ax.legend(fontsize=6, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     fig.tight_layout()
     fig.savefig(out("psnr_vs_stream_ms.png"), dpi=110)
     plt.close(fig)
@@ -137,7 +137,7 @@ def main():
     models = {}
     for r in full:
         models.setdefault(r["model"], r)
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(9.6, 4.0))
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(10.4, 4.4))
     # One line per build series: the same parameters but the level.
     series = {}
     for r in models.values():
@@ -157,7 +157,7 @@ def main():
         axis.set_xlabel("nodes created (2SP nodes / SPP pencils)")
         axis.set_ylabel(label)
         axis.grid(True, which="both", alpha=0.3)
-        axis.legend(fontsize=6)
+        axis.legend(fontsize=5, loc="upper left")
     a1.set_title("build time against level" + title)
     a2.set_title("bytes against level" + title)
     fig.tight_layout()
