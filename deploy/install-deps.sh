@@ -16,6 +16,7 @@ PACKAGES=(
   xvfb xauth libgl1-mesa-dri libglx-mesa0 libegl-mesa0 libegl-dev libgles-dev libepoxy-dev
   python3 python3-matplotlib
   iperf3
+  libjpeg62-turbo-dev libwebp-dev
 )
 
 missing=()
