@@ -99,6 +99,14 @@ int Run(int argc, char** argv) {
   if (sample_ms < 10) return usage("--sample-ms must be at least 10");
   if (server_pid < 0) return usage("--server-pid must be a pid");
 
+  if (!metrics_url.empty()) {
+    auto u = lf::load::ParseHttpUrl(metrics_url);
+    if (!u.ok()) return usage(u.status().message());
+    if (!o.allow_remote && !lf::load::IsLoopbackHost(u->host)) {
+      return Fail("--metrics-url host '" + u->host + "' is not a loopback address; pass --allow-remote to scrape it");
+    }
+  }
+
   int fd_limit = RaiseFdLimit();
   int needed = o.clients + 64;
   if (needed > fd_limit) {

@@ -35,6 +35,9 @@ struct HttpUrl {
 // "http://HOST:PORT/PATH" (HOST may be "[v6]"); https and anything else refused.
 StatusOr<HttpUrl> ParseHttpUrl(const std::string& url);
 
+// True when every address `host` resolves to is a loopback address.
+bool IsLoopbackHost(const std::string& host);
+
 // Parses a whole HTTP/1.x response: the status must be 200; returns the body.
 StatusOr<std::string> ParseHttpResponse(const std::string& response);
 

@@ -398,6 +398,20 @@ TEST(LfloadBadInput, BadFlags) {
   auto r = lf::testing::RunProgram({LFLOAD_BIN, "--model", "m", "--connect", "192.0.2.1:7878"}, dir);
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_NE(r.err.find("not a loopback address"), std::string::npos) << r.err;
+  auto m = lf::testing::RunProgram({LFLOAD_BIN, "--model", "m", "--metrics-url", "http://192.0.2.1:9464/metrics"}, dir);
+  EXPECT_EQ(m.exit_code, 1);
+  EXPECT_NE(m.err.find("--metrics-url host '192.0.2.1' is not a loopback address"), std::string::npos) << m.err;
+  auto h = lf::testing::RunProgram({LFLOAD_BIN, "--model", "m", "--metrics-url", "https://127.0.0.1:1/metrics"}, dir);
+  EXPECT_EQ(h.exit_code, 2);
+  EXPECT_NE(h.err.find("must start with http://"), std::string::npos) << h.err;
+}
+
+TEST(Loopback, Hosts) {
+  EXPECT_TRUE(IsLoopbackHost("127.0.0.1"));
+  EXPECT_TRUE(IsLoopbackHost("127.3.4.5"));
+  EXPECT_TRUE(IsLoopbackHost("::1"));
+  EXPECT_FALSE(IsLoopbackHost("192.0.2.1"));
+  EXPECT_FALSE(IsLoopbackHost("10.0.0.1"));
 }
 
 }  // namespace
