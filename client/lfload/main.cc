@@ -4,12 +4,12 @@
 //
 //   lfload --connect 127.0.0.1:7878 --model bunny --clients 1000 --ramp-up 1
 //          --duration 60 --metrics-url http://127.0.0.1:9464/metrics --json
-#include <sys/resource.h>
 
 #include <cstdio>
 #include <exception>
 #include <string>
 
+#include "common/util/process.h"
 #include "client/lfload/load_report.h"
 #include "client/lfload/load_runner.h"
 #include "client/lfload/server_probe.h"
@@ -21,18 +21,6 @@ namespace {
 int Fail(const std::string& what) {
   std::fprintf(stderr, "lfload: %s\n", what.c_str());
   return 1;
-}
-
-// Raises the soft RLIMIT_NOFILE to the hard limit; returns the soft limit now.
-int RaiseFdLimit() {
-  rlimit r{};
-  if (::getrlimit(RLIMIT_NOFILE, &r) != 0) return 0;
-  if (r.rlim_cur < r.rlim_max) {
-    rlimit want = r;
-    want.rlim_cur = r.rlim_max;
-    if (::setrlimit(RLIMIT_NOFILE, &want) == 0) r = want;
-  }
-  return r.rlim_cur == RLIM_INFINITY ? 1 << 30 : static_cast<int>(std::min<rlim_t>(r.rlim_cur, 1 << 30));
 }
 
 int Run(int argc, char** argv) {
@@ -107,7 +95,7 @@ int Run(int argc, char** argv) {
     }
   }
 
-  int fd_limit = RaiseFdLimit();
+  int fd_limit = lf::RaiseFdLimit();
   int needed = o.clients + 64;
   if (needed > fd_limit) {
     return Fail("--clients " + std::to_string(o.clients) + " needs about " + std::to_string(needed) +

@@ -4,6 +4,7 @@
 #include <exception>
 
 #include "common/util/log.h"
+#include "common/util/process.h"
 #include "server/lfserve/config.h"
 #include "server/lfserve/server.h"
 
@@ -14,6 +15,11 @@ int main(int argc, char** argv) {
     lf::log::Level level;
     if (lf::log::ParseLevel(config.log_level, &level)) lf::log::SetLevel(level);
     std::signal(SIGPIPE, SIG_IGN);
+    // One descriptor per session: without this a soft limit of 1,024 stops
+    // accepting at about 1,020 sessions whatever --max-clients says.
+    int fd_limit = lf::RaiseFdLimit();
+    if (fd_limit > 0 && static_cast<int64_t>(fd_limit) < static_cast<int64_t>(config.limits.max_clients) + 64)
+      lf::log::Warn("fd_limit_low", {{"rlimit_nofile", fd_limit}, {"max_clients", static_cast<int64_t>(config.limits.max_clients)}});
     lf::serve::Server server(std::move(config));
     return server.Run();
   } catch (const std::exception& e) {
