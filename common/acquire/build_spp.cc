@@ -281,6 +281,8 @@ Status ValidateSppOptions(const SppBuildOptions& o) {
   if (o.plane == SppPlane::kMulti && (o.layers < 2 || o.layers > static_cast<int>(model::kSppMaxLayers)))
     return Status::InvalidArgument("--layers must be in 2.." + std::to_string(model::kSppMaxLayers) + " for --plane multi");
   if (o.zstd_level < 1 || o.zstd_level > 22) return Status::InvalidArgument("--zstd-level must be in 1..22");
+  if (o.quality < 0 || o.quality > 100)
+    return Status::InvalidArgument("--quality must be in 0..100 (0 = lossless)");
   if (!(o.tolerance >= 0) || std::isnan(o.tolerance)) return Status::InvalidArgument("--tolerance must be >= 0");
   if (o.adaptive && o.max_pencils != 0 && o.max_pencils < 20)
     return Status::InvalidArgument("--max-pencils must be at least 20 (the level-0 pencils)");
@@ -407,7 +409,7 @@ StatusOr<SppBuildResult> BuildSpp(const Tracer& tracer, const SppBuildOptions& o
     const SppPencil& p = owners[i].pencil;
     const SppPencil* parent = nullptr;
     if (p.id.level() > 0) parent = &owners[nodes.at(p.id.Parent().id()).image].pencil;
-    auto c = model::EncodeSppChunk(p, parent, has_depth, o.warp, o.zstd_level, &stats[i]);
+    auto c = model::EncodeSppChunk(p, parent, has_depth, o.warp, o.zstd_level, &stats[i], o.quality);
     if (!c.ok()) {
       errors[i] = c.status();
       return;
@@ -428,6 +430,7 @@ StatusOr<SppBuildResult> BuildSpp(const Tracer& tracer, const SppBuildOptions& o
     total.image_predictive += s.image_predictive;
     total.image_residual += s.image_residual;
     total.image_chosen += s.image_chosen;
+    total.image_lossy += s.image_lossy;
     total.residual_layers += s.residual_layers;
     total.chunk += s.chunk;
   }
@@ -491,7 +494,8 @@ StatusOr<SppBuildResult> BuildSpp(const Tracer& tracer, const SppBuildOptions& o
   params.set_background_r(bg.r);
   params.set_background_g(bg.g);
   params.set_background_b(bg.b);
-  params.set_warp_residual(o.warp);
+  params.set_warp_residual(o.warp && o.quality == 0);
+  params.set_quality(static_cast<uint32_t>(o.quality));
   params.set_leaf_pencils(leaf_total);
   params.set_images(owners.size());
 
@@ -501,6 +505,7 @@ StatusOr<SppBuildResult> BuildSpp(const Tracer& tracer, const SppBuildOptions& o
                           {"image_predictive", total.image_predictive},
                           {"image_warp_residual_tried", total.image_residual},
                           {"image_stored", total.image_chosen},
+                          {"image_lossy", total.image_lossy},
                           {"chunks_payload", total.chunk},
                           {"chunks_stored", writer.stored_bytes()},
                           {"warp", {{"child_images_predictive_only", child_predictive},
@@ -514,6 +519,7 @@ StatusOr<SppBuildResult> BuildSpp(const Tracer& tracer, const SppBuildOptions& o
       {"plane", model::SppPlaneName(o.plane)},
       {"layers", starts.size()},
       {"resolution", o.resolution},
+      {"quality", o.quality},
       {"adaptive", o.adaptive},
       {"level", o.level},
       {"max_level", max_level},

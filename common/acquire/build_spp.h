@@ -49,6 +49,7 @@ struct SppBuildOptions {
   int layers = 3;                // multi only
   bool warp = true;              // code corner children against their warped parent
   int zstd_level = 9;            // image blobs (1..22)
+  int quality = 0;               // 0 lossless; 1..100 lossy WebP colour (stencil, depth lossless)
   int threads = 0;               // 0 = all cores
   bool progress = false;         // progress bar on stderr
   std::string name;              // model name in the header

@@ -8,6 +8,7 @@
 #include <limits>
 
 #include "common/codec/image_codec.h"
+#include "common/codec/lossy_image.h"
 
 namespace lf::model {
 
@@ -178,7 +179,7 @@ void WarpPrediction(const SppPencil& parent, int layer, const SppFrame& cf, cons
 }
 
 StatusOr<std::vector<uint8_t>> EncodeSppChunk(const SppPencil& p, const SppPencil* parent, bool has_depth,
-                                              bool warp, int zstd_level, SppChunkStats* stats) {
+                                              bool warp, int zstd_level, SppChunkStats* stats, int quality) {
   const SppFrame& f = p.frame;
   const std::string ctx = PencilName(p.id);
   if (f.width == 0 || f.height == 0 || f.width > kSppMaxResolution || f.height > kSppMaxResolution)
@@ -186,7 +187,9 @@ StatusOr<std::vector<uint8_t>> EncodeSppChunk(const SppPencil& p, const SppPenci
   if (p.layers.empty() || p.layers.size() > kSppMaxLayers)
     return Status::InvalidArgument(ctx + ": layer count out of range");
   const size_t n = f.texels();
-  bool use_warp = warp && parent != nullptr && parent->layers.size() == p.layers.size();
+  if (quality < 0 || quality > 100) return Status::InvalidArgument(ctx + ": quality outside 0..100");
+  const bool lossy = quality > 0;
+  bool use_warp = !lossy && warp && parent != nullptr && parent->layers.size() == p.layers.size();
   std::vector<uint8_t> out;
   Writer w(&out);
   w.U32(kSppChunkMagic);
@@ -228,10 +231,16 @@ StatusOr<std::vector<uint8_t>> EncodeSppChunk(const SppPencil& p, const SppPenci
       st.depth_max_error = std::max(st.depth_max_error, ed.max_error);
       LF_ASSIGN_OR_RETURN(decoded.depth, codec::DecodeDepth(depth_blob, f.width, f.height));
     }
-    LF_ASSIGN_OR_RETURN(std::vector<uint8_t> image,
-                        codec::EncodeImage(l.rgb.data(), f.width, f.height, 3, zstd_level));
-    st.image_predictive += image.size();
+    std::vector<uint8_t> image;
     uint8_t coding = 0;
+    if (lossy) {
+      LF_ASSIGN_OR_RETURN(image, codec::EncodeLossyImage(l.rgb.data(), l.stencil.data(), f.width, f.height, quality));
+      st.image_lossy += image.size();
+      coding = 2;
+    } else {
+      LF_ASSIGN_OR_RETURN(image, codec::EncodeImage(l.rgb.data(), f.width, f.height, 3, zstd_level));
+      st.image_predictive += image.size();
+    }
     if (use_warp) {
       prediction.resize(3 * n);
       WarpPrediction(*parent, static_cast<int>(li), f, decoded, prediction.data());
@@ -307,7 +316,7 @@ StatusOr<SppPencil> DecodeSppChunk(std::span<const uint8_t> payload, PatchId exp
       LF_ASSIGN_OR_RETURN(c, r.F64("fit plane"));
     }
     LF_ASSIGN_OR_RETURN(uint8_t coding, r.U8("image coding"));
-    if (coding > 1) return Status::Corruption(lctx + ": unknown image coding " + std::to_string(coding));
+    if (coding > 2) return Status::Corruption(lctx + ": unknown image coding " + std::to_string(coding));
     LF_ASSIGN_OR_RETURN(auto sblob, r.Blob("stencil"));
     auto st = codec::DecodeStencil(sblob, f.width, f.height);
     if (!st.ok()) return st.status().WithContext(lctx + ": stencil");
@@ -322,7 +331,11 @@ StatusOr<SppPencil> DecodeSppChunk(std::span<const uint8_t> payload, PatchId exp
           return Status::Corruption(lctx + ": depth and stencil disagree at texel " + std::to_string(k));
     }
     LF_ASSIGN_OR_RETURN(auto iblob, r.Blob("image"));
-    if (coding == 0) {
+    if (coding == 2) {
+      auto img = codec::DecodeLossyImage(iblob, f.width, f.height, l.stencil.data());
+      if (!img.ok()) return img.status().WithContext(lctx + ": image");
+      l.rgb = std::move(img).value();
+    } else if (coding == 0) {
       auto img = codec::DecodeImage(iblob, f.width, f.height, 3);
       if (!img.ok()) return img.status().WithContext(lctx + ": image");
       l.rgb = std::move(img).value();

@@ -30,7 +30,9 @@
 //   f64 axis_s.x, axis_s.y, axis_s.z | f64 s0, t0, texel | u32 width, height
 //   per layer:
 //     f64 z_start | f64 fit[3] | u8 image coding (0 predictive, 1 residual
-//     against the parent's image warped to this pencil) |
+//     against the parent's image warped to this pencil, 2 lossy WebP
+//     (common/codec/lossy_image.h; written only by a lossy build, quality
+//     1..100; uncovered texels decode to 0 from the lossless stencil)) |
 //     u32 n + n bytes stencil blob | [u32 n + n bytes depth blob] |
 //     u32 n + n bytes image blob
 // Blobs are common/codec/image_codec.h blobs. The warp prediction uses only
@@ -100,7 +102,8 @@ struct SppChunkStats {
   uint64_t depth = 0;          // depth blobs
   uint64_t image_predictive = 0;  // image blobs coded on their own
   uint64_t image_residual = 0;    // image blobs coded against the warped parent (0 if not tried)
-  uint64_t image_chosen = 0;      // what was stored (the smaller)
+  uint64_t image_chosen = 0;      // what was stored (the smaller; the WebP blob when lossy)
+  uint64_t image_lossy = 0;       // lossy WebP image blobs (0 when lossless)
   uint64_t residual_layers = 0;   // layers stored as residuals
   uint64_t chunk = 0;             // the whole payload
   double depth_max_error = 0;     // largest |decoded - true| depth
@@ -121,10 +124,13 @@ void WarpPrediction(const SppPencil& parent, int layer, const SppFrame& child_fr
 // Encodes one pencil. `parent` is the image-owning node whose image the
 // pencil's parent shows (needed when warp is true and the pencil is not a
 // root). Stencil texels are forced consistent: rgb of uncovered texels must be
-// 0 (InvalidArgument otherwise).
+// 0 (InvalidArgument otherwise). quality 0: lossless (image coding 0 or 1);
+// 1..100: every image lossy WebP at that quality (coding 2; no warp residual,
+// since the decoder's parent image is no longer the encoder's), stencil and
+// depth as in the lossless case.
 StatusOr<std::vector<uint8_t>> EncodeSppChunk(const SppPencil& pencil, const SppPencil* parent,
                                               bool has_depth, bool warp, int zstd_level,
-                                              SppChunkStats* stats);
+                                              SppChunkStats* stats, int quality = 0);
 
 // Decodes one chunk. `expected` is the id the chunk table names; `layers` and
 // `has_depth` come from the model's params; `max_side` bounds width/height;

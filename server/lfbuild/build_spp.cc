@@ -26,7 +26,7 @@ int RunBuildSpp(int argc, char** argv) {
               "its plane, uniform or adaptive, coded one chunk per pencil (row prediction +\n"
               "zstd, stencil lossless, children against their warped parent).");
   std::string scene_name, out, plane = "depth";
-  int level = 3, resolution = 96, layers = 3, threads = 0, zstd_level = 9;
+  int level = 3, resolution = 96, layers = 3, threads = 0, zstd_level = 9, quality = 0;
   int64_t max_pencils = 0;
   double tolerance = 0;
   bool adaptive = false, json = false, no_warp = false, quiet = false;
@@ -41,6 +41,7 @@ int RunBuildSpp(int argc, char** argv) {
                   "center: plane through the centre; fit: least-squares plane; depth: + depth map; multi: layers");
   flags.Add("--layers", &layers, "--plane multi: number of layers along each direction");
   flags.Add("--zstd-level", &zstd_level, "zstd level of the image blobs (1..22)");
+  flags.Add("--quality", &quality, "0 = lossless images (default); 1..100 = lossy WebP colour at that quality (stencil, depth lossless)");
   flags.Add("--no-warp", &no_warp, "code every image on its own (no warped-parent residuals)");
   flags.Add("--threads", &threads, "worker threads (0 = all cores)");
   flags.Add("--json", &json, "print one JSON object with the build statistics");
@@ -68,6 +69,7 @@ int RunBuildSpp(int argc, char** argv) {
   o.layers = layers;
   o.warp = !no_warp;
   o.zstd_level = zstd_level;
+  o.quality = quality;
   o.threads = threads;
   o.progress = !quiet;
   o.scene = scene_name;

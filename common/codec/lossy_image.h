@@ -1,0 +1,41 @@
+// Lossy coding of the SPP's pencil colour images: WebP (libwebp, lossy VP8)
+// at a quality 1..100, with the texels the (losslessly stored) stencil leaves
+// uncovered treated as don't-care (common/codec/lossy_image.cc).
+//
+// Blob: [u8 'W'][u8 type 5][u8 channels 3][u8 quality] then one WebP file
+// (RIFF "WEBP", lossy). Before encoding, uncovered texels are filled by
+// repeated averaging of their filled 4-neighbours (a smooth extension of the
+// covered colours, so the DCT blocks straddling the silhouette cost few bits);
+// the decoder sets them back to 0 from the stencil.
+//
+// The decoder takes the width and height the caller expects and refuses a blob
+// whose header or WebP frame disagrees, before it allocates: Status::Corruption
+// naming the problem. The encoder returns InvalidArgument for zero or oversized
+// dimensions (WebP: at most 16383 per side) or a quality outside 1..100.
+#pragma once
+
+#include <cstdint>
+#include <span>
+#include <vector>
+
+#include "common/util/status.h"
+
+namespace lf::codec {
+
+inline constexpr size_t kLossyBlobHeaderSize = 4;
+inline constexpr uint32_t kMaxLossySide = 16383;
+
+// rgb: width*height*3, rows top to bottom. mask: null (every texel matters) or
+// width*height bytes, 0 = uncovered (don't care). method: libwebp's speed /
+// size trade-off 0..6 (6 smallest).
+StatusOr<std::vector<uint8_t>> EncodeLossyImage(const uint8_t* rgb, const uint8_t* mask, uint32_t width,
+                                                uint32_t height, int quality, int method = 6);
+// Decodes to width*height*3; texels with mask[i] == 0 are set to 0 (mask may be null).
+StatusOr<std::vector<uint8_t>> DecodeLossyImage(std::span<const uint8_t> blob, uint32_t width,
+                                                uint32_t height, const uint8_t* mask);
+
+// The don't-care fill the encoder applies (exposed for tests and the codec
+// comparison): uncovered texels of rgb get the smooth extension.
+void FillUncovered(uint8_t* rgb, const uint8_t* mask, uint32_t width, uint32_t height);
+
+}  // namespace lf::codec

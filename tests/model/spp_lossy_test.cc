@@ -1,0 +1,188 @@
+// SPP lossy colour (common/codec/lossy_image.h, `lfbuild spp --quality Q`):
+// the WebP blob's round trip and bad input, the lossy chunk coding, and a
+// lossy model rendering within a measured PSNR of the lossless one.
+#include <cmath>
+
+#include <gtest/gtest.h>
+
+#include "common/acquire/ground_truth.h"
+#include "common/codec/lossy_image.h"
+#include "common/render/metrics.h"
+#include "common/render/render_spp.h"
+#include "tests/model/spp_test_util.h"
+
+namespace lf {
+namespace {
+
+using model::SppModel;
+using testing::MustBuild;
+using testing::MustLoad;
+using testing::Tiny;
+
+// A 40x30 disk with a colour gradient; outside black and masked off.
+struct Disk {
+  static constexpr uint32_t w = 40, h = 30;
+  std::vector<uint8_t> rgb = std::vector<uint8_t>(3 * w * h, 0), mask = std::vector<uint8_t>(w * h, 0);
+  Disk() {
+    for (uint32_t j = 0; j < h; ++j)
+      for (uint32_t i = 0; i < w; ++i) {
+        double dx = i - 20.0, dy = j - 15.0;
+        if (dx * dx + dy * dy > 12.0 * 12.0) continue;
+        size_t k = j * w + i;
+        mask[k] = 1;
+        rgb[3 * k] = static_cast<uint8_t>(100 + 4 * i);
+        rgb[3 * k + 1] = static_cast<uint8_t>(60 + 5 * j);
+        rgb[3 * k + 2] = 200;
+      }
+  }
+  double CoveredPsnr(const std::vector<uint8_t>& out) const {
+    double se = 0;
+    size_t n = 0;
+    for (size_t k = 0; k < mask.size(); ++k)
+      if (mask[k])
+        for (int c = 0; c < 3; ++c, ++n) se += std::pow(double(out[3 * k + c]) - rgb[3 * k + c], 2);
+    return se == 0 ? 99 : 10 * std::log10(255.0 * 255.0 / (se / n));
+  }
+};
+
+TEST(LossyImage, RoundTripQualityAndMask) {
+  Disk d;
+  auto hi = codec::EncodeLossyImage(d.rgb.data(), d.mask.data(), d.w, d.h, 95);
+  auto lo = codec::EncodeLossyImage(d.rgb.data(), d.mask.data(), d.w, d.h, 20);
+  ASSERT_TRUE(hi.ok() && lo.ok());
+  EXPECT_LT(lo->size(), hi->size());
+  auto a = codec::DecodeLossyImage(*hi, d.w, d.h, d.mask.data());
+  auto b = codec::DecodeLossyImage(*lo, d.w, d.h, d.mask.data());
+  ASSERT_TRUE(a.ok() && b.ok()) << a.status().ToString();
+  EXPECT_GT(d.CoveredPsnr(*a), 38.0);
+  EXPECT_GT(d.CoveredPsnr(*a), d.CoveredPsnr(*b));
+  for (size_t k = 0; k < d.mask.size(); ++k)
+    if (!d.mask[k]) ASSERT_EQ((*a)[3 * k] | (*a)[3 * k + 1] | (*a)[3 * k + 2], 0) << k;
+  // The don't-care fill makes the blob smaller than coding the black background.
+  auto plain = codec::EncodeLossyImage(d.rgb.data(), nullptr, d.w, d.h, 95);
+  ASSERT_TRUE(plain.ok());
+  EXPECT_LT(hi->size(), plain->size());
+  // Deterministic.
+  EXPECT_EQ(*hi, *codec::EncodeLossyImage(d.rgb.data(), d.mask.data(), d.w, d.h, 95));
+}
+
+TEST(LossyImage, FillExtendsTheCoveredColours) {
+  std::vector<uint8_t> rgb = {10, 20, 30, 0, 0, 0, 0, 0, 0, 50, 60, 70};
+  std::vector<uint8_t> mask = {1, 0, 0, 1};
+  codec::FillUncovered(rgb.data(), mask.data(), 2, 2);
+  EXPECT_EQ(rgb[3], 30);  // mean of both covered neighbours
+  EXPECT_EQ(rgb[4], 40);
+  std::vector<uint8_t> none(12, 7), zero(4, 0);
+  codec::FillUncovered(none.data(), zero.data(), 2, 2);  // nothing covered: untouched
+  EXPECT_EQ(none, std::vector<uint8_t>(12, 7));
+}
+
+TEST(LossyImage, BadArguments) {
+  Disk d;
+  EXPECT_EQ(codec::EncodeLossyImage(d.rgb.data(), nullptr, d.w, d.h, 0).status().ToString(),
+            "InvalidArgument: lossy image: quality 0 outside 1..100");
+  EXPECT_EQ(codec::EncodeLossyImage(d.rgb.data(), nullptr, d.w, d.h, 101).status().ToString(),
+            "InvalidArgument: lossy image: quality 101 outside 1..100");
+  EXPECT_EQ(codec::EncodeLossyImage(d.rgb.data(), nullptr, 0, d.h, 50).status().ToString(),
+            "InvalidArgument: lossy image: size 0x30 out of range (1..16383 per side)");
+  EXPECT_EQ(codec::EncodeLossyImage(d.rgb.data(), nullptr, 16384, 1, 50).status().ToString(),
+            "InvalidArgument: lossy image: size 16384x1 out of range (1..16383 per side)");
+}
+
+TEST(LossyImage, TruncatedAndCorruptedBlobs) {
+  Disk d;
+  auto blob = *codec::EncodeLossyImage(d.rgb.data(), d.mask.data(), d.w, d.h, 80);
+  auto dec = [&](std::vector<uint8_t> b, uint32_t w = Disk::w, uint32_t h = Disk::h) {
+    return codec::DecodeLossyImage(b, w, h, nullptr).status().ToString();
+  };
+  EXPECT_EQ(dec({}), "Corruption: lossy image: truncated header (0 bytes)");
+  EXPECT_EQ(dec({blob.begin(), blob.begin() + 3}), "Corruption: lossy image: truncated header (3 bytes)");
+  EXPECT_EQ(dec({blob.begin(), blob.begin() + 4}), "Corruption: lossy image: not a WebP frame (0 bytes)");
+  EXPECT_EQ(dec({blob.begin(), blob.begin() + 20}), "Corruption: lossy image: not a WebP frame (16 bytes)");
+  // Cut inside the compressed data: the header parses, the frame does not decode.
+  EXPECT_EQ(dec({blob.begin(), blob.end() - blob.size() / 3}),
+            "Corruption: lossy image: WebP frame does not decode (truncated or corrupted)");
+  auto b = blob;
+  b[0] = 'L';
+  EXPECT_EQ(dec(b), "Corruption: lossy image: bad blob magic or type");
+  b = blob;
+  b[2] = 4;
+  EXPECT_EQ(dec(b), "Corruption: lossy image: 4 channels, expected 3");
+  b = blob;
+  b[3] = 0;
+  EXPECT_EQ(dec(b), "Corruption: lossy image: quality byte out of range");
+  b = blob;
+  b[4 + 8] ^= 0xff;  // "WEBP" fourcc
+  EXPECT_EQ(dec(b), "Corruption: lossy image: not a WebP frame (" + std::to_string(blob.size() - 4) + " bytes)");
+  EXPECT_EQ(dec(blob, 40, 31), "Corruption: lossy image: WebP frame is 40x30, expected 40x31");
+  EXPECT_EQ(dec(blob, 0, 30), "Corruption: lossy image: expected size out of range");
+  // Oversized: trailing bytes after the RIFF size still decode the frame (RIFF
+  // size governs); the chunk layer's blob length bounds what is read.
+  EXPECT_EQ(dec(blob), "OK");
+}
+
+Camera View(int i, int size = 64) { return StandardViewpoints(size, size)[i]; }
+
+double MeanPsnr(const SppModel& m, const std::vector<Image>& truth) {
+  double sum = 0;
+  for (int i = 0; i < 8; ++i) sum += PsnrDb(truth[i], RenderSpp(m, View(i), {}));
+  return sum / 8;
+}
+
+TEST(SppLossy, BuildDecodesAndRendersCloseToLossless) {
+  auto o = Tiny(2, 48);
+  auto lossless = MustBuild("torus", o);
+  o.quality = 90;
+  auto lossy = MustBuild("torus", o);
+  EXPECT_EQ(lossy.report["quality"].get<int>(), 90);
+  EXPECT_GT(lossy.report["bytes"]["image_lossy"].get<uint64_t>(), 0u);
+  EXPECT_EQ(lossless.report["bytes"]["image_lossy"].get<uint64_t>(), 0u);
+  EXPECT_LT(lossy.report["bytes"]["image_stored"].get<uint64_t>() * 2,
+            lossless.report["bytes"]["image_stored"].get<uint64_t>());
+  SppModel a = MustLoad(lossless.file), b = MustLoad(lossy.file);
+  EXPECT_EQ(b.params().quality(), 90u);
+  EXPECT_EQ(a.params().quality(), 0u);
+  ASSERT_EQ(a.pencil_count(), b.pencil_count());
+  for (size_t i = 0; i < a.pencil_count(); ++i) ASSERT_EQ(a.pencil(i).layers[0].stencil, b.pencil(i).layers[0].stencil);
+  std::vector<Image> truth;
+  for (int i = 0; i < 8; ++i) truth.push_back(RenderGroundTruth(testing::SceneTracer("torus"), View(i), 0, 2));
+  double pa = MeanPsnr(a, truth), pb = MeanPsnr(b, truth);
+  std::printf("torus L2 48 texels: lossless %.2f dB, q90 %.2f dB (mean of 8 views)\n", pa, pb);
+  // Measured (torus, level 2, 48 texels, 64x64 views): lossless 28.53 dB, q90 28.33 dB.
+  EXPECT_GT(pb, pa - 0.5) << "lossless " << pa << " lossy " << pb;
+  // Bad quality is refused by the builder.
+  o.quality = 101;
+  EXPECT_EQ(BuildSpp(testing::SceneTracer("torus"), o).status().ToString(),
+            "InvalidArgument: --quality must be in 0..100 (0 = lossless)");
+}
+
+TEST(SppLossy, CorruptedLossyChunkNamesTheImage) {
+  auto o = Tiny(1, 20);
+  o.quality = 70;
+  auto built = MustBuild("torus", o);
+  auto r = codec::ModelReader::FromBytes(built.file, "t.lfm");
+  ASSERT_TRUE(r.ok());
+  auto m = SppModel::FromHeader(r->header_message());
+  ASSERT_TRUE(m.ok());
+  auto raw = *r->ReadChunk(0);
+  // Cut the image blob short: the last 10 bytes of the payload, with its length fixed up.
+  std::vector<uint8_t> cut(raw.begin(), raw.end() - 10);
+  // The chunk's image blob length (4 bytes before the blob) must shrink too:
+  // the simplest check is the truncated payload itself.
+  std::string s = m->AddChunk(r->chunks()[0], cut).ToString();
+  EXPECT_NE(s.find("truncated at image"), std::string::npos) << s;
+  // Flip a byte of the WebP fourcc near the blob's start: found by its "WEBP".
+  auto bad = raw;
+  size_t at = 0;
+  for (size_t i = 0; i + 4 <= bad.size(); ++i)
+    if (bad[i] == 'W' && bad[i + 1] == 'E' && bad[i + 2] == 'B' && bad[i + 3] == 'P') at = i;
+  ASSERT_GT(at, 0u);
+  bad[at] = 'X';
+  s = m->AddChunk(r->chunks()[0], bad).ToString();
+  EXPECT_NE(s.find("layer 0: image: lossy image: not a WebP frame"), std::string::npos) << s;
+  // The intact chunk still decodes.
+  EXPECT_TRUE(m->AddChunk(r->chunks()[0], raw).ok());
+}
+
+}  // namespace
+}  // namespace lf
