@@ -283,6 +283,8 @@ Status ValidateSppOptions(const SppBuildOptions& o) {
   if (o.zstd_level < 1 || o.zstd_level > 22) return Status::InvalidArgument("--zstd-level must be in 1..22");
   if (o.quality < 0 || o.quality > 100)
     return Status::InvalidArgument("--quality must be in 0..100 (0 = lossless)");
+  if (o.max_error < 0 || o.max_error > 32) return Status::InvalidArgument("--max-error must be in 0..32 (0 = lossless)");
+  if (o.quality > 0 && o.max_error > 0) return Status::InvalidArgument("--quality and --max-error are exclusive");
   if (!(o.tolerance >= 0) || std::isnan(o.tolerance)) return Status::InvalidArgument("--tolerance must be >= 0");
   if (o.adaptive && o.max_pencils != 0 && o.max_pencils < 20)
     return Status::InvalidArgument("--max-pencils must be at least 20 (the level-0 pencils)");
@@ -409,7 +411,7 @@ StatusOr<SppBuildResult> BuildSpp(const Tracer& tracer, const SppBuildOptions& o
     const SppPencil& p = owners[i].pencil;
     const SppPencil* parent = nullptr;
     if (p.id.level() > 0) parent = &owners[nodes.at(p.id.Parent().id()).image].pencil;
-    auto c = model::EncodeSppChunk(p, parent, has_depth, o.warp, o.zstd_level, &stats[i], o.quality);
+    auto c = model::EncodeSppChunk(p, parent, has_depth, o.warp, o.zstd_level, &stats[i], o.quality, o.max_error);
     if (!c.ok()) {
       errors[i] = c.status();
       return;
@@ -494,8 +496,9 @@ StatusOr<SppBuildResult> BuildSpp(const Tracer& tracer, const SppBuildOptions& o
   params.set_background_r(bg.r);
   params.set_background_g(bg.g);
   params.set_background_b(bg.b);
-  params.set_warp_residual(o.warp && o.quality == 0);
+  params.set_warp_residual(o.warp && o.quality == 0 && o.max_error == 0);
   params.set_quality(static_cast<uint32_t>(o.quality));
+  params.set_max_error(static_cast<uint32_t>(o.max_error));
   params.set_leaf_pencils(leaf_total);
   params.set_images(owners.size());
 
@@ -520,6 +523,7 @@ StatusOr<SppBuildResult> BuildSpp(const Tracer& tracer, const SppBuildOptions& o
       {"layers", starts.size()},
       {"resolution", o.resolution},
       {"quality", o.quality},
+      {"max_error", o.max_error},
       {"adaptive", o.adaptive},
       {"level", o.level},
       {"max_level", max_level},

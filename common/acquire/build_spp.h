@@ -50,6 +50,7 @@ struct SppBuildOptions {
   bool warp = true;              // code corner children against their warped parent
   int zstd_level = 9;            // image blobs (1..22)
   int quality = 0;               // 0 lossless; 1..100 lossy WebP colour (stencil, depth lossless)
+  int max_error = 0;             // 0, or 1..32: near-lossless colour (exclusive with quality)
   int threads = 0;               // 0 = all cores
   bool progress = false;         // progress bar on stderr
   std::string name;              // model name in the header

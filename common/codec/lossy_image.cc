@@ -4,6 +4,9 @@
 #include <webp/decode.h>
 #include <webp/encode.h>
 
+#include <zstd.h>
+
+#include <algorithm>
 #include <string>
 
 namespace lf::codec {
@@ -11,7 +14,114 @@ namespace lf::codec {
 namespace {
 constexpr uint8_t kMagic = 'W';
 constexpr uint8_t kTypeWebp = 5;
+constexpr uint8_t kMagicNear = 'N';
+constexpr uint8_t kTypeNear = 6;
+
+inline int Med(int a, int b, int c) {
+  if (c >= std::max(a, b)) return std::min(a, b);
+  if (c <= std::min(a, b)) return std::max(a, b);
+  return a + b - c;
+}
+
+// The shared prediction / reconstruction loop. Encoder: src != null, writes
+// symbols; decoder: src == null, reads symbols (bounds checked by the caller:
+// symbols has 3 * covered entries). rec: width*height*3 working image.
+template <bool kEncode>
+bool NearLoop(const uint8_t* src, const uint8_t* mask, uint32_t w, uint32_t h, int delta, uint8_t* symbols,
+              uint8_t* rec) {
+  const int step = 2 * delta + 1;
+  const int max_q = 255 / step + 1;
+  size_t si = 0;
+  for (uint32_t j = 0; j < h; ++j)
+    for (uint32_t i = 0; i < w; ++i) {
+      const size_t k = static_cast<size_t>(j) * w + i;
+      int pred[3];
+      for (int c = 0; c < 3; ++c) {
+        int a = i > 0 ? rec[3 * (k - 1) + c] : (j > 0 ? rec[3 * (k - w) + c] : 128);
+        int b = j > 0 ? rec[3 * (k - w) + c] : a;
+        int cc = (i > 0 && j > 0) ? rec[3 * (k - w - 1) + c] : b;
+        pred[c] = Med(a, b, cc);
+      }
+      if (!mask[k]) {  // no symbol: the prediction continues smoothly
+        for (int c = 0; c < 3; ++c) rec[3 * k + c] = static_cast<uint8_t>(pred[c]);
+        continue;
+      }
+      int ge = 0;
+      for (int c : {1, 0, 2}) {
+        int p = std::clamp(pred[c] + (c == 1 ? 0 : ge), 0, 255);
+        int q;
+        if constexpr (kEncode) {
+          int e = int(src[3 * k + c]) - p;
+          q = e >= 0 ? (e + delta) / step : -((-e + delta) / step);
+          symbols[si++] = static_cast<uint8_t>(q >= 0 ? 2 * q : -2 * q - 1);
+        } else {
+          int z = symbols[si++];
+          q = (z & 1) ? -((z + 1) >> 1) : (z >> 1);
+          if (q > max_q || q < -max_q) return false;
+        }
+        int r = std::clamp(p + q * step, 0, 255);
+        rec[3 * k + c] = static_cast<uint8_t>(r);
+        if (c == 1) ge = r - p;
+      }
+    }
+  return true;
+}
 }  // namespace
+
+StatusOr<std::vector<uint8_t>> EncodeNearLosslessImage(const uint8_t* rgb, const uint8_t* mask, uint32_t w,
+                                                       uint32_t h, int max_error, int zstd_level) {
+  if (w == 0 || h == 0 || w > kMaxLossySide || h > kMaxLossySide)
+    return Status::InvalidArgument("near-lossless image: size " + std::to_string(w) + "x" + std::to_string(h) +
+                                   " out of range (1.." + std::to_string(kMaxLossySide) + " per side)");
+  if (max_error < 1 || max_error > 32)
+    return Status::InvalidArgument("near-lossless image: max error " + std::to_string(max_error) + " outside 1..32");
+  if (mask == nullptr) return Status::InvalidArgument("near-lossless image: needs the stencil");
+  const size_t n = static_cast<size_t>(w) * h;
+  size_t covered = 0;
+  for (size_t k = 0; k < n; ++k) covered += mask[k] != 0;
+  std::vector<uint8_t> symbols(3 * covered), rec(3 * n);
+  NearLoop<true>(rgb, mask, w, h, max_error, symbols.data(), rec.data());
+  std::vector<uint8_t> out(4 + ZSTD_compressBound(symbols.size()));
+  out[0] = kMagicNear;
+  out[1] = kTypeNear;
+  out[2] = 3;
+  out[3] = static_cast<uint8_t>(max_error);
+  size_t z = ZSTD_compress(out.data() + 4, out.size() - 4, symbols.data(), symbols.size(), zstd_level);
+  if (ZSTD_isError(z)) return Status::Internal(std::string("near-lossless image: zstd: ") + ZSTD_getErrorName(z));
+  out.resize(4 + z);
+  return out;
+}
+
+StatusOr<std::vector<uint8_t>> DecodeNearLosslessImage(std::span<const uint8_t> blob, uint32_t w, uint32_t h,
+                                                       const uint8_t* mask) {
+  if (blob.size() < 4)
+    return Status::Corruption("near-lossless image: truncated header (" + std::to_string(blob.size()) + " bytes)");
+  if (blob[0] != kMagicNear || blob[1] != kTypeNear)
+    return Status::Corruption("near-lossless image: bad blob magic or type");
+  if (blob[2] != 3) return Status::Corruption("near-lossless image: " + std::to_string(blob[2]) + " channels, expected 3");
+  if (blob[3] < 1 || blob[3] > 32) return Status::Corruption("near-lossless image: max error byte out of range");
+  if (w == 0 || h == 0 || w > kMaxLossySide || h > kMaxLossySide || mask == nullptr)
+    return Status::Corruption("near-lossless image: expected size out of range");
+  const size_t n = static_cast<size_t>(w) * h;
+  size_t covered = 0;
+  for (size_t k = 0; k < n; ++k) covered += mask[k] != 0;
+  auto z = blob.subspan(4);
+  unsigned long long cs = ZSTD_getFrameContentSize(z.data(), z.size());
+  if (cs == ZSTD_CONTENTSIZE_ERROR || cs == ZSTD_CONTENTSIZE_UNKNOWN)
+    return Status::Corruption("near-lossless image: not a zstd frame with a content size");
+  if (cs != 3 * covered)
+    return Status::Corruption("near-lossless image: " + std::to_string(cs) + " symbols, the stencil needs " +
+                              std::to_string(3 * covered));
+  std::vector<uint8_t> symbols(3 * covered), rec(3 * n);
+  size_t got = ZSTD_decompress(symbols.data(), symbols.size(), z.data(), z.size());
+  if (ZSTD_isError(got) || got != symbols.size())
+    return Status::Corruption("near-lossless image: zstd frame does not decode (truncated or corrupted)");
+  if (!NearLoop<false>(nullptr, mask, w, h, blob[3], symbols.data(), rec.data()))
+    return Status::Corruption("near-lossless image: symbol out of range");
+  for (size_t k = 0; k < n; ++k)
+    if (!mask[k]) rec[3 * k] = rec[3 * k + 1] = rec[3 * k + 2] = 0;
+  return rec;
+}
 
 void FillUncovered(uint8_t* rgb, const uint8_t* mask, uint32_t w, uint32_t h) {
   const size_t n = static_cast<size_t>(w) * h;

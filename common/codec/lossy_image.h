@@ -34,6 +34,19 @@ StatusOr<std::vector<uint8_t>> EncodeLossyImage(const uint8_t* rgb, const uint8_
 StatusOr<std::vector<uint8_t>> DecodeLossyImage(std::span<const uint8_t> blob, uint32_t width,
                                                 uint32_t height, const uint8_t* mask);
 
+// Near-lossless predictive coding (JPEG-LS style, our own): every covered
+// texel's samples predicted from already reconstructed neighbours (median edge
+// detector per channel, red and blue corrected by green's reconstructed
+// error), the error quantised in the loop with step 2*max_error+1 so no sample
+// is off by more than max_error (1..32), symbols zigzag bytes -> one zstd frame.
+// Blob: [u8 'N'][u8 type 6][u8 channels 3][u8 max_error][zstd frame of
+// 3 * covered bytes]. Uncovered texels carry no symbol (the decoder needs the
+// same mask) and decode to 0.
+StatusOr<std::vector<uint8_t>> EncodeNearLosslessImage(const uint8_t* rgb, const uint8_t* mask, uint32_t width,
+                                                       uint32_t height, int max_error, int zstd_level = 19);
+StatusOr<std::vector<uint8_t>> DecodeNearLosslessImage(std::span<const uint8_t> blob, uint32_t width,
+                                                       uint32_t height, const uint8_t* mask);
+
 // The don't-care fill the encoder applies (exposed for tests and the codec
 // comparison): uncovered texels of rgb get the smooth extension.
 void FillUncovered(uint8_t* rgb, const uint8_t* mask, uint32_t width, uint32_t height);

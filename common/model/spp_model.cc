@@ -179,7 +179,8 @@ void WarpPrediction(const SppPencil& parent, int layer, const SppFrame& cf, cons
 }
 
 StatusOr<std::vector<uint8_t>> EncodeSppChunk(const SppPencil& p, const SppPencil* parent, bool has_depth,
-                                              bool warp, int zstd_level, SppChunkStats* stats, int quality) {
+                                              bool warp, int zstd_level, SppChunkStats* stats, int quality,
+                                              int max_error) {
   const SppFrame& f = p.frame;
   const std::string ctx = PencilName(p.id);
   if (f.width == 0 || f.height == 0 || f.width > kSppMaxResolution || f.height > kSppMaxResolution)
@@ -188,7 +189,9 @@ StatusOr<std::vector<uint8_t>> EncodeSppChunk(const SppPencil& p, const SppPenci
     return Status::InvalidArgument(ctx + ": layer count out of range");
   const size_t n = f.texels();
   if (quality < 0 || quality > 100) return Status::InvalidArgument(ctx + ": quality outside 0..100");
-  const bool lossy = quality > 0;
+  if (max_error < 0 || max_error > 32) return Status::InvalidArgument(ctx + ": max error outside 0..32");
+  if (quality > 0 && max_error > 0) return Status::InvalidArgument(ctx + ": quality and max error are exclusive");
+  const bool lossy = quality > 0 || max_error > 0;
   bool use_warp = !lossy && warp && parent != nullptr && parent->layers.size() == p.layers.size();
   std::vector<uint8_t> out;
   Writer w(&out);
@@ -233,7 +236,12 @@ StatusOr<std::vector<uint8_t>> EncodeSppChunk(const SppPencil& p, const SppPenci
     }
     std::vector<uint8_t> image;
     uint8_t coding = 0;
-    if (lossy) {
+    if (max_error > 0) {
+      LF_ASSIGN_OR_RETURN(image, codec::EncodeNearLosslessImage(l.rgb.data(), l.stencil.data(), f.width, f.height,
+                                                                max_error, zstd_level));
+      st.image_lossy += image.size();
+      coding = 3;
+    } else if (lossy) {
       LF_ASSIGN_OR_RETURN(image, codec::EncodeLossyImage(l.rgb.data(), l.stencil.data(), f.width, f.height, quality));
       st.image_lossy += image.size();
       coding = 2;
@@ -316,7 +324,7 @@ StatusOr<SppPencil> DecodeSppChunk(std::span<const uint8_t> payload, PatchId exp
       LF_ASSIGN_OR_RETURN(c, r.F64("fit plane"));
     }
     LF_ASSIGN_OR_RETURN(uint8_t coding, r.U8("image coding"));
-    if (coding > 2) return Status::Corruption(lctx + ": unknown image coding " + std::to_string(coding));
+    if (coding > 3) return Status::Corruption(lctx + ": unknown image coding " + std::to_string(coding));
     LF_ASSIGN_OR_RETURN(auto sblob, r.Blob("stencil"));
     auto st = codec::DecodeStencil(sblob, f.width, f.height);
     if (!st.ok()) return st.status().WithContext(lctx + ": stencil");
@@ -331,7 +339,11 @@ StatusOr<SppPencil> DecodeSppChunk(std::span<const uint8_t> payload, PatchId exp
           return Status::Corruption(lctx + ": depth and stencil disagree at texel " + std::to_string(k));
     }
     LF_ASSIGN_OR_RETURN(auto iblob, r.Blob("image"));
-    if (coding == 2) {
+    if (coding == 3) {
+      auto img = codec::DecodeNearLosslessImage(iblob, f.width, f.height, l.stencil.data());
+      if (!img.ok()) return img.status().WithContext(lctx + ": image");
+      l.rgb = std::move(img).value();
+    } else if (coding == 2) {
       auto img = codec::DecodeLossyImage(iblob, f.width, f.height, l.stencil.data());
       if (!img.ok()) return img.status().WithContext(lctx + ": image");
       l.rgb = std::move(img).value();

@@ -32,7 +32,9 @@
 //     f64 z_start | f64 fit[3] | u8 image coding (0 predictive, 1 residual
 //     against the parent's image warped to this pencil, 2 lossy WebP
 //     (common/codec/lossy_image.h; written only by a lossy build, quality
-//     1..100; uncovered texels decode to 0 from the lossless stencil)) |
+//     1..100; uncovered texels decode to 0 from the lossless stencil), 3
+//     near-lossless predictive (common/codec/lossy_image.h, max error 1..32
+//     per sample; written only by a build with --max-error)) |
 //     u32 n + n bytes stencil blob | [u32 n + n bytes depth blob] |
 //     u32 n + n bytes image blob
 // Blobs are common/codec/image_codec.h blobs. The warp prediction uses only
@@ -127,10 +129,11 @@ void WarpPrediction(const SppPencil& parent, int layer, const SppFrame& child_fr
 // 0 (InvalidArgument otherwise). quality 0: lossless (image coding 0 or 1);
 // 1..100: every image lossy WebP at that quality (coding 2; no warp residual,
 // since the decoder's parent image is no longer the encoder's), stencil and
-// depth as in the lossless case.
+// depth as in the lossless case. max_error 1..32 (quality must then be 0):
+// every image near-lossless (coding 3), no sample off by more than max_error.
 StatusOr<std::vector<uint8_t>> EncodeSppChunk(const SppPencil& pencil, const SppPencil* parent,
                                               bool has_depth, bool warp, int zstd_level,
-                                              SppChunkStats* stats, int quality = 0);
+                                              SppChunkStats* stats, int quality = 0, int max_error = 0);
 
 // Decodes one chunk. `expected` is the id the chunk table names; `layers` and
 // `has_depth` come from the model's params; `max_side` bounds width/height;

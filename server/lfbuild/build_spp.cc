@@ -26,7 +26,7 @@ int RunBuildSpp(int argc, char** argv) {
               "its plane, uniform or adaptive, coded one chunk per pencil (row prediction +\n"
               "zstd, stencil lossless, children against their warped parent).");
   std::string scene_name, out, plane = "depth";
-  int level = 3, resolution = 96, layers = 3, threads = 0, zstd_level = 9, quality = 0;
+  int level = 3, resolution = 96, layers = 3, threads = 0, zstd_level = 9, quality = 0, max_error = 0;
   int64_t max_pencils = 0;
   double tolerance = 0;
   bool adaptive = false, json = false, no_warp = false, quiet = false;
@@ -42,6 +42,7 @@ int RunBuildSpp(int argc, char** argv) {
   flags.Add("--layers", &layers, "--plane multi: number of layers along each direction");
   flags.Add("--zstd-level", &zstd_level, "zstd level of the image blobs (1..22)");
   flags.Add("--quality", &quality, "0 = lossless images (default); 1..100 = lossy WebP colour at that quality (stencil, depth lossless)");
+  flags.Add("--max-error", &max_error, "0 = off; 1..32 = near-lossless colour, no sample off by more than this (exclusive with --quality)");
   flags.Add("--no-warp", &no_warp, "code every image on its own (no warped-parent residuals)");
   flags.Add("--threads", &threads, "worker threads (0 = all cores)");
   flags.Add("--json", &json, "print one JSON object with the build statistics");
@@ -70,6 +71,7 @@ int RunBuildSpp(int argc, char** argv) {
   o.warp = !no_warp;
   o.zstd_level = zstd_level;
   o.quality = quality;
+  o.max_error = max_error;
   o.threads = threads;
   o.progress = !quiet;
   o.scene = scene_name;

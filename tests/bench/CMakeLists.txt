@@ -40,3 +40,12 @@ lf_add_bench(render_2sp_bench SOURCES render_2sp_bench.cc LIBS lf_render lf_acqu
 
 # ---- SPP: 512x512 render speed per kernel, with and without depth correction --
 lf_add_bench(render_spp_bench SOURCES render_spp_bench.cc LIBS lf_render lf_acquire lf_model)
+
+# ---- SPP codec comparison (not a benchmark, not in ctest): ours vs per-image
+# JPEG (libjpeg-turbo) and WebP (libwebp) on the same pencil images -----------
+find_package(JPEG)
+pkg_check_modules(WEBP_COMPARE IMPORTED_TARGET libwebp)
+if(JPEG_FOUND AND WEBP_COMPARE_FOUND)
+  add_executable(spp_codec_compare spp_codec_compare.cc)
+  target_link_libraries(spp_codec_compare PRIVATE lf_acquire lf_model lf_codec lf_util JPEG::JPEG PkgConfig::WEBP_COMPARE)
+endif()

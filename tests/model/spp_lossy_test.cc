@@ -121,6 +121,92 @@ TEST(LossyImage, TruncatedAndCorruptedBlobs) {
   EXPECT_EQ(dec(blob), "OK");
 }
 
+TEST(NearLosslessImage, MaxErrorIsBoundAndSmallerThanLossless) {
+  Disk d;
+  for (int i = 0; i < 40 * 30; ++i) d.rgb[3 * i] = d.mask[i] ? static_cast<uint8_t>(d.rgb[3 * i] ^ (i * 37 & 15)) : 0;
+  size_t prev = SIZE_MAX;
+  for (int e : {1, 2, 4, 8, 32}) {
+    auto b = codec::EncodeNearLosslessImage(d.rgb.data(), d.mask.data(), d.w, d.h, e);
+    ASSERT_TRUE(b.ok()) << b.status().ToString();
+    EXPECT_LE(b->size(), prev) << e;
+    prev = b->size();
+    auto out = codec::DecodeNearLosslessImage(*b, d.w, d.h, d.mask.data());
+    ASSERT_TRUE(out.ok()) << out.status().ToString();
+    int worst = 0;
+    for (size_t k = 0; k < d.mask.size(); ++k)
+      for (int c = 0; c < 3; ++c) {
+        int v = (*out)[3 * k + c], t = d.rgb[3 * k + c];
+        if (d.mask[k]) worst = std::max(worst, std::abs(v - t));
+        else ASSERT_EQ(v, 0);
+      }
+    EXPECT_LE(worst, e);
+    if (e == 1) EXPECT_GE(worst, 1);
+  }
+  // Extremes: all 0 and all 255 samples.
+  std::vector<uint8_t> white(3 * 40 * 30, 255), full(40 * 30, 1);
+  auto b = *codec::EncodeNearLosslessImage(white.data(), full.data(), 40, 30, 3);
+  auto w = *codec::DecodeNearLosslessImage(b, 40, 30, full.data());
+  for (uint8_t v : w) ASSERT_GE(v, 252);
+}
+
+TEST(NearLosslessImage, BadInput) {
+  Disk d;
+  EXPECT_EQ(codec::EncodeNearLosslessImage(d.rgb.data(), d.mask.data(), d.w, d.h, 0).status().ToString(),
+            "InvalidArgument: near-lossless image: max error 0 outside 1..32");
+  EXPECT_EQ(codec::EncodeNearLosslessImage(d.rgb.data(), nullptr, d.w, d.h, 2).status().ToString(),
+            "InvalidArgument: near-lossless image: needs the stencil");
+  auto blob = *codec::EncodeNearLosslessImage(d.rgb.data(), d.mask.data(), d.w, d.h, 2);
+  auto dec = [&](std::vector<uint8_t> b, const uint8_t* mask) {
+    return codec::DecodeNearLosslessImage(b, Disk::w, Disk::h, mask).status().ToString();
+  };
+  EXPECT_EQ(dec({blob.begin(), blob.begin() + 2}, d.mask.data()),
+            "Corruption: near-lossless image: truncated header (2 bytes)");
+  EXPECT_EQ(dec({blob.begin(), blob.begin() + 4}, d.mask.data()),
+            "Corruption: near-lossless image: not a zstd frame with a content size");
+  EXPECT_EQ(dec({blob.begin(), blob.end() - 3}, d.mask.data()),
+            "Corruption: near-lossless image: zstd frame does not decode (truncated or corrupted)");
+  auto b = blob;
+  b[1] = 5;
+  EXPECT_EQ(dec(b, d.mask.data()), "Corruption: near-lossless image: bad blob magic or type");
+  b = blob;
+  b[3] = 33;
+  EXPECT_EQ(dec(b, d.mask.data()), "Corruption: near-lossless image: max error byte out of range");
+  auto other = d.mask;
+  other[0] = 1;  // one more covered texel than the blob has symbols for
+  size_t covered = 0;
+  for (uint8_t m : d.mask) covered += m;
+  EXPECT_EQ(dec(blob, other.data()), "Corruption: near-lossless image: " + std::to_string(3 * covered) +
+                                         " symbols, the stencil needs " + std::to_string(3 * covered + 3));
+  EXPECT_EQ(dec(blob, nullptr), "Corruption: near-lossless image: expected size out of range");
+  EXPECT_EQ(dec(blob, d.mask.data()), "OK");
+}
+
+TEST(SppLossy, NearLosslessBuildKeepsTheErrorBound) {
+  auto o = Tiny(1, 32);
+  auto lossless = MustBuild("torus", o);
+  o.max_error = 3;
+  auto near = MustBuild("torus", o);
+  EXPECT_EQ(near.report["max_error"].get<int>(), 3);
+  EXPECT_LT(near.report["bytes"]["image_stored"].get<uint64_t>(),
+            lossless.report["bytes"]["image_stored"].get<uint64_t>());
+  SppModel a = MustLoad(lossless.file), b = MustLoad(near.file);
+  EXPECT_EQ(b.params().max_error(), 3u);
+  ASSERT_EQ(a.pencil_count(), b.pencil_count());
+  int worst = 0;
+  for (size_t i = 0; i < a.pencil_count(); ++i)
+    for (size_t k = 0; k < a.pencil(i).layers[0].rgb.size(); ++k)
+      worst = std::max(worst, std::abs(int(a.pencil(i).layers[0].rgb[k]) - int(b.pencil(i).layers[0].rgb[k])));
+  EXPECT_LE(worst, 3);
+  EXPECT_GE(worst, 1);
+  o.quality = 50;
+  EXPECT_EQ(BuildSpp(testing::SceneTracer("torus"), o).status().ToString(),
+            "InvalidArgument: --quality and --max-error are exclusive");
+  o.quality = 0;
+  o.max_error = 33;
+  EXPECT_EQ(BuildSpp(testing::SceneTracer("torus"), o).status().ToString(),
+            "InvalidArgument: --max-error must be in 0..32 (0 = lossless)");
+}
+
 Camera View(int i, int size = 64) { return StandardViewpoints(size, size)[i]; }
 
 double MeanPsnr(const SppModel& m, const std::vector<Image>& truth) {

@@ -1,0 +1,326 @@
+// spp_codec_compare: compression of the same SPP pencil images by our codec
+// (lossless: row prediction + zstd + warped-parent residuals; lossy: WebP with
+// the stencil's don't-care texels filled, stencil lossless), per-image JPEG
+// (libjpeg-turbo, optimised Huffman, 4:2:0) and per-image WebP (libwebp, the
+// image as it is). Bytes count the colour only (the stencil and depth, stored
+// losslessly by our codec, are printed separately); PSNR is over the
+// stencil-covered texels of all images together; ratio is against 24-bit raw
+// of every texel. Bytes at equal PSNR: each codec's rate-distortion curve
+// interpolated (log bytes linear in dB) at 38 and 40 dB.
+//
+//   spp_codec_compare --scene spheres --level 3 --resolution 96
+//   spp_codec_compare --model m.lfm          (a lossless model's images)
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <string>
+#include <vector>
+
+#include <jpeglib.h>
+#include <webp/decode.h>
+#include <webp/encode.h>
+
+#include "common/acquire/build_spp.h"
+#include "common/acquire/scene.h"
+#include "common/acquire/tracer.h"
+#include "common/codec/image_codec.h"
+#include "common/codec/lossy_image.h"
+#include "common/codec/model_file.h"
+#include "common/model/spp_model.h"
+#include "common/util/file.h"
+#include "common/util/flags.h"
+#include "common/util/parallel.h"
+
+namespace lf {
+namespace {
+
+struct Img {
+  const uint8_t* rgb;
+  const uint8_t* mask;
+  uint32_t w, h;
+};
+
+struct Point {
+  std::string codec;
+  int quality;
+  uint64_t bytes;
+  double psnr;
+};
+
+std::vector<uint8_t> JpegEncode(const Img& im, int q, bool full_chroma = false) {
+  jpeg_compress_struct c;
+  jpeg_error_mgr err;
+  c.err = jpeg_std_error(&err);
+  jpeg_create_compress(&c);
+  unsigned char* mem = nullptr;
+  unsigned long size = 0;
+  jpeg_mem_dest(&c, &mem, &size);
+  c.image_width = im.w;
+  c.image_height = im.h;
+  c.input_components = 3;
+  c.in_color_space = JCS_RGB;
+  jpeg_set_defaults(&c);
+  jpeg_set_quality(&c, q, TRUE);
+  if (full_chroma)
+    for (int i = 0; i < 3; ++i) c.comp_info[i].h_samp_factor = c.comp_info[i].v_samp_factor = 1;
+  c.optimize_coding = TRUE;
+  jpeg_start_compress(&c, TRUE);
+  while (c.next_scanline < c.image_height) {
+    JSAMPROW row = const_cast<uint8_t*>(im.rgb + 3 * size_t{c.next_scanline} * im.w);
+    jpeg_write_scanlines(&c, &row, 1);
+  }
+  jpeg_finish_compress(&c);
+  std::vector<uint8_t> out(mem, mem + size);
+  jpeg_destroy_compress(&c);
+  free(mem);
+  return out;
+}
+
+std::vector<uint8_t> JpegDecode(const std::vector<uint8_t>& b, const Img& im) {
+  jpeg_decompress_struct d;
+  jpeg_error_mgr err;
+  d.err = jpeg_std_error(&err);
+  jpeg_create_decompress(&d);
+  jpeg_mem_src(&d, b.data(), b.size());
+  jpeg_read_header(&d, TRUE);
+  d.out_color_space = JCS_RGB;
+  jpeg_start_decompress(&d);
+  std::vector<uint8_t> out(3 * size_t{im.w} * im.h);
+  while (d.output_scanline < d.output_height) {
+    JSAMPROW row = out.data() + 3 * size_t{d.output_scanline} * im.w;
+    jpeg_read_scanlines(&d, &row, 1);
+  }
+  jpeg_finish_decompress(&d);
+  jpeg_destroy_decompress(&d);
+  return out;
+}
+
+// WebP lossless with near-lossless preprocessing (level 100 = lossless, lower = more loss).
+std::vector<uint8_t> WebpNearLossless(const Img& im, int level, bool fill) {
+  std::vector<uint8_t> src(im.rgb, im.rgb + 3 * size_t{im.w} * im.h);
+  if (fill) codec::FillUncovered(src.data(), im.mask, im.w, im.h);
+  WebPConfig config;
+  WebPConfigInit(&config);
+  config.lossless = 1;
+  config.near_lossless = level;
+  config.quality = 75;
+  config.method = 4;
+  WebPPicture pic;
+  WebPPictureInit(&pic);
+  pic.use_argb = 1;
+  pic.width = im.w;
+  pic.height = im.h;
+  WebPPictureImportRGB(&pic, src.data(), 3 * im.w);
+  WebPMemoryWriter wr;
+  WebPMemoryWriterInit(&wr);
+  pic.writer = WebPMemoryWrite;
+  pic.custom_ptr = &wr;
+  WebPEncode(&config, &pic);
+  WebPPictureFree(&pic);
+  std::vector<uint8_t> out(wr.mem, wr.mem + wr.size);
+  WebPMemoryWriterClear(&wr);
+  return out;
+}
+
+// Sum of squared errors and sample count over the covered texels.
+void CoveredError(const Img& im, const std::vector<uint8_t>& dec, double* se, uint64_t* n) {
+  for (size_t k = 0; k < size_t{im.w} * im.h; ++k)
+    if (im.mask[k])
+      for (int c = 0; c < 3; ++c) {
+        double e = double(dec[3 * k + c]) - im.rgb[3 * k + c];
+        *se += e * e;
+        ++*n;
+      }
+}
+
+// Encodes every image with `enc` (returns the blob and the decoded image).
+template <typename Fn>
+Point Run(const std::string& name, int q, const std::vector<Img>& imgs, Fn&& enc) {
+  std::vector<uint64_t> bytes(imgs.size());
+  std::vector<double> se(imgs.size());
+  std::vector<uint64_t> cnt(imgs.size());
+  ParallelFor(static_cast<int64_t>(imgs.size()), 0, [&](int64_t i) {
+    std::vector<uint8_t> dec;
+    bytes[i] = enc(imgs[i], &dec);
+    CoveredError(imgs[i], dec, &se[i], &cnt[i]);
+  }, 8);
+  Point p{name, q, 0, 0};
+  double s = 0;
+  uint64_t n = 0;
+  for (size_t i = 0; i < imgs.size(); ++i) p.bytes += bytes[i], s += se[i], n += cnt[i];
+  p.psnr = s == 0 ? INFINITY : 10 * std::log10(255.0 * 255.0 / (s / n));
+  return p;
+}
+
+// Bytes at `db` on a codec's curve (log bytes linear in PSNR); <0 if out of range.
+double BytesAt(std::vector<Point> pts, double db) {
+  std::sort(pts.begin(), pts.end(), [](const Point& a, const Point& b) { return a.psnr < b.psnr; });
+  for (size_t i = 0; i + 1 < pts.size(); ++i)
+    if (pts[i].psnr <= db && db <= pts[i + 1].psnr && std::isfinite(pts[i + 1].psnr)) {
+      double t = (db - pts[i].psnr) / std::max(1e-9, pts[i + 1].psnr - pts[i].psnr);
+      return std::exp((1 - t) * std::log(double(pts[i].bytes)) + t * std::log(double(pts[i + 1].bytes)));
+    }
+  return -1;
+}
+
+std::vector<int> ParseList(const std::string& s) {
+  std::vector<int> v;
+  size_t p = 0;
+  while (p < s.size()) {
+    size_t e = s.find(',', p);
+    if (e == std::string::npos) e = s.size();
+    v.push_back(std::stoi(s.substr(p, e - p)));
+    p = e + 1;
+  }
+  return v;
+}
+
+int Main(int argc, char** argv) {
+  Flags flags("spp_codec_compare",
+              "Compression of an SPP model's pencil images: ours (lossless, lossy WebP + stencil)\n"
+              "vs per-image JPEG (libjpeg-turbo) and per-image WebP (libwebp); bytes at equal PSNR.");
+  std::string scene = "spheres", model_path, plane = "depth", quals = "10,20,30,40,50,60,70,80,90,95",
+              jquals = "10,20,30,40,50,60,70,80,90,95";
+  int level = 3, resolution = 96;
+  flags.Add("--scene", &scene, "built-in scene or mesh file to build a lossless SPP model of");
+  flags.Add("--model", &model_path, "use this (lossless) model's images instead of building");
+  flags.Add("--level", &level, "SPP level of the built model");
+  flags.Add("--resolution", &resolution, "texels along the longer image axis");
+  flags.AddChoice("--plane", &plane, {"center", "fit", "depth", "multi"}, "plane option of the built model");
+  flags.Add("--qualities", &quals, "WebP qualities (ours and plain WebP), comma-separated");
+  flags.Add("--jpeg-qualities", &jquals, "JPEG qualities, comma-separated");
+  if (int rc = flags.ParseOrExit(argc, argv); rc >= 0) return rc;
+
+  std::vector<uint8_t> file;
+  uint64_t lossless_stored = 0, stencil_bytes = 0, depth_bytes = 0;
+  if (model_path.empty()) {
+    SppBuildOptions o;
+    o.level = level;
+    o.resolution = resolution;
+    o.plane = *model::ParseSppPlane(plane);
+    o.scene = scene;
+    o.name = scene;
+    auto sc = LoadScene(scene);
+    if (!sc.ok()) return std::fprintf(stderr, "%s\n", sc.status().ToString().c_str()), 1;
+    auto tr = Tracer::Create(std::move(sc).value());
+    if (!tr.ok()) return std::fprintf(stderr, "%s\n", tr.status().ToString().c_str()), 1;
+    auto r = BuildSpp(**tr, o);
+    if (!r.ok()) return std::fprintf(stderr, "%s\n", r.status().ToString().c_str()), 1;
+    file = std::move(r->file);
+    lossless_stored = r->report["bytes"]["image_stored"].get<uint64_t>();
+    stencil_bytes = r->report["bytes"]["stencil"].get<uint64_t>();
+    depth_bytes = r->report["bytes"]["depth"].get<uint64_t>();
+  } else {
+    auto b = ReadFileBytes(model_path);
+    if (!b.ok()) return std::fprintf(stderr, "%s\n", b.status().ToString().c_str()), 1;
+    file = std::move(b).value();
+  }
+  auto rd = codec::ModelReader::FromBytes(file, model_path.empty() ? scene : model_path);
+  if (!rd.ok()) return std::fprintf(stderr, "%s\n", rd.status().ToString().c_str()), 1;
+  auto m = model::SppModel::FromReader(*rd);
+  if (!m.ok()) return std::fprintf(stderr, "%s\n", m.status().ToString().c_str()), 1;
+  if (m->params().quality() != 0 || m->params().max_error() != 0) return std::fprintf(stderr, "--model must be a lossless model\n"), 1;
+
+  std::vector<Img> imgs;
+  uint64_t texels = 0, covered = 0;
+  for (const auto& p : m->pencils())
+    for (const auto& l : p.layers) {
+      imgs.push_back({l.rgb.data(), l.stencil.data(), p.frame.width, p.frame.height});
+      texels += p.frame.texels();
+      for (uint8_t s : l.stencil) covered += s;
+    }
+  if (lossless_stored == 0) {  // --model: recode to get our lossless sizes
+    for (size_t i = 0; i < m->pencil_count(); ++i) {
+      const auto& p = m->pencil(i);
+      const model::SppPencil* parent = nullptr;
+      if (p.id.level() > 0) parent = &m->pencil(m->ImageOf(p.id.Parent()));
+      model::SppChunkStats st;
+      auto c = model::EncodeSppChunk(p, parent, m->has_depth(), m->params().warp_residual(), 9, &st);
+      if (!c.ok()) return std::fprintf(stderr, "%s\n", c.status().ToString().c_str()), 1;
+      lossless_stored += st.image_chosen;
+      stencil_bytes += st.stencil;
+      depth_bytes += st.depth;
+    }
+  }
+  const uint64_t raw = 3 * texels;
+  std::printf("scene %s: %zu pencil images, %llu texels (%.1f%% covered), raw 24-bit %llu bytes; "
+              "our lossless stencil %llu B, depth %llu B (not in the colour bytes below)\n\n",
+              model_path.empty() ? scene.c_str() : model_path.c_str(), imgs.size(),
+              (unsigned long long)texels, 100.0 * covered / texels, (unsigned long long)raw,
+              (unsigned long long)stencil_bytes, (unsigned long long)depth_bytes);
+
+  std::vector<std::vector<Point>> curves;
+  curves.push_back({Point{"ours lossless", 0, lossless_stored, INFINITY}});
+  std::vector<Point> ours, webp, jpeg;
+  for (int q : ParseList(quals)) {
+    ours.push_back(Run("ours lossy (WebP+fill)", q, imgs, [&](const Img& im, std::vector<uint8_t>* dec) {
+      auto b = *codec::EncodeLossyImage(im.rgb, im.mask, im.w, im.h, q);
+      *dec = *codec::DecodeLossyImage(b, im.w, im.h, im.mask);
+      return b.size();
+    }));
+    webp.push_back(Run("per-image WebP", q, imgs, [&](const Img& im, std::vector<uint8_t>* dec) {
+      auto b = *codec::EncodeLossyImage(im.rgb, nullptr, im.w, im.h, q);
+      *dec = *codec::DecodeLossyImage(b, im.w, im.h, nullptr);
+      return b.size() - codec::kLossyBlobHeaderSize;  // the bare .webp file
+    }));
+  }
+  for (int q : ParseList(jquals))
+    jpeg.push_back(Run("per-image JPEG", q, imgs, [&](const Img& im, std::vector<uint8_t>* dec) {
+      auto b = JpegEncode(im, q);
+      *dec = JpegDecode(b, im);
+      return b.size();
+    }));
+  std::vector<Point> nl, j444;
+  for (int lv : {0, 20, 40, 60, 80, 100})
+    nl.push_back(Run("WebP near-lossless (fill)", lv, imgs, [&](const Img& im, std::vector<uint8_t>* dec) {
+      auto b = WebpNearLossless(im, lv, true);
+      dec->resize(3 * size_t{im.w} * im.h);
+      WebPDecodeRGBInto(b.data(), b.size(), dec->data(), dec->size(), 3 * im.w);
+      return b.size();
+    }));
+  for (int q : ParseList(jquals))
+    j444.push_back(Run("per-image JPEG 4:4:4", q, imgs, [&](const Img& im, std::vector<uint8_t>* dec) {
+      auto b = JpegEncode(im, q, true);
+      *dec = JpegDecode(b, im);
+      return b.size();
+    }));
+  std::vector<Point> near;
+  for (int d : {1, 2, 3, 4, 5, 6, 8})
+    near.push_back(Run("ours near-lossless (max error)", d, imgs, [&](const Img& im, std::vector<uint8_t>* dec) {
+      auto b = *codec::EncodeNearLosslessImage(im.rgb, im.mask, im.w, im.h, d);
+      *dec = *codec::DecodeNearLosslessImage(b, im.w, im.h, im.mask);
+      return b.size();
+    }));
+  curves.push_back(near);
+  curves.push_back(nl);
+  curves.push_back(j444);
+  curves.push_back(ours);
+  curves.push_back(webp);
+  curves.push_back(jpeg);
+
+  std::printf("| codec | quality | colour bytes | ratio vs raw | PSNR covered (dB) |\n|---|---|---|---|---|\n");
+  for (const auto& c : curves)
+    for (const auto& p : c)
+      std::printf("| %s | %d | %llu | %.1f:1 | %s |\n", p.codec.c_str(), p.quality, (unsigned long long)p.bytes,
+                  double(raw) / p.bytes, std::isfinite(p.psnr) ? std::to_string(p.psnr).substr(0, 5).c_str() : "lossless");
+  std::printf("\n| codec | bytes at 38 dB | ratio | bytes at 40 dB | ratio |\n|---|---|---|---|---|\n");
+  for (size_t ci = 1; ci < curves.size(); ++ci) {
+    double b38 = BytesAt(curves[ci], 38), b40 = BytesAt(curves[ci], 40);
+    auto cell = [&](double b) {
+      char s[64];
+      if (b < 0) std::snprintf(s, sizeof s, "out of range | -");
+      else std::snprintf(s, sizeof s, "%.0f | %.1f:1", b, raw / b);
+      return std::string(s);
+    };
+    std::printf("| %s | %s | %s |\n", curves[ci][0].codec.c_str(), cell(b38).c_str(), cell(b40).c_str());
+  }
+  double s38 = BytesAt(ours, 38);
+  if (s38 > 0) std::printf("\nours lossy at 38 dB including the lossless stencil: %.0f bytes (%.1f:1)\n", s38 + stencil_bytes,
+              s38 > 0 ? raw / (s38 + stencil_bytes) : 0.0);
+  return 0;
+}
+
+}  // namespace
+}  // namespace lf
+
+int main(int argc, char** argv) { return lf::Main(argc, argv); }
