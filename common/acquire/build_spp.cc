@@ -407,18 +407,41 @@ StatusOr<SppBuildResult> BuildSpp(const Tracer& tracer, const SppBuildOptions& o
   std::vector<std::vector<uint8_t>> payloads(owners.size());
   std::vector<model::SppChunkStats> stats(owners.size());
   std::vector<Status> errors(owners.size());
-  ParallelFor(static_cast<int64_t>(owners.size()), o.threads, [&](int64_t i) {
-    const SppPencil& p = owners[i].pencil;
-    const SppPencil* parent = nullptr;
-    if (p.id.level() > 0) parent = &owners[nodes.at(p.id.Parent().id()).image].pencil;
-    auto c = model::EncodeSppChunk(p, parent, has_depth, o.warp, o.zstd_level, &stats[i], o.quality, o.max_error);
-    if (!c.ok()) {
-      errors[i] = c.status();
-      return;
-    }
-    payloads[i] = std::move(c).value();
-  }, 4);
-  for (const Status& s : errors) LF_RETURN_IF_ERROR(s);
+  // Near-lossless with warp: children are predicted from their parent as the
+  // decoder reconstructs it, so levels are coded in order and each coded
+  // pencil is decoded for the next level.
+  const bool recon = o.max_error > 0 && o.warp;
+  std::vector<SppPencil> decoded(recon ? owners.size() : 0);
+  int top_level = 0;
+  for (const auto& ow : owners) top_level = std::max(top_level, ow.pencil.id.level());
+  for (int lv = 0; lv <= top_level; ++lv) {
+    if (!recon && lv > 0) break;
+    ParallelFor(static_cast<int64_t>(owners.size()), o.threads, [&](int64_t i) {
+      const SppPencil& p = owners[i].pencil;
+      if (recon && p.id.level() != lv) return;
+      const SppPencil* parent = nullptr;
+      if (p.id.level() > 0) {
+        int pi = nodes.at(p.id.Parent().id()).image;
+        parent = recon ? &decoded[pi] : &owners[pi].pencil;
+      }
+      auto c = model::EncodeSppChunk(p, parent, has_depth, o.warp, o.zstd_level, &stats[i], o.quality, o.max_error);
+      if (!c.ok()) {
+        errors[i] = c.status();
+        return;
+      }
+      payloads[i] = std::move(c).value();
+      if (recon) {
+        auto d = model::DecodeSppChunk(payloads[i], p.id, static_cast<uint32_t>(p.layers.size()), has_depth,
+                                       model::kSppMaxResolution, parent);
+        if (!d.ok()) {
+          errors[i] = d.status();
+          return;
+        }
+        decoded[i] = std::move(d).value();
+      }
+    }, 4);
+    for (const Status& s : errors) LF_RETURN_IF_ERROR(s);
+  }
 
   codec::ModelWriter writer(codec::ModelKind::kSpherePlane);
   model::SppChunkStats total;
@@ -496,7 +519,7 @@ StatusOr<SppBuildResult> BuildSpp(const Tracer& tracer, const SppBuildOptions& o
   params.set_background_r(bg.r);
   params.set_background_g(bg.g);
   params.set_background_b(bg.b);
-  params.set_warp_residual(o.warp && o.quality == 0 && o.max_error == 0);
+  params.set_warp_residual(o.warp && o.quality == 0);
   params.set_quality(static_cast<uint32_t>(o.quality));
   params.set_max_error(static_cast<uint32_t>(o.max_error));
   params.set_leaf_pencils(leaf_total);

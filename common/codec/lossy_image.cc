@@ -16,6 +16,7 @@ constexpr uint8_t kMagic = 'W';
 constexpr uint8_t kTypeWebp = 5;
 constexpr uint8_t kMagicNear = 'N';
 constexpr uint8_t kTypeNear = 6;
+constexpr uint8_t kTypeNearPredicted = 7;
 
 inline int Med(int a, int b, int c) {
   if (c >= std::max(a, b)) return std::min(a, b);
@@ -28,7 +29,14 @@ inline int Med(int a, int b, int c) {
 // symbols has 3 * covered entries). rec: width*height*3 working image.
 template <bool kEncode>
 bool NearLoop(const uint8_t* src, const uint8_t* mask, uint32_t w, uint32_t h, int delta, uint8_t* symbols,
-              uint8_t* rec) {
+              uint8_t* rec, const uint8_t* pr) {
+  auto has = [&](size_t q) { return pr && (pr[3 * q] | pr[3 * q + 1] | pr[3 * q + 2]) != 0; };
+  // Neighbour value for the MED: the reconstructed difference from the
+  // prediction (predicted texel) or the reconstructed sample (plain).
+  auto nb = [&](size_t q, int c, bool diff) {
+    if (!diff) return int(rec[3 * q + c]);
+    return has(q) ? int(rec[3 * q + c]) - int(pr[3 * q + c]) : 0;
+  };
   const int step = 2 * delta + 1;
   const int max_q = 255 / step + 1;
   size_t si = 0;
@@ -36,11 +44,12 @@ bool NearLoop(const uint8_t* src, const uint8_t* mask, uint32_t w, uint32_t h, i
     for (uint32_t i = 0; i < w; ++i) {
       const size_t k = static_cast<size_t>(j) * w + i;
       int pred[3];
+      const bool diff = has(k);
       for (int c = 0; c < 3; ++c) {
-        int a = i > 0 ? rec[3 * (k - 1) + c] : (j > 0 ? rec[3 * (k - w) + c] : 128);
-        int b = j > 0 ? rec[3 * (k - w) + c] : a;
-        int cc = (i > 0 && j > 0) ? rec[3 * (k - w - 1) + c] : b;
-        pred[c] = Med(a, b, cc);
+        int a = i > 0 ? nb(k - 1, c, diff) : (j > 0 ? nb(k - w, c, diff) : (diff ? 0 : 128));
+        int b = j > 0 ? nb(k - w, c, diff) : a;
+        int cc = (i > 0 && j > 0) ? nb(k - w - 1, c, diff) : b;
+        pred[c] = std::clamp(Med(a, b, cc) + (diff ? int(pr[3 * k + c]) : 0), 0, 255);
       }
       if (!mask[k]) {  // no symbol: the prediction continues smoothly
         for (int c = 0; c < 3; ++c) rec[3 * k + c] = static_cast<uint8_t>(pred[c]);
@@ -69,7 +78,8 @@ bool NearLoop(const uint8_t* src, const uint8_t* mask, uint32_t w, uint32_t h, i
 }  // namespace
 
 StatusOr<std::vector<uint8_t>> EncodeNearLosslessImage(const uint8_t* rgb, const uint8_t* mask, uint32_t w,
-                                                       uint32_t h, int max_error, int zstd_level) {
+                                                       uint32_t h, int max_error, int zstd_level,
+                                                       const uint8_t* prediction) {
   if (w == 0 || h == 0 || w > kMaxLossySide || h > kMaxLossySide)
     return Status::InvalidArgument("near-lossless image: size " + std::to_string(w) + "x" + std::to_string(h) +
                                    " out of range (1.." + std::to_string(kMaxLossySide) + " per side)");
@@ -80,10 +90,10 @@ StatusOr<std::vector<uint8_t>> EncodeNearLosslessImage(const uint8_t* rgb, const
   size_t covered = 0;
   for (size_t k = 0; k < n; ++k) covered += mask[k] != 0;
   std::vector<uint8_t> symbols(3 * covered), rec(3 * n);
-  NearLoop<true>(rgb, mask, w, h, max_error, symbols.data(), rec.data());
+  NearLoop<true>(rgb, mask, w, h, max_error, symbols.data(), rec.data(), prediction);
   std::vector<uint8_t> out(4 + ZSTD_compressBound(symbols.size()));
   out[0] = kMagicNear;
-  out[1] = kTypeNear;
+  out[1] = prediction ? kTypeNearPredicted : kTypeNear;
   out[2] = 3;
   out[3] = static_cast<uint8_t>(max_error);
   size_t z = ZSTD_compress(out.data() + 4, out.size() - 4, symbols.data(), symbols.size(), zstd_level);
@@ -93,11 +103,14 @@ StatusOr<std::vector<uint8_t>> EncodeNearLosslessImage(const uint8_t* rgb, const
 }
 
 StatusOr<std::vector<uint8_t>> DecodeNearLosslessImage(std::span<const uint8_t> blob, uint32_t w, uint32_t h,
-                                                       const uint8_t* mask) {
+                                                       const uint8_t* mask, const uint8_t* prediction) {
   if (blob.size() < 4)
     return Status::Corruption("near-lossless image: truncated header (" + std::to_string(blob.size()) + " bytes)");
-  if (blob[0] != kMagicNear || blob[1] != kTypeNear)
+  if (blob[0] != kMagicNear || (blob[1] != kTypeNear && blob[1] != kTypeNearPredicted))
     return Status::Corruption("near-lossless image: bad blob magic or type");
+  if ((blob[1] == kTypeNearPredicted) != (prediction != nullptr))
+    return Status::Corruption(prediction ? "near-lossless image: blob is not predicted, a prediction was given"
+                                         : "near-lossless image: predicted blob but no prediction");
   if (blob[2] != 3) return Status::Corruption("near-lossless image: " + std::to_string(blob[2]) + " channels, expected 3");
   if (blob[3] < 1 || blob[3] > 32) return Status::Corruption("near-lossless image: max error byte out of range");
   if (w == 0 || h == 0 || w > kMaxLossySide || h > kMaxLossySide || mask == nullptr)
@@ -116,7 +129,7 @@ StatusOr<std::vector<uint8_t>> DecodeNearLosslessImage(std::span<const uint8_t> 
   size_t got = ZSTD_decompress(symbols.data(), symbols.size(), z.data(), z.size());
   if (ZSTD_isError(got) || got != symbols.size())
     return Status::Corruption("near-lossless image: zstd frame does not decode (truncated or corrupted)");
-  if (!NearLoop<false>(nullptr, mask, w, h, blob[3], symbols.data(), rec.data()))
+  if (!NearLoop<false>(nullptr, mask, w, h, blob[3], symbols.data(), rec.data(), prediction))
     return Status::Corruption("near-lossless image: symbol out of range");
   for (size_t k = 0; k < n; ++k)
     if (!mask[k]) rec[3 * k] = rec[3 * k + 1] = rec[3 * k + 2] = 0;

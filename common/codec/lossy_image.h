@@ -42,10 +42,17 @@ StatusOr<std::vector<uint8_t>> DecodeLossyImage(std::span<const uint8_t> blob, u
 // Blob: [u8 'N'][u8 type 6][u8 channels 3][u8 max_error][zstd frame of
 // 3 * covered bytes]. Uncovered texels carry no symbol (the decoder needs the
 // same mask) and decode to 0.
+// prediction (optional, width*height*3, e.g. the parent pencil's decoded
+// image warped to this one; all-zero texels mean "no prediction"): where
+// present, a sample is predicted as prediction + MED of the neighbours'
+// reconstructed differences from their predictions (blob type 7, and the
+// decoder must be given the same prediction).
 StatusOr<std::vector<uint8_t>> EncodeNearLosslessImage(const uint8_t* rgb, const uint8_t* mask, uint32_t width,
-                                                       uint32_t height, int max_error, int zstd_level = 19);
+                                                       uint32_t height, int max_error, int zstd_level = 19,
+                                                       const uint8_t* prediction = nullptr);
 StatusOr<std::vector<uint8_t>> DecodeNearLosslessImage(std::span<const uint8_t> blob, uint32_t width,
-                                                       uint32_t height, const uint8_t* mask);
+                                                       uint32_t height, const uint8_t* mask,
+                                                       const uint8_t* prediction = nullptr);
 
 // The don't-care fill the encoder applies (exposed for tests and the codec
 // comparison): uncovered texels of rgb get the smooth extension.

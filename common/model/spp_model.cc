@@ -192,7 +192,9 @@ StatusOr<std::vector<uint8_t>> EncodeSppChunk(const SppPencil& p, const SppPenci
   if (max_error < 0 || max_error > 32) return Status::InvalidArgument(ctx + ": max error outside 0..32");
   if (quality > 0 && max_error > 0) return Status::InvalidArgument(ctx + ": quality and max error are exclusive");
   const bool lossy = quality > 0 || max_error > 0;
-  bool use_warp = !lossy && warp && parent != nullptr && parent->layers.size() == p.layers.size();
+  // Near-lossless children may be predicted from the warped parent too: the
+  // caller then passes the parent as the decoder will see it (reconstructed).
+  bool use_warp = (!lossy || max_error > 0) && warp && parent != nullptr && parent->layers.size() == p.layers.size();
   std::vector<uint8_t> out;
   Writer w(&out);
   w.U32(kSppChunkMagic);
@@ -249,7 +251,19 @@ StatusOr<std::vector<uint8_t>> EncodeSppChunk(const SppPencil& p, const SppPenci
       LF_ASSIGN_OR_RETURN(image, codec::EncodeImage(l.rgb.data(), f.width, f.height, 3, zstd_level));
       st.image_predictive += image.size();
     }
-    if (use_warp) {
+    if (use_warp && max_error > 0) {
+      prediction.resize(3 * n);
+      WarpPrediction(*parent, static_cast<int>(li), f, decoded, prediction.data());
+      LF_ASSIGN_OR_RETURN(std::vector<uint8_t> residual,
+                          codec::EncodeNearLosslessImage(l.rgb.data(), l.stencil.data(), f.width, f.height,
+                                                         max_error, zstd_level, prediction.data()));
+      st.image_residual += residual.size();
+      if (residual.size() < image.size()) {
+        image = std::move(residual);
+        coding = 4;
+        ++st.residual_layers;
+      }
+    } else if (use_warp) {
       prediction.resize(3 * n);
       WarpPrediction(*parent, static_cast<int>(li), f, decoded, prediction.data());
       LF_ASSIGN_OR_RETURN(std::vector<uint8_t> residual,
@@ -324,7 +338,7 @@ StatusOr<SppPencil> DecodeSppChunk(std::span<const uint8_t> payload, PatchId exp
       LF_ASSIGN_OR_RETURN(c, r.F64("fit plane"));
     }
     LF_ASSIGN_OR_RETURN(uint8_t coding, r.U8("image coding"));
-    if (coding > 3) return Status::Corruption(lctx + ": unknown image coding " + std::to_string(coding));
+    if (coding > 4) return Status::Corruption(lctx + ": unknown image coding " + std::to_string(coding));
     LF_ASSIGN_OR_RETURN(auto sblob, r.Blob("stencil"));
     auto st = codec::DecodeStencil(sblob, f.width, f.height);
     if (!st.ok()) return st.status().WithContext(lctx + ": stencil");
@@ -339,7 +353,15 @@ StatusOr<SppPencil> DecodeSppChunk(std::span<const uint8_t> payload, PatchId exp
           return Status::Corruption(lctx + ": depth and stencil disagree at texel " + std::to_string(k));
     }
     LF_ASSIGN_OR_RETURN(auto iblob, r.Blob("image"));
-    if (coding == 3) {
+    if (coding == 4) {
+      if (parent == nullptr || parent->layers.size() != nl)
+        return Status::Corruption(lctx + ": warp-predicted image but no parent image to predict from");
+      std::vector<uint8_t> pred(3 * n);
+      WarpPrediction(*parent, static_cast<int>(li), f, l, pred.data());
+      auto img = codec::DecodeNearLosslessImage(iblob, f.width, f.height, l.stencil.data(), pred.data());
+      if (!img.ok()) return img.status().WithContext(lctx + ": image");
+      l.rgb = std::move(img).value();
+    } else if (coding == 3) {
       auto img = codec::DecodeNearLosslessImage(iblob, f.width, f.height, l.stencil.data());
       if (!img.ok()) return img.status().WithContext(lctx + ": image");
       l.rgb = std::move(img).value();

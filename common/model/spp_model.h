@@ -34,7 +34,8 @@
 //     (common/codec/lossy_image.h; written only by a lossy build, quality
 //     1..100; uncovered texels decode to 0 from the lossless stencil), 3
 //     near-lossless predictive (common/codec/lossy_image.h, max error 1..32
-//     per sample; written only by a build with --max-error)) |
+//     per sample; written only by a build with --max-error), 4 the same
+//     predicted from the parent's decoded image warped to this pencil) |
 //     u32 n + n bytes stencil blob | [u32 n + n bytes depth blob] |
 //     u32 n + n bytes image blob
 // Blobs are common/codec/image_codec.h blobs. The warp prediction uses only
@@ -130,7 +131,9 @@ void WarpPrediction(const SppPencil& parent, int layer, const SppFrame& child_fr
 // 1..100: every image lossy WebP at that quality (coding 2; no warp residual,
 // since the decoder's parent image is no longer the encoder's), stencil and
 // depth as in the lossless case. max_error 1..32 (quality must then be 0):
-// every image near-lossless (coding 3), no sample off by more than max_error.
+// every image near-lossless (coding 3, or 4 against the warped parent when warp
+// is on and it is smaller; `parent` must then be the parent as DECODED), no
+// sample off by more than max_error.
 StatusOr<std::vector<uint8_t>> EncodeSppChunk(const SppPencil& pencil, const SppPencil* parent,
                                               bool has_depth, bool warp, int zstd_level,
                                               SppChunkStats* stats, int quality = 0, int max_error = 0);

@@ -178,6 +178,16 @@ TEST(NearLosslessImage, BadInput) {
   EXPECT_EQ(dec(blob, other.data()), "Corruption: near-lossless image: " + std::to_string(3 * covered) +
                                          " symbols, the stencil needs " + std::to_string(3 * covered + 3));
   EXPECT_EQ(dec(blob, nullptr), "Corruption: near-lossless image: expected size out of range");
+  std::vector<uint8_t> pred(3 * Disk::w * Disk::h, 100);
+  EXPECT_EQ(codec::DecodeNearLosslessImage(blob, Disk::w, Disk::h, d.mask.data(), pred.data()).status().ToString(),
+            "Corruption: near-lossless image: blob is not predicted, a prediction was given");
+  auto pb = *codec::EncodeNearLosslessImage(d.rgb.data(), d.mask.data(), d.w, d.h, 2, 19, pred.data());
+  EXPECT_EQ(dec(pb, d.mask.data()), "Corruption: near-lossless image: predicted blob but no prediction");
+  auto pd = codec::DecodeNearLosslessImage(pb, Disk::w, Disk::h, d.mask.data(), pred.data());
+  ASSERT_TRUE(pd.ok());
+  for (size_t k = 0; k < d.mask.size(); ++k)
+    if (d.mask[k])
+      for (int c = 0; c < 3; ++c) ASSERT_LE(std::abs(int((*pd)[3 * k + c]) - d.rgb[3 * k + c]), 2);
   EXPECT_EQ(dec(blob, d.mask.data()), "OK");
 }
 
@@ -191,6 +201,7 @@ TEST(SppLossy, NearLosslessBuildKeepsTheErrorBound) {
             lossless.report["bytes"]["image_stored"].get<uint64_t>());
   SppModel a = MustLoad(lossless.file), b = MustLoad(near.file);
   EXPECT_EQ(b.params().max_error(), 3u);
+  EXPECT_GT(near.report["bytes"]["warp"]["residual_layers"].get<int>(), 0);  // coding 4 used
   ASSERT_EQ(a.pencil_count(), b.pencil_count());
   int worst = 0;
   for (size_t i = 0; i < a.pencil_count(); ++i)
