@@ -117,7 +117,7 @@ void TwoSphereRenderer::Render(const Camera& cam, const TwoSphereRenderOptions& 
   std::atomic<int> deepest_used{-1};
   constexpr int kRowsPerBlock = 4;
   ParallelForBlocks(cam.height, kRowsPerBlock, o.threads, [&](int64_t y0, int64_t y1) {
-    Locator::Hint hs{PatchId::None(), {}}, hd{PatchId::None(), {}};
+    Locator::Hint hs{}, hd{};  // value-initialised: id is PatchId::None()
     Locator::Hint hv[6];
     for (auto& h : hv) h.id = PatchId::None();
     int64_t hits = 0, lookups = 0, level_sum = 0;

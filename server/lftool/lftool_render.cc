@@ -1,7 +1,7 @@
 // lftool render: the ground truth (--scene) or a light-field model (--model),
 // from one perspective camera, to PNG or EXR.
 //
-//   lftool render --scene spheres --eye 2,1,2 --target 0,0,0 --fov 40 \
+//   lftool render --scene spheres --eye 2,1,2 --target 0,0,0 --fov 40
 //                 --width 300 --height 300 --out truth.png
 //   lftool render --model m.lfm --eye ... --out frame.exr [renderer flags]
 //

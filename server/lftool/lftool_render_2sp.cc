@@ -2,7 +2,7 @@
 // plus --levels K (use only the first K levels: a progressive prefix),
 // --kernel constant|linear and --no-prefilter.
 //
-//   lftool render m.lfm --eye 2,1,2 --look 0,0,0 --fov 40 --width 300 --height 300 \
+//   lftool render m.lfm --eye 2,1,2 --look 0,0,0 --fov 40 --width 300 --height 300
 //                 --kernel linear --levels 3 --out frame.png
 #include <chrono>
 #include <cstdio>
