@@ -164,7 +164,7 @@ TEST(MeshScenes, TexturesAndColours) {
     EXPECT_TRUE(used);
   }
   auto pc = LoadMeshScene(kModels + "PLY/float-color.ply");
-  if (pc.ok()) EXPECT_EQ(pc->colors.size(), pc->positions.size());
+  if (pc.ok()) { EXPECT_EQ(pc->colors.size(), pc->positions.size()); }
 }
 
 TEST(Texture, SampleWrapsAndInterpolates) {

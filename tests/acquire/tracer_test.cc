@@ -31,7 +31,7 @@ TEST(Tracer, HitsBuiltinSphereAtAnalyticDistance) {
       double got = t->HitDistance(r);
       // Other objects may be in front; the sphere's own hit is the bound.
       EXPECT_LE(got, want + 1e-5);
-      if (std::abs(got - want) < 1e-3) EXPECT_NEAR(got, want, 2e-6);
+      if (std::abs(got - want) < 1e-3) { EXPECT_NEAR(got, want, 2e-6); }
     }
     // From inside the sphere: the far side.
     Ray inside{s.center, glm::dvec3(0, 1, 0)};

@@ -59,7 +59,7 @@ void ExpectOrderedAndComplete(const std::vector<StreamEvent>& events, const Synt
       next_complete = 0;
     }
     if (e.kind == StreamEvent::Kind::kChunk) {
-      if (first_chunk) EXPECT_EQ(e.level, 0u) << "the first chunk must be of level 0";
+      if (first_chunk) { EXPECT_EQ(e.level, 0u) << "the first chunk must be of level 0"; }
       first_chunk = false;
       EXPECT_GE(e.level, level) << "chunk " << e.value << " of level " << e.level << " after level " << level;
       level = std::max(level, e.level);
@@ -307,7 +307,7 @@ TEST_F(StreamTest, ViewUpdateMovesVisiblePencilsAhead) {
     if (ch.level() == 1 && !updated) {
       // Level 0 and 1 were sorted with view A: the first level-1 chunk is in A's view.
       static bool first = true;
-      if (first) EXPECT_TRUE(visible(a, ch.key())) << "first level-1 pencil not in view A";
+      if (first) { EXPECT_TRUE(visible(a, ch.key())) << "first level-1 pencil not in view A"; }
       first = false;
     }
     if (ch.level() != 2) continue;

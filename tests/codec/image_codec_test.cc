@@ -148,7 +148,7 @@ TEST(ImageCodec, BadArgumentsAndCorruptBlobs) {
     auto f = b;
     f[i] ^= 0x41;
     auto d = DecodeImage(f, 16, 8, 3);
-    if (d.ok()) EXPECT_EQ(d->size(), img.size());
+    if (d.ok()) { EXPECT_EQ(d->size(), img.size()); }
   }
   // An unknown row filter.
   std::vector<uint8_t> one(3, 0);

@@ -345,7 +345,7 @@ TEST(ModelFileCorruption, ChunkBytesFlippedNameTheChunk) {
       EXPECT_EQ(r->VerifyAll().ToString().rfind(want, 0), 0u);
       EXPECT_EQ(r->ReadChunk(c.index).status().ToString().rfind(want, 0), 0u);
       for (const ChunkInfo& o : chunks)
-        if (o.index != c.index) EXPECT_TRUE(r->VerifyChunk(o.index).ok());
+        if (o.index != c.index) { EXPECT_TRUE(r->VerifyChunk(o.index).ok()); }
     }
   }
 }

@@ -49,7 +49,7 @@ TEST(PatchId, ExhaustiveIdentitiesLevels0To4) {
           ASSERT_EQ(c.level(), level + 1);
           ASSERT_EQ(c.Dense(), 4 * d + s);
         }
-        if (!prev.is_none()) ASSERT_EQ(prev.Dense() + 1, id.Dense());
+        if (!prev.is_none()) { ASSERT_EQ(prev.Dense() + 1, id.Dense()); }
         prev = id;
       }
     }

@@ -111,7 +111,7 @@ void CompareRaster(const Camera& cam) {
       }
     }
   EXPECT_LE(mismatches, 2);
-  if (glm::length(cam.eye) <= 1) EXPECT_EQ(hits, cam.width * cam.height);
+  if (glm::length(cam.eye) <= 1) { EXPECT_EQ(hits, cam.width * cam.height); }
 }
 
 TEST(SphereRaster, MatchesPerPixel) {

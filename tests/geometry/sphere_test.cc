@@ -130,7 +130,7 @@ TEST(Topology, ExhaustiveLevels0To4) {
         for (int i = 0; i < count; ++i) {
           auto vs = PatchVertices(g, around[i]);
           ASSERT_TRUE(vs[0] == v || vs[1] == v || vs[2] == v);
-          if (i > 0) ASSERT_NE(around[i], around[i - 1]);
+          if (i > 0) { ASSERT_NE(around[i], around[i - 1]); }
         }
         for (int i = 1; i < count; ++i) ASSERT_LT(around[0], around[i]);
       }

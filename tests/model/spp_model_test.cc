@@ -140,7 +140,7 @@ TEST(SppBuild, ToleranceStopsSplitting) {
   SppModel m = MustLoad(some.file);
   const auto& levels = m.params().level_errors();
   for (const auto& le : levels)
-    if (le.level() < 3 && le.pencils() > 0) EXPECT_LE(le.longitudinal_max(), 0.02) << "level " << le.level();
+    if (le.level() < 3 && le.pencils() > 0) { EXPECT_LE(le.longitudinal_max(), 0.02) << "level " << le.level(); }
   // Tolerance 0: only the budget stops it.
   o.tolerance = 0;
   o.max_pencils = 80;
@@ -272,7 +272,7 @@ TEST_F(ChunkFixture, RoundTripAndPrefixes) {
     SppModel m = MustLoad(built.file, n);
     EXPECT_EQ(m.pencil_count(), n);
     uint64_t leaves = m.LeafCount();
-    if (n >= 20) EXPECT_GE(leaves, 20u);
+    if (n >= 20) { EXPECT_GE(leaves, 20u); }
   }
   // A prefix with only some children of a root: the root is drawn as a leaf.
   SppModel m = MustLoad(built.file, 21);

@@ -269,7 +269,7 @@ TEST_F(TwoSphereCodec, VqKeepsStructureAndRefinedColours) {
   for (int l = 0; l < 3; ++l) {
     EXPECT_EQ(m->levels[l].child, built_->levels[l].child) << l;
     for (size_t i = 0; i < m->levels[l].size(); ++i) {
-      if (m->levels[l].child[i] != model::kLeaf) EXPECT_EQ(m->levels[l].rgb[i], built_->levels[l].rgb[i]);
+      if (m->levels[l].child[i] != model::kLeaf) { EXPECT_EQ(m->levels[l].rgb[i], built_->levels[l].rgb[i]); }
       for (int c = 0; c < 3; ++c) {
         double d = double(model::RgbChannel(m->levels[l].rgb[i], c)) - model::RgbChannel(built_->levels[l].rgb[i], c);
         sse += d * d;

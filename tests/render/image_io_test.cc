@@ -162,10 +162,11 @@ TEST_F(ImageIoTest, TruncatedFilesAreRefused) {
       ASSERT_FALSE(r.ok()) << name << " cut at " << len;
       EXPECT_EQ(r.status().code(), Status::Code::kCorruption) << r.status().ToString();
       EXPECT_NE(r.status().message().find(cut), std::string::npos) << r.status().ToString();
-      if (std::string(name) == "t.png")
+      if (std::string(name) == "t.png") {
         EXPECT_TRUE(r.status().message().find("truncated") != std::string::npos ||
                     r.status().message().find("runs past the end") != std::string::npos)
             << r.status().ToString();
+      }
       ++checked;
     }
     EXPECT_GT(checked, 30);

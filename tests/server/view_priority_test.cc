@@ -73,7 +73,7 @@ TEST(SppPriority, PencilsFacingTheViewerComeFirst) {
       ++in_view;
       EXPECT_GT(d.z, 0.5) << i;
     }
-    if (d.z < 0) EXPECT_LT(s[i], 1.f) << i;
+    if (d.z < 0) { EXPECT_LT(s[i], 1.f) << i; }
   }
   EXPECT_GT(in_view, 3);
   EXPECT_LT(in_view, 80);

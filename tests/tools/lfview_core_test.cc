@@ -179,7 +179,7 @@ TEST(FrameLog, OneJsonLinePerFrameWithTheContractKeys) {
     EXPECT_EQ(j["frame"], n);
     EXPECT_EQ(j["bytes_received"], 1234);
     EXPECT_EQ(j["kernel"], "constant");
-    if (n == 1) EXPECT_TRUE(j["ms_per_unit"].is_null());
+    if (n == 1) { EXPECT_TRUE(j["ms_per_unit"].is_null()); }
     ++n;
   }
   EXPECT_EQ(n, 2);

@@ -143,7 +143,7 @@ TEST_F(LfviewTest, HeadlessWritesFramesAndOneLogLinePerFrame) {
       EXPECT_GT(lines[i]["frame_ms"].get<double>(), 0.0);
       std::string renderer = lines[i]["renderer"];
       EXPECT_TRUE(renderer == "gl-egl" || renderer == "cpu") << renderer;
-      if (i > 0) EXPECT_GE(lines[i]["t_ms"].get<double>(), lines[i - 1]["t_ms"].get<double>());
+      if (i > 0) { EXPECT_GE(lines[i]["t_ms"].get<double>(), lines[i - 1]["t_ms"].get<double>()); }
     }
     EXPECT_TRUE(fs::exists(out + "/frame_00000.png"));
     EXPECT_TRUE(fs::exists(out + "/frame_00007.png"));
