@@ -1,0 +1,91 @@
+// The fast patch map (ancestor stack + entry-only raster) equals the
+// per-pixel LocateWithHint map exactly, and RunEntry equals Run's entries.
+#include "common/geometry/patch_map.h"
+
+#include <vector>
+
+#include <gtest/gtest.h>
+
+namespace lf::geometry {
+namespace {
+
+const Locator& Loc(Generator g) {
+  static const Locator k2sp(Generator::k2SP, 8);
+  static const Locator kspp(Generator::kSPP, 8);
+  return g == Generator::k2SP ? k2sp : kspp;
+}
+
+Camera Cam(glm::dvec3 eye, double fov, int w, int h, glm::dvec3 target = {0, 0, 0}) {
+  Camera cam;
+  cam.eye = eye;
+  cam.target = target;
+  cam.fov_y_deg = fov;
+  cam.width = w;
+  cam.height = h;
+  return cam;
+}
+
+TEST(PatchMap, RunEntryEqualsRun) {
+  for (glm::dvec3 eye : {glm::dvec3(0, 0.4, 2.6), glm::dvec3(0.3, -0.2, 0.5), glm::dvec3(1.0, 0, 0)}) {
+    SphereRaster r(Cam(eye, 50, 120, 90));
+    std::vector<glm::dvec3> a, b;
+    std::vector<int> pa, pb;
+    RasterStats s1 = r.Run([&](int x, int y, const SphereHit& hit) { a.push_back(hit.entry); pa.push_back(y * 1000 + x); });
+    RasterStats s2 = r.RunEntry([&](int x, int y, const glm::dvec3& e) { b.push_back(e); pb.push_back(y * 1000 + x); });
+    EXPECT_EQ(s1.pixels_hit, s2.pixels_hit);
+    EXPECT_EQ(s1.pixels_tested, s2.pixels_tested);
+    EXPECT_EQ(s1.rows_visited, s2.rows_visited);
+    ASSERT_EQ(pa, pb);
+    ASSERT_EQ(a.size(), b.size());
+    for (size_t i = 0; i < a.size(); ++i) ASSERT_EQ(a[i], b[i]) << i;  // bit-identical
+    EXPECT_GT(a.size(), 0u);
+  }
+}
+
+TEST(PatchMap, FastEqualsPerPixelLocate) {
+  struct View {
+    glm::dvec3 eye;
+    double fov;
+    glm::dvec3 target = {0, 0, 0};
+  };
+  // Far eye (the benchmark view), a close eye (limb-heavy), an eye exactly on
+  // the sphere, eyes inside (every pixel hits; entry behind the eye), one just
+  // outside the sphere, and eyes on axes / through top-face vertices.
+  const View views[] = {{{0, 0.4, 2.6}, 50},   {{0.1, -0.3, 1.3}, 80},       {{0, 0, 1}, 90},
+                        {{0.2, 0.1, -0.3}, 100}, {{0, 0, 0}, 60, {1, 0.2, 0.1}},             {{0, 1.0 + 1e-9, 0}, 120, {0.3, 0, 0.2}},
+                        {{5, 5, 5}, 20},         {{0, 0.5257311121191336, 0.85065080835204}, 70}};
+  for (Generator g : {Generator::k2SP, Generator::kSPP}) {
+    for (int level : {0, 3, 6}) {
+      for (const View& v : views) {
+        Camera cam = Cam(v.eye, v.fov, 97, 83, v.target);
+        std::vector<uint8_t> fast(3 * 97 * 83), ref(3 * 97 * 83);
+        RasterStats a = RenderPatchMap(Loc(g), level, cam, fast.data(), 1);
+        RasterStats b = RenderPatchMapPerPixel(Loc(g), level, cam, ref.data(), 1);
+        EXPECT_EQ(a.pixels_hit, b.pixels_hit);
+        for (size_t i = 0; i < fast.size(); i += 3) {
+          ASSERT_TRUE(fast[i] == ref[i] && fast[i + 1] == ref[i + 1] && fast[i + 2] == ref[i + 2])
+              << GeneratorName(g) << " level " << level << " eye " << v.eye.x << "," << v.eye.y << "," << v.eye.z
+              << " pixel " << i / 3;
+        }
+        // Threads split the rows; the result must not change.
+        std::vector<uint8_t> par(fast.size());
+        RenderPatchMap(Loc(g), level, cam, par.data(), 0);
+        EXPECT_EQ(par, fast);
+      }
+    }
+  }
+}
+
+TEST(PatchMap, FastEqualsPerPixelAtFullSizeAndDeeper) {
+  Camera cam = Cam({0, 0.4, 2.6}, 50, 300, 300);
+  for (int level : {6, 8}) {
+    std::vector<uint8_t> fast(3 * 300 * 300), ref(3 * 300 * 300);
+    RasterStats a = RenderPatchMap(Loc(Generator::k2SP), level, cam, fast.data(), 1);
+    RenderPatchMapPerPixel(Loc(Generator::k2SP), level, cam, ref.data(), 1);
+    EXPECT_GT(a.pixels_hit, 50000);
+    EXPECT_EQ(fast, ref) << "level " << level;
+  }
+}
+
+}  // namespace
+}  // namespace lf::geometry
