@@ -291,6 +291,42 @@ int Main(int argc, char** argv) {
       *dec = *codec::DecodeNearLosslessImage(b, im.w, im.h, im.mask);
       return b.size();
     }));
+  // Near-lossless as the model stores it: children may be predicted from the
+  // parent's decoded image warped to them (coding 4), levels in order.
+  std::vector<Point> near_warp;
+  for (int d : {2, 3, 4, 5, 6, 8}) {
+    const size_t np = m->pencil_count();
+    std::vector<model::SppPencil> dec(np);
+    std::vector<uint64_t> bytes(np);
+    std::vector<double> se(np);
+    std::vector<uint64_t> cnt(np);
+    std::vector<std::string> errs(np);
+    for (int lv = 0; lv <= m->max_level(); ++lv)
+      ParallelFor(static_cast<int64_t>(np), 0, [&](int64_t i) {
+        const auto& p = m->pencil(i);
+        if (p.id.level() != lv) return;
+        const model::SppPencil* parent = p.id.level() > 0 ? &dec[m->ImageOf(p.id.Parent())] : nullptr;
+        model::SppChunkStats st;
+        auto c = model::EncodeSppChunk(p, parent, m->has_depth(), true, 19, &st, 0, d);
+        if (!c.ok()) { errs[i] = c.status().ToString(); return; }
+        auto r = model::DecodeSppChunk(*c, p.id, p.layers.size(), m->has_depth(), model::kSppMaxResolution, parent);
+        if (!r.ok()) { errs[i] = r.status().ToString(); return; }
+        dec[i] = std::move(r).value();
+        bytes[i] = st.image_chosen;
+        for (size_t li = 0; li < p.layers.size(); ++li)
+          CoveredError({p.layers[li].rgb.data(), p.layers[li].stencil.data(), p.frame.width, p.frame.height},
+                       dec[i].layers[li].rgb, &se[i], &cnt[i]);
+      }, 4);
+    for (const auto& e : errs)
+      if (!e.empty()) return std::fprintf(stderr, "%s\n", e.c_str()), 1;
+    Point pt{"ours near-lossless + warp (model)", d, 0, 0};
+    double s2 = 0;
+    uint64_t n2 = 0;
+    for (size_t i = 0; i < np; ++i) pt.bytes += bytes[i], s2 += se[i], n2 += cnt[i];
+    pt.psnr = 10 * std::log10(255.0 * 255.0 / (s2 / n2));
+    near_warp.push_back(pt);
+  }
+  curves.push_back(near_warp);
   curves.push_back(near);
   curves.push_back(nl);
   curves.push_back(j444);
@@ -314,8 +350,8 @@ int Main(int argc, char** argv) {
     };
     std::printf("| %s | %s | %s |\n", curves[ci][0].codec.c_str(), cell(b38).c_str(), cell(b40).c_str());
   }
-  double s38 = BytesAt(ours, 38);
-  if (s38 > 0) std::printf("\nours lossy at 38 dB including the lossless stencil: %.0f bytes (%.1f:1)\n", s38 + stencil_bytes,
+  double s38 = BytesAt(near_warp, 38);
+  if (s38 > 0) std::printf("\nours near-lossless + warp at 38 dB including the lossless stencil: %.0f bytes (%.1f:1)\n", s38 + stencil_bytes,
               s38 > 0 ? raw / (s38 + stencil_bytes) : 0.0);
   return 0;
 }
