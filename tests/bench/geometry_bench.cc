@@ -75,10 +75,7 @@ void BM_LocateCoherent2sp(benchmark::State& state) {
 BENCHMARK(BM_LocateCoherent2sp)->Arg(6);
 
 // The 300x300 patch map at level 6, the sphere filling the view.
-// kPerPixel: the reference (LocateWithHint per pixel, full raster), side by
-// side with the fast path (RenderPatchMap) in the same run.
-template <bool kPerPixel>
-void BM_PatchMap300Impl(benchmark::State& state) {
+void BM_PatchMap300(benchmark::State& state) {
   const int threads = state.range(0) == 0 ? ThreadCount() : static_cast<int>(state.range(0));
   const int level = 6;
   const Locator& loc = Loc(Generator::k2SP);
@@ -89,8 +86,7 @@ void BM_PatchMap300Impl(benchmark::State& state) {
   std::vector<uint8_t> rgb(3 * 300 * 300);
   int64_t hits = 0;
   for (auto _ : state) {
-    RasterStats st = kPerPixel ? RenderPatchMapPerPixel(loc, level, cam, rgb.data(), threads)
-                               : RenderPatchMap(loc, level, cam, rgb.data(), threads);
+    RasterStats st = RenderPatchMap(loc, level, cam, rgb.data(), threads);
     hits = st.pixels_hit;
     benchmark::ClobberMemory();
   }
@@ -98,10 +94,7 @@ void BM_PatchMap300Impl(benchmark::State& state) {
   state.counters["threads"] = threads;
   state.counters["pixels_hit"] = static_cast<double>(hits);
 }
-void BM_PatchMap300(benchmark::State& s) { BM_PatchMap300Impl<false>(s); }
-void BM_PatchMap300PerPixel(benchmark::State& s) { BM_PatchMap300Impl<true>(s); }
 BENCHMARK(BM_PatchMap300)->Arg(1)->Arg(0)->UseRealTime()->Unit(benchmark::kMicrosecond);
-BENCHMARK(BM_PatchMap300PerPixel)->Arg(1)->Arg(0)->UseRealTime()->Unit(benchmark::kMicrosecond);
 
 }  // namespace
 }  // namespace lf::geometry

@@ -1,5 +1,6 @@
-// The fast patch map (ancestor stack + entry-only raster) equals the
-// per-pixel LocateWithHint map exactly, and RunEntry equals Run's entries.
+// The patch map (entry-only raster + LocateWithHint, the hint carried from
+// pixel to pixel) equals a map made with a fresh Locate per pixel, exactly;
+// and RunEntry equals Run's entries bit for bit.
 #include "common/geometry/patch_map.h"
 
 #include <vector>
@@ -25,6 +26,16 @@ Camera Cam(glm::dvec3 eye, double fov, int w, int h, glm::dvec3 target = {0, 0, 
   return cam;
 }
 
+// Reference: Run's entry points, a fresh Locate for every pixel (no hint).
+RasterStats PerPixelLocateMap(const Locator& loc, int level, const Camera& cam, uint8_t* rgb) {
+  for (int i = 0; i < cam.width * cam.height; ++i)
+    for (int c = 0; c < 3; ++c) rgb[3 * i + c] = kPatchMapBackground[c];
+  return SphereRaster(cam).Run([&](int x, int y, const SphereHit& hit) {
+    PatchId id = loc.Locate(hit.entry, level);
+    if (!id.is_none()) PatchColour(id, rgb + 3 * (static_cast<size_t>(y) * cam.width + x));
+  });
+}
+
 TEST(PatchMap, RunEntryEqualsRun) {
   for (glm::dvec3 eye : {glm::dvec3(0, 0.4, 2.6), glm::dvec3(0.3, -0.2, 0.5), glm::dvec3(1.0, 0, 0)}) {
     SphereRaster r(Cam(eye, 50, 120, 90));
@@ -42,7 +53,7 @@ TEST(PatchMap, RunEntryEqualsRun) {
   }
 }
 
-TEST(PatchMap, FastEqualsPerPixelLocate) {
+TEST(PatchMap, HintedMapEqualsFreshLocatePerPixel) {
   struct View {
     glm::dvec3 eye;
     double fov;
@@ -60,7 +71,7 @@ TEST(PatchMap, FastEqualsPerPixelLocate) {
         Camera cam = Cam(v.eye, v.fov, 97, 83, v.target);
         std::vector<uint8_t> fast(3 * 97 * 83), ref(3 * 97 * 83);
         RasterStats a = RenderPatchMap(Loc(g), level, cam, fast.data(), 1);
-        RasterStats b = RenderPatchMapPerPixel(Loc(g), level, cam, ref.data(), 1);
+        RasterStats b = PerPixelLocateMap(Loc(g), level, cam, ref.data());
         EXPECT_EQ(a.pixels_hit, b.pixels_hit);
         for (size_t i = 0; i < fast.size(); i += 3) {
           ASSERT_TRUE(fast[i] == ref[i] && fast[i + 1] == ref[i + 1] && fast[i + 2] == ref[i + 2])
@@ -76,12 +87,12 @@ TEST(PatchMap, FastEqualsPerPixelLocate) {
   }
 }
 
-TEST(PatchMap, FastEqualsPerPixelAtFullSizeAndDeeper) {
+TEST(PatchMap, HintedMapEqualsFreshLocateAtFullSizeAndDeeper) {
   Camera cam = Cam({0, 0.4, 2.6}, 50, 300, 300);
   for (int level : {6, 8}) {
     std::vector<uint8_t> fast(3 * 300 * 300), ref(3 * 300 * 300);
     RasterStats a = RenderPatchMap(Loc(Generator::k2SP), level, cam, fast.data(), 1);
-    RenderPatchMapPerPixel(Loc(Generator::k2SP), level, cam, ref.data(), 1);
+    PerPixelLocateMap(Loc(Generator::k2SP), level, cam, ref.data());
     EXPECT_GT(a.pixels_hit, 50000);
     EXPECT_EQ(fast, ref) << "level " << level;
   }
