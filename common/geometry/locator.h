@@ -127,6 +127,11 @@ class Locator {
 
   // True if direction p is inside the closed patch (exact, with the tie rule).
   bool Contains(const glm::dvec3& p, PatchId id) const;
+  // The corners of `id` (the same doubles as PatchCorners), from the cached
+  // midpoint tables where it can. REQUIRES: id valid, id.level() <= max_level().
+  // Use this, not a Hint's fields, for the corners of a returned patch: the
+  // fast path answers without refreshing the hint's exact-path entries.
+  Corners CornersOf(PatchId id) const;
 
   size_t cell_count() const { return cells_.size(); }
   size_t table_bytes() const;
@@ -139,7 +144,6 @@ class Locator {
   // tested) to `level`, checks, and walks if needed.
   PatchId Descend(const Direction& d, PatchId id, Corners c, int unknown, int level) const;
   PatchId Walk(const Direction& d, PatchId id, int failed_edge) const;
-  Corners CornersOf(PatchId id) const;  // uses the tables where it can
   static bool Inside(const Direction& d, const Corners& c);
 
   // Float fast path.

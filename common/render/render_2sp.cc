@@ -155,8 +155,8 @@ void TwoSphereRenderer::Render(const Camera& cam, const TwoSphereRenderOptions& 
           }
           PatchId vs[3], ve[3];
           double ws[3], we[3];
-          DualSamples(loc, hit.entry, level, s, hs.corners, &hv[0], vs, ws);
-          DualSamples(loc, hit.exit, level, e, hd.corners, &hv[3], ve, we);
+          DualSamples(loc, hit.entry, level, s, loc.CornersOf(s), &hv[0], vs, ws);
+          DualSamples(loc, hit.exit, level, e, loc.CornersOf(e), &hv[3], ve, we);
           float r = 0, g = 0, b = 0;
           for (int i = 0; i < 3; ++i) {
             if (ws[i] == 0) continue;

@@ -469,6 +469,9 @@ TEST_F(TwoSphereCodec, RenderIsCloseToTheGroundTruth) {
   EXPECT_GT(sum_c / n, 20.0);
   EXPECT_GT(sum_l / n, 20.0);
   EXPECT_GT(sum_c / n, sum_bg / n + 5.0);
+  // Linear reconstruction must not lose to constant (it did when the linear
+  // kernel read stale corners from the locator's hint: streaks along rows).
+  EXPECT_GT(sum_l / n, sum_c / n);
 }
 
 TEST_F(TwoSphereCodec, ExtremeCameras) {
