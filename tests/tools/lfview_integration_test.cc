@@ -138,7 +138,12 @@ TEST_F(LfviewTest, HeadlessWritesFramesAndOneLogLinePerFrame) {
         ASSERT_TRUE(lines[i].contains(k)) << k;
       }
       EXPECT_EQ(lines[i]["frame"], i);
-      EXPECT_GE(lines[i]["levels_complete"].get<int>(), 1);
+      // An SPP view is drawable from its first pencils, before level 0 is
+      // complete, so frame 0 may have 0 levels; the count never goes down.
+      EXPECT_GE(lines[i]["levels_complete"].get<int>(), 0);
+      if (i > 0) {
+        EXPECT_GE(lines[i]["levels_complete"].get<int>(), lines[i - 1]["levels_complete"].get<int>());
+      }
       EXPECT_GT(lines[i]["bytes_received"].get<uint64_t>(), 0u);
       EXPECT_GT(lines[i]["frame_ms"].get<double>(), 0.0);
       std::string renderer = lines[i]["renderer"];
