@@ -57,7 +57,7 @@ TEST(LossyImage, RoundTripQualityAndMask) {
   EXPECT_GT(d.CoveredPsnr(*a), 38.0);
   EXPECT_GT(d.CoveredPsnr(*a), d.CoveredPsnr(*b));
   for (size_t k = 0; k < d.mask.size(); ++k)
-    if (!d.mask[k]) ASSERT_EQ((*a)[3 * k] | (*a)[3 * k + 1] | (*a)[3 * k + 2], 0) << k;
+    if (!d.mask[k]) { ASSERT_EQ((*a)[3 * k] | (*a)[3 * k + 1] | (*a)[3 * k + 2], 0) << k; }
   // The don't-care fill makes the blob smaller than coding the black background.
   auto plain = codec::EncodeLossyImage(d.rgb.data(), nullptr, d.w, d.h, 95);
   ASSERT_TRUE(plain.ok());
@@ -140,7 +140,7 @@ TEST(NearLosslessImage, MaxErrorIsBoundAndSmallerThanLossless) {
         else ASSERT_EQ(v, 0);
       }
     EXPECT_LE(worst, e);
-    if (e == 1) EXPECT_GE(worst, 1);
+    if (e == 1) { EXPECT_GE(worst, 1); }
   }
   // Extremes: all 0 and all 255 samples.
   std::vector<uint8_t> white(3 * 40 * 30, 255), full(40 * 30, 1);
