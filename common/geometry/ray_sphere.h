@@ -158,57 +158,11 @@ RasterStats SphereRaster::Run(Fn&& fn, int y_begin, int y_end) const {
   return st;
 }
 
+// Run with only the entry point: the same pixels and bit-identical entries
+// (the exit point is dead code once fn is inlined).
 template <class Fn>
 RasterStats SphereRaster::RunEntry(Fn&& fn, int y_begin, int y_end) const {
-  RasterStats st;
-  int yb = y_begin > y0_ ? y_begin : y0_;
-  int ye = y_end < y1_ ? y_end : y1_;
-  const double w = cam_.width, h = cam_.height;
-  const double oo = glm::dot(o_, o_);
-  const double c = oo - 1.0;
-  for (int y = yb; y < ye; ++y) {
-    RowSpans sp = Spans(y);
-    if (sp.count == 0) continue;
-    ++st.rows_visited;
-    const double sy = (1.0 - 2.0 * (y + 0.5) / h) * f_.tan_half_y;
-    const double dsx = 2.0 / w * f_.tan_half_x;
-    const glm::dvec3 base = f_.forward + sy * f_.up;
-    const double ob = glm::dot(o_, base), orr = glm::dot(o_, f_.right);
-    const double bb = glm::dot(base, base), br = glm::dot(base, f_.right);
-    for (int s = 0; s < sp.count; ++s) {
-      int x = sp.x0[s];
-      double sx = (2.0 * (x + 0.5) / w - 1.0) * f_.tan_half_x;
-      double b = ob + sx * orr;
-      double a = bb + 2.0 * sx * br + sx * sx;
-      double da = 2.0 * br * dsx + (2.0 * sx + dsx) * dsx;
-      const double dda = 2.0 * dsx * dsx;
-      const double db = orr * dsx;
-      const int xe = sp.x1[s];
-      st.pixels_tested += xe - x;
-      for (; x < xe; ++x) {
-        // Same arithmetic as Run (identical results), exit point not formed.
-        const glm::dvec3 d = base + sx * f_.right;
-        const double ba = b / a;
-        const glm::dvec3 perp = o_ - ba * d;
-        double disc = a * (1.0 - glm::dot(perp, perp));
-        if (inside_ && disc < 0) disc = 0;
-        if (disc >= 0) {
-          const double q = -(b + std::copysign(std::sqrt(disc), b));
-          double t0 = q != 0 ? q / a : 0.0, t1 = q != 0 ? c / q : 0.0;
-          const double te = t0 < t1 ? t0 : t1, tx = t0 < t1 ? t1 : t0;
-          if (tx >= 0) {
-            ++st.pixels_hit;
-            fn(x, y, o_ + te * d);
-          }
-        }
-        sx += dsx;
-        b += db;
-        a += da;
-        da += dda;
-      }
-    }
-  }
-  return st;
+  return Run([&](int x, int y, const SphereHit& hit) { fn(x, y, hit.entry); }, y_begin, y_end);
 }
 
 }  // namespace lf::geometry
