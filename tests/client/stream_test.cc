@@ -2,9 +2,11 @@
 #include <signal.h>
 
 #include <algorithm>
+#include <chrono>
 #include <map>
 #include <mutex>
 #include <set>
+#include <thread>
 
 #include <gtest/gtest.h>
 
@@ -260,7 +262,7 @@ TEST_F(StreamTest, PartialModelIsReadableWhileStreaming) {
 
 // A view update moves the visible pencils of the current level ahead of the
 // others. Small buffers bound what is already on its way when the update
-// arrives; everything after that allowance must be "visible first".
+// arrives; once the update takes effect, B's pencils come first, in one run.
 TEST_F(StreamTest, ViewUpdateMovesVisiblePencilsAhead) {
   const std::string dir = testing::MakeTempDir("lfserve-view-");
   SyntheticModel big = testing::WriteSppModel(dir, "spp-view", 3, 8192, 9);
@@ -318,6 +320,10 @@ TEST_F(StreamTest, ViewUpdateMovesVisiblePencilsAhead) {
       up.mutable_view_update()->set_stream_id(1);
       *up.mutable_view_update()->mutable_view() = b;
       ASSERT_TRUE((*conn)->Send(up).ok());
+      // Stop reading for a moment: the server's writes then stall on the full
+      // socket buffers, and what it sends next is chosen with view B (without
+      // the pause a fast server may send most of the level before it reads B).
+      std::this_thread::sleep_for(std::chrono::milliseconds(300));
       updated = true;
       continue;
     }
@@ -327,21 +333,22 @@ TEST_F(StreamTest, ViewUpdateMovesVisiblePencilsAhead) {
   size_t n_visible_b = 0;
   for (uint64_t k : level2_after) n_visible_b += visible(b, k);
   ASSERT_GT(n_visible_b, 40u) << "view B should see a good share of the pencils";
-  // Allow the chunks already queued or in the socket buffers when B arrived.
-  const size_t allowance = 24;
-  ASSERT_GT(level2_after.size(), allowance + n_visible_b);
-  size_t first_invisible = level2_after.size();
-  for (size_t i = allowance; i < level2_after.size(); ++i) {
-    if (!visible(b, level2_after[i])) {
-      first_invisible = i;
-      break;
-    }
-  }
-  for (size_t i = first_invisible; i < level2_after.size(); ++i) {
+  // The chunks already queued or in flight when the server acted on B still
+  // come in A's order (how many depends on when the session read the update);
+  // from the first B-visible pencil on, every B-visible pencil must come
+  // before every other one. View A and B's cones do not overlap, so no pencil
+  // in flight is B-visible.
+  size_t first_b = 0;
+  while (first_b < level2_after.size() && !visible(b, level2_after[first_b])) ++first_b;
+  ASSERT_LT(first_b, level2_after.size() / 2) << "the update took effect only after half the level";
+  size_t end_b = first_b;
+  while (end_b < level2_after.size() && visible(b, level2_after[end_b])) ++end_b;
+  for (size_t i = end_b; i < level2_after.size(); ++i) {
     EXPECT_FALSE(visible(b, level2_after[i])) << "pencil in view B at position " << i << " after one that is not";
   }
+  EXPECT_EQ(end_b - first_b, n_visible_b) << "B's pencils arrive as one run";
   // Without the update, B's pencils (the far side of A) would have come last.
-  EXPECT_TRUE(visible(b, level2_after[allowance]));
+  EXPECT_LT(end_b, level2_after.size()) << "B's pencils came last: the update reordered nothing";
 }
 
 }  // namespace
