@@ -199,12 +199,8 @@ struct ScreenTri {
   double hit[3];      // depth correction: 1 where the corner ray met the surface
 };
 
-struct Neighbours {
-  int count = 0;
-  int pencil[kMaxNeighbours];
-  int layer[kMaxNeighbours];
-  double r2 = 0;  // linear-large radius^2 (chord)
-};
+using Neighbours = SppNeighbours;
+static_assert(SppNeighbours::kMax == kMaxNeighbours);
 
 }  // namespace
 
@@ -289,6 +285,60 @@ std::vector<SppTriangle> CollectSppTriangles(const SppModel& m, const Camera& ca
     walk(root, geometry::TopCorners(Generator::kSPP, f));
   }
   return out;
+}
+
+void BuildSppNeighbours(const SppModel& model, const std::vector<SppTriangle>& tris, SppKernel kernel,
+                        const glm::dvec3& eye, std::vector<SppNeighbours>* tables, std::vector<int>* tri_table) {
+  std::vector<Neighbours>& nbrs = *tables;
+  std::vector<int>& tri_nbr = *tri_table;
+  nbrs.clear();
+  tri_nbr.assign(tris.size(), -1);
+  if (kernel != SppKernel::kConstant) {
+    std::unordered_map<uint64_t, int> by_node;
+    for (size_t i = 0; i < tris.size(); ++i) {
+      PatchId id = tris[i].node;
+      auto it = by_node.find(id.id());
+      if (it != by_node.end()) {
+        tri_nbr[i] = it->second;
+        continue;
+      }
+      Neighbours nb;
+      auto resolve = [&](PatchId q) -> int {
+        PatchId r = model.Resolve(q);
+        return r.is_none() ? -1 : model.ImageOf(r);
+      };
+      if (kernel == SppKernel::kLinearSmall) {
+        nb.count = 3;
+        for (int k = 0; k < 3; ++k) {
+          int q = resolve(geometry::Neighbour(Generator::kSPP, id, k));
+          nb.pencil[k] = q;
+          nb.layer[k] = q >= 0 ? ChooseLayer(model.pencil(q), eye) : 0;
+        }
+      } else {
+        auto verts = geometry::PatchVertices(Generator::kSPP, id);
+        std::array<PatchId, geometry::kMaxValence> ring;
+        for (const auto& v : verts) {
+          int cnt = geometry::PatchesAroundVertex(Generator::kSPP, v, &ring);
+          for (int k = 0; k < cnt; ++k) {
+            int q = resolve(ring[k]);
+            if (q < 0 || q == tris[i].pencil) continue;
+            bool dup = false;
+            for (int j = 0; j < nb.count; ++j) dup |= nb.pencil[j] == q;
+            if (dup || nb.count >= kMaxNeighbours) continue;
+            nb.pencil[nb.count] = q;
+            nb.layer[nb.count] = ChooseLayer(model.pencil(q), eye);
+            ++nb.count;
+          }
+        }
+        auto c = geometry::PatchCorners(Generator::kSPP, id);
+        double chord = (glm::length(c[0] - c[1]) + glm::length(c[1] - c[2]) + glm::length(c[2] - c[0])) / 3.0;
+        nb.r2 = (0.9 * chord) * (0.9 * chord);
+      }
+      by_node[id.id()] = static_cast<int>(nbrs.size());
+      tri_nbr[i] = static_cast<int>(nbrs.size());
+      nbrs.push_back(nb);
+    }
+  }
 }
 
 // ---- renderer -----------------------------------------------------------------
@@ -530,53 +580,8 @@ Image SppRenderer::Render(const Camera& cam, const SppRenderOptions& opt, SppRen
 
   // Neighbour tables per node drawn (linear kernels).
   std::vector<Neighbours> nbrs;
-  std::vector<int> tri_nbr(tris.size(), -1);
-  if (opt.kernel != SppKernel::kConstant) {
-    std::unordered_map<uint64_t, int> by_node;
-    for (size_t i = 0; i < tris.size(); ++i) {
-      PatchId id = tris[i].node;
-      auto it = by_node.find(id.id());
-      if (it != by_node.end()) {
-        tri_nbr[i] = it->second;
-        continue;
-      }
-      Neighbours nb;
-      auto resolve = [&](PatchId q) -> int {
-        PatchId r = model_.Resolve(q);
-        return r.is_none() ? -1 : model_.ImageOf(r);
-      };
-      if (opt.kernel == SppKernel::kLinearSmall) {
-        nb.count = 3;
-        for (int k = 0; k < 3; ++k) {
-          int q = resolve(geometry::Neighbour(Generator::kSPP, id, k));
-          nb.pencil[k] = q;
-          nb.layer[k] = q >= 0 ? ChooseLayer(model_.pencil(q), cam.eye) : 0;
-        }
-      } else {
-        auto verts = geometry::PatchVertices(Generator::kSPP, id);
-        std::array<PatchId, geometry::kMaxValence> ring;
-        for (const auto& v : verts) {
-          int cnt = geometry::PatchesAroundVertex(Generator::kSPP, v, &ring);
-          for (int k = 0; k < cnt; ++k) {
-            int q = resolve(ring[k]);
-            if (q < 0 || q == tris[i].pencil) continue;
-            bool dup = false;
-            for (int j = 0; j < nb.count; ++j) dup |= nb.pencil[j] == q;
-            if (dup || nb.count >= kMaxNeighbours) continue;
-            nb.pencil[nb.count] = q;
-            nb.layer[nb.count] = ChooseLayer(model_.pencil(q), cam.eye);
-            ++nb.count;
-          }
-        }
-        auto c = geometry::PatchCorners(Generator::kSPP, id);
-        double chord = (glm::length(c[0] - c[1]) + glm::length(c[1] - c[2]) + glm::length(c[2] - c[0])) / 3.0;
-        nb.r2 = (0.9 * chord) * (0.9 * chord);
-      }
-      by_node[id.id()] = static_cast<int>(nbrs.size());
-      tri_nbr[i] = static_cast<int>(nbrs.size());
-      nbrs.push_back(nb);
-    }
-  }
+  std::vector<int> tri_nbr;
+  BuildSppNeighbours(model_, tris, opt.kernel, cam.eye, &nbrs, &tri_nbr);
 
   // Screen triangles: corners from the proxy, or depth-corrected and split.
   std::vector<ScreenTri> screen;

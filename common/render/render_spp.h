@@ -101,6 +101,26 @@ struct SppRenderStats {
 std::vector<SppTriangle> CollectSppTriangles(const model::SppModel& model, const Camera& camera, int level,
                                              SppRenderStats* stats = nullptr);
 
+// Per-node neighbour table of the linear kernels (one per node drawn).
+//   linear-small: count = 3, entry k = the pencil across the node's edge k
+//                 (opposite corner k; -1 where none is received).
+//   linear-large: the distinct pencils sharing a corner with the node, other
+//                 than the node's own pencil; r2 = (0.9 x mean chord)^2.
+// Layers are the ones drawn from `eye` (the closest start plane in front).
+struct SppNeighbours {
+  static constexpr int kMax = 14;
+  int count = 0;
+  int pencil[kMax];
+  int layer[kMax];
+  double r2 = 0;  // linear-large radius^2 (chord)
+};
+
+// The neighbour tables of `tris`' nodes for `kernel` (nothing for constant):
+// *tables gets one entry per distinct node, (*tri_table)[i] the entry of
+// tris[i] (-1 for constant). Both are overwritten (capacity is reused).
+void BuildSppNeighbours(const model::SppModel& model, const std::vector<SppTriangle>& tris, SppKernel kernel,
+                        const glm::dvec3& eye, std::vector<SppNeighbours>* tables, std::vector<int>* tri_table);
+
 // Holds per-pencil lookups for a model; the model must outlive it. Render is
 // const and may run from several threads.
 class SppRenderer {
