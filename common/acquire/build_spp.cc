@@ -285,6 +285,10 @@ Status ValidateSppOptions(const SppBuildOptions& o) {
     return Status::InvalidArgument("--quality must be in 0..100 (0 = lossless)");
   if (o.max_error < 0 || o.max_error > 32) return Status::InvalidArgument("--max-error must be in 0..32 (0 = lossless)");
   if (o.quality > 0 && o.max_error > 0) return Status::InvalidArgument("--quality and --max-error are exclusive");
+  if (o.target_psnr != 0 && !(o.target_psnr >= model::kSppMinTargetPsnr && o.target_psnr <= model::kSppMaxTargetPsnr))
+    return Status::InvalidArgument("--target-psnr must be in 20..60 dB (0 = off)");
+  if (o.target_psnr != 0 && (o.quality > 0 || o.max_error > 0))
+    return Status::InvalidArgument("--target-psnr excludes --quality and --max-error");
   if (!(o.tolerance >= 0) || std::isnan(o.tolerance)) return Status::InvalidArgument("--tolerance must be >= 0");
   if (o.adaptive && o.max_pencils != 0 && o.max_pencils < 20)
     return Status::InvalidArgument("--max-pencils must be at least 20 (the level-0 pencils)");
@@ -410,7 +414,7 @@ StatusOr<SppBuildResult> BuildSpp(const Tracer& tracer, const SppBuildOptions& o
   // Near-lossless with warp: children are predicted from their parent as the
   // decoder reconstructs it, so levels are coded in order and each coded
   // pencil is decoded for the next level.
-  const bool recon = o.max_error > 0 && o.warp;
+  const bool recon = (o.max_error > 0 || o.target_psnr > 0) && o.warp;
   std::vector<SppPencil> decoded(recon ? owners.size() : 0);
   int top_level = 0;
   for (const auto& ow : owners) top_level = std::max(top_level, ow.pencil.id.level());
@@ -424,7 +428,8 @@ StatusOr<SppBuildResult> BuildSpp(const Tracer& tracer, const SppBuildOptions& o
         int pi = nodes.at(p.id.Parent().id()).image;
         parent = recon ? &decoded[pi] : &owners[pi].pencil;
       }
-      auto c = model::EncodeSppChunk(p, parent, has_depth, o.warp, o.zstd_level, &stats[i], o.quality, o.max_error);
+      auto c = model::EncodeSppChunk(p, parent, has_depth, o.warp, o.zstd_level, &stats[i], o.quality, o.max_error,
+                                    o.target_psnr);
       if (!c.ok()) {
         errors[i] = c.status();
         return;
@@ -457,6 +462,7 @@ StatusOr<SppBuildResult> BuildSpp(const Tracer& tracer, const SppBuildOptions& o
     total.image_chosen += s.image_chosen;
     total.image_lossy += s.image_lossy;
     total.residual_layers += s.residual_layers;
+    for (size_t c = 0; c < s.coding_layers.size(); ++c) total.coding_layers[c] += s.coding_layers[c];
     total.chunk += s.chunk;
   }
   // Predictive-only bytes of the pencils that had a parent (the warp's baseline).
@@ -522,6 +528,7 @@ StatusOr<SppBuildResult> BuildSpp(const Tracer& tracer, const SppBuildOptions& o
   params.set_warp_residual(o.warp && o.quality == 0);
   params.set_quality(static_cast<uint32_t>(o.quality));
   params.set_max_error(static_cast<uint32_t>(o.max_error));
+  params.set_target_psnr(o.target_psnr);
   params.set_leaf_pencils(leaf_total);
   params.set_images(owners.size());
 
@@ -538,7 +545,8 @@ StatusOr<SppBuildResult> BuildSpp(const Tracer& tracer, const SppBuildOptions& o
                                     {"child_images_with_warp", child_chosen},
                                     {"saved", static_cast<int64_t>(child_predictive) - static_cast<int64_t>(child_chosen)},
                                     {"saved_fraction", child_predictive ? 1.0 - double(child_chosen) / child_predictive : 0.0},
-                                    {"residual_layers", total.residual_layers}}}};
+                                    {"residual_layers", total.residual_layers}}},
+                          {"layers_per_image_coding", total.coding_layers}};
   nlohmann::json report = {
       {"kind", "spp"},
       {"scene", o.scene},
@@ -547,6 +555,7 @@ StatusOr<SppBuildResult> BuildSpp(const Tracer& tracer, const SppBuildOptions& o
       {"resolution", o.resolution},
       {"quality", o.quality},
       {"max_error", o.max_error},
+      {"target_psnr", o.target_psnr},
       {"adaptive", o.adaptive},
       {"level", o.level},
       {"max_level", max_level},

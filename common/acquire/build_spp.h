@@ -51,6 +51,8 @@ struct SppBuildOptions {
   int zstd_level = 9;            // image blobs (1..22)
   int quality = 0;               // 0 lossless; 1..100 lossy WebP colour (stencil, depth lossless)
   int max_error = 0;             // 0, or 1..32: near-lossless colour (exclusive with quality)
+  double target_psnr = 0;        // 0, or 20..60 dB: rate target, per image the cheapest colour coding
+                                 // whose covered PSNR reaches it (exclusive with quality, max_error)
   int threads = 0;               // 0 = all cores
   bool progress = false;         // progress bar on stderr
   std::string name;              // model name in the header

@@ -7,6 +7,7 @@
 #include <zstd.h>
 
 #include <algorithm>
+#include <cmath>
 #include <string>
 
 namespace lf::codec {
@@ -136,6 +137,36 @@ StatusOr<std::vector<uint8_t>> DecodeNearLosslessImage(std::span<const uint8_t> 
   return rec;
 }
 
+void MakeLossyResidual(const uint8_t* rgb, const uint8_t* prediction, const uint8_t* mask, size_t n, uint8_t* out) {
+  for (size_t k = 0; k < n; ++k)
+    for (int c = 0; c < 3; ++c)
+      out[3 * k + c] =
+          mask[k] ? static_cast<uint8_t>(std::clamp(int(rgb[3 * k + c]) - int(prediction[3 * k + c]) + 128, 0, 255)) : 0;
+}
+
+void AddLossyResidual(const uint8_t* residual, const uint8_t* prediction, const uint8_t* mask, size_t n,
+                      uint8_t* out) {
+  for (size_t k = 0; k < n; ++k)
+    for (int c = 0; c < 3; ++c)
+      out[3 * k + c] =
+          mask[k] ? static_cast<uint8_t>(std::clamp(int(prediction[3 * k + c]) + int(residual[3 * k + c]) - 128, 0, 255))
+                  : 0;
+}
+
+double CoveredPsnr(const uint8_t* rgb, const uint8_t* decoded, const uint8_t* mask, size_t n) {
+  uint64_t se = 0, count = 0;
+  for (size_t k = 0; k < n; ++k) {
+    if (!mask[k]) continue;
+    for (int c = 0; c < 3; ++c) {
+      int e = int(rgb[3 * k + c]) - int(decoded[3 * k + c]);
+      se += static_cast<uint64_t>(e * e);
+    }
+    count += 3;
+  }
+  if (se == 0) return INFINITY;
+  return 10.0 * std::log10(255.0 * 255.0 * static_cast<double>(count) / static_cast<double>(se));
+}
+
 void FillUncovered(uint8_t* rgb, const uint8_t* mask, uint32_t w, uint32_t h) {
   const size_t n = static_cast<size_t>(w) * h;
   std::vector<uint8_t> filled(n);
@@ -183,7 +214,7 @@ void FillUncovered(uint8_t* rgb, const uint8_t* mask, uint32_t w, uint32_t h) {
 }
 
 StatusOr<std::vector<uint8_t>> EncodeLossyImage(const uint8_t* rgb, const uint8_t* mask, uint32_t w, uint32_t h,
-                                                int quality, int method) {
+                                                int quality, int method, bool psnr_tuned) {
   if (w == 0 || h == 0 || w > kMaxLossySide || h > kMaxLossySide)
     return Status::InvalidArgument("lossy image: size " + std::to_string(w) + "x" + std::to_string(h) +
                                    " out of range (1.." + std::to_string(kMaxLossySide) + " per side)");
@@ -199,6 +230,10 @@ StatusOr<std::vector<uint8_t>> EncodeLossyImage(const uint8_t* rgb, const uint8_
     return Status::Internal("lossy image: libwebp version mismatch");
   config.method = method;
   config.thread_level = 0;  // deterministic, and the builder already runs one image per thread
+  if (psnr_tuned) {
+    config.sns_strength = 0;
+    config.use_sharp_yuv = 1;
+  }
   WebPPicture pic;
   if (!WebPPictureInit(&pic)) return Status::Internal("lossy image: libwebp version mismatch");
   pic.width = static_cast<int>(w);

@@ -27,9 +27,12 @@ inline constexpr uint32_t kMaxLossySide = 16383;
 
 // rgb: width*height*3, rows top to bottom. mask: null (every texel matters) or
 // width*height bytes, 0 = uncovered (don't care). method: libwebp's speed /
-// size trade-off 0..6 (6 smallest).
+// size trade-off 0..6 (6 smallest). psnr_tuned: tune for PSNR rather than
+// for the eye (no spatial noise shaping, sharp RGB->YUV conversion; used by
+// the SPP rate target); the blob format is the same.
 StatusOr<std::vector<uint8_t>> EncodeLossyImage(const uint8_t* rgb, const uint8_t* mask, uint32_t width,
-                                                uint32_t height, int quality, int method = 6);
+                                                uint32_t height, int quality, int method = 6,
+                                                bool psnr_tuned = false);
 // Decodes to width*height*3; texels with mask[i] == 0 are set to 0 (mask may be null).
 StatusOr<std::vector<uint8_t>> DecodeLossyImage(std::span<const uint8_t> blob, uint32_t width,
                                                 uint32_t height, const uint8_t* mask);
@@ -53,6 +56,21 @@ StatusOr<std::vector<uint8_t>> EncodeNearLosslessImage(const uint8_t* rgb, const
 StatusOr<std::vector<uint8_t>> DecodeNearLosslessImage(std::span<const uint8_t> blob, uint32_t width,
                                                        uint32_t height, const uint8_t* mask,
                                                        const uint8_t* prediction = nullptr);
+
+// Lossy residual against a prediction (SPP image coding 5: a child pencil's
+// image minus its parent's decoded image warped to it, common/model/spp_model.h).
+// MakeLossyResidual: out = clamp(rgb - prediction + 128, 0, 255) at covered
+// texels, 0 elsewhere (the residual image is then coded by EncodeLossyImage
+// with the same mask). AddLossyResidual, the inverse on the decoded residual:
+// out = clamp(prediction + residual - 128, 0, 255) at covered texels, 0
+// elsewhere. n texels; every buffer n*3 bytes except the mask (n).
+void MakeLossyResidual(const uint8_t* rgb, const uint8_t* prediction, const uint8_t* mask, size_t n, uint8_t* out);
+void AddLossyResidual(const uint8_t* residual, const uint8_t* prediction, const uint8_t* mask, size_t n,
+                      uint8_t* out);
+
+// PSNR (dB) of `decoded` against `rgb` over the covered texels (mask != 0),
+// 8-bit peak 255; +inf when they agree or nothing is covered.
+double CoveredPsnr(const uint8_t* rgb, const uint8_t* decoded, const uint8_t* mask, size_t n);
 
 // The don't-care fill the encoder applies (exposed for tests and the codec
 // comparison): uncovered texels of rgb get the smooth extension.

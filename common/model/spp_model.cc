@@ -138,7 +138,11 @@ std::string PencilName(PatchId id) {
 
 }  // namespace
 
-void WarpPrediction(const SppPencil& parent, int layer, const SppFrame& cf, const SppLayer& cl, uint8_t* out) {
+namespace {
+// The warp of WarpPrediction; valid (optional, width*height) gets 1 where the
+// texel was predicted.
+void Warp(const SppPencil& parent, int layer, const SppFrame& cf, const SppLayer& cl, uint8_t* out,
+          uint8_t* valid) {
   const SppFrame& pf = parent.frame;
   const SppLayer& pl = parent.layers[layer];
   const int pw = static_cast<int>(pf.width), ph = static_cast<int>(pf.height);
@@ -149,6 +153,7 @@ void WarpPrediction(const SppPencil& parent, int layer, const SppFrame& cf, cons
     for (uint32_t i = 0; i < cf.width; ++i) {
       const size_t k = static_cast<size_t>(j) * cf.width + i;
       uint8_t* o = out + 3 * k;
+      if (valid) valid[k] = 0;
       if (!cl.stencil[k]) {
         o[0] = o[1] = o[2] = 0;
         continue;
@@ -174,13 +179,142 @@ void WarpPrediction(const SppPencil& parent, int layer, const SppFrame& cf, cons
       o[0] = src[0];
       o[1] = src[1];
       o[2] = src[2];
+      if (valid) valid[k] = 1;
     }
   }
 }
+}  // namespace
+
+void WarpPrediction(const SppPencil& parent, int layer, const SppFrame& cf, const SppLayer& cl, uint8_t* out) {
+  Warp(parent, layer, cf, cl, out, nullptr);
+}
+
+void WarpPredictionDense(const SppPencil& parent, int layer, const SppFrame& cf, const SppLayer& cl, uint8_t* out) {
+  std::vector<uint8_t> valid(cf.texels());
+  Warp(parent, layer, cf, cl, out, valid.data());
+  codec::FillUncovered(out, valid.data(), cf.width, cf.height);
+}
+
+namespace {
+
+// The rate target's choice for one layer: the cheapest coding whose covered
+// PSNR reaches `target`. pred: the dense warp prediction (null: no parent).
+struct TargetChoice {
+  uint8_t coding = 0;
+  std::vector<uint8_t> blob;
+};
+
+// WebP quality search: the lowest quality in 1..100 whose decoded image
+// (through `finish`, which turns the decoded WebP into the image) reaches the
+// target. Gives up early when a failing quality already costs `bound` bytes
+// or more (every higher quality costs at least about as much). Returns false
+// when no quality reaches the target within the bound.
+constexpr int kTargetWebpMethod = 4;
+template <typename Finish>
+StatusOr<bool> SearchWebp(const uint8_t* src, const uint8_t* mask, const uint8_t* truth, uint32_t w, uint32_t h,
+                          double target, size_t bound, Finish&& finish, std::vector<uint8_t>* best) {
+  const size_t n = static_cast<size_t>(w) * h;
+  int lo = 1, hi = 100;  // invariant: qualities below lo fail
+  bool found = false;
+  std::vector<uint8_t> image(3 * n);
+  while (lo <= hi) {
+    const int q = (lo + hi) / 2;
+    LF_ASSIGN_OR_RETURN(std::vector<uint8_t> blob,
+                        codec::EncodeLossyImage(src, mask, w, h, q, kTargetWebpMethod, /*psnr_tuned=*/true));
+    LF_ASSIGN_OR_RETURN(std::vector<uint8_t> dec, codec::DecodeLossyImage(blob, w, h, mask));
+    finish(dec.data(), image.data());
+    if (codec::CoveredPsnr(truth, image.data(), mask, n) >= target) {
+      if (blob.size() < bound) {
+        *best = std::move(blob);
+        bound = best->size();
+        found = true;
+      }
+      hi = q - 1;
+    } else {
+      if (blob.size() >= bound) break;
+      lo = q + 1;
+    }
+  }
+  return found;
+}
+
+// Near-lossless search: the largest max error in 1..32 reaching the target.
+StatusOr<bool> SearchNear(const uint8_t* rgb, const uint8_t* mask, uint32_t w, uint32_t h, double target,
+                          int zstd_level, const uint8_t* pred, size_t bound, std::vector<uint8_t>* best) {
+  const size_t n = static_cast<size_t>(w) * h;
+  int lo = 1, hi = 32;  // invariant: errors above hi fail
+  bool found = false;
+  while (lo <= hi) {
+    const int d = (lo + hi) / 2;
+    LF_ASSIGN_OR_RETURN(std::vector<uint8_t> blob, codec::EncodeNearLosslessImage(rgb, mask, w, h, d, zstd_level, pred));
+    LF_ASSIGN_OR_RETURN(std::vector<uint8_t> dec, codec::DecodeNearLosslessImage(blob, w, h, mask, pred));
+    if (codec::CoveredPsnr(rgb, dec.data(), mask, n) >= target) {
+      if (blob.size() < bound) {
+        *best = std::move(blob);
+        bound = best->size();
+        found = true;
+      }
+      lo = d + 1;
+    } else {
+      hi = d - 1;
+    }
+  }
+  return found;
+}
+
+StatusOr<TargetChoice> ChooseForTarget(const SppLayer& l, const SppFrame& f, const uint8_t* dense,
+                                       const uint8_t* warp_pred, double target, int zstd_level) {
+  const size_t n = f.texels();
+  const uint8_t* rgb = l.rgb.data();
+  const uint8_t* mask = l.stencil.data();
+  TargetChoice best;
+  size_t bound = SIZE_MAX;
+  if (dense) {
+    std::vector<uint8_t> skip(3 * n);
+    codec::AddLossyResidual(std::vector<uint8_t>(3 * n, 128).data(), dense, mask, n, skip.data());
+    if (codec::CoveredPsnr(rgb, skip.data(), mask, n) >= target) {
+      best.coding = 6;
+      return best;
+    }
+    std::vector<uint8_t> residual(3 * n), blob;
+    codec::MakeLossyResidual(rgb, dense, mask, n, residual.data());
+    auto add = [&](const uint8_t* dec, uint8_t* out) { codec::AddLossyResidual(dec, dense, mask, n, out); };
+    LF_ASSIGN_OR_RETURN(bool ok, SearchWebp(residual.data(), mask, rgb, f.width, f.height, target, bound, add, &blob));
+    if (ok) {
+      best.coding = 5;
+      best.blob = std::move(blob);
+      bound = best.blob.size();
+    }
+    LF_ASSIGN_OR_RETURN(ok, SearchNear(rgb, mask, f.width, f.height, target, zstd_level, warp_pred, bound, &blob));
+    if (ok) {
+      best.coding = 4;
+      best.blob = std::move(blob);
+      bound = best.blob.size();
+    }
+  }
+  std::vector<uint8_t> blob;
+  auto copy = [&](const uint8_t* dec, uint8_t* out) { std::memcpy(out, dec, 3 * n); };
+  LF_ASSIGN_OR_RETURN(bool ok, SearchWebp(rgb, mask, rgb, f.width, f.height, target, bound, copy, &blob));
+  if (ok) {
+    best.coding = 2;
+    best.blob = std::move(blob);
+    bound = best.blob.size();
+  }
+  LF_ASSIGN_OR_RETURN(ok, SearchNear(rgb, mask, f.width, f.height, target, zstd_level, nullptr, bound, &blob));
+  if (ok) {
+    best.coding = 3;
+    best.blob = std::move(blob);
+    bound = best.blob.size();
+  }
+  if (bound == SIZE_MAX) best.coding = 0;  // nothing lossy reaches it: the caller codes losslessly
+  return best;
+}
+
+}  // namespace
 
 StatusOr<std::vector<uint8_t>> EncodeSppChunk(const SppPencil& p, const SppPencil* parent, bool has_depth,
                                               bool warp, int zstd_level, SppChunkStats* stats, int quality,
-                                              int max_error) {
+                                              int max_error, double target_psnr) {
   const SppFrame& f = p.frame;
   const std::string ctx = PencilName(p.id);
   if (f.width == 0 || f.height == 0 || f.width > kSppMaxResolution || f.height > kSppMaxResolution)
@@ -191,9 +325,15 @@ StatusOr<std::vector<uint8_t>> EncodeSppChunk(const SppPencil& p, const SppPenci
   if (quality < 0 || quality > 100) return Status::InvalidArgument(ctx + ": quality outside 0..100");
   if (max_error < 0 || max_error > 32) return Status::InvalidArgument(ctx + ": max error outside 0..32");
   if (quality > 0 && max_error > 0) return Status::InvalidArgument(ctx + ": quality and max error are exclusive");
+  const bool target = target_psnr != 0;
+  if (target && (!(target_psnr >= kSppMinTargetPsnr) || !(target_psnr <= kSppMaxTargetPsnr)))
+    return Status::InvalidArgument(ctx + ": target PSNR outside 20..60 dB");
+  if (target && (quality > 0 || max_error > 0))
+    return Status::InvalidArgument(ctx + ": target PSNR excludes quality and max error");
   const bool lossy = quality > 0 || max_error > 0;
-  // Near-lossless children may be predicted from the warped parent too: the
-  // caller then passes the parent as the decoder will see it (reconstructed).
+  // Near-lossless and rate-target children may be predicted from the warped
+  // parent too: the caller then passes the parent as the decoder will see it
+  // (reconstructed).
   bool use_warp = (!lossy || max_error > 0) && warp && parent != nullptr && parent->layers.size() == p.layers.size();
   std::vector<uint8_t> out;
   Writer w(&out);
@@ -238,7 +378,28 @@ StatusOr<std::vector<uint8_t>> EncodeSppChunk(const SppPencil& p, const SppPenci
     }
     std::vector<uint8_t> image;
     uint8_t coding = 0;
-    if (max_error > 0) {
+    bool done = false;  // the rate target chose a lossy coding
+    if (target) {
+      std::vector<uint8_t> dense, warp_pred;
+      if (use_warp) {
+        dense.resize(3 * n);
+        warp_pred.resize(3 * n);
+        WarpPredictionDense(*parent, static_cast<int>(li), f, decoded, dense.data());
+        WarpPrediction(*parent, static_cast<int>(li), f, decoded, warp_pred.data());
+      }
+      LF_ASSIGN_OR_RETURN(TargetChoice tc, ChooseForTarget(l, f, use_warp ? dense.data() : nullptr,
+                                                           use_warp ? warp_pred.data() : nullptr, target_psnr,
+                                                           zstd_level));
+      if (tc.coding != 0) {
+        image = std::move(tc.blob);
+        coding = tc.coding;
+        done = true;
+        st.image_lossy += image.size();
+        if (coding >= 4) ++st.residual_layers;
+      }
+    }
+    if (done) {
+    } else if (max_error > 0) {
       LF_ASSIGN_OR_RETURN(image, codec::EncodeNearLosslessImage(l.rgb.data(), l.stencil.data(), f.width, f.height,
                                                                 max_error, zstd_level));
       st.image_lossy += image.size();
@@ -251,7 +412,8 @@ StatusOr<std::vector<uint8_t>> EncodeSppChunk(const SppPencil& p, const SppPenci
       LF_ASSIGN_OR_RETURN(image, codec::EncodeImage(l.rgb.data(), f.width, f.height, 3, zstd_level));
       st.image_predictive += image.size();
     }
-    if (use_warp && max_error > 0) {
+    if (done) {
+    } else if (use_warp && max_error > 0) {
       prediction.resize(3 * n);
       WarpPrediction(*parent, static_cast<int>(li), f, decoded, prediction.data());
       LF_ASSIGN_OR_RETURN(std::vector<uint8_t> residual,
@@ -276,6 +438,7 @@ StatusOr<std::vector<uint8_t>> EncodeSppChunk(const SppPencil& p, const SppPenci
       }
     }
     st.image_chosen += image.size();
+    ++st.coding_layers[coding];
     st.stencil += stencil.size();
     st.depth += depth_blob.size();
     w.U8(coding);
@@ -338,7 +501,7 @@ StatusOr<SppPencil> DecodeSppChunk(std::span<const uint8_t> payload, PatchId exp
       LF_ASSIGN_OR_RETURN(c, r.F64("fit plane"));
     }
     LF_ASSIGN_OR_RETURN(uint8_t coding, r.U8("image coding"));
-    if (coding > 4) return Status::Corruption(lctx + ": unknown image coding " + std::to_string(coding));
+    if (coding > 6) return Status::Corruption(lctx + ": unknown image coding " + std::to_string(coding));
     LF_ASSIGN_OR_RETURN(auto sblob, r.Blob("stencil"));
     auto st = codec::DecodeStencil(sblob, f.width, f.height);
     if (!st.ok()) return st.status().WithContext(lctx + ": stencil");
@@ -353,7 +516,26 @@ StatusOr<SppPencil> DecodeSppChunk(std::span<const uint8_t> payload, PatchId exp
           return Status::Corruption(lctx + ": depth and stencil disagree at texel " + std::to_string(k));
     }
     LF_ASSIGN_OR_RETURN(auto iblob, r.Blob("image"));
-    if (coding == 4) {
+    if (coding == 5 || coding == 6) {
+      if (parent == nullptr || parent->layers.size() != nl)
+        return Status::Corruption(lctx + (coding == 5 ? ": lossy residual image" : ": skipped image") +
+                                  " but no parent image to predict from");
+      if (coding == 6 && !iblob.empty())
+        return Status::Corruption(lctx + ": skipped image has a " + std::to_string(iblob.size()) +
+                                  "-byte blob, expected none");
+      std::vector<uint8_t> pred(3 * n);
+      WarpPredictionDense(*parent, static_cast<int>(li), f, l, pred.data());
+      std::vector<uint8_t> residual;
+      if (coding == 5) {
+        auto res = codec::DecodeLossyImage(iblob, f.width, f.height, l.stencil.data());
+        if (!res.ok()) return res.status().WithContext(lctx + ": image");
+        residual = std::move(res).value();
+      } else {
+        residual.assign(3 * n, 128);
+      }
+      l.rgb.resize(3 * n);
+      codec::AddLossyResidual(residual.data(), pred.data(), l.stencil.data(), n, l.rgb.data());
+    } else if (coding == 4) {
       if (parent == nullptr || parent->layers.size() != nl)
         return Status::Corruption(lctx + ": warp-predicted image but no parent image to predict from");
       std::vector<uint8_t> pred(3 * n);

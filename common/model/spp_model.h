@@ -35,7 +35,13 @@
 //     1..100; uncovered texels decode to 0 from the lossless stencil), 3
 //     near-lossless predictive (common/codec/lossy_image.h, max error 1..32
 //     per sample; written only by a build with --max-error), 4 the same
-//     predicted from the parent's decoded image warped to this pencil) |
+//     predicted from the parent's decoded image warped to this pencil,
+//     5 lossy residual: a WebP blob (coding 2's) of
+//     clamp(image - P + 128) where P is the parent's decoded image warped
+//     to this pencil with its holes filled (WarpPredictionDense); decoded
+//     as clamp(P + residual - 128) at covered texels, 6 skip: the image
+//     blob is empty (n = 0) and the image is P at covered texels; codings
+//     5 and 6 are written only by a build with --target-psnr) |
 //     u32 n + n bytes stencil blob | [u32 n + n bytes depth blob] |
 //     u32 n + n bytes image blob
 // Blobs are common/codec/image_codec.h blobs. The warp prediction uses only
@@ -107,7 +113,8 @@ struct SppChunkStats {
   uint64_t image_residual = 0;    // image blobs coded against the warped parent (0 if not tried)
   uint64_t image_chosen = 0;      // what was stored (the smaller; the WebP blob when lossy)
   uint64_t image_lossy = 0;       // lossy WebP image blobs (0 when lossless)
-  uint64_t residual_layers = 0;   // layers stored as residuals
+  uint64_t residual_layers = 0;   // layers stored as residuals (codings 1, 4, 5, 6)
+  std::array<uint64_t, 7> coding_layers{};  // layers stored with each image coding 0..6
   uint64_t chunk = 0;             // the whole payload
   double depth_max_error = 0;     // largest |decoded - true| depth
 };
@@ -124,6 +131,13 @@ glm::dvec3 SppDirection(geometry::PatchId id);
 void WarpPrediction(const SppPencil& parent, int layer, const SppFrame& child_frame,
                     const SppLayer& child_layer, uint8_t* out);
 
+// WarpPrediction with its holes filled: texels the warp cannot predict
+// (uncovered in the parent, or uncovered in the child) get the smooth
+// extension of the predicted ones (codec::FillUncovered), so every texel has a
+// prediction. Used by image codings 5 and 6. out: width*height*3.
+void WarpPredictionDense(const SppPencil& parent, int layer, const SppFrame& child_frame,
+                         const SppLayer& child_layer, uint8_t* out);
+
 // Encodes one pencil. `parent` is the image-owning node whose image the
 // pencil's parent shows (needed when warp is true and the pencil is not a
 // root). Stencil texels are forced consistent: rgb of uncovered texels must be
@@ -133,10 +147,19 @@ void WarpPrediction(const SppPencil& parent, int layer, const SppFrame& child_fr
 // depth as in the lossless case. max_error 1..32 (quality must then be 0):
 // every image near-lossless (coding 3, or 4 against the warped parent when warp
 // is on and it is smaller; `parent` must then be the parent as DECODED), no
-// sample off by more than max_error.
+// sample off by more than max_error. target_psnr > 0 (quality and max_error
+// must then be 0; kSppMinTargetPsnr..kSppMaxTargetPsnr): a rate target, every
+// image stored with the cheapest coding whose PSNR over its covered texels is
+// at least target_psnr: skip (6) or lossy residual (5) or near-lossless
+// against the warped parent (4) for children when warp is on (`parent` as
+// DECODED), WebP (2) or near-lossless (3) on its own, lossless (0/1) when no
+// lossy coding reaches the target.
 StatusOr<std::vector<uint8_t>> EncodeSppChunk(const SppPencil& pencil, const SppPencil* parent,
                                               bool has_depth, bool warp, int zstd_level,
-                                              SppChunkStats* stats, int quality = 0, int max_error = 0);
+                                              SppChunkStats* stats, int quality = 0, int max_error = 0,
+                                              double target_psnr = 0);
+inline constexpr double kSppMinTargetPsnr = 20;
+inline constexpr double kSppMaxTargetPsnr = 60;
 
 // Decodes one chunk. `expected` is the id the chunk table names; `layers` and
 // `has_depth` come from the model's params; `max_side` bounds width/height;

@@ -28,7 +28,7 @@ int RunBuildSpp(int argc, char** argv) {
   std::string scene_name, out, plane = "depth";
   int level = 3, resolution = 96, layers = 3, threads = 0, zstd_level = 9, quality = 0, max_error = 0;
   int64_t max_pencils = 0;
-  double tolerance = 0;
+  double tolerance = 0, target_psnr = 0;
   bool adaptive = false, json = false, no_warp = false, quiet = false;
   flags.Add("--scene", &scene_name, "built-in scene name or mesh file (lfbuild --list-scenes)");
   flags.Add("-o,--out", &out, "output model file (.lfm), written atomically");
@@ -43,6 +43,9 @@ int RunBuildSpp(int argc, char** argv) {
   flags.Add("--zstd-level", &zstd_level, "zstd level of the image blobs (1..22)");
   flags.Add("--quality", &quality, "0 = lossless images (default); 1..100 = lossy WebP colour at that quality (stencil, depth lossless)");
   flags.Add("--max-error", &max_error, "0 = off; 1..32 = near-lossless colour, no sample off by more than this (exclusive with --quality)");
+  flags.Add("--target-psnr", &target_psnr,
+            "0 = off; 20..60 dB = rate target: each image's cheapest colour coding (skip/lossy residual against the "
+            "warped decoded parent, WebP, near-lossless) whose covered PSNR reaches it (stencil, depth lossless)");
   flags.Add("--no-warp", &no_warp, "code every image on its own (no warped-parent residuals)");
   flags.Add("--threads", &threads, "worker threads (0 = all cores)");
   flags.Add("--json", &json, "print one JSON object with the build statistics");
@@ -72,6 +75,7 @@ int RunBuildSpp(int argc, char** argv) {
   o.zstd_level = zstd_level;
   o.quality = quality;
   o.max_error = max_error;
+  o.target_psnr = target_psnr;
   o.threads = threads;
   o.progress = !quiet;
   o.scene = scene_name;
