@@ -26,6 +26,7 @@ nlohmann::json FrameRecord::ToJson() const {
   j["ms_per_unit"] = Num(ms_per_unit);
   j["sim_factor"] = Num(sim_factor);
   j["renderer"] = renderer;
+  j["path"] = path;
   j["kind"] = kind;
   j["model"] = model;
   j["depth_correction"] = depth_correction;

@@ -17,6 +17,8 @@
 //   ms_per_unit      the controller's calibration after this frame
 //   sim_factor       --simulate-cost factor in force
 //   renderer         "gl-egl", "gl-window" or "cpu"
+//   path             how the frame was drawn: "gpu-triangles" (SPP on the GPU),
+//                    "cpu-image" (the CPU renderer's image as a texture), "cpu"
 //   kind, model      "2sp" / "spp" and the catalog name
 //   depth_correction whether SPP depth correction was on
 //   complete         the stream has finished (every chunk received)
@@ -45,6 +47,7 @@ struct FrameRecord {
   double ms_per_unit = 0;
   double sim_factor = 1;
   std::string renderer;
+  std::string path;
   std::string kind;
   std::string model;
   bool depth_correction = false;

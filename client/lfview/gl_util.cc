@@ -287,4 +287,37 @@ void TextOverlay::Draw(const std::vector<std::string>& lines, int vw, int vh, in
   glDisable(GL_BLEND);
 }
 
+TextureBuffer::~TextureBuffer() {
+  if (tex_) glDeleteTextures(1, &tex_);
+  if (buf_) glDeleteBuffers(1, &buf_);
+}
+
+void TextureBuffer::Upload(const float* data, size_t floats) {
+  if (floats == 0) return;
+  if (!buf_) {
+    glGenBuffers(1, &buf_);
+    glGenTextures(1, &tex_);
+  }
+  glBindBuffer(GL_TEXTURE_BUFFER, buf_);
+  if (floats > cap_) {
+    cap_ = std::max(floats, 2 * cap_);
+    glBufferData(GL_TEXTURE_BUFFER, static_cast<GLsizeiptr>(cap_ * sizeof(float)), nullptr, GL_DYNAMIC_DRAW);
+    glBindTexture(GL_TEXTURE_BUFFER, tex_);
+    glTexBuffer(GL_TEXTURE_BUFFER, GL_RGBA32F, buf_);
+  }
+  glBufferSubData(GL_TEXTURE_BUFFER, 0, static_cast<GLsizeiptr>(floats * sizeof(float)), data);
+  glBindBuffer(GL_TEXTURE_BUFFER, 0);
+}
+
+void TextureBuffer::Bind(int unit) const {
+  glActiveTexture(GL_TEXTURE0 + unit);
+  glBindTexture(GL_TEXTURE_BUFFER, tex_);
+}
+
+long long TextureBuffer::MaxTexels() {
+  GLint n = 0;
+  glGetIntegerv(GL_MAX_TEXTURE_BUFFER_SIZE, &n);
+  return n;
+}
+
 }  // namespace lf::view

@@ -92,6 +92,27 @@ class Blitter {
   GLint loc_tex_ = -1, loc_srgb_ = -1, loc_flip_ = -1, loc_scale_ = -1;
 };
 
+// A buffer texture of RGBA32F texels (GL_TEXTURE_BUFFER), read in shaders
+// with texelFetch(samplerBuffer, i). Storage only grows (doubling), so
+// uploads of similar size every frame reallocate nothing.
+class TextureBuffer {
+ public:
+  TextureBuffer() = default;
+  ~TextureBuffer();
+  TextureBuffer(const TextureBuffer&) = delete;
+  TextureBuffer& operator=(const TextureBuffer&) = delete;
+  // `floats` is a multiple of 4 (one texel = 4 floats); 0 uploads nothing.
+  void Upload(const float* data, size_t floats);
+  // Binds the texture to texture unit `unit`.
+  void Bind(int unit) const;
+  // GL_MAX_TEXTURE_BUFFER_SIZE (texels).
+  static long long MaxTexels();
+
+ private:
+  GLuint buf_ = 0, tex_ = 0;
+  size_t cap_ = 0;  // floats
+};
+
 // Text lines in a translucent box at the top-left corner of the viewport.
 class TextOverlay {
  public:

@@ -1,14 +1,28 @@
 // SPP in the viewer.
 //
-// GPU path (constant kernel, no depth correction): every pencil image is
-// uploaded once, when its chunk arrives, into an atlas of sRGB8+alpha pages
-// (alpha = stencil); a frame's pencil triangles come from the SPP helper's
-// triangle setup (CollectSppTriangles) and are drawn as textured triangles,
-// perspective-correct (clip w = the proxy point's camera depth), sampled
-// bilinearly inside the pencil's atlas rectangle and composited over the
-// model's background by the stencil coverage.
-// Other kernels and depth correction: the CPU renderer's image (all cores),
-// uploaded as a texture.
+// GPU path (all three kernels, no depth correction): every pencil image is
+// uploaded once, when its chunk arrives, into an atlas (a 2D texture array of
+// sRGB8+alpha layers, alpha = stencil, uncovered texels rgb = 0 so bilinear
+// rgb is premultiplied; every image keeps a one-texel transparent border so
+// bilinear sampling reads the background outside it exactly as the CPU
+// renderer's Sample() does). A buffer texture holds one record per pencil
+// layer (proxy plane, axes, texel, atlas place). A frame's pencil triangles
+// come from the SPP helper's triangle setup (CollectSppTriangles) and are
+// drawn in one call as perspective-correct triangles (clip w = the proxy
+// point's camera depth). The fragment shader runs the CPU renderer's kernels
+// (common/render/render_spp.cc, Shade<K>):
+//   constant      the pencil's image at the interpolated texel;
+//   linear-small  gnomonic barycentrics beta_k = w . (c_{k+1} x c_{k+2}),
+//                 a = clamp(0.5 (1 - 3 beta_min / sum), 0, 0.5), colour
+//                 (1 - a) p + a n_k (n_k sampled where the pixel's line meets
+//                 its proxy plane);
+//   linear-large  weights (1 - |w - d_q|^2 / r2)^2 over the pencil and those
+//                 sharing a corner, normalised;
+// with the per-node neighbour tables of BuildSppNeighbours (the CPU
+// renderer's own code) in a second buffer texture, rebuilt per frame.
+// Depth correction: the CPU renderer's image (all cores), uploaded as a
+// texture (also the fallback when the records exceed the GL's buffer-texture
+// size).
 //
 // Detail knob: depth q = L + f: pencils to level L everywhere, and the share f
 // of the level-L pencils nearest the view direction refined to level L + 1.
@@ -22,74 +36,188 @@
 #include "client/lfview/model_view.h"
 #include "common/model/spp_model.h"
 #include "common/render/frame_cost.h"
+#include "common/geometry/sphere.h"
 #include "common/render/render_spp.h"
 
 namespace lf::view {
 namespace {
 
+// Vertex: clip position, the own pencil's texel coordinates, (record slot, node).
 constexpr const char* kSppVs = R"(#version 330 core
 layout(location = 0) in vec4 clip;
-layout(location = 1) in vec2 texel;   // atlas texel coordinates
-layout(location = 2) in vec4 rect;    // pencil rectangle in the atlas, texels
-out vec2 v_texel;
-flat out vec4 v_rect;
+layout(location = 1) in vec2 uv;     // texel coordinates in the pencil's image
+layout(location = 2) in vec2 ids;    // pencil-layer record slot, node record
+uniform samplerBuffer pencils;
+out vec2 v_uv;
+flat out vec4 v_rect;   // image origin in the atlas (texels), width, height
+flat out float v_page;
+flat out int v_slot;
+flat out int v_node;
 void main() {
-  v_texel = texel;
-  v_rect = rect;
+  int slot = int(ids.x);
+  v_rect = texelFetch(pencils, slot * 6 + 4);
+  v_page = texelFetch(pencils, slot * 6 + 5).x;
+  v_slot = slot;
+  v_node = int(ids.y);
+  v_uv = uv;
   gl_Position = clip;
 })";
 
-constexpr const char* kSppFs = R"(#version 330 core
-in vec2 v_texel;
+// KERNEL: 0 constant, 1 linear-small, 2 linear-large (prepended #define).
+constexpr const char* kSppFs = R"(
+in vec2 v_uv;
 flat in vec4 v_rect;
+flat in float v_page;
+flat in int v_slot;
+flat in int v_node;
 out vec4 color;
-uniform sampler2D page;
-uniform vec2 page_size;
+uniform sampler2DArray atlas;
+uniform samplerBuffer pencils;   // 6 texels per pencil layer
+uniform samplerBuffer nodes;     // 8 texels per node drawn
+uniform vec2 inv_page;           // 1 / atlas layer size
 uniform vec3 background;
+uniform vec3 eye;
+uniform vec3 cam_fwd, cam_right, cam_up;   // right, up scaled by tan(half fov)
+uniform vec2 viewport;
+
+// Bilinear at continuous texel coordinates (centres at i + 0.5); outside the
+// image and uncovered texels are the background (premultiplied atlas).
+vec3 SampleImage(vec2 uv, vec4 rect, float page) {
+  vec2 f = uv - 0.5;
+  if (!(f.x > -1.0 && f.y > -1.0 && f.x < rect.z && f.y < rect.w)) return background;
+  vec4 c = texture(atlas, vec3((rect.xy + uv) * inv_page, page));
+  return c.rgb + (1.0 - c.a) * background;
+}
+
+// The pencil layer `slot` sampled where the line E + lambda r meets its proxy
+// plane (the plane z = 0 for grazing rays), as ProxyPoint/TexCoord/Sample.
+vec3 SampleSlot(int slot, vec3 r) {
+  int b = slot * 6;
+  vec4 nc = texelFetch(pencils, b);
+  vec4 as = texelFetch(pencils, b + 1);
+  vec4 bt = texelFetch(pencils, b + 2);
+  vec4 di = texelFetch(pencils, b + 3);
+  vec3 x = eye;
+  float den = dot(r, nc.xyz);
+  if (abs(den) > 1e-6) {
+    x = eye + ((nc.w - dot(eye, nc.xyz)) / den) * r;
+  } else {
+    float dz = dot(r, di.xyz);
+    if (abs(dz) > 1e-12) x = eye + (-dot(eye, di.xyz) / dz) * r;
+  }
+  vec2 uv = vec2((dot(x, as.xyz) - as.w) * di.w, (dot(x, bt.xyz) - bt.w) * di.w);
+  return SampleImage(uv, texelFetch(pencils, b + 4), texelFetch(pencils, b + 5).x);
+}
+
+float Entry(int node, int i) {   // neighbour slot i (-1: none)
+  vec4 t = texelFetch(nodes, node * 8 + 4 + i / 4);
+  int k = i - 4 * (i / 4);
+  return k == 0 ? t.x : k == 1 ? t.y : k == 2 ? t.z : t.w;
+}
+
 void main() {
-  vec2 t = clamp(v_texel, v_rect.xy + 0.5, v_rect.zw - 0.5);
-  vec4 c = texture(page, t / page_size);   // sRGB page: rgb arrives linear
-  color = vec4(c.rgb + (1.0 - c.a) * background, 1.0);
+  vec3 cp = SampleImage(v_uv, v_rect, v_page);
+#if KERNEL == 0
+  color = vec4(cp, 1.0);
+#else
+  float px = gl_FragCoord.x, py = viewport.y - gl_FragCoord.y;
+  vec3 ray = cam_fwd + (2.0 * px / viewport.x - 1.0) * cam_right + (1.0 - 2.0 * py / viewport.y) * cam_up;
+  vec3 r = normalize(ray);
+  vec3 w = -r;
+  vec4 head = texelFetch(nodes, v_node * 8);   // count, r2
+#if KERNEL == 1
+  float beta0 = dot(w, texelFetch(nodes, v_node * 8 + 1).xyz);
+  float beta1 = dot(w, texelFetch(nodes, v_node * 8 + 2).xyz);
+  float beta2 = dot(w, texelFetch(nodes, v_node * 8 + 3).xyz);
+  float sum = beta0 + beta1 + beta2;
+  int k = 0;
+  float bmin = beta0;
+  if (beta1 < bmin) { k = 1; bmin = beta1; }
+  if (beta2 < bmin) { k = 2; bmin = beta2; }
+  float a = abs(sum) > 0.0 ? clamp(0.5 * (1.0 - 3.0 * bmin / sum), 0.0, 0.5) : 0.0;
+  int q = int(Entry(v_node, k));
+  if (q < 0 || a <= 0.0) {
+    color = vec4(cp, 1.0);
+  } else {
+    color = vec4((1.0 - a) * cp + a * SampleSlot(q, r), 1.0);
+  }
+#else
+  float r2 = head.y;
+  vec3 dp = texelFetch(pencils, v_slot * 6 + 3).xyz;
+  float wpd = 1.0 - dot(w - dp, w - dp) / r2;
+  float wp = wpd > 0.0 ? wpd * wpd : 1e-6;
+  vec3 acc = wp * cp;
+  float wsum = wp;
+  int count = int(head.x);
+  for (int i = 0; i < count; ++i) {
+    int q = int(Entry(v_node, i));
+    vec3 dq = texelFetch(pencils, q * 6 + 3).xyz;
+    float u = 1.0 - dot(w - dq, w - dq) / r2;
+    if (u <= 0.0) continue;
+    float wq = u * u;
+    acc += wq * SampleSlot(q, r);
+    wsum += wq;
+  }
+  color = vec4(acc / wsum, 1.0);
+#endif
+#endif
 })";
 
-// Shelf packer over square pages.
+constexpr int kPencilTexels = 6;   // per pencil-layer record
+constexpr int kNodeTexels = 8;     // per node record
+constexpr int kNodeEntries = 16;   // neighbour slots per node record
+static_assert(SppNeighbours::kMax <= kNodeEntries);
+
+// Shelf packer over the square layers of a 2D texture array; the array grows
+// by doubling its layer count (the caller re-uploads what was placed).
 struct Atlas {
   int page_size = 2048;
-  struct Page { GLuint tex = 0; int shelf_y = 0, shelf_h = 0, x = 0; };
-  std::vector<Page> pages;
+  int pages = 0;                 // layers in use
+  int capacity = 0;              // layers allocated
+  GLuint tex = 0;
+  int shelf_y = 0, shelf_h = 0, x = 0;
 
   ~Atlas() {
-    for (auto& p : pages) if (p.tex) glDeleteTextures(1, &p.tex);
+    if (tex) glDeleteTextures(1, &tex);
   }
-  // Places a w x h image; returns page index and the corner.
+  // Places a w x h rectangle; returns the layer and the corner.
   int Place(int w, int h, int* ox, int* oy) {
     if (w > page_size || h > page_size) return -1;
-    for (int attempt = 0; attempt < 2; ++attempt) {
-      if (!pages.empty()) {
-        Page& p = pages.back();
-        if (p.x + w > page_size) { p.shelf_y += p.shelf_h; p.shelf_h = 0; p.x = 0; }
-        if (p.shelf_y + h <= page_size) {
-          *ox = p.x; *oy = p.shelf_y;
-          p.x += w;
-          p.shelf_h = std::max(p.shelf_h, h);
-          return static_cast<int>(pages.size()) - 1;
-        }
+    if (pages > 0) {
+      if (x + w > page_size) { shelf_y += shelf_h; shelf_h = 0; x = 0; }
+      if (shelf_y + h <= page_size) {
+        *ox = x; *oy = shelf_y;
+        x += w;
+        shelf_h = std::max(shelf_h, h);
+        return pages - 1;
       }
-      Page np;
-      glGenTextures(1, &np.tex);
-      glBindTexture(GL_TEXTURE_2D, np.tex);
-      glTexImage2D(GL_TEXTURE_2D, 0, GL_SRGB8_ALPHA8, page_size, page_size, 0, GL_RGBA, GL_UNSIGNED_BYTE, nullptr);
-      glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_LINEAR);
-      glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_LINEAR);
-      glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_EDGE);
-      glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_T, GL_CLAMP_TO_EDGE);
-      pages.push_back(np);
     }
-    return -1;
+    ++pages;
+    shelf_y = 0; shelf_h = h; x = w;
+    *ox = 0; *oy = 0;
+    return pages - 1;
+  }
+  // (Re)allocates the array with at least `layers` layers; true when the
+  // contents were lost (a new texture).
+  bool Reserve(int layers) {
+    if (tex && layers <= capacity) return false;
+    int cap = std::max(layers, std::max(2, 2 * capacity));
+    if (tex) glDeleteTextures(1, &tex);
+    glGenTextures(1, &tex);
+    glBindTexture(GL_TEXTURE_2D_ARRAY, tex);
+    glTexImage3D(GL_TEXTURE_2D_ARRAY, 0, GL_SRGB8_ALPHA8, page_size, page_size, cap, 0, GL_RGBA, GL_UNSIGNED_BYTE, nullptr);
+    glTexParameteri(GL_TEXTURE_2D_ARRAY, GL_TEXTURE_MIN_FILTER, GL_LINEAR);
+    glTexParameteri(GL_TEXTURE_2D_ARRAY, GL_TEXTURE_MAG_FILTER, GL_LINEAR);
+    glTexParameteri(GL_TEXTURE_2D_ARRAY, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_EDGE);
+    glTexParameteri(GL_TEXTURE_2D_ARRAY, GL_TEXTURE_WRAP_T, GL_CLAMP_TO_EDGE);
+    capacity = cap;
+    return true;
   }
 };
 
-struct Slot { int page = -1; int x = 0, y = 0, w = 0, h = 0; };
+// One pencil layer in the atlas: its rectangle holds the image plus a
+// one-texel transparent border; the image starts at (x + 1, y + 1).
+struct Slot { int page = -1; int x = 0, y = 0, w = 0, h = 0; int record = -1; };
 
 class SppView final : public ModelView {
  public:
@@ -97,29 +225,42 @@ class SppView final : public ModelView {
   ~SppView() override {
     if (vbo_) glDeleteBuffers(1, &vbo_);
     if (vao_) glDeleteVertexArrays(1, &vao_);
-    if (program_) glDeleteProgram(program_);
+    for (auto& p : programs_)
+      if (p.id) glDeleteProgram(p.id);
   }
 
   const char* kind_name() const override { return "spp"; }
 
   Status InitGl() override {
-    LF_ASSIGN_OR_RETURN(program_, BuildProgram("spp-triangles", kSppVs, kSppFs));
-    loc_page_ = glGetUniformLocation(program_, "page");
-    loc_page_size_ = glGetUniformLocation(program_, "page_size");
-    loc_bg_ = glGetUniformLocation(program_, "background");
+    for (int k = 0; k < 3; ++k) {
+      std::string fs = "#version 330 core\n#define KERNEL " + std::to_string(k) + "\n" + kSppFs;
+      Program& p = programs_[k];
+      LF_ASSIGN_OR_RETURN(p.id, BuildProgram("spp-triangles", kSppVs, fs.c_str()));
+      p.atlas = glGetUniformLocation(p.id, "atlas");
+      p.pencils = glGetUniformLocation(p.id, "pencils");
+      p.nodes = glGetUniformLocation(p.id, "nodes");
+      p.inv_page = glGetUniformLocation(p.id, "inv_page");
+      p.bg = glGetUniformLocation(p.id, "background");
+      p.eye = glGetUniformLocation(p.id, "eye");
+      p.fwd = glGetUniformLocation(p.id, "cam_fwd");
+      p.right = glGetUniformLocation(p.id, "cam_right");
+      p.up = glGetUniformLocation(p.id, "cam_up");
+      p.viewport = glGetUniformLocation(p.id, "viewport");
+    }
     glGenVertexArrays(1, &vao_);
     glGenBuffers(1, &vbo_);
     glBindVertexArray(vao_);
     glBindBuffer(GL_ARRAY_BUFFER, vbo_);
-    const GLsizei stride = sizeof(float) * 10;
+    const GLsizei stride = sizeof(float) * kVertexFloats;
     glEnableVertexAttribArray(0);
     glVertexAttribPointer(0, 4, GL_FLOAT, GL_FALSE, stride, reinterpret_cast<void*>(0));
     glEnableVertexAttribArray(1);
     glVertexAttribPointer(1, 2, GL_FLOAT, GL_FALSE, stride, reinterpret_cast<void*>(sizeof(float) * 4));
     glEnableVertexAttribArray(2);
-    glVertexAttribPointer(2, 4, GL_FLOAT, GL_FALSE, stride, reinterpret_cast<void*>(sizeof(float) * 6));
+    glVertexAttribPointer(2, 2, GL_FLOAT, GL_FALSE, stride, reinterpret_cast<void*>(sizeof(float) * 6));
     glBindVertexArray(0);
     LF_RETURN_IF_ERROR(blitter_.Init());
+    max_buffer_texels_ = TextureBuffer::MaxTexels();
     gl_ = true;
     return CheckGl("SppView::InitGl");
   }
@@ -186,15 +327,18 @@ class SppView final : public ModelView {
     if (!ready()) return Status::Internal("SPP view drawn before level 0 arrived");
     q = std::clamp(q, 0.0, max_depth());
     result->units = Units(q, camera);
-    bool gpu = gl && kernel_ == SppKernel::kConstant && !depth_correct_;
+    bool gpu = gl && !depth_correct_ && records_fit_;
     if (gpu) {
       CollectTriangles(q, camera, &tris_);
       result->level = 0;
       for (const auto& t : tris_) result->level = std::max(result->level, t.node.level());
-      target->Bind();
-      DrawTriangles(camera);
-      result->path = "gpu-triangles";
-      return CheckGl("SppView::Draw");
+      bool fits = kernel_ == SppKernel::kConstant || BuildNodeRecords(camera);
+      if (fits) {
+        target->Bind();
+        DrawTriangles(camera);
+        result->path = "gpu-triangles";
+        return CheckGl("SppView::Draw");
+      }
     }
     // CPU renderer: levels are whole; the fractional part rounds.
     if (!cpu_renderer_) cpu_renderer_ = std::make_unique<SppRenderer>(*model_);
@@ -231,34 +375,117 @@ class SppView final : public ModelView {
   bool depth_correction() const override { return depth_correct_; }
 
  private:
+  static constexpr int kVertexFloats = 8;
+
+  struct Program {
+    GLuint id = 0;
+    GLint atlas = -1, pencils = -1, nodes = -1, inv_page = -1, bg = -1, eye = -1, fwd = -1, right = -1, up = -1,
+          viewport = -1;
+  };
+
+  // Writes slot `s`'s padded image (layer `li` of pencil `pen`) into the atlas.
+  void UploadSlot(const model::SppPencil& pen, size_t li, const Slot& s) {
+    const model::SppLayer& L = pen.layers[li];
+    const int w = s.w, h = s.h, pw = w + 2, ph = h + 2;
+    rgba_.assign(static_cast<size_t>(pw) * ph * 4, 0);
+    for (int j = 0; j < h; ++j) {
+      for (int i = 0; i < w; ++i) {
+        size_t k = static_cast<size_t>(j) * w + i;
+        if (!L.stencil.empty() && L.stencil[k] == 0) continue;  // uncovered: (0, 0, 0, 0)
+        uint8_t* o = &rgba_[(static_cast<size_t>(j + 1) * pw + (i + 1)) * 4];
+        o[0] = L.rgb[3 * k + 0];
+        o[1] = L.rgb[3 * k + 1];
+        o[2] = L.rgb[3 * k + 2];
+        o[3] = 255;
+      }
+    }
+    glBindTexture(GL_TEXTURE_2D_ARRAY, atlas_.tex);
+    glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
+    glTexSubImage3D(GL_TEXTURE_2D_ARRAY, 0, s.x, s.y, s.page, pw, ph, 1, GL_RGBA, GL_UNSIGNED_BYTE, rgba_.data());
+  }
+
   Status UploadPencil(size_t p) {
     const model::SppPencil& pen = model_->pencil(p);
     if (slots_.size() <= p) slots_.resize(p + 1);
     auto& layers = slots_[p];
-    layers.resize(pen.layers.size());
+    layers.assign(pen.layers.size(), Slot{});
     int w = static_cast<int>(pen.frame.width), h = static_cast<int>(pen.frame.height);
     if (w <= 0 || h <= 0) return Status::Ok();
-    if (std::max(w, h) > atlas_.page_size && atlas_.pages.empty()) atlas_.page_size = std::max(w, h);
-    rgba_.resize(static_cast<size_t>(w) * h * 4);
+    if (std::max(w, h) + 2 > atlas_.page_size && atlas_.pages == 0) atlas_.page_size = std::max(w, h) + 2;
+    const auto& f = pen.frame;
     for (size_t li = 0; li < pen.layers.size(); ++li) {
       const model::SppLayer& L = pen.layers[li];
       Slot s;
-      s.page = atlas_.Place(w, h, &s.x, &s.y);
+      s.page = atlas_.Place(w + 2, h + 2, &s.x, &s.y);
       if (s.page < 0) return Status::ResourceExhausted("SPP pencil image " + std::to_string(w) + "x" + std::to_string(h) + " does not fit the atlas");
-      s.w = w; s.h = h;
-      for (size_t i = 0; i < static_cast<size_t>(w) * h; ++i) {
-        bool covered = !L.stencil.empty() ? L.stencil[i] != 0 : true;
-        rgba_[4 * i + 0] = L.rgb[3 * i + 0];
-        rgba_[4 * i + 1] = L.rgb[3 * i + 1];
-        rgba_[4 * i + 2] = L.rgb[3 * i + 2];
-        rgba_[4 * i + 3] = covered ? 255 : 0;
+      s.w = w;
+      s.h = h;
+      if (atlas_.Reserve(atlas_.pages)) {
+        // A new, larger array: every image placed before goes in again.
+        for (size_t q = 0; q < p && q < slots_.size(); ++q)
+          for (size_t lq = 0; lq < slots_[q].size(); ++lq)
+            if (slots_[q][lq].page >= 0) UploadSlot(model_->pencil(q), lq, slots_[q][lq]);
+        for (size_t lq = 0; lq < li; ++lq)
+          if (layers[lq].page >= 0) UploadSlot(pen, lq, layers[lq]);
       }
-      glBindTexture(GL_TEXTURE_2D, atlas_.pages[s.page].tex);
-      glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
-      glTexSubImage2D(GL_TEXTURE_2D, 0, s.x, s.y, w, h, GL_RGBA, GL_UNSIGNED_BYTE, rgba_.data());
+      UploadSlot(pen, li, s);
+      // The record: proxy plane, axes, direction and 1/texel, atlas place.
+      s.record = static_cast<int>(records_.size() / (4 * kPencilTexels));
+      glm::dvec3 n = f.dir - L.fit[1] * f.axis_s - L.fit[2] * f.axis_t;
+      const float rec[4 * kPencilTexels] = {
+          float(n.x), float(n.y), float(n.z), float(L.fit[0]),
+          float(f.axis_s.x), float(f.axis_s.y), float(f.axis_s.z), float(f.s0),
+          float(f.axis_t.x), float(f.axis_t.y), float(f.axis_t.z), float(f.t0),
+          float(f.dir.x), float(f.dir.y), float(f.dir.z), float(1.0 / f.texel),
+          float(s.x + 1), float(s.y + 1), float(w), float(h),
+          float(s.page), 0.0f, 0.0f, 0.0f};
+      records_.insert(records_.end(), rec, rec + 4 * kPencilTexels);
+      records_dirty_ = true;
       layers[li] = s;
     }
+    records_fit_ = static_cast<long long>(records_.size() / 4) <= max_buffer_texels_;
     return CheckGl("SppView::UploadPencil");
+  }
+
+  int RecordOf(int pencil, int layer) const {
+    if (pencil < 0 || static_cast<size_t>(pencil) >= slots_.size()) return -1;
+    const auto& ls = slots_[pencil];
+    if (layer < 0 || static_cast<size_t>(layer) >= ls.size()) return -1;
+    return ls[layer].page >= 0 ? ls[layer].record : -1;
+  }
+
+  // Node records of the frame's triangles (linear kernels): count, r2; the
+  // three cross products c_{k+1} x c_{k+2} of the node's corners; neighbour
+  // record slots (-1: none or the node's own pencil). False when they exceed
+  // the GL's buffer-texture size.
+  bool BuildNodeRecords(const Camera& camera) {
+    BuildSppNeighbours(*model_, tris_, kernel_, camera.eye, &nbrs_, &tri_nbr_);
+    node_records_.assign(nbrs_.size() * 4 * kNodeTexels, 0.0f);
+    std::vector<char>& seen = node_seen_;
+    seen.assign(nbrs_.size(), 0);
+    for (size_t i = 0; i < tris_.size(); ++i) {
+      int ni = tri_nbr_[i];
+      if (ni < 0 || seen[ni]) continue;
+      seen[ni] = 1;
+      const SppNeighbours& nb = nbrs_[ni];
+      float* r = &node_records_[static_cast<size_t>(ni) * 4 * kNodeTexels];
+      r[0] = static_cast<float>(nb.count);
+      r[1] = static_cast<float>(nb.r2);
+      auto c = geometry::PatchCorners(geometry::Generator::kSPP, tris_[i].node);
+      for (int k = 0; k < 3; ++k) {
+        glm::dvec3 x = glm::cross(c[(k + 1) % 3], c[(k + 2) % 3]);
+        r[4 + 4 * k + 0] = static_cast<float>(x.x);
+        r[4 + 4 * k + 1] = static_cast<float>(x.y);
+        r[4 + 4 * k + 2] = static_cast<float>(x.z);
+      }
+      for (int e = 0; e < kNodeEntries; ++e) {
+        int slot = -1;
+        if (e < nb.count && nb.pencil[e] >= 0 && nb.pencil[e] != tris_[i].pencil)
+          slot = RecordOf(nb.pencil[e], nb.layer[e]);
+        r[16 + e] = static_cast<float>(slot);
+      }
+    }
+    return static_cast<long long>(node_records_.size() / 4) <= max_buffer_texels_;
   }
 
   void CollectTriangles(double q, const Camera& camera, std::vector<SppTriangle>* out) {
@@ -293,45 +520,56 @@ class SppView final : public ModelView {
     glm::vec3 bg = model_->background();
     glClearColor(bg.r, bg.g, bg.b, 1.0f);
     glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
-    // Group by atlas page.
-    size_t pages = atlas_.pages.size();
-    per_page_.assign(pages, {});
-    for (auto& v : per_page_) v.clear();
+    const bool linear = kernel_ != SppKernel::kConstant;
     const double W = camera.width, H = camera.height;
-    for (const auto& t : tris_) {
-      if (t.pencil < 0 || static_cast<size_t>(t.pencil) >= slots_.size()) continue;
-      const auto& ls = slots_[t.pencil];
-      if (t.layer < 0 || static_cast<size_t>(t.layer) >= ls.size()) continue;
-      const Slot& s = ls[t.layer];
-      if (s.page < 0) continue;
-      auto& vb = per_page_[s.page];
+    verts_.clear();
+    verts_.reserve(tris_.size() * 3 * kVertexFloats);
+    for (size_t ti = 0; ti < tris_.size(); ++ti) {
+      const SppTriangle& t = tris_[ti];
+      int rec = RecordOf(t.pencil, t.layer);
+      if (rec < 0) continue;
+      const float node = linear ? static_cast<float>(tri_nbr_[ti]) : 0.0f;
       for (int k = 0; k < 3; ++k) {
         double z = t.view_z[k];
-        float v[10] = {static_cast<float>((2.0 * t.screen[k].x / W - 1.0) * z),
-                       static_cast<float>((1.0 - 2.0 * t.screen[k].y / H) * z), 0.0f, static_cast<float>(z),
-                       static_cast<float>(s.x + t.tex[k].x), static_cast<float>(s.y + t.tex[k].y),
-                       static_cast<float>(s.x), static_cast<float>(s.y), static_cast<float>(s.x + s.w),
-                       static_cast<float>(s.y + s.h)};
-        vb.insert(vb.end(), v, v + 10);
+        const float v[kVertexFloats] = {static_cast<float>((2.0 * t.screen[k].x / W - 1.0) * z),
+                                        static_cast<float>((1.0 - 2.0 * t.screen[k].y / H) * z), 0.0f,
+                                        static_cast<float>(z), static_cast<float>(t.tex[k].x),
+                                        static_cast<float>(t.tex[k].y), static_cast<float>(rec), node};
+        verts_.insert(verts_.end(), v, v + kVertexFloats);
       }
     }
-    glUseProgram(program_);
-    glUniform1i(loc_page_, 0);
-    glUniform2f(loc_page_size_, static_cast<float>(atlas_.page_size), static_cast<float>(atlas_.page_size));
-    glUniform3f(loc_bg_, bg.r, bg.g, bg.b);
+    if (verts_.empty()) return;
+    if (records_dirty_) {
+      pencil_buffer_.Upload(records_.data(), records_.size());
+      records_dirty_ = false;
+    }
+    if (linear) node_buffer_.Upload(node_records_.data(), node_records_.size());
+    const Program& p = programs_[static_cast<int>(kernel_)];
+    Camera::Frame fr = camera.MakeFrame();
+    glUseProgram(p.id);
+    glUniform1i(p.atlas, 0);
+    glUniform1i(p.pencils, 1);
+    glUniform1i(p.nodes, 2);
+    glUniform2f(p.inv_page, 1.0f / atlas_.page_size, 1.0f / atlas_.page_size);
+    glUniform3f(p.bg, bg.r, bg.g, bg.b);
+    glUniform3f(p.eye, float(camera.eye.x), float(camera.eye.y), float(camera.eye.z));
+    glUniform3f(p.fwd, float(fr.forward.x), float(fr.forward.y), float(fr.forward.z));
+    glm::dvec3 rx = fr.right * fr.tan_half_x, uy = fr.up * fr.tan_half_y;
+    glUniform3f(p.right, float(rx.x), float(rx.y), float(rx.z));
+    glUniform3f(p.up, float(uy.x), float(uy.y), float(uy.z));
+    glUniform2f(p.viewport, float(W), float(H));
     glDisable(GL_DEPTH_TEST);
     glDisable(GL_BLEND);
     glDisable(GL_CULL_FACE);
+    glActiveTexture(GL_TEXTURE0);
+    glBindTexture(GL_TEXTURE_2D_ARRAY, atlas_.tex);
+    pencil_buffer_.Bind(1);
+    if (linear) node_buffer_.Bind(2);
+    glActiveTexture(GL_TEXTURE0);
     glBindVertexArray(vao_);
     glBindBuffer(GL_ARRAY_BUFFER, vbo_);
-    glActiveTexture(GL_TEXTURE0);
-    for (size_t p = 0; p < pages; ++p) {
-      const auto& vb = per_page_[p];
-      if (vb.empty()) continue;
-      glBufferData(GL_ARRAY_BUFFER, vb.size() * sizeof(float), vb.data(), GL_STREAM_DRAW);
-      glBindTexture(GL_TEXTURE_2D, atlas_.pages[p].tex);
-      glDrawArrays(GL_TRIANGLES, 0, static_cast<GLsizei>(vb.size() / 10));
-    }
+    glBufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(verts_.size() * sizeof(float)), verts_.data(), GL_STREAM_DRAW);
+    glDrawArrays(GL_TRIANGLES, 0, static_cast<GLsizei>(verts_.size() / kVertexFloats));
     glBindVertexArray(0);
   }
 
@@ -346,10 +584,20 @@ class SppView final : public ModelView {
   std::vector<std::vector<Slot>> slots_;  // per pencil, per layer
   Atlas atlas_;
   std::vector<uint8_t> rgba_;
+  std::vector<float> records_;            // pencil-layer records, 4 x kPencilTexels floats each
+  bool records_dirty_ = false;
+  bool records_fit_ = true;               // within GL_MAX_TEXTURE_BUFFER_SIZE
+  long long max_buffer_texels_ = 0;
+  TextureBuffer pencil_buffer_, node_buffer_;
+  // Per frame, reused.
   std::vector<SppTriangle> tris_;
-  std::vector<std::vector<float>> per_page_;
-  GLuint program_ = 0, vao_ = 0, vbo_ = 0;
-  GLint loc_page_ = -1, loc_page_size_ = -1, loc_bg_ = -1;
+  std::vector<SppNeighbours> nbrs_;
+  std::vector<int> tri_nbr_;
+  std::vector<float> node_records_;
+  std::vector<char> node_seen_;
+  std::vector<float> verts_;
+  Program programs_[3];
+  GLuint vao_ = 0, vbo_ = 0;
   Image image_;
   ImageTexture texture_;
   Blitter blitter_;

@@ -547,6 +547,7 @@ int Viewer::Run() {
     r.ms_per_unit = controller_.ms_per_unit();
     r.sim_factor = factor;
     r.renderer = renderer;
+    r.path = dr.path;
     r.kind = view.kind_name();
     r.model = stream_->name;
     r.depth_correction = view.depth_correction();
