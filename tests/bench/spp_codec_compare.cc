@@ -6,11 +6,17 @@
 // losslessly by our codec, are printed separately); PSNR is over the
 // stencil-covered texels of all images together; ratio is against 24-bit raw
 // of every texel. Bytes at equal PSNR: each codec's rate-distortion curve
-// interpolated (log bytes linear in dB) at 38 and 40 dB.
+// interpolated (log bytes linear in dB) at 38 and 40 dB. The model curves
+// (near-lossless + warp, rate target with and without warp) code the pencils
+// exactly as lfbuild stores them, levels in order against decoded parents;
+// the rate-target table adds the whole chunk payloads (colour + lossless
+// stencil and depth) against the same 24-bit raw.
 //
 //   spp_codec_compare --scene spheres --level 3 --resolution 96
 //   spp_codec_compare --model m.lfm          (a lossless model's images)
 #include <algorithm>
+#include <array>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <string>
@@ -163,6 +169,60 @@ double BytesAt(std::vector<Point> pts, double db) {
   return -1;
 }
 
+// One curve point of a codec that codes the model's pencils in level order
+// against their parents as DECODED (as lfbuild does): colour bytes, PSNR over
+// the covered texels, the whole chunk payloads (colour + stencil + depth +
+// chunk headers), the smallest per-image PSNR and the layers per coding.
+struct ModelPoint {
+  Point point;
+  uint64_t chunks = 0;
+  double min_image_psnr = INFINITY;
+  std::array<uint64_t, 7> codings{};
+};
+
+template <typename Enc>
+StatusOr<ModelPoint> ModelCurve(const model::SppModel& m, const std::string& name, int param, Enc&& enc) {
+  const size_t np = m.pencil_count();
+  std::vector<model::SppPencil> dec(np);
+  std::vector<model::SppChunkStats> stats(np);
+  std::vector<double> se(np), min_psnr(np, INFINITY);
+  std::vector<uint64_t> cnt(np);
+  std::vector<Status> errs(np);
+  for (int lv = 0; lv <= m.max_level(); ++lv)
+    ParallelFor(static_cast<int64_t>(np), 0, [&](int64_t i) {
+      const auto& p = m.pencil(i);
+      if (p.id.level() != lv) return;
+      const model::SppPencil* parent = p.id.level() > 0 ? &dec[m.ImageOf(p.id.Parent())] : nullptr;
+      auto c = enc(p, parent, &stats[i]);
+      if (!c.ok()) { errs[i] = c.status(); return; }
+      auto r = model::DecodeSppChunk(*c, p.id, p.layers.size(), m.has_depth(), model::kSppMaxResolution, parent);
+      if (!r.ok()) { errs[i] = r.status(); return; }
+      dec[i] = std::move(r).value();
+      for (size_t li = 0; li < p.layers.size(); ++li) {
+        const auto& l = p.layers[li];
+        CoveredError({l.rgb.data(), l.stencil.data(), p.frame.width, p.frame.height}, dec[i].layers[li].rgb, &se[i],
+                     &cnt[i]);
+        min_psnr[i] = std::min(min_psnr[i], codec::CoveredPsnr(l.rgb.data(), dec[i].layers[li].rgb.data(),
+                                                               l.stencil.data(), p.frame.texels()));
+      }
+    }, 2);
+  for (const auto& e : errs) LF_RETURN_IF_ERROR(e);
+  ModelPoint mp;
+  mp.point = Point{name, param, 0, 0};
+  double s2 = 0;
+  uint64_t n2 = 0;
+  for (size_t i = 0; i < np; ++i) {
+    mp.point.bytes += stats[i].image_chosen;
+    mp.chunks += stats[i].chunk;
+    s2 += se[i];
+    n2 += cnt[i];
+    mp.min_image_psnr = std::min(mp.min_image_psnr, min_psnr[i]);
+    for (size_t c = 0; c < mp.codings.size(); ++c) mp.codings[c] += stats[i].coding_layers[c];
+  }
+  mp.point.psnr = s2 == 0 ? INFINITY : 10 * std::log10(255.0 * 255.0 / (s2 / n2));
+  return mp;
+}
+
 std::vector<int> ParseList(const std::string& s) {
   std::vector<int> v;
   size_t p = 0;
@@ -180,7 +240,7 @@ int Main(int argc, char** argv) {
               "Compression of an SPP model's pencil images: ours (lossless, lossy WebP + stencil)\n"
               "vs per-image JPEG (libjpeg-turbo) and per-image WebP (libwebp); bytes at equal PSNR.");
   std::string scene = "spheres", model_path, plane = "depth", quals = "10,20,30,40,50,60,70,80,90,95",
-              jquals = "10,20,30,40,50,60,70,80,90,95";
+              jquals = "10,20,30,40,50,60,70,80,90,95", targets = "32,35,38,41";
   int level = 3, resolution = 96;
   flags.Add("--scene", &scene, "built-in scene or mesh file to build a lossless SPP model of");
   flags.Add("--model", &model_path, "use this (lossless) model's images instead of building");
@@ -189,7 +249,9 @@ int Main(int argc, char** argv) {
   flags.AddChoice("--plane", &plane, {"center", "fit", "depth", "multi"}, "plane option of the built model");
   flags.Add("--qualities", &quals, "WebP qualities (ours and plain WebP), comma-separated");
   flags.Add("--jpeg-qualities", &jquals, "JPEG qualities, comma-separated");
+  flags.Add("--targets", &targets, "rate targets in dB (ours, --target-psnr), comma-separated");
   if (int rc = flags.ParseOrExit(argc, argv); rc >= 0) return rc;
+  const auto start = std::chrono::steady_clock::now();
 
   std::vector<uint8_t> file;
   uint64_t lossless_stored = 0, stencil_bytes = 0, depth_bytes = 0;
@@ -293,39 +355,30 @@ int Main(int argc, char** argv) {
     }));
   // Near-lossless as the model stores it: children may be predicted from the
   // parent's decoded image warped to them (coding 4), levels in order.
-  std::vector<Point> near_warp;
+  std::vector<Point> near_warp, target_warp, target_plain;
+  std::vector<ModelPoint> target_info;
   for (int d : {2, 3, 4, 5, 6, 8}) {
-    const size_t np = m->pencil_count();
-    std::vector<model::SppPencil> dec(np);
-    std::vector<uint64_t> bytes(np);
-    std::vector<double> se(np);
-    std::vector<uint64_t> cnt(np);
-    std::vector<std::string> errs(np);
-    for (int lv = 0; lv <= m->max_level(); ++lv)
-      ParallelFor(static_cast<int64_t>(np), 0, [&](int64_t i) {
-        const auto& p = m->pencil(i);
-        if (p.id.level() != lv) return;
-        const model::SppPencil* parent = p.id.level() > 0 ? &dec[m->ImageOf(p.id.Parent())] : nullptr;
-        model::SppChunkStats st;
-        auto c = model::EncodeSppChunk(p, parent, m->has_depth(), true, 19, &st, 0, d);
-        if (!c.ok()) { errs[i] = c.status().ToString(); return; }
-        auto r = model::DecodeSppChunk(*c, p.id, p.layers.size(), m->has_depth(), model::kSppMaxResolution, parent);
-        if (!r.ok()) { errs[i] = r.status().ToString(); return; }
-        dec[i] = std::move(r).value();
-        bytes[i] = st.image_chosen;
-        for (size_t li = 0; li < p.layers.size(); ++li)
-          CoveredError({p.layers[li].rgb.data(), p.layers[li].stencil.data(), p.frame.width, p.frame.height},
-                       dec[i].layers[li].rgb, &se[i], &cnt[i]);
-      }, 4);
-    for (const auto& e : errs)
-      if (!e.empty()) return std::fprintf(stderr, "%s\n", e.c_str()), 1;
-    Point pt{"ours near-lossless + warp (model)", d, 0, 0};
-    double s2 = 0;
-    uint64_t n2 = 0;
-    for (size_t i = 0; i < np; ++i) pt.bytes += bytes[i], s2 += se[i], n2 += cnt[i];
-    pt.psnr = 10 * std::log10(255.0 * 255.0 / (s2 / n2));
-    near_warp.push_back(pt);
+    auto r = ModelCurve(*m, "ours near-lossless + warp (model)", d, [&](const model::SppPencil& p, const model::SppPencil* parent,
+                                                                        model::SppChunkStats* st) {
+      return model::EncodeSppChunk(p, parent, m->has_depth(), true, 19, st, 0, d);
+    });
+    if (!r.ok()) return std::fprintf(stderr, "%s\n", r.status().ToString().c_str()), 1;
+    near_warp.push_back(r->point);
   }
+  // The rate target (lfbuild spp --target-psnr), with and without the warped
+  // parent (skip / lossy residual / near-lossless against it).
+  for (int t : ParseList(targets))
+    for (bool warp : {true, false}) {
+      auto r = ModelCurve(*m, warp ? "ours rate target + warp (model)" : "ours rate target, no warp (model)", t,
+                          [&](const model::SppPencil& p, const model::SppPencil* parent, model::SppChunkStats* st) {
+                            return model::EncodeSppChunk(p, parent, m->has_depth(), warp, 19, st, 0, 0, t);
+                          });
+      if (!r.ok()) return std::fprintf(stderr, "%s\n", r.status().ToString().c_str()), 1;
+      (warp ? target_warp : target_plain).push_back(r->point);
+      target_info.push_back(*r);
+    }
+  curves.push_back(target_warp);
+  curves.push_back(target_plain);
   curves.push_back(near_warp);
   curves.push_back(near);
   curves.push_back(nl);
@@ -353,6 +406,19 @@ int Main(int argc, char** argv) {
   double s38 = BytesAt(near_warp, 38);
   if (s38 > 0) std::printf("\nours near-lossless + warp at 38 dB including the lossless stencil: %.0f bytes (%.1f:1)\n", s38 + stencil_bytes,
               s38 > 0 ? raw / (s38 + stencil_bytes) : 0.0);
+  // The rate target as the model stores it: colour only and the whole chunk
+  // payloads (colour + lossless stencil + lossless depth + chunk headers).
+  std::printf("\n| rate target (dB) | warp | colour bytes | colour ratio | whole chunks bytes | whole ratio | PSNR covered | "
+              "min image PSNR | layers per coding 0..6 |\n|---|---|---|---|---|---|---|---|---|\n");
+  for (size_t i = 0; i < target_info.size(); ++i) {
+    const auto& t = target_info[i];
+    std::string codings;
+    for (uint64_t c : t.codings) codings += (codings.empty() ? "" : "/") + std::to_string(c);
+    std::printf("| %d | %s | %llu | %.1f:1 | %llu | %.1f:1 | %.2f | %.2f | %s |\n", t.point.quality,
+                i % 2 == 0 ? "yes" : "no", (unsigned long long)t.point.bytes, double(raw) / t.point.bytes,
+                (unsigned long long)t.chunks, double(raw) / t.chunks, t.point.psnr, t.min_image_psnr, codings.c_str());
+  }
+  std::printf("\n%.2f s\n", std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
   return 0;
 }
 

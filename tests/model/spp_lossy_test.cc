@@ -1,6 +1,7 @@
-// SPP lossy colour (common/codec/lossy_image.h, `lfbuild spp --quality Q`):
-// the WebP blob's round trip and bad input, the lossy chunk coding, and a
-// lossy model rendering within a measured PSNR of the lossless one.
+// SPP lossy colour (common/codec/lossy_image.h, `lfbuild spp --quality Q`,
+// `--max-error D`, `--target-psnr DB`): the blobs' round trips and bad input,
+// the lossy chunk codings (2..6), the rate target's per-image PSNR bound, and
+// lossy models rendering within a measured PSNR of the lossless one.
 #include <cmath>
 
 #include <gtest/gtest.h>
@@ -185,9 +186,11 @@ TEST(NearLosslessImage, BadInput) {
   EXPECT_EQ(dec(pb, d.mask.data()), "Corruption: near-lossless image: predicted blob but no prediction");
   auto pd = codec::DecodeNearLosslessImage(pb, Disk::w, Disk::h, d.mask.data(), pred.data());
   ASSERT_TRUE(pd.ok());
-  for (size_t k = 0; k < d.mask.size(); ++k)
-    if (d.mask[k])
+  for (size_t k = 0; k < d.mask.size(); ++k) {
+    if (d.mask[k]) {
       for (int c = 0; c < 3; ++c) ASSERT_LE(std::abs(int((*pd)[3 * k + c]) - d.rgb[3 * k + c]), 2);
+    }
+  }
   EXPECT_EQ(dec(blob, d.mask.data()), "OK");
 }
 
@@ -279,6 +282,154 @@ TEST(SppLossy, CorruptedLossyChunkNamesTheImage) {
   EXPECT_NE(s.find("layer 0: image: lossy image: not a WebP frame"), std::string::npos) << s;
   // The intact chunk still decodes.
   EXPECT_TRUE(m->AddChunk(r->chunks()[0], raw).ok());
+}
+
+// ---- rate target (--target-psnr): image codings 5 (lossy residual) and 6 (skip)
+
+TEST(LossyResidual, RoundTripClampAndPsnr) {
+  Disk d;
+  const size_t n = Disk::w * Disk::h;
+  std::vector<uint8_t> pred(3 * n, 0), res(3 * n), back(3 * n);
+  for (size_t k = 0; k < 3 * n; ++k) pred[k] = static_cast<uint8_t>(k % 251);
+  codec::MakeLossyResidual(d.rgb.data(), pred.data(), d.mask.data(), n, res.data());
+  codec::AddLossyResidual(res.data(), pred.data(), d.mask.data(), n, back.data());
+  for (size_t k = 0; k < n; ++k) {
+    for (int c = 0; c < 3; ++c) {
+      int diff = int(d.rgb[3 * k + c]) - int(pred[3 * k + c]);
+      if (!d.mask[k]) {
+        ASSERT_EQ(res[3 * k + c], 0);
+        ASSERT_EQ(back[3 * k + c], 0);
+      } else if (diff >= -128 && diff <= 127) {
+        ASSERT_EQ(back[3 * k + c], d.rgb[3 * k + c]) << k;  // exact inside the residual's range
+      } else {
+        ASSERT_EQ(res[3 * k + c], diff < 0 ? 0 : 255);  // clamped
+      }
+    }
+  }
+  // PSNR: identical and nothing covered are +inf; one sample off by 255 in 3 samples is 4.77 dB.
+  EXPECT_TRUE(std::isinf(codec::CoveredPsnr(d.rgb.data(), d.rgb.data(), d.mask.data(), n)));
+  std::vector<uint8_t> none(n, 0);
+  EXPECT_TRUE(std::isinf(codec::CoveredPsnr(d.rgb.data(), back.data(), none.data(), n)));
+  uint8_t a[3] = {0, 10, 20}, b[3] = {255, 10, 20}, m1[1] = {1};
+  EXPECT_NEAR(codec::CoveredPsnr(a, b, m1, 1), 10 * std::log10(3.0), 1e-9);
+}
+
+// Every image of a rate-target build reaches the target against the
+// lossless images; the decoder, the partial (prefix) decoder and the
+// renderer take the new codings.
+TEST(SppLossy, RateTargetKeepsEveryImageAboveTheTarget) {
+  auto o = Tiny(2, 40);
+  auto lossless = MustBuild("torus", o);
+  o.target_psnr = 36;
+  auto tb = MustBuild("torus", o);
+  EXPECT_EQ(tb.report["target_psnr"].get<double>(), 36.0);
+  auto codings = tb.report["bytes"]["layers_per_image_coding"].get<std::vector<uint64_t>>();
+  ASSERT_EQ(codings.size(), 7u);
+  EXPECT_GT(codings[5] + codings[6], 0u) << tb.report["bytes"].dump();  // the warped parent was used
+  EXPECT_LT(tb.report["bytes"]["image_stored"].get<uint64_t>(), lossless.report["bytes"]["image_stored"].get<uint64_t>());
+  SppModel a = MustLoad(lossless.file), b = MustLoad(tb.file);
+  EXPECT_EQ(b.params().target_psnr(), 36.0);
+  ASSERT_EQ(a.pencil_count(), b.pencil_count());
+  for (size_t i = 0; i < a.pencil_count(); ++i) {
+    const auto& la = a.pencil(i).layers[0];
+    const auto& lb = b.pencil(i).layers[0];
+    ASSERT_EQ(la.stencil, lb.stencil);
+    ASSERT_EQ(la.depth, lb.depth);  // depth stays lossless
+    ASSERT_GE(codec::CoveredPsnr(la.rgb.data(), lb.rgb.data(), la.stencil.data(), la.stencil.size()), 36.0) << i;
+  }
+  // A progressive prefix decodes (children need only their received parents).
+  SppModel prefix = MustLoad(tb.file, 50);
+  EXPECT_EQ(prefix.pencil_count(), 50u);
+  std::vector<Image> truth;
+  for (int i = 0; i < 8; ++i) truth.push_back(RenderGroundTruth(testing::SceneTracer("torus"), View(i), 0, 2));
+  double pa = MeanPsnr(a, truth), pb = MeanPsnr(b, truth);
+  std::printf("torus L2 40 texels: lossless %.2f dB, target 36 dB %.2f dB (mean of 8 views)\n", pa, pb);
+  EXPECT_GT(pb, pa - 0.5) << "lossless " << pa << " target " << pb;
+  // Bad targets are refused by the builder.
+  o.target_psnr = 61;
+  EXPECT_EQ(BuildSpp(testing::SceneTracer("torus"), o).status().ToString(),
+            "InvalidArgument: --target-psnr must be in 20..60 dB (0 = off)");
+  o.target_psnr = 38;
+  o.max_error = 2;
+  EXPECT_EQ(BuildSpp(testing::SceneTracer("torus"), o).status().ToString(),
+            "InvalidArgument: --target-psnr excludes --quality and --max-error");
+  model::SppChunkStats st;
+  EXPECT_EQ(model::EncodeSppChunk(a.pencil(0), nullptr, true, true, 3, &st, 0, 0, 19.5).status().ToString(),
+            "InvalidArgument: pencil " + std::to_string(a.pencil(0).id.id()) +
+                " (level 0): target PSNR outside 20..60 dB");
+}
+
+// A child whose image is exactly its warped parent is skipped (coding 6, no
+// image bytes); the same chunk with a WebP residual (coding 5) decodes to the
+// warp plus the residual; bad blobs and a missing parent give exact errors.
+TEST(SppLossy, SkipAndResidualChunks) {
+  auto o = Tiny(1, 24);
+  SppModel m = MustLoad(MustBuild("torus", o).file);
+  size_t ci = 0;
+  while (ci < m.pencil_count() && m.pencil(ci).id.level() == 0) ++ci;
+  ASSERT_LT(ci, m.pencil_count());
+  model::SppPencil child = m.pencil(ci);
+  const model::SppPencil& parent = m.pencil(m.ImageOf(child.id.Parent()));
+  auto& l = child.layers[0];
+  const size_t n = child.frame.texels();
+  std::vector<uint8_t> dense(3 * n);
+  model::WarpPredictionDense(parent, 0, child.frame, l, dense.data());
+  for (size_t k = 0; k < n; ++k)
+    for (int c = 0; c < 3; ++c) l.rgb[3 * k + c] = l.stencil[k] ? dense[3 * k + c] : 0;
+  model::SppChunkStats st;
+  auto chunk = model::EncodeSppChunk(child, &parent, true, true, 3, &st, 0, 0, 40);
+  ASSERT_TRUE(chunk.ok()) << chunk.status().ToString();
+  EXPECT_EQ(st.coding_layers[6], 1u);
+  EXPECT_EQ(st.image_chosen, 0u);
+  const uint32_t side = 26;
+  auto dec = model::DecodeSppChunk(*chunk, child.id, 1, true, side, &parent);
+  ASSERT_TRUE(dec.ok()) << dec.status().ToString();
+  EXPECT_EQ(dec->layers[0].rgb, l.rgb);
+  const std::string name = "pencil " + std::to_string(child.id.id()) + " (level 1): layer 0";
+  EXPECT_EQ(model::DecodeSppChunk(*chunk, child.id, 1, true, side, nullptr).status().ToString(),
+            "Corruption: " + name + ": skipped image but no parent image to predict from");
+  // The image blob is last: its u32 length is the payload's last 4 bytes (0).
+  ASSERT_EQ(chunk->back(), 0);
+  auto one = *chunk;
+  one[one.size() - 4] = 1;
+  one.push_back(7);
+  EXPECT_EQ(model::DecodeSppChunk(one, child.id, 1, true, side, &parent).status().ToString(),
+            "Corruption: " + name + ": skipped image has a 1-byte blob, expected none");
+  auto cut = *chunk;
+  cut.pop_back();
+  EXPECT_EQ(model::DecodeSppChunk(cut, child.id, 1, true, side, &parent).status().ToString(),
+            "Corruption: " + name.substr(0, name.size() - 9) +
+                ": truncated at image (offset " + std::to_string(cut.size() - 3) + ", need 4 bytes, 3 left)");
+
+  // Coding 5: the same chunk with a residual blob (a brighter image).
+  const size_t coding_at = model::kSppChunkFixedSize + 32;
+  ASSERT_EQ((*chunk)[coding_at], 6);
+  std::vector<uint8_t> want(3 * n), residual(3 * n);
+  for (size_t k = 0; k < 3 * n; ++k) want[k] = l.stencil[k / 3] ? static_cast<uint8_t>(std::min(255, l.rgb[k] + 30)) : 0;
+  codec::MakeLossyResidual(want.data(), dense.data(), l.stencil.data(), n, residual.data());
+  auto blob = *codec::EncodeLossyImage(residual.data(), l.stencil.data(), child.frame.width, child.frame.height, 90);
+  auto res_chunk = *chunk;
+  res_chunk[coding_at] = 5;
+  res_chunk.resize(res_chunk.size() - 4);
+  for (int i = 0; i < 4; ++i) res_chunk.push_back(static_cast<uint8_t>(blob.size() >> (8 * i)));
+  res_chunk.insert(res_chunk.end(), blob.begin(), blob.end());
+  auto rd = model::DecodeSppChunk(res_chunk, child.id, 1, true, side, &parent);
+  ASSERT_TRUE(rd.ok()) << rd.status().ToString();
+  std::vector<uint8_t> expect(3 * n);
+  codec::AddLossyResidual(codec::DecodeLossyImage(blob, child.frame.width, child.frame.height, l.stencil.data())->data(),
+                          dense.data(), l.stencil.data(), n, expect.data());
+  EXPECT_EQ(rd->layers[0].rgb, expect);
+  EXPECT_GT(codec::CoveredPsnr(want.data(), rd->layers[0].rgb.data(), l.stencil.data(), n), 35.0);
+  EXPECT_EQ(model::DecodeSppChunk(res_chunk, child.id, 1, true, side, nullptr).status().ToString(),
+            "Corruption: " + name + ": lossy residual image but no parent image to predict from");
+  auto bad = res_chunk;
+  bad[bad.size() - blob.size()] = 'X';  // the blob's magic
+  EXPECT_EQ(model::DecodeSppChunk(bad, child.id, 1, true, side, &parent).status().ToString(),
+            "Corruption: " + name + ": image: lossy image: bad blob magic or type");
+  bad = res_chunk;
+  bad[coding_at] = 7;
+  EXPECT_EQ(model::DecodeSppChunk(bad, child.id, 1, true, side, &parent).status().ToString(),
+            "Corruption: " + name + ": unknown image coding 7");
 }
 
 }  // namespace
