@@ -178,6 +178,62 @@ TEST_F(LfviewTest, ExrAndCpuFallbackAgreeWithGl) {
   }
 }
 
+// The last frame file of a run (frame_NNNNN.<ext>, log lines = frames).
+std::string LastFrame(const std::string& dir, size_t frames, const std::string& ext) {
+  std::string n = std::to_string(frames - 1);
+  return dir + "/frame_" + std::string(5 - n.size(), '0') + n + "." + ext;
+}
+
+TEST_F(LfviewTest, SppKernelsDrawnByTheGpuMatchTheCpuRenderer) {
+  // Each SPP kernel through EGL (--renderer gl: no EGL is a failure, not a
+  // skip) must be drawn by the GPU ("gpu-triangles") and match the CPU
+  // renderer's frame; linear-large must differ from constant (the kernel runs).
+  std::map<std::string, std::string> gpu_frames;
+  for (const char* kernel : {"constant", "linear-small", "linear-large"}) {
+    std::string gl = Dir(std::string("gk_") + kernel), cpu = Dir(std::string("ck_") + kernel);
+    std::string common = std::string("--headless --model tp --kernel ") + kernel +
+                         " --frames 1 --until-complete --depth 9 --width 240 --height 180 --save-every 1000 --exr";
+    Result a = Sh(View(common + " --renderer gl --out " + gl + " --json-log " + gl + ".jsonl"));
+    ASSERT_EQ(a.code, 0) << "EGL must work here (Mesa surfaceless): " << a.out;
+    Result b = Sh(View(common + " --renderer cpu --out " + cpu + " --json-log " + cpu + ".jsonl"));
+    ASSERT_EQ(b.code, 0) << b.out;
+    auto la = ReadLog(gl + ".jsonl"), lb = ReadLog(cpu + ".jsonl");
+    ASSERT_FALSE(la.empty());
+    ASSERT_FALSE(lb.empty());
+    EXPECT_EQ(la.back()["renderer"], "gl-egl") << kernel;
+    EXPECT_EQ(la.back()["path"], "gpu-triangles") << kernel;
+    EXPECT_EQ(la.back()["kernel"], kernel);
+    EXPECT_TRUE(la.back()["complete"].get<bool>());
+    EXPECT_EQ(lb.back()["path"], "cpu") << kernel;
+    EXPECT_TRUE(lb.back()["complete"].get<bool>());
+    EXPECT_EQ(la.back()["level"], lb.back()["level"]);
+    gpu_frames[kernel] = LastFrame(gl, la.size(), "exr");
+    // Measured 66-68 dB (llvmpipe): float vs double and GL's 8-bit filter
+    // weights; a missing border or non-premultiplied upload costs far more.
+    double p = Psnr(gpu_frames[kernel], LastFrame(cpu, lb.size(), "exr"));
+    EXPECT_GE(p, 45.0) << kernel;
+  }
+  // The linear kernels change the image (measured against constant at level
+  // 2: linear-small 37.6 dB, linear-large 35.1 dB); a GPU path that ignored
+  // the kernel would give identical frames.
+  EXPECT_LT(Psnr(gpu_frames["constant"], gpu_frames["linear-large"]), 45.0);
+  EXPECT_LT(Psnr(gpu_frames["constant"], gpu_frames["linear-small"]), 55.0);
+}
+
+TEST_F(LfviewTest, SppDepthCorrectionStaysOnTheCpuImagePath) {
+  // Depth correction is the CPU renderer's image shown through GL (tp has
+  // depth maps: --plane depth is lfbuild's default).
+  std::string gl = Dir("gk_dc");
+  Result a = Sh(View("--headless --model tp --kernel linear-small --depth-correction --renderer gl --frames 1 "
+                     "--until-complete --depth 9 --width 120 --height 90 --save-every 1000 --out " + gl +
+                     " --json-log " + gl + ".jsonl"));
+  ASSERT_EQ(a.code, 0) << a.out;
+  auto la = ReadLog(gl + ".jsonl");
+  ASSERT_FALSE(la.empty());
+  EXPECT_TRUE(la.back()["depth_correction"].get<bool>());
+  EXPECT_EQ(la.back()["path"], "cpu-image");
+}
+
 TEST_F(LfviewTest, WindowUnderXvfbMatchesHeadless) {
   if (Sh("command -v xvfb-run").code != 0) GTEST_SKIP() << "xvfb-run not installed";
   for (const char* model : {"t2", "tp"}) {
