@@ -53,19 +53,40 @@ const float* SrgbLut() {
 struct Frustum {
   Camera::Frame f;
   double half_angle;  // half-diagonal angle
+  double cos_half, sin_half;
 };
 
 Frustum MakeFrustum(const Camera& cam) {
   Frustum fr;
   fr.f = cam.MakeFrame();
   fr.half_angle = std::atan(std::sqrt(fr.f.tan_half_x * fr.f.tan_half_x + fr.f.tan_half_y * fr.f.tan_half_y));
+  fr.cos_half = std::cos(fr.half_angle);
+  fr.sin_half = std::sin(fr.half_angle);
   return fr;
 }
 
-// Can some direction of the cone (centre c, radius rho) be an eye ray -w in the frustum?
-bool ConeVisible(const Frustum& fr, const glm::dvec3& c, double rho) {
-  double ang = geometry::Angle(-c, fr.f.forward);
-  return ang <= fr.half_angle + rho + 1e-9;
+// Can some direction of the node's cone (its centre, radius = the largest
+// angle to a corner) be an eye ray -w in the frustum? The test is
+// angle(-centre, forward) <= half_angle + radius, done with dot products (no
+// inverse trigonometry on the walk's hot path) and a small conservative
+// margin: a node kept by mistake is clipped by the rasteriser, a node dropped
+// by mistake would be a hole.
+bool ConeVisible(const Frustum& fr, const geometry::Corners& c) {
+  glm::dvec3 centre = geometry::Centre(c);
+  int far = 0;
+  double cos_r = glm::dot(centre, c[0]);
+  for (int k = 1; k < 3; ++k) {
+    double d = glm::dot(centre, c[k]);
+    if (d < cos_r) {
+      cos_r = d;
+      far = k;
+    }
+  }
+  double sin_r = glm::length(glm::cross(centre, c[far]));  // accurate for small radii
+  // Once half + radius reaches pi (radius >= pi - half) every direction is in.
+  if (cos_r <= -fr.cos_half) return true;
+  double cos_sum = cos_r * fr.cos_half - sin_r * fr.sin_half;  // cos(half + radius)
+  return -glm::dot(centre, fr.f.forward) >= cos_sum - 1e-7;
 }
 
 int ChooseLayer(const model::SppPencil& p, const glm::dvec3& eye) {
@@ -217,7 +238,7 @@ std::vector<SppTriangle> CollectSppTriangles(const SppModel& m, const Camera& ca
   // behind the eye.
   std::function<void(PatchId, int, int, const geometry::Corners&, int)> emit = [&](PatchId id, int pencil, int layer,
                                                                                    const geometry::Corners& c, int depth) {
-    if (!ConeVisible(fr, geometry::Centre(c), geometry::AngularRadius(c))) return;
+    if (!ConeVisible(fr, c)) return;
     bool front = true;
     for (int k = 0; k < 3; ++k)
       if (glm::dot(-c[k], fr.f.forward) < 0.05) front = false;
@@ -267,7 +288,7 @@ std::vector<SppTriangle> CollectSppTriangles(const SppModel& m, const Camera& ca
   };
   std::function<void(PatchId, const geometry::Corners&)> walk = [&](PatchId id, const geometry::Corners& c) {
     ++st.nodes_visited;
-    if (!ConeVisible(fr, geometry::Centre(c), geometry::AngularRadius(c))) return;
+    if (!ConeVisible(fr, c)) return;
     if (id.level() < max_level && m.IsSplit(id)) {
       auto ch = geometry::ChildCorners(c);
       for (int s = 0; s < 4; ++s) walk(id.Child(s), ch[s]);
@@ -479,6 +500,7 @@ void RasterRows(const FrameContext& fc, const std::vector<ScreenTri>& tris, cons
     if (area2 < 0) std::swap(i1, i2);
     const glm::dvec2 &a = t.scr[i0], &b = t.scr[i1], &c = t.scr[i2];
     double ar = std::abs(area2);
+    const double inv_ar = 1.0 / ar;
     int xmin = std::max(0, static_cast<int>(std::floor(std::min({a.x, b.x, c.x}) - 0.5)));
     int xmax = std::min(W - 1, static_cast<int>(std::ceil(std::max({a.x, b.x, c.x}) - 0.5)));
     int ymin = std::max(y0, static_cast<int>(std::floor(std::min({a.y, b.y, c.y}) - 0.5)));
@@ -523,9 +545,25 @@ void RasterRows(const FrameContext& fc, const std::vector<ScreenTri>& tris, cons
       h_iz[k] = t.hit[idx[k]] * iz[k];
     }
     const bool all_hit = t.hit[0] == 1.0 && t.hit[1] == 1.0 && t.hit[2] == 1.0;
+    // Per row, the span of pixel centres inside is narrowed from the edge lines
+    // (widened by a pixel; edges too close to horizontal for an accurate bound
+    // are left out); the exact edge test below still decides every pixel, so
+    // the narrowing changes no pixel, only how many are tested.
+    bool narrow[3];
+    for (int k = 0; k < 3; ++k) narrow[k] = std::abs(A[k]) > 1e-9 * (std::abs(B[k]) * (ymax + 1) + std::abs(C[k]));
     for (int y = ymin; y <= ymax; ++y) {
       double py = y + 0.5;
-      for (int x = xmin; x <= xmax; ++x) {
+      int xa = xmin, xb = xmax;
+      for (int k = 0; k < 3; ++k) {
+        if (!narrow[k]) continue;
+        double xe = -(B[k] * py + C[k]) / A[k] - 0.5;  // pixel index whose centre is on edge k
+        if (A[k] > 0) {
+          if (xe - 1.0 > xa) xa = xe - 1.0 > xmax ? xmax + 1 : static_cast<int>(std::floor(xe - 1.0));
+        } else if (xe + 1.0 < xb) {
+          xb = xe + 1.0 < xmin ? xmin - 1 : static_cast<int>(std::ceil(xe + 1.0));
+        }
+      }
+      for (int x = xa; x <= xb; ++x) {
         double pxx = x + 0.5;
         double e[3];
         bool in = true;
@@ -537,7 +575,7 @@ void RasterRows(const FrameContext& fc, const std::vector<ScreenTri>& tris, cons
           }
         }
         if (!in) continue;
-        double l0 = e[0] / ar, l1 = e[1] / ar, l2 = e[2] / ar;
+        double l0 = e[0] * inv_ar, l1 = e[1] * inv_ar, l2 = e[2] * inv_ar;
         double wz = l0 * iz[0] + l1 * iz[1] + l2 * iz[2];
         double inv = 1.0 / wz;
         glm::dvec2 uv((l0 * u_iz[0] + l1 * u_iz[1] + l2 * u_iz[2]) * inv, (l0 * v_iz[0] + l1 * v_iz[1] + l2 * v_iz[2]) * inv);
@@ -547,11 +585,13 @@ void RasterRows(const FrameContext& fc, const std::vector<ScreenTri>& tris, cons
           ++px_count;
           continue;
         }
-        glm::dvec3 xp(0.0);
+        glm::dvec3 xp(0.0), w(0.0);
         if constexpr (K != SppKernel::kConstant) xp = (l0 * x_iz[0] + l1 * x_iz[1] + l2 * x_iz[2]) * inv;
-        glm::dvec3 ray = Camera::Direction(fc.f, fc.cam.width, fc.cam.height, pxx, py);
-        glm::dvec3 w = -ray / std::sqrt(glm::dot(ray, ray));
-        md = std::min(md, glm::dot(w, (*fc.views)[t.pencil].d));
+        if (K != SppKernel::kConstant || fc.opt.measure_angles) {
+          glm::dvec3 ray = Camera::Direction(fc.f, fc.cam.width, fc.cam.height, pxx, py);
+          w = -ray / std::sqrt(glm::dot(ray, ray));
+          md = std::min(md, glm::dot(w, (*fc.views)[t.pencil].d));
+        }
         glm::vec3 col = Shade<K>(fc, t, nb, w, uv, xp);
         img->set(x, y, col.r, col.g, col.b);
         ++px_count;
@@ -589,7 +629,9 @@ Image SppRenderer::Render(const Camera& cam, const SppRenderOptions& opt, SppRen
   int64_t marches = 0, steps = 0;
   for (size_t i = 0; i < tris.size(); ++i) {
     const SppTriangle& t = tris[i];
-    auto node_c = geometry::PatchCorners(Generator::kSPP, t.node);
+    // The node's corners: only the linear-small kernel's barycentrics need them.
+    geometry::Corners node_c{};
+    if (opt.kernel == SppKernel::kLinearSmall) node_c = geometry::PatchCorners(Generator::kSPP, t.node);
     if (!fc.dc) {
       ScreenTri s;
       s.pencil = t.pencil;
@@ -710,7 +752,8 @@ Image SppRenderer::Render(const Camera& cam, const SppRenderOptions& opt, SppRen
     md = std::min(md, min_dot[b]);
     st.pixels += pixels[b];
   }
-  st.max_angle_deg = std::acos(std::clamp(md, -1.0, 1.0)) * 180.0 / M_PI;
+  if (opt.kernel != SppKernel::kConstant || opt.measure_angles)
+    st.max_angle_deg = std::acos(std::clamp(md, -1.0, 1.0)) * 180.0 / M_PI;
   if (stats) *stats = st;
   return img;
 }

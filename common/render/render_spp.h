@@ -69,6 +69,9 @@ struct SppRenderOptions {
   double depth_tolerance = 2.0;  // texels
   int level = -1;              // deepest level drawn; -1 = everything received
   int threads = 0;             // 0 = all cores
+  // Fill SppRenderStats::max_angle_deg for the constant kernel too (a square
+  // root per pixel, ~25% of a constant frame; the linear kernels always do).
+  bool measure_angles = false;
 };
 
 // One pencil triangle of a frame: what a GPU renderer draws.
@@ -92,6 +95,7 @@ struct SppRenderStats {
   int64_t march_steps = 0;
   int64_t pixels = 0;             // pixels shaded
   double max_angle_deg = 0;       // largest angle between a pixel's line and its pencil's direction
+                                  // (constant kernel: only with measure_angles)
   int level_drawn = 0;            // deepest level drawn
   bool depth_corrected = false;   // false if asked but the model has no depth
 };

@@ -162,6 +162,7 @@ int RenderModelSpp(const std::string& model_path, int argc, char** argv) {
   if (int rc = flags.ParseOrExit(argc, argv); rc >= 0) return rc;
   opt.threads = req.threads;
   opt.kernel = *ParseSppKernel(kernel);
+  opt.measure_angles = true;  // lftool reports max_angle_deg for every kernel
   if (Status s = CheckOptions(opt); !s.ok()) return Fail(s);
 
   auto t0 = std::chrono::steady_clock::now();

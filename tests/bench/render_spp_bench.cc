@@ -36,13 +36,14 @@ const lf::model::SppModel& Model() {
   return *m;
 }
 
-void Render(benchmark::State& state, lf::SppKernel kernel, bool dc) {
+void Render(benchmark::State& state, lf::SppKernel kernel, bool dc, bool measure_angles = false) {
   const auto& m = Model();
   lf::SppRenderer r(m);
   lf::Camera cam = lf::StandardViewpoints(512, 512)[0];
   lf::SppRenderOptions o;
   o.kernel = kernel;
   o.depth_correct = dc;
+  o.measure_angles = measure_angles;
   o.level = static_cast<int>(state.range(0));
   lf::SppRenderStats st;
   for (auto _ : state) {
@@ -55,6 +56,8 @@ void Render(benchmark::State& state, lf::SppKernel kernel, bool dc) {
 }
 
 void BM_SppConstant(benchmark::State& s) { Render(s, lf::SppKernel::kConstant, false); }
+// The same frame with the per-pixel angle statistic on (what lftool render reports).
+void BM_SppConstantMeasureAngles(benchmark::State& s) { Render(s, lf::SppKernel::kConstant, false, true); }
 void BM_SppConstantDepthCorrected(benchmark::State& s) { Render(s, lf::SppKernel::kConstant, true); }
 void BM_SppLinearSmall(benchmark::State& s) { Render(s, lf::SppKernel::kLinearSmall, false); }
 void BM_SppLinearLarge(benchmark::State& s) { Render(s, lf::SppKernel::kLinearLarge, false); }
@@ -70,6 +73,7 @@ void BM_SppCollectTriangles(benchmark::State& state) {
 }
 
 BENCHMARK(BM_SppConstant)->Arg(3)->Arg(5)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_SppConstantMeasureAngles)->Arg(5)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_SppConstantDepthCorrected)->Arg(3)->Arg(5)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_SppLinearSmall)->Arg(5)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_SppLinearLarge)->Arg(5)->Unit(benchmark::kMillisecond)->UseRealTime();

@@ -89,6 +89,7 @@ TEST(SppRender, MeasuredAngularErrorWithinTheBound) {
   for (int level = 0; level <= 2; ++level) {
     SppRenderOptions o;
     o.level = level;
+    o.measure_angles = true;
     SppRenderStats st;
     RenderSpp(m, View(1, 96), o, &st);
     double bound = model::SppAngularBoundDeg(level);
