@@ -151,6 +151,29 @@ inline double DepthAt(const SppRenderer::PencilView& v, const SppRenderer::Layer
   return l.stencil[k] ? static_cast<double>(l.depth[k]) : -std::numeric_limits<double>::infinity();
 }
 
+// Depth for the marcher: a continuous heightfield. Bilinear over the covered
+// texels of the 2x2 neighbourhood (weights renormalised), and -inf where the
+// bilinear stencil coverage is below one half, so the silhouette follows the
+// coverage's 0.5 contour between texel centres instead of texel squares.
+inline double DepthSmooth(const SppRenderer::PencilView& v, const SppRenderer::LayerView& l, double s, double t) {
+  double fi = (s - v.s0) * v.inv_texel - 0.5, fj = (t - v.t0) * v.inv_texel - 0.5;
+  if (!(fi > -1.0 && fj > -1.0 && fi < v.w && fj < v.h)) return -std::numeric_limits<double>::infinity();
+  int i0 = static_cast<int>(std::floor(fi)), j0 = static_cast<int>(std::floor(fj));
+  double ai = fi - i0, aj = fj - j0;
+  const double wts[4] = {(1 - ai) * (1 - aj), ai * (1 - aj), (1 - ai) * aj, ai * aj};
+  double cov = 0, acc = 0;
+  for (int q = 0; q < 4; ++q) {
+    int i = i0 + (q & 1), j = j0 + (q >> 1);
+    if (i < 0 || j < 0 || i >= v.w || j >= v.h) continue;
+    size_t k = static_cast<size_t>(j) * v.w + i;
+    if (!l.stencil[k]) continue;
+    cov += wts[q];
+    acc += wts[q] * l.depth[k];
+  }
+  if (!(cov >= 0.5)) return -std::numeric_limits<double>::infinity();
+  return acc / cov;
+}
+
 struct MarchResult {
   bool hit = false;
   glm::dvec3 x{0.0};
@@ -179,13 +202,13 @@ MarchResult March(const SppRenderer::PencilView& v, const SppRenderer::LayerView
   // again.
   const double wall = 4.0 * v.texel + std::abs(rz * dl);
   double prev_l = lt;
-  double prev_d = DepthAt(v, l, se + lt * rs, te + lt * rt);
+  double prev_d = DepthSmooth(v, l, se + lt * rs, te + lt * rt);
   double prev_f = ze + lt * rz - prev_d;
   bool armed = true;
   for (int k = 1; k <= n + 1; ++k) {
     double lam = k <= n ? lt + k * dl : lb + 1e-9;
     double z = ze + lam * rz;
-    double d = DepthAt(v, l, se + lam * rs, te + lam * rt);
+    double d = DepthSmooth(v, l, se + lam * rs, te + lam * rt);
     double f = z - d;
     ++m.steps;
     if (f <= 0 && armed) {
@@ -579,11 +602,20 @@ void RasterRows(const FrameContext& fc, const std::vector<ScreenTri>& tris, cons
         double wz = l0 * iz[0] + l1 * iz[1] + l2 * iz[2];
         double inv = 1.0 / wz;
         glm::dvec2 uv((l0 * u_iz[0] + l1 * u_iz[1] + l2 * u_iz[2]) * inv, (l0 * v_iz[0] + l1 * v_iz[1] + l2 * v_iz[2]) * inv);
-        if (!all_hit && (l0 * h_iz[0] + l1 * h_iz[1] + l2 * h_iz[2]) * inv < 0.5) {
-          // Depth correction: the line misses the surface here.
-          img->set(x, y, fc.bg.r, fc.bg.g, fc.bg.b);
-          ++px_count;
-          continue;
+        // Depth correction at a silhouette: the corners' hit flags,
+        // interpolated, are the pixel's coverage; the pencil's colour is
+        // blended over the background by it (a hard cut at one half drew the
+        // depth map's texel staircase and lost PSNR to the constant kernel's
+        // blurred edges at small pencil images).
+        float cover = 1.0f;
+        if (!all_hit) {
+          double h = (l0 * h_iz[0] + l1 * h_iz[1] + l2 * h_iz[2]) * inv;
+          cover = static_cast<float>(std::clamp(h, 0.0, 1.0));
+          if (cover <= 0.0f) {
+            img->set(x, y, fc.bg.r, fc.bg.g, fc.bg.b);
+            ++px_count;
+            continue;
+          }
         }
         glm::dvec3 xp(0.0), w(0.0);
         if constexpr (K != SppKernel::kConstant) xp = (l0 * x_iz[0] + l1 * x_iz[1] + l2 * x_iz[2]) * inv;
@@ -593,6 +625,7 @@ void RasterRows(const FrameContext& fc, const std::vector<ScreenTri>& tris, cons
           md = std::min(md, glm::dot(w, (*fc.views)[t.pencil].d));
         }
         glm::vec3 col = Shade<K>(fc, t, nb, w, uv, xp);
+        if (cover < 1.0f) col = cover * col + (1.0f - cover) * fc.bg;
         img->set(x, y, col.r, col.g, col.b);
         ++px_count;
       }

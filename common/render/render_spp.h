@@ -29,12 +29,17 @@
 //   gets weight 0).
 // Depth correction (the paper's section 4): each triangle corner's eye ray is
 // marched through the pencil's depth map, one texel per step, until it passes
-// below the stored surface (secant refinement); a screen triangle is split
+// below the stored surface (secant refinement; the heightfield is bilinear over
+// covered texels and ends where the bilinear stencil coverage drops below one
+// half, so silhouettes run between texel centres, not along texel squares);
+// a screen triangle is split
 // into 4 (at its directions' midpoints) while its area exceeds tmax, and
 // further while its corners disagree (some rays miss, or corner depths differ
 // by more than depth_tolerance texels) and its area exceeds tmin (splits stop
 // at depth 8 below a pencil or below 0.05 pixels^2 whatever the thresholds say); the corner
-// surface points are interpolated perspective-correctly inside.
+// surface points are interpolated perspective-correctly inside, and so are the
+// corners' hit flags: their interpolation is the pixel's coverage, blending the
+// pencil's colour over the background along silhouettes.
 // Multi-layer models draw, per pencil, the layer whose start plane is the
 // closest one in front of the eye (largest z_start <= eye . d).
 //
