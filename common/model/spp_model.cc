@@ -142,7 +142,7 @@ namespace {
 // The warp of WarpPrediction; valid (optional, width*height) gets 1 where the
 // texel was predicted.
 void Warp(const SppPencil& parent, int layer, const SppFrame& cf, const SppLayer& cl, uint8_t* out,
-          uint8_t* valid) {
+          uint8_t* valid, bool occlusion_test = false, bool bilinear = false) {
   const SppFrame& pf = parent.frame;
   const SppLayer& pl = parent.layers[layer];
   const int pw = static_cast<int>(pf.width), ph = static_cast<int>(pf.height);
@@ -175,6 +175,33 @@ void Warp(const SppPencil& parent, int layer, const SppFrame& cf, const SppLayer
         o[0] = o[1] = o[2] = 0;
         continue;
       }
+      if (occlusion_test && !pl.depth.empty()) {
+        // The parent saw a nearer surface there: this point is hidden from it.
+        const double zp = glm::dot(x, parent.frame.dir);
+        if (static_cast<double>(pl.depth[pk]) - zp > 2.0 * pf.texel) {
+          o[0] = o[1] = o[2] = 0;
+          continue;
+        }
+      }
+      if (bilinear) {
+        int i0 = static_cast<int>(std::floor(fi)), j0 = static_cast<int>(std::floor(fj));
+        double ax = fi - i0, ay = fj - j0, acc[3] = {0, 0, 0}, wsum = 0;
+        for (int dj = 0; dj < 2; ++dj)
+          for (int di = 0; di < 2; ++di) {
+            int qi = std::clamp(i0 + di, 0, pw - 1), qj = std::clamp(j0 + dj, 0, ph - 1);
+            size_t q = static_cast<size_t>(qj) * pw + qi;
+            if (!pl.stencil[q]) continue;
+            if (!pl.depth.empty() && std::abs(static_cast<double>(pl.depth[q] - pl.depth[pk])) > 2.0 * pf.texel) continue;
+            double wgt = (di ? ax : 1 - ax) * (dj ? ay : 1 - ay);
+            for (int c = 0; c < 3; ++c) acc[c] += wgt * pl.rgb[3 * q + c];
+            wsum += wgt;
+          }
+        if (wsum > 1e-9) {
+          for (int c = 0; c < 3; ++c) o[c] = Round8(acc[c] / wsum);
+          if (valid) valid[k] = 1;
+          continue;
+        }
+      }
       const uint8_t* src = &pl.rgb[3 * pk];
       o[0] = src[0];
       o[1] = src[1];
@@ -191,7 +218,7 @@ void WarpPrediction(const SppPencil& parent, int layer, const SppFrame& cf, cons
 
 void WarpPredictionDense(const SppPencil& parent, int layer, const SppFrame& cf, const SppLayer& cl, uint8_t* out) {
   std::vector<uint8_t> valid(cf.texels());
-  Warp(parent, layer, cf, cl, out, valid.data());
+  Warp(parent, layer, cf, cl, out, valid.data(), /*occlusion_test=*/true, /*bilinear=*/true);
   codec::FillUncovered(out, valid.data(), cf.width, cf.height);
 }
 

@@ -131,10 +131,17 @@ glm::dvec3 SppDirection(geometry::PatchId id);
 void WarpPrediction(const SppPencil& parent, int layer, const SppFrame& child_frame,
                     const SppLayer& child_layer, uint8_t* out);
 
-// WarpPrediction with its holes filled: texels the warp cannot predict
-// (uncovered in the parent, or uncovered in the child) get the smooth
-// extension of the predicted ones (codec::FillUncovered), so every texel has a
-// prediction. Used by image codings 5 and 6. out: width*height*3.
+// The warp prediction of image codings 5 and 6, for lossy coding: like
+// WarpPrediction, but (1) a point the parent's depth map shows hidden behind a
+// nearer surface (parent depth > the point's depth along the parent's
+// direction + 2 parent texels) is not predicted; (2) the parent is sampled
+// bilinearly over those of the 4 nearest texels that are covered and within 2
+// texels of the nearest one's depth (no blending across silhouettes); (3) the
+// texels left unpredicted (uncovered in the child, hidden, or uncovered in the
+// parent) get the smooth extension of the predicted ones
+// (codec::FillUncovered), so every texel has a prediction. Measured on Wuson,
+// level 2, 128 texels, --target-psnr 38: colour 491,142 B with the plain
+// nearest-texel warp, 444,737 B with (1) and (2). out: width*height*3.
 void WarpPredictionDense(const SppPencil& parent, int layer, const SppFrame& child_frame,
                          const SppLayer& child_layer, uint8_t* out);
 
