@@ -33,6 +33,8 @@
 #include "common/codec/lossy_image.h"
 #include "common/codec/model_file.h"
 #include "common/model/spp_model.h"
+#include "common/render/image.h"
+#include "common/render/image_io.h"
 #include "common/util/file.h"
 #include "common/util/flags.h"
 #include "common/util/parallel.h"
@@ -178,10 +180,12 @@ struct ModelPoint {
   uint64_t chunks = 0;
   double min_image_psnr = INFINITY;
   std::array<uint64_t, 7> codings{};
+  std::vector<model::SppPencil> decoded;  // kept when asked (the figure)
 };
 
 template <typename Enc>
-StatusOr<ModelPoint> ModelCurve(const model::SppModel& m, const std::string& name, int param, Enc&& enc) {
+StatusOr<ModelPoint> ModelCurve(const model::SppModel& m, const std::string& name, int param, Enc&& enc,
+                                bool keep_decoded = false) {
   const size_t np = m.pencil_count();
   std::vector<model::SppPencil> dec(np);
   std::vector<model::SppChunkStats> stats(np);
@@ -220,7 +224,45 @@ StatusOr<ModelPoint> ModelCurve(const model::SppModel& m, const std::string& nam
     for (size_t c = 0; c < mp.codings.size(); ++c) mp.codings[c] += stats[i].coding_layers[c];
   }
   mp.point.psnr = s2 == 0 ? INFINITY : 10 * std::log10(255.0 * 255.0 / (s2 / n2));
+  if (keep_decoded) mp.decoded = std::move(dec);
   return mp;
+}
+
+// The figure: one child pencil side by side, left to right: the true image,
+// P (its parent's decoded image warped to it, what coding 6 shows), the
+// rate-target decode, and |decode - truth| x 8. Uncovered texels grey.
+Status WriteFigure(const model::SppModel& m, const ModelPoint& t, size_t pencil, const std::string& path) {
+  const auto& p = m.pencil(pencil);
+  const auto& l = p.layers[0];
+  const model::SppPencil& parent = t.decoded[m.ImageOf(p.id.Parent())];
+  const size_t n = p.frame.texels();
+  std::vector<uint8_t> pred(3 * n);
+  model::SppLayer dl = t.decoded[pencil].layers[0];
+  model::WarpPredictionDense(parent, 0, p.frame, dl, pred.data());
+  const int w = static_cast<int>(p.frame.width), h = static_cast<int>(p.frame.height), gap = 4;
+  Image8 fig(4 * w + 3 * gap, h);
+  std::fill(fig.rgb.begin(), fig.rgb.end(), 255);
+  for (int panel = 0; panel < 4; ++panel)
+    for (int j = 0; j < h; ++j)
+      for (int i = 0; i < w; ++i) {
+        size_t k = static_cast<size_t>(j) * w + i;
+        uint8_t* o = &fig.rgb[3 * (static_cast<size_t>(j) * fig.width + panel * (w + gap) + i)];
+        for (int c = 0; c < 3; ++c) {
+          int v = 128;
+          if (l.stencil[k]) {
+            if (panel == 0) v = l.rgb[3 * k + c];
+            if (panel == 1) v = pred[3 * k + c];
+            if (panel == 2) v = dl.rgb[3 * k + c];
+            if (panel == 3) v = std::min(255, 8 * std::abs(int(dl.rgb[3 * k + c]) - int(l.rgb[3 * k + c])));
+          }
+          o[c] = static_cast<uint8_t>(v);
+        }
+      }
+  std::printf("figure: pencil %llu (level %d), coded %s, P alone %.2f dB, decoded %.2f dB -> %s\n",
+              (unsigned long long)p.id.id(), p.id.level(), "at the rate target",
+              codec::CoveredPsnr(l.rgb.data(), pred.data(), l.stencil.data(), n),
+              codec::CoveredPsnr(l.rgb.data(), dl.rgb.data(), l.stencil.data(), n), path.c_str());
+  return WritePng8(path, fig);
 }
 
 std::vector<int> ParseList(const std::string& s) {
@@ -242,6 +284,8 @@ int Main(int argc, char** argv) {
   std::string scene = "spheres", model_path, plane = "depth", quals = "10,20,30,40,50,60,70,80,90,95",
               jquals = "10,20,30,40,50,60,70,80,90,95", targets = "32,35,38,41";
   int level = 3, resolution = 96;
+  std::string figure;
+  int64_t figure_pencil = 0;
   flags.Add("--scene", &scene, "built-in scene or mesh file to build a lossless SPP model of");
   flags.Add("--model", &model_path, "use this (lossless) model's images instead of building");
   flags.Add("--level", &level, "SPP level of the built model");
@@ -250,6 +294,10 @@ int Main(int argc, char** argv) {
   flags.Add("--qualities", &quals, "WebP qualities (ours and plain WebP), comma-separated");
   flags.Add("--jpeg-qualities", &jquals, "JPEG qualities, comma-separated");
   flags.Add("--targets", &targets, "rate targets in dB (ours, --target-psnr), comma-separated");
+  flags.Add("--figure", &figure, "only write a PNG of one child pencil at the first rate target (truth, warped "
+                                 "decoded parent, decode, error x8) and exit");
+  flags.Add("--figure-pencil", &figure_pencil, "--figure: index of the pencil (a child; 0 = the first child with "
+                                               "the most covered texels)");
   if (int rc = flags.ParseOrExit(argc, argv); rc >= 0) return rc;
   const auto start = std::chrono::steady_clock::now();
 
@@ -311,6 +359,30 @@ int Main(int argc, char** argv) {
               (unsigned long long)texels, 100.0 * covered / texels, (unsigned long long)raw,
               (unsigned long long)stencil_bytes, (unsigned long long)depth_bytes);
 
+  if (!figure.empty()) {
+    const int t = ParseList(targets).front();
+    auto r = ModelCurve(*m, "fig", t, [&](const model::SppPencil& p, const model::SppPencil* parent,
+                                          model::SppChunkStats* st) {
+      return model::EncodeSppChunk(p, parent, m->has_depth(), true, 19, st, 0, 0, t);
+    }, true);
+    if (!r.ok()) return std::fprintf(stderr, "%s\n", r.status().ToString().c_str()), 1;
+    size_t pick = static_cast<size_t>(figure_pencil);
+    if (pick == 0) {  // the deepest-level child with the most covered texels
+      size_t best = 0;
+      for (size_t i = 0; i < m->pencil_count(); ++i) {
+        const auto& p = m->pencil(i);
+        if (p.id.level() != m->max_level() || p.id.level() == 0) continue;
+        size_t c = 0;
+        for (uint8_t v : p.layers[0].stencil) c += v;
+        if (c > best) best = c, pick = i;
+      }
+    }
+    if (pick >= m->pencil_count() || m->pencil(pick).id.level() == 0)
+      return std::fprintf(stderr, "--figure-pencil must name a child pencil\n"), 1;
+    Status s = WriteFigure(*m, *r, pick, figure);
+    if (!s.ok()) return std::fprintf(stderr, "%s\n", s.ToString().c_str()), 1;
+    return 0;
+  }
   std::vector<std::vector<Point>> curves;
   curves.push_back({Point{"ours lossless", 0, lossless_stored, INFINITY}});
   std::vector<Point> ours, webp, jpeg;
