@@ -42,22 +42,32 @@
 namespace lf::view {
 namespace {
 
-// Vertex: clip position, the own pencil's texel coordinates, (record slot, node).
-constexpr const char* kSppVs = R"(#version 330 core
+// Records (RGBA32F buffer textures; floats hold integers exactly below 2^24).
+// Pencil layer (kPencilTexels texels):
+//   0: proxy plane n.xyz, c0 (X . n = c0)
+//   1: axis_s / texel, s0 / texel      (texel coordinate u = X . t1.xyz - t1.w)
+//   2: axis_t / texel, t0 / texel
+//   3: image origin in the atlas: page * page_size + x, y; width, height
+//   4: direction d.xyz (grazing-ray fallback plane, linear-large weights)
+// Node drawn, linear-small (3 texels): c_{k+1} x c_{k+2}, record of the
+//   neighbour across edge k (-1: none, or the node's own pencil).
+// Piece drawn, linear-large (variable length, the vertex carries its texel
+//   offset): own direction d_p, r2; then per neighbour that can weigh in the
+//   piece its direction d_q and record; a record of -1 ends the list.
+constexpr int kPencilTexels = 5;
+constexpr int kSmallNodeTexels = 3;
+
+// Vertex: clip position, the own pencil's texel coordinates, (record, node).
+constexpr const char* kSppVs = R"(
 layout(location = 0) in vec4 clip;
 layout(location = 1) in vec2 uv;     // texel coordinates in the pencil's image
-layout(location = 2) in vec2 ids;    // pencil-layer record slot, node record
+layout(location = 2) in vec2 ids;    // pencil-layer record, node record
 uniform samplerBuffer pencils;
 out vec2 v_uv;
-flat out vec4 v_rect;   // image origin in the atlas (texels), width, height
-flat out float v_page;
-flat out int v_slot;
+flat out vec4 v_rect;   // image origin in the atlas (page * size + x, y), width, height
 flat out int v_node;
 void main() {
-  int slot = int(ids.x);
-  v_rect = texelFetch(pencils, slot * 6 + 4);
-  v_page = texelFetch(pencils, slot * 6 + 5).x;
-  v_slot = slot;
+  v_rect = texelFetch(pencils, int(ids.x) * PENCIL_TEXELS + 3);
   v_node = int(ids.y);
   v_uv = uv;
   gl_Position = clip;
@@ -67,56 +77,50 @@ void main() {
 constexpr const char* kSppFs = R"(
 in vec2 v_uv;
 flat in vec4 v_rect;
-flat in float v_page;
-flat in int v_slot;
 flat in int v_node;
 out vec4 color;
 uniform sampler2DArray atlas;
-uniform samplerBuffer pencils;   // 6 texels per pencil layer
-uniform samplerBuffer nodes;     // 8 texels per node drawn
-uniform vec2 inv_page;           // 1 / atlas layer size
+uniform samplerBuffer pencils;
+uniform samplerBuffer nodes;
+uniform float page_size;
 uniform vec3 background;
 uniform vec3 eye;
 uniform vec3 cam_fwd, cam_right, cam_up;   // right, up scaled by tan(half fov)
 uniform vec2 viewport;
 
 // Bilinear at continuous texel coordinates (centres at i + 0.5); outside the
-// image and uncovered texels are the background (premultiplied atlas).
-vec3 SampleImage(vec2 uv, vec4 rect, float page) {
+// image and uncovered texels are the background (premultiplied atlas with a
+// transparent one-texel border), as the CPU renderer's Sample().
+vec3 SampleImage(vec2 uv, vec4 rect) {
   vec2 f = uv - 0.5;
   if (!(f.x > -1.0 && f.y > -1.0 && f.x < rect.z && f.y < rect.w)) return background;
-  vec4 c = texture(atlas, vec3((rect.xy + uv) * inv_page, page));
+  float page = floor(rect.x / page_size);
+  vec2 origin = vec2(rect.x - page * page_size, rect.y);
+  vec4 c = texture(atlas, vec3((origin + uv) / page_size, page));
   return c.rgb + (1.0 - c.a) * background;
 }
 
-// The pencil layer `slot` sampled where the line E + lambda r meets its proxy
-// plane (the plane z = 0 for grazing rays), as ProxyPoint/TexCoord/Sample.
-vec3 SampleSlot(int slot, vec3 r) {
-  int b = slot * 6;
+// Pencil layer `rec` sampled where the line E + lambda r meets its proxy
+// plane (the plane X . d = 0 for grazing rays): ProxyPoint, TexCoord, Sample.
+vec3 SampleRecord(int rec, vec3 r) {
+  int b = rec * PENCIL_TEXELS;
   vec4 nc = texelFetch(pencils, b);
-  vec4 as = texelFetch(pencils, b + 1);
-  vec4 bt = texelFetch(pencils, b + 2);
-  vec4 di = texelFetch(pencils, b + 3);
   vec3 x = eye;
   float den = dot(r, nc.xyz);
   if (abs(den) > 1e-6) {
     x = eye + ((nc.w - dot(eye, nc.xyz)) / den) * r;
   } else {
-    float dz = dot(r, di.xyz);
-    if (abs(dz) > 1e-12) x = eye + (-dot(eye, di.xyz) / dz) * r;
+    vec3 d = texelFetch(pencils, b + 4).xyz;
+    float dz = dot(r, d);
+    if (abs(dz) > 1e-12) x = eye + (-dot(eye, d) / dz) * r;
   }
-  vec2 uv = vec2((dot(x, as.xyz) - as.w) * di.w, (dot(x, bt.xyz) - bt.w) * di.w);
-  return SampleImage(uv, texelFetch(pencils, b + 4), texelFetch(pencils, b + 5).x);
-}
-
-float Entry(int node, int i) {   // neighbour slot i (-1: none)
-  vec4 t = texelFetch(nodes, node * 8 + 4 + i / 4);
-  int k = i - 4 * (i / 4);
-  return k == 0 ? t.x : k == 1 ? t.y : k == 2 ? t.z : t.w;
+  vec4 as = texelFetch(pencils, b + 1);
+  vec4 bt = texelFetch(pencils, b + 2);
+  return SampleImage(vec2(dot(x, as.xyz) - as.w, dot(x, bt.xyz) - bt.w), texelFetch(pencils, b + 3));
 }
 
 void main() {
-  vec3 cp = SampleImage(v_uv, v_rect, v_page);
+  vec3 cp = SampleImage(v_uv, v_rect);
 #if KERNEL == 0
   color = vec4(cp, 1.0);
 #else
@@ -124,49 +128,41 @@ void main() {
   vec3 ray = cam_fwd + (2.0 * px / viewport.x - 1.0) * cam_right + (1.0 - 2.0 * py / viewport.y) * cam_up;
   vec3 r = normalize(ray);
   vec3 w = -r;
-  vec4 head = texelFetch(nodes, v_node * 8);   // count, r2
 #if KERNEL == 1
-  float beta0 = dot(w, texelFetch(nodes, v_node * 8 + 1).xyz);
-  float beta1 = dot(w, texelFetch(nodes, v_node * 8 + 2).xyz);
-  float beta2 = dot(w, texelFetch(nodes, v_node * 8 + 3).xyz);
+  int nb = v_node * 3;
+  vec4 e0 = texelFetch(nodes, nb), e1 = texelFetch(nodes, nb + 1), e2 = texelFetch(nodes, nb + 2);
+  float beta0 = dot(w, e0.xyz), beta1 = dot(w, e1.xyz), beta2 = dot(w, e2.xyz);
   float sum = beta0 + beta1 + beta2;
-  int k = 0;
-  float bmin = beta0;
-  if (beta1 < bmin) { k = 1; bmin = beta1; }
-  if (beta2 < bmin) { k = 2; bmin = beta2; }
+  float bmin = beta0, q = e0.w;
+  if (beta1 < bmin) { bmin = beta1; q = e1.w; }
+  if (beta2 < bmin) { bmin = beta2; q = e2.w; }
   float a = abs(sum) > 0.0 ? clamp(0.5 * (1.0 - 3.0 * bmin / sum), 0.0, 0.5) : 0.0;
-  int q = int(Entry(v_node, k));
-  if (q < 0 || a <= 0.0) {
+  if (q < 0.0 || a <= 0.0) {
     color = vec4(cp, 1.0);
   } else {
-    color = vec4((1.0 - a) * cp + a * SampleSlot(q, r), 1.0);
+    color = vec4((1.0 - a) * cp + a * SampleRecord(int(q), r), 1.0);
   }
 #else
-  float r2 = head.y;
-  vec3 dp = texelFetch(pencils, v_slot * 6 + 3).xyz;
-  float wpd = 1.0 - dot(w - dp, w - dp) / r2;
+  int nb = v_node;                     // texel offset of the piece's list
+  vec4 head = texelFetch(nodes, nb);   // d_p, r2
+  float inv_r2 = 1.0 / head.w;
+  float wpd = 1.0 - dot(w - head.xyz, w - head.xyz) * inv_r2;
   float wp = wpd > 0.0 ? wpd * wpd : 1e-6;
   vec3 acc = wp * cp;
   float wsum = wp;
-  int count = int(head.x);
-  for (int i = 0; i < count; ++i) {
-    int q = int(Entry(v_node, i));
-    vec3 dq = texelFetch(pencils, q * 6 + 3).xyz;
-    float u = 1.0 - dot(w - dq, w - dq) / r2;
+  for (int i = 1; i <= MAX_NEIGHBOURS; ++i) {
+    vec4 e = texelFetch(nodes, nb + i);   // d_q, record
+    if (e.w < 0.0) break;
+    float u = 1.0 - dot(w - e.xyz, w - e.xyz) * inv_r2;
     if (u <= 0.0) continue;
     float wq = u * u;
-    acc += wq * SampleSlot(q, r);
+    acc += wq * SampleRecord(int(e.w), r);
     wsum += wq;
   }
   color = vec4(acc / wsum, 1.0);
 #endif
 #endif
 })";
-
-constexpr int kPencilTexels = 6;   // per pencil-layer record
-constexpr int kNodeTexels = 8;     // per node record
-constexpr int kNodeEntries = 16;   // neighbour slots per node record
-static_assert(SppNeighbours::kMax <= kNodeEntries);
 
 // Shelf packer over the square layers of a 2D texture array; the array grows
 // by doubling its layer count (the caller re-uploads what was placed).
@@ -233,13 +229,16 @@ class SppView final : public ModelView {
 
   Status InitGl() override {
     for (int k = 0; k < 3; ++k) {
-      std::string fs = "#version 330 core\n#define KERNEL " + std::to_string(k) + "\n" + kSppFs;
+      std::string defs = "#version 330 core\n#define KERNEL " + std::to_string(k) + "\n#define PENCIL_TEXELS " +
+                         std::to_string(kPencilTexels) + "\n#define MAX_NEIGHBOURS " +
+                         std::to_string(SppNeighbours::kMax) + "\n";
+      std::string vs = defs + kSppVs, fs = defs + kSppFs;
       Program& p = programs_[k];
-      LF_ASSIGN_OR_RETURN(p.id, BuildProgram("spp-triangles", kSppVs, fs.c_str()));
+      LF_ASSIGN_OR_RETURN(p.id, BuildProgram("spp-triangles", vs.c_str(), fs.c_str()));
       p.atlas = glGetUniformLocation(p.id, "atlas");
       p.pencils = glGetUniformLocation(p.id, "pencils");
       p.nodes = glGetUniformLocation(p.id, "nodes");
-      p.inv_page = glGetUniformLocation(p.id, "inv_page");
+      p.page_size = glGetUniformLocation(p.id, "page_size");
       p.bg = glGetUniformLocation(p.id, "background");
       p.eye = glGetUniformLocation(p.id, "eye");
       p.fwd = glGetUniformLocation(p.id, "cam_fwd");
@@ -335,9 +334,10 @@ class SppView final : public ModelView {
       bool fits = kernel_ == SppKernel::kConstant || BuildNodeRecords(camera);
       if (fits) {
         target->Bind();
-        DrawTriangles(camera);
-        result->path = "gpu-triangles";
-        return CheckGl("SppView::Draw");
+        if (DrawTriangles(camera)) {
+          result->path = "gpu-triangles";
+          return CheckGl("SppView::Draw");
+        }
       }
     }
     // CPU renderer: levels are whole; the fractional part rounds.
@@ -376,10 +376,12 @@ class SppView final : public ModelView {
 
  private:
   static constexpr int kVertexFloats = 8;
+  static constexpr int kLargeMaxSplits = 2;
+  static constexpr double kLargeSplitArea = 256.0;  // px^2
 
   struct Program {
     GLuint id = 0;
-    GLint atlas = -1, pencils = -1, nodes = -1, inv_page = -1, bg = -1, eye = -1, fwd = -1, right = -1, up = -1,
+    GLint atlas = -1, pencils = -1, nodes = -1, page_size = -1, bg = -1, eye = -1, fwd = -1, right = -1, up = -1,
           viewport = -1;
   };
 
@@ -432,13 +434,13 @@ class SppView final : public ModelView {
       // The record: proxy plane, axes, direction and 1/texel, atlas place.
       s.record = static_cast<int>(records_.size() / (4 * kPencilTexels));
       glm::dvec3 n = f.dir - L.fit[1] * f.axis_s - L.fit[2] * f.axis_t;
+      const double it = 1.0 / f.texel;
       const float rec[4 * kPencilTexels] = {
           float(n.x), float(n.y), float(n.z), float(L.fit[0]),
-          float(f.axis_s.x), float(f.axis_s.y), float(f.axis_s.z), float(f.s0),
-          float(f.axis_t.x), float(f.axis_t.y), float(f.axis_t.z), float(f.t0),
-          float(f.dir.x), float(f.dir.y), float(f.dir.z), float(1.0 / f.texel),
-          float(s.x + 1), float(s.y + 1), float(w), float(h),
-          float(s.page), 0.0f, 0.0f, 0.0f};
+          float(f.axis_s.x * it), float(f.axis_s.y * it), float(f.axis_s.z * it), float(f.s0 * it),
+          float(f.axis_t.x * it), float(f.axis_t.y * it), float(f.axis_t.z * it), float(f.t0 * it),
+          float(static_cast<double>(s.page) * atlas_.page_size + s.x + 1), float(s.y + 1), float(w), float(h),
+          float(f.dir.x), float(f.dir.y), float(f.dir.z), 0.0f};
       records_.insert(records_.end(), rec, rec + 4 * kPencilTexels);
       records_dirty_ = true;
       layers[li] = s;
@@ -454,37 +456,46 @@ class SppView final : public ModelView {
     return ls[layer].page >= 0 ? ls[layer].record : -1;
   }
 
-  // Node records of the frame's triangles (linear kernels): count, r2; the
-  // three cross products c_{k+1} x c_{k+2} of the node's corners; neighbour
-  // record slots (-1: none or the node's own pencil). False when they exceed
-  // the GL's buffer-texture size.
+  // Node records of the frame's triangles (linear kernels; layouts above).
+  // False when they exceed the GL's buffer-texture size.
   bool BuildNodeRecords(const Camera& camera) {
     BuildSppNeighbours(*model_, tris_, kernel_, camera.eye, &nbrs_, &tri_nbr_);
-    node_records_.assign(nbrs_.size() * 4 * kNodeTexels, 0.0f);
-    std::vector<char>& seen = node_seen_;
-    seen.assign(nbrs_.size(), 0);
+    const bool small = kernel_ == SppKernel::kLinearSmall;
+    const int stride = 4 * kSmallNodeTexels;
+    node_records_.assign(small ? nbrs_.size() * stride : 0, -1.0f);
+    cand_.clear();
+    node_cand_start_.assign(nbrs_.size(), 0);
+    node_cand_count_.assign(nbrs_.size(), 0);
+    node_seen_.assign(nbrs_.size(), 0);
     for (size_t i = 0; i < tris_.size(); ++i) {
       int ni = tri_nbr_[i];
-      if (ni < 0 || seen[ni]) continue;
-      seen[ni] = 1;
+      if (ni < 0 || node_seen_[ni]) continue;
+      node_seen_[ni] = 1;
       const SppNeighbours& nb = nbrs_[ni];
-      float* r = &node_records_[static_cast<size_t>(ni) * 4 * kNodeTexels];
-      r[0] = static_cast<float>(nb.count);
-      r[1] = static_cast<float>(nb.r2);
-      auto c = geometry::PatchCorners(geometry::Generator::kSPP, tris_[i].node);
-      for (int k = 0; k < 3; ++k) {
-        glm::dvec3 x = glm::cross(c[(k + 1) % 3], c[(k + 2) % 3]);
-        r[4 + 4 * k + 0] = static_cast<float>(x.x);
-        r[4 + 4 * k + 1] = static_cast<float>(x.y);
-        r[4 + 4 * k + 2] = static_cast<float>(x.z);
-      }
-      for (int e = 0; e < kNodeEntries; ++e) {
-        int slot = -1;
-        if (e < nb.count && nb.pencil[e] >= 0 && nb.pencil[e] != tris_[i].pencil)
-          slot = RecordOf(nb.pencil[e], nb.layer[e]);
-        r[16 + e] = static_cast<float>(slot);
+      const int own = tris_[i].pencil;
+      if (small) {
+        float* r = &node_records_[static_cast<size_t>(ni) * stride];
+        auto c = geometry::PatchCorners(geometry::Generator::kSPP, tris_[i].node);
+        for (int k = 0; k < 3; ++k) {
+          glm::dvec3 x = glm::cross(c[(k + 1) % 3], c[(k + 2) % 3]);
+          int q = nb.pencil[k];
+          r[4 * k + 0] = static_cast<float>(x.x);
+          r[4 * k + 1] = static_cast<float>(x.y);
+          r[4 * k + 2] = static_cast<float>(x.z);
+          r[4 * k + 3] = static_cast<float>(q >= 0 && q != own ? RecordOf(q, nb.layer[k]) : -1);
+        }
+      } else {
+        // Candidates; DrawTriangles keeps, per drawn sub-triangle, those
+        // whose weight can be > 0 somewhere in it.
+        node_cand_start_[ni] = static_cast<int>(cand_.size());
+        for (int e = 0; e < nb.count; ++e) {
+          int rec = RecordOf(nb.pencil[e], nb.layer[e]);
+          if (rec >= 0) cand_.push_back({model_->pencil(nb.pencil[e]).frame.dir, rec});
+        }
+        node_cand_count_[ni] = static_cast<int>(cand_.size()) - node_cand_start_[ni];
       }
     }
+    if (!small) return true;  // checked after DrawTriangles' culling
     return static_cast<long long>(node_records_.size() / 4) <= max_buffer_texels_;
   }
 
@@ -516,7 +527,9 @@ class SppView final : public ModelView {
     *out = std::move(mixed);
   }
 
-  void DrawTriangles(const Camera& camera) {
+  // False (nothing drawn) when the frame's node records exceed the GL's
+  // buffer-texture size.
+  bool DrawTriangles(const Camera& camera) {
     glm::vec3 bg = model_->background();
     glClearColor(bg.r, bg.g, bg.b, 1.0f);
     glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
@@ -524,21 +537,26 @@ class SppView final : public ModelView {
     const double W = camera.width, H = camera.height;
     verts_.clear();
     verts_.reserve(tris_.size() * 3 * kVertexFloats);
-    for (size_t ti = 0; ti < tris_.size(); ++ti) {
-      const SppTriangle& t = tris_[ti];
-      int rec = RecordOf(t.pencil, t.layer);
-      if (rec < 0) continue;
-      const float node = linear ? static_cast<float>(tri_nbr_[ti]) : 0.0f;
-      for (int k = 0; k < 3; ++k) {
-        double z = t.view_z[k];
-        const float v[kVertexFloats] = {static_cast<float>((2.0 * t.screen[k].x / W - 1.0) * z),
-                                        static_cast<float>((1.0 - 2.0 * t.screen[k].y / H) * z), 0.0f,
-                                        static_cast<float>(z), static_cast<float>(t.tex[k].x),
-                                        static_cast<float>(t.tex[k].y), static_cast<float>(rec), node};
-        verts_.insert(verts_.end(), v, v + kVertexFloats);
+    if (kernel_ == SppKernel::kLinearLarge) {
+      EmitLarge(camera);
+      if (static_cast<long long>(node_records_.size() / 4) > max_buffer_texels_) return false;
+    } else {
+      for (size_t ti = 0; ti < tris_.size(); ++ti) {
+        const SppTriangle& t = tris_[ti];
+        int rec = RecordOf(t.pencil, t.layer);
+        if (rec < 0) continue;
+        const float node = linear ? static_cast<float>(tri_nbr_[ti]) : 0.0f;
+        for (int k = 0; k < 3; ++k) {
+          double z = t.view_z[k];
+          const float v[kVertexFloats] = {static_cast<float>((2.0 * t.screen[k].x / W - 1.0) * z),
+                                          static_cast<float>((1.0 - 2.0 * t.screen[k].y / H) * z), 0.0f,
+                                          static_cast<float>(z), static_cast<float>(t.tex[k].x),
+                                          static_cast<float>(t.tex[k].y), static_cast<float>(rec), node};
+          verts_.insert(verts_.end(), v, v + kVertexFloats);
+        }
       }
     }
-    if (verts_.empty()) return;
+    if (verts_.empty()) return true;
     if (records_dirty_) {
       pencil_buffer_.Upload(records_.data(), records_.size());
       records_dirty_ = false;
@@ -550,7 +568,7 @@ class SppView final : public ModelView {
     glUniform1i(p.atlas, 0);
     glUniform1i(p.pencils, 1);
     glUniform1i(p.nodes, 2);
-    glUniform2f(p.inv_page, 1.0f / atlas_.page_size, 1.0f / atlas_.page_size);
+    glUniform1f(p.page_size, static_cast<float>(atlas_.page_size));
     glUniform3f(p.bg, bg.r, bg.g, bg.b);
     glUniform3f(p.eye, float(camera.eye.x), float(camera.eye.y), float(camera.eye.z));
     glUniform3f(p.fwd, float(fr.forward.x), float(fr.forward.y), float(fr.forward.z));
@@ -571,6 +589,99 @@ class SppView final : public ModelView {
     glBufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(verts_.size() * sizeof(float)), verts_.data(), GL_STREAM_DRAW);
     glDrawArrays(GL_TRIANGLES, 0, static_cast<GLsizei>(verts_.size() / kVertexFloats));
     glBindVertexArray(0);
+    return true;
+  }
+
+  // linear-large: each pencil triangle is cut (at screen midpoints, attributes
+  // interpolated perspective-correctly, so the pieces tile it exactly) while
+  // larger than kLargeSplitArea px^2, and each piece gets the list of the
+  // node's neighbours whose weight (1 - |w - d_q|^2 / r2)^2 can be non-zero
+  // for a line direction w inside it: the same sum as the CPU's, with
+  // fewer terms per pixel (a software GL runs every loop iteration a pixel
+  // block needs).
+  struct ScreenVertex {
+    double x, y, iz, uz, vz;  // pixel position, 1 / depth, texel coordinates / depth
+  };
+  void EmitLarge(const Camera& camera) {
+    node_records_.clear();
+    const Camera::Frame fr = camera.MakeFrame();
+    for (size_t ti = 0; ti < tris_.size(); ++ti) {
+      const SppTriangle& t = tris_[ti];
+      int rec = RecordOf(t.pencil, t.layer);
+      int ni = tri_nbr_[ti];
+      if (rec < 0 || ni < 0) continue;
+      ScreenVertex v[3];
+      for (int k = 0; k < 3; ++k) {
+        double iz = 1.0 / t.view_z[k];
+        v[k] = {t.screen[k].x, t.screen[k].y, iz, t.tex[k].x * iz, t.tex[k].y * iz};
+      }
+      EmitLargePiece(camera, fr, t, rec, ni, v[0], v[1], v[2], 0);
+    }
+  }
+  void EmitLargePiece(const Camera& camera, const Camera::Frame& fr, const SppTriangle& t, int rec, int ni,
+                      const ScreenVertex& a, const ScreenVertex& b, const ScreenVertex& c, int depth) {
+    double area = 0.5 * std::abs((b.x - a.x) * (c.y - a.y) - (b.y - a.y) * (c.x - a.x));
+    if (depth < kLargeMaxSplits && area > kLargeSplitArea) {
+      auto mid = [](const ScreenVertex& p, const ScreenVertex& q) {
+        return ScreenVertex{0.5 * (p.x + q.x), 0.5 * (p.y + q.y), 0.5 * (p.iz + q.iz), 0.5 * (p.uz + q.uz),
+                            0.5 * (p.vz + q.vz)};
+      };
+      ScreenVertex ab = mid(a, b), bc = mid(b, c), ca = mid(c, a);
+      EmitLargePiece(camera, fr, t, rec, ni, a, ab, ca, depth + 1);
+      EmitLargePiece(camera, fr, t, rec, ni, ab, b, bc, depth + 1);
+      EmitLargePiece(camera, fr, t, rec, ni, ca, bc, c, depth + 1);
+      EmitLargePiece(camera, fr, t, rec, ni, ab, bc, ca, depth + 1);
+      return;
+    }
+    // The piece's line directions: the cone of its corners' rays, negated.
+    glm::dvec3 w[3];
+    const ScreenVertex* vs[3] = {&a, &b, &c};
+    for (int k = 0; k < 3; ++k) w[k] = -glm::normalize(Camera::Direction(fr, camera.width, camera.height, vs[k]->x, vs[k]->y));
+    const SppNeighbours& nb = nbrs_[ni];
+    const double min_dot = 1.0 - 0.5 * nb.r2 * (1.0 + 1e-4);  // w . d_q above this: weight > 0 (margin)
+    const glm::dvec3& dp = model_->pencil(t.pencil).frame.dir;
+    const float offset = static_cast<float>(node_records_.size() / 4);
+    const float head[4] = {float(dp.x), float(dp.y), float(dp.z), float(nb.r2)};
+    node_records_.insert(node_records_.end(), head, head + 4);
+    for (int e = 0; e < node_cand_count_[ni]; ++e) {
+      const Candidate& q = cand_[node_cand_start_[ni] + e];
+      if (MaxDotOverTriangle(w, q.d) <= min_dot) continue;
+      const float o[4] = {float(q.d.x), float(q.d.y), float(q.d.z), float(q.rec)};
+      node_records_.insert(node_records_.end(), o, o + 4);
+    }
+    const float end[4] = {0.0f, 0.0f, 0.0f, -1.0f};
+    node_records_.insert(node_records_.end(), end, end + 4);
+    for (const ScreenVertex* p : vs) {
+      double z = 1.0 / p->iz;
+      const float v[kVertexFloats] = {static_cast<float>((2.0 * p->x / camera.width - 1.0) * z),
+                                      static_cast<float>((1.0 - 2.0 * p->y / camera.height) * z), 0.0f,
+                                      static_cast<float>(z), static_cast<float>(p->uz * z),
+                                      static_cast<float>(p->vz * z), static_cast<float>(rec), offset};
+      verts_.insert(verts_.end(), v, v + kVertexFloats);
+    }
+  }
+
+  // The largest w . q over the spherical triangle of unit vectors c[0..2]
+  // (1 if q is inside; else the best corner or edge-interior point).
+  static double MaxDotOverTriangle(const glm::dvec3 c[3], const glm::dvec3& q) {
+    glm::dvec3 n[3] = {glm::cross(c[1], c[2]), glm::cross(c[2], c[0]), glm::cross(c[0], c[1])};
+    if (glm::dot(c[0], n[0]) < 0)
+      for (auto& x : n) x = -x;
+    if (glm::dot(q, n[0]) >= 0 && glm::dot(q, n[1]) >= 0 && glm::dot(q, n[2]) >= 0) return 1.0;
+    double best = std::max({glm::dot(q, c[0]), glm::dot(q, c[1]), glm::dot(q, c[2])});
+    for (int k = 0; k < 3; ++k) {
+      const glm::dvec3 &A = c[(k + 1) % 3], &B = c[(k + 2) % 3];
+      glm::dvec3 N = glm::cross(A, B);
+      double len = glm::length(N);
+      if (!(len > 1e-300)) continue;
+      N /= len;
+      glm::dvec3 p = q - glm::dot(q, N) * N;  // q's foot on the edge's great circle
+      double pl = glm::length(p);
+      if (!(pl > 1e-300)) continue;
+      p /= pl;
+      if (glm::dot(glm::cross(A, p), N) >= 0 && glm::dot(glm::cross(p, B), N) >= 0) best = std::max(best, pl);
+    }
+    return best;
   }
 
   int threads_;
@@ -595,6 +706,12 @@ class SppView final : public ModelView {
   std::vector<int> tri_nbr_;
   std::vector<float> node_records_;
   std::vector<char> node_seen_;
+  struct Candidate {
+    glm::dvec3 d;
+    int rec;
+  };
+  std::vector<Candidate> cand_;          // linear-large: per node, its neighbours
+  std::vector<int> node_cand_start_, node_cand_count_;
   std::vector<float> verts_;
   Program programs_[3];
   GLuint vao_ = 0, vbo_ = 0;
