@@ -196,7 +196,49 @@ std::array<double, 3> FitPlane(const SppFrame& f, const SppLayer& l, const std::
 struct RenderedPencil {
   SppPencil pencil;
   double depth_rms = 0;  // layer 0, against its proxy
+  // Layer 0's expected squared colour error per unit tan^2(angular offset):
+  // the mean over texels of (|colour gradient| x |depth - proxy| / texel)^2,
+  // a line seen at angle theta from the pencil's direction being displaced by
+  // tan(theta) x (depth - proxy) on the plane. Uncovered texels next to
+  // covered ones take their neighbours' largest deviation (silhouettes move
+  // too), with the background's colour in the gradient.
+  double parallax_err2 = 0;
 };
+
+// See RenderedPencil::parallax_err2.
+double ParallaxError2(const SppFrame& f, const SppLayer& l, const std::vector<float>& z, const glm::vec3& background) {
+  const int w = static_cast<int>(f.width), h = static_cast<int>(f.height);
+  if (w < 1 || h < 1) return 0.0;
+  const float bg[3] = {LinearToSrgb(background.r), LinearToSrgb(background.g), LinearToSrgb(background.b)};
+  auto colour = [&](int i, int j, int c) -> double {
+    i = std::clamp(i, 0, w - 1);
+    j = std::clamp(j, 0, h - 1);
+    size_t k = static_cast<size_t>(j) * w + i;
+    return l.stencil[k] ? l.rgb[3 * k + c] / 255.0 : bg[c];
+  };
+  auto dev = [&](int i, int j) -> double {  // |depth - proxy| at a covered texel, else -1
+    if (i < 0 || j < 0 || i >= w || j >= h) return -1.0;
+    size_t k = static_cast<size_t>(j) * w + i;
+    if (!l.stencil[k]) return -1.0;
+    return std::abs(z[k] - l.ProxyZ(f.s0 + (i + 0.5) * f.texel, f.t0 + (j + 0.5) * f.texel));
+  };
+  double sum = 0;
+  for (int j = 0; j < h; ++j)
+    for (int i = 0; i < w; ++i) {
+      double d = dev(i, j);
+      if (d < 0) d = std::max({dev(i - 1, j), dev(i + 1, j), dev(i, j - 1), dev(i, j + 1), 0.0});
+      if (d == 0) continue;
+      double g2 = 0;
+      for (int c = 0; c < 3; ++c) {
+        double gx = 0.5 * (colour(i + 1, j, c) - colour(i - 1, j, c));
+        double gy = 0.5 * (colour(i, j + 1, c) - colour(i, j - 1, c));
+        g2 += (gx * gx + gy * gy) / 3.0;
+      }
+      double disp = d / f.texel;
+      sum += g2 * disp * disp;
+    }
+  return sum / (static_cast<double>(w) * h);
+}
 
 RenderedPencil RenderPencil(const Tracer& tracer, const ScenePoints& sp, PatchId id, const SppBuildOptions& o) {
   RenderedPencil out;
@@ -252,6 +294,7 @@ RenderedPencil RenderPencil(const Tracer& tracer, const ScenePoints& sp, PatchId
           ++c;
         }
       out.depth_rms = c ? std::sqrt(sum / c) : 0.0;
+      out.parallax_err2 = ParallaxError2(f, l, z, tracer.background());
     }
     if (model::SppPlaneHasDepth(o.plane)) l.depth = std::move(z);
     p.layers.push_back(std::move(l));
@@ -264,6 +307,7 @@ struct Node {
   int image = -1;      // index into the owners list
   double radius = 0;   // angular radius, radians
   double error = 0;    // tan(radius) * depth_rms of its image
+  double priority = 0; // adaptive order: solid angle * tan^2(radius) * parallax_err2
   bool split = false;
 };
 
@@ -329,6 +373,12 @@ StatusOr<SppBuildResult> BuildSpp(const Tracer& tracer, const SppBuildOptions& o
     nd.image = image;
     nd.radius = corners_radius(id);
     nd.error = std::tan(nd.radius) * owners[image].depth_rms;
+    // Adaptive order: the squared colour error the pencil's parallax is
+    // expected to cause, times its solid angle (its share of a view's
+    // pixels). A centre child keeps its parent's image and halves the radius.
+    double t = std::tan(nd.radius);
+    double omega = geometry::SphericalArea(geometry::PatchCorners(Generator::kSPP, id));
+    nd.priority = omega * t * t * owners[image].parallax_err2;
     nodes[id.id()] = nd;
   };
 
@@ -367,7 +417,7 @@ StatusOr<SppBuildResult> BuildSpp(const Tracer& tracer, const SppBuildOptions& o
     std::set<std::pair<double, uint64_t>, decltype(cmp)> leaves(cmp);
     for (PatchId r : roots) {
       make_node(r, owner_of.at(r.id()));
-      leaves.insert({nodes[r.id()].error, r.id()});
+      leaves.insert({nodes[r.id()].priority, r.id()});
     }
     uint64_t leaf_count = 20;
     for (;;) {
@@ -375,8 +425,8 @@ StatusOr<SppBuildResult> BuildSpp(const Tracer& tracer, const SppBuildOptions& o
       size_t batch = static_cast<size_t>(std::min<uint64_t>(64, room));
       std::vector<PatchId> split;
       for (auto it = leaves.begin(); it != leaves.end() && split.size() < batch; ++it) {
-        if (!(it->first > o.tolerance)) break;  // sorted: nothing later is worse
         PatchId id(it->second);
+        if (!(nodes[id.id()].error > o.tolerance)) continue;  // already good enough: not split
         if (id.level() >= o.level) continue;
         split.push_back(id);
       }
@@ -388,11 +438,11 @@ StatusOr<SppBuildResult> BuildSpp(const Tracer& tracer, const SppBuildOptions& o
       render_batch(children, &prog);
       for (PatchId id : split) {
         Node& nd = nodes[id.id()];
-        leaves.erase({nd.error, id.id()});
+        leaves.erase({nd.priority, id.id()});
         nd.split = true;
         make_node(id.Child(0), nd.image);
         for (int s = 1; s < 4; ++s) make_node(id.Child(s), owner_of.at(id.Child(s).id()));
-        for (int s = 0; s < 4; ++s) leaves.insert({nodes[id.Child(s).id()].error, id.Child(s).id()});
+        for (int s = 0; s < 4; ++s) leaves.insert({nodes[id.Child(s).id()].priority, id.Child(s).id()});
       }
       leaf_count += 3 * split.size();
     }

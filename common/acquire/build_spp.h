@@ -13,13 +13,19 @@
 // longer side gets `resolution` texels (one texel of margin each side), the
 // shorter side as many square texels as it needs.
 //
-// Adaptive subdivision: the error of a pencil is its longitudinal error per
-// unit solid angle, e = tan(angular radius) * RMS(depth - proxy depth) over
-// its covered texels (the largest sideways displacement, in unit-sphere
-// units, that a view direction inside the pencil sees between the true
-// surface and the plane the pencil is drawn on). Starting from the 20 roots,
-// the leaves with the largest e are split in batches of up to 64 (ties by id,
-// so the result is the same for every thread count) until the leaf count
+// Adaptive subdivision: the error of a pencil is its longitudinal error
+// e = tan(angular radius) * RMS(depth - proxy depth) over its covered texels
+// (the largest sideways displacement, in unit-sphere units, that a view
+// direction inside the pencil sees between the true surface and the plane the
+// pencil is drawn on); it is reported per level and is what `tolerance`
+// compares (a leaf with e <= tolerance is not split). The order of splitting
+// weighs that displacement by the image: priority = solid angle x tan^2(radius)
+// x mean over texels of (|colour gradient| x |depth - proxy| / texel)^2, the
+// squared colour error the parallax is expected to cause times the pencil's
+// share of a view's pixels (displacement of a flat-coloured region costs
+// nothing; silhouettes and texture edges do). Starting from the 20 roots, the
+// leaves with the largest priority are split in batches of up to 64 (ties by
+// id, so the result is the same for every thread count) until the leaf count
 // would exceed max_pencils, no leaf above the tolerance is left, or the
 // remaining leaves are at `level` (the depth limit).
 //
