@@ -142,6 +142,19 @@ void PrintText(const nlohmann::json& j) {
                 c["name"].get<std::string>().c_str(), c["count"].get<unsigned>(),
                 c["dimension"].get<unsigned>(), c["encoding"].get<std::string>().c_str(),
                 c["train_mse"].get<double>(), c["quantization_max_error"].get<double>());
+  // SPP: the error measures per level and the colour coding, readable.
+  if (j["params"].is_object() && j["params"].contains("levels") && j["params"]["levels"].is_array()) {
+    const auto& p = j["params"];
+    if (p.contains("colour")) std::printf("colour      %s\n", p["colour"].get<std::string>().c_str());
+    std::printf("errors      level  leaf pencils  angular bound  longitudinal mean / max  depth rms\n");
+    for (const auto& e : p["levels"])
+      std::printf("            %5u  %12llu  %9.3f deg  %10.3g / %-10.3g  %9.3g\n", e["level"].get<unsigned>(),
+                  e["leaf_pencils"].get<unsigned long long>(), e["angular_bound_deg"].get<double>(),
+                  e["longitudinal_mean"].get<double>(), e["longitudinal_max"].get<double>(),
+                  e["depth_rms_mean"].get<double>());
+    if (p.contains("depth_max_error"))
+      std::printf("depth       quantisation error <= %.3g (unit-sphere units)\n", p["depth_max_error"].get<double>());
+  }
   if (!j["build"].is_null()) std::printf("build       %s\n", j["build"].dump().c_str());
   if (!j["params"].is_null()) std::printf("params      %s\n", j["params"].dump().c_str());
   if (j["checksums_verified"].is_null())

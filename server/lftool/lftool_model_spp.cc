@@ -1,6 +1,6 @@
 // `lftool model info` for SPP models: the SppParams of the header
 // (resolution, plane option, layers, adaptive budget, angular bound and
-// longitudinal error per level, depth quantisation error).
+// longitudinal error per level, depth quantisation error, colour coding).
 #include <string>
 #include <vector>
 
@@ -39,6 +39,13 @@ nlohmann::json DescribeSpherePlaneParams(const std::string& params_bytes) {
           {"levels", levels},
           {"depth_max_error", p.depth_max_error()},
           {"warp_residual", p.warp_residual()},
+          {"colour", p.target_psnr() > 0  ? "rate target " + std::to_string(p.target_psnr()) + " dB"
+                     : p.max_error() > 0  ? "near-lossless, max error " + std::to_string(p.max_error())
+                     : p.quality() > 0    ? "WebP quality " + std::to_string(p.quality())
+                                          : std::string("lossless")},
+          {"quality", p.quality()},
+          {"max_error", p.max_error()},
+          {"target_psnr", p.target_psnr()},
           {"background", {p.background_r(), p.background_g(), p.background_b()}}};
 }
 

@@ -429,6 +429,14 @@ TEST(SppCli, BuildInfoRender) {
   ASSERT_EQ(rc, 0) << out;
   EXPECT_TRUE(Contains(out, "angular_bound_deg")) << out;
   EXPECT_TRUE(Contains(out, "longitudinal_mean")) << out;
+  EXPECT_TRUE(Contains(out, "\"colour\": \"lossless\"")) << out;
+  // The text form: the per-level error table (level 1 holds every leaf).
+  out = RunCmd(std::string(LFTOOL_PATH) + " model info " + m, &rc);
+  ASSERT_EQ(rc, 0) << out;
+  EXPECT_TRUE(Contains(out, "colour      lossless")) << out;
+  EXPECT_TRUE(Contains(out, "errors      level  leaf pencils  angular bound")) << out;
+  EXPECT_TRUE(Contains(out, "    0             0     37.377 deg")) << out;
+  EXPECT_TRUE(Contains(out, "    1            80     20.905 deg")) << out;
   std::string png = dir + "/spp_cli.png";
   out = RunCmd(std::string(LFTOOL_PATH) + " render --model " + m +
                 " --kernel linear-small --depth-correct --tmax 32 --tmin 1 --level 1 --width 40 --height 30 --json --out " + png,
