@@ -376,8 +376,7 @@ class SppView final : public ModelView {
 
  private:
   static constexpr int kVertexFloats = 8;
-  static constexpr int kLargeMaxSplits = 2;
-  static constexpr double kLargeSplitArea = 256.0;  // px^2
+  static constexpr int kLargeTile = 16;  // px  // px  // px  // px  // px  // px
 
   struct Program {
     GLuint id = 0;
@@ -592,13 +591,14 @@ class SppView final : public ModelView {
     return true;
   }
 
-  // linear-large: each pencil triangle is cut (at screen midpoints, attributes
-  // interpolated perspective-correctly, so the pieces tile it exactly) while
-  // larger than kLargeSplitArea px^2, and each piece gets the list of the
-  // node's neighbours whose weight (1 - |w - d_q|^2 / r2)^2 can be non-zero
-  // for a line direction w inside it: the same sum as the CPU's, with
-  // fewer terms per pixel (a software GL runs every loop iteration a pixel
-  // block needs).
+  // linear-large: each pencil triangle is cut along a grid of kLargeTile px
+  // tiles (aligned with a software rasteriser's pixel blocks, so the cuts add
+  // no partly covered blocks); attributes are affine in screen space after
+  // the divide (1 / depth, texel / depth), so the pieces tile it exactly.
+  // Each piece gets the list of the node's neighbours whose weight
+  // (1 - |w - d_q|^2 / r2)^2 can be non-zero for a line direction w inside
+  // it: the same sum as the CPU's with fewer terms per pixel (a software GL
+  // runs every loop iteration any pixel of a block needs).
   struct ScreenVertex {
     double x, y, iz, uz, vz;  // pixel position, 1 / depth, texel coordinates / depth
   };
@@ -611,32 +611,62 @@ class SppView final : public ModelView {
       int ni = tri_nbr_[ti];
       if (rec < 0 || ni < 0) continue;
       ScreenVertex v[3];
+      double x0 = 1e300, x1 = -1e300, y0 = 1e300, y1 = -1e300;
       for (int k = 0; k < 3; ++k) {
         double iz = 1.0 / t.view_z[k];
         v[k] = {t.screen[k].x, t.screen[k].y, iz, t.tex[k].x * iz, t.tex[k].y * iz};
+        x0 = std::min(x0, v[k].x);
+        x1 = std::max(x1, v[k].x);
+        y0 = std::min(y0, v[k].y);
+        y1 = std::max(y1, v[k].y);
       }
-      EmitLargePiece(camera, fr, t, rec, ni, v[0], v[1], v[2], 0);
+      const int tx0 = std::max(0, static_cast<int>(std::floor(x0 / kLargeTile)));
+      const int tx1 = std::min((camera.width - 1) / kLargeTile, static_cast<int>(std::floor(x1 / kLargeTile)));
+      const int ty0 = std::max(0, static_cast<int>(std::floor(y0 / kLargeTile)));
+      const int ty1 = std::min((camera.height - 1) / kLargeTile, static_cast<int>(std::floor(y1 / kLargeTile)));
+      if (tx0 == tx1 && ty0 == ty1) {
+        EmitLargePiece(camera, fr, t, rec, ni, v, 3);
+        continue;
+      }
+      for (int ty = ty0; ty <= ty1; ++ty)
+        for (int tx = tx0; tx <= tx1; ++tx) {
+          ScreenVertex poly[9], tmp[9];
+          int n = 3;
+          std::copy(v, v + 3, poly);
+          // Sutherland-Hodgman against the tile's four sides.
+          const double X0 = tx * kLargeTile, X1 = X0 + kLargeTile, Y0 = ty * kLargeTile, Y1 = Y0 + kLargeTile;
+          n = Clip(poly, n, tmp, 0, X0, +1);
+          n = Clip(tmp, n, poly, 0, X1, -1);
+          n = Clip(poly, n, tmp, 1, Y0, +1);
+          n = Clip(tmp, n, poly, 1, Y1, -1);
+          if (n >= 3) EmitLargePiece(camera, fr, t, rec, ni, poly, n);
+        }
     }
   }
-  void EmitLargePiece(const Camera& camera, const Camera::Frame& fr, const SppTriangle& t, int rec, int ni,
-                      const ScreenVertex& a, const ScreenVertex& b, const ScreenVertex& c, int depth) {
-    double area = 0.5 * std::abs((b.x - a.x) * (c.y - a.y) - (b.y - a.y) * (c.x - a.x));
-    if (depth < kLargeMaxSplits && area > kLargeSplitArea) {
-      auto mid = [](const ScreenVertex& p, const ScreenVertex& q) {
-        return ScreenVertex{0.5 * (p.x + q.x), 0.5 * (p.y + q.y), 0.5 * (p.iz + q.iz), 0.5 * (p.uz + q.uz),
-                            0.5 * (p.vz + q.vz)};
-      };
-      ScreenVertex ab = mid(a, b), bc = mid(b, c), ca = mid(c, a);
-      EmitLargePiece(camera, fr, t, rec, ni, a, ab, ca, depth + 1);
-      EmitLargePiece(camera, fr, t, rec, ni, ab, b, bc, depth + 1);
-      EmitLargePiece(camera, fr, t, rec, ni, ca, bc, c, depth + 1);
-      EmitLargePiece(camera, fr, t, rec, ni, ab, bc, ca, depth + 1);
-      return;
+  // Keeps the part of polygon in[0..n) with sign * (coordinate axis - c) >= 0.
+  static int Clip(const ScreenVertex* in, int n, ScreenVertex* out, int axis, double c, double sign) {
+    int m = 0;
+    for (int i = 0; i < n; ++i) {
+      const ScreenVertex& p = in[i];
+      const ScreenVertex& q = in[(i + 1) % n];
+      double dp = sign * ((axis ? p.y : p.x) - c), dq = sign * ((axis ? q.y : q.x) - c);
+      if (dp >= 0) out[m++] = p;
+      if ((dp >= 0) != (dq >= 0)) {
+        double f = dp / (dp - dq);
+        ScreenVertex r{p.x + f * (q.x - p.x), p.y + f * (q.y - p.y), p.iz + f * (q.iz - p.iz),
+                       p.uz + f * (q.uz - p.uz), p.vz + f * (q.vz - p.vz)};
+        (axis ? r.y : r.x) = c;
+        out[m++] = r;
+      }
     }
+    return m;
+  }
+  // A convex piece (n <= 9 corners): its list, then a fan of triangles.
+  void EmitLargePiece(const Camera& camera, const Camera::Frame& fr, const SppTriangle& t, int rec, int ni,
+                      const ScreenVertex* poly, int n) {
     // The piece's line directions: the cone of its corners' rays, negated.
-    glm::dvec3 w[3];
-    const ScreenVertex* vs[3] = {&a, &b, &c};
-    for (int k = 0; k < 3; ++k) w[k] = -glm::normalize(Camera::Direction(fr, camera.width, camera.height, vs[k]->x, vs[k]->y));
+    glm::dvec3 w[9];
+    for (int k = 0; k < n; ++k) w[k] = -glm::normalize(Camera::Direction(fr, camera.width, camera.height, poly[k].x, poly[k].y));
     const SppNeighbours& nb = nbrs_[ni];
     const double min_dot = 1.0 - 0.5 * nb.r2 * (1.0 + 1e-4);  // w . d_q above this: weight > 0 (margin)
     const glm::dvec3& dp = model_->pencil(t.pencil).frame.dir;
@@ -645,43 +675,53 @@ class SppView final : public ModelView {
     node_records_.insert(node_records_.end(), head, head + 4);
     for (int e = 0; e < node_cand_count_[ni]; ++e) {
       const Candidate& q = cand_[node_cand_start_[ni] + e];
-      if (MaxDotOverTriangle(w, q.d) <= min_dot) continue;
+      if (MaxDotOverPolygon(w, n, q.d) <= min_dot) continue;
       const float o[4] = {float(q.d.x), float(q.d.y), float(q.d.z), float(q.rec)};
       node_records_.insert(node_records_.end(), o, o + 4);
     }
     const float end[4] = {0.0f, 0.0f, 0.0f, -1.0f};
     node_records_.insert(node_records_.end(), end, end + 4);
-    for (const ScreenVertex* p : vs) {
-      double z = 1.0 / p->iz;
-      const float v[kVertexFloats] = {static_cast<float>((2.0 * p->x / camera.width - 1.0) * z),
-                                      static_cast<float>((1.0 - 2.0 * p->y / camera.height) * z), 0.0f,
-                                      static_cast<float>(z), static_cast<float>(p->uz * z),
-                                      static_cast<float>(p->vz * z), static_cast<float>(rec), offset};
+    auto put = [&](const ScreenVertex& p) {
+      double z = 1.0 / p.iz;
+      const float v[kVertexFloats] = {static_cast<float>((2.0 * p.x / camera.width - 1.0) * z),
+                                      static_cast<float>((1.0 - 2.0 * p.y / camera.height) * z), 0.0f,
+                                      static_cast<float>(z), static_cast<float>(p.uz * z),
+                                      static_cast<float>(p.vz * z), static_cast<float>(rec), offset};
       verts_.insert(verts_.end(), v, v + kVertexFloats);
+    };
+    for (int k = 1; k + 1 < n; ++k) {
+      put(poly[0]);
+      put(poly[k]);
+      put(poly[k + 1]);
     }
   }
 
-  // The largest w . q over the spherical triangle of unit vectors c[0..2]
-  // (1 if q is inside; else the best corner or edge-interior point).
-  static double MaxDotOverTriangle(const glm::dvec3 c[3], const glm::dvec3& q) {
-    glm::dvec3 n[3] = {glm::cross(c[1], c[2]), glm::cross(c[2], c[0]), glm::cross(c[0], c[1])};
-    if (glm::dot(c[0], n[0]) < 0)
-      for (auto& x : n) x = -x;
-    if (glm::dot(q, n[0]) >= 0 && glm::dot(q, n[1]) >= 0 && glm::dot(q, n[2]) >= 0) return 1.0;
-    double best = std::max({glm::dot(q, c[0]), glm::dot(q, c[1]), glm::dot(q, c[2])});
-    for (int k = 0; k < 3; ++k) {
-      const glm::dvec3 &A = c[(k + 1) % 3], &B = c[(k + 2) % 3];
+  // The largest w . q over the convex spherical polygon of unit vectors
+  // c[0..n) (1 if q is inside; else the best corner or edge-interior point).
+  static double MaxDotOverPolygon(const glm::dvec3* c, int n, const glm::dvec3& q) {
+    // Edge normals are turned towards the corners' mean (inward).
+    glm::dvec3 centre(0.0);
+    for (int k = 0; k < n; ++k) centre += c[k];
+    bool inside = true;
+    double best = -1.0;
+    for (int k = 0; k < n; ++k) {
+      const glm::dvec3 &A = c[k], &B = c[(k + 1) % n];
+      best = std::max(best, glm::dot(q, A));
       glm::dvec3 N = glm::cross(A, B);
       double len = glm::length(N);
       if (!(len > 1e-300)) continue;
       N /= len;
-      glm::dvec3 p = q - glm::dot(q, N) * N;  // q's foot on the edge's great circle
+      if (glm::dot(centre, N) < 0) N = -N;  // inward
+      double qn = glm::dot(q, N);
+      if (qn < 0) inside = false;
+      glm::dvec3 p = q - qn * N;  // q's foot on the edge's great circle
       double pl = glm::length(p);
       if (!(pl > 1e-300)) continue;
       p /= pl;
-      if (glm::dot(glm::cross(A, p), N) >= 0 && glm::dot(glm::cross(p, B), N) >= 0) best = std::max(best, pl);
+      glm::dvec3 s = glm::cross(A, B);
+      if (glm::dot(glm::cross(A, p), s) >= 0 && glm::dot(glm::cross(p, B), s) >= 0) best = std::max(best, pl);
     }
-    return best;
+    return inside ? 1.0 : best;
   }
 
   int threads_;
