@@ -17,8 +17,9 @@
 //   ms_per_unit      the controller's calibration after this frame
 //   sim_factor       --simulate-cost factor in force
 //   renderer         "gl-egl", "gl-window" or "cpu"
-//   path             how the frame was drawn: "gpu-triangles" (SPP on the GPU),
-//                    "cpu-image" (the CPU renderer's image as a texture), "cpu"
+//   path             how the frame was drawn: "gpu-triangles" (SPP, every
+//                    kernel, drawn by the GPU), "cpu-image" / "cpu-image-scaled"
+//                    (a CPU renderer's image as a texture), "cpu" (no GL)
 //   kind, model      "2sp" / "spp" and the catalog name
 //   depth_correction whether SPP depth correction was on
 //   complete         the stream has finished (every chunk received)

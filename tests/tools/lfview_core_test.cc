@@ -162,6 +162,8 @@ TEST(FrameLog, OneJsonLinePerFrameWithTheContractKeys) {
     r.depth = 1.5;
     r.kernel = "constant";
     r.frame_ms = 7.25;
+    r.renderer = "gl-egl";
+    r.path = "gpu-triangles";
     ASSERT_TRUE(log.Write(r).ok());
     r.frame = 1;
     r.ms_per_unit = NAN;  // written as null, the line stays valid JSON
@@ -179,6 +181,8 @@ TEST(FrameLog, OneJsonLinePerFrameWithTheContractKeys) {
     EXPECT_EQ(j["frame"], n);
     EXPECT_EQ(j["bytes_received"], 1234);
     EXPECT_EQ(j["kernel"], "constant");
+    EXPECT_EQ(j["renderer"], "gl-egl");
+    EXPECT_EQ(j["path"], "gpu-triangles");
     if (n == 1) { EXPECT_TRUE(j["ms_per_unit"].is_null()); }
     ++n;
   }
