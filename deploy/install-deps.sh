@@ -17,6 +17,7 @@ PACKAGES=(
   python3 python3-matplotlib
   iperf3
   libjpeg62-turbo-dev libwebp-dev
+  clang libclang-rt-14-dev
 )
 
 missing=()

@@ -1,0 +1,101 @@
+// Fuzz target: common/codec/image_codec.h, the lossless SPP image decoders
+// (DecodeImage, DecodeResidual, DecodeStencil, DecodeDepth).
+// Input: [u8 decoder][u8 width][u8 height][u8 channels][blob].
+// Invariants of a success: the output has the size the caller asked for;
+// stencils are 0/1; depths are finite or +inf; an image or stencil re-encodes
+// and decodes to itself (lossless round trip).
+#include <cmath>
+
+#include "common/codec/image_codec.h"
+#include "tests/fuzz/fuzz_seeds.h"
+
+namespace {
+
+std::vector<uint8_t> Pattern(size_t n, uint32_t salt) {
+  std::vector<uint8_t> v(n);
+  for (size_t i = 0; i < n; ++i) v[i] = static_cast<uint8_t>((i * 37 + salt * 11) ^ (i >> 3));
+  return v;
+}
+
+}  // namespace
+
+extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
+  using namespace lf::codec;
+  lf::fuzz::Input in(data, size);
+  const uint8_t which = in.U8() % 4;
+  const uint32_t w = in.U8(), h = in.U8(), ch = in.U8();
+  std::span<const uint8_t> blob = in.Rest();
+  const size_t n = size_t{w} * h;
+  switch (which) {
+    case 0: {
+      auto img = DecodeImage(blob, w, h, ch);
+      if (!img.ok()) return 0;
+      LF_FUZZ_CHECK(img->size() == n * ch);
+      auto again = EncodeImage(img->data(), w, h, ch, 1);
+      LF_FUZZ_CHECK(again.ok());
+      auto back = DecodeImage(*again, w, h, ch);
+      LF_FUZZ_CHECK(back.ok() && *back == *img);
+      break;
+    }
+    case 1: {
+      if (ch > 4) return 0;  // the prediction buffer is the caller's, sized by the model
+      std::vector<uint8_t> pred = Pattern(n * ch, w + h);
+      auto img = DecodeResidual(blob, pred.data(), w, h, ch);
+      if (!img.ok()) return 0;
+      LF_FUZZ_CHECK(img->size() == n * ch);
+      auto again = EncodeResidual(img->data(), pred.data(), w, h, ch, 1);
+      LF_FUZZ_CHECK(again.ok());
+      auto back = DecodeResidual(*again, pred.data(), w, h, ch);
+      LF_FUZZ_CHECK(back.ok() && *back == *img);
+      break;
+    }
+    case 2: {
+      auto st = DecodeStencil(blob, w, h);
+      if (!st.ok()) return 0;
+      LF_FUZZ_CHECK(st->size() == n);
+      for (uint8_t v : *st) LF_FUZZ_CHECK(v <= 1);
+      auto again = EncodeStencil(st->data(), w, h, 1);
+      LF_FUZZ_CHECK(again.ok());
+      auto back = DecodeStencil(*again, w, h);
+      LF_FUZZ_CHECK(back.ok() && *back == *st);
+      break;
+    }
+    case 3: {
+      auto d = DecodeDepth(blob, w, h);
+      if (!d.ok()) return 0;
+      LF_FUZZ_CHECK(d->size() == n);
+      for (float v : *d) LF_FUZZ_CHECK(std::isfinite(v) || v == INFINITY);
+      break;
+    }
+  }
+  return 0;
+}
+
+std::vector<lf::fuzz::Bytes> lf::fuzz::Seeds() {
+  using namespace lf::codec;
+  std::vector<Bytes> seeds;
+  auto add = [&](uint8_t which, uint32_t w, uint32_t h, uint32_t ch, const std::vector<uint8_t>& blob) {
+    Bytes b;
+    PutU8(&b, which);
+    PutU8(&b, static_cast<uint8_t>(w));
+    PutU8(&b, static_cast<uint8_t>(h));
+    PutU8(&b, static_cast<uint8_t>(ch));
+    PutBytes(&b, blob);
+    seeds.push_back(b);
+  };
+  for (auto [w, h, ch] : {std::array<uint32_t, 3>{8, 8, 3}, {5, 3, 1}, {16, 2, 4}, {1, 1, 2}}) {
+    std::vector<uint8_t> img = Pattern(size_t{w} * h * ch, 1);
+    add(0, w, h, ch, *EncodeImage(img.data(), w, h, ch, 3));
+    std::vector<uint8_t> pred = Pattern(size_t{w} * h * ch, w + h);
+    add(1, w, h, ch, *EncodeResidual(img.data(), pred.data(), w, h, ch, 3));
+    std::vector<uint8_t> mask(size_t{w} * h);
+    std::vector<float> depth(mask.size());
+    for (size_t i = 0; i < mask.size(); ++i) {
+      mask[i] = (i % 3) != 0;
+      depth[i] = mask[i] ? 0.25f + 0.01f * static_cast<float>(i) : INFINITY;
+    }
+    add(2, w, h, 0, *EncodeStencil(mask.data(), w, h, 3));
+    add(3, w, h, 0, EncodeDepth(depth.data(), mask.data(), w, h, 3)->bytes);
+  }
+  return seeds;
+}
