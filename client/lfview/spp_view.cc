@@ -17,9 +17,12 @@
 //                 (1 - a) p + a n_k (n_k sampled where the pixel's line meets
 //                 its proxy plane);
 //   linear-large  weights (1 - |w - d_q|^2 / r2)^2 over the pencil and those
-//                 sharing a corner, normalised;
+//                 sharing a corner, normalised (triangles cut along a 16 px
+//                 grid, each piece listing only the neighbours that can weigh
+//                 in it: see EmitLarge);
 // with the per-node neighbour tables of BuildSppNeighbours (the CPU
-// renderer's own code) in a second buffer texture, rebuilt per frame.
+// renderer's own code) in a second buffer texture, rebuilt per frame. GPU and
+// CPU frames agree to ~67 dB (float vs double, the GL's filter weights).
 // Depth correction: the CPU renderer's image (all cores), uploaded as a
 // texture (also the fallback when the records exceed the GL's buffer-texture
 // size).
@@ -35,8 +38,8 @@
 
 #include "client/lfview/model_view.h"
 #include "common/model/spp_model.h"
-#include "common/render/frame_cost.h"
 #include "common/geometry/sphere.h"
+#include "common/render/frame_cost.h"
 #include "common/render/render_spp.h"
 
 namespace lf::view {
@@ -57,7 +60,8 @@ namespace {
 constexpr int kPencilTexels = 5;
 constexpr int kSmallNodeTexels = 3;
 
-// Vertex: clip position, the own pencil's texel coordinates, (record, node).
+// Vertex: clip position, the own pencil's texel coordinates, (record, node
+// record: linear-small its index, linear-large its texel offset).
 constexpr const char* kSppVs = R"(
 layout(location = 0) in vec4 clip;
 layout(location = 1) in vec2 uv;     // texel coordinates in the pencil's image
