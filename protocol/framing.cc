@@ -113,10 +113,13 @@ void FrameDecoder::Append(std::span<const uint8_t> bytes) {
   while (!bytes.empty()) {
     std::span<uint8_t> room = Prepare(bytes.size());
     size_t k = std::min(room.size(), bytes.size());
-    if (k == 0) {  // cannot happen: Prepare always leaves room for an incomplete frame
-      room = Prepare(1);
-      k = std::min(room.size(), bytes.size());
-      if (k == 0) return;
+    if (k == 0) {
+      // Prepare caps the buffer at one frame, and what is buffered (Next not yet
+      // called) already fills it: the caller holds these bytes anyway, so grow
+      // the buffer to keep them (dropping them lost frames).
+      buf_.resize(end_ + bytes.size());
+      room = {buf_.data() + end_, bytes.size()};
+      k = bytes.size();
     }
     std::memcpy(room.data(), bytes.data(), k);
     Commit(k);
