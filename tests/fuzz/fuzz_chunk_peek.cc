@@ -3,6 +3,8 @@
 // Invariants: the data span lies inside the frame; raw_size and data within
 // the limit; when the ordinary parser (ParseServerMessage) also accepts the
 // frame as a chunk, both readers agree on every field.
+#include <cstring>
+
 #include "client/lfload/chunk_peek.h"
 #include "protocol/validate.h"
 #include "tests/fuzz/fuzz_seeds.h"
@@ -25,7 +27,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     LF_FUZZ_CHECK(c.key() == v->key && c.offset() == v->offset && c.raw_size() == v->raw_size);
     LF_FUZZ_CHECK(c.crc32c() == v->crc32c && c.compression() == v->compression);
     LF_FUZZ_CHECK(c.data().size() == v->data.size() &&
-                  std::memcmp(c.data().data(), v->data.data(), v->data.size()) == 0);
+                  (v->data.empty() || std::memcmp(c.data().data(), v->data.data(), v->data.size()) == 0));
   }
   return 0;
 }
