@@ -87,7 +87,9 @@ Status ParseConfigToml(const std::string& text, const std::string& origin, Serve
         {"idle_timeout_ms", IntKey(&l.idle_timeout_ms)},
         {"write_timeout_ms", IntKey(&l.write_timeout_ms)},
         {"shutdown_grace_ms", IntKey(&l.shutdown_grace_ms)},
-        {"socket_send_buffer_bytes", IntKey(&l.socket_send_buffer_bytes)}}},
+        {"socket_send_buffer_bytes", IntKey(&l.socket_send_buffer_bytes)},
+        {"newcomer_yield_bytes", IntKey(&l.newcomer_yield_bytes)},
+        {"newcomer_timeout_ms", IntKey(&l.newcomer_timeout_ms)}}},
   };
   return ApplyTable(table, "", root, tables).WithContext(origin);
 }
@@ -143,6 +145,8 @@ Status FinishConfig(ServerConfig* c) {
       {"write_timeout_ms", l.write_timeout_ms, 1, 3600000},
       {"shutdown_grace_ms", l.shutdown_grace_ms, 0, 3600000},
       {"socket_send_buffer_bytes", l.socket_send_buffer_bytes, 0, 1ll << 30},
+      {"newcomer_yield_bytes", l.newcomer_yield_bytes, 0, 1ll << 30},
+      {"newcomer_timeout_ms", l.newcomer_timeout_ms, 1, 3600000},
       {"debug_drop_after_chunks", c->debug_drop_after_chunks, 0, INT32_MAX},
   };
   for (const Range& r : ranges) {
@@ -193,6 +197,11 @@ int ParseCommandLine(int argc, char** argv, ServerConfig* out) {
   flags.Add("--write-timeout-ms", &l.write_timeout_ms, "a write making no progress");
   flags.Add("--shutdown-grace-ms", &l.shutdown_grace_ms, "SIGTERM: time for sessions to flush");
   flags.Add("--socket-send-buffer-bytes", &l.socket_send_buffer_bytes, "SO_SNDBUF per session (0: OS default)");
+  flags.Add("--newcomer-yield-bytes", &l.newcomer_yield_bytes,
+            "while a session has not sent its level 0, the others write at most this many bytes at a time "
+            "and yield between writes (0: off)");
+  flags.Add("--newcomer-timeout-ms", &l.newcomer_timeout_ms,
+            "a session stops counting as a newcomer this long after its Subscribe");
   flags.Add("--debug-drop-after-chunks", &f.debug_drop_after_chunks,
             "testing: drop each connection after it sent N chunks (0: off)");
   if (int rc = flags.ParseOrExit(argc, argv); rc >= 0) return rc;
@@ -234,6 +243,8 @@ int ParseCommandLine(int argc, char** argv, ServerConfig* out) {
   LF_OVERRIDE("--write-timeout-ms", limits.write_timeout_ms);
   LF_OVERRIDE("--shutdown-grace-ms", limits.shutdown_grace_ms);
   LF_OVERRIDE("--socket-send-buffer-bytes", limits.socket_send_buffer_bytes);
+  LF_OVERRIDE("--newcomer-yield-bytes", limits.newcomer_yield_bytes);
+  LF_OVERRIDE("--newcomer-timeout-ms", limits.newcomer_timeout_ms);
   LF_OVERRIDE("--debug-drop-after-chunks", debug_drop_after_chunks);
 #undef LF_OVERRIDE
   Status s = FinishConfig(&c);

@@ -10,7 +10,8 @@
 //   [limits] max_clients, max_connections_per_address, max_frame_bytes,
 //            send_queue_bytes, control_queue_bytes, max_held_bitmap_bytes,
 //            handshake_timeout_ms, frame_timeout_ms, idle_timeout_ms,
-//            write_timeout_ms, shutdown_grace_ms, socket_send_buffer_bytes
+//            write_timeout_ms, shutdown_grace_ms, socket_send_buffer_bytes,
+//            newcomer_yield_bytes, newcomer_timeout_ms
 #pragma once
 
 #include <cstdint>
@@ -33,6 +34,14 @@ struct Limits {
   int64_t write_timeout_ms = 30000;           // one write making no progress
   int64_t shutdown_grace_ms = 5000;           // SIGTERM: time for sessions to flush
   int64_t socket_send_buffer_bytes = 0;       // SO_SNDBUF per session; 0: the OS default
+  // Newcomers first: while any session's stream has not finished sending level
+  // 0 (a "newcomer"), every other session writes at most this many bytes at a
+  // time and yields the event loop between writes. 0: off (fair per session).
+  int64_t newcomer_yield_bytes = 16 * 1024;
+  // A session stops counting as a newcomer this long after its Subscribe even
+  // if its level 0 is not out yet (a client that does not read must not slow
+  // every other session for long).
+  int64_t newcomer_timeout_ms = 2000;
 };
 
 struct ServerConfig {

@@ -56,6 +56,13 @@ std::string Metrics::RenderPrometheus() const {
   One(&o, "models", "gauge", "Models in the catalog.", models);
   One(&o, "models_skipped", "gauge", "Model files refused at the last (re)load.", models_skipped);
   One(&o, "catalog_reloads_total", "counter", "Catalog reloads (SIGHUP).", catalog_reloads);
+  One(&o, "newcomers", "gauge", "Sessions whose stream has not yet sent level 0.", newcomers);
+  One(&o, "newcomer_yields_total", "counter", "Writes capped at newcomer_yield_bytes while newcomers waited.",
+      newcomer_yields);
+  One(&o, "newcomer_yield_write_bytes_max", "gauge", "Largest write made while newcomers waited.",
+      newcomer_yield_write_bytes_max);
+  One(&o, "newcomers_expired_total", "counter", "Sessions that stopped counting as newcomers by newcomer_timeout_ms.",
+      newcomers_expired);
   return o;
 }
 

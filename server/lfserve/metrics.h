@@ -8,7 +8,11 @@
 //   streams_started_total, streams_completed_total, streams_cancelled_total,
 //   errors_total{code}, send_queue_bytes (gauge, all sessions),
 //   send_queue_bytes_max (gauge, the largest seen in one session), models (gauge),
-//   models_skipped (gauge), catalog_reloads_total
+//   models_skipped (gauge), catalog_reloads_total,
+//   newcomers (gauge: sessions whose stream has not yet sent level 0),
+//   newcomer_yields_total (writes capped at newcomer_yield_bytes because
+//   newcomers were waiting), newcomer_yield_write_bytes_max (gauge, the
+//   largest such write), newcomers_expired_total (newcomer_timeout_ms passed)
 #pragma once
 
 #include <array>
@@ -34,14 +38,18 @@ struct Metrics {
   std::atomic<int64_t> send_queue_bytes_max{0};
   std::atomic<int64_t> models{0}, models_skipped{0};
   std::atomic<uint64_t> catalog_reloads{0};
+  std::atomic<int64_t> newcomers{0};
+  std::atomic<uint64_t> newcomer_yields{0}, newcomers_expired{0};
+  std::atomic<int64_t> newcomer_yield_write_bytes_max{0};
 
   void CountError(proto::ErrorCode code) {
     int c = static_cast<int>(code);
     errors[c >= 0 && c < kErrorCodes ? c : 0].fetch_add(1, std::memory_order_relaxed);
   }
-  void NoteQueue(int64_t session_bytes) {
-    int64_t m = send_queue_bytes_max.load(std::memory_order_relaxed);
-    while (session_bytes > m && !send_queue_bytes_max.compare_exchange_weak(m, session_bytes)) {
+  void NoteQueue(int64_t session_bytes) { NoteMax(send_queue_bytes_max, session_bytes); }
+  static void NoteMax(std::atomic<int64_t>& max, int64_t v) {
+    int64_t m = max.load(std::memory_order_relaxed);
+    while (v > m && !max.compare_exchange_weak(m, v, std::memory_order_relaxed)) {
     }
   }
   std::string RenderPrometheus() const;

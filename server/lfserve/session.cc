@@ -35,7 +35,8 @@ Session::Session(ServerContext& ctx, asio::ip::tcp::socket socket, asio::ssl::co
       peer_(std::move(peer)),
       reader_(static_cast<size_t>(ctx.config.limits.max_frame_bytes), ctx_.client_limits),
       wake_(transport_.socket().get_executor()),
-      watchdog_timer_(transport_.socket().get_executor()) {
+      watchdog_timer_(transport_.socket().get_executor()),
+      newcomer_(ctx.metrics.newcomers) {
   ctx_.metrics.sessions_active.fetch_add(1, std::memory_order_relaxed);
   ctx_.metrics.sessions_total.fetch_add(1, std::memory_order_relaxed);
 }
@@ -73,6 +74,7 @@ void Session::Close(const char* reason) {
   closed_ = true;
   if (!*close_reason_) close_reason_ = reason;
   stream_.reset();
+  newcomer_.Leave();
   transport_.Close();
   wake_.cancel();
   watchdog_timer_.cancel();
@@ -121,6 +123,7 @@ void Session::Fail(proto::ErrorCode code, const std::string& message) {
   e->set_fatal(true);
   if (stream_) e->set_stream_id(stream_->id);
   stream_.reset();
+  newcomer_.Leave();
   close_reason_ = proto::ErrorCode_Name(code).c_str();
   Queue(m);
   closing_ = true;
@@ -206,6 +209,7 @@ void Session::Handle(proto::ClientMessage& m) {
         c->set_bytes_sent(stream_->bytes_sent);
         ctx_.metrics.streams_cancelled.fetch_add(1, std::memory_order_relaxed);
         stream_.reset();
+        newcomer_.Leave();
         Queue(r);
       }
       return;
@@ -284,6 +288,9 @@ void Session::HandleSubscribe(const proto::Subscribe& s) {
                          Scheduler(model->level_begin, max_level, held, model->priority.get(),
                                    s.has_view() ? &s.view() : nullptr)});
   ctx_.metrics.streams_started.fetch_add(1, std::memory_order_relaxed);
+  ++stream_serial_;
+  newcomer_.Enter();
+  newcomer_since_ = Clock::now();
   proto::ServerMessage r;
   proto::StreamStart* st = r.mutable_stream_start();
   st->set_stream_id(s.stream_id());
@@ -306,13 +313,14 @@ void Session::HandleSubscribe(const proto::Subscribe& s) {
 asio::awaitable<void> Session::do_write() {
   auto self = shared_from_this();
   const size_t watermark = static_cast<size_t>(ctx_.config.limits.send_queue_bytes);
+  const size_t yield_bytes = static_cast<size_t>(ctx_.config.limits.newcomer_yield_bytes);
   const uint64_t drop_after = static_cast<uint64_t>(ctx_.config.debug_drop_after_chunks);
   struct Segment {
     std::string head;
     std::span<const uint8_t> data;
   };
   std::vector<Segment> batch;
-  std::vector<asio::const_buffer> buffers;
+  std::vector<asio::const_buffer> buffers, slice;
   while (!closed_) {
     batch.clear();
     size_t bytes = 0;
@@ -324,6 +332,8 @@ asio::awaitable<void> Session::do_write() {
     control_bytes_ = 0;
     std::shared_ptr<const Model> model;  // keeps the mapping alive during the write
     bool drop = false;
+    bool level0_out = false;  // the batch ends with LevelComplete(0) of stream `serial`
+    const uint64_t serial = stream_serial_;
     size_t batch_chunks = 0;
     if (stream_ && !closing_) {
       model = stream_->model;
@@ -361,6 +371,7 @@ asio::awaitable<void> Session::do_write() {
           lc->set_stream_id(stream_->id);
           lc->set_level(item->value);
           lc->set_chunks_in_level(model->chunks_per_level[item->value]);
+          level0_out = item->value == 0;
         } else {
           proto::StreamComplete* sc = m.mutable_stream_complete();
           sc->set_stream_id(stream_->id);
@@ -375,6 +386,9 @@ asio::awaitable<void> Session::do_write() {
         (void)proto::AppendFrame(m, UINT32_MAX, &seg.head);
         bytes += seg.head.size();
         batch.push_back(std::move(seg));
+        // Level 0 goes out alone: this stream's deeper levels then wait like
+        // every other established stream's while newcomers remain.
+        if (level0_out) break;
       }
     }
     if (batch.empty()) {
@@ -397,21 +411,58 @@ asio::awaitable<void> Session::do_write() {
     ctx_.metrics.send_queue_bytes.fetch_add(q - queued_reported_, std::memory_order_relaxed);
     queued_reported_ = q;
     ctx_.metrics.NoteQueue(q);
-    write_in_flight_ = true;
-    write_started_ = Clock::now();
-    error_code ec;
-    size_t n = co_await transport_.Write(buffers, ec);
-    write_in_flight_ = false;
-    last_activity_ = Clock::now();
-    ctx_.metrics.send_queue_bytes.fetch_sub(queued_reported_, std::memory_order_relaxed);
-    queued_reported_ = 0;
-    bytes_out_ += n;
-    ctx_.metrics.bytes_sent.fetch_add(n, std::memory_order_relaxed);
-    if (ec) {
-      Close(closed_ ? close_reason_ : "write error");
-      co_return;
+    // The batch goes out in one write, or, while other sessions' level 0 is
+    // waiting, in slices of yield_bytes with a turn of the executor between.
+    size_t left = bytes, first = 0, offset = 0;
+    while (left > 0) {
+      const bool capped = yield_bytes > 0 && batch_chunks > 0 && !newcomer_.in() && newcomer_.others() > 0 &&
+                          left > yield_bytes;
+      const size_t limit = capped ? yield_bytes : left;
+      slice.clear();
+      size_t take = 0;
+      for (size_t i = first; i < buffers.size() && take < limit; ++i) {
+        size_t skip = i == first ? offset : 0;
+        size_t n = std::min(buffers[i].size() - skip, limit - take);
+        slice.emplace_back(static_cast<const uint8_t*>(buffers[i].data()) + skip, n);
+        take += n;
+      }
+      write_in_flight_ = true;
+      write_started_ = Clock::now();
+      error_code ec;
+      size_t n = co_await transport_.Write(slice, ec);
+      write_in_flight_ = false;
+      last_activity_ = Clock::now();
+      bytes_out_ += n;
+      ctx_.metrics.bytes_sent.fetch_add(n, std::memory_order_relaxed);
+      if (ec) {
+        ctx_.metrics.send_queue_bytes.fetch_sub(queued_reported_, std::memory_order_relaxed);
+        queued_reported_ = 0;
+        Close(closed_ ? close_reason_ : "write error");
+        co_return;
+      }
+      left -= n;
+      int64_t sent = static_cast<int64_t>(n);
+      ctx_.metrics.send_queue_bytes.fetch_sub(sent, std::memory_order_relaxed);
+      queued_reported_ -= sent;
+      for (size_t adv = n; adv > 0;) {
+        size_t avail = buffers[first].size() - offset;
+        if (adv < avail) {
+          offset += adv;
+          adv = 0;
+        } else {
+          adv -= avail;
+          ++first;
+          offset = 0;
+        }
+      }
+      if (capped) {
+        ctx_.metrics.newcomer_yields.fetch_add(1, std::memory_order_relaxed);
+        Metrics::NoteMax(ctx_.metrics.newcomer_yield_write_bytes_max, sent);
+        co_await asio::post(transport_.socket().get_executor(), asio::use_awaitable);
+      }
     }
     ctx_.metrics.chunks_sent.fetch_add(batch_chunks, std::memory_order_relaxed);
+    if (level0_out && serial == stream_serial_) newcomer_.Leave();
     if (drop) {
       log::Info("debug_drop", {{"id", id_}, {"chunks", chunks_this_connection_}});
       close_reason_ = "debug drop";
@@ -426,7 +477,8 @@ asio::awaitable<void> Session::do_write() {
 asio::awaitable<void> Session::watchdog() {
   auto self = shared_from_this();
   const Limits& l = ctx_.config.limits;
-  int64_t tick = std::min({l.handshake_timeout_ms, l.frame_timeout_ms, l.idle_timeout_ms, l.write_timeout_ms}) / 4;
+  int64_t tick = std::min({l.handshake_timeout_ms, l.frame_timeout_ms, l.idle_timeout_ms, l.write_timeout_ms,
+                           l.newcomer_timeout_ms}) / 4;
   tick = std::clamp<int64_t>(tick, 20, 1000);
   while (!closed_) {
     watchdog_timer_.expires_after(Ms(tick));
@@ -440,6 +492,11 @@ asio::awaitable<void> Session::watchdog() {
       close_reason_ = "write timeout";
       Close("write timeout");
       break;
+    }
+    if (newcomer_.in() && now - newcomer_since_ > Ms(l.newcomer_timeout_ms)) {
+      newcomer_.Leave();
+      ctx_.metrics.newcomers_expired.fetch_add(1, std::memory_order_relaxed);
+      log::Info("newcomer_expired", {{"id", id_}, {"peer", peer_}});
     }
     if (linger_deadline_ && now > *linger_deadline_) {
       Close(close_reason_);

@@ -2,7 +2,13 @@
 //   do_read   frames in -> handle (handshake, catalog, subscribe, view, cancel)
 //   do_write  one write in flight: queued replies, then chunks pulled from the
 //             scheduler only while the batch is under send_queue_bytes, sent
-//             as gathered buffers straight from the model's memory map
+//             as gathered buffers straight from the model's memory map. A
+//             batch ends after LevelComplete(0). Newcomers first: from
+//             Subscribe until the write carrying LevelComplete(0) is done (or
+//             newcomer_timeout_ms) the session counts in Metrics::newcomers;
+//             while others count there, a session that does not writes its
+//             batch in slices of newcomer_yield_bytes and yields the executor
+//             between slices, so the newcomers' level 0 gets the event loop.
 //   watchdog  handshake, frame, idle and write timeouts
 // Lifetime through shared_from_this: the session ends when all three have
 // returned. A fatal error is queued as an Error message, flushed, the socket
@@ -95,6 +101,9 @@ class Session final : public SessionHandle, public std::enable_shared_from_this<
   Clock::time_point write_started_, last_activity_, handshake_deadline_;
   std::optional<Clock::time_point> linger_deadline_;
   int64_t queued_reported_ = 0;  // this session's share of metrics.send_queue_bytes
+  NewcomerMark newcomer_;        // in while the current stream's level 0 is not out
+  Clock::time_point newcomer_since_;
+  uint64_t stream_serial_ = 0;   // subscriptions started on this connection
   uint64_t chunks_this_connection_ = 0;
   uint64_t bytes_in_ = 0, bytes_out_ = 0;
 };

@@ -2,6 +2,7 @@
 // address), and a way to reach every live session (SIGTERM). Thread-safe.
 #pragma once
 
+#include <atomic>
 #include <cstdint>
 #include <map>
 #include <memory>
@@ -20,6 +21,41 @@ class SessionHandle {
   virtual ~SessionHandle() = default;
   // Sends a fatal error after the frames in flight and closes. Any thread.
   virtual void Shutdown(proto::ErrorCode code, std::string message) = 0;
+};
+
+// One session's place in the server-wide count of newcomers (sessions whose
+// stream has not yet sent level 0; Metrics::newcomers). Enter and Leave are
+// idempotent, so every way a stream ends may call Leave and the count moves
+// exactly once each way; the destructor leaves. Used on the session's strand
+// only; the count itself is atomic.
+class NewcomerMark {
+ public:
+  explicit NewcomerMark(std::atomic<int64_t>& count) : count_(count) {}
+  ~NewcomerMark() { Leave(); }
+  NewcomerMark(const NewcomerMark&) = delete;
+  NewcomerMark& operator=(const NewcomerMark&) = delete;
+
+  // Returns true if this call entered (false: already in).
+  bool Enter() {
+    if (in_) return false;
+    in_ = true;
+    count_.fetch_add(1, std::memory_order_relaxed);
+    return true;
+  }
+  // Returns true if this call left (false: was not in).
+  bool Leave() {
+    if (!in_) return false;
+    in_ = false;
+    count_.fetch_sub(1, std::memory_order_relaxed);
+    return true;
+  }
+  bool in() const { return in_; }
+  // Newcomers other than this session.
+  int64_t others() const { return count_.load(std::memory_order_relaxed) - (in_ ? 1 : 0); }
+
+ private:
+  std::atomic<int64_t>& count_;
+  bool in_ = false;
 };
 
 class SessionRegistry {

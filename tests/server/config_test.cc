@@ -22,6 +22,8 @@ max_clients = 10
 max_connections_per_address = 2
 handshake_timeout_ms = 1234
 socket_send_buffer_bytes = 65536
+newcomer_yield_bytes = 0
+newcomer_timeout_ms = 750
 )";
   ASSERT_TRUE(ParseConfigToml(text, "x.toml", &c).ok());
   EXPECT_EQ(c.listen, "0.0.0.0:9000");
@@ -31,6 +33,8 @@ socket_send_buffer_bytes = 65536
   EXPECT_EQ(c.limits.max_clients, 10);
   EXPECT_EQ(c.limits.handshake_timeout_ms, 1234);
   EXPECT_EQ(c.limits.socket_send_buffer_bytes, 65536);
+  EXPECT_EQ(c.limits.newcomer_yield_bytes, 0);
+  EXPECT_EQ(c.limits.newcomer_timeout_ms, 750);
   EXPECT_EQ(c.limits.idle_timeout_ms, 120000);  // untouched default
   EXPECT_TRUE(FinishConfig(&c).ok());
 }
@@ -57,6 +61,13 @@ TEST(ConfigFinish, Ranges) {
   c.limits.max_frame_bytes = 10;
   EXPECT_EQ(FinishConfig(&c).ToString(), "InvalidArgument: limits.max_frame_bytes = 10 is outside [256, 67108864]");
   c.limits.max_frame_bytes = 65536;
+  EXPECT_EQ(ServerConfig().limits.newcomer_yield_bytes, 16384);  // on by default
+  c.limits.newcomer_yield_bytes = -1;
+  EXPECT_EQ(FinishConfig(&c).ToString(), "InvalidArgument: limits.newcomer_yield_bytes = -1 is outside [0, 1073741824]");
+  c.limits.newcomer_yield_bytes = 16384;
+  c.limits.newcomer_timeout_ms = 0;
+  EXPECT_EQ(FinishConfig(&c).ToString(), "InvalidArgument: limits.newcomer_timeout_ms = 0 is outside [1, 3600000]");
+  c.limits.newcomer_timeout_ms = 2000;
   c.listen = "localhost";
   EXPECT_EQ(FinishConfig(&c).ToString(), "InvalidArgument: listen: address 'localhost' is not host:port");
   c.listen = "127.0.0.1:70000";
