@@ -167,8 +167,45 @@ StatusOr<Image> DecodePng(const std::string& path, const std::vector<uint8_t>& b
   return out;
 }
 
+// Walks the EXR header's attributes (name, type, int32 size, value) before
+// OpenEXR parses it: OpenEXR 3.1 allocates an attribute's declared size before
+// reading it (a 441-byte file declaring 1.6 GB took 1.6 GB and 5 s), so every
+// size must fit in the file. Multi-part files have several headers.
+Status CheckExrHeaders(const std::string& path, const std::vector<uint8_t>& bytes) {
+  auto bad = [&](const std::string& what) { return Status::Corruption(path + ": damaged EXR header: " + what); };
+  if (bytes.size() < 8) return bad("truncated");
+  const bool multipart = (bytes[5] & 0x10) != 0;  // version field bit 12
+  size_t pos = 8;
+  auto cstr = [&](std::string* out) {
+    const void* end = std::memchr(bytes.data() + pos, 0, bytes.size() - pos);
+    if (end == nullptr) return false;
+    size_t n = static_cast<const uint8_t*>(end) - (bytes.data() + pos);
+    out->assign(reinterpret_cast<const char*>(bytes.data() + pos), n);
+    pos += n + 1;
+    return true;
+  };
+  for (;;) {
+    bool empty_header = true;
+    for (;;) {
+      std::string name, type;
+      if (!cstr(&name)) return bad("truncated attribute name");
+      if (name.empty()) break;
+      empty_header = false;
+      if (!cstr(&type) || bytes.size() - pos < 4) return bad("attribute '" + name + "' is truncated");
+      const uint8_t* q = bytes.data() + pos;  // little-endian int32
+      const uint32_t size = uint32_t{q[0]} | (uint32_t{q[1]} << 8) | (uint32_t{q[2]} << 16) | (uint32_t{q[3]} << 24);
+      pos += 4;
+      if (size > bytes.size() - pos)
+        return bad("attribute '" + name + "' of " + std::to_string(size) + " bytes runs past the end of the file");
+      pos += size;
+    }
+    if (!multipart || empty_header) return Status::Ok();
+  }
+}
+
 StatusOr<Image> DecodeExr(const std::string& path, const std::vector<uint8_t>& bytes) {
   try {
+    LF_RETURN_IF_ERROR(CheckExrHeaders(path, bytes));
     MemIStream stream(path, bytes);
     Imf::RgbaInputFile file(stream);
     Imath::Box2i dw = file.dataWindow();
