@@ -21,7 +21,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   std::span<const uint8_t> stored = in.Rest();
   info.stored_size = static_cast<uint32_t>(stored.size());
   if (flags & 1) info.crc32c = lf::Crc32c(stored);
-  const uint32_t cap = (flags & 4) ? 4096 : (16u << 20);  // the caller's cap (the fuzzer's memory)
+  const uint32_t cap = (flags & 4) ? 4096 : (1u << 20);  // the caller's cap (the fuzzer's memory and speed)
   static ChunkDecoder reused;  // a context reused across inputs, as a receiver does
   auto a = DecodeChunk(info, stored, cap);
   auto b = reused.Decode(info, stored, cap);
