@@ -2,7 +2,7 @@
 # lfserve_lib so tests can use the scheduler, config and model store directly.
 # The Asio/Beast translation units share one precompiled header.
 add_library(lfserve_lib STATIC
-  config.cc model_store.cc scheduler.cc view_priority.cc view_priority_geometry.cc
+  config.cc model_store.cc scheduler.cc view_priority.cc view_priority_geometry.cc stream_start_frame.cc
   metrics.cc session_registry.cc
   transport.cc frame_reader.cc session.cc server.cc metrics_server.cc)
 target_include_directories(lfserve_lib PUBLIC ${PROJECT_SOURCE_DIR})

@@ -123,7 +123,43 @@ struct Server::Impl {
     s.close(ec);
   }
 
+  // Admits one accepted connection: options, limits, a session.
+  void Admit(tcp::socket s) {
+    error_code ec;
+    tcp::endpoint remote = s.remote_endpoint(ec);
+    if (ec) return;
+    s.set_option(tcp::no_delay(true), ec);
+    if (config.limits.socket_send_buffer_bytes > 0) {
+      s.set_option(asio::socket_base::send_buffer_size(static_cast<int>(config.limits.socket_send_buffer_bytes)), ec);
+    }
+    std::string address = remote.address().to_string();
+    SessionRegistry::Admission a = registry.TryAdmit(address);
+    if (a != SessionRegistry::Admission::kOk) {
+      std::string why = a == SessionRegistry::Admission::kMaxClients
+                            ? "too many connections: the server's limit of " + std::to_string(config.limits.max_clients) +
+                                  " sessions is reached"
+                        : a == SessionRegistry::Admission::kPerAddress
+                            ? "too many connections from " + address + " (limit " +
+                                  std::to_string(config.limits.max_connections_per_address) + ")"
+                            : std::string("the server is shutting down");
+      log::Info("connection_rejected", {{"peer", EndpointText(remote)}, {"reason", why}});
+      metrics.CountError(proto::ERROR_LIMIT);
+      auto ex = s.get_executor();
+      asio::co_spawn(ex, Reject(std::move(s), why), asio::detached);
+      return;
+    }
+    auto session = std::make_shared<Session>(ctx, std::move(s), config.tls() ? &tls : nullptr, address,
+                                             EndpointText(remote));
+    session->Start();
+  }
+
+  // One asynchronous accept, then whatever else is already in the backlog (up
+  // to kAcceptBurst, non-blocking) in the same turn: a burst of connections is
+  // not admitted one per turn of an event loop busy with other sessions.
+  static constexpr int kAcceptBurst = 128;
   asio::awaitable<void> do_accept() {
+    error_code nb;
+    acceptor.non_blocking(true, nb);
     for (;;) {
       error_code ec;
       tcp::socket s = co_await acceptor.async_accept(asio::make_strand(ioc), asio::redirect_error(asio::use_awaitable, ec));
@@ -137,31 +173,13 @@ struct Server::Impl {
         }
         continue;
       }
-      tcp::endpoint remote = s.remote_endpoint(ec);
-      if (ec) continue;
-      s.set_option(tcp::no_delay(true), ec);
-      if (config.limits.socket_send_buffer_bytes > 0) {
-        s.set_option(asio::socket_base::send_buffer_size(static_cast<int>(config.limits.socket_send_buffer_bytes)), ec);
+      Admit(std::move(s));
+      for (int i = 0; !nb && i < kAcceptBurst && !stopping; ++i) {
+        tcp::socket more(asio::make_strand(ioc));
+        acceptor.accept(more, ec);
+        if (ec) break;  // would_block: the backlog is empty (other errors: the async accept reports them)
+        Admit(std::move(more));
       }
-      std::string address = remote.address().to_string();
-      SessionRegistry::Admission a = registry.TryAdmit(address);
-      if (a != SessionRegistry::Admission::kOk) {
-        std::string why = a == SessionRegistry::Admission::kMaxClients
-                              ? "too many connections: the server's limit of " + std::to_string(config.limits.max_clients) +
-                                    " sessions is reached"
-                          : a == SessionRegistry::Admission::kPerAddress
-                              ? "too many connections from " + address + " (limit " +
-                                    std::to_string(config.limits.max_connections_per_address) + ")"
-                              : std::string("the server is shutting down");
-        log::Info("connection_rejected", {{"peer", EndpointText(remote)}, {"reason", why}});
-        metrics.CountError(proto::ERROR_LIMIT);
-        auto ex = s.get_executor();
-        asio::co_spawn(ex, Reject(std::move(s), why), asio::detached);
-        continue;
-      }
-      auto session = std::make_shared<Session>(ctx, std::move(s), config.tls() ? &tls : nullptr, address,
-                                               EndpointText(remote));
-      session->Start();
     }
   }
 

@@ -8,6 +8,7 @@
 
 #include "common/util/log.h"
 #include "protocol/framing.h"
+#include "server/lfserve/stream_start_frame.h"
 
 namespace lf::serve {
 
@@ -87,8 +88,12 @@ void Session::Queue(const proto::ServerMessage& m) {
     log::Error("encode_failed", {{"id", id_}, {"error", s.ToString()}});
     return;
   }
-  control_bytes_ += frame.size();
-  control_.push_back(std::move(frame));
+  QueueFrame({std::move(frame), {}, {}, nullptr});
+}
+
+void Session::QueueFrame(ControlFrame f) {
+  control_bytes_ += f.head.size() + f.data.size() + f.tail.size();
+  control_.push_back(std::move(f));
   if (control_bytes_ > static_cast<size_t>(ctx_.config.limits.control_queue_bytes)) {
     // The client sends requests but does not read the replies.
     log::Warn("session_dropped", {{"id", id_}, {"peer", peer_}, {"reason", "control queue over limit"},
@@ -291,21 +296,23 @@ void Session::HandleSubscribe(const proto::Subscribe& s) {
   ++stream_serial_;
   newcomer_.Enter();
   newcomer_since_ = Clock::now();
-  proto::ServerMessage r;
-  proto::StreamStart* st = r.mutable_stream_start();
+  proto::StreamStart start;
+  proto::StreamStart* st = &start;
   st->set_stream_id(s.stream_id());
   st->set_model(model->name);
   st->set_kind(model->entry.kind());
   st->set_fingerprint(model->fingerprint);
-  std::span<const uint8_t> header = model->reader.header_message();
-  st->set_header(header.data(), header.size());
   st->set_chunk_count(static_cast<uint32_t>(chunks));
   for (uint32_t n : model->chunks_per_level) st->add_chunks_per_level(n);
   st->set_max_level(max_level);
   st->set_chunks_to_send(stream_->scheduler.chunks_to_send());
   log::Info("stream_start", {{"id", id_}, {"stream", s.stream_id()}, {"model", model->name},
                              {"max_level", max_level}, {"chunks_to_send", stream_->scheduler.chunks_to_send()}});
-  Queue(r);
+  ControlFrame f;
+  f.data = model->reader.header_message();
+  AppendStreamStartFrame(start, f.data, &f.head, &f.tail);
+  f.keep = model;
+  QueueFrame(std::move(f));
 }
 
 // ---- Writing -----------------------------------------------------------------
@@ -315,18 +322,16 @@ asio::awaitable<void> Session::do_write() {
   const size_t watermark = static_cast<size_t>(ctx_.config.limits.send_queue_bytes);
   const size_t yield_bytes = static_cast<size_t>(ctx_.config.limits.newcomer_yield_bytes);
   const uint64_t drop_after = static_cast<uint64_t>(ctx_.config.debug_drop_after_chunks);
-  struct Segment {
-    std::string head;
-    std::span<const uint8_t> data;
-  };
+  using Segment = ControlFrame;
   std::vector<Segment> batch;
   std::vector<asio::const_buffer> buffers, slice;
   while (!closed_) {
     batch.clear();
     size_t bytes = 0;
     while (!control_.empty()) {
-      bytes += control_.front().size();
-      batch.push_back({std::move(control_.front()), {}});
+      const ControlFrame& f = control_.front();
+      bytes += f.head.size() + f.data.size() + f.tail.size();
+      batch.push_back(std::move(control_.front()));
       control_.pop_front();
     }
     control_bytes_ = 0;
@@ -406,6 +411,7 @@ asio::awaitable<void> Session::do_write() {
     for (const Segment& s : batch) {
       buffers.emplace_back(s.head.data(), s.head.size());
       if (!s.data.empty()) buffers.emplace_back(s.data.data(), s.data.size());
+      if (!s.tail.empty()) buffers.emplace_back(s.tail.data(), s.tail.size());
     }
     int64_t q = static_cast<int64_t>(bytes);
     ctx_.metrics.send_queue_bytes.fetch_add(q - queued_reported_, std::memory_order_relaxed);

@@ -21,6 +21,7 @@
 #include <deque>
 #include <memory>
 #include <optional>
+#include <span>
 #include <string>
 
 #include <boost/asio/awaitable.hpp>
@@ -94,7 +95,16 @@ class Session final : public SessionHandle, public std::enable_shared_from_this<
   bool closing_ = false;  // fatal error queued: flush, half-close, drain
   bool closed_ = false;
   const char* close_reason_ = "";
-  std::deque<std::string> control_;  // serialized frames of replies
+  // Replies not yet written: serialized frames, or (StreamStart) head + bytes
+  // of the model's memory map + tail, the model kept alive by `keep`.
+  struct ControlFrame {
+    std::string head;
+    std::span<const uint8_t> data;
+    std::string tail;
+    std::shared_ptr<const Model> keep;
+  };
+  void QueueFrame(ControlFrame f);
+  std::deque<ControlFrame> control_;
   size_t control_bytes_ = 0;
   std::optional<Stream> stream_;
   bool write_in_flight_ = false;
