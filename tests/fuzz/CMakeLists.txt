@@ -19,9 +19,10 @@ set(LF_FUZZ_DIR ${CMAKE_CURRENT_LIST_DIR})  # also right when include()d (standa
 option(LF_FUZZ "Build libFuzzer binaries of the fuzz targets (clang only)" OFF)
 
 set(LF_FUZZ_NAMES frame_decoder messages model_file chunk_decoder two_sphere spp
-    image_codec lossy_image image_io server_config chunk_peek partial_model)
+    image_codec lossy_image image_io server_config chunk_peek partial_model client_receive)
 set(LF_FUZZ_MUTATIONS 2000 CACHE STRING "Deterministic mutations per seed in the ctest drivers")
 set(LF_FUZZ_MUTATIONS_image_io 200)  # a temporary file per input, and OpenEXR
+set(LF_FUZZ_MUTATIONS_client_receive 100)  # a loopback connection per input
 
 set(lf_fuzz_libfuzzer OFF)
 if(LF_FUZZ)
@@ -49,6 +50,7 @@ target_include_directories(lf_fuzz_seeds PUBLIC ${PROJECT_SOURCE_DIR} ${PROJECT_
 # Asio translation units, which these targets do not need.
 set(LF_FUZZ_EXTRA_image_io lf_render)
 set(LF_FUZZ_EXTRA_partial_model lf_client)
+set(LF_FUZZ_EXTRA_client_receive lf_client)
 set(LF_FUZZ_SOURCES_server_config ${PROJECT_SOURCE_DIR}/server/lfserve/config.cc)
 set(LF_FUZZ_EXTRA_server_config PkgConfig::TOMLPP)
 set(LF_FUZZ_SOURCES_chunk_peek ${PROJECT_SOURCE_DIR}/client/lfload/chunk_peek.cc)
