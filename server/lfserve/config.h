@@ -40,7 +40,8 @@ struct Limits {
   int64_t newcomer_yield_bytes = 16 * 1024;
   // A session stops counting as a newcomer this long after its Subscribe even
   // if its level 0 is not out yet (a client that does not read must not slow
-  // every other session for long).
+  // every other session for long). Checked on the session watchdog's tick
+  // (a quarter of the shortest other timeout, 20 ms to 1 s).
   int64_t newcomer_timeout_ms = 2000;
 };
 

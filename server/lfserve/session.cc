@@ -483,8 +483,9 @@ asio::awaitable<void> Session::do_write() {
 asio::awaitable<void> Session::watchdog() {
   auto self = shared_from_this();
   const Limits& l = ctx_.config.limits;
-  int64_t tick = std::min({l.handshake_timeout_ms, l.frame_timeout_ms, l.idle_timeout_ms, l.write_timeout_ms,
-                           l.newcomer_timeout_ms}) / 4;
+  // newcomer_timeout_ms is checked on this tick too, but does not shorten it
+  // (idle sessions would wake more often for a limit that rarely matters).
+  int64_t tick = std::min({l.handshake_timeout_ms, l.frame_timeout_ms, l.idle_timeout_ms, l.write_timeout_ms}) / 4;
   tick = std::clamp<int64_t>(tick, 20, 1000);
   while (!closed_) {
     watchdog_timer_.expires_after(Ms(tick));
