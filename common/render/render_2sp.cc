@@ -86,19 +86,19 @@ void TwoSphereRenderer::Render(const Camera& cam, const TwoSphereRenderOptions& 
     *out = Image(cam.width, cam.height);
   const uint32_t bg = model_.background_rgb;
   const float bgr = lut_[bg & 255], bgg = lut_[(bg >> 8) & 255], bgb = lut_[(bg >> 16) & 255];
-  for (size_t i = 0; i < out->pixel_count(); ++i) {
-    out->rgb[3 * i] = bgr;
-    out->rgb[3 * i + 1] = bgg;
-    out->rgb[3 * i + 2] = bgb;
-  }
+  auto fill_background = [&](size_t begin, size_t end) {
+    float* p = out->rgb.data();
+    for (size_t i = begin; i < end; ++i) {
+      p[3 * i] = bgr;
+      p[3 * i + 1] = bgg;
+      p[3 * i + 2] = bgb;
+    }
+  };
   TwoSphereRenderStats st;
-  if (model_.levels.empty()) {
-    if (stats) *stats = st;
-    return;
-  }
   int deepest = model_.levels_held() - 1;
   if (o.levels >= 0) deepest = std::min(deepest, o.levels - 1);
-  if (deepest < 0) {  // zero levels: nothing held
+  if (model_.levels.empty() || deepest < 0) {  // nothing held (or zero levels asked)
+    fill_background(0, out->pixel_count());
     if (stats) *stats = st;
     return;
   }
@@ -110,6 +110,10 @@ void TwoSphereRenderer::Render(const Camera& cam, const TwoSphereRenderOptions& 
   const bool prefilter = o.prefilter;
   const bool linear = o.kernel == TwoSphereKernel::kLinear;
   const double log2_edge0 = std::log2(edge0_);
+  // Footprints at most this give level >= deepest in the formula below
+  // (with a 1e-6 relative margin, far above its rounding): no log2 needed.
+  const double fp_deepest = std::exp2(log2_edge0 + 0.5 - deepest) * (1.0 - 1e-6);
+  const double fp_fast = fp_deepest * (1.0 - 1e-6);
   const float* lut = lut_.data();
   const model::TwoSphereModel& m = model_;
   const Locator& loc = *locator_;
@@ -117,9 +121,15 @@ void TwoSphereRenderer::Render(const Camera& cam, const TwoSphereRenderOptions& 
   std::atomic<int> deepest_used{-1};
   constexpr int kRowsPerBlock = 4;
   ParallelForBlocks(cam.height, kRowsPerBlock, o.threads, [&](int64_t y0, int64_t y1) {
+    fill_background(static_cast<size_t>(y0) * cam.width, static_cast<size_t>(y1) * cam.width);
     Locator::Hint hs{}, hd{};  // value-initialised: id is PatchId::None()
     Locator::Hint hv[6];
     for (auto& h : hv) h.id = PatchId::None();
+    // The last constant-kernel lookup (Lookup is a pure function of its
+    // arguments): neighbouring pixels often name the same line.
+    PatchId last_s = PatchId::None(), last_e = PatchId::None();
+    int last_level = -1;
+    uint32_t last_rgb = 0;
     int64_t hits = 0, lookups = 0, level_sum = 0;
     int used = -1;
     raster.Run(
@@ -127,15 +137,22 @@ void TwoSphereRenderer::Render(const Camera& cam, const TwoSphereRenderOptions& 
           int level = deepest;
           if (prefilter) {
             glm::dvec3 d = hit.exit - hit.entry;
-            double dl = glm::length(d);
             double t = hit.t_entry > 0 ? hit.t_entry : hit.t_exit;
             // |o + t d - o| = t |d_pixel|; recover |d_pixel| from the chord.
             double chord_t = hit.t_exit - hit.t_entry;
-            double dist = chord_t > 0 ? t * dl / chord_t : glm::length(hit.entry - cam.eye);
-            double fp = dist * pixel_angle;
-            if (fp > 0) {
-              double l = std::floor(log2_edge0 - std::log2(fp) + 0.5);
-              if (l < level) level = l < 0 ? 0 : static_cast<int>(l);
+            // Most pixels of a close view: the footprint is clearly below
+            // fp_deepest, decided without sqrt, division or log2 (squares
+            // with a further 1e-6 margin; inf/NaN fall through to the
+            // formula, which then gives the same level as always).
+            const double ta = t * pixel_angle, tb = fp_fast * chord_t;
+            if (!(chord_t > 0 && ta * ta * glm::dot(d, d) <= tb * tb)) {
+              double dl = glm::length(d);
+              double dist = chord_t > 0 ? t * dl / chord_t : glm::length(hit.entry - cam.eye);
+              double fp = dist * pixel_angle;
+              if (fp > 0 && !(fp <= fp_deepest)) {
+                double l = std::floor(log2_edge0 - std::log2(fp) + 0.5);
+                if (l < level) level = l < 0 ? 0 : static_cast<int>(l);
+              }
             }
           }
           ++hits;
@@ -146,11 +163,16 @@ void TwoSphereRenderer::Render(const Camera& cam, const TwoSphereRenderOptions& 
           PatchId e = loc.LocateWithHint(hit.exit, level, &hd);
           if (s.is_none() || e.is_none()) return;
           if (!linear) {
-            uint32_t rgb = m.Lookup(s, e, level);
+            if (s != last_s || e != last_e || level != last_level) {
+              last_rgb = m.Lookup(s, e, level);
+              last_s = s;
+              last_e = e;
+              last_level = level;
+            }
             ++lookups;
-            px[0] = lut[rgb & 255];
-            px[1] = lut[(rgb >> 8) & 255];
-            px[2] = lut[(rgb >> 16) & 255];
+            px[0] = lut[last_rgb & 255];
+            px[1] = lut[(last_rgb >> 8) & 255];
+            px[2] = lut[(last_rgb >> 16) & 255];
             return;
           }
           PatchId vs[3], ve[3];
