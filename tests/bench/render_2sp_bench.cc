@@ -12,8 +12,7 @@
 //                       file's position in the list), loaded once on first use.
 //
 //   build-x/tests/bench/render_2sp_bench --benchmark_format=json
-//   LF_2SP_BENCH_FILES=wuson-l5.lfm build-x/tests/bench/render_2sp_bench \
-//       --benchmark_filter=File
+//   LF_2SP_BENCH_FILES=wuson-l5.lfm build-x/tests/bench/render_2sp_bench --benchmark_filter=File
 #include <cstdio>
 #include <cstdlib>
 #include <map>
