@@ -14,8 +14,7 @@
 #   CC=clang CXX=clang++ cmake -S . -B build-fuzz -DLF_FUZZ=ON -DLF_BUILD_VIEWER=OFF
 #   cmake --build build-fuzz --target fuzz_corpus fuzz_spp -j2
 #   build-fuzz/tests/fuzz/fuzz_spp build-fuzz/fuzz-corpus/spp -max_total_time=150
-# (included through standalone.cmake, the binaries are in build-fuzz/ itself)
-set(LF_FUZZ_DIR ${CMAKE_CURRENT_LIST_DIR})  # also right when include()d (standalone.cmake)
+set(LF_FUZZ_DIR ${CMAKE_CURRENT_LIST_DIR})
 option(LF_FUZZ "Build libFuzzer binaries of the fuzz targets (clang only)" OFF)
 
 set(LF_FUZZ_NAMES frame_decoder messages model_file chunk_decoder two_sphere spp
