@@ -79,6 +79,21 @@ int FrameDecoder::ParsePrefix(uint32_t* n, size_t* prefix_len) {
   return 0;  // unreachable
 }
 
+void FrameDecoder::Reserve(size_t total) {
+  size_t buffered = end_ - begin_;
+  if (begin_ + total <= cap_) return;  // room after what is buffered already
+  if (total <= cap_) {                 // room once the buffered bytes move to the front
+    std::memmove(buf_.get(), buf_.get() + begin_, buffered);
+  } else {
+    auto grown = std::make_unique_for_overwrite<uint8_t[]>(total);
+    if (buffered > 0) std::memcpy(grown.get(), buf_.get() + begin_, buffered);
+    buf_ = std::move(grown);
+    cap_ = total;
+  }
+  begin_ = 0;
+  end_ = buffered;
+}
+
 std::span<uint8_t> FrameDecoder::Prepare(size_t min_bytes) {
   if (consumed_last_) {
     begin_ += last_frame_size_;
@@ -98,16 +113,11 @@ std::span<uint8_t> FrameDecoder::Prepare(size_t min_bytes) {
   }
   size_t buffered = end_ - begin_;
   target = std::max(target, std::min(buffered + min_bytes, kMaxVarint32Bytes + max_frame_));
-  if (begin_ > 0) {
-    std::memmove(buf_.data(), buf_.data() + begin_, buffered);
-    begin_ = 0;
-    end_ = buffered;
-  }
-  if (buf_.size() < target) buf_.resize(target);
-  return {buf_.data() + end_, buf_.size() - end_};
+  Reserve(target);
+  return {buf_.get() + end_, cap_ - end_};
 }
 
-void FrameDecoder::Commit(size_t n) { end_ = std::min(end_ + n, buf_.size()); }
+void FrameDecoder::Commit(size_t n) { end_ = std::min(end_ + n, cap_); }
 
 void FrameDecoder::Append(std::span<const uint8_t> bytes) {
   while (!bytes.empty()) {
@@ -117,8 +127,8 @@ void FrameDecoder::Append(std::span<const uint8_t> bytes) {
       // Prepare caps the buffer at one frame, and what is buffered (Next not yet
       // called) already fills it: the caller holds these bytes anyway, so grow
       // the buffer to keep them (dropping them lost frames).
-      buf_.resize(end_ + bytes.size());
-      room = {buf_.data() + end_, bytes.size()};
+      Reserve(end_ - begin_ + bytes.size());
+      room = {buf_.get() + end_, bytes.size()};
       k = bytes.size();
     }
     std::memcpy(room.data(), bytes.data(), k);
@@ -148,7 +158,7 @@ FrameDecoder::Result FrameDecoder::Next(std::span<const uint8_t>* frame) {
     return Result::kError;
   }
   if (end_ - begin_ < plen + n) return Result::kNeedMore;
-  *frame = std::span<const uint8_t>(buf_.data() + begin_ + plen, n);
+  *frame = std::span<const uint8_t>(buf_.get() + begin_ + plen, n);
   consumed_last_ = true;
   last_frame_size_ = plen + n;
   return Result::kFrame;
@@ -159,7 +169,7 @@ Status FrameDecoder::Finish() const {
   size_t buffered = end_ - begin_;
   if (consumed_last_) buffered -= last_frame_size_;
   if (buffered == 0) return Status::Ok();
-  const uint8_t* p = buf_.data() + begin_ + (consumed_last_ ? last_frame_size_ : 0);
+  const uint8_t* p = buf_.get() + begin_ + (consumed_last_ ? last_frame_size_ : 0);
   uint32_t v = 0;
   for (size_t i = 0; i < std::min(buffered, kMaxVarint32Bytes); ++i) {
     v |= static_cast<uint32_t>(p[i] & 0x7F) << (7 * i);
@@ -177,8 +187,9 @@ void FrameDecoder::ShrinkIfIdle() {
     begin_ += last_frame_size_;
     consumed_last_ = false;
   }
-  if (begin_ == end_ && buf_.capacity() > initial_capacity_) {
-    std::vector<uint8_t>().swap(buf_);
+  if (begin_ == end_ && cap_ > initial_capacity_) {
+    buf_.reset();
+    cap_ = 0;
     begin_ = end_ = 0;
   }
 }

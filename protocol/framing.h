@@ -13,6 +13,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <memory>
 #include <span>
 #include <string>
 #include <vector>
@@ -64,7 +65,7 @@ class FrameDecoder {
   // Bytes of an incomplete frame (or prefix) are buffered.
   bool InPartialFrame() const { return end_ > begin_; }
   size_t buffered_bytes() const { return end_ - begin_; }
-  size_t capacity() const { return buf_.size(); }
+  size_t capacity() const { return cap_; }
   size_t max_frame_bytes() const { return max_frame_; }
   // Frees the buffer while nothing is buffered (keeps idle sessions small).
   void ShrinkIfIdle();
@@ -72,10 +73,16 @@ class FrameDecoder {
  private:
   // Parses the prefix at begin_: 1 = complete (*n, *prefix_len), 0 = need more, -1 = error.
   int ParsePrefix(uint32_t* n, size_t* prefix_len);
+  // Makes the buffer hold at least `total` bytes from begin_ (moving the
+  // buffered bytes to the front, or into a larger buffer, only when needed).
+  void Reserve(size_t total);
 
   size_t max_frame_;
   size_t initial_capacity_;
-  std::vector<uint8_t> buf_;
+  // Not value-initialised: the bytes past end_ are only ever written (by the
+  // caller's read into Prepare()'s span or Append) before they are read.
+  std::unique_ptr<uint8_t[]> buf_;
+  size_t cap_ = 0;
   size_t begin_ = 0, end_ = 0;
   bool consumed_last_ = false;  // the previous Next() returned a frame at begin_
   size_t last_frame_size_ = 0;
