@@ -82,7 +82,7 @@ Status StreamClient::ConnectAndSubscribe(int number) {
     conn_ = std::move(conn);
   }
   chunks_this_connection_ = 0;
-  Emit({StreamEvent::Kind::kConnected});
+  Emit({StreamEvent::Kind::kConnected, 0, 0, 0, {}});
   return Status::Ok();
 }
 
@@ -220,7 +220,7 @@ StreamClient::Outcome StreamClient::Pump() {
         }
         // Waiters wait for whole levels: wake them only when one completes, not per chunk.
         if (pm->held_in_level(level) == pm->chunks_in_level(level)) cv_.notify_all();
-        Emit({StreamEvent::Kind::kChunk, index, level});
+        Emit({StreamEvent::Kind::kChunk, index, level, 0, {}});
         if (opt_.debug_drop_after_chunks > 0 && ++chunks_this_connection_ == opt_.debug_drop_after_chunks) {
           conn_->Abort();
         }
@@ -228,12 +228,12 @@ StreamClient::Outcome StreamClient::Pump() {
       }
       case proto::ServerMessage::kLevelComplete:
         if (m.level_complete().stream_id() != stream_id_) break;
-        Emit({StreamEvent::Kind::kLevelComplete, m.level_complete().level()});
+        Emit({StreamEvent::Kind::kLevelComplete, m.level_complete().level(), 0, 0, {}});
         cv_.notify_all();
         break;
       case proto::ServerMessage::kStreamComplete:
         if (m.stream_complete().stream_id() != stream_id_) break;
-        Emit({StreamEvent::Kind::kStreamComplete, m.stream_complete().cancelled() ? 1u : 0u});
+        Emit({StreamEvent::Kind::kStreamComplete, m.stream_complete().cancelled() ? 1u : 0u, 0, 0, {}});
         Finish(Status::Ok());
         return Outcome::kDone;
       case proto::ServerMessage::kError: {

@@ -48,7 +48,7 @@ uint64_t ModelFingerprint(const codec::ModelReader& r) {
 StatusOr<std::shared_ptr<const Model>> LoadModel(const std::string& path, const std::string& name) {
   LF_ASSIGN_OR_RETURN(codec::ModelReader reader, codec::ModelReader::Open(path));
   LF_RETURN_IF_ERROR(reader.VerifyAll());
-  auto m = std::make_shared<Model>(Model{name, path, std::move(reader)});
+  auto m = std::make_shared<Model>(name, path, std::move(reader));
   const auto& chunks = m->reader.chunks();
   uint32_t levels = chunks.empty() ? 1 : chunks.back().level + 1;
   m->chunks_per_level.assign(levels, 0);

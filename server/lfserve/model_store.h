@@ -13,6 +13,7 @@
 #include <memory>
 #include <mutex>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "common/codec/model_file.h"
@@ -23,6 +24,9 @@
 namespace lf::serve {
 
 struct Model {
+  Model(std::string name_, std::string path_, codec::ModelReader reader_)
+      : name(std::move(name_)), path(std::move(path_)), reader(std::move(reader_)) {}
+
   std::string name;  // catalog name
   std::string path;
   codec::ModelReader reader;
