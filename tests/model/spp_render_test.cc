@@ -98,6 +98,21 @@ TEST(SppRender, MeasuredAngularErrorWithinTheBound) {
   }
 }
 
+TEST(SppRender, AngleStatisticDoesNotChangeTheImage) {
+  const SppModel& m = TorusL2();
+  for (int view = 0; view < 3; ++view) {
+    SppRenderOptions o;
+    SppRenderStats plain, measured;
+    Image a = RenderSpp(m, View(view, 64), o, &plain);
+    o.measure_angles = true;
+    Image b = RenderSpp(m, View(view, 64), o, &measured);
+    EXPECT_EQ(a.rgb, b.rgb) << "view " << view;
+    EXPECT_EQ(plain.max_angle_deg, 0.0) << "constant kernel: only measured when asked";
+    EXPECT_GT(measured.max_angle_deg, 0.0);
+    EXPECT_EQ(plain.pixels, measured.pixels);
+  }
+}
+
 // Thresholds: this model (torus, level 2, 48 texels, plane depth) measured
 // 28.53 dB constant and 29.86 dB constant + depth correction, mean over the 8
 // standard views at 64x64 (lftool render --standard-views, the same numbers);
