@@ -3,27 +3,6 @@
 #include "protocol/framing.h"
 
 namespace lf::serve {
-namespace {
-
-size_t VarintSize(uint64_t v) {
-  size_t n = 1;
-  while (v >= 0x80) {
-    v >>= 7;
-    ++n;
-  }
-  return n;
-}
-
-void AppendVarint(uint64_t v, std::string* out) {
-  while (v >= 0x80) {
-    out->push_back(static_cast<char>((v & 0x7f) | 0x80));
-    v >>= 7;
-  }
-  out->push_back(static_cast<char>(v));
-}
-
-}  // namespace
-
 void AppendStreamStartFrame(const proto::StreamStart& start, std::span<const uint8_t> header, std::string* head,
                             std::string* tail) {
   constexpr uint8_t kEnvelopeTag = (proto::ServerMessage::kStreamStartFieldNumber << 3) | 2;
@@ -42,16 +21,18 @@ void AppendStreamStartFrame(const proto::StreamStart& start, std::span<const uin
   after.clear_fingerprint();
   after.clear_header();
   std::string a = before.SerializeAsString(), b = after.SerializeAsString();
-  size_t header_part = header.empty() ? 0 : 1 + VarintSize(header.size()) + header.size();
+  // Sizes fit 32 bits: the container caps a model header at kMaxHeaderSize (64 MiB).
+  const auto hs = static_cast<uint32_t>(header.size());
+  size_t header_part = header.empty() ? 0 : 1 + proto::Varint32Size(hs) + header.size();
   size_t inner = a.size() + header_part + b.size();
-  size_t envelope = 1 + VarintSize(inner) + inner;
-  AppendVarint(envelope, head);
+  size_t envelope = 1 + proto::Varint32Size(static_cast<uint32_t>(inner)) + inner;
+  proto::AppendVarint32(static_cast<uint32_t>(envelope), head);
   head->push_back(static_cast<char>(kEnvelopeTag));
-  AppendVarint(inner, head);
+  proto::AppendVarint32(static_cast<uint32_t>(inner), head);
   *head += a;
   if (!header.empty()) {
     head->push_back(static_cast<char>(kHeaderTag));
-    AppendVarint(header.size(), head);
+    proto::AppendVarint32(hs, head);
   }
   *tail += b;
 }
