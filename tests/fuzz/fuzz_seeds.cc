@@ -208,6 +208,12 @@ const Bytes& SppFile(int variant) {
   return it->second;
 }
 
+Bytes HeaderOf(const Bytes& file) {
+  codec::ModelReader r = Must(codec::ModelReader::FromBytes(file, "seed.lfm"), "seed reader");
+  auto h = r.header_message();
+  return {h.begin(), h.end()};
+}
+
 std::vector<const Bytes*> AllModelFiles() {
   std::vector<const Bytes*> v = {&TwoSphereFile(0), &TwoSphereFile(16)};
   for (int i = 0; i < kSppVariants; ++i) v.push_back(&SppFile(i));

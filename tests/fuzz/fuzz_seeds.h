@@ -26,6 +26,9 @@ const Bytes& TwoSphereFile(uint32_t codebook);
 inline constexpr int kSppVariants = 5;
 const Bytes& SppFile(int variant);
 
+// The model header message of a model file above (the bytes StreamStart carries).
+Bytes HeaderOf(const Bytes& file);
+
 // Every model file above.
 std::vector<const Bytes*> AllModelFiles();
 

@@ -13,22 +13,12 @@
 #include "common/model/spp_model.h"
 #include "tests/fuzz/fuzz_seeds.h"
 
-namespace {
-
 using namespace lf::model;
-
-std::vector<uint8_t> HeaderOf(const lf::fuzz::Bytes& file) {
-  auto r = lf::codec::ModelReader::FromBytes(file, "seed.lfm");
-  auto h = r->header_message();
-  return {h.begin(), h.end()};
-}
-
-}  // namespace
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   static const std::vector<std::vector<uint8_t>> headers = [] {
     std::vector<std::vector<uint8_t>> v;
-    for (int i = 0; i < lf::fuzz::kSppVariants; ++i) v.push_back(HeaderOf(lf::fuzz::SppFile(i)));
+    for (int i = 0; i < lf::fuzz::kSppVariants; ++i) v.push_back(lf::fuzz::HeaderOf(lf::fuzz::SppFile(i)));
     return v;
   }();
   lf::fuzz::Input in(data, size);

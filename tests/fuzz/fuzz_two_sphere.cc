@@ -15,12 +15,6 @@ namespace {
 
 using namespace lf::model;
 
-std::vector<uint8_t> HeaderOf(const lf::fuzz::Bytes& file) {
-  auto r = lf::codec::ModelReader::FromBytes(file, "seed.lfm");
-  auto h = r->header_message();
-  return {h.begin(), h.end()};
-}
-
 void CheckModel(const TwoSphereModel& m) {
   LF_FUZZ_CHECK(m.levels_held() <= m.max_level() + 1 && m.max_level() <= kMaxTwoSphereLevel);
   for (int l = 0; l < m.levels_held(); ++l) {
@@ -49,8 +43,8 @@ void CheckModel(const TwoSphereModel& m) {
 }  // namespace
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
-  static const std::vector<uint8_t> headers[2] = {HeaderOf(lf::fuzz::TwoSphereFile(0)),
-                                                  HeaderOf(lf::fuzz::TwoSphereFile(16))};
+  static const std::vector<uint8_t> headers[2] = {lf::fuzz::HeaderOf(lf::fuzz::TwoSphereFile(0)),
+                                                  lf::fuzz::HeaderOf(lf::fuzz::TwoSphereFile(16))};
   lf::fuzz::Input in(data, size);
   const uint8_t choice = in.U8();
   std::vector<uint8_t> header;
