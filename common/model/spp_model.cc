@@ -296,6 +296,14 @@ StatusOr<TargetChoice> ChooseForTarget(const SppLayer& l, const SppFrame& f, con
   const uint8_t* mask = l.stencil.data();
   TargetChoice best;
   size_t bound = SIZE_MAX;
+  std::vector<uint8_t> blob;
+  // A search that found a blob under `bound` makes it the choice.
+  auto adopt = [&](bool found, uint8_t coding) {
+    if (!found) return;
+    best.coding = coding;
+    best.blob = std::move(blob);
+    bound = best.blob.size();
+  };
   if (dense) {
     std::vector<uint8_t> skip(3 * n);
     codec::AddLossyResidual(std::vector<uint8_t>(3 * n, 128).data(), dense, mask, n, skip.data());
@@ -303,36 +311,19 @@ StatusOr<TargetChoice> ChooseForTarget(const SppLayer& l, const SppFrame& f, con
       best.coding = 6;
       return best;
     }
-    std::vector<uint8_t> residual(3 * n), blob;
+    std::vector<uint8_t> residual(3 * n);
     codec::MakeLossyResidual(rgb, dense, mask, n, residual.data());
     auto add = [&](const uint8_t* dec, uint8_t* out) { codec::AddLossyResidual(dec, dense, mask, n, out); };
     LF_ASSIGN_OR_RETURN(bool ok, SearchWebp(residual.data(), mask, rgb, f.width, f.height, target, bound, add, &blob));
-    if (ok) {
-      best.coding = 5;
-      best.blob = std::move(blob);
-      bound = best.blob.size();
-    }
+    adopt(ok, 5);
     LF_ASSIGN_OR_RETURN(ok, SearchNear(rgb, mask, f.width, f.height, target, zstd_level, warp_pred, bound, &blob));
-    if (ok) {
-      best.coding = 4;
-      best.blob = std::move(blob);
-      bound = best.blob.size();
-    }
+    adopt(ok, 4);
   }
-  std::vector<uint8_t> blob;
   auto copy = [&](const uint8_t* dec, uint8_t* out) { std::memcpy(out, dec, 3 * n); };
   LF_ASSIGN_OR_RETURN(bool ok, SearchWebp(rgb, mask, rgb, f.width, f.height, target, bound, copy, &blob));
-  if (ok) {
-    best.coding = 2;
-    best.blob = std::move(blob);
-    bound = best.blob.size();
-  }
+  adopt(ok, 2);
   LF_ASSIGN_OR_RETURN(ok, SearchNear(rgb, mask, f.width, f.height, target, zstd_level, nullptr, bound, &blob));
-  if (ok) {
-    best.coding = 3;
-    best.blob = std::move(blob);
-    bound = best.blob.size();
-  }
+  adopt(ok, 3);
   if (bound == SIZE_MAX) best.coding = 0;  // nothing lossy reaches it: the caller codes losslessly
   return best;
 }
