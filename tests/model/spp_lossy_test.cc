@@ -223,6 +223,16 @@ TEST(SppLossy, NearLosslessBuildKeepsTheErrorBound) {
 
 Camera View(int i, int size = 64) { return StandardViewpoints(size, size)[i]; }
 
+// The torus's ground truth at the 8 standard views (rendered once per process).
+const std::vector<Image>& TorusTruth() {
+  static const std::vector<Image> truth = [] {
+    std::vector<Image> t;
+    for (int i = 0; i < 8; ++i) t.push_back(RenderGroundTruth(testing::SceneTracer("torus"), View(i), 0, 2));
+    return t;
+  }();
+  return truth;
+}
+
 double MeanPsnr(const SppModel& m, const std::vector<Image>& truth) {
   double sum = 0;
   for (int i = 0; i < 8; ++i) sum += PsnrDb(truth[i], RenderSpp(m, View(i), {}));
@@ -244,8 +254,7 @@ TEST(SppLossy, BuildDecodesAndRendersCloseToLossless) {
   EXPECT_EQ(a.params().quality(), 0u);
   ASSERT_EQ(a.pencil_count(), b.pencil_count());
   for (size_t i = 0; i < a.pencil_count(); ++i) ASSERT_EQ(a.pencil(i).layers[0].stencil, b.pencil(i).layers[0].stencil);
-  std::vector<Image> truth;
-  for (int i = 0; i < 8; ++i) truth.push_back(RenderGroundTruth(testing::SceneTracer("torus"), View(i), 0, 2));
+  const std::vector<Image>& truth = TorusTruth();
   double pa = MeanPsnr(a, truth), pb = MeanPsnr(b, truth);
   std::printf("torus L2 48 texels: lossless %.2f dB, q90 %.2f dB (mean of 8 views)\n", pa, pb);
   // Measured (torus, level 2, 48 texels, 64x64 views): lossless 28.53 dB, q90 28.33 dB.
@@ -340,8 +349,7 @@ TEST(SppLossy, RateTargetKeepsEveryImageAboveTheTarget) {
   // A progressive prefix decodes (children need only their received parents).
   SppModel prefix = MustLoad(tb.file, 50);
   EXPECT_EQ(prefix.pencil_count(), 50u);
-  std::vector<Image> truth;
-  for (int i = 0; i < 8; ++i) truth.push_back(RenderGroundTruth(testing::SceneTracer("torus"), View(i), 0, 2));
+  const std::vector<Image>& truth = TorusTruth();
   double pa = MeanPsnr(a, truth), pb = MeanPsnr(b, truth);
   std::printf("torus L2 40 texels: lossless %.2f dB, target 36 dB %.2f dB (mean of 8 views)\n", pa, pb);
   EXPECT_GT(pb, pa - 0.5) << "lossless " << pa << " target " << pb;
