@@ -71,17 +71,22 @@ render_eval() {
   done
 }
 
+# build_eval SCENE TAG LEVEL THRESHOLD CODEBOOK: one model, its build report and
+# its renders with both kernels.
+build_eval() {
+  local scene="$1" tag="$2" L="$3" T="$4" C="$5"
+  local name="$tag-L$L-T$T-C$C"
+  "$LFBUILD" 2sp --scene "$scene" --max-level "$L" --threshold "$T" --rays-per-pair "$K" \
+    --codebook "$C" --threads "$THREADS" --quiet --json -o "$OUT/$name.lfm" |
+    sed "s/^{/{\"name\":\"$name\",\"tag\":\"$tag\",/" >> "$OUT/builds.jsonl"
+  for kernel in constant linear; do render_eval "$OUT/$name.lfm" "$name" "$tag" "$kernel" -1; done
+}
+
 for scene in $SCENES; do
   tag="$(basename "$scene" | sed 's/\..*//')"
   truth "$scene" "$tag"
   for L in $LEVELS; do
-    for T in $THRESHOLDS; do
-      name="$tag-L$L-T$T-C$CODEBOOK"
-      "$LFBUILD" 2sp --scene "$scene" --max-level "$L" --threshold "$T" --rays-per-pair "$K" \
-        --codebook "$CODEBOOK" --threads "$THREADS" --quiet --json -o "$OUT/$name.lfm" |
-        sed "s/^{/{\"name\":\"$name\",\"tag\":\"$tag\",/" >> "$OUT/builds.jsonl"
-      for kernel in constant linear; do render_eval "$OUT/$name.lfm" "$name" "$tag" "$kernel" -1; done
-    done
+    for T in $THRESHOLDS; do build_eval "$scene" "$tag" "$L" "$T" "$CODEBOOK"; done
   done
   # Progressive prefixes of the deepest, middle-threshold model.
   Ls=($LEVELS); Ts=($THRESHOLDS)
@@ -92,11 +97,7 @@ for scene in $SCENES; do
   if [ "$scene" = "${SCENES%% *}" ]; then
     for C in $CODEBOOKS; do
       [ "$C" = "$CODEBOOK" ] && continue
-      cname="$tag-L$L-T$T-C$C"
-      "$LFBUILD" 2sp --scene "$scene" --max-level "$L" --threshold "$T" --rays-per-pair "$K" \
-        --codebook "$C" --threads "$THREADS" --quiet --json -o "$OUT/$cname.lfm" |
-        sed "s/^{/{\"name\":\"$cname\",\"tag\":\"$tag\",/" >> "$OUT/builds.jsonl"
-      for kernel in constant linear; do render_eval "$OUT/$cname.lfm" "$cname" "$tag" "$kernel" -1; done
+      build_eval "$scene" "$tag" "$L" "$T" "$C"
     done
   fi
 done
