@@ -31,34 +31,43 @@ nlohmann::json FrameRecord::ToJson() const {
   j["model"] = model;
   j["depth_correction"] = depth_correction;
   j["complete"] = complete;
+  // Full precision: the camera must re-render the frame exactly.
+  j["eye"] = eye;
+  j["target"] = target;
+  j["up"] = up;
+  j["fov_deg"] = fov_deg;
+  j["width"] = width;
+  j["height"] = height;
+  j["policy"] = policy;
+  if (!image.empty()) j["image"] = image;
   return j;
 }
 
-FrameLog::~FrameLog() { (void)Close(); }
+JsonLinesWriter::~JsonLinesWriter() { (void)Close(); }
 
-Status FrameLog::Open(const std::string& path) {
+Status JsonLinesWriter::Open(const std::string& path) {
   LF_RETURN_IF_ERROR(Close());
   file_ = std::fopen(path.c_str(), "w");
-  if (!file_) return Status::IOError(path + ": cannot create the JSON log: " + std::strerror(errno));
+  if (!file_) return Status::IOError(path + ": cannot create the " + what_ + ": " + std::strerror(errno));
   path_ = path;
   return Status::Ok();
 }
 
-Status FrameLog::Write(const FrameRecord& r) {
-  if (!file_) return Status::Internal("FrameLog::Write before Open");
-  std::string line = r.ToJson().dump();
+Status JsonLinesWriter::WriteLine(const nlohmann::json& j) {
+  if (!file_) return Status::Internal("JsonLinesWriter::WriteLine before Open");
+  std::string line = j.dump();
   line.push_back('\n');
   if (std::fwrite(line.data(), 1, line.size(), file_) != line.size() || std::fflush(file_) != 0) {
-    return Status::IOError(path_ + ": writing the JSON log: " + std::strerror(errno));
+    return Status::IOError(path_ + ": writing the " + what_ + ": " + std::strerror(errno));
   }
   return Status::Ok();
 }
 
-Status FrameLog::Close() {
+Status JsonLinesWriter::Close() {
   if (!file_) return Status::Ok();
   int rc = std::fclose(file_);
   file_ = nullptr;
-  if (rc != 0) return Status::IOError(path_ + ": closing the JSON log: " + std::strerror(errno));
+  if (rc != 0) return Status::IOError(path_ + ": closing the " + what_ + ": " + std::strerror(errno));
   return Status::Ok();
 }
 

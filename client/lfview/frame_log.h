@@ -3,7 +3,11 @@
 //
 // Keys of every line (FrameRecord):
 //   frame            0-based frame number
-//   t_ms             milliseconds since the connection was opened
+//   t_ms             milliseconds from the moment lfview starts connecting to
+//                    the server (before the TCP connect of the catalog request
+//                    and the handshake; the GL context is created before it) to
+//                    the moment this frame's camera was taken, just before it
+//                    was drawn. A --camera-trace is sampled at this time.
 //   levels_complete  levels of the model completely received
 //   bytes_received   payload bytes received on the stream so far
 //   depth            detail the controller chose (SPP: pencil level, fraction =
@@ -23,10 +27,22 @@
 //   kind, model      "2sp" / "spp" and the catalog name
 //   depth_correction whether SPP depth correction was on
 //   complete         the stream has finished (every chunk received)
+//   eye, target, up  the frame's camera, model unit-sphere frame (as lftool
+//                    truth / render --eye --look --up take it); up is unit
+//                    length and perpendicular to target - eye
+//   fov_deg          full vertical field of view, degrees
+//   width, height    image size in pixels
+//   policy           --policy: "view", "breadth-first" or "whole-file"
+//   image            only when the frame was written: its file name, relative
+//                    to --out (frame_%06d.png, or level_<k>.png)
+// A background-only frame (--policy whole-file before the stream is complete)
+// has path "background", level -1 and units 0.
 #pragma once
 
+#include <array>
 #include <cstdio>
 #include <string>
+#include <utility>
 
 #include <nlohmann/json.hpp>
 
@@ -53,26 +69,41 @@ struct FrameRecord {
   std::string model;
   bool depth_correction = false;
   bool complete = false;
+  std::array<double, 3> eye{}, target{}, up{};
+  double fov_deg = 0;
+  int width = 0, height = 0;
+  std::string policy;
+  std::string image;  // empty: no file written for this frame
 
   nlohmann::json ToJson() const;
 };
 
-class FrameLog {
+// A JSON-lines file written line by line, each line flushed at once, so a
+// killed writer leaves whole lines only (at most the last one lost).
+class JsonLinesWriter {
  public:
-  FrameLog() = default;
-  ~FrameLog();
-  FrameLog(const FrameLog&) = delete;
-  FrameLog& operator=(const FrameLog&) = delete;
+  // `what` names the file in errors ("JSON log", "camera record").
+  explicit JsonLinesWriter(std::string what) : what_(std::move(what)) {}
+  ~JsonLinesWriter();
+  JsonLinesWriter(const JsonLinesWriter&) = delete;
+  JsonLinesWriter& operator=(const JsonLinesWriter&) = delete;
 
   // Creates or truncates `path`. IOError naming the path on failure.
   Status Open(const std::string& path);
   bool is_open() const { return file_ != nullptr; }
-  Status Write(const FrameRecord& r);
+  Status WriteLine(const nlohmann::json& j);
   Status Close();
 
  private:
+  std::string what_;
   std::FILE* file_ = nullptr;
   std::string path_;
+};
+
+class FrameLog : public JsonLinesWriter {
+ public:
+  FrameLog() : JsonLinesWriter("JSON log") {}
+  Status Write(const FrameRecord& r) { return WriteLine(r.ToJson()); }
 };
 
 }  // namespace lf::view

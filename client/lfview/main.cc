@@ -3,10 +3,19 @@
 
 #include <cstdio>
 #include <exception>
+#include <string>
 
 #include "client/lfview/viewer.h"
 #include "common/util/flags.h"
 #include "common/util/log.h"
+
+namespace {
+// Help text over several lines: continuation lines under the first one.
+std::string Indent(std::string help) {
+  for (size_t i = help.find('\n'); i != std::string::npos; i = help.find('\n', i + 1)) help.insert(i + 1, 30, ' ');
+  return help;
+}
+}  // namespace
 
 int main(int argc, char** argv) {
   // Frames allocate images whose size follows the chosen depth. Keep freed
@@ -30,15 +39,35 @@ int main(int argc, char** argv) {
     f.Add("--access-token", &o.access_token, "token the server requires, if any");
     f.Add("--tls", &o.tls, "connect with TLS");
     f.Add("--tls-ca", &o.tls_ca_file, "PEM file of the CA to trust (TLS)");
-    f.Add("--frames", &o.frames, "frames to render, then exit (headless default 60; window: until closed)");
+    f.Add("--frames", &o.frames,
+          "frames to render, then exit (headless default 60, unlimited with --duration-ms; window: until closed)");
     f.Add("--out", &o.out_dir, "directory for frames (PNG; EXR with --exr); created if missing");
-    f.Add("--json-log", &o.json_log, "JSON lines log, one line per frame");
+    f.Add("--json-log", &o.json_log,
+          Indent("JSON lines log, one line per frame; t_ms counts from the moment lfview starts connecting (the\n"
+                 "handshake included); each line has the frame's camera (eye, target, up, fov_deg, width, height),\n"
+                 "policy, and image when the frame was written (keys: client/lfview/frame_log.h, docs/viewer.md)"));
     f.Add("--exr", &o.exr, "write frames as OpenEXR (linear half floats) instead of PNG");
-    f.Add("--save-every", &o.save_every, "write every k-th frame (the last one always)");
+    f.Add("--save-every", &o.save_every, "write every k-th frame as frame_%06d (the last one always)");
+    f.Add("--save-frames", &o.save_frames,
+          Indent("write every logged frame to --out as frame_%06d.png (name in the log's image key): the frame as\n"
+                 "rendered, without the window's overlay"));
     f.Add("--save-on-level", &o.save_on_level, "also write a frame (level_<k>.png) when a level completes");
     f.Add("--save-overlay", &o.save_overlay, "window: write the frame as shown, overlay included");
     f.AddChoice("--camera-path", &o.camera_path, {"fixed", "orbit"}, "camera motion over the frames");
-    f.Add("--target-fps", &o.target_fps, "frame rate the controller aims at");
+    f.Add("--camera-trace", &o.camera_trace,
+          Indent("replay a camera trace: JSON lines {t_ms, eye, target, up, fov_deg}, t_ms ascending on the log's\n"
+                 "clock, interpolated in time (holds the first/last pose outside); window: mouse camera ignored"));
+    f.Add("--record-camera", &o.record_camera,
+          "write the camera as a trace (same format): a line per frame in which it changed, flushed per line");
+    f.Add("--duration-ms", &o.duration_ms,
+          "run until t_ms reaches N (with --frames: whichever comes first); implies --realtime");
+    f.Add("--realtime", &o.realtime,
+          "headless: pace frames at --target-fps, as the window does (implied by --duration-ms, --camera-trace)");
+    f.AddChoice("--policy", &o.policy, {"view", "breadth-first", "whole-file"},
+                Indent("what the server is told: view = the camera in Subscribe.view, then a ViewUpdate when it\n"
+                       "moves (at most one per 50 ms); breadth-first = no view (file order); whole-file = no view\n"
+                       "and only the background is shown until the whole stream has arrived"));
+    f.Add("--target-fps", &o.target_fps, "frame rate the controller aims at (and frames are paced at)");
     f.Add("--simulate-cost", &o.simulate_cost,
           "multiply each frame's drawing time: FACTOR or a schedule FACTOR,FACTOR@FRAME,... (>= 1)");
     f.Add("--simulate-bandwidth", &o.simulate_bandwidth,
@@ -59,7 +88,8 @@ int main(int argc, char** argv) {
                 "with --threads 1)");
     f.Add("--reconnect-attempts", &o.reconnect_attempts, "consecutive failed reconnects before giving up");
     f.Add("--until-complete", &o.until_complete, "headless: render past --frames until the stream is complete");
-    f.Add("--timeout-ms", &o.timeout_ms, "headless: give up after this long; both: wait this long for level 0");
+    f.Add("--timeout-ms", &o.timeout_ms,
+          "headless: give up after this long (past --duration-ms); both: wait this long for level 0");
     f.Add("--debug-drop-after-chunks", &o.debug_drop_after_chunks,
           "testing: cut the connection after this many chunks on each connection (the client resumes)");
     f.Add("--hidden", &o.hidden_window, "window mode with an invisible window (tests)");

@@ -17,13 +17,16 @@
 
 #include "client/lib/connection.h"
 #include "client/lib/stream_client.h"
+#include "client/lfview/camera_trace.h"
 #include "client/lfview/frame_controller.h"
 #include "client/lfview/frame_log.h"
 #include "client/lfview/gl_context.h"
 #include "client/lfview/gl_util.h"
+#include "client/lfview/model_background.h"
 #include "client/lfview/model_view.h"
 #include "client/lfview/orbit_camera.h"
 #include "client/lfview/sim_cost.h"
+#include "client/lfview/view_policy.h"
 #include "common/render/image_io.h"
 #include "common/util/flags.h"
 #include "common/util/log.h"
@@ -106,7 +109,7 @@ struct Input {
   bool dragging = false, panning = false;
   double last_x = 0, last_y = 0;
   int model_step = 0;        // +1 / -1 requested
-  bool next_kernel = false, toggle_depth = false, camera_moved = true;
+  bool next_kernel = false, toggle_depth = false;
   double fps_scale = 1.0;
 };
 
@@ -129,14 +132,13 @@ void OnCursor(GLFWwindow* w, double x, double y) {
   in->last_y = y;
   int ww, wh;
   glfwGetWindowSize(w, &ww, &wh);
-  if (in->dragging) { in->orbit.Orbit(dx, dy); in->camera_moved = true; }
-  if (in->panning) { in->orbit.Pan(dx, dy, wh); in->camera_moved = true; }
+  if (in->dragging) in->orbit.Orbit(dx, dy);
+  if (in->panning) in->orbit.Pan(dx, dy, wh);
 }
 
 void OnScroll(GLFWwindow* w, double, double dy) {
   auto* in = static_cast<Input*>(glfwGetWindowUserPointer(w));
   in->orbit.Zoom(dy);
-  in->camera_moved = true;
 }
 
 void OnKey(GLFWwindow* w, int key, int, int action, int) {
@@ -150,7 +152,7 @@ void OnKey(GLFWwindow* w, int key, int, int action, int) {
     case GLFW_KEY_D: in->toggle_depth = true; break;
     case GLFW_KEY_EQUAL: case GLFW_KEY_KP_ADD: in->fps_scale *= 1.25; break;
     case GLFW_KEY_MINUS: case GLFW_KEY_KP_SUBTRACT: in->fps_scale /= 1.25; break;
-    case GLFW_KEY_R: in->orbit = in->home; in->camera_moved = true; break;
+    case GLFW_KEY_R: in->orbit = in->home; break;
     default: break;
   }
 }
@@ -162,7 +164,14 @@ class Viewer {
   int Run();
 
  private:
-  Status OpenStream(const std::string& name);
+  std::string CheckOptions();
+  Status OpenOutputs();
+  std::string CreateBackend(std::string* renderer);
+  Status OpenStream(const std::string& name, const Camera& camera);
+  Camera CameraAt(double t_ms, int width, int height, const Input& input, int64_t frame, int64_t frames) const;
+  Status RecordCamera(const Camera& camera, double t_ms);
+  void SendView(const Camera& camera);
+  Status DrawBackground(const client::PartialModel& pm, const Camera& camera, Image* cpu_out, DrawResult* result);
   uint32_t ChunkLimit(const client::PartialModel& pm, uint64_t* visible_bytes) const;
   int LevelsComplete(const client::PartialModel& pm, uint32_t limit) const;
   std::string FramePath(const std::string& stem) const;
@@ -181,9 +190,17 @@ class Viewer {
   double t0_ = 0;
   double stream_t0_ = 0;
   bool gl_ok_ = false;
+  StreamPolicy policy_ = StreamPolicy::kView;
+  std::optional<CameraTrace> trace_;
+  bool realtime_ = false;           // pace frames at the target rate
+  FrameLog log_;
+  JsonLinesWriter camera_record_{"camera record"};
+  std::optional<CameraPose> last_recorded_;
+  ViewUpdateLimiter view_limiter_;
+  std::optional<glm::vec3> background_;  // --policy whole-file, from the header
 };
 
-Status Viewer::OpenStream(const std::string& name) {
+Status Viewer::OpenStream(const std::string& name, const Camera& camera) {
   if (stream_) stream_->client->Stop();
   stream_.reset();
   auto s = std::make_unique<Stream>();
@@ -205,6 +222,11 @@ Status Viewer::OpenStream(const std::string& name) {
   so.model = name;
   so.reconnect_attempts = std::max(1, o_.reconnect_attempts);
   so.debug_drop_after_chunks = static_cast<uint64_t>(std::max<int64_t>(0, o_.debug_drop_after_chunks));
+  if (policy_ == StreamPolicy::kView) {
+    so.view = ToProtoView(camera);
+    view_limiter_.MarkSent(camera, NowMs());
+  }
+  background_.reset();
   s->client = std::make_unique<client::StreamClient>(so);
   stream_t0_ = NowMs();
   LF_RETURN_IF_ERROR(s->client->Start().WithContext("subscribing to '" + name + "' at " + o_.connect));
@@ -278,39 +300,144 @@ std::vector<std::string> Viewer::OverlayLines(const FrameRecord& r, double fps) 
   return l;
 }
 
-int Viewer::Run() {
-  t0_ = NowMs();
+std::string Viewer::CheckOptions() {
   auto sched = CostSchedule::Parse(o_.simulate_cost);
-  if (!sched.ok()) return Fail(sched.status().message());
+  if (!sched.ok()) return sched.status().message();
   schedule_ = *sched;
   auto path = ParseCameraPath(o_.camera_path);
-  if (!path.ok()) return Fail(path.status().message());
+  if (!path.ok()) return path.status().message();
   path_ = *path;
+  auto policy = ParseStreamPolicy(o_.policy);
+  if (!policy.ok()) return policy.status().message();
+  policy_ = *policy;
   if (!(o_.target_fps > 0) || !std::isfinite(o_.target_fps) || o_.target_fps > 10000) {
-    return Fail("--target-fps must be in (0, 10000]");
+    return "--target-fps must be in (0, 10000]";
   }
   if (o_.width < 16 || o_.height < 16 || o_.width > 8192 || o_.height > 8192) {
-    return Fail("--width and --height must be in [16, 8192]");
+    return "--width and --height must be in [16, 8192]";
   }
-  if (!(o_.distance > 1.0) || !std::isfinite(o_.distance)) return Fail("--distance must be > 1 (outside the unit sphere)");
-  if (o_.simulate_bandwidth < 0 || !std::isfinite(o_.simulate_bandwidth)) return Fail("--simulate-bandwidth must be >= 0");
-  if (o_.save_every < 1) return Fail("--save-every must be >= 1");
-  if (o_.timeout_ms < 1) return Fail("--timeout-ms must be >= 1");
-  int64_t frames = o_.frames >= 0 ? o_.frames : (o_.headless ? 60 : -1);
-  if (o_.headless && frames == 0) return Fail("--frames must be >= 1");
-  if (o_.headless && o_.model.empty()) return Fail("--model is required with --headless");
+  if (!(o_.distance > 1.0) || !std::isfinite(o_.distance)) return "--distance must be > 1 (outside the unit sphere)";
+  if (o_.simulate_bandwidth < 0 || !std::isfinite(o_.simulate_bandwidth)) return "--simulate-bandwidth must be >= 0";
+  if (o_.save_every < 1) return "--save-every must be >= 1";
+  if (o_.timeout_ms < 1) return "--timeout-ms must be >= 1";
+  if (o_.duration_ms < 0) return "--duration-ms must be >= 0";
+  if (o_.headless && o_.frames == 0) return "--frames must be >= 1";
+  if (o_.headless && o_.model.empty()) return "--model is required with --headless";
+  if (o_.save_frames && o_.out_dir.empty()) return "--save-frames needs --out DIR";
+  if (!o_.camera_trace.empty()) {
+    auto t = CameraTrace::Load(o_.camera_trace);
+    if (!t.ok()) return "--camera-trace: " + t.status().message();
+    trace_ = std::move(*t);
+  }
+  realtime_ = o_.realtime || o_.duration_ms > 0 || trace_.has_value();
+  return "";
+}
+
+Status Viewer::OpenOutputs() {
   if (!o_.out_dir.empty()) {
     std::error_code ec;
     std::filesystem::create_directories(o_.out_dir, ec);
-    if (ec) return Fail("--out: cannot create directory '" + o_.out_dir + "': " + ec.message());
+    if (ec) return Status::IOError("--out: cannot create directory '" + o_.out_dir + "': " + ec.message());
   }
-  FrameLog log;
-  if (!o_.json_log.empty()) {
-    Status s = log.Open(o_.json_log);
-    if (!s.ok()) return Fail(s.message());
-  }
+  if (!o_.json_log.empty()) LF_RETURN_IF_ERROR(log_.Open(o_.json_log));
+  if (!o_.record_camera.empty()) LF_RETURN_IF_ERROR(camera_record_.Open(o_.record_camera));
+  return Status::Ok();
+}
 
-  // Server address and catalog.
+// Headless: EGL surfaceless, else (unless --renderer gl) the CPU renderers;
+// window: GLFW. Returns an error message, or "".
+std::string Viewer::CreateBackend(std::string* renderer) {
+  *renderer = "cpu";
+  if (o_.headless) {
+    if (o_.renderer == "cpu") return "";
+    auto ctx = GlContext::CreateHeadless();
+    if (!ctx.ok()) {
+      if (o_.renderer == "gl") return "--renderer gl: " + ctx.status().message();
+      std::fprintf(stderr, "lfview: no OpenGL (%s); using the CPU renderers\n", ctx.status().message().c_str());
+      return "";
+    }
+    gl_ = std::move(*ctx);
+  } else {
+    auto ctx = GlContext::CreateWindow(o_.width, o_.height, "lfview - " + (o_.model.empty() ? o_.connect : o_.model),
+                                       !o_.hidden_window);
+    if (!ctx.ok()) return ctx.status().message();
+    gl_ = std::move(*ctx);
+  }
+  gl_ok_ = true;
+  *renderer = gl_->backend_name();
+  log::Info("renderer", {{"renderer", *renderer}, {"gl", gl_->Describe()}});
+  return "";
+}
+
+// The camera of the frame taken at t_ms: the trace's pose, else the window's
+// orbit camera, else --camera-path. Its up is made unit and perpendicular to
+// the view direction, so the log's camera is the one drawn.
+Camera Viewer::CameraAt(double t_ms, int width, int height, const Input& input, int64_t frame,
+                        int64_t frames) const {
+  Camera c;
+  if (trace_) {
+    c = trace_->At(t_ms).ToCamera(width, height);
+  } else {
+    bool window = gl_ && gl_->window();
+    OrbitCamera orbit = window ? input.orbit : CameraOnPath(path_, input.orbit, frame, std::max<int64_t>(frames, 1));
+    c = orbit.ToCamera(width, height);
+  }
+  c.up = OrthonormalUp(c.eye, c.target, c.up, c.up);
+  return c;
+}
+
+Status Viewer::RecordCamera(const Camera& camera, double t_ms) {
+  if (!camera_record_.is_open()) return Status::Ok();
+  CameraPose p = CameraPose::FromCamera(camera, t_ms);
+  if (last_recorded_ && last_recorded_->eye == p.eye && last_recorded_->target == p.target &&
+      last_recorded_->up == p.up && last_recorded_->fov_deg == p.fov_deg) {
+    return Status::Ok();
+  }
+  // Strictly ascending times, as the parser requires (a frame's t_ms is
+  // rounded to 0.01 ms in the log; the record keeps full precision).
+  if (last_recorded_ && !(p.t_ms > last_recorded_->t_ms)) return Status::Ok();
+  last_recorded_ = p;
+  return camera_record_.WriteLine(p.ToJson());
+}
+
+void Viewer::SendView(const Camera& camera) {
+  if (policy_ != StreamPolicy::kView) return;
+  if (view_limiter_.ShouldSend(camera, NowMs())) stream_->client->SetView(ToProtoView(camera));
+}
+
+// --policy whole-file before the stream is complete: the model's background
+// only, drawn like a model frame (into the target with GL, else an image).
+Status Viewer::DrawBackground(const client::PartialModel& pm, const Camera& camera, Image* cpu_out,
+                              DrawResult* result) {
+  if (!background_) {
+    LF_ASSIGN_OR_RETURN(glm::vec3 bg, ModelBackgroundLinear(pm.header()));
+    background_ = bg;
+  }
+  const glm::vec3 bg = *background_;
+  if (gl_ok_) {
+    glClearColor(bg.r, bg.g, bg.b, 1.0f);
+    glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
+  } else {
+    *cpu_out = Image(camera.width, camera.height);
+    for (size_t i = 0; i < cpu_out->pixel_count(); ++i) {
+      cpu_out->rgb[3 * i] = bg.r;
+      cpu_out->rgb[3 * i + 1] = bg.g;
+      cpu_out->rgb[3 * i + 2] = bg.b;
+    }
+  }
+  result->units = 0;
+  result->level = -1;
+  result->path = "background";
+  return Status::Ok();
+}
+
+int Viewer::Run() {
+  if (std::string e = CheckOptions(); !e.empty()) return Fail(e);
+  // --frames: headless default 60 unless --duration-ms bounds the run; < 0 = no limit.
+  const int64_t frames = o_.frames >= 0 ? o_.frames : (o_.headless && o_.duration_ms == 0 ? 60 : -1);
+  if (Status s = OpenOutputs(); !s.ok()) return Fail(s.message());
+
+  // Server address.
   {
     auto colon = o_.connect.rfind(':');
     int64_t port = 0;
@@ -323,6 +450,22 @@ int Viewer::Run() {
     copt_.tls = o_.tls;
     copt_.tls_ca_file = o_.tls_ca_file;
   }
+
+  // Rendering backend first, so the clock below counts the network only.
+  std::string renderer;
+  if (std::string e = CreateBackend(&renderer); !e.empty()) return Fail(e);
+  RenderTarget target;
+  Blitter blitter;
+  TextOverlay overlay;
+  if (gl_ok_) {
+    Status s = blitter.Init();
+    if (s.ok()) s = overlay.Init();
+    if (!s.ok()) return Fail(s.ToString());
+  }
+  const bool window = gl_ && gl_->window();
+
+  // t_ms = 0: lfview starts connecting (catalog request, then the stream).
+  t0_ = NowMs();
   auto cat = FetchCatalog(copt_, o_.access_token);
   if (!cat.ok()) return Fail("cannot reach lfserve at " + o_.connect + ": " + cat.status().ToString());
   catalog_ = *cat;
@@ -334,42 +477,7 @@ int Viewer::Run() {
   if (!catalog_.Find(model)) {
     return Fail("unknown model '" + model + "' (the catalog at " + o_.connect + " has: " + catalog_.Names() + ")");
   }
-
-  // Rendering backend.
-  std::string renderer = "cpu";
-  if (o_.headless) {
-    if (o_.renderer != "cpu") {
-      auto ctx = GlContext::CreateHeadless();
-      if (ctx.ok()) {
-        gl_ = std::move(*ctx);
-        gl_ok_ = true;
-        renderer = gl_->backend_name();
-        log::Info("renderer", {{"renderer", renderer}, {"gl", gl_->Describe()}});
-      } else if (o_.renderer == "gl") {
-        return Fail("--renderer gl: " + ctx.status().message());
-      } else {
-        std::fprintf(stderr, "lfview: no OpenGL (%s); using the CPU renderers\n", ctx.status().message().c_str());
-      }
-    }
-  } else {
-    auto ctx = GlContext::CreateWindow(o_.width, o_.height, "lfview - " + model, !o_.hidden_window);
-    if (!ctx.ok()) return Fail(ctx.status().message());
-    gl_ = std::move(*ctx);
-    gl_ok_ = true;
-    renderer = gl_->backend_name();
-    log::Info("renderer", {{"renderer", renderer}, {"gl", gl_->Describe()}});
-  }
-  RenderTarget target;
-  Blitter blitter;
-  TextOverlay overlay;
-  if (gl_ok_) {
-    Status s = blitter.Init();
-    if (s.ok()) s = overlay.Init();
-    if (!s.ok()) return Fail(s.ToString());
-  }
-
-  Status os = OpenStream(model);
-  if (!os.ok()) return Fail(os.message());
+  if (window) gl_->SetTitle("lfview - " + model);
 
   Input input;
   input.orbit.yaw_deg = o_.yaw;
@@ -378,7 +486,7 @@ int Viewer::Run() {
   input.orbit.fov_y_deg = o_.fov;
   input.orbit.Normalize();
   input.home = input.orbit;
-  if (gl_ && gl_->window()) {
+  if (window) {
     GLFWwindow* w = gl_->window();
     glfwSetWindowUserPointer(w, &input);
     glfwSetMouseButtonCallback(w, OnMouseButton);
@@ -386,16 +494,24 @@ int Viewer::Run() {
     glfwSetScrollCallback(w, OnScroll);
     glfwSetKeyCallback(w, OnKey);
   }
+  auto frame_size = [&](int* w, int* h) {
+    *w = o_.width;
+    *h = o_.height;
+    if (window) gl_->FramebufferSize(w, h);
+  };
+  {
+    int fw, fh;
+    frame_size(&fw, &fh);
+    Status os = OpenStream(model, CameraAt(NowMs() - t0_, std::max(fw, 16), std::max(fh, 16), input, 0, frames));
+    if (!os.ok()) return Fail(os.message());
+  }
 
-  const bool window = gl_ && gl_->window();
   int64_t frame = 0;
   int last_saved_level = 0;
-  double last_view_sent = -1e9;
   double fps_ema = 0, last_frame_end = NowMs();
-  bool final_frame = false;
   int exit_code = 0;
   std::optional<FrameRecord> last_record;
-  Image last_image;
+  const double run_limit_ms = static_cast<double>(o_.timeout_ms) + static_cast<double>(o_.duration_ms);
 
   for (;;) {
     if (window) {
@@ -410,13 +526,14 @@ int Viewer::Run() {
         for (int i = 0; i < n; ++i) if (catalog_.models[i].name() == stream_->name) cur = i;
         std::string next = catalog_.models[((cur + input.model_step) % n + n) % n].name();
         input.model_step = 0;
-        Status s = OpenStream(next);
+        int fw, fh;
+        frame_size(&fw, &fh);
+        Status s = OpenStream(next, CameraAt(NowMs() - t0_, std::max(fw, 16), std::max(fh, 16), input, frame, frames));
         if (!s.ok()) {
           std::fprintf(stderr, "lfview: %s\n", s.ToString().c_str());
           return 1;
         }
         gl_->SetTitle("lfview - " + next);
-        input.camera_moved = true;
       }
       if (input.next_kernel) {
         input.next_kernel = false;
@@ -433,8 +550,6 @@ int Viewer::Run() {
         controller_.set_target_fps(std::clamp(controller_.target_fps() * input.fps_scale, 1.0, 1000.0));
         input.fps_scale = 1.0;
       }
-    } else if (o_.depth_correction && frame == 0) {
-      // applied below once the model's header is known
     }
     PollStream();
 
@@ -443,14 +558,16 @@ int Viewer::Run() {
     uint64_t visible_bytes = 0;
     uint32_t limit = 0;
     int levels_complete = 0;
-    double update_ms = 0;
     if (pm) {
       limit = ChunkLimit(*pm, &visible_bytes);
       levels_complete = LevelsComplete(*pm, limit);
-      double tu = NowMs();
+    }
+    bool stream_visible_complete = stream_->complete && pm && limit >= pm->chunk_count();
+    // --policy whole-file: nothing of the model until all of it is here.
+    const bool background_only = policy_ == StreamPolicy::kWholeFile && !stream_visible_complete;
+    if (pm && !background_only) {
       bool done_visible = (stream_->complete || !stream_->failure.empty()) && limit >= pm->chunk_count();
       auto changed = stream_->view->Update(*pm, limit, done_visible);
-      update_ms = NowMs() - tu;
       if (!changed.ok()) {
         std::fprintf(stderr, "lfview: model '%s': %s\n", stream_->name.c_str(), changed.status().ToString().c_str());
         return 1;
@@ -459,9 +576,8 @@ int Viewer::Run() {
         stream_->view->set_depth_correction(true);
       }
     }
-    bool stream_visible_complete = stream_->complete && pm && limit >= pm->chunk_count();
 
-    if (!stream_->view->ready()) {
+    if (background_only ? !pm : !stream_->view->ready()) {
       // Nothing drawable yet: wait (window: keep the window responsive).
       if (!stream_->failure.empty()) {
         return Fail("no data for '" + stream_->name + "': " + stream_->failure);
@@ -484,29 +600,27 @@ int Viewer::Run() {
       continue;
     }
 
-    // Camera.
-    int fw = o_.width, fh = o_.height;
-    if (window) {
-      gl_->FramebufferSize(&fw, &fh);
-      if (fw < 16 || fh < 16) {  // minimised
-        std::this_thread::sleep_for(std::chrono::milliseconds(20));
-        continue;
-      }
+    // Camera: taken at the frame's t_ms.
+    int fw, fh;
+    frame_size(&fw, &fh);
+    if (fw < 16 || fh < 16) {  // minimised
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+      continue;
     }
-    OrbitCamera orbit = window ? input.orbit : CameraOnPath(path_, input.orbit, frame, std::max<int64_t>(frames, 1));
-    Camera camera = orbit.ToCamera(fw, fh);
-    double now = NowMs();
-    if ((input.camera_moved || path_ == CameraPath::kOrbit) && now - last_view_sent > 100) {
-      stream_->client->SetView(ToProtoView(camera));
-      last_view_sent = now;
-      input.camera_moved = false;
-    }
+    const double t_frame = NowMs();
+    const double t_ms = t_frame - t0_;
+    Camera camera = CameraAt(t_ms, fw, fh, input, frame, frames);
+    SendView(camera);
+    if (Status s = RecordCamera(camera, t_ms); !s.ok()) return Fail(s.ToString());
 
     // Choose the depth, draw, measure.
     ModelView& view = *stream_->view;
-    double depth = o_.fixed_depth >= 0 ? std::min(o_.fixed_depth, view.max_depth())
-                                       : controller_.Choose(0.0, view.max_depth(),
-                                                            [&](double q) { return view.Units(q, camera); });
+    double depth = 0;
+    if (!background_only) {
+      depth = o_.fixed_depth >= 0 ? std::min(o_.fixed_depth, view.max_depth())
+                                  : controller_.Choose(0.0, view.max_depth(),
+                                                       [&](double q) { return view.Units(q, camera); });
+    }
     if (gl_ok_) {
       Status s = target.Resize(fw, fh);
       if (!s.ok()) return Fail(s.ToString());
@@ -517,7 +631,8 @@ int Viewer::Run() {
     const bool cpu_clock = o_.clock == "cpu";
     double t_draw = NowMs();
     double c_draw = cpu_clock ? ThreadCpuMs() : 0.0;
-    Status ds = view.Draw(depth, camera, gl_ok_, &target, &cpu_image, &dr);
+    Status ds = background_only ? DrawBackground(*pm, camera, &cpu_image, &dr)
+                                : view.Draw(depth, camera, gl_ok_, &target, &cpu_image, &dr);
     if (!ds.ok()) return Fail("drawing '" + stream_->name + "': " + ds.ToString());
     if (gl_ok_) glFinish();
     double factor = schedule_.FactorAt(frame);
@@ -535,7 +650,7 @@ int Viewer::Run() {
 
     FrameRecord r;
     r.frame = frame;
-    r.t_ms = t_draw - t0_;
+    r.t_ms = t_ms;
     r.levels_complete = levels_complete;
     r.bytes_received = o_.simulate_bandwidth > 0 ? visible_bytes : stream_->client->stats().bytes_received;
     r.depth = depth;
@@ -552,40 +667,52 @@ int Viewer::Run() {
     r.model = stream_->name;
     r.depth_correction = view.depth_correction();
     r.complete = stream_visible_complete;
-    (void)update_ms;
+    r.eye = {camera.eye.x, camera.eye.y, camera.eye.z};
+    r.target = {camera.target.x, camera.target.y, camera.target.z};
+    r.up = {camera.up.x, camera.up.y, camera.up.z};
+    r.fov_deg = camera.fov_y_deg;
+    r.width = fw;
+    r.height = fh;
+    r.policy = StreamPolicyName(policy_);
 
-    // Present / read back.
-    bool is_last = o_.headless ? (frame + 1 >= frames && (!o_.until_complete || stream_visible_complete ||
-                                                        !stream_->failure.empty()))
-                               : (frames >= 0 && frame + 1 >= frames);
-    bool want_save = !o_.out_dir.empty() && (frame % o_.save_every == 0 || is_last);
+    // The last frame: --frames and --duration-ms (whichever comes first; the
+    // next paced frame would start at or after the duration), and headless
+    // with --until-complete not before the stream is complete.
+    bool limit_reached = (frames >= 0 && frame + 1 >= frames) ||
+                         (o_.duration_ms > 0 && t_ms + controller_.target_ms() >= static_cast<double>(o_.duration_ms));
+    bool is_last = o_.headless ? limit_reached && (!o_.until_complete || stream_visible_complete ||
+                                                   !stream_->failure.empty())
+                               : limit_reached;
+    bool want_save = !o_.out_dir.empty() && (o_.save_frames || frame % o_.save_every == 0 || is_last);
     bool level_save = !o_.out_dir.empty() && o_.save_on_level && levels_complete > last_saved_level;
     Image shown;
-    double fps_now = fps_ema;
     if (window) {
       glBindFramebuffer(GL_FRAMEBUFFER, 0);
       glViewport(0, 0, fw, fh);
       blitter.Draw(target.color_texture(), true, false);
       if ((want_save || level_save) && !o_.save_overlay) shown = ReadBackBufferSrgb(fw, fh);
-      overlay.Draw(OverlayLines(r, fps_now), fw, fh);
+      overlay.Draw(OverlayLines(r, fps_ema), fw, fh);
       if ((want_save || level_save) && o_.save_overlay) shown = ReadBackBufferSrgb(fw, fh);
       gl_->SwapBuffers();
-    } else if (want_save || level_save || is_last) {
+    } else if (want_save || level_save) {
       shown = gl_ok_ ? target.ReadLinear() : std::move(cpu_image);
     }
     if (want_save) {
       char stem[32];
-      std::snprintf(stem, sizeof stem, "frame_%05lld", static_cast<long long>(frame));
+      std::snprintf(stem, sizeof stem, "frame_%06lld", static_cast<long long>(frame));
       Status s = SaveImage(stem, shown);
       if (!s.ok()) return Fail(s.ToString());
+      r.image = std::filesystem::path(FramePath(stem)).filename().string();
     }
     if (level_save) {
-      Status s = SaveImage("level_" + std::to_string(levels_complete - 1), shown);
+      std::string stem = "level_" + std::to_string(levels_complete - 1);
+      Status s = SaveImage(stem, shown);
       if (!s.ok()) return Fail(s.ToString());
       last_saved_level = levels_complete;
+      if (r.image.empty()) r.image = std::filesystem::path(FramePath(stem)).filename().string();
     }
-    if (log.is_open()) {
-      Status s = log.Write(r);
+    if (log_.is_open()) {
+      Status s = log_.Write(r);
       if (!s.ok()) return Fail(s.ToString());
     }
     double end = NowMs();
@@ -595,40 +722,39 @@ int Viewer::Run() {
     last_record = r;
     ++frame;
 
-    if (window) {
-      // Pace to the target: do not spin faster than asked.
-      double spare = controller_.target_ms() - (NowMs() - t_draw);
+    if (window || realtime_) {
+      // Pace to the target: a frame starts every target_ms at most.
+      double spare = controller_.target_ms() - (NowMs() - t_frame);
       if (spare > 1) std::this_thread::sleep_for(std::chrono::microseconds(static_cast<int64_t>(spare * 1000)));
-      if (is_last) break;
-    } else {
-      if (is_last) { final_frame = true; break; }
-      if (NowMs() - t0_ > static_cast<double>(o_.timeout_ms)) {
-        std::fprintf(stderr, "lfview: timed out after %lld ms (%lld frames; stream %s)\n",
-                     static_cast<long long>(o_.timeout_ms), static_cast<long long>(frame),
-                     stream_->complete ? "complete" : "incomplete");
-        exit_code = 1;
-        break;
-      }
+    }
+    if (is_last) break;
+    if (!window && NowMs() - t0_ > run_limit_ms) {
+      std::fprintf(stderr, "lfview: timed out after %lld ms (%lld frames; stream %s)\n",
+                   static_cast<long long>(run_limit_ms), static_cast<long long>(frame),
+                   stream_->complete ? "complete" : "incomplete");
+      exit_code = 1;
+      break;
     }
   }
-  (void)final_frame;
   if (stream_ && !stream_->failure.empty()) exit_code = 1;
   if (!o_.quiet && last_record) {
     std::printf("lfview: %s '%s' (%s): %lld frames, levels %d complete%s, %llu bytes, last depth %.2f "
-                "kernel %s, frame %.2f ms (target %.2f), renderer %s\n",
+                "kernel %s, frame %.2f ms (target %.2f), renderer %s, policy %s\n",
                 last_record->kind.c_str(), last_record->model.c_str(), o_.connect.c_str(),
                 static_cast<long long>(frame), last_record->levels_complete,
                 last_record->complete ? " (stream complete)" : "", last_record->bytes_received,
                 last_record->depth, last_record->kernel.c_str(), last_record->frame_ms, last_record->target_ms,
-                last_record->renderer.c_str());
+                last_record->renderer.c_str(), last_record->policy.c_str());
   }
   // Stop streaming and release GL objects before the context goes.
   if (stream_) {
     stream_->client->Stop();
     stream_.reset();
   }
-  Status cs = log.Close();
-  if (!cs.ok()) return Fail(cs.ToString());
+  for (JsonLinesWriter* w : {static_cast<JsonLinesWriter*>(&log_), &camera_record_}) {
+    Status cs = w->Close();
+    if (!cs.ok()) return Fail(cs.ToString());
+  }
   return exit_code;
 }
 

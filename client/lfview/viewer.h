@@ -41,6 +41,13 @@ struct ViewerOptions {
   int64_t debug_drop_after_chunks = 0;
   bool hidden_window = false;
   bool quiet = false;
+  // Evaluation (docs/viewer.md): camera traces, real-time sessions, baselines.
+  std::string camera_trace;          // replay this trace (camera_trace.h)
+  std::string record_camera;         // record the camera to this trace file
+  int64_t duration_ms = 0;           // > 0: run until t_ms reaches this
+  bool realtime = false;             // headless: pace frames at target_fps
+  bool save_frames = false;          // write every logged frame to out_dir
+  std::string policy = "view";       // view, breadth-first, whole-file (view_policy.h)
 };
 
 // Runs the viewer; returns the process exit code (0 ok, 1 runtime failure).

@@ -1,7 +1,7 @@
 # Tests of the viewer (lfview). The integration tests start a real lfserve and
 # run the lfview binary; they are added only when those targets exist.
 if(TARGET lf_view_core)
-  add_executable(lfview_core_test lfview_controller_test.cc lfview_core_test.cc)
+  add_executable(lfview_core_test lfview_controller_test.cc lfview_core_test.cc lfview_trace_test.cc)
   target_link_libraries(lfview_core_test PRIVATE lf_view_core GTest::gtest_main)
   gtest_discover_tests(lfview_core_test)
 endif()
@@ -32,7 +32,7 @@ endif()
 # models built by lfbuild in the suite's fixture. Owned by the viewer part.
 if(TARGET lfview AND TARGET lfserve AND TARGET lfbuild)
   add_executable(lfview_integration_test lfview_integration_test.cc)
-  target_link_libraries(lfview_integration_test PRIVATE lf_render lf_util GTest::gtest_main)
+  target_link_libraries(lfview_integration_test PRIVATE lf_view_core lf_render lf_util GTest::gtest_main)
   target_compile_definitions(lfview_integration_test PRIVATE
     LFVIEW_BIN="$<TARGET_FILE:lfview>" LFSERVE_BIN="$<TARGET_FILE:lfserve>" LFBUILD_BIN="$<TARGET_FILE:lfbuild>"
     LFVIEW_TEST_MODELS="${CMAKE_CURRENT_BINARY_DIR}/lfview_models")

@@ -17,6 +17,7 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include "client/lfview/camera_trace.h"
 #include "common/render/image_io.h"
 #include "common/render/metrics.h"
 
@@ -150,8 +151,8 @@ TEST_F(LfviewTest, HeadlessWritesFramesAndOneLogLinePerFrame) {
       EXPECT_TRUE(renderer == "gl-egl" || renderer == "cpu") << renderer;
       if (i > 0) { EXPECT_GE(lines[i]["t_ms"].get<double>(), lines[i - 1]["t_ms"].get<double>()); }
     }
-    EXPECT_TRUE(fs::exists(out + "/frame_00000.png"));
-    EXPECT_TRUE(fs::exists(out + "/frame_00007.png"));
+    EXPECT_TRUE(fs::exists(out + "/frame_000000.png"));
+    EXPECT_TRUE(fs::exists(out + "/frame_000007.png"));
     EXPECT_NE(r.out.find("8 frames"), std::string::npos) << r.out;
   }
 }
@@ -170,18 +171,18 @@ TEST_F(LfviewTest, ExrAndCpuFallbackAgreeWithGl) {
     ASSERT_FALSE(lb.empty());
     EXPECT_EQ(lb.back()["renderer"], "cpu");
     EXPECT_TRUE(lb.back()["complete"].get<bool>());
-    std::string last_a = gl + "/frame_" + std::string(5 - std::to_string(la.size() - 1).size(), '0') +
+    std::string last_a = gl + "/frame_" + std::string(6 - std::to_string(la.size() - 1).size(), '0') +
                          std::to_string(la.size() - 1) + ".png";
-    std::string last_b = cpu + "/frame_" + std::string(5 - std::to_string(lb.size() - 1).size(), '0') +
+    std::string last_b = cpu + "/frame_" + std::string(6 - std::to_string(lb.size() - 1).size(), '0') +
                          std::to_string(lb.size() - 1) + ".exr";
     EXPECT_GE(Psnr(last_a, last_b), 35.0) << model;
   }
 }
 
-// The last frame file of a run (frame_NNNNN.<ext>, log lines = frames).
+// The last frame file of a run (frame_NNNNNN.<ext>, log lines = frames).
 std::string LastFrame(const std::string& dir, size_t frames, const std::string& ext) {
   std::string n = std::to_string(frames - 1);
-  return dir + "/frame_" + std::string(5 - n.size(), '0') + n + "." + ext;
+  return dir + "/frame_" + std::string(6 - n.size(), '0') + n + "." + ext;
 }
 
 TEST_F(LfviewTest, SppKernelsDrawnByTheGpuMatchTheCpuRenderer) {
@@ -251,9 +252,9 @@ TEST_F(LfviewTest, WindowUnderXvfbMatchesHeadless) {
     EXPECT_EQ(lw.back()["renderer"], "gl-window");
     ASSERT_TRUE(lw.back()["complete"].get<bool>()) << "stream not complete after 40 window frames";
     auto lh = ReadLog(hl + ".jsonl");
-    std::string last_h = hl + "/frame_" + std::string(5 - std::to_string(lh.size() - 1).size(), '0') +
+    std::string last_h = hl + "/frame_" + std::string(6 - std::to_string(lh.size() - 1).size(), '0') +
                          std::to_string(lh.size() - 1) + ".png";
-    double p = Psnr(win + "/frame_00039.png", last_h);
+    double p = Psnr(win + "/frame_000039.png", last_h);
     EXPECT_GE(p, 35.0) << model;
   }
 }
@@ -369,7 +370,7 @@ TEST_F(LfviewTest, ConnectionCutMidStreamResumesToTheSameImage) {
   EXPECT_EQ(la.back()["bytes_received"], lb.back()["bytes_received"]) << "a resumed stream re-sent chunks";
   auto name = [](const std::string& d, size_t n) {
     std::string s = std::to_string(n - 1);
-    return d + "/frame_" + std::string(5 - s.size(), '0') + s + ".png";
+    return d + "/frame_" + std::string(6 - s.size(), '0') + s + ".png";
   };
   // Chunks may be decoded in another order after a resume (another atlas
   // layout), so allow float-level differences, far above visible ones.
@@ -385,6 +386,144 @@ TEST_F(LfviewTest, StopsCleanlyWhileStreaming) {
   EXPECT_EQ(r.code, 0) << r.out;
   auto lines = ReadLog(Dir("stop.jsonl"));
   ASSERT_EQ(lines.size(), 1u);
+}
+
+// Distinct 8-bit colours of a PNG (1: a uniform image).
+size_t DistinctColours(const std::string& png) {
+  lf::Image img = Load(png);
+  std::vector<uint32_t> c;
+  for (size_t i = 0; i < img.pixel_count(); ++i) {
+    c.push_back(uint32_t{lf::LinearToSrgb8(img.rgb[3 * i])} | uint32_t{lf::LinearToSrgb8(img.rgb[3 * i + 1])} << 8 |
+                uint32_t{lf::LinearToSrgb8(img.rgb[3 * i + 2])} << 16);
+  }
+  std::sort(c.begin(), c.end());
+  return std::unique(c.begin(), c.end()) - c.begin();
+}
+
+glm::dvec3 Vec(const nlohmann::json& a) { return {a[0].get<double>(), a[1].get<double>(), a[2].get<double>()}; }
+
+TEST_F(LfviewTest, CameraTraceIsReplayedLoggedRecordedAndSaved) {
+  // 1.2 s: the eye swings from +z to +x and closer, the target rises, the fov widens.
+  std::string trace = Dir("swing.trace.jsonl");
+  {
+    std::ofstream t(trace);
+    t << R"({"t_ms": 0, "eye": [0, 0, 3], "target": [0, 0, 0], "up": [0, 1, 0], "fov_deg": 40})" "\n"
+      << R"({"t_ms": 400, "eye": [0, 0, 3], "target": [0, 0, 0], "up": [0, 1, 0], "fov_deg": 40})" "\n"
+      << R"({"t_ms": 900, "eye": [2, 0.5, 0], "target": [0, 0.2, 0], "up": [0, 1, 0], "fov_deg": 55})" "\n";
+  }
+  auto expect = lf::view::CameraTrace::Load(trace);
+  ASSERT_TRUE(expect.ok()) << expect.status().ToString();
+  std::string out = Dir("traced"), log = out + ".jsonl", rec = Dir("traced.rec.jsonl");
+  Result r = Sh(View("--headless --model tp --camera-trace " + trace + " --duration-ms 1200 --target-fps 20 "
+                     "--width 96 --height 72 --save-frames --out " + out + " --json-log " + log +
+                     " --record-camera " + rec));
+  ASSERT_EQ(r.code, 0) << r.out;
+  auto lines = ReadLog(log);
+  ASSERT_GE(lines.size(), 5u);
+  bool moved = false;
+  for (size_t i = 0; i < lines.size(); ++i) {
+    const auto& l = lines[i];
+    for (const char* k : {"eye", "target", "up", "fov_deg", "width", "height", "policy", "image", "t_ms"}) {
+      ASSERT_TRUE(l.contains(k)) << k << " in line " << i;
+    }
+    double t = l["t_ms"];
+    lf::view::CameraPose want = expect->At(t);
+    glm::dvec3 eye = Vec(l["eye"]), target = Vec(l["target"]), up = Vec(l["up"]);
+    // t_ms is logged to 0.01 ms; the eye moves < 0.005 units per ms.
+    EXPECT_LT(glm::length(eye - want.eye), 1e-3) << "line " << i << " t " << t;
+    EXPECT_LT(glm::length(target - want.target), 1e-3) << "line " << i;
+    EXPECT_LT(glm::length(up - want.up), 1e-3) << "line " << i;
+    EXPECT_NEAR(l["fov_deg"].get<double>(), want.fov_deg, 1e-3) << "line " << i;
+    EXPECT_NEAR(glm::length(up), 1.0, 1e-9);
+    EXPECT_NEAR(glm::dot(up, glm::normalize(target - eye)), 0.0, 1e-9);
+    if (t > 900) moved = true;
+    EXPECT_EQ(l["width"], 96);
+    EXPECT_EQ(l["height"], 72);
+    EXPECT_EQ(l["policy"], "view");
+    char name[32];
+    std::snprintf(name, sizeof name, "frame_%06zu.png", i);
+    EXPECT_EQ(l["image"], name);
+    EXPECT_TRUE(fs::exists(out + "/" + std::string(name))) << name;
+    // Paced at 20 frames/s, within --duration-ms.
+    EXPECT_LT(t, 1200.0);
+    if (i > 0) { EXPECT_GE(t - lines[i - 1]["t_ms"].get<double>(), 48.0) << "line " << i; }
+  }
+  EXPECT_TRUE(moved) << "no frame after the trace's last key";
+  EXPECT_GE(lines.back()["t_ms"].get<double>(), 1200.0 - 50.0);
+  // Frames before 400 ms look from +z, frames after 900 ms from the last pose.
+  EXPECT_LT(glm::length(Vec(lines.front()["eye"]) - glm::dvec3(0, 0, 3)), 1e-9);
+  EXPECT_LT(glm::length(Vec(lines.back()["eye"]) - glm::dvec3(2, 0.5, 0)), 1e-9);
+  // The record is a trace of the cameras drawn: one pose per change.
+  auto recorded = lf::view::CameraTrace::Load(rec);
+  ASSERT_TRUE(recorded.ok()) << recorded.status().ToString();
+  EXPECT_LT(recorded->keys().size(), lines.size());  // the held poses are not repeated
+  EXPECT_GE(recorded->keys().size(), 3u);
+  for (const auto& k : recorded->keys()) {
+    lf::view::CameraPose want = expect->At(k.t_ms);
+    EXPECT_LT(glm::length(k.eye - want.eye), 1e-9) << k.t_ms;
+    EXPECT_NEAR(k.fov_deg, want.fov_deg, 1e-9) << k.t_ms;
+  }
+}
+
+TEST_F(LfviewTest, WholeFilePolicyShowsOnlyTheBackgroundUntilComplete) {
+  // A simulated slow link (about half a second for t2), frames paced at 30/s.
+  std::string out = Dir("whole"), log = out + ".jsonl";
+  Result r = Sh(View("--headless --model t2 --policy whole-file --frames 1 --until-complete --realtime "
+                     "--target-fps 30 --simulate-bandwidth 300000 --width 80 --height 60 --save-frames --out " + out +
+                     " --json-log " + log));
+  ASSERT_EQ(r.code, 0) << r.out;
+  auto lines = ReadLog(log);
+  ASSERT_GE(lines.size(), 4u) << "the stream completed before a background frame was drawn";
+  int final_levels = lines.back()["levels_complete"];
+  ASSERT_EQ(final_levels, 3);
+  size_t background = 0, model = 0;
+  for (const auto& l : lines) {
+    EXPECT_EQ(l["policy"], "whole-file");
+    std::string png = out + "/" + l["image"].get<std::string>();
+    if (l["path"] == "background") {
+      ++background;
+      EXPECT_FALSE(l["complete"].get<bool>());
+      EXPECT_EQ(l["level"], -1);
+      EXPECT_EQ(DistinctColours(png), 1u) << png << " is not the background alone";
+    } else {
+      ++model;
+      // The model is drawn only once the whole stream is here.
+      EXPECT_TRUE(l["complete"].get<bool>()) << l.dump();
+      EXPECT_EQ(l["levels_complete"], final_levels) << l.dump();
+      EXPECT_GT(DistinctColours(png), 10u) << png;
+    }
+  }
+  EXPECT_GE(background, 3u);
+  EXPECT_EQ(model, 1u);
+  // Some background frames came while levels were still missing (the test could fail).
+  EXPECT_LT(lines.front()["levels_complete"].get<int>(), final_levels);
+}
+
+TEST_F(LfviewTest, PoliciesAreLoggedAndBadTracesRefused) {
+  std::string log = Dir("bf.jsonl");
+  Result r = Sh(View("--headless --model tp --policy breadth-first --frames 2 --width 64 --height 48 --json-log " + log));
+  ASSERT_EQ(r.code, 0) << r.out;
+  auto lines = ReadLog(log);
+  ASSERT_EQ(lines.size(), 2u);
+  EXPECT_EQ(lines[0]["policy"], "breadth-first");
+  EXPECT_NE(lines[0]["path"], "background");
+  // Bad traces are refused before connecting, naming the file and the line.
+  std::string bad = Dir("bad.trace.jsonl");
+  {
+    std::ofstream t(bad);
+    t << R"({"t_ms": 0, "eye": [0, 0, 3], "target": [0, 0, 0], "up": [0, 1, 0], "fov_deg": 40})" "\n"
+      << R"({"t_ms": 10, "eye": [0, 0, 3], "target": [0, 0, 3], "up": [0, 1, 0], "fov_deg": 40})" "\n";
+  }
+  Result b = Sh(View("--headless --model tp --frames 2 --camera-trace " + bad));
+  EXPECT_EQ(b.code, 1) << b.out;
+  EXPECT_NE(b.out.find(bad + ":2:"), std::string::npos) << b.out;
+  EXPECT_NE(b.out.find("same point"), std::string::npos) << b.out;
+  Result p = Sh(View("--headless --model tp --policy nearest"));
+  EXPECT_NE(p.code, 0);
+  EXPECT_NE(p.out.find("--policy"), std::string::npos) << p.out;
+  Result sf = Sh(View("--headless --model tp --save-frames"));
+  EXPECT_EQ(sf.code, 1);
+  EXPECT_NE(sf.out.find("--save-frames needs --out"), std::string::npos) << sf.out;
 }
 
 }  // namespace
