@@ -10,6 +10,9 @@
 namespace lf::view {
 namespace {
 
+constexpr double kMaxTraceMs = 1e12;
+constexpr double kMaxCoordinate = 1e6;
+
 bool Finite3(const glm::dvec3& v) { return std::isfinite(v.x) && std::isfinite(v.y) && std::isfinite(v.z); }
 
 nlohmann::json Vec(const glm::dvec3& v) { return nlohmann::json::array({v.x, v.y, v.z}); }
@@ -77,6 +80,14 @@ Status ValidatePose(const CameraPose& p) {
     return Status::InvalidArgument("every value must be finite");
   }
   if (p.t_ms < 0) return Status::InvalidArgument("\"t_ms\" must be >= 0");
+  if (p.t_ms > kMaxTraceMs) return Status::InvalidArgument("\"t_ms\" must be <= 1e12");
+  for (const glm::dvec3* v : {&p.eye, &p.target, &p.up}) {
+    for (int k = 0; k < 3; ++k) {
+      if (std::abs((*v)[k]) > kMaxCoordinate) {
+        return Status::InvalidArgument("coordinates must be within +-1e6 (the model is the unit sphere)");
+      }
+    }
+  }
   glm::dvec3 d = p.target - p.eye;
   double dl = glm::length(d);
   if (!(dl > 1e-12)) return Status::InvalidArgument("\"eye\" and \"target\" are the same point");

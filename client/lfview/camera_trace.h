@@ -4,8 +4,9 @@
 // Format: JSON lines, one pose per line, t_ms strictly ascending:
 //   {"t_ms": 0, "eye": [x, y, z], "target": [x, y, z], "up": [x, y, z], "fov_deg": 40}
 //   t_ms     milliseconds on lfview's clock (the log's t_ms: from the moment
-//            lfview starts connecting to the server), >= 0
-//   eye      eye position, model unit-sphere frame (lftool truth/render --eye)
+//            lfview starts connecting to the server), in [0, 1e12]
+//   eye      eye position, model unit-sphere frame (lftool truth/render --eye);
+//            every coordinate of eye, target and up within +-1e6
 //   target   point looked at (--look / --target); != eye
 //   up       up direction, nonzero and not parallel to target - eye
 //   fov_deg  full vertical field of view, degrees, in (0, 180)
@@ -43,8 +44,8 @@ struct CameraPose {
   nlohmann::json ToJson() const;
 };
 
-// InvalidArgument naming the problem (non-finite, eye == target, zero or
-// parallel up, fov out of (0, 180), negative t_ms), or OK.
+// InvalidArgument naming the problem (non-finite, out of range, eye ==
+// target, zero or parallel up, fov out of (0, 180), negative t_ms), or OK.
 Status ValidatePose(const CameraPose& p);
 
 class CameraTrace {

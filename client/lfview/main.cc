@@ -60,7 +60,8 @@ int main(int argc, char** argv) {
     f.Add("--record-camera", &o.record_camera,
           "write the camera as a trace (same format): a line per frame in which it changed, flushed per line");
     f.Add("--duration-ms", &o.duration_ms,
-          "run until t_ms reaches N (with --frames: whichever comes first); implies --realtime");
+          Indent("run until t_ms reaches N (with --frames: whichever comes first); implies --realtime; headless\n"
+                 "with --camera-trace and neither limit: the trace's duration"));
     f.Add("--realtime", &o.realtime,
           "headless: pace frames at --target-fps, as the window does (implied by --duration-ms, --camera-trace)");
     f.AddChoice("--policy", &o.policy, {"view", "breadth-first", "whole-file"},

@@ -193,6 +193,8 @@ class Viewer {
   StreamPolicy policy_ = StreamPolicy::kView;
   std::optional<CameraTrace> trace_;
   bool realtime_ = false;           // pace frames at the target rate
+  double duration_ms_ = 0;          // > 0: the run ends when t_ms reaches it
+  double gl_init_ms_ = 0;           // the last OpenStream's ModelView::InitGl
   FrameLog log_;
   JsonLinesWriter camera_record_{"camera record"};
   std::optional<CameraPose> last_recorded_;
@@ -214,7 +216,11 @@ Status Viewer::OpenStream(const std::string& name, const Camera& camera) {
     if (o_.headless) return ks.WithContext("--kernel");
     LF_RETURN_IF_ERROR(s->view->SetKernel("constant"));
   }
-  if (gl_ok_) LF_RETURN_IF_ERROR(s->view->InitGl());
+  if (gl_ok_) {
+    double t = NowMs();
+    LF_RETURN_IF_ERROR(s->view->InitGl());
+    gl_init_ms_ = NowMs() - t;
+  }
   client::StreamOptions so;
   so.connect = copt_;
   so.access_token = o_.access_token;
@@ -329,7 +335,10 @@ std::string Viewer::CheckOptions() {
     if (!t.ok()) return "--camera-trace: " + t.status().message();
     trace_ = std::move(*t);
   }
-  realtime_ = o_.realtime || o_.duration_ms > 0 || trace_.has_value();
+  duration_ms_ = static_cast<double>(o_.duration_ms);
+  // Headless with a trace and no other limit: the session lasts as long as the trace.
+  if (o_.headless && trace_ && o_.duration_ms == 0 && o_.frames < 0) duration_ms_ = std::max(1.0, trace_->duration_ms());
+  realtime_ = o_.realtime || duration_ms_ > 0 || trace_.has_value();
   return "";
 }
 
@@ -434,7 +443,7 @@ Status Viewer::DrawBackground(const client::PartialModel& pm, const Camera& came
 int Viewer::Run() {
   if (std::string e = CheckOptions(); !e.empty()) return Fail(e);
   // --frames: headless default 60 unless --duration-ms bounds the run; < 0 = no limit.
-  const int64_t frames = o_.frames >= 0 ? o_.frames : (o_.headless && o_.duration_ms == 0 ? 60 : -1);
+  const int64_t frames = o_.frames >= 0 ? o_.frames : (o_.headless && duration_ms_ == 0 ? 60 : -1);
   if (Status s = OpenOutputs(); !s.ok()) return Fail(s.message());
 
   // Server address.
@@ -464,7 +473,8 @@ int Viewer::Run() {
   }
   const bool window = gl_ && gl_->window();
 
-  // t_ms = 0: lfview starts connecting (catalog request, then the stream).
+  // t_ms = 0: lfview starts connecting (catalog request, then the stream;
+  // the first view's GL setup in between is taken out below).
   t0_ = NowMs();
   auto cat = FetchCatalog(copt_, o_.access_token);
   if (!cat.ok()) return Fail("cannot reach lfserve at " + o_.connect + ": " + cat.status().ToString());
@@ -502,8 +512,11 @@ int Viewer::Run() {
   {
     int fw, fh;
     frame_size(&fw, &fh);
-    Status os = OpenStream(model, CameraAt(NowMs() - t0_, std::max(fw, 16), std::max(fh, 16), input, 0, frames));
+    Status os = OpenStream(model, CameraAt(0, std::max(fw, 16), std::max(fh, 16), input, 0, frames));
     if (!os.ok()) return Fail(os.message());
+    // The view's GL setup (shaders, buffers) runs before its stream connects
+    // and is the viewer's start-up, not the network's: it is not counted.
+    t0_ += gl_init_ms_;
   }
 
   int64_t frame = 0;
@@ -511,7 +524,7 @@ int Viewer::Run() {
   double fps_ema = 0, last_frame_end = NowMs();
   int exit_code = 0;
   std::optional<FrameRecord> last_record;
-  const double run_limit_ms = static_cast<double>(o_.timeout_ms) + static_cast<double>(o_.duration_ms);
+  const double run_limit_ms = static_cast<double>(o_.timeout_ms) + duration_ms_;
 
   for (;;) {
     if (window) {
@@ -609,6 +622,10 @@ int Viewer::Run() {
     }
     const double t_frame = NowMs();
     const double t_ms = t_frame - t0_;
+    if (duration_ms_ > 0 && t_ms >= duration_ms_ &&
+        (!o_.headless || !o_.until_complete || stream_visible_complete || !stream_->failure.empty())) {
+      break;  // --duration-ms reached (a late frame; the last is normally predicted below)
+    }
     Camera camera = CameraAt(t_ms, fw, fh, input, frame, frames);
     SendView(camera);
     if (Status s = RecordCamera(camera, t_ms); !s.ok()) return Fail(s.ToString());
@@ -679,7 +696,7 @@ int Viewer::Run() {
     // next paced frame would start at or after the duration), and headless
     // with --until-complete not before the stream is complete.
     bool limit_reached = (frames >= 0 && frame + 1 >= frames) ||
-                         (o_.duration_ms > 0 && t_ms + controller_.target_ms() >= static_cast<double>(o_.duration_ms));
+                         (duration_ms_ > 0 && t_ms + controller_.target_ms() >= duration_ms_);
     bool is_last = o_.headless ? limit_reached && (!o_.until_complete || stream_visible_complete ||
                                                    !stream_->failure.empty())
                                : limit_reached;

@@ -19,6 +19,11 @@ option(LF_FUZZ "Build libFuzzer binaries of the fuzz targets (clang only)" OFF)
 
 set(LF_FUZZ_NAMES frame_decoder messages model_file chunk_decoder two_sphere spp
     image_codec lossy_image image_io server_config chunk_peek partial_model client_receive)
+# lfview's camera traces (client/lfview/camera_trace.h), when the viewer's core is built.
+if(TARGET lf_view_core)
+  list(APPEND LF_FUZZ_NAMES camera_trace)
+  set(LF_FUZZ_EXTRA_camera_trace lf_view_core)
+endif()
 set(LF_FUZZ_MUTATIONS 2000 CACHE STRING "Deterministic mutations per seed in the ctest drivers")
 set(LF_FUZZ_MUTATIONS_image_io 200)  # a temporary file per input, and OpenEXR
 set(LF_FUZZ_MUTATIONS_client_receive 100)  # a loopback connection per input

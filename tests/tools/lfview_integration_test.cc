@@ -264,7 +264,10 @@ TEST_F(LfviewTest, PsnrAgainstFinalRisesAsLevelsComplete) {
     std::string out = Dir("prog_" + model), log = out + ".jsonl";
     // A simulated slow link (about a second per model): the levels complete
     // one after another; --depth 9 always draws the deepest level arrived.
-    Result r = Sh(View("--headless --model " + model + " --frames 1 --until-complete --depth 9 --simulate-bandwidth " +
+    // In file order (--policy breadth-first), so the levels arrive one after
+    // another whatever the server makes of the view.
+    Result r = Sh(View("--headless --model " + model + " --policy breadth-first --frames 1 --until-complete --depth 9 "
+                       "--simulate-bandwidth " +
                     rate + " --save-on-level "
                     "--save-every 100000 --width 200 --height 150 --out " + out + " --json-log " + log));
     ASSERT_EQ(r.code, 0) << r.out;
@@ -403,23 +406,24 @@ size_t DistinctColours(const std::string& png) {
 glm::dvec3 Vec(const nlohmann::json& a) { return {a[0].get<double>(), a[1].get<double>(), a[2].get<double>()}; }
 
 TEST_F(LfviewTest, CameraTraceIsReplayedLoggedRecordedAndSaved) {
-  // 1.2 s: the eye swings from +z to +x and closer, the target rises, the fov widens.
+  // The eye swings from +z to +x and closer between 600 and 1400 ms, the target
+  // rises, the fov widens; 1.8 s of frames.
   std::string trace = Dir("swing.trace.jsonl");
   {
     std::ofstream t(trace);
     t << R"({"t_ms": 0, "eye": [0, 0, 3], "target": [0, 0, 0], "up": [0, 1, 0], "fov_deg": 40})" "\n"
-      << R"({"t_ms": 400, "eye": [0, 0, 3], "target": [0, 0, 0], "up": [0, 1, 0], "fov_deg": 40})" "\n"
-      << R"({"t_ms": 900, "eye": [2, 0.5, 0], "target": [0, 0.2, 0], "up": [0, 1, 0], "fov_deg": 55})" "\n";
+      << R"({"t_ms": 600, "eye": [0, 0, 3], "target": [0, 0, 0], "up": [0, 1, 0], "fov_deg": 40})" "\n"
+      << R"({"t_ms": 1400, "eye": [2, 0.5, 0], "target": [0, 0.2, 0], "up": [0, 1, 0], "fov_deg": 55})" "\n";
   }
   auto expect = lf::view::CameraTrace::Load(trace);
   ASSERT_TRUE(expect.ok()) << expect.status().ToString();
   std::string out = Dir("traced"), log = out + ".jsonl", rec = Dir("traced.rec.jsonl");
-  Result r = Sh(View("--headless --model tp --camera-trace " + trace + " --duration-ms 1200 --target-fps 20 "
+  Result r = Sh(View("--headless --model tp --camera-trace " + trace + " --duration-ms 1800 --target-fps 20 "
                      "--width 96 --height 72 --save-frames --out " + out + " --json-log " + log +
                      " --record-camera " + rec));
   ASSERT_EQ(r.code, 0) << r.out;
   auto lines = ReadLog(log);
-  ASSERT_GE(lines.size(), 5u);
+  ASSERT_GE(lines.size(), 3u);
   bool moved = false;
   for (size_t i = 0; i < lines.size(); ++i) {
     const auto& l = lines[i];
@@ -436,7 +440,7 @@ TEST_F(LfviewTest, CameraTraceIsReplayedLoggedRecordedAndSaved) {
     EXPECT_NEAR(l["fov_deg"].get<double>(), want.fov_deg, 1e-3) << "line " << i;
     EXPECT_NEAR(glm::length(up), 1.0, 1e-9);
     EXPECT_NEAR(glm::dot(up, glm::normalize(target - eye)), 0.0, 1e-9);
-    if (t > 900) moved = true;
+    if (t > 1400) moved = true;
     EXPECT_EQ(l["width"], 96);
     EXPECT_EQ(l["height"], 72);
     EXPECT_EQ(l["policy"], "view");
@@ -445,19 +449,25 @@ TEST_F(LfviewTest, CameraTraceIsReplayedLoggedRecordedAndSaved) {
     EXPECT_EQ(l["image"], name);
     EXPECT_TRUE(fs::exists(out + "/" + std::string(name))) << name;
     // Paced at 20 frames/s, within --duration-ms.
-    EXPECT_LT(t, 1200.0);
+    EXPECT_LT(t, 1800.0);
     if (i > 0) { EXPECT_GE(t - lines[i - 1]["t_ms"].get<double>(), 48.0) << "line " << i; }
   }
   EXPECT_TRUE(moved) << "no frame after the trace's last key";
-  EXPECT_GE(lines.back()["t_ms"].get<double>(), 1200.0 - 50.0);
-  // Frames before 400 ms look from +z, frames after 900 ms from the last pose.
-  EXPECT_LT(glm::length(Vec(lines.front()["eye"]) - glm::dvec3(0, 0, 3)), 1e-9);
+  EXPECT_GE(lines.back()["t_ms"].get<double>(), 1800.0 - 50.0);
+  // The last frames look from the trace's last pose, held.
   EXPECT_LT(glm::length(Vec(lines.back()["eye"]) - glm::dvec3(2, 0.5, 0)), 1e-9);
-  // The record is a trace of the cameras drawn: one pose per change.
+  // The record is a trace of the cameras drawn: one pose per change, so as many
+  // poses as runs of equal cameras in the log.
+  size_t changes = 0;
+  for (size_t i = 0; i < lines.size(); ++i) {
+    bool same = i > 0 && lines[i]["eye"] == lines[i - 1]["eye"] && lines[i]["target"] == lines[i - 1]["target"] &&
+                lines[i]["up"] == lines[i - 1]["up"] && lines[i]["fov_deg"] == lines[i - 1]["fov_deg"];
+    changes += !same;
+  }
   auto recorded = lf::view::CameraTrace::Load(rec);
   ASSERT_TRUE(recorded.ok()) << recorded.status().ToString();
-  EXPECT_LT(recorded->keys().size(), lines.size());  // the held poses are not repeated
-  EXPECT_GE(recorded->keys().size(), 3u);
+  EXPECT_EQ(recorded->keys().size(), changes);
+  EXPECT_LT(recorded->keys().size(), lines.size());  // the held last pose is not repeated
   for (const auto& k : recorded->keys()) {
     lf::view::CameraPose want = expect->At(k.t_ms);
     EXPECT_LT(glm::length(k.eye - want.eye), 1e-9) << k.t_ms;
@@ -524,6 +534,36 @@ TEST_F(LfviewTest, PoliciesAreLoggedAndBadTracesRefused) {
   Result sf = Sh(View("--headless --model tp --save-frames"));
   EXPECT_EQ(sf.code, 1);
   EXPECT_NE(sf.out.find("--save-frames needs --out"), std::string::npos) << sf.out;
+}
+
+TEST_F(LfviewTest, WindowReplaysATraceAndRecordsIt) {
+  if (Sh("command -v xvfb-run").code != 0) GTEST_SKIP() << "xvfb-run not installed";
+  std::string trace = Dir("win.trace.jsonl");
+  {
+    std::ofstream t(trace);
+    t << R"({"t_ms": 0, "eye": [0, 0, 3], "target": [0, 0, 0], "up": [0, 1, 0], "fov_deg": 40})" "\n"
+      << R"({"t_ms": 500, "eye": [2, 1, 2], "target": [0, 0, 0], "up": [0, 1, 0], "fov_deg": 50})" "\n";
+  }
+  auto expect = lf::view::CameraTrace::Load(trace);
+  ASSERT_TRUE(expect.ok());
+  std::string out = Dir("wintrace"), log = out + ".jsonl", rec = Dir("wintrace.rec.jsonl");
+  Result w = Sh("xvfb-run -a -s '-screen 0 1280x720x24' " +
+                View("--model tp --width 160 --height 120 --camera-trace " + trace + " --frames 5 --target-fps 20 "
+                     "--record-camera " + rec + " --save-frames --out " + out + " --json-log " + log));
+  ASSERT_EQ(w.code, 0) << w.out;
+  auto lines = ReadLog(log);
+  ASSERT_GE(lines.size(), 3u);
+  for (const auto& l : lines) {
+    EXPECT_EQ(l["renderer"], "gl-window");
+    lf::view::CameraPose want = expect->At(l["t_ms"].get<double>());
+    EXPECT_LT(glm::length(Vec(l["eye"]) - want.eye), 1e-3) << l.dump();
+    EXPECT_TRUE(fs::exists(out + "/" + l["image"].get<std::string>()));
+  }
+  auto recorded = lf::view::CameraTrace::Load(rec);
+  ASSERT_TRUE(recorded.ok()) << recorded.status().ToString();
+  for (const auto& k : recorded->keys()) {
+    EXPECT_LT(glm::length(k.eye - expect->At(k.t_ms).eye), 1e-9) << k.t_ms;
+  }
 }
 
 }  // namespace

@@ -76,6 +76,7 @@ TEST(CameraTraceParse, BadInputsNameTheFileLineAndProblem) {
       {R"({"t_ms": 0, "eye": [0,0,3], "target": [0,0,0], "up": [0,1,0], "fov_deg": 180})", ":1:", "(0, 180)"},
       {R"({"t_ms": -1, "eye": [0,0,3], "target": [0,0,0], "up": [0,1,0], "fov_deg": 40})", ":1:", ">= 0"},
       {"[1, 2, 3]", ":1:", "expected a JSON object"},
+      {R"({"t_ms": 0, "eye": [0,0,1e300], "target": [0,0,-1e300], "up": [0,1,0], "fov_deg": 40})", ":1:", "+-1e6"},
       {l0 + "garbage", ":2:", "not valid JSON"},
       {l0 + std::string(CameraTrace::kMaxLineBytes + 1, ' '), ":2:", "more than"},
   };
