@@ -5,9 +5,10 @@
 //   frame            0-based frame number
 //   t_ms             milliseconds from the moment lfview starts connecting to
 //                    the server (before the TCP connect of the catalog request
-//                    and the handshake; the GL context is created before it) to
-//                    the moment this frame's camera was taken, just before it
-//                    was drawn. A --camera-trace is sampled at this time.
+//                    and the handshake) to the moment this frame's camera was
+//                    taken, just before it was drawn; the GL context and the
+//                    first view's GL setup (done before its stream connects)
+//                    are not counted. A --camera-trace is sampled at this time.
 //   levels_complete  levels of the model completely received
 //   bytes_received   payload bytes received on the stream so far
 //   depth            detail the controller chose (SPP: pencil level, fraction =

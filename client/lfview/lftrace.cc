@@ -2,7 +2,9 @@
 //
 //   lftrace generate slow-orbit -o deploy/traces/slow-orbit.jsonl
 //   lftrace check FILE            # validates; prints poses, duration, bounds
+#include <cstdint>
 #include <cstdio>
+#include <span>
 #include <exception>
 #include <string>
 #include <vector>
@@ -11,7 +13,7 @@
 
 #include "client/lfview/camera_trace.h"
 #include "client/lfview/camera_trace_gen.h"
-#include "client/lfview/frame_log.h"
+#include "common/util/file.h"
 #include "common/util/flags.h"
 
 namespace {
@@ -38,13 +40,13 @@ int Generate(int argc, char** argv) {
     std::fprintf(stderr, "lftrace generate: %s\n", keys.status().message().c_str());
     return 2;
   }
-  lf::view::JsonLinesWriter w("camera trace");
-  lf::Status s = w.Open(out);
-  for (size_t i = 0; s.ok() && i < keys->size(); ++i) s = w.WriteLine((*keys)[i].ToJson());
-  if (s.ok()) s = w.Close();
+  std::string text;
+  for (const auto& k : *keys) text += k.ToJson().dump() + "\n";
+  // All or nothing: the old file stays if writing fails.
+  lf::Status s = lf::WriteFileAtomic(out, std::span<const uint8_t>(reinterpret_cast<const uint8_t*>(text.data()),
+                                                                   text.size()));
   if (!s.ok()) {
     std::fprintf(stderr, "lftrace generate: %s\n", s.message().c_str());
-    std::remove(out.c_str());
     return 1;
   }
   // Round trip: what was written must parse.
