@@ -30,6 +30,7 @@ nlohmann::json FrameRecord::ToJson() const {
   j["kind"] = kind;
   j["model"] = model;
   j["depth_correction"] = depth_correction;
+  j["depth_correct"] = depth_correction;
   j["complete"] = complete;
   return j;
 }

@@ -22,6 +22,8 @@
 //                    (a CPU renderer's image as a texture), "cpu" (no GL)
 //   kind, model      "2sp" / "spp" and the catalog name
 //   depth_correction whether SPP depth correction was on
+//   depth_correct    the same (the key the controller's choice is read by:
+//                    with --kernel auto it picks depth, kernel and this)
 //   complete         the stream has finished (every chunk received)
 #pragma once
 

@@ -43,7 +43,9 @@ int main(int argc, char** argv) {
           "multiply each frame's drawing time: FACTOR or a schedule FACTOR,FACTOR@FRAME,... (>= 1)");
     f.Add("--simulate-bandwidth", &o.simulate_bandwidth,
           "use received chunks only as fast as a link of this many bytes/s would bring them (0: off)");
-    f.Add("--kernel", &o.kernel, "2SP: constant, linear; SPP: constant, linear-small, linear-large");
+    f.Add("--kernel", &o.kernel,
+          "2SP: constant, linear; SPP: constant, linear-small, linear-large; auto: the controller picks the "
+          "kernel and depth correction with the depth");
     f.Add("--depth-correction", &o.depth_correction, "SPP: depth correction (models with depth maps)");
     f.Add("--depth", &o.fixed_depth, "draw this depth instead of letting the controller choose (>= 0)");
     f.AddChoice("--renderer", &o.renderer, {"auto", "gl", "cpu"}, "headless: auto = EGL if it works, else CPU");

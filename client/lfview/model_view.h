@@ -41,6 +41,14 @@ class ModelView {
   virtual double max_depth() const = 0;
   // The cost model: units of drawing `camera` at `depth` (monotone in depth).
   virtual double Units(double depth, const Camera& camera) const = 0;
+  // The cost model if drawn with `kernel` (one of kernels()) and depth
+  // correction `dc` (the controller's modes, frame_controller.h); default:
+  // Units().
+  virtual double UnitsFor(double depth, const Camera& camera, const std::string& kernel, bool dc) const {
+    (void)kernel;
+    (void)dc;
+    return Units(depth, camera);
+  }
   // Draws the scene: with gl, into the bound `target` (its size = the camera's);
   // without, into *cpu_out.
   virtual Status Draw(double depth, const Camera& camera, bool gl, RenderTarget* target, Image* cpu_out,

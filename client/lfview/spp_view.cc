@@ -1,15 +1,18 @@
 // SPP in the viewer.
 //
-// GPU path (all three kernels, no depth correction): every pencil image is
-// uploaded once, when its chunk arrives, into an atlas (a 2D texture array of
-// sRGB8+alpha layers, alpha = stencil, uncovered texels rgb = 0 so bilinear
-// rgb is premultiplied; every image keeps a one-texel transparent border so
-// bilinear sampling reads the background outside it exactly as the CPU
-// renderer's Sample() does). A buffer texture holds one record per pencil
-// layer (proxy plane, axes, texel, atlas place). A frame's pencil triangles
-// come from the SPP helper's triangle setup (CollectSppTriangles) and are
-// drawn in one call as perspective-correct triangles (clip w = the proxy
-// point's camera depth). The fragment shader runs the CPU renderer's kernels
+// GPU path (all three kernels, with and without depth correction): every
+// pencil image is uploaded once, when its chunk arrives, into an atlas (a 2D
+// texture array of sRGB8+alpha layers, alpha = stencil, uncovered texels
+// rgb = 0 so bilinear rgb is premultiplied; every image keeps a one-texel
+// transparent border so bilinear sampling reads the background outside it
+// exactly as the CPU renderer's Sample() does). Models with depth also get a
+// depth atlas beside it (an R16 texture array with the same layout: 0 =
+// uncovered, 1..65535 = the layer's depth range [zmin, zmax]). A buffer
+// texture holds one record per pencil layer (proxy plane, axes, texel, atlas
+// place, depth range). A frame's pencil triangles come from the SPP helper's
+// triangle setup (CollectSppTriangles) and are drawn in one call as
+// perspective-correct triangles (clip w = the proxy point's camera depth).
+// The fragment shader runs the CPU renderer's kernels
 // (common/render/render_spp.cc, Shade<K>):
 //   constant      the pencil's image at the interpolated texel;
 //   linear-small  gnomonic barycentrics beta_k = w . (c_{k+1} x c_{k+2}),
@@ -23,9 +26,24 @@
 // with the per-node neighbour tables of BuildSppNeighbours (the CPU
 // renderer's own code) in a second buffer texture, rebuilt per frame. GPU and
 // CPU frames agree to ~67 dB (float vs double, the GL's filter weights).
-// Depth correction: the CPU renderer's image (all cores), uploaded as a
-// texture (also the fallback when the records exceed the GL's buffer-texture
-// size).
+//
+// Depth correction on the GPU (per pixel, where the CPU renderer marches
+// triangle corners and subdivides): the fragment shader marches the pixel's
+// own eye ray through its pencil's depth map with the CPU renderer's March()
+// (one texel per step between the layer's zmax and zmin planes, the bilinear
+// heightfield over covered texels ending on the stencil's 0.5 contour, wall
+// crossings skipped, secant refinement). The pencil is sampled at the hit;
+// the linear kernels sample each neighbour at the same surface point and drop
+// a neighbour whose own nearest-texel depth says the point is hidden (the
+// CPU's test, tolerance 2 x depth_tolerance texels). Silhouettes: the CPU
+// renderer blends the pencil's colour over the background by the corner
+// hits interpolated over sub-pixel triangles (a ramp about a pixel wide); the
+// shader marches four more rays at the pixel's 2x2 sub-sample positions when
+// the pixel may be on a silhouette and blends by the share that hit (a
+// one-pixel box). GPU and CPU depth-corrected frames: see docs/gpu.md.
+//
+// Fallback: the CPU renderer's image (all cores), uploaded as a texture, when
+// the records exceed the GL's buffer-texture size.
 //
 // Detail knob: depth q = L + f: pencils to level L everywhere, and the share f
 // of the level-L pencils nearest the view direction refined to level L + 1.
@@ -52,12 +70,14 @@ namespace {
 //   2: axis_t / texel, t0 / texel
 //   3: image origin in the atlas: page * page_size + x, y; width, height
 //   4: direction d.xyz (grazing-ray fallback plane, linear-large weights)
+//   5: zmin, zmax (depth range of covered texels; zmax < zmin: no depth),
+//      texel, (zmax - zmin) / 65534 (one R16 step of the depth atlas)
 // Node drawn, linear-small (3 texels): c_{k+1} x c_{k+2}, record of the
 //   neighbour across edge k (-1: none, or the node's own pencil).
 // Piece drawn, linear-large (variable length, the vertex carries its texel
 //   offset): own direction d_p, r2; then per neighbour that can weigh in the
 //   piece its direction d_q and record; a record of -1 ends the list.
-constexpr int kPencilTexels = 5;
+constexpr int kPencilTexels = 6;
 constexpr int kSmallNodeTexels = 3;
 
 // Vertex: clip position, the own pencil's texel coordinates, (record, node
@@ -70,18 +90,22 @@ uniform samplerBuffer pencils;
 out vec2 v_uv;
 flat out vec4 v_rect;   // image origin in the atlas (page * size + x, y), width, height
 flat out int v_node;
+flat out int v_rec;
 void main() {
   v_rect = texelFetch(pencils, int(ids.x) * PENCIL_TEXELS + 3);
   v_node = int(ids.y);
+  v_rec = int(ids.x);
   v_uv = uv;
   gl_Position = clip;
 })";
 
-// KERNEL: 0 constant, 1 linear-small, 2 linear-large (prepended #define).
+// KERNEL: 0 constant, 1 linear-small, 2 linear-large; DC: 1 = depth
+// correction (prepended #defines).
 constexpr const char* kSppFs = R"(
 in vec2 v_uv;
 flat in vec4 v_rect;
 flat in int v_node;
+flat in int v_rec;
 out vec4 color;
 uniform sampler2DArray atlas;
 uniform samplerBuffer pencils;
@@ -104,6 +128,12 @@ vec3 SampleImage(vec2 uv, vec4 rect) {
   return c.rgb + (1.0 - c.a) * background;
 }
 
+// The eye ray (not normalised) through pixel position (px, py), y down.
+vec3 RayAt(float px, float py) {
+  return cam_fwd + (2.0 * px / viewport.x - 1.0) * cam_right + (1.0 - 2.0 * py / viewport.y) * cam_up;
+}
+
+#if DC == 0
 // Pencil layer `rec` sampled where the line E + lambda r meets its proxy
 // plane (the plane X . d = 0 for grazing rays): ProxyPoint, TexCoord, Sample.
 vec3 SampleRecord(int rec, vec3 r) {
@@ -122,17 +152,182 @@ vec3 SampleRecord(int rec, vec3 r) {
   vec4 bt = texelFetch(pencils, b + 2);
   return SampleImage(vec2(dot(x, as.xyz) - as.w, dot(x, bt.xyz) - bt.w), texelFetch(pencils, b + 3));
 }
+#else
+uniform sampler2DArray depths;   // R16: 0 uncovered, k >= 1: zmin + (k - 1) * step
+uniform float depth_tolerance;   // texels (SppRenderOptions::depth_tolerance)
+const float kNone = -1.0e30;     // "no surface" (the CPU renderer's -inf)
+
+struct Pencil {
+  vec4 as, bt;   // axis / texel, origin / texel
+  vec4 rect;     // atlas place, width, height
+  vec3 d;
+  vec4 zr;       // zmin, zmax, texel, R16 step
+  ivec3 base;    // texel (0, 0) of the image in the depth atlas
+};
+
+Pencil LoadPencil(int rec) {
+  int b = rec * PENCIL_TEXELS;
+  Pencil P;
+  P.as = texelFetch(pencils, b + 1);
+  P.bt = texelFetch(pencils, b + 2);
+  P.rect = texelFetch(pencils, b + 3);
+  P.d = texelFetch(pencils, b + 4).xyz;
+  P.zr = texelFetch(pencils, b + 5);
+  float page = floor(P.rect.x / page_size);
+  P.base = ivec3(int(P.rect.x - page * page_size), int(P.rect.y), int(page));
+  return P;
+}
+
+vec2 TexCoord(Pencil P, vec3 x) { return vec2(dot(x, P.as.xyz) - P.as.w, dot(x, P.bt.xyz) - P.bt.w); }
+
+// Depth of texel (i, j) (-1 and width / height are the transparent border).
+float DepthTexel(Pencil P, int i, int j) {
+  float k = floor(texelFetch(depths, P.base + ivec3(i, j, 0), 0).r * 65535.0 + 0.5);
+  return k > 0.5 ? P.zr.x + (k - 1.0) * P.zr.w : kNone;
+}
+
+// The CPU renderer's DepthSmooth at texel coordinates (u, v): bilinear over
+// the covered texels of the 2x2 neighbourhood, kNone below half coverage;
+// *cov the bilinear coverage.
+float DepthSmooth(Pencil P, float u, float v, out float cov) {
+  cov = 0.0;
+  float fi = u - 0.5, fj = v - 0.5;
+  if (!(fi > -1.0 && fj > -1.0 && fi < P.rect.z && fj < P.rect.w)) return kNone;
+  float i0 = floor(fi), j0 = floor(fj);
+  float ai = fi - i0, aj = fj - j0;
+  int i = int(i0), j = int(j0);
+  float d0 = DepthTexel(P, i, j), d1 = DepthTexel(P, i + 1, j);
+  float d2 = DepthTexel(P, i, j + 1), d3 = DepthTexel(P, i + 1, j + 1);
+  float w0 = (1.0 - ai) * (1.0 - aj), w1 = ai * (1.0 - aj), w2 = (1.0 - ai) * aj, w3 = ai * aj;
+  float acc = 0.0;
+  if (d0 > -1e29) { cov += w0; acc += w0 * d0; }
+  if (d1 > -1e29) { cov += w1; acc += w1 * d1; }
+  if (d2 > -1e29) { cov += w2; acc += w2 * d2; }
+  if (d3 > -1e29) { cov += w3; acc += w3 * d3; }
+  return cov >= 0.5 ? acc / cov : kNone;
+}
+
+// The CPU renderer's March(): the eye ray E + lambda r (r unit) through the
+// pencil's heightfield; true and the surface point x on a hit. *near: the
+// largest bilinear coverage the ray passed over (> 0: within a texel of the
+// covered texels).
+bool March(Pencil P, vec3 r, out vec3 x, out float near) {
+  x = eye;
+  near = 0.0;
+  float cov;
+  float rz = dot(r, P.d);
+  if (!(rz < -1e-9) || !(P.zr.y >= P.zr.x)) return false;
+  float ze = dot(eye, P.d);
+  float ue = dot(eye, P.as.xyz) - P.as.w, ve = dot(eye, P.bt.xyz) - P.bt.w;
+  float ru = dot(r, P.as.xyz), rv = dot(r, P.bt.xyz);
+  float lt = max(0.0, (P.zr.y - ze) / rz), lb = (P.zr.x - ze) / rz;
+  if (!(lb >= lt)) return false;
+  float lateral = length(vec2(ru, rv));   // texels per unit lambda
+  int n = int(clamp(ceil((lb - lt) * lateral) + 1.0, 1.0, 512.0));
+  float dl = (lb - lt) / float(n);
+  float wall = 4.0 * P.zr.z + abs(rz * dl);
+  float prev_l = lt;
+  float prev_d = DepthSmooth(P, ue + lt * ru, ve + lt * rv, cov);
+  near = cov;
+  float prev_f = ze + lt * rz - prev_d;
+  bool armed = true;
+  for (int k = 1; k <= n + 1; ++k) {
+    float lam = k <= n ? lt + float(k) * dl : lb;
+    float d = DepthSmooth(P, ue + lam * ru, ve + lam * rv, cov);
+    near = max(near, cov);
+    float f = ze + lam * rz - d;
+    if (f <= 0.0 && armed) {
+      bool is_wall = prev_d > -1e29 ? abs(d - prev_d) > wall : f < -wall;
+      if (!is_wall) {
+        float hit_l = lam;
+        if (prev_f < 1e29 && prev_f > 0.0) hit_l = prev_l + (lam - prev_l) * prev_f / (prev_f - f);
+        x = eye + hit_l * r;
+        return true;
+      }
+      armed = false;
+    } else if (f > 0.0) {
+      armed = true;
+    }
+    prev_f = f;
+    prev_d = d;
+    prev_l = lam;
+  }
+  return false;
+}
+
+// Pencil layer `rec` sampled at the surface point x; *weight = 0 when its own
+// depth map (nearest texel) says x is hidden from it (Shade's sample_q).
+vec3 SampleRecordAt(int rec, vec3 x, inout float weight) {
+  Pencil Q = LoadPencil(rec);
+  vec2 uv = TexCoord(Q, x);
+  if (Q.zr.y >= Q.zr.x) {
+    float i = floor(uv.x), j = floor(uv.y);
+    float zs = kNone;
+    if (i >= 0.0 && j >= 0.0 && i < Q.rect.z && j < Q.rect.w) zs = DepthTexel(Q, int(i), int(j));
+    if (!(abs(zs - dot(x, Q.d)) <= depth_tolerance * Q.zr.z * 2.0)) {
+      weight = 0.0;
+      return vec3(0.0);
+    }
+  }
+  return SampleImage(uv, Q.rect);
+}
+#endif
 
 void main() {
-  vec3 cp = SampleImage(v_uv, v_rect);
-#if KERNEL == 0
-  color = vec4(cp, 1.0);
-#else
   float px = gl_FragCoord.x, py = viewport.y - gl_FragCoord.y;
-  vec3 ray = cam_fwd + (2.0 * px / viewport.x - 1.0) * cam_right + (1.0 - 2.0 * py / viewport.y) * cam_up;
-  vec3 r = normalize(ray);
+  vec3 r = normalize(RayAt(px, py));
   vec3 w = -r;
-#if KERNEL == 1
+#if DC == 0
+  vec3 cp = SampleImage(v_uv, v_rect);
+#else
+  Pencil P = LoadPencil(v_rec);
+  vec3 x;
+  float near;
+  bool hit = March(P, r, x, near);
+  // Silhouettes: a pixel whose 2x2 quad disagrees on the centre hit, or whose
+  // hit lies near the edge of the covered texels (within the pixel's
+  // footprint in texels, from the proxy coordinates' derivatives, plus one),
+  // or whose miss passed within a texel of them, is resolved with four
+  // sub-sample rays.
+  float cover = hit ? 1.0 : 0.0;
+  float foot = length(fwidth(v_uv));
+  bool edge = fwidth(cover) > 0.0 || (!hit && near > 0.0);
+  if (!edge && hit) {
+    vec2 uvh = TexCoord(P, x);
+    float reach = foot + 1.0;
+    int i0 = int(floor(uvh.x - reach)), i1 = int(floor(uvh.x + reach));
+    int j0 = int(floor(uvh.y - reach)), j1 = int(floor(uvh.y + reach));
+    if (i1 - i0 > 6 || j1 - j0 > 6) {
+      edge = true;
+    } else {
+      for (int j = j0; j <= j1 && !edge; ++j)
+        for (int i = i0; i <= i1; ++i)
+          if (!(i >= 0 && j >= 0 && float(i) < P.rect.z && float(j) < P.rect.w && DepthTexel(P, i, j) > -1e29)) edge = true;
+    }
+  }
+  if (edge) {
+    int hits = 0;
+    for (int s = 0; s < 4; ++s) {
+      vec2 o = vec2((s & 1) == 0 ? -0.25 : 0.25, (s & 2) == 0 ? -0.25 : 0.25);
+      vec3 xs;
+      float ns;
+      if (March(P, normalize(RayAt(px + o.x, py + o.y)), xs, ns)) {
+        ++hits;
+        if (!hit) { x = xs; hit = true; }
+      }
+    }
+    cover = float(hits) * 0.25;
+  }
+  if (!(cover > 0.0)) {
+    color = vec4(background, 1.0);
+    return;
+  }
+  vec3 cp = SampleImage(TexCoord(P, x), v_rect);
+#endif
+#if KERNEL == 0
+  vec3 col = cp;
+#elif KERNEL == 1
+  vec3 col = cp;
   int nb = v_node * 3;
   vec4 e0 = texelFetch(nodes, nb), e1 = texelFetch(nodes, nb + 1), e2 = texelFetch(nodes, nb + 2);
   float beta0 = dot(w, e0.xyz), beta1 = dot(w, e1.xyz), beta2 = dot(w, e2.xyz);
@@ -141,10 +336,14 @@ void main() {
   if (beta1 < bmin) { bmin = beta1; q = e1.w; }
   if (beta2 < bmin) { bmin = beta2; q = e2.w; }
   float a = abs(sum) > 0.0 ? clamp(0.5 * (1.0 - 3.0 * bmin / sum), 0.0, 0.5) : 0.0;
-  if (q < 0.0 || a <= 0.0) {
-    color = vec4(cp, 1.0);
-  } else {
-    color = vec4((1.0 - a) * cp + a * SampleRecord(int(q), r), 1.0);
+  if (q >= 0.0 && a > 0.0) {
+#if DC == 0
+    col = (1.0 - a) * cp + a * SampleRecord(int(q), r);
+#else
+    float wq = 1.0;
+    vec3 cq = SampleRecordAt(int(q), x, wq);
+    if (wq > 0.0) col = (1.0 - a) * cp + a * cq;
+#endif
   }
 #else
   int nb = v_node;                     // texel offset of the piece's list
@@ -160,11 +359,20 @@ void main() {
     float u = 1.0 - dot(w - e.xyz, w - e.xyz) * inv_r2;
     if (u <= 0.0) continue;
     float wq = u * u;
+#if DC == 0
     acc += wq * SampleRecord(int(e.w), r);
+#else
+    vec3 cq = SampleRecordAt(int(e.w), x, wq);
+    acc += wq * cq;
+#endif
     wsum += wq;
   }
-  color = vec4(acc / wsum, 1.0);
+  vec3 col = acc / wsum;
 #endif
+#if DC == 0
+  color = vec4(col, 1.0);
+#else
+  color = vec4(cover * col + (1.0 - cover) * background, 1.0);
 #endif
 })";
 
@@ -175,10 +383,13 @@ struct Atlas {
   int pages = 0;                 // layers in use
   int capacity = 0;              // layers allocated
   GLuint tex = 0;
+  GLuint depth_tex = 0;          // R16 array of the same layout (models with depth)
+  bool with_depth = false;
   int shelf_y = 0, shelf_h = 0, x = 0;
 
   ~Atlas() {
     if (tex) glDeleteTextures(1, &tex);
+    if (depth_tex) glDeleteTextures(1, &depth_tex);
   }
   // Places a w x h rectangle; returns the layer and the corner.
   int Place(int w, int h, int* ox, int* oy) {
@@ -210,6 +421,14 @@ struct Atlas {
     glTexParameteri(GL_TEXTURE_2D_ARRAY, GL_TEXTURE_MAG_FILTER, GL_LINEAR);
     glTexParameteri(GL_TEXTURE_2D_ARRAY, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_EDGE);
     glTexParameteri(GL_TEXTURE_2D_ARRAY, GL_TEXTURE_WRAP_T, GL_CLAMP_TO_EDGE);
+    if (with_depth) {
+      if (depth_tex) glDeleteTextures(1, &depth_tex);
+      glGenTextures(1, &depth_tex);
+      glBindTexture(GL_TEXTURE_2D_ARRAY, depth_tex);
+      glTexImage3D(GL_TEXTURE_2D_ARRAY, 0, GL_R16, page_size, page_size, cap, 0, GL_RED, GL_UNSIGNED_SHORT, nullptr);
+      glTexParameteri(GL_TEXTURE_2D_ARRAY, GL_TEXTURE_MIN_FILTER, GL_NEAREST);
+      glTexParameteri(GL_TEXTURE_2D_ARRAY, GL_TEXTURE_MAG_FILTER, GL_NEAREST);
+    }
     capacity = cap;
     return true;
   }
@@ -232,8 +451,9 @@ class SppView final : public ModelView {
   const char* kind_name() const override { return "spp"; }
 
   Status InitGl() override {
-    for (int k = 0; k < 3; ++k) {
-      std::string defs = "#version 330 core\n#define KERNEL " + std::to_string(k) + "\n#define PENCIL_TEXELS " +
+    for (int k = 0; k < 6; ++k) {
+      std::string defs = "#version 330 core\n#define KERNEL " + std::to_string(k % 3) + "\n#define DC " +
+                         std::to_string(k / 3) + "\n#define PENCIL_TEXELS " +
                          std::to_string(kPencilTexels) + "\n#define MAX_NEIGHBOURS " +
                          std::to_string(SppNeighbours::kMax) + "\n";
       std::string vs = defs + kSppVs, fs = defs + kSppFs;
@@ -249,6 +469,8 @@ class SppView final : public ModelView {
       p.right = glGetUniformLocation(p.id, "cam_right");
       p.up = glGetUniformLocation(p.id, "cam_up");
       p.viewport = glGetUniformLocation(p.id, "viewport");
+      p.depths = glGetUniformLocation(p.id, "depths");
+      p.depth_tolerance = glGetUniformLocation(p.id, "depth_tolerance");
     }
     glGenVertexArrays(1, &vao_);
     glGenBuffers(1, &vbo_);
@@ -272,6 +494,7 @@ class SppView final : public ModelView {
     if (!model_) {
       LF_ASSIGN_OR_RETURN(model::SppModel m, model::SppModel::FromHeader(pm.header_message()));
       model_ = std::make_unique<model::SppModel>(std::move(m));
+      atlas_.with_depth = model_->has_depth();
       added_.assign(pm.chunk_count(), 0);
     }
     uint32_t limit = std::min(chunk_limit, pm.chunk_count());
@@ -311,6 +534,12 @@ class SppView final : public ModelView {
   }
 
   double Units(double q, const Camera& camera) const override {
+    return UnitsOf(q, camera, kernel_, depth_correct_);
+  }
+  double UnitsFor(double q, const Camera& camera, const std::string& kernel, bool dc) const override {
+    return UnitsOf(q, camera, ParseSppKernel(kernel).value_or(kernel_), dc && supports_depth_correction());
+  }
+  double UnitsOf(double q, const Camera& camera, SppKernel kernel, bool dc) const {
     if (!ready()) return 1.0;
     q = std::clamp(q, 0.0, max_depth());
     int l = static_cast<int>(std::floor(q));
@@ -322,7 +551,7 @@ class SppView final : public ModelView {
       return std::min(PencilsInView(level, omega), std::max(1.0, NodesAt(level) * omega / (4.0 * M_PI)));
     };
     double n = in_view(l) + f * (in_view(l + 1) - in_view(l));
-    return std::max(1.0, n) * PolygonsPerPencil(kernel_) * (depth_correct_ ? 10.0 : 1.0);
+    return std::max(1.0, n) * PolygonsPerPencil(kernel) * (dc ? 10.0 : 1.0);
   }
 
   Status Draw(double q, const Camera& camera, bool gl, RenderTarget* target, Image* cpu_out,
@@ -330,7 +559,7 @@ class SppView final : public ModelView {
     if (!ready()) return Status::Internal("SPP view drawn before level 0 arrived");
     q = std::clamp(q, 0.0, max_depth());
     result->units = Units(q, camera);
-    bool gpu = gl && !depth_correct_ && records_fit_;
+    bool gpu = gl && records_fit_ && (!depth_correct_ || atlas_.depth_tex);
     if (gpu) {
       CollectTriangles(q, camera, &tris_);
       result->level = 0;
@@ -385,7 +614,7 @@ class SppView final : public ModelView {
   struct Program {
     GLuint id = 0;
     GLint atlas = -1, pencils = -1, nodes = -1, page_size = -1, bg = -1, eye = -1, fwd = -1, right = -1, up = -1,
-          viewport = -1;
+          viewport = -1, depths = -1, depth_tolerance = -1;
   };
 
   // Writes slot `s`'s padded image (layer `li` of pencil `pen`) into the atlas.
@@ -407,6 +636,40 @@ class SppView final : public ModelView {
     glBindTexture(GL_TEXTURE_2D_ARRAY, atlas_.tex);
     glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
     glTexSubImage3D(GL_TEXTURE_2D_ARRAY, 0, s.x, s.y, s.page, pw, ph, 1, GL_RGBA, GL_UNSIGNED_BYTE, rgba_.data());
+    if (!atlas_.depth_tex) return;
+    // Depth: 0 uncovered (and the border), else 1 + the step of [zmin, zmax].
+    depth16_.assign(static_cast<size_t>(pw) * ph, 0);
+    if (!L.depth.empty()) {
+      double zmin = 0, zmax = 0;
+      DepthRange(L, &zmin, &zmax);
+      const double inv_step = zmax > zmin ? 65534.0 / (zmax - zmin) : 0.0;
+      for (int j = 0; j < h; ++j)
+        for (int i = 0; i < w; ++i) {
+          size_t k = static_cast<size_t>(j) * w + i;
+          if (!L.stencil.empty() && L.stencil[k] == 0) continue;
+          double q = std::clamp(std::round((L.depth[k] - zmin) * inv_step), 0.0, 65534.0);
+          depth16_[static_cast<size_t>(j + 1) * pw + (i + 1)] = static_cast<uint16_t>(1 + q);
+        }
+    }
+    glBindTexture(GL_TEXTURE_2D_ARRAY, atlas_.depth_tex);
+    glPixelStorei(GL_UNPACK_ALIGNMENT, 2);
+    glTexSubImage3D(GL_TEXTURE_2D_ARRAY, 0, s.x, s.y, s.page, pw, ph, 1, GL_RED, GL_UNSIGNED_SHORT, depth16_.data());
+    glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
+  }
+
+  // Depth range of a layer's covered texels (the CPU renderer's zmin, zmax);
+  // zmax < zmin without depth.
+  static void DepthRange(const model::SppLayer& L, double* zmin, double* zmax) {
+    *zmin = 1.0;
+    *zmax = 0.0;
+    bool any = false;
+    for (size_t k = 0; k < L.depth.size(); ++k) {
+      if (!L.stencil.empty() && !L.stencil[k]) continue;
+      double z = L.depth[k];
+      if (!any || z < *zmin) *zmin = z;
+      if (!any || z > *zmax) *zmax = z;
+      any = true;
+    }
   }
 
   Status UploadPencil(size_t p) {
@@ -438,12 +701,16 @@ class SppView final : public ModelView {
       s.record = static_cast<int>(records_.size() / (4 * kPencilTexels));
       glm::dvec3 n = f.dir - L.fit[1] * f.axis_s - L.fit[2] * f.axis_t;
       const double it = 1.0 / f.texel;
+      double zmin = 1, zmax = 0;
+      DepthRange(L, &zmin, &zmax);
+      const double step = zmax > zmin ? (zmax - zmin) / 65534.0 : 0.0;
       const float rec[4 * kPencilTexels] = {
           float(n.x), float(n.y), float(n.z), float(L.fit[0]),
           float(f.axis_s.x * it), float(f.axis_s.y * it), float(f.axis_s.z * it), float(f.s0 * it),
           float(f.axis_t.x * it), float(f.axis_t.y * it), float(f.axis_t.z * it), float(f.t0 * it),
           float(static_cast<double>(s.page) * atlas_.page_size + s.x + 1), float(s.y + 1), float(w), float(h),
-          float(f.dir.x), float(f.dir.y), float(f.dir.z), 0.0f};
+          float(f.dir.x), float(f.dir.y), float(f.dir.z), 0.0f,
+          float(zmin), float(zmax), float(f.texel), float(step)};
       records_.insert(records_.end(), rec, rec + 4 * kPencilTexels);
       records_dirty_ = true;
       layers[li] = s;
@@ -565,7 +832,7 @@ class SppView final : public ModelView {
       records_dirty_ = false;
     }
     if (linear) node_buffer_.Upload(node_records_.data(), node_records_.size());
-    const Program& p = programs_[static_cast<int>(kernel_)];
+    const Program& p = programs_[static_cast<int>(kernel_) + (depth_correct_ ? 3 : 0)];
     Camera::Frame fr = camera.MakeFrame();
     glUseProgram(p.id);
     glUniform1i(p.atlas, 0);
@@ -579,6 +846,12 @@ class SppView final : public ModelView {
     glUniform3f(p.right, float(rx.x), float(rx.y), float(rx.z));
     glUniform3f(p.up, float(uy.x), float(uy.y), float(uy.z));
     glUniform2f(p.viewport, float(W), float(H));
+    if (depth_correct_) {
+      glUniform1i(p.depths, 3);
+      glUniform1f(p.depth_tolerance, static_cast<float>(SppRenderOptions{}.depth_tolerance));
+      glActiveTexture(GL_TEXTURE3);
+      glBindTexture(GL_TEXTURE_2D_ARRAY, atlas_.depth_tex);
+    }
     glDisable(GL_DEPTH_TEST);
     glDisable(GL_BLEND);
     glDisable(GL_CULL_FACE);
@@ -739,6 +1012,7 @@ class SppView final : public ModelView {
   std::vector<std::vector<Slot>> slots_;  // per pencil, per layer
   Atlas atlas_;
   std::vector<uint8_t> rgba_;
+  std::vector<uint16_t> depth16_;
   std::vector<float> records_;            // pencil-layer records, 4 x kPencilTexels floats each
   bool records_dirty_ = false;
   bool records_fit_ = true;               // within GL_MAX_TEXTURE_BUFFER_SIZE
@@ -757,7 +1031,7 @@ class SppView final : public ModelView {
   std::vector<Candidate> cand_;          // linear-large: per node, its neighbours
   std::vector<int> node_cand_start_, node_cand_count_;
   std::vector<float> verts_;
-  Program programs_[3];
+  Program programs_[6];  // kernel + 3 x depth correction
   GLuint vao_ = 0, vbo_ = 0;
   Image image_;
   ImageTexture texture_;

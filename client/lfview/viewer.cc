@@ -157,7 +157,7 @@ void OnKey(GLFWwindow* w, int key, int, int action, int) {
 
 class Viewer {
  public:
-  explicit Viewer(const ViewerOptions& o) : o_(o), controller_(o.target_fps) {}
+  explicit Viewer(const ViewerOptions& o) : o_(o), controller_(o.target_fps), mode_controller_(o.target_fps) {}
 
   int Run();
 
@@ -169,11 +169,13 @@ class Viewer {
   Status SaveImage(const std::string& stem, const Image& img);
   void PollStream();
   std::vector<std::string> OverlayLines(const FrameRecord& r, double fps) const;
+  int ChooseMode(ModelView& view, const Camera& camera, double* depth);
 
   ViewerOptions o_;
   client::ConnectOptions copt_;
   CatalogInfo catalog_;
   FrameRateController controller_;
+  ModeController mode_controller_;   // --kernel auto: depth, kernel and depth correction
   CostSchedule schedule_;
   CameraPath path_ = CameraPath::kFixed;
   std::unique_ptr<GlContext> gl_;
@@ -191,7 +193,7 @@ Status Viewer::OpenStream(const std::string& name) {
   const proto::CatalogEntry* e = catalog_.Find(name);
   if (!e) return Status::NotFound("unknown model '" + name + "' (the catalog has: " + catalog_.Names() + ")");
   s->view = e->kind() == proto::MODEL_KIND_SPHERE_PLANE ? MakeSppView(o_.threads) : MakeTwoSphereView(o_.threads);
-  Status ks = s->view->SetKernel(o_.kernel);
+  Status ks = s->view->SetKernel(o_.kernel == "auto" ? "constant" : o_.kernel);
   if (!ks.ok()) {
     // In a window, a kernel that does not fit the new model's kind falls back.
     if (o_.headless) return ks.WithContext("--kernel");
@@ -210,6 +212,7 @@ Status Viewer::OpenStream(const std::string& name) {
   LF_RETURN_IF_ERROR(s->client->Start().WithContext("subscribing to '" + name + "' at " + o_.connect));
   stream_ = std::move(s);
   controller_.Reset();
+  mode_controller_.SetModes({});  // set once the view is ready (depth correction is known then)
   return Status::Ok();
 }
 
@@ -276,6 +279,22 @@ std::vector<std::string> Viewer::OverlayLines(const FrameRecord& r, double fps) 
   l.push_back("drag orbit, shift/right pan, wheel zoom");
   l.push_back("M/N model K kernel D depth-corr +/- fps R home Q quit");
   return l;
+}
+
+// --kernel auto: the mode controller picks kernel, depth correction and depth
+// (a --depth given fixes the depth); the view is set to the chosen mode.
+int Viewer::ChooseMode(ModelView& view, const Camera& camera, double* depth) {
+  std::vector<DrawMode> modes = MakeDrawModes(view.kernels(), view.supports_depth_correction());
+  if (modes.size() != mode_controller_.modes().size()) mode_controller_.SetModes(modes);
+  const auto& ms = mode_controller_.modes();
+  double q_min = o_.fixed_depth >= 0 ? *depth : 0.0, q_max = o_.fixed_depth >= 0 ? *depth : view.max_depth();
+  ModeController::Choice c = mode_controller_.Choose(q_min, q_max, [&](int m, double q) {
+    return view.UnitsFor(q, camera, ms[m].kernel, ms[m].depth_correct);
+  });
+  (void)view.SetKernel(ms[c.mode].kernel);
+  view.set_depth_correction(ms[c.mode].depth_correct);
+  *depth = c.depth;
+  return c.mode;
 }
 
 int Viewer::Run() {
@@ -431,6 +450,7 @@ int Viewer::Run() {
       }
       if (input.fps_scale != 1.0) {
         controller_.set_target_fps(std::clamp(controller_.target_fps() * input.fps_scale, 1.0, 1000.0));
+        mode_controller_.set_target_fps(controller_.target_fps());
         input.fps_scale = 1.0;
       }
     } else if (o_.depth_correction && frame == 0) {
@@ -507,6 +527,7 @@ int Viewer::Run() {
     double depth = o_.fixed_depth >= 0 ? std::min(o_.fixed_depth, view.max_depth())
                                        : controller_.Choose(0.0, view.max_depth(),
                                                             [&](double q) { return view.Units(q, camera); });
+    const int mode = o_.kernel == "auto" ? ChooseMode(view, camera, &depth) : -1;
     if (gl_ok_) {
       Status s = target.Resize(fw, fh);
       if (!s.ok()) return Fail(s.ToString());
@@ -531,7 +552,7 @@ int Viewer::Run() {
       if (factor > 1.0) BusyWaitUntil(t_draw, factor * real_ms);
       frame_ms = NowMs() - t_draw;
     }
-    controller_.Observe(dr.units, frame_ms);
+    if (mode >= 0) mode_controller_.Observe(mode, dr.units, frame_ms); else controller_.Observe(dr.units, frame_ms);
 
     FrameRecord r;
     r.frame = frame;
@@ -544,7 +565,7 @@ int Viewer::Run() {
     r.frame_ms = frame_ms;
     r.target_ms = controller_.target_ms();
     r.units = dr.units;
-    r.ms_per_unit = controller_.ms_per_unit();
+    r.ms_per_unit = mode >= 0 ? mode_controller_.ms_per_unit(mode) : controller_.ms_per_unit();
     r.sim_factor = factor;
     r.renderer = renderer;
     r.path = dr.path;

@@ -1,6 +1,9 @@
 // The frame-rate controller against synthetic cost functions: it converges to
 // within 20% of the target, and the chosen depth moves when the cost per unit
-// changes (the --simulate-cost factor), both ways.
+// changes (the --simulate-cost factor), both ways. The mode controller
+// (--kernel auto) against synthetic per-mode costs: it picks the (kernel,
+// depth correction, depth) of the best expected quality that fits.
+#include <algorithm>
 #include <cmath>
 #include <random>
 #include <vector>
@@ -146,6 +149,135 @@ TEST(FrameRateController, DegenerateRange) {
   c.Observe(10, 10);
   EXPECT_EQ(c.Choose(2.0, 2.0, SppUnits), 2.0);
   EXPECT_EQ(c.Choose(3.0, 1.0, SppUnits), 3.0);
+}
+
+TEST(ModeController, ModesAreOrderedByExpectedQuality) {
+  auto m = MakeDrawModes({"constant", "linear-small", "linear-large"}, true);
+  ASSERT_EQ(m.size(), 6u);
+  std::vector<std::string> got;
+  for (const auto& d : m) got.push_back(d.kernel + (d.depth_correct ? "+dc" : ""));
+  EXPECT_EQ(got, (std::vector<std::string>{"constant", "linear-small", "constant+dc", "linear-large",
+                                           "linear-small+dc", "linear-large+dc"}));
+  for (size_t i = 1; i < m.size(); ++i) EXPECT_LE(m[i - 1].quality_bonus, m[i].quality_bonus);
+  auto n = MakeDrawModes({"constant", "linear"}, false);  // 2SP: no depth correction
+  ASSERT_EQ(n.size(), 2u);
+  EXPECT_FALSE(n[0].depth_correct || n[1].depth_correct);
+  EXPECT_EQ(n[0].kernel, "constant");
+}
+
+// Per-mode synthetic cost: the cost model's units (SppUnits x the kernel's
+// polygons x 10 with depth correction, as the SPP view's) and a true cost that
+// differs from the model per mode (truth[m]), times the simulated factor.
+struct ModeSim {
+  std::vector<DrawMode> modes = MakeDrawModes({"constant", "linear-small", "linear-large"}, true);
+  double ms_per_unit = 1e-4;
+  double factor = 1.0;
+  double Units(int m, double q) const {
+    double poly = modes[m].kernel == "constant" ? 1.0 : modes[m].kernel == "linear-small" ? 3.0 : 13.0;
+    return SppUnits(q) * poly * (modes[m].depth_correct ? 10.0 : 1.0);
+  }
+  // Depth correction really costs 3x what the model says; linear-large 0.5x.
+  double Truth(int m) const {
+    return (modes[m].depth_correct ? 3.0 : 1.0) * (modes[m].kernel == "linear-large" ? 0.5 : 1.0);
+  }
+  double FrameMs(int m, double q) const { return factor * ms_per_unit * Units(m, q) * Truth(m); }
+  // The best (mode, depth) by expected quality that truly fits `target_ms`.
+  ModeController::Choice Best(double q_max, double target_ms) const {
+    ModeController::Choice best;
+    double best_quality = -1;
+    for (int m = 0; m < static_cast<int>(modes.size()); ++m) {
+      double q = FrameRateController::ChooseWithin(0.0, q_max, target_ms, [&](double d) { return FrameMs(m, d); });
+      if (FrameMs(m, q) > target_ms) continue;
+      if (q + modes[m].quality_bonus > best_quality + 1e-9) {
+        best_quality = q + modes[m].quality_bonus;
+        best = {m, q};
+      }
+    }
+    return best;
+  }
+};
+
+ModeController::Choice RunModes(ModeController& c, const ModeSim& sim, int frames, double q_max,
+                                std::vector<double>* ms = nullptr) {
+  ModeController::Choice ch;
+  for (int i = 0; i < frames; ++i) {
+    ch = c.Choose(0.0, q_max, [&](int m, double q) { return sim.Units(m, q); });
+    double t = sim.FrameMs(ch.mode, ch.depth);
+    c.Observe(ch.mode, sim.Units(ch.mode, ch.depth), t);
+    if (ms) ms->push_back(t);
+  }
+  return ch;
+}
+
+TEST(ModeController, FirstFrameIsTheCheapestMode) {
+  ModeController c(30);
+  ModeSim sim;
+  c.SetModes(sim.modes);
+  auto ch = c.Choose(0.0, 6.0, [&](int m, double q) { return sim.Units(m, q); });
+  EXPECT_EQ(ch.mode, 0);
+  EXPECT_EQ(ch.depth, 0.0);
+  EXPECT_EQ(c.ms_per_unit(0), 0.0);
+}
+
+TEST(ModeController, PicksTheBestQualityThatFitsAndFollowsTheCostFactor) {
+  ModeController c(30);  // 33.3 ms
+  ModeSim sim;
+  c.SetModes(sim.modes);
+  const double q_max = 6.0;
+  // Generous: every mode fits at the deepest level -> linear-large + depth correction there.
+  sim.ms_per_unit = 1e-9;
+  auto ch = RunModes(c, sim, 30, q_max);
+  EXPECT_EQ(sim.modes[ch.mode].kernel, "linear-large");
+  EXPECT_TRUE(sim.modes[ch.mode].depth_correct);
+  EXPECT_EQ(ch.depth, q_max);
+  // A real budget: the controller ends on the best choice the true costs allow
+  // (it learns depth correction's 3x from the frames it draws).
+  sim.ms_per_unit = 1e-4;
+  std::vector<double> ms;
+  ch = RunModes(c, sim, 60, q_max, &ms);
+  auto best = sim.Best(q_max, c.target_ms());
+  EXPECT_EQ(ch.mode, best.mode) << sim.modes[ch.mode].kernel << " dc " << sim.modes[ch.mode].depth_correct;
+  EXPECT_NEAR(ch.depth, best.depth, 0.02);
+  for (size_t i = ms.size() - 10; i < ms.size(); ++i) EXPECT_LE(ms[i], 1.05 * c.target_ms()) << i;
+  const double quality1 = ch.depth + sim.modes[ch.mode].quality_bonus;
+  // The cost factor rises 16x: lower expected quality, again the best that fits.
+  sim.factor = 16.0;
+  ms.clear();
+  ch = RunModes(c, sim, 60, q_max, &ms);
+  best = sim.Best(q_max, c.target_ms());
+  EXPECT_EQ(ch.mode, best.mode) << sim.modes[ch.mode].kernel << " dc " << sim.modes[ch.mode].depth_correct;
+  EXPECT_NEAR(ch.depth, best.depth, 0.02);
+  EXPECT_LT(ch.depth + sim.modes[ch.mode].quality_bonus, quality1 - 0.5);
+  for (size_t i = ms.size() - 10; i < ms.size(); ++i) EXPECT_LE(ms[i], 1.05 * c.target_ms()) << i;
+  // And back.
+  sim.factor = 1.0;
+  ch = RunModes(c, sim, 60, q_max);
+  EXPECT_NEAR(ch.depth + sim.modes[ch.mode].quality_bonus, quality1, 0.02);
+}
+
+TEST(ModeController, NothingFitsGivesTheCheapestModeAtTheLowestDepth) {
+  ModeController c(30);
+  ModeSim sim;
+  c.SetModes(sim.modes);
+  sim.ms_per_unit = 10.0;  // even constant at level 0 is 1 s
+  auto ch = RunModes(c, sim, 10, 6.0);
+  EXPECT_EQ(ch.mode, 0);
+  EXPECT_EQ(ch.depth, 0.0);
+}
+
+TEST(ModeController, IgnoresBadSamplesAndUnknownModes) {
+  ModeController c(30);
+  ModeSim sim;
+  c.SetModes(sim.modes);
+  c.Observe(0, 0, 10);
+  c.Observe(0, 100, NAN);
+  c.Observe(-1, 100, 10);
+  c.Observe(99, 100, 10);
+  EXPECT_FALSE(c.calibrated());
+  c.Observe(2, 100, 10);
+  EXPECT_DOUBLE_EQ(c.ms_per_unit(2), 0.1);
+  EXPECT_DOUBLE_EQ(c.ms_per_unit(5), 0.1);  // not drawn yet: borrows
+  EXPECT_EQ(c.ms_per_unit(99), 0.0);
 }
 
 }  // namespace

@@ -220,18 +220,45 @@ TEST_F(LfviewTest, SppKernelsDrawnByTheGpuMatchTheCpuRenderer) {
   EXPECT_LT(Psnr(gpu_frames["constant"], gpu_frames["linear-small"]), 55.0);
 }
 
-TEST_F(LfviewTest, SppDepthCorrectionStaysOnTheCpuImagePath) {
-  // Depth correction is the CPU renderer's image shown through GL (tp has
-  // depth maps: --plane depth is lfbuild's default).
-  std::string gl = Dir("gk_dc");
-  Result a = Sh(View("--headless --model tp --kernel linear-small --depth-correction --renderer gl --frames 1 "
-                     "--until-complete --depth 9 --width 120 --height 90 --save-every 1000 --out " + gl +
-                     " --json-log " + gl + ".jsonl"));
-  ASSERT_EQ(a.code, 0) << a.out;
-  auto la = ReadLog(gl + ".jsonl");
-  ASSERT_FALSE(la.empty());
-  EXPECT_TRUE(la.back()["depth_correction"].get<bool>());
-  EXPECT_EQ(la.back()["path"], "cpu-image");
+TEST_F(LfviewTest, SppDepthCorrectionDrawnByTheGpuMatchesTheCpuRenderer) {
+  // Depth correction (tp has depth maps: --plane depth is lfbuild's default)
+  // for each kernel through EGL (--renderer gl: no EGL is a failure, not a
+  // skip): the shader marches each pixel's ray through its pencil's depth map
+  // ("gpu-triangles"), the CPU renderer marches triangle corners and
+  // subdivides; the frames must agree to 40 dB at 640x480, and differ from the
+  // frame without depth correction (the march runs).
+  std::map<std::string, std::string> gpu_frames;
+  for (const char* kernel : {"constant", "linear-small", "linear-large"}) {
+    std::string gl = Dir(std::string("gdc_") + kernel), cpu = Dir(std::string("cdc_") + kernel);
+    std::string common = std::string("--headless --model tp --depth-correction --kernel ") + kernel +
+                         " --frames 1 --until-complete --depth 9 --width 640 --height 480 --save-every 1000 --exr";
+    Result a = Sh(View(common + " --renderer gl --out " + gl + " --json-log " + gl + ".jsonl"));
+    ASSERT_EQ(a.code, 0) << "EGL must work here (Mesa surfaceless): " << a.out;
+    Result b = Sh(View(common + " --renderer cpu --out " + cpu + " --json-log " + cpu + ".jsonl"));
+    ASSERT_EQ(b.code, 0) << b.out;
+    auto la = ReadLog(gl + ".jsonl"), lb = ReadLog(cpu + ".jsonl");
+    ASSERT_FALSE(la.empty());
+    ASSERT_FALSE(lb.empty());
+    EXPECT_EQ(la.back()["path"], "gpu-triangles") << kernel;
+    EXPECT_TRUE(la.back()["depth_correct"].get<bool>()) << kernel;
+    EXPECT_TRUE(lb.back()["depth_correct"].get<bool>()) << kernel;
+    EXPECT_EQ(la.back()["kernel"], kernel);
+    EXPECT_TRUE(la.back()["complete"].get<bool>());
+    EXPECT_EQ(la.back()["level"], lb.back()["level"]);
+    gpu_frames[kernel] = LastFrame(gl, la.size(), "exr");
+    double p = Psnr(gpu_frames[kernel], LastFrame(cpu, lb.size(), "exr"));
+    std::printf("GPU vs CPU, depth correction, %s: %.2f dB\n", kernel, p);
+    EXPECT_GE(p, 40.0) << kernel;
+  }
+  std::string plain = Dir("gdc_off");
+  Result c = Sh(View("--headless --model tp --kernel constant --frames 1 --until-complete --depth 9 --width 640 "
+                     "--height 480 --save-every 1000 --exr --renderer gl --out " + plain + " --json-log " + plain +
+                     ".jsonl"));
+  ASSERT_EQ(c.code, 0) << c.out;
+  auto lc = ReadLog(plain + ".jsonl");
+  ASSERT_FALSE(lc.empty());
+  EXPECT_FALSE(lc.back()["depth_correct"].get<bool>());
+  EXPECT_LT(Psnr(gpu_frames["constant"], LastFrame(plain, lc.size(), "exr")), 40.0);
 }
 
 TEST_F(LfviewTest, WindowUnderXvfbMatchesHeadless) {
