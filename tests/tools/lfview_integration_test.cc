@@ -343,6 +343,39 @@ TEST_F(LfviewTest, ControllerFollowsSimulatedCostAndSettlesNearTarget) {
   EXPECT_GT(Median(d3), Median(d2) + 0.5) << "lowering it must raise the depth again";
 }
 
+TEST_F(LfviewTest, KernelAutoPicksDepthKernelAndDepthCorrectionByCost) {
+  // --kernel auto: the controller picks depth x kernel x depth correction.
+  // The CPU renderer on one thread with --clock cpu (a busy shared machine
+  // does not inflate the measure), 160x120, target 5 frames/s (200 ms): at
+  // cost factor 1 every configuration fits (linear-large + depth correction
+  // at level 2 takes a few ms), so the best one is drawn; at factor 100 it
+  // does not (it would be several hundred ms) and a configuration of lower
+  // expected quality is chosen; back at 1, the best again.
+  std::string log = Dir("auto.jsonl");
+  Result r = Sh(View("--headless --model tp --kernel auto --renderer cpu --threads 1 --clock cpu --width 160 "
+                     "--height 120 --target-fps 5 --frames 50 --simulate-cost 1,100@12,1@36 --json-log " + log));
+  ASSERT_EQ(r.code, 0) << r.out;
+  auto lines = ReadLog(log);
+  ASSERT_EQ(lines.size(), 50u);
+  auto quality = [](const nlohmann::json& j) {
+    std::string k = j["kernel"];
+    return j["depth"].get<double>() + (k == "linear-large" ? 1.0 : k == "linear-small" ? 0.5 : 0.0) +
+           (j["depth_correct"].get<bool>() ? 1.0 : 0.0);
+  };
+  auto is_best = [](const nlohmann::json& j) {
+    return j["kernel"] == "linear-large" && j["depth_correct"].get<bool>() && j["depth"].get<double>() == 2.0;
+  };
+  EXPECT_EQ(lines[0]["kernel"], "constant");  // the first frame is the cheapest configuration
+  EXPECT_FALSE(lines[0]["depth_correct"].get<bool>());
+  EXPECT_EQ(lines[0]["depth"].get<double>(), 0.0);
+  for (int i = 8; i < 12; ++i) EXPECT_TRUE(is_best(lines[i])) << lines[i].dump();
+  for (int i = 31; i < 36; ++i) {
+    EXPECT_DOUBLE_EQ(lines[i]["sim_factor"].get<double>(), 100.0);
+    EXPECT_LE(quality(lines[i]), 4.0 - 1.0) << lines[i].dump();
+  }
+  for (int i = 46; i < 50; ++i) EXPECT_TRUE(is_best(lines[i])) << lines[i].dump();
+}
+
 TEST_F(LfviewTest, ServerGone) {
   // A port nobody listens on: bind-and-close to find one.
   Result r = Sh(std::string(LFVIEW_BIN) + " --headless --connect 127.0.0.1:1 --model t2 --frames 2");
