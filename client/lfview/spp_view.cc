@@ -180,11 +180,14 @@ Pencil LoadPencil(int rec) {
 
 vec2 TexCoord(Pencil P, vec3 x) { return vec2(dot(x, P.as.xyz) - P.as.w, dot(x, P.bt.xyz) - P.bt.w); }
 
-// Depth of texel (i, j) (-1 and width / height are the transparent border).
-float DepthTexel(Pencil P, int i, int j) {
-  float k = floor(texelFetch(depths, P.base + ivec3(i, j, 0), 0).r * 65535.0 + 0.5);
+// An R16 value (normalised) as depth; kNone where uncovered.
+float DecodeDepth(Pencil P, float v) {
+  float k = floor(v * 65535.0 + 0.5);
   return k > 0.5 ? P.zr.x + (k - 1.0) * P.zr.w : kNone;
 }
+
+// Depth of texel (i, j) (-1 and width / height are the transparent border).
+float DepthTexel(Pencil P, int i, int j) { return DecodeDepth(P, texelFetch(depths, P.base + ivec3(i, j, 0), 0).r); }
 
 // The CPU renderer's DepthSmooth at texel coordinates (u, v): bilinear over
 // the covered texels of the 2x2 neighbourhood, kNone below half coverage;
@@ -195,9 +198,17 @@ float DepthSmooth(Pencil P, float u, float v, out float cov) {
   if (!(fi > -1.0 && fj > -1.0 && fi < P.rect.z && fj < P.rect.w)) return kNone;
   float i0 = floor(fi), j0 = floor(fj);
   float ai = fi - i0, aj = fj - j0;
+#if GATHER
+  // One gather at the 2x2 block's centre (exactly between the texel centres,
+  // so the GL picks the same four texels): w (i0, j0), z (i0 + 1, j0),
+  // x (i0, j0 + 1), y (i0 + 1, j0 + 1).
+  vec4 g = textureGather(depths, vec3((vec2(P.base.xy) + vec2(i0, j0) + 1.0) / page_size, float(P.base.z)));
+  float d0 = DecodeDepth(P, g.w), d1 = DecodeDepth(P, g.z), d2 = DecodeDepth(P, g.x), d3 = DecodeDepth(P, g.y);
+#else
   int i = int(i0), j = int(j0);
   float d0 = DepthTexel(P, i, j), d1 = DepthTexel(P, i + 1, j);
   float d2 = DepthTexel(P, i, j + 1), d3 = DepthTexel(P, i + 1, j + 1);
+#endif
   float w0 = (1.0 - ai) * (1.0 - aj), w1 = ai * (1.0 - aj), w2 = (1.0 - ai) * aj, w3 = ai * aj;
   float acc = 0.0;
   if (d0 > -1e29) { cov += w0; acc += w0 * d0; }
@@ -452,13 +463,20 @@ class SppView final : public ModelView {
 
   Status InitGl() override {
     for (int k = 0; k < 6; ++k) {
-      std::string defs = "#version 330 core\n#define KERNEL " + std::to_string(k % 3) + "\n#define DC " +
-                         std::to_string(k / 3) + "\n#define PENCIL_TEXELS " +
-                         std::to_string(kPencilTexels) + "\n#define MAX_NEIGHBOURS " +
-                         std::to_string(SppNeighbours::kMax) + "\n";
-      std::string vs = defs + kSppVs, fs = defs + kSppFs;
+      // Depth correction gathers its 2x2 depth texels in one fetch where GLSL
+      // 4.00 is there (textureGather), else four texelFetch.
       Program& p = programs_[k];
-      LF_ASSIGN_OR_RETURN(p.id, BuildProgram("spp-triangles", vs.c_str(), fs.c_str()));
+      for (int gather = k / 3; gather >= 0; --gather) {
+        std::string defs = std::string(gather ? "#version 400 core" : "#version 330 core") + "\n#define KERNEL " +
+                           std::to_string(k % 3) + "\n#define DC " + std::to_string(k / 3) + "\n#define GATHER " +
+                           std::to_string(gather) + "\n#define PENCIL_TEXELS " + std::to_string(kPencilTexels) +
+                           "\n#define MAX_NEIGHBOURS " + std::to_string(SppNeighbours::kMax) + "\n";
+        std::string vs = defs + kSppVs, fs = defs + kSppFs;
+        auto id = BuildProgram("spp-triangles", vs.c_str(), fs.c_str());
+        if (!id.ok() && gather) continue;
+        LF_ASSIGN_OR_RETURN(p.id, std::move(id));
+        break;
+      }
       p.atlas = glGetUniformLocation(p.id, "atlas");
       p.pencils = glGetUniformLocation(p.id, "pencils");
       p.nodes = glGetUniformLocation(p.id, "nodes");
