@@ -32,7 +32,8 @@
 // own eye ray through its pencil's depth map with the CPU renderer's March()
 // (one texel per step between the layer's zmax and zmin planes, the bilinear
 // heightfield over covered texels ending on the stencil's 0.5 contour, wall
-// crossings skipped, secant refinement). The pencil is sampled at the hit;
+// crossings skipped, secant refinement; each step's 2x2 depth texels come
+// from one textureGather where GLSL 4.00 compiles, else four texelFetch). The pencil is sampled at the hit;
 // the linear kernels sample each neighbour at the same surface point and drop
 // a neighbour whose own nearest-texel depth says the point is hidden (the
 // CPU's test, tolerance 2 x depth_tolerance texels). Silhouettes: the CPU
