@@ -27,6 +27,8 @@
 //                    (a CPU renderer's image as a texture), "cpu" (no GL)
 //   kind, model      "2sp" / "spp" and the catalog name
 //   depth_correction whether SPP depth correction was on
+//   depth_correct    the same (the key the controller's choice is read by:
+//                    with --kernel auto it picks depth, kernel and this)
 //   complete         the stream has finished (every chunk received)
 //   eye, target, up  the frame's camera, model unit-sphere frame (as lftool
 //                    truth / render --eye --look --up take it); up is unit
