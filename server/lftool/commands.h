@@ -10,5 +10,6 @@ int RunModel(int argc, char** argv);    // lftool_model.cc: model file inspectio
 int RunRender(int argc, char** argv);   // lftool_render.cc: render a model or the ground truth
 int RunCompare(int argc, char** argv);  // lftool_compare.cc: PSNR / SSIM of two images
 int RunEval(int argc, char** argv);     // lftool_eval.cc: the speed/accuracy sweep
+int RunEvalSession(int argc, char** argv);  // lftool_eval_session.cc: quality over time over a shaped link
 
 }  // namespace lf::tool

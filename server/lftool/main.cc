@@ -24,6 +24,7 @@ __attribute__((weak)) int RunModel(int, char**) { return NotBuilt("model"); }
 __attribute__((weak)) int RunRender(int, char**) { return NotBuilt("render"); }
 __attribute__((weak)) int RunCompare(int, char**) { return NotBuilt("compare"); }
 __attribute__((weak)) int RunEval(int, char**) { return NotBuilt("eval"); }
+__attribute__((weak)) int RunEvalSession(int, char**) { return NotBuilt("eval-session"); }
 
 // `lftool truth SCENE [camera flags]` is `lftool render --scene SCENE [camera flags]`.
 int RunTruth(int argc, char** argv) {
@@ -62,6 +63,7 @@ const Command kCommands[] = {
     {"truth", lf::tool::RunTruth, "ray-trace the ground truth of a scene (render --scene)"},
     {"compare", lf::tool::RunCompare, "PSNR and SSIM between two images"},
     {"eval", lf::tool::RunEval, "sweep parameters and measure bytes, time and accuracy"},
+    {"eval-session", lf::tool::RunEvalSession, "quality over time of a streamed session over a shaped link"},
 };
 
 void Usage(FILE* out) {
@@ -70,7 +72,7 @@ void Usage(FILE* out) {
       "Inspects sphere subdivisions and light-field models, renders and measures.\n\n"
       "Commands:\n",
       out);
-  for (const auto& c : kCommands) std::fprintf(out, "  %-10s %s\n", c.name, c.help);
+  for (const auto& c : kCommands) std::fprintf(out, "  %-13s %s\n", c.name, c.help);
   std::fputs("\nRun 'lftool COMMAND --help' for a command's flags.\n", out);
 }
 

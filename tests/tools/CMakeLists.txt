@@ -39,3 +39,19 @@ if(TARGET lfview AND TARGET lfserve AND TARGET lfbuild)
   add_dependencies(lfview_integration_test lfview lfserve lfbuild)
   gtest_discover_tests(lfview_integration_test DISCOVERY_TIMEOUT 30 PROPERTIES RUN_SERIAL TRUE TIMEOUT 240)
 endif()
+
+# ---- lftool eval-session (issue 11): its parsers, quality logic, ground-truth
+# cache, relay and netns link; and one short session end to end. Owned by the
+# session-quality part.
+if(TARGET lf_session_eval)
+  add_executable(eval_session_unit_test eval_session_unit_test.cc)
+  target_link_libraries(eval_session_unit_test PRIVATE lf_session_eval GTest::gtest_main)
+  gtest_discover_tests(eval_session_unit_test DISCOVERY_TIMEOUT 30 PROPERTIES TIMEOUT 60)
+endif()
+if(TARGET lf_session_eval AND TARGET lftool AND TARGET lfbuild AND TARGET lfserve AND TARGET lfview)
+  add_executable(eval_session_test eval_session_test.cc)
+  target_link_libraries(eval_session_test PRIVATE lf_render lf_codec nlohmann_json::nlohmann_json GTest::gtest_main)
+  target_compile_definitions(eval_session_test PRIVATE LFTOOL_BIN="$<TARGET_FILE:lftool>" LFBUILD_BIN="$<TARGET_FILE:lfbuild>")
+  add_dependencies(eval_session_test lftool lfbuild lfserve lfview)
+  gtest_discover_tests(eval_session_test DISCOVERY_TIMEOUT 30 PROPERTIES TIMEOUT 180)
+endif()

@@ -1,0 +1,72 @@
+#!/usr/bin/env bash
+# Quality over time of streamed sessions (docs/session-quality.md): builds a 2SP
+# and an SPP model of SCENE, runs `lftool eval-session --policy all` for each
+# over each bandwidth trace (a real shaped link as root: network namespaces +
+# tc tbf; else a paced relay), and writes the plots and one table.
+#
+#   BUILD=build ./deploy/eval-session.sh            # OUT=eval-session-out
+#   DOCS=1 ./deploy/eval-session.sh                 # also copy plots + table to docs/img/
+#
+# Everything is overridable: SCENE, CAMERA (lfview camera trace), TRACES
+# (names in deploy/bandwidth/), DURATION_MS, WIDTH, HEIGHT, FPS, KINDS,
+# SPP_ARGS / TSP_ARGS (lfbuild flags), EXTRA (more eval-session flags).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+BUILD=${BUILD:-build}
+OUT=${OUT:-eval-session-out}
+SCENE=${SCENE:-/usr/share/assimp/models/PLY/Wuson.ply}
+CAMERA=${CAMERA:-deploy/traces/head-turns.jsonl}
+TRACES=${TRACES:-"const-5 const-25 const-100"}
+KINDS=${KINDS:-"2sp spp"}
+DURATION_MS=${DURATION_MS:-8000}
+WIDTH=${WIDTH:-320}
+HEIGHT=${HEIGHT:-320}
+FPS=${FPS:-15}
+SPP_ARGS=${SPP_ARGS:-"--level 2 --resolution 256 --plane fit --target-psnr 38"}
+TSP_ARGS=${TSP_ARGS:-"--max-level 3 --threshold 3e-3 --rays-per-pair 2 --codebook 4096 --seed 1"}
+EXTRA=${EXTRA:-}
+LFTOOL=$BUILD/server/lftool
+LFBUILD=$BUILD/server/lfbuild
+for b in "$LFTOOL" "$LFBUILD" "$BUILD/server/lfserve/lfserve" "$BUILD/client/lfview/lfview"; do
+  [ -x "$b" ] || { echo "eval-session.sh: $b is missing (build first: ./deploy/build.sh)" >&2; exit 1; }
+done
+[ -f "$CAMERA" ] || { echo "eval-session.sh: camera trace $CAMERA not found" >&2; exit 1; }
+mkdir -p "$OUT/models"
+stem=$(basename "${SCENE%.*}")
+
+declare -A MODEL
+for kind in $KINDS; do
+  m="$OUT/models/${stem}-${kind}.lfm"
+  if [ ! -f "$m" ]; then
+    echo "== building $m" >&2
+    if [ "$kind" = spp ]; then
+      # shellcheck disable=SC2086
+      "$LFBUILD" spp --scene "$SCENE" $SPP_ARGS -o "$m" --quiet --json > "$m.json"
+    else
+      # shellcheck disable=SC2086
+      "$LFBUILD" 2sp --scene "$SCENE" $TSP_ARGS -o "$m" --quiet --json > "$m.json"
+    fi
+  fi
+  MODEL[$kind]=$m
+done
+
+specs=()
+for kind in $KINDS; do
+  for tr in $TRACES; do
+    dir="$OUT/${kind}-${tr}"
+    echo "== $kind over $tr -> $dir" >&2
+    # shellcheck disable=SC2086
+    "$LFTOOL" eval-session --model "${MODEL[$kind]}" --scene "$SCENE" --camera-trace "$CAMERA" \
+      --bandwidth-trace "deploy/bandwidth/$tr.txt" --out "$dir" --policy all --duration-ms "$DURATION_MS" \
+      --width "$WIDTH" --height "$HEIGHT" --target-fps "$FPS" $EXTRA --json > "$dir.json"
+    specs+=("${kind} ${tr}=$dir/session.json")
+  done
+done
+python3 deploy/plots/session_table.py "${specs[@]}" | tee "$OUT/table.md"
+if [ "${DOCS:-0}" = 1 ]; then
+  mkdir -p docs/img
+  for kind in $KINDS; do
+    for tr in $TRACES; do cp "$OUT/${kind}-${tr}/session.png" "docs/img/session-${stem}-${kind}-${tr}.png"; done
+  done
+  cp "$OUT/table.md" "docs/img/session-${stem}-table.md"
+fi

@@ -1,0 +1,429 @@
+// lftool eval-session: what a user sees, frame by frame, while a model streams
+// over a shaped link and the camera moves.
+//
+//   lftool eval-session --model m.lfm --scene spheres --camera-trace deploy/traces/X.jsonl
+//                       --bandwidth-trace deploy/bandwidth/const-25.txt --out /tmp/es --policy all --json
+//
+// For each policy asked for it: makes a shaped link (shaped_link.h: two network
+// namespaces joined by a veth pair under tc tbf following the bandwidth trace;
+// without root or netns a paced user-space relay on loopback), runs lfserve on
+// one side and headless lfview on the other (--camera-trace, --duration-ms,
+// --policy, every frame saved with its camera in the JSON log), then renders
+// the ground truth at each compared frame's camera (the same Camera and
+// RenderGroundTruth as `lftool truth`, each distinct camera once) and measures
+// PSNR and SSIM (common/render/metrics.h). Writes DIR/<policy>/frames.csv,
+// DIR/session.json and DIR/session.png (deploy/plots/session_plot.py).
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "common/render/image_io.h"
+#include "common/render/metrics.h"
+#include "common/util/file.h"
+#include "common/util/flags.h"
+#include "common/util/progress.h"
+#include "server/lftool/commands.h"
+#include "server/lftool/session/bandwidth_trace.h"
+#include "server/lftool/session/session_quality.h"
+#include "server/lftool/session/shaped_link.h"
+#include "server/lftool/session/subprocess.h"
+
+namespace lf::tool {
+namespace {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+struct Options {
+  std::string model, scene, camera_trace, bandwidth_trace, out, policy = "view", kernel;
+  std::string lfserve_bin, lfview_bin, plot_script, viewer_args;
+  int width = 320, height = 320;
+  int64_t duration_ms = 10000;
+  double target_fps = 30;
+  int compare_stride = 1, max_frames_compared = 200, supersample = 2, threads = 0;
+  bool json = false, keep = false, simulate_bandwidth = false, no_plots = false, quiet = false;
+};
+
+const char* const kPolicies[] = {"whole-file", "breadth-first", "view"};
+
+std::string DefaultPlotScript() {
+  // This file is server/lftool/lftool_eval_session.cc: the repository root is three up.
+  fs::path src = fs::path(__FILE__).parent_path().parent_path().parent_path();
+  return (src / "deploy" / "plots" / "session_plot.py").string();
+}
+
+int Fail(const Status& s) {
+  std::fprintf(stderr, "lftool eval-session: %s\n", s.message().c_str());
+  return 1;
+}
+
+void Say(const Options& o, const std::string& msg) {
+  if (!o.quiet) std::fprintf(stderr, "eval-session: %s\n", msg.c_str());
+}
+
+std::string Fmt(const char* f, double v) {
+  char b[64];
+  std::snprintf(b, sizeof b, f, v);
+  return b;
+}
+
+// Light check of the camera trace (lfview reads it): JSON lines with t_ms, so a
+// wrong file is named before anything starts.
+Status CheckCameraTrace(const std::string& path) {
+  std::ifstream f(path);
+  if (!f) return Status::NotFound("--camera-trace " + path + ": cannot open");
+  std::string line;
+  int n = 0, lines = 0;
+  while (std::getline(f, line)) {
+    ++n;
+    if (line.find_first_not_of(" \t\r") == std::string::npos || line[line.find_first_not_of(" \t")] == '#') continue;
+    json j;
+    try {
+      j = json::parse(line);
+    } catch (const std::exception& e) {
+      return Status::InvalidArgument(path + ":" + std::to_string(n) + ": not JSON: " + e.what());
+    }
+    if (!j.is_object() || !j.contains("t_ms") || !j["t_ms"].is_number())
+      return Status::InvalidArgument(path + ":" + std::to_string(n) + ": expected an object with a number 't_ms'");
+    ++lines;
+  }
+  if (lines == 0) return Status::InvalidArgument("--camera-trace " + path + ": no camera lines");
+  return Status::Ok();
+}
+
+std::vector<std::string> SplitWords(const std::string& s) {
+  std::vector<std::string> out;
+  std::istringstream in(s);
+  std::string w;
+  while (in >> w) out.push_back(w);
+  return out;
+}
+
+struct Row {
+  double t_ms = 0;
+  long long frame = 0;
+  int levels_complete = 0;
+  unsigned long long bytes = 0;
+  double mbit = 0;
+  bool compared = false, complete = false;
+  double psnr = NAN, ssim = NAN;
+};
+
+json OptNum(const std::optional<double>& v) { return v ? json(*v) : json(nullptr); }
+
+struct Context {
+  const Options& o;
+  const BandwidthTrace& trace;
+  std::string lfserve, lfview, models_dir, model_name;
+  GroundTruthCache* truth;
+};
+
+// One session with one policy: stream, log, compare. Returns the summary.
+StatusOr<json> RunPolicy(const Context& c, const std::string& policy, bool* fell_back) {
+  const Options& o = c.o;
+  std::string dir = o.out + "/" + policy;
+  std::error_code ec;
+  fs::remove_all(dir, ec);
+  fs::create_directories(dir + "/frames", ec);
+  if (ec) return Status::IOError(dir + ": cannot create: " + ec.message());
+
+  std::unique_ptr<ShapedLink> link;
+  if (!o.simulate_bandwidth && !*fell_back) {
+    auto l = MakeNetnsLink(c.trace, dir);
+    if (l.ok()) {
+      link = std::move(*l);
+    } else {
+      *fell_back = true;
+      std::fprintf(stderr,
+                   "eval-session: no shaped network link (%s): falling back to --simulate-bandwidth, a user-space "
+                   "relay on loopback paced by the same trace\n",
+                   l.status().message().c_str());
+    }
+  }
+  if (!link) LF_ASSIGN_OR_RETURN(link, MakeRelayLink(c.trace));
+  Say(o, "[" + policy + "] link: " + link->Describe());
+
+  ServerProcess server;
+  std::vector<std::string> sargv = link->ServerPrefix();
+  for (const std::string& a : {c.lfserve, std::string("--listen"), link->ServerListenAddress(), std::string("--models"),
+                               c.models_dir, std::string("--log-level"), std::string("warn")})
+    sargv.push_back(a);
+  LF_RETURN_IF_ERROR(server.Start(sargv, dir + "/lfserve.err", "listening on "));
+  LF_ASSIGN_OR_RETURN(std::string connect, link->Attach(server.address()));
+
+  std::string log_path = dir + "/log.jsonl";
+  std::vector<std::string> vargv = link->ClientPrefix();
+  for (const std::string& a :
+       {c.lfview, std::string("--headless"), std::string("--connect"), connect, std::string("--model"), c.model_name,
+        std::string("--json-log"), log_path, std::string("--out"), dir + "/frames", std::string("--save-frames"),
+        std::string("--camera-trace"), o.camera_trace, std::string("--duration-ms"), std::to_string(o.duration_ms),
+        std::string("--target-fps"), Fmt("%g", o.target_fps), std::string("--policy"), policy, std::string("--width"),
+        std::to_string(o.width), std::string("--height"), std::to_string(o.height), std::string("--quiet")})
+    vargv.push_back(a);
+  if (!o.kernel.empty()) {
+    vargv.push_back("--kernel");
+    vargv.push_back(o.kernel);
+  }
+  for (const auto& w : SplitWords(o.viewer_args)) vargv.push_back(w);
+
+  Say(o, "[" + policy + "] streaming " + c.model_name + " for " + std::to_string(o.duration_ms) + " ms to lfview at " +
+             connect);
+  link->StartClock();
+  LF_ASSIGN_OR_RETURN(ProcResult vr, RunProcess(vargv, dir, "lfview", o.duration_ms / 1000.0 + 120));
+  server.Stop();
+  link->Stop();
+  if (vr.timed_out) return Status::DeadlineExceeded("lfview did not finish (log " + dir + "/lfview.err)");
+  if (vr.exit_code != 0) {
+    std::string e = vr.err.substr(0, 800);
+    while (!e.empty() && e.back() == '\n') e.pop_back();
+    return Status::Internal("lfview failed (exit " + std::to_string(vr.exit_code) + ", log " + dir +
+                            "/lfview.err): " + e);
+  }
+
+  LF_ASSIGN_OR_RETURN(std::vector<LoggedFrame> frames, LoadFrameLog(log_path));
+  if (frames.empty()) return Status::Internal("lfview logged no frames (" + log_path + ")");
+
+  std::vector<size_t> chosen = ChooseCompared(frames.size(), o.compare_stride, o.max_frames_compared);
+  std::vector<Row> rows(frames.size());
+  for (size_t i = 0; i < frames.size(); ++i) {
+    const LoggedFrame& f = frames[i];
+    rows[i] = Row{f.t_ms, f.frame, f.levels_complete, f.bytes_received, c.trace.MbitAt(f.t_ms), false, f.complete};
+  }
+  Say(o, "[" + policy + "] " + std::to_string(frames.size()) + " frames in " + Fmt("%.0f", frames.back().t_ms) +
+             " ms; comparing " + std::to_string(chosen.size()) + " with the ground truth");
+  std::vector<QualitySample> samples;
+  double sum_psnr = 0, sum_ssim = 0;
+  {
+    Progress progress("compare " + policy, chosen.size(), "frames", o.quiet);
+    for (size_t i : chosen) {
+      const LoggedFrame& f = frames[i];
+      if (f.image.empty())
+        return Status::Internal(log_path + ": frame " + std::to_string(f.frame) +
+                                " has no 'image' (the viewer saved no frame for it)");
+      std::string img_path = dir + "/frames/" + f.image;
+      LF_ASSIGN_OR_RETURN(Image shown, ReadImage(img_path));
+      const Image& truth = c.truth->Get(f.camera);
+      StatusOr<ImageComparison> cmp = CompareImages(shown, truth);
+      if (!cmp.ok())
+        return Status::Internal(img_path + " vs the ground truth at its camera: " + cmp.status().message());
+      rows[i].compared = true;
+      rows[i].psnr = cmp->psnr_db;
+      rows[i].ssim = cmp->ssim;
+      sum_psnr += cmp->psnr_db;
+      sum_ssim += cmp->ssim;
+      samples.push_back({f.t_ms, cmp->ssim});
+      progress.Add();
+    }
+  }
+  if (!o.keep) fs::remove_all(dir + "/frames", ec);
+
+  // Per-frame CSV.
+  std::ostringstream csv;
+  csv << "t_ms,frame,psnr_db,ssim,levels_complete,bytes_received,mbit,complete\n";
+  for (const Row& r : rows) {
+    csv << Fmt("%.3f", r.t_ms) << ',' << r.frame << ',' << (r.compared ? Fmt("%.4f", r.psnr) : "") << ','
+        << (r.compared ? Fmt("%.5f", r.ssim) : "") << ',' << r.levels_complete << ',' << r.bytes << ','
+        << Fmt("%g", r.mbit) << ',' << (r.complete ? 1 : 0) << '\n';
+  }
+  std::string csv_text = csv.str();
+  LF_RETURN_IF_ERROR(WriteFileAtomic(dir + "/frames.csv", {reinterpret_cast<const uint8_t*>(csv_text.data()),
+                                                           csv_text.size()}));
+
+  json tts = json::object(), rec = json::object();
+  for (double thr : {0.90, 0.95}) {
+    std::string k = Fmt("%.2f", thr);
+    tts[k] = OptNum(TimeToSustained(samples, thr));
+    Recovery r = Recoveries(samples, thr);
+    rec[k] = {{"dips", r.dips}, {"max_ms", r.max_ms}, {"unrecovered", r.unrecovered}};
+  }
+  auto first_complete = std::find_if(frames.begin(), frames.end(), [](const LoggedFrame& f) { return f.complete; });
+  double n = static_cast<double>(samples.size());
+  json j = {{"policy", policy},
+            {"frames", frames.size()},
+            {"frames_compared", samples.size()},
+            {"duration_ms", frames.back().t_ms},
+            {"mean_psnr_db", sum_psnr / n},
+            {"mean_ssim", sum_ssim / n},
+            {"time_to_ssim_ms", tts},
+            {"recovery_ms", rec},
+            {"bytes_received", frames.back().bytes_received},
+            {"levels_complete", frames.back().levels_complete},
+            {"complete_ms", first_complete == frames.end() ? json(nullptr) : json(first_complete->t_ms)},
+            {"link", link->kind()},
+            {"csv", dir + "/frames.csv"},
+            {"log", log_path}};
+  return j;
+}
+
+}  // namespace
+
+int RunEvalSession(int argc, char** argv) {
+  Flags f("lftool eval-session",
+          "Streams a model through a shaped link (network namespaces + tc tbf following a bandwidth\n"
+          "trace; without root or netns a paced user-space relay on loopback) to headless lfview\n"
+          "following a camera trace, and measures every shown frame against the ground truth at its\n"
+          "camera: PSNR / SSIM over time, time to a sustained SSIM, bytes. Writes DIR/<policy>/frames.csv,\n"
+          "DIR/session.json and DIR/session.png. --policy all runs whole-file, breadth-first and view\n"
+          "one after the other (the JSON then maps each policy to its object).\n"
+          "Bandwidth trace: lines 't_ms, mbit' (first at 0). Camera trace: lfview's --camera-trace.");
+  Options o;
+  o.plot_script = DefaultPlotScript();
+  f.Add("--model", &o.model, "the model file (.lfm) to stream");
+  f.Add("--scene", &o.scene, "the scene the model was built from (ground truth): built-in name or mesh");
+  f.Add("--camera-trace", &o.camera_trace, "camera trace, JSON lines {t_ms, eye, target, up, fov_deg}");
+  f.Add("--bandwidth-trace", &o.bandwidth_trace, "bandwidth trace, lines 't_ms, mbit'");
+  f.Add("--out", &o.out, "output directory (created)");
+  f.AddChoice("--policy", &o.policy, {"view", "breadth-first", "whole-file", "all"},
+              "streaming policy of the viewer: view (the product), breadth-first, whole-file, or all three");
+  f.Add("--width", &o.width, "frame width, pixels");
+  f.Add("--height", &o.height, "frame height, pixels");
+  f.Add("--duration-ms", &o.duration_ms, "session length from connecting, ms");
+  f.Add("--target-fps", &o.target_fps, "viewer frame rate");
+  f.Add("--kernel", &o.kernel, "viewer kernel (default: lfview's)");
+  f.Add("--compare-stride", &o.compare_stride, "compare every k-th logged frame");
+  f.Add("--max-frames-compared", &o.max_frames_compared,
+        "compare at most this many frames per policy, evenly spread (0: no limit)");
+  f.Add("--supersample", &o.supersample, "ground truth: S x S rays per pixel (as lftool truth)");
+  f.Add("--threads", &o.threads, "ground-truth threads (0: all cores)");
+  f.Add("--keep", &o.keep, "keep the viewer's frames (DIR/<policy>/frames/)");
+  f.Add("--simulate-bandwidth", &o.simulate_bandwidth,
+        "do not try network namespaces: pace through a user-space relay on loopback");
+  f.Add("--viewer-args", &o.viewer_args, "extra lfview flags, space-separated (e.g. '--renderer cpu')");
+  f.Add("--lfserve", &o.lfserve_bin, "lfserve binary (default: next to lftool in the build tree)");
+  f.Add("--lfview", &o.lfview_bin, "lfview binary (default: next to lftool in the build tree)");
+  f.Add("--plot-script", &o.plot_script, "the plotting script (python3 + matplotlib)");
+  f.Add("--no-plots", &o.no_plots, "skip the plot");
+  f.Add("--json", &o.json, "print the summary JSON on stdout");
+  f.Add("--quiet", &o.quiet, "no progress on stderr");
+  if (int rc = f.ParseOrExit(argc, argv); rc >= 0) return rc;
+  for (const auto& [flag, v] : {std::pair{"--model", &o.model}, std::pair{"--scene", &o.scene},
+                                std::pair{"--camera-trace", &o.camera_trace},
+                                std::pair{"--bandwidth-trace", &o.bandwidth_trace}, std::pair{"--out", &o.out}}) {
+    if (v->empty()) {
+      std::fprintf(stderr, "lftool eval-session: %s is required (see --help)\n", flag);
+      return 2;
+    }
+  }
+  if (o.width < 16 || o.height < 16 || o.width > 4096 || o.height > 4096) {
+    std::fprintf(stderr, "lftool eval-session: --width and --height must be in 16..4096\n");
+    return 2;
+  }
+  if (o.duration_ms < 100 || o.duration_ms > 3600000) {
+    std::fprintf(stderr, "lftool eval-session: --duration-ms must be in 100..3600000\n");
+    return 2;
+  }
+  if (!(o.target_fps > 0 && o.target_fps <= 240) || o.compare_stride < 1 || o.max_frames_compared < 0) {
+    std::fprintf(stderr,
+                 "lftool eval-session: --target-fps must be in (0, 240], --compare-stride >= 1, "
+                 "--max-frames-compared >= 0\n");
+    return 2;
+  }
+
+  // Inputs first, so a wrong file is named before anything starts.
+  std::error_code ec;
+  if (!fs::is_regular_file(o.model, ec)) return Fail(Status::NotFound("--model " + o.model + ": no such model file"));
+  StatusOr<BandwidthTrace> trace = BandwidthTrace::Load(o.bandwidth_trace);
+  if (!trace.ok()) return Fail(trace.status());
+  if (Status s = CheckCameraTrace(o.camera_trace); !s.ok()) return Fail(s);
+  StatusOr<std::string> lfserve = FindBinary(o.lfserve_bin, "lfserve", {"lfserve/lfserve", "../lfserve/lfserve", "lfserve"});
+  if (!lfserve.ok()) return Fail(lfserve.status());
+  StatusOr<std::string> lfview =
+      FindBinary(o.lfview_bin, "lfview", {"../client/lfview/lfview", "../../client/lfview/lfview", "lfview"});
+  if (!lfview.ok()) return Fail(lfview.status());
+  if (!o.no_plots && !fs::exists(o.plot_script))
+    return Fail(Status::NotFound("--plot-script " + o.plot_script + ": no such file (or pass --no-plots)"));
+  Say(o, "loading scene " + o.scene + " for the ground truth");
+  StatusOr<std::unique_ptr<GroundTruthCache>> truth = GroundTruthCache::Create(o.scene, o.threads, o.supersample);
+  if (!truth.ok()) return Fail(Status::InvalidArgument("--scene " + o.scene + ": " + truth.status().message()));
+
+  fs::create_directories(o.out, ec);
+  if (ec) return Fail(Status::IOError("--out " + o.out + ": " + ec.message()));
+  o.out = fs::absolute(o.out).lexically_normal().string();
+  cleanup::InstallHandlers();
+
+  // lfserve serves a directory: a symlink named after the model.
+  std::string models_dir = o.out + "/models";
+  std::string name = fs::path(o.model).stem().string();
+  fs::create_directories(models_dir, ec);
+  fs::remove(models_dir + "/" + name + ".lfm", ec);
+  fs::create_symlink(fs::absolute(o.model), models_dir + "/" + name + ".lfm", ec);
+  if (ec) return Fail(Status::IOError(models_dir + ": cannot link the model: " + ec.message()));
+
+  Context ctx{o, *trace, *lfserve, *lfview, models_dir, name, truth->get()};
+  std::vector<std::string> policies;
+  if (o.policy == "all") policies.assign(std::begin(kPolicies), std::end(kPolicies));
+  else policies.push_back(o.policy);
+
+  bool fell_back = false;
+  std::vector<json> results;
+  for (const std::string& p : policies) {
+    StatusOr<json> r = RunPolicy(ctx, p, &fell_back);
+    if (!r.ok()) return Fail(r.status());
+    (*r)["model"] = o.model;
+    (*r)["scene"] = o.scene;
+    (*r)["bandwidth_trace"] = o.bandwidth_trace;
+    (*r)["mbit"] = trace->Describe();
+    (*r)["camera_trace"] = o.camera_trace;
+    (*r)["width"] = o.width;
+    (*r)["height"] = o.height;
+    results.push_back(std::move(*r));
+  }
+  json summary;
+  if (o.policy == "all") {
+    summary = json::object();
+    for (const json& r : results) summary[r["policy"].get<std::string>()] = r;
+  } else {
+    summary = results[0];
+  }
+  std::string text = summary.dump(2) + "\n";
+  if (Status s = WriteFileAtomic(o.out + "/session.json", {reinterpret_cast<const uint8_t*>(text.data()), text.size()});
+      !s.ok())
+    return Fail(s);
+  Say(o, "ground truth: " + std::to_string((*truth)->renders()) + " renders for " +
+             std::to_string((*truth)->lookups()) + " compared frames");
+
+  if (!o.no_plots) {
+    std::vector<std::string> pargv = {"/usr/bin/python3", o.plot_script, "--out", o.out + "/session.png", "--title",
+                                      name + ", " + trace->Describe() + " Mbit/s, " + results[0]["link"].get<std::string>()};
+    for (const json& r : results) {
+      pargv.push_back("--csv");
+      pargv.push_back(r["policy"].get<std::string>() + "=" + r["csv"].get<std::string>());
+    }
+    auto pr = RunProcess(pargv, o.out, "plot", 120);
+    if (!pr.ok()) return Fail(pr.status());
+    if (pr->exit_code != 0)
+      return Fail(Status::Internal("plot script failed (exit " + std::to_string(pr->exit_code) + ", log " + o.out +
+                                   "/plot.err): " + pr->err.substr(0, 400)));
+  }
+
+  if (o.json) {
+    std::printf("%s\n", summary.dump().c_str());
+  } else {
+    std::printf("%-14s %7s %9s %9s %8s %10s %10s %12s %s\n", "policy", "frames", "psnr_db", "ssim", "levels",
+                "t_0.90_ms", "t_0.95_ms", "bytes", "link");
+    for (const json& r : results) {
+      auto t = [&](const char* k) {
+        const json& v = r["time_to_ssim_ms"][k];
+        return v.is_null() ? std::string("never") : Fmt("%.0f", v.get<double>());
+      };
+      std::printf("%-14s %7zu %9.2f %9.4f %8d %10s %10s %12llu %s\n", r["policy"].get<std::string>().c_str(),
+                  r["frames"].get<size_t>(), r["mean_psnr_db"].get<double>(), r["mean_ssim"].get<double>(),
+                  r["levels_complete"].get<int>(), t("0.90").c_str(), t("0.95").c_str(),
+                  r["bytes_received"].get<unsigned long long>(), r["link"].get<std::string>().c_str());
+    }
+    std::printf("wrote %s/session.json%s\n", o.out.c_str(), o.no_plots ? "" : (" and " + o.out + "/session.png").c_str());
+  }
+  return 0;
+}
+
+}  // namespace lf::tool
