@@ -49,6 +49,7 @@
 #include "common/util/flags.h"
 #include "common/util/log.h"
 #include "server/lftool/commands.h"
+#include "server/lftool/session/subprocess.h"
 
 namespace lf::tool {
 namespace {
@@ -68,12 +69,6 @@ std::vector<std::string> Split(const std::string& s, char sep) {
   return out;
 }
 
-std::string Join(const std::vector<std::string>& v, const std::string& sep) {
-  std::string o;
-  for (size_t i = 0; i < v.size(); ++i) o += (i ? sep : "") + v[i];
-  return o;
-}
-
 // A number as a short, file-name-safe token: 0.0002 -> "0.0002", inf -> "inf".
 std::string Num(double v) {
   if (std::isinf(v)) return "inf";
@@ -82,49 +77,10 @@ std::string Num(double v) {
   return b;
 }
 
-// ---- Subprocesses -------------------------------------------------------------
+// ---- Subprocesses (server/lftool/session/subprocess.h) -------------------------
 
-struct ProcResult {
-  int exit_code = -1;
-  std::string out, err;
-  double seconds = 0;
-};
-
-// Runs argv (argv[0] a path) to completion; stdout and stderr captured via
-// files under log_dir (named after `tag`), so a failure can be looked at.
 StatusOr<ProcResult> Run(const std::vector<std::string>& argv, const std::string& log_dir, const std::string& tag) {
-  std::string out_path = log_dir + "/" + tag + ".out", err_path = log_dir + "/" + tag + ".err";
-  auto t0 = Clock::now();
-  pid_t pid = ::fork();
-  if (pid < 0) return Status::IOError(std::string("fork: ") + std::strerror(errno));
-  if (pid == 0) {
-    int o = ::open(out_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
-    int e = ::open(err_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
-    if (o < 0 || e < 0) ::_exit(126);
-    ::dup2(o, 1);
-    ::dup2(e, 2);
-    std::vector<char*> a;
-    for (const auto& s : argv) a.push_back(const_cast<char*>(s.c_str()));
-    a.push_back(nullptr);
-    ::execv(a[0], a.data());
-    std::fprintf(stderr, "exec %s: %s\n", a[0], std::strerror(errno));
-    ::_exit(127);
-  }
-  int st = 0;
-  while (::waitpid(pid, &st, 0) < 0 && errno == EINTR) {
-  }
-  ProcResult r;
-  r.seconds = Since(t0);
-  r.exit_code = WIFEXITED(st) ? WEXITSTATUS(st) : 128 + (WIFSIGNALED(st) ? WTERMSIG(st) : 0);
-  auto read = [](const std::string& p) {
-    std::ifstream f(p);
-    std::stringstream ss;
-    ss << f.rdbuf();
-    return ss.str();
-  };
-  r.out = read(out_path);
-  r.err = read(err_path);
-  return r;
+  return RunProcess(argv, log_dir, tag);
 }
 
 // Runs and requires exit 0 and (when want_json) one JSON object on stdout.
@@ -153,93 +109,7 @@ StatusOr<nlohmann::json> RunJson(const std::vector<std::string>& argv, const std
   }
 }
 
-// An lfserve child on 127.0.0.1:0; stopped (SIGTERM, then SIGKILL) on destruction.
-class ServerChild {
- public:
-  ~ServerChild() { Stop(); }
-  Status Start(const std::string& bin, const std::string& models, const std::string& log_path) {
-    int fds[2];
-    if (::pipe2(fds, O_CLOEXEC) != 0) return Status::IOError(std::string("pipe: ") + std::strerror(errno));
-    pid_ = ::fork();
-    if (pid_ < 0) return Status::IOError(std::string("fork: ") + std::strerror(errno));
-    if (pid_ == 0) {
-      ::dup2(fds[1], 1);
-      int e = ::open(log_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-      if (e >= 0) ::dup2(e, 2);
-      const char* argv[] = {bin.c_str(), "--listen", "127.0.0.1:0", "--models", models.c_str(), "--log-level",
-                            "warn", nullptr};
-      ::execv(argv[0], const_cast<char**>(argv));
-      ::_exit(127);
-    }
-    ::close(fds[1]);
-    std::string buf;
-    auto deadline = Clock::now() + std::chrono::seconds(30);
-    while (Clock::now() < deadline) {
-      pollfd p{fds[0], POLLIN, 0};
-      if (::poll(&p, 1, 200) <= 0) continue;
-      char c[256];
-      ssize_t n = ::read(fds[0], c, sizeof c);
-      if (n <= 0) break;
-      buf.append(c, static_cast<size_t>(n));
-      size_t at = buf.find("listening on ");
-      if (at != std::string::npos && buf.find('\n', at) != std::string::npos) {
-        address_ = buf.substr(at + 13, buf.find('\n', at) - at - 13);
-        ::close(fds[0]);
-        return Status::Ok();
-      }
-    }
-    ::close(fds[0]);
-    Stop();
-    return Status::Unavailable("lfserve did not start (log " + log_path + ")");
-  }
-  void Stop() {
-    if (pid_ <= 0) return;
-    ::kill(pid_, SIGTERM);
-    for (int i = 0; i < 100; ++i) {
-      int st;
-      if (::waitpid(pid_, &st, WNOHANG) == pid_) {
-        pid_ = -1;
-        return;
-      }
-      ::usleep(20000);
-    }
-    ::kill(pid_, SIGKILL);
-    int st;
-    ::waitpid(pid_, &st, 0);
-    pid_ = -1;
-  }
-  const std::string& address() const { return address_; }
-
- private:
-  pid_t pid_ = -1;
-  std::string address_;
-};
-
-// ---- Finding the other binaries -------------------------------------------------
-
-std::string SelfDir() {
-  std::error_code ec;
-  fs::path p = fs::read_symlink("/proc/self/exe", ec);
-  return ec ? std::string(".") : p.parent_path().string();
-}
-
-bool IsExecutable(const std::string& p) { return ::access(p.c_str(), X_OK) == 0 && !fs::is_directory(p); }
-
-StatusOr<std::string> FindBinary(const std::string& given, const std::string& name,
-                                 const std::vector<std::string>& relative) {
-  if (!given.empty()) {
-    if (!IsExecutable(given)) return Status::NotFound("--" + name + " " + given + ": not an executable file");
-    return given;
-  }
-  std::string self = SelfDir();
-  std::vector<std::string> tried;
-  for (const std::string& r : relative) {
-    std::string p = (fs::path(self) / r).lexically_normal().string();
-    if (IsExecutable(p)) return p;
-    tried.push_back(p);
-  }
-  return Status::NotFound(name + " not found (looked at " + Join(tried, ", ") + "); pass --" + name + " PATH");
-}
+// ---- Finding the other binaries: FindBinary (subprocess.h) ----------------------
 
 std::string DefaultPlotScript() {
   // This file is server/lftool/lftool_eval.cc: the repository root is three up.
@@ -587,8 +457,11 @@ int RunEval(int argc, char** argv) {
 
   // 3. Streaming over loopback: one lfserve for all models, one lfload client each.
   {
-    ServerChild server;
-    if (Status s = server.Start(*lfserve, models_dir, logs + "/lfserve.err"); !s.ok()) return Fail(s);
+    ServerProcess server;
+    if (Status s = server.Start({*lfserve, "--listen", "127.0.0.1:0", "--models", models_dir, "--log-level", "warn"},
+                                logs + "/lfserve.err", "listening on ");
+        !s.ok())
+      return Fail(s);
     for (const BuildPoint& b : builds) {
       // Clients one after another (spread over the ramp-up); the medians are reported.
       double ramp = 0.05 * o.stream_clients;

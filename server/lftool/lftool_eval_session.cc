@@ -150,7 +150,9 @@ StatusOr<json> RunPolicy(const Context& c, const std::string& policy, bool* fell
                    l.status().message().c_str());
     }
   }
-  if (!link) LF_ASSIGN_OR_RETURN(link, MakeRelayLink(c.trace));
+  if (!link) {
+    LF_ASSIGN_OR_RETURN(link, MakeRelayLink(c.trace));
+  }
   Say(o, "[" + policy + "] link: " + link->Describe());
 
   ServerProcess server;
@@ -182,7 +184,7 @@ StatusOr<json> RunPolicy(const Context& c, const std::string& policy, bool* fell
   LF_ASSIGN_OR_RETURN(ProcResult vr, RunProcess(vargv, dir, "lfview", o.duration_ms / 1000.0 + 120));
   server.Stop();
   link->Stop();
-  if (vr.timed_out) return Status::DeadlineExceeded("lfview did not finish (log " + dir + "/lfview.err)");
+  if (vr.timed_out) return Status::Unavailable("lfview did not finish (log " + dir + "/lfview.err)");
   if (vr.exit_code != 0) {
     std::string e = vr.err.substr(0, 800);
     while (!e.empty() && e.back() == '\n') e.pop_back();
