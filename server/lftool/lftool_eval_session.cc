@@ -57,8 +57,12 @@ struct Options {
 const char* const kPolicies[] = {"whole-file", "breadth-first", "view"};
 
 std::string DefaultPlotScript() {
-  // This file is server/lftool/lftool_eval_session.cc: the repository root is three up.
-  fs::path src = fs::path(__FILE__).parent_path().parent_path().parent_path();
+  // This file is server/lftool/lftool_eval_session.cc: the repository root is
+  // three up. A relative __FILE__ is relative to where it was compiled, the
+  // build tree's server/ directory, which is where lftool itself is.
+  fs::path file(__FILE__);
+  if (file.is_relative()) file = fs::path(SelfDir()) / file;
+  fs::path src = file.lexically_normal().parent_path().parent_path().parent_path();
   return (src / "deploy" / "plots" / "session_plot.py").string();
 }
 
@@ -67,8 +71,12 @@ int Fail(const Status& s) {
   return 1;
 }
 
+const auto g_start = std::chrono::steady_clock::now();
+
 void Say(const Options& o, const std::string& msg) {
-  if (!o.quiet) std::fprintf(stderr, "eval-session: %s\n", msg.c_str());
+  if (o.quiet) return;
+  double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - g_start).count();
+  std::fprintf(stderr, "eval-session: [%6.1f s] %s\n", s, msg.c_str());
 }
 
 std::string Fmt(const char* f, double v) {
@@ -182,6 +190,7 @@ StatusOr<json> RunPolicy(const Context& c, const std::string& policy, bool* fell
              connect);
   link->StartClock();
   LF_ASSIGN_OR_RETURN(ProcResult vr, RunProcess(vargv, dir, "lfview", o.duration_ms / 1000.0 + 120));
+  Say(o, "[" + policy + "] lfview exited (" + std::to_string(vr.exit_code) + ") after " + Fmt("%.1f", vr.seconds) + " s");
   server.Stop();
   link->Stop();
   if (vr.timed_out) return Status::Unavailable("lfview did not finish (log " + dir + "/lfview.err)");
@@ -395,6 +404,7 @@ int RunEvalSession(int argc, char** argv) {
              std::to_string((*truth)->lookups()) + " compared frames");
 
   if (!o.no_plots) {
+    Say(o, "plotting " + o.out + "/session.png");
     std::vector<std::string> pargv = {"/usr/bin/python3", o.plot_script, "--out", o.out + "/session.png", "--title",
                                       name + ", " + trace->Describe() + " Mbit/s, " + results[0]["link"].get<std::string>()};
     for (const json& r : results) {
