@@ -9,25 +9,36 @@
 #
 # Everything is overridable: SCENE, CAMERA (lfview camera trace), TRACES
 # (names in deploy/bandwidth/), DURATION_MS, WIDTH, HEIGHT, FPS, KINDS,
-# SPP_ARGS / TSP_ARGS (lfbuild flags), EXTRA (more eval-session flags).
+# SPP_ARGS / TSP_ARGS (lfbuild flags), KERNEL_SPP / KERNEL_2SP, VIEWER_ARGS
+# (lfview flags), LFTOOL / LFBUILD / LFSERVE (binaries), EXTRA (more
+# eval-session flags).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 BUILD=${BUILD:-build}
 OUT=${OUT:-eval-session-out}
 SCENE=${SCENE:-/usr/share/assimp/models/PLY/Wuson.ply}
-CAMERA=${CAMERA:-deploy/traces/head-turns.jsonl}
+CAMERA=${CAMERA:-deploy/traces/orbit-swings.jsonl}
 TRACES=${TRACES:-"const-5 const-25 const-100"}
 KINDS=${KINDS:-"2sp spp"}
-DURATION_MS=${DURATION_MS:-8000}
+DURATION_MS=${DURATION_MS:-7800}
 WIDTH=${WIDTH:-320}
 HEIGHT=${HEIGHT:-320}
 FPS=${FPS:-15}
 SPP_ARGS=${SPP_ARGS:-"--level 2 --resolution 256 --plane fit --target-psnr 38"}
 TSP_ARGS=${TSP_ARGS:-"--max-level 3 --threshold 3e-3 --rays-per-pair 2 --codebook 4096 --seed 1"}
 EXTRA=${EXTRA:-}
-LFTOOL=$BUILD/server/lftool
-LFBUILD=$BUILD/server/lfbuild
-for b in "$LFTOOL" "$LFBUILD" "$BUILD/server/lfserve/lfserve" "$BUILD/client/lfview/lfview"; do
+# The viewer's CPU renderer by default: on these GPU-less machines Mesa's
+# llvmpipe takes seconds to compile the first frame's shaders under load,
+# which would be measured as streaming time.
+# --depth 9: the deepest level received, always (the frame-rate controller on a
+# loaded 2-core machine would pick coarse depths and hide what streaming does).
+VIEWER_ARGS=${VIEWER_ARGS:---renderer cpu --depth 9}
+KERNEL_SPP=${KERNEL_SPP:-linear-large}
+KERNEL_2SP=${KERNEL_2SP:-linear}
+LFTOOL=${LFTOOL:-$BUILD/server/lftool}
+LFBUILD=${LFBUILD:-$BUILD/server/lfbuild}
+LFSERVE=${LFSERVE:-$BUILD/server/lfserve/lfserve}
+for b in "$LFTOOL" "$LFBUILD" "$LFSERVE" "$BUILD/client/lfview/lfview"; do
   [ -x "$b" ] || { echo "eval-session.sh: $b is missing (build first: ./deploy/build.sh)" >&2; exit 1; }
 done
 [ -f "$CAMERA" ] || { echo "eval-session.sh: camera trace $CAMERA not found" >&2; exit 1; }
@@ -55,10 +66,13 @@ for kind in $KINDS; do
   for tr in $TRACES; do
     dir="$OUT/${kind}-${tr}"
     echo "== $kind over $tr -> $dir" >&2
+    kernel=$KERNEL_SPP
+    [ "$kind" = 2sp ] && kernel=$KERNEL_2SP
     # shellcheck disable=SC2086
-    "$LFTOOL" eval-session --model "${MODEL[$kind]}" --scene "$SCENE" --camera-trace "$CAMERA" \
+    "$LFTOOL" eval-session --kernel "$kernel" --model "${MODEL[$kind]}" --scene "$SCENE" --camera-trace "$CAMERA" \
       --bandwidth-trace "deploy/bandwidth/$tr.txt" --out "$dir" --policy all --duration-ms "$DURATION_MS" \
-      --width "$WIDTH" --height "$HEIGHT" --target-fps "$FPS" $EXTRA --json > "$dir.json"
+      --width "$WIDTH" --height "$HEIGHT" --target-fps "$FPS" --lfserve "$LFSERVE" \
+      --plot-script "$PWD/deploy/plots/session_plot.py" --viewer-args "$VIEWER_ARGS" $EXTRA --json > "$dir.json"
     specs+=("${kind} ${tr}=$dir/session.json")
   done
 done

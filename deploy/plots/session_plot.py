@@ -2,11 +2,14 @@
 """Quality over time of streamed sessions, from `lftool eval-session`'s CSVs.
 
   session_plot.py --csv view=DIR/view/frames.csv [--csv whole-file=...] --out PNG [--title T]
+                  [--trace BANDWIDTH_TRACE]
 
 One figure, time since connecting on x: SSIM of the shown frame (top), PSNR
 (second), levels complete (third) and the link's rate from the bandwidth trace
-(bottom); one line per CSV (policy). Frames not compared have empty psnr/ssim
-cells and are skipped in the quality panels.
+(bottom, from --trace when given, else the CSVs' mbit column); one line per CSV
+(policy). A shown frame stays on screen until the next one: lines are steps.
+Frames not compared have empty psnr/ssim cells and are skipped in the quality
+panels.
 Only the Python standard library and Debian's python3-matplotlib.
 """
 import argparse
@@ -39,6 +42,7 @@ def main():
     ap.add_argument("--csv", action="append", required=True, help="NAME=PATH, repeatable")
     ap.add_argument("--out", required=True)
     ap.add_argument("--title", default="")
+    ap.add_argument("--trace", help="bandwidth trace file (lines 't_ms, mbit')")
     a = ap.parse_args()
     runs = []
     for spec in a.csv:
@@ -55,8 +59,8 @@ def main():
         color = COLORS.get(name)
         t = [float(r["t_ms"]) / 1000 for r in rows]
         q = [(float(r["t_ms"]) / 1000, float(r["ssim"]), float(r["psnr_db"])) for r in rows if r["ssim"] != ""]
-        ax_ssim.plot([x[0] for x in q], [x[1] for x in q], color=color, lw=1.4, label=name)
-        ax_psnr.plot([x[0] for x in q], [x[2] for x in q], color=color, lw=1.2, label=name)
+        ax_ssim.step([x[0] for x in q], [x[1] for x in q], where="post", color=color, lw=1.4, label=name)
+        ax_psnr.step([x[0] for x in q], [x[2] for x in q], where="post", color=color, lw=1.2, label=name)
         ax_lev.step(t, [int(r["levels_complete"]) for r in rows], where="post", color=color, lw=1.2, label=name)
         if longest is None or t[-1] > float(longest[-1]["t_ms"]) / 1000:
             longest = rows
@@ -69,8 +73,23 @@ def main():
     ax_psnr.grid(alpha=0.3)
     ax_lev.set_ylabel("levels\ncomplete")
     ax_lev.grid(alpha=0.3)
-    tb = [float(r["t_ms"]) / 1000 for r in longest]
-    ax_bw.step(tb, [float(r["mbit"]) for r in longest], where="post", color="0.3", lw=1.2)
+    t_end = float(longest[-1]["t_ms"]) / 1000
+    if a.trace:
+        steps = []
+        with open(a.trace) as f:
+            for line in f:
+                line = line.strip()
+                if not line or line.startswith("#"):
+                    continue
+                t, m = line.replace(",", " ").split()[:2]
+                steps.append((float(t) / 1000, float(m)))
+        tb = [t for t, _ in steps if t <= t_end] + [t_end]
+        mb = [m for t, m in steps if t <= t_end]
+        mb.append(mb[-1])
+    else:
+        tb = [0.0] + [float(r["t_ms"]) / 1000 for r in longest]
+        mb = [float(longest[0]["mbit"])] + [float(r["mbit"]) for r in longest]
+    ax_bw.step(tb, mb, where="post", color="0.3", lw=1.2)
     ax_bw.set_ylabel("link (Mbit/s)")
     ax_bw.set_ylim(bottom=0)
     ax_bw.set_xlabel("time since connecting (s)")

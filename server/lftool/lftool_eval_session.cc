@@ -265,6 +265,8 @@ StatusOr<json> RunPolicy(const Context& c, const std::string& policy, bool* fell
             {"duration_ms", frames.back().t_ms},
             {"mean_psnr_db", sum_psnr / n},
             {"mean_ssim", sum_ssim / n},
+            {"mean_ssim_time_weighted", TimeWeightedMean(samples, std::max<double>(frames.back().t_ms, o.duration_ms))},
+            {"first_frame_ms", frames.front().t_ms},
             {"time_to_ssim_ms", tts},
             {"recovery_ms", rec},
             {"bytes_received", frames.back().bytes_received},
@@ -405,7 +407,8 @@ int RunEvalSession(int argc, char** argv) {
 
   if (!o.no_plots) {
     Say(o, "plotting " + o.out + "/session.png");
-    std::vector<std::string> pargv = {"/usr/bin/python3", o.plot_script, "--out", o.out + "/session.png", "--title",
+    std::vector<std::string> pargv = {"/usr/bin/python3", o.plot_script, "--out", o.out + "/session.png",
+                                      "--trace", o.bandwidth_trace, "--title",
                                       name + ", " + trace->Describe() + " Mbit/s, " + results[0]["link"].get<std::string>()};
     for (const json& r : results) {
       pargv.push_back("--csv");

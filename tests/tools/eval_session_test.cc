@@ -46,7 +46,11 @@ TEST_F(EvalSession, AllPoliciesOverTheShapedLink) {
   auto r = RunProgram({LFTOOL_BIN, "eval-session", "--model", *dir_ + "/cube.lfm", "--scene", "cube", "--camera-trace",
                        *dir_ + "/camera.jsonl", "--bandwidth-trace", *dir_ + "/bw.txt", "--out", out, "--policy", "all",
                        "--duration-ms", "2600", "--width", "64", "--height", "64", "--target-fps", "15", "--kernel",
-                       "constant", "--keep", "--json"},
+                       "constant", "--keep", "--json",
+                       // The CPU renderer at the deepest level received: a test
+                       // machine's software GL compiles shaders for seconds, and
+                       // the frame-rate controller would choose depths by load.
+                       "--viewer-args", "--renderer cpu --depth 9"},
                       *dir_);
   ASSERT_EQ(r.exit_code, 0) << r.err;
   // Which link was used is said on stderr.

@@ -196,6 +196,14 @@ TEST(Recoveries, MeasuresDipsAfterFirstReaching) {
   EXPECT_FALSE(never.unrecovered);
 }
 
+TEST(TimeWeightedMean, EachSampleHoldsUntilTheNext) {
+  // 0.5 for 100 ms, 1.0 for 300 ms (to the end at 400).
+  EXPECT_DOUBLE_EQ(TimeWeightedMean(S({{100, 0.5}, {200, 1.0}}), 500), (0.5 * 100 + 1.0 * 300) / 400);
+  EXPECT_DOUBLE_EQ(TimeWeightedMean(S({{0, 0.8}}), 1000), 0.8);
+  EXPECT_TRUE(std::isnan(TimeWeightedMean({}, 1000)));
+  EXPECT_TRUE(std::isnan(TimeWeightedMean(S({{1000, 0.8}}), 1000)));  // no time on screen
+}
+
 TEST(ChooseCompared, StrideLimitAndLast) {
   EXPECT_EQ(ChooseCompared(0, 1, 10), std::vector<size_t>{});
   EXPECT_EQ(ChooseCompared(5, 1, 0), (std::vector<size_t>{0, 1, 2, 3, 4}));

@@ -153,6 +153,17 @@ Recovery Recoveries(const std::vector<QualitySample>& s, double threshold) {
   return r;
 }
 
+double TimeWeightedMean(const std::vector<QualitySample>& s, double end_ms) {
+  double sum = 0, total = 0;
+  for (size_t i = 0; i < s.size(); ++i) {
+    double until = i + 1 < s.size() ? s[i + 1].t_ms : end_ms;
+    double dt = std::max(0.0, until - s[i].t_ms);
+    sum += s[i].ssim * dt;
+    total += dt;
+  }
+  return total > 0 ? sum / total : NAN;
+}
+
 std::vector<size_t> ChooseCompared(size_t n, int stride, int max_count) {
   std::vector<size_t> out;
   if (n == 0) return out;

@@ -59,6 +59,11 @@ struct Recovery {
 };
 Recovery Recoveries(const std::vector<QualitySample>& samples, double threshold);
 
+// Mean SSIM weighted by how long each sample stayed on screen: sample i holds
+// from its t_ms to the next sample's, the last one to end_ms. Time before the
+// first sample (nothing shown) is not counted. NaN without samples or time.
+double TimeWeightedMean(const std::vector<QualitySample>& samples, double end_ms);
+
 // The indices of `n` frames to compare: every `stride`-th, thinned further so
 // at most `max_count` are compared (evenly spread), the last frame always in.
 // max_count <= 0: no limit.
