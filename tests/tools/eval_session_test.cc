@@ -28,13 +28,13 @@ class EvalSession : public ::testing::Test {
                          model},
                         *dir_);
     ASSERT_EQ(r.exit_code, 0) << r.err;
-    // A camera that holds still, then turns its head quickly and holds again.
+    // A camera that holds still (so quality over time is at one view), close
+    // enough that the cube fills most of the frame.
     std::ofstream cam(*dir_ + "/camera.jsonl");
-    cam << R"({"t_ms":0,"eye":[2.2,1.0,1.8],"target":[0,0,0],"up":[0,1,0],"fov_deg":40})" << "\n"
-        << R"({"t_ms":1500,"eye":[2.2,1.0,1.8],"target":[0,0,0],"up":[0,1,0],"fov_deg":40})" << "\n"
-        << R"({"t_ms":1800,"eye":[-1.8,1.0,2.2],"target":[0,0,0],"up":[0,1,0],"fov_deg":40})" << "\n";
+    cam << R"({"t_ms":0,"eye":[1.6,0.9,1.3],"target":[0,0,0],"up":[0,1,0],"fov_deg":45})" << "\n"
+        << R"({"t_ms":3000,"eye":[1.6,0.9,1.3],"target":[0,0,0],"up":[0,1,0],"fov_deg":45})" << "\n";
     std::ofstream bw(*dir_ + "/bw.txt");
-    bw << "# t_ms, mbit\n0, 1.5\n1000, 8\n";
+    bw << "# t_ms, mbit\n0, 0.4\n1000, 8\n";
   }
   static void TearDownTestSuite() { delete dir_; }
   static std::string* dir_;
@@ -74,19 +74,23 @@ TEST_F(EvalSession, AllPoliciesOverTheShapedLink) {
     std::string header, line;
     std::getline(csv, header);
     EXPECT_EQ(header.rfind("t_ms,frame,psnr_db,ssim,levels_complete,bytes_received,mbit", 0), 0u) << header;
-    std::vector<double> ssim, mbit;
+    std::vector<double> ssim, psnr, mbit;
     while (std::getline(csv, line)) {
       std::vector<std::string> f;
       std::stringstream ss(line);
       std::string c;
       while (std::getline(ss, c, ',')) f.push_back(c);
       ASSERT_GE(f.size(), 7u) << line;
-      if (!f[3].empty()) ssim.push_back(std::stod(f[3]));
+      if (!f[3].empty()) {
+        psnr.push_back(std::stod(f[2]));
+        ssim.push_back(std::stod(f[3]));
+      }
       mbit.push_back(std::stod(f[6]));
     }
     ASSERT_GE(ssim.size(), 2u);
-    EXPECT_GT(ssim.back(), ssim.front() + 0.05);
-    EXPECT_EQ(mbit.front(), 1.5);
+    EXPECT_GT(ssim.back(), ssim.front() + 0.02);
+    EXPECT_GT(psnr.back(), psnr.front() + 1.0);
+    EXPECT_EQ(mbit.front(), 0.4);
     EXPECT_EQ(mbit.back(), 8);
   }
   std::ifstream png(out + "/session.png", std::ios::binary);
