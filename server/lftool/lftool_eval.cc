@@ -113,7 +113,11 @@ StatusOr<nlohmann::json> RunJson(const std::vector<std::string>& argv, const std
 
 std::string DefaultPlotScript() {
   // This file is server/lftool/lftool_eval.cc: the repository root is three up.
-  fs::path src = fs::path(__FILE__).parent_path().parent_path().parent_path();
+  // A relative __FILE__ is relative to where it was compiled, the build tree's
+  // server/ directory, which is where lftool itself is.
+  fs::path file(__FILE__);
+  if (file.is_relative()) file = fs::path(SelfDir()) / file;
+  fs::path src = file.lexically_normal().parent_path().parent_path().parent_path();
   return (src / "deploy" / "plots" / "trade_plots.py").string();
 }
 

@@ -125,6 +125,24 @@ TEST_F(EvalSession, AllPoliciesOverTheShapedLink) {
   EXPECT_GT(c->ssim, 0.97);
 }
 
+TEST_F(EvalSession, RelayFallbackStreamsToo) {
+  // The user-space relay (what runs without root or netns), asked for directly.
+  std::string out = *dir_ + "/relay";
+  auto r = RunProgram({LFTOOL_BIN, "eval-session", "--model", *dir_ + "/cube.lfm", "--scene", "cube", "--camera-trace",
+                       *dir_ + "/camera.jsonl", "--bandwidth-trace", *dir_ + "/bw.txt", "--out", out, "--policy", "view",
+                       "--duration-ms", "2000", "--width", "48", "--height", "48", "--target-fps", "15", "--no-plots",
+                       "--simulate-bandwidth", "--viewer-args", "--renderer cpu --depth 9", "--json"},
+                      *dir_);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.err.find("user-space relay on loopback"), std::string::npos) << r.err;
+  json j = json::parse(r.out);
+  EXPECT_EQ(j["policy"], "view");
+  EXPECT_EQ(j["link"], "relay");
+  EXPECT_GT(j["frames"].get<int>(), 0);
+  EXPECT_GT(j["bytes_received"].get<double>(), 40000);
+  EXPECT_FALSE(j["time_to_ssim_ms"]["0.90"].is_string());
+}
+
 TEST_F(EvalSession, BadInputIsNamed) {
   std::string model = *dir_ + "/cube.lfm", cam = *dir_ + "/camera.jsonl", bw = *dir_ + "/bw.txt";
   auto run = [&](std::vector<std::string> extra) {
