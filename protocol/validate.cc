@@ -43,7 +43,7 @@ const char* MessageName(const ServerMessage& m) {
 }
 
 Status ValidateView(const View& v, const ClientLimits& limits) {
-  if (!Finite(v.eye()) || !Finite(v.direction()) || !std::isfinite(v.fov_y_deg()) || !std::isfinite(v.aspect())) {
+  if (!Finite(v.eye()) || !Finite(v.direction()) || !Finite(v.up()) || !std::isfinite(v.fov_y_deg()) || !std::isfinite(v.aspect())) {
     return Status::InvalidArgument("view has a NaN or infinite value");
   }
   const Vec3& e = v.eye();

@@ -89,7 +89,9 @@ Status ParseConfigToml(const std::string& text, const std::string& origin, Serve
         {"shutdown_grace_ms", IntKey(&l.shutdown_grace_ms)},
         {"socket_send_buffer_bytes", IntKey(&l.socket_send_buffer_bytes)},
         {"newcomer_yield_bytes", IntKey(&l.newcomer_yield_bytes)},
-        {"newcomer_timeout_ms", IntKey(&l.newcomer_timeout_ms)}}},
+        {"newcomer_timeout_ms", IntKey(&l.newcomer_timeout_ms)},
+        {"unsent_bytes_low_water", IntKey(&l.unsent_bytes_low_water)},
+        {"view_update_interval_ms", IntKey(&l.view_update_interval_ms)}}},
   };
   return ApplyTable(table, "", root, tables).WithContext(origin);
 }
@@ -147,6 +149,8 @@ Status FinishConfig(ServerConfig* c) {
       {"socket_send_buffer_bytes", l.socket_send_buffer_bytes, 0, 1ll << 30},
       {"newcomer_yield_bytes", l.newcomer_yield_bytes, 0, 1ll << 30},
       {"newcomer_timeout_ms", l.newcomer_timeout_ms, 1, 3600000},
+      {"unsent_bytes_low_water", l.unsent_bytes_low_water, 1024, 1ll << 30},
+      {"view_update_interval_ms", l.view_update_interval_ms, 0, 60000},
       {"debug_drop_after_chunks", c->debug_drop_after_chunks, 0, INT32_MAX},
   };
   for (const Range& r : ranges) {
@@ -154,6 +158,10 @@ Status FinishConfig(ServerConfig* c) {
       return Status::InvalidArgument(std::string("limits.") + r.name + " = " + std::to_string(r.v) + " is outside [" +
                                      std::to_string(r.lo) + ", " + std::to_string(r.hi) + "]");
     }
+  }
+  if (l.unsent_bytes_low_water > l.send_queue_bytes) {
+    return Status::InvalidArgument("limits.unsent_bytes_low_water = " + std::to_string(l.unsent_bytes_low_water) +
+                                   " exceeds limits.send_queue_bytes = " + std::to_string(l.send_queue_bytes));
   }
   if (!c->access_token_file.empty()) {
     LF_ASSIGN_OR_RETURN(std::vector<uint8_t> bytes, ReadFileBytes(c->access_token_file));
@@ -188,7 +196,13 @@ int ParseCommandLine(int argc, char** argv, ServerConfig* out) {
   flags.Add("--max-clients", &l.max_clients, "sessions at once");
   flags.Add("--max-connections-per-address", &l.max_connections_per_address, "sessions per remote address");
   flags.Add("--max-frame-bytes", &l.max_frame_bytes, "largest frame a client may send");
-  flags.Add("--send-queue-bytes", &l.send_queue_bytes, "chunk bytes queued per session");
+  flags.Add("--send-queue-bytes", &l.send_queue_bytes,
+            "chunk bytes a session commits ahead (queued here + unsent in the kernel): bounds what goes out in "
+            "the old order after a ViewUpdate or Cancel");
+  flags.Add("--unsent-bytes-low-water", &l.unsent_bytes_low_water,
+            "TCP_NOTSENT_LOWAT per session: the next chunk waits until the kernel holds fewer unsent bytes");
+  flags.Add("--view-update-interval-ms", &l.view_update_interval_ms,
+            "a session applies at most one ViewUpdate per this many ms (later ones coalesce: the latest wins; 0: all)");
   flags.Add("--control-queue-bytes", &l.control_queue_bytes, "replies queued per session before it is dropped");
   flags.Add("--max-held-bitmap-bytes", &l.max_held_bitmap_bytes, "largest resume bitmap");
   flags.Add("--handshake-timeout-ms", &l.handshake_timeout_ms, "connect to Hello");
@@ -245,6 +259,8 @@ int ParseCommandLine(int argc, char** argv, ServerConfig* out) {
   LF_OVERRIDE("--socket-send-buffer-bytes", limits.socket_send_buffer_bytes);
   LF_OVERRIDE("--newcomer-yield-bytes", limits.newcomer_yield_bytes);
   LF_OVERRIDE("--newcomer-timeout-ms", limits.newcomer_timeout_ms);
+  LF_OVERRIDE("--unsent-bytes-low-water", limits.unsent_bytes_low_water);
+  LF_OVERRIDE("--view-update-interval-ms", limits.view_update_interval_ms);
   LF_OVERRIDE("--debug-drop-after-chunks", debug_drop_after_chunks);
 #undef LF_OVERRIDE
   Status s = FinishConfig(&c);

@@ -11,7 +11,8 @@
 //            send_queue_bytes, control_queue_bytes, max_held_bitmap_bytes,
 //            handshake_timeout_ms, frame_timeout_ms, idle_timeout_ms,
 //            write_timeout_ms, shutdown_grace_ms, socket_send_buffer_bytes,
-//            newcomer_yield_bytes, newcomer_timeout_ms
+//            newcomer_yield_bytes, newcomer_timeout_ms, unsent_bytes_low_water,
+//            view_update_interval_ms
 #pragma once
 
 #include <cstdint>
@@ -25,7 +26,22 @@ struct Limits {
   int64_t max_clients = 1024;                 // sessions at once; more are refused with ERROR_LIMIT
   int64_t max_connections_per_address = 64;   // per remote IP address
   int64_t max_frame_bytes = 65536;            // largest frame a client may send
-  int64_t send_queue_bytes = 256 * 1024;      // chunk bytes queued per session before pulling stops
+  // Chunk bytes one session commits in the old order: the next chunk is taken
+  // from the scheduler only while the bytes queued in the session plus those
+  // the kernel has not sent yet (SIOCOUTQNSD), plus that chunk, stay within
+  // this (a chunk is always taken when nothing is queued and the kernel holds
+  // less than unsent_bytes_low_water). So after a ViewUpdate takes effect or
+  // a Cancel arrives, at most max(send_queue_bytes, unsent_bytes_low_water +
+  // one chunk frame) of chunk frames go out in the old order.
+  int64_t send_queue_bytes = 64 * 1024;
+  // TCP_NOTSENT_LOWAT of every session socket: the writer waits for fewer than
+  // this many unsent bytes in the kernel before it takes the next chunk.
+  int64_t unsent_bytes_low_water = 16 * 1024;
+  // ViewUpdates are coalesced: only the latest view is kept, and it takes
+  // effect at once if no view took effect on the session in this many ms,
+  // otherwise when that much time has passed since the last one. 0: every
+  // update takes effect at once.
+  int64_t view_update_interval_ms = 20;
   int64_t control_queue_bytes = 1 << 20;      // replies queued for a client that does not read
   int64_t max_held_bitmap_bytes = 65536;      // Subscribe.held_chunks
   int64_t handshake_timeout_ms = 5000;        // connect (and TLS) to Hello

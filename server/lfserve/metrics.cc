@@ -63,6 +63,14 @@ std::string Metrics::RenderPrometheus() const {
       newcomer_yield_write_bytes_max);
   One(&o, "newcomers_expired_total", "counter", "Sessions that stopped counting as newcomers by newcomer_timeout_ms.",
       newcomers_expired);
+  One(&o, "view_updates_total", "counter", "ViewUpdates received for an active stream.", view_updates);
+  One(&o, "view_updates_applied_total", "counter", "Views that reordered a stream.", view_updates_applied);
+  One(&o, "view_updates_coalesced_total", "counter",
+      "ViewUpdates replaced by a later one before taking effect (view_update_interval_ms).", view_updates_coalesced);
+  One(&o, "view_updates_unseen_total", "counter", "Views that saw none of the unit sphere (order kept).",
+      view_updates_unseen);
+  One(&o, "send_writable_waits_total", "counter",
+      "Times a session waited for the kernel to hold fewer than unsent_bytes_low_water unsent bytes.", writable_waits);
   return o;
 }
 

@@ -12,7 +12,12 @@
 //   newcomers (gauge: sessions whose stream has not yet sent level 0),
 //   newcomer_yields_total (writes capped at newcomer_yield_bytes because
 //   newcomers were waiting), newcomer_yield_write_bytes_max (gauge, the
-//   largest such write), newcomers_expired_total (newcomer_timeout_ms passed)
+//   largest such write), newcomers_expired_total (newcomer_timeout_ms passed),
+//   view_updates_total (ViewUpdates received for the active stream),
+//   view_updates_applied_total (views that reordered a stream),
+//   view_updates_coalesced_total (replaced by a later one before taking effect),
+//   view_updates_unseen_total (took effect but saw none of the sphere: order kept),
+//   send_writable_waits_total (times a writer waited for TCP_NOTSENT_LOWAT)
 #pragma once
 
 #include <array>
@@ -41,6 +46,8 @@ struct Metrics {
   std::atomic<int64_t> newcomers{0};
   std::atomic<uint64_t> newcomer_yields{0}, newcomers_expired{0};
   std::atomic<int64_t> newcomer_yield_write_bytes_max{0};
+  std::atomic<uint64_t> view_updates{0}, view_updates_applied{0}, view_updates_coalesced{0}, view_updates_unseen{0};
+  std::atomic<uint64_t> writable_waits{0};
 
   void CountError(proto::ErrorCode code) {
     int c = static_cast<int>(code);

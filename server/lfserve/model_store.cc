@@ -9,6 +9,8 @@
 
 #include "common/util/checksum.h"
 #include "common/util/log.h"
+#include "protocol/framing.h"
+#include "server/lfserve/stream_start_frame.h"
 
 namespace lf::serve {
 namespace {
@@ -65,6 +67,35 @@ StatusOr<std::shared_ptr<const Model>> LoadModel(const std::string& path, const 
   e.set_file_bytes(m->reader.file_bytes().size());
   e.set_fingerprint(m->fingerprint);
   for (uint32_t n : m->chunks_per_level) e.add_chunks_per_level(n);
+  {
+    proto::StreamStart start;
+    start.set_stream_id(UINT32_MAX);
+    start.set_model(name);
+    start.set_kind(e.kind());
+    start.set_fingerprint(m->fingerprint);
+    start.set_chunk_count(static_cast<uint32_t>(chunks.size()));
+    for (uint32_t n : m->chunks_per_level) start.add_chunks_per_level(n);
+    start.set_max_level(levels - 1);
+    start.set_chunks_to_send(static_cast<uint32_t>(chunks.size()));
+    std::string head, tail;
+    AppendStreamStartFrame(start, m->reader.header_message(), &head, &tail);
+    m->max_frame_bytes = head.size() + m->reader.header_message().size() + tail.size();
+    std::string chunk_head;
+    for (const codec::ChunkInfo& c : chunks) {
+      proto::Chunk meta;
+      meta.set_stream_id(UINT32_MAX);
+      meta.set_index(c.index);
+      meta.set_level(c.level);
+      meta.set_key(c.key);
+      meta.set_offset(c.offset);
+      meta.set_raw_size(c.raw_size);
+      meta.set_crc32c(c.crc32c);
+      meta.set_compression(static_cast<uint32_t>(c.compression));
+      chunk_head.clear();
+      proto::AppendChunkFrameHeader(meta, c.stored_size, &chunk_head);
+      m->max_frame_bytes = std::max<uint64_t>(m->max_frame_bytes, chunk_head.size() + c.stored_size);
+    }
+  }
   struct stat st;
   if (::stat(path.c_str(), &st) == 0) {
     m->file_size = st.st_size;
@@ -123,7 +154,16 @@ Status ModelStore::Reload() {
                                {"view_priority", (*m)->priority != nullptr}});
     next->models[name] = *std::move(m);
   }
-  for (const auto& [name, m] : next->models) *next->message.add_models() = m->entry;
+  for (const auto& [name, m] : next->models) {
+    *next->message.add_models() = m->entry;
+    next->max_frame_bytes = std::max(next->max_frame_bytes, m->max_frame_bytes);
+  }
+  {
+    proto::ServerMessage cat;
+    *cat.mutable_catalog() = next->message;
+    next->catalog_frame_bytes = cat.ByteSizeLong() + 5;
+    next->max_frame_bytes = std::max(next->max_frame_bytes, next->catalog_frame_bytes);
+  }
   log::Info("catalog_loaded", {{"dir", dir_}, {"models", next->models.size()}, {"skipped", next->skipped.size()}});
   std::lock_guard<std::mutex> lock(mu_);
   catalog_ = std::move(next);

@@ -35,6 +35,9 @@ struct Model {
   std::vector<uint32_t> level_begin;       // first chunk index of each level (size levels + 1)
   std::unique_ptr<ViewPriority> priority;  // may be null: file order
   proto::CatalogEntry entry;
+  // The largest frame a stream of this model sends: its largest Chunk frame or
+  // its StreamStart frame (both with the longest stream_id).
+  uint64_t max_frame_bytes = 0;
   // Identity of the file on disk, to skip re-verifying unchanged files on reload.
   uint64_t file_size = 0, device = 0, inode = 0;
   int64_t mtime_ns = 0;
@@ -46,6 +49,11 @@ struct Catalog {
   std::map<std::string, std::shared_ptr<const Model>> models;
   proto::Catalog message;  // what a CatalogRequest answers
   std::vector<std::string> skipped;  // files refused at load, with the reason
+  // The largest frame a session may send with this catalog: every model's
+  // max_frame_bytes, the Catalog frame, and 4,096 for every other message.
+  // Welcome.max_server_frame_bytes announces it.
+  uint64_t max_frame_bytes = 4096;
+  uint64_t catalog_frame_bytes = 0;  // the Catalog frame alone
 };
 
 // The fingerprint: CRC-32C of the model header, then of every chunk table

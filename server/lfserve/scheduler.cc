@@ -12,7 +12,7 @@ Scheduler::Scheduler(std::vector<uint32_t> level_begin, uint32_t max_level, std:
   held_.assign((n + 7) / 8, 0);
   std::copy_n(held.begin(), std::min(held.size(), held_.size()), held_.begin());
   if (n % 8 != 0 && !held_.empty()) held_.back() &= static_cast<uint8_t>((1u << (n % 8)) - 1);
-  if (view) view_ = *view;
+  if (view && (!priority_ || SeesSphere(*view))) view_ = *view;
   uint32_t end = level_begin_[max_level_ + 1];
   for (uint32_t i = 0; i < end; ++i) {
     if (!((held_[i >> 3] >> (i & 7)) & 1)) ++to_send_;
@@ -42,9 +42,19 @@ void Scheduler::SortPending() {
   std::copy(sorted.begin(), sorted.end(), rest.begin());
 }
 
-void Scheduler::SetView(const proto::View& view) {
+bool Scheduler::SetView(const proto::View& view) {
+  if (priority_ && !SeesSphere(view)) return false;
   view_ = view;
   if (level_started_) SortPending();
+  return true;
+}
+
+std::optional<Scheduler::Item> Scheduler::Peek() {
+  if (done_) return std::nullopt;
+  if (level_ > max_level_) return Item{Item::Kind::kStreamComplete, 0};
+  if (!level_started_) BeginLevel();
+  if (pos_ < pending_.size()) return Item{Item::Kind::kChunk, pending_[pos_]};
+  return Item{Item::Kind::kLevelComplete, level_};
 }
 
 std::optional<Scheduler::Item> Scheduler::Next() {

@@ -8,7 +8,8 @@
 //  - all chunks of level L come before LevelComplete(L), which comes before any
 //    chunk of level L + 1; LevelComplete comes for every level 0..max_level,
 //    even one the client held completely; StreamComplete comes last, once;
-//  - SetView reorders only what has not been returned yet.
+//  - SetView reorders only what has not been returned yet; a view that sees
+//    none of the unit sphere changes nothing (the previous order stays).
 #pragma once
 
 #include <cstdint>
@@ -37,9 +38,12 @@ class Scheduler {
             const ViewPriority* priority, const proto::View* view);
 
   std::optional<Item> Next();
+  // What Next() would return, without taking it.
+  std::optional<Item> Peek();
   // Re-sorts the unsent chunks of the current level (later levels are sorted
-  // when they begin, with the latest view).
-  void SetView(const proto::View& view);
+  // when they begin, with the latest view). Returns false, changing nothing,
+  // for a view that sees none of the unit sphere.
+  bool SetView(const proto::View& view);
 
   uint32_t chunks_to_send() const { return to_send_; }
   uint32_t chunks_sent() const { return sent_; }

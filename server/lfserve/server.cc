@@ -1,5 +1,9 @@
 #include "server/lfserve/server.h"
 
+#include <netinet/in.h>
+#include <netinet/tcp.h>
+#include <sys/socket.h>
+
 #include <csignal>
 #include <cstdio>
 #include <thread>
@@ -129,6 +133,10 @@ struct Server::Impl {
     tcp::endpoint remote = s.remote_endpoint(ec);
     if (ec) return;
     s.set_option(tcp::no_delay(true), ec);
+    // The writer takes the next chunk only when the kernel holds fewer unsent
+    // bytes than this, so a view change reorders what has not gone out yet.
+    int lowat = static_cast<int>(config.limits.unsent_bytes_low_water);
+    ::setsockopt(s.native_handle(), IPPROTO_TCP, TCP_NOTSENT_LOWAT, &lowat, sizeof lowat);
     if (config.limits.socket_send_buffer_bytes > 0) {
       s.set_option(asio::socket_base::send_buffer_size(static_cast<int>(config.limits.socket_send_buffer_bytes)), ec);
     }

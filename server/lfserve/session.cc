@@ -37,6 +37,7 @@ Session::Session(ServerContext& ctx, asio::ip::tcp::socket socket, asio::ssl::co
       reader_(static_cast<size_t>(ctx.config.limits.max_frame_bytes), ctx_.client_limits),
       wake_(transport_.socket().get_executor()),
       watchdog_timer_(transport_.socket().get_executor()),
+      flushed_(transport_.socket().get_executor()),
       newcomer_(ctx.metrics.newcomers) {
   ctx_.metrics.sessions_active.fetch_add(1, std::memory_order_relaxed);
   ctx_.metrics.sessions_total.fetch_add(1, std::memory_order_relaxed);
@@ -79,6 +80,18 @@ void Session::Close(const char* reason) {
   transport_.Close();
   wake_.cancel();
   watchdog_timer_.cancel();
+  flushed_.cancel();
+}
+
+void Session::ApplyPendingView(Clock::time_point now) {
+  if (!view_pending_ || !stream_ || now < next_view_at_) return;
+  view_pending_ = false;
+  next_view_at_ = now + Ms(ctx_.config.limits.view_update_interval_ms);
+  if (stream_->scheduler.SetView(pending_view_)) {
+    ctx_.metrics.view_updates_applied.fetch_add(1, std::memory_order_relaxed);
+  } else {
+    ctx_.metrics.view_updates_unseen.fetch_add(1, std::memory_order_relaxed);
+  }
 }
 
 void Session::Queue(const proto::ServerMessage& m) {
@@ -159,9 +172,15 @@ asio::awaitable<void> Session::do_read() {
         if (!closing_) Handle(r.message);
         continue;
       case FrameReader::Result::Kind::kClosed:
-        if (!r.status.ok()) {
-          ctx_.metrics.CountError(proto::ERROR_BAD_FRAME);
+        if (!r.status.ok() && !closing_) {
+          // A truncated frame, then the client half-closed: it may still
+          // read, so it gets the error before the connection closes.
           log::Info("client_truncated", {{"id", id_}, {"peer", peer_}, {"error", r.status.ToString()}});
+          Fail(proto::ERROR_BAD_FRAME, r.status.message());
+          while (!closed_ && !send_done_) {
+            flushed_.expires_at(Clock::time_point::max());
+            co_await flushed_.async_wait(asio::redirect_error(asio::use_awaitable, ec));
+          }
         }
         Close("client closed");
         co_return;
@@ -169,10 +188,10 @@ asio::awaitable<void> Session::do_read() {
         Close("read error");
         co_return;
       case FrameReader::Result::Kind::kBadFrame:
-        Fail(proto::ERROR_BAD_FRAME, r.status.ToString());
+        Fail(proto::ERROR_BAD_FRAME, r.status.message());
         break;
       case FrameReader::Result::Kind::kBadMessage:
-        Fail(proto::ERROR_BAD_MESSAGE, r.status.ToString());
+        Fail(proto::ERROR_BAD_MESSAGE, r.status.message());
         break;
     }
   }
@@ -192,8 +211,15 @@ void Session::Handle(proto::ClientMessage& m) {
       HandleHello(m.hello());
       return;
     case proto::ClientMessage::kCatalogRequest: {
+      std::shared_ptr<const Catalog> cat = ctx_.store.snapshot();
+      if (cat->catalog_frame_bytes > announced_frame_bytes_) {
+        Error(proto::ERROR_LIMIT, "the catalog has grown to a frame of " + std::to_string(cat->catalog_frame_bytes) +
+                                      " bytes, more than the " + std::to_string(announced_frame_bytes_) +
+                                      " this connection was promised; reconnect");
+        return;
+      }
       proto::ServerMessage r;
-      *r.mutable_catalog() = ctx_.store.snapshot()->message;
+      *r.mutable_catalog() = cat->message;
       Queue(r);
       return;
     }
@@ -202,7 +228,15 @@ void Session::Handle(proto::ClientMessage& m) {
       return;
     case proto::ClientMessage::kViewUpdate:
       // A stale id (the stream just ended) is not an error: the messages crossed.
-      if (stream_ && stream_->id == m.view_update().stream_id()) stream_->scheduler.SetView(m.view_update().view());
+      if (stream_ && stream_->id == m.view_update().stream_id()) {
+        // Coalesced: only the latest view is kept; it takes effect now, or
+        // when view_update_interval_ms has passed since the last one did.
+        ctx_.metrics.view_updates.fetch_add(1, std::memory_order_relaxed);
+        if (view_pending_) ctx_.metrics.view_updates_coalesced.fetch_add(1, std::memory_order_relaxed);
+        pending_view_.CopyFrom(m.view_update().view());
+        view_pending_ = true;
+        ApplyPendingView(Clock::now());
+      }
       return;
     case proto::ClientMessage::kCancel:
       if (stream_ && stream_->id == m.cancel().stream_id()) {
@@ -214,6 +248,7 @@ void Session::Handle(proto::ClientMessage& m) {
         c->set_bytes_sent(stream_->bytes_sent);
         ctx_.metrics.streams_cancelled.fetch_add(1, std::memory_order_relaxed);
         stream_.reset();
+        view_pending_ = false;
         newcomer_.Leave();
         Queue(r);
       }
@@ -258,7 +293,10 @@ void Session::HandleHello(const proto::Hello& h) {
   w->set_protocol_version(proto::kProtocolVersion);
   w->set_server_name(ctx_.config.server_name);
   w->set_max_client_frame_bytes(static_cast<uint32_t>(ctx_.config.limits.max_frame_bytes));
-  w->set_max_server_frame_bytes(codec::kMaxChunkStoredSize + 1024);
+  // The largest frame this connection will carry, for the catalog of now; a
+  // model a later reload adds with larger frames is refused on this connection.
+  announced_frame_bytes_ = std::min<uint64_t>(ctx_.store.snapshot()->max_frame_bytes, UINT32_MAX);
+  w->set_max_server_frame_bytes(static_cast<uint32_t>(announced_frame_bytes_));
   Queue(r);
 }
 
@@ -275,6 +313,13 @@ void Session::HandleSubscribe(const proto::Subscribe& s) {
     return;
   }
   std::shared_ptr<const Model> model = it->second;
+  if (model->max_frame_bytes > announced_frame_bytes_) {
+    Error(proto::ERROR_LIMIT, "model '" + model->name + "' sends frames of up to " +
+                                  std::to_string(model->max_frame_bytes) + " bytes, more than the " +
+                                  std::to_string(announced_frame_bytes_) + " this connection was promised; reconnect",
+          s.stream_id());
+    return;
+  }
   if (s.fingerprint() != 0 && s.fingerprint() != model->fingerprint) {
     Error(proto::ERROR_MODEL_CHANGED, "model '" + model->name + "' changed since the held chunks were received",
           s.stream_id());
@@ -293,6 +338,8 @@ void Session::HandleSubscribe(const proto::Subscribe& s) {
                          Scheduler(model->level_begin, max_level, held, model->priority.get(),
                                    s.has_view() ? &s.view() : nullptr)});
   ctx_.metrics.streams_started.fetch_add(1, std::memory_order_relaxed);
+  view_pending_ = false;
+  next_view_at_ = {};
   ++stream_serial_;
   newcomer_.Enter();
   newcomer_since_ = Clock::now();
@@ -319,7 +366,8 @@ void Session::HandleSubscribe(const proto::Subscribe& s) {
 
 asio::awaitable<void> Session::do_write() {
   auto self = shared_from_this();
-  const size_t watermark = static_cast<size_t>(ctx_.config.limits.send_queue_bytes);
+  const size_t budget = static_cast<size_t>(ctx_.config.limits.send_queue_bytes);
+  const size_t low_water = static_cast<size_t>(ctx_.config.limits.unsent_bytes_low_water);
   const size_t yield_bytes = static_cast<size_t>(ctx_.config.limits.newcomer_yield_bytes);
   const uint64_t drop_after = static_cast<uint64_t>(ctx_.config.debug_drop_after_chunks);
   using Segment = ControlFrame;
@@ -342,8 +390,28 @@ asio::awaitable<void> Session::do_write() {
     size_t batch_chunks = 0;
     if (stream_ && !closing_) {
       model = stream_->model;
-      while (bytes < watermark && stream_) {
-        std::optional<Scheduler::Item> item = stream_->scheduler.Next();
+      // Committed but not on the wire: what the kernel has not sent yet. The
+      // next chunk is taken only if it still fits in the budget with it, or,
+      // when no chunk is in this batch, if the kernel is below the low-water
+      // mark; otherwise wait until it is (TCP_NOTSENT_LOWAT makes the socket
+      // writable exactly then).
+      const size_t unsent = transport_.UnsentBytes();
+      if (batch.empty() && unsent >= low_water) {
+        write_in_flight_ = true;  // the write timeout covers a client that does not read
+        write_started_ = Clock::now();
+        error_code ec;
+        co_await transport_.WaitWritable(ec);
+        write_in_flight_ = false;
+        ctx_.metrics.writable_waits.fetch_add(1, std::memory_order_relaxed);
+        if (ec || closed_) {
+          Close(closed_ ? close_reason_ : "write error");
+          co_return;
+        }
+        continue;
+      }
+      ApplyPendingView(Clock::now());
+      while (stream_) {
+        std::optional<Scheduler::Item> item = stream_->scheduler.Peek();
         if (!item) break;
         proto::ServerMessage m;
         if (item->kind == Scheduler::Item::Kind::kChunk) {
@@ -359,8 +427,12 @@ asio::awaitable<void> Session::do_write() {
           meta.set_compression(static_cast<uint32_t>(c.compression));
           Segment seg;
           proto::AppendChunkFrameHeader(meta, c.stored_size, &seg.head);
+          const size_t frame = seg.head.size() + c.stored_size;
+          const bool fits = unsent + bytes + frame <= budget;
+          if (!fits && !(batch_chunks == 0 && unsent < low_water)) break;
+          stream_->scheduler.Next();
           seg.data = model->reader.stored_chunk(item->value);
-          bytes += seg.head.size() + seg.data.size();
+          bytes += frame;
           stream_->bytes_sent += seg.data.size();
           batch.push_back(std::move(seg));
           ++chunks_this_connection_;
@@ -371,6 +443,7 @@ asio::awaitable<void> Session::do_write() {
           }
           continue;
         }
+        stream_->scheduler.Next();
         if (item->kind == Scheduler::Item::Kind::kLevelComplete) {
           proto::LevelComplete* lc = m.mutable_level_complete();
           lc->set_stream_id(stream_->id);
@@ -400,6 +473,8 @@ asio::awaitable<void> Session::do_write() {
       if (closing_) {
         transport_.ShutdownSend();
         linger_deadline_ = Clock::now() + Ms(std::min<int64_t>(2000, ctx_.config.limits.handshake_timeout_ms));
+        send_done_ = true;
+        flushed_.cancel();
         co_return;
       }
       wake_.expires_at(Clock::time_point::max());

@@ -1,9 +1,15 @@
 // One client connection. Three coroutines on the session's strand:
 //   do_read   frames in -> handle (handshake, catalog, subscribe, view, cancel)
 //   do_write  one write in flight: queued replies, then chunks pulled from the
-//             scheduler only while the batch is under send_queue_bytes, sent
-//             as gathered buffers straight from the model's memory map. A
-//             batch ends after LevelComplete(0). Newcomers first: from
+//             scheduler only while the batch plus what the kernel has not sent
+//             yet (SIOCOUTQNSD) stays within send_queue_bytes; when the kernel
+//             holds unsent_bytes_low_water or more (TCP_NOTSENT_LOWAT) it waits
+//             for writability first. Chunks go out as gathered buffers straight
+//             from the model's memory map. So a ViewUpdate or Cancel finds at
+//             most max(send_queue_bytes, low water + one chunk) committed in
+//             the old order. A batch ends after LevelComplete(0). ViewUpdates
+//             only store the latest view; it takes effect before the next
+//             chunk is pulled, at most once per view_update_interval_ms. Newcomers first: from
 //             Subscribe until the write carrying LevelComplete(0) is done (or
 //             newcomer_timeout_ms) the session counts in Metrics::newcomers;
 //             while others count there, a session that does not writes its
@@ -82,6 +88,8 @@ class Session final : public SessionHandle, public std::enable_shared_from_this<
   void Fail(proto::ErrorCode code, const std::string& message);  // fatal
   void Wake();
   void Close(const char* reason);
+  // Applies the latest ViewUpdate if one is waiting and its time has come.
+  void ApplyPendingView(Clock::time_point now);
 
   ServerContext& ctx_;
   Transport transport_;
@@ -89,6 +97,7 @@ class Session final : public SessionHandle, public std::enable_shared_from_this<
   uint64_t id_ = 0;
   FrameReader reader_;
   boost::asio::steady_timer wake_, watchdog_timer_;
+  boost::asio::steady_timer flushed_;  // cancelled when the writer has half-closed
 
   // All below: touched only on the strand.
   bool handshake_done_ = false;
@@ -108,6 +117,12 @@ class Session final : public SessionHandle, public std::enable_shared_from_this<
   size_t control_bytes_ = 0;
   std::optional<Stream> stream_;
   bool write_in_flight_ = false;
+  bool send_done_ = false;  // the writer flushed everything and half-closed
+  // Coalesced ViewUpdates: the latest view not yet applied (no allocation per update).
+  proto::View pending_view_;
+  bool view_pending_ = false;
+  Clock::time_point next_view_at_{};
+  uint64_t announced_frame_bytes_ = 0;  // Welcome.max_server_frame_bytes
   Clock::time_point write_started_, last_activity_, handshake_deadline_;
   std::optional<Clock::time_point> linger_deadline_;
   int64_t queued_reported_ = 0;  // this session's share of metrics.send_queue_bytes

@@ -1,5 +1,8 @@
 #include "server/lfserve/transport.h"
 
+#include <linux/sockios.h>
+#include <sys/ioctl.h>
+
 #include <boost/asio.hpp>
 
 namespace lf::serve {
@@ -26,6 +29,16 @@ asio::awaitable<size_t> Transport::ReadSome(asio::mutable_buffer b, error_code& 
 asio::awaitable<size_t> Transport::Write(const std::vector<asio::const_buffer>& b, error_code& ec) {
   if (tls_) co_return co_await asio::async_write(*tls_, b, asio::redirect_error(asio::use_awaitable, ec));
   co_return co_await asio::async_write(*plain_, b, asio::redirect_error(asio::use_awaitable, ec));
+}
+
+size_t Transport::UnsentBytes() {
+  int n = 0;
+  if (::ioctl(socket().native_handle(), SIOCOUTQNSD, &n) != 0 || n < 0) return 0;
+  return static_cast<size_t>(n);
+}
+
+asio::awaitable<void> Transport::WaitWritable(error_code& ec) {
+  co_await socket().async_wait(tcp::socket::wait_write, asio::redirect_error(asio::use_awaitable, ec));
 }
 
 void Transport::ShutdownSend() {

@@ -23,6 +23,12 @@ class Transport {
   boost::asio::awaitable<void> Handshake(error_code& ec);  // TLS server handshake; plain: nothing
   boost::asio::awaitable<size_t> ReadSome(boost::asio::mutable_buffer b, error_code& ec);
   boost::asio::awaitable<size_t> Write(const std::vector<boost::asio::const_buffer>& b, error_code& ec);
+  // Bytes the kernel holds that it has not sent yet (SIOCOUTQNSD; with TLS,
+  // ciphertext). 0 when unknown.
+  size_t UnsentBytes();
+  // Until the socket is writable: with TCP_NOTSENT_LOWAT set, until the kernel
+  // holds fewer unsent bytes than the low-water mark.
+  boost::asio::awaitable<void> WaitWritable(error_code& ec);
   void ShutdownSend();  // half-close (FIN) after the last frame
   void Close();         // cancels every pending operation
   tcp::socket& socket() { return tls_ ? tls_->next_layer() : *plain_; }

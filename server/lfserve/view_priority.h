@@ -12,8 +12,14 @@
 //    dst_face over the 60 top-level patches. A pair is "in view" if a view ray
 //    that meets the sphere passes through both patches (either order). A chunk
 //    scores by the fraction of its pairs in view.
-// Scores: in view 1 + closeness in (0, 1]; not in view [0, 1) by closeness to
-// the view's axis, so what is nearly in view comes next.
+// The view is the camera's real frustum: a rectangular pyramid from `eye`
+// around `direction`, fov_y_deg high, aspect * that wide (in tangents), turned
+// by `up`; only its rays that meet the unit sphere count. A narrow view
+// therefore needs fewer chunks than a wide one.
+// Scores: in view 1 + closeness to the view axis in (0, 1]; not in view 0 (so
+// those keep file order, after everything in view). A view that sees none of
+// the unit sphere (Sees() false) is not used at all: the scheduler keeps the
+// previous order.
 #pragma once
 
 #include <cstdint>
@@ -40,16 +46,26 @@ class ViewPriority {
 std::unique_ptr<ViewPriority> MakeViewPriority(const codec::ModelReader& reader);
 
 // The pieces, exposed for tests.
-struct ViewCone {
-  glm::dvec3 eye, forward;  // forward normalised
-  double half_angle;        // of the camera's cone around forward (radians, the image diagonal)
-  bool eye_inside;          // |eye| <= 1
-  glm::dvec3 to_centre;     // normalised, valid when !eye_inside
-  double sphere_half_angle; // asin(1 / |eye|) when !eye_inside
+struct ViewFrustum {
+  glm::dvec3 eye, forward, right, up;  // orthonormal (lf::Camera::MakeFrame)
+  double tan_x, tan_y;                 // half-extents of the image plane at distance 1
+  glm::dvec3 corners[4];               // the pyramid's edge directions, normalised, in order around it
+  glm::dvec3 sides[4];                 // inward unit normals of its faces: v in view iff dot(v, sides[i]) >= 0
+  bool eye_inside;                     // |eye| <= 1: every ray meets the sphere
+  glm::dvec3 to_centre;                // normalised, valid when !eye_inside
+  double sphere_half_angle;            // asin(1 / |eye|) when !eye_inside, else pi
+  bool sees_sphere;                    // some ray of the pyramid meets the unit sphere
 };
-ViewCone MakeViewCone(const proto::View& view);
-// Score of a view-ray direction cone (axis `ray_dir`, normalised, angular radius `radius`).
-float ScoreRayDirection(const ViewCone& cone, const glm::dvec3& ray_dir, double radius);
+ViewFrustum MakeViewFrustum(const proto::View& view);
+// Angle from unit direction u to the nearest ray direction of the pyramid (0 inside).
+double AngleToPyramid(const ViewFrustum& f, const glm::dvec3& u);
+// Score of a view-ray direction cone (axis `ray_dir`, normalised, angular
+// radius `radius`): in view if the cone meets a ray of the pyramid and a ray
+// that meets the sphere (each tested on its own, so conservative by at most
+// `radius` where the frustum's edge crosses the sphere's outline).
+float ScoreRayDirection(const ViewFrustum& f, const glm::dvec3& ray_dir, double radius);
+// True when the view sees some of the unit sphere.
+bool SeesSphere(const proto::View& view);
 
 // SPP from precomputed pencil directions (one per chunk, normalised) and radii.
 std::unique_ptr<ViewPriority> MakeSppPriority(std::vector<glm::dvec3> pencil_dirs, std::vector<double> radii);

@@ -294,7 +294,7 @@ TEST_F(StreamTest, ViewUpdateMovesVisiblePencilsAhead) {
   auto visible = [&](const proto::View& v, uint64_t key) {
     namespace g = lf::geometry;
     g::Corners c = g::PatchCorners(g::Generator::kSPP, g::PatchId(key));
-    return serve::ScoreRayDirection(serve::MakeViewCone(v), -g::Centre(c), g::AngularRadius(c)) >= 1.f;
+    return serve::ScoreRayDirection(serve::MakeViewFrustum(v), -g::Centre(c), g::AngularRadius(c)) >= 1.f;
   };
   std::vector<uint64_t> level2_before, level2_after;
   bool updated = false;

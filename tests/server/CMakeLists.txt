@@ -16,3 +16,13 @@ add_executable(lfserve_process_test process_test.cc newcomer_test.cc)
 target_link_libraries(lfserve_process_test PRIVATE lf_client lf_serve_test_support GTest::gtest_main)
 gtest_discover_tests(lfserve_process_test DISCOVERY_TIMEOUT 30)
 target_compile_definitions(lfserve_process_test PRIVATE LFSERVE_PATH="$<TARGET_FILE:lfserve>")
+
+# A raw-socket client written from protocol/README.md against a real lfserve:
+# how much goes out in the old order after a ViewUpdate or Cancel, coalescing.
+add_executable(lfserve_view_order_test view_order_test.cc)
+target_link_libraries(lfserve_view_order_test PRIVATE lfserve_lib lf_serve_test_support GTest::gtest_main)
+gtest_discover_tests(lfserve_view_order_test DISCOVERY_TIMEOUT 30)
+
+# A measuring tool, not a test: a bystander's stream time alone and during a ViewUpdate flood.
+add_executable(lfserve_view_flood view_flood_main.cc)
+target_link_libraries(lfserve_view_flood PRIVATE lf_client lf_serve_test_support)

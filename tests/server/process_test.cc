@@ -194,7 +194,7 @@ TEST_F(ProcessTest, OutOfOrderAndEmptyMessages) {
     auto c = Open();
     ASSERT_TRUE(c->Handshake("", "t", kWaitMs).ok());
     SendBytes(*c, std::string(1, '\0'));  // an empty envelope
-    EXPECT_EQ(ExpectError(*c), "ERROR_BAD_MESSAGE: InvalidArgument: empty or unknown message [fatal]");
+    EXPECT_EQ(ExpectError(*c), "ERROR_BAD_MESSAGE: empty or unknown message [fatal]");
   }
   ExpectGoodStream();
 }
@@ -206,18 +206,18 @@ TEST_F(ProcessTest, BadFrames) {
     auto c = Open();
     SendBytes(*c, std::string("\x80\x80\x80\x80\x08", 5));  // 2^31
     EXPECT_EQ(ExpectError(*c),
-              "ERROR_BAD_FRAME: ResourceExhausted: frame of 2147483648 bytes exceeds the limit of 65536 bytes [fatal]");
+              "ERROR_BAD_FRAME: frame of 2147483648 bytes exceeds the limit of 65536 bytes [fatal]");
     ExpectClosed(*c);
   }
   {
     auto c = Open();
     SendBytes(*c, std::string(9, '\xff') + "\x01");  // 2^64 - 1
-    EXPECT_EQ(ExpectError(*c), "ERROR_BAD_FRAME: Corruption: frame length prefix is longer than 5 bytes [fatal]");
+    EXPECT_EQ(ExpectError(*c), "ERROR_BAD_FRAME: frame length prefix is longer than 5 bytes [fatal]");
   }
   {
     auto c = Open();
     SendBytes(*c, std::string("\x04\xff\xff\xff\xff", 5));  // a frame that is not a ClientMessage
-    EXPECT_EQ(ExpectError(*c), "ERROR_BAD_MESSAGE: Corruption: frame of 4 bytes is not a ClientMessage [fatal]");
+    EXPECT_EQ(ExpectError(*c), "ERROR_BAD_MESSAGE: frame of 4 bytes is not a ClientMessage [fatal]");
   }
   {
     // Random bytes.
@@ -230,11 +230,15 @@ TEST_F(ProcessTest, BadFrames) {
     EXPECT_TRUE(e.rfind("ERROR_BAD_FRAME", 0) == 0 || e.rfind("ERROR_BAD_MESSAGE", 0) == 0) << e;
   }
   {
-    // Truncated: half a frame, then the client goes away.
+    // Truncated: half a frame, then the client half-closes. It still reads,
+    // so it is told why before the server closes.
     auto c = Open();
     std::string h = HelloFrame(1, std::string(100, 't'));
     SendBytes(*c, h.substr(0, h.size() / 2));
     ::shutdown(c->fd(), SHUT_WR);
+    EXPECT_EQ(ExpectError(*c), "ERROR_BAD_FRAME: truncated frame: connection closed after " +
+                                   std::to_string(h.size() / 2 - 1) + " of " + std::to_string(h.size() - 1) +
+                                   " bytes [fatal]");
     ExpectClosed(*c);
     EXPECT_TRUE(server_->WaitForLog("truncated frame: connection closed after", kWaitMs)) << server_->Log();
   }
@@ -246,7 +250,7 @@ TEST_F(ProcessTest, BadFrames) {
     std::string f;
     ASSERT_TRUE(proto::AppendFrame(m, 1 << 20, &f).ok());
     SendBytes(*c, f.substr(0, 8));
-    EXPECT_EQ(ExpectError(*c), "ERROR_BAD_FRAME: ResourceExhausted: frame of " + std::to_string(m.ByteSizeLong()) +
+    EXPECT_EQ(ExpectError(*c), "ERROR_BAD_FRAME: frame of " + std::to_string(m.ByteSizeLong()) +
                                    " bytes exceeds the limit of 65536 bytes [fatal]");
   }
   good.join();

@@ -119,6 +119,24 @@ TEST(Scheduler, ViewOrdersWithinLevelAndUpdatesReorderTheRest) {
   EXPECT_EQ(s.Next()->value, 13u);
 }
 
+TEST(Scheduler, PeekShowsWhatNextReturns) {
+  ModPriority prio;
+  std::vector<uint32_t> per = {3, 2};
+  auto b = Begins(per);
+  proto::View v;
+  Scheduler s(b, 1, {}, &prio, &v);
+  for (;;) {
+    auto p = s.Peek();
+    auto p2 = s.Peek();
+    auto n = s.Next();
+    ASSERT_EQ(p.has_value(), n.has_value());
+    if (!n) break;
+    EXPECT_EQ(p->kind, n->kind);
+    EXPECT_EQ(p->value, n->value);
+    EXPECT_EQ(p2->value, n->value);
+  }
+}
+
 TEST(Scheduler, EverythingHeldStillCompletesEveryLevel) {
   std::vector<uint32_t> per = {2, 3};
   auto b = Begins(per);
