@@ -161,8 +161,10 @@ TEST_F(NewcomerTest, EstablishedReaderWritesBoundedSlicesWhileANewcomerWaits) {
   EXPECT_EQ(Metric("newcomers"), 1);  // the waiting one, still
   int64_t yields = Metric("newcomer_yields_total");
   int64_t largest = Metric("newcomer_yield_write_bytes_max");
-  // 400 chunks of up to 16 KiB beyond level 0 in slices of 8 KiB.
-  EXPECT_GT(yields, 400) << yields;
+  // 400 chunks beyond level 0 (half of them ~16 KiB, half compressed small),
+  // ~3.3 MB in slices of 8 KiB: hundreds of capped writes (the last slice of
+  // each batch of at most send_queue_bytes is not capped).
+  EXPECT_GT(yields, 200) << yields;
   EXPECT_GT(largest, 0);
   EXPECT_LE(largest, 8192);
   // The newcomer now reads: its whole level 0 arrives, and it stops counting.

@@ -1,6 +1,7 @@
 // lfserve_view_flood: how much a flood of ViewUpdates from other clients slows
 // one bystander's stream. Not a test (no assertions, not in ctest); run by hand:
-//   build/tests/server/lfserve_view_flood [--flooders 4] [--rounds 5] [--levels 4] [--chunk-bytes 8192]
+//   build/tests/server/lfserve_view_flood [--flooders 4] [--rounds 5] [--levels 5] [--chunk-bytes 8192]
+//                                         [--view-update-interval-ms N]
 //
 // One lfserve with default settings. Each round streams the whole model to a
 // bystander (lf StreamClient) twice, back to back: alone, and while
@@ -119,18 +120,25 @@ double StreamSeconds(uint16_t port, const std::string& model) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  int64_t flooders = 4, rounds = 5, levels = 4, chunk_bytes = 8192;
+  int64_t flooders = 4, rounds = 5, levels = 5, chunk_bytes = 8192, interval_ms = -1;
   lf::Flags flags("lfserve_view_flood",
                   "A bystander's stream time alone and while other clients flood lfserve with ViewUpdates.");
   flags.Add("--flooders", &flooders, "clients sending ViewUpdates as fast as they can");
   flags.Add("--rounds", &rounds, "alone/flooded pairs");
   flags.Add("--levels", &levels, "SPP levels of the synthetic model");
   flags.Add("--chunk-bytes", &chunk_bytes, "bytes per chunk (half of them compress well)");
+  flags.Add("--view-update-interval-ms", &interval_ms,
+            "passed to lfserve (0: every update takes effect, no coalescing; -1: lfserve's default)");
   if (int rc = flags.ParseOrExit(argc, argv); rc >= 0) return rc;
   const std::string dir = lf::testing::MakeTempDir("lfserve-flood-");
   lf::testing::SyntheticModel m =
       lf::testing::WriteSppModel(dir, "spp", static_cast<int>(levels), static_cast<size_t>(chunk_bytes));
-  auto server = lf::testing::ServerProcess::Start({"--models", dir, "--log-level", "warn"});
+  std::vector<std::string> args = {"--models", dir, "--log-level", "warn"};
+  if (interval_ms >= 0) {
+    args.push_back("--view-update-interval-ms");
+    args.push_back(std::to_string(interval_ms));
+  }
+  auto server = lf::testing::ServerProcess::Start(args);
   if (!server.ok()) {
     std::fprintf(stderr, "%s\n", server.status().ToString().c_str());
     return 1;
@@ -164,6 +172,7 @@ int main(int argc, char** argv) {
   nlohmann::json j;
   j["model_bytes"] = m.bytes.size();
   j["flooders"] = flooders;
+  j["view_update_interval_ms"] = interval_ms;
   j["bystander_seconds_alone"] = alone;
   j["bystander_seconds_flooded"] = flooded;
   j["ratio_flooded_over_alone"] = ratio;

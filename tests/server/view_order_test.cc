@@ -53,6 +53,22 @@ proto::View MakeView(double ez, double dz) {
   return v;
 }
 
+// Looking at the centre from distance 3 along axis `axis` (0-2), side `sign`.
+proto::View AxisView(int axis, double sign) {
+  proto::View v;
+  double e[3] = {0, 0, 0};
+  e[axis] = 3 * sign;
+  v.mutable_eye()->set_x(e[0]);
+  v.mutable_eye()->set_y(e[1]);
+  v.mutable_eye()->set_z(e[2]);
+  v.mutable_direction()->set_x(-e[0]);
+  v.mutable_direction()->set_y(-e[1]);
+  v.mutable_direction()->set_z(-e[2]);
+  v.set_fov_y_deg(40);
+  v.set_aspect(1);
+  return v;
+}
+
 // A client written from protocol/README.md: frame = varint32 length + payload.
 class RawClient {
  public:
@@ -217,6 +233,8 @@ class ViewOrderTest : public ::testing::Test {
     }
   }
 
+  void MeasureOldOrderBytes(uint64_t* out);
+
   static std::string* dir_;
   static testing::SyntheticModel* model_;
   std::unique_ptr<testing::ServerProcess> server_;
@@ -224,22 +242,61 @@ class ViewOrderTest : public ::testing::Test {
 std::string* ViewOrderTest::dir_ = nullptr;
 testing::SyntheticModel* ViewOrderTest::model_ = nullptr;
 
+// Runs the ViewUpdate experiment against the started server; returns the
+// frame bytes of chunks that arrived in the old order after the update.
 TEST_F(ViewOrderTest, ViewUpdateTakesEffectWithin64KiB) {
   Start();  // default settings, as the evaluation harness runs it
+  uint64_t old_bytes = UINT64_MAX;
+  MeasureOldOrderBytes(&old_bytes);
+  EXPECT_LE(old_bytes, kBound);
+}
+
+// The measure can fail: with a budget as large as the old default behaviour
+// (megabytes committed to the kernel), far more than 64 KiB arrives in the
+// old order.
+TEST_F(ViewOrderTest, LargeCommitBudgetSendsTheOldOrderLonger) {
+  Start({"--send-queue-bytes", "4194304", "--unsent-bytes-low-water", "4194304"});
+  uint64_t old_bytes = 0;
+  MeasureOldOrderBytes(&old_bytes);
+  EXPECT_GT(old_bytes, 4 * kBound);
+}
+
+void ViewOrderTest::MeasureOldOrderBytes(uint64_t* out) {
   auto reader = codec::ModelReader::Open(model_->path);
   ASSERT_TRUE(reader.ok());
   auto priority = serve::MakeViewPriority(*reader);
   ASSERT_NE(priority, nullptr);
 
+  // The new view: of the six axis views, the one that needs the most level-3
+  // chunks in the last half of the level (so they are still unsent at 30%);
+  // the first view looks from the opposite side.
+  const uint32_t begin3 = model_->chunks_per_level[0] + model_->chunks_per_level[1] + model_->chunks_per_level[2];
+  const uint32_t n3 = model_->chunks_per_level[3];
+  std::vector<uint32_t> late;
+  for (uint32_t i = begin3 + n3 / 2; i < begin3 + n3; ++i) late.push_back(i);
+  int best_axis = 0, best_count = -1;
+  double best_sign = 1;
+  for (int axis = 0; axis < 3; ++axis) {
+    for (double sign : {1.0, -1.0}) {
+      std::vector<float> sc;
+      priority->Score(AxisView(axis, sign), late, &sc);
+      int k = static_cast<int>(std::count_if(sc.begin(), sc.end(), [](float x) { return x >= 1.f; }));
+      if (k > best_count) {
+        best_count = k;
+        best_axis = axis;
+        best_sign = sign;
+      }
+    }
+  }
+  const proto::View turned = AxisView(best_axis, best_sign);
   RawClient c(server_->port());
-  Subscribe(c, MakeView(3, -1));  // looking at the sphere from +z
+  Subscribe(c, AxisView(best_axis, -best_sign));
   std::set<uint32_t> got;
   ReadSlowlyInto(c, 0.3, &got);
   int queued = c.WaitUntilBuffersFull();
   ASSERT_GT(queued, 0);
   const uint64_t here = c.received() + static_cast<uint64_t>(queued);  // sent before the server knew
-  // Turn around: from -z.
-  const proto::View turned = MakeView(-3, 1);
+  // Turn around.
   proto::ClientMessage u;
   u.mutable_view_update()->set_stream_id(7);
   *u.mutable_view_update()->mutable_view() = turned;
@@ -289,7 +346,7 @@ TEST_F(ViewOrderTest, ViewUpdateTakesEffectWithin64KiB) {
   std::printf("queued in the client's kernel at the update: %d bytes; after it: %zu level-3 chunks, %zu in the "
               "new view; old order: %zu chunks, %llu bytes\n",
               queued, after.size(), in_view, old_chunks, static_cast<unsigned long long>(old_bytes));
-  EXPECT_LE(old_bytes, kBound);
+  *out = old_bytes;
 }
 
 TEST_F(ViewOrderTest, CancelStopsWithin64KiB) {
