@@ -91,7 +91,8 @@ Status ParseConfigToml(const std::string& text, const std::string& origin, Serve
         {"newcomer_yield_bytes", IntKey(&l.newcomer_yield_bytes)},
         {"newcomer_timeout_ms", IntKey(&l.newcomer_timeout_ms)},
         {"unsent_bytes_low_water", IntKey(&l.unsent_bytes_low_water)},
-        {"view_update_interval_ms", IntKey(&l.view_update_interval_ms)}}},
+        {"view_update_interval_ms", IntKey(&l.view_update_interval_ms)},
+        {"max_client_messages_per_second", IntKey(&l.max_client_messages_per_second)}}},
   };
   return ApplyTable(table, "", root, tables).WithContext(origin);
 }
@@ -151,6 +152,7 @@ Status FinishConfig(ServerConfig* c) {
       {"newcomer_timeout_ms", l.newcomer_timeout_ms, 1, 3600000},
       {"unsent_bytes_low_water", l.unsent_bytes_low_water, 1024, 1ll << 30},
       {"view_update_interval_ms", l.view_update_interval_ms, 0, 60000},
+      {"max_client_messages_per_second", l.max_client_messages_per_second, 0, 100000000},
       {"debug_drop_after_chunks", c->debug_drop_after_chunks, 0, INT32_MAX},
   };
   for (const Range& r : ranges) {
@@ -158,10 +160,6 @@ Status FinishConfig(ServerConfig* c) {
       return Status::InvalidArgument(std::string("limits.") + r.name + " = " + std::to_string(r.v) + " is outside [" +
                                      std::to_string(r.lo) + ", " + std::to_string(r.hi) + "]");
     }
-  }
-  if (l.unsent_bytes_low_water > l.send_queue_bytes) {
-    return Status::InvalidArgument("limits.unsent_bytes_low_water = " + std::to_string(l.unsent_bytes_low_water) +
-                                   " exceeds limits.send_queue_bytes = " + std::to_string(l.send_queue_bytes));
   }
   if (!c->access_token_file.empty()) {
     LF_ASSIGN_OR_RETURN(std::vector<uint8_t> bytes, ReadFileBytes(c->access_token_file));
@@ -203,6 +201,8 @@ int ParseCommandLine(int argc, char** argv, ServerConfig* out) {
             "TCP_NOTSENT_LOWAT per session: the next chunk waits until the kernel holds fewer unsent bytes");
   flags.Add("--view-update-interval-ms", &l.view_update_interval_ms,
             "a session applies at most one ViewUpdate per this many ms (later ones coalesce: the latest wins; 0: all)");
+  flags.Add("--max-client-messages-per-second", &l.max_client_messages_per_second,
+            "a session reads at most this many client messages per second, then pauses reading (0: no limit)");
   flags.Add("--control-queue-bytes", &l.control_queue_bytes, "replies queued per session before it is dropped");
   flags.Add("--max-held-bitmap-bytes", &l.max_held_bitmap_bytes, "largest resume bitmap");
   flags.Add("--handshake-timeout-ms", &l.handshake_timeout_ms, "connect to Hello");
@@ -261,6 +261,7 @@ int ParseCommandLine(int argc, char** argv, ServerConfig* out) {
   LF_OVERRIDE("--newcomer-timeout-ms", limits.newcomer_timeout_ms);
   LF_OVERRIDE("--unsent-bytes-low-water", limits.unsent_bytes_low_water);
   LF_OVERRIDE("--view-update-interval-ms", limits.view_update_interval_ms);
+  LF_OVERRIDE("--max-client-messages-per-second", limits.max_client_messages_per_second);
   LF_OVERRIDE("--debug-drop-after-chunks", debug_drop_after_chunks);
 #undef LF_OVERRIDE
   Status s = FinishConfig(&c);

@@ -12,9 +12,10 @@
 //            handshake_timeout_ms, frame_timeout_ms, idle_timeout_ms,
 //            write_timeout_ms, shutdown_grace_ms, socket_send_buffer_bytes,
 //            newcomer_yield_bytes, newcomer_timeout_ms, unsent_bytes_low_water,
-//            view_update_interval_ms
+//            view_update_interval_ms, max_client_messages_per_second
 #pragma once
 
+#include <algorithm>
 #include <cstdint>
 #include <string>
 
@@ -35,13 +36,18 @@ struct Limits {
   // one chunk frame) of chunk frames go out in the old order.
   int64_t send_queue_bytes = 64 * 1024;
   // TCP_NOTSENT_LOWAT of every session socket: the writer waits for fewer than
-  // this many unsent bytes in the kernel before it takes the next chunk.
+  // this many unsent bytes in the kernel before it takes the next chunk. Used
+  // as min(this, send_queue_bytes).
   int64_t unsent_bytes_low_water = 16 * 1024;
   // ViewUpdates are coalesced: only the latest view is kept, and it takes
   // effect at once if no view took effect on the session in this many ms,
   // otherwise when that much time has passed since the last one. 0: every
   // update takes effect at once.
   int64_t view_update_interval_ms = 20;
+  // A session reads at most this many client messages per second (in windows
+  // of 50 ms); beyond that it stops reading until the window ends, so TCP
+  // pushes back on a client that floods (a viewer needs ~100/s). 0: no limit.
+  int64_t max_client_messages_per_second = 2000;
   int64_t control_queue_bytes = 1 << 20;      // replies queued for a client that does not read
   int64_t max_held_bitmap_bytes = 65536;      // Subscribe.held_chunks
   int64_t handshake_timeout_ms = 5000;        // connect (and TLS) to Hello
@@ -76,6 +82,7 @@ struct ServerConfig {
   int64_t debug_drop_after_chunks = 0;
 
   bool tls() const { return !tls_cert.empty(); }
+  int64_t unsent_low_water() const { return std::min(limits.unsent_bytes_low_water, limits.send_queue_bytes); }
 };
 
 // Parses TOML text into `config` (keys absent from the text keep their values).

@@ -71,6 +71,9 @@ std::string Metrics::RenderPrometheus() const {
       view_updates_unseen);
   One(&o, "send_writable_waits_total", "counter",
       "Times a session waited for the kernel to hold fewer than unsent_bytes_low_water unsent bytes.", writable_waits);
+  One(&o, "client_read_pauses_total", "counter",
+      "Times a session paused reading because its client sent more than max_client_messages_per_second.",
+      read_pauses);
   return o;
 }
 

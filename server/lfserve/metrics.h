@@ -17,7 +17,8 @@
 //   view_updates_applied_total (views that reordered a stream),
 //   view_updates_coalesced_total (replaced by a later one before taking effect),
 //   view_updates_unseen_total (took effect but saw none of the sphere: order kept),
-//   send_writable_waits_total (times a writer waited for TCP_NOTSENT_LOWAT)
+//   send_writable_waits_total (times a writer waited for TCP_NOTSENT_LOWAT),
+//   client_read_pauses_total (max_client_messages_per_second reached)
 #pragma once
 
 #include <array>
@@ -47,7 +48,7 @@ struct Metrics {
   std::atomic<uint64_t> newcomer_yields{0}, newcomers_expired{0};
   std::atomic<int64_t> newcomer_yield_write_bytes_max{0};
   std::atomic<uint64_t> view_updates{0}, view_updates_applied{0}, view_updates_coalesced{0}, view_updates_unseen{0};
-  std::atomic<uint64_t> writable_waits{0};
+  std::atomic<uint64_t> writable_waits{0}, read_pauses{0};
 
   void CountError(proto::ErrorCode code) {
     int c = static_cast<int>(code);

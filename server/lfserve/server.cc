@@ -135,7 +135,7 @@ struct Server::Impl {
     s.set_option(tcp::no_delay(true), ec);
     // The writer takes the next chunk only when the kernel holds fewer unsent
     // bytes than this, so a view change reorders what has not gone out yet.
-    int lowat = static_cast<int>(config.limits.unsent_bytes_low_water);
+    int lowat = static_cast<int>(config.unsent_low_water());
     ::setsockopt(s.native_handle(), IPPROTO_TCP, TCP_NOTSENT_LOWAT, &lowat, sizeof lowat);
     if (config.limits.socket_send_buffer_bytes > 0) {
       s.set_option(asio::socket_base::send_buffer_size(static_cast<int>(config.limits.socket_send_buffer_bytes)), ec);

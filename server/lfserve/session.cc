@@ -38,6 +38,7 @@ Session::Session(ServerContext& ctx, asio::ip::tcp::socket socket, asio::ssl::co
       wake_(transport_.socket().get_executor()),
       watchdog_timer_(transport_.socket().get_executor()),
       flushed_(transport_.socket().get_executor()),
+      read_pause_(transport_.socket().get_executor()),
       newcomer_(ctx.metrics.newcomers) {
   ctx_.metrics.sessions_active.fetch_add(1, std::memory_order_relaxed);
   ctx_.metrics.sessions_total.fetch_add(1, std::memory_order_relaxed);
@@ -81,6 +82,7 @@ void Session::Close(const char* reason) {
   wake_.cancel();
   watchdog_timer_.cancel();
   flushed_.cancel();
+  read_pause_.cancel();
 }
 
 void Session::ApplyPendingView(Clock::time_point now) {
@@ -167,10 +169,23 @@ asio::awaitable<void> Session::do_read() {
     ctx_.metrics.bytes_received.fetch_add(bytes_in_ - before, std::memory_order_relaxed);
     if (closed_) break;
     switch (r.kind) {
-      case FrameReader::Result::Kind::kMessage:
+      case FrameReader::Result::Kind::kMessage: {
         last_activity_ = Clock::now();
         if (!closing_) Handle(r.message);
+        // At most max_client_messages_per_second, counted in 50 ms windows:
+        // past that, stop reading until the window ends (TCP pushes back).
+        const int64_t rate = ctx_.config.limits.max_client_messages_per_second;
+        if (rate > 0 && ++window_messages_ > std::max<int64_t>(1, rate / 20)) {
+          if (last_activity_ < window_end_ && !closed_ && !closing_) {
+            ctx_.metrics.read_pauses.fetch_add(1, std::memory_order_relaxed);
+            read_pause_.expires_at(window_end_);
+            co_await read_pause_.async_wait(asio::redirect_error(asio::use_awaitable, ec));
+          }
+          window_messages_ = 0;
+          window_end_ = Clock::now() + Ms(50);
+        }
         continue;
+      }
       case FrameReader::Result::Kind::kClosed:
         if (!r.status.ok() && !closing_) {
           // A truncated frame, then the client half-closed: it may still
@@ -367,7 +382,7 @@ void Session::HandleSubscribe(const proto::Subscribe& s) {
 asio::awaitable<void> Session::do_write() {
   auto self = shared_from_this();
   const size_t budget = static_cast<size_t>(ctx_.config.limits.send_queue_bytes);
-  const size_t low_water = static_cast<size_t>(ctx_.config.limits.unsent_bytes_low_water);
+  const size_t low_water = static_cast<size_t>(ctx_.config.unsent_low_water());
   const size_t yield_bytes = static_cast<size_t>(ctx_.config.limits.newcomer_yield_bytes);
   const uint64_t drop_after = static_cast<uint64_t>(ctx_.config.debug_drop_after_chunks);
   using Segment = ControlFrame;

@@ -98,6 +98,9 @@ class Session final : public SessionHandle, public std::enable_shared_from_this<
   FrameReader reader_;
   boost::asio::steady_timer wake_, watchdog_timer_;
   boost::asio::steady_timer flushed_;  // cancelled when the writer has half-closed
+  boost::asio::steady_timer read_pause_;  // max_client_messages_per_second
+  Clock::time_point window_end_{};
+  int64_t window_messages_ = 0;
 
   // All below: touched only on the strand.
   bool handshake_done_ = false;

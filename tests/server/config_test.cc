@@ -24,6 +24,9 @@ handshake_timeout_ms = 1234
 socket_send_buffer_bytes = 65536
 newcomer_yield_bytes = 0
 newcomer_timeout_ms = 750
+send_queue_bytes = 131072
+unsent_bytes_low_water = 8192
+view_update_interval_ms = 0
 )";
   ASSERT_TRUE(ParseConfigToml(text, "x.toml", &c).ok());
   EXPECT_EQ(c.listen, "0.0.0.0:9000");
@@ -35,6 +38,9 @@ newcomer_timeout_ms = 750
   EXPECT_EQ(c.limits.socket_send_buffer_bytes, 65536);
   EXPECT_EQ(c.limits.newcomer_yield_bytes, 0);
   EXPECT_EQ(c.limits.newcomer_timeout_ms, 750);
+  EXPECT_EQ(c.limits.send_queue_bytes, 131072);
+  EXPECT_EQ(c.limits.unsent_bytes_low_water, 8192);
+  EXPECT_EQ(c.limits.view_update_interval_ms, 0);
   EXPECT_EQ(c.limits.idle_timeout_ms, 120000);  // untouched default
   EXPECT_TRUE(FinishConfig(&c).ok());
 }
@@ -68,6 +74,20 @@ TEST(ConfigFinish, Ranges) {
   c.limits.newcomer_timeout_ms = 0;
   EXPECT_EQ(FinishConfig(&c).ToString(), "InvalidArgument: limits.newcomer_timeout_ms = 0 is outside [1, 3600000]");
   c.limits.newcomer_timeout_ms = 2000;
+  // The view-change bounds: 64 KiB committed, 16 KiB unsent in the kernel, 20 ms.
+  EXPECT_EQ(ServerConfig().limits.send_queue_bytes, 65536);
+  EXPECT_EQ(ServerConfig().limits.unsent_bytes_low_water, 16384);
+  EXPECT_EQ(ServerConfig().limits.view_update_interval_ms, 20);
+  c.limits.unsent_bytes_low_water = 100000;
+  EXPECT_TRUE(FinishConfig(&c).ok());
+  EXPECT_EQ(c.unsent_low_water(), 65536);  // never above the budget
+  c.limits.unsent_bytes_low_water = 512;
+  EXPECT_EQ(FinishConfig(&c).ToString(),
+            "InvalidArgument: limits.unsent_bytes_low_water = 512 is outside [1024, 1073741824]");
+  c.limits.unsent_bytes_low_water = 16384;
+  c.limits.view_update_interval_ms = -1;
+  EXPECT_EQ(FinishConfig(&c).ToString(), "InvalidArgument: limits.view_update_interval_ms = -1 is outside [0, 60000]");
+  c.limits.view_update_interval_ms = 20;
   c.listen = "localhost";
   EXPECT_EQ(FinishConfig(&c).ToString(), "InvalidArgument: listen: address 'localhost' is not host:port");
   c.listen = "127.0.0.1:70000";

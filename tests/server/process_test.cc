@@ -376,14 +376,20 @@ TEST_F(ProcessTest, ReloadOnSighupKeepsSessionsAndSkipsDamagedFiles) {
   ASSERT_TRUE(s.ok());
   server_ = std::move(*s);
   auto c = Open();
-  ASSERT_TRUE(c->Handshake("", "reload", kWaitMs).ok());
-  // A new good model and a damaged one.
+  auto welcome = c->Handshake("", "reload", kWaitMs);
+  ASSERT_TRUE(welcome.ok());
+  // Exact: the largest frame of the one model (chunks of 1,000-1,063 bytes), not 2^30.
+  EXPECT_GT(welcome->max_server_frame_bytes(), 1000u);
+  EXPECT_LT(welcome->max_server_frame_bytes(), 4097u);
+  // A new good model, one whose chunks are larger than anything this
+  // connection's Welcome announced, and a damaged one.
   testing::WriteTwoSphereModel(dir, "second", {2, 2}, 500);
+  testing::WriteSppModel(dir, "third", 1, 20000);
   std::vector<uint8_t> broken = first.bytes;
   broken[broken.size() - 10] ^= 0x55;
   ASSERT_TRUE(WriteFileAtomic(dir + "/broken.lfm", broken).ok());
   server_->Signal(SIGHUP);
-  ASSERT_TRUE(server_->WaitForLog("catalog_loaded dir=" + dir + " models=2 skipped=1", kWaitMs)) << server_->Log();
+  ASSERT_TRUE(server_->WaitForLog("catalog_loaded dir=" + dir + " models=3 skipped=1", kWaitMs)) << server_->Log();
   EXPECT_NE(server_->Log().find("model_skipped file=" + dir + "/broken.lfm"), std::string::npos) << server_->Log();
   // The session opened before the reload still works and sees the new catalog.
   proto::ClientMessage cat;
@@ -391,9 +397,22 @@ TEST_F(ProcessTest, ReloadOnSighupKeepsSessionsAndSkipsDamagedFiles) {
   ASSERT_TRUE(c->Send(cat).ok());
   auto r = c->Receive(kWaitMs);
   ASSERT_TRUE(r.ok() && r->has_value() && (*r)->has_catalog());
-  ASSERT_EQ((*r)->catalog().models_size(), 2);
+  ASSERT_EQ((*r)->catalog().models_size(), 3);
   EXPECT_EQ((*r)->catalog().models(0).name(), "first");
   EXPECT_EQ((*r)->catalog().models(1).name(), "second");
+  // The larger model is refused on this connection (non-fatal), served on a new one.
+  proto::ClientMessage sub;
+  sub.mutable_subscribe()->set_stream_id(4);
+  sub.mutable_subscribe()->set_model("third");
+  ASSERT_TRUE(c->Send(sub).ok());
+  std::string e = ExpectError(*c);
+  EXPECT_EQ(e.rfind("ERROR_LIMIT: model 'third' sends frames of up to ", 0), 0u) << e;
+  EXPECT_EQ(e.find("[fatal]"), std::string::npos) << e;
+  auto fresh = Open();
+  auto w2 = fresh->Handshake("", "reload-3", kWaitMs);
+  ASSERT_TRUE(w2.ok());
+  EXPECT_GT(w2->max_server_frame_bytes(), 20000u);
+  EXPECT_LT(w2->max_server_frame_bytes(), 20200u);
 }
 
 TEST_F(ProcessTest, TlsStream) {

@@ -1,7 +1,7 @@
 // lfserve_view_flood: how much a flood of ViewUpdates from other clients slows
 // one bystander's stream. Not a test (no assertions, not in ctest); run by hand:
 //   build/tests/server/lfserve_view_flood [--flooders 4] [--rounds 5] [--levels 5] [--chunk-bytes 8192]
-//                                         [--view-update-interval-ms N]
+//                                         [--view-update-interval-ms N] [--max-client-messages-per-second N]
 //
 // One lfserve with default settings. Each round streams the whole model to a
 // bystander (lf StreamClient) twice, back to back: alone, and while
@@ -120,7 +120,7 @@ double StreamSeconds(uint16_t port, const std::string& model) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  int64_t flooders = 4, rounds = 5, levels = 5, chunk_bytes = 8192, interval_ms = -1;
+  int64_t flooders = 4, rounds = 5, levels = 5, chunk_bytes = 8192, interval_ms = -1, max_messages = -1;
   lf::Flags flags("lfserve_view_flood",
                   "A bystander's stream time alone and while other clients flood lfserve with ViewUpdates.");
   flags.Add("--flooders", &flooders, "clients sending ViewUpdates as fast as they can");
@@ -129,6 +129,7 @@ int main(int argc, char** argv) {
   flags.Add("--chunk-bytes", &chunk_bytes, "bytes per chunk (half of them compress well)");
   flags.Add("--view-update-interval-ms", &interval_ms,
             "passed to lfserve (0: every update takes effect, no coalescing; -1: lfserve's default)");
+  flags.Add("--max-client-messages-per-second", &max_messages, "passed to lfserve (0: no limit; -1: lfserve's default)");
   if (int rc = flags.ParseOrExit(argc, argv); rc >= 0) return rc;
   const std::string dir = lf::testing::MakeTempDir("lfserve-flood-");
   lf::testing::SyntheticModel m =
@@ -137,6 +138,10 @@ int main(int argc, char** argv) {
   if (interval_ms >= 0) {
     args.push_back("--view-update-interval-ms");
     args.push_back(std::to_string(interval_ms));
+  }
+  if (max_messages >= 0) {
+    args.push_back("--max-client-messages-per-second");
+    args.push_back(std::to_string(max_messages));
   }
   auto server = lf::testing::ServerProcess::Start(args);
   if (!server.ok()) {
@@ -173,6 +178,7 @@ int main(int argc, char** argv) {
   j["model_bytes"] = m.bytes.size();
   j["flooders"] = flooders;
   j["view_update_interval_ms"] = interval_ms;
+  j["max_client_messages_per_second"] = max_messages;
   j["bystander_seconds_alone"] = alone;
   j["bystander_seconds_flooded"] = flooded;
   j["ratio_flooded_over_alone"] = ratio;

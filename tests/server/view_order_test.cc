@@ -389,7 +389,8 @@ TEST_F(ViewOrderTest, CancelStopsWithin64KiB) {
 }
 
 TEST_F(ViewOrderTest, ViewUpdateFloodIsCoalesced) {
-  Start({"--metrics-listen", "127.0.0.1:0", "--view-update-interval-ms", "50"});
+  Start({"--metrics-listen", "127.0.0.1:0", "--view-update-interval-ms", "50", "--max-client-messages-per-second",
+         "20000"});
   RawClient c(server_->port());
   Subscribe(c, MakeView(3, -1));
   // 20,000 ViewUpdates as fast as the socket takes them, a different view each.
@@ -437,8 +438,13 @@ TEST_F(ViewOrderTest, ViewUpdateFloodIsCoalesced) {
   long long applied = value("lfserve_view_updates_applied_total");
   long long coalesced = value("lfserve_view_updates_coalesced_total");
   long long unseen = value("lfserve_view_updates_unseen_total");
-  std::printf("%d updates in %.0f ms: applied %lld, coalesced %lld, unseen %lld\n", kUpdates, elapsed_ms, applied,
-              coalesced, unseen);
+  long long pauses = value("lfserve_client_read_pauses_total");
+  std::printf("%d updates in %.0f ms: applied %lld, coalesced %lld, unseen %lld, read pauses %lld\n", kUpdates,
+              elapsed_ms, applied, coalesced, unseen, pauses);
+  // 20,000 messages at most 1,000 per 50 ms window: the reader paused, and it
+  // took at least 19 windows.
+  EXPECT_GT(pauses, 0);
+  EXPECT_GE(elapsed_ms, 19 * 50 - 10);
   EXPECT_EQ(received, kUpdates);
   // At most one per 50 ms (plus the first and one waiting at the end).
   EXPECT_GE(applied, 1);
