@@ -240,14 +240,17 @@ int main(int argc, char** argv) {
   f.Add("--chunk-bytes", &chunk_bytes, "bytes per pencil chunk (incompressible half, compressible half)");
   f.Add("--runs", &runs, "rounds (each: iperf3, store, full, raw TCP)");
   f.Add("--iperf3", &iperf3, "iperf3 binary (empty: skip iperf3)");
-  std::string send_queue = "262144", threads = "2";
-  f.Add("--send-queue-bytes", &send_queue, "lfserve --send-queue-bytes");
+  std::string send_queue, low_water, threads = "2";
+  f.Add("--send-queue-bytes", &send_queue, "lfserve --send-queue-bytes (empty: lfserve's default)");
+  f.Add("--unsent-bytes-low-water", &low_water, "lfserve --unsent-bytes-low-water (empty: lfserve's default)");
   f.Add("--threads", &threads, "lfserve --threads");
   if (int rc = f.ParseOrExit(argc, argv); rc >= 0) return rc;
   std::string dir = lf::testing::MakeTempDir("lf-throughput-");
   auto model = lf::testing::WriteSppModel(dir, "bench", levels, static_cast<size_t>(chunk_bytes));
-  auto server = lf::testing::ServerProcess::Start({"--models", dir, "--log-level", "warn",
-                                                   "--send-queue-bytes", send_queue, "--threads", threads});
+  std::vector<std::string> server_args = {"--models", dir, "--log-level", "warn", "--threads", threads};
+  if (!send_queue.empty()) server_args.insert(server_args.end(), {"--send-queue-bytes", send_queue});
+  if (!low_water.empty()) server_args.insert(server_args.end(), {"--unsent-bytes-low-water", low_water});
+  auto server = lf::testing::ServerProcess::Start(server_args);
   if (!server.ok()) {
     std::fprintf(stderr, "client_throughput: %s\n", server.status().ToString().c_str());
     return 1;

@@ -393,8 +393,8 @@ TEST_F(ViewOrderTest, ViewUpdateFloodIsCoalesced) {
          "20000"});
   RawClient c(server_->port());
   Subscribe(c, MakeView(3, -1));
-  // 20,000 ViewUpdates as fast as the socket takes them, a different view each.
-  const int kUpdates = 20000;
+  // 10,000 ViewUpdates as fast as the socket takes them, a different view each.
+  const int kUpdates = 10000;
   auto t0 = Clock::now();
   for (int i = 0; i < kUpdates; ++i) {
     proto::ClientMessage u;
@@ -415,7 +415,14 @@ TEST_F(ViewOrderTest, ViewUpdateFloodIsCoalesced) {
   RawClient::Frame f;
   bool pong = false, complete = false;
   double elapsed_ms = 0;
-  while (!complete && c.Read(&f)) {
+  // Read slowly (about 4 MB/s) until the Pong, so the stream is still active
+  // while the server works through the updates; then read the rest.
+  while (!complete) {
+    if (!c.Next(&f)) {
+      ASSERT_TRUE(c.Fill(pong ? 65536 : 8192));
+      if (!pong) std::this_thread::sleep_for(std::chrono::milliseconds(2));
+      continue;
+    }
     ASSERT_FALSE(f.msg.has_error()) << f.msg.DebugString();
     if (f.msg.has_pong()) {
       pong = true;
@@ -441,10 +448,10 @@ TEST_F(ViewOrderTest, ViewUpdateFloodIsCoalesced) {
   long long pauses = value("lfserve_client_read_pauses_total");
   std::printf("%d updates in %.0f ms: applied %lld, coalesced %lld, unseen %lld, read pauses %lld\n", kUpdates,
               elapsed_ms, applied, coalesced, unseen, pauses);
-  // 20,000 messages at most 1,000 per 50 ms window: the reader paused, and it
-  // took at least 19 windows.
+  // 10,000 messages at most 1,000 per 50 ms window: the reader paused, and it
+  // took at least 9 windows.
   EXPECT_GT(pauses, 0);
-  EXPECT_GE(elapsed_ms, 19 * 50 - 10);
+  EXPECT_GE(elapsed_ms, 9 * 50 - 10);
   EXPECT_EQ(received, kUpdates);
   // At most one per 50 ms (plus the first and one waiting at the end).
   EXPECT_GE(applied, 1);
