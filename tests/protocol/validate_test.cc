@@ -77,6 +77,11 @@ TEST(ValidateView, Extremes) {
   EXPECT_EQ(ValidateClientMessage(m, lim).ToString(), "InvalidArgument: view_update: view has a NaN or infinite value");
   v->mutable_eye()->set_x(inf);
   EXPECT_EQ(ValidateClientMessage(m, lim).ToString(), "InvalidArgument: view_update: view has a NaN or infinite value");
+  v->mutable_eye()->set_x(0);
+  v->mutable_up()->set_y(nan);  // the optional up is checked too; zero is allowed (means the default)
+  EXPECT_EQ(ValidateClientMessage(m, lim).ToString(), "InvalidArgument: view_update: view has a NaN or infinite value");
+  v->mutable_up()->set_y(0);
+  EXPECT_TRUE(ValidateClientMessage(m, lim).ok());
   v->mutable_eye()->set_x(2e6);
   EXPECT_EQ(ValidateClientMessage(m, lim).ToString(),
             "InvalidArgument: view_update: view eye is farther than 1000000.000000 from the centre");
