@@ -415,12 +415,13 @@ TEST_F(ViewOrderTest, ViewUpdateFloodIsCoalesced) {
   RawClient::Frame f;
   bool pong = false, complete = false;
   double elapsed_ms = 0;
-  // Read slowly (about 4 MB/s) until the Pong, so the stream is still active
-  // while the server works through the updates; then read the rest.
+  // Read slowly (about 1 MB/s: the 7 MB stream would take 7 s) until the
+  // Pong, so the stream is still active while the server works through the
+  // updates; then read the rest.
   while (!complete) {
     if (!c.Next(&f)) {
       ASSERT_TRUE(c.Fill(pong ? 65536 : 8192));
-      if (!pong) std::this_thread::sleep_for(std::chrono::milliseconds(2));
+      if (!pong) std::this_thread::sleep_for(std::chrono::milliseconds(8));
       continue;
     }
     ASSERT_FALSE(f.msg.has_error()) << f.msg.DebugString();
