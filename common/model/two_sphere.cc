@@ -8,6 +8,7 @@
 #include <cstring>
 #include <map>
 
+#include "common/model/two_sphere_rans.h"
 #include "common/util/parallel.h"
 
 namespace lf::model {
@@ -41,7 +42,7 @@ uint32_t GetU32(const uint8_t* p) {
 void PutHeader(std::vector<uint8_t>* b, uint32_t level, uint32_t first, uint32_t last, uint32_t nodes,
                uint32_t groups, uint32_t vq) {
   PutU32(b, kChunkMagic);
-  b->push_back(static_cast<uint8_t>(kTwoSphereFormatVersion));
+  b->push_back(static_cast<uint8_t>(kTwoSphereFormatPlain));
   b->push_back(static_cast<uint8_t>(level));
   PutU16(b, 0);
   PutU32(b, first);
@@ -133,6 +134,105 @@ std::vector<std::pair<uint32_t, uint32_t>> SplitRanges(const std::vector<uint64_
     }
   }
   return r;
+}
+
+
+// ---- Chunk coding 2: the level >= 1 body as rANS streams ----------------------
+//
+// From the plain body (coding 1) of G groups, V of them VQ (E = G - V), with
+// codewords below `alphabet`: seven streams, each [u32 length][stream]
+// (two_sphere_rans.h): group kinds (G bits), codewords (V), refine masks low
+// and high bytes (E each), and the explicit children's deltas as three planes
+// of 16E bytes: dG, dR - dG, dB - dG (mod 256).
+constexpr int kBodyStreams = 7;
+
+void PutStream(std::vector<uint8_t>* out, std::span<const uint16_t> symbols, uint32_t alphabet) {
+  size_t at = out->size();
+  PutU32(out, 0);
+  EncodeStream(symbols, alphabet, out);
+  uint32_t len = static_cast<uint32_t>(out->size() - at - 4);
+  for (int i = 0; i < 4; ++i) (*out)[at + i] = static_cast<uint8_t>(len >> (8 * i));
+}
+
+// REQUIRES: `plain` is a well-formed plain body for (G, V), codewords < alphabet.
+void PlainToStreams(const uint8_t* plain, uint32_t G, uint32_t V, uint32_t alphabet, std::vector<uint8_t>* out) {
+  const uint64_t E = G - V;
+  const uint8_t* bitmap = plain;
+  const uint8_t* cw = bitmap + (G + 7) / 8;
+  const uint8_t* masks = cw + 2ull * V;
+  const uint8_t* deltas = masks + 2 * E;
+  std::vector<uint16_t> sym(G);
+  for (uint32_t g = 0; g < G; ++g) sym[g] = (bitmap[g / 8] >> (g % 8)) & 1;
+  PutStream(out, sym, 2);
+  sym.resize(V);
+  for (uint32_t v = 0; v < V; ++v) sym[v] = GetU16(cw + 2ull * v);
+  PutStream(out, sym, std::max<uint32_t>(alphabet, 1));
+  sym.resize(E);
+  for (int half = 0; half < 2; ++half) {
+    for (uint64_t e = 0; e < E; ++e) sym[e] = masks[2 * e + half];
+    PutStream(out, sym, 256);
+  }
+  sym.resize(16 * E);
+  for (int plane = 0; plane < 3; ++plane) {
+    for (uint64_t i = 0; i < 16 * E; ++i) {
+      const uint8_t* d = deltas + 3 * i;  // R, G, B
+      sym[i] = plane == 0 ? d[1] : static_cast<uint8_t>(d[plane == 1 ? 0 : 2] - d[1]);
+    }
+    PutStream(out, sym, 256);
+  }
+}
+
+// The inverse of PlainToStreams: the plain body of `streams` into *plain.
+Status StreamsToPlain(std::span<const uint8_t> streams, uint32_t G, uint32_t V, uint32_t alphabet,
+                      std::vector<uint8_t>* plain, const std::string& where) {
+  const uint64_t E = G - V;
+  const uint64_t counts[kBodyStreams] = {G, V, E, E, 16 * E, 16 * E, 16 * E};
+  const uint32_t alphabets[kBodyStreams] = {2, std::max<uint32_t>(alphabet, 1), 256, 256, 256, 256, 256};
+  static const char* const kNames[kBodyStreams] = {"group kinds", "codewords", "mask low bytes", "mask high bytes",
+                                                   "G deltas", "R-G deltas", "B-G deltas"};
+  plain->assign((G + 7) / 8 + 2ull * V + uint64_t{kExplicitGroupBytes} * E, 0);
+  uint8_t* bitmap = plain->data();
+  uint8_t* cw = bitmap + (G + 7) / 8;
+  uint8_t* masks = cw + 2ull * V;
+  uint8_t* deltas = masks + 2 * E;
+  std::vector<uint16_t> sym;
+  size_t at = 0;
+  for (int k = 0; k < kBodyStreams; ++k) {
+    const std::string what = where + ": " + kNames[k] + " stream";
+    if (streams.size() - at < 4) return Status::Corruption(what + ": truncated length");
+    const uint32_t len = GetU32(streams.data() + at);
+    at += 4;
+    if (len > streams.size() - at)
+      return Status::Corruption(what + ": length " + std::to_string(len) + " past the payload end");
+    sym.resize(counts[k]);
+    LF_RETURN_IF_ERROR(DecodeStream(streams.subspan(at, len), alphabets[k], sym, what));
+    at += len;
+    switch (k) {
+      case 0:
+        for (uint32_t g = 0; g < G; ++g) bitmap[g / 8] |= static_cast<uint8_t>(sym[g] << (g % 8));
+        break;
+      case 1:
+        for (uint32_t v = 0; v < V; ++v) {
+          cw[2ull * v] = static_cast<uint8_t>(sym[v]);
+          cw[2ull * v + 1] = static_cast<uint8_t>(sym[v] >> 8);
+        }
+        break;
+      case 2:
+      case 3:
+        for (uint64_t e = 0; e < E; ++e) masks[2 * e + (k - 2)] = static_cast<uint8_t>(sym[e]);
+        break;
+      case 4:
+        for (uint64_t i = 0; i < 16 * E; ++i) deltas[3 * i + 1] = static_cast<uint8_t>(sym[i]);
+        break;
+      default:
+        for (uint64_t i = 0; i < 16 * E; ++i)
+          deltas[3 * i + (k == 5 ? 0 : 2)] = static_cast<uint8_t>(sym[i] + deltas[3 * i + 1]);
+        break;
+    }
+  }
+  if (at != streams.size())
+    return Status::Corruption(where + ": " + std::to_string(streams.size() - at) + " bytes after the last stream");
+  return Status::Ok();
 }
 
 }  // namespace
@@ -283,7 +383,65 @@ StatusOr<TwoSphereEncoded> EncodeTwoSphere(const TwoSphereModel& m, const TwoSph
       out.chunks.push_back(std::move(c));
     }
   }
+  for (const auto& c : out.chunks) out.stats.plain_payload_bytes += c.payload.size();
+  if (opt.chunk_coding != kTwoSphereFormatPlain) {
+    const uint32_t alphabet = out.has_codebook ? out.stats.codebook_entries : 0;
+    std::vector<Status> errors(out.chunks.size());
+    ParallelFor(static_cast<int64_t>(out.chunks.size()), opt.threads, [&](int64_t i) {
+      auto r = RecodeTwoSphereChunk(out.chunks[i].payload, alphabet, opt.chunk_coding);
+      if (r.ok())
+        out.chunks[i].payload = std::move(r).value();
+      else
+        errors[i] = r.status();
+    }, 1);
+    for (const Status& e : errors) LF_RETURN_IF_ERROR(e);
+  }
   for (const auto& c : out.chunks) out.stats.raw_payload_bytes += c.payload.size();
+  return out;
+}
+
+StatusOr<std::vector<uint8_t>> RecodeTwoSphereChunk(std::span<const uint8_t> b, uint32_t codebook_size,
+                                                    uint32_t coding) {
+  auto bad = [](const std::string& what) { return Status::Corruption("2SP chunk: " + what); };
+  if (coding != kTwoSphereFormatPlain && coding != kTwoSphereFormatStreams)
+    return Status::InvalidArgument("2SP chunk coding " + std::to_string(coding) + " is not 1 or 2");
+  if (codebook_size > codec::kMaxCodebookSize)
+    return Status::InvalidArgument("2SP codebook size " + std::to_string(codebook_size) + " is above 65536");
+  if (b.size() < kChunkHeaderSize) return bad("payload shorter than the 28-byte header");
+  if (GetU32(&b[kOffMagic]) != kChunkMagic) return bad("bad payload magic");
+  const uint8_t version = b[kOffVersion];
+  if (version != kTwoSphereFormatPlain && version != kTwoSphereFormatStreams)
+    return bad("unsupported payload version " + std::to_string(version));
+  std::vector<uint8_t> out(b.begin(), b.begin() + kChunkHeaderSize);
+  out[kOffVersion] = static_cast<uint8_t>(coding);
+  const std::span<const uint8_t> body = b.subspan(kChunkHeaderSize);
+  if (b[kOffLevel] == 0) {  // the same body in both codings
+    out.insert(out.end(), body.begin(), body.end());
+    return out;
+  }
+  const uint32_t G = GetU32(&b[kOffGroupCount]), V = GetU32(&b[kOffVqCount]);
+  if (V > G) return bad("VQ group count " + std::to_string(V) + " exceeds the group count");
+  const uint64_t E = G - V;
+  const uint64_t plain_size = (G + 7) / 8 + 2ull * V + uint64_t{kExplicitGroupBytes} * E;
+  if (plain_size > codec::kMaxChunkRawSize)
+    return bad("a plain body of " + std::to_string(plain_size) + " bytes is above the chunk size limit");
+  std::vector<uint8_t> plain;
+  if (version == kTwoSphereFormatStreams) {
+    LF_RETURN_IF_ERROR(StreamsToPlain(body, G, V, codebook_size, &plain, "2SP chunk"));
+  } else {
+    if (body.size() != plain_size)
+      return bad("payload has " + std::to_string(body.size()) + " body bytes, expected " + std::to_string(plain_size));
+    plain.assign(body.begin(), body.end());
+  }
+  const uint8_t* cw = plain.data() + (G + 7) / 8;
+  for (uint32_t v = 0; v < V; ++v)
+    if (GetU16(cw + 2ull * v) >= codebook_size)
+      return bad("codeword " + std::to_string(GetU16(cw + 2ull * v)) + " is outside the codebook of " +
+                 std::to_string(codebook_size));
+  if (coding == kTwoSphereFormatPlain)
+    out.insert(out.end(), plain.begin(), plain.end());
+  else
+    PlainToStreams(plain.data(), G, V, codebook_size, &out);
   return out;
 }
 
@@ -292,7 +450,7 @@ StatusOr<TwoSphereEncoded> EncodeTwoSphere(const TwoSphereModel& m, const TwoSph
 StatusOr<TwoSphereParams> ParseTwoSphereParams(const std::string& bytes) {
   TwoSphereParams p;
   if (!p.ParseFromString(bytes)) return Status::Corruption("2SP params do not parse");
-  if (p.format_version() != kTwoSphereFormatVersion)
+  if (p.format_version() != kTwoSphereFormatPlain && p.format_version() != kTwoSphereFormatStreams)
     return Status::Corruption("2SP params: unsupported payload format version " +
                               std::to_string(p.format_version()));
   if (p.max_level() > static_cast<uint32_t>(kMaxTwoSphereLevel))
@@ -319,8 +477,9 @@ Status DecodeChunkInto(const RawChunk& rc, int max_level, const TwoSphereModel::
   if (b.size() < kChunkHeaderSize)
     return bad("payload of " + std::to_string(b.size()) + " bytes is shorter than the 28-byte header");
   if (GetU32(&b[kOffMagic]) != kChunkMagic) return bad("bad payload magic");
-  if (b[kOffVersion] != kTwoSphereFormatVersion)
-    return bad("unsupported payload version " + std::to_string(b[kOffVersion]));
+  const uint8_t version = b[kOffVersion];
+  if (version != kTwoSphereFormatPlain && version != kTwoSphereFormatStreams)
+    return bad("unsupported payload version " + std::to_string(version));
   const uint32_t level = b[kOffLevel];
   if (level != info.level) return bad("payload level " + std::to_string(level) + " differs from the table's");
   if (GetU16(&b[kOffReserved]) != 0) return bad("reserved bytes are not zero");
@@ -329,7 +488,7 @@ Status DecodeChunkInto(const RawChunk& rc, int max_level, const TwoSphereModel::
   const uint32_t nodes = GetU32(&b[kOffNodeCount]), G = GetU32(&b[kOffGroupCount]), V = GetU32(&b[kOffVqCount]);
   const uint32_t npairs = last - first + 1;
   const uint8_t* p = b.data() + kChunkHeaderSize;
-  const size_t body = b.size() - kChunkHeaderSize;
+  size_t body = b.size() - kChunkHeaderSize;
   if (level == 0) {
     if (nodes != npairs || G != npairs || V != 0) return bad("level-0 counts do not match the pair range");
     if (body != 4ull * npairs)
@@ -353,11 +512,17 @@ Status DecodeChunkInto(const RawChunk& rc, int max_level, const TwoSphereModel::
                " refined nodes of level " + std::to_string(level - 1));
   if (nodes != 16ull * G) return bad("node count " + std::to_string(nodes) + " is not 16 x the group count");
   if (V > G) return bad("VQ group count " + std::to_string(V) + " exceeds the group count");
+  if (V > 0 && (book == nullptr || book->size() == 0)) return bad("VQ groups but the model has no block codebook");
+  std::vector<uint8_t> plain;
+  if (version == kTwoSphereFormatStreams) {
+    LF_RETURN_IF_ERROR(StreamsToPlain({p, body}, G, V, book ? book->size() : 0, &plain, ChunkName(info)));
+    p = plain.data();
+    body = plain.size();
+  }
   const uint64_t E = G - V;
   const uint64_t want = (G + 7) / 8 + 2ull * V + uint64_t{kExplicitGroupBytes} * E;
   if (body != want)
     return bad("payload has " + std::to_string(body) + " body bytes, expected " + std::to_string(want));
-  if (V > 0 && (book == nullptr || book->size() == 0)) return bad("VQ groups but the model has no block codebook");
   const uint8_t* bitmap = p;
   const uint8_t* cw = bitmap + (G + 7) / 8;
   const uint8_t* masks = cw + 2ull * V;
@@ -529,6 +694,46 @@ StatusOr<TwoSphereModel> DecodeTwoSphere(const codec::ModelReader& reader, int m
   auto m = DecodeTwoSphereChunks(reader.header_message(), std::move(chunks));
   if (!m.ok()) return m.status().WithContext(reader.name());
   return m;
+}
+
+StatusOr<std::vector<uint8_t>> RecodeTwoSphereFile(const codec::ModelReader& r, uint32_t coding, int zstd_level,
+                                                   int threads) {
+  if (r.kind() != codec::ModelKind::kTwoSphere)
+    return Status::InvalidArgument(r.name() + ": not a 2SP model (kind " + codec::ModelKindName(r.kind()) + ")");
+  codec::ModelHeader header = r.header();
+  auto params = ParseTwoSphereParams(header.params());
+  if (!params.ok()) return params.status().WithContext(r.name());
+  uint32_t codebook_size = 0;
+  if (params->block_codebook() >= 0) {
+    if (params->block_codebook() >= header.codebooks_size())
+      return Status::Corruption(r.name() + ": 2SP params name a block codebook the header does not hold");
+    auto book = codec::VqCodebook::FromProto(header.codebooks(params->block_codebook()));
+    if (!book.ok()) return book.status().WithContext(r.name() + ": 2SP block codebook");
+    codebook_size = book->size();
+  }
+  params->set_format_version(coding);
+  header.set_params(params->SerializeAsString());
+  const auto& infos = r.chunks();
+  std::vector<std::vector<uint8_t>> coded(infos.size());
+  std::vector<Status> errors(infos.size());
+  ParallelFor(static_cast<int64_t>(infos.size()), threads, [&](int64_t i) {
+    auto raw = r.ReadChunk(infos[i].index);
+    if (!raw.ok()) {
+      errors[i] = raw.status();
+      return;
+    }
+    auto c = RecodeTwoSphereChunk(*raw, codebook_size, coding);
+    if (c.ok())
+      coded[i] = std::move(c).value();
+    else
+      errors[i] = c.status().WithContext(r.name() + ": " + ChunkName(infos[i]));
+  }, 1);
+  for (const Status& e : errors) LF_RETURN_IF_ERROR(e);
+  codec::ModelWriter w(codec::ModelKind::kTwoSphere);
+  for (size_t i = 0; i < infos.size(); ++i)
+    LF_RETURN_IF_ERROR(w.AddChunk(infos[i].level, infos[i].key, coded[i], zstd_level));
+  const std::string hb = header.SerializeAsString();
+  return w.FinishToBytes(std::span<const uint8_t>(reinterpret_cast<const uint8_t*>(hb.data()), hb.size()));
 }
 
 StatusOr<TwoSphereModel> LoadTwoSphere(const std::string& path, int max_levels) {

@@ -107,11 +107,15 @@ struct TwoSphereEncodeOptions {
   int zstd_level = 19;
   uint32_t target_chunk_raw_bytes = kTargetChunkRawBytes;
   uint64_t max_training_vectors = 1u << 16;
+  // Chunk coding of levels >= 1 (TWO_SPHERE_FORMAT.md): kTwoSphereFormatPlain
+  // (1, bytes) or kTwoSphereFormatStreams (2, rANS streams; the default).
+  uint32_t chunk_coding = kTwoSphereFormatVersion;
 };
 
 struct TwoSphereEncodeStats {
   uint64_t vq_groups = 0, explicit_groups = 0;
-  uint64_t raw_payload_bytes = 0;  // sum of chunk payloads before zstd
+  uint64_t raw_payload_bytes = 0;    // sum of chunk payloads before zstd (in the chosen coding)
+  uint64_t plain_payload_bytes = 0;  // the same in coding 1 (plain)
   uint64_t codebook_bytes = 0;     // the serialized codebook in the header
   uint32_t codebook_entries = 0;
   double vq_rmse = 0;              // on the VQ-coded children, 8-bit units
@@ -136,6 +140,14 @@ struct TwoSphereEncoded {
 StatusOr<TwoSphereEncoded> EncodeTwoSphere(const TwoSphereModel& model,
                                            const TwoSphereEncodeOptions& options);
 
+// Re-codes one raw chunk payload (coding 1 or 2) into `coding` (1 or 2): the
+// decoded nodes are the same. `codebook_size`: entries of the model's block
+// codebook (0: none). Corruption on a malformed payload (header, counts, body,
+// a codeword outside the codebook); the pair range and the counts against the
+// level above are checked by the decoder, not here. Deterministic.
+StatusOr<std::vector<uint8_t>> RecodeTwoSphereChunk(std::span<const uint8_t> payload, uint32_t codebook_size,
+                                                    uint32_t coding);
+
 // One raw (decompressed) chunk payload with its table entry.
 struct RawChunk {
   codec::ChunkInfo info;
@@ -155,6 +167,14 @@ StatusOr<TwoSphereModel> DecodeTwoSphereChunks(std::span<const uint8_t> header_m
 // levels (a progressive prefix; < 0: all).
 StatusOr<TwoSphereModel> DecodeTwoSphere(const codec::ModelReader& reader, int max_levels = -1);
 StatusOr<TwoSphereModel> LoadTwoSphere(const std::string& path, int max_levels = -1);
+
+// The bytes of `r`'s model with every chunk re-coded into `coding` (1 or 2,
+// RecodeTwoSphereChunk; zstd at `zstd_level` where it is smaller) and
+// params.format_version = coding; header, codebook and chunk order unchanged,
+// so the decoded model is the same. Chunks are re-coded on `threads` threads;
+// the bytes do not depend on the thread count.
+StatusOr<std::vector<uint8_t>> RecodeTwoSphereFile(const codec::ModelReader& r, uint32_t coding, int zstd_level,
+                                                   int threads = 0);
 
 // Parses ModelHeader.params of a 2SP model.
 StatusOr<TwoSphereParams> ParseTwoSphereParams(const std::string& params_bytes);

@@ -8,7 +8,13 @@
 
 namespace lf::model {
 
-inline constexpr uint32_t kTwoSphereFormatVersion = 1;
+// Payload format (TwoSphereParams.format_version and the chunk header's
+// version byte): 1 = the plain chunk coding (codewords and explicit groups as
+// bytes); 2 = the entropy-coded chunk coding (rANS streams, two_sphere_rans.h).
+// Encoders write kTwoSphereFormatVersion; decoders read 1 and 2.
+inline constexpr uint32_t kTwoSphereFormatPlain = 1;
+inline constexpr uint32_t kTwoSphereFormatStreams = 2;
+inline constexpr uint32_t kTwoSphereFormatVersion = kTwoSphereFormatStreams;
 inline constexpr int kTopFaces2sp = 60;
 inline constexpr uint32_t kTopPairs = 60 * 60;  // trees
 // Deepest level a 2SP build or decoder accepts (dense patch indices of a level

@@ -192,6 +192,7 @@ int RunBuild2sp(int argc, char** argv) {
   j["bytes"] = {{"raw_full", model::RawFullBytes(bo.max_level)},
                 {"pure_vq", model::PureVqBytes(bo.max_level, es.codebook_bytes)},
                 {"hvq", es.raw_payload_bytes + es.codebook_bytes},
+                {"hvq_plain", es.plain_payload_bytes + es.codebook_bytes},
                 {"hvq_zstd_chunks", writer.stored_bytes()},
                 {"file", file_bytes}};
   j["load_seconds"] = std::chrono::duration<double>(t1 - t0).count();

@@ -7,6 +7,7 @@ namespace lf::tool {
 
 int RunSphere(int argc, char** argv);   // lftool_sphere.cc: geometry queries
 int RunModel(int argc, char** argv);    // lftool_model.cc: model file inspection
+int RunModelRecode2sp(int argc, char** argv);  // lftool_model_2sp.cc: `lftool model recode`
 int RunRender(int argc, char** argv);   // lftool_render.cc: render a model or the ground truth
 int RunCompare(int argc, char** argv);  // lftool_compare.cc: PSNR / SSIM of two images
 int RunEval(int argc, char** argv);     // lftool_eval.cc: the speed/accuracy sweep

@@ -1,6 +1,7 @@
 // lftool model: inspects and verifies model files (.lfm, common/codec/FORMAT.md).
 //   lftool model info FILE.lfm [--json] [--chunks] [--no-verify]
 //   lftool model verify FILE.lfm [--json]
+//   lftool model recode IN.lfm -o OUT.lfm [--coding 1|2]   (2SP, lftool_model_2sp.cc)
 #include <cstdio>
 #include <map>
 #include <string>
@@ -28,11 +29,14 @@ using codec::ModelReader;
 void ModelUsage(FILE* out) {
   std::fputs(
       "Usage: lftool model info FILE.lfm [--json] [--chunks] [--no-verify]\n"
-      "       lftool model verify FILE.lfm [--json]\n\n"
+      "       lftool model verify FILE.lfm [--json]\n"
+      "       lftool model recode IN.lfm -o OUT.lfm [--coding 1|2] [--zstd-level L] [--json]\n\n"
       "info:   kind, name, levels, nodes/pencils per level, chunks and bytes per level,\n"
       "        build statistics, codebooks; verifies every checksum unless --no-verify.\n"
       "verify: checks every checksum and decompresses every chunk; exits 1 naming the\n"
-      "        first bad chunk.\n",
+      "        first bad chunk.\n"
+      "recode: re-codes the chunks of a 2SP model into chunk coding 1 (plain) or 2\n"
+      "        (rANS streams, the default); the decoded model is the same.\n",
       out);
 }
 
@@ -242,6 +246,7 @@ int RunModel(int argc, char** argv) {
   }
   if (sub == "info") return RunInfo(argc - 1, argv + 1);
   if (sub == "verify") return RunVerify(argc - 1, argv + 1);
+  if (sub == "recode") return RunModelRecode2sp(argc - 1, argv + 1);
   std::fprintf(stderr, "lftool model: unknown subcommand '%s'\n\n", sub.c_str());
   ModelUsage(stderr);
   return 2;

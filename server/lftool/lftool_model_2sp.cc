@@ -1,11 +1,18 @@
 // `lftool model info`'s description of a 2SP model's params
-// (lf.model.TwoSphereParams, common/model/two_sphere.proto).
+// (lf.model.TwoSphereParams, common/model/two_sphere.proto), and
+// `lftool model recode` (a 2SP model's chunks in another chunk coding).
+#include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <string>
+#include <vector>
 
 #include <nlohmann/json.hpp>
 
 #include "common/model/two_sphere.h"
+#include "common/util/file.h"
+#include "common/util/flags.h"
+#include "server/lftool/commands.h"
 
 namespace lf::tool {
 
@@ -26,6 +33,63 @@ nlohmann::json DescribeTwoSphereParams(const std::string& params_bytes) {
           {"rays_uniform_equivalent", p->rays_uniform_equivalent()},
           {"nodes_culled", p->nodes_culled()},
           {"bound_spheres", p->bound_spheres()}};
+}
+
+}  // namespace lf::tool
+
+namespace lf::tool {
+
+int RunModelRecode2sp(int argc, char** argv) {
+  Flags f("lftool model recode",
+          "Re-codes the chunks of a 2SP model file into chunk coding 1 (plain bytes) or 2\n"
+          "(rANS streams) and writes the result atomically; the decoded model (every node\n"
+          "colour and refine flag) is the same (common/model/TWO_SPHERE_FORMAT.md).");
+  std::vector<std::string> files;
+  std::string out;
+  int coding = static_cast<int>(model::kTwoSphereFormatVersion), zstd_level = 19, threads = 0;
+  bool json = false;
+  f.Add("-o,--out", &out, "output model file (.lfm)");
+  f.Add("--coding", &coding, "chunk coding: 1 (plain) or 2 (rANS streams)");
+  f.Add("--zstd-level", &zstd_level, "zstd level of the chunks (1..22; a chunk is stored raw when zstd is not smaller)");
+  f.Add("--threads", &threads, "worker threads (0 = all cores; the bytes do not depend on it)");
+  f.Add("--json", &json, "print one JSON object with the sizes");
+  f.AllowPositional("IN.lfm", &files);
+  f.Require("--out");
+  if (int rc = f.ParseOrExit(argc, argv); rc >= 0) return rc;
+  if (files.size() != 1) {
+    std::fprintf(stderr, "lftool model recode: expected one IN.lfm, got %zu\n", files.size());
+    return 2;
+  }
+  if (coding != 1 && coding != 2) {
+    std::fprintf(stderr, "lftool model recode: --coding must be 1 or 2\n");
+    return 2;
+  }
+  if (zstd_level < 1 || zstd_level > 22) {
+    std::fprintf(stderr, "lftool model recode: --zstd-level must be in 1..22\n");
+    return 2;
+  }
+  auto fail = [](const Status& s) {
+    std::fprintf(stderr, "lftool model recode: %s\n", s.ToString().c_str());
+    return 1;
+  };
+  auto t0 = std::chrono::steady_clock::now();
+  auto r = codec::ModelReader::Open(files[0]);
+  if (!r.ok()) return fail(r.status());
+  auto bytes = model::RecodeTwoSphereFile(*r, static_cast<uint32_t>(coding), zstd_level, threads);
+  if (!bytes.ok()) return fail(bytes.status());
+  if (Status s = WriteFileAtomic(out, *bytes); !s.ok()) return fail(s);
+  const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  const uint64_t in_bytes = r->file_bytes().size();
+  if (json) {
+    nlohmann::json j = {{"in", files[0]}, {"out", out}, {"coding", coding}, {"in_bytes", in_bytes},
+                        {"out_bytes", bytes->size()}, {"seconds", secs}};
+    std::printf("%s\n", j.dump().c_str());
+  } else {
+    std::fprintf(stderr, "lftool model recode: %s (%llu bytes) -> %s (%llu bytes, coding %d)\n", files[0].c_str(),
+                 static_cast<unsigned long long>(in_bytes), out.c_str(), static_cast<unsigned long long>(bytes->size()),
+                 coding);
+  }
+  return 0;
 }
 
 }  // namespace lf::tool

@@ -49,3 +49,6 @@ if(JPEG_FOUND AND WEBP_COMPARE_FOUND)
   add_executable(spp_codec_compare spp_codec_compare.cc)
   target_link_libraries(spp_codec_compare PRIVATE lf_acquire lf_model lf_codec lf_util JPEG::JPEG PkgConfig::WEBP_COMPARE)
 endif()
+
+# ---- 2SP chunk decode speed: coding 1 (plain + zstd) vs coding 2 (rANS) ------
+lf_add_bench(two_sphere_decode_bench SOURCES two_sphere_decode_bench.cc LIBS lf_model lf_codec lf_util)

@@ -23,6 +23,7 @@
 #include "common/geometry/locator.h"
 #include "common/geometry/sphere.h"
 #include "common/model/two_sphere.h"
+#include "common/model/two_sphere_rans.h"
 #include "common/render/metrics.h"
 #include "common/render/render_2sp.h"
 
@@ -57,11 +58,15 @@ TwoSphereModel Build(const Tracer& tr, int level, double threshold, uint32_t K, 
 }
 
 // Model file bytes (header with params and codebook) of an encoded model.
-std::vector<uint8_t> FileBytes(TwoSphereModel m, uint32_t codebook, int threads = 0) {
+// Coding 1 gives a file as encoders before coding 2 wrote it (params.format_version 1).
+std::vector<uint8_t> FileBytes(TwoSphereModel m, uint32_t codebook, int threads = 0,
+                               uint32_t coding = model::kTwoSphereFormatVersion) {
   model::TwoSphereEncodeOptions eo;
   eo.codebook_size = codebook;
   eo.threads = threads;
   eo.zstd_level = 3;
+  eo.chunk_coding = coding;
+  m.params.set_format_version(coding);
   auto enc = model::EncodeTwoSphere(m, eo);
   EXPECT_TRUE(enc.ok()) << enc.status().ToString();
   codec::ModelWriter w(codec::ModelKind::kTwoSphere);
@@ -229,24 +234,33 @@ class TwoSphereCodec : public ::testing::Test {
     built_ = new TwoSphereModel(Build(*tracer_, 2, 5e-4, 2, 0, &stats_));
     vq_file_ = new std::vector<uint8_t>(FileBytes(*built_, 256));
     plain_file_ = new std::vector<uint8_t>(FileBytes(*built_, 0));
+    vq_v1_file_ = new std::vector<uint8_t>(FileBytes(*built_, 256, 0, model::kTwoSphereFormatPlain));
+    plain_v1_file_ = new std::vector<uint8_t>(FileBytes(*built_, 0, 0, model::kTwoSphereFormatPlain));
   }
   static void TearDownTestSuite() {
     delete tracer_;
     delete built_;
     delete vq_file_;
     delete plain_file_;
+    delete vq_v1_file_;
+    delete plain_v1_file_;
   }
   static Tracer* tracer_;
   static TwoSphereModel* built_;
   static TwoSphereBuildStats stats_;
   static std::vector<uint8_t>* vq_file_;
   static std::vector<uint8_t>* plain_file_;
+  // The same models in chunk coding 1 (files written before coding 2 existed).
+  static std::vector<uint8_t>* vq_v1_file_;
+  static std::vector<uint8_t>* plain_v1_file_;
 };
 Tracer* TwoSphereCodec::tracer_ = nullptr;
 TwoSphereModel* TwoSphereCodec::built_ = nullptr;
 TwoSphereBuildStats TwoSphereCodec::stats_;
 std::vector<uint8_t>* TwoSphereCodec::vq_file_ = nullptr;
 std::vector<uint8_t>* TwoSphereCodec::plain_file_ = nullptr;
+std::vector<uint8_t>* TwoSphereCodec::vq_v1_file_ = nullptr;
+std::vector<uint8_t>* TwoSphereCodec::plain_v1_file_ = nullptr;
 
 TEST_F(TwoSphereCodec, LosslessWithoutVq) {
   auto m = model::DecodeTwoSphere(Reader(*plain_file_));
@@ -353,7 +367,7 @@ void ExpectCorruption(const Status& s, const std::string& needle) {
 }
 
 TEST_F(TwoSphereCodec, CorruptPayloadsAreRefusedNamingTheChunk) {
-  const auto& f = *vq_file_;
+  const auto& f = *vq_v1_file_;  // the plain coding's layout
   ExpectCorruption(DecodeWithEdit(f, 1, [](auto* p) { p->resize(10); }), "shorter than the 28-byte header");
   ExpectCorruption(DecodeWithEdit(f, 1, [](auto* p) { (*p)[0] ^= 1; }), "bad payload magic");
   ExpectCorruption(DecodeWithEdit(f, 1, [](auto* p) { (*p)[4] = 9; }), "unsupported payload version 9");
@@ -376,7 +390,7 @@ TEST_F(TwoSphereCodec, CorruptPayloadsAreRefusedNamingTheChunk) {
 }
 
 TEST_F(TwoSphereCodec, RefinedNodeAtTheDeepestLevelIsRefused) {
-  codec::ModelReader r = Reader(*plain_file_);
+  codec::ModelReader r = Reader(*plain_v1_file_);
   auto chunks = RawChunks(r);
   for (auto& c : chunks) {
     if (c.info.level != 2) continue;
@@ -427,12 +441,98 @@ TEST_F(TwoSphereCodec, DamagedFilesAreRefusedNamingTheChunk) {
   auto h = r.header();
   model::TwoSphereParams p;
   ASSERT_TRUE(p.ParseFromString(h.params()));
-  p.set_format_version(2);
+  p.set_format_version(3);
+  EXPECT_EQ(model::ParseTwoSphereParams(p.SerializeAsString()).status().code(), Status::Code::kCorruption);
+  p.set_format_version(0);
   EXPECT_EQ(model::ParseTwoSphereParams(p.SerializeAsString()).status().code(), Status::Code::kCorruption);
   p.set_format_version(1);
   p.set_max_level(11);
   EXPECT_EQ(model::ParseTwoSphereParams(p.SerializeAsString()).status().code(), Status::Code::kCorruption);
   EXPECT_EQ(model::ParseTwoSphereParams("\xff\xff").status().code(), Status::Code::kCorruption);
+}
+
+
+// ---- Chunk coding 2 (rANS streams) ---------------------------------------------
+
+void ExpectSameModel(const TwoSphereModel& a, const TwoSphereModel& b) {
+  ASSERT_EQ(a.levels_held(), b.levels_held());
+  for (int l = 0; l < a.levels_held(); ++l) {
+    EXPECT_EQ(a.levels[l].rgb, b.levels[l].rgb) << l;
+    EXPECT_EQ(a.levels[l].child, b.levels[l].child) << l;
+    EXPECT_EQ(a.levels[l].pair_start, b.levels[l].pair_start) << l;
+  }
+}
+
+TEST_F(TwoSphereCodec, StreamCodingDecodesToTheSameNodesAsThePlainCoding) {
+  for (auto [v2, v1] : {std::pair{vq_file_, vq_v1_file_}, std::pair{plain_file_, plain_v1_file_}}) {
+    codec::ModelReader r2 = Reader(*v2), r1 = Reader(*v1);
+    for (const auto& c : r2.chunks()) EXPECT_EQ(r2.ReadChunk(c.index)->at(4), model::kTwoSphereFormatStreams);
+    for (const auto& c : r1.chunks()) EXPECT_EQ(r1.ReadChunk(c.index)->at(4), model::kTwoSphereFormatPlain);
+    auto a = model::DecodeTwoSphere(r2);
+    auto b = model::DecodeTwoSphere(r1);  // an old-format file still decodes
+    ASSERT_TRUE(a.ok()) << a.status().ToString();
+    ASSERT_TRUE(b.ok()) << b.status().ToString();
+    ExpectSameModel(*a, *b);
+    EXPECT_EQ(model::ParseTwoSphereParams(r1.header().params())->format_version(), 1u);
+  }
+  // Without VQ the stream coding is lossless against the build.
+  ExpectSameModel(*model::DecodeTwoSphere(Reader(*plain_file_)), *built_);
+}
+
+TEST_F(TwoSphereCodec, RecodingAnOldFileGivesTheNewCodingAndBack) {
+  codec::ModelReader old = Reader(*vq_v1_file_);
+  auto v2 = model::RecodeTwoSphereFile(old, model::kTwoSphereFormatStreams, 3, 1);
+  ASSERT_TRUE(v2.ok()) << v2.status().ToString();
+  // The same bytes as encoding in coding 2 directly, whatever the thread count.
+  EXPECT_EQ(*v2, *vq_file_);
+  EXPECT_EQ(*model::RecodeTwoSphereFile(old, model::kTwoSphereFormatStreams, 3, 3), *v2);
+  auto back = model::RecodeTwoSphereFile(Reader(*v2), model::kTwoSphereFormatPlain, 3, 2);
+  ASSERT_TRUE(back.ok()) << back.status().ToString();
+  EXPECT_EQ(*back, *vq_v1_file_);
+  EXPECT_EQ(model::RecodeTwoSphereFile(old, 3, 3).status().code(), Status::Code::kInvalidArgument);
+}
+
+TEST_F(TwoSphereCodec, StreamCodingIsTheSameForAnyThreadCount) {
+  EXPECT_EQ(FileBytes(*built_, 256, 1), *vq_file_);
+  EXPECT_EQ(FileBytes(*built_, 256, 3), *vq_file_);
+}
+
+TEST_F(TwoSphereCodec, StreamCodingIsSmallerThanThePlainCoding) {
+  EXPECT_LT(vq_file_->size(), vq_v1_file_->size());
+  EXPECT_LT(plain_file_->size(), plain_v1_file_->size());
+}
+
+// Truncated, oversized and corrupted coding-2 chunks: Corruption naming the
+// chunk, never a crash; a flipped byte anywhere either fails or decodes.
+TEST_F(TwoSphereCodec, CorruptStreamChunksAreRefusedNamingTheChunk) {
+  for (const auto* file : {vq_file_, plain_file_}) {
+    const auto& f = *file;
+    for (uint32_t level : {1u, 2u}) {
+      ExpectCorruption(DecodeWithEdit(f, level, [](auto* p) { p->push_back(0); }), "after the last stream");
+      ExpectCorruption(DecodeWithEdit(f, level, [](auto* p) { p->resize(30); }), "truncated length");
+      // Every truncation point of the body.
+      codec::ModelReader r = Reader(f);
+      size_t size = 0;
+      for (const auto& c : r.chunks())
+        if (c.level == level) {
+          size = c.raw_size;
+          break;
+        }
+      for (size_t cut = 28; cut < size; cut += std::max<size_t>(1, size / 97)) {
+        Status s = DecodeWithEdit(f, level, [cut](auto* p) { p->resize(cut); });
+        EXPECT_EQ(s.code(), Status::Code::kCorruption) << cut << " " << s.ToString();
+        EXPECT_NE(s.message().find("chunk "), std::string::npos) << s.ToString();
+      }
+      for (size_t at = 28; at < size; at += std::max<size_t>(1, size / 61)) {
+        Status s = DecodeWithEdit(f, level, [at](auto* p) { (*p)[at] ^= 0x5A; });
+        if (!s.ok()) EXPECT_EQ(s.code(), Status::Code::kCorruption) << at << " " << s.ToString();
+      }
+    }
+  }
+  // The first stream (group kinds) of a level-2 chunk: its length, its method.
+  const auto& f = *vq_file_;
+  ExpectCorruption(DecodeWithEdit(f, 2, [](auto* p) { (*p)[31] = 0x7F; }), "group kinds stream: length");
+  ExpectCorruption(DecodeWithEdit(f, 2, [](auto* p) { (*p)[32] = 9; }), "unknown stream method 9");
 }
 
 // ---- Renderer ---------------------------------------------------------------

@@ -1,0 +1,190 @@
+// Static rANS streams of the 2SP chunk coding 2 (two_sphere_rans.h). 32-bit
+// state, byte-wise renormalization, state interval [2^23, 2^31).
+#include "common/model/two_sphere_rans.h"
+
+#include <algorithm>
+#include <numeric>
+
+namespace lf::model {
+namespace {
+
+constexpr uint32_t kM = 1u << kRansScaleBits;
+constexpr uint32_t kL = 1u << 23;
+
+void PutVarint(std::vector<uint8_t>* b, uint32_t v) {
+  while (v >= 0x80) {
+    b->push_back(static_cast<uint8_t>(v | 0x80));
+    v >>= 7;
+  }
+  b->push_back(static_cast<uint8_t>(v));
+}
+
+// Reads a varint of at most 3 bytes (values < 2^21) at *p < end.
+bool GetVarint(const uint8_t** p, const uint8_t* end, uint32_t* v) {
+  uint32_t r = 0;
+  for (int shift = 0; shift < 21; shift += 7) {
+    if (*p == end) return false;
+    uint8_t b = *(*p)++;
+    r |= uint32_t{b & 0x7Fu} << shift;
+    if (!(b & 0x80)) {
+      *v = r;
+      return true;
+    }
+  }
+  return false;
+}
+
+// Frequencies summing to kM, every used symbol >= 1 (deterministic).
+std::vector<uint32_t> Normalize(const std::vector<uint64_t>& count, uint64_t n) {
+  const size_t a = count.size();
+  std::vector<uint32_t> f(a, 0);
+  uint64_t sum = 0;
+  size_t biggest = 0;
+  for (size_t s = 0; s < a; ++s) {
+    if (!count[s]) continue;
+    f[s] = static_cast<uint32_t>(std::max<uint64_t>(1, count[s] * kM / n));
+    sum += f[s];
+    if (count[s] > count[biggest]) biggest = s;
+  }
+  if (sum < kM) {
+    f[biggest] += static_cast<uint32_t>(kM - sum);
+  } else if (sum > kM) {
+    std::vector<uint32_t> order(a);
+    std::iota(order.begin(), order.end(), 0u);
+    std::stable_sort(order.begin(), order.end(), [&](uint32_t x, uint32_t y) { return f[x] > f[y]; });
+    uint64_t excess = sum - kM;
+    for (uint32_t s : order) {
+      if (!excess) break;
+      uint64_t take = std::min<uint64_t>(excess, f[s] > 1 ? f[s] - 1 : 0);
+      f[s] -= static_cast<uint32_t>(take);
+      excess -= take;
+    }
+  }
+  return f;
+}
+
+void PutTable(const std::vector<uint32_t>& f, std::vector<uint8_t>* out) {
+  for (size_t s = 0; s < f.size();) {
+    PutVarint(out, f[s]);
+    if (f[s]) {
+      ++s;
+      continue;
+    }
+    size_t run = 1;
+    while (s + run < f.size() && f[s + run] == 0) ++run;
+    PutVarint(out, static_cast<uint32_t>(run - 1));  // further zeros
+    s += run;
+  }
+}
+
+size_t RawBytes(size_t count, uint32_t alphabet) { return count * (alphabet <= 256 ? 1 : 2); }
+
+void PutRaw(std::span<const uint16_t> symbols, uint32_t alphabet, std::vector<uint8_t>* out) {
+  out->push_back(kStreamRaw);
+  for (uint16_t s : symbols) {
+    out->push_back(static_cast<uint8_t>(s));
+    if (alphabet > 256) out->push_back(static_cast<uint8_t>(s >> 8));
+  }
+}
+
+}  // namespace
+
+void EncodeStream(std::span<const uint16_t> symbols, uint32_t alphabet, std::vector<uint8_t>* out) {
+  if (symbols.empty()) {
+    out->push_back(kStreamRaw);
+    return;
+  }
+  std::vector<uint64_t> count(alphabet, 0);
+  for (uint16_t s : symbols) ++count[s];
+  std::vector<uint32_t> f = Normalize(count, symbols.size());
+  std::vector<uint32_t> start(alphabet + 1, 0);
+  for (uint32_t s = 0; s < alphabet; ++s) start[s + 1] = start[s] + f[s];
+
+  std::vector<uint8_t> coded;
+  coded.push_back(kStreamRans);
+  PutTable(f, &coded);
+  std::vector<uint8_t> renorm;  // in emission order (reverse of decode order)
+  renorm.reserve(symbols.size() * 2);
+  uint32_t x = kL;
+  for (size_t i = symbols.size(); i-- > 0;) {
+    const uint32_t s = symbols[i], fs = f[s];
+    const uint32_t x_max = ((kL >> kRansScaleBits) << 8) * fs;
+    while (x >= x_max) {
+      renorm.push_back(static_cast<uint8_t>(x));
+      x >>= 8;
+    }
+    x = ((x / fs) << kRansScaleBits) + (x % fs) + start[s];
+  }
+  for (int i = 0; i < 4; ++i) coded.push_back(static_cast<uint8_t>(x >> (8 * i)));
+  coded.insert(coded.end(), renorm.rbegin(), renorm.rend());
+  if (coded.size() >= 1 + RawBytes(symbols.size(), alphabet)) {
+    PutRaw(symbols, alphabet, out);
+    return;
+  }
+  out->insert(out->end(), coded.begin(), coded.end());
+}
+
+Status DecodeStream(std::span<const uint8_t> bytes, uint32_t alphabet, std::span<uint16_t> out,
+                    const std::string& what) {
+  auto bad = [&](const std::string& m) { return Status::Corruption(what + ": " + m); };
+  if (alphabet == 0 || alphabet > kRansMaxAlphabet) return bad("alphabet size " + std::to_string(alphabet));
+  if (bytes.empty()) return bad("empty stream (no method byte)");
+  const uint8_t* p = bytes.data() + 1;
+  const uint8_t* end = bytes.data() + bytes.size();
+  const size_t n = out.size();
+  if (bytes[0] == kStreamRaw) {
+    const size_t want = RawBytes(n, alphabet);
+    if (static_cast<size_t>(end - p) != want)
+      return bad("raw stream has " + std::to_string(end - p) + " bytes, expected " + std::to_string(want));
+    for (size_t i = 0; i < n; ++i) {
+      uint32_t s = alphabet > 256 ? uint32_t{p[2 * i]} | (uint32_t{p[2 * i + 1]} << 8) : p[i];
+      if (s >= alphabet) return bad("symbol " + std::to_string(s) + " is outside the alphabet of " + std::to_string(alphabet));
+      out[i] = static_cast<uint16_t>(s);
+    }
+    return Status::Ok();
+  }
+  if (bytes[0] != kStreamRans) return bad("unknown stream method " + std::to_string(bytes[0]));
+  if (n == 0) return bad("rANS stream of no symbols");
+  // Frequency table.
+  std::vector<uint32_t> freq(alphabet, 0), start(alphabet, 0);
+  uint64_t sum = 0;
+  for (uint32_t s = 0; s < alphabet;) {
+    uint32_t v;
+    if (!GetVarint(&p, end, &v)) return bad("truncated or bad frequency table");
+    if (v > kM) return bad("frequency " + std::to_string(v) + " above 2^16");
+    if (v) {
+      start[s] = static_cast<uint32_t>(sum);
+      freq[s++] = v;
+      sum += v;
+      if (sum > kM) return bad("frequencies sum above 2^16");
+      continue;
+    }
+    uint32_t run;
+    if (!GetVarint(&p, end, &run)) return bad("truncated or bad frequency table");
+    if (uint64_t{s} + 1 + run > alphabet) return bad("zero run past the alphabet");
+    s += 1 + run;
+  }
+  if (sum != kM) return bad("frequencies sum to " + std::to_string(sum) + ", not 2^16");
+  std::vector<uint16_t> slot_symbol(kM);
+  for (uint32_t s = 0; s < alphabet; ++s)
+    std::fill_n(slot_symbol.begin() + start[s], freq[s], static_cast<uint16_t>(s));
+  if (end - p < 4) return bad("truncated rANS state");
+  uint32_t x = uint32_t{p[0]} | (uint32_t{p[1]} << 8) | (uint32_t{p[2]} << 16) | (uint32_t{p[3]} << 24);
+  p += 4;
+  if (x < kL || x >= (kL << 8)) return bad("rANS state out of range");
+  for (size_t i = 0; i < n; ++i) {
+    const uint32_t slot = x & (kM - 1);
+    const uint32_t s = slot_symbol[slot];
+    out[i] = static_cast<uint16_t>(s);
+    x = freq[s] * (x >> kRansScaleBits) + slot - start[s];
+    while (x < kL) {
+      if (p == end) return bad("truncated rANS data");
+      x = (x << 8) | *p++;
+    }
+  }
+  if (p != end) return bad(std::to_string(end - p) + " bytes after the rANS data");
+  if (x != kL) return bad("rANS final state mismatch");
+  return Status::Ok();
+}
+
+}  // namespace lf::model
