@@ -5,6 +5,8 @@
 #include <algorithm>
 #include <numeric>
 
+#include <zstd.h>
+
 namespace lf::model {
 namespace {
 
@@ -79,12 +81,26 @@ void PutTable(const std::vector<uint32_t>& f, std::vector<uint8_t>* out) {
 
 size_t RawBytes(size_t count, uint32_t alphabet) { return count * (alphabet <= 256 ? 1 : 2); }
 
-void PutRaw(std::span<const uint16_t> symbols, uint32_t alphabet, std::vector<uint8_t>* out) {
-  out->push_back(kStreamRaw);
+std::vector<uint8_t> RawSymbols(std::span<const uint16_t> symbols, uint32_t alphabet) {
+  std::vector<uint8_t> b;
+  b.reserve(RawBytes(symbols.size(), alphabet));
   for (uint16_t s : symbols) {
-    out->push_back(static_cast<uint8_t>(s));
-    if (alphabet > 256) out->push_back(static_cast<uint8_t>(s >> 8));
+    b.push_back(static_cast<uint8_t>(s));
+    if (alphabet > 256) b.push_back(static_cast<uint8_t>(s >> 8));
   }
+  return b;
+}
+
+// Symbols from raw bytes (RawBytes(out.size(), alphabet) of them), each checked.
+Status ParseRaw(const uint8_t* p, uint32_t alphabet, std::span<uint16_t> out, const std::string& what) {
+  for (size_t i = 0; i < out.size(); ++i) {
+    uint32_t s = alphabet > 256 ? uint32_t{p[2 * i]} | (uint32_t{p[2 * i + 1]} << 8) : p[i];
+    if (s >= alphabet)
+      return Status::Corruption(what + ": symbol " + std::to_string(s) + " is outside the alphabet of " +
+                                std::to_string(alphabet));
+    out[i] = static_cast<uint16_t>(s);
+  }
+  return Status::Ok();
 }
 
 }  // namespace
@@ -117,11 +133,21 @@ void EncodeStream(std::span<const uint16_t> symbols, uint32_t alphabet, std::vec
   }
   for (int i = 0; i < 4; ++i) coded.push_back(static_cast<uint8_t>(x >> (8 * i)));
   coded.insert(coded.end(), renorm.rbegin(), renorm.rend());
-  if (coded.size() >= 1 + RawBytes(symbols.size(), alphabet)) {
-    PutRaw(symbols, alphabet, out);
+  // The smallest of rANS, zstd of the raw symbols (repeats that an order-0
+  // coder cannot see, e.g. flat synthetic colours) and raw.
+  const std::vector<uint8_t> raw = RawSymbols(symbols, alphabet);
+  std::vector<uint8_t> z(1 + ZSTD_compressBound(raw.size()));
+  z[0] = kStreamZstd;
+  const size_t zn = ZSTD_compress(z.data() + 1, z.size() - 1, raw.data(), raw.size(), kStreamZstdLevel);
+  if (!ZSTD_isError(zn)) z.resize(1 + zn);
+  const std::vector<uint8_t>* best = &coded;
+  if (!ZSTD_isError(zn) && z.size() < best->size()) best = &z;
+  if (1 + raw.size() <= best->size()) {
+    out->push_back(kStreamRaw);
+    out->insert(out->end(), raw.begin(), raw.end());
     return;
   }
-  out->insert(out->end(), coded.begin(), coded.end());
+  out->insert(out->end(), best->begin(), best->end());
 }
 
 Status DecodeStream(std::span<const uint8_t> bytes, uint32_t alphabet, std::span<uint16_t> out,
@@ -132,16 +158,23 @@ Status DecodeStream(std::span<const uint8_t> bytes, uint32_t alphabet, std::span
   const uint8_t* p = bytes.data() + 1;
   const uint8_t* end = bytes.data() + bytes.size();
   const size_t n = out.size();
+  const size_t raw_size = RawBytes(n, alphabet);
   if (bytes[0] == kStreamRaw) {
-    const size_t want = RawBytes(n, alphabet);
-    if (static_cast<size_t>(end - p) != want)
-      return bad("raw stream has " + std::to_string(end - p) + " bytes, expected " + std::to_string(want));
-    for (size_t i = 0; i < n; ++i) {
-      uint32_t s = alphabet > 256 ? uint32_t{p[2 * i]} | (uint32_t{p[2 * i + 1]} << 8) : p[i];
-      if (s >= alphabet) return bad("symbol " + std::to_string(s) + " is outside the alphabet of " + std::to_string(alphabet));
-      out[i] = static_cast<uint16_t>(s);
-    }
-    return Status::Ok();
+    if (static_cast<size_t>(end - p) != raw_size)
+      return bad("raw stream has " + std::to_string(end - p) + " bytes, expected " + std::to_string(raw_size));
+    return ParseRaw(p, alphabet, out, what);
+  }
+  if (bytes[0] == kStreamZstd) {
+    const unsigned long long content = ZSTD_getFrameContentSize(p, static_cast<size_t>(end - p));
+    if (content == ZSTD_CONTENTSIZE_ERROR || content == ZSTD_CONTENTSIZE_UNKNOWN)
+      return bad("zstd stream is not a zstd frame with a content size");
+    if (content != raw_size)
+      return bad("zstd stream holds " + std::to_string(content) + " bytes, expected " + std::to_string(raw_size));
+    std::vector<uint8_t> raw(raw_size);
+    const size_t got = ZSTD_decompress(raw.data(), raw.size(), p, static_cast<size_t>(end - p));
+    if (ZSTD_isError(got)) return bad(std::string("zstd: ") + ZSTD_getErrorName(got));
+    if (got != raw_size) return bad("zstd stream decompressed to " + std::to_string(got) + " bytes");
+    return ParseRaw(raw.data(), alphabet, out, what);
   }
   if (bytes[0] != kStreamRans) return bad("unknown stream method " + std::to_string(bytes[0]));
   if (n == 0) return bad("rANS stream of no symbols");

@@ -1,11 +1,13 @@
-// Static rANS streams of the 2SP chunk coding 2 (TWO_SPHERE_FORMAT.md, "Coded
-// streams"): a sequence of symbols below an alphabet size (<= 65536) coded
-// with one frequency table per stream, or stored raw when that is smaller.
+// The streams of the 2SP chunk coding 2 (TWO_SPHERE_FORMAT.md): a sequence of
+// symbols below an alphabet size (<= 65536), coded with static rANS (one
+// frequency table per stream), with zstd, or stored raw, whichever is smallest.
 //
 //   stream = [method u8][table + rANS bytes | raw symbols]
 //   method 0 (raw): count symbols, 1 byte each (alphabet <= 256) or 2 (u16 LE)
 //   method 1 (rANS): the normalized frequency table (kRansScaleBits), then the
 //     final 32-bit state (LE), then the renormalization bytes in decode order.
+//   method 2 (zstd): one zstd frame (with its content size) of the raw symbols.
+// The encoder writes the smallest of the three.
 //
 // The decoder knows the count and the alphabet from the chunk header; it
 // checks that the table sums to 2^kRansScaleBits, that every decoded symbol
@@ -28,6 +30,8 @@ inline constexpr uint32_t kRansScaleBits = 16;
 inline constexpr uint32_t kRansMaxAlphabet = 1u << 16;
 inline constexpr uint8_t kStreamRaw = 0;
 inline constexpr uint8_t kStreamRans = 1;
+inline constexpr uint8_t kStreamZstd = 2;
+inline constexpr int kStreamZstdLevel = 19;
 
 // Appends one stream of `symbols` (each < alphabet) to *out. REQUIRES:
 // 1 <= alphabet <= kRansMaxAlphabet, every symbol < alphabet.

@@ -191,8 +191,8 @@ int RunBuild2sp(int argc, char** argv) {
   uint64_t file_bytes = std::filesystem::file_size(out, ec);
   j["bytes"] = {{"raw_full", model::RawFullBytes(bo.max_level)},
                 {"pure_vq", model::PureVqBytes(bo.max_level, es.codebook_bytes)},
-                {"hvq", es.raw_payload_bytes + es.codebook_bytes},
-                {"hvq_plain", es.plain_payload_bytes + es.codebook_bytes},
+                {"hvq", es.plain_payload_bytes + es.codebook_bytes},
+                {"hvq_coded", es.raw_payload_bytes + es.codebook_bytes},
                 {"hvq_zstd_chunks", writer.stored_bytes()},
                 {"file", file_bytes}};
   j["load_seconds"] = std::chrono::duration<double>(t1 - t0).count();

@@ -162,10 +162,12 @@ model::TwoSphereModel MakeTwoSphere() {
   return m;
 }
 
-Bytes MakeTwoSphereFile(uint32_t codebook) {
+Bytes MakeTwoSphereFile(uint32_t codebook, uint32_t coding) {
   model::TwoSphereModel m = TinyTwoSphereModel();
+  m.params.set_format_version(coding);
   model::TwoSphereEncodeOptions eo;
   eo.codebook_size = codebook;
+  eo.chunk_coding = coding;
   eo.threads = 1;
   eo.zstd_level = 3;
   eo.target_chunk_raw_bytes = 2048;  // several chunks per level
@@ -194,10 +196,10 @@ const model::TwoSphereModel& TinyTwoSphereModel() {
   return m;
 }
 
-const Bytes& TwoSphereFile(uint32_t codebook) {
-  static std::map<uint32_t, Bytes> cache;
-  auto it = cache.find(codebook);
-  if (it == cache.end()) it = cache.emplace(codebook, MakeTwoSphereFile(codebook)).first;
+const Bytes& TwoSphereFile(uint32_t codebook, uint32_t coding) {
+  static std::map<std::pair<uint32_t, uint32_t>, Bytes> cache;
+  auto it = cache.find({codebook, coding});
+  if (it == cache.end()) it = cache.emplace(std::pair{codebook, coding}, MakeTwoSphereFile(codebook, coding)).first;
   return it->second;
 }
 
@@ -215,7 +217,7 @@ Bytes HeaderOf(const Bytes& file) {
 }
 
 std::vector<const Bytes*> AllModelFiles() {
-  std::vector<const Bytes*> v = {&TwoSphereFile(0), &TwoSphereFile(16)};
+  std::vector<const Bytes*> v = {&TwoSphereFile(0), &TwoSphereFile(16), &TwoSphereFile(16, model::kTwoSphereFormatPlain)};
   for (int i = 0; i < kSppVariants; ++i) v.push_back(&SppFile(i));
   return v;
 }

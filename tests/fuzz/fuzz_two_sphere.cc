@@ -3,7 +3,7 @@
 // holdings: a model header and any set of decoded chunk payloads.
 // Input: [u8 header choice][header blob if chosen]{[u32 index][u32 level]
 // [u64 key][payload blob]}... Choice 0/1: the seed files' headers (no VQ /
-// VQ), else the header comes from the input.
+// VQ, chunk coding 2), else the header comes from the input.
 // Invariants of a decoded model: levels within params; every level's pair
 // ranges cover its nodes in order; child indices point at 16 nodes of the next
 // level (or kLeaf / kAbsent); Lookup answers for any pair of patches.
@@ -78,14 +78,17 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
 
 std::vector<lf::fuzz::Bytes> lf::fuzz::Seeds() {
   std::vector<Bytes> seeds;
-  for (uint8_t choice : {0, 1, 2}) {
-    const Bytes& file = TwoSphereFile(choice == 0 ? 0 : 16);
+  // Chunk coding 2 (rANS streams) under the seed headers, and coding 1 (plain
+  // bytes, as older files hold) under headers from the input.
+  for (uint8_t choice : {0, 1, 2, 3}) {
+    const Bytes& file = TwoSphereFile(choice == 0 ? 0 : 16, choice == 3 ? kTwoSphereFormatPlain
+                                                                          : kTwoSphereFormatStreams);
     auto r = codec::ModelReader::FromBytes(file, "seed.lfm");
     // The whole model, a prefix of levels, and the chunks in reverse order.
     for (int variant = 0; variant < 3; ++variant) {
       Bytes b;
       PutU8(&b, choice);
-      if (choice == 2) PutBlob(&b, r->header_message());
+      if (choice >= 2) PutBlob(&b, r->header_message());
       std::vector<uint32_t> order;
       for (const auto& c : r->chunks())
         if (variant != 1 || c.level < 2) order.push_back(c.index);

@@ -38,8 +38,12 @@ TEST(TwoSphereRans, RoundTripsOverAlphabetsAndDistributions) {
   // A skewed stream codes well below its raw size (2 bits of entropy vs 8).
   auto sym = Skewed(100000, 256, 0.5, 3);
   RoundTrip(sym, 256, &bytes);
-  EXPECT_EQ(bytes[0], kStreamRans);
+  EXPECT_NE(bytes[0], kStreamRaw);
   EXPECT_LT(bytes.size(), 100000u / 3);
+  // A codeword-like stream (4096 symbols, no repeats to find): rANS.
+  auto cw = Skewed(100000, 4096, 0.002, 5);
+  RoundTrip(cw, 4096, &bytes);
+  EXPECT_EQ(bytes[0], kStreamRans);
   // Every symbol of a 65536 alphabet used once: frequencies of 1, still exact.
   std::vector<uint16_t> all(65536);
   for (uint32_t i = 0; i < 65536; ++i) all[i] = static_cast<uint16_t>((i * 40503u) & 0xFFFF);
@@ -55,6 +59,28 @@ TEST(TwoSphereRans, UniformShortStreamsAreStoredRaw) {
   EXPECT_EQ(RoundTrip(sym, 4096, &bytes), sym);
   EXPECT_EQ(bytes.size(), 1u + 8u);
   EXPECT_EQ(bytes[0], kStreamRaw);
+}
+
+TEST(TwoSphereRans, RepeatsAreCodedWithZstd) {
+  std::vector<uint16_t> sym;
+  for (int r = 0; r < 2000; ++r)
+    for (uint16_t v : {3, 250, 17, 99, 4000, 12, 7, 1234}) sym.push_back(v);
+  std::vector<uint8_t> bytes;
+  EXPECT_EQ(RoundTrip(sym, 4096, &bytes), sym);
+  EXPECT_EQ(bytes[0], kStreamZstd);
+  EXPECT_LT(bytes.size(), 200u);
+  std::vector<uint16_t> out(sym.size());
+  std::vector<uint8_t> bad = bytes;
+  bad.resize(bad.size() - 3);
+  EXPECT_EQ(DecodeStream(bad, 4096, out, "t").code(), Status::Code::kCorruption);
+  out.resize(sym.size() + 1);  // the frame's content size differs from the count's
+  Status s = DecodeStream(bytes, 4096, out, "t");
+  EXPECT_NE(s.message().find("zstd stream holds"), std::string::npos) << s.ToString();
+  // Decoded symbols are checked against the alphabet.
+  out.resize(sym.size());
+  EXPECT_EQ(DecodeStream(bytes, 1000, out, "t").code(), Status::Code::kCorruption);
+  EXPECT_EQ(DecodeStream(std::vector<uint8_t>{kStreamZstd, 1, 2, 3}, 4096, out, "t").code(),
+            Status::Code::kCorruption);
 }
 
 void ExpectBad(const std::vector<uint8_t>& bytes, uint32_t alphabet, size_t n, const std::string& needle) {
