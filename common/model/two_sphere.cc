@@ -8,6 +8,8 @@
 #include <cstring>
 #include <map>
 
+#include <zstd.h>
+
 #include "common/model/two_sphere_rans.h"
 #include "common/util/parallel.h"
 
@@ -388,7 +390,7 @@ StatusOr<TwoSphereEncoded> EncodeTwoSphere(const TwoSphereModel& m, const TwoSph
     const uint32_t alphabet = out.has_codebook ? out.stats.codebook_entries : 0;
     std::vector<Status> errors(out.chunks.size());
     ParallelFor(static_cast<int64_t>(out.chunks.size()), opt.threads, [&](int64_t i) {
-      auto r = RecodeTwoSphereChunk(out.chunks[i].payload, alphabet, opt.chunk_coding);
+      auto r = RecodeTwoSphereChunk(out.chunks[i].payload, alphabet, opt.chunk_coding, opt.zstd_level);
       if (r.ok())
         out.chunks[i].payload = std::move(r).value();
       else
@@ -401,10 +403,22 @@ StatusOr<TwoSphereEncoded> EncodeTwoSphere(const TwoSphereModel& m, const TwoSph
 }
 
 StatusOr<std::vector<uint8_t>> RecodeTwoSphereChunk(std::span<const uint8_t> b, uint32_t codebook_size,
-                                                    uint32_t coding) {
+                                                    uint32_t coding, int zstd_level) {
   auto bad = [](const std::string& what) { return Status::Corruption("2SP chunk: " + what); };
-  if (coding != kTwoSphereFormatPlain && coding != kTwoSphereFormatStreams)
-    return Status::InvalidArgument("2SP chunk coding " + std::to_string(coding) + " is not 1 or 2");
+  if (coding != kTwoSphereFormatPlain && coding != kTwoSphereFormatStreams && coding != kTwoSphereCodingSmaller)
+    return Status::InvalidArgument("2SP chunk coding " + std::to_string(coding) + " is not 1, 2 or 0 (smaller)");
+  if (coding == kTwoSphereCodingSmaller) {
+    LF_ASSIGN_OR_RETURN(std::vector<uint8_t> streams, RecodeTwoSphereChunk(b, codebook_size, kTwoSphereFormatStreams));
+    LF_ASSIGN_OR_RETURN(std::vector<uint8_t> plain, RecodeTwoSphereChunk(b, codebook_size, kTwoSphereFormatPlain));
+    if (plain[kOffLevel] == 0) return streams;  // the same body
+    // What the container will store for each: zstd when that is smaller.
+    auto stored = [zstd_level](const std::vector<uint8_t>& raw) {
+      std::vector<uint8_t> z(ZSTD_compressBound(raw.size()));
+      const size_t zn = ZSTD_compress(z.data(), z.size(), raw.data(), raw.size(), zstd_level);
+      return ZSTD_isError(zn) ? raw.size() : std::min(zn, raw.size());
+    };
+    return stored(plain) < stored(streams) ? plain : streams;
+  }
   if (codebook_size > codec::kMaxCodebookSize)
     return Status::InvalidArgument("2SP codebook size " + std::to_string(codebook_size) + " is above 65536");
   if (b.size() < kChunkHeaderSize) return bad("payload shorter than the 28-byte header");
@@ -711,7 +725,7 @@ StatusOr<std::vector<uint8_t>> RecodeTwoSphereFile(const codec::ModelReader& r, 
     if (!book.ok()) return book.status().WithContext(r.name() + ": 2SP block codebook");
     codebook_size = book->size();
   }
-  params->set_format_version(coding);
+  params->set_format_version(coding == kTwoSphereFormatPlain ? kTwoSphereFormatPlain : kTwoSphereFormatStreams);
   header.set_params(params->SerializeAsString());
   const auto& infos = r.chunks();
   std::vector<std::vector<uint8_t>> coded(infos.size());
@@ -722,7 +736,7 @@ StatusOr<std::vector<uint8_t>> RecodeTwoSphereFile(const codec::ModelReader& r, 
       errors[i] = raw.status();
       return;
     }
-    auto c = RecodeTwoSphereChunk(*raw, codebook_size, coding);
+    auto c = RecodeTwoSphereChunk(*raw, codebook_size, coding, zstd_level);
     if (c.ok())
       coded[i] = std::move(c).value();
     else

@@ -107,9 +107,10 @@ struct TwoSphereEncodeOptions {
   int zstd_level = 19;
   uint32_t target_chunk_raw_bytes = kTargetChunkRawBytes;
   uint64_t max_training_vectors = 1u << 16;
-  // Chunk coding of levels >= 1 (TWO_SPHERE_FORMAT.md): kTwoSphereFormatPlain
-  // (1, bytes) or kTwoSphereFormatStreams (2, rANS streams; the default).
-  uint32_t chunk_coding = kTwoSphereFormatVersion;
+  // Chunk coding (TWO_SPHERE_FORMAT.md): kTwoSphereFormatPlain (1, bytes),
+  // kTwoSphereFormatStreams (2, streams) or kTwoSphereCodingSmaller (the
+  // default: per chunk, coding 2 unless coding 1 is smaller after zstd).
+  uint32_t chunk_coding = kTwoSphereCodingSmaller;
 };
 
 struct TwoSphereEncodeStats {
@@ -145,8 +146,11 @@ StatusOr<TwoSphereEncoded> EncodeTwoSphere(const TwoSphereModel& model,
 // codebook (0: none). Corruption on a malformed payload (header, counts, body,
 // a codeword outside the codebook); the pair range and the counts against the
 // level above are checked by the decoder, not here. Deterministic.
+// kTwoSphereCodingSmaller: coding 2 unless zstd at `zstd_level` makes the
+// coding-1 payload smaller than the coding-2 one (streams lose to zstd on long
+// repeats across channels, e.g. flat synthetic colours).
 StatusOr<std::vector<uint8_t>> RecodeTwoSphereChunk(std::span<const uint8_t> payload, uint32_t codebook_size,
-                                                    uint32_t coding);
+                                                    uint32_t coding, int zstd_level = 19);
 
 // One raw (decompressed) chunk payload with its table entry.
 struct RawChunk {
@@ -168,9 +172,9 @@ StatusOr<TwoSphereModel> DecodeTwoSphereChunks(std::span<const uint8_t> header_m
 StatusOr<TwoSphereModel> DecodeTwoSphere(const codec::ModelReader& reader, int max_levels = -1);
 StatusOr<TwoSphereModel> LoadTwoSphere(const std::string& path, int max_levels = -1);
 
-// The bytes of `r`'s model with every chunk re-coded into `coding` (1 or 2,
-// RecodeTwoSphereChunk; zstd at `zstd_level` where it is smaller) and
-// params.format_version = coding; header, codebook and chunk order unchanged,
+// The bytes of `r`'s model with every chunk re-coded into `coding` (1, 2 or
+// kTwoSphereCodingSmaller, RecodeTwoSphereChunk; zstd at `zstd_level` where it
+// is smaller) and params.format_version = the newest coding used; header, codebook and chunk order unchanged,
 // so the decoded model is the same. Chunks are re-coded on `threads` threads;
 // the bytes do not depend on the thread count.
 StatusOr<std::vector<uint8_t>> RecodeTwoSphereFile(const codec::ModelReader& r, uint32_t coding, int zstd_level,

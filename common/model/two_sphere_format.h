@@ -15,6 +15,9 @@ namespace lf::model {
 inline constexpr uint32_t kTwoSphereFormatPlain = 1;
 inline constexpr uint32_t kTwoSphereFormatStreams = 2;
 inline constexpr uint32_t kTwoSphereFormatVersion = kTwoSphereFormatStreams;
+// Encoder choice (never stored): per chunk, coding 2 unless coding 1 is smaller
+// after zstd.
+inline constexpr uint32_t kTwoSphereCodingSmaller = 0;
 inline constexpr int kTopFaces2sp = 60;
 inline constexpr uint32_t kTopPairs = 60 * 60;  // trees
 // Deepest level a 2SP build or decoder accepts (dense patch indices of a level

@@ -46,10 +46,10 @@ int RunModelRecode2sp(int argc, char** argv) {
           "colour and refine flag) is the same (common/model/TWO_SPHERE_FORMAT.md).");
   std::vector<std::string> files;
   std::string out;
-  int coding = static_cast<int>(model::kTwoSphereFormatVersion), zstd_level = 19, threads = 0;
+  int coding = static_cast<int>(model::kTwoSphereCodingSmaller), zstd_level = 19, threads = 0;
   bool json = false;
   f.Add("-o,--out", &out, "output model file (.lfm)");
-  f.Add("--coding", &coding, "chunk coding: 1 (plain) or 2 (rANS streams)");
+  f.Add("--coding", &coding, "chunk coding: 1 (plain), 2 (streams) or 0 (per chunk the smaller after zstd, as lfbuild)");
   f.Add("--zstd-level", &zstd_level, "zstd level of the chunks (1..22; a chunk is stored raw when zstd is not smaller)");
   f.Add("--threads", &threads, "worker threads (0 = all cores; the bytes do not depend on it)");
   f.Add("--json", &json, "print one JSON object with the sizes");
@@ -60,8 +60,8 @@ int RunModelRecode2sp(int argc, char** argv) {
     std::fprintf(stderr, "lftool model recode: expected one IN.lfm, got %zu\n", files.size());
     return 2;
   }
-  if (coding != 1 && coding != 2) {
-    std::fprintf(stderr, "lftool model recode: --coding must be 1 or 2\n");
+  if (coding < 0 || coding > 2) {
+    std::fprintf(stderr, "lftool model recode: --coding must be 0, 1 or 2\n");
     return 2;
   }
   if (zstd_level < 1 || zstd_level > 22) {

@@ -12,6 +12,7 @@
 #include <memory>
 #include <random>
 #include <string>
+#include <tuple>
 
 #include <gtest/gtest.h>
 
@@ -60,13 +61,13 @@ TwoSphereModel Build(const Tracer& tr, int level, double threshold, uint32_t K, 
 // Model file bytes (header with params and codebook) of an encoded model.
 // Coding 1 gives a file as encoders before coding 2 wrote it (params.format_version 1).
 std::vector<uint8_t> FileBytes(TwoSphereModel m, uint32_t codebook, int threads = 0,
-                               uint32_t coding = model::kTwoSphereFormatVersion) {
+                               uint32_t coding = model::kTwoSphereFormatStreams) {
   model::TwoSphereEncodeOptions eo;
   eo.codebook_size = codebook;
   eo.threads = threads;
   eo.zstd_level = 3;
   eo.chunk_coding = coding;
-  m.params.set_format_version(coding);
+  m.params.set_format_version(coding == model::kTwoSphereFormatPlain ? 1 : 2);
   auto enc = model::EncodeTwoSphere(m, eo);
   EXPECT_TRUE(enc.ok()) << enc.status().ToString();
   codec::ModelWriter w(codec::ModelKind::kTwoSphere);
@@ -497,9 +498,18 @@ TEST_F(TwoSphereCodec, StreamCodingIsTheSameForAnyThreadCount) {
   EXPECT_EQ(FileBytes(*built_, 256, 3), *vq_file_);
 }
 
-TEST_F(TwoSphereCodec, StreamCodingIsSmallerThanThePlainCoding) {
-  EXPECT_LT(vq_file_->size(), vq_v1_file_->size());
-  EXPECT_LT(plain_file_->size(), plain_v1_file_->size());
+// The default: per chunk the smaller coding. On the cube's flat colours zstd
+// of coding 1 wins (long repeats across channels); never larger than coding 1.
+TEST_F(TwoSphereCodec, DefaultCodingTakesTheSmallerPerChunk) {
+  for (auto [v2, v1, book] : {std::tuple{vq_file_, vq_v1_file_, 256u}, std::tuple{plain_file_, plain_v1_file_, 0u}}) {
+    auto best = FileBytes(*built_, book, 0, model::kTwoSphereCodingSmaller);
+    EXPECT_LE(best.size(), v1->size());
+    EXPECT_LE(best.size(), v2->size());
+    ExpectSameModel(*model::DecodeTwoSphere(Reader(best)), *model::DecodeTwoSphere(Reader(*v1)));
+    auto re = model::RecodeTwoSphereFile(Reader(*v1), model::kTwoSphereCodingSmaller, 3, 2);
+    ASSERT_TRUE(re.ok());
+    EXPECT_EQ(*re, best);
+  }
 }
 
 // Truncated, oversized and corrupted coding-2 chunks: Corruption naming the
