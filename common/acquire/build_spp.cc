@@ -333,6 +333,10 @@ Status ValidateSppOptions(const SppBuildOptions& o) {
     return Status::InvalidArgument("--target-psnr must be in 20..60 dB (0 = off)");
   if (o.target_psnr != 0 && (o.quality > 0 || o.max_error > 0))
     return Status::InvalidArgument("--target-psnr excludes --quality and --max-error");
+  if (o.depth_max_error != -1 && !(o.depth_max_error >= 0 && o.depth_max_error <= model::kSppMaxDepthError))
+    return Status::InvalidArgument("--depth-max-error must be in 0..8 texels (0 = lossless)");
+  if (o.depth_max_error > 0 && !model::SppPlaneHasDepth(o.plane))
+    return Status::InvalidArgument("--depth-max-error needs --plane depth or multi");
   if (!(o.tolerance >= 0) || std::isnan(o.tolerance)) return Status::InvalidArgument("--tolerance must be >= 0");
   if (o.adaptive && o.max_pencils != 0 && o.max_pencils < 20)
     return Status::InvalidArgument("--max-pencils must be at least 20 (the level-0 pencils)");
@@ -464,7 +468,11 @@ StatusOr<SppBuildResult> BuildSpp(const Tracer& tracer, const SppBuildOptions& o
   // Near-lossless with warp: children are predicted from their parent as the
   // decoder reconstructs it, so levels are coded in order and each coded
   // pencil is decoded for the next level.
-  const bool recon = (o.max_error > 0 || o.target_psnr > 0) && o.warp;
+  // Bounded depth changes the depth the warp of the children uses: it needs
+  // the decoded parent too.
+  const double depth_error = o.depth_max_error >= 0 ? o.depth_max_error
+                                                    : (o.target_psnr > 0 ? model::kSppDepthAuto : 0.0);
+  const bool recon = (o.max_error > 0 || o.target_psnr > 0 || (has_depth && depth_error != 0)) && o.warp;
   std::vector<SppPencil> decoded(recon ? owners.size() : 0);
   int top_level = 0;
   for (const auto& ow : owners) top_level = std::max(top_level, ow.pencil.id.level());
@@ -474,26 +482,19 @@ StatusOr<SppBuildResult> BuildSpp(const Tracer& tracer, const SppBuildOptions& o
       const SppPencil& p = owners[i].pencil;
       if (recon && p.id.level() != lv) return;
       const SppPencil* parent = nullptr;
+      int hint = 0;  // the parent's WebP quality (rate target), from the previous level's pass
       if (p.id.level() > 0) {
         int pi = nodes.at(p.id.Parent().id()).image;
         parent = recon ? &decoded[pi] : &owners[pi].pencil;
+        hint = stats[pi].webp_quality;
       }
       auto c = model::EncodeSppChunk(p, parent, has_depth, o.warp, o.zstd_level, &stats[i], o.quality, o.max_error,
-                                    o.target_psnr);
+                                    o.target_psnr, depth_error, hint, recon ? &decoded[i] : nullptr);
       if (!c.ok()) {
         errors[i] = c.status();
         return;
       }
       payloads[i] = std::move(c).value();
-      if (recon) {
-        auto d = model::DecodeSppChunk(payloads[i], p.id, static_cast<uint32_t>(p.layers.size()), has_depth,
-                                       model::kSppMaxResolution, parent);
-        if (!d.ok()) {
-          errors[i] = d.status();
-          return;
-        }
-        decoded[i] = std::move(d).value();
-      }
     }, 4);
     for (const Status& s : errors) LF_RETURN_IF_ERROR(s);
   }
@@ -513,6 +514,11 @@ StatusOr<SppBuildResult> BuildSpp(const Tracer& tracer, const SppBuildOptions& o
     total.image_lossy += s.image_lossy;
     total.residual_layers += s.residual_layers;
     for (size_t c = 0; c < s.coding_layers.size(); ++c) total.coding_layers[c] += s.coding_layers[c];
+    for (size_t c = 0; c < s.depth_coding_bytes.size(); ++c) {
+      total.depth_coding_bytes[c] += s.depth_coding_bytes[c];
+      total.depth_coding_layers[c] += s.depth_coding_layers[c];
+    }
+    for (size_t c = 0; c < s.depth_error_layers.size(); ++c) total.depth_error_layers[c] += s.depth_error_layers[c];
     total.chunk += s.chunk;
   }
   // Predictive-only bytes of the pencils that had a parent (the warp's baseline).
@@ -579,6 +585,7 @@ StatusOr<SppBuildResult> BuildSpp(const Tracer& tracer, const SppBuildOptions& o
   params.set_quality(static_cast<uint32_t>(o.quality));
   params.set_max_error(static_cast<uint32_t>(o.max_error));
   params.set_target_psnr(o.target_psnr);
+  params.set_depth_error_texels(depth_error);
   params.set_leaf_pencils(leaf_total);
   params.set_images(owners.size());
 
@@ -596,7 +603,11 @@ StatusOr<SppBuildResult> BuildSpp(const Tracer& tracer, const SppBuildOptions& o
                                     {"saved", static_cast<int64_t>(child_predictive) - static_cast<int64_t>(child_chosen)},
                                     {"saved_fraction", child_predictive ? 1.0 - double(child_chosen) / child_predictive : 0.0},
                                     {"residual_layers", total.residual_layers}}},
-                          {"layers_per_image_coding", total.coding_layers}};
+                          {"layers_per_image_coding", total.coding_layers},
+                          {"depth_per_coding", {{"lossless16", total.depth_coding_bytes[0]},
+                                                {"bounded", total.depth_coding_bytes[1]}}},
+                          {"layers_per_depth_coding", {{"lossless16", total.depth_coding_layers[0]},
+                                                       {"bounded", total.depth_coding_layers[1]}}}};
   nlohmann::json report = {
       {"kind", "spp"},
       {"scene", o.scene},
@@ -606,6 +617,8 @@ StatusOr<SppBuildResult> BuildSpp(const Tracer& tracer, const SppBuildOptions& o
       {"quality", o.quality},
       {"max_error", o.max_error},
       {"target_psnr", o.target_psnr},
+      {"depth_error_texels", depth_error},
+      {"layers_per_depth_error", {{"ladder_texels", model::kSppDepthLadder}, {"layers", total.depth_error_layers}}},
       {"adaptive", o.adaptive},
       {"level", o.level},
       {"max_level", max_level},

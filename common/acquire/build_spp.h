@@ -59,6 +59,9 @@ struct SppBuildOptions {
   int max_error = 0;             // 0, or 1..32: near-lossless colour (exclusive with quality)
   double target_psnr = 0;        // 0, or 20..60 dB: rate target, per image the cheapest colour coding
                                  // whose covered PSNR reaches it (exclusive with quality, max_error)
+  double depth_max_error = -1;   // texels along the pencil's direction: 0 lossless 16-bit depth,
+                                 // (0, 8] bounded-error depth; -1 (default): lossless, or with
+                                 // target_psnr chosen per image (model::kSppDepthAuto)
   int threads = 0;               // 0 = all cores
   bool progress = false;         // progress bar on stderr
   std::string name;              // model name in the header

@@ -2,6 +2,7 @@
 
 #include <zstd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
@@ -11,7 +12,7 @@
 namespace lf::codec {
 namespace {
 
-enum BlobType : uint8_t { kImage = 1, kResidual = 2, kStencil = 3, kDepth = 4 };
+enum BlobType : uint8_t { kImage = 1, kResidual = 2, kStencil = 3, kDepth = 4, kDepthBounded = 8 };
 constexpr uint8_t kBlobMagic = 'L';
 
 void Put32(uint8_t* p, uint32_t v) {
@@ -120,7 +121,7 @@ StatusOr<std::vector<uint8_t>> Wrap(BlobType type, uint32_t w, uint32_t h, uint3
 StatusOr<std::vector<uint8_t>> Unwrap(std::span<const uint8_t> blob, BlobType type, uint32_t w,
                                       uint32_t h, uint32_t c, size_t extra_size,
                                       uint64_t payload_size, const uint8_t** extra) {
-  static const char* kNames[] = {"", "image", "residual", "stencil", "depth"};
+  static const char* kNames[] = {"", "image", "residual", "stencil", "depth", "", "", "", "bounded depth"};
   const std::string what = kNames[type];
   if (Status s = CheckDims(w, h, c); !s.ok()) return s;
   if (blob.size() < kImageBlobHeaderSize + extra_size)
@@ -273,7 +274,14 @@ StatusOr<EncodedDepth> EncodeDepth(const float* depth, const uint8_t* mask, uint
   return e;
 }
 
-StatusOr<std::vector<float>> DecodeDepth(std::span<const uint8_t> blob, uint32_t w, uint32_t h) {
+namespace {
+StatusOr<std::vector<float>> DecodeDepthBounded(std::span<const uint8_t> blob, uint32_t w, uint32_t h,
+                                                const uint8_t* mask);
+}  // namespace
+
+StatusOr<std::vector<float>> DecodeDepth(std::span<const uint8_t> blob, uint32_t w, uint32_t h,
+                                         const uint8_t* mask) {
+  if (DepthBlobCoding(blob) == 1) return DecodeDepthBounded(blob, w, h, mask);
   const uint8_t* extra;
   const size_t n = size_t{w} * h;
   LF_ASSIGN_OR_RETURN(std::vector<uint8_t> payload,
@@ -294,6 +302,215 @@ StatusOr<std::vector<float>> DecodeDepth(std::span<const uint8_t> blob, uint32_t
     d[i] = q == 0 ? std::numeric_limits<float>::infinity() : Dequantize(q, lo, range);
   }
   return d;
+}
+
+int DepthBlobCoding(std::span<const uint8_t> blob) {
+  if (blob.size() < 2 || blob[0] != kBlobMagic) return -1;
+  if (blob[1] == kDepth) return 0;
+  if (blob[1] == kDepthBounded) return 1;
+  return -1;
+}
+
+namespace {
+
+constexpr size_t kBoundedExtra = 8 + 8 + 4 + 4;
+constexpr int64_t kBoundedStep = 17;  // quantiser step in fine units (max error 8 fine units)
+
+inline int64_t DivRound(int64_t a, int64_t b) { return a >= 0 ? (a + b / 2) / b : -((-a + b / 2) / b); }
+
+constexpr uint32_t kBoundedCoarse = 8;  // stride of the first pass's grid
+
+// The shared coding loop of the bounded depth, on the fine grid
+// u = round((depth - lo) / fine) in [0, umax]. rec: w*h reconstructed u.
+// Passes (image_codec.h): the texels on a grid of stride 8 in raster order,
+// predicted as a + b - c from their left, upper and upper-left grid
+// neighbours when all three are covered, else the mean of the covered ones of
+// left and upper; then for s = 4, 2, 1 the centres of the squares of side 2s
+// (mean of the 4 diagonal neighbours at distance s) and then the remaining
+// texels of the grid of stride s (mean of the 4 axial neighbours at distance
+// s), each in raster order. A mean takes the covered neighbours inside the
+// image, or when none is covered all of them (whose reconstructions are
+// predictions), or umax / 2 when there are none; it is rounded to nearest and
+// clamped to [0, umax]. A covered texel's difference from its prediction is
+// quantised with step kBoundedStep (every covered reconstruction within 8
+// fine units of u); an uncovered texel carries no symbol and its
+// reconstruction is its prediction.
+// Encoder: u_in holds every valid pixel's u, symbols are appended to *sym.
+// Decoder: u_in null, symbols read from [*sym_in, sym_end); false when they
+// run out or a reconstruction leaves [-8, umax + 8].
+template <bool kEncode>
+bool BoundedLoop(const int64_t* u_in, const uint8_t* mask, uint32_t w, uint32_t h, int64_t umax, int64_t* rec,
+                 std::vector<uint8_t>* sym, const uint8_t** sym_in, const uint8_t* sym_end) {
+  auto code = [&](size_t k, int64_t pred) -> bool {
+    pred = std::clamp<int64_t>(pred, 0, umax);
+    if (!mask[k]) {
+      rec[k] = pred;
+      return true;
+    }
+    if constexpr (kEncode) {
+      const int64_t q = DivRound(u_in[k] - pred, kBoundedStep);
+      const uint64_t z = q >= 0 ? uint64_t(q) * 2 : uint64_t(-q) * 2 - 1;
+      if (z < 255) {
+        sym->push_back(static_cast<uint8_t>(z));
+      } else {
+        sym->push_back(255);
+        for (int b = 0; b < 4; ++b) sym->push_back(static_cast<uint8_t>(z >> (8 * b)));
+      }
+      rec[k] = pred + q * kBoundedStep;
+      return true;
+    } else {
+      const uint8_t*& p = *sym_in;
+      if (p >= sym_end) return false;
+      uint64_t z = *p++;
+      if (z == 255) {
+        if (sym_end - p < 4) return false;
+        z = uint64_t{p[0]} | uint64_t{p[1]} << 8 | uint64_t{p[2]} << 16 | uint64_t{p[3]} << 24;
+        p += 4;
+      }
+      const int64_t q = (z & 1) ? -static_cast<int64_t>((z + 1) >> 1) : static_cast<int64_t>(z >> 1);
+      const int64_t v = pred + q * kBoundedStep;
+      if (v < -kBoundedStep / 2 || v > umax + kBoundedStep / 2) return false;
+      rec[k] = v;
+      return true;
+    }
+  };
+  // Mean of the neighbours (di, dj) x s of (i, j) inside the image.
+  auto mean = [&](uint32_t i, uint32_t j, const int (*off)[2], int count, int64_t s) {
+    int64_t sum_c = 0, sum_a = 0;
+    int n_c = 0, n_a = 0;
+    for (int t = 0; t < count; ++t) {
+      const int64_t x = int64_t{i} + off[t][0] * s, y = int64_t{j} + off[t][1] * s;
+      if (x < 0 || y < 0 || x >= int64_t{w} || y >= int64_t{h}) continue;
+      const size_t q = static_cast<size_t>(y) * w + static_cast<size_t>(x);
+      sum_a += rec[q];
+      ++n_a;
+      if (mask[q]) {
+        sum_c += rec[q];
+        ++n_c;
+      }
+    }
+    if (n_c) return DivRound(sum_c, n_c);
+    if (n_a) return DivRound(sum_a, n_a);
+    return umax / 2;
+  };
+  static constexpr int kBack[2][2] = {{-1, 0}, {0, -1}};
+  static constexpr int kDiag[4][2] = {{-1, -1}, {1, -1}, {-1, 1}, {1, 1}};
+  static constexpr int kAxial[4][2] = {{-1, 0}, {1, 0}, {0, -1}, {0, 1}};
+  const uint32_t S = kBoundedCoarse;
+  for (uint32_t j = 0; j < h; j += S)
+    for (uint32_t i = 0; i < w; i += S) {
+      const size_t k = size_t{j} * w + i;
+      int64_t pred;
+      if (i >= S && j >= S && mask[k - S] && mask[k - size_t{S} * w] && mask[k - size_t{S} * w - S])
+        pred = rec[k - S] + rec[k - size_t{S} * w] - rec[k - size_t{S} * w - S];
+      else
+        pred = mean(i, j, kBack, 2, S);
+      if (!code(k, pred)) return false;
+    }
+  for (uint32_t s = S / 2; s >= 1; s /= 2) {
+    for (uint32_t j = s; j < h; j += 2 * s)
+      for (uint32_t i = s; i < w; i += 2 * s)
+        if (!code(size_t{j} * w + i, mean(i, j, kDiag, 4, s))) return false;
+    for (uint32_t j = 0; j < h; j += s)
+      for (uint32_t i = (j / s) % 2 == 0 ? s : 0; i < w; i += 2 * s)
+        if (!code(size_t{j} * w + i, mean(i, j, kAxial, 4, s))) return false;
+  }
+  return true;
+}
+
+inline float BoundedValue(double lo, double step, int64_t q) {
+  return static_cast<float>(lo + static_cast<double>(q) * step);
+}
+
+StatusOr<std::vector<float>> DecodeDepthBounded(std::span<const uint8_t> blob, uint32_t w, uint32_t h,
+                                                const uint8_t* mask) {
+  if (!mask) return Status::Corruption("bounded depth blob: no stencil to decode it with");
+  if (Status s = CheckDims(w, h, 1); !s.ok()) return s;
+  const size_t n = size_t{w} * h;
+  if (blob.size() < kImageBlobHeaderSize + kBoundedExtra)
+    return Status::Corruption("bounded depth blob of " + std::to_string(blob.size()) +
+                              " bytes is shorter than its header");
+  const uint8_t* ex = blob.data() + kImageBlobHeaderSize;
+  double lo, step;
+  std::memcpy(&lo, ex, 8);
+  std::memcpy(&step, ex + 8, 8);
+  const uint32_t umax = Get32(ex + 16);
+  const uint32_t nsym = Get32(ex + 20);
+  if (umax > kMaxBoundedDepthSteps)
+    return Status::Corruption("bounded depth blob: range of " + std::to_string(umax) + " steps is too large");
+  if (!std::isfinite(lo) || std::fabs(lo) > 16 || !std::isfinite(step) || !(step > 0) || step > 16)
+    return Status::Corruption("bounded depth blob: bad origin " + std::to_string(lo) + " or step " +
+                              std::to_string(step));
+  size_t covered = 0;
+  for (size_t k = 0; k < n; ++k) covered += mask[k] != 0;
+  if (nsym < covered || nsym > 5 * covered)
+    return Status::Corruption("bounded depth blob: " + std::to_string(nsym) + " symbol bytes for " +
+                              std::to_string(covered) + " covered pixels");
+  const uint8_t* unused;
+  LF_ASSIGN_OR_RETURN(std::vector<uint8_t> sym,
+                      Unwrap(blob, kDepthBounded, w, h, 1, kBoundedExtra, nsym, &unused));
+  std::vector<int64_t> rec(n);
+  const uint8_t* p = sym.data();
+  if (!BoundedLoop<false>(nullptr, mask, w, h, umax, rec.data(), nullptr, &p, sym.data() + sym.size()))
+    return Status::Corruption("bounded depth blob: symbols run out or leave the range");
+  if (p != sym.data() + sym.size())
+    return Status::Corruption("bounded depth blob: " + std::to_string(sym.data() + sym.size() - p) +
+                              " symbol bytes left over");
+  std::vector<float> d(n, std::numeric_limits<float>::infinity());
+  for (size_t k = 0; k < n; ++k)
+    if (mask[k]) {
+      d[k] = BoundedValue(lo, step, rec[k]);
+      if (!std::isfinite(d[k])) return Status::Corruption("bounded depth blob: depth not finite");
+    }
+  return d;
+}
+
+}  // namespace
+
+StatusOr<EncodedDepth> EncodeDepthBounded(const float* depth, const uint8_t* mask, uint32_t w, uint32_t h,
+                                          double max_error, int level) {
+  LF_RETURN_IF_ERROR(CheckDims(w, h, 1));
+  if (!mask) return Status::InvalidArgument("bounded depth needs a mask");
+  if (!(max_error > 0) || !(max_error <= 8))
+    return Status::InvalidArgument("bounded depth: max error " + std::to_string(max_error) + " outside (0, 8]");
+  const size_t n = size_t{w} * h;
+  double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+  for (size_t i = 0; i < n; ++i) {
+    if (!mask[i]) continue;
+    if (!std::isfinite(depth[i]))
+      return Status::InvalidArgument("depth at pixel " + std::to_string(i) + " is not finite");
+    lo = std::min(lo, double{depth[i]});
+    hi = std::max(hi, double{depth[i]});
+  }
+  if (lo > hi) lo = hi = 0;
+  if (std::fabs(lo) > 16 || std::fabs(hi) > 16) return Status::InvalidArgument("bounded depth: depth outside +-16");
+  // Fine grid: rounding to it costs half a fine unit, the loop's quantiser 8
+  // more, 8.5 fine units = max_error (less a margin for float rounding).
+  const double step = 2.0 * max_error / kBoundedStep * (1.0 - 1.0 / 1024);
+  if ((hi - lo) / step > kMaxBoundedDepthSteps / 2)
+    return Status::InvalidArgument("bounded depth: max error too small for the depth range");
+  const int64_t umax = std::llround((hi - lo) / step);
+  std::vector<int64_t> u(n, 0), rec(n);
+  EncodedDepth e;
+  e.min = static_cast<float>(lo);
+  e.max = static_cast<float>(hi);
+  for (size_t i = 0; i < n; ++i)
+    if (mask[i]) u[i] = std::llround((double{depth[i]} - lo) / step);
+  std::vector<uint8_t> sym;
+  sym.reserve(n);
+  BoundedLoop<true>(u.data(), mask, w, h, umax, rec.data(), &sym, nullptr, nullptr);
+  for (size_t i = 0; i < n; ++i)
+    if (mask[i]) e.max_error = std::max(e.max_error, std::fabs(double{BoundedValue(lo, step, rec[i])} - depth[i]));
+  if (e.max_error > max_error)
+    return Status::Internal("bounded depth: quantisation error " + std::to_string(e.max_error) +
+                            " above the bound " + std::to_string(max_error));
+  std::vector<uint8_t> extra(kBoundedExtra);
+  std::memcpy(&extra[0], &lo, 8);
+  std::memcpy(&extra[8], &step, 8);
+  Put32(&extra[16], static_cast<uint32_t>(umax));
+  Put32(&extra[20], static_cast<uint32_t>(sym.size()));
+  LF_ASSIGN_OR_RETURN(e.bytes, Wrap(kDepthBounded, w, h, 1, extra, sym, level));
+  return e;
 }
 
 }  // namespace lf::codec

@@ -2,7 +2,7 @@
 //
 // Every blob starts with a 16-byte header
 //   [u8 'L'][u8 type][u8 channels][u8 0][u32 width][u32 height][u32 0]
-// (little-endian; type 1 image, 2 residual, 3 stencil, 4 depth) followed by one
+// (little-endian; type 1 image, 2 residual, 3 stencil, 4 depth, 8 bounded depth) followed by one
 // zstd frame. Images and residuals: PNG-style per-row prediction filters (None,
 // Sub, Up, Average, Paeth, picked per row by the smallest sum of |residual|),
 // one filter byte before each row. Stencil: 1 bit per pixel, rows packed MSB
@@ -60,7 +60,35 @@ struct EncodedDepth {
 };
 StatusOr<EncodedDepth> EncodeDepth(const float* depth, const uint8_t* mask, uint32_t width,
                                    uint32_t height, int zstd_level = 19);
+// Decodes either depth coding: the 16-bit blob above (type 4; mask unused) or
+// the bounded blob below (type 8; mask required, the same the encoder had).
 StatusOr<std::vector<float>> DecodeDepth(std::span<const uint8_t> blob, uint32_t width,
-                                         uint32_t height);
+                                         uint32_t height, const uint8_t* mask = nullptr);
+
+// Bounded-error depth (blob type 8): no valid pixel's decoded depth is off by
+// more than max_error (> 0, same units as the depth). Each valid depth is
+// rounded to a fine grid u = round((depth - lo) / fine) in [0, umax], lo the
+// smallest valid depth and fine = 2 * max_error / 17 (less 2^-10 of it, a
+// margin for float rounding), and coded by DPCM with the quantiser in the
+// loop: predicted from the reconstructed left, upper and upper-left
+// neighbours as a + b - c (exact on planes; the available neighbour on the
+// first row and column; umax / 2 for the first pixel), clamped to [0, umax],
+// the difference quantised with step 17 fine units (so the reconstruction is
+// within 8 + 0.5 fine units = max_error) and stored as a zigzag symbol (one
+// byte below 255; 255 then u32 otherwise). On smooth surfaces the in-loop
+// quantiser keeps almost every symbol 0. Invalid pixels carry no symbol;
+// their reconstruction is the prediction (the predictor runs on through
+// holes), and they decode to +infinity. Layout after the 16-byte header:
+// [f64 lo][f64 fine][u32 umax][u32 symbol bytes] then one zstd frame of the
+// symbol bytes; depth = lo + reconstruction * fine. The decoder needs the mask
+// (the losslessly stored stencil) and refuses non-finite or out-of-range
+// lo/fine, umax above 2^24, a symbol count outside covered..5 * covered, a
+// frame whose content size disagrees, symbols that run out or are left over,
+// and reconstructions outside [-8, umax + 8]: Status::Corruption.
+inline constexpr double kMaxBoundedDepthSteps = 16777216.0;  // 2^24
+StatusOr<EncodedDepth> EncodeDepthBounded(const float* depth, const uint8_t* mask, uint32_t width,
+                                          uint32_t height, double max_error, int zstd_level = 19);
+// 0 for a 16-bit depth blob (type 4), 1 for a bounded one (type 8), -1 otherwise.
+int DepthBlobCoding(std::span<const uint8_t> blob);
 
 }  // namespace lf::codec

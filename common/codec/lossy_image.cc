@@ -103,6 +103,17 @@ StatusOr<std::vector<uint8_t>> EncodeNearLosslessImage(const uint8_t* rgb, const
   return out;
 }
 
+void NearLosslessReconstruction(const uint8_t* rgb, const uint8_t* mask, uint32_t w, uint32_t h, int max_error,
+                                const uint8_t* prediction, uint8_t* out) {
+  const size_t n = static_cast<size_t>(w) * h;
+  size_t covered = 0;
+  for (size_t k = 0; k < n; ++k) covered += mask[k] != 0;
+  std::vector<uint8_t> symbols(3 * covered);
+  NearLoop<true>(rgb, mask, w, h, max_error, symbols.data(), out, prediction);
+  for (size_t k = 0; k < n; ++k)
+    if (!mask[k]) out[3 * k] = out[3 * k + 1] = out[3 * k + 2] = 0;
+}
+
 StatusOr<std::vector<uint8_t>> DecodeNearLosslessImage(std::span<const uint8_t> blob, uint32_t w, uint32_t h,
                                                        const uint8_t* mask, const uint8_t* prediction) {
   if (blob.size() < 4)

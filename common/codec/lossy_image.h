@@ -53,6 +53,11 @@ StatusOr<std::vector<uint8_t>> DecodeLossyImage(std::span<const uint8_t> blob, u
 StatusOr<std::vector<uint8_t>> EncodeNearLosslessImage(const uint8_t* rgb, const uint8_t* mask, uint32_t width,
                                                        uint32_t height, int max_error, int zstd_level = 19,
                                                        const uint8_t* prediction = nullptr);
+// What EncodeNearLosslessImage's blob decodes to (out: width*height*3,
+// uncovered texels 0), without entropy coding it (the rate target's search).
+// The arguments must be valid for EncodeNearLosslessImage.
+void NearLosslessReconstruction(const uint8_t* rgb, const uint8_t* mask, uint32_t width, uint32_t height,
+                                int max_error, const uint8_t* prediction, uint8_t* out);
 StatusOr<std::vector<uint8_t>> DecodeNearLosslessImage(std::span<const uint8_t> blob, uint32_t width,
                                                        uint32_t height, const uint8_t* mask,
                                                        const uint8_t* prediction = nullptr);

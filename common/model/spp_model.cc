@@ -229,101 +229,240 @@ namespace {
 struct TargetChoice {
   uint8_t coding = 0;
   std::vector<uint8_t> blob;
+  int quality = 0;  // the WebP quality of codings 2 and 5
+  std::vector<uint8_t> rgb;  // the decoded image of codings 2, 5 and 6 (else empty)
 };
 
 // WebP quality search: the lowest quality in 1..100 whose decoded image
 // (through `finish`, which turns the decoded WebP into the image) reaches the
-// target. Gives up early when a failing quality already costs `bound` bytes
-// or more (every higher quality costs at least about as much). Returns false
-// when no quality reaches the target within the bound.
+// target, found by a secant search on PSNR(quality) from `hint` (the parent's
+// choice; 0 = none): the first step assumes kWebpDbPerQuality, later ones
+// interpolate the two nearest trials on either side, every trial narrows the
+// bracket [lo, hi] of untested qualities, and the search stops once a passing
+// quality is known and kMaxWebpTrials trials were made (the last quality is
+// then at most a few steps above the lowest). Gives up early when a failing
+// quality already costs `bound` bytes or more (every higher quality costs at
+// least about as much). Returns false when no quality reaches the target
+// within the bound.
 constexpr int kTargetWebpMethod = 4;
+constexpr int kMaxWebpTrials = 3;
+constexpr double kWebpDbPerQuality = 0.15;
 template <typename Finish>
 StatusOr<bool> SearchWebp(const uint8_t* src, const uint8_t* mask, const uint8_t* truth, uint32_t w, uint32_t h,
-                          double target, size_t bound, Finish&& finish, std::vector<uint8_t>* best) {
+                          double target, size_t bound, int hint, Finish&& finish, std::vector<uint8_t>* best,
+                          int* best_q, std::vector<uint8_t>* best_image) {
   const size_t n = static_cast<size_t>(w) * h;
-  int lo = 1, hi = 100;  // invariant: qualities below lo fail
+  int lo = 1, hi = 100;  // untested qualities that may still be the answer
   bool found = false;
+  int trials = 0;
+  // Nearest trials below (failing) and above (passing) the target.
+  int q_fail = 0, q_pass = 0;
+  double p_fail = 0, p_pass = 0;
   std::vector<uint8_t> image(3 * n);
-  while (lo <= hi) {
-    const int q = (lo + hi) / 2;
+  int q = std::clamp(hint > 0 ? hint : 75, 1, 100);
+  while (lo <= hi && !(found && trials >= kMaxWebpTrials)) {
     LF_ASSIGN_OR_RETURN(std::vector<uint8_t> blob,
                         codec::EncodeLossyImage(src, mask, w, h, q, kTargetWebpMethod, /*psnr_tuned=*/true));
     LF_ASSIGN_OR_RETURN(std::vector<uint8_t> dec, codec::DecodeLossyImage(blob, w, h, mask));
     finish(dec.data(), image.data());
-    if (codec::CoveredPsnr(truth, image.data(), mask, n) >= target) {
+    ++trials;
+    const double p = std::min(codec::CoveredPsnr(truth, image.data(), mask, n), 99.0);
+    if (p >= target) {
       if (blob.size() < bound) {
         *best = std::move(blob);
         bound = best->size();
+        *best_q = q;
+        *best_image = image;
         found = true;
       }
       hi = q - 1;
+      q_pass = q;
+      p_pass = p;
     } else {
       if (blob.size() >= bound) break;
       lo = q + 1;
+      q_fail = q;
+      p_fail = p;
     }
+    if (lo > hi) break;
+    double next;
+    if (q_pass && q_fail && p_pass > p_fail)
+      next = q_fail + (target - p_fail) * (q_pass - q_fail) / (p_pass - p_fail);
+    else
+      next = q + (target - p) / kWebpDbPerQuality;
+    q = std::clamp(static_cast<int>(std::ceil(next - 1e-9)), lo, hi);
   }
   return found;
 }
 
-// Near-lossless search: the largest max error in 1..32 reaching the target.
+// High-frequency energy of an image over the covered texels: the mean squared
+// difference from the median edge predictor of its neighbours (a cheap proxy
+// for what WebP spends on it).
+double HighFrequencyEnergy(const uint8_t* rgb, const uint8_t* mask, uint32_t w, uint32_t h) {
+  double sum = 0;
+  size_t count = 0;
+  for (uint32_t j = 1; j < h; ++j)
+    for (uint32_t i = 1; i < w; ++i) {
+      const size_t k = static_cast<size_t>(j) * w + i;
+      if (!mask[k] || !mask[k - 1] || !mask[k - w] || !mask[k - w - 1]) continue;
+      for (int c = 0; c < 3; ++c) {
+        const int a = rgb[3 * (k - 1) + c], b = rgb[3 * (k - w) + c], cc = rgb[3 * (k - w - 1) + c];
+        int pred = cc >= std::max(a, b) ? std::min(a, b) : (cc <= std::min(a, b) ? std::max(a, b) : a + b - cc);
+        const double d = rgb[3 * k + c] - pred;
+        sum += d * d;
+      }
+      ++count;
+    }
+  return count ? sum / count : 0.0;
+}
+
+// Near-lossless search: the largest max error in 1..32 reaching the target,
+// on reconstructions alone (no entropy coding), from the error a uniform
+// quantiser of step 2d+1 would cause (MSE d(d+1)/3) and then by single steps;
+// only the chosen error is coded, and it is the choice if under `bound`.
 StatusOr<bool> SearchNear(const uint8_t* rgb, const uint8_t* mask, uint32_t w, uint32_t h, double target,
                           int zstd_level, const uint8_t* pred, size_t bound, std::vector<uint8_t>* best) {
+  if (w > codec::kMaxLossySide || h > codec::kMaxLossySide) return false;
   const size_t n = static_cast<size_t>(w) * h;
-  int lo = 1, hi = 32;  // invariant: errors above hi fail
-  bool found = false;
-  while (lo <= hi) {
-    const int d = (lo + hi) / 2;
-    LF_ASSIGN_OR_RETURN(std::vector<uint8_t> blob, codec::EncodeNearLosslessImage(rgb, mask, w, h, d, zstd_level, pred));
-    LF_ASSIGN_OR_RETURN(std::vector<uint8_t> dec, codec::DecodeNearLosslessImage(blob, w, h, mask, pred));
-    if (codec::CoveredPsnr(rgb, dec.data(), mask, n) >= target) {
-      if (blob.size() < bound) {
-        *best = std::move(blob);
-        bound = best->size();
-        found = true;
+  std::vector<uint8_t> rec(3 * n);
+  auto passes = [&](int d) {
+    codec::NearLosslessReconstruction(rgb, mask, w, h, d, pred, rec.data());
+    return codec::CoveredPsnr(rgb, rec.data(), mask, n) >= target;
+  };
+  const double mse = 255.0 * 255.0 * std::pow(10.0, -target / 10.0);
+  int d = 1;
+  while (d < 32 && (d + 1) * (d + 2) / 3.0 <= mse) ++d;
+  int good = 0;
+  if (passes(d)) {
+    good = d;
+    while (good < 32 && passes(good + 1)) ++good;
+  } else {
+    while (--d >= 1)
+      if (passes(d)) {
+        good = d;
+        break;
       }
-      lo = d + 1;
-    } else {
-      hi = d - 1;
-    }
   }
-  return found;
+  if (good == 0) return false;
+  LF_ASSIGN_OR_RETURN(std::vector<uint8_t> blob, codec::EncodeNearLosslessImage(rgb, mask, w, h, good, zstd_level, pred));
+  if (blob.size() >= bound) return false;
+  *best = std::move(blob);
+  return true;
 }
 
+// The rate target's depth bound for one layer (texels; 0 = lossless). A depth
+// error of e texels along the pencil's direction moves the surface point a
+// view at angle theta from that direction sees by e * tan(theta) texels
+// sideways, changing its colour by about grad(I) . shift. With e uniform in
+// [-E, E] (the quantiser's error), the shift's direction random against the
+// gradient (mean cos^2 = 1/2) and theta up to the pencil's angular radius R,
+// the expected squared colour error is at most g2 * tan^2(R) * E^2 / 6, g2 the
+// mean |grad I|^2 (8-bit units, per channel) over covered texels. The largest
+// ladder bound whose error stays within kSppDepthErrorShare of the target's
+// squared error is chosen, and never less than the largest bound whose shift
+// E * tan(R) is at most kSppDepthShiftFloor texels (a quarter texel: below
+// the position error the renderer's bilinear resampling of the image makes
+// anyway, so no finer depth is worth its bytes); *mse gets its error.
+double ChooseDepthError(const SppLayer& l, const SppFrame& f, double radius, double target, double* mse) {
+  const int w = static_cast<int>(f.width), h = static_cast<int>(f.height);
+  double g2 = 0;
+  size_t covered = 0;
+  auto at = [&](int i, int j, size_t k0, int c) -> double {
+    i = std::clamp(i, 0, w - 1);
+    j = std::clamp(j, 0, h - 1);
+    size_t k = static_cast<size_t>(j) * w + i;
+    return l.stencil[k] ? l.rgb[3 * k + c] : l.rgb[3 * k0 + c];
+  };
+  for (int j = 0; j < h; ++j)
+    for (int i = 0; i < w; ++i) {
+      size_t k = static_cast<size_t>(j) * w + i;
+      if (!l.stencil[k]) continue;
+      ++covered;
+      for (int c = 0; c < 3; ++c) {
+        double gx = 0.5 * (at(i + 1, j, k, c) - at(i - 1, j, k, c));
+        double gy = 0.5 * (at(i, j + 1, k, c) - at(i, j - 1, k, c));
+        g2 += (gx * gx + gy * gy) / 3.0;
+      }
+    }
+  *mse = 0;
+  if (covered == 0) return kSppDepthLadder.back();
+  g2 /= static_cast<double>(covered);
+  const double t = std::tan(radius);
+  const double budget = kSppDepthErrorShare * 255.0 * 255.0 * std::pow(10.0, -target / 10.0);
+  double best = 0;
+  for (double e : kSppDepthLadder) {
+    const double m = g2 * t * t * e * e / 6.0;
+    if (m <= budget || e * t <= kSppDepthShiftFloor) {
+      best = e;
+      *mse = std::min(m, budget);
+    }
+  }
+  return best;
+}
+
+// Children (dense != null): skip when the warp alone reaches the target;
+// otherwise one WebP family, the lossy residual (5) when its high-frequency
+// energy is below the image's, else the image on its own (2), and the other
+// family only when the first finds nothing; near-lossless (4, 3) only when no
+// WebP coding reaches the target. Roots: WebP (2), then near-lossless (3)
+// within its bytes. `hint`: the parent's WebP quality (0: none).
 StatusOr<TargetChoice> ChooseForTarget(const SppLayer& l, const SppFrame& f, const uint8_t* dense,
-                                       const uint8_t* warp_pred, double target, int zstd_level) {
+                                       const uint8_t* warp_pred, double target, int zstd_level, int hint) {
   const size_t n = f.texels();
   const uint8_t* rgb = l.rgb.data();
   const uint8_t* mask = l.stencil.data();
   TargetChoice best;
   size_t bound = SIZE_MAX;
-  std::vector<uint8_t> blob;
+  std::vector<uint8_t> blob, img;
+  int q = 0;
   // A search that found a blob under `bound` makes it the choice.
   auto adopt = [&](bool found, uint8_t coding) {
     if (!found) return;
     best.coding = coding;
     best.blob = std::move(blob);
+    best.quality = coding == 2 || coding == 5 ? q : 0;
+    if (coding == 2 || coding == 5) best.rgb = std::move(img);
+    else best.rgb.clear();
     bound = best.blob.size();
   };
+  auto copy = [&](const uint8_t* dec, uint8_t* out) { std::memcpy(out, dec, 3 * n); };
   if (dense) {
     std::vector<uint8_t> skip(3 * n);
     codec::AddLossyResidual(std::vector<uint8_t>(3 * n, 128).data(), dense, mask, n, skip.data());
     if (codec::CoveredPsnr(rgb, skip.data(), mask, n) >= target) {
       best.coding = 6;
+      best.rgb = std::move(skip);
       return best;
     }
     std::vector<uint8_t> residual(3 * n);
     codec::MakeLossyResidual(rgb, dense, mask, n, residual.data());
     auto add = [&](const uint8_t* dec, uint8_t* out) { codec::AddLossyResidual(dec, dense, mask, n, out); };
-    LF_ASSIGN_OR_RETURN(bool ok, SearchWebp(residual.data(), mask, rgb, f.width, f.height, target, bound, add, &blob));
-    adopt(ok, 5);
-    LF_ASSIGN_OR_RETURN(ok, SearchNear(rgb, mask, f.width, f.height, target, zstd_level, warp_pred, bound, &blob));
-    adopt(ok, 4);
+    const bool residual_first =
+        HighFrequencyEnergy(residual.data(), mask, f.width, f.height) < HighFrequencyEnergy(rgb, mask, f.width, f.height);
+    for (int pass = 0; pass < 2 && bound == SIZE_MAX; ++pass) {
+      if (residual_first == (pass == 0)) {
+        LF_ASSIGN_OR_RETURN(bool ok, SearchWebp(residual.data(), mask, rgb, f.width, f.height, target, bound, hint,
+                                                add, &blob, &q, &img));
+        adopt(ok, 5);
+      } else {
+        LF_ASSIGN_OR_RETURN(bool ok, SearchWebp(rgb, mask, rgb, f.width, f.height, target, bound, hint, copy, &blob, &q,
+                                                &img));
+        adopt(ok, 2);
+      }
+    }
+    if (bound == SIZE_MAX) {
+      LF_ASSIGN_OR_RETURN(bool ok, SearchNear(rgb, mask, f.width, f.height, target, zstd_level, warp_pred, bound, &blob));
+      adopt(ok, 4);
+      LF_ASSIGN_OR_RETURN(ok, SearchNear(rgb, mask, f.width, f.height, target, zstd_level, nullptr, bound, &blob));
+      adopt(ok, 3);
+    }
+  } else {
+    LF_ASSIGN_OR_RETURN(bool ok, SearchWebp(rgb, mask, rgb, f.width, f.height, target, bound, hint, copy, &blob, &q,
+                                                &img));
+    adopt(ok, 2);
+    LF_ASSIGN_OR_RETURN(ok, SearchNear(rgb, mask, f.width, f.height, target, zstd_level, nullptr, bound, &blob));
+    adopt(ok, 3);
   }
-  auto copy = [&](const uint8_t* dec, uint8_t* out) { std::memcpy(out, dec, 3 * n); };
-  LF_ASSIGN_OR_RETURN(bool ok, SearchWebp(rgb, mask, rgb, f.width, f.height, target, bound, copy, &blob));
-  adopt(ok, 2);
-  LF_ASSIGN_OR_RETURN(ok, SearchNear(rgb, mask, f.width, f.height, target, zstd_level, nullptr, bound, &blob));
-  adopt(ok, 3);
   if (bound == SIZE_MAX) best.coding = 0;  // nothing lossy reaches it: the caller codes losslessly
   return best;
 }
@@ -332,7 +471,8 @@ StatusOr<TargetChoice> ChooseForTarget(const SppLayer& l, const SppFrame& f, con
 
 StatusOr<std::vector<uint8_t>> EncodeSppChunk(const SppPencil& p, const SppPencil* parent, bool has_depth,
                                               bool warp, int zstd_level, SppChunkStats* stats, int quality,
-                                              int max_error, double target_psnr) {
+                                              int max_error, double target_psnr, double depth_error,
+                                              int quality_hint, SppPencil* recon) {
   const SppFrame& f = p.frame;
   const std::string ctx = PencilName(p.id);
   if (f.width == 0 || f.height == 0 || f.width > kSppMaxResolution || f.height > kSppMaxResolution)
@@ -348,6 +488,11 @@ StatusOr<std::vector<uint8_t>> EncodeSppChunk(const SppPencil& p, const SppPenci
     return Status::InvalidArgument(ctx + ": target PSNR outside 20..60 dB");
   if (target && (quality > 0 || max_error > 0))
     return Status::InvalidArgument(ctx + ": target PSNR excludes quality and max error");
+  const bool depth_auto = depth_error == kSppDepthAuto;
+  if (depth_auto && !target) return Status::InvalidArgument(ctx + ": automatic depth bound needs a target PSNR");
+  if (!depth_auto && !(depth_error >= 0 && depth_error <= kSppMaxDepthError))
+    return Status::InvalidArgument(ctx + ": depth max error outside 0..8 texels");
+  const double radius = geometry::AngularRadius(geometry::PatchCorners(Generator::kSPP, p.id));
   const bool lossy = quality > 0 || max_error > 0;
   // Near-lossless and rate-target children may be predicted from the warped
   // parent too: the caller then passes the parent as the decoder will see it
@@ -371,6 +516,18 @@ StatusOr<std::vector<uint8_t>> EncodeSppChunk(const SppPencil& p, const SppPenci
   w.U32(f.height);
   SppChunkStats st;
   std::vector<uint8_t> prediction;
+  // The frame as the decoder rebuilds it (direction from the id, axis_t from
+  // the stored axis_s): the warps must see the decoder's bits.
+  SppFrame wf = f;
+  wf.dir = SppDirection(p.id);
+  wf.axis_t = glm::cross(wf.dir, f.axis_s);
+  // The decoder's pencil, when every layer's decoded image is known here.
+  bool recon_known = recon != nullptr;
+  if (recon) {
+    recon->id = p.id;
+    recon->frame = wf;
+    recon->layers.assign(p.layers.size(), SppLayer{});
+  }
   for (size_t li = 0; li < p.layers.size(); ++li) {
     const SppLayer& l = p.layers[li];
     if (l.rgb.size() != 3 * n || l.stencil.size() != n || (has_depth && l.depth.size() != n))
@@ -387,12 +544,30 @@ StatusOr<std::vector<uint8_t>> EncodeSppChunk(const SppPencil& p, const SppPenci
     SppLayer decoded;  // what the decoder will see for the warp: stencil, depth, fit
     decoded.fit = l.fit;
     decoded.stencil = l.stencil;
+    double colour_target = target_psnr;
     if (has_depth) {
-      LF_ASSIGN_OR_RETURN(codec::EncodedDepth ed,
-                          codec::EncodeDepth(l.depth.data(), l.stencil.data(), f.width, f.height, zstd_level));
+      double e = depth_error, depth_mse = 0;
+      if (depth_auto) {
+        e = ChooseDepthError(l, f, radius, target_psnr, &depth_mse);
+        // The colour gets what the depth's parallax error leaves of the target.
+        colour_target = -10.0 * std::log10((255.0 * 255.0 * std::pow(10.0, -target_psnr / 10.0) - depth_mse) /
+                                           (255.0 * 255.0));
+      }
+      const int coding = e > 0 ? 1 : 0;
+      for (size_t r = 0; r < kSppDepthLadder.size(); ++r)
+        if (kSppDepthLadder[r] == e) ++st.depth_error_layers[r];
+      codec::EncodedDepth ed;
+      if (coding == 1) {
+        LF_ASSIGN_OR_RETURN(ed, codec::EncodeDepthBounded(l.depth.data(), l.stencil.data(), f.width, f.height,
+                                                          e * f.texel, zstd_level));
+      } else {
+        LF_ASSIGN_OR_RETURN(ed, codec::EncodeDepth(l.depth.data(), l.stencil.data(), f.width, f.height, zstd_level));
+      }
       depth_blob = std::move(ed.bytes);
       st.depth_max_error = std::max(st.depth_max_error, ed.max_error);
-      LF_ASSIGN_OR_RETURN(decoded.depth, codec::DecodeDepth(depth_blob, f.width, f.height));
+      st.depth_coding_bytes[coding] += depth_blob.size();
+      ++st.depth_coding_layers[coding];
+      LF_ASSIGN_OR_RETURN(decoded.depth, codec::DecodeDepth(depth_blob, f.width, f.height, l.stencil.data()));
     }
     std::vector<uint8_t> image;
     uint8_t coding = 0;
@@ -402,12 +577,14 @@ StatusOr<std::vector<uint8_t>> EncodeSppChunk(const SppPencil& p, const SppPenci
       if (use_warp) {
         dense.resize(3 * n);
         warp_pred.resize(3 * n);
-        WarpPredictionDense(*parent, static_cast<int>(li), f, decoded, dense.data());
-        WarpPrediction(*parent, static_cast<int>(li), f, decoded, warp_pred.data());
+        WarpPredictionDense(*parent, static_cast<int>(li), wf, decoded, dense.data());
+        WarpPrediction(*parent, static_cast<int>(li), wf, decoded, warp_pred.data());
       }
       LF_ASSIGN_OR_RETURN(TargetChoice tc, ChooseForTarget(l, f, use_warp ? dense.data() : nullptr,
-                                                           use_warp ? warp_pred.data() : nullptr, target_psnr,
-                                                           zstd_level));
+                                                           use_warp ? warp_pred.data() : nullptr, colour_target,
+                                                           zstd_level, quality_hint));
+      if (li == 0) st.webp_quality = tc.quality;
+      if (recon && !tc.rgb.empty()) recon->layers[li].rgb = std::move(tc.rgb);
       if (tc.coding != 0) {
         image = std::move(tc.blob);
         coding = tc.coding;
@@ -433,7 +610,7 @@ StatusOr<std::vector<uint8_t>> EncodeSppChunk(const SppPencil& p, const SppPenci
     if (done) {
     } else if (use_warp && max_error > 0) {
       prediction.resize(3 * n);
-      WarpPrediction(*parent, static_cast<int>(li), f, decoded, prediction.data());
+      WarpPrediction(*parent, static_cast<int>(li), wf, decoded, prediction.data());
       LF_ASSIGN_OR_RETURN(std::vector<uint8_t> residual,
                           codec::EncodeNearLosslessImage(l.rgb.data(), l.stencil.data(), f.width, f.height,
                                                          max_error, zstd_level, prediction.data()));
@@ -445,7 +622,7 @@ StatusOr<std::vector<uint8_t>> EncodeSppChunk(const SppPencil& p, const SppPenci
       }
     } else if (use_warp) {
       prediction.resize(3 * n);
-      WarpPrediction(*parent, static_cast<int>(li), f, decoded, prediction.data());
+      WarpPrediction(*parent, static_cast<int>(li), wf, decoded, prediction.data());
       LF_ASSIGN_OR_RETURN(std::vector<uint8_t> residual,
                           codec::EncodeResidual(l.rgb.data(), prediction.data(), f.width, f.height, 3, zstd_level));
       st.image_residual += residual.size();
@@ -454,6 +631,15 @@ StatusOr<std::vector<uint8_t>> EncodeSppChunk(const SppPencil& p, const SppPenci
         coding = 1;
         ++st.residual_layers;
       }
+    }
+    if (recon) {
+      SppLayer& rl = recon->layers[li];
+      rl.z_start = l.z_start;
+      rl.fit = l.fit;
+      rl.stencil = l.stencil;
+      rl.depth = decoded.depth;
+      if (coding == 0 || coding == 1) rl.rgb = l.rgb;  // lossless
+      else if (coding == 3 || coding == 4 || rl.rgb.empty()) recon_known = false;
     }
     st.image_chosen += image.size();
     ++st.coding_layers[coding];
@@ -466,6 +652,10 @@ StatusOr<std::vector<uint8_t>> EncodeSppChunk(const SppPencil& p, const SppPenci
   }
   st.chunk = out.size();
   if (stats) *stats = st;
+  if (recon && !recon_known) {
+    LF_ASSIGN_OR_RETURN(*recon, DecodeSppChunk(out, p.id, static_cast<uint32_t>(p.layers.size()), has_depth,
+                                               kSppMaxResolution, use_warp ? parent : nullptr));
+  }
   return out;
 }
 
@@ -526,7 +716,7 @@ StatusOr<SppPencil> DecodeSppChunk(std::span<const uint8_t> payload, PatchId exp
     l.stencil = std::move(st).value();
     if (has_depth) {
       LF_ASSIGN_OR_RETURN(auto dblob, r.Blob("depth"));
-      auto d = codec::DecodeDepth(dblob, f.width, f.height);
+      auto d = codec::DecodeDepth(dblob, f.width, f.height, l.stencil.data());
       if (!d.ok()) return d.status().WithContext(lctx + ": depth");
       l.depth = std::move(d).value();
       for (size_t k = 0; k < n; ++k)

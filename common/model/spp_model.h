@@ -44,6 +44,9 @@
 //     5 and 6 are written only by a build with --target-psnr) |
 //     u32 n + n bytes stencil blob | [u32 n + n bytes depth blob] |
 //     u32 n + n bytes image blob
+// The depth blob is self-describing: depth coding 0 is the 16-bit blob (type
+// 4), 1 the bounded-error blob (type 8, written only by --depth-max-error or
+// --target-psnr; decoded with this layer's stencil).
 // Blobs are common/codec/image_codec.h blobs. The warp prediction uses only
 // data the decoder has in the same order (the parent's decoded image and this
 // pencil's decoded stencil and depth, or its proxy plane), so it is
@@ -117,7 +120,23 @@ struct SppChunkStats {
   std::array<uint64_t, 7> coding_layers{};  // layers stored with each image coding 0..6
   uint64_t chunk = 0;             // the whole payload
   double depth_max_error = 0;     // largest |decoded - true| depth
+  // Depth codings: 0 lossless 16-bit (blob type 4), 1 bounded (type 8).
+  std::array<uint64_t, 2> depth_coding_bytes{};
+  std::array<uint64_t, 2> depth_coding_layers{};
+  // Layers per depth bound of kSppDepthLadder (index 0: lossless).
+  std::array<uint64_t, 6> depth_error_layers{};
+  int webp_quality = 0;  // rate target: layer 0's WebP quality (codings 2, 5), else 0
 };
+
+// Depth bounds (texels along the pencil's direction) the rate target chooses
+// from per layer; 0 is lossless.
+inline constexpr std::array<double, 6> kSppDepthLadder = {0, 0.5, 1, 2, 4, 8};
+inline constexpr double kSppMaxDepthError = 8;   // --depth-max-error upper limit (texels)
+inline constexpr double kSppDepthAuto = -1;      // EncodeSppChunk: the rate target chooses
+// Share of the target's squared error the rate target gives the depth (the
+// colour gets the rest): see ChooseDepthError in spp_model.cc.
+inline constexpr double kSppDepthErrorShare = 0.25;
+inline constexpr double kSppDepthShiftFloor = 0.25;  // texels of sideways shift always allowed
 
 // The direction of a pencil: geometry::Centre of its corners.
 glm::dvec3 SppDirection(geometry::PatchId id);
@@ -161,10 +180,22 @@ void WarpPredictionDense(const SppPencil& parent, int layer, const SppFrame& chi
 // against the warped parent (4) for children when warp is on (`parent` as
 // DECODED), WebP (2) or near-lossless (3) on its own, lossless (0/1) when no
 // lossy coding reaches the target.
+// depth_error (texels along the pencil's direction, 0..kSppMaxDepthError):
+// 0 stores depth losslessly at 16 bits (blob type 4), > 0 with the bounded
+// coder (type 8, no covered texel off by more than depth_error * texel);
+// kSppDepthAuto (only with target_psnr) chooses the bound per layer from
+// kSppDepthLadder so that the parallax error the depth error causes plus the
+// colour error stays within the target (ChooseDepthError).
+// quality_hint (rate target): the parent's SppChunkStats::webp_quality, where
+// the WebP quality search starts (0: none). The bytes depend on it, so a
+// deterministic build passes the same hint for any thread count.
+// recon (optional): receives the pencil exactly as DecodeSppChunk will decode
+// the payload (from the encoder's own reconstructions where it has them).
 StatusOr<std::vector<uint8_t>> EncodeSppChunk(const SppPencil& pencil, const SppPencil* parent,
                                               bool has_depth, bool warp, int zstd_level,
                                               SppChunkStats* stats, int quality = 0, int max_error = 0,
-                                              double target_psnr = 0);
+                                              double target_psnr = 0, double depth_error = 0,
+                                              int quality_hint = 0, SppPencil* recon = nullptr);
 inline constexpr double kSppMinTargetPsnr = 20;
 inline constexpr double kSppMaxTargetPsnr = 60;
 

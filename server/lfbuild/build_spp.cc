@@ -28,7 +28,7 @@ int RunBuildSpp(int argc, char** argv) {
   std::string scene_name, out, plane = "depth";
   int level = 3, resolution = 96, layers = 3, threads = 0, zstd_level = 9, quality = 0, max_error = 0;
   int64_t max_pencils = 0;
-  double tolerance = 0, target_psnr = 0;
+  double tolerance = 0, target_psnr = 0, depth_max_error = -1;
   bool adaptive = false, json = false, no_warp = false, quiet = false;
   flags.Add("--scene", &scene_name, "built-in scene name or mesh file (lfbuild --list-scenes)");
   flags.Add("-o,--out", &out, "output model file (.lfm), written atomically");
@@ -46,6 +46,10 @@ int RunBuildSpp(int argc, char** argv) {
   flags.Add("--target-psnr", &target_psnr,
             "0 = off; 20..60 dB = rate target: each image's cheapest colour coding (skip/lossy residual against the "
             "warped decoded parent, WebP, near-lossless) whose covered PSNR reaches it (stencil, depth lossless)");
+  flags.Add("--depth-max-error", &depth_max_error,
+            "depth maps: 0 = lossless 16-bit (default without --target-psnr); 0 < E <= 8 = no covered texel's depth "
+            "off by more than E texels along the pencil's direction (stencil stays exact); default with "
+            "--target-psnr: chosen per image so the parallax error it causes plus the colour error meet the target");
   flags.Add("--no-warp", &no_warp, "code every image on its own (no warped-parent residuals)");
   flags.Add("--threads", &threads, "worker threads (0 = all cores)");
   flags.Add("--json", &json, "print one JSON object with the build statistics");
@@ -58,6 +62,8 @@ int RunBuildSpp(int argc, char** argv) {
     std::fprintf(stderr, "lfbuild spp: %s\n", s.ToString().c_str());
     return 1;
   };
+  if (flags.WasSet("--depth-max-error") && !(depth_max_error >= 0))
+    return fail(Status::InvalidArgument("--depth-max-error must be in 0..8 texels (0 = lossless)"));
   if (max_pencils < 0) return fail(Status::InvalidArgument("--max-pencils must be >= 0"));
   if (!adaptive && (flags.WasSet("--max-pencils") || flags.WasSet("--tolerance")))
     return fail(Status::InvalidArgument("--max-pencils and --tolerance need --adaptive"));
@@ -76,6 +82,7 @@ int RunBuildSpp(int argc, char** argv) {
   o.quality = quality;
   o.max_error = max_error;
   o.target_psnr = target_psnr;
+  o.depth_max_error = flags.WasSet("--depth-max-error") ? depth_max_error : -1;
   o.threads = threads;
   o.progress = !quiet;
   o.scene = scene_name;
