@@ -1,9 +1,11 @@
-// Fuzz target: common/codec/image_codec.h, the lossless SPP image decoders
-// (DecodeImage, DecodeResidual, DecodeStencil, DecodeDepth).
+// Fuzz target: common/codec/image_codec.h, the SPP image decoders
+// (DecodeImage, DecodeResidual, DecodeStencil, DecodeDepth of the 16-bit and
+// of the bounded-error depth blob, the latter with a fixed stencil).
 // Input: [u8 decoder][u8 width][u8 height][u8 channels][blob].
 // Invariants of a success: the output has the size the caller asked for;
-// stencils are 0/1; depths are finite or +inf; an image or stencil re-encodes
-// and decodes to itself (lossless round trip).
+// stencils are 0/1; depths are finite or +inf (bounded: finite exactly where
+// the stencil is set, and re-encoding stays within its bound); an image or
+// stencil re-encodes and decodes to itself (lossless round trip).
 #include <cmath>
 
 #include "common/codec/image_codec.h"
@@ -22,7 +24,7 @@ std::vector<uint8_t> Pattern(size_t n, uint32_t salt) {
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   using namespace lf::codec;
   lf::fuzz::Input in(data, size);
-  const uint8_t which = in.U8() % 4;
+  const uint8_t which = in.U8() % 5;
   const uint32_t w = in.U8(), h = in.U8(), ch = in.U8();
   std::span<const uint8_t> blob = in.Rest();
   const size_t n = size_t{w} * h;
@@ -67,6 +69,24 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
       for (float v : *d) LF_FUZZ_CHECK(std::isfinite(v) || v == INFINITY);
       break;
     }
+    case 4: {  // bounded depth: decoded with a stencil, finite exactly where it is set
+      std::vector<uint8_t> mask(n);
+      for (size_t i = 0; i < n; ++i) mask[i] = (i % 3) != 0;
+      auto d = DecodeDepth(blob, w, h, mask.data());
+      if (!d.ok()) return 0;
+      LF_FUZZ_CHECK(d->size() == n);
+      for (size_t i = 0; i < n; ++i) LF_FUZZ_CHECK(std::isfinite((*d)[i]) == (mask[i] != 0));
+      // Re-encoding the decoded depth at the same bound round-trips within it.
+      auto again = EncodeDepthBounded(d->data(), mask.data(), w, h, 0.01, 1);
+      LF_FUZZ_CHECK(again.ok() || again.status().code() == lf::Status::Code::kInvalidArgument);
+      if (again.ok()) {
+        auto back = DecodeDepth(again->bytes, w, h, mask.data());
+        LF_FUZZ_CHECK(back.ok());
+        for (size_t i = 0; i < n; ++i)
+          if (mask[i]) LF_FUZZ_CHECK(std::fabs(double((*back)[i]) - (*d)[i]) <= 0.01);
+      }
+      break;
+    }
   }
   return 0;
 }
@@ -96,6 +116,7 @@ std::vector<lf::fuzz::Bytes> lf::fuzz::Seeds() {
     }
     add(2, w, h, 0, *EncodeStencil(mask.data(), w, h, 3));
     add(3, w, h, 0, EncodeDepth(depth.data(), mask.data(), w, h, 3)->bytes);
+    add(4, w, h, 0, EncodeDepthBounded(depth.data(), mask.data(), w, h, 0.004, 3)->bytes);
   }
   return seeds;
 }

@@ -78,7 +78,8 @@ Bytes MakeSppFile(int variant) {
   const int layers = variant == 4 ? 2 : 1;
   const model::SppPlane plane = variant == 4 ? model::SppPlane::kMulti : model::SppPlane::kDepth;
   const int quality = variant == 1 ? 60 : 0, max_error = variant == 2 ? 2 : 0;
-  const double target = variant == 3 ? 30 : 0;
+  const double target = variant == 3 || variant == 6 ? 30 : 0;
+  const double depth_error = variant == 5 ? 2 : (variant == 6 ? model::kSppDepthAuto : 0);
   const bool warp = variant != 1;
   // variant 4 stores no depth: the centre plane with two layers of z_start.
   const bool has_depth = variant == 4 ? false : depth;
@@ -92,10 +93,12 @@ Bytes MakeSppFile(int variant) {
   params.set_quality(static_cast<uint32_t>(quality));
   params.set_max_error(static_cast<uint32_t>(max_error));
   params.set_target_psnr(target);
+  params.set_depth_error_texels(depth_error);
   codec::ModelWriter w(codec::ModelKind::kSpherePlane);
   const geometry::PatchId root = geometry::PatchId::FromFace(variant % 20);
   model::SppPencil rp = MakePencil(root, layers, has_depth);
-  Bytes rc = Must(model::EncodeSppChunk(rp, nullptr, has_depth, warp, 3, nullptr, quality, max_error, target),
+  Bytes rc = Must(model::EncodeSppChunk(rp, nullptr, has_depth, warp, 3, nullptr, quality, max_error, target,
+                                        depth_error),
                   "SPP root chunk");
   // Children are coded against the parent as the decoder sees it.
   model::SppPencil decoded_root =
@@ -104,7 +107,8 @@ Bytes MakeSppFile(int variant) {
   for (int slot = 1; slot <= 3; ++slot) {
     geometry::PatchId c = root.Child(slot);
     model::SppPencil cp = MakePencil(c, layers, has_depth);
-    Bytes cc = Must(model::EncodeSppChunk(cp, &decoded_root, has_depth, warp, 3, nullptr, quality, max_error, target),
+    Bytes cc = Must(model::EncodeSppChunk(cp, &decoded_root, has_depth, warp, 3, nullptr, quality, max_error, target,
+                                          depth_error),
                     "SPP child chunk");
     Must(w.AddChunk(1, c.id(), cc, 3), "SPP add child");
   }

@@ -22,8 +22,10 @@ const Bytes& TwoSphereFile(uint32_t codebook);
 // SPP model files of a root pencil and its three corner children, 8x8 texels:
 // variant 0 lossless with depth and warp residuals (codings 0, 1), 1 lossy
 // WebP (2), 2 near-lossless with warp (3, 4), 3 rate target (5, 6 and others),
-// 4 centre plane, two layers, no depth.
-inline constexpr int kSppVariants = 5;
+// 4 centre plane, two layers, no depth, 5 bounded-error depth (depth coding
+// 1, 2 texels) with lossless colour and warp, 6 rate target with the depth
+// bound chosen per image.
+inline constexpr int kSppVariants = 7;
 const Bytes& SppFile(int variant);
 
 // The model header message of a model file above (the bytes StreamStart carries).

@@ -1,0 +1,265 @@
+// SPP bounded-error depth (common/codec/image_codec.h EncodeDepthBounded, blob
+// type 8; `lfbuild spp --depth-max-error E`, and the rate target's per-image
+// choice): the blob's bound, round trip and bad input; builds whose depth stays
+// within E texels with the stencil exact; the rate target's determinism across
+// thread counts; and files written before the bounded coding existed (kept in
+// tests/model/data) still decoding.
+#include <cmath>
+#include <cstring>
+
+#include <gtest/gtest.h>
+
+#include "common/codec/image_codec.h"
+#include "common/codec/lossy_image.h"
+#include "common/util/file.h"
+#include "tests/model/spp_test_util.h"
+
+namespace lf {
+namespace {
+
+using model::SppModel;
+using testing::MustBuild;
+using testing::MustLoad;
+using testing::Tiny;
+
+// A 60x40 depth map: a tilted plane and a bump on a disc, a step edge, holes.
+struct DepthMap {
+  static constexpr uint32_t w = 60, h = 40;
+  std::vector<float> d = std::vector<float>(w * h, INFINITY);
+  std::vector<uint8_t> mask = std::vector<uint8_t>(w * h, 0);
+  DepthMap() {
+    for (uint32_t j = 0; j < h; ++j)
+      for (uint32_t i = 0; i < w; ++i) {
+        double x = i - 30.0, y = j - 20.0;
+        if (x * x / 900 + y * y / 400 > 1 || (i % 17 == 3 && j % 5 == 1)) continue;
+        size_t k = j * w + i;
+        mask[k] = 1;
+        d[k] = static_cast<float>(0.2 + 0.004 * i - 0.002 * j + 0.05 * std::exp(-(x * x + y * y) / 50) +
+                                  (i > 40 ? 0.1 : 0.0));
+      }
+  }
+};
+
+TEST(BoundedDepth, ErrorBoundRoundTripAndSize) {
+  DepthMap m;
+  auto lossless = codec::EncodeDepth(m.d.data(), m.mask.data(), m.w, m.h, 9);
+  ASSERT_TRUE(lossless.ok());
+  size_t last = SIZE_MAX;
+  for (double bound : {0.0005, 0.002, 0.008}) {
+    auto e = codec::EncodeDepthBounded(m.d.data(), m.mask.data(), m.w, m.h, bound, 9);
+    ASSERT_TRUE(e.ok()) << e.status().ToString();
+    EXPECT_EQ(codec::DepthBlobCoding(e->bytes), 1);
+    EXPECT_LE(e->max_error, bound);
+    EXPECT_GT(e->max_error, bound / 4);  // the bound is used, not wasted
+    EXPECT_LT(e->bytes.size(), last);    // a looser bound is smaller
+    last = e->bytes.size();
+    auto back = codec::DecodeDepth(e->bytes, m.w, m.h, m.mask.data());
+    ASSERT_TRUE(back.ok()) << back.status().ToString();
+    double worst = 0;
+    for (size_t k = 0; k < m.d.size(); ++k) {
+      if (!m.mask[k]) {
+        EXPECT_TRUE(std::isinf((*back)[k]));
+        continue;
+      }
+      worst = std::max(worst, std::fabs(double((*back)[k]) - m.d[k]));
+    }
+    EXPECT_EQ(worst, e->max_error);  // the encoder reports the decoder's error
+  }
+  EXPECT_LT(last * 4, lossless->bytes.size());
+  EXPECT_EQ(codec::DepthBlobCoding(lossless->bytes), 0);
+  // No covered texel at all, and a single one.
+  std::vector<uint8_t> none(m.w * m.h, 0), one(m.w * m.h, 0);
+  one[77] = 1;
+  std::vector<float> d1(m.w * m.h, 0.75f);
+  for (auto* mk : {&none, &one}) {
+    auto e = codec::EncodeDepthBounded(d1.data(), mk->data(), m.w, m.h, 0.01, 3);
+    ASSERT_TRUE(e.ok());
+    auto back = codec::DecodeDepth(e->bytes, m.w, m.h, mk->data());
+    ASSERT_TRUE(back.ok()) << back.status().ToString();
+    EXPECT_EQ(std::isinf((*back)[77]), mk == &none);
+    if (mk == &one) EXPECT_NEAR((*back)[77], 0.75f, 0.01);
+  }
+}
+
+TEST(BoundedDepth, BadArgumentsAndCorruptBlobs) {
+  DepthMap m;
+  const uint32_t w = m.w, h = m.h;
+  EXPECT_EQ(codec::EncodeDepthBounded(m.d.data(), nullptr, w, h, 0.01).status().ToString(),
+            "InvalidArgument: bounded depth needs a mask");
+  EXPECT_EQ(codec::EncodeDepthBounded(m.d.data(), m.mask.data(), w, h, 0).status().code(),
+            Status::Code::kInvalidArgument);
+  EXPECT_EQ(codec::EncodeDepthBounded(m.d.data(), m.mask.data(), w, h, 1e-9).status().ToString(),
+            "InvalidArgument: bounded depth: max error too small for the depth range");
+  auto e = codec::EncodeDepthBounded(m.d.data(), m.mask.data(), w, h, 0.002, 3);
+  ASSERT_TRUE(e.ok());
+  const std::vector<uint8_t>& b = e->bytes;
+  auto decode = [&](const std::vector<uint8_t>& blob) {
+    return codec::DecodeDepth(blob, w, h, m.mask.data()).status().ToString();
+  };
+  // Without the stencil, with the wrong size, truncated at every length.
+  EXPECT_EQ(codec::DecodeDepth(b, w, h).status().ToString(),
+            "Corruption: bounded depth blob: no stencil to decode it with");
+  EXPECT_EQ(codec::DecodeDepth(b, w + 1, h, std::vector<uint8_t>((w + 1) * h, 1).data()).status().code(),
+            Status::Code::kCorruption);
+  for (size_t len = 0; len < b.size(); len += std::max<size_t>(1, b.size() / 40)) {
+    std::vector<uint8_t> cut(b.begin(), b.begin() + len);
+    EXPECT_FALSE(codec::DecodeDepth(cut, w, h, m.mask.data()).ok()) << len;
+  }
+  EXPECT_EQ(decode(std::vector<uint8_t>(b.begin(), b.begin() + 20)),
+            "Corruption: bounded depth blob of 20 bytes is shorter than its header");
+  auto has = [&](const std::vector<uint8_t>& blob, const std::string& what) {
+    const std::string got = decode(blob);
+    EXPECT_NE(got.find(what), std::string::npos) << got;
+  };
+  // Oversized: bytes after the zstd frame; a symbol count the frame does not
+  // hold; a count above 5 per covered texel.
+  auto longer = b;
+  longer.push_back(0);
+  has(longer, "Corruption: bounded depth blob: zstd");
+  size_t covered = 0;
+  for (uint8_t v : m.mask) covered += v;
+  const uint32_t nsym = b[36] | b[37] << 8 | b[38] << 16 | uint32_t{b[39]} << 24;
+  auto count = b;
+  count[36] = static_cast<uint8_t>(nsym + 1);
+  count[37] = static_cast<uint8_t>((nsym + 1) >> 8);
+  EXPECT_EQ(decode(count), "Corruption: bounded depth blob: zstd frame holds " + std::to_string(nsym) +
+                               " bytes, expected " + std::to_string(nsym + 1));
+  auto huge = b;
+  huge[39] = 0x01;
+  has(huge, "Corruption: bounded depth blob: " + std::to_string(nsym + (1u << 24)) + " symbol bytes for " +
+                std::to_string(covered) + " covered pixels");
+  // Corrupted fields: a non-finite origin, a zero step, a range above 2^24, a
+  // flipped byte inside the frame.
+  auto origin = b;
+  const double nan = NAN;
+  std::memcpy(&origin[16], &nan, 8);
+  has(origin, "Corruption: bounded depth blob: bad origin");
+  auto step = b;
+  std::memset(&step[24], 0, 8);
+  has(step, "or step 0.0");
+  auto range = b;
+  range[35] = 0x40;
+  has(range, "Corruption: bounded depth blob: range of");
+  for (size_t at = 44; at < b.size(); at += 7) {
+    auto flip = b;
+    flip[at] ^= 0x5a;
+    auto d = codec::DecodeDepth(flip, w, h, m.mask.data());
+    if (d.ok()) {  // the frame still decodes: the values stay finite exactly on the stencil
+      for (size_t k = 0; k < m.mask.size(); ++k) ASSERT_EQ(std::isfinite((*d)[k]), m.mask[k] != 0);
+    } else {
+      EXPECT_EQ(d.status().code(), Status::Code::kCorruption);
+    }
+  }
+  // A stencil with fewer covered texels than the blob's symbols.
+  std::vector<uint8_t> fewer = m.mask;
+  for (size_t k = 0; k < fewer.size() / 2; ++k) fewer[k] = 0;
+  EXPECT_EQ(codec::DecodeDepth(b, w, h, fewer.data()).status().code(), Status::Code::kCorruption);
+}
+
+// lfbuild spp --depth-max-error E: the stencil exact, every covered depth
+// within E texels of the lossless build's, depth bytes smaller, reported per
+// depth coding; E = 0 is the lossless coding.
+TEST(SppDepth, BuildKeepsTheBoundAndTheStencil) {
+  auto o = Tiny(1, 40);
+  auto lossless = MustBuild("torus", o);
+  o.depth_max_error = 2;
+  auto bounded = MustBuild("torus", o);
+  const auto& lb = lossless.report["bytes"];
+  const auto& bb = bounded.report["bytes"];
+  EXPECT_LT(bb["depth"].get<uint64_t>() * 2, lb["depth"].get<uint64_t>()) << bb.dump();
+  EXPECT_EQ(bb["depth_per_coding"]["bounded"].get<uint64_t>(), bb["depth"].get<uint64_t>());
+  EXPECT_EQ(bb["depth_per_coding"]["lossless16"].get<uint64_t>(), 0u);
+  EXPECT_EQ(lb["depth_per_coding"]["lossless16"].get<uint64_t>(), lb["depth"].get<uint64_t>());
+  EXPECT_EQ(bb["layers_per_depth_coding"]["bounded"].get<uint64_t>(), bounded.report["images"].get<uint64_t>());
+  EXPECT_EQ(bounded.report["depth_error_texels"].get<double>(), 2.0);
+  // Colour stays lossless; the children's warp uses the decoded (coarser)
+  // depth, so their residuals cost a little more.
+  EXPECT_LT(bb["image_stored"].get<double>(), 1.1 * lb["image_stored"].get<double>());
+  SppModel a = MustLoad(lossless.file), b = MustLoad(bounded.file);
+  EXPECT_EQ(b.params().depth_error_texels(), 2.0);
+  ASSERT_EQ(a.pencil_count(), b.pencil_count());
+  double worst = 0;
+  for (size_t i = 0; i < a.pencil_count(); ++i) {
+    const auto& la = a.pencil(i).layers[0];
+    const auto& lbb = b.pencil(i).layers[0];
+    ASSERT_EQ(la.stencil, lbb.stencil);
+    ASSERT_EQ(la.rgb, lbb.rgb);  // lossless colour
+    const double texel = a.pencil(i).frame.texel;
+    for (size_t k = 0; k < la.stencil.size(); ++k)
+      if (la.stencil[k]) worst = std::max(worst, std::fabs(double(la.depth[k]) - lbb.depth[k]) / texel);
+  }
+  // Against the 16-bit lossless depth (itself within 1/65534 of the range).
+  EXPECT_LE(worst, 2.0 + 0.01);
+  EXPECT_GT(worst, 0.5);
+  o.depth_max_error = 8.5;
+  EXPECT_EQ(BuildSpp(testing::SceneTracer("torus"), o).status().ToString(),
+            "InvalidArgument: --depth-max-error must be in 0..8 texels (0 = lossless)");
+  o.depth_max_error = 1;
+  o.plane = model::SppPlane::kFit;
+  EXPECT_EQ(BuildSpp(testing::SceneTracer("torus"), o).status().ToString(),
+            "InvalidArgument: --depth-max-error needs --plane depth or multi");
+  model::SppChunkStats st;
+  EXPECT_EQ(model::EncodeSppChunk(a.pencil(0), nullptr, true, true, 3, &st, 0, 0, 0, model::kSppDepthAuto)
+                .status()
+                .ToString(),
+            "InvalidArgument: pencil " + std::to_string(a.pencil(0).id.id()) +
+                " (level 0): automatic depth bound needs a target PSNR");
+}
+
+// --target-psnr: the depth bound chosen per image from the ladder (finer at
+// level 0, where the angular radius is larger), every image's colour still at
+// or above the target, and the same bytes for 1 and 2 threads.
+TEST(SppDepth, RateTargetChoosesTheBoundAndIsDeterministic) {
+  auto o = Tiny(2, 40);
+  o.target_psnr = 36;
+  o.threads = 1;
+  auto one = MustBuild("torus", o);
+  o.threads = 2;
+  auto two = MustBuild("torus", o);
+  EXPECT_EQ(one.file, two.file);
+  EXPECT_EQ(one.report["depth_error_texels"].get<double>(), model::kSppDepthAuto);
+  auto per = one.report["layers_per_depth_error"]["layers"].get<std::vector<uint64_t>>();
+  ASSERT_EQ(per.size(), model::kSppDepthLadder.size());
+  uint64_t lossy_depth = 0;
+  for (size_t r = 1; r < per.size(); ++r) lossy_depth += per[r];
+  EXPECT_GT(lossy_depth, 0u) << one.report["layers_per_depth_error"].dump();
+  auto lossless = MustBuild("torus", Tiny(2, 40));
+  SppModel a = MustLoad(lossless.file), b = MustLoad(one.file);
+  for (size_t i = 0; i < a.pencil_count(); ++i) {
+    const auto& la = a.pencil(i).layers[0];
+    const auto& lb = b.pencil(i).layers[0];
+    ASSERT_EQ(la.stencil, lb.stencil);
+    ASSERT_GE(codec::CoveredPsnr(la.rgb.data(), lb.rgb.data(), la.stencil.data(), la.stencil.size()), 36.0) << i;
+    for (size_t k = 0; k < la.stencil.size(); ++k)
+      if (la.stencil[k])
+        ASSERT_LE(std::fabs(double(la.depth[k]) - lb.depth[k]),
+                  (model::kSppMaxDepthError + 0.01) * a.pencil(i).frame.texel);
+  }
+  // An explicit bound overrides the per-image choice.
+  o.depth_max_error = 0;
+  auto exact = MustBuild("torus", o);
+  EXPECT_EQ(exact.report["bytes"]["depth_per_coding"]["bounded"].get<uint64_t>(), 0u);
+}
+
+// Files written before depth coding 1 existed (by the previous lfbuild: a
+// lossless and a rate-target torus, level 1) decode, with 16-bit depth.
+TEST(SppDepth, OldFilesStillDecode) {
+  for (const char* name : {"spp_v1_lossless.lfm", "spp_v1_target.lfm"}) {
+    auto bytes = ReadFileBytes(std::string(LF_MODEL_TEST_DATA) + "/" + name);
+    ASSERT_TRUE(bytes.ok()) << bytes.status().ToString();
+    SppModel m = MustLoad(*bytes);
+    EXPECT_EQ(m.pencil_count(), 80u) << name;
+    EXPECT_EQ(m.params().depth_error_texels(), 0.0);
+    auto r = codec::ModelReader::FromBytes(*bytes, name);
+    ASSERT_TRUE(r.ok());
+    for (const auto& c : r->chunks()) {
+      const SppModel& mm = m;
+      const auto& p = mm.pencil(c.index);
+      for (size_t k = 0; k < p.layers[0].stencil.size(); ++k)
+        ASSERT_EQ(p.layers[0].stencil[k] != 0, std::isfinite(p.layers[0].depth[k]));
+    }
+  }
+}
+
+}  // namespace
+}  // namespace lf
