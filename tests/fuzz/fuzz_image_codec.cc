@@ -73,7 +73,9 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
       std::vector<uint8_t> mask(n);
       for (size_t i = 0; i < n; ++i) mask[i] = (i % 3) != 0;
       auto d = DecodeDepth(blob, w, h, mask.data());
-      if (!d.ok()) return 0;
+      // A 16-bit blob decodes without the mask (its zero code marks the holes;
+      // DecodeSppChunk checks them against the stencil).
+      if (!d.ok() || DepthBlobCoding(blob) != 1) return 0;
       LF_FUZZ_CHECK(d->size() == n);
       for (size_t i = 0; i < n; ++i) LF_FUZZ_CHECK(std::isfinite((*d)[i]) == (mask[i] != 0));
       // Re-encoding the decoded depth at the same bound round-trips within it.
