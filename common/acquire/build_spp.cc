@@ -486,7 +486,7 @@ StatusOr<SppBuildResult> BuildSpp(const Tracer& tracer, const SppBuildOptions& o
       if (p.id.level() > 0) {
         int pi = nodes.at(p.id.Parent().id()).image;
         parent = recon ? &decoded[pi] : &owners[pi].pencil;
-        hint = stats[pi].webp_quality;
+        if (recon) hint = stats[pi].webp_quality;  // only level by level is it there (and the same) for any thread count
       }
       auto c = model::EncodeSppChunk(p, parent, has_depth, o.warp, o.zstd_level, &stats[i], o.quality, o.max_error,
                                     o.target_psnr, depth_error, hint, recon ? &decoded[i] : nullptr);
