@@ -235,6 +235,15 @@ TEST(SppDepth, RateTargetChoosesTheBoundAndIsDeterministic) {
         ASSERT_LE(std::fabs(double(la.depth[k]) - lb.depth[k]),
                   (model::kSppMaxDepthError + 0.01) * a.pencil(i).frame.texel);
   }
+  // Without the warp every level is coded in one parallel pass: still the same
+  // bytes for 1 and 2 threads.
+  auto nw = Tiny(1, 24);
+  nw.target_psnr = 36;
+  nw.warp = false;
+  nw.threads = 1;
+  auto nw1 = MustBuild("torus", nw);
+  nw.threads = 2;
+  EXPECT_EQ(nw1.file, MustBuild("torus", nw).file);
   // An explicit bound overrides the per-image choice.
   o.depth_max_error = 0;
   auto exact = MustBuild("torus", o);
