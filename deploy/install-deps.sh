@@ -15,7 +15,7 @@ PACKAGES=(
   libhealpix-cxx-dev libs2-dev
   xvfb xauth libgl1-mesa-dri libglx-mesa0 libegl-mesa0 libegl-dev libgles-dev libepoxy-dev
   python3 python3-matplotlib
-  iperf3
+  iperf3 iproute2
   libjpeg62-turbo-dev libwebp-dev
   clang libclang-rt-14-dev
 )
