@@ -247,40 +247,14 @@ RenderedPencil RenderPencil(const Tracer& tracer, const ScenePoints& sp, PatchId
   glm::dvec3 dir = model::SppDirection(id);
   p.frame = FrameFor(sp, dir, o.resolution);
   const SppFrame& f = p.frame;
-  const size_t n = f.texels();
   std::vector<double> starts = LayerStarts(o.plane, o.layers);
-  std::vector<Ray> rays(f.width);
-  std::vector<Radiance> rad(f.width);
-  std::vector<float> hit(f.width);
   for (size_t li = 0; li < starts.size(); ++li) {
+    SppAcquiredLayer a = AcquireSppLayer(tracer, f, starts[li], o.texel_samples);
     SppLayer l;
     l.z_start = starts[li];
-    l.rgb.assign(3 * n, 0);
-    l.stencil.assign(n, 0);
-    std::vector<float> z(n, std::numeric_limits<float>::infinity());
-    for (uint32_t j = 0; j < f.height; ++j) {
-      double t = f.t0 + (j + 0.5) * f.texel;
-      for (uint32_t i = 0; i < f.width; ++i) {
-        double s = f.s0 + (i + 0.5) * f.texel;
-        Ray& r = rays[i];
-        r.origin = s * f.axis_s + t * f.axis_t + l.z_start * f.dir;
-        r.direction = -f.dir;
-        r.tnear = 0;
-        r.tfar = l.z_start + 1.001;
-      }
-      tracer.TraceRays(rays.data(), static_cast<int>(f.width), rad.data(), hit.data());
-      for (uint32_t i = 0; i < f.width; ++i) {
-        size_t k = static_cast<size_t>(j) * f.width + i;
-        if (!std::isfinite(hit[i])) continue;
-        l.stencil[k] = 1;
-        z[k] = static_cast<float>(l.z_start - hit[i]);
-        l.rgb[3 * k] = LinearToSrgb8(rad[i].r);
-        l.rgb[3 * k + 1] = LinearToSrgb8(rad[i].g);
-        l.rgb[3 * k + 2] = LinearToSrgb8(rad[i].b);
-        // A covered texel must be distinguishable from background only by the
-        // stencil; colour 0 is allowed.
-      }
-    }
+    l.rgb = std::move(a.rgb);
+    l.stencil = std::move(a.stencil);
+    std::vector<float> z = std::move(a.z);
     if (o.plane != SppPlane::kCenter) l.fit = FitPlane(f, l, z);
     if (li == 0) {
       double sum = 0;
@@ -313,6 +287,73 @@ struct Node {
 
 }  // namespace
 
+SppAcquiredLayer AcquireSppLayer(const Tracer& tracer, const SppFrame& f, double z_start, int texel_samples) {
+  const int k = std::clamp(texel_samples, 1, kSppMaxTexelSamples);
+  const int kk = k * k;
+  const size_t n = f.texels();
+  SppAcquiredLayer a;
+  a.rgb.assign(3 * n, 0);
+  a.stencil.assign(n, 0);
+  a.z.assign(n, std::numeric_limits<float>::infinity());
+  a.coverage.assign(n, 0.0f);
+  // One row of texels per TraceRays call; ray (i * k + b) * k + c is the
+  // sub-square (c, b) of texel i. The sub-square centre is written so that
+  // K = 1 computes exactly s0 + (i + 0.5) texel (the one-ray render's bytes).
+  const size_t row = static_cast<size_t>(f.width) * kk;
+  std::vector<Ray> rays(row);
+  std::vector<Radiance> rad(row);
+  std::vector<float> hit(row);
+  const double wall = 4.0 * f.texel;  // depth gap that separates two surfaces (the renderer's wall)
+  for (uint32_t j = 0; j < f.height; ++j) {
+    for (uint32_t i = 0; i < f.width; ++i)
+      for (int b = 0; b < k; ++b) {
+        double t = f.t0 + (j + (b + 0.5) / k) * f.texel;
+        for (int c = 0; c < k; ++c) {
+          double s = f.s0 + (i + (c + 0.5) / k) * f.texel;
+          Ray& r = rays[(static_cast<size_t>(i) * k + b) * k + c];
+          r.origin = s * f.axis_s + t * f.axis_t + z_start * f.dir;
+          r.direction = -f.dir;
+          r.tnear = 0;
+          r.tfar = z_start + 1.001;
+        }
+      }
+    tracer.TraceRays(rays.data(), static_cast<int>(row), rad.data(), hit.data());
+    for (uint32_t i = 0; i < f.width; ++i) {
+      const size_t k0 = static_cast<size_t>(i) * kk;
+      int hits = 0;
+      double nearest = -std::numeric_limits<double>::infinity();
+      glm::dvec3 all(0.0);
+      for (int q = 0; q < kk; ++q) {
+        all += glm::dvec3(rad[k0 + q]);
+        if (!std::isfinite(hit[k0 + q])) continue;
+        ++hits;
+        nearest = std::max(nearest, z_start - hit[k0 + q]);
+      }
+      const size_t t = static_cast<size_t>(j) * f.width + i;
+      a.coverage[t] = static_cast<float>(hits) / static_cast<float>(kk);
+      if (2 * hits < kk) continue;
+      double zsum = 0;
+      int zn = 0;
+      for (int q = 0; q < kk; ++q) {
+        if (!std::isfinite(hit[k0 + q])) continue;
+        double z = z_start - hit[k0 + q];
+        if (z < nearest - wall) continue;
+        zsum += z;
+        ++zn;
+      }
+      const glm::dvec3 mean = all / static_cast<double>(kk);  // misses are the background: see build_spp.h
+      a.stencil[t] = 1;
+      a.z[t] = static_cast<float>(zsum / zn);
+      a.rgb[3 * t] = LinearToSrgb8(static_cast<float>(mean.r));
+      a.rgb[3 * t + 1] = LinearToSrgb8(static_cast<float>(mean.g));
+      a.rgb[3 * t + 2] = LinearToSrgb8(static_cast<float>(mean.b));
+      // A covered texel must be distinguishable from background only by the
+      // stencil; colour 0 is allowed.
+    }
+  }
+  return a;
+}
+
 SppFrame SppFrameFor(const Scene& scene, const glm::dvec3& dir, int resolution) {
   return FrameFor(CollectPoints(scene), dir, resolution);
 }
@@ -334,6 +375,8 @@ Status ValidateSppOptions(const SppBuildOptions& o) {
   if (o.target_psnr != 0 && (o.quality > 0 || o.max_error > 0))
     return Status::InvalidArgument("--target-psnr excludes --quality and --max-error");
   if (!(o.tolerance >= 0) || std::isnan(o.tolerance)) return Status::InvalidArgument("--tolerance must be >= 0");
+  if (o.texel_samples < 1 || o.texel_samples > kSppMaxTexelSamples)
+    return Status::InvalidArgument("--texel-samples must be in 1.." + std::to_string(kSppMaxTexelSamples));
   if (o.adaptive && o.max_pencils != 0 && o.max_pencils < 20)
     return Status::InvalidArgument("--max-pencils must be at least 20 (the level-0 pencils)");
   // Texel budget: uniform images * texels must stay sane (about 4 GiB of rays).
@@ -617,6 +660,8 @@ StatusOr<SppBuildResult> BuildSpp(const Tracer& tracer, const SppBuildOptions& o
       {"longitudinal_error", {{"mean", leaf_total ? err_total / leaf_total : 0.0}, {"max", err_worst}}},
       {"depth_max_error", depth_max_error},
       {"bytes", bytes}};
+  // Only when anti-aliased: a K = 1 build's header (and file) stays byte for byte what it was.
+  if (o.texel_samples != 1) report["texel_samples"] = o.texel_samples;
   if (o.adaptive) {
     report["max_pencils"] = budget;
     report["tolerance"] = o.tolerance;

@@ -29,6 +29,9 @@
 // would exceed max_pencils, no leaf above the tolerance is left, or the
 // remaining leaves are at `level` (the depth limit).
 //
+// Anti-aliasing (texel_samples K > 1): each texel is the mean of K x K rays
+// (see AcquireSppLayer); K = 1 is one ray through the texel centre.
+//
 // Deterministic: the file bytes depend only on the scene and the options (no
 // timings or thread counts in the file).
 #pragma once
@@ -51,6 +54,7 @@ struct SppBuildOptions {
   uint64_t max_pencils = 0;      // adaptive leaf budget; 0 = 20 * 4^level
   double tolerance = 0.0;        // adaptive: leaves with error <= tolerance are not split
   int resolution = 96;           // texels along the image's longer axis
+  int texel_samples = 1;         // K: K x K rays per texel (1..kSppMaxTexelSamples), see AcquireSppLayer
   model::SppPlane plane = model::SppPlane::kDepth;
   int layers = 3;                // multi only
   bool warp = true;              // code corner children against their warped parent
@@ -69,6 +73,41 @@ struct SppBuildResult {
   std::vector<uint8_t> file;     // the whole model file
   nlohmann::json report;         // kind, pencils_per_level, images, bytes, errors...
 };
+
+inline constexpr int kSppMaxTexelSamples = 8;
+
+// One layer of one pencil's orthographic render, as acquired (before coding).
+struct SppAcquiredLayer {
+  std::vector<uint8_t> rgb;       // width*height*3, sRGB 8-bit; 0 where not covered
+  std::vector<uint8_t> stencil;   // width*height, 1 where coverage >= 1/2
+  std::vector<float> z;           // width*height, depth along dir where covered, else +inf
+  std::vector<float> coverage;    // width*height, fraction of the K*K rays that hit
+};
+
+// Renders one layer of a pencil's image: rays along -frame.dir starting at
+// depth z_start (z = z_start - hit distance). With K = texel_samples, texel
+// (i, j) gets K x K rays at the centres of its K x K sub-squares (a regular
+// stratified grid: deterministic, no jitter noise for the lossless coders to
+// pay for, the same pattern as the ground truth's supersampling; K = 1 is the
+// texel centre, exactly the one-ray render). Per texel:
+//   coverage = hits / K^2; stencil = coverage >= 1/2 (the stencil is one bit,
+//     and the renderer's silhouette is the 0.5 contour of the bilinear stencil).
+//   colour = mean radiance of ALL K^2 rays, misses contributing the background
+//     (linear, then sRGB): the anti-aliased orthographic image. The renderer
+//     samples uncovered texels as the background, so a covered silhouette texel
+//     already holding its (1 - coverage) share of background makes the
+//     reprojected edge the box-filtered one; a hit-only mean would draw every
+//     covered edge texel at full foreground and lose the texels below 1/2 to
+//     the background, i.e. a hard edge again, only moved to the 0.5 contour.
+//     Measured (docs/spp-eval.md): duck, level 3, 128 texels, K = 2, the
+//     all-ray mean is 0.18-0.34 dB above the hit-only mean for every kernel,
+//     with and without depth correction.
+//   depth = mean depth of the NEAREST cluster of hits: the hits within 4 texels
+//     (the renderer's heightfield wall threshold) of the nearest hit. A mean
+//     over two surfaces far apart would be a phantom surface between them that
+//     reprojection would draw in mid-air; the nearer one is what occludes the
+//     texel's other rays and whose silhouette the neighbouring views see move.
+SppAcquiredLayer AcquireSppLayer(const Tracer& tracer, const model::SppFrame& frame, double z_start, int texel_samples);
 
 // Checks the options (InvalidArgument naming the flag) without building.
 Status ValidateSppOptions(const SppBuildOptions& o);

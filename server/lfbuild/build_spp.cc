@@ -1,6 +1,7 @@
 // lfbuild spp: builds a sphere-plane (SPP) light-field model.
 //
 //   lfbuild spp --scene spheres --level 3 --resolution 96 --plane depth -o m.lfm --json
+//   lfbuild spp --scene duck.dae --level 3 --resolution 256 --texel-samples 2 -o m.lfm
 //   lfbuild spp --scene Wuson.ply --adaptive --level 5 --max-pencils 2000 --tolerance 1e-3 -o m.lfm
 #include <chrono>
 #include <cstdio>
@@ -37,6 +38,10 @@ int RunBuildSpp(int argc, char** argv) {
   flags.Add("--max-pencils", &max_pencils, "adaptive: leaf pencil budget (0 = 20 * 4^level)");
   flags.Add("--tolerance", &tolerance, "adaptive: do not split pencils whose error is at most this (unit-sphere units)");
   flags.Add("--resolution", &resolution, "texels along each image's longer axis");
+  int texel_samples = 1;
+  flags.Add("--texel-samples", &texel_samples,
+            "anti-aliasing: K x K rays per texel (1..8; 1 = one ray through the texel centre): colour = their mean "
+            "(misses = background), stencil = at least half hit, depth = the nearest surface's mean");
   flags.AddChoice("--plane", &plane, {"center", "fit", "depth", "multi"},
                   "center: plane through the centre; fit: least-squares plane; depth: + depth map; multi: layers");
   flags.Add("--layers", &layers, "--plane multi: number of layers along each direction");
@@ -69,6 +74,7 @@ int RunBuildSpp(int argc, char** argv) {
   o.max_pencils = static_cast<uint64_t>(max_pencils);
   o.tolerance = tolerance;
   o.resolution = resolution;
+  o.texel_samples = texel_samples;
   o.plane = *model::ParseSppPlane(plane);
   o.layers = layers;
   o.warp = !no_warp;
