@@ -1,41 +1,62 @@
 #!/usr/bin/env bash
-# The README's first command: installs what is missing, builds, and runs the
-# product's main job end to end:
-#   1. builds two demo models of the built-in "spheres" scene (2SP and SPP),
+# The README's first command: installs what is missing, builds, and shows what the
+# product does, end to end (docs/demo.md has a recorded run):
+#   1. builds SPP light fields at the paper's pencil size (256x256 texels, depth
+#      planes) of a textured mesh (CesiumMilkTruck.gltf from assimp's test models)
+#      and of the built-in "torus" scene, and a small 2SP model of the torus,
 #   2. starts lfserve on a free loopback port serving them,
-#   3. streams each to lfview: a window when a display exists (close it to go
-#      on), otherwise headless frames in demo-out/ plus a per-level summary.
-# Environment: BUILD_DIR (default build), OUT (default demo-out), SCENE
-# (default spheres; any built-in name or mesh path).
+#   3. streams each to lfview: a window when a display exists (close it to go on),
+#      otherwise headless; headless, the final frame (linear-large kernel with depth
+#      correction, deepest level) is written beside the ray-traced ground truth at
+#      the same camera and their PSNR / SSIM printed,
+#   4. measures its own streaming session: `lftool eval-session` streams the mesh
+#      model over a 25 Mbit/s link (shaped with tc as root, a pacing relay
+#      otherwise) along a shipped camera trace and prints mean SSIM, the time to
+#      SSIM 0.95 and the last frame's PSNR against the ground truth at its camera,
+#   5. prints the total time.
+# Environment: BUILD_DIR (default build), OUT (default demo-out), MESH (default
+# CesiumMilkTruck.gltf), SCENE (built-in scene, default torus), MESH_LEVEL and
+# SCENE_LEVEL (SPP levels, default 2 and 2), IMG_DIR (when set, the final/truth pictures are copied there too),
+# SKIP_SETUP=1 (skip install-deps and the build: use the binaries in BUILD_DIR).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-./deploy/install-deps.sh
-./deploy/build.sh
+START=$(date +%s.%N)
+if [ -z "${SKIP_SETUP:-}" ]; then
+  ./deploy/install-deps.sh
+  ./deploy/build.sh
+fi
 B=${BUILD_DIR:-build}
 OUT=${OUT:-demo-out}
-SCENE=${SCENE:-spheres}
+MESH=${MESH:-/usr/share/assimp/models/glTF/CesiumMilkTruck/CesiumMilkTruck.gltf}
+SCENE=${SCENE:-torus}
+MESH_LEVEL=${MESH_LEVEL:-2}
+SCENE_LEVEL=${SCENE_LEVEL:-2}
 LFTOOL=$B/server/lftool
 LFBUILD=$B/server/lfbuild
 LFSERVE=$B/server/lfserve/lfserve
 LFVIEW=$B/client/lfview/lfview
-mkdir -p "$OUT/models"
+MESH_NAME=$(basename "$MESH"); MESH_NAME=${MESH_NAME%.*}
+[ -f "$MESH" ] || { echo "demo: $MESH: no such mesh (assimp-testmodels, deploy/install-deps.sh)" >&2; exit 1; }
+rm -rf "$OUT"
+mkdir -p "$OUT/models" "$OUT/img"
+elapsed() { python3 -c 'import sys; print("%.1f" % (float(sys.argv[2]) - float(sys.argv[1])))' "$1" "$(date +%s.%N)"; }
 
-echo "== geometry: the 2SP and SPP sphere subdivisions"
-"$LFTOOL" sphere stats --generator 2sp --level 5 --json
-"$LFTOOL" sphere stats --generator spp --level 5 --json
-"$LFTOOL" sphere raster --generator 2sp --level 3 --width 300 --height 300 \
-  --eye 0,0.4,2.6 --fov 50 --out "$OUT/patch-map-2sp-l3.png"
-
-echo "== building demo models of '$SCENE' (2SP level 3, SPP level 3)"
-"$LFBUILD" 2sp --scene "$SCENE" --max-level 3 --rays-per-pair 2 -o "$OUT/models/demo-2sp.lfm" --json \
-  > "$OUT/demo-2sp.build.json"
-"$LFBUILD" spp --scene "$SCENE" --level 3 --resolution 96 --plane depth -o "$OUT/models/demo-spp.lfm" --json \
-  > "$OUT/demo-spp.build.json"
-for k in 2sp spp; do
-  python3 -c 'import json,sys; j=json.load(open(sys.argv[1])); print("  %s: %s bytes in the file, built in %.1f s" % (sys.argv[2], j["bytes"]["file"], j["build_seconds"]))' \
-    "$OUT/demo-$k.build.json" "$k"
+echo "== building the demo models (SPP: 256x256-texel pencils, depth planes)"
+T0=$(date +%s.%N)
+# name | kind | scene | lfbuild flags
+MODELS=(
+  "demo-$MESH_NAME-spp|spp|$MESH|--level $MESH_LEVEL --resolution 256 --plane depth --target-psnr 38"
+  "demo-$SCENE-spp|spp|$SCENE|--level $SCENE_LEVEL --resolution 256 --plane depth --target-psnr 38"
+  "demo-$SCENE-2sp|2sp|$SCENE|--max-level 2 --rays-per-pair 2"
+)
+for m in "${MODELS[@]}"; do
+  IFS='|' read -r name kind scene flags <<<"$m"
+  # shellcheck disable=SC2086
+  "$LFBUILD" "$kind" --scene "$scene" $flags --quiet --json -o "$OUT/models/$name.lfm" > "$OUT/$name.build.json"
+  python3 -c 'import json,sys; j=json.load(open(sys.argv[1])); print("  %-28s %s  %6.2f MB  built in %5.1f s" % (sys.argv[2], sys.argv[3], j["bytes"]["file"]/1e6, j["build_seconds"]))' \
+    "$OUT/$name.build.json" "$name" "$kind"
 done
-"$LFTOOL" truth "$SCENE" --eye 2.2,1.4,2.0 --look 0,0,0 --fov 40 --width 480 --height 360 --out "$OUT/truth.png" >/dev/null
+echo "  models built in $(elapsed "$T0") s"
 
 echo "== starting lfserve"
 "$LFSERVE" --listen 127.0.0.1:0 --models "$OUT/models" --log-level warn > "$OUT/lfserve.out" 2> "$OUT/lfserve.log" &
@@ -51,26 +72,89 @@ done
 [ -n "$ADDR" ] || { echo "demo: lfserve did not print its address" >&2; exit 1; }
 echo "  lfserve listening on $ADDR"
 
-for MODEL in demo-2sp demo-spp; do
-  echo "== streaming $MODEL to lfview"
+# The final frame of a headless stream against the ground truth at its logged camera.
+final_vs_truth() {  # name scene tag
+  local name=$1 scene=$2 tag=$3 dir="$OUT/lfview-$1"
+  python3 - "$dir/frames.jsonl" "$dir" > "$dir/last.txt" <<'PY'
+import json, sys
+rows = [json.loads(l) for l in open(sys.argv[1])]
+last = [r for r in rows if "image" in r][-1]
+f = lambda v: ",".join("%.9g" % x for x in v)
+print(sys.argv[2] + "/" + last["image"], f(last["eye"]), f(last["target"]), f(last["up"]), last["fov_deg"],
+      last["width"], last["height"], last["levels_complete"], last["kernel"], str(last.get("depth_correct", False)).lower(),
+      last["renderer"])
+PY
+  read -r img eye target up fov w h levels kernel dc renderer < "$dir/last.txt"
+  "$LFTOOL" truth "$scene" --eye "$eye" --look "$target" --up "$up" --fov "$fov" --width "$w" --height "$h" \
+    --out "$OUT/img/demo-$tag-truth.png" > /dev/null 2>&1
+  cp "$img" "$OUT/img/demo-$tag-final.png"
+  "$LFTOOL" compare --json "$OUT/img/demo-$tag-final.png" "$OUT/img/demo-$tag-truth.png" > "$dir/compare.json"
+  python3 -c 'import json,sys; j=json.load(open(sys.argv[1])); a=sys.argv; print("  final frame (%s levels, %s, depth correction %s, %s) vs ground truth: PSNR %.2f dB, SSIM %.4f" % (a[2], a[3], a[4], a[5], j["psnr_db"], j["ssim"]))' \
+    "$dir/compare.json" "$levels" "$kernel" "$dc" "$renderer"
+  echo "  pictures: $OUT/img/demo-$tag-final.png, $OUT/img/demo-$tag-truth.png"
+}
+
+for m in "${MODELS[@]}"; do
+  IFS='|' read -r name kind scene flags <<<"$m"
+  echo "== streaming $name to lfview"
+  if [ "$kind" = spp ]; then KFLAGS=(--kernel linear-large --depth-correction); else KFLAGS=(--kernel linear); fi
   if [ -n "${DISPLAY:-}" ]; then
-    # A window: streams and sharpens on screen (~2 MB/s simulated); Esc or Q closes it.
-    "$LFVIEW" --connect "$ADDR" --model "$MODEL" --simulate-bandwidth 2000000 --target-fps 30
+    # A window: streams and sharpens on screen (~3 MB/s simulated); the controller picks
+    # depth, kernel and depth correction for the frame rate. Esc or Q closes it.
+    "$LFVIEW" --connect "$ADDR" --model "$name" --simulate-bandwidth 3000000 --kernel auto --target-fps 30
   else
-    mkdir -p "$OUT/lfview-$MODEL"
-    "$LFVIEW" --headless --connect "$ADDR" --model "$MODEL" --frames 90 --until-complete \
-      --camera-path orbit --simulate-bandwidth 2000000 --save-on-level --save-every 30 \
-      --out "$OUT/lfview-$MODEL" --json-log "$OUT/lfview-$MODEL/frames.jsonl"
-    python3 - "$OUT/lfview-$MODEL/frames.jsonl" <<'PY'
+    # Headless: a fixed three-quarter view at 512x512, the deepest level received,
+    # frames saved as each level completes, until the stream is complete.
+    dir="$OUT/lfview-$name"
+    mkdir -p "$dir"
+    "$LFVIEW" --headless --connect "$ADDR" --model "$name" "${KFLAGS[@]}" --depth 9 \
+      --yaw 35 --pitch 20 --distance 3.0 --fov 40 --width 512 --height 512 \
+      --frames 2 --until-complete --simulate-bandwidth 3000000 --save-on-level --save-every 1000 \
+      --out "$dir" --json-log "$dir/frames.jsonl" --quiet
+    python3 - "$dir/frames.jsonl" <<'PY'
 import json, sys
 rows = [json.loads(l) for l in open(sys.argv[1])]
 seen = set()
 for r in rows:
     if r["levels_complete"] not in seen:
         seen.add(r["levels_complete"])
-        print("  t=%7.0f ms  levels %d  %9d bytes  depth %.2f  %6.1f ms/frame  %s"
-              % (r["t_ms"], r["levels_complete"], r["bytes_received"], r["depth"], r["frame_ms"], r.get("renderer", "")))
+        print("  t=%7.0f ms  levels %d  %9d bytes  level drawn %d  %6.1f ms/frame  %s"
+              % (r["t_ms"], r["levels_complete"], r["bytes_received"], r["level"], r["frame_ms"], r.get("renderer", "")))
 PY
+    if [ "$scene" = "$MESH" ]; then tag=$MESH_NAME; else tag=$scene; fi
+    [ "$kind" = spp ] || tag=$tag-2sp
+    final_vs_truth "$name" "$scene" "$tag"
   fi
 done
-echo "demo: done; pictures and logs in $OUT/"
+kill -TERM $SERVER 2>/dev/null || true; wait $SERVER 2>/dev/null || true
+trap - EXIT
+
+echo "== this demo's own session: $MESH_NAME SPP over 25 Mbit/s, camera trace orbit-swings"
+T1=$(date +%s.%N)
+"$LFTOOL" eval-session --model "$OUT/models/demo-$MESH_NAME-spp.lfm" --scene "$MESH" \
+  --camera-trace deploy/traces/orbit-swings.jsonl --bandwidth-trace deploy/bandwidth/const-25.txt \
+  --out "$OUT/session" --policy view --duration-ms 7800 --target-fps 15 --max-frames-compared 40 \
+  --kernel linear-large --viewer-args '--depth-correction --depth 9 --renderer cpu' \
+  --no-plots --json --quiet > "$OUT/session.json"
+python3 - "$OUT/session.json" "$OUT/session/view/frames.csv" <<'PY'
+import csv, json, sys
+j = json.load(open(sys.argv[1]))
+rows = [r for r in csv.DictReader(open(sys.argv[2])) if r["psnr_db"]]
+t95 = j["time_to_ssim_ms"]["0.95"]
+print("  link %s, %d frames shown, %d compared with the ground truth at their cameras" % (j["link"], j["frames"], j["frames_compared"]))
+print("  t_ms     SSIM    PSNR dB  levels  MB received")
+pick = sorted({round(i * (len(rows) - 1) / 7) for i in range(8)}) if len(rows) > 1 else [0]
+for r in (rows[i] for i in pick):
+    print("  %6.0f  %.4f  %6.2f   %6s  %6.2f" % (float(r["t_ms"]), float(r["ssim"]), float(r["psnr_db"]), r["levels_complete"], int(r["bytes_received"]) / 1e6))
+print("  mean SSIM %.4f, mean PSNR %.2f dB" % (j["mean_ssim"], j["mean_psnr_db"]))
+print("  time to SSIM 0.95 (and staying there): %s" % ("%.0f ms" % t95 if t95 is not None else "not reached"))
+print("  last frame (t=%.0f ms) against the ground truth at its camera: PSNR %.2f dB, SSIM %.4f"
+      % (float(rows[-1]["t_ms"]), float(rows[-1]["psnr_db"]), float(rows[-1]["ssim"])))
+PY
+echo "  session measured in $(elapsed "$T1") s"
+
+if [ -n "${IMG_DIR:-}" ]; then
+  mkdir -p "$IMG_DIR"
+  for tag in "$MESH_NAME" "$SCENE"; do cp "$OUT/img/demo-$tag-final.png" "$OUT/img/demo-$tag-truth.png" "$IMG_DIR"/; done
+fi
+echo "demo: done in $(elapsed "$START") s; pictures in $OUT/img/, logs in $OUT/"
