@@ -143,7 +143,8 @@ rows = [r for r in csv.DictReader(open(sys.argv[2])) if r["psnr_db"]]
 t95 = j["time_to_ssim_ms"]["0.95"]
 print("  link %s, %d frames shown, %d compared with the ground truth at their cameras" % (j["link"], j["frames"], j["frames_compared"]))
 print("  t_ms     SSIM    PSNR dB  levels  MB received")
-pick = sorted({round(i * (len(rows) - 1) / 7) for i in range(8)}) if len(rows) > 1 else [0]
+n = min(len(rows), 30)  # every compared frame, or 30 spread over the session (the last always)
+pick = sorted({round(i * (len(rows) - 1) / max(1, n - 1)) for i in range(n)})
 for r in (rows[i] for i in pick):
     print("  %6.0f  %.4f  %6.2f   %6s  %6.2f" % (float(r["t_ms"]), float(r["ssim"]), float(r["psnr_db"]), r["levels_complete"], int(r["bytes_received"]) / 1e6))
 print("  mean SSIM %.4f, mean PSNR %.2f dB" % (j["mean_ssim"], j["mean_psnr_db"]))
