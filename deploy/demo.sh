@@ -37,7 +37,8 @@ LFSERVE=$B/server/lfserve/lfserve
 LFVIEW=$B/client/lfview/lfview
 MESH_NAME=$(basename "$MESH"); MESH_NAME=${MESH_NAME%.*}
 [ -f "$MESH" ] || { echo "demo: $MESH: no such mesh (assimp-testmodels, deploy/install-deps.sh)" >&2; exit 1; }
-rm -rf "$OUT"
+# Only what this script writes is removed (OUT may be any directory).
+rm -rf "$OUT/models" "$OUT/img" "$OUT/session" "$OUT"/lfview-demo-* "$OUT"/demo-*.build.json "$OUT"/session.json
 mkdir -p "$OUT/models" "$OUT/img"
 elapsed() { python3 -c 'import sys; print("%.1f" % (float(sys.argv[2]) - float(sys.argv[1])))' "$1" "$(date +%s.%N)"; }
 
