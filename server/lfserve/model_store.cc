@@ -13,6 +13,19 @@
 #include "server/lfserve/stream_start_frame.h"
 
 namespace lf::serve {
+
+proto::Chunk ChunkFrameMeta(const codec::ChunkInfo& c, uint32_t stream_id) {
+  proto::Chunk meta;
+  meta.set_stream_id(stream_id);
+  meta.set_index(c.index);
+  meta.set_level(c.level);
+  meta.set_key(c.key);
+  meta.set_offset(c.offset);
+  meta.set_raw_size(c.raw_size);
+  meta.set_crc32c(c.crc32c);
+  meta.set_compression(static_cast<uint32_t>(c.compression));
+  return meta;
+}
 namespace {
 
 void PutLe(uint8_t* p, uint64_t v, int n) {
@@ -82,15 +95,7 @@ StatusOr<std::shared_ptr<const Model>> LoadModel(const std::string& path, const 
     m->max_frame_bytes = head.size() + m->reader.header_message().size() + tail.size();
     std::string chunk_head;
     for (const codec::ChunkInfo& c : chunks) {
-      proto::Chunk meta;
-      meta.set_stream_id(UINT32_MAX);
-      meta.set_index(c.index);
-      meta.set_level(c.level);
-      meta.set_key(c.key);
-      meta.set_offset(c.offset);
-      meta.set_raw_size(c.raw_size);
-      meta.set_crc32c(c.crc32c);
-      meta.set_compression(static_cast<uint32_t>(c.compression));
+      const proto::Chunk meta = ChunkFrameMeta(c, UINT32_MAX);
       chunk_head.clear();
       proto::AppendChunkFrameHeader(meta, c.stored_size, &chunk_head);
       m->max_frame_bytes = std::max<uint64_t>(m->max_frame_bytes, chunk_head.size() + c.stored_size);

@@ -23,6 +23,10 @@
 
 namespace lf::serve {
 
+// The Chunk message of a stored chunk, every field but data (the frame's tail
+// is the stored bytes): what the session sends and what the catalog measures.
+proto::Chunk ChunkFrameMeta(const codec::ChunkInfo& c, uint32_t stream_id);
+
 struct Model {
   Model(std::string name_, std::string path_, codec::ModelReader reader_)
       : name(std::move(name_)), path(std::move(path_)), reader(std::move(reader_)) {}

@@ -431,15 +431,7 @@ asio::awaitable<void> Session::do_write() {
         proto::ServerMessage m;
         if (item->kind == Scheduler::Item::Kind::kChunk) {
           const codec::ChunkInfo& c = model->reader.chunks()[item->value];
-          proto::Chunk meta;
-          meta.set_stream_id(stream_->id);
-          meta.set_index(c.index);
-          meta.set_level(c.level);
-          meta.set_key(c.key);
-          meta.set_offset(c.offset);
-          meta.set_raw_size(c.raw_size);
-          meta.set_crc32c(c.crc32c);
-          meta.set_compression(static_cast<uint32_t>(c.compression));
+          const proto::Chunk meta = ChunkFrameMeta(c, stream_->id);
           Segment seg;
           proto::AppendChunkFrameHeader(meta, c.stored_size, &seg.head);
           const size_t frame = seg.head.size() + c.stored_size;
