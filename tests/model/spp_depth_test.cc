@@ -77,7 +77,9 @@ TEST(BoundedDepth, ErrorBoundRoundTripAndSize) {
     auto back = codec::DecodeDepth(e->bytes, m.w, m.h, mk->data());
     ASSERT_TRUE(back.ok()) << back.status().ToString();
     EXPECT_EQ(std::isinf((*back)[77]), mk == &none);
-    if (mk == &one) EXPECT_NEAR((*back)[77], 0.75f, 0.01);
+    if (mk == &one) {
+      EXPECT_NEAR((*back)[77], 0.75f, 0.01);
+    }
   }
 }
 
@@ -231,9 +233,10 @@ TEST(SppDepth, RateTargetChoosesTheBoundAndIsDeterministic) {
     ASSERT_EQ(la.stencil, lb.stencil);
     ASSERT_GE(codec::CoveredPsnr(la.rgb.data(), lb.rgb.data(), la.stencil.data(), la.stencil.size()), 36.0) << i;
     for (size_t k = 0; k < la.stencil.size(); ++k)
-      if (la.stencil[k])
+      if (la.stencil[k]) {
         ASSERT_LE(std::fabs(double(la.depth[k]) - lb.depth[k]),
                   (model::kSppMaxDepthError + 0.01) * a.pencil(i).frame.texel);
+      }
   }
   // Without the warp every level is coded in one parallel pass: still the same
   // bytes for 1 and 2 threads.

@@ -344,9 +344,10 @@ TEST(SppLossy, RateTargetKeepsEveryImageAboveTheTarget) {
     const auto& lb = b.pencil(i).layers[0];
     ASSERT_EQ(la.stencil, lb.stencil);
     for (size_t k = 0; k < la.stencil.size(); ++k)  // depth within the largest bound of the ladder
-      if (la.stencil[k])
+      if (la.stencil[k]) {
         ASSERT_LE(std::fabs(double(la.depth[k]) - lb.depth[k]),
                   (model::kSppMaxDepthError + 0.01) * a.pencil(i).frame.texel);
+      }
     ASSERT_GE(codec::CoveredPsnr(la.rgb.data(), lb.rgb.data(), la.stencil.data(), la.stencil.size()), 36.0) << i;
   }
   // A progressive prefix decodes (children need only their received parents).

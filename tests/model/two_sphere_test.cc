@@ -535,7 +535,9 @@ TEST_F(TwoSphereCodec, CorruptStreamChunksAreRefusedNamingTheChunk) {
       }
       for (size_t at = 28; at < size; at += std::max<size_t>(1, size / 61)) {
         Status s = DecodeWithEdit(f, level, [at](auto* p) { (*p)[at] ^= 0x5A; });
-        if (!s.ok()) EXPECT_EQ(s.code(), Status::Code::kCorruption) << at << " " << s.ToString();
+        if (!s.ok()) {
+          EXPECT_EQ(s.code(), Status::Code::kCorruption) << at << " " << s.ToString();
+        }
       }
     }
   }

@@ -429,7 +429,9 @@ TEST_F(ViewOrderTest, ViewUpdateFloodIsCoalesced) {
       pong = true;
       elapsed_ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
     }
-    if (f.msg.has_chunk()) EXPECT_TRUE(got.insert(f.msg.chunk().index()).second);
+    if (f.msg.has_chunk()) {
+      EXPECT_TRUE(got.insert(f.msg.chunk().index()).second);
+    }
     complete = f.msg.has_stream_complete();
   }
   ASSERT_TRUE(pong);
