@@ -190,7 +190,7 @@ TEST_F(ImageIoTest, CorruptedPngIsRefused) {
     if (!r.ok()) {
       ++refused;
       EXPECT_EQ(r.status().code(), Status::Code::kCorruption);
-      const std::string& m = r.status().message();
+      const std::string m = r.status().message();
       EXPECT_NE(m.find("cc.png: PNG"), std::string::npos) << m;
       EXPECT_TRUE(m.find("CRC mismatch") != std::string::npos || m.find("runs past the end") != std::string::npos ||
                   m.find("truncated") != std::string::npos || m.find("after the PNG's IEND") != std::string::npos)
