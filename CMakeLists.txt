@@ -62,6 +62,7 @@ endfunction()
 
 include(CTest)
 enable_testing()
+include(GNUInstallDirs)
 
 add_subdirectory(common)
 foreach(dir protocol client server)
@@ -70,3 +71,4 @@ foreach(dir protocol client server)
   endif()
 endforeach()
 add_subdirectory(tests)
+include(cmake/Packaging.cmake)

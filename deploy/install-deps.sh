@@ -18,6 +18,7 @@ PACKAGES=(
   iperf3 iproute2
   libjpeg62-turbo-dev libwebp-dev
   clang libclang-rt-14-dev
+  file systemd
 )
 
 missing=()

@@ -7,5 +7,6 @@ protobuf_generate(TARGET lf_protocol
   PROTOS ${CMAKE_CURRENT_SOURCE_DIR}/lfproto.proto
   IMPORT_DIRS ${PROJECT_SOURCE_DIR}
   PROTOC_OUT_DIR ${PROJECT_BINARY_DIR}/protocol)
-target_include_directories(lf_protocol PUBLIC ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR})
+target_include_directories(lf_protocol PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}> $<BUILD_INTERFACE:${PROJECT_BINARY_DIR}>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}/lightfield>)
 target_link_libraries(lf_protocol PUBLIC lf_util protobuf::libprotobuf)
