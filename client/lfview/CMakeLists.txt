@@ -5,6 +5,8 @@
 #                 view-update policy (unit-tested)
 #   lf_view_gl    GL context (EGL surfaceless / GLFW), shaders, render targets,
 #                 overlay
+#   lf_view_models the model views (2SP, SPP: decoding on a worker thread,
+#                 CPU and GL drawing; unit-tested with the CPU path)
 #   lfview        the binary (needs lf_client, lf_model, lf_render)
 #   lftrace       camera traces: generate the shipped ones, check a file
 find_package(glm REQUIRED)
@@ -28,5 +30,9 @@ pkg_check_modules(EPOXY REQUIRED IMPORTED_TARGET epoxy)
 add_library(lf_view_gl STATIC gl_context.cc gl_util.cc)
 target_link_libraries(lf_view_gl PUBLIC lf_view_core lf_render PkgConfig::EPOXY glfw OpenGL::EGL)
 
-add_executable(lfview main.cc viewer.cc view_common.cc tsp_view.cc spp_view.cc model_background.cc)
-target_link_libraries(lfview PRIVATE lf_view_gl lf_view_core lf_client lf_render lf_model lf_util)
+find_package(Threads REQUIRED)
+add_library(lf_view_models STATIC view_common.cc tsp_view.cc spp_view.cc model_background.cc)
+target_link_libraries(lf_view_models PUBLIC lf_view_gl lf_view_core lf_client lf_render lf_model lf_util Threads::Threads)
+
+add_executable(lfview main.cc viewer.cc)
+target_link_libraries(lfview PRIVATE lf_view_models lf_view_gl lf_view_core lf_client lf_render lf_model lf_util)

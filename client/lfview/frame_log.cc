@@ -21,6 +21,8 @@ nlohmann::json FrameRecord::ToJson() const {
   j["level"] = level;
   j["kernel"] = kernel;
   j["frame_ms"] = Num(Round(frame_ms, 0.001));
+  j["update_ms"] = Num(Round(update_ms, 0.001));
+  j["decoding"] = decoding;
   j["target_ms"] = Num(Round(target_ms, 0.001));
   j["units"] = Num(Round(units, 0.01));
   j["ms_per_unit"] = Num(ms_per_unit);

@@ -17,6 +17,11 @@
 //   level            the deepest level drawn (integer)
 //   kernel           reconstruction kernel name
 //   frame_ms         measured drawing time of the frame (incl. --simulate-cost)
+//   update_ms        time the render thread spent bringing the model view up
+//                    to date before this frame (handing chunks to the decode
+//                    worker, swapping in and uploading what it decoded)
+//   decoding         chunks received are not yet all in the drawn model
+//                    (the decode worker or the upload is behind)
 //   target_ms        1000 / --target-fps
 //   units            the cost model's units for the frame drawn
 //   ms_per_unit      the controller's calibration after this frame
@@ -29,7 +34,8 @@
 //   depth_correction whether SPP depth correction was on
 //   depth_correct    the same (the key the controller's choice is read by:
 //                    with --kernel auto it picks depth, kernel and this)
-//   complete         the stream has finished (every chunk received)
+//   complete         the stream has finished (every chunk received) and every
+//                    chunk is decoded into the model drawn
 //   eye, target, up  the frame's camera, model unit-sphere frame (as lftool
 //                    truth / render --eye --look --up take it); up is unit
 //                    length and perpendicular to target - eye
@@ -62,6 +68,8 @@ struct FrameRecord {
   int level = 0;
   std::string kernel;
   double frame_ms = 0;
+  double update_ms = 0;
+  bool decoding = false;
   double target_ms = 0;
   double units = 0;
   double ms_per_unit = 0;

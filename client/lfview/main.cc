@@ -97,6 +97,9 @@ int main(int argc, char** argv) {
           "testing: cut the connection after this many chunks on each connection (the client resumes)");
     f.Add("--hidden", &o.hidden_window, "window mode with an invisible window (tests)");
     f.Add("--quiet", &o.quiet, "no summary on stdout");
+    f.Add("--sync-decode", &o.sync_decode,
+          "testing and measurement: decode received chunks on the render thread (no frames while it "
+          "decodes) instead of the background worker; the same final model and frame");
     f.Add("--log-level", &log_level, "debug, info, warn, error, off (stderr)");
     if (int rc = f.ParseOrExit(argc, argv); rc >= 0) return rc;
     lf::log::Level lvl;

@@ -32,9 +32,17 @@ class ModelView {
   // GL resources (call with the context current). Not needed for CPU drawing.
   virtual Status InitGl() = 0;
   // Takes the chunks of `pm` with index < chunk_limit that are held and not yet
-  // used; decodes (and uploads, with GL) what changed. Returns true when the
-  // drawable model changed. Errors are Corruption naming the chunk.
+  // used and hands them to the view's decode worker (decode_worker.h); swaps
+  // in what the worker has decoded (uploading its GL data within the update
+  // budget). Returns true when the drawable model changed. Errors are
+  // Corruption naming the chunk (a worker's error comes out of a later call).
+  // Synchronous views (sync_decode) decode and upload everything here.
   virtual StatusOr<bool> Update(const client::PartialModel& pm, uint32_t chunk_limit, bool force) = 0;
+  // True while chunks handed over are not yet all in the drawn model (being
+  // decoded, waiting for the worker, or uploading).
+  virtual bool decoding() const { return false; }
+  // Time Update() may spend uploading decoded data to the GL per call.
+  virtual void set_update_budget_ms(double) {}
   // Level 0 is drawable.
   virtual bool ready() const = 0;
   // Detail range now available: [0, max_depth()].
@@ -64,8 +72,10 @@ class ModelView {
 };
 
 // Creates the view for `pm`'s kind. `threads` for the CPU renderers (0 = all).
-std::unique_ptr<ModelView> MakeTwoSphereView(int threads);
-std::unique_ptr<ModelView> MakeSppView(int threads);
+// sync_decode: decode on the caller's thread inside Update() (tests and
+// measurements: the same final model and frame as the worker's).
+std::unique_ptr<ModelView> MakeTwoSphereView(int threads, bool sync_decode = false);
+std::unique_ptr<ModelView> MakeSppView(int threads, bool sync_decode = false);
 
 // Pixels (of a width x height image with the camera's fov) covered by the unit
 // sphere's image, estimated from its angular radius; at most width * height.

@@ -51,10 +51,12 @@
 // Cost model (the paper's): pencils in view ~ nodes(level) x frustum solid
 // angle / 4 pi, times the polygons per pencil of the kernel.
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <memory>
 #include <unordered_set>
 
+#include "client/lfview/decode_worker.h"
 #include "client/lfview/model_view.h"
 #include "common/model/spp_model.h"
 #include "common/geometry/sphere.h"
@@ -452,7 +454,7 @@ struct Slot { int page = -1; int x = 0, y = 0, w = 0, h = 0; int record = -1; };
 
 class SppView final : public ModelView {
  public:
-  explicit SppView(int threads) : threads_(threads) {}
+  SppView(int threads, bool sync_decode) : threads_(threads), worker_(sync_decode) {}
   ~SppView() override {
     if (vbo_) glDeleteBuffers(1, &vbo_);
     if (vao_) glDeleteVertexArrays(1, &vao_);
@@ -512,34 +514,74 @@ class SppView final : public ModelView {
   StatusOr<bool> Update(const client::PartialModel& pm, uint32_t chunk_limit, bool) override {
     if (!model_) {
       LF_ASSIGN_OR_RETURN(model::SppModel m, model::SppModel::FromHeader(pm.header_message()));
-      model_ = std::make_unique<model::SppModel>(std::move(m));
+      work_ = std::make_shared<model::SppModel>(m);
+      model_ = std::make_shared<const model::SppModel>(std::move(m));
       atlas_.with_depth = model_->has_depth();
-      added_.assign(pm.chunk_count(), 0);
-    }
-    uint32_t limit = std::min(chunk_limit, pm.chunk_count());
-    bool changed = false;
-    // Parents come before children in index order, so one pass adds every
-    // chunk whose parent is present; an orphan (parent not yet here) waits.
-    for (uint32_t i = 0; i < limit; ++i) {
-      if (added_[i]) continue;
-      auto c = pm.chunk(i);
-      if (!c) continue;
-      size_t before = model_->pencil_count();
-      Status s = model_->AddChunk(c->info, c->raw());
-      if (s.code() == Status::Code::kInvalidArgument) continue;  // orphan: retry later
-      LF_RETURN_IF_ERROR(s);
-      added_[i] = 1;
-      changed = true;
-      for (size_t p = before; p < model_->pencil_count(); ++p) {
-        if (gl_) LF_RETURN_IF_ERROR(UploadPencil(p));
-        int l = model_->pencil(p).id.level();
-        if (static_cast<int>(pencils_at_level_.size()) <= l) pencils_at_level_.resize(l + 1, 0);
-        ++pencils_at_level_[l];
+      handed_.assign(pm.chunk_count(), 0);
+      if (gl_) {
+        // Every page the whole model needs, at once: a growing array would
+        // upload every image placed before again at each doubling (a frame's
+        // stall). Upper bound: square images of resolution + border.
+        const int side = static_cast<int>(model_->params().resolution()) + 2;
+        if (side <= atlas_.page_size) {
+          const long long per_page = static_cast<long long>(atlas_.page_size / side) * (atlas_.page_size / side);
+          const long long images = static_cast<long long>(pm.chunk_count()) * std::max(1u, model_->params().layers());
+          const long long pages = (images + per_page - 1) / per_page;
+          if (pages <= kMaxReservedPages) atlas_.Reserve(static_cast<int>(pages));
+        }
       }
     }
-    if (changed) cpu_renderer_.reset();
-    return changed;
+    // 1. A finished job's snapshot becomes the one to upload (a newer one
+    //    replaces one still uploading: the same pencils first, more after).
+    Collect();
+    LF_RETURN_IF_ERROR(job_status_);
+    // 2. Newly arrived chunks go to the worker (shared, immutable payloads:
+    //    the worker never reads the PartialModel).
+    const uint32_t limit = std::min(chunk_limit, pm.chunk_count());
+    for (uint32_t i = 0; i < limit; ++i) {
+      if (handed_[i]) continue;
+      auto c = pm.chunk(i);
+      if (!c) continue;
+      handed_[i] = 1;
+      ++handed_count_;
+      queued_.push_back(std::move(c));
+    }
+    if (!job_posted_ && (!queued_.empty() || more_)) {
+      job_posted_ = true;
+      std::vector<std::shared_ptr<const client::ReceivedChunk>> in = std::move(queued_);
+      queued_.clear();
+      worker_.TryRun([this, in = std::move(in)]() mutable { Job(std::move(in)); });
+      Collect();  // synchronous: done already
+      LF_RETURN_IF_ERROR(job_status_);
+    }
+    // 3. Upload the snapshot's new pencils within the frame's budget; it is
+    //    drawn once all of it is on the GPU.
+    if (!next_) return false;
+    const model::SppModel& m = *next_->model;
+    const double t0 = NowMs();
+    const bool unlimited = worker_.synchronous();
+    while (uploaded_ < m.pencil_count()) {
+      if (gl_) LF_RETURN_IF_ERROR(UploadPencil(m, uploaded_));
+      ++uploaded_;
+      if (!unlimited && NowMs() - t0 >= upload_budget_ms_) break;
+    }
+    if (uploaded_ < m.pencil_count()) return false;
+    for (; counted_ < m.pencil_count(); ++counted_) {
+      int l = m.pencil(counted_).id.level();
+      if (static_cast<int>(pencils_at_level_.size()) <= l) pencils_at_level_.resize(l + 1, 0);
+      ++pencils_at_level_[l];
+    }
+    cpu_renderer_ = std::move(next_->cpu);  // (null: made at the first CPU draw)
+    model_ = next_->model;
+    drawn_chunks_ = next_->chunks;
+    next_.reset();
+    return true;
   }
+
+  bool decoding() const override {
+    return job_posted_ || more_ || next_ || !queued_.empty() || handed_count_ > drawn_chunks_ + orphans_seen_;
+  }
+  void set_update_budget_ms(double ms) override { upload_budget_ms_ = std::max(1.0, ms); }
 
   bool ready() const override { return model_ && model_->pencil_count() > 0 && model_->max_level() >= 0; }
   double max_depth() const override { return ready() ? model_->max_level() : 0.0; }
@@ -628,13 +670,88 @@ class SppView final : public ModelView {
 
  private:
   static constexpr int kVertexFloats = 8;
-  static constexpr int kLargeTile = 16;  // px  // px  // px  // px  // px  // px
+  static constexpr int kLargeTile = 16;  // px
+  static constexpr double kMinSliceMs = 100;        // a job's decoding before its snapshot
+  static constexpr long long kMaxReservedPages = 64;  // atlas pages reserved up front at most
 
   struct Program {
     GLuint id = 0;
     GLint atlas = -1, pencils = -1, nodes = -1, page_size = -1, bg = -1, eye = -1, fwd = -1, right = -1, up = -1,
           viewport = -1, depths = -1, depth_tolerance = -1;
   };
+
+  // A decoded model to draw: a copy of the worker's model at the end of a
+  // job (the worker's own model, when synchronous), with the CPU renderer's
+  // tables when there is no GL.
+  struct Snapshot {
+    std::shared_ptr<const model::SppModel> model;
+    std::unique_ptr<SppRenderer> cpu;  // destroyed before `model` (declared after it)
+    uint32_t chunks = 0;               // chunks in `model`
+    ~Snapshot() { cpu.reset(); }
+  };
+
+  // Render thread: takes a finished job's results.
+  void Collect() {
+    if (!job_posted_ || !worker_.idle()) return;
+    job_posted_ = false;
+    if (job_result_) next_ = std::move(job_result_);
+    more_ = job_more_;
+    orphans_seen_ = static_cast<uint32_t>(orphans_.size());
+  }
+
+  // Worker (or, synchronous, the render thread): adds the chunks handed over
+  // and those that waited for their parent, in index order (parents come
+  // before children, so one pass adds every chunk whose parent is present;
+  // an orphan waits); asynchronous, stops after a time slice so that a
+  // snapshot shows what is decoded so far. Touches only work_, orphans_ and
+  // the job_* results.
+  void Job(std::vector<std::shared_ptr<const client::ReceivedChunk>> in) {
+    const bool sync = worker_.synchronous();
+    const double t0 = NowMs();
+    orphans_.insert(orphans_.end(), std::make_move_iterator(in.begin()), std::make_move_iterator(in.end()));
+    std::sort(orphans_.begin(), orphans_.end(), [](const auto& a, const auto& b) { return a->info.index < b->info.index; });
+    std::vector<std::shared_ptr<const client::ReceivedChunk>> left;
+    bool added = false;
+    job_more_ = false;
+    for (size_t k = 0; k < orphans_.size(); ++k) {
+      if (!sync && added && NowMs() - t0 >= slice_ms_) {
+        left.insert(left.end(), orphans_.begin() + k, orphans_.end());
+        job_more_ = true;
+        break;
+      }
+      const auto& c = orphans_[k];
+      Status s = work_->AddChunk(c->info, c->raw());
+      if (s.code() == Status::Code::kInvalidArgument) {  // orphan: retry later
+        left.push_back(c);
+        continue;
+      }
+      if (!s.ok()) {
+        job_status_ = s;
+        job_more_ = false;
+        return;
+      }
+      ++work_chunks_;
+      added = true;
+    }
+    orphans_ = std::move(left);
+    if (!added) return;
+    auto snap = std::make_shared<Snapshot>();
+    snap->chunks = work_chunks_;
+    if (sync) {
+      snap->model = work_;
+    } else {
+      const double c0 = NowMs();
+      snap->model = std::make_shared<const model::SppModel>(*work_);
+      if (!gl_) snap->cpu = std::make_unique<SppRenderer>(*snap->model);
+      // The copy costs a share of the worker's time: keep it under a quarter.
+      slice_ms_ = std::max(kMinSliceMs, 3.0 * (NowMs() - c0));
+    }
+    job_result_ = std::move(snap);
+  }
+
+  static double NowMs() {
+    return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now().time_since_epoch()).count();
+  }
 
   // Writes slot `s`'s padded image (layer `li` of pencil `pen`) into the atlas.
   void UploadSlot(const model::SppPencil& pen, size_t li, const Slot& s) {
@@ -691,8 +808,8 @@ class SppView final : public ModelView {
     }
   }
 
-  Status UploadPencil(size_t p) {
-    const model::SppPencil& pen = model_->pencil(p);
+  Status UploadPencil(const model::SppModel& m, size_t p) {
+    const model::SppPencil& pen = m.pencil(p);
     if (slots_.size() <= p) slots_.resize(p + 1);
     auto& layers = slots_[p];
     layers.assign(pen.layers.size(), Slot{});
@@ -711,7 +828,7 @@ class SppView final : public ModelView {
         // A new, larger array: every image placed before goes in again.
         for (size_t q = 0; q < p && q < slots_.size(); ++q)
           for (size_t lq = 0; lq < slots_[q].size(); ++lq)
-            if (slots_[q][lq].page >= 0) UploadSlot(model_->pencil(q), lq, slots_[q][lq]);
+            if (slots_[q][lq].page >= 0) UploadSlot(m.pencil(q), lq, slots_[q][lq]);
         for (size_t lq = 0; lq < li; ++lq)
           if (layers[lq].page >= 0) UploadSlot(pen, lq, layers[lq]);
       }
@@ -1024,9 +1141,25 @@ class SppView final : public ModelView {
   bool gl_ = false;
   SppKernel kernel_ = SppKernel::kConstant;
   bool depth_correct_ = false;
-  std::unique_ptr<model::SppModel> model_;
-  std::unique_ptr<SppRenderer> cpu_renderer_;
-  std::vector<uint8_t> added_;
+  std::shared_ptr<const model::SppModel> model_;  // drawn
+  std::unique_ptr<SppRenderer> cpu_renderer_;      // of *model_
+  // Decoding. Render thread: chunks handed to the worker (per index, count),
+  // those waiting for the worker to be idle, the snapshot being uploaded.
+  std::vector<uint8_t> handed_;
+  uint32_t handed_count_ = 0, drawn_chunks_ = 0, orphans_seen_ = 0;
+  std::vector<std::shared_ptr<const client::ReceivedChunk>> queued_;
+  std::shared_ptr<Snapshot> next_;
+  size_t uploaded_ = 0, counted_ = 0;  // pencils of next_ in the atlas / in pencils_at_level_
+  bool job_posted_ = false, more_ = false;
+  double upload_budget_ms_ = 8.0;
+  // Worker-owned while a job runs (see Job()).
+  std::shared_ptr<model::SppModel> work_;
+  std::vector<std::shared_ptr<const client::ReceivedChunk>> orphans_;
+  uint32_t work_chunks_ = 0;
+  double slice_ms_ = kMinSliceMs;
+  std::shared_ptr<Snapshot> job_result_;
+  bool job_more_ = false;
+  Status job_status_;
   std::vector<double> pencils_at_level_;
   std::vector<std::vector<Slot>> slots_;  // per pencil, per layer
   Atlas atlas_;
@@ -1055,10 +1188,13 @@ class SppView final : public ModelView {
   Image image_;
   ImageTexture texture_;
   Blitter blitter_;
+  DecodeWorker worker_;  // last: stopped (its job finished) before the members above go
 };
 
 }  // namespace
 
-std::unique_ptr<ModelView> MakeSppView(int threads) { return std::make_unique<SppView>(threads); }
+std::unique_ptr<ModelView> MakeSppView(int threads, bool sync_decode) {
+  return std::make_unique<SppView>(threads, sync_decode);
+}
 
 }  // namespace lf::view

@@ -12,6 +12,7 @@
 #include <cmath>
 #include <memory>
 
+#include "client/lfview/decode_worker.h"
 #include "client/lfview/model_view.h"
 #include "common/model/two_sphere.h"
 #include "common/render/render_2sp.h"
@@ -23,7 +24,7 @@ constexpr int kMinSide = 16;
 
 class TwoSphereView final : public ModelView {
  public:
-  explicit TwoSphereView(int threads) : threads_(threads) {}
+  TwoSphereView(int threads, bool sync_decode) : threads_(threads), worker_(sync_decode) {}
 
   const char* kind_name() const override { return "2sp"; }
   Status InitGl() override {
@@ -32,10 +33,13 @@ class TwoSphereView final : public ModelView {
   }
 
   StatusOr<bool> Update(const client::PartialModel& pm, uint32_t chunk_limit, bool force) override {
+    bool changed = Collect();
+    LF_RETURN_IF_ERROR(job_status_);
+    if (job_posted_) return changed;
     uint32_t limit = std::min(chunk_limit, pm.chunk_count());
     uint32_t held = 0;
     for (uint32_t i = 0; i < limit; ++i) held += pm.has_chunk(i) ? 1 : 0;
-    if (held == used_) return false;
+    if (held == posted_held_) return changed;
     // Decoding rebuilds the whole model from all chunks held; do it when a
     // level completes (or when asked), not for every chunk.
     int complete = 0;
@@ -47,25 +51,40 @@ class TwoSphereView final : public ModelView {
       if (!all) break;
       ++complete;
     }
-    if (!force && complete == complete_ && model_) return false;
-    std::vector<model::RawChunk> raw;
-    raw.reserve(held);
-    for (uint32_t i = 0; i < limit; ++i) {
-      auto c = pm.chunk(i);
-      if (!c) continue;
-      auto bytes = c->raw();
-      raw.push_back({c->info, std::vector<uint8_t>(bytes.begin(), bytes.end())});
-    }
-    LF_ASSIGN_OR_RETURN(model::TwoSphereModel m,
-                        model::DecodeTwoSphereChunks(pm.header_message(), std::move(raw)));
-    auto next = std::make_unique<model::TwoSphereModel>(std::move(m));
-    renderer_.reset();
-    model_ = std::move(next);
-    renderer_ = std::make_unique<TwoSphereRenderer>(*model_);
-    used_ = held;
-    complete_ = complete;
-    return true;
+    if (!force && complete == posted_complete_ && posted_held_ > 0) return changed;
+    // The worker gets the chunks (shared, immutable payloads) and the header.
+    std::vector<std::shared_ptr<const client::ReceivedChunk>> chunks;
+    chunks.reserve(held);
+    for (uint32_t i = 0; i < limit; ++i)
+      if (auto c = pm.chunk(i)) chunks.push_back(std::move(c));
+    posted_held_ = static_cast<uint32_t>(chunks.size());
+    posted_complete_ = complete;
+    job_posted_ = true;
+    auto header = pm.header_message();
+    std::vector<uint8_t> header_copy(header.begin(), header.end());
+    worker_.TryRun([this, chunks = std::move(chunks), header_copy = std::move(header_copy)] {
+      std::vector<model::RawChunk> raw;
+      raw.reserve(chunks.size());
+      for (const auto& c : chunks) {
+        auto bytes = c->raw();
+        raw.push_back({c->info, std::vector<uint8_t>(bytes.begin(), bytes.end())});
+      }
+      auto m = model::DecodeTwoSphereChunks(header_copy, std::move(raw));
+      if (!m.ok()) {
+        job_status_ = m.status();
+        return;
+      }
+      auto d = std::make_unique<Decoded>();
+      d->model = std::make_unique<model::TwoSphereModel>(std::move(m).value());
+      d->renderer = std::make_unique<TwoSphereRenderer>(*d->model);
+      job_result_ = std::move(d);
+    });
+    changed = Collect() || changed;  // synchronous: done already
+    LF_RETURN_IF_ERROR(job_status_);
+    return changed;
   }
+
+  bool decoding() const override { return job_posted_; }
 
   bool ready() const override { return model_ && model_->levels_held() > 0; }
   double max_depth() const override { return ready() ? model_->levels_held() - 1 : 0.0; }
@@ -128,17 +147,42 @@ class TwoSphereView final : public ModelView {
   int threads_;
   bool gl_ready_ = false;
   TwoSphereKernel kernel_ = TwoSphereKernel::kConstant;
+  // A decoded model and its renderer (which refers to it).
+  struct Decoded {
+    std::unique_ptr<model::TwoSphereModel> model;
+    std::unique_ptr<TwoSphereRenderer> renderer;
+    ~Decoded() { renderer.reset(); }
+  };
+  // Render thread: takes a finished job's model; true when it changed.
+  bool Collect() {
+    if (!job_posted_ || !worker_.idle()) return false;
+    job_posted_ = false;
+    if (!job_result_) return false;
+    renderer_.reset();
+    model_ = std::move(job_result_->model);
+    renderer_ = std::move(job_result_->renderer);
+    job_result_.reset();
+    return true;
+  }
+
   std::unique_ptr<model::TwoSphereModel> model_;
   std::unique_ptr<TwoSphereRenderer> renderer_;
-  uint32_t used_ = 0;
-  int complete_ = -1;
+  uint32_t posted_held_ = 0;    // chunks of the last job posted
+  int posted_complete_ = -1;    // complete levels then
+  bool job_posted_ = false;
   Image image_;
   ImageTexture texture_;
   Blitter blitter_;
+  // Written by the worker's job, read after it finished (decode_worker.h).
+  std::unique_ptr<Decoded> job_result_;
+  Status job_status_;
+  DecodeWorker worker_;  // last: stopped before the members above go
 };
 
 }  // namespace
 
-std::unique_ptr<ModelView> MakeTwoSphereView(int threads) { return std::make_unique<TwoSphereView>(threads); }
+std::unique_ptr<ModelView> MakeTwoSphereView(int threads, bool sync_decode) {
+  return std::make_unique<TwoSphereView>(threads, sync_decode);
+}
 
 }  // namespace lf::view

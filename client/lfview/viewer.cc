@@ -211,7 +211,7 @@ Status Viewer::OpenStream(const std::string& name, const Camera& camera) {
   s->name = name;
   const proto::CatalogEntry* e = catalog_.Find(name);
   if (!e) return Status::NotFound("unknown model '" + name + "' (the catalog has: " + catalog_.Names() + ")");
-  s->view = e->kind() == proto::MODEL_KIND_SPHERE_PLANE ? MakeSppView(o_.threads) : MakeTwoSphereView(o_.threads);
+  s->view = e->kind() == proto::MODEL_KIND_SPHERE_PLANE ? MakeSppView(o_.threads, o_.sync_decode) : MakeTwoSphereView(o_.threads, o_.sync_decode);
   Status ks = s->view->SetKernel(o_.kernel == "auto" ? "constant" : o_.kernel);
   if (!ks.ok()) {
     // In a window, a kernel that does not fit the new model's kind falls back.
@@ -541,6 +541,7 @@ int Viewer::Run() {
   int64_t frame = 0;
   int last_saved_level = 0;
   double fps_ema = 0, last_frame_end = NowMs();
+  double last_draw_ms = 0;
   int exit_code = 0;
   std::optional<FrameRecord> last_record;
   const double run_limit_ms = static_cast<double>(o_.timeout_ms) + duration_ms_;
@@ -595,11 +596,12 @@ int Viewer::Run() {
       limit = ChunkLimit(*pm, &visible_bytes);
       levels_complete = LevelsComplete(*pm, limit);
     }
-    bool stream_visible_complete = stream_->complete && pm && limit >= pm->chunk_count();
-    // --policy whole-file: nothing of the model until all of it is here.
-    const bool background_only = policy_ == StreamPolicy::kWholeFile && !stream_visible_complete;
-    if (pm && !background_only) {
+    const bool arrived_complete = stream_->complete && pm && limit >= pm->chunk_count();
+    // Decoding runs on the view's worker; the frame shows what is decoded.
+    const double t_update = NowMs();
+    if (pm && (policy_ != StreamPolicy::kWholeFile || arrived_complete)) {
       bool done_visible = (stream_->complete || !stream_->failure.empty()) && limit >= pm->chunk_count();
+      stream_->view->set_update_budget_ms(std::max(2.0, controller_.target_ms() - last_draw_ms - 2.0));
       auto changed = stream_->view->Update(*pm, limit, done_visible);
       if (!changed.ok()) {
         std::fprintf(stderr, "lfview: model '%s': %s\n", stream_->name.c_str(), changed.status().ToString().c_str());
@@ -609,6 +611,12 @@ int Viewer::Run() {
         stream_->view->set_depth_correction(true);
       }
     }
+    const double update_ms = NowMs() - t_update;
+    const bool decoding = pm && stream_->view->decoding();
+    // Complete: everything has arrived and is in the drawn model.
+    const bool stream_visible_complete = arrived_complete && !decoding;
+    // --policy whole-file: nothing of the model until all of it is here (and decoded).
+    const bool background_only = policy_ == StreamPolicy::kWholeFile && !stream_visible_complete;
 
     if (background_only ? !pm : !stream_->view->ready()) {
       // Nothing drawable yet: wait (window: keep the window responsive).
@@ -674,6 +682,7 @@ int Viewer::Run() {
                                 : view.Draw(depth, camera, gl_ok_, &target, &cpu_image, &dr);
     if (!ds.ok()) return Fail("drawing '" + stream_->name + "': " + ds.ToString());
     if (gl_ok_) glFinish();
+    last_draw_ms = NowMs() - t_draw;
     double factor = schedule_.FactorAt(frame);
     double frame_ms;
     if (cpu_clock) {
@@ -696,6 +705,8 @@ int Viewer::Run() {
     r.level = dr.level;
     r.kernel = view.kernel();
     r.frame_ms = frame_ms;
+    r.update_ms = update_ms;
+    r.decoding = decoding;
     r.target_ms = controller_.target_ms();
     r.units = dr.units;
     r.ms_per_unit = mode >= 0 ? mode_controller_.ms_per_unit(mode) : controller_.ms_per_unit();
@@ -762,8 +773,9 @@ int Viewer::Run() {
     ++frame;
 
     if (window || realtime_) {
-      // Pace to the target: a frame starts every target_ms at most.
-      double spare = controller_.target_ms() - (NowMs() - t_frame);
+      // Pace to the target: a frame (its update, then its drawing) starts
+      // every target_ms at most.
+      double spare = controller_.target_ms() - (NowMs() - t_update);
       if (spare > 1) std::this_thread::sleep_for(std::chrono::microseconds(static_cast<int64_t>(spare * 1000)));
     }
     if (is_last) break;

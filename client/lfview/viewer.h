@@ -41,6 +41,7 @@ struct ViewerOptions {
   int64_t debug_drop_after_chunks = 0;
   bool hidden_window = false;
   bool quiet = false;
+  bool sync_decode = false;          // tests: decode on the render thread (model_view.h)
   // Evaluation (docs/viewer.md): camera traces, real-time sessions, baselines.
   std::string camera_trace;          // replay this trace (camera_trace.h)
   std::string record_camera;         // record the camera to this trace file

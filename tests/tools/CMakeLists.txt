@@ -40,6 +40,18 @@ if(TARGET lfview AND TARGET lfserve AND TARGET lfbuild)
   gtest_discover_tests(lfview_integration_test DISCOVERY_TIMEOUT 30 PROPERTIES RUN_SERIAL TRUE TIMEOUT 240)
 endif()
 
+# ---- lfview's decode worker (issue 11): chunks decoded off the render thread,
+# the final frame bit-identical to the synchronous path (CPU drawing; the
+# integration test's models). Owned by the viewer part.
+if(TARGET lf_view_models AND TARGET lfbuild)
+  add_executable(lfview_decode_test lfview_decode_test.cc)
+  target_link_libraries(lfview_decode_test PRIVATE lf_view_models GTest::gtest_main)
+  target_compile_definitions(lfview_decode_test PRIVATE LFBUILD_BIN="$<TARGET_FILE:lfbuild>"
+    LFVIEW_TEST_MODELS="${CMAKE_CURRENT_BINARY_DIR}/lfview_models")
+  add_dependencies(lfview_decode_test lfbuild)
+  gtest_discover_tests(lfview_decode_test DISCOVERY_TIMEOUT 30 PROPERTIES TIMEOUT 120)
+endif()
+
 # ---- lftool eval-session (issue 11): its parsers, quality logic, ground-truth
 # cache, relay and netns link; and one short session end to end. Owned by the
 # session-quality part.

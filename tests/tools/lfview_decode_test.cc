@@ -1,0 +1,245 @@
+// The model views' decode worker (client/lfview/decode_worker.h): chunks fed
+// into a PartialModel in batches, as a stream brings them, are decoded off the
+// calling thread, and the final, fully decoded frame is bit-identical to the
+// synchronous path's (--sync-decode). CPU drawing, so no GL is needed. Models:
+// the lfview integration test's (a 2SP and an SPP torus, built by lfbuild).
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <memory>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "client/lfview/model_view.h"
+#include "client/lib/partial_model.h"
+#include "common/codec/model_file.h"
+#include "common/util/checksum.h"
+
+namespace lf::view {
+namespace {
+
+namespace fs = std::filesystem;
+
+int Shell(const std::string& cmd) { return std::system(cmd.c_str()); }
+
+class DecodeTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    std::string m = LFVIEW_TEST_MODELS;
+    fs::create_directories(m);
+    // The same commands (and files) as lfview_integration_test.
+    if (!fs::exists(m + "/t2.lfm")) {
+      ASSERT_EQ(Shell(std::string(LFBUILD_BIN) + " 2sp --scene torus --max-level 2 --rays-per-pair 1 --codebook 64 "
+                    "--zstd-level 3 --quiet -o " + m + "/t2.lfm.tmp" + std::to_string(getpid()) + " && mv " + m +
+                    "/t2.lfm.tmp" + std::to_string(getpid()) + " " + m + "/t2.lfm"),
+                0);
+    }
+    if (!fs::exists(m + "/tp.lfm")) {
+      ASSERT_EQ(Shell(std::string(LFBUILD_BIN) + " spp --scene torus --level 2 --resolution 32 --zstd-level 3 --quiet -o " +
+                    m + "/tp.lfm.tmp" + std::to_string(getpid()) + " && mv " + m + "/tp.lfm.tmp" +
+                    std::to_string(getpid()) + " " + m + "/tp.lfm"),
+                0);
+    }
+  }
+
+  static codec::ModelReader Open(const std::string& name) {
+    auto r = codec::ModelReader::Open(std::string(LFVIEW_TEST_MODELS) + "/" + name);
+    EXPECT_TRUE(r.ok()) << r.status().ToString();
+    return std::move(r).value();
+  }
+
+  static std::shared_ptr<client::PartialModel> Start(const codec::ModelReader& r) {
+    proto::StreamStart s;
+    s.set_stream_id(1);
+    s.set_model("m");
+    s.set_kind(r.kind() == codec::ModelKind::kSpherePlane ? proto::MODEL_KIND_SPHERE_PLANE
+                                                           : proto::MODEL_KIND_TWO_SPHERE);
+    auto h = r.header_message();
+    s.set_header(h.data(), h.size());
+    s.set_chunk_count(static_cast<uint32_t>(r.chunks().size()));
+    uint32_t levels = 0;
+    for (const auto& c : r.chunks()) levels = std::max(levels, c.level + 1);
+    std::vector<uint32_t> per(levels, 0);
+    for (const auto& c : r.chunks()) ++per[c.level];
+    for (uint32_t n : per) s.add_chunks_per_level(n);
+    s.set_max_level(levels - 1);
+    auto pm = client::PartialModel::Create(s);
+    EXPECT_TRUE(pm.ok()) << pm.status().ToString();
+    return *pm;
+  }
+
+  static proto::Chunk Wire(const codec::ModelReader& r, uint32_t i) {
+    const codec::ChunkInfo& c = r.chunks()[i];
+    proto::Chunk w;
+    w.set_stream_id(1);
+    w.set_index(c.index);
+    w.set_level(c.level);
+    w.set_key(c.key);
+    w.set_offset(c.offset);
+    w.set_raw_size(c.raw_size);
+    w.set_crc32c(c.crc32c);
+    w.set_compression(static_cast<uint32_t>(c.compression));
+    auto d = r.stored_chunk(i);
+    w.set_data(d.data(), d.size());
+    return w;
+  }
+
+  static Camera Cam() {
+    Camera c;
+    c.eye = {1.6, 1.1, 2.2};
+    c.width = 96;
+    c.height = 80;
+    return c;
+  }
+
+  // Updates until the view has decoded every chunk handed over (bounded).
+  static void Settle(ModelView* v, const client::PartialModel& pm, bool done) {
+    auto t0 = std::chrono::steady_clock::now();
+    for (;;) {
+      auto u = v->Update(pm, pm.chunk_count(), done);
+      ASSERT_TRUE(u.ok()) << u.status().ToString();
+      if (!v->decoding()) return;
+      ASSERT_LT(std::chrono::steady_clock::now() - t0, std::chrono::seconds(60)) << "the decode worker never finished";
+      std::this_thread::sleep_for(std::chrono::milliseconds(1));
+    }
+  }
+
+  static Image Draw(ModelView* v) {
+    Image img;
+    DrawResult dr;
+    Status s = v->Draw(v->max_depth(), Cam(), false, nullptr, &img, &dr);
+    EXPECT_TRUE(s.ok()) << s.ToString();
+    return img;
+  }
+
+  // Streams `file` into a view chunk batch by chunk batch (drawing whenever
+  // it is drawable, as the viewer does), then settles; returns the last frame.
+  static Image Stream(const std::string& file, bool spp, bool sync, const std::string& kernel, bool dc,
+                      int batches, int* frames_while_decoding) {
+    codec::ModelReader r = Open(file);
+    auto pm = Start(r);
+    std::unique_ptr<ModelView> v = spp ? MakeSppView(2, sync) : MakeTwoSphereView(2, sync);
+    EXPECT_TRUE(v->SetKernel(kernel).ok());
+    const uint32_t n = static_cast<uint32_t>(r.chunks().size());
+    for (int b = 0; b < batches; ++b) {
+      for (uint32_t i = n * b / batches; i < n * (b + 1) / batches; ++i) EXPECT_TRUE(pm->Insert(Wire(r, i)).ok());
+      auto u = v->Update(*pm, n, b + 1 == batches);
+      EXPECT_TRUE(u.ok()) << u.status().ToString();
+      if (sync) {
+        EXPECT_FALSE(v->decoding()) << "a synchronous view decodes inside Update";
+      }
+      if (dc) v->set_depth_correction(true);
+      if (v->ready()) {
+        if (frames_while_decoding && v->decoding()) ++*frames_while_decoding;
+        (void)Draw(v.get());
+      }
+    }
+    Settle(v.get(), *pm, true);
+    if (dc) {
+      v->set_depth_correction(true);
+      EXPECT_TRUE(v->depth_correction());
+    }
+    EXPECT_TRUE(v->ready());
+    return Draw(v.get());
+  }
+};
+
+void ExpectIdentical(const Image& a, const Image& b) {
+  ASSERT_EQ(a.width, b.width);
+  ASSERT_EQ(a.height, b.height);
+  ASSERT_FALSE(a.rgb.empty());
+  size_t diff = 0;
+  for (size_t i = 0; i < a.rgb.size(); ++i) diff += a.rgb[i] != b.rgb[i];
+  EXPECT_EQ(diff, 0u) << "samples differing between the synchronous and the worker's final frame";
+}
+
+TEST_F(DecodeTest, SppWorkerFinalFrameIsBitIdenticalToSynchronous) {
+  for (const char* kernel : {"constant", "linear-large"}) {
+    for (bool dc : {false, true}) {
+      SCOPED_TRACE(std::string(kernel) + (dc ? " + depth correction" : ""));
+      Image sync = Stream("tp.lfm", true, true, kernel, dc, 1, nullptr);
+      Image async_one = Stream("tp.lfm", true, false, kernel, dc, 1, nullptr);
+      Image async_batches = Stream("tp.lfm", true, false, kernel, dc, 7, nullptr);
+      ExpectIdentical(sync, async_one);
+      ExpectIdentical(sync, async_batches);
+      // Something was drawn: not a background-only frame.
+      double lo = 1e9, hi = -1e9;
+      for (float x : sync.rgb) lo = std::min<double>(lo, x), hi = std::max<double>(hi, x);
+      EXPECT_GT(hi - lo, 0.1);
+    }
+  }
+}
+
+TEST_F(DecodeTest, TwoSphereWorkerFinalFrameIsBitIdenticalToSynchronous) {
+  for (const char* kernel : {"constant", "linear"}) {
+    SCOPED_TRACE(kernel);
+    Image sync = Stream("t2.lfm", false, true, kernel, false, 1, nullptr);
+    ExpectIdentical(sync, Stream("t2.lfm", false, false, kernel, false, 1, nullptr));
+    ExpectIdentical(sync, Stream("t2.lfm", false, false, kernel, false, 5, nullptr));
+  }
+}
+
+TEST_F(DecodeTest, UpdateReturnsBeforeTheWorkerHasDecoded) {
+  // The whole SPP model handed over at once: the first Update only posts the
+  // job, so the view is still decoding right after it (a synchronous view
+  // never is).
+  codec::ModelReader r = Open("tp.lfm");
+  auto pm = Start(r);
+  for (uint32_t i = 0; i < r.chunks().size(); ++i) ASSERT_TRUE(pm->Insert(Wire(r, i)).ok());
+  auto v = MakeSppView(2, false);
+  auto u = v->Update(*pm, pm->chunk_count(), true);
+  ASSERT_TRUE(u.ok()) << u.status().ToString();
+  EXPECT_FALSE(*u) << "nothing decoded can be drawn yet";
+  EXPECT_TRUE(v->decoding());
+  Settle(v.get(), *pm, true);
+  EXPECT_FALSE(v->decoding());
+  EXPECT_EQ(v->max_depth(), 2.0);
+}
+
+TEST_F(DecodeTest, CorruptChunkFromTheWorkerIsReportedByUpdate) {
+  // A chunk whose CRC is right but whose payload is not an SPP pencil: the
+  // PartialModel takes it, the worker's decode fails, and a later Update
+  // returns the Corruption naming the chunk.
+  for (bool sync : {true, false}) {
+    SCOPED_TRACE(sync ? "synchronous" : "worker");
+    codec::ModelReader r = Open("tp.lfm");
+    auto pm = Start(r);
+    proto::Chunk c = Wire(r, 0);
+    std::string junk(64, '\x5a');
+    c.set_compression(0);
+    c.set_raw_size(junk.size());
+    c.set_crc32c(Crc32c(std::span<const uint8_t>(reinterpret_cast<const uint8_t*>(junk.data()), junk.size())));
+    c.set_data(junk);
+    ASSERT_TRUE(pm->Insert(c).ok());
+    auto v = MakeSppView(2, sync);
+    Status last;
+    auto t0 = std::chrono::steady_clock::now();
+    while (last.ok() && std::chrono::steady_clock::now() - t0 < std::chrono::seconds(30)) {
+      auto u = v->Update(*pm, pm->chunk_count(), false);
+      if (!u.ok()) last = u.status();
+      std::this_thread::sleep_for(std::chrono::milliseconds(1));
+    }
+    EXPECT_EQ(last.code(), Status::Code::kCorruption) << last.ToString();
+    EXPECT_NE(last.ToString().find("chunk 0"), std::string::npos) << last.ToString();
+  }
+}
+
+TEST_F(DecodeTest, ViewDestroyedWhileDecodingStopsCleanly) {
+  codec::ModelReader r = Open("tp.lfm");
+  auto pm = Start(r);
+  for (uint32_t i = 0; i < r.chunks().size(); ++i) ASSERT_TRUE(pm->Insert(Wire(r, i)).ok());
+  for (int k = 0; k < 3; ++k) {
+    auto v = MakeSppView(2, false);
+    ASSERT_TRUE(v->Update(*pm, pm->chunk_count(), true).ok());
+    auto t = MakeTwoSphereView(2, false);
+    (void)t;
+  }  // destroyed with the job running or queued: joins, no use after free (ASan/TSan builds)
+}
+
+}  // namespace
+}  // namespace lf::view
