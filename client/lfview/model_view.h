@@ -77,6 +77,11 @@ class ModelView {
 std::unique_ptr<ModelView> MakeTwoSphereView(int threads, bool sync_decode = false);
 std::unique_ptr<ModelView> MakeSppView(int threads, bool sync_decode = false);
 
+// Threads for a CPU renderer asked for `threads` (0 = all cores): while the
+// view's decode worker has work, one core is left to it (at least one thread
+// draws), so decoding keeps pace with the frames.
+int RenderThreads(int threads, bool decoding);
+
 // Pixels (of a width x height image with the camera's fov) covered by the unit
 // sphere's image, estimated from its angular radius; at most width * height.
 double SpherePixels(const Camera& camera, int width, int height);

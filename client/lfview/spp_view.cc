@@ -511,11 +511,11 @@ class SppView final : public ModelView {
     return CheckGl("SppView::InitGl");
   }
 
-  StatusOr<bool> Update(const client::PartialModel& pm, uint32_t chunk_limit, bool) override {
+  StatusOr<bool> Update(const client::PartialModel& pm, uint32_t chunk_limit, bool force) override {
     if (!model_) {
       LF_ASSIGN_OR_RETURN(model::SppModel m, model::SppModel::FromHeader(pm.header_message()));
       work_ = std::make_shared<model::SppModel>(m);
-      model_ = std::make_shared<const model::SppModel>(std::move(m));
+      model_ = std::make_shared<model::SppModel>(std::move(m));  // never const-made: it may be recycled
       atlas_.with_depth = model_->has_depth();
       handed_.assign(pm.chunk_count(), 0);
       if (gl_) {
@@ -550,7 +550,14 @@ class SppView final : public ModelView {
       job_posted_ = true;
       std::vector<std::shared_ptr<const client::ReceivedChunk>> in = std::move(queued_);
       queued_.clear();
-      worker_.TryRun([this, in = std::move(in)]() mutable { Job(std::move(in)); });
+      // The model last replaced, if nothing else holds it, is the next copy's target.
+      std::shared_ptr<model::SppModel> spare;
+      if (retired_ && retired_.use_count() == 1) spare = std::const_pointer_cast<model::SppModel>(std::move(retired_));
+      retired_.reset();
+      const bool last = force && handed_count_ == pm.chunk_count();
+      worker_.TryRun([this, in = std::move(in), spare = std::move(spare), last]() mutable {
+        Job(std::move(in), std::move(spare), last);
+      });
       Collect();  // synchronous: done already
       LF_RETURN_IF_ERROR(job_status_);
     }
@@ -572,6 +579,7 @@ class SppView final : public ModelView {
       ++pencils_at_level_[l];
     }
     cpu_renderer_ = std::move(next_->cpu);  // (null: made at the first CPU draw)
+    if (!worker_.synchronous() && model_ != next_->model) retired_ = std::move(model_);
     model_ = next_->model;
     drawn_chunks_ = next_->chunks;
     next_.reset();
@@ -640,7 +648,7 @@ class SppView final : public ModelView {
     o.kernel = kernel_;
     o.depth_correct = depth_correct_;
     o.level = static_cast<int>(std::lround(q));
-    o.threads = threads_;
+    o.threads = RenderThreads(threads_, decoding());
     SppRenderStats st;
     image_ = cpu_renderer_->Render(camera, o, &st);
     result->level = st.level_drawn;
@@ -671,7 +679,8 @@ class SppView final : public ModelView {
  private:
   static constexpr int kVertexFloats = 8;
   static constexpr int kLargeTile = 16;  // px
-  static constexpr double kMinSliceMs = 100;        // a job's decoding before its snapshot
+  static constexpr double kFirstSliceMs = 150;      // decoding before the first snapshot
+  static constexpr double kSliceMs = 600;           // before each later one (at least)
   static constexpr long long kMaxReservedPages = 64;  // atlas pages reserved up front at most
 
   struct Program {
@@ -702,19 +711,30 @@ class SppView final : public ModelView {
   // Worker (or, synchronous, the render thread): adds the chunks handed over
   // and those that waited for their parent, in index order (parents come
   // before children, so one pass adds every chunk whose parent is present;
-  // an orphan waits); asynchronous, stops after a time slice so that a
-  // snapshot shows what is decoded so far. Touches only work_, orphans_ and
-  // the job_* results.
-  void Job(std::vector<std::shared_ptr<const client::ReceivedChunk>> in) {
+  // an orphan waits). Asynchronous, the drawn model is a snapshot of the
+  // worker's: a job stops after a time slice once the model has grown by
+  // half since the last snapshot (so copies cost a bounded share: the
+  // sizes grow geometrically), and copies into a retired snapshot's model
+  // (its buffers are reused: no page faults). When no chunk can come any
+  // more (`last`) and none waits, the worker's model itself is handed over.
+  // Touches only work_, orphans_, spare and the job_* results.
+  void Job(std::vector<std::shared_ptr<const client::ReceivedChunk>> in, std::shared_ptr<model::SppModel> spare,
+           bool last) {
     const bool sync = worker_.synchronous();
     const double t0 = NowMs();
+    if (!work_) {  // handed over before; more came after all (a later stream's chunks)
+      if (!spare) spare = std::make_shared<model::SppModel>(*model_for_worker_);
+      else *spare = *model_for_worker_;
+      work_ = std::move(spare);
+    }
     orphans_.insert(orphans_.end(), std::make_move_iterator(in.begin()), std::make_move_iterator(in.end()));
     std::sort(orphans_.begin(), orphans_.end(), [](const auto& a, const auto& b) { return a->info.index < b->info.index; });
     std::vector<std::shared_ptr<const client::ReceivedChunk>> left;
     bool added = false;
     job_more_ = false;
+    const uint32_t grown = std::max<uint32_t>(snap_chunks_ + 1, snap_chunks_ * 3 / 2);
     for (size_t k = 0; k < orphans_.size(); ++k) {
-      if (!sync && added && NowMs() - t0 >= slice_ms_) {
+      if (!sync && added && work_chunks_ >= grown && NowMs() - t0 >= slice_ms_) {
         left.insert(left.end(), orphans_.begin() + k, orphans_.end());
         job_more_ = true;
         break;
@@ -737,15 +757,23 @@ class SppView final : public ModelView {
     if (!added) return;
     auto snap = std::make_shared<Snapshot>();
     snap->chunks = work_chunks_;
+    snap_chunks_ = work_chunks_;
     if (sync) {
       snap->model = work_;
+    } else if (last && !job_more_ && orphans_.empty()) {
+      snap->model = std::move(work_);  // nothing more to add: no copy
+      model_for_worker_ = snap->model;
     } else {
       const double c0 = NowMs();
-      snap->model = std::make_shared<const model::SppModel>(*work_);
-      if (!gl_) snap->cpu = std::make_unique<SppRenderer>(*snap->model);
-      // The copy costs a share of the worker's time: keep it under a quarter.
-      slice_ms_ = std::max(kMinSliceMs, 3.0 * (NowMs() - c0));
+      if (spare) {
+        *spare = *work_;  // reuses the retired model's buffers
+        snap->model = std::move(spare);
+      } else {
+        snap->model = std::make_shared<model::SppModel>(*work_);
+      }
+      slice_ms_ = std::max(kSliceMs, 4.0 * (NowMs() - c0));
     }
+    if (!sync && !gl_) snap->cpu = std::make_unique<SppRenderer>(*snap->model);
     job_result_ = std::move(snap);
   }
 
@@ -1156,9 +1184,13 @@ class SppView final : public ModelView {
   std::shared_ptr<model::SppModel> work_;
   std::vector<std::shared_ptr<const client::ReceivedChunk>> orphans_;
   uint32_t work_chunks_ = 0;
-  double slice_ms_ = kMinSliceMs;
+  double slice_ms_ = kFirstSliceMs;
   std::shared_ptr<Snapshot> job_result_;
   bool job_more_ = false;
+  uint32_t snap_chunks_ = 0;                                // chunks in the last snapshot
+  std::shared_ptr<const model::SppModel> model_for_worker_;  // the model handed over (see Job())
+  // Render thread: the model replaced last (a copy target for the worker).
+  std::shared_ptr<const model::SppModel> retired_;
   Status job_status_;
   std::vector<double> pencils_at_level_;
   std::vector<std::vector<Slot>> slots_;  // per pencil, per layer

@@ -116,7 +116,7 @@ class TwoSphereView final : public ModelView {
     TwoSphereRenderOptions o;
     o.kernel = kernel_;
     o.levels = LevelsFor(q);
-    o.threads = threads_;
+    o.threads = RenderThreads(threads_, decoding());
     TwoSphereRenderStats st;
     renderer_->Render(small, o, &image_, &st);
     bool full = small.width == camera.width && small.height == camera.height;

@@ -1,9 +1,16 @@
 #include <algorithm>
 #include <cmath>
+#include <thread>
 
 #include "client/lfview/model_view.h"
 
 namespace lf::view {
+
+int RenderThreads(int threads, bool decoding) {
+  const int cores = std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
+  const int n = threads > 0 ? threads : cores;
+  return decoding ? std::max(1, std::min(n, cores - 1)) : n;
+}
 
 double SpherePixels(const Camera& camera, int width, int height) {
   double d = glm::length(camera.eye);
