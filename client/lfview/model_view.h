@@ -43,6 +43,9 @@ class ModelView {
   virtual bool decoding() const { return false; }
   // Time Update() may spend uploading decoded data to the GL per call.
   virtual void set_update_budget_ms(double) {}
+  // The eye the frames are drawn from: decoding goes where it looks first
+  // (SPP: within a level, pencils facing the eye first).
+  virtual void set_decode_eye(const glm::dvec3&) {}
   // Level 0 is drawable.
   virtual bool ready() const = 0;
   // Detail range now available: [0, max_depth()].

@@ -555,8 +555,9 @@ class SppView final : public ModelView {
       if (retired_ && retired_.use_count() == 1) spare = std::const_pointer_cast<model::SppModel>(std::move(retired_));
       retired_.reset();
       const bool last = force && handed_count_ == pm.chunk_count();
-      worker_.TryRun([this, in = std::move(in), spare = std::move(spare), last]() mutable {
-        Job(std::move(in), std::move(spare), last);
+      const glm::dvec3 eye = decode_eye_;
+      worker_.TryRun([this, in = std::move(in), spare = std::move(spare), last, eye]() mutable {
+        Job(std::move(in), std::move(spare), last, eye);
       });
       Collect();  // synchronous: done already
       LF_RETURN_IF_ERROR(job_status_);
@@ -590,6 +591,7 @@ class SppView final : public ModelView {
     return job_posted_ || more_ || next_ || !queued_.empty() || handed_count_ > drawn_chunks_ + orphans_seen_;
   }
   void set_update_budget_ms(double ms) override { upload_budget_ms_ = std::max(1.0, ms); }
+  void set_decode_eye(const glm::dvec3& eye) override { decode_eye_ = eye; }
 
   bool ready() const override { return model_ && model_->pencil_count() > 0 && model_->max_level() >= 0; }
   double max_depth() const override { return ready() ? model_->max_level() : 0.0; }
@@ -719,7 +721,7 @@ class SppView final : public ModelView {
   // more (`last`) and none waits, the worker's model itself is handed over.
   // Touches only work_, orphans_, spare and the job_* results.
   void Job(std::vector<std::shared_ptr<const client::ReceivedChunk>> in, std::shared_ptr<model::SppModel> spare,
-           bool last) {
+           bool last, const glm::dvec3& eye) {
     const bool sync = worker_.synchronous();
     const double t0 = NowMs();
     if (!work_) {  // handed over before; more came after all (a later stream's chunks)
@@ -728,7 +730,28 @@ class SppView final : public ModelView {
       work_ = std::move(spare);
     }
     orphans_.insert(orphans_.end(), std::make_move_iterator(in.begin()), std::make_move_iterator(in.end()));
-    std::sort(orphans_.begin(), orphans_.end(), [](const auto& a, const auto& b) { return a->info.index < b->info.index; });
+    // Level by level (parents first); within a level, asynchronous, the
+    // pencils facing the eye first (the view sharpens first), else index
+    // order (the synchronous path's).
+    const double el = glm::length(eye);
+    const glm::dvec3 toward = el > 0 ? eye / el : glm::dvec3(0, 0, 1);
+    std::vector<std::pair<double, std::shared_ptr<const client::ReceivedChunk>>> order;
+    order.reserve(orphans_.size());
+    for (auto& c : orphans_) {
+      double facing = 0;
+      if (!sync && el > 0) {
+        geometry::PatchId id(c->info.key);
+        if (id.IsValid(20)) facing = glm::dot(model::SppDirection(id), toward);
+      }
+      order.push_back({facing, std::move(c)});
+    }
+    std::sort(order.begin(), order.end(), [](const auto& a, const auto& b) {
+      if (a.second->info.level != b.second->info.level) return a.second->info.level < b.second->info.level;
+      if (a.first != b.first) return a.first > b.first;
+      return a.second->info.index < b.second->info.index;
+    });
+    orphans_.clear();
+    for (auto& o : order) orphans_.push_back(std::move(o.second));
     std::vector<std::shared_ptr<const client::ReceivedChunk>> left;
     bool added = false;
     job_more_ = false;
@@ -1180,6 +1203,7 @@ class SppView final : public ModelView {
   size_t uploaded_ = 0, counted_ = 0;  // pencils of next_ in the atlas / in pencils_at_level_
   bool job_posted_ = false, more_ = false;
   double upload_budget_ms_ = 8.0;
+  glm::dvec3 decode_eye_{0.0};  // 0: none given
   // Worker-owned while a job runs (see Job()).
   std::shared_ptr<model::SppModel> work_;
   std::vector<std::shared_ptr<const client::ReceivedChunk>> orphans_;

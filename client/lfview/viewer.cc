@@ -656,6 +656,7 @@ int Viewer::Run() {
     }
     Camera camera = CameraAt(t_ms, fw, fh, input, frame, frames);
     SendView(camera);
+    stream_->view->set_decode_eye(camera.eye);
     if (Status s = RecordCamera(camera, t_ms); !s.ok()) return Fail(s.ToString());
 
     // Choose the depth, draw, measure.

@@ -125,6 +125,9 @@ class DecodeTest : public ::testing::Test {
     auto pm = Start(r);
     std::unique_ptr<ModelView> v = spp ? MakeSppView(2, sync) : MakeTwoSphereView(2, sync);
     EXPECT_TRUE(v->SetKernel(kernel).ok());
+    // The worker decodes the pencils facing the eye first (a different
+    // insertion order than the synchronous path's index order).
+    v->set_decode_eye(Cam().eye);
     const uint32_t n = static_cast<uint32_t>(r.chunks().size());
     for (int b = 0; b < batches; ++b) {
       for (uint32_t i = n * b / batches; i < n * (b + 1) / batches; ++i) EXPECT_TRUE(pm->Insert(Wire(r, i)).ok());

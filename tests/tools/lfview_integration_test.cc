@@ -185,6 +185,37 @@ std::string LastFrame(const std::string& dir, size_t frames, const std::string& 
   return dir + "/frame_" + std::string(6 - n.size(), '0') + n + "." + ext;
 }
 
+TEST_F(LfviewTest, DecodeWorkerGivesTheSynchronousFinalFrame) {
+  // The stream decoded on the view's worker (the default) and on the render
+  // thread (--sync-decode): the last, fully streamed frame is the same image,
+  // through EGL (SPP with depth correction, 2SP) and the CPU renderer. The
+  // worker decodes facing pencils first and the network's order differs
+  // run to run, so the models' insertion orders differ.
+  for (const char* renderer : {"gl", "cpu"}) {
+    for (const char* model : {"tp", "t2"}) {
+      SCOPED_TRACE(std::string(renderer) + " " + model);
+      std::string kernel = std::string(model) == "tp" ? " --kernel linear-large --depth-correction" : " --kernel linear";
+      std::string common = std::string("--headless --model ") + model + " --renderer " + renderer + kernel +
+                           " --frames 1 --until-complete --depth 9 --width 160 --height 120 --save-every 1000";
+      std::string a = Dir(std::string("dw_async_") + renderer + model), b = Dir(std::string("dw_sync_") + renderer + model);
+      Result ra = Sh(View(common + " --out " + a + " --json-log " + a + ".jsonl"));
+      ASSERT_EQ(ra.code, 0) << ra.out;
+      Result rb = Sh(View(common + " --sync-decode --out " + b + " --json-log " + b + ".jsonl"));
+      ASSERT_EQ(rb.code, 0) << rb.out;
+      auto la = ReadLog(a + ".jsonl"), lb = ReadLog(b + ".jsonl");
+      ASSERT_FALSE(la.empty());
+      ASSERT_FALSE(lb.empty());
+      EXPECT_TRUE(la.back()["complete"].get<bool>());
+      EXPECT_FALSE(la.back()["decoding"].get<bool>());
+      EXPECT_TRUE(la.back().contains("update_ms"));
+      for (const auto& l : lb) EXPECT_FALSE(l["decoding"].get<bool>()) << "a synchronous view never lags";
+      auto c = lf::CompareImages(Load(LastFrame(a, la.size(), "png")), Load(LastFrame(b, lb.size(), "png")));
+      ASSERT_TRUE(c.ok()) << c.status().ToString();
+      EXPECT_TRUE(c->psnr_capped) << c->psnr_db << " dB: the final frames differ";
+    }
+  }
+}
+
 TEST_F(LfviewTest, SppKernelsDrawnByTheGpuMatchTheCpuRenderer) {
   // Each SPP kernel through EGL (--renderer gl: no EGL is a failure, not a
   // skip) must be drawn by the GPU ("gpu-triangles") and match the CPU
