@@ -735,7 +735,8 @@ int Viewer::Run() {
                                                    !stream_->failure.empty())
                                : limit_reached;
     bool want_save = !o_.out_dir.empty() && (o_.save_frames || frame % o_.save_every == 0 || is_last);
-    bool level_save = !o_.out_dir.empty() && o_.save_on_level && levels_complete > last_saved_level;
+    // A level's frame once the drawn model has it (the decode worker caught up).
+    bool level_save = !o_.out_dir.empty() && o_.save_on_level && levels_complete > last_saved_level && !decoding;
     Image shown;
     if (window) {
       glBindFramebuffer(GL_FRAMEBUFFER, 0);

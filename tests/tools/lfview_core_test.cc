@@ -162,6 +162,8 @@ TEST(FrameLog, OneJsonLinePerFrameWithTheContractKeys) {
     r.depth = 1.5;
     r.kernel = "constant";
     r.frame_ms = 7.25;
+    r.update_ms = 0.5;
+    r.decoding = true;
     r.renderer = "gl-egl";
     r.path = "gpu-triangles";
     ASSERT_TRUE(log.Write(r).ok());
@@ -183,6 +185,8 @@ TEST(FrameLog, OneJsonLinePerFrameWithTheContractKeys) {
     EXPECT_EQ(j["kernel"], "constant");
     EXPECT_EQ(j["renderer"], "gl-egl");
     EXPECT_EQ(j["path"], "gpu-triangles");
+    EXPECT_EQ(j["update_ms"], 0.5);
+    EXPECT_EQ(j["decoding"], true);
     if (n == 1) { EXPECT_TRUE(j["ms_per_unit"].is_null()); }
     ++n;
   }

@@ -323,8 +323,12 @@ TEST_F(LfviewTest, PsnrAgainstFinalRisesAsLevelsComplete) {
     // A simulated slow link (about a second per model): the levels complete
     // one after another; --depth 9 always draws the deepest level arrived.
     // In file order (--policy breadth-first), so the levels arrive one after
-    // another whatever the server makes of the view.
-    Result r = Sh(View("--headless --model " + model + " --policy breadth-first --frames 1 --until-complete --depth 9 "
+    // another whatever the server makes of the view. Decoded on the render
+    // thread (--sync-decode), so that each level's frame shows that level
+    // whatever the machine's load (the worker may still be decoding one level
+    // when the next arrives; DecodeWorkerGivesTheSynchronousFinalFrame and
+    // lfview_decode_test cover the worker).
+    Result r = Sh(View("--headless --model " + model + " --policy breadth-first --frames 1 --until-complete --depth 9 --sync-decode "
                        "--simulate-bandwidth " +
                     rate + " --save-on-level "
                     "--save-every 100000 --width 200 --height 150 --out " + out + " --json-log " + log));
