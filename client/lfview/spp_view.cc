@@ -51,10 +51,12 @@
 // Cost model (the paper's): pencils in view ~ nodes(level) x frustum solid
 // angle / 4 pi, times the polygons per pencil of the kernel.
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <memory>
 #include <unordered_set>
 
+#include "client/lfview/decode_worker.h"
 #include "client/lfview/model_view.h"
 #include "common/model/spp_model.h"
 #include "common/geometry/sphere.h"
@@ -452,7 +454,7 @@ struct Slot { int page = -1; int x = 0, y = 0, w = 0, h = 0; int record = -1; };
 
 class SppView final : public ModelView {
  public:
-  explicit SppView(int threads) : threads_(threads) {}
+  SppView(int threads, bool sync_decode) : threads_(threads), worker_(sync_decode) {}
   ~SppView() override {
     if (vbo_) glDeleteBuffers(1, &vbo_);
     if (vao_) glDeleteVertexArrays(1, &vao_);
@@ -509,37 +511,87 @@ class SppView final : public ModelView {
     return CheckGl("SppView::InitGl");
   }
 
-  StatusOr<bool> Update(const client::PartialModel& pm, uint32_t chunk_limit, bool) override {
+  StatusOr<bool> Update(const client::PartialModel& pm, uint32_t chunk_limit, bool force) override {
     if (!model_) {
       LF_ASSIGN_OR_RETURN(model::SppModel m, model::SppModel::FromHeader(pm.header_message()));
-      model_ = std::make_unique<model::SppModel>(std::move(m));
+      work_ = std::make_shared<model::SppModel>(m);
+      model_ = std::make_shared<model::SppModel>(std::move(m));  // never const-made: it may be recycled
       atlas_.with_depth = model_->has_depth();
-      added_.assign(pm.chunk_count(), 0);
-    }
-    uint32_t limit = std::min(chunk_limit, pm.chunk_count());
-    bool changed = false;
-    // Parents come before children in index order, so one pass adds every
-    // chunk whose parent is present; an orphan (parent not yet here) waits.
-    for (uint32_t i = 0; i < limit; ++i) {
-      if (added_[i]) continue;
-      auto c = pm.chunk(i);
-      if (!c) continue;
-      size_t before = model_->pencil_count();
-      Status s = model_->AddChunk(c->info, c->raw());
-      if (s.code() == Status::Code::kInvalidArgument) continue;  // orphan: retry later
-      LF_RETURN_IF_ERROR(s);
-      added_[i] = 1;
-      changed = true;
-      for (size_t p = before; p < model_->pencil_count(); ++p) {
-        if (gl_) LF_RETURN_IF_ERROR(UploadPencil(p));
-        int l = model_->pencil(p).id.level();
-        if (static_cast<int>(pencils_at_level_.size()) <= l) pencils_at_level_.resize(l + 1, 0);
-        ++pencils_at_level_[l];
+      handed_.assign(pm.chunk_count(), 0);
+      if (gl_) {
+        // Every page the whole model needs, at once: a growing array would
+        // upload every image placed before again at each doubling (a frame's
+        // stall). Upper bound: square images of resolution + border.
+        const int side = static_cast<int>(model_->params().resolution()) + 2;
+        if (side <= atlas_.page_size) {
+          const long long per_page = static_cast<long long>(atlas_.page_size / side) * (atlas_.page_size / side);
+          const long long images = static_cast<long long>(pm.chunk_count()) * std::max(1u, model_->params().layers());
+          const long long pages = (images + per_page - 1) / per_page;
+          if (pages <= kMaxReservedPages) atlas_.Reserve(static_cast<int>(pages));
+        }
       }
     }
-    if (changed) cpu_renderer_.reset();
-    return changed;
+    // 1. A finished job's snapshot becomes the one to upload (a newer one
+    //    replaces one still uploading: the same pencils first, more after).
+    Collect();
+    LF_RETURN_IF_ERROR(job_status_);
+    // 2. Newly arrived chunks go to the worker (shared, immutable payloads:
+    //    the worker never reads the PartialModel).
+    const uint32_t limit = std::min(chunk_limit, pm.chunk_count());
+    for (uint32_t i = 0; i < limit; ++i) {
+      if (handed_[i]) continue;
+      auto c = pm.chunk(i);
+      if (!c) continue;
+      handed_[i] = 1;
+      ++handed_count_;
+      queued_.push_back(std::move(c));
+    }
+    if (!job_posted_ && (!queued_.empty() || more_)) {
+      job_posted_ = true;
+      std::vector<std::shared_ptr<const client::ReceivedChunk>> in = std::move(queued_);
+      queued_.clear();
+      // The model last replaced, if nothing else holds it, is the next copy's target.
+      std::shared_ptr<model::SppModel> spare;
+      if (retired_ && retired_.use_count() == 1) spare = std::const_pointer_cast<model::SppModel>(std::move(retired_));
+      retired_.reset();
+      const bool last = force && handed_count_ == pm.chunk_count();
+      const glm::dvec3 eye = decode_eye_;
+      worker_.TryRun([this, in = std::move(in), spare = std::move(spare), last, eye]() mutable {
+        Job(std::move(in), std::move(spare), last, eye);
+      });
+      Collect();  // synchronous: done already
+      LF_RETURN_IF_ERROR(job_status_);
+    }
+    // 3. Upload the snapshot's new pencils within the frame's budget; it is
+    //    drawn once all of it is on the GPU.
+    if (!next_) return false;
+    const model::SppModel& m = *next_->model;
+    const double t0 = NowMs();
+    const bool unlimited = worker_.synchronous();
+    while (uploaded_ < m.pencil_count()) {
+      if (gl_) LF_RETURN_IF_ERROR(UploadPencil(m, uploaded_));
+      ++uploaded_;
+      if (!unlimited && NowMs() - t0 >= upload_budget_ms_) break;
+    }
+    if (uploaded_ < m.pencil_count()) return false;
+    for (; counted_ < m.pencil_count(); ++counted_) {
+      int l = m.pencil(counted_).id.level();
+      if (static_cast<int>(pencils_at_level_.size()) <= l) pencils_at_level_.resize(l + 1, 0);
+      ++pencils_at_level_[l];
+    }
+    cpu_renderer_ = std::move(next_->cpu);  // (null: made at the first CPU draw)
+    if (!worker_.synchronous() && model_ != next_->model) retired_ = std::move(model_);
+    model_ = next_->model;
+    drawn_chunks_ = next_->chunks;
+    next_.reset();
+    return true;
   }
+
+  bool decoding() const override {
+    return job_posted_ || more_ || next_ || !queued_.empty() || handed_count_ > drawn_chunks_ + orphans_seen_;
+  }
+  void set_update_budget_ms(double ms) override { upload_budget_ms_ = std::max(1.0, ms); }
+  void set_decode_eye(const glm::dvec3& eye) override { decode_eye_ = eye; }
 
   bool ready() const override { return model_ && model_->pencil_count() > 0 && model_->max_level() >= 0; }
   double max_depth() const override { return ready() ? model_->max_level() : 0.0; }
@@ -598,7 +650,7 @@ class SppView final : public ModelView {
     o.kernel = kernel_;
     o.depth_correct = depth_correct_;
     o.level = static_cast<int>(std::lround(q));
-    o.threads = threads_;
+    o.threads = RenderThreads(threads_, decoding());
     SppRenderStats st;
     image_ = cpu_renderer_->Render(camera, o, &st);
     result->level = st.level_drawn;
@@ -628,13 +680,129 @@ class SppView final : public ModelView {
 
  private:
   static constexpr int kVertexFloats = 8;
-  static constexpr int kLargeTile = 16;  // px  // px  // px  // px  // px  // px
+  static constexpr int kLargeTile = 16;  // px
+  static constexpr double kFirstSliceMs = 150;      // decoding before the first snapshot
+  static constexpr double kSliceMs = 600;           // before each later one (at least)
+  static constexpr long long kMaxReservedPages = 64;  // atlas pages reserved up front at most
 
   struct Program {
     GLuint id = 0;
     GLint atlas = -1, pencils = -1, nodes = -1, page_size = -1, bg = -1, eye = -1, fwd = -1, right = -1, up = -1,
           viewport = -1, depths = -1, depth_tolerance = -1;
   };
+
+  // A decoded model to draw: a copy of the worker's model at the end of a
+  // job (the worker's own model, when synchronous), with the CPU renderer's
+  // tables when there is no GL.
+  struct Snapshot {
+    std::shared_ptr<const model::SppModel> model;
+    std::unique_ptr<SppRenderer> cpu;  // destroyed before `model` (declared after it)
+    uint32_t chunks = 0;               // chunks in `model`
+    ~Snapshot() { cpu.reset(); }
+  };
+
+  // Render thread: takes a finished job's results.
+  void Collect() {
+    if (!job_posted_ || !worker_.idle()) return;
+    job_posted_ = false;
+    if (job_result_) next_ = std::move(job_result_);
+    more_ = job_more_;
+    orphans_seen_ = static_cast<uint32_t>(orphans_.size());
+  }
+
+  // Worker (or, synchronous, the render thread): adds the chunks handed over
+  // and those that waited for their parent, in index order (parents come
+  // before children, so one pass adds every chunk whose parent is present;
+  // an orphan waits). Asynchronous, the drawn model is a snapshot of the
+  // worker's: a job stops after a time slice once the model has grown by
+  // half since the last snapshot (so copies cost a bounded share: the
+  // sizes grow geometrically), and copies into a retired snapshot's model
+  // (its buffers are reused: no page faults). When no chunk can come any
+  // more (`last`) and none waits, the worker's model itself is handed over.
+  // Touches only work_, orphans_, spare and the job_* results.
+  void Job(std::vector<std::shared_ptr<const client::ReceivedChunk>> in, std::shared_ptr<model::SppModel> spare,
+           bool last, const glm::dvec3& eye) {
+    const bool sync = worker_.synchronous();
+    const double t0 = NowMs();
+    if (!work_) {  // handed over before; more came after all (a later stream's chunks)
+      if (!spare) spare = std::make_shared<model::SppModel>(*model_for_worker_);
+      else *spare = *model_for_worker_;
+      work_ = std::move(spare);
+    }
+    orphans_.insert(orphans_.end(), std::make_move_iterator(in.begin()), std::make_move_iterator(in.end()));
+    // Level by level (parents first); within a level, asynchronous, the
+    // pencils facing the eye first (the view sharpens first), else index
+    // order (the synchronous path's).
+    const double el = glm::length(eye);
+    const glm::dvec3 toward = el > 0 ? eye / el : glm::dvec3(0, 0, 1);
+    std::vector<std::pair<double, std::shared_ptr<const client::ReceivedChunk>>> order;
+    order.reserve(orphans_.size());
+    for (auto& c : orphans_) {
+      double facing = 0;
+      if (!sync && el > 0) {
+        geometry::PatchId id(c->info.key);
+        if (id.IsValid(20)) facing = glm::dot(model::SppDirection(id), toward);
+      }
+      order.push_back({facing, std::move(c)});
+    }
+    std::sort(order.begin(), order.end(), [](const auto& a, const auto& b) {
+      if (a.second->info.level != b.second->info.level) return a.second->info.level < b.second->info.level;
+      if (a.first != b.first) return a.first > b.first;
+      return a.second->info.index < b.second->info.index;
+    });
+    orphans_.clear();
+    for (auto& o : order) orphans_.push_back(std::move(o.second));
+    std::vector<std::shared_ptr<const client::ReceivedChunk>> left;
+    bool added = false;
+    job_more_ = false;
+    const uint32_t grown = std::max<uint32_t>(snap_chunks_ + 1, snap_chunks_ * 3 / 2);
+    for (size_t k = 0; k < orphans_.size(); ++k) {
+      if (!sync && added && work_chunks_ >= grown && NowMs() - t0 >= slice_ms_) {
+        left.insert(left.end(), orphans_.begin() + k, orphans_.end());
+        job_more_ = true;
+        break;
+      }
+      const auto& c = orphans_[k];
+      Status s = work_->AddChunk(c->info, c->raw());
+      if (s.code() == Status::Code::kInvalidArgument) {  // orphan: retry later
+        left.push_back(c);
+        continue;
+      }
+      if (!s.ok()) {
+        job_status_ = s;
+        job_more_ = false;
+        return;
+      }
+      ++work_chunks_;
+      added = true;
+    }
+    orphans_ = std::move(left);
+    if (!added) return;
+    auto snap = std::make_shared<Snapshot>();
+    snap->chunks = work_chunks_;
+    snap_chunks_ = work_chunks_;
+    if (sync) {
+      snap->model = work_;
+    } else if (last && !job_more_ && orphans_.empty()) {
+      snap->model = std::move(work_);  // nothing more to add: no copy
+      model_for_worker_ = snap->model;
+    } else {
+      const double c0 = NowMs();
+      if (spare) {
+        *spare = *work_;  // reuses the retired model's buffers
+        snap->model = std::move(spare);
+      } else {
+        snap->model = std::make_shared<model::SppModel>(*work_);
+      }
+      slice_ms_ = std::max(kSliceMs, 4.0 * (NowMs() - c0));
+    }
+    if (!sync && !gl_) snap->cpu = std::make_unique<SppRenderer>(*snap->model);
+    job_result_ = std::move(snap);
+  }
+
+  static double NowMs() {
+    return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now().time_since_epoch()).count();
+  }
 
   // Writes slot `s`'s padded image (layer `li` of pencil `pen`) into the atlas.
   void UploadSlot(const model::SppPencil& pen, size_t li, const Slot& s) {
@@ -691,8 +859,8 @@ class SppView final : public ModelView {
     }
   }
 
-  Status UploadPencil(size_t p) {
-    const model::SppPencil& pen = model_->pencil(p);
+  Status UploadPencil(const model::SppModel& m, size_t p) {
+    const model::SppPencil& pen = m.pencil(p);
     if (slots_.size() <= p) slots_.resize(p + 1);
     auto& layers = slots_[p];
     layers.assign(pen.layers.size(), Slot{});
@@ -711,7 +879,7 @@ class SppView final : public ModelView {
         // A new, larger array: every image placed before goes in again.
         for (size_t q = 0; q < p && q < slots_.size(); ++q)
           for (size_t lq = 0; lq < slots_[q].size(); ++lq)
-            if (slots_[q][lq].page >= 0) UploadSlot(model_->pencil(q), lq, slots_[q][lq]);
+            if (slots_[q][lq].page >= 0) UploadSlot(m.pencil(q), lq, slots_[q][lq]);
         for (size_t lq = 0; lq < li; ++lq)
           if (layers[lq].page >= 0) UploadSlot(pen, lq, layers[lq]);
       }
@@ -1024,9 +1192,30 @@ class SppView final : public ModelView {
   bool gl_ = false;
   SppKernel kernel_ = SppKernel::kConstant;
   bool depth_correct_ = false;
-  std::unique_ptr<model::SppModel> model_;
-  std::unique_ptr<SppRenderer> cpu_renderer_;
-  std::vector<uint8_t> added_;
+  std::shared_ptr<const model::SppModel> model_;  // drawn
+  std::unique_ptr<SppRenderer> cpu_renderer_;      // of *model_
+  // Decoding. Render thread: chunks handed to the worker (per index, count),
+  // those waiting for the worker to be idle, the snapshot being uploaded.
+  std::vector<uint8_t> handed_;
+  uint32_t handed_count_ = 0, drawn_chunks_ = 0, orphans_seen_ = 0;
+  std::vector<std::shared_ptr<const client::ReceivedChunk>> queued_;
+  std::shared_ptr<Snapshot> next_;
+  size_t uploaded_ = 0, counted_ = 0;  // pencils of next_ in the atlas / in pencils_at_level_
+  bool job_posted_ = false, more_ = false;
+  double upload_budget_ms_ = 8.0;
+  glm::dvec3 decode_eye_{0.0};  // 0: none given
+  // Worker-owned while a job runs (see Job()).
+  std::shared_ptr<model::SppModel> work_;
+  std::vector<std::shared_ptr<const client::ReceivedChunk>> orphans_;
+  uint32_t work_chunks_ = 0;
+  double slice_ms_ = kFirstSliceMs;
+  std::shared_ptr<Snapshot> job_result_;
+  bool job_more_ = false;
+  uint32_t snap_chunks_ = 0;                                // chunks in the last snapshot
+  std::shared_ptr<const model::SppModel> model_for_worker_;  // the model handed over (see Job())
+  // Render thread: the model replaced last (a copy target for the worker).
+  std::shared_ptr<const model::SppModel> retired_;
+  Status job_status_;
   std::vector<double> pencils_at_level_;
   std::vector<std::vector<Slot>> slots_;  // per pencil, per layer
   Atlas atlas_;
@@ -1055,10 +1244,13 @@ class SppView final : public ModelView {
   Image image_;
   ImageTexture texture_;
   Blitter blitter_;
+  DecodeWorker worker_;  // last: stopped (its job finished) before the members above go
 };
 
 }  // namespace
 
-std::unique_ptr<ModelView> MakeSppView(int threads) { return std::make_unique<SppView>(threads); }
+std::unique_ptr<ModelView> MakeSppView(int threads, bool sync_decode) {
+  return std::make_unique<SppView>(threads, sync_decode);
+}
 
 }  // namespace lf::view
