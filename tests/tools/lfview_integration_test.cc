@@ -343,13 +343,23 @@ TEST_F(LfviewTest, PsnrAgainstFinalRisesAsLevelsComplete) {
     }
     EXPECT_LE(lines.front()["levels_complete"].get<int>(), 1);
     std::string final_frame = out + "/level_" + std::to_string(levels - 1) + ".png";
+    ASSERT_TRUE(std::filesystem::exists(final_frame)) << final_frame;
+    // A level that completed in the same frame as the next one has no frame of
+    // its own (a loaded machine can draw that slowly); every level that was
+    // drawn must be nearer the final frame than the one before, and at least
+    // one level before the last must have been drawn.
     double prev = -1;
+    int drawn = 0;
     for (int k = 0; k < levels - 1; ++k) {
-      double p = Psnr(out + "/level_" + std::to_string(k) + ".png", final_frame);
+      std::string f = out + "/level_" + std::to_string(k) + ".png";
+      if (!std::filesystem::exists(f)) continue;
+      ++drawn;
+      double p = Psnr(f, final_frame);
       EXPECT_GT(p, prev) << model << " level " << k;
       EXPECT_LT(p, 60.0) << model << " level " << k << " should differ from the final frame";
       prev = p;
     }
+    EXPECT_GE(drawn, 1) << model << ": no level before the last was drawn on its own";
   }
 }
 
