@@ -1,5 +1,6 @@
 #include "protocol/validate.h"
 
+#include <algorithm>
 #include <cmath>
 
 namespace lf::proto {
@@ -104,6 +105,26 @@ StatusOr<ClientMessage> ParseClientMessage(std::span<const uint8_t> frame, const
   return m;
 }
 
+Status CheckChunkRawSize(uint64_t raw_size, uint64_t stored_size, uint32_t compression, const ServerLimits& limits) {
+  if (compression == 0) {
+    if (raw_size != stored_size) {
+      return Status::InvalidArgument("chunk.raw_size " + std::to_string(raw_size) + " of an uncompressed chunk is not its " +
+                                     std::to_string(stored_size) + " stored bytes");
+    }
+    return Status::Ok();
+  }
+  if (raw_size > limits.max_chunk_raw_bytes) {
+    return Status::InvalidArgument("chunk.raw_size " + std::to_string(raw_size) + " is over the limit of " +
+                                   std::to_string(limits.max_chunk_raw_bytes) + " bytes for a compressed chunk");
+  }
+  if (raw_size > limits.expansion_free_bytes && raw_size / std::max<uint64_t>(stored_size, 1) >= limits.max_chunk_expansion) {
+    return Status::InvalidArgument("chunk.raw_size " + std::to_string(raw_size) + " is more than " +
+                                   std::to_string(limits.max_chunk_expansion) + " times its " +
+                                   std::to_string(stored_size) + " stored bytes");
+  }
+  return Status::Ok();
+}
+
 Status ValidateServerMessage(const ServerMessage& m, const ServerLimits& limits) {
   switch (m.msg_case()) {
     case ServerMessage::kWelcome:
@@ -165,6 +186,9 @@ Status ValidateServerMessage(const ServerMessage& m, const ServerLimits& limits)
       if (c.compression() > 1) {
         return Status::InvalidArgument("chunk.compression " + std::to_string(c.compression()) + " is unknown");
       }
+      // A chunk whose data travels apart (Connection::Receive's split path,
+      // lfload's peek) is checked with its data's size by the caller.
+      if (!c.data().empty()) return CheckChunkRawSize(c.raw_size(), c.data().size(), c.compression(), limits);
       return Status::Ok();
     }
     case ServerMessage::kError:

@@ -24,6 +24,13 @@ struct ClientLimits {  // what a server accepts from clients
 
 struct ServerLimits {  // what a client accepts from servers
   size_t max_chunk_bytes = 256u << 20;   // Chunk.data and Chunk.raw_size
+  // A compressed chunk's declared raw size, checked before anything is
+  // allocated for it (CheckChunkRawSize): at most max_chunk_raw_bytes, and
+  // above expansion_free_bytes at most max_chunk_expansion times its stored
+  // size, so a few kilobytes on the wire cannot claim hundreds of megabytes.
+  size_t max_chunk_raw_bytes = 64u << 20;
+  size_t max_chunk_expansion = 1024;
+  size_t expansion_free_bytes = 16u << 20;
   size_t max_header_bytes = 64u << 20;   // StreamStart.header
   size_t max_levels = 32;                // StreamStart.chunks_per_level entries
   size_t max_chunk_count = 1u << 26;     // StreamStart.chunk_count
@@ -35,6 +42,10 @@ struct ServerLimits {  // what a client accepts from servers
 // InvalidArgument (naming the field) if a field breaks a limit.
 StatusOr<ClientMessage> ParseClientMessage(std::span<const uint8_t> frame, const ClientLimits& limits);
 StatusOr<ServerMessage> ParseServerMessage(std::span<const uint8_t> frame, const ServerLimits& limits);
+
+// The raw size a chunk declares against the limits above (compression 1 =
+// zstd; an uncompressed chunk's raw size must equal its stored size).
+Status CheckChunkRawSize(uint64_t raw_size, uint64_t stored_size, uint32_t compression, const ServerLimits& limits);
 
 Status ValidateClientMessage(const ClientMessage& m, const ClientLimits& limits);
 Status ValidateServerMessage(const ServerMessage& m, const ServerLimits& limits);

@@ -133,6 +133,7 @@ StatusOr<ChunkView> PeekChunk(std::span<const uint8_t> frame, const proto::Serve
                                    std::to_string(limits.max_chunk_bytes));
   }
   (void)have_data;  // an empty data field is legal (proto3 omits it)
+  LF_RETURN_IF_ERROR(proto::CheckChunkRawSize(v.raw_size, v.data.size(), v.compression, limits));
   return v;
 }
 

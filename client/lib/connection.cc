@@ -291,6 +291,7 @@ StatusOr<std::optional<proto::ServerMessage>> Connection::Receive(int timeout_ms
             return Status::Corruption("frame of " + std::to_string(f.size()) + " bytes is not a ServerMessage");
           }
           LF_RETURN_IF_ERROR(proto::ValidateServerMessage(m, limits_));
+          LF_RETURN_IF_ERROR(proto::CheckChunkRawSize(m.chunk().raw_size(), data.size(), m.chunk().compression(), limits_));
           *chunk_data = data;
           return std::optional<proto::ServerMessage>(std::move(m));
         }

@@ -7,6 +7,7 @@
 #include <cstring>
 
 #include "common/util/checksum.h"
+#include "protocol/validate.h"
 
 namespace lf::client {
 
@@ -116,6 +117,11 @@ Status PartialModel::Insert(const proto::Chunk& c, std::span<const uint8_t> data
     const bool compressed = info.compression != codec::Compression::kNone;
     if (compressed && info.raw_size > codec::kMaxChunkRawSize) {
       return decoder_.Decode(info, data).status();  // the exact error, before any allocation
+    }
+    // The declared raw size is capped before the arena gives it room.
+    if (Status cap = proto::CheckChunkRawSize(info.raw_size, data.size(), c.compression(), proto::ServerLimits{});
+        !cap.ok()) {
+      return Status::Corruption("chunk " + std::to_string(info.index) + ": " + cap.message());
     }
     const size_t stored_room = (data.size() + 63) & ~size_t{63};
     std::span<uint8_t> mem = Allocate(stored_room + (compressed ? info.raw_size : 0), &rc->memory);

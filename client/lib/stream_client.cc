@@ -147,6 +147,7 @@ StreamClient::Outcome StreamClient::Pump() {
       if (m.has_cancel()) m.mutable_cancel()->set_stream_id(stream_id_);
       Status s = conn_->Send(m);
       if (!s.ok()) {
+        cause_ = s;
         Emit({StreamEvent::Kind::kDisconnected, 0, 0, 0, s.ToString()});
         return Outcome::kReconnect;
       }
@@ -154,14 +155,20 @@ StreamClient::Outcome StreamClient::Pump() {
     std::span<const uint8_t> chunk_data;  // a chunk's data, in the connection's receive buffer
     StatusOr<std::optional<proto::ServerMessage>> r = conn_->Receive(opt_.io_timeout_ms, wake_fd_, &chunk_data);
     if (!r.ok()) {
-      Emit({StreamEvent::Kind::kDisconnected, 0, 0, 0, r.status().ToString()});
+      // A frame or message the protocol does not allow is the server's fault:
+      // said so, not taken for a network drop.
+      const bool violation =
+          r.status().code() == Status::Code::kInvalidArgument || r.status().code() == Status::Code::kCorruption;
+      cause_ = violation ? r.status().WithContext("protocol violation by the server") : r.status();
+      Emit({StreamEvent::Kind::kDisconnected, 0, 0, 0, cause_.ToString()});
       return Outcome::kReconnect;
     }
     if (!*r) {
       uint64_t v;
       (void)!::read(wake_fd_, &v, sizeof v);
       if (Clock::now() - last_receive > std::chrono::milliseconds(opt_.io_timeout_ms)) {
-        Emit({StreamEvent::Kind::kDisconnected, 0, 0, 0, "no message for " + std::to_string(opt_.io_timeout_ms) + " ms"});
+        cause_ = Status::Unavailable("no message from the server for " + std::to_string(opt_.io_timeout_ms) + " ms");
+        Emit({StreamEvent::Kind::kDisconnected, 0, 0, 0, cause_.ToString()});
         return Outcome::kReconnect;
       }
       continue;
@@ -187,7 +194,14 @@ StreamClient::Outcome StreamClient::Pump() {
           done_ = true;
           cv_.notify_all();
           return Outcome::kFail;
+        } else if (st.chunk_count() != model_->chunk_count() ||
+                   static_cast<uint32_t>(st.chunks_per_level_size()) != model_->levels()) {
+          cause_ = Status::Corruption("protocol violation by the server: stream_start of model '" + opt_.model +
+                                      "' has the same fingerprint but other chunk counts");
+          Emit({StreamEvent::Kind::kDisconnected, 0, 0, 0, cause_.ToString()});
+          return Outcome::kReconnect;
         }
+        stream_max_level_ = st.max_level();
         cv_.notify_all();
         break;
       }
@@ -203,8 +217,17 @@ StreamClient::Outcome StreamClient::Pump() {
         if (chunk_data.empty()) chunk_data = {reinterpret_cast<const uint8_t*>(c.data().data()), c.data().size()};
         const uint64_t size = chunk_data.size();
         if (pm->has_chunk(index)) {
-          std::lock_guard<std::mutex> lock(mu_);
-          ++stats_.duplicate_chunks;
+          // The server never sends a chunk twice (held ones are listed in the
+          // Subscribe): a duplicate is a violation, and a stream of them must
+          // not end in "complete".
+          {
+            std::lock_guard<std::mutex> lock(mu_);
+            ++stats_.duplicate_chunks;
+          }
+          cause_ = Status::Corruption("protocol violation by the server: chunk " + std::to_string(index) +
+                                      " received twice");
+          Emit({StreamEvent::Kind::kDisconnected, index, level, 0, cause_.ToString()});
+          return Outcome::kReconnect;
         } else {
           Status s = pm->Insert(c, chunk_data);
           if (!s.ok()) {
@@ -231,11 +254,22 @@ StreamClient::Outcome StreamClient::Pump() {
         Emit({StreamEvent::Kind::kLevelComplete, m.level_complete().level(), 0, 0, {}});
         cv_.notify_all();
         break;
-      case proto::ServerMessage::kStreamComplete:
+      case proto::ServerMessage::kStreamComplete: {
         if (m.stream_complete().stream_id() != stream_id_) break;
+        std::shared_ptr<PartialModel> pm = model();
+        if (!m.stream_complete().cancelled() && (!pm || pm->complete_levels() <= stream_max_level_)) {
+          uint32_t want = pm ? pm->level_begin(stream_max_level_ + 1) : 0, held = 0;
+          for (uint32_t l = 0; pm && l <= stream_max_level_; ++l) held += pm->held_in_level(l);
+          cause_ = Status::Corruption("protocol violation by the server: stream complete with " +
+                                      std::to_string(want - held) + " of the " + std::to_string(want) +
+                                      " chunks of levels 0-" + std::to_string(stream_max_level_) + " missing");
+          Emit({StreamEvent::Kind::kDisconnected, 0, 0, 0, cause_.ToString()});
+          return Outcome::kReconnect;
+        }
         Emit({StreamEvent::Kind::kStreamComplete, m.stream_complete().cancelled() ? 1u : 0u, 0, 0, {}});
         Finish(Status::Ok());
         return Outcome::kDone;
+      }
       case proto::ServerMessage::kError: {
         const proto::Error& e = m.error();
         Emit({StreamEvent::Kind::kError, static_cast<uint32_t>(e.code()), 0, 0, e.message()});
@@ -243,7 +277,10 @@ StreamClient::Outcome StreamClient::Pump() {
           Finish(StatusFromError(e));
           return Outcome::kFail;
         }
-        if (e.fatal()) return Outcome::kReconnect;
+        if (e.fatal()) {
+          cause_ = StatusFromError(e);
+          return Outcome::kReconnect;
+        }
         break;
       }
       default:
@@ -254,21 +291,32 @@ StreamClient::Outcome StreamClient::Pump() {
 
 void StreamClient::Run() {
   int failures = 0;
+  auto held = [this] {
+    std::lock_guard<std::mutex> lock(mu_);
+    return model_ ? model_->held_chunks() : 0u;
+  };
+  auto give_up = [&](const Status& why) {
+    Finish(why.WithContext("gave up after " + std::to_string(failures) + " failed connection" +
+                           (failures == 1 ? "" : "s") + " to " + opt_.connect.host + ":" +
+                           std::to_string(opt_.connect.port) + ", the last one"));
+  };
   for (;;) {
-    uint64_t before;
-    {
-      std::lock_guard<std::mutex> lock(mu_);
-      before = stats_.chunks_received;
-    }
+    const uint32_t before = held();
+    cause_ = Status::Ok();
     Outcome o = Pump();
     {
       std::lock_guard<std::mutex> lock(conn_mu_);
       conn_.reset();
     }
     if (o != Outcome::kReconnect || stop_) return;
-    {
-      std::lock_guard<std::mutex> lock(mu_);
-      if (stats_.chunks_received > before) failures = 0;
+    // Only a connection that brought new chunks resets the count: one that
+    // ends at once (a violation, an immediate close) is a failure like a
+    // refused connect, so the backoff grows and the limit holds.
+    if (held() > before) {
+      failures = 0;
+    } else if (++failures > opt_.reconnect_attempts) {
+      give_up(cause_.ok() ? Status::Unavailable("the connection ended") : cause_);
+      return;
     }
     for (;;) {
       if (stop_) return;
@@ -283,8 +331,12 @@ void StreamClient::Run() {
       Emit({StreamEvent::Kind::kDisconnected, 0, 0, 0, s.ToString()});
       ++failures;
       bool permanent = s.code() == Status::Code::kNotFound || s.code() == Status::Code::kInvalidArgument;
-      if (permanent || failures > opt_.reconnect_attempts) {
+      if (permanent) {
         Finish(s);
+        return;
+      }
+      if (failures > opt_.reconnect_attempts) {
+        give_up(s);
         return;
       }
     }

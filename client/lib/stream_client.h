@@ -45,7 +45,10 @@ struct StreamOptions {
   std::string model;
   uint32_t max_level = UINT32_MAX;  // clamped by the server
   std::optional<proto::View> view;
-  int reconnect_attempts = 10;      // consecutive failures before giving up
+  // Consecutive failures before giving up: a connection that fails, or one
+  // that ends (dropped, a protocol violation, a retryable server error)
+  // without a new chunk, counts as one. The final status names the last cause.
+  int reconnect_attempts = 10;
   int reconnect_backoff_ms = 50;    // doubles per failure, up to 2 s
   int io_timeout_ms = 30000;        // silence that counts as a dropped connection
   // Testing: cut the connection (client side) after this many chunks on each connection.
@@ -101,6 +104,8 @@ class StreamClient {
   uint32_t stream_id_ = 0;
   int connection_number_ = 0;
   uint64_t chunks_this_connection_ = 0;
+  uint32_t stream_max_level_ = 0;  // the current stream's StreamStart.max_level
+  Status cause_;                   // why the last connection ended (Pump -> kReconnect)
 
   mutable std::mutex mu_;
   mutable std::condition_variable cv_;

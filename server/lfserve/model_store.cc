@@ -1,7 +1,9 @@
 #include "server/lfserve/model_store.h"
 
 #include <dirent.h>
+#include <fcntl.h>
 #include <sys/stat.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <cerrno>
@@ -34,7 +36,58 @@ void PutLe(uint8_t* p, uint64_t v, int n) {
 
 constexpr char kExt[] = ".lfm";
 
+int64_t MtimeNs(const struct stat& st) { return int64_t{st.st_mtim.tv_sec} * 1000000000 + st.st_mtim.tv_nsec; }
+
 }  // namespace
+
+Model::~Model() {
+  if (fd >= 0) ::close(fd);
+}
+
+Status ReadStoredChunk(const Model& m, uint32_t index, std::string* out) {
+  const codec::ChunkInfo& c = m.reader.chunks()[index];
+  const size_t at = out->size();
+  out->resize(at + c.stored_size);
+  char* p = out->data() + at;
+  size_t got = 0;
+  while (got < c.stored_size) {
+    ssize_t n = ::pread(m.fd, p + got, c.stored_size - got, static_cast<off_t>(c.offset + got));
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) {
+      out->resize(at);
+      return Status::Corruption("model '" + m.name + "' chunk " + std::to_string(index) + ": " +
+                                (n < 0 ? std::string("read failed: ") + std::strerror(errno)
+                                       : "the file " + m.path + " was truncated since it was verified"));
+    }
+    got += static_cast<size_t>(n);
+  }
+  if (Crc32c(p, c.stored_size) != c.crc32c) {
+    out->resize(at);
+    return Status::Corruption("model '" + m.name + "' chunk " + std::to_string(index) + ": the file " + m.path +
+                              " was changed in place since it was verified (checksum mismatch)");
+  }
+  return Status::Ok();
+}
+
+bool StillIntact(const Model& m) {
+  struct stat st;
+  if (m.fd < 0 || ::fstat(m.fd, &st) != 0) return false;
+  if (static_cast<uint64_t>(st.st_size) != m.file_size) return false;
+  if (MtimeNs(st) == m.mtime_ns) return true;
+  // Written to but the same size: intact only if every byte served still verifies.
+  std::vector<uint8_t> head(m.header.size());
+  std::span<const uint8_t> h = m.reader.header_message();
+  const off_t head_at = h.data() - m.reader.file_bytes().data();
+  if (::pread(m.fd, head.data(), head.size(), head_at) != static_cast<ssize_t>(head.size()) || head != m.header) {
+    return false;
+  }
+  std::string buf;
+  for (uint32_t i = 0; i < m.reader.chunks().size(); ++i) {
+    buf.clear();
+    if (!ReadStoredChunk(m, i, &buf).ok()) return false;
+  }
+  return true;
+}
 
 uint64_t ModelFingerprint(const codec::ModelReader& r) {
   std::span<const uint8_t> h = r.header_message();
@@ -61,9 +114,39 @@ uint64_t ModelFingerprint(const codec::ModelReader& r) {
 }
 
 StatusOr<std::shared_ptr<const Model>> LoadModel(const std::string& path, const std::string& name) {
-  LF_ASSIGN_OR_RETURN(codec::ModelReader reader, codec::ModelReader::Open(path));
-  LF_RETURN_IF_ERROR(reader.VerifyAll());
-  auto m = std::make_shared<Model>(name, path, std::move(reader));
+  // The descriptor first, the map second, then check both are the same inode
+  // (a rename in between would map one file and read another).
+  int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) return Status::IOError(path + ": cannot open: " + std::strerror(errno));
+  struct stat st;
+  if (::fstat(fd, &st) != 0) {
+    Status s = Status::IOError(path + ": cannot stat: " + std::strerror(errno));
+    ::close(fd);
+    return s;
+  }
+  StatusOr<codec::ModelReader> opened = codec::ModelReader::Open(path);
+  struct stat now;
+  if (opened.ok() && (::stat(path.c_str(), &now) != 0 || now.st_ino != st.st_ino || now.st_dev != st.st_dev)) {
+    opened = Status::Unavailable(path + ": the file was replaced while it was being opened; reload again");
+  }
+  if (opened.ok()) {
+    Status v = opened->VerifyAll();
+    if (!v.ok()) opened = v;
+  }
+  if (!opened.ok()) {
+    ::close(fd);
+    return opened.status();
+  }
+  auto m = std::make_shared<Model>(name, path, std::move(*opened));
+  m->fd = fd;
+  m->file_size = st.st_size;
+  m->device = st.st_dev;
+  m->inode = st.st_ino;
+  m->mtime_ns = MtimeNs(st);
+  if (m->reader.file_bytes().size() != m->file_size) {
+    return Status::Unavailable(path + ": the file changed size while it was being opened; reload again");
+  }
+  m->header.assign(m->reader.header_message().begin(), m->reader.header_message().end());
   const auto& chunks = m->reader.chunks();
   uint32_t levels = chunks.empty() ? 1 : chunks.back().level + 1;
   m->chunks_per_level.assign(levels, 0);
@@ -101,13 +184,6 @@ StatusOr<std::shared_ptr<const Model>> LoadModel(const std::string& path, const 
       m->max_frame_bytes = std::max<uint64_t>(m->max_frame_bytes, chunk_head.size() + c.stored_size);
     }
   }
-  struct stat st;
-  if (::stat(path.c_str(), &st) == 0) {
-    m->file_size = st.st_size;
-    m->device = st.st_dev;
-    m->inode = st.st_ino;
-    m->mtime_ns = int64_t{st.st_mtim.tv_sec} * 1000000000 + st.st_mtim.tv_nsec;
-  }
   return std::shared_ptr<const Model>(std::move(m));
 }
 
@@ -133,13 +209,14 @@ Status ModelStore::Reload() {
     std::string name = f.substr(0, f.size() - (sizeof(kExt) - 1));
     struct stat st;
     if (::stat(path.c_str(), &st) != 0 || !S_ISREG(st.st_mode)) continue;
+    std::shared_ptr<const Model> served;  // the version the old catalog serves, if any
     if (old) {
       auto it = old->models.find(name);
       if (it != old->models.end()) {
+        served = it->second;
         const Model& m = *it->second;
-        int64_t mt = int64_t{st.st_mtim.tv_sec} * 1000000000 + st.st_mtim.tv_nsec;
         if (m.file_size == static_cast<uint64_t>(st.st_size) && m.inode == st.st_ino && m.device == st.st_dev &&
-            m.mtime_ns == mt) {
+            m.mtime_ns == MtimeNs(st)) {
           next->models[name] = it->second;
           continue;
         }
@@ -147,6 +224,14 @@ Status ModelStore::Reload() {
     }
     StatusOr<std::shared_ptr<const Model>> m = LoadModel(path, name);
     if (!m.ok()) {
+      if (served && StillIntact(*served)) {
+        // The replacement is damaged: keep serving the last good version.
+        log::Error("model_kept", {{"file", path}, {"error", m.status().ToString()},
+                                  {"serving", "the last good version"}});
+        next->skipped.push_back(path + ": " + m.status().ToString() + " (the last good version is still served)");
+        next->models[name] = served;
+        continue;
+      }
       log::Error("model_skipped", {{"file", path}, {"error", m.status().ToString()}});
       next->skipped.push_back(path + ": " + m.status().ToString());
       continue;

@@ -2,7 +2,17 @@
 // fully verified (all checksums) and served under its file name without
 // ".lfm". Damaged files are skipped with a logged error naming them. A reload
 // (SIGHUP) builds a new catalog and swaps it in; sessions keep the snapshot
-// (and therefore the mapping) they subscribed with until they end.
+// (and therefore the file) they subscribed with until they end. A file that
+// changed and no longer verifies does not replace the version already
+// served: the catalog keeps that one as long as its own bytes still verify
+// (a file replaced by rename keeps its old inode alive; one overwritten in
+// place does not), and logs `model_kept`.
+//
+// Sessions read a chunk's bytes with pread() from the file the model was
+// verified from and check its CRC-32C before sending it (never straight from
+// the map: a file truncated or overwritten in place under a live map would
+// send other bytes, or fault). A chunk that no longer reads back as verified
+// ends the stream with ERROR_MODEL_CHANGED (ReadStoredChunk).
 //
 // Names come only from directory entries; nothing from the wire is ever a path:
 // sessions look names up in the snapshot's map.
@@ -30,6 +40,9 @@ proto::Chunk ChunkFrameMeta(const codec::ChunkInfo& c, uint32_t stream_id);
 struct Model {
   Model(std::string name_, std::string path_, codec::ModelReader reader_)
       : name(std::move(name_)), path(std::move(path_)), reader(std::move(reader_)) {}
+  ~Model();
+  Model(const Model&) = delete;
+  Model& operator=(const Model&) = delete;
 
   std::string name;  // catalog name
   std::string path;
@@ -45,6 +58,8 @@ struct Model {
   // Identity of the file on disk, to skip re-verifying unchanged files on reload.
   uint64_t file_size = 0, device = 0, inode = 0;
   int64_t mtime_ns = 0;
+  int fd = -1;  // the verified file, open for pread (the same inode as the map)
+  std::vector<uint8_t> header;  // a copy of the model header message (StreamStart)
 
   uint32_t levels() const { return static_cast<uint32_t>(chunks_per_level.size()); }
 };
@@ -67,6 +82,16 @@ uint64_t ModelFingerprint(const codec::ModelReader& reader);
 
 // Opens, verifies and indexes one file.
 StatusOr<std::shared_ptr<const Model>> LoadModel(const std::string& path, const std::string& name);
+
+// Reads stored chunk `index` of `m` from its file into `out` (appended) and
+// checks it against the chunk table: its size and CRC-32C. Corruption naming
+// the model and chunk when the file was truncated or changed since it was
+// verified.
+Status ReadStoredChunk(const Model& m, uint32_t index, std::string* out);
+
+// Whether the file still holds the bytes the model was verified from: the
+// open file's size and mtime are unchanged, or every chunk still verifies.
+bool StillIntact(const Model& m);
 
 class ModelStore {
  public:

@@ -4,6 +4,7 @@
 #include <netinet/tcp.h>
 #include <sys/socket.h>
 
+#include <atomic>
 #include <csignal>
 #include <cstdio>
 #include <thread>
@@ -99,31 +100,54 @@ struct Server::Impl {
     metrics.models_skipped.store(static_cast<int64_t>(snap->skipped.size()));
   }
 
+  // Refuses a connection with a fatal ERROR_LIMIT frame, over TLS when the
+  // server speaks TLS (the client could not read a plain frame); the whole
+  // exchange is bounded by 2 s, and at most kMaxTlsRejects TLS handshakes for
+  // refused connections run at once (past that, a bare close).
+  static constexpr int kMaxTlsRejects = 32;
+  std::atomic<int> tls_rejects{0};
   asio::awaitable<void> Reject(tcp::socket s, std::string message) {
-    // Plain TCP only: a TLS client could not read the frame, it just sees the close.
-    if (!config.tls()) {
-      proto::ServerMessage m;
-      m.mutable_error()->set_code(proto::ERROR_LIMIT);
-      m.mutable_error()->set_message(message);
-      m.mutable_error()->set_fatal(true);
-      std::string frame;
-      (void)proto::AppendFrame(m, UINT32_MAX, &frame);
-      error_code ec;
-      asio::steady_timer t(s.get_executor());
-      t.expires_after(std::chrono::seconds(2));
-      t.async_wait([&s](error_code e) {
+    proto::ServerMessage m;
+    m.mutable_error()->set_code(proto::ERROR_LIMIT);
+    m.mutable_error()->set_message(message);
+    m.mutable_error()->set_fatal(true);
+    std::string frame;
+    (void)proto::AppendFrame(m, UINT32_MAX, &frame);
+    error_code ec;
+    asio::steady_timer t(s.get_executor());
+    t.expires_after(std::chrono::seconds(2));
+    if (config.tls()) {
+      if (tls_rejects.fetch_add(1) >= kMaxTlsRejects) {
+        tls_rejects.fetch_sub(1);
+        s.close(ec);
+        co_return;
+      }
+      asio::ssl::stream<tcp::socket> ts(std::move(s), tls);
+      t.async_wait([&ts](error_code e) {
         if (!e) {
           error_code ignored;
-          s.close(ignored);
+          ts.lowest_layer().close(ignored);
         }
       });
-      co_await asio::async_write(s, asio::buffer(frame), asio::redirect_error(asio::use_awaitable, ec));
-      s.shutdown(tcp::socket::shutdown_send, ec);
-      uint8_t sink[256];
-      while (!ec) co_await s.async_read_some(asio::buffer(sink), asio::redirect_error(asio::use_awaitable, ec));
+      co_await ts.async_handshake(asio::ssl::stream_base::server, asio::redirect_error(asio::use_awaitable, ec));
+      if (!ec) co_await asio::async_write(ts, asio::buffer(frame), asio::redirect_error(asio::use_awaitable, ec));
+      if (!ec) co_await ts.async_shutdown(asio::redirect_error(asio::use_awaitable, ec));
       t.cancel();
+      ts.lowest_layer().close(ec);
+      tls_rejects.fetch_sub(1);
+      co_return;
     }
-    error_code ec;
+    t.async_wait([&s](error_code e) {
+      if (!e) {
+        error_code ignored;
+        s.close(ignored);
+      }
+    });
+    co_await asio::async_write(s, asio::buffer(frame), asio::redirect_error(asio::use_awaitable, ec));
+    s.shutdown(tcp::socket::shutdown_send, ec);
+    uint8_t sink[256];
+    while (!ec) co_await s.async_read_some(asio::buffer(sink), asio::redirect_error(asio::use_awaitable, ec));
+    t.cancel();
     s.close(ec);
   }
 

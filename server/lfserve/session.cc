@@ -136,6 +136,13 @@ void Session::Fail(proto::ErrorCode code, const std::string& message) {
   if (closing_ || closed_) return;
   ctx_.metrics.CountError(code);
   log::Info("session_fail", {{"id", id_}, {"peer", peer_}, {"code", proto::ErrorCode_Name(code)}, {"message", message}});
+  if (!transport_ready_) {
+    // The TLS handshake is not done: no frame can reach the peer, so close now
+    // (not after the write timeout a flush would be given).
+    close_reason_ = proto::ErrorCode_Name(code).c_str();
+    Close(close_reason_);
+    return;
+  }
   proto::ServerMessage m;
   proto::Error* e = m.mutable_error();
   e->set_code(code);
@@ -158,10 +165,11 @@ asio::awaitable<void> Session::do_read() {
   auto self = shared_from_this();
   error_code ec;
   co_await transport_.Handshake(ec);
-  if (ec) {
+  if (ec || closed_) {
     Close("tls handshake failed");
     co_return;
   }
+  transport_ready_ = true;
   asio::co_spawn(transport_.socket().get_executor(), [self] { return self->do_write(); }, asio::detached);
   while (!closed_ && !closing_) {
     uint64_t before = bytes_in_;
@@ -170,13 +178,15 @@ asio::awaitable<void> Session::do_read() {
     if (closed_) break;
     switch (r.kind) {
       case FrameReader::Result::Kind::kMessage: {
-        last_activity_ = Clock::now();
+        // A Ping is not activity: pings alone do not keep an idle session.
+        const auto received_at = Clock::now();
+        if (r.message.msg_case() != proto::ClientMessage::kPing) last_activity_ = received_at;
         if (!closing_) Handle(r.message);
         // At most max_client_messages_per_second, counted in 50 ms windows:
         // past that, stop reading until the window ends (TCP pushes back).
         const int64_t rate = ctx_.config.limits.max_client_messages_per_second;
         if (rate > 0 && ++window_messages_ > std::max<int64_t>(1, rate / 20)) {
-          if (last_activity_ < window_end_ && !closed_ && !closing_) {
+          if (received_at < window_end_ && !closed_ && !closing_) {
             ctx_.metrics.read_pauses.fetch_add(1, std::memory_order_relaxed);
             read_pause_.expires_at(window_end_);
             co_await read_pause_.async_wait(asio::redirect_error(asio::use_awaitable, ec));
@@ -271,7 +281,9 @@ void Session::Handle(proto::ClientMessage& m) {
     case proto::ClientMessage::kPing: {
       proto::ServerMessage r;
       r.mutable_pong()->set_nonce(m.ping().nonce());
-      Queue(r);
+      std::string frame;
+      (void)proto::AppendFrame(r, UINT32_MAX, &frame);
+      QueueFrame({std::move(frame), {}, {}, nullptr, /*pong=*/true});
       return;
     }
     case proto::ClientMessage::MSG_NOT_SET:
@@ -293,15 +305,25 @@ void Session::HandleHello(const proto::Hello& h) {
   }
   const std::string& want = ctx_.config.access_token;
   if (!want.empty()) {
+    const auto now = Clock::now();
+    if (int64_t wait = ctx_.registry.AuthBlockedMs(address_, now); wait > 0) {
+      // Guessing tokens: refused unseen until the backoff has passed.
+      Fail(proto::ERROR_LIMIT, "too many wrong access tokens from " + address_ + "; try again in " +
+                                   std::to_string(wait) + " ms");
+      return;
+    }
     const std::string& got = h.access_token();
     bool ok = got.size() == want.size() && CRYPTO_memcmp(got.data(), want.data(), want.size()) == 0;
     if (!ok) {
+      ctx_.registry.NoteAuthFailure(address_, now);
       Fail(proto::ERROR_UNAUTHENTICATED, got.empty() ? "this server requires an access token"
                                                      : "the access token is wrong");
       return;
     }
+    ctx_.registry.NoteAuthSuccess(address_);
   }
   handshake_done_ = true;
+  ctx_.registry.MarkHello(id_);
   log::Info("session_hello", {{"id", id_}, {"peer", peer_}, {"client", Printable(h.client_name())}});
   proto::ServerMessage r;
   proto::Welcome* w = r.mutable_welcome();
@@ -371,7 +393,7 @@ void Session::HandleSubscribe(const proto::Subscribe& s) {
   log::Info("stream_start", {{"id", id_}, {"stream", s.stream_id()}, {"model", model->name},
                              {"max_level", max_level}, {"chunks_to_send", stream_->scheduler.chunks_to_send()}});
   ControlFrame f;
-  f.data = model->reader.header_message();
+  f.data = model->header;
   AppendStreamStartFrame(start, f.data, &f.head, &f.tail);
   f.keep = model;
   QueueFrame(std::move(f));
@@ -391,8 +413,10 @@ asio::awaitable<void> Session::do_write() {
   while (!closed_) {
     batch.clear();
     size_t bytes = 0;
+    bool only_pongs = true;  // a batch of pongs alone is no activity (idle timeout)
     while (!control_.empty()) {
       const ControlFrame& f = control_.front();
+      only_pongs = only_pongs && f.pong;
       bytes += f.head.size() + f.data.size() + f.tail.size();
       batch.push_back(std::move(control_.front()));
       control_.pop_front();
@@ -437,10 +461,21 @@ asio::awaitable<void> Session::do_write() {
           const size_t frame = seg.head.size() + c.stored_size;
           const bool fits = unsent + bytes + frame <= budget;
           if (!fits && !(batch_chunks == 0 && unsent < low_water)) break;
+          // The bytes as verified, or the stream ends: never a chunk that
+          // fails its CRC, never a StreamComplete after one.
+          Status read = ReadStoredChunk(*model, item->value, &seg.head);
+          if (!read.ok()) {
+            log::Error("model_file_changed", {{"id", id_}, {"model", model->name}, {"error", read.ToString()}});
+            const uint32_t sid = stream_->id;
+            stream_.reset();
+            newcomer_.Leave();
+            Error(proto::ERROR_MODEL_CHANGED, read.message() + "; the stream is ended (the server reloads on SIGHUP)",
+                  sid);
+            break;
+          }
           stream_->scheduler.Next();
-          seg.data = model->reader.stored_chunk(item->value);
           bytes += frame;
-          stream_->bytes_sent += seg.data.size();
+          stream_->bytes_sent += c.stored_size;
           batch.push_back(std::move(seg));
           ++chunks_this_connection_;
           ++batch_chunks;
@@ -471,6 +506,7 @@ asio::awaitable<void> Session::do_write() {
         (void)proto::AppendFrame(m, UINT32_MAX, &seg.head);
         bytes += seg.head.size();
         batch.push_back(std::move(seg));
+        only_pongs = false;
         // Level 0 goes out alone: this stream's deeper levels then wait like
         // every other established stream's while newcomers remain.
         if (level0_out) break;
@@ -484,6 +520,7 @@ asio::awaitable<void> Session::do_write() {
         flushed_.cancel();
         co_return;
       }
+      if (!control_.empty()) continue;  // queued while the batch was built (a stream that failed)
       wake_.expires_at(Clock::time_point::max());
       error_code ec;
       co_await wake_.async_wait(asio::redirect_error(asio::use_awaitable, ec));
@@ -519,7 +556,7 @@ asio::awaitable<void> Session::do_write() {
       error_code ec;
       size_t n = co_await transport_.Write(slice, ec);
       write_in_flight_ = false;
-      last_activity_ = Clock::now();
+      if (!only_pongs || batch_chunks > 0) last_activity_ = Clock::now();
       bytes_out_ += n;
       ctx_.metrics.bytes_sent.fetch_add(n, std::memory_order_relaxed);
       if (ec) {

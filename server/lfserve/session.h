@@ -4,8 +4,10 @@
 //             scheduler only while the batch plus what the kernel has not sent
 //             yet (SIOCOUTQNSD) stays within send_queue_bytes; when the kernel
 //             holds unsent_bytes_low_water or more (TCP_NOTSENT_LOWAT) it waits
-//             for writability first. Chunks go out as gathered buffers straight
-//             from the model's memory map. So a ViewUpdate or Cancel finds at
+//             for writability first. Each chunk is read from the model's file
+//             (pread) and checked against its CRC-32C before it is queued (a
+//             file changed in place ends the stream with ERROR_MODEL_CHANGED).
+//             So a ViewUpdate or Cancel finds at
 //             most max(send_queue_bytes, low water + one chunk) committed in
 //             the old order. A batch ends after LevelComplete(0). ViewUpdates
 //             only store the latest view; it takes effect before the next
@@ -103,6 +105,7 @@ class Session final : public SessionHandle, public std::enable_shared_from_this<
   int64_t window_messages_ = 0;
 
   // All below: touched only on the strand.
+  bool transport_ready_ = false;  // TLS handshake done (plain: at once)
   bool handshake_done_ = false;
   bool closing_ = false;  // fatal error queued: flush, half-close, drain
   bool closed_ = false;
@@ -114,6 +117,7 @@ class Session final : public SessionHandle, public std::enable_shared_from_this<
     std::span<const uint8_t> data;
     std::string tail;
     std::shared_ptr<const Model> keep;
+    bool pong = false;  // a Pong: not activity for the idle timeout
   };
   void QueueFrame(ControlFrame f);
   std::deque<ControlFrame> control_;

@@ -3,6 +3,7 @@
 #pragma once
 
 #include <atomic>
+#include <chrono>
 #include <cstdint>
 #include <map>
 #include <memory>
@@ -61,14 +62,29 @@ class NewcomerMark {
 class SessionRegistry {
  public:
   enum class Admission { kOk, kMaxClients, kPerAddress, kShuttingDown };
+  using Clock = std::chrono::steady_clock;
 
   SessionRegistry(const Limits& limits, Metrics& metrics) : limits_(limits), metrics_(metrics) {}
 
   // Reserves a slot for a connection from `address`; on kOk the caller must
   // later call Remove(address) exactly once (a session does so when it ends).
+  // When the address is at max_connections_per_address, its oldest session
+  // that has not said Hello yet is shut down (ERROR_LIMIT) to make room, so
+  // idle sockets cannot lock an address out; only when every session of the
+  // address is past Hello is the newcomer refused (kPerAddress).
   Admission TryAdmit(const std::string& address);
   uint64_t Register(const std::string& address, std::weak_ptr<SessionHandle> session);
+  void MarkHello(uint64_t id);  // the session completed its Hello
   void Remove(uint64_t id, const std::string& address);
+
+  // Wrong access tokens, per address: after kFreeAuthFailures failures in a
+  // row, every further Hello from the address is refused for a backoff that
+  // doubles per failure from 100 ms up to 10 s, without looking at its token;
+  // a right token resets the count. AuthBlockedMs: what is left of the block.
+  static constexpr int kFreeAuthFailures = 3;
+  int64_t AuthBlockedMs(const std::string& address, Clock::time_point now);
+  void NoteAuthFailure(const std::string& address, Clock::time_point now);
+  void NoteAuthSuccess(const std::string& address);
   // Refuses new sessions and shuts every live one down.
   void ShutdownAll(proto::ErrorCode code, const std::string& message);
   size_t size() const;
@@ -81,7 +97,19 @@ class SessionRegistry {
   bool shutting_down_ = false;                         // guarded by mu_
   size_t admitted_ = 0;                                // guarded by mu_
   std::map<std::string, int64_t> per_address_;         // guarded by mu_
-  std::map<uint64_t, std::weak_ptr<SessionHandle>> sessions_;  // guarded by mu_
+  struct Entry {
+    std::weak_ptr<SessionHandle> session;
+    std::string address;
+    bool hello = false;    // past Hello: never evicted
+    bool evicted = false;  // shut down to make room, not yet removed
+  };
+  std::map<uint64_t, Entry> sessions_;                 // guarded by mu_
+  std::map<std::string, int64_t> evicted_;             // guarded by mu_: per address
+  struct AuthFailures {
+    int count = 0;
+    Clock::time_point last{}, blocked_until{};
+  };
+  std::map<std::string, AuthFailures> auth_;           // guarded by mu_
   uint64_t next_id_ = 1;                               // guarded by mu_
 };
 

@@ -12,7 +12,7 @@ target_link_libraries(lfserve_unit_test PRIVATE lfserve_lib lf_serve_test_suppor
 gtest_discover_tests(lfserve_unit_test)
 
 # Against a real lfserve process: bad input, limits, timeouts, metrics, reload, TLS, shutdown.
-add_executable(lfserve_process_test process_test.cc newcomer_test.cc)
+add_executable(lfserve_process_test process_test.cc newcomer_test.cc hardening_test.cc)
 target_link_libraries(lfserve_process_test PRIVATE lf_client lf_serve_test_support GTest::gtest_main)
 gtest_discover_tests(lfserve_process_test DISCOVERY_TIMEOUT 30)
 target_compile_definitions(lfserve_process_test PRIVATE LFSERVE_PATH="$<TARGET_FILE:lfserve>")
