@@ -2,8 +2,10 @@
 #include "client/lfload/load_runner.h"
 
 #include <netinet/tcp.h>
+#include <poll.h>
 
 #include <algorithm>
+#include <cerrno>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -53,6 +55,7 @@ using tcp = asio::ip::tcp;
 using Clock = std::chrono::steady_clock;
 constexpr uint32_t kStreamId = 1;
 constexpr size_t kReadBuffer = 16384;
+constexpr int kPreflightReplyMs = 5000;  // Welcome and Catalog, from the Hello sent
 
 double Ms(Clock::time_point a, Clock::time_point b) {
   return std::chrono::duration<double, std::milli>(b - a).count();
@@ -560,12 +563,30 @@ StatusOr<std::vector<CatalogModel>> Preflight(const LoadOptions& o) {
   if (ec) return Status::Unavailable(where + ": sending hello: " + ec.message());
   proto::FrameDecoder dec(64u << 20);
   proto::ServerLimits limits;
-  // A read timeout via SO_RCVTIMEO on the blocking socket.
-  struct timeval tv{5, 0};
-  ::setsockopt(sock.native_handle(), SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
+  // One deadline for the whole reply (Welcome, then Catalog), whatever the
+  // server sends meanwhile: poll() before every read. (SO_RCVTIMEO does not
+  // bound Asio's blocking reads, which wait again after EAGAIN.)
+  // At most 5 s, and no longer than the run itself (--duration).
+  const int reply_ms = static_cast<int>(std::clamp(o.duration_s * 1000.0, 1000.0, double{kPreflightReplyMs}));
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::milliseconds(reply_ms);
+  bool welcomed = false;
+  uint64_t received = 0;
   for (;;) {
+    const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(deadline - std::chrono::steady_clock::now());
+    pollfd pfd{sock.native_handle(), POLLIN, 0};
+    int ready = left.count() > 0 ? ::poll(&pfd, 1, static_cast<int>(left.count())) : 0;
+    if (ready < 0 && errno == EINTR) continue;
+    if (ready <= 0) {
+      return Status::Unavailable(where + ": no catalog within " + std::to_string(reply_ms) + " ms (" +
+                                 (welcomed ? std::string("the server sent Welcome, then nothing more")
+                                           : received > 0 ? "the server sent " + std::to_string(received) +
+                                                                " bytes but no complete Welcome"
+                                                          : std::string("the server accepted and sent nothing")) +
+                                 "); is it an lfserve?");
+    }
     std::span<uint8_t> room = dec.Prepare(1);
     size_t n = sock.read_some(asio::buffer(room.data(), room.size()), ec);
+    received += n;
     if (ec) {
       return Status::Unavailable(where + ": " +
                                  (ec == asio::error::eof ? std::string("closed the connection before the catalog")
@@ -582,6 +603,7 @@ StatusOr<std::vector<CatalogModel>> Preflight(const LoadOptions& o) {
         return Status::Unavailable(where + ": server error " + proto::ErrorCode_Name(m.error().code()) + ": " +
                                    m.error().message());
       }
+      if (m.has_welcome()) welcomed = true;
       if (!m.has_catalog()) continue;
       std::vector<CatalogModel> models;
       std::string names;

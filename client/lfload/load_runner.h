@@ -91,7 +91,10 @@ struct CatalogModel {
 // One blocking connection before the run: connect, Hello, CatalogRequest.
 // Unavailable (naming the address) when the server cannot be reached,
 // NotFound naming the model and the catalog when a model of the mix is not
-// served, the server's error text otherwise.
+// served, the server's error text otherwise. Bounded in time: the connect
+// by --connect-timeout-ms, the reply (Welcome and Catalog) by --duration
+// (at least 1 s, at most 5 s), after
+// which it is Unavailable saying what the server did send.
 StatusOr<std::vector<CatalogModel>> Preflight(const LoadOptions& options);
 
 // Resolves the host (refusing non-loopback addresses unless allow_remote) and runs.

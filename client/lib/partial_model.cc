@@ -120,7 +120,7 @@ Status PartialModel::Insert(const proto::Chunk& c, std::span<const uint8_t> data
     }
     // The declared raw size is capped before the arena gives it room.
     if (Status cap = proto::CheckChunkRawSize(info.raw_size, data.size(), c.compression(), proto::ServerLimits{});
-        !cap.ok()) {
+        compressed && !cap.ok()) {
       return Status::Corruption("chunk " + std::to_string(info.index) + ": " + cap.message());
     }
     const size_t stored_room = (data.size() + 63) & ~size_t{63};

@@ -3,6 +3,9 @@
 #include <sys/stat.h>
 
 #include <algorithm>
+#include <cctype>
+#include <cstdio>
+#include <cstdlib>
 #include <cmath>
 #include <map>
 #include <numeric>
@@ -361,6 +364,65 @@ Status CheckPlyHeader(const std::string& path) {
   return Status::Ok();
 }
 
+// OFF headers ("[ST][C][N][4][n]OFF", then vertex, face and edge counts,
+// maybe on the same line) are taken at their word too: assimp reserves the
+// vertex count before reading a vertex (a 309-byte file declaring 353 billion
+// vertices reached a 15.8 GB peak). Refuse counts the file cannot hold: each
+// vertex takes at least 4 bytes (two coordinates and separators at the very
+// least), each face at least 2.
+Status CheckOffHeader(const std::string& path) {
+  std::string ext;
+  if (size_t dot = path.find_last_of('.'); dot != std::string::npos) ext = path.substr(dot + 1);
+  for (char& ch : ext) ch = static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
+  if (ext != "off") return Status::Ok();
+  FILE* f = std::fopen(path.c_str(), "rb");
+  if (!f) return Status::IOError(path + ": cannot open");
+  std::string head(4096, '\0');
+  size_t got = std::fread(head.data(), 1, head.size(), f);
+  std::fseek(f, 0, SEEK_END);
+  long long file_size = std::ftell(f);
+  std::fclose(f);
+  head.resize(got);
+  // Tokens of the header, comments (#...) skipped.
+  std::vector<std::string> tokens;
+  size_t i = 0;
+  while (i < head.size() && tokens.size() < 5) {
+    char c = head[i];
+    if (c == '#') {
+      while (i < head.size() && head[i] != '\n') ++i;
+      continue;
+    }
+    if (std::isspace(static_cast<unsigned char>(c))) {
+      ++i;
+      continue;
+    }
+    size_t j = i;
+    while (j < head.size() && !std::isspace(static_cast<unsigned char>(head[j])) && head[j] != '#') ++j;
+    tokens.push_back(head.substr(i, j - i));
+    i = j;
+  }
+  if (tokens.empty() || tokens[0].size() < 3 || tokens[0].compare(tokens[0].size() - 3, 3, "OFF") != 0) {
+    return Status::Ok();  // not an OFF header: assimp says what it is
+  }
+  size_t first = 1;
+  if (tokens[0].find('n') != std::string::npos) ++first;  // nOFF: a dimension comes first
+  if (tokens.size() < first + 2) return Status::Ok();
+  auto count = [](const std::string& t, long double* out) {
+    if (t.empty() || t.find_first_not_of("0123456789") != std::string::npos) return false;
+    *out = std::strtold(t.c_str(), nullptr);
+    return true;
+  };
+  long double vertices = 0, faces = 0;
+  if (!count(tokens[first], &vertices) || !count(tokens[first + 1], &faces)) return Status::Ok();
+  if (vertices * 4 + faces * 2 > static_cast<long double>(file_size)) {
+    char what[128];
+    std::snprintf(what, sizeof what, "%.0Lf vertices and %.0Lf faces", vertices, faces);
+    return Status::Corruption(path + ": OFF header declares " + what + ", more than the " +
+                              std::to_string(file_size) + "-byte file can hold (truncated or corrupt)");
+  }
+  return Status::Ok();
+}
+
 }  // namespace
 
 StatusOr<Scene> LoadMeshScene(const std::string& path) {
@@ -370,6 +432,7 @@ StatusOr<Scene> LoadMeshScene(const std::string& path) {
   if (is_dir) return Status::InvalidArgument(path + ": is a directory, not a mesh file");
 
   LF_RETURN_IF_ERROR(CheckPlyHeader(path));
+  LF_RETURN_IF_ERROR(CheckOffHeader(path));
   Assimp::Importer importer;
   importer.SetPropertyInteger(AI_CONFIG_PP_SBP_REMOVE, aiPrimitiveType_POINT | aiPrimitiveType_LINE);
   const unsigned flags = aiProcess_Triangulate | aiProcess_JoinIdenticalVertices | aiProcess_PreTransformVertices |

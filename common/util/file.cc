@@ -2,7 +2,10 @@
 
 #include <cerrno>
 #include <cstring>
+#include <string>
+#include <dirent.h>
 #include <fcntl.h>
+#include <signal.h>
 #include <sys/mman.h>
 #include <sys/stat.h>
 #include <unistd.h>
@@ -19,6 +22,27 @@ std::string DirName(const std::string& path) {
   if (pos == std::string::npos) return ".";
   if (pos == 0) return "/";
   return path.substr(0, pos);
+}
+
+// Removes `path.tmp.<pid>` files left by writers that were killed: those whose
+// pid is not a live process (kill(pid, 0) fails with ESRCH). A live pid's
+// file, even if another program now has that pid, stays.
+void RemoveStaleTemporaries(const std::string& path) {
+  const std::string dir = DirName(path);
+  const size_t slash = path.find_last_of('/');
+  const std::string prefix = (slash == std::string::npos ? path : path.substr(slash + 1)) + ".tmp.";
+  DIR* d = ::opendir(dir.c_str());
+  if (!d) return;
+  while (dirent* e = ::readdir(d)) {
+    const std::string name = e->d_name;
+    if (name.size() <= prefix.size() || name.compare(0, prefix.size(), prefix) != 0) continue;
+    const std::string digits = name.substr(prefix.size());
+    if (digits.size() > 9 || digits.find_first_not_of("0123456789") != std::string::npos) continue;
+    const pid_t pid = static_cast<pid_t>(std::stol(digits));
+    if (pid <= 0 || pid == ::getpid()) continue;
+    if (::kill(pid, 0) != 0 && errno == ESRCH) ::unlink((dir + "/" + name).c_str());
+  }
+  ::closedir(d);
 }
 
 }  // namespace
@@ -57,6 +81,7 @@ AtomicFileWriter::~AtomicFileWriter() { Abandon(); }
 Status AtomicFileWriter::Open(const std::string& path) {
   Abandon();
   path_ = path;
+  RemoveStaleTemporaries(path);
   tmp_ = path + ".tmp." + std::to_string(::getpid());
   fd_ = ::open(tmp_.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
   if (fd_ < 0) return Status::IOError(Errno("create", tmp_));

@@ -11,6 +11,8 @@
 
 #include "common/codec/model_describe.h"
 #include "common/codec/model_file.h"
+#include "common/model/spp_model.h"
+#include "common/model/two_sphere.h"
 #include "common/util/flags.h"
 #include "server/lftool/commands.h"
 
@@ -33,21 +35,33 @@ void ModelUsage(FILE* out) {
       "       lftool model recode IN.lfm -o OUT.lfm [--coding 1|2] [--zstd-level L] [--json]\n\n"
       "info:   kind, name, levels, nodes/pencils per level, chunks and bytes per level,\n"
       "        build statistics, codebooks; verifies every checksum unless --no-verify.\n"
-      "verify: checks every checksum and decompresses every chunk; exits 1 naming the\n"
-      "        first bad chunk.\n"
+      "verify: checks every checksum, decompresses every chunk and decodes every\n"
+      "        payload as its model kind does (2SP: the node records, codewords against\n"
+      "        the codebooks, counts against the level above; SPP: every pencil's\n"
+      "        image, layers and depth against the params and its parent); exits 1\n"
+      "        naming the first bad chunk. It holds the decoded model in memory.\n"
       "recode: re-codes the chunks of a 2SP model into chunk coding 1 (plain) or 2\n"
       "        (rANS streams, the default); the decoded model is the same.\n",
       out);
 }
 
-// Verifies every chunk's CRC and decodes it (size checks). Returns the first error.
-Status VerifyAndDecodeAll(const ModelReader& r) {
+// Verifies every chunk's CRC and decompresses it (size checks); with
+// `payloads`, also decodes every payload with its kind's decoder (the one the
+// renderers use), so a chunk of garbage with valid checksums is found.
+// Returns the first error.
+Status VerifyAndDecodeAll(const ModelReader& r, bool payloads) {
   for (uint32_t i = 0; i < r.chunks().size(); ++i) {
     LF_RETURN_IF_ERROR(r.VerifyChunk(i));
     auto raw = r.ReadChunk(i);
     if (!raw.ok()) return raw.status();
   }
-  return Status::Ok();
+  if (!payloads) return Status::Ok();
+  if (r.kind() == codec::ModelKind::kTwoSphere) {
+    auto m = model::DecodeTwoSphere(r);
+    return m.ok() ? Status::Ok() : m.status();
+  }
+  auto m = model::SppModel::FromReader(r);
+  return m.ok() ? Status::Ok() : m.status();
 }
 
 nlohmann::json Describe(const ModelReader& r, bool with_chunks, const Status* verified) {
@@ -195,7 +209,7 @@ int RunInfo(int argc, char** argv) {
     return 1;
   }
   Status verified;
-  if (!no_verify) verified = VerifyAndDecodeAll(*r);
+  if (!no_verify) verified = VerifyAndDecodeAll(*r, /*payloads=*/false);
   nlohmann::json j = Describe(*r, chunks, no_verify ? nullptr : &verified);
   if (json)
     std::printf("%s\n", j.dump(2).c_str());
@@ -205,7 +219,9 @@ int RunInfo(int argc, char** argv) {
 }
 
 int RunVerify(int argc, char** argv) {
-  Flags f("lftool model verify", "Checks every checksum of a model file; exit 1 on damage.");
+  Flags f("lftool model verify",
+          "Checks every checksum of a model file, decompresses every chunk and decodes every payload; exit 1 on "
+          "damage.");
   bool json = false;
   std::vector<std::string> files;
   f.Add("--json", &json, "print one JSON object");
@@ -216,14 +232,14 @@ int RunVerify(int argc, char** argv) {
     return 2;
   }
   auto r = ModelReader::Open(files[0]);
-  Status s = r.ok() ? VerifyAndDecodeAll(*r) : r.status();
+  Status s = r.ok() ? VerifyAndDecodeAll(*r, /*payloads=*/true) : r.status();
   size_t n = r.ok() ? r->chunks().size() : 0;
   if (json) {
     nlohmann::json j = {{"file", files[0]}, {"ok", s.ok()}, {"chunks", n}};
     if (!s.ok()) j["error"] = s.ToString();
     std::printf("%s\n", j.dump(2).c_str());
   } else if (s.ok()) {
-    std::printf("%s: ok, %zu chunks verified\n", files[0].c_str(), n);
+    std::printf("%s: ok, %zu chunks verified (checksums, decompression, payloads decoded)\n", files[0].c_str(), n);
   }
   if (!s.ok()) {
     std::fprintf(stderr, "lftool model verify: %s\n", s.ToString().c_str());

@@ -6,6 +6,8 @@
 #include <random>
 #include <string>
 
+#include <chrono>
+
 #include <gtest/gtest.h>
 
 #include "common/acquire/scene.h"
@@ -284,6 +286,28 @@ TEST_F(BadMeshTest, TruncatedAndOversizedPly) {
   s = LoadScene(p);
   ASSERT_FALSE(s.ok());
   EXPECT_NE(s.status().message().find(p), std::string::npos) << s.status().ToString();
+}
+
+// Issue 14, finding 5: assimp-testmodels' invalid/OutOfMemory.off (309
+// bytes declaring 353,535,235,358 vertices) took lfbuild to a 15.8 GB peak
+// and over a minute; now refused from its header, before assimp allocates.
+TEST_F(BadMeshTest, OffDeclaringMoreThanItHolds) {
+  const std::string oom = kModels + "invalid/OutOfMemory.off";
+  auto t0 = std::chrono::steady_clock::now();
+  ExpectError(LoadScene(oom), Status::Code::kCorruption, oom,
+              "OFF header declares 353535235358 vertices and 6 faces, more than the 309-byte file can hold");
+  EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), 1.0);
+  // The same header with the counts on the "OFF" line, and after a comment.
+  std::string p = Write("big.off", "OFF 100000000 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n");
+  ExpectError(LoadScene(p), Status::Code::kCorruption, p, "declares 100000000 vertices");
+  p = Write("big2.off", "# a comment\nCOFF\n# another\n50000 1 0\n0 0 0 1 1 1 1\n");
+  ExpectError(LoadScene(p), Status::Code::kCorruption, p, "declares 50000 vertices and 1 faces");
+  // Honest OFF files still load.
+  p = Write("tri.off", "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n");
+  auto s = LoadScene(p);
+  EXPECT_TRUE(s.ok()) << s.status().ToString();
+  EXPECT_TRUE(LoadScene(kModels + "OFF/Cube.off").ok());
+  EXPECT_TRUE(LoadScene(kModels + "OFF/Wuson.off").ok());
 }
 
 TEST_F(BadMeshTest, CorruptedCollada) {

@@ -69,8 +69,12 @@ TEST(LftoolModel, InfoAndVerify) {
   ToolRun text = Lftool("model info " + path);
   EXPECT_EQ(text.rc, 0);
   EXPECT_NE(text.out.find("checksums   ok"), std::string::npos) << text.out;
+  // The payloads are not 2SP chunks (bytes of one value, checksums right):
+  // verify decodes them and says so (tests/tools/lftool_verify_test.cc has
+  // real models of both kinds).
   ToolRun v = Lftool("model verify " + path);
-  EXPECT_EQ(v.rc, 0) << v.out;
+  EXPECT_EQ(v.rc, 1) << v.out;
+  EXPECT_NE(v.out.find("chunk 0"), std::string::npos) << v.out;
   ::unlink(path.c_str());
 }
 

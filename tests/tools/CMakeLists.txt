@@ -55,3 +55,12 @@ if(TARGET lf_session_eval AND TARGET lftool AND TARGET lfbuild AND TARGET lfserv
   add_dependencies(eval_session_test lftool lfbuild lfserve lfview)
   gtest_discover_tests(eval_session_test DISCOVERY_TIMEOUT 30 PROPERTIES TIMEOUT 180)
 endif()
+
+# ---- lftool model verify decodes payloads (issue 14): tiny lfbuild models.
+if(TARGET lftool AND TARGET lfbuild)
+  add_executable(lftool_verify_test lftool_verify_test.cc)
+  target_link_libraries(lftool_verify_test PRIVATE lf_codec lf_util GTest::gtest_main)
+  target_compile_definitions(lftool_verify_test PRIVATE LFTOOL_BIN="$<TARGET_FILE:lftool>" LFBUILD_BIN="$<TARGET_FILE:lfbuild>")
+  add_dependencies(lftool_verify_test lftool lfbuild)
+  gtest_discover_tests(lftool_verify_test DISCOVERY_TIMEOUT 30)
+endif()

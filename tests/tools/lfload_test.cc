@@ -2,6 +2,14 @@
 // /proc) on good, truncated and corrupted input, and the binary against a
 // real lfserve: every stream completes, no errors, and its counts agree with
 // the server's metrics.
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <thread>
+#include <vector>
+
 #include <gtest/gtest.h>
 
 #include <nlohmann/json.hpp>
@@ -370,6 +378,79 @@ TEST(LfloadBadInput, UnreachableServer) {
   auto j = nlohmann::json::parse(q.out);
   EXPECT_EQ(j["errors"], 3);
   EXPECT_NE(q.err.find("3 of 3 streams did not complete"), std::string::npos) << q.err;
+}
+
+// A listener on 127.0.0.1 that accepts and, per connection, sends `reply`
+// (maybe nothing) and then stays silent until the test ends.
+class SilentServer {
+ public:
+  explicit SilentServer(std::string reply) : reply_(std::move(reply)) {
+    fd_ = ::socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC, 0);
+    sockaddr_in a{};
+    a.sin_family = AF_INET;
+    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    EXPECT_EQ(::bind(fd_, reinterpret_cast<sockaddr*>(&a), sizeof a), 0);
+    EXPECT_EQ(::listen(fd_, 16), 0);
+    socklen_t n = sizeof a;
+    ::getsockname(fd_, reinterpret_cast<sockaddr*>(&a), &n);
+    port_ = ntohs(a.sin_port);
+    thread_ = std::thread([this] {
+      for (;;) {
+        int c = ::accept4(fd_, nullptr, nullptr, SOCK_CLOEXEC);
+        if (c < 0) return;
+        if (!reply_.empty()) (void)!::send(c, reply_.data(), reply_.size(), MSG_NOSIGNAL);
+        held_.push_back(c);
+      }
+    });
+  }
+  ~SilentServer() {
+    ::shutdown(fd_, SHUT_RDWR);
+    thread_.join();
+    for (int c : held_) ::close(c);
+    ::close(fd_);
+  }
+  std::string address() const { return "127.0.0.1:" + std::to_string(port_); }
+
+ private:
+  std::string reply_;
+  int fd_ = -1;
+  uint16_t port_ = 0;
+  std::vector<int> held_;
+  std::thread thread_;
+};
+
+// Issue 14, finding 2: lfload used to wait forever for a catalog from a server
+// that accepts and says nothing, or stalls after Welcome (with or without the
+// preflight, whatever --duration said). `timeout 30` turns a hang into 124.
+TEST(LfloadBadInput, SilentOrStalledServerTimesOut) {
+  std::string dir = lf::testing::TempDir("lfload_silent");
+  proto::ServerMessage w;
+  w.mutable_welcome()->set_protocol_version(proto::kProtocolVersion);
+  w.mutable_welcome()->set_max_server_frame_bytes(1 << 20);
+  std::string welcome;
+  ASSERT_TRUE(proto::AppendFrame(w, 1 << 20, &welcome).ok());
+  struct Case {
+    std::string reply, message;
+  } cases[] = {{"", "the server accepted and sent nothing"},
+               {welcome, "the server sent Welcome, then nothing more"},
+               {welcome.substr(0, 2), "the server sent 2 bytes but no complete Welcome"}};
+  for (const Case& c : cases) {
+    SilentServer server(c.reply);
+    auto t0 = std::chrono::steady_clock::now();
+    auto r = lf::testing::RunProgram({"/usr/bin/timeout", "30", LFLOAD_BIN, "--connect", server.address(), "--model", "m",
+                                      "--duration", "1"},
+                                     dir);
+    double took = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    EXPECT_EQ(r.exit_code, 1) << c.message << ": " << r.err;
+    EXPECT_NE(r.err.find("no catalog within 1000 ms (" + c.message + ")"), std::string::npos) << r.err;
+    EXPECT_LT(took, 10.0);
+    // Without the preflight the run's time bound ends the streams: unfinished, exit 1.
+    auto q = lf::testing::RunProgram({"/usr/bin/timeout", "30", LFLOAD_BIN, "--connect", server.address(), "--model", "m",
+                                      "--duration", "1", "--no-preflight", "--clients", "2"},
+                                     dir);
+    EXPECT_EQ(q.exit_code, 1) << q.err;
+    EXPECT_NE(q.err.find("2 of 2 streams did not complete"), std::string::npos) << q.err;
+  }
 }
 
 TEST(LfloadBadInput, BadFlags) {

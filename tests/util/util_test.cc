@@ -1,3 +1,7 @@
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
 #include <gtest/gtest.h>
 
 #include <cstring>
@@ -28,6 +32,37 @@ TEST(Crc32c, IncrementalEqualsWhole) {
   uint32_t whole = Crc32c(s.data(), s.size());
   for (size_t cut = 0; cut <= s.size(); ++cut)
     EXPECT_EQ(Crc32c(s.data() + cut, s.size() - cut, Crc32c(s.data(), cut)), whole) << cut;
+}
+
+// Issue 14, finding 7: a writer killed mid-write (a killed lfbuild) left
+// `out.lfm.tmp.<pid>` for good; the next writer of that path removes it.
+TEST(File, StaleTemporaryOfAKilledWriterIsRemovedByTheNextWrite) {
+  auto dir = std::filesystem::temp_directory_path() / ("lf_util_stale_" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  const std::string path = (dir / "out.lfm").string();
+  pid_t child = ::fork();
+  ASSERT_GE(child, 0);
+  if (child == 0) {
+    AtomicFileWriter w;
+    if (!w.Open(path).ok() || !w.Append("partial", 7).ok()) ::_exit(1);
+    ::kill(::getpid(), SIGKILL);  // no destructor, no cleanup
+    ::_exit(2);
+  }
+  int st = 0;
+  ASSERT_EQ(::waitpid(child, &st, 0), child);
+  ASSERT_TRUE(WIFSIGNALED(st));
+  const std::string stale = path + ".tmp." + std::to_string(child);
+  ASSERT_TRUE(std::filesystem::exists(stale));
+  // Not ours to remove: a live process's temporary, and names that only look alike.
+  const std::string live = path + ".tmp." + std::to_string(::getppid());
+  const std::string other = path + ".tmp.notapid";
+  ASSERT_TRUE(WriteFileAtomic(live, std::vector<uint8_t>{1}).ok());
+  ASSERT_TRUE(WriteFileAtomic(other, std::vector<uint8_t>{1}).ok());
+  ASSERT_TRUE(WriteFileAtomic(path, std::vector<uint8_t>{1, 2, 3}).ok());
+  EXPECT_FALSE(std::filesystem::exists(stale));
+  EXPECT_TRUE(std::filesystem::exists(live));
+  EXPECT_TRUE(std::filesystem::exists(other));
+  std::filesystem::remove_all(dir);
 }
 
 TEST(File, AtomicWriteReplacesAndLeavesNoTemporary) {
