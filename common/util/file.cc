@@ -26,7 +26,9 @@ std::string DirName(const std::string& path) {
 
 // Removes `path.tmp.<pid>` files left by writers that were killed: those whose
 // pid is not a live process (kill(pid, 0) fails with ESRCH). A live pid's
-// file, even if another program now has that pid, stays.
+// file, even if another program now has that pid, stays. AtomicFileWriter::Open
+// (and so WriteFileAtomic) calls it: the next writer of a path cleans up after
+// a killed one.
 void RemoveStaleTemporaries(const std::string& path) {
   const std::string dir = DirName(path);
   const size_t slash = path.find_last_of('/');

@@ -16,10 +16,7 @@ StatusOr<std::vector<uint8_t>> ReadFileBytes(const std::string& path);
 
 // Writes `bytes` to `path` so that `path` either keeps its old content or holds
 // all of the new one: writes `path.tmp.<pid>`, fsyncs it, renames it over `path`
-// and fsyncs the directory. On failure the temporary file is removed. A
-// writer killed before it could remove its temporary leaves it behind; the
-// next writer of the same path removes every `path.tmp.<pid>` whose process
-// is gone.
+// and fsyncs the directory. On failure the temporary file is removed.
 Status WriteFileAtomic(const std::string& path, std::span<const uint8_t> bytes);
 
 // An atomic writer for content produced piece by piece.

@@ -69,12 +69,12 @@ TEST(LftoolModel, InfoAndVerify) {
   ToolRun text = Lftool("model info " + path);
   EXPECT_EQ(text.rc, 0);
   EXPECT_NE(text.out.find("checksums   ok"), std::string::npos) << text.out;
-  // The payloads are not 2SP chunks (bytes of one value, checksums right):
-  // verify decodes them and says so (tests/tools/lftool_verify_test.cc has
-  // real models of both kinds).
+  // This file is no real 2SP model (no params, payloads of one byte value,
+  // checksums right): verify decodes it and says so
+  // (tests/tools/lftool_verify_test.cc has real models of both kinds).
   ToolRun v = Lftool("model verify " + path);
   EXPECT_EQ(v.rc, 1) << v.out;
-  EXPECT_NE(v.out.find("chunk 0"), std::string::npos) << v.out;
+  EXPECT_NE(v.out.find("2SP params: unsupported payload format version 0"), std::string::npos) << v.out;
   ::unlink(path.c_str());
 }
 

@@ -19,7 +19,7 @@ struct ToolRun {
   int rc;
   std::string out;
 };
-ToolRun Run(const std::string& cmd) {
+ToolRun Shell(const std::string& cmd) {
   FILE* p = popen((cmd + " 2>&1").c_str(), "r");
   std::string out;
   char buf[4096];
@@ -50,19 +50,19 @@ void WriteWithGarbageChunk(const std::string& in, const std::string& out, uint32
 TEST(LftoolVerify, DecodesEveryPayloadOfBothKinds) {
   const std::string dir = ::testing::TempDir();
   const std::string t2 = dir + "/verify_t2.lfm", tp = dir + "/verify_tp.lfm";
-  ASSERT_EQ(Run(std::string(LFBUILD_BIN) + " 2sp --scene torus --max-level 1 --rays-per-pair 1 --codebook 16 --quiet -o " + t2).rc, 0);
-  ASSERT_EQ(Run(std::string(LFBUILD_BIN) + " spp --scene torus --level 1 --resolution 16 --quiet -o " + tp).rc, 0);
+  ASSERT_EQ(Shell(std::string(LFBUILD_BIN) + " 2sp --scene torus --max-level 1 --rays-per-pair 1 --codebook 16 --quiet -o " + t2).rc, 0);
+  ASSERT_EQ(Shell(std::string(LFBUILD_BIN) + " spp --scene torus --level 1 --resolution 16 --quiet -o " + tp).rc, 0);
   for (const std::string& good : {t2, tp}) {
-    ToolRun v = Run(std::string(LFTOOL_BIN) + " model verify " + good);
+    ToolRun v = Shell(std::string(LFTOOL_BIN) + " model verify " + good);
     EXPECT_EQ(v.rc, 0) << v.out;
     EXPECT_NE(v.out.find("payloads decoded"), std::string::npos) << v.out;
     const std::string bad = good + ".garbage.lfm";
     WriteWithGarbageChunk(good, bad, 1);
     // The checksums are right: info (checksums only) passes ...
-    ToolRun info = Run(std::string(LFTOOL_BIN) + " model info " + bad);
+    ToolRun info = Shell(std::string(LFTOOL_BIN) + " model info " + bad);
     EXPECT_EQ(info.rc, 0) << info.out;
     // ... verify does not, and names the chunk.
-    ToolRun b = Run(std::string(LFTOOL_BIN) + " model verify " + bad);
+    ToolRun b = Shell(std::string(LFTOOL_BIN) + " model verify " + bad);
     EXPECT_EQ(b.rc, 1) << b.out;
     EXPECT_NE(b.out.find("chunk 1"), std::string::npos) << b.out;
     EXPECT_EQ(b.out.find(": ok"), std::string::npos) << b.out;
