@@ -648,9 +648,11 @@ StatusOr<SppBuildResult> BuildSpp(const Tracer& tracer, const SppBuildOptions& o
                                     {"residual_layers", total.residual_layers}}},
                           {"layers_per_image_coding", total.coding_layers},
                           {"depth_per_coding", {{"lossless16", total.depth_coding_bytes[0]},
-                                                {"bounded", total.depth_coding_bytes[1]}}},
+                                                {"bounded", total.depth_coding_bytes[1]},
+                                                {"bounded_range", total.depth_coding_bytes[2]}}},
                           {"layers_per_depth_coding", {{"lossless16", total.depth_coding_layers[0]},
-                                                       {"bounded", total.depth_coding_layers[1]}}}};
+                                                       {"bounded", total.depth_coding_layers[1]},
+                                                       {"bounded_range", total.depth_coding_layers[2]}}}};
   nlohmann::json report = {
       {"kind", "spp"},
       {"scene", o.scene},

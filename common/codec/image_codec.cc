@@ -1,5 +1,7 @@
 #include "common/codec/image_codec.h"
 
+#include "common/codec/range_coder.h"
+
 #include <zstd.h>
 
 #include <algorithm>
@@ -12,7 +14,8 @@
 namespace lf::codec {
 namespace {
 
-enum BlobType : uint8_t { kImage = 1, kResidual = 2, kStencil = 3, kDepth = 4, kDepthBounded = 8 };
+enum BlobType : uint8_t { kImage = 1, kResidual = 2, kStencil = 3, kDepth = 4, kDepthBounded = 8, kDepthBoundedRange = 9,
+                        kStencilRange = 10 };
 constexpr uint8_t kBlobMagic = 'L';
 
 void Put32(uint8_t* p, uint32_t v) {
@@ -117,12 +120,16 @@ StatusOr<std::vector<uint8_t>> Wrap(BlobType type, uint32_t w, uint32_t h, uint3
   return out;
 }
 
-// Checks the header and decompresses exactly `payload_size` bytes.
-StatusOr<std::vector<uint8_t>> Unwrap(std::span<const uint8_t> blob, BlobType type, uint32_t w,
-                                      uint32_t h, uint32_t c, size_t extra_size,
-                                      uint64_t payload_size, const uint8_t** extra) {
-  static const char* kNames[] = {"", "image", "residual", "stencil", "depth", "", "", "", "bounded depth"};
-  const std::string what = kNames[type];
+std::string BlobName(BlobType type) {
+  static const char* kNames[] = {"", "image", "residual", "stencil", "depth", "", "", "", "bounded depth",
+                                 "bounded depth", "stencil"};
+  return kNames[type];
+}
+
+// Checks a blob's header (type, dimensions) and that `extra_size` bytes follow it.
+Status CheckHeader(std::span<const uint8_t> blob, BlobType type, uint32_t w, uint32_t h, uint32_t c,
+                   size_t extra_size) {
+  const std::string what = BlobName(type);
   if (Status s = CheckDims(w, h, c); !s.ok()) return s;
   if (blob.size() < kImageBlobHeaderSize + extra_size)
     return Status::Corruption(what + " blob of " + std::to_string(blob.size()) +
@@ -138,6 +145,16 @@ StatusOr<std::vector<uint8_t>> Unwrap(std::span<const uint8_t> blob, BlobType ty
                               std::to_string(Get32(p + 8)) + "x" + std::to_string(p[2]) +
                               ", expected " + std::to_string(w) + "x" + std::to_string(h) + "x" +
                               std::to_string(c));
+  return Status::Ok();
+}
+
+// Checks the header and decompresses exactly `payload_size` bytes.
+StatusOr<std::vector<uint8_t>> Unwrap(std::span<const uint8_t> blob, BlobType type, uint32_t w,
+                                      uint32_t h, uint32_t c, size_t extra_size,
+                                      uint64_t payload_size, const uint8_t** extra) {
+  LF_RETURN_IF_ERROR(CheckHeader(blob, type, w, h, c, extra_size));
+  const std::string what = BlobName(type);
+  const uint8_t* p = blob.data();
   *extra = p + kImageBlobHeaderSize;
   const uint8_t* z = p + kImageBlobHeaderSize + extra_size;
   const size_t zn = blob.size() - kImageBlobHeaderSize - extra_size;
@@ -221,8 +238,74 @@ StatusOr<std::vector<uint8_t>> EncodeStencil(const uint8_t* mask, uint32_t w, ui
   return Wrap(kStencil, w, h, 1, {}, bits, level);
 }
 
+namespace {
+
+// The range-coded stencil's context of texel (x, y): its 10 causal
+// neighbours (x-1..x+1 two rows up, x-2..x+2 one row up, x-2 and x-1 on its
+// row; 0 outside the image), one bit each.
+inline uint32_t StencilContext(const uint8_t* m, uint32_t w, uint32_t x, uint32_t y) {
+  auto at = [&](int dx, int dy) -> uint32_t {
+    const int64_t xx = int64_t{x} + dx, yy = int64_t{y} + dy;
+    if (xx < 0 || yy < 0 || xx >= int64_t{w}) return 0;
+    return m[static_cast<size_t>(yy) * w + static_cast<size_t>(xx)] ? 1u : 0u;
+  };
+  return at(-1, -2) | at(0, -2) << 1 | at(1, -2) << 2 | at(-2, -1) << 3 | at(-1, -1) << 4 | at(0, -1) << 5 |
+         at(1, -1) << 6 | at(2, -1) << 7 | at(-2, 0) << 8 | at(-1, 0) << 9;
+}
+constexpr size_t kStencilContexts = 1024;
+
+}  // namespace
+
+StatusOr<std::vector<uint8_t>> EncodeStencilRange(const uint8_t* mask, uint32_t w, uint32_t h) {
+  LF_RETURN_IF_ERROR(CheckDims(w, h, 1));
+  const size_t n = size_t{w} * h;
+  std::vector<uint8_t> m(n), coded;
+  for (size_t k = 0; k < n; ++k) m[k] = mask[k] ? 1 : 0;
+  coded.reserve(n / 64 + 16);
+  RangeEncoder re(&coded);
+  std::vector<uint16_t> p(kStencilContexts, kRangeProbHalf);
+  for (uint32_t y = 0; y < h; ++y)
+    for (uint32_t x = 0; x < w; ++x) re.Bit(&p[StencilContext(m.data(), w, x, y)], m[size_t{y} * w + x] != 0);
+  re.Finish();
+  std::vector<uint8_t> out(kImageBlobHeaderSize + 4, 0);
+  out[0] = kBlobMagic;
+  out[1] = kStencilRange;
+  out[2] = 1;
+  Put32(&out[4], w);
+  Put32(&out[8], h);
+  Put32(&out[16], static_cast<uint32_t>(coded.size()));
+  out.insert(out.end(), coded.begin(), coded.end());
+  return out;
+}
+
 StatusOr<std::vector<uint8_t>> DecodeStencil(std::span<const uint8_t> blob, uint32_t w,
                                              uint32_t h) {
+  if (blob.size() >= 2 && blob[1] == kStencilRange) {
+    LF_RETURN_IF_ERROR(CheckHeader(blob, kStencilRange, w, h, 1, 4));
+    const uint32_t nbytes = Get32(blob.data() + kImageBlobHeaderSize);
+    const size_t have = blob.size() - kImageBlobHeaderSize - 4;
+    if (nbytes != have)
+      return Status::Corruption("stencil blob: " + std::to_string(have) + " coded bytes, the header says " +
+                                std::to_string(nbytes));
+    const size_t n = size_t{w} * h;
+    if (nbytes > n / 4 + 64)
+      return Status::Corruption("stencil blob: " + std::to_string(nbytes) + " coded bytes for " +
+                                std::to_string(n) + " pixels");
+    std::vector<uint8_t> mask(n);
+    RangeDecoder rd(blob.subspan(kImageBlobHeaderSize + 4));
+    std::vector<uint16_t> p(kStencilContexts, kRangeProbHalf);
+    for (uint32_t y = 0; y < h; ++y) {
+      if (rd.Overrun() > 8) return Status::Corruption("stencil blob: the coded bits run out");
+      for (uint32_t x = 0; x < w; ++x)
+        mask[size_t{y} * w + x] = rd.Bit(&p[StencilContext(mask.data(), w, x, y)]) ? 1 : 0;
+    }
+    if (rd.Position() != nbytes || rd.Overrun() > 5)
+      return Status::Corruption("stencil blob: the coded bits end " +
+                                std::to_string(static_cast<int64_t>(rd.Position() + rd.Overrun()) -
+                                               static_cast<int64_t>(nbytes)) +
+                                " bytes from where its bytes do");
+    return mask;
+  }
   const uint8_t* extra;
   const size_t stride = (size_t{w} + 7) / 8;
   LF_ASSIGN_OR_RETURN(std::vector<uint8_t> bits,
@@ -281,7 +364,7 @@ StatusOr<std::vector<float>> DecodeDepthBounded(std::span<const uint8_t> blob, u
 
 StatusOr<std::vector<float>> DecodeDepth(std::span<const uint8_t> blob, uint32_t w, uint32_t h,
                                          const uint8_t* mask) {
-  if (DepthBlobCoding(blob) == 1) return DecodeDepthBounded(blob, w, h, mask);
+  if (DepthBlobCoding(blob) >= 1) return DecodeDepthBounded(blob, w, h, mask);
   const uint8_t* extra;
   const size_t n = size_t{w} * h;
   LF_ASSIGN_OR_RETURN(std::vector<uint8_t> payload,
@@ -308,6 +391,7 @@ int DepthBlobCoding(std::span<const uint8_t> blob) {
   if (blob.size() < 2 || blob[0] != kBlobMagic) return -1;
   if (blob[1] == kDepth) return 0;
   if (blob[1] == kDepthBounded) return 1;
+  if (blob[1] == kDepthBoundedRange) return 2;
   return -1;
 }
 
@@ -338,10 +422,122 @@ constexpr uint32_t kBoundedCoarse = 8;  // stride of the first pass's grid
 // Encoder: u_in holds every valid pixel's u, symbols are appended to *sym.
 // Decoder: u_in null, symbols read from [*sym_in, sym_end); false when they
 // run out or a reconstruction leaves [-8, umax + 8].
-template <bool kEncode>
+constexpr int kBoundedPasses = 7;   // the coarse grid, then diagonal and axial for s = 4, 2, 1
+constexpr int kBoundedClasses = 5;  // neighbourhood classes (BoundedLoop)
+
+// Symbols of the byte coding (depth coding 1): zigzag, one byte below 255,
+// else 255 and the zigzag value as u32.
+struct ByteSymbolWriter {
+  std::vector<uint8_t>* sym;
+  bool Put(int64_t q, int, int) {
+    const uint64_t z = q >= 0 ? uint64_t(q) * 2 : uint64_t(-q) * 2 - 1;
+    if (z < 255) {
+      sym->push_back(static_cast<uint8_t>(z));
+    } else {
+      sym->push_back(255);
+      for (int b = 0; b < 4; ++b) sym->push_back(static_cast<uint8_t>(z >> (8 * b)));
+    }
+    return true;
+  }
+};
+struct ByteSymbolReader {
+  const uint8_t* p;
+  const uint8_t* end;
+  bool Get(int64_t* q, int, int) {
+    if (p >= end) return false;
+    uint64_t z = *p++;
+    if (z == 255) {
+      if (end - p < 4) return false;
+      z = uint64_t{p[0]} | uint64_t{p[1]} << 8 | uint64_t{p[2]} << 16 | uint64_t{p[3]} << 24;
+      p += 4;
+    }
+    *q = (z & 1) ? -static_cast<int64_t>((z + 1) >> 1) : static_cast<int64_t>(z >> 1);
+    return true;
+  }
+};
+
+// Adaptive contexts of the range coding (depth coding 2). A symbol q: a
+// zero flag (context: pass x class), then for q != 0 its sign (per pass) and
+// |q| - 1 as up to kUnary unary bins (context: bin, pass group, class group),
+// then, from kUnary on, |q| - 1 - kUnary + 1 as an Exp-Golomb code (the
+// exponent's unary bins adaptive, the mantissa bits at 1/2).
+struct BoundedContexts {
+  static constexpr int kUnary = 12;
+  static constexpr int kMaxExponent = 40;
+  uint16_t zero[kBoundedPasses][kBoundedClasses];
+  uint16_t sign[kBoundedPasses];
+  uint16_t mag[3][2][kUnary];
+  uint16_t expo[kMaxExponent + 1];
+  BoundedContexts() {
+    for (auto& r : zero)
+      for (auto& p : r) p = kRangeProbHalf;
+    for (auto& p : sign) p = kRangeProbHalf;
+    for (auto& a : mag)
+      for (auto& b : a)
+        for (auto& p : b) p = kRangeProbHalf;
+    for (auto& p : expo) p = kRangeProbHalf;
+  }
+  static int PassGroup(int pass) { return pass == 0 ? 0 : (pass < 5 ? 1 : 2); }
+  static int ClassGroup(int cls) { return cls >= 3 ? 1 : 0; }
+};
+struct RangeSymbolWriter {
+  RangeEncoder* rc;
+  BoundedContexts* cx;
+  bool Put(int64_t q, int pass, int cls) {
+    rc->Bit(&cx->zero[pass][cls], q != 0);
+    if (q == 0) return true;
+    rc->Bit(&cx->sign[pass], q < 0);
+    const uint64_t m = static_cast<uint64_t>(q < 0 ? -q : q) - 1;
+    uint16_t* mag = cx->mag[BoundedContexts::PassGroup(pass)][BoundedContexts::ClassGroup(cls)];
+    for (int b = 0; b < BoundedContexts::kUnary; ++b) {
+      rc->Bit(&mag[b], m > static_cast<uint64_t>(b));
+      if (m <= static_cast<uint64_t>(b)) return true;
+    }
+    const uint64_t v = m - BoundedContexts::kUnary + 1;  // >= 1
+    int nb = 0;
+    while ((v >> (nb + 1)) != 0) ++nb;
+    for (int i = 0; i < nb; ++i) rc->Bit(&cx->expo[i], true);
+    if (nb < BoundedContexts::kMaxExponent) rc->Bit(&cx->expo[nb], false);
+    for (int i = nb - 1; i >= 0; --i) rc->Direct(((v >> i) & 1) != 0);
+    return true;
+  }
+};
+struct RangeSymbolReader {
+  RangeDecoder* rc;
+  BoundedContexts* cx;
+  bool Get(int64_t* q, int pass, int cls) {
+    if (rc->Overrun() > 8) return false;  // far past the stream's end: corrupt
+    if (!rc->Bit(&cx->zero[pass][cls])) {
+      *q = 0;
+      return true;
+    }
+    const bool negative = rc->Bit(&cx->sign[pass]);
+    uint16_t* mag = cx->mag[BoundedContexts::PassGroup(pass)][BoundedContexts::ClassGroup(cls)];
+    uint64_t m = 0;
+    while (m < static_cast<uint64_t>(BoundedContexts::kUnary) && rc->Bit(&mag[m])) ++m;
+    if (m == static_cast<uint64_t>(BoundedContexts::kUnary)) {
+      int nb = 0;
+      while (nb < BoundedContexts::kMaxExponent && rc->Bit(&cx->expo[nb])) ++nb;
+      uint64_t v = 1;
+      for (int i = 0; i < nb; ++i) v = (v << 1) | (rc->Direct() ? 1 : 0);
+      m = v + BoundedContexts::kUnary - 1;
+    }
+    if (m >= (uint64_t{1} << 40)) return false;
+    *q = negative ? -static_cast<int64_t>(m + 1) : static_cast<int64_t>(m + 1);
+    return true;
+  }
+};
+
+// Each covered texel's symbol goes to the coder with its pass (0 the coarse
+// grid, then 1/2 the diagonal/axial pass of s = 4, 3/4 of s = 2, 5/6 of
+// s = 1) and the class of the neighbours its prediction used: 0..2 when all
+// of them are covered and their reconstructions span less than 1, less than
+// 4, or at least 4 quantiser steps; 3 when only some are covered; 4 when
+// none is.
+template <bool kEncode, class Coder>
 bool BoundedLoop(const int64_t* u_in, const uint8_t* mask, uint32_t w, uint32_t h, int64_t umax, int64_t* rec,
-                 std::vector<uint8_t>* sym, const uint8_t** sym_in, const uint8_t* sym_end) {
-  auto code = [&](size_t k, int64_t pred) -> bool {
+                 Coder& coder) {
+  auto code = [&](size_t k, int64_t pred, int pass, int cls) -> bool {
     pred = std::clamp<int64_t>(pred, 0, umax);
     if (!mask[k]) {
       rec[k] = pred;
@@ -349,34 +545,26 @@ bool BoundedLoop(const int64_t* u_in, const uint8_t* mask, uint32_t w, uint32_t 
     }
     if constexpr (kEncode) {
       const int64_t q = DivRound(u_in[k] - pred, kBoundedStep);
-      const uint64_t z = q >= 0 ? uint64_t(q) * 2 : uint64_t(-q) * 2 - 1;
-      if (z < 255) {
-        sym->push_back(static_cast<uint8_t>(z));
-      } else {
-        sym->push_back(255);
-        for (int b = 0; b < 4; ++b) sym->push_back(static_cast<uint8_t>(z >> (8 * b)));
-      }
+      coder.Put(q, pass, cls);
       rec[k] = pred + q * kBoundedStep;
       return true;
     } else {
-      const uint8_t*& p = *sym_in;
-      if (p >= sym_end) return false;
-      uint64_t z = *p++;
-      if (z == 255) {
-        if (sym_end - p < 4) return false;
-        z = uint64_t{p[0]} | uint64_t{p[1]} << 8 | uint64_t{p[2]} << 16 | uint64_t{p[3]} << 24;
-        p += 4;
-      }
-      const int64_t q = (z & 1) ? -static_cast<int64_t>((z + 1) >> 1) : static_cast<int64_t>(z >> 1);
+      int64_t q;
+      if (!coder.Get(&q, pass, cls)) return false;
       const int64_t v = pred + q * kBoundedStep;
       if (v < -kBoundedStep / 2 || v > umax + kBoundedStep / 2) return false;
       rec[k] = v;
       return true;
     }
   };
-  // Mean of the neighbours (di, dj) x s of (i, j) inside the image.
-  auto mean = [&](uint32_t i, uint32_t j, const int (*off)[2], int count, int64_t s) {
-    int64_t sum_c = 0, sum_a = 0;
+  auto classify = [](int n_c, int n_a, int64_t spread) {
+    if (n_c == 0) return 4;
+    if (n_c < n_a) return 3;
+    return spread < kBoundedStep ? 0 : (spread < 4 * kBoundedStep ? 1 : 2);
+  };
+  // Mean of the neighbours (di, dj) x s of (i, j) inside the image; *cls their class.
+  auto mean = [&](uint32_t i, uint32_t j, const int (*off)[2], int count, int64_t s, int* cls) {
+    int64_t sum_c = 0, sum_a = 0, lo = 0, hi = 0;
     int n_c = 0, n_a = 0;
     for (int t = 0; t < count; ++t) {
       const int64_t x = int64_t{i} + off[t][0] * s, y = int64_t{j} + off[t][1] * s;
@@ -386,9 +574,12 @@ bool BoundedLoop(const int64_t* u_in, const uint8_t* mask, uint32_t w, uint32_t 
       ++n_a;
       if (mask[q]) {
         sum_c += rec[q];
+        lo = n_c ? std::min(lo, rec[q]) : rec[q];
+        hi = n_c ? std::max(hi, rec[q]) : rec[q];
         ++n_c;
       }
     }
+    *cls = classify(n_c, n_a, hi - lo);
     if (n_c) return DivRound(sum_c, n_c);
     if (n_a) return DivRound(sum_a, n_a);
     return umax / 2;
@@ -401,19 +592,29 @@ bool BoundedLoop(const int64_t* u_in, const uint8_t* mask, uint32_t w, uint32_t 
     for (uint32_t i = 0; i < w; i += S) {
       const size_t k = size_t{j} * w + i;
       int64_t pred;
-      if (i >= S && j >= S && mask[k - S] && mask[k - size_t{S} * w] && mask[k - size_t{S} * w - S])
-        pred = rec[k - S] + rec[k - size_t{S} * w] - rec[k - size_t{S} * w - S];
-      else
-        pred = mean(i, j, kBack, 2, S);
-      if (!code(k, pred)) return false;
+      int cls;
+      if (i >= S && j >= S && mask[k - S] && mask[k - size_t{S} * w] && mask[k - size_t{S} * w - S]) {
+        const int64_t a = rec[k - S], b = rec[k - size_t{S} * w], c = rec[k - size_t{S} * w - S];
+        pred = a + b - c;
+        cls = classify(3, 3, std::max({a, b, c}) - std::min({a, b, c}));
+      } else {
+        pred = mean(i, j, kBack, 2, S, &cls);
+      }
+      if (!code(k, pred, 0, cls)) return false;
     }
-  for (uint32_t s = S / 2; s >= 1; s /= 2) {
+  int pass = 1;
+  for (uint32_t s = S / 2; s >= 1; s /= 2, pass += 2) {
+    int cls;
     for (uint32_t j = s; j < h; j += 2 * s)
-      for (uint32_t i = s; i < w; i += 2 * s)
-        if (!code(size_t{j} * w + i, mean(i, j, kDiag, 4, s))) return false;
+      for (uint32_t i = s; i < w; i += 2 * s) {
+        const int64_t pred = mean(i, j, kDiag, 4, s, &cls);
+        if (!code(size_t{j} * w + i, pred, pass, cls)) return false;
+      }
     for (uint32_t j = 0; j < h; j += s)
-      for (uint32_t i = (j / s) % 2 == 0 ? s : 0; i < w; i += 2 * s)
-        if (!code(size_t{j} * w + i, mean(i, j, kAxial, 4, s))) return false;
+      for (uint32_t i = (j / s) % 2 == 0 ? s : 0; i < w; i += 2 * s) {
+        const int64_t pred = mean(i, j, kAxial, 4, s, &cls);
+        if (!code(size_t{j} * w + i, pred, pass + 1, cls)) return false;
+      }
   }
   return true;
 }
@@ -430,6 +631,7 @@ StatusOr<std::vector<float>> DecodeDepthBounded(std::span<const uint8_t> blob, u
   if (blob.size() < kImageBlobHeaderSize + kBoundedExtra)
     return Status::Corruption("bounded depth blob of " + std::to_string(blob.size()) +
                               " bytes is shorter than its header");
+  const bool range = blob[1] == kDepthBoundedRange;
   const uint8_t* ex = blob.data() + kImageBlobHeaderSize;
   double lo, step;
   std::memcpy(&lo, ex, 8);
@@ -443,19 +645,41 @@ StatusOr<std::vector<float>> DecodeDepthBounded(std::span<const uint8_t> blob, u
                               std::to_string(step));
   size_t covered = 0;
   for (size_t k = 0; k < n; ++k) covered += mask[k] != 0;
-  if (nsym < covered || nsym > 5 * covered)
-    return Status::Corruption("bounded depth blob: " + std::to_string(nsym) + " symbol bytes for " +
-                              std::to_string(covered) + " covered pixels");
-  const uint8_t* unused;
-  LF_ASSIGN_OR_RETURN(std::vector<uint8_t> sym,
-                      Unwrap(blob, kDepthBounded, w, h, 1, kBoundedExtra, nsym, &unused));
   std::vector<int64_t> rec(n);
-  const uint8_t* p = sym.data();
-  if (!BoundedLoop<false>(nullptr, mask, w, h, umax, rec.data(), nullptr, &p, sym.data() + sym.size()))
-    return Status::Corruption("bounded depth blob: symbols run out or leave the range");
-  if (p != sym.data() + sym.size())
-    return Status::Corruption("bounded depth blob: " + std::to_string(sym.data() + sym.size() - p) +
-                              " symbol bytes left over");
+  if (range) {
+    // nsym: the range coder's bytes, which are the rest of the blob.
+    LF_RETURN_IF_ERROR(CheckHeader(blob, kDepthBoundedRange, w, h, 1, kBoundedExtra));
+    const size_t have = blob.size() - kImageBlobHeaderSize - kBoundedExtra;
+    if (nsym != have)
+      return Status::Corruption("bounded depth blob: " + std::to_string(have) + " coded bytes, the header says " +
+                                std::to_string(nsym));
+    if (nsym > 5 * covered + 16)
+      return Status::Corruption("bounded depth blob: " + std::to_string(nsym) + " coded bytes for " +
+                                std::to_string(covered) + " covered pixels");
+    RangeDecoder rd(blob.subspan(kImageBlobHeaderSize + kBoundedExtra));
+    BoundedContexts cx;
+    RangeSymbolReader reader{&rd, &cx};
+    if (!BoundedLoop<false>(nullptr, mask, w, h, umax, rec.data(), reader))
+      return Status::Corruption("bounded depth blob: symbols run out or leave the range");
+    if (rd.Position() != nsym || rd.Overrun() > 5)
+      return Status::Corruption("bounded depth blob: the coded symbols end " +
+                                std::to_string(static_cast<int64_t>(rd.Position() + rd.Overrun()) -
+                                               static_cast<int64_t>(nsym)) +
+                                " bytes from where its bytes do");
+  } else {
+    if (nsym < covered || nsym > 5 * covered)
+      return Status::Corruption("bounded depth blob: " + std::to_string(nsym) + " symbol bytes for " +
+                                std::to_string(covered) + " covered pixels");
+    const uint8_t* unused;
+    LF_ASSIGN_OR_RETURN(std::vector<uint8_t> sym,
+                        Unwrap(blob, kDepthBounded, w, h, 1, kBoundedExtra, nsym, &unused));
+    ByteSymbolReader reader{sym.data(), sym.data() + sym.size()};
+    if (!BoundedLoop<false>(nullptr, mask, w, h, umax, rec.data(), reader))
+      return Status::Corruption("bounded depth blob: symbols run out or leave the range");
+    if (reader.p != sym.data() + sym.size())
+      return Status::Corruption("bounded depth blob: " + std::to_string(sym.data() + sym.size() - reader.p) +
+                                " symbol bytes left over");
+  }
   std::vector<float> d(n, std::numeric_limits<float>::infinity());
   for (size_t k = 0; k < n; ++k)
     if (mask[k]) {
@@ -468,8 +692,9 @@ StatusOr<std::vector<float>> DecodeDepthBounded(std::span<const uint8_t> blob, u
 }  // namespace
 
 StatusOr<EncodedDepth> EncodeDepthBounded(const float* depth, const uint8_t* mask, uint32_t w, uint32_t h,
-                                          double max_error, int level) {
+                                          double max_error, int level, int coding) {
   LF_RETURN_IF_ERROR(CheckDims(w, h, 1));
+  if (coding != 1 && coding != 2) return Status::InvalidArgument("bounded depth: coding " + std::to_string(coding));
   if (!mask) return Status::InvalidArgument("bounded depth needs a mask");
   if (!(max_error > 0) || !(max_error <= 8))
     return Status::InvalidArgument("bounded depth: max error " + std::to_string(max_error) + " outside (0, 8]");
@@ -497,8 +722,17 @@ StatusOr<EncodedDepth> EncodeDepthBounded(const float* depth, const uint8_t* mas
   for (size_t i = 0; i < n; ++i)
     if (mask[i]) u[i] = std::llround((double{depth[i]} - lo) / step);
   std::vector<uint8_t> sym;
-  sym.reserve(n);
-  BoundedLoop<true>(u.data(), mask, w, h, umax, rec.data(), &sym, nullptr, nullptr);
+  sym.reserve(coding == 1 ? n : n / 4);
+  if (coding == 1) {
+    ByteSymbolWriter writer{&sym};
+    BoundedLoop<true>(u.data(), mask, w, h, umax, rec.data(), writer);
+  } else {
+    RangeEncoder re(&sym);
+    BoundedContexts cx;
+    RangeSymbolWriter writer{&re, &cx};
+    BoundedLoop<true>(u.data(), mask, w, h, umax, rec.data(), writer);
+    re.Finish();
+  }
   for (size_t i = 0; i < n; ++i)
     if (mask[i]) e.max_error = std::max(e.max_error, std::fabs(double{BoundedValue(lo, step, rec[i])} - depth[i]));
   if (e.max_error > max_error)
@@ -509,7 +743,18 @@ StatusOr<EncodedDepth> EncodeDepthBounded(const float* depth, const uint8_t* mas
   std::memcpy(&extra[8], &step, 8);
   Put32(&extra[16], static_cast<uint32_t>(umax));
   Put32(&extra[20], static_cast<uint32_t>(sym.size()));
-  LF_ASSIGN_OR_RETURN(e.bytes, Wrap(kDepthBounded, w, h, 1, extra, sym, level));
+  if (coding == 1) {
+    LF_ASSIGN_OR_RETURN(e.bytes, Wrap(kDepthBounded, w, h, 1, extra, sym, level));
+    return e;
+  }
+  e.bytes.assign(kImageBlobHeaderSize, 0);
+  e.bytes[0] = kBlobMagic;
+  e.bytes[1] = kDepthBoundedRange;
+  e.bytes[2] = 1;
+  Put32(&e.bytes[4], w);
+  Put32(&e.bytes[8], h);
+  e.bytes.insert(e.bytes.end(), extra.begin(), extra.end());
+  e.bytes.insert(e.bytes.end(), sym.begin(), sym.end());
   return e;
 }
 

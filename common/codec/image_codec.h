@@ -2,8 +2,10 @@
 //
 // Every blob starts with a 16-byte header
 //   [u8 'L'][u8 type][u8 channels][u8 0][u32 width][u32 height][u32 0]
-// (little-endian; type 1 image, 2 residual, 3 stencil, 4 depth, 8 bounded depth) followed by one
-// zstd frame. Images and residuals: PNG-style per-row prediction filters (None,
+// (little-endian; type 1 image, 2 residual, 3 stencil, 4 depth, 8 bounded depth, 9 range-coded
+// bounded depth, 10 range-coded stencil) followed by one zstd frame (types 9
+// and 10: range-coded bytes, below).
+// Images and residuals: PNG-style per-row prediction filters (None,
 // Sub, Up, Average, Paeth, picked per row by the smallest sum of |residual|),
 // one filter byte before each row. Stencil: 1 bit per pixel, rows packed MSB
 // first. Depth: [f32 min][f32 max] after the header, then the 16-bit quantised
@@ -47,6 +49,14 @@ StatusOr<std::vector<uint8_t>> DecodeResidual(std::span<const uint8_t> blob,
 // Stencil: mask[i] != 0 means pixel i is covered. Decodes to 0/1 bytes.
 StatusOr<std::vector<uint8_t>> EncodeStencil(const uint8_t* mask, uint32_t width, uint32_t height,
                                              int zstd_level = 19);
+// The range-coded stencil (blob type 10): [u32 n] after the header, then n
+// bytes of common/codec/range_coder.h, one adaptive bit per pixel in raster
+// order whose context is its 10 causal neighbours (x-1..x+1 two rows up,
+// x-2..x+2 one row up, x-2 and x-1 on its row; 0 outside the image; the
+// JBIG template). DecodeStencil reads either type; for type 10 it refuses an
+// n that disagrees with the blob or exceeds pixels / 4 + 64, and bits that do
+// not end where the bytes do.
+StatusOr<std::vector<uint8_t>> EncodeStencilRange(const uint8_t* mask, uint32_t width, uint32_t height);
 StatusOr<std::vector<uint8_t>> DecodeStencil(std::span<const uint8_t> blob, uint32_t width,
                                              uint32_t height);
 
@@ -86,9 +96,26 @@ StatusOr<std::vector<float>> DecodeDepth(std::span<const uint8_t> blob, uint32_t
 // frame whose content size disagrees, symbols that run out or are left over,
 // and reconstructions outside [-8, umax + 8]: Status::Corruption.
 inline constexpr double kMaxBoundedDepthSteps = 16777216.0;  // 2^24
+//
+// Blob type 9 (depth coding 2) is the same loop, reconstruction and extra
+// header with the symbols range coded (common/codec/range_coder.h) instead of
+// zstd-packed: u32 symbol bytes is then the number of range-coded bytes, which
+// are the rest of the blob. A symbol q is a zero flag whose adaptive context is
+// the pass (the stride-8 grid; the diagonal and the axial pass of s = 4, 2, 1)
+// times the class of the neighbours the prediction used (all covered and
+// spanning < 1, < 4 or >= 4 quantiser steps; some covered; none), then for
+// q != 0 a sign (context: pass) and |q| - 1 in 12 unary bins (context: bin,
+// pass group: the grid, s = 4 and 2, s = 1; class group: all covered
+// or not)
+// continued by an Exp-Golomb code. The decoder also refuses a byte count that
+// disagrees with the blob, more than 5 * covered + 16 bytes, magnitudes of 2^40
+// or more, and symbols that do not end where the bytes do.
+// coding: 1 (type 8) or 2 (type 9).
 StatusOr<EncodedDepth> EncodeDepthBounded(const float* depth, const uint8_t* mask, uint32_t width,
-                                          uint32_t height, double max_error, int zstd_level = 19);
-// 0 for a 16-bit depth blob (type 4), 1 for a bounded one (type 8), -1 otherwise.
+                                          uint32_t height, double max_error, int zstd_level = 19,
+                                          int coding = 1);
+// 0 for a 16-bit depth blob (type 4), 1 for a bounded one (type 8), 2 for a
+// range-coded bounded one (type 9), -1 otherwise.
 int DepthBlobCoding(std::span<const uint8_t> blob);
 
 }  // namespace lf::codec

@@ -360,9 +360,11 @@ StatusOr<bool> SearchNear(const uint8_t* rgb, const uint8_t* mask, uint32_t w, u
 // mean |grad I|^2 (8-bit units, per channel) over covered texels. The largest
 // ladder bound whose error stays within kSppDepthErrorShare of the target's
 // squared error is chosen, and never less than the largest bound whose shift
-// E * tan(R) is at most kSppDepthShiftFloor texels (a quarter texel: below
-// the position error the renderer's bilinear resampling of the image makes
-// anyway, so no finer depth is worth its bytes); *mse gets its error.
+// E * tan(R) is at most kSppDepthShiftFloor texels (half a texel: the
+// renderer's bilinear resampling of the image blurs over a texel anyway, and
+// measured on the truck, level 3, doubling E from the quarter-texel floor
+// moved the rendered PSNR by less than 0.05 dB while the depth shrank 40%);
+// *mse gets its error.
 double ChooseDepthError(const SppLayer& l, const SppFrame& f, double radius, double target, double* mse) {
   const int w = static_cast<int>(f.width), h = static_cast<int>(f.height);
   double g2 = 0;
@@ -539,7 +541,7 @@ StatusOr<std::vector<uint8_t>> EncodeSppChunk(const SppPencil& p, const SppPenci
     w.F64(l.z_start);
     for (double c : l.fit) w.F64(c);
     LF_ASSIGN_OR_RETURN(std::vector<uint8_t> stencil,
-                        codec::EncodeStencil(l.stencil.data(), f.width, f.height, zstd_level));
+                        codec::EncodeStencilRange(l.stencil.data(), f.width, f.height));
     std::vector<uint8_t> depth_blob;
     SppLayer decoded;  // what the decoder will see for the warp: stencil, depth, fit
     decoded.fit = l.fit;
@@ -553,13 +555,13 @@ StatusOr<std::vector<uint8_t>> EncodeSppChunk(const SppPencil& p, const SppPenci
         colour_target = -10.0 * std::log10((255.0 * 255.0 * std::pow(10.0, -target_psnr / 10.0) - depth_mse) /
                                            (255.0 * 255.0));
       }
-      const int coding = e > 0 ? 1 : 0;
+      const int coding = e > 0 ? 2 : 0;  // new files: the range-coded bounded depth
       for (size_t r = 0; r < kSppDepthLadder.size(); ++r)
         if (kSppDepthLadder[r] == e) ++st.depth_error_layers[r];
       codec::EncodedDepth ed;
-      if (coding == 1) {
+      if (coding != 0) {
         LF_ASSIGN_OR_RETURN(ed, codec::EncodeDepthBounded(l.depth.data(), l.stencil.data(), f.width, f.height,
-                                                          e * f.texel, zstd_level));
+                                                          e * f.texel, zstd_level, coding));
       } else {
         LF_ASSIGN_OR_RETURN(ed, codec::EncodeDepth(l.depth.data(), l.stencil.data(), f.width, f.height, zstd_level));
       }
@@ -569,6 +571,9 @@ StatusOr<std::vector<uint8_t>> EncodeSppChunk(const SppPencil& p, const SppPenci
       ++st.depth_coding_layers[coding];
       LF_ASSIGN_OR_RETURN(decoded.depth, codec::DecodeDepth(depth_blob, f.width, f.height, l.stencil.data()));
     }
+    // The renderer's kernel blends several images' texels: the colour's
+    // coding error reaches the rendered result reduced (kSppColourBlendDb).
+    if (target) colour_target -= kSppColourBlendDb;
     std::vector<uint8_t> image;
     uint8_t coding = 0;
     bool done = false;  // the rate target chose a lossy coding

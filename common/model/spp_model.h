@@ -45,8 +45,10 @@
 //     u32 n + n bytes stencil blob | [u32 n + n bytes depth blob] |
 //     u32 n + n bytes image blob
 // The depth blob is self-describing: depth coding 0 is the 16-bit blob (type
-// 4), 1 the bounded-error blob (type 8, written only by --depth-max-error or
-// --target-psnr; decoded with this layer's stencil).
+// 4), 1 the bounded-error blob (type 8, written by earlier builds), 2 the same
+// bounded-error depth range coded (type 9, written by --depth-max-error or
+// --target-psnr); 1 and 2 are decoded with this layer's stencil. The stencil
+// blob is type 3 (earlier builds) or the range-coded type 10.
 // Blobs are common/codec/image_codec.h blobs. The warp prediction uses only
 // data the decoder has in the same order (the parent's decoded image and this
 // pencil's decoded stencil and depth, or its proxy plane), so it is
@@ -120,9 +122,10 @@ struct SppChunkStats {
   std::array<uint64_t, 7> coding_layers{};  // layers stored with each image coding 0..6
   uint64_t chunk = 0;             // the whole payload
   double depth_max_error = 0;     // largest |decoded - true| depth
-  // Depth codings: 0 lossless 16-bit (blob type 4), 1 bounded (type 8).
-  std::array<uint64_t, 2> depth_coding_bytes{};
-  std::array<uint64_t, 2> depth_coding_layers{};
+  // Depth codings: 0 lossless 16-bit (blob type 4), 1 bounded (type 8), 2
+  // bounded and range coded (type 9).
+  std::array<uint64_t, 3> depth_coding_bytes{};
+  std::array<uint64_t, 3> depth_coding_layers{};
   // Layers per depth bound of kSppDepthLadder (index 0: lossless).
   std::array<uint64_t, 6> depth_error_layers{};
   int webp_quality = 0;  // rate target: layer 0's WebP quality (codings 2, 5), else 0
@@ -136,7 +139,13 @@ inline constexpr double kSppDepthAuto = -1;      // EncodeSppChunk: the rate tar
 // Share of the target's squared error the rate target gives the depth (the
 // colour gets the rest): see ChooseDepthError in spp_model.cc.
 inline constexpr double kSppDepthErrorShare = 0.25;
-inline constexpr double kSppDepthShiftFloor = 0.25;  // texels of sideways shift always allowed
+inline constexpr double kSppDepthShiftFloor = 0.5;  // texels of sideways shift always allowed
+// The rate target codes each image's colour to (its share of) the target less
+// this many dB: the rendered image blends several pencils' texels (the
+// linear-large kernel: 3 pencils x 4 texels), which averages their coding
+// errors, so the target is met by the rendered result with less per-image
+// colour (docs/spp-compression.md: measured on the textured truck, level 3).
+inline constexpr double kSppColourBlendDb = 2.0;
 
 // The direction of a pencil: geometry::Centre of its corners.
 glm::dvec3 SppDirection(geometry::PatchId id);

@@ -49,8 +49,9 @@ int RunBuildSpp(int argc, char** argv) {
   flags.Add("--quality", &quality, "0 = lossless images (default); 1..100 = lossy WebP colour at that quality (stencil, depth lossless)");
   flags.Add("--max-error", &max_error, "0 = off; 1..32 = near-lossless colour, no sample off by more than this (exclusive with --quality)");
   flags.Add("--target-psnr", &target_psnr,
-            "0 = off; 20..60 dB = rate target: each image's cheapest colour coding (skip/lossy residual against the "
-            "warped decoded parent, WebP, near-lossless) whose covered PSNR reaches it (stencil, depth lossless)");
+            "0 = off; 20..60 dB = rate target for the rendered result: each image's cheapest colour coding "
+            "(skip/lossy residual against the warped decoded parent, WebP, near-lossless) whose covered PSNR reaches "
+            "the colour's share of it less the renderer's blending gain (2 dB); stencil exact, depth bounded");
   flags.Add("--depth-max-error", &depth_max_error,
             "depth maps: 0 = lossless 16-bit (default without --target-psnr); 0 < E <= 8 = no covered texel's depth "
             "off by more than E texels along the pencil's direction (stencil stays exact); default with "

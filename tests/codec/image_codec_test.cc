@@ -78,6 +78,65 @@ TEST(ImageCodec, StencilLossless) {
   }
 }
 
+// The range-coded stencil (type 10): lossless, smaller than the packed bits
+// on a shape, and truncated, oversized, miscounted or flipped input refused or
+// decoded to a 0/1 stencil.
+TEST(ImageCodec, RangeCodedStencil) {
+  for (auto [w, h] : {std::pair{1u, 1u}, {9u, 5u}, {64u, 64u}, {300u, 7u}}) {
+    std::vector<uint8_t> m(w * h);
+    std::mt19937 rng(w);
+    for (auto& b : m) b = (rng() % 3) ? 1 : 0;
+    m[0] = 7;
+    auto enc = EncodeStencilRange(m.data(), w, h);
+    ASSERT_TRUE(enc.ok());
+    auto dec = DecodeStencil(*enc, w, h);
+    ASSERT_TRUE(dec.ok()) << dec.status().ToString();
+    m[0] = 1;
+    EXPECT_EQ(*dec, m);
+  }
+  const uint32_t w = 128, h = 96;
+  std::vector<uint8_t> disc(w * h);
+  for (uint32_t j = 0; j < h; ++j)
+    for (uint32_t i = 0; i < w; ++i) disc[j * w + i] = (i - 64.0) * (i - 64.0) + (j - 40.0) * (j - 40.0) < 1500;
+  auto packed = EncodeStencil(disc.data(), w, h);
+  auto b = *EncodeStencilRange(disc.data(), w, h);
+  EXPECT_LT(b.size(), packed->size());
+  EXPECT_EQ(*DecodeStencil(b, w, h), disc);
+  for (size_t len = 0; len < b.size(); ++len) {
+    std::vector<uint8_t> cut(b.begin(), b.begin() + len);
+    EXPECT_EQ(DecodeStencil(cut, w, h).status().code(), Status::Code::kCorruption) << len;
+  }
+  const uint32_t n = b[16] | b[17] << 8;
+  auto longer = b;
+  longer.push_back(0);
+  EXPECT_EQ(DecodeStencil(longer, w, h).status().ToString(),
+            "Corruption: stencil blob: " + std::to_string(n + 1) + " coded bytes, the header says " +
+                std::to_string(n));
+  longer[16] = static_cast<uint8_t>(n + 1);
+  EXPECT_NE(DecodeStencil(longer, w, h).status().ToString().find("the coded bits end"), std::string::npos);
+  auto huge = b;
+  huge.resize(20 + w * h);
+  huge[16] = static_cast<uint8_t>(w * h);
+  huge[17] = static_cast<uint8_t>((w * h) >> 8);
+  EXPECT_EQ(DecodeStencil(huge, w, h).status().ToString(),
+            "Corruption: stencil blob: " + std::to_string(w * h) + " coded bytes for " + std::to_string(w * h) +
+                " pixels");
+  EXPECT_EQ(DecodeStencil(b, w + 1, h).status().code(), Status::Code::kCorruption);
+  int refused = 0;
+  for (size_t at = 20; at < b.size(); ++at) {
+    auto flip = b;
+    flip[at] ^= 0x21;
+    auto d = DecodeStencil(flip, w, h);
+    if (!d.ok()) {
+      EXPECT_EQ(d.status().code(), Status::Code::kCorruption);
+      ++refused;
+      continue;
+    }
+    for (uint8_t v : *d) ASSERT_LE(v, 1);
+  }
+  EXPECT_GT(refused, 0);
+}
+
 TEST(ImageCodec, DepthQuantisedWithReportedError) {
   const uint32_t w = 50, h = 40;
   std::vector<float> d(w * h);

@@ -1,12 +1,14 @@
 // Fuzz target: common/codec/image_codec.h, the SPP image decoders
-// (DecodeImage, DecodeResidual, DecodeStencil, DecodeDepth of the 16-bit and
-// of the bounded-error depth blob, the latter with a fixed stencil).
+// (DecodeImage, DecodeResidual, DecodeStencil of the packed and of the
+// range-coded stencil, DecodeDepth of the 16-bit and of the bounded-error depth
+// blobs, zstd-packed and range-coded, the latter with a fixed stencil).
 // Input: [u8 decoder][u8 width][u8 height][u8 channels][blob].
 // Invariants of a success: the output has the size the caller asked for;
 // stencils are 0/1; depths are finite or +inf (bounded: finite exactly where
 // the stencil is set, and re-encoding stays within its bound); an image or
 // stencil re-encodes and decodes to itself (lossless round trip).
 #include <cmath>
+#include <cstring>
 
 #include "common/codec/image_codec.h"
 #include "tests/fuzz/fuzz_seeds.h"
@@ -60,6 +62,10 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
       LF_FUZZ_CHECK(again.ok());
       auto back = DecodeStencil(*again, w, h);
       LF_FUZZ_CHECK(back.ok() && *back == *st);
+      auto ranged = EncodeStencilRange(st->data(), w, h);
+      LF_FUZZ_CHECK(ranged.ok());
+      auto back2 = DecodeStencil(*ranged, w, h);
+      LF_FUZZ_CHECK(back2.ok() && *back2 == *st);
       break;
     }
     case 3: {
@@ -75,17 +81,23 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
       auto d = DecodeDepth(blob, w, h, mask.data());
       // A 16-bit blob decodes without the mask (its zero code marks the holes;
       // DecodeSppChunk checks them against the stencil).
-      if (!d.ok() || DepthBlobCoding(blob) != 1) return 0;
+      if (!d.ok() || DepthBlobCoding(blob) < 1) return 0;
       LF_FUZZ_CHECK(d->size() == n);
       for (size_t i = 0; i < n; ++i) LF_FUZZ_CHECK(std::isfinite((*d)[i]) == (mask[i] != 0));
-      // Re-encoding the decoded depth at the same bound round-trips within it.
-      auto again = EncodeDepthBounded(d->data(), mask.data(), w, h, 0.01, 1);
-      LF_FUZZ_CHECK(again.ok() || again.status().code() == lf::Status::Code::kInvalidArgument);
-      if (again.ok()) {
+      // Re-encoding the decoded depth at the same bound (either coding)
+      // round-trips within it, and both codings decode to the same depth.
+      std::vector<float> first;
+      for (int coding : {1, 2}) {
+        auto again = EncodeDepthBounded(d->data(), mask.data(), w, h, 0.01, 1, coding);
+        LF_FUZZ_CHECK(again.ok() || again.status().code() == lf::Status::Code::kInvalidArgument);
+        if (!again.ok()) continue;
+        LF_FUZZ_CHECK(DepthBlobCoding(again->bytes) == coding);
         auto back = DecodeDepth(again->bytes, w, h, mask.data());
         LF_FUZZ_CHECK(back.ok());
         for (size_t i = 0; i < n; ++i)
           if (mask[i]) LF_FUZZ_CHECK(std::fabs(double((*back)[i]) - (*d)[i]) <= 0.01);
+        if (first.empty()) first = *back;
+        else LF_FUZZ_CHECK(std::memcmp(first.data(), back->data(), n * sizeof(float)) == 0);
       }
       break;
     }
@@ -117,8 +129,10 @@ std::vector<lf::fuzz::Bytes> lf::fuzz::Seeds() {
       depth[i] = mask[i] ? 0.25f + 0.01f * static_cast<float>(i) : INFINITY;
     }
     add(2, w, h, 0, *EncodeStencil(mask.data(), w, h, 3));
+    add(2, w, h, 0, *EncodeStencilRange(mask.data(), w, h));
     add(3, w, h, 0, EncodeDepth(depth.data(), mask.data(), w, h, 3)->bytes);
     add(4, w, h, 0, EncodeDepthBounded(depth.data(), mask.data(), w, h, 0.004, 3)->bytes);
+    add(4, w, h, 0, EncodeDepthBounded(depth.data(), mask.data(), w, h, 0.004, 3, 2)->bytes);
   }
   return seeds;
 }

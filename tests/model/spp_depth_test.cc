@@ -1,5 +1,5 @@
 // SPP bounded-error depth (common/codec/image_codec.h EncodeDepthBounded, blob
-// type 8; `lfbuild spp --depth-max-error E`, and the rate target's per-image
+// types 8 and 9; `lfbuild spp --depth-max-error E`, and the rate target's per-image
 // choice): the blob's bound, round trip and bad input; builds whose depth stays
 // within E texels with the stencil exact; the rate target's determinism across
 // thread counts; and files written before the bounded coding existed (kept in
@@ -40,15 +40,26 @@ struct DepthMap {
   }
 };
 
-TEST(BoundedDepth, ErrorBoundRoundTripAndSize) {
+class BoundedDepthCoding : public ::testing::TestWithParam<int> {};
+INSTANTIATE_TEST_SUITE_P(Codings, BoundedDepthCoding, ::testing::Values(1, 2));
+
+TEST_P(BoundedDepthCoding, ErrorBoundRoundTripAndSize) {
+  const int coding = GetParam();
   DepthMap m;
   auto lossless = codec::EncodeDepth(m.d.data(), m.mask.data(), m.w, m.h, 9);
   ASSERT_TRUE(lossless.ok());
   size_t last = SIZE_MAX;
   for (double bound : {0.0005, 0.002, 0.008}) {
-    auto e = codec::EncodeDepthBounded(m.d.data(), m.mask.data(), m.w, m.h, bound, 9);
+    auto e = codec::EncodeDepthBounded(m.d.data(), m.mask.data(), m.w, m.h, bound, 9, coding);
     ASSERT_TRUE(e.ok()) << e.status().ToString();
-    EXPECT_EQ(codec::DepthBlobCoding(e->bytes), 1);
+    EXPECT_EQ(codec::DepthBlobCoding(e->bytes), coding);
+    if (coding == 2) {  // the same reconstruction as coding 1, in fewer bytes
+      auto zstd = codec::EncodeDepthBounded(m.d.data(), m.mask.data(), m.w, m.h, bound, 19, 1);
+      ASSERT_TRUE(zstd.ok());
+      EXPECT_LT(e->bytes.size(), zstd->bytes.size()) << bound;
+      EXPECT_EQ(*codec::DecodeDepth(e->bytes, m.w, m.h, m.mask.data()),
+                *codec::DecodeDepth(zstd->bytes, m.w, m.h, m.mask.data()));
+    }
     EXPECT_LE(e->max_error, bound);
     EXPECT_GT(e->max_error, bound / 4);  // the bound is used, not wasted
     EXPECT_LT(e->bytes.size(), last);    // a looser bound is smaller
@@ -72,7 +83,7 @@ TEST(BoundedDepth, ErrorBoundRoundTripAndSize) {
   one[77] = 1;
   std::vector<float> d1(m.w * m.h, 0.75f);
   for (auto* mk : {&none, &one}) {
-    auto e = codec::EncodeDepthBounded(d1.data(), mk->data(), m.w, m.h, 0.01, 3);
+    auto e = codec::EncodeDepthBounded(d1.data(), mk->data(), m.w, m.h, 0.01, 3, coding);
     ASSERT_TRUE(e.ok());
     auto back = codec::DecodeDepth(e->bytes, m.w, m.h, mk->data());
     ASSERT_TRUE(back.ok()) << back.status().ToString();
@@ -158,6 +169,59 @@ TEST(BoundedDepth, BadArgumentsAndCorruptBlobs) {
   EXPECT_EQ(codec::DecodeDepth(b, w, h, fewer.data()).status().code(), Status::Code::kCorruption);
 }
 
+// Depth coding 2 (blob type 9): truncated at every length, one byte more, a
+// byte count that disagrees, flipped bytes (a Corruption, or depth finite
+// exactly on the stencil), a stencil with fewer covered texels.
+TEST(BoundedDepth, RangeCodedCorruptBlobs) {
+  DepthMap m;
+  const uint32_t w = m.w, h = m.h;
+  EXPECT_EQ(codec::EncodeDepthBounded(m.d.data(), m.mask.data(), w, h, 0.01, 3, 3).status().ToString(),
+            "InvalidArgument: bounded depth: coding 3");
+  auto e = codec::EncodeDepthBounded(m.d.data(), m.mask.data(), w, h, 0.002, 3, 2);
+  ASSERT_TRUE(e.ok());
+  const std::vector<uint8_t>& b = e->bytes;
+  auto decode = [&](const std::vector<uint8_t>& blob) {
+    return codec::DecodeDepth(blob, w, h, m.mask.data()).status().ToString();
+  };
+  ASSERT_EQ(decode(b), "OK");
+  for (size_t len = 0; len < b.size(); ++len) {
+    std::vector<uint8_t> cut(b.begin(), b.begin() + len);
+    EXPECT_EQ(codec::DecodeDepth(cut, w, h, m.mask.data()).status().code(), Status::Code::kCorruption) << len;
+  }
+  const uint32_t nbytes = b[36] | b[37] << 8 | b[38] << 16 | uint32_t{b[39]} << 24;
+  EXPECT_EQ(nbytes, b.size() - 40);
+  auto longer = b;
+  longer.push_back(0);
+  EXPECT_EQ(decode(longer), "Corruption: bounded depth blob: " + std::to_string(nbytes + 1) +
+                                " coded bytes, the header says " + std::to_string(nbytes));
+  auto both = longer;  // the count agrees with the longer blob: the symbols end before its bytes
+  both[36] = static_cast<uint8_t>(nbytes + 1);
+  both[37] = static_cast<uint8_t>((nbytes + 1) >> 8);
+  EXPECT_NE(decode(both).find("Corruption: bounded depth blob: the coded symbols end"), std::string::npos)
+      << decode(both);
+  auto huge = b;
+  huge.resize(40 + 6 * 2400);
+  huge[36] = static_cast<uint8_t>(huge.size() - 40);
+  huge[37] = static_cast<uint8_t>((huge.size() - 40) >> 8);
+  EXPECT_NE(decode(huge).find("coded bytes for"), std::string::npos) << decode(huge);
+  int corrupt = 0;
+  for (size_t at = 40; at < b.size(); ++at) {
+    auto flip = b;
+    flip[at] ^= 0x5a;
+    auto d = codec::DecodeDepth(flip, w, h, m.mask.data());
+    if (d.ok()) {
+      for (size_t k = 0; k < m.mask.size(); ++k) ASSERT_EQ(std::isfinite((*d)[k]), m.mask[k] != 0);
+    } else {
+      EXPECT_EQ(d.status().code(), Status::Code::kCorruption);
+      ++corrupt;
+    }
+  }
+  EXPECT_GT(corrupt, 0);
+  std::vector<uint8_t> fewer = m.mask;
+  for (size_t k = 0; k < fewer.size() / 2; ++k) fewer[k] = 0;
+  EXPECT_EQ(codec::DecodeDepth(b, w, h, fewer.data()).status().code(), Status::Code::kCorruption);
+}
+
 // lfbuild spp --depth-max-error E: the stencil exact, every covered depth
 // within E texels of the lossless build's, depth bytes smaller, reported per
 // depth coding; E = 0 is the lossless coding.
@@ -169,10 +233,12 @@ TEST(SppDepth, BuildKeepsTheBoundAndTheStencil) {
   const auto& lb = lossless.report["bytes"];
   const auto& bb = bounded.report["bytes"];
   EXPECT_LT(bb["depth"].get<uint64_t>() * 2, lb["depth"].get<uint64_t>()) << bb.dump();
-  EXPECT_EQ(bb["depth_per_coding"]["bounded"].get<uint64_t>(), bb["depth"].get<uint64_t>());
+  EXPECT_EQ(bb["depth_per_coding"]["bounded_range"].get<uint64_t>(), bb["depth"].get<uint64_t>());
+  EXPECT_EQ(bb["depth_per_coding"]["bounded"].get<uint64_t>(), 0u);
   EXPECT_EQ(bb["depth_per_coding"]["lossless16"].get<uint64_t>(), 0u);
   EXPECT_EQ(lb["depth_per_coding"]["lossless16"].get<uint64_t>(), lb["depth"].get<uint64_t>());
-  EXPECT_EQ(bb["layers_per_depth_coding"]["bounded"].get<uint64_t>(), bounded.report["images"].get<uint64_t>());
+  EXPECT_EQ(bb["layers_per_depth_coding"]["bounded_range"].get<uint64_t>(),
+            bounded.report["images"].get<uint64_t>());
   EXPECT_EQ(bounded.report["depth_error_texels"].get<double>(), 2.0);
   // Colour stays lossless; the children's warp uses the decoded (coarser)
   // depth, so their residuals cost a little more.
@@ -231,7 +297,9 @@ TEST(SppDepth, RateTargetChoosesTheBoundAndIsDeterministic) {
     const auto& la = a.pencil(i).layers[0];
     const auto& lb = b.pencil(i).layers[0];
     ASSERT_EQ(la.stencil, lb.stencil);
-    ASSERT_GE(codec::CoveredPsnr(la.rgb.data(), lb.rgb.data(), la.stencil.data(), la.stencil.size()), 36.0) << i;
+    ASSERT_GE(codec::CoveredPsnr(la.rgb.data(), lb.rgb.data(), la.stencil.data(), la.stencil.size()),
+              36.0 - model::kSppColourBlendDb)
+        << i;
     for (size_t k = 0; k < la.stencil.size(); ++k)
       if (la.stencil[k]) {
         ASSERT_LE(std::fabs(double(la.depth[k]) - lb.depth[k]),
@@ -251,6 +319,7 @@ TEST(SppDepth, RateTargetChoosesTheBoundAndIsDeterministic) {
   o.depth_max_error = 0;
   auto exact = MustBuild("torus", o);
   EXPECT_EQ(exact.report["bytes"]["depth_per_coding"]["bounded"].get<uint64_t>(), 0u);
+  EXPECT_EQ(exact.report["bytes"]["depth_per_coding"]["bounded_range"].get<uint64_t>(), 0u);
 }
 
 // Files written before depth coding 1 existed (by the previous lfbuild: a

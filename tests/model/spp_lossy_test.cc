@@ -348,7 +348,9 @@ TEST(SppLossy, RateTargetKeepsEveryImageAboveTheTarget) {
         ASSERT_LE(std::fabs(double(la.depth[k]) - lb.depth[k]),
                   (model::kSppMaxDepthError + 0.01) * a.pencil(i).frame.texel);
       }
-    ASSERT_GE(codec::CoveredPsnr(la.rgb.data(), lb.rgb.data(), la.stencil.data(), la.stencil.size()), 36.0) << i;
+    ASSERT_GE(codec::CoveredPsnr(la.rgb.data(), lb.rgb.data(), la.stencil.data(), la.stencil.size()),
+              36.0 - model::kSppColourBlendDb)
+        << i;
   }
   // A progressive prefix decodes (children need only their received parents).
   SppModel prefix = MustLoad(tb.file, 50);

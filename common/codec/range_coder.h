@@ -1,0 +1,135 @@
+// Adaptive binary range coder (the LZMA construction): each bit is coded with
+// a probability the coder itself keeps per context and adapts after every bit,
+// so a stream needs no table. Probabilities are 12-bit (of a 0 bit), adapted
+// by 1/32 of the distance to the observed bit; the range is 32-bit with byte
+// renormalisation and a carry cache. Both sides are header-only and
+// allocation-free per bit (the encoder appends to a vector).
+//
+// Stream: the bytes the encoder wrote; the decoder reads 5 bytes to start and
+// one per renormalisation. Past the end of its bytes the decoder reads zeros
+// and counts them (Overrun()): a well-formed stream is read exactly to its end
+// (Overrun() == 0 and Position() == size), which the callers check.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <span>
+#include <vector>
+
+namespace lf::codec {
+
+inline constexpr int kRangeProbBits = 12;
+inline constexpr uint16_t kRangeProbHalf = 1u << (kRangeProbBits - 1);
+inline constexpr int kRangeAdaptShift = 5;
+
+class RangeEncoder {
+ public:
+  explicit RangeEncoder(std::vector<uint8_t>* out) : out_(out) {}
+
+  // Codes `bit` with the adaptive probability *p (of a 0) and adapts it.
+  void Bit(uint16_t* p, bool bit) {
+    const uint32_t bound = (range_ >> kRangeProbBits) * *p;
+    if (!bit) {
+      range_ = bound;
+      *p = static_cast<uint16_t>(*p + (((1u << kRangeProbBits) - *p) >> kRangeAdaptShift));
+    } else {
+      low_ += bound;
+      range_ -= bound;
+      *p = static_cast<uint16_t>(*p - (*p >> kRangeAdaptShift));
+    }
+    while (range_ < (1u << 24)) {
+      range_ <<= 8;
+      ShiftLow();
+    }
+  }
+  // A bit at probability 1/2 (no context).
+  void Direct(bool bit) {
+    range_ >>= 1;
+    if (bit) low_ += range_;
+    while (range_ < (1u << 24)) {
+      range_ <<= 8;
+      ShiftLow();
+    }
+  }
+  // Writes the final bytes; call once, then the stream is out_.
+  void Finish() {
+    for (int i = 0; i < 5; ++i) ShiftLow();
+  }
+
+ private:
+  void ShiftLow() {
+    if (static_cast<uint32_t>(low_) < 0xFF000000u || (low_ >> 32) != 0) {
+      const uint8_t carry = static_cast<uint8_t>(low_ >> 32);
+      uint8_t temp = cache_;
+      do {
+        out_->push_back(static_cast<uint8_t>(temp + carry));
+        temp = 0xFF;
+      } while (--cache_size_ != 0);
+      cache_ = static_cast<uint8_t>(low_ >> 24);
+    }
+    ++cache_size_;
+    low_ = (low_ & 0x00FFFFFFu) << 8;
+  }
+
+  std::vector<uint8_t>* out_;
+  uint64_t low_ = 0;
+  uint32_t range_ = 0xFFFFFFFFu;
+  uint8_t cache_ = 0;
+  uint64_t cache_size_ = 1;
+};
+
+class RangeDecoder {
+ public:
+  explicit RangeDecoder(std::span<const uint8_t> in) : in_(in) {
+    for (int i = 0; i < 5; ++i) code_ = (code_ << 8) | Next();
+  }
+
+  bool Bit(uint16_t* p) {
+    const uint32_t bound = (range_ >> kRangeProbBits) * *p;
+    bool bit;
+    if (code_ < bound) {
+      range_ = bound;
+      *p = static_cast<uint16_t>(*p + (((1u << kRangeProbBits) - *p) >> kRangeAdaptShift));
+      bit = false;
+    } else {
+      code_ -= bound;
+      range_ -= bound;
+      *p = static_cast<uint16_t>(*p - (*p >> kRangeAdaptShift));
+      bit = true;
+    }
+    while (range_ < (1u << 24)) {
+      range_ <<= 8;
+      code_ = (code_ << 8) | Next();
+    }
+    return bit;
+  }
+  bool Direct() {
+    range_ >>= 1;
+    bool bit = false;
+    if (code_ >= range_) {
+      code_ -= range_;
+      bit = true;
+    }
+    while (range_ < (1u << 24)) {
+      range_ <<= 8;
+      code_ = (code_ << 8) | Next();
+    }
+    return bit;
+  }
+  size_t Position() const { return pos_; }
+  size_t Overrun() const { return overrun_; }
+
+ private:
+  uint32_t Next() {
+    if (pos_ < in_.size()) return in_[pos_++];
+    ++overrun_;
+    return 0;
+  }
+
+  std::span<const uint8_t> in_;
+  size_t pos_ = 0, overrun_ = 0;
+  uint32_t code_ = 0;
+  uint32_t range_ = 0xFFFFFFFFu;
+};
+
+}  // namespace lf::codec
