@@ -5,6 +5,10 @@
 #include <cmath>
 #include <cstring>
 
+#if defined(__x86_64__)
+#include <immintrin.h>
+#endif
+
 #include "common/util/parallel.h"
 
 namespace lf::geometry {
@@ -366,6 +370,209 @@ PatchId Locator::FinishFast(const glm::dvec3& p, int lv, uint32_t dense, int lev
   auto d = PrepareDirection(p);  // succeeds: the fast path accepted p
   return Descend(*d, id, CornersOf(id), 0, level);
 }
+
+bool Locator::HasAvx2() {
+#if defined(__x86_64__)
+  static const bool k = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+  return k;
+#else
+  return false;
+#endif
+}
+
+void Locator::LocateBatch(const glm::dvec3* p, size_t n, int level, PatchId* out, BatchPath path) const {
+  if (level < 0 || level > max_level_) {
+    std::fill(out, out + n, PatchId::None());
+    return;
+  }
+  if (level > fast_levels_) {  // deeper than the float tables: Locate's exact descent
+    for (size_t i = 0; i < n; ++i) out[i] = Locate(p[i], level);
+    return;
+  }
+  const bool avx2 = path != BatchPath::kScalar && HasAvx2();
+  for (size_t b = 0; b < n; b += kBatchBlock)
+    LocateBlock(p + b, static_cast<int>(std::min<size_t>(kBatchBlock, n - b)), level, out + b, avx2);
+}
+
+void Locator::LocateBlock(const glm::dvec3* p, int n, int level, PatchId* out, bool avx2) const {
+  alignas(32) float ux[kBatchBlock], uy[kBatchBlock], uz[kBatchBlock];
+  alignas(32) int32_t start[kBatchBlock];
+  alignas(32) uint32_t dense[kBatchBlock];
+  int32_t cell[kBatchBlock];  // pass 1a: row (x * G2 + y), 1b: cell index; -1: none
+  uint8_t ok[kBatchBlock];
+  // Pass 1: directions, then cells in three sweeps so the loads of the rows
+  // and then of the cells are all in flight at once (prefetched a sweep
+  // ahead). Lanes past n (up to the next 8) stay idle (start = level).
+  const int padded = (n + 7) & ~7;
+  if (avx2) {
+    for (int i = 0; i < padded; i += 8) DirectionsAvx2(p + i, std::min(8, n - i), ux + i, uy + i, uz + i, ok + i);
+  } else {
+    for (int i = 0; i < padded; ++i) {
+      float u[3] = {0, 0, 0};
+      ok[i] = i < n && FastPrepareImpl(p[i], u);
+      ux[i] = u[0];
+      uy[i] = u[1];
+      uz[i] = u[2];
+    }
+  }
+  for (int i = 0; i < padded; ++i) {
+    start[i] = level;
+    dense[i] = 0;
+    cell[i] = -1;
+    if (!ok[i]) continue;
+    ok[i] = 0;
+    const float ax = std::fabs(ux[i]) * G2, ay = std::fabs(uy[i]) * G2, az = std::fabs(uz[i]) * G2;
+    if (!(ax < G2 && ay < G2 && az < G2)) continue;
+    cell[i] = static_cast<int>(ax) * G2 + static_cast<int>(ay);
+    __builtin_prefetch(&fast_rows_[cell[i]]);
+  }
+  for (int i = 0; i < n; ++i) {
+    if (cell[i] < 0) continue;
+    const FastRow& r = fast_rows_[cell[i]];
+    const int z = static_cast<int>(std::fabs(uz[i]) * G2);
+    if (z < r.first_z || z > r.last_z) {
+      cell[i] = -1;
+      continue;
+    }
+    const int oct = (std::signbit(ux[i]) ? 1 : 0) | (std::signbit(uy[i]) ? 2 : 0) | (std::signbit(uz[i]) ? 4 : 0);
+    cell[i] = oct * fast_cells_per_octant_ + r.start + (z - r.first_z);
+    __builtin_prefetch(&fast_cells_[cell[i]]);
+  }
+  for (int i = 0; i < n; ++i) {
+    if (cell[i] < 0) continue;
+    const uint32_t e = fast_cells_[cell[i]];
+    if (e & 0x80000000u) {
+      const uint8_t* f = &fast_faces_[e & 0xFFFF];
+      const int m = static_cast<int>((e >> 16) & 0xFF);
+      int j = 0;
+      while (j < m && !RobustInside(&own_[0][f[j]].x[0], ux[i], uy[i], uz[i])) ++j;
+      if (j == m) continue;
+      start[i] = 0;
+      dense[i] = f[j];
+    } else {
+      int k = static_cast<int>(e >> 24);
+      uint32_t d = e & 0xFFFFFF;
+      if (k > level) {
+        d >>= 2 * (k - level);
+        k = level;
+      }
+      start[i] = k;
+      dense[i] = d;
+    }
+    ok[i] = 1;
+    if (start[i] < level) {  // the first plane entry of the descent
+      const char* q = reinterpret_cast<const char*>(centre_[start[i]] + dense[i]);
+      __builtin_prefetch(q);
+      __builtin_prefetch(q + sizeof(FPlanes) - 1);
+    }
+  }
+  // Pass 2: the float descent.
+  if (avx2) {
+    DescendLanesAvx2(ux, uy, uz, start, dense, ok, n, level);
+  } else {
+    DescendLanesScalar(ux, uy, uz, start, dense, ok, n, level);
+  }
+  FinishBlock(p, n, level, dense, ok, out);
+}
+
+void Locator::FinishBlock(const glm::dvec3* p, int n, int level, const uint32_t* dense, const uint8_t* ok,
+                          PatchId* out) const {
+  // Pass 3: answers; undecided lanes take Locate (float, then exact).
+  const uint64_t first = PatchId::FirstIndex(level), low = (uint64_t{1} << (2 * level)) - 1;
+  for (int i = 0; i < n; ++i)
+    out[i] = ok[i] ? PatchId::FromFaceIndex(static_cast<int>(dense[i] >> (2 * level)), first + (dense[i] & low))
+                   : Locate(p[i], level);
+}
+
+void Locator::DescendLanesScalar(const float* ux, const float* uy, const float* uz, const int32_t* start,
+                                 uint32_t* dense, uint8_t* ok, int n, int level) const {
+  for (int i = 0; i < n; ++i)
+    if (ok[i]) ok[i] = FastDescend(FastDir{ux[i], uy[i], uz[i]}, start[i], &dense[i], level);
+}
+
+#if defined(__x86_64__)
+__attribute__((target("avx2,fma"))) void Locator::DirectionsAvx2(const glm::dvec3* p, int m, float* ux, float* uy,
+                                                                  float* uz, uint8_t* ok) {
+  // The same arithmetic as FastPrepareImpl (separate multiplies and adds,
+  // IEEE sqrt and division, round to float), so the lanes get its floats.
+  __m128 u[3][2];
+  int valid = 0;
+  for (int h = 0; h < 2; ++h) {
+    const int cnt = std::clamp(m - 4 * h, 0, 4);
+    alignas(32) double tmp[12] = {};
+    const double* src = tmp;
+    if (cnt == 4) {
+      src = &p[4 * h].x;
+    } else {
+      for (int j = 0; j < cnt; ++j) {
+        tmp[3 * j] = p[4 * h + j].x;
+        tmp[3 * j + 1] = p[4 * h + j].y;
+        tmp[3 * j + 2] = p[4 * h + j].z;
+      }
+    }
+    // 4 points as 3 vectors (x0 y0 z0 x1 | y1 z1 x2 y2 | z2 x3 y3 z3) to x, y, z.
+    const __m256d a = _mm256_loadu_pd(src), b = _mm256_loadu_pd(src + 4), c = _mm256_loadu_pd(src + 8);
+    const __m256d x = _mm256_permute4x64_pd(_mm256_blend_pd(_mm256_blend_pd(a, b, 0b0100), c, 0b0010), 108);
+    const __m256d y = _mm256_permute4x64_pd(_mm256_blend_pd(_mm256_blend_pd(a, b, 0b1001), c, 0b0100), 177);
+    const __m256d z = _mm256_permute4x64_pd(_mm256_blend_pd(_mm256_blend_pd(a, b, 0b0010), c, 0b1001), 198);
+    const __m256d n2 = _mm256_add_pd(_mm256_add_pd(_mm256_mul_pd(x, x), _mm256_mul_pd(y, y)), _mm256_mul_pd(z, z));
+    const __m256d v = _mm256_and_pd(_mm256_cmp_pd(n2, _mm256_set1_pd(1e-200), _CMP_GE_OQ),
+                                    _mm256_cmp_pd(n2, _mm256_set1_pd(1e200), _CMP_LE_OQ));
+    valid |= (_mm256_movemask_pd(v) & ((1 << cnt) - 1)) << (4 * h);
+    const __m256d s = _mm256_div_pd(_mm256_set1_pd(1.0), _mm256_sqrt_pd(n2));
+    u[0][h] = _mm256_cvtpd_ps(_mm256_and_pd(_mm256_mul_pd(x, s), v));
+    u[1][h] = _mm256_cvtpd_ps(_mm256_and_pd(_mm256_mul_pd(y, s), v));
+    u[2][h] = _mm256_cvtpd_ps(_mm256_and_pd(_mm256_mul_pd(z, s), v));
+  }
+  _mm256_storeu_ps(ux, _mm256_set_m128(u[0][1], u[0][0]));
+  _mm256_storeu_ps(uy, _mm256_set_m128(u[1][1], u[1][0]));
+  _mm256_storeu_ps(uz, _mm256_set_m128(u[2][1], u[2][0]));
+  for (int j = 0; j < 8; ++j) ok[j] = (valid >> j) & 1;
+}
+
+__attribute__((target("avx2,fma"))) void Locator::DescendLanesAvx2(const float* ux, const float* uy,
+                                                                    const float* uz, const int32_t* start,
+                                                                    uint32_t* dense, uint8_t* ok, int n,
+                                                                    int level) const {
+  // One lane at a time with 4-wide vectors: the 3 planes' x, y and z
+  // components are 3 unaligned loads of the FPlanes entry (the 4th element,
+  // the next entry's first float or the table's padding, is ignored), the 3
+  // dots one multiply and two fused multiply-adds, the slot and the margin
+  // test two sign masks. Level by level over the whole block, so the lanes'
+  // dependency chains (load -> dots -> slot -> next load) overlap.
+  const __m128 bound = _mm_set1_ps(kFastBound);
+  const __m128 abs_mask = _mm_castsi128_ps(_mm_set1_epi32(0x7FFFFFFF));
+  int kmin = level;
+  for (int i = 0; i < n; ++i)
+    if (ok[i]) kmin = std::min(kmin, static_cast<int>(start[i]));
+  for (int k = kmin; k < level; ++k) {
+    const FPlanes* table = centre_[k];
+    for (int i = 0; i < n; ++i) {
+      if (!ok[i] || start[i] > k) continue;
+      const float* t = &table[dense[i]].x[0];
+      const __m128 d = _mm_fmadd_ps(_mm_set1_ps(uz[i]), _mm_loadu_ps(t + 6),
+                                    _mm_fmadd_ps(_mm_set1_ps(uy[i]), _mm_loadu_ps(t + 3),
+                                                 _mm_mul_ps(_mm_set1_ps(ux[i]), _mm_loadu_ps(t))));
+      const int neg = _mm_movemask_ps(d) & 7;  // a zero dot is caught as near
+      const int near = _mm_movemask_ps(_mm_cmple_ps(_mm_and_ps(d, abs_mask), bound)) & 7;
+      if (near) ok[i] = 0;
+      const uint32_t next = 4 * dense[i] + ((kSlotLut >> (4 * neg)) & 15);
+      dense[i] = next;
+      if (k + 1 < level) {  // the lane's next entry, used after the other lanes' turns
+        const char* q = reinterpret_cast<const char*>(centre_[k + 1] + next);
+        __builtin_prefetch(q);
+        __builtin_prefetch(q + sizeof(FPlanes) - 1);
+      }
+    }
+  }
+}
+#else
+void Locator::DirectionsAvx2(const glm::dvec3*, int, float*, float*, float*, uint8_t*) {}  // not called
+void Locator::DescendLanesAvx2(const float* ux, const float* uy, const float* uz, const int32_t* start,
+                               uint32_t* dense, uint8_t* ok, int n, int level) const {
+  DescendLanesScalar(ux, uy, uz, start, dense, ok, n, level);
+}
+#endif
 
 size_t Locator::table_bytes() const {
   size_t b = cells_.size() * sizeof(uint32_t) + candidate_faces_.size() + row_start_.size() * 8;

@@ -52,13 +52,24 @@
 //   every accepted test has the sign of the exact predicate on the answer's
 //   own edges: the answer is the exact partition's patch (ties cannot occur
 //   at that margin). Fallback rate: a few 1e-4 per point at level 6.
+// Batched location (LocateBatch): the float fast path above for blocks of
+// 64 points in three passes: (1) float directions and fine-grid cells for the
+// whole block (independent loads, so the cache misses of random points
+// overlap), (2) the descent, 8 lanes at a time with AVX2 gathers of the
+// centre-plane tables (runtime dispatch; a scalar loop otherwise), (3) the
+// answers; a lane whose cell is a candidate-face list, whose float test fell
+// within the bound or whose input is extreme takes Locate (float then exact),
+// and levels past kFastLevels finish with the exact descent, so the answers
+// are Locate's. The AVX2 dots use fused multiply-add: the error bound above
+// holds for them too (one rounding fewer).
 // Brute force (LocateBruteForce): tests all top-level faces exactly, then
 // descends keeping every child that contains the point within 1e-12 rad and
 // returns the one that contains it exactly: an independent reference.
 //
 // Deepest exact level: the predicates are exact, so classification is exact
-// at every level <= kMaxLevel (24, set by the id widths) in double; no hot path
-// uses float. Tested: fast == brute force and exact containment for 10^6
+// at every level <= kMaxLevel (24, set by the id widths): the float fast path
+// only decides where its error bound proves the exact sign, everything else is
+// decided by the exact predicates in double. Tested: fast == brute force and exact containment for 10^6
 // random points per level at 0..8, 3,000 at 10, 12, 16, 20, 24; corner triangles
 // stay positively oriented at level 24. The filter's exact fallback runs for
 // 0 of 200,000 random points at levels 6 and 12 and 5e-6 per point at level 24.
@@ -122,6 +133,14 @@ class Locator {
     float fast_planes[9] = {};
   };
   PatchId LocateWithHint(const glm::dvec3& p, int level, Hint* hint) const;
+  // Batched: out[i] = Locate(p[i], level) for i in [0, n) (same answers; see
+  // "Batched location" above). Rows of a raster or a builder's sample grid go
+  // here. `path` selects the kernel (kAuto: AVX2 when the CPU has it); tests
+  // and benchmarks compare them.
+  enum class BatchPath { kAuto, kScalar, kAvx2 };
+  void LocateBatch(const glm::dvec3* p, size_t n, int level, PatchId* out, BatchPath path = BatchPath::kAuto) const;
+  // True if this CPU runs the AVX2 batch kernel (kAuto uses it).
+  static bool HasAvx2();
   // Reference: from all top-level faces (see above).
   PatchId LocateBruteForce(const glm::dvec3& p, int level) const;
 
@@ -162,6 +181,20 @@ class Locator {
   // false if some test was within the error bound.
   bool FastLocate(const FastDir& u, int level, uint32_t* dense) const;
   bool FastDescend(const FastDir& u, int k, uint32_t* dense, int level) const;
+  // Batch kernels: one block of at most kBatchBlock points.
+  static constexpr int kBatchBlock = 64;
+  void LocateBlock(const glm::dvec3* p, int n, int level, PatchId* out, bool avx2) const;
+  // Descends lanes [0, n) from (start[i], dense[i]) to `level`; ok[i] cleared
+  // where a test fell within the float bound.
+  void FinishBlock(const glm::dvec3* p, int n, int level, const uint32_t* dense, const uint8_t* ok,
+                   PatchId* out) const;
+  void DescendLanesScalar(const float* ux, const float* uy, const float* uz, const int32_t* start, uint32_t* dense,
+                          uint8_t* ok, int n, int level) const;
+  // Float directions of p[0..m) (m <= 8) into 8 lanes on AVX2, ok[j] = 1
+  // where FastPrepareImpl would succeed (the same floats).
+  static void DirectionsAvx2(const glm::dvec3* p, int m, float* ux, float* uy, float* uz, uint8_t* ok);
+  void DescendLanesAvx2(const float* ux, const float* uy, const float* uz, const int32_t* start, uint32_t* dense,
+                        uint8_t* ok, int n, int level) const;
   PatchId FinishFast(const glm::dvec3& p, int lv, uint32_t dense, int level) const;
   int fast_levels_ = 0;
   std::vector<FPlanes> fast_tables_;          // centre planes, then own planes

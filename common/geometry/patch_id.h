@@ -60,8 +60,9 @@ class PatchId {
   static constexpr PatchId FromFace(int face) { return FromFaceIndex(face, 0); }
   // Inverse of Dense(). REQUIRES: 0 <= level <= kMaxLevel, 0 <= dense < F * 4^level.
   static constexpr PatchId FromDense(int level, uint64_t dense) {
+    // per_face = 4^level: shifts and masks, not a division.
     uint64_t per_face = uint64_t{1} << (2 * level);
-    return FromFaceIndex(static_cast<int>(dense / per_face), FirstIndex(level) + dense % per_face);
+    return FromFaceIndex(static_cast<int>(dense >> (2 * level)), FirstIndex(level) + (dense & (per_face - 1)));
   }
   // First Fekete index of a level: (4^L - 1) / 3.
   static constexpr uint64_t FirstIndex(int level) { return ((uint64_t{1} << (2 * level)) - 1) / 3; }

@@ -16,18 +16,45 @@ void PatchColour(PatchId id, uint8_t rgb[3]) {
   for (int c = 0; c < 3; ++c) rgb[c] = static_cast<uint8_t>(48 + ((z >> (16 * c)) & 0xFFFF) * 207 / 0xFFFF);
 }
 
-RasterStats RenderPatchMap(const Locator& loc, int level, const Camera& cam, uint8_t* rgb, int threads) {
+RasterStats RenderPatchMap(const Locator& loc, int level, const Camera& cam, uint8_t* rgb, int threads,
+                           bool batched) {
   const int w = cam.width, h = cam.height;
   for (int i = 0; i < w * h; ++i) std::memcpy(rgb + 3 * i, kPatchMapBackground, 3);
   SphereRaster raster(cam);
   auto rows = [&](int y0, int y1) {
-    Locator::Hint hint;
-    return raster.RunEntry(
+    if (!batched) {
+      Locator::Hint hint;
+      return raster.RunEntry(
+          [&](int x, int y, const glm::dvec3& entry) {
+            PatchId id = loc.LocateWithHint(entry, level, &hint);
+            if (!id.is_none()) PatchColour(id, rgb + 3 * (static_cast<size_t>(y) * w + x));
+          },
+          y0, y1);
+    }
+    // The entry points of one row, located together; flushed when the row
+    // changes or the buffer fills.
+    constexpr int kRow = 512;
+    glm::dvec3 pts[kRow];
+    PatchId ids[kRow];
+    int row_y = -1, count = 0;
+    int xs[kRow];
+    auto flush = [&] {
+      loc.LocateBatch(pts, count, level, ids);
+      uint8_t* line = rgb + 3 * static_cast<size_t>(row_y) * w;
+      for (int i = 0; i < count; ++i)
+        if (!ids[i].is_none()) PatchColour(ids[i], line + 3 * xs[i]);
+      count = 0;
+    };
+    RasterStats st = raster.RunEntry(
         [&](int x, int y, const glm::dvec3& entry) {
-          PatchId id = loc.LocateWithHint(entry, level, &hint);
-          if (!id.is_none()) PatchColour(id, rgb + 3 * (static_cast<size_t>(y) * w + x));
+          if ((y != row_y || count == kRow) && count > 0) flush();
+          row_y = y;
+          xs[count] = x;
+          pts[count++] = entry;
         },
         y0, y1);
+    if (count > 0) flush();
+    return st;
   };
   if (threads == 1) return rows(0, h);
   std::atomic<int64_t> tested{0}, hits{0}, visited{0};

@@ -1,3 +1,3 @@
-add_library(lf_util STATIC checksum.cc file.cc flags.cc log.cc progress.cc)
+add_library(lf_util STATIC checksum.cc file.cc flags.cc log.cc parallel.cc progress.cc)
 target_include_directories(lf_util PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(lf_util PUBLIC Threads::Threads nlohmann_json::nlohmann_json)

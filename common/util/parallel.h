@@ -1,6 +1,13 @@
-// Parallel loops over index ranges on std::threads. Work is handed out in
-// fixed-size blocks, so results written per index are deterministic whatever
-// the thread count; only the order in which blocks run varies.
+// Parallel loops over index ranges. Work is handed out in fixed-size blocks,
+// so results written per index are deterministic whatever the thread count;
+// only the order in which blocks run varies.
+//
+// The loops run on a persistent process-wide pool of worker threads (started
+// on first use, grown to the largest thread count asked for, never stopped):
+// a loop costs a wake-up, not a thread start. One loop uses the pool at a
+// time; a loop started while the pool is busy (another thread's loop, or a
+// loop nested inside a loop's body) starts its own threads as before, so
+// nesting and concurrent callers stay correct.
 #pragma once
 
 #include <algorithm>
@@ -19,6 +26,18 @@ inline int ThreadCount(int requested = 0) {
   unsigned h = std::thread::hardware_concurrency();
   return h ? static_cast<int>(h) : 1;
 }
+
+namespace internal {
+// Runs fn(ctx) on `threads` threads at once (the caller and threads - 1
+// pool workers) and returns when all have returned; false (nothing run) if
+// the pool is busy. fn must not throw.
+bool RunOnPool(int threads, void (*fn)(void*), void* ctx);
+}  // namespace internal
+
+// Benchmarks compare the pool with a thread start per loop (the default is
+// the pool). Process-wide; not for production code.
+void SetParallelUsePool(bool use_pool);
+bool ParallelUsesPool();
 
 // Calls fn(begin, end) for blocks [begin, end) covering [0, n). fn must be
 // thread-safe; the first exception thrown by fn is rethrown here.
@@ -48,11 +67,14 @@ void ParallelForBlocks(int64_t n, int64_t block, int threads, Fn&& fn) {
       }
     }
   };
-  std::vector<std::thread> pool;
-  pool.reserve(t - 1);
-  for (int i = 1; i < t; ++i) pool.emplace_back(worker);
-  worker();
-  for (auto& th : pool) th.join();
+  auto run = [](void* w) { (*static_cast<decltype(worker)*>(w))(); };
+  if (!ParallelUsesPool() || !internal::RunOnPool(t, run, &worker)) {
+    std::vector<std::thread> threads_started;
+    threads_started.reserve(t - 1);
+    for (int i = 1; i < t; ++i) threads_started.emplace_back(worker);
+    worker();
+    for (auto& th : threads_started) th.join();
+  }
   if (error) std::rethrow_exception(error);
 }
 

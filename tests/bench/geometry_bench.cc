@@ -54,14 +54,20 @@ BENCHMARK(BM_Locate2sp)->Arg(3)->Arg(5)->Arg(6)->Arg(9);
 BENCHMARK(BM_LocateBrute2sp)->Arg(3)->Arg(5)->Arg(6)->Arg(9);
 BENCHMARK(BM_LocateSpp)->Arg(3)->Arg(5)->Arg(6)->Arg(9);
 
+const std::vector<glm::dvec3>& Walk() {
+  static const std::vector<glm::dvec3> v = [] {
+    std::vector<glm::dvec3> out;
+    for (auto& p : bench::BenchWalk()) out.push_back({p[0], p[1], p[2]});
+    return out;
+  }();
+  return v;
+}
+
 // Coherent queries: points along a slow random walk, with the hint.
 void BM_LocateCoherent2sp(benchmark::State& state) {
   const int level = static_cast<int>(state.range(0));
   const Locator& loc = Loc(Generator::k2SP);
-  std::vector<glm::dvec3> walk(1 << 16);
-  glm::dvec3 p(0.3, 0.4, 0.85);
-  const auto& r = Points();
-  for (size_t i = 0; i < walk.size(); ++i) walk[i] = p = glm::normalize(p + 0.002 * r[i]);
+  const auto& walk = Walk();
   Locator::Hint hint;
   size_t i = 0;
   for (auto _ : state) {
@@ -74,9 +80,38 @@ void BM_LocateCoherent2sp(benchmark::State& state) {
 }
 BENCHMARK(BM_LocateCoherent2sp)->Arg(6);
 
-// The 300x300 patch map at level 6, the sphere filling the view.
+// Batched location: rows of 256 points per call, random (Points()) or
+// coherent (Walk()); args: level, kernel (0 auto = AVX2 here, 1 scalar).
+void BatchBench(benchmark::State& state, Generator g, const std::vector<glm::dvec3>& pts) {
+  const int level = static_cast<int>(state.range(0));
+  const auto path = state.range(1) == 1 ? Locator::BatchPath::kScalar : Locator::BatchPath::kAuto;
+  const Locator& loc = Loc(g);
+  constexpr size_t kRow = 256;
+  std::vector<PatchId> out(kRow);
+  size_t i = 0;
+  for (auto _ : state) {
+    loc.LocateBatch(&pts[i], kRow, level, out.data(), path);
+    benchmark::DoNotOptimize(out.data());
+    benchmark::ClobberMemory();
+    i = (i + kRow) & (pts.size() - 1);
+  }
+  state.SetItemsProcessed(state.iterations() * kRow);
+  state.counters["ns_per_point"] = benchmark::Counter(static_cast<double>(state.iterations() * kRow),
+                                                      benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
+  state.counters["avx2"] = path == Locator::BatchPath::kAuto && Locator::HasAvx2();
+}
+void BM_LocateBatch2sp(benchmark::State& s) { BatchBench(s, Generator::k2SP, Points()); }
+void BM_LocateBatchSpp(benchmark::State& s) { BatchBench(s, Generator::kSPP, Points()); }
+void BM_LocateBatchCoherent2sp(benchmark::State& s) { BatchBench(s, Generator::k2SP, Walk()); }
+BENCHMARK(BM_LocateBatch2sp)->ArgsProduct({{3, 5, 6, 9}, {0, 1}});
+BENCHMARK(BM_LocateBatchSpp)->ArgsProduct({{6}, {0, 1}});
+BENCHMARK(BM_LocateBatchCoherent2sp)->ArgsProduct({{6}, {0, 1}});
+
+// The 300x300 patch map at level 6, the sphere filling the view; args:
+// threads (0 = all), path (0 = batched rows, 1 = one LocateWithHint a pixel).
 void BM_PatchMap300(benchmark::State& state) {
   const int threads = state.range(0) == 0 ? ThreadCount() : static_cast<int>(state.range(0));
+  const bool batched = state.range(1) == 0;
   const int level = 6;
   const Locator& loc = Loc(Generator::k2SP);
   Camera cam;
@@ -86,7 +121,7 @@ void BM_PatchMap300(benchmark::State& state) {
   std::vector<uint8_t> rgb(3 * 300 * 300);
   int64_t hits = 0;
   for (auto _ : state) {
-    RasterStats st = RenderPatchMap(loc, level, cam, rgb.data(), threads);
+    RasterStats st = RenderPatchMap(loc, level, cam, rgb.data(), threads, batched);
     hits = st.pixels_hit;
     benchmark::ClobberMemory();
   }
@@ -94,7 +129,7 @@ void BM_PatchMap300(benchmark::State& state) {
   state.counters["threads"] = threads;
   state.counters["pixels_hit"] = static_cast<double>(hits);
 }
-BENCHMARK(BM_PatchMap300)->Arg(1)->Arg(0)->UseRealTime()->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_PatchMap300)->ArgsProduct({{1, 0}, {0, 1}})->UseRealTime()->Unit(benchmark::kMicrosecond);
 
 }  // namespace
 }  // namespace lf::geometry

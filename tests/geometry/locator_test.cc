@@ -152,6 +152,62 @@ TEST(Locator, AdversarialPoints) {
   }
 }
 
+// LocateBatch == LocateBruteForce, both kernels, on random points (levels
+// 0..9: the float tables end at 6), the adversarial points (edges, vertices,
+// the float bound's margins, extremes) and bad input mixed into the batches,
+// in batches of every length class (1, odd, multiples of 8 and of the block).
+TEST(Locator, BatchEqualsBruteForce) {
+  const double nan = std::numeric_limits<double>::quiet_NaN(), inf = std::numeric_limits<double>::infinity();
+  std::vector<Locator::BatchPath> paths = {Locator::BatchPath::kScalar, Locator::BatchPath::kAuto};
+  if (Locator::HasAvx2()) paths.push_back(Locator::BatchPath::kAvx2);
+  for (Generator g : {Generator::k2SP, Generator::kSPP}) {
+    const Locator& loc = Loc(g);
+    for (int level = 0; level <= 9; ++level) {
+      std::mt19937_64 rng(4242 + level + 100 * static_cast<int>(g));
+      std::normal_distribution<double> nd;
+      std::vector<glm::dvec3> pts = level <= 8 ? Adversarial(g, level) : std::vector<glm::dvec3>{};
+      for (int i = 0; i < 6000; ++i) pts.push_back({nd(rng), nd(rng), nd(rng)});
+      for (size_t i = 0; i < pts.size(); i += 997) {
+        pts.insert(pts.begin() + i, glm::dvec3(nan, 0, 1));
+        pts.insert(pts.begin() + i + 5, glm::dvec3(0, 0, 0));
+        pts.insert(pts.begin() + i + 9, glm::dvec3(-inf, 1, 1));
+      }
+      std::vector<PatchId> want(pts.size());
+      for (size_t i = 0; i < pts.size(); ++i) want[i] = loc.LocateBruteForce(pts[i], level);
+      for (auto path : paths) {
+        std::vector<PatchId> got(pts.size());
+        const size_t sizes[] = {1, 7, 8, 63, 64, 65, 200, 1000};
+        for (size_t b = 0, s = 0; b < pts.size(); ++s) {
+          const size_t m = std::min(sizes[s % 8], pts.size() - b);
+          loc.LocateBatch(&pts[b], m, level, &got[b], path);
+          b += m;
+        }
+        int bad = 0;
+        for (size_t i = 0; i < pts.size(); ++i)
+          if (got[i] != want[i] && bad++ < 5)
+            ADD_FAILURE() << GeneratorName(g) << " level " << level << " path " << static_cast<int>(path) << " p=("
+                          << pts[i].x << "," << pts[i].y << "," << pts[i].z << "): batch " << got[i].id() << " brute "
+                          << want[i].id();
+        ASSERT_EQ(bad, 0);
+      }
+    }
+    // Levels outside [0, max_level]: None for every point.
+    std::vector<glm::dvec3> p3(3, glm::dvec3(0, 0, 1));
+    std::vector<PatchId> out(3, PatchId::FromFace(0));
+    loc.LocateBatch(p3.data(), 3, -1, out.data());
+    for (PatchId id : out) EXPECT_TRUE(id.is_none());
+    out.assign(3, PatchId::FromFace(0));
+    loc.LocateBatch(p3.data(), 3, kMaxLevel + 1, out.data());
+    for (PatchId id : out) EXPECT_TRUE(id.is_none());
+    loc.LocateBatch(p3.data(), 0, 3, out.data());  // empty batch: nothing written, no crash
+  }
+  Locator small(Generator::kSPP, 2);
+  std::vector<glm::dvec3> p(70, glm::dvec3(0.2, -0.5, 0.8));
+  std::vector<PatchId> out(70);
+  small.LocateBatch(p.data(), p.size(), 2, out.data());
+  for (PatchId id : out) ASSERT_EQ(id, small.LocateBruteForce(p[0], 2));
+}
+
 TEST(Locator, ScaleInvarianceByPowersOfTwo) {
   std::mt19937_64 rng(5);
   std::normal_distribution<double> nd;

@@ -1,5 +1,5 @@
-// The patch map (entry-only raster + LocateWithHint, the hint carried from
-// pixel to pixel) equals a map made with a fresh Locate per pixel, exactly;
+// The patch map (entry-only raster + LocateBatch per row, or LocateWithHint
+// with the hint carried from pixel to pixel) equals a map made with a fresh Locate per pixel, exactly;
 // and RunEntry equals Run's entries bit for bit.
 #include "common/geometry/patch_map.h"
 
@@ -82,6 +82,11 @@ TEST(PatchMap, HintedMapEqualsFreshLocatePerPixel) {
         std::vector<uint8_t> par(fast.size());
         RenderPatchMap(Loc(g), level, cam, par.data(), 0);
         EXPECT_EQ(par, fast);
+        // One LocateWithHint a pixel instead of batched rows: the same image.
+        std::vector<uint8_t> hinted(fast.size());
+        RasterStats c = RenderPatchMap(Loc(g), level, cam, hinted.data(), 1, /*batched=*/false);
+        EXPECT_EQ(c.pixels_hit, a.pixels_hit);
+        EXPECT_EQ(hinted, fast);
       }
     }
   }

@@ -1,8 +1,11 @@
 #include <gtest/gtest.h>
 
+#include <atomic>
 #include <cstring>
 #include <filesystem>
+#include <stdexcept>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "common/util/checksum.h"
@@ -100,6 +103,40 @@ TEST(Parallel, CoversEveryIndexOnce) {
   std::vector<int> hits(10007, 0);
   ParallelFor(static_cast<int64_t>(hits.size()), 4, [&](int64_t i) { hits[i]++; }, 13);
   for (int h : hits) ASSERT_EQ(h, 1);
+}
+
+// The persistent pool: repeated loops, loops nested in a loop's body and
+// loops from several threads at once each cover every index once; errors
+// reach the caller; a thread start per loop gives the same results.
+TEST(Parallel, PoolRepeatedNestedAndConcurrent) {
+  ASSERT_TRUE(ParallelUsesPool());
+  for (int round = 0; round < 200; ++round) {
+    std::vector<int> hits(1000, 0);
+    ParallelFor(static_cast<int64_t>(hits.size()), 1 + round % 4, [&](int64_t i) { hits[i]++; }, 7);
+    for (int h : hits) ASSERT_EQ(h, 1) << round;
+  }
+  std::vector<std::atomic<int>> nested(64 * 64);
+  ParallelFor(64, 3, [&](int64_t i) { ParallelFor(64, 2, [&](int64_t j) { nested[i * 64 + j]++; }, 5); }, 1);
+  for (auto& h : nested) ASSERT_EQ(h.load(), 1);
+  std::vector<std::vector<int>> per(4, std::vector<int>(5000, 0));
+  std::vector<std::thread> callers;
+  for (int c = 0; c < 4; ++c)
+    callers.emplace_back([&, c] {
+      for (int r = 0; r < 20; ++r) ParallelFor(5000, 2, [&](int64_t i) { per[c][i]++; }, 11);
+    });
+  for (auto& t : callers) t.join();
+  for (auto& v : per)
+    for (int h : v) ASSERT_EQ(h, 20);
+  EXPECT_THROW(ParallelFor(100, 2, [](int64_t i) { if (i == 57) throw std::runtime_error("x"); }, 3), std::runtime_error);
+  // Still usable after an error.
+  std::atomic<int64_t> sum{0};
+  ParallelFor(1000, 2, [&](int64_t i) { sum += i; });
+  EXPECT_EQ(sum.load(), 999 * 1000 / 2);
+  SetParallelUsePool(false);
+  std::atomic<int64_t> sum2{0};
+  ParallelFor(1000, 2, [&](int64_t i) { sum2 += i; });
+  SetParallelUsePool(true);
+  EXPECT_EQ(sum2.load(), sum.load());
 }
 
 }  // namespace
