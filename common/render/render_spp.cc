@@ -4,9 +4,7 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
-#include <functional>
 #include <limits>
-#include <unordered_map>
 
 #include "common/geometry/sphere.h"
 #include "common/util/parallel.h"
@@ -252,6 +250,14 @@ static_assert(SppNeighbours::kMax == kMaxNeighbours);
 
 std::vector<SppTriangle> CollectSppTriangles(const SppModel& m, const Camera& cam, int level, SppRenderStats* stats) {
   std::vector<SppTriangle> out;
+  CollectSppTriangles(m, cam, level, &out, stats);
+  return out;
+}
+
+void CollectSppTriangles(const SppModel& m, const Camera& cam, int level, std::vector<SppTriangle>* out_tris,
+                         SppRenderStats* stats) {
+  std::vector<SppTriangle>& out = *out_tris;
+  out.clear();
   SppRenderStats local;
   SppRenderStats& st = stats ? *stats : local;
   Frustum fr = MakeFrustum(cam);
@@ -259,15 +265,16 @@ std::vector<SppTriangle> CollectSppTriangles(const SppModel& m, const Camera& ca
   st.level_drawn = 0;
   // Emits (sub-)triangle `c` of node `id`, splitting triangles that reach
   // behind the eye.
-  std::function<void(PatchId, int, int, const geometry::Corners&, int)> emit = [&](PatchId id, int pencil, int layer,
-                                                                                   const geometry::Corners& c, int depth) {
+  // Recursive lambdas take themselves as the first argument (no std::function:
+  // no allocation per frame).
+  auto emit = [&](auto& self, PatchId id, int pencil, int layer, const geometry::Corners& c, int depth) -> void {
     if (!ConeVisible(fr, c)) return;
     bool front = true;
     for (int k = 0; k < 3; ++k)
       if (glm::dot(-c[k], fr.f.forward) < 0.05) front = false;
     if (!front) {
       if (depth < 8)
-        for (const auto& ch : geometry::ChildCorners(c)) emit(id, pencil, layer, ch, depth + 1);
+        for (const auto& ch : geometry::ChildCorners(c)) self(self, id, pencil, layer, ch, depth + 1);
       return;
     }
     const auto& p = m.pencil(pencil);
@@ -309,26 +316,25 @@ std::vector<SppTriangle> CollectSppTriangles(const SppModel& m, const Camera& ca
     }
     ++st.dropped;  // eye inside the sphere: the line meets no plane in front of it
   };
-  std::function<void(PatchId, const geometry::Corners&)> walk = [&](PatchId id, const geometry::Corners& c) {
+  auto walk = [&](auto& self, PatchId id, const geometry::Corners& c) -> void {
     ++st.nodes_visited;
     if (!ConeVisible(fr, c)) return;
     if (id.level() < max_level && m.IsSplit(id)) {
       auto ch = geometry::ChildCorners(c);
-      for (int s = 0; s < 4; ++s) walk(id.Child(s), ch[s]);
+      for (int s = 0; s < 4; ++s) self(self, id.Child(s), ch[s]);
       return;
     }
     int pencil = m.ImageOf(id);
     if (pencil < 0) return;
     st.level_drawn = std::max(st.level_drawn, id.level());
     ++st.pencils_drawn;
-    emit(id, pencil, ChooseLayer(m.pencil(pencil), cam.eye), c, 0);
+    emit(emit, id, pencil, ChooseLayer(m.pencil(pencil), cam.eye), c, 0);
   };
   for (int f = 0; f < 20; ++f) {
     PatchId root = PatchId::FromFace(f);
     if (m.ImageOf(root) < 0) continue;
-    walk(root, geometry::TopCorners(Generator::kSPP, f));
+    walk(walk, root, geometry::TopCorners(Generator::kSPP, f));
   }
-  return out;
 }
 
 void BuildSppNeighbours(const SppModel& model, const std::vector<SppTriangle>& tris, SppKernel kernel,
@@ -338,12 +344,24 @@ void BuildSppNeighbours(const SppModel& model, const std::vector<SppTriangle>& t
   nbrs.clear();
   tri_nbr.assign(tris.size(), -1);
   if (kernel != SppKernel::kConstant) {
-    std::unordered_map<uint64_t, int> by_node;
+    // node id -> table entry: open addressing in a per-thread buffer that
+    // keeps its capacity from frame to frame (no allocation per frame).
+    struct Slot {
+      uint64_t key;
+      int value;
+    };
+    static thread_local std::vector<Slot> by_node;
+    size_t cap = 16;
+    while (cap < 2 * tris.size()) cap *= 2;
+    by_node.assign(cap, Slot{~uint64_t{0}, -1});  // ~0 is PatchId::None, never a drawn node
+    const size_t mask = cap - 1;
     for (size_t i = 0; i < tris.size(); ++i) {
       PatchId id = tris[i].node;
-      auto it = by_node.find(id.id());
-      if (it != by_node.end()) {
-        tri_nbr[i] = it->second;
+      uint64_t h = id.id() * 0x9E3779B97F4A7C15ull;
+      size_t pos = static_cast<size_t>(h >> 20) & mask;
+      while (by_node[pos].key != id.id() && by_node[pos].value >= 0) pos = (pos + 1) & mask;
+      if (by_node[pos].value >= 0) {
+        tri_nbr[i] = by_node[pos].value;
         continue;
       }
       Neighbours nb;
@@ -378,7 +396,7 @@ void BuildSppNeighbours(const SppModel& model, const std::vector<SppTriangle>& t
         double chord = (glm::length(c[0] - c[1]) + glm::length(c[1] - c[2]) + glm::length(c[2] - c[0])) / 3.0;
         nb.r2 = (0.9 * chord) * (0.9 * chord);
       }
-      by_node[id.id()] = static_cast<int>(nbrs.size());
+      by_node[pos] = Slot{id.id(), static_cast<int>(nbrs.size())};
       tri_nbr[i] = static_cast<int>(nbrs.size());
       nbrs.push_back(nb);
     }
@@ -637,9 +655,31 @@ void RasterRows(const FrameContext& fc, const std::vector<ScreenTri>& tris, cons
 
 }  // namespace
 
+// Per-thread frame buffers, reused from frame to frame.
+struct SppFrameScratch {
+  std::vector<SppTriangle> tris;
+  std::vector<Neighbours> nbrs;
+  std::vector<int> tri_nbr;
+  std::vector<ScreenTri> screen;
+  std::vector<std::vector<ScreenTri>> block_screen;  // depth correction: per block of triangles
+  std::vector<int64_t> block_marches, block_steps;
+  std::vector<std::vector<int>> lists;
+  std::vector<double> min_dot;
+  std::vector<int64_t> pixels;
+};
+
 Image SppRenderer::Render(const Camera& cam, const SppRenderOptions& opt, SppRenderStats* stats) const {
+  Image img;
+  Render(cam, opt, &img, stats);
+  return img;
+}
+
+void SppRenderer::Render(const Camera& cam, const SppRenderOptions& opt, Image* out, SppRenderStats* stats) const {
+  static thread_local SppFrameScratch scratch;
+  SppFrameScratch& sc = scratch;
   SppRenderStats st;
-  std::vector<SppTriangle> tris = CollectSppTriangles(model_, cam, opt.level, &st);
+  std::vector<SppTriangle>& tris = sc.tris;
+  CollectSppTriangles(model_, cam, opt.level, &tris, &st);
   FrameContext fc;
   fc.model = &model_;
   fc.views = &views_;
@@ -652,15 +692,24 @@ Image SppRenderer::Render(const Camera& cam, const SppRenderOptions& opt, SppRen
   st.depth_corrected = fc.dc;
 
   // Neighbour tables per node drawn (linear kernels).
-  std::vector<Neighbours> nbrs;
-  std::vector<int> tri_nbr;
+  std::vector<Neighbours>& nbrs = sc.nbrs;
+  std::vector<int>& tri_nbr = sc.tri_nbr;
   BuildSppNeighbours(model_, tris, opt.kernel, cam.eye, &nbrs, &tri_nbr);
 
   // Screen triangles: corners from the proxy, or depth-corrected and split.
-  std::vector<ScreenTri> screen;
-  screen.reserve(tris.size());
-  int64_t marches = 0, steps = 0;
-  for (size_t i = 0; i < tris.size(); ++i) {
+  // Depth correction marches in blocks of triangles on the pool; the blocks'
+  // outputs are joined in order (the same list as one pass in order).
+  std::vector<ScreenTri>& screen = sc.screen;
+  screen.clear();
+  constexpr int64_t kTriBlock = 32;
+  const int64_t tri_blocks = fc.dc ? (static_cast<int64_t>(tris.size()) + kTriBlock - 1) / kTriBlock : 1;
+  if (static_cast<int64_t>(sc.block_screen.size()) < tri_blocks) sc.block_screen.resize(tri_blocks);
+  sc.block_marches.assign(tri_blocks, 0);
+  sc.block_steps.assign(tri_blocks, 0);
+  auto screen_tris = [&](int64_t block, int64_t i_begin, int64_t i_end, std::vector<ScreenTri>& out) {
+  int64_t& marches = sc.block_marches[block];
+  int64_t& steps = sc.block_steps[block];
+  for (int64_t i = i_begin; i < i_end; ++i) {
     const SppTriangle& t = tris[i];
     // The node's corners: only the linear-small kernel's barycentrics need them.
     geometry::Corners node_c{};
@@ -678,7 +727,7 @@ Image SppRenderer::Render(const Camera& cam, const SppRenderOptions& opt, SppRen
         s.c[k] = node_c[k];
         s.hit[k] = 1.0;
       }
-      screen.push_back(s);
+      out.push_back(s);
       continue;
     }
     const PencilView& v = views_[t.pencil];
@@ -706,8 +755,7 @@ Image SppRenderer::Render(const Camera& cam, const SppRenderOptions& opt, SppRen
       return c;
     };
     const double ztol = opt.depth_tolerance * v.texel;
-    std::function<void(const Corner&, const Corner&, const Corner&, int)> rec = [&](const Corner& a, const Corner& b,
-                                                                                 const Corner& c, int depth) {
+    auto rec = [&](auto& self, const Corner& a, const Corner& b, const Corner& c, int depth) -> void {
       double area = 0.5 * std::abs((b.scr.x - a.scr.x) * (c.scr.y - a.scr.y) - (b.scr.y - a.scr.y) * (c.scr.x - a.scr.x));
       bool split = false;
       if (depth < kMaxSplitDepth && area > kMinSplitArea) {
@@ -723,10 +771,10 @@ Image SppRenderer::Render(const Camera& cam, const SppRenderOptions& opt, SppRen
         Corner ab = make(geometry::Midpoint(a.dir, b.dir));
         Corner bc = make(geometry::Midpoint(b.dir, c.dir));
         Corner ca = make(geometry::Midpoint(c.dir, a.dir));
-        rec(bc, ca, ab, depth + 1);
-        rec(a, ab, ca, depth + 1);
-        rec(ab, b, bc, depth + 1);
-        rec(ca, bc, c, depth + 1);
+        self(self, bc, ca, ab, depth + 1);
+        self(self, a, ab, ca, depth + 1);
+        self(self, ab, b, bc, depth + 1);
+        self(self, ca, bc, c, depth + 1);
         return;
       }
       if (!(a.vz > 0 && b.vz > 0 && c.vz > 0)) return;
@@ -743,16 +791,37 @@ Image SppRenderer::Render(const Camera& cam, const SppRenderOptions& opt, SppRen
         s.c[k] = node_c[k];
         s.hit[k] = cs[k]->hit ? 1.0 : 0.0;
       }
-      screen.push_back(s);
+      out.push_back(s);
     };
-    rec(make(t.dirs[0]), make(t.dirs[1]), make(t.dirs[2]), 0);
+    rec(rec, make(t.dirs[0]), make(t.dirs[1]), make(t.dirs[2]), 0);
+  }
+  };
+  if (!fc.dc) {
+    screen.reserve(tris.size());
+    screen_tris(0, 0, static_cast<int64_t>(tris.size()), screen);
+  } else {
+    ParallelFor(tri_blocks, opt.threads, [&](int64_t b) {
+      sc.block_screen[b].clear();
+      screen_tris(b, b * kTriBlock, std::min<int64_t>(static_cast<int64_t>(tris.size()), (b + 1) * kTriBlock),
+                  sc.block_screen[b]);
+    }, 1);
+    for (int64_t b = 0; b < tri_blocks; ++b)
+      screen.insert(screen.end(), sc.block_screen[b].begin(), sc.block_screen[b].end());
+  }
+  int64_t marches = 0, steps = 0;
+  for (int64_t b = 0; b < tri_blocks; ++b) {
+    marches += sc.block_marches[b];
+    steps += sc.block_steps[b];
   }
   st.triangles = static_cast<int64_t>(screen.size());
   st.marches = marches;
   st.march_steps = steps;
 
   // Bin by bands of rows and rasterise in parallel.
-  Image img(cam.width, cam.height);
+  Image& img = *out;
+  img.width = cam.width;
+  img.height = cam.height;
+  img.rgb.resize(3 * img.pixel_count());  // keeps the capacity of a reused image
   for (size_t k = 0; k < img.pixel_count(); ++k) {
     img.rgb[3 * k] = fc.bg.r;
     img.rgb[3 * k + 1] = fc.bg.g;
@@ -760,7 +829,9 @@ Image SppRenderer::Render(const Camera& cam, const SppRenderOptions& opt, SppRen
   }
   constexpr int kBand = 16;
   int bands = (cam.height + kBand - 1) / kBand;
-  std::vector<std::vector<int>> lists(bands);
+  std::vector<std::vector<int>>& lists = sc.lists;
+  if (static_cast<int>(lists.size()) < bands) lists.resize(bands);
+  for (int b = 0; b < bands; ++b) lists[b].clear();
   for (size_t i = 0; i < screen.size(); ++i) {
     const auto& s = screen[i];
     double y_lo = std::min({s.scr[0].y, s.scr[1].y, s.scr[2].y}), y_hi = std::max({s.scr[0].y, s.scr[1].y, s.scr[2].y});
@@ -770,8 +841,10 @@ Image SppRenderer::Render(const Camera& cam, const SppRenderOptions& opt, SppRen
     int b1 = std::clamp(static_cast<int>(std::floor((y_hi + 1) / kBand)), 0, bands - 1);
     for (int b = b0; b <= b1; ++b) lists[b].push_back(static_cast<int>(i));
   }
-  std::vector<double> min_dot(bands, 1.0);
-  std::vector<int64_t> pixels(bands, 0);
+  std::vector<double>& min_dot = sc.min_dot;
+  std::vector<int64_t>& pixels = sc.pixels;
+  min_dot.assign(bands, 1.0);
+  pixels.assign(bands, 0);
   ParallelFor(bands, opt.threads, [&](int64_t b) {
     int y0 = static_cast<int>(b) * kBand, y1 = std::min(cam.height, y0 + kBand);
     switch (opt.kernel) {
@@ -788,7 +861,6 @@ Image SppRenderer::Render(const Camera& cam, const SppRenderOptions& opt, SppRen
   if (opt.kernel != SppKernel::kConstant || opt.measure_angles)
     st.max_angle_deg = std::acos(std::clamp(md, -1.0, 1.0)) * 180.0 / M_PI;
   if (stats) *stats = st;
-  return img;
 }
 
 Image RenderSpp(const SppModel& m, const Camera& cam, const SppRenderOptions& opt, SppRenderStats* stats) {

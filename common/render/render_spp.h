@@ -109,6 +109,10 @@ struct SppRenderStats {
 // reaching behind the eye). level < 0: deepest received.
 std::vector<SppTriangle> CollectSppTriangles(const model::SppModel& model, const Camera& camera, int level,
                                              SppRenderStats* stats = nullptr);
+// The same into *out (overwritten; its capacity is reused, so a caller that
+// keeps the vector allocates nothing from frame to frame).
+void CollectSppTriangles(const model::SppModel& model, const Camera& camera, int level, std::vector<SppTriangle>* out,
+                         SppRenderStats* stats = nullptr);
 
 // Per-node neighbour table of the linear kernels (one per node drawn).
 //   linear-small: count = 3, entry k = the pencil across the node's edge k
@@ -131,11 +135,20 @@ void BuildSppNeighbours(const model::SppModel& model, const std::vector<SppTrian
                         const glm::dvec3& eye, std::vector<SppNeighbours>* tables, std::vector<int>* tri_table);
 
 // Holds per-pencil lookups for a model; the model must outlive it. Render is
-// const and may run from several threads.
+// const and may run from several threads. The frame's working buffers
+// (triangles, neighbour tables, screen triangles, bins) are kept per calling
+// thread and reused, so only the returned Image is allocated per frame (none
+// with the Image* overload); the
+// depth-correction marches and the rasterisation run on the worker pool
+// (common/util/parallel.h), in fixed blocks: the image does not depend on the
+// thread count.
 class SppRenderer {
  public:
   explicit SppRenderer(const model::SppModel& model);
   Image Render(const Camera& camera, const SppRenderOptions& options, SppRenderStats* stats = nullptr) const;
+  // The same into *out, reusing its storage (a frame loop that keeps its
+  // Image allocates nothing per frame).
+  void Render(const Camera& camera, const SppRenderOptions& options, Image* out, SppRenderStats* stats = nullptr) const;
 
   // Internal per-pencil data (public for the implementation's helpers).
   struct LayerView {

@@ -3,6 +3,14 @@
 // start-up at a small image resolution (LF_SPP_BENCH_RES, default 24 texels):
 // render cost depends on the pencils and pixels, hardly on texel count.
 //   build-spp/tests/bench/render_spp_bench --benchmark_format=json
+// Second argument of the frame benchmarks: 0 = the worker pool, 1 = a thread
+// start per parallel loop (SetParallelUsePool(false)), side by side.
+// A real mesh: with LF_SPP_BENCH_MODEL=<model.lfm> (an SPP model with depth)
+// and LF_SPP_BENCH_SCENE=<the mesh it was built from>, BM_Mesh* render that
+// model's 512x512 frame at standard viewpoint 0 (linear-large, with and
+// without depth correction) beside Embree's 1-spp shaded trace of the same
+// mesh and view (RenderGroundTruth, supersample 1: `lftool truth
+// --supersample 1`), all cores.
 #include <cstdlib>
 #include <memory>
 
@@ -14,6 +22,7 @@
 #include "common/acquire/tracer.h"
 #include "common/codec/model_file.h"
 #include "common/render/render_spp.h"
+#include "common/util/parallel.h"
 
 namespace {
 
@@ -46,10 +55,14 @@ void Render(benchmark::State& state, lf::SppKernel kernel, bool dc, bool measure
   o.measure_angles = measure_angles;
   o.level = static_cast<int>(state.range(0));
   lf::SppRenderStats st;
+  lf::SetParallelUsePool(state.range(1) == 0);
+  lf::Image img;
   for (auto _ : state) {
-    lf::Image img = r.Render(cam, o, &st);
+    r.Render(cam, o, &img, &st);
     benchmark::DoNotOptimize(img.rgb.data());
   }
+  lf::SetParallelUsePool(true);
+  state.counters["pool"] = state.range(1) == 0;
   state.counters["fps"] = benchmark::Counter(static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
   state.counters["triangles"] = static_cast<double>(st.triangles);
   state.counters["pencils"] = static_cast<double>(st.pencils_drawn);
@@ -72,12 +85,84 @@ void BM_SppCollectTriangles(benchmark::State& state) {
   }
 }
 
-BENCHMARK(BM_SppConstant)->Arg(3)->Arg(5)->Unit(benchmark::kMillisecond)->UseRealTime();
-BENCHMARK(BM_SppConstantMeasureAngles)->Arg(5)->Unit(benchmark::kMillisecond)->UseRealTime();
-BENCHMARK(BM_SppConstantDepthCorrected)->Arg(3)->Arg(5)->Unit(benchmark::kMillisecond)->UseRealTime();
-BENCHMARK(BM_SppLinearSmall)->Arg(5)->Unit(benchmark::kMillisecond)->UseRealTime();
-BENCHMARK(BM_SppLinearLarge)->Arg(5)->Unit(benchmark::kMillisecond)->UseRealTime();
-BENCHMARK(BM_SppLinearLargeDepthCorrected)->Arg(5)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_SppConstant)->ArgsProduct({{3, 5}, {0, 1}})->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_SppConstantMeasureAngles)->Args({5, 0})->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_SppConstantDepthCorrected)->ArgsProduct({{3, 5}, {0, 1}})->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_SppLinearSmall)->ArgsProduct({{5}, {0, 1}})->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_SppLinearLarge)->ArgsProduct({{5}, {0, 1}})->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_SppLinearLargeDepthCorrected)->ArgsProduct({{5}, {0, 1}})->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_SppCollectTriangles)->Arg(3)->Arg(5)->Unit(benchmark::kMicrosecond)->UseRealTime();
+
+// ---- a real mesh (LF_SPP_BENCH_MODEL / LF_SPP_BENCH_SCENE) --------------------
+struct Mesh {
+  std::unique_ptr<lf::model::SppModel> model;
+  std::unique_ptr<lf::Tracer> tracer;
+};
+const Mesh& MeshData() {
+  static Mesh m = [] {
+    Mesh out;
+    auto reader = lf::codec::ModelReader::Open(std::getenv("LF_SPP_BENCH_MODEL"));
+    if (!reader.ok()) std::abort();
+    auto model = lf::model::SppModel::FromReader(*reader);
+    if (!model.ok()) std::abort();
+    out.model = std::make_unique<lf::model::SppModel>(std::move(model).value());
+    auto scene = lf::LoadScene(std::getenv("LF_SPP_BENCH_SCENE"));
+    if (!scene.ok()) std::abort();
+    auto tracer = lf::Tracer::Create(std::move(scene).value());
+    if (!tracer.ok()) std::abort();
+    out.tracer = std::move(tracer).value();
+    return out;
+  }();
+  return m;
+}
+
+void MeshFrame(benchmark::State& state, bool dc) {
+  const Mesh& m = MeshData();
+  lf::SppRenderer r(*m.model);
+  lf::Camera cam = lf::StandardViewpoints(512, 512)[0];
+  lf::SppRenderOptions o;
+  o.kernel = lf::SppKernel::kLinearLarge;
+  o.depth_correct = dc;
+  lf::SppRenderStats st;
+  lf::SetParallelUsePool(state.range(0) == 0);
+  lf::Image img;
+  for (auto _ : state) {
+    r.Render(cam, o, &img, &st);
+    benchmark::DoNotOptimize(img.rgb.data());
+  }
+  lf::SetParallelUsePool(true);
+  state.counters["pool"] = state.range(0) == 0;
+  state.counters["triangles"] = static_cast<double>(st.triangles);
+  state.counters["pencils"] = static_cast<double>(st.pencils_drawn);
+  state.counters["march_steps"] = static_cast<double>(st.march_steps);
+  state.counters["level"] = st.level_drawn;
+}
+void BM_MeshLinearLarge(benchmark::State& s) { MeshFrame(s, false); }
+void BM_MeshLinearLargeDepthCorrected(benchmark::State& s) { MeshFrame(s, true); }
+void BM_MeshEmbreeTrace1spp(benchmark::State& state) {
+  const Mesh& m = MeshData();
+  lf::Camera cam = lf::StandardViewpoints(512, 512)[0];
+  for (auto _ : state) {
+    lf::Image img = lf::RenderGroundTruth(*m.tracer, cam, 0, 1);
+    benchmark::DoNotOptimize(img.rgb.data());
+  }
+}
+
+const bool kMeshRegistered = [] {
+  if (!std::getenv("LF_SPP_BENCH_MODEL") || !std::getenv("LF_SPP_BENCH_SCENE")) return false;
+  benchmark::RegisterBenchmark("BM_MeshEmbreeTrace1spp", BM_MeshEmbreeTrace1spp)
+      ->Unit(benchmark::kMillisecond)
+      ->UseRealTime();
+  benchmark::RegisterBenchmark("BM_MeshLinearLarge", BM_MeshLinearLarge)
+      ->Arg(0)
+      ->Unit(benchmark::kMillisecond)
+      ->UseRealTime();
+  benchmark::RegisterBenchmark("BM_MeshLinearLargeDepthCorrected", BM_MeshLinearLargeDepthCorrected)
+      ->Arg(0)
+      ->Arg(1)
+      ->Unit(benchmark::kMillisecond)
+      ->UseRealTime();
+  return true;
+}();
 
 }  // namespace
