@@ -4,6 +4,7 @@
 // run are in geometry_bench_healpix.cc / geometry_bench_s2.cc.
 #include <benchmark/benchmark.h>
 
+#include <atomic>
 #include <memory>
 #include <vector>
 
@@ -130,6 +131,18 @@ void BM_PatchMap300(benchmark::State& state) {
   state.counters["pixels_hit"] = static_cast<double>(hits);
 }
 BENCHMARK(BM_PatchMap300)->ArgsProduct({{1, 0}, {0, 1}})->UseRealTime()->Unit(benchmark::kMicrosecond);
+
+// The fixed cost of one parallel loop on 2 threads (2 tiny blocks): the
+// worker pool's wake-up (arg 0) against a thread start per loop (arg 1).
+void BM_ParallelForOverhead(benchmark::State& state) {
+  SetParallelUsePool(state.range(0) == 0);
+  std::atomic<int64_t> sum{0};
+  for (auto _ : state) ParallelFor(2, 2, [&](int64_t i) { sum += i; }, 1);
+  SetParallelUsePool(true);
+  benchmark::DoNotOptimize(sum.load());
+  state.counters["pool"] = state.range(0) == 0;
+}
+BENCHMARK(BM_ParallelForOverhead)->Arg(0)->Arg(1)->UseRealTime()->Unit(benchmark::kMicrosecond);
 
 }  // namespace
 }  // namespace lf::geometry
