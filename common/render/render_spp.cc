@@ -250,12 +250,12 @@ static_assert(SppNeighbours::kMax == kMaxNeighbours);
 
 std::vector<SppTriangle> CollectSppTriangles(const SppModel& m, const Camera& cam, int level, SppRenderStats* stats) {
   std::vector<SppTriangle> out;
-  CollectSppTriangles(m, cam, level, &out, stats);
+  CollectSppTrianglesInto(m, cam, level, &out, stats);
   return out;
 }
 
-void CollectSppTriangles(const SppModel& m, const Camera& cam, int level, std::vector<SppTriangle>* out_tris,
-                         SppRenderStats* stats) {
+void CollectSppTrianglesInto(const SppModel& m, const Camera& cam, int level, std::vector<SppTriangle>* out_tris,
+                             SppRenderStats* stats) {
   std::vector<SppTriangle>& out = *out_tris;
   out.clear();
   SppRenderStats local;
@@ -679,7 +679,7 @@ void SppRenderer::Render(const Camera& cam, const SppRenderOptions& opt, Image* 
   SppFrameScratch& sc = scratch;
   SppRenderStats st;
   std::vector<SppTriangle>& tris = sc.tris;
-  CollectSppTriangles(model_, cam, opt.level, &tris, &st);
+  CollectSppTrianglesInto(model_, cam, opt.level, &tris, &st);
   FrameContext fc;
   fc.model = &model_;
   fc.views = &views_;

@@ -111,8 +111,8 @@ std::vector<SppTriangle> CollectSppTriangles(const model::SppModel& model, const
                                              SppRenderStats* stats = nullptr);
 // The same into *out (overwritten; its capacity is reused, so a caller that
 // keeps the vector allocates nothing from frame to frame).
-void CollectSppTriangles(const model::SppModel& model, const Camera& camera, int level, std::vector<SppTriangle>* out,
-                         SppRenderStats* stats = nullptr);
+void CollectSppTrianglesInto(const model::SppModel& model, const Camera& camera, int level, std::vector<SppTriangle>* out,
+                             SppRenderStats* stats = nullptr);
 
 // Per-node neighbour table of the linear kernels (one per node drawn).
 //   linear-small: count = 3, entry k = the pencil across the node's edge k

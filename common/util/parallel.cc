@@ -1,15 +1,20 @@
 #include "common/util/parallel.h"
 
+#include <pthread.h>
+
 #include <condition_variable>
 
 namespace lf {
 namespace {
 
 std::atomic<bool> g_use_pool{true};
+// A forked child has none of the parent's workers: its loops start threads.
+std::atomic<bool> g_forked_child{false};
 
 class Pool {
  public:
   bool Run(int threads, void (*fn)(void*), void* ctx) {
+    if (g_forked_child.load(std::memory_order_relaxed)) return false;
     bool expected = false;
     if (!busy_.compare_exchange_strong(expected, true, std::memory_order_acquire)) return false;
     const int extra = threads - 1;
@@ -63,7 +68,10 @@ class Pool {
 };
 
 Pool& GlobalPool() {
-  static Pool* pool = new Pool;  // never destroyed: workers outlive static destructors
+  static Pool* pool = [] {
+    pthread_atfork(nullptr, nullptr, [] { g_forked_child.store(true); });
+    return new Pool;  // never destroyed: workers outlive static destructors
+  }();
   return *pool;
 }
 

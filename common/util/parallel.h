@@ -7,7 +7,7 @@
 // a loop costs a wake-up, not a thread start. One loop uses the pool at a
 // time; a loop started while the pool is busy (another thread's loop, or a
 // loop nested inside a loop's body) starts its own threads as before, so
-// nesting and concurrent callers stay correct.
+// nesting and concurrent callers stay correct (so do loops in a forked child).
 #pragma once
 
 #include <algorithm>

@@ -1,7 +1,7 @@
 // SPP frames without per-frame setup: the worker pool, a thread start per
 // loop and one thread give bit-identical images; so do repeated frames on
 // one renderer (reused per-thread buffers), the Image* overload reusing an
-// image of another size, and the vector overload of CollectSppTriangles.
+// image of another size, and CollectSppTrianglesInto.
 #include <gtest/gtest.h>
 
 #include "common/acquire/ground_truth.h"
@@ -51,7 +51,7 @@ TEST(SppRenderReuse, PoolSpawnSerialAndReusedBuffersAreBitIdentical) {
   }
   std::vector<SppTriangle> tris(5);  // stale content is replaced
   for (int v = 0; v < 2; ++v) {
-    CollectSppTriangles(m, views[v], -1, &tris);
+    CollectSppTrianglesInto(m, views[v], -1, &tris);
     auto fresh = CollectSppTriangles(m, views[v], -1);
     ASSERT_EQ(tris.size(), fresh.size());
     for (size_t i = 0; i < tris.size(); ++i) {

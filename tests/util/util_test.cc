@@ -1,3 +1,6 @@
+#include <sys/wait.h>
+#include <unistd.h>
+
 #include <gtest/gtest.h>
 
 #include <atomic>
@@ -137,6 +140,22 @@ TEST(Parallel, PoolRepeatedNestedAndConcurrent) {
   ParallelFor(1000, 2, [&](int64_t i) { sum2 += i; });
   SetParallelUsePool(true);
   EXPECT_EQ(sum2.load(), sum.load());
+}
+
+// A child forked after the pool started (no workers there) still runs loops.
+TEST(Parallel, LoopsInAForkedChild) {
+  std::atomic<int64_t> warm{0};
+  ParallelFor(100, 2, [&](int64_t i) { warm += i; });
+  pid_t pid = ::fork();
+  ASSERT_GE(pid, 0);
+  if (pid == 0) {
+    std::atomic<int64_t> sum{0};
+    ParallelFor(1000, 2, [&](int64_t i) { sum += i; });
+    ::_exit(sum.load() == 999 * 1000 / 2 ? 0 : 1);
+  }
+  int st = 0;
+  ASSERT_EQ(::waitpid(pid, &st, 0), pid);
+  EXPECT_TRUE(WIFEXITED(st) && WEXITSTATUS(st) == 0);
 }
 
 }  // namespace
