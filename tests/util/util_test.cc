@@ -4,9 +4,12 @@
 
 #include <gtest/gtest.h>
 
+#include <atomic>
 #include <cstring>
 #include <filesystem>
+#include <stdexcept>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "common/util/checksum.h"
@@ -135,6 +138,56 @@ TEST(Parallel, CoversEveryIndexOnce) {
   std::vector<int> hits(10007, 0);
   ParallelFor(static_cast<int64_t>(hits.size()), 4, [&](int64_t i) { hits[i]++; }, 13);
   for (int h : hits) ASSERT_EQ(h, 1);
+}
+
+// The persistent pool: repeated loops, loops nested in a loop's body and
+// loops from several threads at once each cover every index once; errors
+// reach the caller; a thread start per loop gives the same results.
+TEST(Parallel, PoolRepeatedNestedAndConcurrent) {
+  ASSERT_TRUE(ParallelUsesPool());
+  for (int round = 0; round < 200; ++round) {
+    std::vector<int> hits(1000, 0);
+    ParallelFor(static_cast<int64_t>(hits.size()), 1 + round % 4, [&](int64_t i) { hits[i]++; }, 7);
+    for (int h : hits) ASSERT_EQ(h, 1) << round;
+  }
+  std::vector<std::atomic<int>> nested(64 * 64);
+  ParallelFor(64, 3, [&](int64_t i) { ParallelFor(64, 2, [&](int64_t j) { nested[i * 64 + j]++; }, 5); }, 1);
+  for (auto& h : nested) ASSERT_EQ(h.load(), 1);
+  std::vector<std::vector<int>> per(4, std::vector<int>(5000, 0));
+  std::vector<std::thread> callers;
+  for (int c = 0; c < 4; ++c)
+    callers.emplace_back([&, c] {
+      for (int r = 0; r < 20; ++r) ParallelFor(5000, 2, [&](int64_t i) { per[c][i]++; }, 11);
+    });
+  for (auto& t : callers) t.join();
+  for (auto& v : per)
+    for (int h : v) ASSERT_EQ(h, 20);
+  EXPECT_THROW(ParallelFor(100, 2, [](int64_t i) { if (i == 57) throw std::runtime_error("x"); }, 3), std::runtime_error);
+  // Still usable after an error.
+  std::atomic<int64_t> sum{0};
+  ParallelFor(1000, 2, [&](int64_t i) { sum += i; });
+  EXPECT_EQ(sum.load(), 999 * 1000 / 2);
+  SetParallelUsePool(false);
+  std::atomic<int64_t> sum2{0};
+  ParallelFor(1000, 2, [&](int64_t i) { sum2 += i; });
+  SetParallelUsePool(true);
+  EXPECT_EQ(sum2.load(), sum.load());
+}
+
+// A child forked after the pool started (no workers there) still runs loops.
+TEST(Parallel, LoopsInAForkedChild) {
+  std::atomic<int64_t> warm{0};
+  ParallelFor(100, 2, [&](int64_t i) { warm += i; });
+  pid_t pid = ::fork();
+  ASSERT_GE(pid, 0);
+  if (pid == 0) {
+    std::atomic<int64_t> sum{0};
+    ParallelFor(1000, 2, [&](int64_t i) { sum += i; });
+    ::_exit(sum.load() == 999 * 1000 / 2 ? 0 : 1);
+  }
+  int st = 0;
+  ASSERT_EQ(::waitpid(pid, &st, 0), pid);
+  EXPECT_TRUE(WIFEXITED(st) && WEXITSTATUS(st) == 0);
 }
 
 }  // namespace
