@@ -148,56 +148,69 @@ std::vector<std::pair<uint32_t, uint32_t>> SplitRanges(const std::vector<uint64_
 // of 16E bytes: dG, dR - dG, dB - dG (mod 256).
 constexpr int kBodyStreams = 7;
 
-void PutStream(std::vector<uint8_t>* out, std::span<const uint16_t> symbols, uint32_t alphabet) {
-  size_t at = out->size();
-  PutU32(out, 0);
-  EncodeStream(symbols, alphabet, out);
-  uint32_t len = static_cast<uint32_t>(out->size() - at - 4);
-  for (int i = 0; i < 4; ++i) (*out)[at + i] = static_cast<uint8_t>(len >> (8 * i));
-}
-
 // REQUIRES: `plain` is a well-formed plain body for (G, V), codewords < alphabet.
-void PlainToStreams(const uint8_t* plain, uint32_t G, uint32_t V, uint32_t alphabet, std::vector<uint8_t>* out) {
+// coding 2: methods 0-2 per stream; coding 3: method 3 (context-coded) as well.
+void PlainToStreams(const uint8_t* plain, uint32_t G, uint32_t V, uint32_t alphabet, uint32_t coding,
+                    std::vector<uint8_t>* out) {
   const uint64_t E = G - V;
   const uint8_t* bitmap = plain;
   const uint8_t* cw = bitmap + (G + 7) / 8;
   const uint8_t* masks = cw + 2ull * V;
   const uint8_t* deltas = masks + 2 * E;
+  const bool cx = coding == kTwoSphereFormatContext;
+  auto put = [&](std::span<const uint16_t> sym, uint32_t a, StreamRole role, std::span<const uint16_t> side = {},
+                 std::span<const uint16_t> side2 = {}) {
+    const StreamContext c{role, side, side2};
+    size_t at = out->size();
+    PutU32(out, 0);
+    EncodeStream(sym, a, out, cx ? &c : nullptr);
+    uint32_t len = static_cast<uint32_t>(out->size() - at - 4);
+    for (int i = 0; i < 4; ++i) (*out)[at + i] = static_cast<uint8_t>(len >> (8 * i));
+  };
   std::vector<uint16_t> sym(G);
   for (uint32_t g = 0; g < G; ++g) sym[g] = (bitmap[g / 8] >> (g % 8)) & 1;
-  PutStream(out, sym, 2);
+  put(sym, 2, StreamRole::kKinds);
   sym.resize(V);
   for (uint32_t v = 0; v < V; ++v) sym[v] = GetU16(cw + 2ull * v);
-  PutStream(out, sym, std::max<uint32_t>(alphabet, 1));
-  sym.resize(E);
-  for (int half = 0; half < 2; ++half) {
-    for (uint64_t e = 0; e < E; ++e) sym[e] = masks[2 * e + half];
-    PutStream(out, sym, 256);
+  put(sym, std::max<uint32_t>(alphabet, 1), StreamRole::kCodewords);
+  std::vector<uint16_t> low(E), high(E);
+  for (uint64_t e = 0; e < E; ++e) {
+    low[e] = masks[2 * e];
+    high[e] = masks[2 * e + 1];
   }
-  sym.resize(16 * E);
-  for (int plane = 0; plane < 3; ++plane) {
-    for (uint64_t i = 0; i < 16 * E; ++i) {
-      const uint8_t* d = deltas + 3 * i;  // R, G, B
-      sym[i] = plane == 0 ? d[1] : static_cast<uint8_t>(d[plane == 1 ? 0 : 2] - d[1]);
-    }
-    PutStream(out, sym, 256);
+  put(low, 256, StreamRole::kMaskLow);
+  put(high, 256, StreamRole::kMaskHigh, low);
+  std::vector<uint16_t> dg(16 * E), drg(16 * E), dbg(16 * E);
+  for (uint64_t i = 0; i < 16 * E; ++i) {
+    const uint8_t* d = deltas + 3 * i;  // R, G, B
+    dg[i] = d[1];
+    drg[i] = static_cast<uint8_t>(d[0] - d[1]);
+    dbg[i] = static_cast<uint8_t>(d[2] - d[1]);
   }
+  put(dg, 256, StreamRole::kGDeltas);
+  put(drg, 256, StreamRole::kRGDeltas, dg);
+  put(dbg, 256, StreamRole::kBGDeltas, dg, drg);
 }
 
-// The inverse of PlainToStreams: the plain body of `streams` into *plain.
-Status StreamsToPlain(std::span<const uint8_t> streams, uint32_t G, uint32_t V, uint32_t alphabet,
+// The inverse of PlainToStreams: the plain body of `streams` (chunk coding
+// `coding`, 2 or 3) into *plain.
+Status StreamsToPlain(std::span<const uint8_t> streams, uint32_t G, uint32_t V, uint32_t alphabet, uint32_t coding,
                       std::vector<uint8_t>* plain, const std::string& where) {
   const uint64_t E = G - V;
   const uint64_t counts[kBodyStreams] = {G, V, E, E, 16 * E, 16 * E, 16 * E};
   const uint32_t alphabets[kBodyStreams] = {2, std::max<uint32_t>(alphabet, 1), 256, 256, 256, 256, 256};
   static const char* const kNames[kBodyStreams] = {"group kinds", "codewords", "mask low bytes", "mask high bytes",
                                                    "G deltas", "R-G deltas", "B-G deltas"};
+  static const StreamRole kRoles[kBodyStreams] = {StreamRole::kKinds,   StreamRole::kCodewords, StreamRole::kMaskLow,
+                                                  StreamRole::kMaskHigh, StreamRole::kGDeltas,  StreamRole::kRGDeltas,
+                                                  StreamRole::kBGDeltas};
   plain->assign((G + 7) / 8 + 2ull * V + uint64_t{kExplicitGroupBytes} * E, 0);
   uint8_t* bitmap = plain->data();
   uint8_t* cw = bitmap + (G + 7) / 8;
   uint8_t* masks = cw + 2ull * V;
   uint8_t* deltas = masks + 2 * E;
-  std::vector<uint16_t> sym;
+  // Every stream's symbols are kept: later streams' contexts read earlier ones.
+  std::vector<uint16_t> sym[kBodyStreams];
   size_t at = 0;
   for (int k = 0; k < kBodyStreams; ++k) {
     const std::string what = where + ": " + kNames[k] + " stream";
@@ -206,29 +219,35 @@ Status StreamsToPlain(std::span<const uint8_t> streams, uint32_t G, uint32_t V, 
     at += 4;
     if (len > streams.size() - at)
       return Status::Corruption(what + ": length " + std::to_string(len) + " past the payload end");
-    sym.resize(counts[k]);
-    LF_RETURN_IF_ERROR(DecodeStream(streams.subspan(at, len), alphabets[k], sym, what));
+    sym[k].resize(counts[k]);
+    StreamContext c{kRoles[k], {}, {}};
+    if (k == 3) c.side = sym[2];
+    if (k == 5 || k == 6) c.side = sym[4];
+    if (k == 6) c.side2 = sym[5];
+    LF_RETURN_IF_ERROR(
+        DecodeStream(streams.subspan(at, len), alphabets[k], sym[k], what, coding == kTwoSphereFormatContext ? &c : nullptr));
     at += len;
+    const std::vector<uint16_t>& s = sym[k];
     switch (k) {
       case 0:
-        for (uint32_t g = 0; g < G; ++g) bitmap[g / 8] |= static_cast<uint8_t>(sym[g] << (g % 8));
+        for (uint32_t g = 0; g < G; ++g) bitmap[g / 8] |= static_cast<uint8_t>(s[g] << (g % 8));
         break;
       case 1:
         for (uint32_t v = 0; v < V; ++v) {
-          cw[2ull * v] = static_cast<uint8_t>(sym[v]);
-          cw[2ull * v + 1] = static_cast<uint8_t>(sym[v] >> 8);
+          cw[2ull * v] = static_cast<uint8_t>(s[v]);
+          cw[2ull * v + 1] = static_cast<uint8_t>(s[v] >> 8);
         }
         break;
       case 2:
       case 3:
-        for (uint64_t e = 0; e < E; ++e) masks[2 * e + (k - 2)] = static_cast<uint8_t>(sym[e]);
+        for (uint64_t e = 0; e < E; ++e) masks[2 * e + (k - 2)] = static_cast<uint8_t>(s[e]);
         break;
       case 4:
-        for (uint64_t i = 0; i < 16 * E; ++i) deltas[3 * i + 1] = static_cast<uint8_t>(sym[i]);
+        for (uint64_t i = 0; i < 16 * E; ++i) deltas[3 * i + 1] = static_cast<uint8_t>(s[i]);
         break;
       default:
         for (uint64_t i = 0; i < 16 * E; ++i)
-          deltas[3 * i + (k == 5 ? 0 : 2)] = static_cast<uint8_t>(sym[i] + deltas[3 * i + 1]);
+          deltas[3 * i + (k == 5 ? 0 : 2)] = static_cast<uint8_t>(s[i] + deltas[3 * i + 1]);
         break;
     }
   }
@@ -405,10 +424,10 @@ StatusOr<TwoSphereEncoded> EncodeTwoSphere(const TwoSphereModel& m, const TwoSph
 StatusOr<std::vector<uint8_t>> RecodeTwoSphereChunk(std::span<const uint8_t> b, uint32_t codebook_size,
                                                     uint32_t coding, int zstd_level) {
   auto bad = [](const std::string& what) { return Status::Corruption("2SP chunk: " + what); };
-  if (coding != kTwoSphereFormatPlain && coding != kTwoSphereFormatStreams && coding != kTwoSphereCodingSmaller)
-    return Status::InvalidArgument("2SP chunk coding " + std::to_string(coding) + " is not 1, 2 or 0 (smaller)");
+  if (!IsTwoSphereFormat(coding) && coding != kTwoSphereCodingSmaller)
+    return Status::InvalidArgument("2SP chunk coding " + std::to_string(coding) + " is not 1, 2, 3 or 0 (smaller)");
   if (coding == kTwoSphereCodingSmaller) {
-    LF_ASSIGN_OR_RETURN(std::vector<uint8_t> streams, RecodeTwoSphereChunk(b, codebook_size, kTwoSphereFormatStreams));
+    LF_ASSIGN_OR_RETURN(std::vector<uint8_t> streams, RecodeTwoSphereChunk(b, codebook_size, kTwoSphereFormatVersion));
     LF_ASSIGN_OR_RETURN(std::vector<uint8_t> plain, RecodeTwoSphereChunk(b, codebook_size, kTwoSphereFormatPlain));
     if (plain[kOffLevel] == 0) return streams;  // the same body
     // What the container will store for each: zstd when that is smaller.
@@ -424,8 +443,7 @@ StatusOr<std::vector<uint8_t>> RecodeTwoSphereChunk(std::span<const uint8_t> b, 
   if (b.size() < kChunkHeaderSize) return bad("payload shorter than the 28-byte header");
   if (GetU32(&b[kOffMagic]) != kChunkMagic) return bad("bad payload magic");
   const uint8_t version = b[kOffVersion];
-  if (version != kTwoSphereFormatPlain && version != kTwoSphereFormatStreams)
-    return bad("unsupported payload version " + std::to_string(version));
+  if (!IsTwoSphereFormat(version)) return bad("unsupported payload version " + std::to_string(version));
   std::vector<uint8_t> out(b.begin(), b.begin() + kChunkHeaderSize);
   out[kOffVersion] = static_cast<uint8_t>(coding);
   const std::span<const uint8_t> body = b.subspan(kChunkHeaderSize);
@@ -440,8 +458,8 @@ StatusOr<std::vector<uint8_t>> RecodeTwoSphereChunk(std::span<const uint8_t> b, 
   if (plain_size > codec::kMaxChunkRawSize)
     return bad("a plain body of " + std::to_string(plain_size) + " bytes is above the chunk size limit");
   std::vector<uint8_t> plain;
-  if (version == kTwoSphereFormatStreams) {
-    LF_RETURN_IF_ERROR(StreamsToPlain(body, G, V, codebook_size, &plain, "2SP chunk"));
+  if (version != kTwoSphereFormatPlain) {
+    LF_RETURN_IF_ERROR(StreamsToPlain(body, G, V, codebook_size, version, &plain, "2SP chunk"));
   } else {
     if (body.size() != plain_size)
       return bad("payload has " + std::to_string(body.size()) + " body bytes, expected " + std::to_string(plain_size));
@@ -455,7 +473,7 @@ StatusOr<std::vector<uint8_t>> RecodeTwoSphereChunk(std::span<const uint8_t> b, 
   if (coding == kTwoSphereFormatPlain)
     out.insert(out.end(), plain.begin(), plain.end());
   else
-    PlainToStreams(plain.data(), G, V, codebook_size, &out);
+    PlainToStreams(plain.data(), G, V, codebook_size, coding, &out);
   return out;
 }
 
@@ -464,7 +482,7 @@ StatusOr<std::vector<uint8_t>> RecodeTwoSphereChunk(std::span<const uint8_t> b, 
 StatusOr<TwoSphereParams> ParseTwoSphereParams(const std::string& bytes) {
   TwoSphereParams p;
   if (!p.ParseFromString(bytes)) return Status::Corruption("2SP params do not parse");
-  if (p.format_version() != kTwoSphereFormatPlain && p.format_version() != kTwoSphereFormatStreams)
+  if (!IsTwoSphereFormat(p.format_version()))
     return Status::Corruption("2SP params: unsupported payload format version " +
                               std::to_string(p.format_version()));
   if (p.max_level() > static_cast<uint32_t>(kMaxTwoSphereLevel))
@@ -492,8 +510,7 @@ Status DecodeChunkInto(const RawChunk& rc, int max_level, const TwoSphereModel::
     return bad("payload of " + std::to_string(b.size()) + " bytes is shorter than the 28-byte header");
   if (GetU32(&b[kOffMagic]) != kChunkMagic) return bad("bad payload magic");
   const uint8_t version = b[kOffVersion];
-  if (version != kTwoSphereFormatPlain && version != kTwoSphereFormatStreams)
-    return bad("unsupported payload version " + std::to_string(version));
+  if (!IsTwoSphereFormat(version)) return bad("unsupported payload version " + std::to_string(version));
   const uint32_t level = b[kOffLevel];
   if (level != info.level) return bad("payload level " + std::to_string(level) + " differs from the table's");
   if (GetU16(&b[kOffReserved]) != 0) return bad("reserved bytes are not zero");
@@ -528,8 +545,8 @@ Status DecodeChunkInto(const RawChunk& rc, int max_level, const TwoSphereModel::
   if (V > G) return bad("VQ group count " + std::to_string(V) + " exceeds the group count");
   if (V > 0 && (book == nullptr || book->size() == 0)) return bad("VQ groups but the model has no block codebook");
   std::vector<uint8_t> plain;
-  if (version == kTwoSphereFormatStreams) {
-    LF_RETURN_IF_ERROR(StreamsToPlain({p, body}, G, V, book ? book->size() : 0, &plain, ChunkName(info)));
+  if (version != kTwoSphereFormatPlain) {
+    LF_RETURN_IF_ERROR(StreamsToPlain({p, body}, G, V, book ? book->size() : 0, version, &plain, ChunkName(info)));
     p = plain.data();
     body = plain.size();
   }
@@ -725,7 +742,7 @@ StatusOr<std::vector<uint8_t>> RecodeTwoSphereFile(const codec::ModelReader& r, 
     if (!book.ok()) return book.status().WithContext(r.name() + ": 2SP block codebook");
     codebook_size = book->size();
   }
-  params->set_format_version(coding == kTwoSphereFormatPlain ? kTwoSphereFormatPlain : kTwoSphereFormatStreams);
+  params->set_format_version(coding == kTwoSphereCodingSmaller ? kTwoSphereFormatVersion : coding);
   header.set_params(params->SerializeAsString());
   const auto& infos = r.chunks();
   std::vector<std::vector<uint8_t>> coded(infos.size());

@@ -10,12 +10,18 @@ namespace lf::model {
 
 // Payload format (TwoSphereParams.format_version and the chunk header's
 // version byte): 1 = the plain chunk coding (codewords and explicit groups as
-// bytes); 2 = the entropy-coded chunk coding (rANS streams, two_sphere_rans.h).
-// Encoders write kTwoSphereFormatVersion; decoders read 1 and 2.
+// bytes); 2 = the entropy-coded chunk coding (rANS streams, two_sphere_rans.h);
+// 3 = coding 2's streams, each may also be context-coded (adaptive binary
+// range coder with contexts from neighbouring symbols, method 3).
+// Encoders write kTwoSphereFormatVersion; decoders read 1, 2 and 3.
 inline constexpr uint32_t kTwoSphereFormatPlain = 1;
 inline constexpr uint32_t kTwoSphereFormatStreams = 2;
-inline constexpr uint32_t kTwoSphereFormatVersion = kTwoSphereFormatStreams;
-// Encoder choice (never stored): per chunk, coding 2 unless coding 1 is smaller
+inline constexpr uint32_t kTwoSphereFormatContext = 3;
+inline constexpr uint32_t kTwoSphereFormatVersion = kTwoSphereFormatContext;
+inline constexpr bool IsTwoSphereFormat(uint32_t v) {
+  return v == kTwoSphereFormatPlain || v == kTwoSphereFormatStreams || v == kTwoSphereFormatContext;
+}
+// Encoder choice (never stored): per chunk, coding 3 unless coding 1 is smaller
 // after zstd.
 inline constexpr uint32_t kTwoSphereCodingSmaller = 0;
 inline constexpr int kTopFaces2sp = 60;

@@ -3,6 +3,7 @@
 #include "common/model/two_sphere_rans.h"
 
 #include <algorithm>
+#include <bit>
 #include <numeric>
 
 #include <zstd.h>
@@ -103,9 +104,228 @@ Status ParseRaw(const uint8_t* p, uint32_t alphabet, std::span<uint16_t> out, co
   return Status::Ok();
 }
 
+// ---- Method 3: context-coded binary decisions ---------------------------------
+//
+// An LZMA-style binary range coder (32-bit range, carry through a cached byte,
+// 12-bit probabilities). Each probability is the mean of a fast (rate 1/16)
+// and a slow (rate 1/128) estimate, 16 bits each, so it follows local changes
+// and still settles on stationary data. A symbol is mapped (deltas: zigzag of
+// the signed byte, else itself) and coded MSB first down a binary tree of
+// `bits` levels; tree node n (1 .. 2^bits - 1) and the context c select the
+// probability. Everything is integer arithmetic: the bytes depend on nothing
+// but the symbols.
+
+constexpr uint32_t kCtxProbBits = 12;
+constexpr uint32_t kRangeTop = 1u << 24;
+
+struct BitModel {
+  uint16_t fast = 1u << 15, slow = 1u << 15;  // probability of a 0, of 2^16
+  uint32_t P12() const {
+    const uint32_t p = (uint32_t{fast} + slow) >> 5;
+    return p < 1 ? 1 : p > 4095 ? 4095 : p;
+  }
+  void Update(uint32_t bit) {
+    if (bit) {
+      fast = static_cast<uint16_t>(fast - (fast >> 4));
+      slow = static_cast<uint16_t>(slow - (slow >> 7));
+    } else {
+      fast = static_cast<uint16_t>(fast + ((65536u - fast) >> 4));
+      slow = static_cast<uint16_t>(slow + ((65536u - slow) >> 7));
+    }
+  }
+};
+
+class RangeEncoder {
+ public:
+  explicit RangeEncoder(std::vector<uint8_t>* out) : out_(out) {}
+  void Bit(BitModel& m, uint32_t bit) {
+    const uint32_t bound = (range_ >> kCtxProbBits) * m.P12();
+    if (bit) {
+      low_ += bound;
+      range_ -= bound;
+    } else {
+      range_ = bound;
+    }
+    m.Update(bit);
+    while (range_ < kRangeTop) {
+      range_ <<= 8;
+      ShiftLow();
+    }
+  }
+  void Finish() {
+    for (int i = 0; i < 5; ++i) ShiftLow();
+  }
+
+ private:
+  void ShiftLow() {
+    if (static_cast<uint32_t>(low_) < 0xFF000000u || (low_ >> 32) != 0) {
+      const uint8_t carry = static_cast<uint8_t>(low_ >> 32);
+      uint8_t temp = cache_;
+      do {
+        out_->push_back(static_cast<uint8_t>(temp + carry));
+        temp = 0xFF;
+      } while (--cache_size_ != 0);
+      cache_ = static_cast<uint8_t>(low_ >> 24);
+    }
+    ++cache_size_;
+    low_ = (low_ & 0x00FFFFFFu) << 8;
+  }
+  std::vector<uint8_t>* out_;
+  uint64_t low_ = 0;
+  uint32_t range_ = 0xFFFFFFFFu;
+  uint8_t cache_ = 0;
+  uint64_t cache_size_ = 1;
+};
+
+class RangeDecoder {
+ public:
+  RangeDecoder(const uint8_t* p, const uint8_t* end) : p_(p), end_(end) {}
+  // The 5 leading bytes: a zero (the encoder's first cached byte), then the code.
+  bool Init() {
+    if (end_ - p_ < 5 || p_[0] != 0) return false;
+    code_ = (uint32_t{p_[1]} << 24) | (uint32_t{p_[2]} << 16) | (uint32_t{p_[3]} << 8) | p_[4];
+    p_ += 5;
+    return code_ < range_;
+  }
+  uint32_t Bit(BitModel& m) {
+    const uint32_t bound = (range_ >> kCtxProbBits) * m.P12();
+    uint32_t bit;
+    if (code_ < bound) {
+      range_ = bound;
+      bit = 0;
+    } else {
+      code_ -= bound;
+      range_ -= bound;
+      bit = 1;
+    }
+    m.Update(bit);
+    while (range_ < kRangeTop) {
+      range_ <<= 8;
+      uint32_t b = 0;
+      if (p_ < end_)
+        b = *p_++;
+      else
+        overrun_ = true;
+      code_ = (code_ << 8) | b;
+    }
+    return bit;
+  }
+  // Every byte used, none missing, the code inside the range.
+  bool EndedExactly() const { return !overrun_ && p_ == end_ && code_ < range_; }
+  bool overrun() const { return overrun_; }
+
+ private:
+  const uint8_t* p_;
+  const uint8_t* end_;
+  uint32_t range_ = 0xFFFFFFFFu, code_ = 0;
+  bool overrun_ = false;
+};
+
+uint32_t ZigZag8(uint32_t byte) {  // int8 -> 0..255: 0, -1, 1, -2, 2, ...
+  const int v = static_cast<int8_t>(static_cast<uint8_t>(byte));
+  return v >= 0 ? 2u * v : 2u * static_cast<uint32_t>(-v) - 1u;
+}
+uint32_t UnZigZag8(uint32_t z) { return static_cast<uint8_t>(z & 1 ? -static_cast<int>((z + 1) / 2) : z / 2); }
+// Magnitude class of a zigzag value: 0, 1-2, 3-6, 7-14, 15-30, 31+.
+uint32_t MagnitudeClass(uint32_t z) { return std::min<uint32_t>(std::bit_width(z + 1) - 1, 5); }
+uint32_t Popcount4(uint32_t byte) { return std::min<uint32_t>(std::popcount(byte), 4); }
+
+// The shape of a role's model: bits per symbol, contexts, whether symbols are zigzag-mapped.
+struct ContextShape {
+  uint32_t bits, contexts;
+  bool zigzag;
+};
+
+ContextShape ShapeOf(StreamRole role, uint32_t alphabet) {
+  const uint32_t bits = alphabet <= 1 ? 0 : static_cast<uint32_t>(std::bit_width(alphabet - 1));
+  switch (role) {
+    case StreamRole::kKinds: return {bits, 4, false};
+    case StreamRole::kCodewords: return {bits, 16, false};
+    case StreamRole::kMaskLow: return {bits, 5, false};
+    case StreamRole::kMaskHigh: return {bits, 25, false};
+    case StreamRole::kGDeltas:
+    case StreamRole::kRGDeltas:
+    case StreamRole::kBGDeltas: return {bits, 36, true};
+  }
+  return {bits, 1, false};
+}
+
+// Context of symbol i (0 .. contexts-1) from the symbols before it (`sym`,
+// as stored, i.e. before zigzag) and the side streams.
+uint32_t ContextOf(StreamRole role, uint32_t bits, const uint16_t* sym, size_t i, const StreamContext& c) {
+  switch (role) {
+    case StreamRole::kKinds:
+      return (i >= 1 ? sym[i - 1] : 0u) + 2u * (i >= 2 ? sym[i - 2] : 0u);
+    case StreamRole::kCodewords:
+      return i >= 1 ? static_cast<uint32_t>(sym[i - 1]) >> (bits > 4 ? bits - 4 : 0) : 0u;
+    case StreamRole::kMaskLow:
+      return i >= 1 ? Popcount4(sym[i - 1]) : 0u;
+    case StreamRole::kMaskHigh:
+      return Popcount4(c.side[i]) * 5 + (i >= 1 ? Popcount4(sym[i - 1]) : 0u);
+    case StreamRole::kGDeltas:
+      return MagnitudeClass(i >= 1 ? ZigZag8(sym[i - 1]) : 0u) * 6 + MagnitudeClass(i >= 4 ? ZigZag8(sym[i - 4]) : 0u);
+    case StreamRole::kRGDeltas:
+      return MagnitudeClass(ZigZag8(c.side[i])) * 6 + MagnitudeClass(i >= 1 ? ZigZag8(sym[i - 1]) : 0u);
+    case StreamRole::kBGDeltas:
+      return MagnitudeClass(ZigZag8(c.side[i])) * 6 + MagnitudeClass(ZigZag8(c.side2[i]));
+  }
+  return 0;
+}
+
+bool SidesFit(const StreamContext& c, size_t n) {
+  switch (c.role) {
+    case StreamRole::kMaskHigh:
+    case StreamRole::kRGDeltas: return c.side.size() == n;
+    case StreamRole::kBGDeltas: return c.side.size() == n && c.side2.size() == n;
+    default: return true;
+  }
+}
+
+void EncodeContext(std::span<const uint16_t> symbols, uint32_t alphabet, const StreamContext& c,
+                   std::vector<uint8_t>* out) {
+  const ContextShape sh = ShapeOf(c.role, alphabet);
+  std::vector<BitModel> models(size_t{sh.contexts} << sh.bits);
+  RangeEncoder enc(out);
+  for (size_t i = 0; i < symbols.size(); ++i) {
+    BitModel* m = &models[size_t{ContextOf(c.role, sh.bits, symbols.data(), i, c)} << sh.bits];
+    const uint32_t v = sh.zigzag ? ZigZag8(symbols[i]) : symbols[i];
+    uint32_t node = 1;
+    for (uint32_t b = sh.bits; b-- > 0;) {
+      const uint32_t bit = (v >> b) & 1;
+      enc.Bit(m[node], bit);
+      node = 2 * node + bit;
+    }
+  }
+  enc.Finish();
+}
+
+Status DecodeContext(const uint8_t* p, const uint8_t* end, uint32_t alphabet, const StreamContext& c,
+                     std::span<uint16_t> out, const std::string& what) {
+  auto bad = [&](const std::string& m) { return Status::Corruption(what + ": " + m); };
+  const ContextShape sh = ShapeOf(c.role, alphabet);
+  if (!SidesFit(c, out.size())) return bad("context-coded stream without its side streams");
+  std::vector<BitModel> models(size_t{sh.contexts} << sh.bits);
+  RangeDecoder dec(p, end);
+  if (!dec.Init()) return bad("truncated or bad context-coded stream start");
+  for (size_t i = 0; i < out.size(); ++i) {
+    BitModel* m = &models[size_t{ContextOf(c.role, sh.bits, out.data(), i, c)} << sh.bits];
+    uint32_t node = 1;
+    for (uint32_t b = 0; b < sh.bits; ++b) node = 2 * node + dec.Bit(m[node]);
+    const uint32_t v = node - (1u << sh.bits);
+    const uint32_t s = sh.zigzag ? UnZigZag8(v) : v;
+    if (s >= alphabet)
+      return bad("symbol " + std::to_string(s) + " is outside the alphabet of " + std::to_string(alphabet));
+    if (dec.overrun()) return bad("truncated context-coded data");
+    out[i] = static_cast<uint16_t>(s);
+  }
+  if (!dec.EndedExactly()) return bad("context-coded stream does not end with its data");
+  return Status::Ok();
+}
+
 }  // namespace
 
-void EncodeStream(std::span<const uint16_t> symbols, uint32_t alphabet, std::vector<uint8_t>* out) {
+void EncodeStream(std::span<const uint16_t> symbols, uint32_t alphabet, std::vector<uint8_t>* out,
+                  const StreamContext* context) {
   if (symbols.empty()) {
     out->push_back(kStreamRaw);
     return;
@@ -142,6 +362,12 @@ void EncodeStream(std::span<const uint16_t> symbols, uint32_t alphabet, std::vec
   if (!ZSTD_isError(zn)) z.resize(1 + zn);
   const std::vector<uint8_t>* best = &coded;
   if (!ZSTD_isError(zn) && z.size() < best->size()) best = &z;
+  std::vector<uint8_t> cx;
+  if (context != nullptr) {
+    cx.push_back(kStreamContext);
+    EncodeContext(symbols, alphabet, *context, &cx);
+    if (cx.size() < best->size()) best = &cx;
+  }
   if (1 + raw.size() <= best->size()) {
     out->push_back(kStreamRaw);
     out->insert(out->end(), raw.begin(), raw.end());
@@ -151,7 +377,7 @@ void EncodeStream(std::span<const uint16_t> symbols, uint32_t alphabet, std::vec
 }
 
 Status DecodeStream(std::span<const uint8_t> bytes, uint32_t alphabet, std::span<uint16_t> out,
-                    const std::string& what) {
+                    const std::string& what, const StreamContext* context) {
   auto bad = [&](const std::string& m) { return Status::Corruption(what + ": " + m); };
   if (alphabet == 0 || alphabet > kRansMaxAlphabet) return bad("alphabet size " + std::to_string(alphabet));
   if (bytes.empty()) return bad("empty stream (no method byte)");
@@ -175,6 +401,10 @@ Status DecodeStream(std::span<const uint8_t> bytes, uint32_t alphabet, std::span
     if (ZSTD_isError(got)) return bad(std::string("zstd: ") + ZSTD_getErrorName(got));
     if (got != raw_size) return bad("zstd stream decompressed to " + std::to_string(got) + " bytes");
     return ParseRaw(raw.data(), alphabet, out, what);
+  }
+  if (bytes[0] == kStreamContext && context != nullptr) {
+    if (n == 0) return bad("context-coded stream of no symbols");
+    return DecodeContext(p, end, alphabet, *context, out, what);
   }
   if (bytes[0] != kStreamRans) return bad("unknown stream method " + std::to_string(bytes[0]));
   if (n == 0) return bad("rANS stream of no symbols");

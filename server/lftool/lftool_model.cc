@@ -1,7 +1,7 @@
 // lftool model: inspects and verifies model files (.lfm, common/codec/FORMAT.md).
 //   lftool model info FILE.lfm [--json] [--chunks] [--no-verify]
 //   lftool model verify FILE.lfm [--json]
-//   lftool model recode IN.lfm -o OUT.lfm [--coding 1|2]   (2SP, lftool_model_2sp.cc)
+//   lftool model recode IN.lfm -o OUT.lfm [--coding 0|1|2|3]   (2SP, lftool_model_2sp.cc)
 #include <cstdio>
 #include <map>
 #include <string>
@@ -30,13 +30,14 @@ void ModelUsage(FILE* out) {
   std::fputs(
       "Usage: lftool model info FILE.lfm [--json] [--chunks] [--no-verify]\n"
       "       lftool model verify FILE.lfm [--json]\n"
-      "       lftool model recode IN.lfm -o OUT.lfm [--coding 1|2] [--zstd-level L] [--json]\n\n"
+      "       lftool model recode IN.lfm -o OUT.lfm [--coding 0|1|2|3] [--zstd-level L] [--json]\n\n"
       "info:   kind, name, levels, nodes/pencils per level, chunks and bytes per level,\n"
       "        build statistics, codebooks; verifies every checksum unless --no-verify.\n"
       "verify: checks every checksum and decompresses every chunk; exits 1 naming the\n"
       "        first bad chunk.\n"
-      "recode: re-codes the chunks of a 2SP model into chunk coding 1 (plain) or 2\n"
-      "        (rANS streams, the default); the decoded model is the same.\n",
+      "recode: re-codes the chunks of a 2SP model into chunk coding 1 (plain), 2 (rANS\n"
+      "        streams) or 3 (streams, context-coded where smaller); the default 0 takes\n"
+      "        per chunk coding 3 or 1, whichever is smaller; the decoded model is the same.\n",
       out);
 }
 

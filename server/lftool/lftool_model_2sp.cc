@@ -41,15 +41,15 @@ namespace lf::tool {
 
 int RunModelRecode2sp(int argc, char** argv) {
   Flags f("lftool model recode",
-          "Re-codes the chunks of a 2SP model file into chunk coding 1 (plain bytes) or 2\n"
-          "(rANS streams) and writes the result atomically; the decoded model (every node\n"
+          "Re-codes the chunks of a 2SP model file into chunk coding 1 (plain bytes), 2\n"
+          "(rANS streams) or 3 (streams, context-coded where smaller) and writes the result atomically; the decoded model (every node\n"
           "colour and refine flag) is the same (common/model/TWO_SPHERE_FORMAT.md).");
   std::vector<std::string> files;
   std::string out;
   int coding = static_cast<int>(model::kTwoSphereCodingSmaller), zstd_level = 19, threads = 0;
   bool json = false;
   f.Add("-o,--out", &out, "output model file (.lfm)");
-  f.Add("--coding", &coding, "chunk coding: 1 (plain), 2 (streams) or 0 (per chunk the smaller after zstd, as lfbuild)");
+  f.Add("--coding", &coding, "chunk coding: 1 (plain), 2 (streams), 3 (context-coded streams) or 0 (per chunk coding 3 or 1, the smaller after zstd, as lfbuild)");
   f.Add("--zstd-level", &zstd_level, "zstd level of the chunks (1..22; a chunk is stored raw when zstd is not smaller)");
   f.Add("--threads", &threads, "worker threads (0 = all cores; the bytes do not depend on it)");
   f.Add("--json", &json, "print one JSON object with the sizes");
@@ -60,8 +60,8 @@ int RunModelRecode2sp(int argc, char** argv) {
     std::fprintf(stderr, "lftool model recode: expected one IN.lfm, got %zu\n", files.size());
     return 2;
   }
-  if (coding < 0 || coding > 2) {
-    std::fprintf(stderr, "lftool model recode: --coding must be 0, 1 or 2\n");
+  if (coding < 0 || coding > 3) {
+    std::fprintf(stderr, "lftool model recode: --coding must be 0, 1, 2 or 3\n");
     return 2;
   }
   if (zstd_level < 1 || zstd_level > 22) {

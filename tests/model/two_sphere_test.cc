@@ -4,6 +4,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -59,7 +60,8 @@ TwoSphereModel Build(const Tracer& tr, int level, double threshold, uint32_t K, 
 }
 
 // Model file bytes (header with params and codebook) of an encoded model.
-// Coding 1 gives a file as encoders before coding 2 wrote it (params.format_version 1).
+// Coding 1 gives a file as encoders before coding 2 wrote it (params.format_version 1),
+// coding 2 one as encoders before coding 3 wrote it.
 std::vector<uint8_t> FileBytes(TwoSphereModel m, uint32_t codebook, int threads = 0,
                                uint32_t coding = model::kTwoSphereFormatStreams) {
   model::TwoSphereEncodeOptions eo;
@@ -67,7 +69,7 @@ std::vector<uint8_t> FileBytes(TwoSphereModel m, uint32_t codebook, int threads 
   eo.threads = threads;
   eo.zstd_level = 3;
   eo.chunk_coding = coding;
-  m.params.set_format_version(coding == model::kTwoSphereFormatPlain ? 1 : 2);
+  m.params.set_format_version(coding == model::kTwoSphereCodingSmaller ? model::kTwoSphereFormatVersion : coding);
   auto enc = model::EncodeTwoSphere(m, eo);
   EXPECT_TRUE(enc.ok()) << enc.status().ToString();
   codec::ModelWriter w(codec::ModelKind::kTwoSphere);
@@ -442,8 +444,10 @@ TEST_F(TwoSphereCodec, DamagedFilesAreRefusedNamingTheChunk) {
   auto h = r.header();
   model::TwoSphereParams p;
   ASSERT_TRUE(p.ParseFromString(h.params()));
-  p.set_format_version(3);
+  p.set_format_version(4);
   EXPECT_EQ(model::ParseTwoSphereParams(p.SerializeAsString()).status().code(), Status::Code::kCorruption);
+  p.set_format_version(3);
+  EXPECT_TRUE(model::ParseTwoSphereParams(p.SerializeAsString()).ok());
   p.set_format_version(0);
   EXPECT_EQ(model::ParseTwoSphereParams(p.SerializeAsString()).status().code(), Status::Code::kCorruption);
   p.set_format_version(1);
@@ -490,7 +494,7 @@ TEST_F(TwoSphereCodec, RecodingAnOldFileGivesTheNewCodingAndBack) {
   auto back = model::RecodeTwoSphereFile(Reader(*v2), model::kTwoSphereFormatPlain, 3, 2);
   ASSERT_TRUE(back.ok()) << back.status().ToString();
   EXPECT_EQ(*back, *vq_v1_file_);
-  EXPECT_EQ(model::RecodeTwoSphereFile(old, 3, 3).status().code(), Status::Code::kInvalidArgument);
+  EXPECT_EQ(model::RecodeTwoSphereFile(old, 4, 3).status().code(), Status::Code::kInvalidArgument);
 }
 
 TEST_F(TwoSphereCodec, StreamCodingIsTheSameForAnyThreadCount) {
@@ -512,10 +516,105 @@ TEST_F(TwoSphereCodec, DefaultCodingTakesTheSmallerPerChunk) {
   }
 }
 
+// ---- Chunk coding 3 (context-coded streams) -------------------------------------
+
+// The cube model with colours that vary like a scan's (the built-in cube is
+// flat, where zstd wins): every level >= 1 node's colour moves by a noise whose
+// scale drifts from group to group. The same structure, other colours.
+TwoSphereModel NoisyCopy(const TwoSphereModel& in) {
+  TwoSphereModel m = in;
+  std::mt19937_64 rng(11);
+  for (int l = 1; l < m.levels_held(); ++l) {
+    double scale = 2;
+    for (size_t i = 0; i < m.levels[l].rgb.size(); ++i) {
+      if (i % 16 == 0) scale = std::exp(std::uniform_real_distribution<double>(-1, 3.5)(rng));
+      std::exponential_distribution<double> e(1.0 / scale);
+      const int d = static_cast<int>(e(rng)) * (rng() & 1 ? 1 : -1);
+      uint8_t c[3];
+      for (int ch = 0; ch < 3; ++ch)
+        c[ch] = static_cast<uint8_t>(std::clamp(model::RgbChannel(m.levels[l].rgb[i], ch) + d + (ch == 1 ? 0 : d / 4), 0, 255));
+      m.levels[l].rgb[i] = model::PackRgb(c[0], c[1], c[2]);
+    }
+  }
+  return m;
+}
+
+// Method of each stream of a coding-2/3 level >= 1 payload.
+std::vector<uint8_t> StreamMethods(const std::vector<uint8_t>& payload) {
+  std::vector<uint8_t> methods;
+  for (size_t at = 28; at + 4 < payload.size();) {
+    uint32_t len = payload[at] | (payload[at + 1] << 8) | (payload[at + 2] << 16) | (uint32_t{payload[at + 3]} << 24);
+    methods.push_back(payload[at + 4]);
+    at += 4 + len;
+  }
+  return methods;
+}
+
+TEST_F(TwoSphereCodec, ContextCodingDecodesToTheSameNodesAndIsSmaller) {
+  const TwoSphereModel noisy = NoisyCopy(*built_);
+  for (uint32_t book : {0u, 256u}) {
+    SCOPED_TRACE(book);
+    auto v1 = FileBytes(noisy, book, 0, model::kTwoSphereFormatPlain);
+    auto v2 = FileBytes(noisy, book, 0, model::kTwoSphereFormatStreams);
+    auto v3 = FileBytes(noisy, book, 0, model::kTwoSphereFormatContext);
+    codec::ModelReader r3 = Reader(v3);
+    EXPECT_EQ(model::ParseTwoSphereParams(r3.header().params())->format_version(), 3u);
+    int context_streams = 0;
+    for (const auto& c : r3.chunks()) {
+      auto raw = r3.ReadChunk(c.index);
+      EXPECT_EQ(raw->at(4), model::kTwoSphereFormatContext);
+      if (c.level > 0)
+        for (uint8_t m : StreamMethods(*raw)) context_streams += m == model::kStreamContext;
+    }
+    EXPECT_GT(context_streams, 0);
+    auto a = model::DecodeTwoSphere(r3);
+    ASSERT_TRUE(a.ok()) << a.status().ToString();
+    ExpectSameModel(*a, *model::DecodeTwoSphere(Reader(v1)));
+    ExpectSameModel(*a, *model::DecodeTwoSphere(Reader(v2)));  // coding-2 files still decode
+    if (book == 0) ExpectSameModel(*a, noisy);
+    EXPECT_LT(v3.size(), v2.size());
+    // Re-coding: 2 -> 3 gives the encoder's bytes for any thread count, and 3 -> 2 gives coding 2's back.
+    for (int threads : {1, 3}) {
+      auto re3 = model::RecodeTwoSphereFile(Reader(v2), model::kTwoSphereFormatContext, 3, threads);
+      ASSERT_TRUE(re3.ok()) << re3.status().ToString();
+      EXPECT_EQ(*re3, v3);
+    }
+    EXPECT_EQ(FileBytes(noisy, book, 1, model::kTwoSphereFormatContext), v3);
+    EXPECT_EQ(FileBytes(noisy, book, 3, model::kTwoSphereFormatContext), v3);
+    auto back = model::RecodeTwoSphereFile(Reader(v3), model::kTwoSphereFormatStreams, 3, 2);
+    ASSERT_TRUE(back.ok());
+    EXPECT_EQ(*back, v2);
+    // The default (per chunk coding 3 or 1) is coding 3 here, and never larger than either.
+    auto best = FileBytes(noisy, book, 0, model::kTwoSphereCodingSmaller);
+    EXPECT_LE(best.size(), v1.size());
+    EXPECT_LE(best.size(), v3.size());
+  }
+}
+
+// A coding-2 chunk whose stream says method 3: coding 2 has none.
+TEST_F(TwoSphereCodec, ContextMethodInACodingTwoChunkIsRefused) {
+  const std::vector<uint8_t> v3 = FileBytes(NoisyCopy(*built_), 0, 0, model::kTwoSphereFormatContext);
+  codec::ModelReader r = Reader(v3);
+  auto chunks = RawChunks(r);
+  bool edited = false;
+  for (auto& c : chunks) {
+    if (c.info.level == 0) continue;
+    auto methods = StreamMethods(c.payload);
+    if (std::find(methods.begin(), methods.end(), model::kStreamContext) == methods.end()) continue;
+    c.payload[4] = model::kTwoSphereFormatStreams;
+    edited = true;
+    break;
+  }
+  ASSERT_TRUE(edited);
+  ExpectCorruption(model::DecodeTwoSphereChunks(r.header_message(), chunks).status(), "unknown stream method 3");
+}
+
 // Truncated, oversized and corrupted coding-2 chunks: Corruption naming the
 // chunk, never a crash; a flipped byte anywhere either fails or decodes.
 TEST_F(TwoSphereCodec, CorruptStreamChunksAreRefusedNamingTheChunk) {
-  for (const auto* file : {vq_file_, plain_file_}) {
+  static const std::vector<uint8_t> noisy3 = FileBytes(NoisyCopy(*built_), 0, 0, model::kTwoSphereFormatContext);
+  const std::vector<const std::vector<uint8_t>*> files = {vq_file_, plain_file_, &noisy3};
+  for (const std::vector<uint8_t>* file : files) {
     const auto& f = *file;
     for (uint32_t level : {1u, 2u}) {
       ExpectCorruption(DecodeWithEdit(f, level, [](auto* p) { p->push_back(0); }), "after the last stream");
