@@ -364,8 +364,7 @@ void EncodeStream(std::span<const uint16_t> symbols, uint32_t alphabet, std::vec
   if (!ZSTD_isError(zn) && z.size() < best->size()) best = &z;
   std::vector<uint8_t> cx;
   if (context != nullptr) {
-    cx.push_back(kStreamContext);
-    EncodeContext(symbols, alphabet, *context, &cx);
+    EncodeContextStream(symbols, alphabet, *context, &cx);
     if (cx.size() < best->size()) best = &cx;
   }
   if (1 + raw.size() <= best->size()) {
@@ -374,6 +373,12 @@ void EncodeStream(std::span<const uint16_t> symbols, uint32_t alphabet, std::vec
     return;
   }
   out->insert(out->end(), best->begin(), best->end());
+}
+
+void EncodeContextStream(std::span<const uint16_t> symbols, uint32_t alphabet, const StreamContext& context,
+                         std::vector<uint8_t>* out) {
+  out->push_back(kStreamContext);
+  EncodeContext(symbols, alphabet, context, out);
 }
 
 Status DecodeStream(std::span<const uint8_t> bytes, uint32_t alphabet, std::span<uint16_t> out,

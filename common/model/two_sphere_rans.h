@@ -63,6 +63,11 @@ struct StreamContext {
 void EncodeStream(std::span<const uint16_t> symbols, uint32_t alphabet, std::vector<uint8_t>* out,
                   const StreamContext* context = nullptr);
 
+// Appends one method-3 stream (whatever its size; tests and fuzz seeds).
+// REQUIRES: symbols non-empty, each < alphabet; `context`'s side streams sized as `symbols`.
+void EncodeContextStream(std::span<const uint16_t> symbols, uint32_t alphabet, const StreamContext& context,
+                         std::vector<uint8_t>* out);
+
 // Decodes a stream of exactly out.size() symbols from all of `bytes`. Method 3
 // needs `context` (its side streams already decoded); without one it is
 // Corruption (coding 2 has no method 3).

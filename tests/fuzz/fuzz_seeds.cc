@@ -6,6 +6,7 @@
 
 #include <glm/glm.hpp>
 
+#include "common/model/two_sphere_rans.h"
 #include "common/util/checksum.h"
 #include "protocol/framing.h"
 
@@ -193,7 +194,62 @@ Bytes MakeTwoSphereFile(uint32_t codebook, uint32_t coding) {
   return Finish(w, h);
 }
 
+uint32_t U32At(const std::vector<uint8_t>& b, size_t at) {
+  return b[at] | (b[at + 1] << 8) | (b[at + 2] << 16) | (uint32_t{b[at + 3]} << 24);
+}
+
+// A coding-3 level >= 1 payload with every non-empty stream re-coded as method 3.
+std::vector<uint8_t> ForceContextStreams(const std::vector<uint8_t>& p, uint32_t codebook) {
+  using model::StreamRole;
+  const uint32_t G = U32At(p, model::kOffGroupCount), V = U32At(p, model::kOffVqCount), E = G - V;
+  const uint64_t counts[7] = {G, V, E, E, 16ull * E, 16ull * E, 16ull * E};
+  const uint32_t alphabets[7] = {2, std::max<uint32_t>(codebook, 1), 256, 256, 256, 256, 256};
+  const StreamRole roles[7] = {StreamRole::kKinds,  StreamRole::kCodewords, StreamRole::kMaskLow, StreamRole::kMaskHigh,
+                               StreamRole::kGDeltas, StreamRole::kRGDeltas,  StreamRole::kBGDeltas};
+  std::vector<uint16_t> sym[7];
+  std::vector<uint8_t> out(p.begin(), p.begin() + model::kChunkHeaderSize);
+  size_t at = model::kChunkHeaderSize;
+  for (int k = 0; k < 7; ++k) {
+    const uint32_t len = U32At(p, at);
+    model::StreamContext c{roles[k], {}, {}};
+    if (k == 3) c.side = sym[2];
+    if (k == 5 || k == 6) c.side = sym[4];
+    if (k == 6) c.side2 = sym[5];
+    sym[k].resize(counts[k]);
+    Must(model::DecodeStream(std::span<const uint8_t>(p).subspan(at + 4, len), alphabets[k], sym[k], "seed", &c),
+         "2SP seed stream");
+    at += 4 + len;
+    std::vector<uint8_t> st;
+    if (sym[k].empty())
+      st.push_back(model::kStreamRaw);
+    else
+      model::EncodeContextStream(sym[k], alphabets[k], c, &st);
+    for (int i = 0; i < 4; ++i) out.push_back(static_cast<uint8_t>(st.size() >> (8 * i)));
+    out.insert(out.end(), st.begin(), st.end());
+  }
+  return out;
+}
+
+Bytes MakeTwoSphereContextFile() {
+  const Bytes& file = TwoSphereFile(16, model::kTwoSphereFormatContext);
+  codec::ModelReader r = Must(codec::ModelReader::FromBytes(file, "seed.lfm"), "seed reader");
+  // The trained codebook may hold fewer than the 16 entries asked for.
+  const uint32_t book = Must(codec::VqCodebook::FromProto(r.header().codebooks(0)), "seed codebook").size();
+  codec::ModelWriter w(codec::ModelKind::kTwoSphere);
+  for (const auto& c : r.chunks()) {
+    std::vector<uint8_t> raw = Must(r.ReadChunk(c.index), "seed chunk");
+    if (c.level > 0) raw = ForceContextStreams(raw, book);
+    Must(w.AddChunk(c.level, c.key, raw, 3), "2SP add chunk");
+  }
+  return Finish(w, r.header());
+}
+
 }  // namespace
+
+const Bytes& TwoSphereContextFile() {
+  static const Bytes b = MakeTwoSphereContextFile();
+  return b;
+}
 
 const model::TwoSphereModel& TinyTwoSphereModel() {
   static const model::TwoSphereModel m = MakeTwoSphere();
@@ -221,7 +277,8 @@ Bytes HeaderOf(const Bytes& file) {
 }
 
 std::vector<const Bytes*> AllModelFiles() {
-  std::vector<const Bytes*> v = {&TwoSphereFile(0), &TwoSphereFile(16), &TwoSphereFile(16, model::kTwoSphereFormatPlain)};
+  std::vector<const Bytes*> v = {&TwoSphereFile(0), &TwoSphereFile(16), &TwoSphereFile(16, model::kTwoSphereFormatPlain),
+                                 &TwoSphereFile(16, model::kTwoSphereFormatStreams), &TwoSphereContextFile()};
   for (int i = 0; i < kSppVariants; ++i) v.push_back(&SppFile(i));
   return v;
 }

@@ -17,8 +17,12 @@ namespace lf::fuzz {
 // A complete 2SP model of levels 0..2 (a few refined pairs), synthetic colours.
 const model::TwoSphereModel& TinyTwoSphereModel();
 // Its model file; codebook 0: every group explicit, else VQ with that many
-// entries; chunk coding 1 (plain bytes, files before coding 2) or 2 (rANS streams).
+// entries; chunk coding 1 (plain bytes, files before coding 2), 2 (rANS
+// streams) or 3 (streams, context-coded where smaller).
 const Bytes& TwoSphereFile(uint32_t codebook, uint32_t coding = model::kTwoSphereFormatVersion);
+// TwoSphereFile(16, 3) with every non-empty stream of levels >= 1 context-coded
+// (method 3), which the tiny model's short streams would not choose.
+const Bytes& TwoSphereContextFile();
 
 // SPP model files of a root pencil and its three corner children, 8x8 texels:
 // variant 0 lossless with depth and warp residuals (codings 0, 1), 1 lossy

@@ -3,10 +3,12 @@
 // holdings: a model header and any set of decoded chunk payloads.
 // Input: [u8 header choice][header blob if chosen]{[u32 index][u32 level]
 // [u64 key][payload blob]}... Choice 0/1: the seed files' headers (no VQ /
-// VQ, chunk coding 2), else the header comes from the input.
+// VQ, chunk coding 3), else the header comes from the input.
 // Invariants of a decoded model: levels within params; every level's pair
 // ranges cover its nodes in order; child indices point at 16 nodes of the next
 // level (or kLeaf / kAbsent); Lookup answers for any pair of patches.
+#include <algorithm>
+
 #include "common/codec/model_file.h"
 #include "common/model/two_sphere.h"
 #include "tests/fuzz/fuzz_seeds.h"
@@ -78,16 +80,20 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
 
 std::vector<lf::fuzz::Bytes> lf::fuzz::Seeds() {
   std::vector<Bytes> seeds;
-  // Chunk coding 2 (rANS streams) under the seed headers, and coding 1 (plain
-  // bytes, as older files hold) under headers from the input.
-  for (uint8_t choice : {0, 1, 2, 3}) {
-    const Bytes& file = TwoSphereFile(choice == 0 ? 0 : 16, choice == 3 ? kTwoSphereFormatPlain
-                                                                          : kTwoSphereFormatStreams);
+  // Chunk coding 3 (streams, context-coded where smaller) under the seed
+  // headers; coding 2 (rANS streams), coding 1 (plain bytes, as older files
+  // hold) and coding 3 with the context method forced on every stream under
+  // headers from the input.
+  for (uint8_t choice : {0, 1, 2, 3, 4}) {
+    const uint32_t coding = choice == 2 ? kTwoSphereFormatStreams
+                            : choice == 3 ? kTwoSphereFormatPlain
+                                          : kTwoSphereFormatContext;
+    const Bytes& file = choice == 4 ? lf::fuzz::TwoSphereContextFile() : TwoSphereFile(choice == 0 ? 0 : 16, coding);
     auto r = codec::ModelReader::FromBytes(file, "seed.lfm");
     // The whole model, a prefix of levels, and the chunks in reverse order.
     for (int variant = 0; variant < 3; ++variant) {
       Bytes b;
-      PutU8(&b, choice);
+      PutU8(&b, std::min<uint8_t>(choice, 2));
       if (choice >= 2) PutBlob(&b, r->header_message());
       std::vector<uint32_t> order;
       for (const auto& c : r->chunks())
