@@ -139,7 +139,7 @@ std::vector<std::pair<uint32_t, uint32_t>> SplitRanges(const std::vector<uint64_
 }
 
 
-// ---- Chunk coding 2: the level >= 1 body as rANS streams ----------------------
+// ---- Chunk codings 2 and 3: the level >= 1 body as streams ----------------------
 //
 // From the plain body (coding 1) of G groups, V of them VQ (E = G - V), with
 // codewords below `alphabet`: seven streams, each [u32 length][stream]

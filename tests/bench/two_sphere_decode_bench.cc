@@ -1,6 +1,6 @@
 // 2SP chunk decode speed, chunk coding 1 (plain bytes + zstd) against coding 2
-// (rANS streams), side by side on the same model: the model file named by
-// LF_2SP_BENCH_MODEL is re-coded in memory into both codings (zstd 19, as
+// (rANS streams) and 3 (context-coded streams), side by side on the same model:
+// the model file named by LF_2SP_BENCH_MODEL is re-coded in memory into each coding (zstd 19, as
 // lfbuild writes), then each benchmark decodes the first k levels (container
 // CRC + zstd + payload -> nodes, DecodeTwoSphere(reader, k)). The cost of level
 // L is the difference of k = L + 1 and k = L.
@@ -59,7 +59,7 @@ int Register() {
     std::fprintf(stderr, "two_sphere_decode_bench: %s\n", r.status().ToString().c_str());
     return 0;
   }
-  for (uint32_t coding : {model::kTwoSphereFormatPlain, model::kTwoSphereFormatStreams}) {
+  for (uint32_t coding : {model::kTwoSphereFormatPlain, model::kTwoSphereFormatStreams, model::kTwoSphereFormatContext}) {
     auto bytes = model::RecodeTwoSphereFile(*r, coding, 19);
     if (!bytes.ok()) {
       std::fprintf(stderr, "two_sphere_decode_bench: %s\n", bytes.status().ToString().c_str());
