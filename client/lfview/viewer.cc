@@ -250,7 +250,12 @@ uint32_t Viewer::ChunkLimit(const client::PartialModel& pm, uint64_t* visible_by
   double budget = o_.simulate_bandwidth > 0 ? o_.simulate_bandwidth * (NowMs() - stream_t0_) / 1000.0 : INFINITY;
   for (uint32_t i = 0; i < pm.chunk_count(); ++i) {
     auto c = pm.chunk(i);
-    if (!c) continue;
+    if (!c) {
+      // --simulate-bandwidth shows a prefix of the file: a chunk not yet held
+      // hides every later one, so a level is never drawn before the levels above it.
+      if (o_.simulate_bandwidth > 0) { limit = i; break; }
+      continue;
+    }
     if (static_cast<double>(bytes + c->stored.size()) > budget) { limit = i; break; }
     bytes += c->stored.size();
   }
@@ -648,8 +653,9 @@ int Viewer::Run() {
       std::this_thread::sleep_for(std::chrono::milliseconds(20));
       continue;
     }
-    const double t_frame = NowMs();
-    const double t_ms = t_frame - t0_;
+    // The frame's time is its start (the pacing anchor, before the update), so
+    // paced frames are logged target_ms apart whatever each update took.
+    const double t_ms = t_update - t0_;
     if (duration_ms_ > 0 && t_ms >= duration_ms_ &&
         (!o_.headless || !o_.until_complete || stream_visible_complete || !stream_->failure.empty())) {
       break;  // --duration-ms reached (a late frame; the last is normally predicted below)
