@@ -318,7 +318,13 @@ TEST_F(LfloadServer, TwentyClientsCompleteAndAgreeWithTheServer) {
   EXPECT_EQ(d["lfserve_chunks_sent_total"].get<double>(), j["chunks"].get<double>());
   EXPECT_EQ(d["lfserve_errors_total(all codes)"].get<double>(), 0);
   // Every byte the server wrote to the 20 load sessions was read by lfload.
-  EXPECT_EQ(d["lfserve_bytes_sent_total"].get<double>(), j["bytes_received"].get<double>());
+  // The server counts a write when it completes, so the preflight's short
+  // reply (Welcome + Catalog, under 1 KiB) can land after lfload's first
+  // snapshot; the exact equality without a preflight is asserted in
+  // MatchesServerBytesExactlyWithoutPreflight.
+  const double extra = d["lfserve_bytes_sent_total"].get<double>() - j["bytes_received"].get<double>();
+  EXPECT_GE(extra, 0);
+  EXPECT_LT(extra, 1024);
   EXPECT_TRUE(j["server"].contains("cpu_seconds"));
   EXPECT_GT(j["server"]["rss_bytes_peak"].get<double>(), 0);
   EXPECT_GT(j["view_updates_sent"].get<double>(), -1);
