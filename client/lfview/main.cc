@@ -72,7 +72,8 @@ int main(int argc, char** argv) {
     f.Add("--simulate-cost", &o.simulate_cost,
           "multiply each frame's drawing time: FACTOR or a schedule FACTOR,FACTOR@FRAME,... (>= 1)");
     f.Add("--simulate-bandwidth", &o.simulate_bandwidth,
-          "use received chunks only as fast as a link of this many bytes/s would bring them (0: off)");
+          "use received chunks only as fast as a link of this many bytes/s would bring them, in file order "
+          "(a chunk not yet received hides the later ones; 0: off)");
     f.Add("--kernel", &o.kernel,
           "2SP: constant, linear; SPP: constant, linear-small, linear-large; auto: the controller picks the "
           "kernel and depth correction with the depth");
