@@ -5,6 +5,10 @@
 // renormalisation and a carry cache. Both sides are header-only and
 // allocation-free per bit (the encoder appends to a vector).
 //
+// The coding step itself takes any 12-bit probability (Encode / Decode), so a
+// caller may keep its own probability model (the 2SP's two-rate estimate,
+// common/model/two_sphere_rans.cc) and still share these bytes.
+//
 // Stream: the bytes the encoder wrote; the decoder reads 5 bytes to start and
 // one per renormalisation. Past the end of its bytes the decoder reads zeros
 // and counts them (Overrun()): a well-formed stream is read exactly to its end
@@ -22,25 +26,36 @@ inline constexpr int kRangeProbBits = 12;
 inline constexpr uint16_t kRangeProbHalf = 1u << (kRangeProbBits - 1);
 inline constexpr int kRangeAdaptShift = 5;
 
+// The adaptation of Bit(): *p moves 1/32 of the way towards the observed bit.
+inline void AdaptRangeProb(uint16_t* p, bool bit) {
+  if (!bit)
+    *p = static_cast<uint16_t>(*p + (((1u << kRangeProbBits) - *p) >> kRangeAdaptShift));
+  else
+    *p = static_cast<uint16_t>(*p - (*p >> kRangeAdaptShift));
+}
+
 class RangeEncoder {
  public:
   explicit RangeEncoder(std::vector<uint8_t>* out) : out_(out) {}
 
-  // Codes `bit` with the adaptive probability *p (of a 0) and adapts it.
-  void Bit(uint16_t* p, bool bit) {
-    const uint32_t bound = (range_ >> kRangeProbBits) * *p;
+  // Codes `bit` with probability p0 / 4096 of a 0 (1 <= p0 <= 4095).
+  void Encode(uint32_t p0, bool bit) {
+    const uint32_t bound = (range_ >> kRangeProbBits) * p0;
     if (!bit) {
       range_ = bound;
-      *p = static_cast<uint16_t>(*p + (((1u << kRangeProbBits) - *p) >> kRangeAdaptShift));
     } else {
       low_ += bound;
       range_ -= bound;
-      *p = static_cast<uint16_t>(*p - (*p >> kRangeAdaptShift));
     }
     while (range_ < (1u << 24)) {
       range_ <<= 8;
       ShiftLow();
     }
+  }
+  // Codes `bit` with the adaptive probability *p (of a 0) and adapts it.
+  void Bit(uint16_t* p, bool bit) {
+    Encode(*p, bit);
+    AdaptRangeProb(p, bit);
   }
   // A bit at probability 1/2 (no context).
   void Direct(bool bit) {
@@ -81,26 +96,31 @@ class RangeEncoder {
 class RangeDecoder {
  public:
   explicit RangeDecoder(std::span<const uint8_t> in) : in_(in) {
-    for (int i = 0; i < 5; ++i) code_ = (code_ << 8) | Next();
+    first_ = static_cast<uint8_t>(Next());
+    for (int i = 0; i < 4; ++i) code_ = (code_ << 8) | Next();
   }
 
-  bool Bit(uint16_t* p) {
-    const uint32_t bound = (range_ >> kRangeProbBits) * *p;
+  // The bit Encode(p0, bit) wrote.
+  bool Decode(uint32_t p0) {
+    const uint32_t bound = (range_ >> kRangeProbBits) * p0;
     bool bit;
     if (code_ < bound) {
       range_ = bound;
-      *p = static_cast<uint16_t>(*p + (((1u << kRangeProbBits) - *p) >> kRangeAdaptShift));
       bit = false;
     } else {
       code_ -= bound;
       range_ -= bound;
-      *p = static_cast<uint16_t>(*p - (*p >> kRangeAdaptShift));
       bit = true;
     }
     while (range_ < (1u << 24)) {
       range_ <<= 8;
       code_ = (code_ << 8) | Next();
     }
+    return bit;
+  }
+  bool Bit(uint16_t* p) {
+    const bool bit = Decode(*p);
+    AdaptRangeProb(p, bit);
     return bit;
   }
   bool Direct() {
@@ -118,6 +138,11 @@ class RangeDecoder {
   }
   size_t Position() const { return pos_; }
   size_t Overrun() const { return overrun_; }
+  // The encoder's first byte is always 0 (its initial cache) and the code
+  // starts inside the range: false for a stream that cannot be one of ours.
+  bool StartedWell() const { return overrun_ == 0 && first_ == 0 && code_ < range_; }
+  // Every byte read, none missing, the code inside the range.
+  bool EndedExactly() const { return overrun_ == 0 && pos_ == in_.size() && code_ < range_; }
 
  private:
   uint32_t Next() {
@@ -128,6 +153,7 @@ class RangeDecoder {
 
   std::span<const uint8_t> in_;
   size_t pos_ = 0, overrun_ = 0;
+  uint8_t first_ = 0;
   uint32_t code_ = 0;
   uint32_t range_ = 0xFFFFFFFFu;
 };

@@ -8,6 +8,8 @@
 
 #include <zstd.h>
 
+#include "common/codec/range_coder.h"
+
 namespace lf::model {
 namespace {
 
@@ -106,17 +108,15 @@ Status ParseRaw(const uint8_t* p, uint32_t alphabet, std::span<uint16_t> out, co
 
 // ---- Method 3: context-coded binary decisions ---------------------------------
 //
-// An LZMA-style binary range coder (32-bit range, carry through a cached byte,
-// 12-bit probabilities). Each probability is the mean of a fast (rate 1/16)
+// The LZMA-style binary range coder of common/codec/range_coder.h (32-bit
+// range, carry through a cached byte, 12-bit probabilities), with its own
+// probability model. Each probability is the mean of a fast (rate 1/16)
 // and a slow (rate 1/128) estimate, 16 bits each, so it follows local changes
 // and still settles on stationary data. A symbol is mapped (deltas: zigzag of
 // the signed byte, else itself) and coded MSB first down a binary tree of
 // `bits` levels; tree node n (1 .. 2^bits - 1) and the context c select the
 // probability. Everything is integer arithmetic: the bytes depend on nothing
 // but the symbols.
-
-constexpr uint32_t kCtxProbBits = 12;
-constexpr uint32_t kRangeTop = 1u << 24;
 
 struct BitModel {
   uint16_t fast = 1u << 15, slow = 1u << 15;  // probability of a 0, of 2^16
@@ -133,92 +133,6 @@ struct BitModel {
       slow = static_cast<uint16_t>(slow + ((65536u - slow) >> 7));
     }
   }
-};
-
-class RangeEncoder {
- public:
-  explicit RangeEncoder(std::vector<uint8_t>* out) : out_(out) {}
-  void Bit(BitModel& m, uint32_t bit) {
-    const uint32_t bound = (range_ >> kCtxProbBits) * m.P12();
-    if (bit) {
-      low_ += bound;
-      range_ -= bound;
-    } else {
-      range_ = bound;
-    }
-    m.Update(bit);
-    while (range_ < kRangeTop) {
-      range_ <<= 8;
-      ShiftLow();
-    }
-  }
-  void Finish() {
-    for (int i = 0; i < 5; ++i) ShiftLow();
-  }
-
- private:
-  void ShiftLow() {
-    if (static_cast<uint32_t>(low_) < 0xFF000000u || (low_ >> 32) != 0) {
-      const uint8_t carry = static_cast<uint8_t>(low_ >> 32);
-      uint8_t temp = cache_;
-      do {
-        out_->push_back(static_cast<uint8_t>(temp + carry));
-        temp = 0xFF;
-      } while (--cache_size_ != 0);
-      cache_ = static_cast<uint8_t>(low_ >> 24);
-    }
-    ++cache_size_;
-    low_ = (low_ & 0x00FFFFFFu) << 8;
-  }
-  std::vector<uint8_t>* out_;
-  uint64_t low_ = 0;
-  uint32_t range_ = 0xFFFFFFFFu;
-  uint8_t cache_ = 0;
-  uint64_t cache_size_ = 1;
-};
-
-class RangeDecoder {
- public:
-  RangeDecoder(const uint8_t* p, const uint8_t* end) : p_(p), end_(end) {}
-  // The 5 leading bytes: a zero (the encoder's first cached byte), then the code.
-  bool Init() {
-    if (end_ - p_ < 5 || p_[0] != 0) return false;
-    code_ = (uint32_t{p_[1]} << 24) | (uint32_t{p_[2]} << 16) | (uint32_t{p_[3]} << 8) | p_[4];
-    p_ += 5;
-    return code_ < range_;
-  }
-  uint32_t Bit(BitModel& m) {
-    const uint32_t bound = (range_ >> kCtxProbBits) * m.P12();
-    uint32_t bit;
-    if (code_ < bound) {
-      range_ = bound;
-      bit = 0;
-    } else {
-      code_ -= bound;
-      range_ -= bound;
-      bit = 1;
-    }
-    m.Update(bit);
-    while (range_ < kRangeTop) {
-      range_ <<= 8;
-      uint32_t b = 0;
-      if (p_ < end_)
-        b = *p_++;
-      else
-        overrun_ = true;
-      code_ = (code_ << 8) | b;
-    }
-    return bit;
-  }
-  // Every byte used, none missing, the code inside the range.
-  bool EndedExactly() const { return !overrun_ && p_ == end_ && code_ < range_; }
-  bool overrun() const { return overrun_; }
-
- private:
-  const uint8_t* p_;
-  const uint8_t* end_;
-  uint32_t range_ = 0xFFFFFFFFu, code_ = 0;
-  bool overrun_ = false;
 };
 
 uint32_t ZigZag8(uint32_t byte) {  // int8 -> 0..255: 0, -1, 1, -2, 2, ...
@@ -285,14 +199,15 @@ void EncodeContext(std::span<const uint16_t> symbols, uint32_t alphabet, const S
                    std::vector<uint8_t>* out) {
   const ContextShape sh = ShapeOf(c.role, alphabet);
   std::vector<BitModel> models(size_t{sh.contexts} << sh.bits);
-  RangeEncoder enc(out);
+  codec::RangeEncoder enc(out);
   for (size_t i = 0; i < symbols.size(); ++i) {
     BitModel* m = &models[size_t{ContextOf(c.role, sh.bits, symbols.data(), i, c)} << sh.bits];
     const uint32_t v = sh.zigzag ? ZigZag8(symbols[i]) : symbols[i];
     uint32_t node = 1;
     for (uint32_t b = sh.bits; b-- > 0;) {
       const uint32_t bit = (v >> b) & 1;
-      enc.Bit(m[node], bit);
+      enc.Encode(m[node].P12(), bit != 0);
+      m[node].Update(bit);
       node = 2 * node + bit;
     }
   }
@@ -305,17 +220,21 @@ Status DecodeContext(const uint8_t* p, const uint8_t* end, uint32_t alphabet, co
   const ContextShape sh = ShapeOf(c.role, alphabet);
   if (!SidesFit(c, out.size())) return bad("context-coded stream without its side streams");
   std::vector<BitModel> models(size_t{sh.contexts} << sh.bits);
-  RangeDecoder dec(p, end);
-  if (!dec.Init()) return bad("truncated or bad context-coded stream start");
+  codec::RangeDecoder dec(std::span<const uint8_t>(p, end));
+  if (end - p < 5 || !dec.StartedWell()) return bad("truncated or bad context-coded stream start");
   for (size_t i = 0; i < out.size(); ++i) {
     BitModel* m = &models[size_t{ContextOf(c.role, sh.bits, out.data(), i, c)} << sh.bits];
     uint32_t node = 1;
-    for (uint32_t b = 0; b < sh.bits; ++b) node = 2 * node + dec.Bit(m[node]);
+    for (uint32_t b = 0; b < sh.bits; ++b) {
+      const uint32_t bit = dec.Decode(m[node].P12()) ? 1 : 0;
+      m[node].Update(bit);
+      node = 2 * node + bit;
+    }
     const uint32_t v = node - (1u << sh.bits);
     const uint32_t s = sh.zigzag ? UnZigZag8(v) : v;
     if (s >= alphabet)
       return bad("symbol " + std::to_string(s) + " is outside the alphabet of " + std::to_string(alphabet));
-    if (dec.overrun()) return bad("truncated context-coded data");
+    if (dec.Overrun() != 0) return bad("truncated context-coded data");
     out[i] = static_cast<uint16_t>(s);
   }
   if (!dec.EndedExactly()) return bad("context-coded stream does not end with its data");
