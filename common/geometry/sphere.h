@@ -11,7 +11,7 @@
 //         joins one icosahedron vertex to the centroids (projected) of two
 //         icosahedron faces adjacent around it. 60 faces, tag = 5 * v + i for
 //         icosahedron vertex v (0..11) and the i-th (counter-clockwise) pair of
-//         its faces; corner 0 is the icosahedron vertex. (paper-notes.md: the
+//         its faces; corner 0 is the icosahedron vertex. (docs/geometry.md: the
 //         literal 3-per-icosahedron-face reading gives obtuse faces and does
 //         not reproduce the paper's 97-107% area spread; this one does.)
 //   kSPP: the icosahedron, 20 faces (tags in a fixed lexicographic order of

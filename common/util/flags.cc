@@ -8,6 +8,8 @@
 #include <limits>
 #include <sstream>
 
+#include "common/util/version.h"
+
 namespace lf {
 
 bool ParseInt64(const std::string& s, int64_t* out) {
@@ -189,6 +191,10 @@ Status Flags::Parse(int argc, char** argv, int first) {
       help_ = true;
       return Status::Ok();
     }
+    if (a == "--version") {
+      version_ = true;
+      return Status::Ok();
+    }
     if (a.size() < 2 || a[0] != '-' || (a[0] == '-' && a.size() > 1 && (std::isdigit(static_cast<unsigned char>(a[1])) || a[1] == '.'))) {
       if (positional_) {
         positional_->push_back(a);
@@ -225,6 +231,10 @@ int Flags::ParseOrExit(int argc, char** argv, int first) {
     std::fputs(Usage().c_str(), stdout);
     return 0;
   }
+  if (version_) {
+    std::printf("%s\n", VersionLine(command_.substr(0, command_.find(' '))).c_str());
+    return 0;
+  }
   if (!s.ok()) {
     std::fprintf(stderr, "%s: %s\n(run '%s --help' for usage)\n", command_.c_str(), s.message().c_str(),
                  command_.c_str());
@@ -249,6 +259,7 @@ std::string Flags::Usage() const {
     u += left + right + "\n";
   }
   u += "  -h, --help                  show this help\n";
+  u += "  --version                   print the version\n";
   return u;
 }
 

@@ -39,13 +39,16 @@ class Flags {
   // Free-standing arguments (not starting with '-') are collected here.
   void AllowPositional(const std::string& label, std::vector<std::string>* out);
 
-  // Parses argv[first..argc). On --help sets help_requested().
+  // Parses argv[first..argc). On --help sets help_requested(), on --version
+  // version_requested().
   Status Parse(int argc, char** argv, int first = 1);
-  // Parses; on --help prints usage to stdout and returns 0; on error prints the
+  // Parses; on --help prints usage to stdout and returns 0; on --version prints
+  // VersionLine(the command's first word) and returns 0; on error prints the
   // error and a hint to stderr and returns 2; otherwise returns -1 (go on).
   int ParseOrExit(int argc, char** argv, int first = 1);
 
   bool help_requested() const { return help_; }
+  bool version_requested() const { return version_; }
   bool WasSet(const std::string& name) const;
   std::string Usage() const;
 
@@ -67,6 +70,7 @@ class Flags {
   std::vector<std::string>* positional_ = nullptr;
   std::string positional_label_;
   bool help_ = false;
+  bool version_ = false;
 };
 
 // Strict number parsing (whole string, finite where it matters).

@@ -3,6 +3,7 @@
 #include <exception>
 #include <string>
 
+#include "common/util/version.h"
 #include "server/lfbuild/commands.h"
 
 namespace lf::build {
@@ -29,7 +30,8 @@ void Usage(FILE* out) {
       "Commands:\n"
       "  2sp            two-sphere parameterization (hierarchical trees of patch pairs)\n"
       "  spp            sphere-plane parameterization (pencil hierarchy of parallel projections)\n"
-      "  --list-scenes  the built-in scenes\n\n"
+      "  --list-scenes  the built-in scenes\n"
+      "  --version      print the version\n\n"
       "Run 'lfbuild 2sp --help' or 'lfbuild spp --help' for flags.\n",
       out);
 }
@@ -44,6 +46,10 @@ int main(int argc, char** argv) {
   try {
     if (cmd == "--help" || cmd == "-h") {
       Usage(stdout);
+      return 0;
+    }
+    if (cmd == "--version") {
+      std::printf("%s\n", lf::VersionLine("lfbuild").c_str());
       return 0;
     }
     if (cmd == "--list-scenes" || cmd == "list-scenes") return lf::build::RunListScenes(argc - 1, argv + 1);

@@ -7,6 +7,7 @@
 #include <cctype>
 #include <chrono>
 #include <cstdio>
+#include <filesystem>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -98,6 +99,11 @@ nlohmann::json StatsJson(const SppRenderStats& s) {
 // Ground truth of the standard views, cached as EXR in `dir` when given.
 StatusOr<std::vector<Image>> Truth(const std::string& scene_name, const std::vector<Camera>& cams, int ss,
                                    int threads, const std::string& dir) {
+  if (!dir.empty()) {  // made before any tracing, so a bad directory fails at once
+    std::error_code ec;
+    std::filesystem::create_directories(dir, ec);
+    if (ec) return Status::IOError("--truth-dir " + dir + ": cannot create: " + ec.message());
+  }
   std::vector<Image> out(cams.size());
   std::vector<bool> have(cams.size(), false);
   std::string tag = scene_name.substr(scene_name.find_last_of('/') + 1);

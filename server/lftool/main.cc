@@ -6,6 +6,7 @@
 #include <string>
 #include <vector>
 
+#include "common/util/version.h"
 #include "server/lftool/commands.h"
 
 namespace lf::tool {
@@ -73,7 +74,7 @@ void Usage(FILE* out) {
       "Commands:\n",
       out);
   for (const auto& c : kCommands) std::fprintf(out, "  %-13s %s\n", c.name, c.help);
-  std::fputs("\nRun 'lftool COMMAND --help' for a command's flags.\n", out);
+  std::fputs("  --version     print the version\n\nRun 'lftool COMMAND --help' for a command's flags.\n", out);
 }
 
 }  // namespace
@@ -86,6 +87,10 @@ int main(int argc, char** argv) {
   std::string cmd = argv[1];
   if (cmd == "--help" || cmd == "-h" || cmd == "help") {
     Usage(stdout);
+    return 0;
+  }
+  if (cmd == "--version") {
+    std::printf("%s\n", lf::VersionLine("lftool").c_str());
     return 0;
   }
   for (const auto& c : kCommands) {

@@ -5,6 +5,7 @@
 
 #include <gtest/gtest.h>
 
+#include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <set>
@@ -111,6 +112,30 @@ TEST(LftoolEval, BadGridsAreRefused) {
   }
   struct stat st;
   EXPECT_NE(::stat((dir + "/y/eval.csv").c_str(), &st), 0) << "no CSV after a failed run";
+}
+
+// `lftool render --standard-views --truth-dir DIR` makes DIR (and its parents)
+// before tracing, caches the truths there, and names a directory it cannot make.
+TEST(LftoolRender, StandardViewsMakeTheirTruthDirectory) {
+  std::string dir = lf::testing::TempDir("lftool_truth_dir");
+  auto b = lf::testing::RunProgram({LFBUILD_BIN, "spp", "--scene", "torus", "--level", "0", "--resolution", "16",
+                                    "--quiet", "-o", dir + "/t.lfm"},
+                                   dir);
+  ASSERT_EQ(b.exit_code, 0) << b.err;
+  const std::string truth = dir + "/not/yet/there";
+  auto r = lf::testing::RunProgram({LFTOOL_BIN, "render", "--model", dir + "/t.lfm", "--scene", "torus", "--standard-views",
+                                    "--width", "24", "--height", "24", "--truth-dir", truth, "--json"},
+                                   dir);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  int exrs = 0;
+  for (const auto& e : std::filesystem::directory_iterator(truth)) exrs += e.path().extension() == ".exr";
+  EXPECT_EQ(exrs, 8);
+  std::ofstream(dir + "/file") << "x";
+  auto bad = lf::testing::RunProgram({LFTOOL_BIN, "render", "--model", dir + "/t.lfm", "--scene", "torus", "--standard-views",
+                                      "--width", "24", "--height", "24", "--truth-dir", dir + "/file/sub"},
+                                     dir);
+  EXPECT_NE(bad.exit_code, 0);
+  EXPECT_NE(bad.err.find("--truth-dir"), std::string::npos) << bad.err;
 }
 
 }  // namespace

@@ -16,6 +16,7 @@
 #include "common/util/file.h"
 #include "common/util/flags.h"
 #include "common/util/parallel.h"
+#include "common/util/version.h"
 
 namespace lf {
 namespace {
@@ -132,6 +133,22 @@ TEST(Flags, ParsesTypesAndReportsErrors) {
   EXPECT_NE(g.Parse(2, const_cast<char**>(bad3)).message().find("unknown flag --nope"), std::string::npos);
   const char* bad4[] = {"t", "--level"};
   EXPECT_NE(g.Parse(2, const_cast<char**>(bad4)).message().find("missing value"), std::string::npos);
+}
+
+TEST(Flags, VersionIsAnsweredBeforeRequiredFlagsAreChecked) {
+  std::string out;
+  Flags f("lfbuild 2sp", "test");
+  f.Add("-o,--out", &out, "o");
+  f.Require("--out");
+  const char* argv[] = {"lfbuild", "--version"};
+  ASSERT_TRUE(f.Parse(2, const_cast<char**>(argv)).ok());
+  EXPECT_TRUE(f.version_requested());
+  EXPECT_FALSE(f.help_requested());
+  EXPECT_NE(f.Usage().find("--version"), std::string::npos);
+  EXPECT_FALSE(Version().empty());
+  EXPECT_EQ(VersionLine("lfbuild"), "lfbuild (lightfield) " + std::string(Version()));
+  const char* none[] = {"lfbuild"};
+  EXPECT_FALSE(f.Parse(1, const_cast<char**>(none)).ok());  // --out is still required without --version
 }
 
 TEST(Parallel, CoversEveryIndexOnce) {
