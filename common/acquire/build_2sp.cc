@@ -128,17 +128,12 @@ struct TreeLevel {
   std::vector<uint8_t> culled;
 };
 
-struct TreeResult {
-  std::vector<std::vector<uint32_t>> rgb, child;  // per level
-  uint64_t rays = 0, evaluated = 0, culled = 0;
-};
-
-TreeResult BuildTree(const Tracer& tracer, const TwoSphereBuildOptions& o, const std::vector<BoundSphere>& bounds,
+TwoSphereTree BuildTree(const Tracer& tracer, const TwoSphereBuildOptions& o, const std::vector<BoundSphere>& bounds,
                      glm::vec3 background, uint32_t pair, Scratch* scratch) {
   const int L = o.max_level;
   const uint32_t K = o.rays_per_pair;
   std::vector<TreeLevel> lv(L + 1);
-  TreeResult r;
+  TwoSphereTree r;
   {
     auto& t = lv[0];
     uint32_t s = pair / 60, d = pair % 60;
@@ -324,8 +319,8 @@ int LevelForDisplaySize(int display_size) {
   return model::kMaxTwoSphereLevel;
 }
 
-StatusOr<model::TwoSphereModel> BuildTwoSphere(const Tracer& tracer, const TwoSphereBuildOptions& o,
-                                               TwoSphereBuildStats* stats) {
+namespace {
+Status CheckTwoSphereOptions(const TwoSphereBuildOptions& o) {
   if (o.max_level < 0 || o.max_level > model::kMaxTwoSphereLevel)
     return Status::InvalidArgument("--max-level " + std::to_string(o.max_level) + " is outside 0.." +
                                    std::to_string(model::kMaxTwoSphereLevel));
@@ -333,20 +328,59 @@ StatusOr<model::TwoSphereModel> BuildTwoSphere(const Tracer& tracer, const TwoSp
     return Status::InvalidArgument("--threshold must be >= 0 (may be inf), got " + std::to_string(o.threshold));
   if (o.rays_per_pair < 1 || o.rays_per_pair > kMaxRaysPerPair)
     return Status::InvalidArgument("--rays-per-pair must be in 1.." + std::to_string(kMaxRaysPerPair));
-  auto t0 = std::chrono::steady_clock::now();
+  return Status::Ok();
+}
+}  // namespace
+
+StatusOr<std::vector<TwoSphereTree>> BuildTwoSphereTrees(const Tracer& tracer, const TwoSphereBuildOptions& o,
+                                                         uint32_t first_pair, uint32_t end_pair,
+                                                         TwoSphereSceneInfo* info) {
+  LF_RETURN_IF_ERROR(CheckTwoSphereOptions(o));
+  if (first_pair > end_pair || end_pair > kTopPairs)
+    return Status::InvalidArgument("top-level pairs [" + std::to_string(first_pair) + ", " + std::to_string(end_pair) +
+                                   ") are outside 0.." + std::to_string(kTopPairs));
   const std::vector<BoundSphere> bounds = SceneBoundSpheres(tracer.scene());
   const glm::vec3 bg = tracer.background();
-  std::vector<TreeResult> trees(kTopPairs);
+  const int64_t n = end_pair - first_pair;
+  std::vector<TwoSphereTree> trees(n);
   {
-    Progress progress("2sp build", kTopPairs, "trees", o.quiet);
-    ParallelForBlocks(kTopPairs, 4, o.threads, [&](int64_t b, int64_t e) {
+    Progress progress("2sp build", n, "trees", o.quiet);
+    ParallelForBlocks(n, 4, o.threads, [&](int64_t b, int64_t e) {
       Scratch scratch;
       for (int64_t p = b; p < e; ++p) {
-        trees[p] = BuildTree(tracer, o, bounds, bg, static_cast<uint32_t>(p), &scratch);
+        trees[p] = BuildTree(tracer, o, bounds, bg, static_cast<uint32_t>(first_pair + p), &scratch);
         progress.Add(1);
       }
     });
   }
+  if (info) {
+    info->bound_spheres = static_cast<uint32_t>(bounds.size());
+    info->background = bg;
+  }
+  return trees;
+}
+
+StatusOr<model::TwoSphereModel> BuildTwoSphere(const Tracer& tracer, const TwoSphereBuildOptions& o,
+                                               TwoSphereBuildStats* stats) {
+  auto t0 = std::chrono::steady_clock::now();
+  TwoSphereSceneInfo info;
+  LF_ASSIGN_OR_RETURN(std::vector<TwoSphereTree> trees, BuildTwoSphereTrees(tracer, o, 0, kTopPairs, &info));
+  LF_ASSIGN_OR_RETURN(model::TwoSphereModel m, AssembleTwoSphere(std::move(trees), o, info, stats));
+  if (stats) stats->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return m;
+}
+
+StatusOr<model::TwoSphereModel> AssembleTwoSphere(std::vector<TwoSphereTree> trees, const TwoSphereBuildOptions& o,
+                                                  const TwoSphereSceneInfo& info, TwoSphereBuildStats* stats) {
+  LF_RETURN_IF_ERROR(CheckTwoSphereOptions(o));
+  if (trees.size() != kTopPairs)
+    return Status::InvalidArgument("2SP assembly needs " + std::to_string(kTopPairs) + " trees, got " +
+                                   std::to_string(trees.size()));
+  for (uint32_t p = 0; p < kTopPairs; ++p)
+    if (trees[p].rgb.size() != static_cast<size_t>(o.max_level) + 1 || trees[p].child.size() != trees[p].rgb.size())
+      return Status::InvalidArgument("tree of pair " + std::to_string(p) + " does not have " +
+                                     std::to_string(o.max_level + 1) + " levels");
+  const glm::vec3 bg = info.background;
   model::TwoSphereModel m;
   m.params.set_format_version(model::kTwoSphereFormatVersion);
   m.params.set_max_level(o.max_level);
@@ -360,7 +394,7 @@ StatusOr<model::TwoSphereModel> BuildTwoSphere(const Tracer& tracer, const TwoSp
   m.params.set_weight_v(o.weight_v);
   m.params.set_block_codebook(-1);
   TwoSphereBuildStats st;
-  st.bound_spheres = static_cast<uint32_t>(bounds.size());
+  st.bound_spheres = info.bound_spheres;
   for (const auto& t : trees) {
     st.rays_traced += t.rays;
     st.nodes_evaluated += t.evaluated;
@@ -391,7 +425,6 @@ StatusOr<model::TwoSphereModel> BuildTwoSphere(const Tracer& tracer, const TwoSp
     st.nodes_per_level.push_back(lev.rgb.size());
   }
   st.rays_uniform_equivalent = uint64_t{o.rays_per_pair} * kTopPairs << (4 * o.max_level);
-  st.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   m.params.set_rays_traced(st.rays_traced);
   m.params.set_rays_uniform_equivalent(st.rays_uniform_equivalent);
   m.params.set_nodes_culled(st.nodes_culled);

@@ -87,4 +87,26 @@ int LevelForDisplaySize(int display_size);
 StatusOr<model::TwoSphereModel> BuildTwoSphere(const Tracer& tracer, const TwoSphereBuildOptions& options,
                                                TwoSphereBuildStats* stats);
 
+// Sharded builds (lfbuild 2sp --shard I/N, lfbuild merge; docs/sharding.md):
+// the trees of the 3,600 top-level pairs are independent, so a shard builds a
+// range of them and the merge assembles the model from all 3,600 (then codes
+// it: the VQ codebook is trained over the whole model). BuildTwoSphere ==
+// AssembleTwoSphere(BuildTwoSphereTrees(0, 3600)).
+struct TwoSphereTree {                              // one top-level pair's tree
+  std::vector<std::vector<uint32_t>> rgb, child;  // per level: sRGB colour, first child (tree-local) or kLeaf
+  uint64_t rays = 0, evaluated = 0, culled = 0;
+};
+struct TwoSphereSceneInfo {  // what the model needs of the scene besides the trees
+  uint32_t bound_spheres = 0;
+  glm::vec3 background{0.0f};  // linear
+};
+// The trees of pairs [first_pair, end_pair) in order; `info` (optional) gets the scene's part.
+StatusOr<std::vector<TwoSphereTree>> BuildTwoSphereTrees(const Tracer& tracer, const TwoSphereBuildOptions& options,
+                                                         uint32_t first_pair, uint32_t end_pair,
+                                                         TwoSphereSceneInfo* info);
+// The model of all 3,600 trees (pair order). InvalidArgument when the count
+// or a tree's level count is wrong. stats->seconds is left 0.
+StatusOr<model::TwoSphereModel> AssembleTwoSphere(std::vector<TwoSphereTree> trees, const TwoSphereBuildOptions& options,
+                                                  const TwoSphereSceneInfo& info, TwoSphereBuildStats* stats);
+
 }  // namespace lf

@@ -392,129 +392,80 @@ Status ValidateSppOptions(const SppBuildOptions& o) {
   return Status::Ok();
 }
 
-StatusOr<SppBuildResult> BuildSpp(const Tracer& tracer, const SppBuildOptions& o) {
-  LF_RETURN_IF_ERROR(ValidateSppOptions(o));
-  const Scene& scene = tracer.scene();
-  if (scene.triangles.empty() && scene.spheres.empty())
-    return Status::InvalidArgument("scene '" + scene.name + "' is empty: nothing to build an SPP model of");
-  ScenePoints sp = CollectPoints(scene);
-  const bool has_depth = model::SppPlaneHasDepth(o.plane);
+namespace {
 
-  std::vector<RenderedPencil> owners;          // image-owning pencils, render order
-  std::unordered_map<uint64_t, Node> nodes;    // every node of the hierarchy
-  std::unordered_map<uint64_t, int> owner_of;  // pencil id -> owners index
+double DepthErrorOf(const SppBuildOptions& o) {
+  return o.depth_max_error >= 0 ? o.depth_max_error : (o.target_psnr > 0 ? model::kSppDepthAuto : 0.0);
+}
 
-  auto corners_radius = [](PatchId id) { return geometry::AngularRadius(geometry::PatchCorners(Generator::kSPP, id)); };
-  // Renders a batch of image owners in parallel (index order is fixed).
-  auto render_batch = [&](const std::vector<PatchId>& ids, Progress* prog) {
-    size_t base = owners.size();
-    owners.resize(base + ids.size());
-    ParallelFor(static_cast<int64_t>(ids.size()), o.threads, [&](int64_t i) {
-      owners[base + i] = RenderPencil(tracer, sp, ids[i], o);
-      if (prog) prog->Add(1);
-    }, 1);
-    for (size_t i = 0; i < ids.size(); ++i) owner_of[ids[i].id()] = static_cast<int>(base + i);
-  };
-  auto make_node = [&](PatchId id, int image) {
-    Node nd;
-    nd.image = image;
-    nd.radius = corners_radius(id);
-    nd.error = std::tan(nd.radius) * owners[image].depth_rms;
-    // Adaptive order: the squared colour error the pencil's parallax is
-    // expected to cause, times its solid angle (its share of a view's
-    // pixels). A centre child keeps its parent's image and halves the radius.
-    double t = std::tan(nd.radius);
-    double omega = geometry::SphericalArea(geometry::PatchCorners(Generator::kSPP, id));
-    nd.priority = omega * t * t * owners[image].parallax_err2;
-    nodes[id.id()] = nd;
-  };
+// A node of the hierarchy showing image `image` (of depth_rms / parallax_err2).
+Node MakeNode(PatchId id, int image, double depth_rms, double parallax_err2) {
+  Node nd;
+  nd.image = image;
+  nd.radius = geometry::AngularRadius(geometry::PatchCorners(Generator::kSPP, id));
+  nd.error = std::tan(nd.radius) * depth_rms;
+  // Adaptive order: the squared colour error the pencil's parallax is
+  // expected to cause, times its solid angle (its share of a view's
+  // pixels). A centre child keeps its parent's image and halves the radius.
+  double t = std::tan(nd.radius);
+  double omega = geometry::SphericalArea(geometry::PatchCorners(Generator::kSPP, id));
+  nd.priority = omega * t * t * parallax_err2;
+  return nd;
+}
 
-  uint64_t budget = o.max_pencils ? o.max_pencils : geometry::PatchCount(Generator::kSPP, o.level);
-  if (!o.adaptive) {
-    std::vector<PatchId> ids;
-    for (int l = 0; l <= o.level; ++l) {
-      uint64_t count = geometry::PatchCount(Generator::kSPP, l);
-      for (uint64_t d = 0; d < count; ++d) {
-        PatchId id = PatchId::FromDense(l, d);
-        if (l == 0 || id.ChildSlot() != 0) ids.push_back(id);
-      }
+// The pencil whose image `id` shows in a uniform hierarchy (centre children
+// keep their parent's image).
+PatchId UniformOwner(PatchId id) {
+  while (id.level() > 0 && id.ChildSlot() == 0) id = id.Parent();
+  return id;
+}
+
+// The image owners of the uniform hierarchy to `level` under the root faces
+// [first_face, end_face), in render order (level, then dense index).
+std::vector<PatchId> UniformOwners(int level, int first_face, int end_face) {
+  std::vector<PatchId> ids;
+  for (int l = 0; l <= level; ++l) {
+    uint64_t count = geometry::PatchCount(Generator::kSPP, l);
+    for (uint64_t d = 0; d < count; ++d) {
+      PatchId id = PatchId::FromDense(l, d);
+      if (id.face() < first_face || id.face() >= end_face) continue;
+      if (l == 0 || id.ChildSlot() != 0) ids.push_back(id);
     }
-    Progress prog("spp", ids.size(), "images", !o.progress);
-    render_batch(ids, &prog);
-    prog.Finish();
-    for (int l = 0; l <= o.level; ++l) {
-      uint64_t count = geometry::PatchCount(Generator::kSPP, l);
-      for (uint64_t d = 0; d < count; ++d) {
-        PatchId id = PatchId::FromDense(l, d);
-        PatchId owner = id;
-        while (owner.level() > 0 && owner.ChildSlot() == 0) owner = owner.Parent();
-        make_node(id, owner_of.at(owner.id()));
-        if (l < o.level) nodes[id.id()].split = true;
-      }
-    }
-  } else {
-    Progress prog("spp adaptive", budget, "pencils", !o.progress);
-    std::vector<PatchId> roots;
-    for (int f = 0; f < 20; ++f) roots.push_back(PatchId::FromFace(f));
-    render_batch(roots, &prog);
-    // Leaves ordered by error (largest first), ties by id.
-    auto cmp = [](const std::pair<double, uint64_t>& a, const std::pair<double, uint64_t>& b) {
-      return a.first > b.first || (a.first == b.first && a.second < b.second);
-    };
-    std::set<std::pair<double, uint64_t>, decltype(cmp)> leaves(cmp);
-    for (PatchId r : roots) {
-      make_node(r, owner_of.at(r.id()));
-      leaves.insert({nodes[r.id()].priority, r.id()});
-    }
-    uint64_t leaf_count = 20;
-    for (;;) {
-      uint64_t room = budget > leaf_count ? (budget - leaf_count) / 3 : 0;
-      size_t batch = static_cast<size_t>(std::min<uint64_t>(64, room));
-      std::vector<PatchId> split;
-      for (auto it = leaves.begin(); it != leaves.end() && split.size() < batch; ++it) {
-        PatchId id(it->second);
-        if (!(nodes[id.id()].error > o.tolerance)) continue;  // already good enough: not split
-        if (id.level() >= o.level) continue;
-        split.push_back(id);
-      }
-      if (split.empty()) break;
-      std::sort(split.begin(), split.end());
-      std::vector<PatchId> children;
-      for (PatchId id : split)
-        for (int s = 1; s < 4; ++s) children.push_back(id.Child(s));
-      render_batch(children, &prog);
-      for (PatchId id : split) {
-        Node& nd = nodes[id.id()];
-        leaves.erase({nd.priority, id.id()});
-        nd.split = true;
-        make_node(id.Child(0), nd.image);
-        for (int s = 1; s < 4; ++s) make_node(id.Child(s), owner_of.at(id.Child(s).id()));
-        for (int s = 0; s < 4; ++s) leaves.insert({nodes[id.Child(s).id()].priority, id.Child(s).id()});
-      }
-      leaf_count += 3 * split.size();
-    }
-    prog.Finish();
   }
+  return ids;
+}
 
-  // Transmission order: level, then dense index.
-  std::vector<int> order(owners.size());
-  for (size_t i = 0; i < order.size(); ++i) order[i] = static_cast<int>(i);
-  std::sort(order.begin(), order.end(), [&](int a, int b) {
-    PatchId x = owners[a].pencil.id, y = owners[b].pencil.id;
-    if (x.level() != y.level()) return x.level() < y.level();
-    return x.Dense() < y.Dense();
-  });
-  // Encode every chunk (parallel; each against its parent's image owner).
-  std::vector<std::vector<uint8_t>> payloads(owners.size());
-  std::vector<model::SppChunkStats> stats(owners.size());
+// The nodes of the uniform hierarchy to o.level over its image owners (render
+// order; inserted in level, dense order, so the map iterates the same way for
+// the same owners).
+std::unordered_map<uint64_t, Node> UniformNodes(const SppBuildOptions& o, const std::vector<SppOwnerRecord>& owners) {
+  std::unordered_map<uint64_t, int> owner_of;
+  for (size_t i = 0; i < owners.size(); ++i) owner_of[owners[i].id] = static_cast<int>(i);
+  std::unordered_map<uint64_t, Node> nodes;
+  for (int l = 0; l <= o.level; ++l) {
+    uint64_t count = geometry::PatchCount(Generator::kSPP, l);
+    for (uint64_t d = 0; d < count; ++d) {
+      PatchId id = PatchId::FromDense(l, d);
+      int image = owner_of.at(UniformOwner(id).id());
+      nodes[id.id()] = MakeNode(id, image, owners[image].depth_rms, owners[image].parallax_err2);
+      if (l < o.level) nodes[id.id()].split = true;
+    }
+  }
+  return nodes;
+}
+
+// Codes every owner's chunk (parallel; each against its parent's image owner,
+// parent_image[i], -1 at level 0). Near-lossless with warp: children are
+// predicted from their parent as the decoder reconstructs it, so levels are
+// coded in order and each coded pencil is decoded for the next level. Bounded
+// depth changes the depth the warp of the children uses: it needs the decoded
+// parent too. A chunk depends only on its ancestors' images.
+StatusOr<std::vector<SppOwnerRecord>> EncodeOwners(const std::vector<RenderedPencil>& owners,
+                                                   const std::vector<int>& parent_image, const SppBuildOptions& o) {
+  const bool has_depth = model::SppPlaneHasDepth(o.plane);
+  std::vector<SppOwnerRecord> rec(owners.size());
   std::vector<Status> errors(owners.size());
-  // Near-lossless with warp: children are predicted from their parent as the
-  // decoder reconstructs it, so levels are coded in order and each coded
-  // pencil is decoded for the next level.
-  // Bounded depth changes the depth the warp of the children uses: it needs
-  // the decoded parent too.
-  const double depth_error = o.depth_max_error >= 0 ? o.depth_max_error
-                                                    : (o.target_psnr > 0 ? model::kSppDepthAuto : 0.0);
+  const double depth_error = DepthErrorOf(o);
   const bool recon = (o.max_error > 0 || o.target_psnr > 0 || (has_depth && depth_error != 0)) && o.warp;
   std::vector<SppPencil> decoded(recon ? owners.size() : 0);
   int top_level = 0;
@@ -527,27 +478,84 @@ StatusOr<SppBuildResult> BuildSpp(const Tracer& tracer, const SppBuildOptions& o
       const SppPencil* parent = nullptr;
       int hint = 0;  // the parent's WebP quality (rate target), from the previous level's pass
       if (p.id.level() > 0) {
-        int pi = nodes.at(p.id.Parent().id()).image;
+        int pi = parent_image[i];
         parent = recon ? &decoded[pi] : &owners[pi].pencil;
-        if (recon) hint = stats[pi].webp_quality;  // only level by level is it there (and the same) for any thread count
+        if (recon) hint = rec[pi].stats.webp_quality;  // only level by level is it there (and the same) for any thread count
       }
-      auto c = model::EncodeSppChunk(p, parent, has_depth, o.warp, o.zstd_level, &stats[i], o.quality, o.max_error,
-                                    o.target_psnr, depth_error, hint, recon ? &decoded[i] : nullptr);
+      auto c = model::EncodeSppChunk(p, parent, has_depth, o.warp, o.zstd_level, &rec[i].stats, o.quality,
+                                    o.max_error, o.target_psnr, depth_error, hint, recon ? &decoded[i] : nullptr);
       if (!c.ok()) {
         errors[i] = c.status();
         return;
       }
-      payloads[i] = std::move(c).value();
+      rec[i].payload = std::move(c).value();
     }, 4);
     for (const Status& s : errors) LF_RETURN_IF_ERROR(s);
   }
+  for (size_t i = 0; i < owners.size(); ++i) {
+    rec[i].id = owners[i].pencil.id.id();
+    rec[i].depth_rms = owners[i].depth_rms;
+    rec[i].parallax_err2 = owners[i].parallax_err2;
+  }
+  return rec;
+}
 
+// Renders the given owners in parallel (index order is fixed).
+std::vector<RenderedPencil> RenderOwners(const Tracer& tracer, const ScenePoints& sp, const std::vector<PatchId>& ids,
+                                         const SppBuildOptions& o, Progress* prog) {
+  std::vector<RenderedPencil> out(ids.size());
+  ParallelFor(static_cast<int64_t>(ids.size()), o.threads, [&](int64_t i) {
+    out[i] = RenderPencil(tracer, sp, ids[i], o);
+    if (prog) prog->Add(1);
+  }, 1);
+  return out;
+}
+
+Status CheckBuildable(const Scene& scene) {
+  if (scene.triangles.empty() && scene.spheres.empty())
+    return Status::InvalidArgument("scene '" + scene.name + "' is empty: nothing to build an SPP model of");
+  return Status::Ok();
+}
+
+// The uniform owners under [first_face, end_face), rendered and coded.
+StatusOr<std::vector<SppOwnerRecord>> BuildUniformOwners(const Tracer& tracer, const SppBuildOptions& o,
+                                                         int first_face, int end_face) {
+  ScenePoints sp = CollectPoints(tracer.scene());
+  std::vector<PatchId> ids = UniformOwners(o.level, first_face, end_face);
+  std::vector<RenderedPencil> owners;
+  {
+    Progress prog("spp", ids.size(), "images", !o.progress);
+    owners = RenderOwners(tracer, sp, ids, o, &prog);
+    prog.Finish();
+  }
+  std::unordered_map<uint64_t, int> owner_of;
+  for (size_t i = 0; i < ids.size(); ++i) owner_of[ids[i].id()] = static_cast<int>(i);
+  std::vector<int> parent_image(ids.size(), -1);
+  for (size_t i = 0; i < ids.size(); ++i)
+    if (ids[i].level() > 0) parent_image[i] = owner_of.at(UniformOwner(ids[i].Parent()).id());
+  return EncodeOwners(owners, parent_image, o);
+}
+
+// The model file of coded owners (render order) and their hierarchy.
+StatusOr<SppBuildResult> Assemble(const SppBuildOptions& o, const SppSceneInfo& info,
+                                  const std::vector<SppOwnerRecord>& owners,
+                                  const std::unordered_map<uint64_t, Node>& nodes) {
+  const double depth_error = DepthErrorOf(o);
+  uint64_t budget = o.max_pencils ? o.max_pencils : geometry::PatchCount(Generator::kSPP, o.level);
+  // Transmission order: level, then dense index.
+  std::vector<int> order(owners.size());
+  for (size_t i = 0; i < order.size(); ++i) order[i] = static_cast<int>(i);
+  std::sort(order.begin(), order.end(), [&](int a, int b) {
+    PatchId x(owners[a].id), y(owners[b].id);
+    if (x.level() != y.level()) return x.level() < y.level();
+    return x.Dense() < y.Dense();
+  });
   codec::ModelWriter writer(codec::ModelKind::kSpherePlane);
   model::SppChunkStats total;
   for (int i : order) {
-    const SppPencil& p = owners[i].pencil;
-    LF_RETURN_IF_ERROR(writer.AddChunk(static_cast<uint32_t>(p.id.level()), p.id.id(), payloads[i], 3));
-    const auto& s = stats[i];
+    PatchId pid(owners[i].id);
+    LF_RETURN_IF_ERROR(writer.AddChunk(static_cast<uint32_t>(pid.level()), pid.id(), owners[i].payload, 3));
+    const auto& s = owners[i].stats;
     total.raw += s.raw;
     total.stencil += s.stencil;
     total.depth += s.depth;
@@ -567,9 +575,9 @@ StatusOr<SppBuildResult> BuildSpp(const Tracer& tracer, const SppBuildOptions& o
   // Predictive-only bytes of the pencils that had a parent (the warp's baseline).
   uint64_t child_predictive = 0, child_chosen = 0;
   for (size_t i = 0; i < owners.size(); ++i)
-    if (owners[i].pencil.id.level() > 0) {
-      child_predictive += stats[i].image_predictive;
-      child_chosen += stats[i].image_chosen;
+    if (PatchId(owners[i].id).level() > 0) {
+      child_predictive += owners[i].stats.image_predictive;
+      child_chosen += owners[i].stats.image_chosen;
     }
 
   // Statistics per level: nodes, leaves, errors.
@@ -592,7 +600,7 @@ StatusOr<SppBuildResult> BuildSpp(const Tracer& tracer, const SppBuildOptions& o
     err_worst = std::max(err_worst, nd.error);
   }
   double depth_max_error = 0;
-  for (const auto& st : stats) depth_max_error = std::max(depth_max_error, st.depth_max_error);
+  for (const auto& ow : owners) depth_max_error = std::max(depth_max_error, ow.stats.depth_max_error);
 
   model::SppParams params;
   params.set_format_version(model::kSppChunkVersion);
@@ -620,7 +628,7 @@ StatusOr<SppBuildResult> BuildSpp(const Tracer& tracer, const SppBuildOptions& o
     }
   }
   params.set_depth_max_error(depth_max_error);
-  glm::vec3 bg = tracer.background();
+  glm::vec3 bg = info.background;
   params.set_background_r(bg.r);
   params.set_background_g(bg.g);
   params.set_background_b(bg.b);
@@ -686,7 +694,7 @@ StatusOr<SppBuildResult> BuildSpp(const Tracer& tracer, const SppBuildOptions& o
   header.set_kind(model::MODEL_KIND_SPHERE_PLANE);
   header.set_name(o.name);
   header.set_scene(o.scene);
-  const SceneTransform& tf = scene.transform;
+  const SceneTransform& tf = info.transform;
   header.mutable_bounds()->set_center_x(tf.center.x);
   header.mutable_bounds()->set_center_y(tf.center.y);
   header.mutable_bounds()->set_center_z(tf.center.z);
@@ -709,6 +717,120 @@ StatusOr<SppBuildResult> BuildSpp(const Tracer& tracer, const SppBuildOptions& o
   res.file = std::move(file);
   res.report = std::move(report);
   return res;
+}
+
+}  // namespace
+
+StatusOr<SppBuildResult> BuildSpp(const Tracer& tracer, const SppBuildOptions& o) {
+  LF_RETURN_IF_ERROR(ValidateSppOptions(o));
+  const Scene& scene = tracer.scene();
+  LF_RETURN_IF_ERROR(CheckBuildable(scene));
+  const SppSceneInfo info{scene.transform, tracer.background()};
+  if (!o.adaptive) {
+    LF_ASSIGN_OR_RETURN(std::vector<SppOwnerRecord> rec, BuildUniformOwners(tracer, o, 0, kSppRootFaces));
+    return Assemble(o, info, rec, UniformNodes(o, rec));
+  }
+  ScenePoints sp = CollectPoints(scene);
+  std::vector<RenderedPencil> owners;          // image-owning pencils, render order
+  std::unordered_map<uint64_t, Node> nodes;    // every node of the hierarchy
+  std::unordered_map<uint64_t, int> owner_of;  // pencil id -> owners index
+  auto render_batch = [&](const std::vector<PatchId>& ids, Progress* prog) {
+    size_t base = owners.size();
+    std::vector<RenderedPencil> batch = RenderOwners(tracer, sp, ids, o, prog);
+    for (auto& b : batch) owners.push_back(std::move(b));
+    for (size_t i = 0; i < ids.size(); ++i) owner_of[ids[i].id()] = static_cast<int>(base + i);
+  };
+  auto make_node = [&](PatchId id, int image) {
+    nodes[id.id()] = MakeNode(id, image, owners[image].depth_rms, owners[image].parallax_err2);
+  };
+  uint64_t budget = o.max_pencils ? o.max_pencils : geometry::PatchCount(Generator::kSPP, o.level);
+  {
+    Progress prog("spp adaptive", budget, "pencils", !o.progress);
+    std::vector<PatchId> roots;
+    for (int f = 0; f < 20; ++f) roots.push_back(PatchId::FromFace(f));
+    render_batch(roots, &prog);
+    // Leaves ordered by error (largest first), ties by id.
+    auto cmp = [](const std::pair<double, uint64_t>& a, const std::pair<double, uint64_t>& b) {
+      return a.first > b.first || (a.first == b.first && a.second < b.second);
+    };
+    std::set<std::pair<double, uint64_t>, decltype(cmp)> leaves(cmp);
+    for (PatchId r : roots) {
+      make_node(r, owner_of.at(r.id()));
+      leaves.insert({nodes[r.id()].priority, r.id()});
+    }
+    uint64_t leaf_count = 20;
+    for (;;) {
+      uint64_t room = budget > leaf_count ? (budget - leaf_count) / 3 : 0;
+      size_t batch = static_cast<size_t>(std::min<uint64_t>(64, room));
+      std::vector<PatchId> split;
+      for (auto it = leaves.begin(); it != leaves.end() && split.size() < batch; ++it) {
+        PatchId id(it->second);
+        if (!(nodes[id.id()].error > o.tolerance)) continue;  // already good enough: not split
+        if (id.level() >= o.level) continue;
+        split.push_back(id);
+      }
+      if (split.empty()) break;
+      std::sort(split.begin(), split.end());
+      std::vector<PatchId> children;
+      for (PatchId id : split)
+        for (int s = 1; s < 4; ++s) children.push_back(id.Child(s));
+      render_batch(children, &prog);
+      for (PatchId id : split) {
+        Node& nd = nodes[id.id()];
+        leaves.erase({nd.priority, id.id()});
+        nd.split = true;
+        make_node(id.Child(0), nd.image);
+        for (int s = 1; s < 4; ++s) make_node(id.Child(s), owner_of.at(id.Child(s).id()));
+        for (int s = 0; s < 4; ++s) leaves.insert({nodes[id.Child(s).id()].priority, id.Child(s).id()});
+      }
+      leaf_count += 3 * split.size();
+    }
+    prog.Finish();
+  }
+  std::vector<int> parent_image(owners.size(), -1);
+  for (size_t i = 0; i < owners.size(); ++i)
+    if (owners[i].pencil.id.level() > 0) parent_image[i] = nodes.at(owners[i].pencil.id.Parent().id()).image;
+  LF_ASSIGN_OR_RETURN(std::vector<SppOwnerRecord> rec, EncodeOwners(owners, parent_image, o));
+  return Assemble(o, info, rec, nodes);
+}
+
+StatusOr<std::vector<SppOwnerRecord>> BuildSppShard(const Tracer& tracer, const SppBuildOptions& o, int first_face,
+                                                    int end_face) {
+  LF_RETURN_IF_ERROR(ValidateSppOptions(o));
+  if (o.adaptive)
+    return Status::InvalidArgument("--shard needs a uniform build: --adaptive chooses its splits over all pencils at once");
+  if (first_face < 0 || end_face > kSppRootFaces || first_face > end_face)
+    return Status::InvalidArgument("root faces [" + std::to_string(first_face) + ", " + std::to_string(end_face) +
+                                   ") are outside 0.." + std::to_string(kSppRootFaces));
+  LF_RETURN_IF_ERROR(CheckBuildable(tracer.scene()));
+  return BuildUniformOwners(tracer, o, first_face, end_face);
+}
+
+StatusOr<SppBuildResult> MergeSppShards(const SppBuildOptions& o, const SppSceneInfo& info,
+                                        std::vector<SppOwnerRecord> records) {
+  LF_RETURN_IF_ERROR(ValidateSppOptions(o));
+  if (o.adaptive) return Status::InvalidArgument("SPP shards are uniform builds (no --adaptive)");
+  std::vector<PatchId> want = UniformOwners(o.level, 0, kSppRootFaces);
+  std::unordered_map<uint64_t, size_t> at;
+  for (size_t i = 0; i < records.size(); ++i) {
+    PatchId id(records[i].id);
+    if (!id.IsValid(kSppRootFaces) || UniformOwner(id) != id || id.level() > o.level)
+      return Status::InvalidArgument("pencil id " + std::to_string(records[i].id) +
+                                     " is not an image of a uniform level-" + std::to_string(o.level) + " hierarchy");
+    if (!at.emplace(records[i].id, i).second)
+      return Status::InvalidArgument("pencil " + std::to_string(records[i].id) + " (level " +
+                                     std::to_string(id.level()) + ") is in more than one part");
+  }
+  std::vector<SppOwnerRecord> ordered;
+  ordered.reserve(want.size());
+  for (PatchId id : want) {
+    auto it = at.find(id.id());
+    if (it == at.end())
+      return Status::InvalidArgument("pencil " + std::to_string(id.id()) + " (level " + std::to_string(id.level()) +
+                                     ", root face " + std::to_string(id.face()) + ") is in no part");
+    ordered.push_back(std::move(records[it->second]));
+  }
+  return Assemble(o, info, ordered, UniformNodes(o, ordered));
 }
 
 }  // namespace lf

@@ -117,6 +117,36 @@ Status ValidateSppOptions(const SppBuildOptions& o);
 
 StatusOr<SppBuildResult> BuildSpp(const Tracer& tracer, const SppBuildOptions& options);
 
+// Sharded builds (lfbuild spp --shard I/N, lfbuild merge; docs/sharding.md).
+// A uniform hierarchy splits into whole subtrees under its 20 root pencils: a
+// chunk is coded against its ancestors' images only, so a shard renders and
+// codes the image owners under root faces [first_face, end_face) alone, and
+// the merge assembles the file from every shard's records, byte for byte the
+// file BuildSpp writes with the same options. Adaptive builds choose their
+// splits over all pencils at once and are not sharded.
+inline constexpr int kSppRootFaces = 20;
+
+struct SppOwnerRecord {        // one image-owning pencil, coded
+  uint64_t id = 0;             // its PatchId value
+  double depth_rms = 0;        // layer 0 against its proxy (RenderedPencil)
+  double parallax_err2 = 0;
+  model::SppChunkStats stats;  // of its chunk (webp_quality is not needed after coding)
+  std::vector<uint8_t> payload;  // the model chunk's raw bytes
+};
+struct SppSceneInfo {          // what the file needs of the scene besides the records
+  SceneTransform transform;
+  glm::vec3 background{0.0f};
+};
+
+// The owners under root faces [first_face, end_face) in render order (level,
+// then dense index). InvalidArgument for --adaptive or a face range outside 0..20.
+StatusOr<std::vector<SppOwnerRecord>> BuildSppShard(const Tracer& tracer, const SppBuildOptions& options,
+                                                    int first_face, int end_face);
+// The file from every owner of the uniform hierarchy (any order). InvalidArgument
+// naming the pencil when one is missing, given twice or not of the hierarchy.
+StatusOr<SppBuildResult> MergeSppShards(const SppBuildOptions& options, const SppSceneInfo& info,
+                                        std::vector<SppOwnerRecord> records);
+
 // The orthographic frame of one pencil direction for the given scene
 // (exposed for tests: the minimum-area rectangle orientation).
 model::SppFrame SppFrameFor(const Scene& scene, const glm::dvec3& dir, int resolution);
