@@ -13,6 +13,7 @@
 #include <nlohmann/json.hpp>
 
 #include "common/acquire/build_2sp.h"
+#include "common/acquire/build_part.h"
 #include "common/acquire/scene.h"
 #include "common/acquire/tracer.h"
 #include "common/codec/model_file.h"
@@ -21,6 +22,7 @@
 #include "common/util/log.h"
 #include "common/util/parallel.h"
 #include "server/lfbuild/commands.h"
+#include "server/lfbuild/shard.h"
 
 namespace lf::build {
 namespace {
@@ -45,7 +47,7 @@ Status CheckWritable(const std::string& out) {
 
 }  // namespace
 
-int RunBuild2sp(int argc, char** argv) {
+int RunBuild2sp(int argc, char** argv, const MergedParts* merged) {
   Flags flags("lfbuild 2sp",
               "Builds a two-sphere (2SP) light field of a scene: one tree of patch pairs per\n"
               "ordered pair of the 60 top-level patches, refined where the children's\n"
@@ -72,6 +74,10 @@ int RunBuild2sp(int argc, char** argv) {
   flags.Add("--no-cull", &no_cull, "trace every pair (no bounds test)");
   flags.Add("--quiet", &quiet, "no progress output");
   flags.Add("--json", &json, "print one JSON object with the build statistics at the end");
+  std::string shard_text;
+  flags.Add("--shard", &shard_text,
+            "I/N: build only shard I of N (0 <= I < N; top-level pairs [3600 I / N, 3600 (I + 1) / N)) and write it "
+            "to -o as a part for 'lfbuild merge' (docs/sharding.md)");
   flags.Require("--scene");
   flags.Require("--out");
   if (int rc = flags.ParseOrExit(argc, argv); rc >= 0) return rc;
@@ -100,17 +106,84 @@ int RunBuild2sp(int argc, char** argv) {
   bo.quiet = quiet;
   if (Status s = CheckWritable(out); !s.ok()) return Fail(s);
 
-  auto t0 = std::chrono::steady_clock::now();
-  StatusOr<Scene> scene = LoadScene(scene_name);
-  if (!scene.ok()) return Fail(scene.status());
-  Scene sc = std::move(scene).value();
-  const SceneTransform xf = sc.transform;
-  StatusOr<std::unique_ptr<Tracer>> tracer = Tracer::Create(std::move(sc));
-  if (!tracer.ok()) return Fail(tracer.status());
-  auto t1 = std::chrono::steady_clock::now();
+  if (merged && flags.WasSet("--shard")) return usage("the parts' flags hold a --shard");
+  ShardSpec shard;
+  if (flags.WasSet("--shard")) {
+    StatusOr<ShardSpec> sp = ParseShardSpec(shard_text);
+    if (!sp.ok()) return usage(sp.status().message());
+    shard = *sp;
+  }
 
+  auto t0 = std::chrono::steady_clock::now();
   TwoSphereBuildStats bs;
-  StatusOr<model::TwoSphereModel> built = BuildTwoSphere(**tracer, bo, &bs);
+  SceneTransform xf;
+  uint64_t triangles = 0;
+  StatusOr<model::TwoSphereModel> built = Status::Internal("not built");
+  auto t1 = t0;
+  if (merged) {
+    const BuildPartInfo& pi = merged->parts[0].info;
+    xf = pi.transform;
+    triangles = pi.triangles;
+    std::vector<TwoSphereTree> trees;
+    trees.reserve(model::kTopPairs);
+    for (const auto& p : merged->parts)
+      for (const auto& t : p.trees) trees.push_back(t);
+    TwoSphereSceneInfo info{pi.bound_spheres, pi.background};
+    t1 = std::chrono::steady_clock::now();
+    built = AssembleTwoSphere(std::move(trees), bo, info, &bs);
+  } else {
+    StatusOr<Scene> scene = LoadScene(scene_name);
+    if (!scene.ok()) return Fail(scene.status());
+    Scene sc = std::move(scene).value();
+    xf = sc.transform;
+    const std::string fingerprint = flags.WasSet("--shard") ? SceneFingerprint(sc) : std::string();
+    StatusOr<std::unique_ptr<Tracer>> tracer = Tracer::Create(std::move(sc));
+    if (!tracer.ok()) return Fail(tracer.status());
+    triangles = (*tracer)->stats().triangles;
+    t1 = std::chrono::steady_clock::now();
+    if (flags.WasSet("--shard")) {
+      BuildPart part;
+      BuildPartInfo& pi = part.info;
+      pi.command = "2sp";
+      pi.args = CanonicalBuildArgs(argc, argv);
+      pi.scene = scene_name;
+      pi.scene_fingerprint = fingerprint;
+      pi.shard = shard.index;
+      pi.shards = shard.count;
+      std::tie(pi.first, pi.end) = ShardRange(shard.index, shard.count, model::kTopPairs);
+      pi.max_level = bo.max_level;
+      pi.transform = xf;
+      pi.triangles = triangles;
+      TwoSphereSceneInfo info;
+      StatusOr<std::vector<TwoSphereTree>> trees = BuildTwoSphereTrees(**tracer, bo, pi.first, pi.end, &info);
+      if (!trees.ok()) return Fail(trees.status());
+      pi.background = info.background;
+      pi.bound_spheres = info.bound_spheres;
+      part.trees = std::move(trees).value();
+      uint64_t rays = 0, nodes = 0;
+      for (const auto& t : part.trees) {
+        rays += t.rays;
+        for (const auto& l : t.rgb) nodes += l.size();
+      }
+      if (Status s = WriteBuildPart(part, out); !s.ok()) return Fail(s);
+      std::error_code ec;
+      uint64_t bytes = std::filesystem::file_size(out, ec);
+      double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      if (json) {
+        nlohmann::json j = {{"kind", "2sp"}, {"part", out}, {"shard", shard.index}, {"shards", shard.count},
+                            {"first_pair", pi.first}, {"end_pair", pi.end}, {"nodes", nodes}, {"rays_traced", rays},
+                            {"scene_fingerprint", fingerprint}, {"bytes", bytes},
+                            {"load_seconds", std::chrono::duration<double>(t1 - t0).count()}, {"build_seconds", secs}};
+        std::printf("%s\n", j.dump().c_str());
+      } else {
+        std::fprintf(stderr, "lfbuild 2sp: %s: shard %u/%u, pairs [%u, %u), %llu nodes, %llu bytes in %.2f s -> %s\n",
+                     scene_name.c_str(), shard.index, shard.count, pi.first, pi.end,
+                     static_cast<unsigned long long>(nodes), static_cast<unsigned long long>(bytes), secs, out.c_str());
+      }
+      return 0;
+    }
+    built = BuildTwoSphere(**tracer, bo, &bs);
+  }
   if (!built.ok()) return Fail(built.status());
   model::TwoSphereModel m = std::move(built).value();
   auto t2 = std::chrono::steady_clock::now();
@@ -163,7 +236,7 @@ int RunBuild2sp(int argc, char** argv) {
       {"rays_per_pair", bo.rays_per_pair},
       {"seed", seed},
       {"threads", ThreadCount(bo.threads)},
-      {"triangles", (*tracer)->stats().triangles},
+      {"triangles", triangles},
       {"nodes_per_level", bs.nodes_per_level},
       {"nodes_total", nodes_total},
       {"nodes_evaluated", bs.nodes_evaluated},

@@ -4,11 +4,13 @@
 //   lfbuild spp --scene duck.dae --level 3 --resolution 256 --texel-samples 2 -o m.lfm
 //   lfbuild spp --scene Wuson.ply --adaptive --level 5 --max-pencils 2000 --tolerance 1e-3 -o m.lfm
 #include <chrono>
+#include <filesystem>
 #include <cstdio>
 #include <string>
 
 #include <nlohmann/json.hpp>
 
+#include "common/acquire/build_part.h"
 #include "common/acquire/build_spp.h"
 #include "common/acquire/scene.h"
 #include "common/acquire/tracer.h"
@@ -17,10 +19,11 @@
 #include "common/util/log.h"
 #include "common/util/parallel.h"
 #include "server/lfbuild/commands.h"
+#include "server/lfbuild/shard.h"
 
 namespace lf::build {
 
-int RunBuildSpp(int argc, char** argv) {
+int RunBuildSpp(int argc, char** argv, const MergedParts* merged) {
   Flags flags("lfbuild spp",
               "Builds a sphere-plane (SPP) light field: pencils of the geodesic icosahedron\n"
               "(20 at level 0, x4 per level), one orthographic Embree render per pencil on\n"
@@ -60,6 +63,10 @@ int RunBuildSpp(int argc, char** argv) {
   flags.Add("--threads", &threads, "worker threads (0 = all cores)");
   flags.Add("--json", &json, "print one JSON object with the build statistics");
   flags.Add("--quiet", &quiet, "no progress bar");
+  std::string shard_text;
+  flags.Add("--shard", &shard_text,
+            "I/N: build only shard I of N (0 <= I < N; the subtrees under root pencils [20 I / N, 20 (I + 1) / N); "
+            "uniform builds only) and write it to -o as a part for 'lfbuild merge' (docs/sharding.md)");
   flags.Require("--scene");
   flags.Require("--out");
   if (int rc = flags.ParseOrExit(argc, argv); rc >= 0) return rc;
@@ -96,13 +103,71 @@ int RunBuildSpp(int argc, char** argv) {
   o.name = scene_name.substr(scene_name.find_last_of('/') + 1);
   if (Status s = ValidateSppOptions(o); !s.ok()) return fail(s);
 
+  if (merged && flags.WasSet("--shard")) return fail(Status::InvalidArgument("the parts' flags hold a --shard"));
+  ShardSpec shard;
+  if (flags.WasSet("--shard")) {
+    if (adaptive)
+      return fail(Status::InvalidArgument(
+          "--shard needs a uniform build: --adaptive chooses its splits over all pencils at once"));
+    StatusOr<ShardSpec> sp = ParseShardSpec(shard_text);
+    if (!sp.ok()) return fail(sp.status());
+    shard = *sp;
+  }
+
   auto t0 = std::chrono::steady_clock::now();
-  StatusOr<Scene> scene = LoadScene(scene_name);
-  if (!scene.ok()) return fail(scene.status());
-  StatusOr<std::unique_ptr<Tracer>> tracer = Tracer::Create(std::move(scene).value());
-  if (!tracer.ok()) return fail(tracer.status());
-  auto t1 = std::chrono::steady_clock::now();
-  StatusOr<SppBuildResult> r = BuildSpp(**tracer, o);
+  auto t1 = t0;
+  StatusOr<SppBuildResult> r = Status::Internal("not built");
+  if (merged) {
+    const BuildPartInfo& pi = merged->parts[0].info;
+    std::vector<SppOwnerRecord> records;
+    for (const auto& p : merged->parts)
+      for (const auto& ow : p.owners) records.push_back(ow);
+    r = MergeSppShards(o, SppSceneInfo{pi.transform, pi.background}, std::move(records));
+  } else {
+    StatusOr<Scene> scene = LoadScene(scene_name);
+    if (!scene.ok()) return fail(scene.status());
+    const std::string fingerprint = flags.WasSet("--shard") ? SceneFingerprint(*scene) : std::string();
+    const SceneTransform xf = scene->transform;
+    StatusOr<std::unique_ptr<Tracer>> tracer = Tracer::Create(std::move(scene).value());
+    if (!tracer.ok()) return fail(tracer.status());
+    t1 = std::chrono::steady_clock::now();
+    if (flags.WasSet("--shard")) {
+      BuildPart part;
+      BuildPartInfo& pi = part.info;
+      pi.command = "spp";
+      pi.args = CanonicalBuildArgs(argc, argv);
+      pi.scene = scene_name;
+      pi.scene_fingerprint = fingerprint;
+      pi.shard = shard.index;
+      pi.shards = shard.count;
+      std::tie(pi.first, pi.end) = ShardRange(shard.index, shard.count, kSppRootFaces);
+      pi.max_level = level;
+      pi.transform = xf;
+      pi.background = (*tracer)->background();
+      pi.triangles = (*tracer)->stats().triangles;
+      StatusOr<std::vector<SppOwnerRecord>> owners =
+          BuildSppShard(**tracer, o, static_cast<int>(pi.first), static_cast<int>(pi.end));
+      if (!owners.ok()) return fail(owners.status());
+      part.owners = std::move(owners).value();
+      if (Status s = WriteBuildPart(part, out); !s.ok()) return fail(s);
+      std::error_code ec;
+      uint64_t bytes = std::filesystem::file_size(out, ec);
+      double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      if (json) {
+        nlohmann::json j = {{"kind", "spp"}, {"part", out}, {"shard", shard.index}, {"shards", shard.count},
+                            {"first_face", pi.first}, {"end_face", pi.end}, {"images", part.owners.size()},
+                            {"scene_fingerprint", fingerprint}, {"bytes", bytes},
+                            {"load_seconds", std::chrono::duration<double>(t1 - t0).count()}, {"build_seconds", secs}};
+        std::printf("%s\n", j.dump().c_str());
+      } else {
+        std::fprintf(stderr, "lfbuild spp: %s: shard %u/%u, root pencils [%u, %u), %zu images, %llu bytes in %.2f s -> %s\n",
+                     scene_name.c_str(), shard.index, shard.count, pi.first, pi.end, part.owners.size(),
+                     static_cast<unsigned long long>(bytes), secs, out.c_str());
+      }
+      return 0;
+    }
+    r = BuildSpp(**tracer, o);
+  }
   if (!r.ok()) return fail(r.status());
   auto t2 = std::chrono::steady_clock::now();
   if (Status s = WriteFileAtomic(out, r->file); !s.ok()) return fail(s);

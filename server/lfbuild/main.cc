@@ -13,8 +13,9 @@ int NotBuilt(const char* name) {
 }
 }  // namespace
 
-__attribute__((weak)) int RunBuild2sp(int, char**) { return NotBuilt("2sp"); }
-__attribute__((weak)) int RunBuildSpp(int, char**) { return NotBuilt("spp"); }
+__attribute__((weak)) int RunBuild2sp(int, char**, const MergedParts*) { return NotBuilt("2sp"); }
+__attribute__((weak)) int RunBuildSpp(int, char**, const MergedParts*) { return NotBuilt("spp"); }
+__attribute__((weak)) int RunMerge(int, char**) { return NotBuilt("merge"); }
 __attribute__((weak)) int RunListScenes(int, char**) { return NotBuilt("--list-scenes"); }
 
 }  // namespace lf::build
@@ -23,14 +24,18 @@ namespace {
 void Usage(FILE* out) {
   std::fputs(
       "Usage: lfbuild 2sp|spp --scene SCENE -o FILE.lfm [flags]\n"
+      "       lfbuild 2sp|spp --scene SCENE [flags] --shard I/N -o PART.lfp\n"
+      "       lfbuild merge PART.lfp... -o FILE.lfm\n"
       "       lfbuild --list-scenes\n\n"
       "Builds a uniformly sampled light field of a mesh (OBJ, PLY, glTF, COLLADA, ...)\n"
       "or a built-in scene, and writes it as a compressed model file.\n\n"
       "Commands:\n"
       "  2sp            two-sphere parameterization (hierarchical trees of patch pairs)\n"
       "  spp            sphere-plane parameterization (pencil hierarchy of parallel projections)\n"
+      "  merge          merges the parts of a sharded build (--shard I/N) into the model file,\n"
+      "                 byte for byte the one-process build's (docs/sharding.md)\n"
       "  --list-scenes  the built-in scenes\n\n"
-      "Run 'lfbuild 2sp --help' or 'lfbuild spp --help' for flags.\n",
+      "Run 'lfbuild 2sp --help', 'lfbuild spp --help' or 'lfbuild merge --help' for flags.\n",
       out);
 }
 }  // namespace
@@ -49,6 +54,7 @@ int main(int argc, char** argv) {
     if (cmd == "--list-scenes" || cmd == "list-scenes") return lf::build::RunListScenes(argc - 1, argv + 1);
     if (cmd == "2sp") return lf::build::RunBuild2sp(argc - 1, argv + 1);
     if (cmd == "spp") return lf::build::RunBuildSpp(argc - 1, argv + 1);
+    if (cmd == "merge") return lf::build::RunMerge(argc - 1, argv + 1);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "lfbuild %s: error: %s\n", cmd.c_str(), e.what());
     return 1;
