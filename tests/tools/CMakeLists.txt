@@ -76,3 +76,12 @@ if(TARGET lftool AND TARGET lfbuild)
   add_dependencies(lftool_verify_test lftool lfbuild)
   gtest_discover_tests(lftool_verify_test DISCOVERY_TIMEOUT 30)
 endif()
+
+# ---- lfbuild --shard and lfbuild merge (issue 13): merged == one build, byte for byte.
+if(TARGET lfbuild)
+  add_executable(lfbuild_shard_test lfbuild_shard_test.cc)
+  target_link_libraries(lfbuild_shard_test PRIVATE lf_util GTest::gtest_main)
+  target_compile_definitions(lfbuild_shard_test PRIVATE LFBUILD_BIN="$<TARGET_FILE:lfbuild>")
+  add_dependencies(lfbuild_shard_test lfbuild)
+  gtest_discover_tests(lfbuild_shard_test DISCOVERY_TIMEOUT 30)
+endif()
