@@ -18,7 +18,7 @@ set(LF_FUZZ_DIR ${CMAKE_CURRENT_LIST_DIR})
 option(LF_FUZZ "Build libFuzzer binaries of the fuzz targets (clang only)" OFF)
 
 set(LF_FUZZ_NAMES frame_decoder messages model_file chunk_decoder two_sphere spp
-    image_codec lossy_image image_io server_config chunk_peek partial_model client_receive)
+    image_codec lossy_image image_io server_config chunk_peek partial_model client_receive build_part)
 # lfview's camera traces (client/lfview/camera_trace.h), when the viewer's core is built.
 if(TARGET lf_view_core)
   list(APPEND LF_FUZZ_NAMES camera_trace)
@@ -53,6 +53,7 @@ target_include_directories(lf_fuzz_seeds PUBLIC ${PROJECT_SOURCE_DIR} ${PROJECT_
 # lfload's chunk reader are compiled in directly: their libraries carry the
 # Asio translation units, which these targets do not need.
 set(LF_FUZZ_EXTRA_image_io lf_render)
+set(LF_FUZZ_EXTRA_build_part lf_acquire)  # lfbuild merge's part decoder (common/acquire/build_part.h)
 set(LF_FUZZ_EXTRA_partial_model lf_client)
 set(LF_FUZZ_EXTRA_client_receive lf_client)
 set(LF_FUZZ_SOURCES_server_config ${PROJECT_SOURCE_DIR}/server/lfserve/config.cc)
