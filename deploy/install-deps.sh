@@ -19,6 +19,7 @@ PACKAGES=(
   libjpeg62-turbo-dev libwebp-dev
   clang libclang-rt-14-dev
   file systemd
+  slurm-wlm munge
 )
 
 missing=()

@@ -1,6 +1,6 @@
 include(GoogleTest)
 # Each area has its own directory of tests with its own CMakeLists.txt.
-foreach(area util geometry codec acquire render model protocol server client tools fuzz packaging)
+foreach(area util geometry codec acquire render model protocol server client tools fuzz packaging slurm)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/CMakeLists.txt)
     add_subdirectory(${area})
   endif()
