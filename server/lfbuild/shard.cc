@@ -1,7 +1,7 @@
 // lfbuild merge, and the shard helpers of lfbuild 2sp/spp (shard.h).
 #include "server/lfbuild/shard.h"
 
-#include <cerrno>
+#include <algorithm>
 #include <cstdio>
 #include <cstdlib>
 #include <string>
