@@ -62,9 +62,9 @@ int RunMerge(int argc, char** argv) {
   Flags flags("lfbuild merge",
               "Merges the parts of a sharded build (lfbuild 2sp|spp FLAGS --shard I/N -o PART, one\n"
               "per I in 0..N-1) into the model file that 'lfbuild 2sp|spp FLAGS -o OUT' writes:\n"
-              "byte for byte the same for the same flags and seed (2SP: with the same --threads,\n"
-              "which the file's statistics record; the VQ codebook is trained and the model coded\n"
-              "here). Refuses parts of different flags, scenes or shard counts, and missing or\n"
+              "byte for byte the same for the same flags and seed (2SP: with the same -o path and\n"
+              "--threads, which the file's statistics record; the VQ codebook is trained and the\n"
+              "model coded here). Refuses parts of different flags, scenes or shard counts, and missing or\n"
               "repeated shards, naming them; writes nothing then.\n\n"
               "  lfbuild merge part-*.lfp -o model.lfm");
   std::vector<std::string> inputs;
