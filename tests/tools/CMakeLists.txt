@@ -87,3 +87,12 @@ if(TARGET lfbuild AND TARGET lftool AND TARGET lfserve AND TARGET lfview AND TAR
   add_dependencies(tools_version_test lfbuild lftool lfserve lfview lfload)
   gtest_discover_tests(tools_version_test DISCOVERY_TIMEOUT 30)
 endif()
+
+# ---- lfbuild --shard and lfbuild merge (issue 13): merged == one build, byte for byte.
+if(TARGET lfbuild)
+  add_executable(lfbuild_shard_test lfbuild_shard_test.cc)
+  target_link_libraries(lfbuild_shard_test PRIVATE lf_util GTest::gtest_main)
+  target_compile_definitions(lfbuild_shard_test PRIVATE LFBUILD_BIN="$<TARGET_FILE:lfbuild>")
+  add_dependencies(lfbuild_shard_test lfbuild)
+  gtest_discover_tests(lfbuild_shard_test DISCOVERY_TIMEOUT 30)
+endif()
