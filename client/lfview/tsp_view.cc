@@ -9,6 +9,7 @@
 // level"): units = sphere pixels at that scale x samples per pixel of the
 // kernel (1 constant, 9 linear) x (1 + q) (the lookup level follows q smoothly).
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <memory>
 
@@ -16,6 +17,7 @@
 #include "client/lfview/model_view.h"
 #include "common/model/two_sphere.h"
 #include "common/render/render_2sp.h"
+#include "common/util/log.h"
 
 namespace lf::view {
 namespace {
@@ -51,6 +53,10 @@ class TwoSphereView final : public ModelView {
       if (!all) break;
       ++complete;
     }
+    if (complete > seen_complete_) {
+      log::Debug("tsp_level_seen", {{"levels_complete", complete}, {"held", held}});
+      seen_complete_ = complete;
+    }
     if (!force && complete == posted_complete_ && posted_held_ > 0) return changed;
     // The worker gets the chunks (shared, immutable payloads) and the header.
     std::vector<std::shared_ptr<const client::ReceivedChunk>> chunks;
@@ -62,14 +68,18 @@ class TwoSphereView final : public ModelView {
     job_posted_ = true;
     auto header = pm.header_message();
     std::vector<uint8_t> header_copy(header.begin(), header.end());
-    worker_.TryRun([this, chunks = std::move(chunks), header_copy = std::move(header_copy)] {
+    post_ms_ = NowMsSteady();
+    worker_.TryRun([this, chunks = std::move(chunks), header_copy = std::move(header_copy), complete] {
+      const double t0 = NowMsSteady();
       std::vector<model::RawChunk> raw;
       raw.reserve(chunks.size());
       for (const auto& c : chunks) {
         auto bytes = c->raw();
         raw.push_back({c->info, std::vector<uint8_t>(bytes.begin(), bytes.end())});
       }
+      const double t1 = NowMsSteady();
       auto m = model::DecodeTwoSphereChunks(header_copy, std::move(raw));
+      const double t2 = NowMsSteady();
       if (!m.ok()) {
         job_status_ = m.status();
         return;
@@ -77,6 +87,10 @@ class TwoSphereView final : public ModelView {
       auto d = std::make_unique<Decoded>();
       d->model = std::make_unique<model::TwoSphereModel>(std::move(m).value());
       d->renderer = std::make_unique<TwoSphereRenderer>(*d->model);
+      const double t3 = NowMsSteady();
+      log::Debug("tsp_decode", {{"chunks", chunks.size()}, {"levels_complete", complete},
+                                {"wait_ms", t0 - post_ms_}, {"copy_ms", t1 - t0}, {"decode_ms", t2 - t1},
+                                {"renderer_ms", t3 - t2}});
       job_result_ = std::move(d);
     });
     changed = Collect() || changed;  // synchronous: done already
@@ -162,6 +176,7 @@ class TwoSphereView final : public ModelView {
     model_ = std::move(job_result_->model);
     renderer_ = std::move(job_result_->renderer);
     job_result_.reset();
+    log::Debug("tsp_swap", {{"since_post_ms", NowMsSteady() - post_ms_}});
     return true;
   }
 
@@ -170,6 +185,11 @@ class TwoSphereView final : public ModelView {
   uint32_t posted_held_ = 0;    // chunks of the last job posted
   int posted_complete_ = -1;    // complete levels then
   bool job_posted_ = false;
+  double post_ms_ = 0;
+  int seen_complete_ = 0;
+  static double NowMsSteady() {
+    return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now().time_since_epoch()).count();
+  }
   Image image_;
   ImageTexture texture_;
   Blitter blitter_;

@@ -4,6 +4,8 @@
 #include <cassert>
 #include <cmath>
 #include <cstring>
+#include <map>
+#include <mutex>
 
 #if defined(__x86_64__)
 #include <immintrin.h>
@@ -791,6 +793,19 @@ PatchId Locator::LocateBruteForce(const glm::dvec3& p, int level) const {
       if (hits++ == 0) found = ids[i];
     }
   return hits == 1 ? found : PatchId::None();
+}
+
+std::shared_ptr<const Locator> SharedLocator(Generator g, int max_level) {
+  static std::mutex mu;
+  static std::map<std::pair<int, int>, std::weak_ptr<const Locator>> cache;
+  // Built under the lock: a second caller for the same key waits for the
+  // first's tables instead of building its own.
+  std::lock_guard<std::mutex> lock(mu);
+  auto& slot = cache[{static_cast<int>(g), max_level}];
+  if (auto held = slot.lock()) return held;
+  auto made = std::make_shared<const Locator>(g, max_level);
+  slot = made;
+  return made;
 }
 
 }  // namespace lf::geometry

@@ -228,4 +228,12 @@ class Locator {
   std::vector<uint8_t> candidate_faces_;
 };
 
+// The Locator of (g, max_level), shared: while any caller still holds the one
+// returned, later calls for the same (g, max_level) get that object instead
+// of building the tables again (a few hundred ms on two cores, at any level:
+// the fine grid dominates). Answers do not depend on max_level beyond the
+// levels asked, so callers may ask for a deeper one than they need to share
+// it. Thread-safe; REQUIRES: 0 <= max_level <= kMaxLevel.
+std::shared_ptr<const Locator> SharedLocator(Generator g, int max_level);
+
 }  // namespace lf::geometry

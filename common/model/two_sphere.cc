@@ -601,31 +601,39 @@ Status DecodeChunkInto(const RawChunk& rc, int max_level, const TwoSphereModel::
 
 }  // namespace
 
-StatusOr<TwoSphereModel> DecodeTwoSphereChunks(std::span<const uint8_t> header_message, std::vector<RawChunk> chunks,
-                                               int* pending) {
-  if (pending) *pending = 0;
+namespace {
+
+// The model header's params and block codebook (book set when the params name one).
+Status ParseChunkHeader(std::span<const uint8_t> header_message, TwoSphereParams* params, codec::VqCodebook* book,
+                        bool* has_book) {
   codec::ModelHeader header;
   if (!header.ParseFromArray(header_message.data(), static_cast<int>(header_message.size())))
     return Status::Corruption("2SP model header does not parse");
   if (header.kind() != lf::model::MODEL_KIND_TWO_SPHERE)
     return Status::Corruption("model header kind is not 2SP");
-  TwoSphereModel m;
-  LF_ASSIGN_OR_RETURN(m.params, ParseTwoSphereParams(header.params()));
-  m.background_rgb = m.params.background_rgb() & 0xFFFFFFu;
-  const int max_level = m.max_level();
-  codec::VqCodebook book;
-  const codec::VqCodebook* bookp = nullptr;
-  if (m.params.block_codebook() >= 0) {
-    if (m.params.block_codebook() >= header.codebooks_size())
-      return Status::Corruption("2SP params name block codebook " + std::to_string(m.params.block_codebook()) +
+  LF_ASSIGN_OR_RETURN(*params, ParseTwoSphereParams(header.params()));
+  *has_book = false;
+  if (params->block_codebook() >= 0) {
+    if (params->block_codebook() >= header.codebooks_size())
+      return Status::Corruption("2SP params name block codebook " + std::to_string(params->block_codebook()) +
                                 " but the header has " + std::to_string(header.codebooks_size()));
-    auto b = codec::VqCodebook::FromProto(header.codebooks(m.params.block_codebook()));
+    auto b = codec::VqCodebook::FromProto(header.codebooks(params->block_codebook()));
     if (!b.ok()) return b.status().WithContext("2SP block codebook");
-    book = std::move(b).value();
-    if (book.dimension() != kBlockDimension)
-      return Status::Corruption("2SP block codebook has dimension " + std::to_string(book.dimension()) + ", not 48");
-    bookp = &book;
+    *book = std::move(b).value();
+    if (book->dimension() != kBlockDimension)
+      return Status::Corruption("2SP block codebook has dimension " + std::to_string(book->dimension()) + ", not 48");
+    *has_book = true;
   }
+  return Status::Ok();
+}
+
+// Decodes `chunks` into `m` from level m->levels_held() on (the levels before
+// are complete: every pair held); level levels_held() - 1's child links are
+// redone. The body of DecodeTwoSphereChunks.
+Status DecodeLevelsInto(const codec::VqCodebook* bookp, std::vector<RawChunk> chunks, TwoSphereModel* mp,
+                        int* pending) {
+  TwoSphereModel& m = *mp;
+  const int max_level = m.max_level();
   // Check table entries and order by (level, first pair).
   for (const auto& c : chunks) {
     uint32_t first = static_cast<uint32_t>(c.info.key >> 32), last = static_cast<uint32_t>(c.info.key);
@@ -641,8 +649,17 @@ StatusOr<TwoSphereModel> DecodeTwoSphereChunks(std::span<const uint8_t> header_m
     if (chunks[i].info.level == chunks[i - 1].info.level &&
         (chunks[i].info.key >> 32) <= (chunks[i - 1].info.key & 0xFFFFFFFFu))
       return Status::Corruption(ChunkName(chunks[i].info) + ": overlaps " + ChunkName(chunks[i - 1].info));
+  const int from = m.levels_held();
+  if (!chunks.empty() && chunks.front().info.level < static_cast<uint32_t>(from))
+    return Status::Corruption(ChunkName(chunks.front().info) + ": overlaps level " +
+                              std::to_string(chunks.front().info.level) + ", already complete");
+  // The deepest level held may have been linked to a level that is not in
+  // the model: its refined nodes' children are absent until linked below.
+  if (from > 0)
+    for (uint32_t& c : m.levels[from - 1].child)
+      if (c != kLeaf) c = kAbsent;
   size_t ci = 0;
-  for (int l = 0; l <= max_level; ++l) {
+  for (int l = from; l <= max_level; ++l) {
     TwoSphereModel::Level lev;
     lev.pair_held.assign(kTopPairs, 0);
     lev.pair_start.assign(kTopPairs + 1, 0);
@@ -682,7 +699,7 @@ StatusOr<TwoSphereModel> DecodeTwoSphereChunks(std::span<const uint8_t> header_m
       if (!complete) {  // the roots are needed as a whole
         for (; ci < chunks.size(); ++ci) if (pending) ++*pending;
         if (pending && any) ++*pending;
-        return m;
+        return Status::Ok();
       }
     }
     if (!any) {
@@ -708,7 +725,63 @@ StatusOr<TwoSphereModel> DecodeTwoSphereChunks(std::span<const uint8_t> header_m
     }
     m.levels.push_back(std::move(lev));
   }
+  return Status::Ok();
+}
+
+}  // namespace
+
+StatusOr<TwoSphereModel> DecodeTwoSphereChunks(std::span<const uint8_t> header_message, std::vector<RawChunk> chunks,
+                                               int* pending) {
+  if (pending) *pending = 0;
+  TwoSphereModel m;
+  codec::VqCodebook book;
+  bool has_book = false;
+  LF_RETURN_IF_ERROR(ParseChunkHeader(header_message, &m.params, &book, &has_book));
+  m.background_rgb = m.params.background_rgb() & 0xFFFFFFu;
+  LF_RETURN_IF_ERROR(DecodeLevelsInto(has_book ? &book : nullptr, std::move(chunks), &m, pending));
   return m;
+}
+
+int CompleteLevelCount(const TwoSphereModel& m) {
+  int k = 0;
+  for (const auto& lev : m.levels) {
+    if (lev.pair_held.size() != kTopPairs) break;
+    bool whole = true;
+    for (uint32_t q = 0; q < kTopPairs && whole; ++q) whole = lev.pair_held[q] != 0;
+    if (!whole) break;
+    ++k;
+  }
+  return k;
+}
+
+TwoSphereModel CompleteLevels(const TwoSphereModel& m) {
+  TwoSphereModel out;
+  out.params = m.params;
+  out.background_rgb = m.background_rgb;
+  const int k = CompleteLevelCount(m);
+  out.levels.assign(m.levels.begin(), m.levels.begin() + k);
+  return out;
+}
+
+StatusOr<TwoSphereModel> ExtendTwoSphereChunks(std::span<const uint8_t> header_message, TwoSphereModel base,
+                                               std::vector<RawChunk> chunks, int* pending) {
+  if (pending) *pending = 0;
+  TwoSphereParams params;
+  codec::VqCodebook book;
+  bool has_book = false;
+  LF_RETURN_IF_ERROR(ParseChunkHeader(header_message, &params, &book, &has_book));
+  if (params.SerializeAsString() != base.params.SerializeAsString())
+    return Status::InvalidArgument("2SP extend: the base model's params differ from the header's");
+  if (base.levels_held() > base.max_level() + 1)
+    return Status::InvalidArgument("2SP extend: the base model has more levels than params.max_level + 1");
+  const int whole = CompleteLevelCount(base);
+  if (whole < base.levels_held())
+    return Status::InvalidArgument("2SP extend: level " + std::to_string(whole) + " of the base model is not complete");
+  for (const auto& lev : base.levels)
+    if (lev.pair_start.size() != kTopPairs + 1 || lev.child.size() != lev.rgb.size())
+      return Status::InvalidArgument("2SP extend: the base model's levels are malformed");
+  LF_RETURN_IF_ERROR(DecodeLevelsInto(has_book ? &book : nullptr, std::move(chunks), &base, pending));
+  return base;
 }
 
 StatusOr<TwoSphereModel> DecodeTwoSphere(const codec::ModelReader& reader, int max_levels) {

@@ -167,6 +167,22 @@ struct RawChunk {
 StatusOr<TwoSphereModel> DecodeTwoSphereChunks(std::span<const uint8_t> header_message,
                                                std::vector<RawChunk> chunks, int* pending = nullptr);
 
+// Levels 0 .. k-1 of `m` with every pair held: the k of its complete prefix.
+int CompleteLevelCount(const TwoSphereModel& m);
+// `m` cut to its complete prefix (a copy of those levels; params, background).
+TwoSphereModel CompleteLevels(const TwoSphereModel& m);
+
+// Continues DecodeTwoSphereChunks: `base` holds only complete levels (every
+// pair held at each; the complete prefix of an earlier result, e.g. the levels
+// that were complete when it was decoded) and `chunks` are chunks of deeper
+// levels. The result is DecodeTwoSphereChunks(header_message, base's chunks +
+// chunks), node for node (tested), for the cost of the new levels only.
+// InvalidArgument if base's params differ from the header's or a base level
+// is incomplete; Corruption as DecodeTwoSphereChunks, and for a chunk at a
+// level base already holds.
+StatusOr<TwoSphereModel> ExtendTwoSphereChunks(std::span<const uint8_t> header_message, TwoSphereModel base,
+                                               std::vector<RawChunk> chunks, int* pending = nullptr);
+
 // The whole file (every chunk's CRC checked), or only its first `max_levels`
 // levels (a progressive prefix; < 0: all).
 StatusOr<TwoSphereModel> DecodeTwoSphere(const codec::ModelReader& reader, int max_levels = -1);

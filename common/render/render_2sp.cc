@@ -18,8 +18,10 @@ const char* TwoSphereKernelName(TwoSphereKernel k) {
 }
 
 TwoSphereRenderer::TwoSphereRenderer(const model::TwoSphereModel& model) : model_(model) {
-  int deepest = std::max(0, model.levels_held() - 1);
-  locator_ = std::make_unique<Locator>(geometry::Generator::k2SP, deepest);
+  // Answers at a level do not depend on the locator's max_level (locator.h),
+  // so the frame is the same as with a locator of the deepest level held.
+  int deepest = std::clamp(std::max(model.max_level(), model.levels_held() - 1), 0, geometry::kMaxLevel);
+  locator_ = geometry::SharedLocator(geometry::Generator::k2SP, deepest);
   for (int i = 0; i < 256; ++i) lut_[i] = SrgbToLinear(i / 255.0f);
   double sum = 0;
   for (int f = 0; f < 60; ++f) {

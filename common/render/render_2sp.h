@@ -61,7 +61,10 @@ struct TwoSphereRenderStats {
 
 class TwoSphereRenderer {
  public:
-  // Keeps a reference to `model`, which must outlive the renderer.
+  // Keeps a reference to `model`, which must outlive the renderer. The
+  // locator is geometry::SharedLocator's for the model's params.max_level
+  // (any partial model of the same params shares it: a viewer's renderers,
+  // rebuilt as levels arrive, build its tables once).
   explicit TwoSphereRenderer(const model::TwoSphereModel& model);
 
   // Renders into `out` (resized to the camera's size).
@@ -77,7 +80,7 @@ class TwoSphereRenderer {
 
  private:
   const model::TwoSphereModel& model_;
-  std::unique_ptr<geometry::Locator> locator_;
+  std::shared_ptr<const geometry::Locator> locator_;
   std::array<float, 256> lut_;  // sRGB8 -> linear
   double edge0_;                // mean top-level edge angle
 };

@@ -142,6 +142,17 @@ void BM_ParallelForOverhead(benchmark::State& state) {
   benchmark::DoNotOptimize(sum.load());
   state.counters["pool"] = state.range(0) == 0;
 }
+// Building a Locator (its tables) for queries up to level N: what a 2SP
+// renderer's set-up costs when it builds its own (render_2sp.h).
+void BM_LocatorBuild2sp(benchmark::State& state) {
+  const int level = static_cast<int>(state.range(0));
+  for (auto _ : state) {
+    Locator loc(Generator::k2SP, level);
+    benchmark::DoNotOptimize(&loc);
+  }
+}
+BENCHMARK(BM_LocatorBuild2sp)->DenseRange(0, 4)->UseRealTime()->Unit(benchmark::kMillisecond);
+
 BENCHMARK(BM_ParallelForOverhead)->Arg(0)->Arg(1)->UseRealTime()->Unit(benchmark::kMicrosecond);
 
 }  // namespace

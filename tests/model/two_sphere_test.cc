@@ -12,6 +12,7 @@
 #include <limits>
 #include <memory>
 #include <random>
+#include <set>
 #include <string>
 #include <tuple>
 
@@ -63,8 +64,9 @@ TwoSphereModel Build(const Tracer& tr, int level, double threshold, uint32_t K, 
 // Coding 1 gives a file as encoders before coding 2 wrote it (params.format_version 1),
 // coding 2 one as encoders before coding 3 wrote it.
 std::vector<uint8_t> FileBytes(TwoSphereModel m, uint32_t codebook, int threads = 0,
-                               uint32_t coding = model::kTwoSphereFormatStreams) {
+                               uint32_t coding = model::kTwoSphereFormatStreams, uint32_t chunk_raw_bytes = 0) {
   model::TwoSphereEncodeOptions eo;
+  if (chunk_raw_bytes) eo.target_chunk_raw_bytes = chunk_raw_bytes;
   eo.codebook_size = codebook;
   eo.threads = threads;
   eo.zstd_level = 3;
@@ -367,6 +369,96 @@ void ExpectCorruption(const Status& s, const std::string& needle) {
   EXPECT_EQ(s.code(), Status::Code::kCorruption) << s.ToString();
   EXPECT_NE(s.message().find(needle), std::string::npos) << s.ToString();
   EXPECT_NE(s.message().find("chunk "), std::string::npos) << s.ToString();
+}
+
+void ExpectSameNodes(const TwoSphereModel& a, const TwoSphereModel& b, const std::string& what) {
+  ASSERT_EQ(a.levels_held(), b.levels_held()) << what;
+  EXPECT_EQ(a.background_rgb, b.background_rgb) << what;
+  for (int l = 0; l < a.levels_held(); ++l) {
+    EXPECT_EQ(a.levels[l].rgb, b.levels[l].rgb) << what << " level " << l;
+    EXPECT_EQ(a.levels[l].child, b.levels[l].child) << what << " level " << l;
+    EXPECT_EQ(a.levels[l].pair_start, b.levels[l].pair_start) << what << " level " << l;
+    EXPECT_EQ(a.levels[l].pair_held, b.levels[l].pair_held) << what << " level " << l;
+  }
+}
+
+// A streaming viewer's incremental decode: the complete levels of what it
+// decoded before, extended by the chunks that came since, equal a rebuild
+// from all chunks, for every arrival point and every earlier decode point
+// (several chunks per level, so partial levels on both sides).
+TEST_F(TwoSphereCodec, ExtendingTheCompleteLevelsEqualsTheFullDecode) {
+  codec::ModelReader r = Reader(FileBytes(*built_, 256, 0, model::kTwoSphereFormatStreams, 4096));
+  auto chunks = RawChunks(r);
+  int per_level[3] = {0, 0, 0};
+  for (const auto& c : chunks) ++per_level[c.info.level];
+  ASSERT_GE(per_level[1], 2);
+  ASSERT_GE(per_level[2], 3);
+  const auto header = r.header_message();
+  auto prefix = [&](size_t n) { return std::vector<model::RawChunk>(chunks.begin(), chunks.begin() + n); };
+  for (size_t n = 0; n <= chunks.size(); ++n) {
+    auto full = model::DecodeTwoSphereChunks(header, prefix(n));
+    ASSERT_TRUE(full.ok()) << full.status().ToString();
+    // Earlier decodes: none, level 0 only or partial, and points within and
+    // just before n (the base's last level linked to a partial one).
+    std::set<size_t> earlier = {0, 1, n / 3, n / 2, n > 0 ? n - 1 : 0, n};
+    for (size_t m : earlier) {
+      if (m > n) continue;
+      auto before = model::DecodeTwoSphereChunks(header, prefix(m));
+      ASSERT_TRUE(before.ok());
+      TwoSphereModel base = model::CompleteLevels(*before);
+      EXPECT_EQ(base.levels_held(), model::CompleteLevelCount(*before));
+      std::vector<model::RawChunk> rest;
+      for (size_t i = 0; i < n; ++i)
+        if (static_cast<int>(chunks[i].info.level) >= base.levels_held()) rest.push_back(chunks[i]);
+      auto ext = model::ExtendTwoSphereChunks(header, std::move(base), rest);
+      ASSERT_TRUE(ext.ok()) << ext.status().ToString();
+      ExpectSameNodes(*ext, *full, "n=" + std::to_string(n) + " m=" + std::to_string(m));
+    }
+  }
+  // The complete model extends to itself.
+  auto all = model::DecodeTwoSphereChunks(header, chunks);
+  ASSERT_TRUE(all.ok());
+  EXPECT_EQ(model::CompleteLevelCount(*all), 3);
+  auto same = model::ExtendTwoSphereChunks(header, model::CompleteLevels(*all), {});
+  ASSERT_TRUE(same.ok());
+  ExpectSameNodes(*same, *all, "complete");
+}
+
+TEST_F(TwoSphereCodec, ExtendRefusesAnIncompleteBaseAndChunksItHolds) {
+  codec::ModelReader r = Reader(FileBytes(*built_, 256, 0, model::kTwoSphereFormatStreams, 4096));
+  auto chunks = RawChunks(r);
+  const auto header = r.header_message();
+  // Level 0 and the first level-1 chunk: level 1 is partial.
+  std::vector<model::RawChunk> some;
+  for (const auto& c : chunks)
+    if (c.info.level == 0) some.push_back(c);
+  for (const auto& c : chunks)
+    if (c.info.level == 1) {
+      some.push_back(c);
+      break;
+    }
+  auto partial = model::DecodeTwoSphereChunks(header, some);
+  ASSERT_TRUE(partial.ok());
+  ASSERT_EQ(partial->levels_held(), 2);
+  EXPECT_EQ(model::CompleteLevelCount(*partial), 1);
+  auto bad = model::ExtendTwoSphereChunks(header, *partial, {});
+  EXPECT_EQ(bad.status().code(), Status::Code::kInvalidArgument) << bad.status().ToString();
+  EXPECT_NE(bad.status().message().find("level 1 of the base model is not complete"), std::string::npos);
+  // A chunk of a level the base holds completely.
+  auto again = model::ExtendTwoSphereChunks(header, model::CompleteLevels(*partial), {chunks[0]});
+  ExpectCorruption(again.status(), "already complete");
+  // A base of another model's params.
+  TwoSphereModel other = model::CompleteLevels(*partial);
+  other.params.set_max_level(other.params.max_level() + 1);
+  auto mismatch = model::ExtendTwoSphereChunks(header, std::move(other), {});
+  EXPECT_EQ(mismatch.status().code(), Status::Code::kInvalidArgument);
+  // A corrupt chunk among the new ones is named as in the full decode.
+  std::vector<model::RawChunk> rest;
+  for (const auto& c : chunks)
+    if (c.info.level >= 1) rest.push_back(c);
+  rest[0].payload.resize(10);
+  ExpectCorruption(model::ExtendTwoSphereChunks(header, model::CompleteLevels(*partial), rest).status(),
+                   "shorter than the 28-byte header");
 }
 
 TEST_F(TwoSphereCodec, CorruptPayloadsAreRefusedNamingTheChunk) {
