@@ -77,7 +77,9 @@ class ModelView {
 // Creates the view for `pm`'s kind. `threads` for the CPU renderers (0 = all).
 // sync_decode: decode on the caller's thread inside Update() (tests and
 // measurements: the same final model and frame as the worker's).
-std::unique_ptr<ModelView> MakeTwoSphereView(int threads, bool sync_decode = false);
+// locator_level >= 0 (the catalog's max_level): the 2SP view's worker builds
+// the renderer's locator tables for that level at once, before any chunk.
+std::unique_ptr<ModelView> MakeTwoSphereView(int threads, bool sync_decode = false, int locator_level = -1);
 std::unique_ptr<ModelView> MakeSppView(int threads, bool sync_decode = false);
 
 // Threads for a CPU renderer asked for `threads` (0 = all cores): while the

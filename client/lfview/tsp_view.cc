@@ -26,7 +26,18 @@ constexpr int kMinSide = 16;
 
 class TwoSphereView final : public ModelView {
  public:
-  TwoSphereView(int threads, bool sync_decode) : threads_(threads), worker_(sync_decode) {}
+  TwoSphereView(int threads, bool sync_decode, int locator_level) : threads_(threads), worker_(sync_decode) {
+    if (locator_level < 0) return;
+    // The renderer's locator tables take a few hundred ms to build and do
+    // not depend on the data: the worker builds them while the stream
+    // connects, and every renderer of this model shares them (render_2sp.h).
+    job_posted_ = true;
+    worker_.TryRun([this, level = std::min(locator_level, geometry::kMaxLevel)] {
+      const double t0 = NowMsSteady();
+      locator_ = geometry::SharedLocator(geometry::Generator::k2SP, level);
+      log::Debug("tsp_locator", {{"level", level}, {"ms", NowMsSteady() - t0}});
+    });
+  }
 
   const char* kind_name() const override { return "2sp"; }
   Status InitGl() override {
@@ -71,14 +82,24 @@ class TwoSphereView final : public ModelView {
     post_ms_ = NowMsSteady();
     worker_.TryRun([this, chunks = std::move(chunks), header_copy = std::move(header_copy), complete] {
       const double t0 = NowMsSteady();
+      // Incremental: the levels complete at the last job are kept (base_,
+      // the worker's own) and only the chunks of deeper levels are decoded
+      // onto them (ExtendTwoSphereChunks: the same nodes as a rebuild from
+      // all chunks).
+      model::TwoSphereModel base = std::move(base_);
+      base_ = {};
+      const uint32_t from = static_cast<uint32_t>(base.levels_held());
       std::vector<model::RawChunk> raw;
       raw.reserve(chunks.size());
       for (const auto& c : chunks) {
+        if (c->info.level < from) continue;
         auto bytes = c->raw();
         raw.push_back({c->info, std::vector<uint8_t>(bytes.begin(), bytes.end())});
       }
+      const size_t decoded_chunks = raw.size();
       const double t1 = NowMsSteady();
-      auto m = model::DecodeTwoSphereChunks(header_copy, std::move(raw));
+      auto m = from > 0 ? model::ExtendTwoSphereChunks(header_copy, std::move(base), std::move(raw))
+                        : model::DecodeTwoSphereChunks(header_copy, std::move(raw));
       const double t2 = NowMsSteady();
       if (!m.ok()) {
         job_status_ = m.status();
@@ -86,11 +107,17 @@ class TwoSphereView final : public ModelView {
       }
       auto d = std::make_unique<Decoded>();
       d->model = std::make_unique<model::TwoSphereModel>(std::move(m).value());
-      d->renderer = std::make_unique<TwoSphereRenderer>(*d->model);
+      // The next job's base: a copy of the complete levels, unless every
+      // level is complete (nothing more can come: the drawn model is the
+      // worker's, not copied).
+      if (model::CompleteLevelCount(*d->model) <= d->model->max_level()) base_ = model::CompleteLevels(*d->model);
       const double t3 = NowMsSteady();
-      log::Debug("tsp_decode", {{"chunks", chunks.size()}, {"levels_complete", complete},
+      d->renderer = std::make_unique<TwoSphereRenderer>(*d->model);
+      const double t4 = NowMsSteady();
+      log::Debug("tsp_decode", {{"chunks", chunks.size()}, {"decoded_chunks", decoded_chunks},
+                                {"from_level", from}, {"levels_complete", complete},
                                 {"wait_ms", t0 - post_ms_}, {"copy_ms", t1 - t0}, {"decode_ms", t2 - t1},
-                                {"renderer_ms", t3 - t2}});
+                                {"base_ms", t3 - t2}, {"renderer_ms", t4 - t3}});
       job_result_ = std::move(d);
     });
     changed = Collect() || changed;  // synchronous: done already
@@ -196,13 +223,15 @@ class TwoSphereView final : public ModelView {
   // Written by the worker's job, read after it finished (decode_worker.h).
   std::unique_ptr<Decoded> job_result_;
   Status job_status_;
+  model::TwoSphereModel base_;  // the worker's: complete levels decoded so far
+  std::shared_ptr<const geometry::Locator> locator_;  // written by the first job: kept for the renderers
   DecodeWorker worker_;  // last: stopped before the members above go
 };
 
 }  // namespace
 
-std::unique_ptr<ModelView> MakeTwoSphereView(int threads, bool sync_decode) {
-  return std::make_unique<TwoSphereView>(threads, sync_decode);
+std::unique_ptr<ModelView> MakeTwoSphereView(int threads, bool sync_decode, int locator_level) {
+  return std::make_unique<TwoSphereView>(threads, sync_decode, locator_level);
 }
 
 }  // namespace lf::view

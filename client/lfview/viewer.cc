@@ -211,7 +211,7 @@ Status Viewer::OpenStream(const std::string& name, const Camera& camera) {
   s->name = name;
   const proto::CatalogEntry* e = catalog_.Find(name);
   if (!e) return Status::NotFound("unknown model '" + name + "' (the catalog has: " + catalog_.Names() + ")");
-  s->view = e->kind() == proto::MODEL_KIND_SPHERE_PLANE ? MakeSppView(o_.threads, o_.sync_decode) : MakeTwoSphereView(o_.threads, o_.sync_decode);
+  s->view = e->kind() == proto::MODEL_KIND_SPHERE_PLANE ? MakeSppView(o_.threads, o_.sync_decode) : MakeTwoSphereView(o_.threads, o_.sync_decode, static_cast<int>(e->max_level()));
   Status ks = s->view->SetKernel(o_.kernel == "auto" ? "constant" : o_.kernel);
   if (!ks.ok()) {
     // In a window, a kernel that does not fit the new model's kind falls back.
@@ -620,11 +620,13 @@ int Viewer::Run() {
     const bool decoding = pm && stream_->view->decoding();
     // Complete: everything has arrived and is in the drawn model.
     const bool stream_visible_complete = arrived_complete && !decoding;
-    // --policy whole-file: nothing of the model until all of it is here (and decoded).
-    const bool background_only = policy_ == StreamPolicy::kWholeFile && !stream_visible_complete;
-
-    if (background_only ? !pm : !stream_->view->ready()) {
-      // Nothing drawable yet: wait (window: keep the window responsive).
+    // --policy whole-file: nothing of the model until all of it is here (and
+    // decoded). Every policy: the model's background (from its header) until
+    // level 0 is drawable, so all policies show the same while they wait.
+    const bool waiting_for_level0 = pm && policy_ != StreamPolicy::kWholeFile && !stream_->view->ready();
+    const bool background_only =
+        pm && ((policy_ == StreamPolicy::kWholeFile && !stream_visible_complete) || waiting_for_level0);
+    if (!pm || waiting_for_level0) {
       if (!stream_->failure.empty()) {
         return Fail("no data for '" + stream_->name + "': " + stream_->failure);
       }
@@ -632,6 +634,9 @@ int Viewer::Run() {
         return Fail("no data: level 0 of '" + stream_->name + "' did not arrive within " +
                     std::to_string(o_.timeout_ms) + " ms");
       }
+    }
+    if (!pm) {
+      // Nothing known yet (no header): wait (window: keep the window responsive).
       if (window) {
         int fw, fh;
         gl_->FramebufferSize(&fw, &fh);
@@ -742,7 +747,8 @@ int Viewer::Run() {
                                : limit_reached;
     bool want_save = !o_.out_dir.empty() && (o_.save_frames || frame % o_.save_every == 0 || is_last);
     // A level's frame once the drawn model has it (the decode worker caught up).
-    bool level_save = !o_.out_dir.empty() && o_.save_on_level && levels_complete > last_saved_level && !decoding;
+    bool level_save = !o_.out_dir.empty() && o_.save_on_level && levels_complete > last_saved_level && !decoding &&
+                      !waiting_for_level0;
     Image shown;
     if (window) {
       glBindFramebuffer(GL_FRAMEBUFFER, 0);

@@ -18,6 +18,8 @@
 #include "client/lfview/model_view.h"
 #include "client/lib/partial_model.h"
 #include "common/codec/model_file.h"
+#include "common/model/two_sphere.h"
+#include "common/render/render_2sp.h"
 #include "common/util/checksum.h"
 
 namespace lf::view {
@@ -185,6 +187,46 @@ TEST_F(DecodeTest, TwoSphereWorkerFinalFrameIsBitIdenticalToSynchronous) {
     ExpectIdentical(sync, Stream("t2.lfm", false, false, kernel, false, 1, nullptr));
     ExpectIdentical(sync, Stream("t2.lfm", false, false, kernel, false, 5, nullptr));
   }
+}
+
+// The 2SP view decodes each completed level onto the levels it already has
+// (model::ExtendTwoSphereChunks) and its renderers share one locator built
+// before any chunk: after each level, with the worker and synchronously,
+// its frame equals a full rebuild from all chunks held rendered on its own.
+TEST_F(DecodeTest, TwoSphereIncrementalLevelsDrawTheFullRebuildsFrame) {
+  codec::ModelReader r = Open("t2.lfm");
+  uint32_t levels = 0;
+  for (const auto& c : r.chunks()) levels = std::max(levels, c.level + 1);
+  ASSERT_GE(levels, 3u);
+  for (bool sync : {false, true})
+    for (int locator_level : {-1, static_cast<int>(levels) - 1})
+      for (const char* kernel : {"constant", "linear"}) {
+        SCOPED_TRACE(std::string(sync ? "sync " : "worker ") + kernel + " locator " + std::to_string(locator_level));
+        auto pm = Start(r);
+        auto v = MakeTwoSphereView(2, sync, locator_level);
+        ASSERT_TRUE(v->SetKernel(kernel).ok());
+        std::vector<model::RawChunk> held;
+        for (uint32_t l = 0; l < levels; ++l) {
+          for (const auto& c : r.chunks()) {
+            if (c.level != l) continue;
+            ASSERT_TRUE(pm->Insert(Wire(r, c.index)).ok());
+            auto raw = r.ReadChunk(c.index);
+            ASSERT_TRUE(raw.ok());
+            held.push_back({c, std::move(raw).value()});
+          }
+          Settle(v.get(), *pm, l + 1 == levels);
+          ASSERT_TRUE(v->ready());
+          ASSERT_EQ(v->max_depth(), static_cast<double>(l));
+          auto full = model::DecodeTwoSphereChunks(r.header_message(), held);
+          ASSERT_TRUE(full.ok()) << full.status().ToString();
+          TwoSphereRenderer renderer(*full);
+          TwoSphereRenderOptions o;
+          o.kernel = std::string(kernel) == "linear" ? TwoSphereKernel::kLinear : TwoSphereKernel::kConstant;
+          o.levels = static_cast<int>(l) + 1;
+          Image want = renderer.Render(Cam(), o);
+          ExpectIdentical(want, Draw(v.get()));
+        }
+      }
 }
 
 TEST_F(DecodeTest, UpdateReturnsBeforeTheWorkerHasDecoded) {
