@@ -623,10 +623,13 @@ int Viewer::Run() {
     // --policy whole-file: nothing of the model until all of it is here (and
     // decoded). Every policy: the model's background (from its header) until
     // level 0 is drawable, so all policies show the same while they wait.
-    const bool waiting_for_level0 = pm && policy_ != StreamPolicy::kWholeFile && !stream_->view->ready();
+    // (Paced runs only: the window and --realtime show a frame every target_ms;
+    // an unpaced headless run's --frames are frames of the model.)
+    const bool not_ready = pm && policy_ != StreamPolicy::kWholeFile && !stream_->view->ready();
+    const bool waiting_for_level0 = not_ready && (window || realtime_);
     const bool background_only =
         pm && ((policy_ == StreamPolicy::kWholeFile && !stream_visible_complete) || waiting_for_level0);
-    if (!pm || waiting_for_level0) {
+    if (!pm || not_ready) {
       if (!stream_->failure.empty()) {
         return Fail("no data for '" + stream_->name + "': " + stream_->failure);
       }
@@ -635,8 +638,8 @@ int Viewer::Run() {
                     std::to_string(o_.timeout_ms) + " ms");
       }
     }
-    if (!pm) {
-      // Nothing known yet (no header): wait (window: keep the window responsive).
+    if (!pm || (not_ready && !waiting_for_level0)) {
+      // Nothing drawable yet: wait (window: keep the window responsive).
       if (window) {
         int fw, fh;
         gl_->FramebufferSize(&fw, &fh);
