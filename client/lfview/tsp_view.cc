@@ -15,6 +15,7 @@
 
 #include "client/lfview/decode_worker.h"
 #include "client/lfview/model_view.h"
+#include "client/lfview/sim_cost.h"
 #include "common/model/two_sphere.h"
 #include "common/render/render_2sp.h"
 #include "common/util/log.h"
@@ -33,9 +34,9 @@ class TwoSphereView final : public ModelView {
     // connects, and every renderer of this model shares them (render_2sp.h).
     job_posted_ = true;
     worker_.TryRun([this, level = std::min(locator_level, geometry::kMaxLevel)] {
-      const double t0 = NowMsSteady();
+      const double t0 = NowMsSteady(), c0 = ThreadCpuMs();
       locator_ = geometry::SharedLocator(geometry::Generator::k2SP, level);
-      log::Debug("tsp_locator", {{"level", level}, {"ms", NowMsSteady() - t0}});
+      log::Debug("tsp_locator", {{"level", level}, {"ms", NowMsSteady() - t0}, {"cpu_ms", ThreadCpuMs() - c0}});
     });
   }
 
@@ -98,9 +99,11 @@ class TwoSphereView final : public ModelView {
       }
       const size_t decoded_chunks = raw.size();
       const double t1 = NowMsSteady();
+      const double c1 = ThreadCpuMs();
       auto m = from > 0 ? model::ExtendTwoSphereChunks(header_copy, std::move(base), std::move(raw))
                         : model::DecodeTwoSphereChunks(header_copy, std::move(raw));
       const double t2 = NowMsSteady();
+      const double decode_cpu_ms = ThreadCpuMs() - c1;
       if (!m.ok()) {
         job_status_ = m.status();
         return;
@@ -116,7 +119,7 @@ class TwoSphereView final : public ModelView {
       const double t4 = NowMsSteady();
       log::Debug("tsp_decode", {{"chunks", chunks.size()}, {"decoded_chunks", decoded_chunks},
                                 {"from_level", from}, {"levels_complete", complete},
-                                {"wait_ms", t0 - post_ms_}, {"copy_ms", t1 - t0}, {"decode_ms", t2 - t1},
+                                {"wait_ms", t0 - post_ms_}, {"copy_ms", t1 - t0}, {"decode_ms", t2 - t1}, {"decode_cpu_ms", decode_cpu_ms},
                                 {"base_ms", t3 - t2}, {"renderer_ms", t4 - t3}});
       job_result_ = std::move(d);
     });
