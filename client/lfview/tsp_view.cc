@@ -119,8 +119,8 @@ class TwoSphereView final : public ModelView {
       const double t4 = NowMsSteady();
       log::Debug("tsp_decode", {{"chunks", chunks.size()}, {"decoded_chunks", decoded_chunks},
                                 {"from_level", from}, {"levels_complete", complete},
-                                {"wait_ms", t0 - post_ms_}, {"copy_ms", t1 - t0}, {"decode_ms", t2 - t1}, {"decode_cpu_ms", decode_cpu_ms},
-                                {"base_ms", t3 - t2}, {"renderer_ms", t4 - t3}});
+                                {"wait_ms", t0 - post_ms_}, {"copy_ms", t1 - t0}, {"decode_ms", t2 - t1},
+                                {"decode_cpu_ms", decode_cpu_ms}, {"base_ms", t3 - t2}, {"renderer_ms", t4 - t3}});
       job_result_ = std::move(d);
     });
     changed = Collect() || changed;  // synchronous: done already

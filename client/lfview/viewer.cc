@@ -211,7 +211,9 @@ Status Viewer::OpenStream(const std::string& name, const Camera& camera) {
   s->name = name;
   const proto::CatalogEntry* e = catalog_.Find(name);
   if (!e) return Status::NotFound("unknown model '" + name + "' (the catalog has: " + catalog_.Names() + ")");
-  s->view = e->kind() == proto::MODEL_KIND_SPHERE_PLANE ? MakeSppView(o_.threads, o_.sync_decode) : MakeTwoSphereView(o_.threads, o_.sync_decode, static_cast<int>(e->max_level()));
+  s->view = e->kind() == proto::MODEL_KIND_SPHERE_PLANE
+                ? MakeSppView(o_.threads, o_.sync_decode)
+                : MakeTwoSphereView(o_.threads, o_.sync_decode, static_cast<int>(e->max_level()));
   Status ks = s->view->SetKernel(o_.kernel == "auto" ? "constant" : o_.kernel);
   if (!ks.ok()) {
     // In a window, a kernel that does not fit the new model's kind falls back.
