@@ -40,7 +40,87 @@ int64_t MtimeNs(const struct stat& st) { return int64_t{st.st_mtim.tv_sec} * 100
 
 }  // namespace
 
+namespace {
+
+std::atomic<bool> g_leases_enabled{false};
+std::mutex g_leases_mu;
+std::vector<std::weak_ptr<FileLease>>* g_leases = new std::vector<std::weak_ptr<FileLease>>();  // guarded
+
+std::shared_ptr<FileLease> TakeLease(int fd) {
+  if (!g_leases_enabled.load()) return nullptr;
+  auto lease = std::make_shared<FileLease>(fd);
+  // Registered before anything is verified, so a break that comes during the
+  // verification is seen (BreakLeases) and the writer is not kept waiting.
+  std::lock_guard<std::mutex> lock(g_leases_mu);
+  std::erase_if(*g_leases, [](const std::weak_ptr<FileLease>& w) { return w.expired(); });
+  g_leases->push_back(lease);
+  return lease;
+}
+
+}  // namespace
+
+FileLease::FileLease(int fd) : fd_(fd) {
+  held_ = ::fcntl(fd_, F_SETLEASE, F_RDLCK) == 0;
+  if (!held_) {
+    broken_ = true;
+    released_ = true;
+  }
+}
+
+FileLease::~FileLease() {
+  if (held_ && !released_.exchange(true)) (void)::fcntl(fd_, F_SETLEASE, F_UNLCK);
+}
+
+bool FileLease::BeginMapped() {
+  if (broken_.load()) return false;
+  in_flight_.fetch_add(1);
+  if (broken_.load()) {
+    EndMapped();
+    return false;
+  }
+  return true;
+}
+
+void FileLease::EndMapped() {
+  if (in_flight_.fetch_sub(1) == 1) MaybeRelease();
+}
+
+void FileLease::Break() {
+  broken_.store(true);
+  MaybeRelease();
+}
+
+bool FileLease::BreakPending() const {
+  return held_ && !broken_.load() && ::fcntl(fd_, F_GETLEASE) != F_RDLCK;
+}
+
+void FileLease::MaybeRelease() {
+  // Whoever sees the lease broken with nothing in flight releases it (once).
+  if (broken_.load() && in_flight_.load() == 0 && !released_.exchange(true)) {
+    (void)::fcntl(fd_, F_SETLEASE, F_UNLCK);
+  }
+}
+
+void EnableModelLeases() { g_leases_enabled.store(true); }
+
+void BreakLeases() {
+  std::vector<std::shared_ptr<FileLease>> live;
+  {
+    std::lock_guard<std::mutex> lock(g_leases_mu);
+    for (const auto& w : *g_leases) {
+      if (auto l = w.lock()) live.push_back(std::move(l));
+    }
+  }
+  for (const auto& l : live) {
+    if (l->BreakPending()) {
+      l->Break();
+      log::Info("model_lease_broken", {{"serving", "read and CRC-checked per chunk from now on"}});
+    }
+  }
+}
+
 Model::~Model() {
+  lease.reset();  // released before its descriptor closes
   if (fd >= 0) ::close(fd);
 }
 
@@ -118,12 +198,16 @@ StatusOr<std::shared_ptr<const Model>> LoadModel(const std::string& path, const 
   // (a rename in between would map one file and read another).
   int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
   if (fd < 0) return Status::IOError(path + ": cannot open: " + std::strerror(errno));
-  struct stat st;
-  if (::fstat(fd, &st) != 0) {
-    Status s = Status::IOError(path + ": cannot stat: " + std::strerror(errno));
+  // The lease before the stat and the verification: a write after this point
+  // is seen (and waits for lfserve).
+  std::shared_ptr<FileLease> lease = TakeLease(fd);
+  auto fail = [&](Status s) {
+    lease.reset();  // released before its descriptor closes
     ::close(fd);
     return s;
-  }
+  };
+  struct stat st;
+  if (::fstat(fd, &st) != 0) return fail(Status::IOError(path + ": cannot stat: " + std::strerror(errno)));
   StatusOr<codec::ModelReader> opened = codec::ModelReader::Open(path);
   struct stat now;
   if (opened.ok() && (::stat(path.c_str(), &now) != 0 || now.st_ino != st.st_ino || now.st_dev != st.st_dev)) {
@@ -133,12 +217,10 @@ StatusOr<std::shared_ptr<const Model>> LoadModel(const std::string& path, const 
     Status v = opened->VerifyAll();
     if (!v.ok()) opened = v;
   }
-  if (!opened.ok()) {
-    ::close(fd);
-    return opened.status();
-  }
+  if (!opened.ok()) return fail(opened.status());
   auto m = std::make_shared<Model>(name, path, std::move(*opened));
   m->fd = fd;
+  m->lease = std::move(lease);
   m->file_size = st.st_size;
   m->device = st.st_dev;
   m->inode = st.st_ino;
@@ -241,7 +323,8 @@ Status ModelStore::Reload() {
                                {"levels", (*m)->levels()},
                                {"chunks", (*m)->reader.chunks().size()},
                                {"bytes", (*m)->reader.file_bytes().size()},
-                               {"view_priority", (*m)->priority != nullptr}});
+                               {"view_priority", (*m)->priority != nullptr},
+                               {"zero_copy", (*m)->lease && (*m)->lease->held() && !(*m)->lease->broken()}});
     next->models[name] = *std::move(m);
   }
   for (const auto& [name, m] : next->models) {

@@ -8,16 +8,26 @@
 // (a file replaced by rename keeps its old inode alive; one overwritten in
 // place does not), and logs `model_kept`.
 //
-// Sessions read a chunk's bytes with pread() from the file the model was
-// verified from and check its CRC-32C before sending it (never straight from
-// the map: a file truncated or overwritten in place under a live map would
-// send other bytes, or fault). A chunk that no longer reads back as verified
-// ends the stream with ERROR_MODEL_CHANGED (ReadStoredChunk).
+// Zero copy while the kernel guards the file: with leases enabled (the
+// server, which handles SIGIO), each model takes a read lease (F_SETLEASE
+// F_RDLCK) on its descriptor before it is verified. Anyone who then opens the
+// file for writing or truncates it blocks in the kernel until the lease is
+// released, and lfserve gets SIGIO. While the lease holds, sessions send
+// chunks straight from the memory map (no copy, no checksum). On the break
+// the model stops serving from the map for good, the lease is released once
+// no write from the map is in flight, and from then on sessions read each
+// chunk with pread() and check its CRC-32C before sending it: a file truncated
+// or overwritten in place never sends other bytes or faults; the first chunk
+// that no longer reads back as verified ends the stream with
+// ERROR_MODEL_CHANGED (ReadStoredChunk). Files the lease cannot be taken on
+// (another owner, a file system without leases, open for writing elsewhere)
+// are served the checked way from the start.
 //
 // Names come only from directory entries; nothing from the wire is ever a path:
 // sessions look names up in the snapshot's map.
 #pragma once
 
+#include <atomic>
 #include <cstdint>
 #include <map>
 #include <memory>
@@ -36,6 +46,43 @@ namespace lf::serve {
 // The Chunk message of a stored chunk, every field but data (the frame's tail
 // is the stored bytes): what the session sends and what the catalog measures.
 proto::Chunk ChunkFrameMeta(const codec::ChunkInfo& c, uint32_t stream_id);
+
+// A read lease on a model's descriptor and the writes from its map in flight.
+// Thread-safe.
+class FileLease {
+ public:
+  // Takes a read lease on `fd` (not owned). held() says whether it was granted.
+  explicit FileLease(int fd);
+  ~FileLease();
+  FileLease(const FileLease&) = delete;
+  FileLease& operator=(const FileLease&) = delete;
+
+  // A write from the map may start: false once the lease was broken (or never
+  // held); then the caller reads and checks chunks instead. Every true is
+  // paired with EndMapped() once the write is done.
+  bool BeginMapped();
+  void EndMapped();
+  // The kernel asked for the lease back (or the server wants it gone): no new
+  // mapped writes; released once none is in flight.
+  void Break();
+  // Whether the kernel is breaking the lease (F_GETLEASE no longer F_RDLCK).
+  bool BreakPending() const;
+  bool held() const { return held_; }
+  bool broken() const { return broken_.load(); }
+
+ private:
+  void MaybeRelease();
+  int fd_;
+  bool held_ = false;
+  std::atomic<bool> broken_{false}, released_{false};
+  std::atomic<int64_t> in_flight_{0};
+};
+
+// Leases are taken only once this was called (SIGIO must be handled first:
+// its default action ends the process). BreakLeases() checks every live lease
+// and breaks those the kernel is recalling; the server calls it on SIGIO.
+void EnableModelLeases();
+void BreakLeases();
 
 struct Model {
   Model(std::string name_, std::string path_, codec::ModelReader reader_)
@@ -59,6 +106,7 @@ struct Model {
   uint64_t file_size = 0, device = 0, inode = 0;
   int64_t mtime_ns = 0;
   int fd = -1;  // the verified file, open for pread (the same inode as the map)
+  std::shared_ptr<FileLease> lease;  // null when leases are not enabled
   std::vector<uint8_t> header;  // a copy of the model header message (StreamStart)
 
   uint32_t levels() const { return static_cast<uint32_t>(chunks_per_level.size()); }

@@ -45,7 +45,10 @@ struct Server::Impl {
         ctx{config, store, metrics, registry, {}},
         acceptor(ioc),
         signals(ioc, SIGINT, SIGTERM, SIGHUP),
+        lease_signals(ioc, SIGIO),
         tls(asio::ssl::context::tls_server) {
+    // SIGIO is handled from here on (lease breaks), so models may take leases.
+    EnableModelLeases();
     ctx.client_limits.max_held_bitmap_bytes = static_cast<size_t>(config.limits.max_held_bitmap_bytes);
   }
 
@@ -57,6 +60,7 @@ struct Server::Impl {
   asio::io_context ioc;
   tcp::acceptor acceptor;
   asio::signal_set signals;
+  asio::signal_set lease_signals;  // SIGIO: a served file's read lease is being broken
   asio::ssl::context tls;
   std::unique_ptr<MetricsServer> metrics_server;
   std::vector<std::thread> reloads;
@@ -236,6 +240,15 @@ struct Server::Impl {
     }
   }
 
+  asio::awaitable<void> do_lease_signals() {
+    for (;;) {
+      error_code ec;
+      co_await lease_signals.async_wait(asio::redirect_error(asio::use_awaitable, ec));
+      if (ec) co_return;
+      BreakLeases();
+    }
+  }
+
   asio::awaitable<void> Stop() {
     stopping = true;
     error_code ec;
@@ -268,6 +281,7 @@ struct Server::Impl {
                             {"threads", config.threads}, {"token", !config.access_token.empty()}});
     asio::co_spawn(ioc, do_accept(), asio::detached);
     asio::co_spawn(ioc, do_signals(), asio::detached);
+    asio::co_spawn(ioc, do_lease_signals(), asio::detached);
     std::vector<std::thread> pool;
     for (int64_t i = 1; i < config.threads; ++i) pool.emplace_back([this] { ioc.run(); });
     ioc.run();

@@ -26,6 +26,18 @@ std::string Printable(const std::string& s) {
 
 std::chrono::milliseconds Ms(int64_t ms) { return std::chrono::milliseconds(ms); }
 
+// A batch written from a model's map under its lease: ends the mapped write
+// (which may release a broken lease) however the batch ends.
+struct MappedWrite {
+  FileLease* lease = nullptr;
+  MappedWrite() = default;
+  MappedWrite(const MappedWrite&) = delete;
+  MappedWrite& operator=(const MappedWrite&) = delete;
+  ~MappedWrite() {
+    if (lease) lease->EndMapped();
+  }
+};
+
 }  // namespace
 
 Session::Session(ServerContext& ctx, asio::ip::tcp::socket socket, asio::ssl::context* tls, std::string address,
@@ -423,6 +435,7 @@ asio::awaitable<void> Session::do_write() {
     }
     control_bytes_ = 0;
     std::shared_ptr<const Model> model;  // keeps the mapping alive during the write
+    MappedWrite mapped;                   // declared after `model`: ends before it
     bool drop = false;
     bool level0_out = false;  // the batch ends with LevelComplete(0) of stream `serial`
     const uint64_t serial = stream_serial_;
@@ -449,6 +462,9 @@ asio::awaitable<void> Session::do_write() {
         continue;
       }
       ApplyPendingView(Clock::now());
+      // Zero copy while the model's read lease holds: no one can write or
+      // truncate the file until this batch's write is done (mapped.End()).
+      if (model->lease && model->lease->BeginMapped()) mapped.lease = model->lease.get();
       while (stream_) {
         std::optional<Scheduler::Item> item = stream_->scheduler.Peek();
         if (!item) break;
@@ -463,7 +479,12 @@ asio::awaitable<void> Session::do_write() {
           if (!fits && !(batch_chunks == 0 && unsent < low_water)) break;
           // The bytes as verified, or the stream ends: never a chunk that
           // fails its CRC, never a StreamComplete after one.
-          Status read = ReadStoredChunk(*model, item->value, &seg.head);
+          Status read = Status::Ok();
+          if (mapped.lease) {
+            seg.data = model->reader.file_bytes().subspan(c.offset, c.stored_size);
+          } else {
+            read = ReadStoredChunk(*model, item->value, &seg.head);
+          }
           if (!read.ok()) {
             log::Error("model_file_changed", {{"id", id_}, {"model", model->name}, {"error", read.ToString()}});
             const uint32_t sid = stream_->id;
@@ -512,6 +533,10 @@ asio::awaitable<void> Session::do_write() {
         if (level0_out) break;
       }
     }
+    if (batch_chunks == 0 && mapped.lease) {  // nothing from the map: no lease held while waiting
+      mapped.lease->EndMapped();
+      mapped.lease = nullptr;
+    }
     if (batch.empty()) {
       if (closing_) {
         transport_.ShutdownSend();
@@ -539,9 +564,55 @@ asio::awaitable<void> Session::do_write() {
     // The batch goes out in one write, or, while other sessions' level 0 is
     // waiting, in slices of yield_bytes with a turn of the executor between.
     size_t left = bytes, first = 0, offset = 0;
+    auto capped_now = [&] {
+      return yield_bytes > 0 && batch_chunks > 0 && !newcomer_.in() && newcomer_.others() > 0 && left > yield_bytes;
+    };
+    std::string rest;  // what a batch from the map left after its first write, copied under the lease
+    if (mapped.lease) {
+      // One write that does not wait, straight from the map (plain TCP), then
+      // the rest copied while the lease still holds: the lease is never held
+      // across a wait for the peer, so a writer of the file waits microseconds
+      // (with TLS, all of it is copied: the TLS layer encrypts later).
+      const bool capped = capped_now();
+      size_t n = 0;
+      if (!transport_.tls()) {
+        error_code ec;
+        write_started_ = Clock::now();
+        n = transport_.TrySend(buffers, capped ? yield_bytes : left, ec);
+        if (ec) {
+          ctx_.metrics.send_queue_bytes.fetch_sub(queued_reported_, std::memory_order_relaxed);
+          queued_reported_ = 0;
+          Close(closed_ ? close_reason_ : "write error");
+          co_return;
+        }
+        last_activity_ = Clock::now();
+        bytes_out_ += n;
+        ctx_.metrics.bytes_sent.fetch_add(n, std::memory_order_relaxed);
+        ctx_.metrics.send_queue_bytes.fetch_sub(static_cast<int64_t>(n), std::memory_order_relaxed);
+        queued_reported_ -= static_cast<int64_t>(n);
+        left -= n;
+      }
+      rest.reserve(left);
+      for (size_t i = 0, skip = n; i < buffers.size(); ++i) {
+        const size_t sz = buffers[i].size();
+        if (skip >= sz) {
+          skip -= sz;
+          continue;
+        }
+        rest.append(static_cast<const char*>(buffers[i].data()) + skip, sz - skip);
+        skip = 0;
+      }
+      mapped.lease->EndMapped();
+      mapped.lease = nullptr;
+      buffers.assign(1, asio::const_buffer(rest.data(), rest.size()));
+      if (capped && n > 0 && left > 0) {
+        ctx_.metrics.newcomer_yields.fetch_add(1, std::memory_order_relaxed);
+        Metrics::NoteMax(ctx_.metrics.newcomer_yield_write_bytes_max, static_cast<int64_t>(n));
+        co_await asio::post(transport_.socket().get_executor(), asio::use_awaitable);
+      }
+    }
     while (left > 0) {
-      const bool capped = yield_bytes > 0 && batch_chunks > 0 && !newcomer_.in() && newcomer_.others() > 0 &&
-                          left > yield_bytes;
+      const bool capped = capped_now();
       const size_t limit = capped ? yield_bytes : left;
       slice.clear();
       size_t take = 0;

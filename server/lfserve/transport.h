@@ -23,6 +23,10 @@ class Transport {
   boost::asio::awaitable<void> Handshake(error_code& ec);  // TLS server handshake; plain: nothing
   boost::asio::awaitable<size_t> ReadSome(boost::asio::mutable_buffer b, error_code& ec);
   boost::asio::awaitable<size_t> Write(const std::vector<boost::asio::const_buffer>& b, error_code& ec);
+  // Plain TCP only: writes at most `limit` bytes of `b` now, without waiting
+  // (MSG_DONTWAIT); returns what the kernel took (0 when it took nothing). An
+  // error other than would-block is set in `ec`.
+  size_t TrySend(const std::vector<boost::asio::const_buffer>& b, size_t limit, error_code& ec);
   // Bytes the kernel holds that it has not sent yet (SIOCOUTQNSD; with TLS,
   // ciphertext). 0 when unknown.
   size_t UnsentBytes();

@@ -244,6 +244,9 @@ int main(int argc, char** argv) {
   f.Add("--send-queue-bytes", &send_queue, "lfserve --send-queue-bytes (empty: lfserve's default)");
   f.Add("--unsent-bytes-low-water", &low_water, "lfserve --unsent-bytes-low-water (empty: lfserve's default)");
   f.Add("--threads", &threads, "lfserve --threads");
+  std::string compare;
+  f.Add("--compare-lfserve", &compare,
+        "another lfserve binary: each round also runs the store client against it (compare_* keys)");
   if (int rc = f.ParseOrExit(argc, argv); rc >= 0) return rc;
   std::string dir = lf::testing::MakeTempDir("lf-throughput-");
   auto model = lf::testing::WriteSppModel(dir, "bench", levels, static_cast<size_t>(chunk_bytes));
@@ -256,6 +259,16 @@ int main(int argc, char** argv) {
     return 1;
   }
   const uint16_t port = (*server)->port();
+  std::unique_ptr<lf::testing::ServerProcess> other;
+  if (!compare.empty()) {
+    auto o = lf::testing::ServerProcess::Start(server_args, compare);
+    if (!o.ok()) {
+      std::fprintf(stderr, "client_throughput: %s: %s\n", compare.c_str(), o.status().ToString().c_str());
+      return 1;
+    }
+    other = std::move(*o);
+  }
+  std::vector<double> cmp_store, cmp_ratio;
   std::vector<double> ip, store, full, raw, store_ratio, full_ratio, l0_store, l0_full, load;
   uint64_t bytes = 0;
   for (int r = 0; r < runs; ++r) {
@@ -274,6 +287,15 @@ int main(int argc, char** argv) {
         return 1;
       }
       ipm = *i;
+    }
+    if (other) {
+      auto cs = StoreOnly(other->port());
+      if (!cs.ok()) {
+        std::fprintf(stderr, "client_throughput: compare store: %s\n", cs.status().ToString().c_str());
+        return 1;
+      }
+      cmp_store.push_back(cs->mbps);
+      if (ipm > 0) cmp_ratio.push_back(cs->mbps / ipm);
     }
     auto fu = Full(port);
     if (!fu.ok()) {
@@ -301,6 +323,12 @@ int main(int argc, char** argv) {
   PrintArray("store_ratio", store_ratio, "%.3f");
   PrintArray("full_ratio", full_ratio, "%.3f");
   PrintArray("connect_to_level0_ms_full", l0_full, "%.2f");
+  if (other) {
+    PrintArray("compare_store_mbit_per_s", cmp_store, "%.0f");
+    PrintArray("compare_store_ratio", cmp_ratio, "%.3f");
+    std::printf("\"compare_median\": {\"store_mbit_per_s\": %.0f, \"store_ratio\": %.3f}, ", Median(cmp_store),
+                Median(cmp_ratio));
+  }
   std::printf("\"median\": {\"iperf3_mbit_per_s\": %.0f, \"store_mbit_per_s\": %.0f, \"full_mbit_per_s\": %.0f, "
               "\"raw_tcp_mbit_per_s\": %.0f, \"store_ratio\": %.3f, \"full_ratio\": %.3f, "
               "\"connect_to_level0_ms_store\": %.2f, \"connect_to_level0_ms_full\": %.2f, \"load_average\": %.1f}, ",

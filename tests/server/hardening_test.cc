@@ -79,6 +79,7 @@ class HardeningTest : public ::testing::Test {
     bool complete = false;
     std::string error;  // the Error frame, if any
     std::string end;    // how the reading ended
+    double change_seconds = 0;  // how long `change` took (a writer waits for the lease's release)
   };
   Outcome StreamWhileChanging(int before, const std::function<void()>& change) {
     ConnectOptions o = Co();
@@ -101,7 +102,11 @@ class HardeningTest : public ::testing::Test {
       const proto::ServerMessage& s = **m;
       if (s.has_chunk()) {
         if (Crc32c(s.chunk().data().data(), s.chunk().data().size()) != s.chunk().crc32c()) ++out.bad_crc;
-        if (++out.chunks == before) change();
+        if (++out.chunks == before) {
+          auto t0 = Clock::now();
+          change();
+          out.change_seconds = Since(t0);
+        }
       } else if (s.has_stream_complete()) {
         out.complete = true;
         break;
@@ -135,6 +140,12 @@ TEST_F(HardeningTest, FileOverwrittenInPlaceEndsStreamWithErrorNotBadChunks) {
   EXPECT_NE(o.error.find("changed in place"), std::string::npos) << o.error;
   EXPECT_LT(o.chunks, 1700);
   EXPECT_TRUE(server_->WaitForLog("model_file_changed", kWaitMs));
+  // Served from the map under a read lease until the writer's open broke it;
+  // the writer (this thread, which also reads the stream) was not held up.
+  EXPECT_NE(server_->Log().find("model_loaded name=big kind=spp levels=4 chunks=1700"), std::string::npos);
+  EXPECT_NE(server_->Log().find("zero_copy=true"), std::string::npos) << server_->Log();
+  EXPECT_NE(server_->Log().find("model_lease_broken"), std::string::npos) << server_->Log();
+  EXPECT_LT(o.change_seconds, 5.0) << "the lease kept the writer waiting";
 }
 
 // Finding 1: the served file truncated in place mid-stream: an Error frame,
@@ -151,6 +162,8 @@ TEST_F(HardeningTest, FileTruncatedInPlaceEndsStreamWithError) {
   EXPECT_NE(o.error.find("ERROR_MODEL_CHANGED"), std::string::npos) << o.error << " / " << o.end;
   EXPECT_NE(o.error.find("truncated"), std::string::npos) << o.error << "\n" << server_->Log();
   EXPECT_TRUE(server_->running());
+  EXPECT_NE(server_->Log().find("model_lease_broken"), std::string::npos) << server_->Log();
+  EXPECT_LT(o.change_seconds, 5.0) << "the lease kept truncate() waiting";
 }
 
 // Finding 1: a damaged replacement (by rename, as an atomic writer does)

@@ -111,7 +111,7 @@ SyntheticModel WriteTwoSphereModel(const std::string& dir, const std::string& na
   return Finish(w, codec::ModelKind::kTwoSphere, dir, name, chunks_per_level);
 }
 
-StatusOr<std::unique_ptr<ServerProcess>> ServerProcess::Start(std::vector<std::string> args) {
+StatusOr<std::unique_ptr<ServerProcess>> ServerProcess::Start(std::vector<std::string> args, const std::string& binary) {
   bool has_listen = false;
   for (const auto& a : args) has_listen |= a == "--listen" || a.rfind("--listen=", 0) == 0;
   if (!has_listen) {
@@ -130,7 +130,7 @@ StatusOr<std::unique_ptr<ServerProcess>> ServerProcess::Start(std::vector<std::s
     ::dup2(out[1], 1);
     if (err >= 0) ::dup2(err, 2);
     std::vector<char*> argv;
-    std::string bin = LFSERVE_PATH;
+    std::string bin = binary.empty() ? std::string(LFSERVE_PATH) : binary;
     argv.push_back(bin.data());
     for (auto& a : args) argv.push_back(a.data());
     argv.push_back(nullptr);

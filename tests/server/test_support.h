@@ -40,7 +40,9 @@ class ServerProcess {
  public:
   // Starts `LFSERVE_PATH args...`, adding `--listen 127.0.0.1:0` unless args
   // hold a --listen, and waits (up to 30 s) for "listening on HOST:PORT".
-  static StatusOr<std::unique_ptr<ServerProcess>> Start(std::vector<std::string> args);
+  // `binary`: another lfserve build instead (side-by-side comparisons).
+  static StatusOr<std::unique_ptr<ServerProcess>> Start(std::vector<std::string> args,
+                                                        const std::string& binary = "");
   ~ServerProcess();  // SIGKILL if still running
 
   uint16_t port() const { return port_; }
