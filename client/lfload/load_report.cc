@@ -47,7 +47,7 @@ nlohmann::json BuildReport(const LoadOptions& o, const LoadResult& r, const Repo
   using nlohmann::json;
   size_t completed = 0, errors = 0, unfinished = 0;
   uint64_t bytes = 0, chunks = 0, data = 0, raw = 0, views = 0;
-  std::vector<double> ttfl, ttc, conn;
+  std::vector<double> ttfl, ttc, conn, welcome, start, first_chunk;
   std::map<std::string, size_t> kinds;
   size_t max_levels = 0;
   for (const StreamRecord& s : r.streams) max_levels = std::max(max_levels, s.level_ms.size());
@@ -76,6 +76,9 @@ nlohmann::json BuildReport(const LoadOptions& o, const LoadResult& r, const Repo
     views += s.view_updates;
     ttfl.push_back(s.first_level_ms);
     conn.push_back(s.connect_ms);
+    welcome.push_back(s.welcome_ms);
+    start.push_back(s.stream_start_ms);
+    first_chunk.push_back(s.first_chunk_ms);
     if (s.outcome == Outcome::kCompleted) {
       ttc.push_back(s.complete_ms);
       m.ttc.push_back(s.complete_ms);
@@ -95,6 +98,10 @@ nlohmann::json BuildReport(const LoadOptions& o, const LoadResult& r, const Repo
   j["ttfl_ms"] = ToJson(ComputePercentiles(ttfl));
   j["ttc_ms"] = ToJson(ComputePercentiles(ttc));
   j["connect_ms"] = ToJson(ComputePercentiles(conn));
+  // The first level's way, step by step (every time from the stream's connect start).
+  j["welcome_ms"] = ToJson(ComputePercentiles(welcome));
+  j["stream_start_ms"] = ToJson(ComputePercentiles(start));
+  j["first_chunk_ms"] = ToJson(ComputePercentiles(first_chunk));
   json lv = json::array();
   for (size_t l = 0; l < level.size(); ++l) {
     Percentiles p = ComputePercentiles(level[l]);

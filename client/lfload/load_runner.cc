@@ -360,6 +360,7 @@ bool Session::HandleChunk(const ChunkView& c) {
     rec_.raw_bytes += raw->size();
   }
   held_[c.index] = true;
+  if (rec_.first_chunk_ms < 0) rec_.first_chunk_ms = Ms(begin_, Clock::now());
   ++held_per_level_[level];
   ++rec_.chunks;
   rec_.chunk_data_bytes += c.data.size();
@@ -389,6 +390,7 @@ bool Session::HandleMessage(const proto::ServerMessage& m) {
         return false;
       }
       started_ = true;
+      rec_.stream_start_ms = Ms(begin_, Clock::now());
       chunk_count_ = s.chunk_count();
       max_level_ = s.max_level();
       rec_.chunks_expected = s.chunks_to_send();

@@ -58,6 +58,8 @@ struct StreamRecord {
   double start_s = 0;        // since the run began
   double connect_ms = -1;
   double welcome_ms = -1;
+  double stream_start_ms = -1;   // StreamStart read
+  double first_chunk_ms = -1;    // the first Chunk read
   double first_level_ms = -1;
   double complete_ms = -1;
   double end_ms = -1;            // when the session closed (complete, error or deadline)

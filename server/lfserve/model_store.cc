@@ -101,7 +101,7 @@ void FileLease::MaybeRelease() {
   }
 }
 
-void EnableModelLeases() { g_leases_enabled.store(true); }
+void EnableModelLeases(bool on) { g_leases_enabled.store(on); }
 
 void BreakLeases() {
   std::vector<std::shared_ptr<FileLease>> live;

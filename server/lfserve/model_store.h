@@ -81,7 +81,7 @@ class FileLease {
 // Leases are taken only once this was called (SIGIO must be handled first:
 // its default action ends the process). BreakLeases() checks every live lease
 // and breaks those the kernel is recalling; the server calls it on SIGIO.
-void EnableModelLeases();
+void EnableModelLeases(bool on = true);  // off: models loaded later take none
 void BreakLeases();
 
 struct Model {

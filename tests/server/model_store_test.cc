@@ -1,5 +1,14 @@
 #include "server/lfserve/model_store.h"
 
+#include <fcntl.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <chrono>
+#include <csignal>
+#include <cstdio>
+#include <thread>
+
 #include <gtest/gtest.h>
 
 #include "common/util/file.h"
@@ -53,6 +62,55 @@ TEST(ModelFingerprint, ChangesWithContent) {
   ASSERT_TRUE(r1.ok() && r2.ok());
   EXPECT_EQ(ModelFingerprint(*r1), ModelFingerprint(*codec::ModelReader::FromBytes(m1.bytes, "z")));
   EXPECT_NE(ModelFingerprint(*r1), ModelFingerprint(*r2));
+}
+
+// The read lease: held from load; a writer's open blocks until the lease is
+// broken and no mapped write is in flight; afterwards the model serves the
+// checked way (BeginMapped false) and its chunks still read back verified.
+TEST(FileLease, WriterWaitsForMappedWritesThenModelServesChecked) {
+  std::signal(SIGIO, SIG_IGN);  // the lease break's signal (the server handles it; here BreakLeases is called)
+  EnableModelLeases(true);
+  std::string dir = testing::MakeTempDir("lf-lease-");
+  auto spp = testing::WriteSppModel(dir, "a", 2, 100);
+  auto loaded = LoadModel(dir + "/a.lfm", "a");
+  EnableModelLeases(false);
+  ASSERT_TRUE(loaded.ok()) << loaded.status().ToString();
+  const Model& m = **loaded;
+  ASSERT_NE(m.lease, nullptr);
+  if (!m.lease->held()) {
+    // A file system without leases (or another owner): served the checked way from the start.
+    std::printf("F_SETLEASE refused on %s: the model is served with pread + CRC\n", dir.c_str());
+    EXPECT_FALSE(m.lease->BeginMapped());
+    return;
+  }
+  EXPECT_FALSE(m.lease->BreakPending());
+  ASSERT_TRUE(m.lease->BeginMapped());  // a write from the map in flight
+  std::atomic<bool> opened{false};
+  std::thread writer([&] {
+    int fd = ::open((dir + "/a.lfm").c_str(), O_WRONLY);  // blocks while the lease holds
+    opened = true;
+    if (fd >= 0) ::close(fd);
+  });
+  auto t0 = std::chrono::steady_clock::now();
+  while (!m.lease->BreakPending() && std::chrono::steady_clock::now() - t0 < std::chrono::seconds(5)) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  ASSERT_TRUE(m.lease->BreakPending());
+  BreakLeases();  // what SIGIO does in the server
+  EXPECT_TRUE(m.lease->broken());
+  EXPECT_FALSE(m.lease->BeginMapped()) << "no new write from the map after the break";
+  std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  EXPECT_FALSE(opened.load()) << "the writer got in while a write from the map was in flight";
+  m.lease->EndMapped();  // the last mapped write ends: the lease is released
+  writer.join();
+  EXPECT_TRUE(opened.load());
+  EXPECT_LT(std::chrono::steady_clock::now() - t0, std::chrono::seconds(5));
+  std::string buf;
+  EXPECT_TRUE(ReadStoredChunk(m, 0, &buf).ok());
+  // Without leases enabled, models take none.
+  auto plain = LoadModel(dir + "/a.lfm", "a");
+  ASSERT_TRUE(plain.ok());
+  EXPECT_EQ((*plain)->lease, nullptr);
 }
 
 }  // namespace

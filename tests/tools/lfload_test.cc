@@ -305,6 +305,17 @@ TEST_F(LfloadServer, TwentyClientsCompleteAndAgreeWithTheServer) {
     EXPECT_LE(j[k]["p50"].get<double>(), j[k]["p99"].get<double>());
   }
   EXPECT_LE(j["ttfl_ms"]["p99"].get<double>(), j["ttc_ms"]["max"].get<double>());
+  // The way to level 0, step by step: connect <= Welcome <= StreamStart <= first chunk <= level 0, per stream,
+  // so every percentile is ordered too.
+  const char* steps[] = {"connect_ms", "welcome_ms", "stream_start_ms", "first_chunk_ms", "ttfl_ms"};
+  for (size_t i = 0; i < std::size(steps); ++i) {
+    EXPECT_EQ(j[steps[i]]["n"], 20) << steps[i];
+    if (i > 0) {
+      for (const char* p : {"p50", "p99", "max"}) {
+        EXPECT_LE(j[steps[i - 1]][p].get<double>(), j[steps[i]][p].get<double>()) << steps[i] << "." << p;
+      }
+    }
+  }
   EXPECT_GT(j["throughput_mbps"].get<double>(), 0);
   EXPECT_EQ(j["chunks"], 20 * chunks_);
   EXPECT_EQ(j["level_ms"].size(), 3u);
