@@ -115,7 +115,7 @@ void Session::Queue(const proto::ServerMessage& m) {
     log::Error("encode_failed", {{"id", id_}, {"error", s.ToString()}});
     return;
   }
-  QueueFrame({std::move(frame), {}, {}, nullptr});
+  QueueFrame({std::move(frame), {}, {}, nullptr, false, false, {}});
 }
 
 void Session::QueueFrame(ControlFrame f) {
@@ -295,7 +295,7 @@ void Session::Handle(proto::ClientMessage& m) {
       r.mutable_pong()->set_nonce(m.ping().nonce());
       std::string frame;
       (void)proto::AppendFrame(r, UINT32_MAX, &frame);
-      QueueFrame({std::move(frame), {}, {}, nullptr, /*pong=*/true});
+      QueueFrame({std::move(frame), {}, {}, nullptr, /*pong=*/true, false, {}});
       return;
     }
     case proto::ClientMessage::MSG_NOT_SET:
@@ -482,6 +482,7 @@ asio::awaitable<void> Session::do_write() {
           Status read = Status::Ok();
           if (mapped.lease) {
             seg.data = model->reader.file_bytes().subspan(c.offset, c.stored_size);
+            seg.from_map = true;
           } else {
             read = ReadStoredChunk(*model, item->value, &seg.head);
           }
@@ -567,12 +568,13 @@ asio::awaitable<void> Session::do_write() {
     auto capped_now = [&] {
       return yield_bytes > 0 && batch_chunks > 0 && !newcomer_.in() && newcomer_.others() > 0 && left > yield_bytes;
     };
-    std::string rest;  // what a batch from the map left after its first write, copied under the lease
     if (mapped.lease) {
-      // One write that does not wait, straight from the map (plain TCP), then
-      // the rest copied while the lease still holds: the lease is never held
-      // across a wait for the peer, so a writer of the file waits microseconds
-      // (with TLS, all of it is copied: the TLS layer encrypts later).
+      // One write that does not wait, straight from the map (plain TCP); then
+      // what it left of the chunks from the map is copied while the lease
+      // still holds (frame heads, StreamStart and the rest are the batch's or
+      // the model's own memory): the lease is never held across a wait for
+      // the peer, so a writer of the file waits microseconds. With TLS all of
+      // the chunks are copied (the TLS layer encrypts later).
       const bool capped = capped_now();
       size_t n = 0;
       if (!transport_.tls()) {
@@ -592,19 +594,29 @@ asio::awaitable<void> Session::do_write() {
         queued_reported_ -= static_cast<int64_t>(n);
         left -= n;
       }
-      rest.reserve(left);
-      for (size_t i = 0, skip = n; i < buffers.size(); ++i) {
-        const size_t sz = buffers[i].size();
-        if (skip >= sz) {
-          skip -= sz;
-          continue;
+      buffers.clear();
+      size_t skip = n;
+      auto piece = [&](const void* data, size_t size, std::string* copy) {
+        if (skip >= size) {
+          skip -= size;
+          return;
         }
-        rest.append(static_cast<const char*>(buffers[i].data()) + skip, sz - skip);
+        const char* p = static_cast<const char*>(data) + skip;
+        size -= skip;
         skip = 0;
+        if (copy) {
+          copy->assign(p, size);
+          p = copy->data();
+        }
+        buffers.emplace_back(p, size);
+      };
+      for (Segment& seg : batch) {
+        piece(seg.head.data(), seg.head.size(), nullptr);
+        if (!seg.data.empty()) piece(seg.data.data(), seg.data.size(), seg.from_map ? &seg.copy : nullptr);
+        if (!seg.tail.empty()) piece(seg.tail.data(), seg.tail.size(), nullptr);
       }
       mapped.lease->EndMapped();
       mapped.lease = nullptr;
-      buffers.assign(1, asio::const_buffer(rest.data(), rest.size()));
       if (capped && n > 0 && left > 0) {
         ctx_.metrics.newcomer_yields.fetch_add(1, std::memory_order_relaxed);
         Metrics::NoteMax(ctx_.metrics.newcomer_yield_write_bytes_max, static_cast<int64_t>(n));

@@ -118,6 +118,10 @@ class Session final : public SessionHandle, public std::enable_shared_from_this<
     std::string tail;
     std::shared_ptr<const Model> keep;
     bool pong = false;  // a Pong: not activity for the idle timeout
+    // A chunk whose data points into the model's map (under its lease); what
+    // the first write leaves of it is copied into `copy` before the lease ends.
+    bool from_map = false;
+    std::string copy;
   };
   void QueueFrame(ControlFrame f);
   std::deque<ControlFrame> control_;
