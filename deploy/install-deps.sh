@@ -16,7 +16,7 @@ PACKAGES=(
   xvfb xauth libgl1-mesa-dri libglx-mesa0 libegl-mesa0 libegl-dev libgles-dev libepoxy-dev
   python3 python3-matplotlib
   iperf3 iproute2
-  libjpeg62-turbo-dev libwebp-dev
+  libjpeg62-turbo-dev libwebp-dev libaom-dev libjxl-dev
   clang libclang-rt-14-dev
   file systemd
 )

@@ -4,6 +4,11 @@
 #include <webp/decode.h>
 #include <webp/encode.h>
 
+#include <aom/aom_decoder.h>
+#include <aom/aom_encoder.h>
+#include <aom/aomcx.h>
+#include <aom/aomdx.h>
+
 #include <zstd.h>
 
 #include <algorithm>
@@ -18,6 +23,25 @@ constexpr uint8_t kTypeWebp = 5;
 constexpr uint8_t kMagicNear = 'N';
 constexpr uint8_t kTypeNear = 6;
 constexpr uint8_t kTypeNearPredicted = 7;
+constexpr uint8_t kMagicAv1 = 'A';
+constexpr uint8_t kTypeAv1 = 11;
+
+// Full-range BT.601 (JFIF) in 16-bit fixed point, identical in encoder and
+// decoder (the decoder's output must not depend on a library's conversion).
+inline uint8_t Clamp8(int v) { return static_cast<uint8_t>(std::clamp(v, 0, 255)); }
+inline void RgbToYcc(int r, int g, int b, int* y, int* cb, int* cr) {
+  *y = (19595 * r + 38470 * g + 7471 * b + 32768) >> 16;
+  *cb = (-11059 * r - 21709 * g + 32768 * b + (128 << 16) + 32768) >> 16;
+  *cr = (32768 * r - 27439 * g - 5329 * b + (128 << 16) + 32768) >> 16;
+}
+inline void YccToRgb(int y, int cb, int cr, uint8_t* out) {
+  cb -= 128;
+  cr -= 128;
+  const int yy = y << 16;
+  out[0] = Clamp8((yy + 91881 * cr + 32768) >> 16);
+  out[1] = Clamp8((yy - 22554 * cb - 46802 * cr + 32768) >> 16);
+  out[2] = Clamp8((yy + 116130 * cb + 32768) >> 16);
+}
 
 inline int Med(int a, int b, int c) {
   if (c >= std::max(a, b)) return std::min(a, b);
@@ -275,8 +299,176 @@ StatusOr<std::vector<uint8_t>> EncodeLossyImage(const uint8_t* rgb, const uint8_
   return out;
 }
 
+bool IsAv1Blob(std::span<const uint8_t> blob) {
+  return blob.size() >= 2 && blob[0] == kMagicAv1 && blob[1] == kTypeAv1;
+}
+
+StatusOr<std::vector<uint8_t>> EncodeAv1Image(const uint8_t* rgb, const uint8_t* mask, uint32_t w, uint32_t h,
+                                              int cq, int speed, bool chroma420) {
+  if (w == 0 || h == 0 || w > kMaxLossySide || h > kMaxLossySide)
+    return Status::InvalidArgument("AV1 image: size " + std::to_string(w) + "x" + std::to_string(h) +
+                                   " out of range (1.." + std::to_string(kMaxLossySide) + " per side)");
+  if (cq < 0 || cq > kAv1MaxCq) return Status::InvalidArgument("AV1 image: cq " + std::to_string(cq) + " outside 0..63");
+  if (speed < 0 || speed > 9) return Status::InvalidArgument("AV1 image: speed outside 0..9");
+  const size_t n = static_cast<size_t>(w) * h;
+  std::vector<uint8_t> src(rgb, rgb + 3 * n);
+  if (mask) FillUncovered(src.data(), mask, w, h);
+
+  aom_codec_iface_t* iface = aom_codec_av1_cx();
+  aom_codec_enc_cfg_t cfg;
+  if (aom_codec_enc_config_default(iface, &cfg, AOM_USAGE_ALL_INTRA) != AOM_CODEC_OK)
+    return Status::Internal("AV1 image: libaom has no all-intra configuration");
+  cfg.g_w = w;
+  cfg.g_h = h;
+  cfg.g_threads = 1;  // deterministic; the builder runs one image per thread
+  cfg.g_profile = chroma420 ? 0 : 1;
+  cfg.g_bit_depth = AOM_BITS_8;
+  cfg.g_input_bit_depth = 8;
+  cfg.g_limit = 1;
+  cfg.g_lag_in_frames = 0;
+  cfg.kf_max_dist = 0;
+  cfg.rc_end_usage = AOM_Q;
+  cfg.rc_min_quantizer = 0;
+  cfg.rc_max_quantizer = 63;
+  aom_codec_ctx_t ctx;
+  if (aom_codec_enc_init(&ctx, iface, &cfg, 0) != AOM_CODEC_OK)
+    return Status::Internal("AV1 image: aom_codec_enc_init failed");
+  struct Closer {
+    aom_codec_ctx_t* c;
+    ~Closer() { aom_codec_destroy(c); }
+  } closer{&ctx};
+  aom_codec_control(&ctx, AOME_SET_CPUUSED, speed);
+  aom_codec_control(&ctx, AOME_SET_CQ_LEVEL, cq);
+  aom_codec_control(&ctx, AOME_SET_TUNING, AOM_TUNE_PSNR);
+  aom_codec_control(&ctx, AV1E_SET_DELTAQ_MODE, 0);
+  aom_codec_control(&ctx, AV1E_SET_COLOR_RANGE, AOM_CR_FULL_RANGE);
+  aom_codec_control(&ctx, AV1E_SET_MATRIX_COEFFICIENTS, AOM_CICP_MC_BT_601);
+
+  aom_image_t img;
+  if (!aom_img_alloc(&img, chroma420 ? AOM_IMG_FMT_I420 : AOM_IMG_FMT_I444, w, h, 16))
+    return Status::Internal("AV1 image: aom_img_alloc failed");
+  img.range = AOM_CR_FULL_RANGE;
+  img.mc = AOM_CICP_MC_BT_601;
+  if (chroma420) {
+    const uint32_t cw = (w + 1) / 2, ch = (h + 1) / 2;
+    for (uint32_t j = 0; j < h; ++j)
+      for (uint32_t i = 0; i < w; ++i) {
+        const uint8_t* p = &src[3 * (static_cast<size_t>(j) * w + i)];
+        int y, cb, cr;
+        RgbToYcc(p[0], p[1], p[2], &y, &cb, &cr);
+        img.planes[0][j * img.stride[0] + i] = static_cast<uint8_t>(y);
+      }
+    for (uint32_t j = 0; j < ch; ++j)
+      for (uint32_t i = 0; i < cw; ++i) {
+        int sb = 0, sr = 0, m = 0;
+        for (uint32_t dj = 0; dj < 2; ++dj)
+          for (uint32_t di = 0; di < 2; ++di) {
+            const uint32_t x = 2 * i + di, yy = 2 * j + dj;
+            if (x >= w || yy >= h) continue;
+            const uint8_t* p = &src[3 * (static_cast<size_t>(yy) * w + x)];
+            int y, cb, cr;
+            RgbToYcc(p[0], p[1], p[2], &y, &cb, &cr);
+            sb += cb, sr += cr, ++m;
+          }
+        img.planes[1][j * img.stride[1] + i] = static_cast<uint8_t>((sb + m / 2) / m);
+        img.planes[2][j * img.stride[2] + i] = static_cast<uint8_t>((sr + m / 2) / m);
+      }
+  } else {
+    for (uint32_t j = 0; j < h; ++j)
+      for (uint32_t i = 0; i < w; ++i) {
+        const uint8_t* p = &src[3 * (static_cast<size_t>(j) * w + i)];
+        int y, cb, cr;
+        RgbToYcc(p[0], p[1], p[2], &y, &cb, &cr);
+        img.planes[0][j * img.stride[0] + i] = static_cast<uint8_t>(y);
+        img.planes[1][j * img.stride[1] + i] = static_cast<uint8_t>(cb);
+        img.planes[2][j * img.stride[2] + i] = static_cast<uint8_t>(cr);
+      }
+  }
+  std::vector<uint8_t> out = {kMagicAv1, kTypeAv1, 3, static_cast<uint8_t>(cq),
+                              static_cast<uint8_t>(chroma420 ? 1 : 0)};
+  auto drain = [&]() {
+    aom_codec_iter_t it = nullptr;
+    while (const aom_codec_cx_pkt_t* pkt = aom_codec_get_cx_data(&ctx, &it))
+      if (pkt->kind == AOM_CODEC_CX_FRAME_PKT) {
+        const auto* b = static_cast<const uint8_t*>(pkt->data.frame.buf);
+        out.insert(out.end(), b, b + pkt->data.frame.sz);
+      }
+  };
+  const aom_codec_err_t e = aom_codec_encode(&ctx, &img, 0, 1, 0);
+  aom_img_free(&img);
+  if (e != AOM_CODEC_OK) return Status::Internal(std::string("AV1 image: encode failed: ") + aom_codec_err_to_string(e));
+  drain();
+  if (aom_codec_encode(&ctx, nullptr, 0, 0, 0) != AOM_CODEC_OK) return Status::Internal("AV1 image: flush failed");
+  drain();
+  if (out.size() == kAv1BlobHeaderSize) return Status::Internal("AV1 image: the encoder produced no frame");
+  return out;
+}
+
+namespace {
+StatusOr<std::vector<uint8_t>> DecodeAv1(std::span<const uint8_t> blob, uint32_t w, uint32_t h) {
+  if (blob.size() < kAv1BlobHeaderSize)
+    return Status::Corruption("AV1 image: truncated header (" + std::to_string(blob.size()) + " bytes)");
+  if (blob[2] != 3) return Status::Corruption("AV1 image: " + std::to_string(blob[2]) + " channels, expected 3");
+  if (blob[3] > kAv1MaxCq) return Status::Corruption("AV1 image: cq byte out of range");
+  if (blob[4] > 1) return Status::Corruption("AV1 image: unknown flags " + std::to_string(blob[4]));
+  if (w == 0 || h == 0 || w > kMaxLossySide || h > kMaxLossySide)
+    return Status::Corruption("AV1 image: expected size out of range");
+  const bool c420 = blob[4] & 1;
+  auto obu = blob.subspan(kAv1BlobHeaderSize);
+  if (obu.empty() || obu.size() > (1u << 30)) return Status::Corruption("AV1 image: no frame data");
+  aom_codec_iface_t* iface = aom_codec_av1_dx();
+  aom_codec_stream_info_t si{};
+  if (aom_codec_peek_stream_info(iface, obu.data(), obu.size(), &si) != AOM_CODEC_OK || si.w == 0)
+    return Status::Corruption("AV1 image: not an AV1 sequence (" + std::to_string(obu.size()) + " bytes)");
+  if (si.w != w || si.h != h)
+    return Status::Corruption("AV1 image: frame is " + std::to_string(si.w) + "x" + std::to_string(si.h) +
+                              ", expected " + std::to_string(w) + "x" + std::to_string(h));
+  aom_codec_dec_cfg_t cfg{};
+  cfg.threads = 1;
+  cfg.w = w;
+  cfg.h = h;
+  cfg.allow_lowbitdepth = 1;
+  aom_codec_ctx_t ctx;
+  if (aom_codec_dec_init(&ctx, iface, &cfg, 0) != AOM_CODEC_OK)
+    return Status::Internal("AV1 image: aom_codec_dec_init failed");
+  struct Closer {
+    aom_codec_ctx_t* c;
+    ~Closer() { aom_codec_destroy(c); }
+  } closer{&ctx};
+  if (aom_codec_decode(&ctx, obu.data(), obu.size(), nullptr) != AOM_CODEC_OK)
+    return Status::Corruption("AV1 image: frame does not decode (truncated or corrupted)");
+  aom_codec_iter_t it = nullptr;
+  aom_image_t* img = aom_codec_get_frame(&ctx, &it);
+  if (img == nullptr) return Status::Corruption("AV1 image: no decoded frame (truncated or corrupted)");
+  const aom_img_fmt_t want = c420 ? AOM_IMG_FMT_I420 : AOM_IMG_FMT_I444;
+  if (img->d_w != w || img->d_h != h || img->bit_depth != 8 ||
+      (img->fmt & ~AOM_IMG_FMT_HIGHBITDEPTH) != want || img->monochrome)
+    return Status::Corruption("AV1 image: decoded frame's size or format disagrees with the blob header");
+  const bool hbd = img->fmt & AOM_IMG_FMT_HIGHBITDEPTH;
+  auto at = [&](int plane, uint32_t x, uint32_t y) -> int {
+    const uint8_t* row = img->planes[plane] + static_cast<size_t>(y) * img->stride[plane];
+    return hbd ? reinterpret_cast<const uint16_t*>(row)[x] : row[x];
+  };
+  const size_t n = static_cast<size_t>(w) * h;
+  std::vector<uint8_t> out(3 * n);
+  for (uint32_t j = 0; j < h; ++j)
+    for (uint32_t i = 0; i < w; ++i) {
+      const uint32_t ci = c420 ? i / 2 : i, cj = c420 ? j / 2 : j;
+      YccToRgb(at(0, i, j), at(1, ci, cj), at(2, ci, cj), &out[3 * (static_cast<size_t>(j) * w + i)]);
+    }
+  return out;
+}
+}  // namespace
+
 StatusOr<std::vector<uint8_t>> DecodeLossyImage(std::span<const uint8_t> blob, uint32_t w, uint32_t h,
                                                 const uint8_t* mask) {
+  if (IsAv1Blob(blob)) {
+    LF_ASSIGN_OR_RETURN(std::vector<uint8_t> out, DecodeAv1(blob, w, h));
+    if (mask)
+      for (size_t k = 0; k < static_cast<size_t>(w) * h; ++k)
+        if (!mask[k]) out[3 * k] = out[3 * k + 1] = out[3 * k + 2] = 0;
+    return out;
+  }
   if (blob.size() < kLossyBlobHeaderSize)
     return Status::Corruption("lossy image: truncated header (" + std::to_string(blob.size()) + " bytes)");
   if (blob[0] != kMagic || blob[1] != kTypeWebp) return Status::Corruption("lossy image: bad blob magic or type");

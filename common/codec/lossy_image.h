@@ -34,8 +34,25 @@ StatusOr<std::vector<uint8_t>> EncodeLossyImage(const uint8_t* rgb, const uint8_
                                                 uint32_t height, int quality, int method = 6,
                                                 bool psnr_tuned = false);
 // Decodes to width*height*3; texels with mask[i] == 0 are set to 0 (mask may be null).
+// Reads either lossy blob: WebP (type 5) or AV1 (type 11, below).
 StatusOr<std::vector<uint8_t>> DecodeLossyImage(std::span<const uint8_t> blob, uint32_t width,
                                                 uint32_t height, const uint8_t* mask);
+
+// Lossy AV1 still images (libaom, one intra frame, our own colour transform
+// so the decoded bits do not depend on a library's YUV conversion):
+// Blob: [u8 'A'][u8 type 11][u8 channels 3][u8 cq 0..63][u8 flags: bit 0
+// 4:2:0 chroma (else 4:4:4)] then the AV1 temporal unit (OBUs, low-overhead
+// format). RGB -> YCbCr is the full-range BT.601 (JFIF) transform in 16-bit
+// fixed point, and back the same, so the decoded image is exact for any
+// decoder thread count. Uncovered texels get the don't-care fill first.
+// cq: libaom's constant quantiser (0 best .. 63 smallest); speed: libaom's
+// cpu-used 0..9 (9 fastest). Same size limits and errors as WebP.
+inline constexpr size_t kAv1BlobHeaderSize = 5;
+inline constexpr int kAv1MaxCq = 63;
+StatusOr<std::vector<uint8_t>> EncodeAv1Image(const uint8_t* rgb, const uint8_t* mask, uint32_t width,
+                                              uint32_t height, int cq, int speed = 8, bool chroma420 = false);
+// True when the blob is an AV1 blob (its first two bytes), else it is WebP's.
+bool IsAv1Blob(std::span<const uint8_t> blob);
 
 // Near-lossless predictive coding (JPEG-LS style, our own): every covered
 // texel's samples predicted from already reconstructed neighbours (median edge

@@ -229,40 +229,52 @@ namespace {
 struct TargetChoice {
   uint8_t coding = 0;
   std::vector<uint8_t> blob;
-  int quality = 0;  // the WebP quality of codings 2 and 5
+  int quality = 0;  // the search quality (64 - AV1 cq) of codings 2 and 5
   std::vector<uint8_t> rgb;  // the decoded image of codings 2, 5 and 6 (else empty)
 };
 
-// WebP quality search: the lowest quality in 1..100 whose decoded image
-// (through `finish`, which turns the decoded WebP into the image) reaches the
-// target, found by a secant search on PSNR(quality) from `hint` (the parent's
-// choice; 0 = none): the first step assumes kWebpDbPerQuality, later ones
+// Lossy quality search (AV1 blobs): the lowest quality in 1..64 whose decoded
+// image (through `finish`, which turns the decoded blob into the image) reaches
+// the target, found by a secant search on PSNR(quality) from `hint` (the parent's
+// choice; 0 = none): the first step assumes kAv1DbPerQuality, later ones
 // interpolate the two nearest trials on either side, every trial narrows the
 // bracket [lo, hi] of untested qualities, and the search stops once a passing
-// quality is known and kMaxWebpTrials trials were made (the last quality is
+// quality is known and kMaxLossyTrials trials were made (the last quality is
 // then at most a few steps above the lowest). Gives up early when a failing
 // quality already costs `bound` bytes or more (every higher quality costs at
 // least about as much). Returns false when no quality reaches the target
 // within the bound.
-constexpr int kTargetWebpMethod = 4;
-constexpr int kMaxWebpTrials = 3;
-constexpr double kWebpDbPerQuality = 0.15;
+constexpr int kMaxLossyTrials = 3;
+// The rate target's colour codec: AV1 4:4:4 (common/codec/lossy_image.h).
+// The search runs at kTargetAv1SearchSpeed; the chosen cq is then encoded
+// once more at kTargetAv1FinalSpeed (at the same cq about the same PSNR and
+// ~10% fewer bytes, at ~4x the time; docs/spp-compression.md), kept when it
+// still reaches the target and is smaller. The search's "quality" is
+// 64 - cq (1..64, higher is better), about 0.42 dB per step on the truck.
+constexpr int kTargetAv1SearchSpeed = 8;
+constexpr int kTargetAv1FinalSpeed = 7;
+constexpr double kAv1DbPerQuality = 0.42;
+constexpr int kAv1MaxQuality = codec::kAv1MaxCq + 1;
 template <typename Finish>
-StatusOr<bool> SearchWebp(const uint8_t* src, const uint8_t* mask, const uint8_t* truth, uint32_t w, uint32_t h,
+StatusOr<bool> SearchLossy(const uint8_t* src, const uint8_t* mask, const uint8_t* truth, uint32_t w, uint32_t h,
                           double target, size_t bound, int hint, Finish&& finish, std::vector<uint8_t>* best,
                           int* best_q, std::vector<uint8_t>* best_image) {
   const size_t n = static_cast<size_t>(w) * h;
-  int lo = 1, hi = 100;  // untested qualities that may still be the answer
+  const int max_q = kAv1MaxQuality;
+  const double db_per_q = kAv1DbPerQuality;
+  auto encode = [&](int q, int speed) {
+    return codec::EncodeAv1Image(src, mask, w, h, kAv1MaxQuality - q, speed, /*chroma420=*/false);
+  };
+  int lo = 1, hi = max_q;  // untested qualities that may still be the answer
   bool found = false;
   int trials = 0;
   // Nearest trials below (failing) and above (passing) the target.
   int q_fail = 0, q_pass = 0;
   double p_fail = 0, p_pass = 0;
   std::vector<uint8_t> image(3 * n);
-  int q = std::clamp(hint > 0 ? hint : 75, 1, 100);
-  while (lo <= hi && !(found && trials >= kMaxWebpTrials)) {
-    LF_ASSIGN_OR_RETURN(std::vector<uint8_t> blob,
-                        codec::EncodeLossyImage(src, mask, w, h, q, kTargetWebpMethod, /*psnr_tuned=*/true));
+  int q = std::clamp(hint > 0 ? hint : 34, 1, max_q);
+  while (lo <= hi && !(found && trials >= kMaxLossyTrials)) {
+    LF_ASSIGN_OR_RETURN(std::vector<uint8_t> blob, encode(q, kTargetAv1SearchSpeed));
     LF_ASSIGN_OR_RETURN(std::vector<uint8_t> dec, codec::DecodeLossyImage(blob, w, h, mask));
     finish(dec.data(), image.data());
     ++trials;
@@ -289,8 +301,19 @@ StatusOr<bool> SearchWebp(const uint8_t* src, const uint8_t* mask, const uint8_t
     if (q_pass && q_fail && p_pass > p_fail)
       next = q_fail + (target - p_fail) * (q_pass - q_fail) / (p_pass - p_fail);
     else
-      next = q + (target - p) / kWebpDbPerQuality;
+      next = q + (target - p) / db_per_q;
     q = std::clamp(static_cast<int>(std::ceil(next - 1e-9)), lo, hi);
+  }
+  if (found && kTargetAv1FinalSpeed != kTargetAv1SearchSpeed) {
+    LF_ASSIGN_OR_RETURN(std::vector<uint8_t> blob, encode(*best_q, kTargetAv1FinalSpeed));
+    if (blob.size() < best->size()) {
+      LF_ASSIGN_OR_RETURN(std::vector<uint8_t> dec, codec::DecodeLossyImage(blob, w, h, mask));
+      finish(dec.data(), image.data());
+      if (codec::CoveredPsnr(truth, image.data(), mask, n) >= target) {
+        *best = std::move(blob);
+        *best_image = image;
+      }
+    }
   }
   return found;
 }
@@ -443,11 +466,11 @@ StatusOr<TargetChoice> ChooseForTarget(const SppLayer& l, const SppFrame& f, con
         HighFrequencyEnergy(residual.data(), mask, f.width, f.height) < HighFrequencyEnergy(rgb, mask, f.width, f.height);
     for (int pass = 0; pass < 2 && bound == SIZE_MAX; ++pass) {
       if (residual_first == (pass == 0)) {
-        LF_ASSIGN_OR_RETURN(bool ok, SearchWebp(residual.data(), mask, rgb, f.width, f.height, target, bound, hint,
+        LF_ASSIGN_OR_RETURN(bool ok, SearchLossy(residual.data(), mask, rgb, f.width, f.height, target, bound, hint,
                                                 add, &blob, &q, &img));
         adopt(ok, 5);
       } else {
-        LF_ASSIGN_OR_RETURN(bool ok, SearchWebp(rgb, mask, rgb, f.width, f.height, target, bound, hint, copy, &blob, &q,
+        LF_ASSIGN_OR_RETURN(bool ok, SearchLossy(rgb, mask, rgb, f.width, f.height, target, bound, hint, copy, &blob, &q,
                                                 &img));
         adopt(ok, 2);
       }
@@ -459,7 +482,7 @@ StatusOr<TargetChoice> ChooseForTarget(const SppLayer& l, const SppFrame& f, con
       adopt(ok, 3);
     }
   } else {
-    LF_ASSIGN_OR_RETURN(bool ok, SearchWebp(rgb, mask, rgb, f.width, f.height, target, bound, hint, copy, &blob, &q,
+    LF_ASSIGN_OR_RETURN(bool ok, SearchLossy(rgb, mask, rgb, f.width, f.height, target, bound, hint, copy, &blob, &q,
                                                 &img));
     adopt(ok, 2);
     LF_ASSIGN_OR_RETURN(ok, SearchNear(rgb, mask, f.width, f.height, target, zstd_level, nullptr, bound, &blob));

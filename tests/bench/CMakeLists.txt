@@ -45,9 +45,11 @@ lf_add_bench(render_spp_bench SOURCES render_spp_bench.cc LIBS lf_render lf_acqu
 # JPEG (libjpeg-turbo) and WebP (libwebp) on the same pencil images -----------
 find_package(JPEG)
 pkg_check_modules(WEBP_COMPARE IMPORTED_TARGET libwebp)
-if(JPEG_FOUND AND WEBP_COMPARE_FOUND)
+pkg_check_modules(JXL_COMPARE IMPORTED_TARGET libjxl)
+if(JPEG_FOUND AND WEBP_COMPARE_FOUND AND JXL_COMPARE_FOUND)
   add_executable(spp_codec_compare spp_codec_compare.cc)
-  target_link_libraries(spp_codec_compare PRIVATE lf_acquire lf_model lf_codec lf_util JPEG::JPEG PkgConfig::WEBP_COMPARE)
+  target_link_libraries(spp_codec_compare PRIVATE lf_acquire lf_model lf_codec lf_util JPEG::JPEG PkgConfig::WEBP_COMPARE
+    PkgConfig::JXL_COMPARE)
 endif()
 
 # ---- 2SP chunk decode speed: coding 1 (plain + zstd) vs coding 2 (rANS) ------

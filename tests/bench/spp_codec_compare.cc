@@ -23,6 +23,8 @@
 #include <vector>
 
 #include <jpeglib.h>
+#include <jxl/decode.h>
+#include <jxl/encode.h>
 #include <webp/decode.h>
 #include <webp/encode.h>
 
@@ -53,6 +55,7 @@ struct Point {
   int quality;
   uint64_t bytes;
   double psnr;
+  double encode_ms = 0;  // mean per image (encode + decode), --next-codecs only
 };
 
 std::vector<uint8_t> JpegEncode(const Img& im, int q, bool full_chroma = false) {
@@ -130,6 +133,60 @@ std::vector<uint8_t> WebpNearLossless(const Img& im, int level, bool fill) {
   return out;
 }
 
+// JPEG XL (libjxl, bare codestream, one thread) at a Butteraugli distance
+// (smaller = better) and an effort 1..9, of the filled image.
+std::vector<uint8_t> JxlEncode(const Img& im, float distance, int effort) {
+  std::vector<uint8_t> src(im.rgb, im.rgb + 3 * size_t{im.w} * im.h);
+  codec::FillUncovered(src.data(), im.mask, im.w, im.h);
+  JxlEncoder* enc = JxlEncoderCreate(nullptr);
+  JxlBasicInfo info;
+  JxlEncoderInitBasicInfo(&info);
+  info.xsize = im.w;
+  info.ysize = im.h;
+  info.bits_per_sample = 8;
+  info.num_color_channels = 3;
+  info.uses_original_profile = JXL_FALSE;
+  JxlEncoderSetBasicInfo(enc, &info);
+  JxlColorEncoding ce;
+  JxlColorEncodingSetToSRGB(&ce, JXL_FALSE);
+  JxlEncoderSetColorEncoding(enc, &ce);
+  JxlEncoderFrameSettings* fs = JxlEncoderFrameSettingsCreate(enc, nullptr);
+  JxlEncoderSetFrameDistance(fs, distance);
+  JxlEncoderFrameSettingsSetOption(fs, JXL_ENC_FRAME_SETTING_EFFORT, effort);
+  JxlPixelFormat pf = {3, JXL_TYPE_UINT8, JXL_NATIVE_ENDIAN, 0};
+  JxlEncoderAddImageFrame(fs, &pf, src.data(), src.size());
+  JxlEncoderCloseInput(enc);
+  std::vector<uint8_t> out(64 * 1024);
+  uint8_t* next = out.data();
+  size_t avail = out.size();
+  JxlEncoderStatus st;
+  while ((st = JxlEncoderProcessOutput(enc, &next, &avail)) == JXL_ENC_NEED_MORE_OUTPUT) {
+    size_t used = next - out.data();
+    out.resize(out.size() * 2);
+    next = out.data() + used;
+    avail = out.size() - used;
+  }
+  out.resize(st == JXL_ENC_SUCCESS ? next - out.data() : 0);
+  JxlEncoderDestroy(enc);
+  return out;
+}
+
+std::vector<uint8_t> JxlDecode(const std::vector<uint8_t>& b, const Img& im) {
+  std::vector<uint8_t> out(3 * size_t{im.w} * im.h);
+  JxlDecoder* d = JxlDecoderCreate(nullptr);
+  JxlDecoderSubscribeEvents(d, JXL_DEC_FULL_IMAGE);
+  JxlDecoderSetInput(d, b.data(), b.size());
+  JxlDecoderCloseInput(d);
+  JxlPixelFormat pf = {3, JXL_TYPE_UINT8, JXL_NATIVE_ENDIAN, 0};
+  for (;;) {
+    JxlDecoderStatus s = JxlDecoderProcessInput(d);
+    if (s == JXL_DEC_NEED_IMAGE_OUT_BUFFER) JxlDecoderSetImageOutBuffer(d, &pf, out.data(), out.size());
+    else if (s == JXL_DEC_FULL_IMAGE || s == JXL_DEC_SUCCESS || s == JXL_DEC_ERROR || s == JXL_DEC_NEED_MORE_INPUT) break;
+  }
+  JxlDecoderDestroy(d);
+  return out;
+}
+
 // Sum of squared errors and sample count over the covered texels.
 void CoveredError(const Img& im, const std::vector<uint8_t>& dec, double* se, uint64_t* n) {
   for (size_t k = 0; k < size_t{im.w} * im.h; ++k)
@@ -147,12 +204,16 @@ Point Run(const std::string& name, int q, const std::vector<Img>& imgs, Fn&& enc
   std::vector<uint64_t> bytes(imgs.size());
   std::vector<double> se(imgs.size());
   std::vector<uint64_t> cnt(imgs.size());
+  std::vector<double> ms(imgs.size());
   ParallelFor(static_cast<int64_t>(imgs.size()), 0, [&](int64_t i) {
     std::vector<uint8_t> dec;
+    const auto t0 = std::chrono::steady_clock::now();
     bytes[i] = enc(imgs[i], &dec);
+    ms[i] = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     CoveredError(imgs[i], dec, &se[i], &cnt[i]);
   }, 8);
   Point p{name, q, 0, 0};
+  for (double m : ms) p.encode_ms += m / imgs.size();
   double s = 0;
   uint64_t n = 0;
   for (size_t i = 0; i < imgs.size(); ++i) p.bytes += bytes[i], s += se[i], n += cnt[i];
@@ -294,6 +355,16 @@ int Main(int argc, char** argv) {
   flags.Add("--qualities", &quals, "WebP qualities (ours and plain WebP), comma-separated");
   flags.Add("--jpeg-qualities", &jquals, "JPEG qualities, comma-separated");
   flags.Add("--targets", &targets, "rate targets in dB (ours, --target-psnr), comma-separated");
+  bool next = false;
+  std::string cqs = "20,26,32,38,44", dists = "1,1.5,2,3,4", speeds = "6,8,9", efforts = "3,5,7";
+  double at_db = 36;
+  flags.Add("--next-codecs", &next, "only compare WebP (as the rate target tunes it), AV1 (libaom, 4:4:4 and "
+                                     "4:2:0) and JPEG XL (libjxl) on the images, with encode time, and exit");
+  flags.Add("--cqs", &cqs, "--next-codecs: AV1 cq levels, comma-separated");
+  flags.Add("--distances", &dists, "--next-codecs: JPEG XL distances (x10 in the table), comma-separated");
+  flags.Add("--speeds", &speeds, "--next-codecs: AV1 speeds (cpu-used), comma-separated");
+  flags.Add("--efforts", &efforts, "--next-codecs: JPEG XL efforts, comma-separated");
+  flags.Add("--at-db", &at_db, "--next-codecs: the PSNR at which bytes are compared");
   flags.Add("--figure", &figure, "only write a PNG of one child pencil at the first rate target (truth, warped "
                                  "decoded parent, decode, error x8) and exit");
   flags.Add("--figure-pencil", &figure_pencil, "--figure: index of the pencil (a child; 0 = the first child with "
@@ -381,6 +452,62 @@ int Main(int argc, char** argv) {
       return std::fprintf(stderr, "--figure-pencil must name a child pencil\n"), 1;
     Status s = WriteFigure(*m, *r, pick, figure);
     if (!s.ok()) return std::fprintf(stderr, "%s\n", s.ToString().c_str()), 1;
+    return 0;
+  }
+  if (next) {
+    std::vector<std::vector<Point>> cs;
+    std::vector<Point> wp;
+    for (int q : ParseList(quals))
+      wp.push_back(Run("WebP m4 psnr-tuned (fill)", q, imgs, [&](const Img& im, std::vector<uint8_t>* dec) {
+        auto b = *codec::EncodeLossyImage(im.rgb, im.mask, im.w, im.h, q, 4, true);
+        *dec = *codec::DecodeLossyImage(b, im.w, im.h, im.mask);
+        return b.size();
+      }));
+    cs.push_back(wp);
+    for (int sp : ParseList(speeds))
+      for (bool c420 : {false, true}) {
+        std::vector<Point> av;
+        for (int cq : ParseList(cqs))
+          av.push_back(Run(std::string("AV1 ") + (c420 ? "4:2:0" : "4:4:4") + " speed " + std::to_string(sp), cq, imgs,
+                           [&](const Img& im, std::vector<uint8_t>* dec) {
+                             auto b = *codec::EncodeAv1Image(im.rgb, im.mask, im.w, im.h, cq, sp, c420);
+                             *dec = *codec::DecodeLossyImage(b, im.w, im.h, im.mask);
+                             return b.size();
+                           }));
+        cs.push_back(av);
+      }
+    std::vector<double> dl;
+    for (size_t p = 0; p < dists.size();) {
+      size_t e = dists.find(',', p);
+      if (e == std::string::npos) e = dists.size();
+      dl.push_back(std::stod(dists.substr(p, e - p)));
+      p = e + 1;
+    }
+    for (int ef : ParseList(efforts)) {
+      std::vector<Point> jx;
+      for (double d : dl)
+        jx.push_back(Run("JPEG XL effort " + std::to_string(ef), static_cast<int>(std::lround(10 * d)), imgs,
+                         [&](const Img& im, std::vector<uint8_t>* dec) {
+                           auto b = JxlEncode(im, static_cast<float>(d), ef);
+                           *dec = JxlDecode(b, im);
+                           return b.size();
+                         }));
+      cs.push_back(jx);
+    }
+    std::printf("| codec | quality / cq / distance x10 | colour bytes | PSNR covered (dB) | encode+decode ms per image |\n"
+                "|---|---|---|---|---|\n");
+    for (const auto& c : cs)
+      for (const auto& p : c)
+        std::printf("| %s | %d | %llu | %.2f | %.1f |\n", p.codec.c_str(), p.quality, (unsigned long long)p.bytes,
+                    p.psnr, p.encode_ms);
+    std::printf("\n| codec | bytes at %.1f dB | vs WebP | mean ms per image |\n|---|---|---|---|\n", at_db);
+    const double wb = BytesAt(cs[0], at_db);
+    for (const auto& c : cs) {
+      double b = BytesAt(c, at_db), ms = 0;
+      for (const auto& p : c) ms += p.encode_ms / c.size();
+      std::printf("| %s | %.0f | %.2f | %.1f |\n", c[0].codec.c_str(), b, b > 0 && wb > 0 ? b / wb : 0.0, ms);
+    }
+    std::printf("\n%.2f s\n", std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
     return 0;
   }
   std::vector<std::vector<Point>> curves;
