@@ -555,6 +555,7 @@ StatusOr<SppBuildResult> BuildSpp(const Tracer& tracer, const SppBuildOptions& o
     total.image_residual += s.image_residual;
     total.image_chosen += s.image_chosen;
     total.image_lossy += s.image_lossy;
+    total.image_av1 += s.image_av1;
     total.residual_layers += s.residual_layers;
     for (size_t c = 0; c < s.coding_layers.size(); ++c) total.coding_layers[c] += s.coding_layers[c];
     for (size_t c = 0; c < s.depth_coding_bytes.size(); ++c) {
@@ -639,6 +640,7 @@ StatusOr<SppBuildResult> BuildSpp(const Tracer& tracer, const SppBuildOptions& o
                           {"image_warp_residual_tried", total.image_residual},
                           {"image_stored", total.image_chosen},
                           {"image_lossy", total.image_lossy},
+                          {"image_av1", total.image_av1},
                           {"chunks_payload", total.chunk},
                           {"chunks_stored", writer.stored_bytes()},
                           {"warp", {{"child_images_predictive_only", child_predictive},

@@ -419,7 +419,7 @@ StatusOr<std::vector<uint8_t>> DecodeAv1(std::span<const uint8_t> blob, uint32_t
   aom_codec_iface_t* iface = aom_codec_av1_dx();
   aom_codec_stream_info_t si{};
   if (aom_codec_peek_stream_info(iface, obu.data(), obu.size(), &si) != AOM_CODEC_OK || si.w == 0)
-    return Status::Corruption("AV1 image: not an AV1 sequence (" + std::to_string(obu.size()) + " bytes)");
+    return Status::Corruption("AV1 image: not an AV1 sequence, or truncated (" + std::to_string(obu.size()) + " bytes)");
   if (si.w != w || si.h != h)
     return Status::Corruption("AV1 image: frame is " + std::to_string(si.w) + "x" + std::to_string(si.h) +
                               ", expected " + std::to_string(w) + "x" + std::to_string(h));

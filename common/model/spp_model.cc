@@ -618,6 +618,7 @@ StatusOr<std::vector<uint8_t>> EncodeSppChunk(const SppPencil& p, const SppPenci
         coding = tc.coding;
         done = true;
         st.image_lossy += image.size();
+        if (codec::IsAv1Blob(image)) st.image_av1 += image.size();
         if (coding >= 4) ++st.residual_layers;
       }
     }

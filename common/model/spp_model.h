@@ -30,13 +30,14 @@
 //   f64 axis_s.x, axis_s.y, axis_s.z | f64 s0, t0, texel | u32 width, height
 //   per layer:
 //     f64 z_start | f64 fit[3] | u8 image coding (0 predictive, 1 residual
-//     against the parent's image warped to this pencil, 2 lossy WebP
-//     (common/codec/lossy_image.h; written only by a lossy build, quality
-//     1..100; uncovered texels decode to 0 from the lossless stencil), 3
+//     against the parent's image warped to this pencil, 2 lossy: a WebP
+//     blob (type 5, --quality) or an AV1 blob (type 11, --target-psnr; files
+//     of earlier rate-target builds hold WebP) (common/codec/lossy_image.h;
+//     uncovered texels decode to 0 from the lossless stencil), 3
 //     near-lossless predictive (common/codec/lossy_image.h, max error 1..32
 //     per sample; written only by a build with --max-error), 4 the same
 //     predicted from the parent's decoded image warped to this pencil,
-//     5 lossy residual: a WebP blob (coding 2's) of
+//     5 lossy residual: a lossy blob (coding 2's) of
 //     clamp(image - P + 128) where P is the parent's decoded image warped
 //     to this pencil with its holes filled (WarpPredictionDense); decoded
 //     as clamp(P + residual - 128) at covered texels, 6 skip: the image
@@ -117,7 +118,8 @@ struct SppChunkStats {
   uint64_t image_predictive = 0;  // image blobs coded on their own
   uint64_t image_residual = 0;    // image blobs coded against the warped parent (0 if not tried)
   uint64_t image_chosen = 0;      // what was stored (the smaller; the WebP blob when lossy)
-  uint64_t image_lossy = 0;       // lossy WebP image blobs (0 when lossless)
+  uint64_t image_lossy = 0;       // lossy image blobs, WebP or AV1 (0 when lossless)
+  uint64_t image_av1 = 0;         // of which AV1 blobs (codings 2 and 5 of the rate target)
   uint64_t residual_layers = 0;   // layers stored as residuals (codings 1, 4, 5, 6)
   std::array<uint64_t, 7> coding_layers{};  // layers stored with each image coding 0..6
   uint64_t chunk = 0;             // the whole payload
@@ -128,7 +130,7 @@ struct SppChunkStats {
   std::array<uint64_t, 3> depth_coding_layers{};
   // Layers per depth bound of kSppDepthLadder (index 0: lossless).
   std::array<uint64_t, 6> depth_error_layers{};
-  int webp_quality = 0;  // rate target: layer 0's WebP quality (codings 2, 5), else 0
+  int webp_quality = 0;  // rate target: layer 0's search quality (64 - AV1 cq; codings 2, 5), else 0
 };
 
 // Depth bounds (texels along the pencil's direction) the rate target chooses

@@ -50,7 +50,7 @@ int RunBuildSpp(int argc, char** argv) {
   flags.Add("--max-error", &max_error, "0 = off; 1..32 = near-lossless colour, no sample off by more than this (exclusive with --quality)");
   flags.Add("--target-psnr", &target_psnr,
             "0 = off; 20..60 dB = rate target for the rendered result: each image's cheapest colour coding "
-            "(skip/lossy residual against the warped decoded parent, WebP, near-lossless) whose covered PSNR reaches "
+            "(skip/lossy residual against the warped decoded parent, AV1 4:4:4, near-lossless) whose covered PSNR reaches "
             "the colour's share of it less the renderer's blending gain (2 dB); stencil exact, depth bounded");
   flags.Add("--depth-max-error", &depth_max_error,
             "depth maps: 0 = lossless 16-bit (default without --target-psnr); 0 < E <= 8 = no covered texel's depth "

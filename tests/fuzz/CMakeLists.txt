@@ -18,7 +18,7 @@ set(LF_FUZZ_DIR ${CMAKE_CURRENT_LIST_DIR})
 option(LF_FUZZ "Build libFuzzer binaries of the fuzz targets (clang only)" OFF)
 
 set(LF_FUZZ_NAMES frame_decoder messages model_file chunk_decoder two_sphere spp
-    image_codec lossy_image image_io server_config chunk_peek partial_model client_receive)
+    image_codec lossy_image av1_image image_io server_config chunk_peek partial_model client_receive)
 # lfview's camera traces (client/lfview/camera_trace.h), when the viewer's core is built.
 if(TARGET lf_view_core)
   list(APPEND LF_FUZZ_NAMES camera_trace)
@@ -27,6 +27,7 @@ endif()
 set(LF_FUZZ_MUTATIONS 2000 CACHE STRING "Deterministic mutations per seed in the ctest drivers")
 set(LF_FUZZ_MUTATIONS_image_io 200)  # a temporary file per input, and OpenEXR
 set(LF_FUZZ_MUTATIONS_client_receive 100)  # a loopback connection per input
+set(LF_FUZZ_MUTATIONS_av1_image 300)  # a libaom decoder per input
 
 set(lf_fuzz_libfuzzer OFF)
 if(LF_FUZZ)

@@ -322,6 +322,8 @@ TEST(SppDepth, RateTargetChoosesTheBoundAndIsDeterministic) {
   EXPECT_EQ(exact.report["bytes"]["depth_per_coding"]["bounded_range"].get<uint64_t>(), 0u);
 }
 
+constexpr uint64_t kOldTargetRgbHash = 17148047497591313408ull;
+
 // Files written before depth coding 1 existed (by the previous lfbuild: a
 // lossless and a rate-target torus, level 1) decode, with 16-bit depth.
 TEST(SppDepth, OldFilesStillDecode) {
@@ -340,6 +342,16 @@ TEST(SppDepth, OldFilesStillDecode) {
         ASSERT_EQ(p.layers[0].stencil[k] != 0, std::isfinite(p.layers[0].depth[k]));
     }
   }
+  // The WebP-coded file's colour decodes to the same bits as before the AV1
+  // blob type existed (FNV-1a of every decoded image; the WebP path is unchanged,
+  // so a change to it shows here).
+  auto bytes = ReadFileBytes(std::string(LF_MODEL_TEST_DATA) + "/spp_v1_target.lfm");
+  ASSERT_TRUE(bytes.ok());
+  SppModel m = MustLoad(*bytes);
+  uint64_t h = 1469598103934665603ull;
+  for (size_t i = 0; i < m.pencil_count(); ++i)
+    for (uint8_t v : m.pencil(i).layers[0].rgb) h = (h ^ v) * 1099511628211ull;
+  EXPECT_EQ(h, kOldTargetRgbHash);
 }
 
 }  // namespace

@@ -10,6 +10,7 @@
 #include "common/codec/lossy_image.h"
 #include "common/render/metrics.h"
 #include "common/render/render_spp.h"
+#include "common/util/parallel.h"
 #include "tests/model/spp_test_util.h"
 
 namespace lf {
@@ -120,6 +121,90 @@ TEST(LossyImage, TruncatedAndCorruptedBlobs) {
   // Oversized: trailing bytes after the RIFF size still decode the frame (RIFF
   // size governs); the chunk layer's blob length bounds what is read.
   EXPECT_EQ(dec(blob), "OK");
+}
+
+// AV1 blobs (type 11, the rate target's colour): round trip 4:4:4 and 4:2:0,
+// the cq trade, the mask, and identical bytes for repeated encodes.
+TEST(Av1Image, RoundTripCqAndMask) {
+  Disk d;
+  for (bool c420 : {false, true}) {
+    auto hi = codec::EncodeAv1Image(d.rgb.data(), d.mask.data(), d.w, d.h, 8, 8, c420);
+    auto lo = codec::EncodeAv1Image(d.rgb.data(), d.mask.data(), d.w, d.h, 50, 8, c420);
+    ASSERT_TRUE(hi.ok() && lo.ok()) << hi.status().ToString();
+    EXPECT_TRUE(codec::IsAv1Blob(*hi));
+    EXPECT_EQ((*hi)[4], c420 ? 1 : 0);
+    EXPECT_LT(lo->size(), hi->size());
+    auto a = codec::DecodeLossyImage(*hi, d.w, d.h, d.mask.data());
+    auto b = codec::DecodeLossyImage(*lo, d.w, d.h, d.mask.data());
+    ASSERT_TRUE(a.ok() && b.ok()) << a.status().ToString();
+    EXPECT_GT(d.CoveredPsnr(*a), c420 ? 36.0 : 40.0) << c420;
+    EXPECT_GT(d.CoveredPsnr(*a), d.CoveredPsnr(*b));
+    for (size_t k = 0; k < d.mask.size(); ++k)
+      if (!d.mask[k]) { ASSERT_EQ((*a)[3 * k] | (*a)[3 * k + 1] | (*a)[3 * k + 2], 0) << k; }
+    EXPECT_EQ(*hi, *codec::EncodeAv1Image(d.rgb.data(), d.mask.data(), d.w, d.h, 8, 8, c420));
+  }
+  // WebP blobs still go through the same decoder.
+  EXPECT_FALSE(codec::IsAv1Blob(*codec::EncodeLossyImage(d.rgb.data(), d.mask.data(), d.w, d.h, 80)));
+  EXPECT_EQ(codec::EncodeAv1Image(d.rgb.data(), nullptr, d.w, d.h, 64).status().ToString(),
+            "InvalidArgument: AV1 image: cq 64 outside 0..63");
+  EXPECT_EQ(codec::EncodeAv1Image(d.rgb.data(), nullptr, d.w, d.h, 30, 10).status().ToString(),
+            "InvalidArgument: AV1 image: speed outside 0..9");
+  EXPECT_EQ(codec::EncodeAv1Image(d.rgb.data(), nullptr, 0, d.h, 30).status().ToString(),
+            "InvalidArgument: AV1 image: size 0x30 out of range (1..16383 per side)");
+}
+
+TEST(Av1Image, TruncatedOversizedAndCorruptedBlobs) {
+  Disk d;
+  auto blob = *codec::EncodeAv1Image(d.rgb.data(), d.mask.data(), d.w, d.h, 30, 8);
+  auto dec = [&](std::vector<uint8_t> b, uint32_t w = Disk::w, uint32_t h = Disk::h) {
+    return codec::DecodeLossyImage(b, w, h, d.mask.data()).status().ToString();
+  };
+  EXPECT_EQ(dec({blob.begin(), blob.begin() + 2}), "Corruption: AV1 image: truncated header (2 bytes)");
+  EXPECT_EQ(dec({blob.begin(), blob.begin() + 5}), "Corruption: AV1 image: no frame data");
+  EXPECT_EQ(dec({blob.begin(), blob.begin() + 7}), "Corruption: AV1 image: not an AV1 sequence, or truncated (2 bytes)");
+  // Cut inside the frame: an OBU runs past the end.
+  EXPECT_EQ(dec({blob.begin(), blob.end() - blob.size() / 3}),
+            "Corruption: AV1 image: not an AV1 sequence, or truncated (" +
+                std::to_string(blob.size() - blob.size() / 3 - codec::kAv1BlobHeaderSize) + " bytes)");
+  auto b = blob;
+  b[2] = 4;
+  EXPECT_EQ(dec(b), "Corruption: AV1 image: 4 channels, expected 3");
+  b = blob;
+  b[3] = 64;
+  EXPECT_EQ(dec(b), "Corruption: AV1 image: cq byte out of range");
+  b = blob;
+  b[4] = 2;
+  EXPECT_EQ(dec(b), "Corruption: AV1 image: unknown flags 2");
+  b = blob;
+  b[4] = 1;  // says 4:2:0, the frame is 4:4:4
+  EXPECT_EQ(dec(b), "Corruption: AV1 image: decoded frame's size or format disagrees with the blob header");
+  EXPECT_EQ(dec(blob, 40, 31), "Corruption: AV1 image: frame is 40x30, expected 40x31");
+  EXPECT_EQ(dec(blob, 0, 30), "Corruption: AV1 image: expected size out of range");
+  // Oversized: bytes after the frame are refused or ignored, never a crash.
+  b = blob;
+  b.insert(b.end(), 64, 0xa5);
+  std::string over = dec(b);
+  EXPECT_TRUE(over == "OK" || over.rfind("Corruption: AV1 image:", 0) == 0) << over;
+  // Every single-byte corruption of the frame: OK or Corruption, nothing else.
+  for (size_t i = codec::kAv1BlobHeaderSize; i < blob.size(); ++i) {
+    b = blob;
+    b[i] ^= 0x5a;
+    std::string r = dec(b);
+    ASSERT_TRUE(r == "OK" || r.rfind("Corruption: AV1 image:", 0) == 0) << i << ": " << r;
+  }
+}
+
+// The decoded image is the same bits for any number of threads decoding at
+// once (each decode single-threaded, our own YCbCr -> RGB).
+TEST(Av1Image, DecodeIsBitExactForAnyThreadCount) {
+  Disk d;
+  auto blob = *codec::EncodeAv1Image(d.rgb.data(), d.mask.data(), d.w, d.h, 24, 8);
+  const auto ref = *codec::DecodeLossyImage(blob, d.w, d.h, d.mask.data());
+  for (int threads : {1, 2, 4}) {
+    std::vector<std::vector<uint8_t>> out(16);
+    ParallelFor(16, threads, [&](int64_t i) { out[i] = *codec::DecodeLossyImage(blob, d.w, d.h, d.mask.data()); }, 1);
+    for (const auto& o : out) ASSERT_EQ(o, ref) << threads;
+  }
 }
 
 TEST(NearLosslessImage, MaxErrorIsBoundAndSmallerThanLossless) {
