@@ -1,8 +1,98 @@
 #!/usr/bin/env bash
-# The README's second command: installs what is missing, builds, runs every test.
+# The README's second command: installs what is missing, builds, runs every test;
+# then the sanitizer stages (docs/hardening.md, "Sanitizers"):
+#   build-asan  the whole suite (no benchmarks, no packaging tests) under ASan + UBSan
+#   build-tsan  the protocol, server and client tests under TSan
+# Both are clang, -O1 -gline-tables-only, unity builds, compiled under `nice -n 10`.
+# Every sanitizer report, in a test or in a process a test started (lfserve,
+# lfview, lfbuild ...), fails the stage: reports go to <tree>/sanitizer-logs/.
+#
+#   LF_SKIP_SANITIZERS=1 ./deploy/test.sh    # local runs only: CI runs every stage
+#   LF_ONLY_SANITIZERS=1 ./deploy/test.sh    # only the sanitizer stages
 set -euo pipefail
 cd "$(dirname "$0")/.."
-./deploy/install-deps.sh
-./deploy/build.sh
-cd "${BUILD_DIR:-build}"
-ctest --output-on-failure -j "${JOBS:-$(nproc)}" --timeout 900
+ROOT=$PWD
+JOBS=${JOBS:-$(nproc)}
+
+stage_start=0
+stage() {  # stage NAME: log the start of a stage
+  stage_name=$1
+  stage_start=$(date +%s)
+  echo "test.sh: stage ${stage_name}: start ($(date -u +%H:%M:%S) UTC, load $(cut -d' ' -f1-3 /proc/loadavg))"
+}
+stage_done() {
+  echo "test.sh: stage ${stage_name}: done in $(( $(date +%s) - stage_start )) s"
+}
+
+if [ "${LF_ONLY_SANITIZERS:-0}" != 1 ]; then
+  stage install-deps
+  ./deploy/install-deps.sh
+  stage_done
+
+  stage build
+  ./deploy/build.sh
+  stage_done
+
+  stage tests
+  (cd "${BUILD_DIR:-build}" && ctest --output-on-failure -j "$JOBS" --timeout 900)
+  stage_done
+fi
+
+if [ "${LF_SKIP_SANITIZERS:-0}" = 1 ]; then
+  echo "test.sh: LF_SKIP_SANITIZERS=1: sanitizer stages skipped"
+  exit 0
+fi
+
+# configure_sanitized DIR SANITIZER CMAKE_ARGS...
+configure_sanitized() {
+  local dir=$1 san=$2
+  shift 2
+  CC=clang CXX=clang++ cmake -S . -B "$dir" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DLF_SANITIZE="$san" \
+    -DLF_BUILD_BENCHMARKS=OFF -DCMAKE_UNITY_BUILD=ON -DCMAKE_UNITY_BUILD_BATCH_SIZE=16 "$@" \
+    >"$dir.configure.log" 2>&1 || { cat "$dir.configure.log"; exit 1; }
+}
+
+# run_sanitized DIR CTEST_ARGS...: ctest with every report written to DIR/sanitizer-logs;
+# fails when a test fails or when any process left a report.
+run_sanitized() {
+  local dir=$1
+  shift
+  local logs="$ROOT/$dir/sanitizer-logs"
+  rm -rf "$logs"
+  mkdir -p "$logs"
+  local rc=0
+  (cd "$dir" && \
+    ASAN_OPTIONS="detect_leaks=1:halt_on_error=1:detect_stack_use_after_return=1:strict_init_order=1:log_path=$logs/asan" \
+    LSAN_OPTIONS="suppressions=$ROOT/deploy/sanitizers/lsan.supp:print_suppressions=0" \
+    UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1:log_path=$logs/ubsan" \
+    TSAN_OPTIONS="halt_on_error=1:second_deadlock_stack=1:log_path=$logs/tsan:suppressions=$ROOT/deploy/sanitizers/tsan.supp" \
+    ctest --output-on-failure -j "$JOBS" --timeout 900 "$@") || rc=$?
+  if compgen -G "$logs/*" >/dev/null; then
+    echo "test.sh: sanitizer reports in $logs:"
+    for f in "$logs"/*; do echo "---- $f"; cat "$f"; done
+    rc=1
+  fi
+  return $rc
+}
+
+stage asan-build
+configure_sanitized build-asan address -DLF_FUZZ_MUTATIONS=200 \
+  "-DLF_TEST_AREAS=util;geometry;codec;acquire;render;model;protocol;server;client;tools;fuzz"
+nice -n 10 cmake --build build-asan -j "$JOBS"
+stage_done
+
+stage asan-tests
+run_sanitized build-asan
+stage_done
+
+# TSan: the multi-threaded networking code (server sessions, client library,
+# framing) and the tests that drive it against real lfserve processes.
+TSAN_TARGETS=(protocol_test lfserve_unit_test lfserve_process_test lfserve_view_order_test client_test)
+stage tsan-build
+configure_sanitized build-tsan thread -DLF_BUILD_VIEWER=OFF "-DLF_TEST_AREAS=protocol;server;client"
+nice -n 10 cmake --build build-tsan -j "$JOBS" --target "${TSAN_TARGETS[@]}"
+stage_done
+
+stage tsan-tests
+run_sanitized build-tsan
+stage_done

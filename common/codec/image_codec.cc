@@ -1,5 +1,6 @@
 #include "common/codec/image_codec.h"
 
+#include "common/codec/le_bytes.h"
 #include "common/codec/range_coder.h"
 
 #include <zstd.h>
@@ -17,15 +18,6 @@ namespace {
 enum BlobType : uint8_t { kImage = 1, kResidual = 2, kStencil = 3, kDepth = 4, kDepthBounded = 8, kDepthBoundedRange = 9,
                         kStencilRange = 10 };
 constexpr uint8_t kBlobMagic = 'L';
-
-void Put32(uint8_t* p, uint32_t v) {
-  for (int i = 0; i < 4; ++i) p[i] = static_cast<uint8_t>(v >> (8 * i));
-}
-uint32_t Get32(const uint8_t* p) {
-  uint32_t v = 0;
-  for (int i = 3; i >= 0; --i) v = (v << 8) | p[i];
-  return v;
-}
 
 Status CheckDims(uint32_t w, uint32_t h, uint32_t c) {
   if (w == 0 || h == 0 || w > kMaxImageSide || h > kMaxImageSide ||

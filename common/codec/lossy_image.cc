@@ -13,7 +13,7 @@
 namespace lf::codec {
 
 namespace {
-constexpr uint8_t kMagic = 'W';
+constexpr uint8_t kMagicWebp = 'W';
 constexpr uint8_t kTypeWebp = 5;
 constexpr uint8_t kMagicNear = 'N';
 constexpr uint8_t kTypeNear = 6;
@@ -266,7 +266,7 @@ StatusOr<std::vector<uint8_t>> EncodeLossyImage(const uint8_t* rgb, const uint8_
   }
   std::vector<uint8_t> out;
   out.reserve(kLossyBlobHeaderSize + wr.size);
-  out.push_back(kMagic);
+  out.push_back(kMagicWebp);
   out.push_back(kTypeWebp);
   out.push_back(3);
   out.push_back(static_cast<uint8_t>(quality));
@@ -279,7 +279,7 @@ StatusOr<std::vector<uint8_t>> DecodeLossyImage(std::span<const uint8_t> blob, u
                                                 const uint8_t* mask) {
   if (blob.size() < kLossyBlobHeaderSize)
     return Status::Corruption("lossy image: truncated header (" + std::to_string(blob.size()) + " bytes)");
-  if (blob[0] != kMagic || blob[1] != kTypeWebp) return Status::Corruption("lossy image: bad blob magic or type");
+  if (blob[0] != kMagicWebp || blob[1] != kTypeWebp) return Status::Corruption("lossy image: bad blob magic or type");
   if (blob[2] != 3)
     return Status::Corruption("lossy image: " + std::to_string(blob[2]) + " channels, expected 3");
   if (blob[3] < 1 || blob[3] > 100) return Status::Corruption("lossy image: quality byte out of range");

@@ -16,7 +16,7 @@ namespace lf::geometry {
 namespace {
 
 constexpr int G = Locator::kCellsPerOctantAxis;
-constexpr int G2 = Locator::kFastCellsPerOctantAxis;
+constexpr int GF = Locator::kFastCellsPerOctantAxis;
 // Float fast path error bound (see locator.h): |computed float dot - exact
 // u.n| <= 4.2e-7 for unit u, n; decisions need |dot| > kFastBound.
 constexpr float kFastBound = 1e-6f;
@@ -202,14 +202,14 @@ void Locator::BuildFast() {
 
   // Fine cell grid, one octant's addressing (cells meeting the shell
   // 1 +- 1e-5, so approximately normalised directions find a cell).
-  const double h = 1.0 / G2;
-  fast_rows_.assign(G2 * G2, FastRow{0, -1, -2});
+  const double h = 1.0 / GF;
+  fast_rows_.assign(GF * GF, FastRow{0, -1, -2});
   int count = 0;
-  for (int x = 0; x < G2; ++x)
-    for (int y = 0; y < G2; ++y) {
-      FastRow& r = fast_rows_[x * G2 + y];
+  for (int x = 0; x < GF; ++x)
+    for (int y = 0; y < GF; ++y) {
+      FastRow& r = fast_rows_[x * GF + y];
       r.start = count;
-      for (int z = 0; z < G2; ++z) {
+      for (int z = 0; z < GF; ++z) {
         double lo = (x * h) * (x * h) + (y * h) * (y * h) + (z * h) * (z * h);
         double hi = ((x + 1) * h) * ((x + 1) * h) + ((y + 1) * h) * ((y + 1) * h) + ((z + 1) * h) * ((z + 1) * h);
         if (lo <= 1.0 + 1e-5 && hi >= 1.0 - 1e-5) {
@@ -224,11 +224,11 @@ void Locator::BuildFast() {
   // Per cell: the deepest patch (level <= fast_levels_) holding all 8 corners
   // with margin kCellMargin; else the top faces not excluded by one plane.
   std::vector<std::vector<uint8_t>> lists(static_cast<size_t>(count) * 8);
-  ParallelFor(8 * G2, 0, [&](int64_t task) {
-    const int oct = static_cast<int>(task / G2), x = static_cast<int>(task % G2);
+  ParallelFor(8 * GF, 0, [&](int64_t task) {
+    const int oct = static_cast<int>(task / GF), x = static_cast<int>(task % GF);
     const glm::dvec3 sign((oct & 1) ? -1.0 : 1.0, (oct & 2) ? -1.0 : 1.0, (oct & 4) ? -1.0 : 1.0);
-    for (int y = 0; y < G2; ++y) {
-      const FastRow& r = fast_rows_[x * G2 + y];
+    for (int y = 0; y < GF; ++y) {
+      const FastRow& r = fast_rows_[x * GF + y];
       for (int z = r.first_z; z >= 0 && z <= r.last_z; ++z) {
         std::array<glm::dvec3, 8> cc;
         for (int s = 0; s < 8; ++s) {
@@ -335,10 +335,10 @@ inline bool RobustInside(const float* t, float x, float y, float z) {
 }  // namespace
 
 bool Locator::FastLocate(const FastDir& u, int level, uint32_t* dense) const {
-  const float ax = std::fabs(u.x) * G2, ay = std::fabs(u.y) * G2, az = std::fabs(u.z) * G2;
-  if (!(ax < G2 && ay < G2 && az < G2)) return false;
+  const float ax = std::fabs(u.x) * GF, ay = std::fabs(u.y) * GF, az = std::fabs(u.z) * GF;
+  if (!(ax < GF && ay < GF && az < GF)) return false;
   const int x = static_cast<int>(ax), y = static_cast<int>(ay), z = static_cast<int>(az);
-  const FastRow& r = fast_rows_[x * G2 + y];
+  const FastRow& r = fast_rows_[x * GF + y];
   if (z < r.first_z || z > r.last_z) return false;
   const int oct = (std::signbit(u.x) ? 1 : 0) | (std::signbit(u.y) ? 2 : 0) | (std::signbit(u.z) ? 4 : 0);
   const uint32_t e = fast_cells_[static_cast<size_t>(oct) * fast_cells_per_octant_ + r.start + (z - r.first_z)];
@@ -398,7 +398,7 @@ void Locator::LocateBlock(const glm::dvec3* p, int n, int level, PatchId* out, b
   alignas(32) float ux[kBatchBlock], uy[kBatchBlock], uz[kBatchBlock];
   alignas(32) int32_t start[kBatchBlock];
   alignas(32) uint32_t dense[kBatchBlock];
-  int32_t cell[kBatchBlock];  // pass 1a: row (x * G2 + y), 1b: cell index; -1: none
+  int32_t cell[kBatchBlock];  // pass 1a: row (x * GF + y), 1b: cell index; -1: none
   uint8_t ok[kBatchBlock];
   // Pass 1: directions, then cells in three sweeps so the loads of the rows
   // and then of the cells are all in flight at once (prefetched a sweep
@@ -421,15 +421,15 @@ void Locator::LocateBlock(const glm::dvec3* p, int n, int level, PatchId* out, b
     cell[i] = -1;
     if (!ok[i]) continue;
     ok[i] = 0;
-    const float ax = std::fabs(ux[i]) * G2, ay = std::fabs(uy[i]) * G2, az = std::fabs(uz[i]) * G2;
-    if (!(ax < G2 && ay < G2 && az < G2)) continue;
-    cell[i] = static_cast<int>(ax) * G2 + static_cast<int>(ay);
+    const float ax = std::fabs(ux[i]) * GF, ay = std::fabs(uy[i]) * GF, az = std::fabs(uz[i]) * GF;
+    if (!(ax < GF && ay < GF && az < GF)) continue;
+    cell[i] = static_cast<int>(ax) * GF + static_cast<int>(ay);
     __builtin_prefetch(&fast_rows_[cell[i]]);
   }
   for (int i = 0; i < n; ++i) {
     if (cell[i] < 0) continue;
     const FastRow& r = fast_rows_[cell[i]];
-    const int z = static_cast<int>(std::fabs(uz[i]) * G2);
+    const int z = static_cast<int>(std::fabs(uz[i]) * GF);
     if (z < r.first_z || z > r.last_z) {
       cell[i] = -1;
       continue;

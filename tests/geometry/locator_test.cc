@@ -53,7 +53,9 @@ std::string CheckUnique(Generator g, const glm::dvec3& p, int level) {
 class RandomPoints : public ::testing::TestWithParam<std::tuple<Generator, int>> {};
 
 TEST_P(RandomPoints, FastEqualsBruteForceAndInside) {
-  auto [g, level] = GetParam();
+  // Plain variables, not a structured binding: the lambda below captures them (clang 14).
+  const auto g = std::get<0>(GetParam());
+  const auto level = std::get<1>(GetParam());
   constexpr int64_t kPoints = 1'000'000;
   std::atomic<int64_t> failures{0};
   std::atomic<int64_t> not_nested{0};

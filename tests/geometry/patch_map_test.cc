@@ -10,7 +10,7 @@
 namespace lf::geometry {
 namespace {
 
-const Locator& Loc(Generator g) {
+const Locator& MapLoc(Generator g) {
   static const Locator k2sp(Generator::k2SP, 8);
   static const Locator kspp(Generator::kSPP, 8);
   return g == Generator::k2SP ? k2sp : kspp;
@@ -70,8 +70,8 @@ TEST(PatchMap, HintedMapEqualsFreshLocatePerPixel) {
       for (const View& v : views) {
         Camera cam = Cam(v.eye, v.fov, 97, 83, v.target);
         std::vector<uint8_t> fast(3 * 97 * 83), ref(3 * 97 * 83);
-        RasterStats a = RenderPatchMap(Loc(g), level, cam, fast.data(), 1);
-        RasterStats b = PerPixelLocateMap(Loc(g), level, cam, ref.data());
+        RasterStats a = RenderPatchMap(MapLoc(g), level, cam, fast.data(), 1);
+        RasterStats b = PerPixelLocateMap(MapLoc(g), level, cam, ref.data());
         EXPECT_EQ(a.pixels_hit, b.pixels_hit);
         for (size_t i = 0; i < fast.size(); i += 3) {
           ASSERT_TRUE(fast[i] == ref[i] && fast[i + 1] == ref[i + 1] && fast[i + 2] == ref[i + 2])
@@ -80,11 +80,11 @@ TEST(PatchMap, HintedMapEqualsFreshLocatePerPixel) {
         }
         // Threads split the rows; the result must not change.
         std::vector<uint8_t> par(fast.size());
-        RenderPatchMap(Loc(g), level, cam, par.data(), 0);
+        RenderPatchMap(MapLoc(g), level, cam, par.data(), 0);
         EXPECT_EQ(par, fast);
         // One LocateWithHint a pixel instead of batched rows: the same image.
         std::vector<uint8_t> hinted(fast.size());
-        RasterStats c = RenderPatchMap(Loc(g), level, cam, hinted.data(), 1, /*batched=*/false);
+        RasterStats c = RenderPatchMap(MapLoc(g), level, cam, hinted.data(), 1, /*batched=*/false);
         EXPECT_EQ(c.pixels_hit, a.pixels_hit);
         EXPECT_EQ(hinted, fast);
       }
@@ -96,8 +96,8 @@ TEST(PatchMap, HintedMapEqualsFreshLocateAtFullSizeAndDeeper) {
   Camera cam = Cam({0, 0.4, 2.6}, 50, 300, 300);
   for (int level : {6, 8}) {
     std::vector<uint8_t> fast(3 * 300 * 300), ref(3 * 300 * 300);
-    RasterStats a = RenderPatchMap(Loc(Generator::k2SP), level, cam, fast.data(), 1);
-    PerPixelLocateMap(Loc(Generator::k2SP), level, cam, ref.data());
+    RasterStats a = RenderPatchMap(MapLoc(Generator::k2SP), level, cam, fast.data(), 1);
+    PerPixelLocateMap(MapLoc(Generator::k2SP), level, cam, ref.data());
     EXPECT_GT(a.pixels_hit, 50000);
     EXPECT_EQ(fast, ref) << "level " << level;
   }

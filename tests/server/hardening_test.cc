@@ -26,7 +26,7 @@ using testing::ServerProcess;
 using testing::SyntheticModel;
 using Clock = std::chrono::steady_clock;
 
-constexpr int kWaitMs = 30000;
+constexpr int kHardeningWaitMs = 30000;
 
 double Since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
@@ -50,7 +50,7 @@ class HardeningTest : public ::testing::Test {
     return c.ok() ? std::move(*c) : nullptr;
   }
   // "CODE: text [fatal]" of the next Error, "closed" or "timeout".
-  static std::string NextError(Connection& c, int timeout_ms = kWaitMs) {
+  static std::string NextError(Connection& c, int timeout_ms = kHardeningWaitMs) {
     auto deadline = Clock::now() + std::chrono::milliseconds(timeout_ms);
     for (;;) {
       int left = static_cast<int>(std::chrono::duration_cast<std::chrono::milliseconds>(deadline - Clock::now()).count());
@@ -86,7 +86,7 @@ class HardeningTest : public ::testing::Test {
     auto c = Open(o);
     Outcome out;
     if (!c) return out;
-    EXPECT_TRUE(c->Handshake("", "changer", kWaitMs).ok());
+    EXPECT_TRUE(c->Handshake("", "changer", kHardeningWaitMs).ok());
     EXPECT_TRUE(c->Send(Subscribe("big")).ok());
     for (;;) {
       auto m = c->Receive(5000);
@@ -134,7 +134,7 @@ TEST_F(HardeningTest, FileOverwrittenInPlaceEndsStreamWithErrorNotBadChunks) {
   EXPECT_EQ(o.error.rfind("ERROR_MODEL_CHANGED: model 'big' chunk ", 0), 0u) << o.error << " / " << o.end;
   EXPECT_NE(o.error.find("changed in place"), std::string::npos) << o.error;
   EXPECT_LT(o.chunks, 1700);
-  EXPECT_TRUE(server_->WaitForLog("model_file_changed", kWaitMs));
+  EXPECT_TRUE(server_->WaitForLog("model_file_changed", kHardeningWaitMs));
 }
 
 // Finding 1: the served file truncated in place mid-stream: an Error frame,
@@ -172,7 +172,7 @@ TEST_F(HardeningTest, DamagedReplacementOnSighupKeepsLastGoodVersion) {
     ::close(fd);
   }
   server_->Signal(SIGHUP);
-  ASSERT_TRUE(server_->WaitForLog("catalog_loaded dir=" + dir + " models=1 skipped=2", kWaitMs)) << server_->Log();
+  ASSERT_TRUE(server_->WaitForLog("catalog_loaded dir=" + dir + " models=1 skipped=2", kHardeningWaitMs)) << server_->Log();
   EXPECT_NE(server_->Log().find("model_kept file=" + dir + "/m.lfm"), std::string::npos) << server_->Log();
   EXPECT_NE(server_->Log().find("model_skipped file=" + dir + "/n.lfm"), std::string::npos) << server_->Log();
   StreamOptions so;
@@ -180,13 +180,13 @@ TEST_F(HardeningTest, DamagedReplacementOnSighupKeepsLastGoodVersion) {
   so.model = "m";
   StreamClient c(so);
   ASSERT_TRUE(c.Start().ok());
-  Status s = c.Wait(kWaitMs);
+  Status s = c.Wait(kHardeningWaitMs);
   ASSERT_TRUE(s.ok()) << s.ToString();
   EXPECT_TRUE(*c.model()->AssembleFile() == good.bytes);
   // A good file put in place later is picked up.
   SyntheticModel fixed = testing::WriteSppModel(dir, "m", 3, 1000, 9);
   server_->Signal(SIGHUP);
-  ASSERT_TRUE(server_->WaitForLog("catalog_loaded dir=" + dir + " models=1 skipped=1", kWaitMs)) << server_->Log();
+  ASSERT_TRUE(server_->WaitForLog("catalog_loaded dir=" + dir + " models=1 skipped=1", kHardeningWaitMs)) << server_->Log();
 }
 
 std::string MakeCert() {
@@ -224,7 +224,7 @@ TEST_F(HardeningTest, TlsStalledHandshakeAndRefusal) {
   for (int i = 0; i < 2; ++i) {
     held.push_back(Open(t));
     ASSERT_TRUE(held.back());
-    ASSERT_TRUE(held.back()->Handshake("", "holder", kWaitMs).ok());
+    ASSERT_TRUE(held.back()->Handshake("", "holder", kHardeningWaitMs).ok());
   }
   auto extra = Open(t);
   ASSERT_TRUE(extra);
@@ -246,7 +246,7 @@ TEST_F(HardeningTest, IdleSocketsDoNotLockAnAddressOut) {
   auto t0 = Clock::now();
   auto c = Open(Co());
   ASSERT_TRUE(c);
-  auto w = c->Handshake("", "after-idle", kWaitMs);
+  auto w = c->Handshake("", "after-idle", kHardeningWaitMs);
   ASSERT_TRUE(w.ok()) << w.status().ToString();
   EXPECT_LT(Since(t0), 2.0);
   // The oldest idle one was told why.
@@ -256,7 +256,7 @@ TEST_F(HardeningTest, IdleSocketsDoNotLockAnAddressOut) {
   std::vector<std::unique_ptr<Connection>> live;
   for (int i = 0; i < 7; ++i) {
     live.push_back(Open(Co()));
-    ASSERT_TRUE(live.back()->Handshake("", "live", kWaitMs).ok()) << i;
+    ASSERT_TRUE(live.back()->Handshake("", "live", kHardeningWaitMs).ok()) << i;
   }
   auto refused = Open(Co());
   EXPECT_EQ(NextError(*refused, 5000), "ERROR_LIMIT: too many connections from 127.0.0.1 (limit 8) [fatal]");
@@ -268,7 +268,7 @@ TEST_F(HardeningTest, PingsDoNotKeepAnIdleSession) {
   testing::WriteSppModel(dir, "spp", 2, 1000);
   Start(dir, {"--idle-timeout-ms", "1500"});
   auto c = Open(Co());
-  ASSERT_TRUE(c->Handshake("", "pinger", kWaitMs).ok());
+  ASSERT_TRUE(c->Handshake("", "pinger", kHardeningWaitMs).ok());
   auto t0 = Clock::now();
   std::string got;
   for (int i = 0; i < 20 && got.empty(); ++i) {
@@ -302,7 +302,7 @@ TEST_F(HardeningTest, WrongAccessTokensBackOff) {
   for (int i = 0; i < 40; ++i) {
     auto c = Open(Co());
     ASSERT_TRUE(c);
-    auto w = c->Handshake("guess-" + std::to_string(i), "guesser", kWaitMs);
+    auto w = c->Handshake("guess-" + std::to_string(i), "guesser", kHardeningWaitMs);
     ASSERT_FALSE(w.ok());
     const std::string e = w.status().ToString();
     if (e.find("ERROR_UNAUTHENTICATED") != std::string::npos) ++unauthenticated;
@@ -320,7 +320,7 @@ TEST_F(HardeningTest, WrongAccessTokensBackOff) {
   Status last;
   for (int i = 0; i < 60; ++i) {
     auto ok = Open(Co());
-    auto w = ok->Handshake("s3cret-token", "right", kWaitMs);
+    auto w = ok->Handshake("s3cret-token", "right", kHardeningWaitMs);
     last = w.status();
     if (w.ok()) break;
     EXPECT_NE(last.ToString().find("too many wrong access tokens"), std::string::npos) << last.ToString();

@@ -22,7 +22,7 @@ namespace {
 using testing::ServerProcess;
 using testing::SyntheticModel;
 
-constexpr int kWaitMs = 30000;
+constexpr int kNewcomerWaitMs = 30000;
 
 class NewcomerTest : public ::testing::Test {
  protected:
@@ -66,7 +66,7 @@ class NewcomerTest : public ::testing::Test {
   // Polls until the series equals `want` (or 30 s pass); returns the last value.
   int64_t WaitMetric(const std::string& name, int64_t want) {
     int64_t v = INT64_MIN;
-    for (int i = 0; i < kWaitMs / 10; ++i) {
+    for (int i = 0; i < kNewcomerWaitMs / 10; ++i) {
       v = Metric(name);
       if (v == want) return v;
       std::this_thread::sleep_for(std::chrono::milliseconds(10));
@@ -79,7 +79,7 @@ class NewcomerTest : public ::testing::Test {
     auto c = Connection::Open(Co(receive_buffer));
     EXPECT_TRUE(c.ok()) << c.status().ToString();
     if (!c.ok()) return nullptr;
-    EXPECT_TRUE((*c)->Handshake("", "newcomer", kWaitMs).ok());
+    EXPECT_TRUE((*c)->Handshake("", "newcomer", kNewcomerWaitMs).ok());
     SubscribeOn(**c, model, stream_id, held, fingerprint);
     return std::move(*c);
   }
@@ -103,7 +103,7 @@ class NewcomerTest : public ::testing::Test {
   Seen Read(Connection& c, uint32_t id, bool until_level0 = false) {
     Seen s;
     for (;;) {
-      auto m = c.Receive(kWaitMs);
+      auto m = c.Receive(kNewcomerWaitMs);
       if (!m.ok() || !m->has_value()) {
         s.error = m.ok() ? "timeout" : m.status().ToString();
         return s;
@@ -153,7 +153,7 @@ TEST_F(NewcomerTest, EstablishedReaderWritesBoundedSlicesWhileANewcomerWaits) {
   o.model = "large";
   StreamClient big(o);
   ASSERT_TRUE(big.Start().ok());
-  Status s = big.Wait(kWaitMs);
+  Status s = big.Wait(kNewcomerWaitMs);
   ASSERT_TRUE(s.ok()) << s.ToString();
   auto file = big.model()->AssembleFile();
   ASSERT_TRUE(file.ok());
@@ -185,7 +185,7 @@ TEST_F(NewcomerTest, OffMeansNoSlices) {
   o.model = "spp";
   StreamClient c(o);
   ASSERT_TRUE(c.Start().ok());
-  ASSERT_TRUE(c.Wait(kWaitMs).ok());
+  ASSERT_TRUE(c.Wait(kNewcomerWaitMs).ok());
   EXPECT_EQ(Metric("newcomer_yields_total"), 0);
   EXPECT_EQ(Metric("newcomer_yield_write_bytes_max"), 0);
 }

@@ -1,0 +1,16 @@
+# Unity builds (-DCMAKE_UNITY_BUILD=ON: the sanitizer trees of deploy/test.sh).
+# Translation units that cannot share a unity file with their neighbours, and why.
+# Everything else of a target is compiled in batches of CMAKE_UNITY_BUILD_BATCH_SIZE.
+if(NOT CMAKE_UNITY_BUILD)
+  return()
+endif()
+# lfbuild: main.cc holds weak fallbacks of the subcommands the other files define.
+set_source_files_properties(${PROJECT_SOURCE_DIR}/server/lfbuild/main.cc DIRECTORY server PROPERTIES SKIP_UNITY_BUILD_INCLUSION ON)
+# Generated protobuf sources: each has file-local tables of the same names.
+set_source_files_properties(${PROJECT_BINARY_DIR}/common/model/two_sphere.pb.cc
+  ${PROJECT_BINARY_DIR}/common/model/spp.pb.cc
+  DIRECTORY common/model PROPERTIES SKIP_UNITY_BUILD_INCLUSION ON)
+# lftool: each subcommand file has its own Fail(), Row, DefaultPlotScript() ...
+if(TARGET lftool)
+  set_target_properties(lftool PROPERTIES UNITY_BUILD OFF)
+endif()
