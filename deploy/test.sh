@@ -3,7 +3,8 @@
 # then the sanitizer stages (docs/hardening.md, "Sanitizers"):
 #   build-asan  the whole suite (no benchmarks, no packaging tests) under ASan + UBSan
 #   build-tsan  the protocol, server and client tests under TSan
-# Both are clang, -O1 -gline-tables-only, unity builds, compiled under `nice -n 10`.
+# Both are -O1 -g1 (line tables) unity builds of the default compiler (gcc 12: clang 14
+# cannot compile lfserve's coroutines with libstdc++ 12), compiled under `nice -n 10`.
 # Every sanitizer report, in a test or in a process a test started (lfserve,
 # lfview, lfbuild ...), fails the stage: reports go to <tree>/sanitizer-logs/.
 #
@@ -14,14 +15,26 @@ cd "$(dirname "$0")/.."
 ROOT=$PWD
 JOBS=${JOBS:-$(nproc)}
 
-stage_start=0
-stage() {  # stage NAME: log the start of a stage
+# Each stage logs its start, its wall time and the CPU time of what it ran
+# (user + system of every process it waited for: the build's compilers, the tests).
+cpu_now() {  # CPU_NOW = user + system seconds of this shell's finished children
+  local f
+  f=$(mktemp)
+  times >"$f"
+  CPU_NOW=$(tail -1 "$f" | awk '{ s = 0; for (i = 1; i <= 2; i++) { split($i, a, "m"); s += a[1] * 60 + a[2] } printf "%.0f", s }')
+  rm -f "$f"
+}
+stage() {  # stage NAME
   stage_name=$1
   stage_start=$(date +%s)
+  cpu_now
+  stage_cpu=$CPU_NOW
   echo "test.sh: stage ${stage_name}: start ($(date -u +%H:%M:%S) UTC, load $(cut -d' ' -f1-3 /proc/loadavg))"
 }
 stage_done() {
-  echo "test.sh: stage ${stage_name}: done in $(( $(date +%s) - stage_start )) s"
+  cpu_now
+  echo "test.sh: stage ${stage_name}: done in $(( $(date +%s) - stage_start )) s" \
+       "(CPU $(( CPU_NOW - stage_cpu )) s, load $(cut -d' ' -f1-3 /proc/loadavg))"
 }
 
 if [ "${LF_ONLY_SANITIZERS:-0}" != 1 ]; then
@@ -47,7 +60,7 @@ fi
 configure_sanitized() {
   local dir=$1 san=$2
   shift 2
-  CC=clang CXX=clang++ cmake -S . -B "$dir" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DLF_SANITIZE="$san" \
+  cmake -S . -B "$dir" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DLF_SANITIZE="$san" \
     -DLF_BUILD_BENCHMARKS=OFF -DCMAKE_UNITY_BUILD=ON -DCMAKE_UNITY_BUILD_BATCH_SIZE=16 "$@" \
     >"$dir.configure.log" 2>&1 || { cat "$dir.configure.log"; exit 1; }
 }
