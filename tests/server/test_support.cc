@@ -170,13 +170,19 @@ StatusOr<std::unique_ptr<ServerProcess>> ServerProcess::Start(std::vector<std::s
 }
 
 ServerProcess::~ServerProcess() {
-  if (running()) {
+  std::lock_guard<std::mutex> lock(mu_);
+  if (RunningLocked()) {
     ::kill(pid_, SIGKILL);
     ::waitpid(pid_, &status_, 0);
   }
 }
 
 bool ServerProcess::running() {
+  std::lock_guard<std::mutex> lock(mu_);
+  return RunningLocked();
+}
+
+bool ServerProcess::RunningLocked() {
   if (pid_ < 0 || status_ != -1) return false;
   int st;
   pid_t r = ::waitpid(pid_, &st, WNOHANG);
@@ -198,6 +204,7 @@ int ServerProcess::Stop(int sig, int timeout_ms) {
     if (Clock::now() > deadline) return -1;
     std::this_thread::sleep_for(std::chrono::milliseconds(5));
   }
+  std::lock_guard<std::mutex> lock(mu_);
   if (WIFEXITED(status_)) return WEXITSTATUS(status_);
   if (WIFSIGNALED(status_)) return 128 + WTERMSIG(status_);
   return -1;

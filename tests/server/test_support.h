@@ -7,6 +7,7 @@
 
 #include <cstdint>
 #include <memory>
+#include <mutex>
 #include <string>
 #include <vector>
 
@@ -47,6 +48,8 @@ class ServerProcess {
   const std::string& host() const { return host_; }
   const std::string& metrics_address() const { return metrics_; }  // "HOST:PORT" or empty
   pid_t pid() const { return pid_; }
+  // running(), Stop() and Signal() may be called from several threads at once
+  // (a test's client callback stops the server while the test body polls).
   bool running();
   // Sends `sig` and waits up to timeout_ms for the exit; returns the exit
   // status (WEXITSTATUS, or 128 + signal), -1 on timeout.
@@ -60,6 +63,8 @@ class ServerProcess {
   pid_t pid_ = -1;
   uint16_t port_ = 0;
   std::string host_, metrics_, log_path_;
+  bool RunningLocked();  // mu_ held
+  std::mutex mu_;        // guards status_ and the reaping of pid_
   int status_ = -1;
 };
 
