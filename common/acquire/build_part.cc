@@ -97,7 +97,7 @@ class In {
 template <typename S, typename F>
 void ForStatsU64Head(S& s, F&& f) {
   f(s.raw), f(s.stencil), f(s.depth), f(s.image_predictive), f(s.image_residual), f(s.image_chosen),
-      f(s.image_lossy), f(s.residual_layers);
+      f(s.image_lossy), f(s.image_av1), f(s.residual_layers);
   for (auto& c : s.coding_layers) f(c);
   f(s.chunk);
 }
