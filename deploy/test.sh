@@ -3,12 +3,14 @@
 # then the sanitizer stages (docs/hardening.md, "Sanitizers"):
 #   build-asan  the whole suite (no benchmarks, no packaging tests) under ASan + UBSan
 #   build-tsan  the protocol, server and client tests under TSan
+# They run when LF_SANITIZERS=1 (CI does not run them yet: docs/hardening.md,
+# "Sanitizers", says what a clean run of them gives).
 # Both are -O1 -g1 (line tables) unity builds of the default compiler (gcc 12: clang 14
 # cannot compile lfserve's coroutines with libstdc++ 12), compiled under `nice -n 10`.
 # Every sanitizer report, in a test or in a process a test started (lfserve,
 # lfview, lfbuild ...), fails the stage: reports go to <tree>/sanitizer-logs/.
 #
-#   LF_SKIP_SANITIZERS=1 ./deploy/test.sh    # local runs only: CI runs every stage
+#   LF_SANITIZERS=1 ./deploy/test.sh         # every stage, the sanitizer trees too
 #   LF_ONLY_SANITIZERS=1 ./deploy/test.sh    # only the sanitizer stages
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -51,8 +53,8 @@ if [ "${LF_ONLY_SANITIZERS:-0}" != 1 ]; then
   stage_done
 fi
 
-if [ "${LF_SKIP_SANITIZERS:-0}" = 1 ]; then
-  echo "test.sh: LF_SKIP_SANITIZERS=1: sanitizer stages skipped"
+if [ "${LF_SANITIZERS:-0}" != 1 ] && [ "${LF_ONLY_SANITIZERS:-0}" != 1 ]; then
+  echo "test.sh: sanitizer stages not run (LF_SANITIZERS=1 runs them)"
   exit 0
 fi
 

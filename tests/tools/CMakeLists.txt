@@ -37,7 +37,17 @@ if(TARGET lfview AND TARGET lfserve AND TARGET lfbuild)
     LFVIEW_BIN="$<TARGET_FILE:lfview>" LFSERVE_BIN="$<TARGET_FILE:lfserve>" LFBUILD_BIN="$<TARGET_FILE:lfbuild>"
     LFVIEW_TEST_MODELS="${CMAKE_CURRENT_BINARY_DIR}/lfview_models")
   add_dependencies(lfview_integration_test lfview lfserve lfbuild)
-  gtest_discover_tests(lfview_integration_test DISCOVERY_TIMEOUT 30 PROPERTIES RUN_SERIAL TRUE TIMEOUT 240)
+  set(lfview_test_env "")
+  if(LF_SANITIZE STREQUAL "address")
+    # The lfview processes these tests start draw through Mesa (EGL, llvmpipe),
+    # which leaves 112 bytes in 2 allocations behind in a library it unloads
+    # before exit: the stacks have no frame to suppress by name. Leak checking
+    # stays on in every other test (lfview's own logic: lfview_core_test,
+    # lfview_decode_test); ASan and UBSan stay on here.
+    set(lfview_test_env ENVIRONMENT_MODIFICATION "ASAN_OPTIONS=string_append::detect_leaks=0")
+  endif()
+  gtest_discover_tests(lfview_integration_test DISCOVERY_TIMEOUT 30 PROPERTIES RUN_SERIAL TRUE TIMEOUT 240
+    ${lfview_test_env})
 endif()
 
 # ---- lfview's decode worker (issue 11): chunks decoded off the render thread,
