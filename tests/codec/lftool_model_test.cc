@@ -9,24 +9,13 @@
 #include "common/codec/model_file.h"
 #include "common/codec/vq.h"
 #include "common/util/file.h"
+#include "tests/util/shell.h"
 
 namespace lf::codec {
 namespace {
 
-struct ToolRun {
-  int rc;
-  std::string out;
-};
-ToolRun Lftool(const std::string& args) {
-  std::string cmd = std::string(LFTOOL_PATH) + " " + args + " 2>&1";
-  FILE* p = popen(cmd.c_str(), "r");
-  std::string out;
-  char buf[4096];
-  size_t n;
-  while ((n = fread(buf, 1, sizeof buf, p)) > 0) out.append(buf, n);
-  int st = pclose(p);
-  return {WIFEXITED(st) ? WEXITSTATUS(st) : -1, out};
-}
+using ToolRun = lf::testing::ShellRun;
+ToolRun Lftool(const std::string& args) { return lf::testing::RunShell(std::string(LFTOOL_PATH) + " " + args); }
 
 std::string MakeModel(const std::string& path) {
   ModelHeader h;

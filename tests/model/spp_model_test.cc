@@ -16,6 +16,7 @@
 #include "common/codec/image_codec.h"
 #include "common/util/file.h"
 #include "tests/model/spp_test_util.h"
+#include "tests/util/shell.h"
 
 namespace lf {
 namespace {
@@ -402,14 +403,9 @@ TEST(SppHeader, BadHeaders) {
 // ---- command lines ---------------------------------------------------------------
 
 std::string RunCmd(const std::string& cmd, int* rc) {
-  std::string out;
-  FILE* p = popen((cmd + " 2>&1").c_str(), "r");
-  char buf[4096];
-  size_t n;
-  while ((n = fread(buf, 1, sizeof buf, p)) > 0) out.append(buf, n);
-  int st = pclose(p);
-  *rc = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-  return out;
+  auto r = lf::testing::RunShell(cmd);
+  *rc = r.rc;
+  return r.out;
 }
 
 TEST(SppCli, BuildInfoRender) {

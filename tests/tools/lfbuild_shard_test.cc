@@ -14,22 +14,12 @@
 #include <gtest/gtest.h>
 
 #include "common/util/file.h"
+#include "tests/util/shell.h"
 
 namespace {
 
-struct ToolRun {
-  int rc;
-  std::string out;
-};
-ToolRun Shell(const std::string& cmd) {
-  FILE* p = popen((cmd + " 2>&1").c_str(), "r");
-  std::string out;
-  char buf[4096];
-  size_t n;
-  while ((n = fread(buf, 1, sizeof buf, p)) > 0) out.append(buf, n);
-  int st = pclose(p);
-  return {WIFEXITED(st) ? WEXITSTATUS(st) : -1, out};
-}
+using ToolRun = lf::testing::ShellRun;
+constexpr auto Shell = lf::testing::RunShell;
 
 std::vector<uint8_t> Bytes(const std::string& path) {
   auto b = lf::ReadFileBytes(path);

@@ -11,23 +11,13 @@
 
 #include "common/codec/model_file.h"
 #include "common/util/file.h"
+#include "tests/util/shell.h"
 
 namespace lf::codec {
 namespace {
 
-struct ToolRun {
-  int rc;
-  std::string out;
-};
-ToolRun Shell(const std::string& cmd) {
-  FILE* p = popen((cmd + " 2>&1").c_str(), "r");
-  std::string out;
-  char buf[4096];
-  size_t n;
-  while ((n = fread(buf, 1, sizeof buf, p)) > 0) out.append(buf, n);
-  int st = pclose(p);
-  return {WIFEXITED(st) ? WEXITSTATUS(st) : -1, out};
-}
+using ToolRun = lf::testing::ShellRun;
+constexpr auto Shell = lf::testing::RunShell;
 
 // The file with chunk `victim`'s payload replaced by `garbage` bytes of the
 // same raw size, compressed and checksummed as a good chunk would be.
