@@ -10,7 +10,9 @@
 // kernel (1 constant, 9 linear) x (1 + q) (the lookup level follows q smoothly).
 #include <algorithm>
 #include <chrono>
+#include <atomic>
 #include <cmath>
+#include <future>
 #include <memory>
 
 #include "client/lfview/decode_worker.h"
@@ -30,14 +32,23 @@ class TwoSphereView final : public ModelView {
   TwoSphereView(int threads, bool sync_decode, int locator_level) : threads_(threads), worker_(sync_decode) {
     if (locator_level < 0) return;
     // The renderer's locator tables take a few hundred ms to build and do
-    // not depend on the data: the worker builds them while the stream
-    // connects, and every renderer of this model shares them (render_2sp.h).
-    job_posted_ = true;
-    worker_.TryRun([this, level = std::min(locator_level, geometry::kMaxLevel)] {
+    // not depend on the data: they are built on a thread of their own from
+    // the moment the view exists (before the stream connects), beside the
+    // worker's decoding, and every renderer of this model shares them
+    // (render_2sp.h). A decoded model waits for them, not the worker.
+    locator_level_ = std::min(locator_level, geometry::kMaxLevel);
+    auto build = [level = locator_level_] {
       const double t0 = NowMsSteady(), c0 = ThreadCpuMs();
-      locator_ = geometry::SharedLocator(geometry::Generator::k2SP, level);
+      auto l = geometry::SharedLocator(geometry::Generator::k2SP, level);
       log::Debug("tsp_locator", {{"level", level}, {"ms", NowMsSteady() - t0}, {"cpu_ms", ThreadCpuMs() - c0}});
-    });
+      return l;
+    };
+    if (sync_decode) {
+      locator_ = build();
+      locator_ready_.store(true, std::memory_order_release);
+    } else {
+      locator_future_ = std::async(std::launch::async, build);
+    }
   }
 
   const char* kind_name() const override { return "2sp"; }
@@ -115,12 +126,17 @@ class TwoSphereView final : public ModelView {
       // worker's, not copied).
       if (model::CompleteLevelCount(*d->model) <= d->model->max_level()) base_ = model::CompleteLevels(*d->model);
       const double t3 = NowMsSteady();
-      d->renderer = std::make_unique<TwoSphereRenderer>(*d->model);
+      // With the shared locator still building, the renderer is made by the
+      // render thread once it is there (Collect), so the worker can go on
+      // decoding what arrives meanwhile.
+      if (!WaitsForLocator(*d->model) || locator_ready_.load(std::memory_order_acquire))
+        d->renderer = std::make_unique<TwoSphereRenderer>(*d->model);
       const double t4 = NowMsSteady();
       log::Debug("tsp_decode", {{"chunks", chunks.size()}, {"decoded_chunks", decoded_chunks},
                                 {"from_level", from}, {"levels_complete", complete},
                                 {"wait_ms", t0 - post_ms_}, {"copy_ms", t1 - t0}, {"decode_ms", t2 - t1},
-                                {"decode_cpu_ms", decode_cpu_ms}, {"base_ms", t3 - t2}, {"renderer_ms", t4 - t3}});
+                                {"decode_cpu_ms", decode_cpu_ms}, {"base_ms", t3 - t2}, {"renderer_ms", t4 - t3},
+                                {"renderer_deferred", d->renderer == nullptr}});
       job_result_ = std::move(d);
     });
     changed = Collect() || changed;  // synchronous: done already
@@ -128,7 +144,8 @@ class TwoSphereView final : public ModelView {
     return changed;
   }
 
-  bool decoding() const override { return job_posted_; }
+  // A job running, or a decoded model waiting for the locator.
+  bool decoding() const override { return job_posted_ || pending_ != nullptr; }
 
   bool ready() const override { return model_ && model_->levels_held() > 0; }
   double max_depth() const override { return ready() ? model_->levels_held() - 1 : 0.0; }
@@ -197,16 +214,41 @@ class TwoSphereView final : public ModelView {
     std::unique_ptr<TwoSphereRenderer> renderer;
     ~Decoded() { renderer.reset(); }
   };
-  // Render thread: takes a finished job's model; true when it changed.
+  // The renderer of `m` would share the locator being built here (and so
+  // must wait for it rather than build its own).
+  bool WaitsForLocator(const model::TwoSphereModel& m) const {
+    if (locator_level_ < 0) return false;
+    int deepest = std::clamp(std::max(m.max_level(), m.levels_held() - 1), 0, geometry::kMaxLevel);
+    return deepest == locator_level_;
+  }
+  // Render thread: the shared locator's tables are built (never blocks).
+  bool LocatorReady() {
+    if (locator_) return true;
+    if (!locator_future_.valid()) return locator_level_ < 0;
+    if (locator_future_.wait_for(std::chrono::seconds(0)) != std::future_status::ready) return false;
+    locator_ = locator_future_.get();
+    locator_ready_.store(true, std::memory_order_release);
+    return true;
+  }
+  // Render thread: takes a finished job's model (held in pending_ until the
+  // locator is built, a newer job's replacing it); true when the drawn
+  // model changed.
   bool Collect() {
-    if (!job_posted_ || !worker_.idle()) return false;
-    job_posted_ = false;
-    if (!job_result_) return false;
+    if (job_posted_ && worker_.idle()) {
+      job_posted_ = false;
+      if (job_result_) pending_ = std::move(job_result_);
+      job_result_.reset();
+    }
+    if (!pending_) return false;
+    if (!pending_->renderer) {
+      if (!LocatorReady()) return false;
+      pending_->renderer = std::make_unique<TwoSphereRenderer>(*pending_->model);  // shared locator: ~0.03 ms
+    }
     renderer_.reset();
-    model_ = std::move(job_result_->model);
-    renderer_ = std::move(job_result_->renderer);
-    job_result_.reset();
-    log::Debug("tsp_swap", {{"since_post_ms", NowMsSteady() - post_ms_}});
+    model_ = std::move(pending_->model);
+    renderer_ = std::move(pending_->renderer);
+    pending_.reset();
+    log::Debug("tsp_swap", {{"since_post_ms", NowMsSteady() - post_ms_}, {"levels_held", model_->levels_held()}});
     return true;
   }
 
@@ -226,8 +268,15 @@ class TwoSphereView final : public ModelView {
   // Written by the worker's job, read after it finished (decode_worker.h).
   std::unique_ptr<Decoded> job_result_;
   Status job_status_;
+  std::unique_ptr<Decoded> pending_;  // render thread's: decoded, waiting for the locator
   model::TwoSphereModel base_;  // the worker's: complete levels decoded so far
-  std::shared_ptr<const geometry::Locator> locator_;  // written by the first job: kept for the renderers
+  // The shared locator of locator_level_ (< 0: none; each renderer gets
+  // its own from SharedLocator): built by locator_future_'s thread, then
+  // held by the render thread (locator_) for the renderers to share.
+  int locator_level_ = -1;
+  std::shared_ptr<const geometry::Locator> locator_;
+  std::atomic<bool> locator_ready_{false};  // locator_ set: jobs may make renderers
+  std::future<std::shared_ptr<const geometry::Locator>> locator_future_;  // joins on destruction
   DecodeWorker worker_;  // last: stopped before the members above go
 };
 

@@ -283,6 +283,9 @@ TEST_F(DecodeTest, ViewDestroyedWhileDecodingStopsCleanly) {
     ASSERT_TRUE(v->Update(*pm, pm->chunk_count(), true).ok());
     auto t = MakeTwoSphereView(2, false);
     (void)t;
+    // A 2SP view destroyed while its locator thread still builds the tables.
+    auto u = MakeTwoSphereView(2, false, 3);
+    EXPECT_FALSE(u->ready());
   }  // destroyed with the job running or queued: joins, no use after free (ASan/TSan builds)
 }
 
