@@ -246,24 +246,33 @@ struct TargetChoice {
 // within the bound.
 constexpr int kMaxLossyTrials = 3;
 // The rate target's colour codec: AV1 4:4:4 (common/codec/lossy_image.h).
-// The search runs at kTargetAv1SearchSpeed; the chosen cq is then encoded
-// once more at kTargetAv1FinalSpeed (at the same cq about the same PSNR and
-// ~10% fewer bytes, at ~4x the time; docs/spp-compression.md), kept when it
-// still reaches the target and is smaller. The search's "quality" is
+// Images on their own are searched at kTargetAv1SearchSpeed; the chosen cq is
+// then encoded once more at kTargetAv1FinalSpeed (at the same cq about the
+// same PSNR and ~10% fewer bytes, at ~4x the time; docs/spp-compression.md),
+// kept when it still reaches the target and is smaller. Residuals against the
+// warped parent are searched at kTargetAv1ResidualSpeed and not re-encoded:
+// on residuals the fast speeds lose far more (truck, level 1, 256 texels, at
+// 36 dB: speed 8 needs 1.9x the bytes of speed 7), so a speed-8 search picks a
+// cq that the slower speed overshoots by ~2.5 dB. The search's "quality" is
 // 64 - cq (1..64, higher is better), about 0.42 dB per step on the truck.
 constexpr int kTargetAv1SearchSpeed = 8;
 constexpr int kTargetAv1FinalSpeed = 7;
+constexpr int kTargetAv1ResidualSpeed = 7;
 constexpr double kAv1DbPerQuality = 0.42;
 constexpr int kAv1MaxQuality = codec::kAv1MaxCq + 1;
 template <typename Finish>
 StatusOr<bool> SearchLossy(const uint8_t* src, const uint8_t* mask, const uint8_t* truth, uint32_t w, uint32_t h,
-                          double target, size_t bound, int hint, Finish&& finish, std::vector<uint8_t>* best,
-                          int* best_q, std::vector<uint8_t>* best_image) {
+                          double target, size_t bound, int hint, int search_speed, Finish&& finish,
+                          std::vector<uint8_t>* best, int* best_q, std::vector<uint8_t>* best_image) {
   const size_t n = static_cast<size_t>(w) * h;
   const int max_q = kAv1MaxQuality;
   const double db_per_q = kAv1DbPerQuality;
+  // The don't-care fill of the uncovered texels, made once for every trial
+  // (EncodeAv1Image would make the same fill per call).
+  std::vector<uint8_t> filled(src, src + 3 * n);
+  codec::FillUncovered(filled.data(), mask, w, h);
   auto encode = [&](int q, int speed) {
-    return codec::EncodeAv1Image(src, mask, w, h, kAv1MaxQuality - q, speed, /*chroma420=*/false);
+    return codec::EncodeAv1Image(filled.data(), nullptr, w, h, kAv1MaxQuality - q, speed, /*chroma420=*/false);
   };
   int lo = 1, hi = max_q;  // untested qualities that may still be the answer
   bool found = false;
@@ -274,7 +283,7 @@ StatusOr<bool> SearchLossy(const uint8_t* src, const uint8_t* mask, const uint8_
   std::vector<uint8_t> image(3 * n);
   int q = std::clamp(hint > 0 ? hint : 34, 1, max_q);
   while (lo <= hi && !(found && trials >= kMaxLossyTrials)) {
-    LF_ASSIGN_OR_RETURN(std::vector<uint8_t> blob, encode(q, kTargetAv1SearchSpeed));
+    LF_ASSIGN_OR_RETURN(std::vector<uint8_t> blob, encode(q, search_speed));
     LF_ASSIGN_OR_RETURN(std::vector<uint8_t> dec, codec::DecodeLossyImage(blob, w, h, mask));
     finish(dec.data(), image.data());
     ++trials;
@@ -304,7 +313,7 @@ StatusOr<bool> SearchLossy(const uint8_t* src, const uint8_t* mask, const uint8_
       next = q + (target - p) / db_per_q;
     q = std::clamp(static_cast<int>(std::ceil(next - 1e-9)), lo, hi);
   }
-  if (found && kTargetAv1FinalSpeed != kTargetAv1SearchSpeed) {
+  if (found && kTargetAv1FinalSpeed < search_speed) {  // slower (lower) speeds only
     LF_ASSIGN_OR_RETURN(std::vector<uint8_t> blob, encode(*best_q, kTargetAv1FinalSpeed));
     if (blob.size() < best->size()) {
       LF_ASSIGN_OR_RETURN(std::vector<uint8_t> dec, codec::DecodeLossyImage(blob, w, h, mask));
@@ -467,11 +476,11 @@ StatusOr<TargetChoice> ChooseForTarget(const SppLayer& l, const SppFrame& f, con
     for (int pass = 0; pass < 2 && bound == SIZE_MAX; ++pass) {
       if (residual_first == (pass == 0)) {
         LF_ASSIGN_OR_RETURN(bool ok, SearchLossy(residual.data(), mask, rgb, f.width, f.height, target, bound, hint,
-                                                add, &blob, &q, &img));
+                                                kTargetAv1ResidualSpeed, add, &blob, &q, &img));
         adopt(ok, 5);
       } else {
-        LF_ASSIGN_OR_RETURN(bool ok, SearchLossy(rgb, mask, rgb, f.width, f.height, target, bound, hint, copy, &blob, &q,
-                                                &img));
+        LF_ASSIGN_OR_RETURN(bool ok, SearchLossy(rgb, mask, rgb, f.width, f.height, target, bound, hint,
+                                                kTargetAv1SearchSpeed, copy, &blob, &q, &img));
         adopt(ok, 2);
       }
     }
@@ -482,8 +491,8 @@ StatusOr<TargetChoice> ChooseForTarget(const SppLayer& l, const SppFrame& f, con
       adopt(ok, 3);
     }
   } else {
-    LF_ASSIGN_OR_RETURN(bool ok, SearchLossy(rgb, mask, rgb, f.width, f.height, target, bound, hint, copy, &blob, &q,
-                                                &img));
+    LF_ASSIGN_OR_RETURN(bool ok, SearchLossy(rgb, mask, rgb, f.width, f.height, target, bound, hint,
+                                                kTargetAv1SearchSpeed, copy, &blob, &q, &img));
     adopt(ok, 2);
     LF_ASSIGN_OR_RETURN(ok, SearchNear(rgb, mask, f.width, f.height, target, zstd_level, nullptr, bound, &blob));
     adopt(ok, 3);

@@ -347,6 +347,7 @@ int Main(int argc, char** argv) {
   int level = 3, resolution = 96;
   std::string figure;
   int64_t figure_pencil = 0;
+  bool residuals = false;
   flags.Add("--scene", &scene, "built-in scene or mesh file to build a lossless SPP model of");
   flags.Add("--model", &model_path, "use this (lossless) model's images instead of building");
   flags.Add("--level", &level, "SPP level of the built model");
@@ -364,6 +365,8 @@ int Main(int argc, char** argv) {
   flags.Add("--distances", &dists, "--next-codecs: JPEG XL distances (x10 in the table), comma-separated");
   flags.Add("--speeds", &speeds, "--next-codecs: AV1 speeds (cpu-used), comma-separated");
   flags.Add("--efforts", &efforts, "--next-codecs: JPEG XL efforts, comma-separated");
+  flags.Add("--residuals", &residuals, "--next-codecs: code the children's residuals against their lossless "
+            "parent's dense warp (as coding 5 stores them) instead of the whole images");
   flags.Add("--at-db", &at_db, "--next-codecs: the PSNR at which bytes are compared");
   flags.Add("--figure", &figure, "only write a PNG of one child pencil at the first rate target (truth, warped "
                                  "decoded parent, decode, error x8) and exit");
@@ -404,9 +407,24 @@ int Main(int argc, char** argv) {
 
   std::vector<Img> imgs;
   uint64_t texels = 0, covered = 0;
+  std::vector<std::vector<uint8_t>> residual_store;  // --residuals: the images imgs points into
+  if (residuals) residual_store.reserve(m->pencil_count() * model::kSppMaxLayers);
   for (const auto& p : m->pencils())
-    for (const auto& l : p.layers) {
-      imgs.push_back({l.rgb.data(), l.stencil.data(), p.frame.width, p.frame.height});
+    for (size_t li = 0; li < p.layers.size(); ++li) {
+      const auto& l = p.layers[li];
+      if (residuals) {
+        if (p.id.level() == 0) continue;
+        const model::SppPencil& parent = m->pencil(m->ImageOf(p.id.Parent()));
+        const size_t n = p.frame.texels();
+        std::vector<uint8_t> dense(3 * n);
+        model::WarpPredictionDense(parent, static_cast<int>(li), p.frame, l, dense.data());
+        std::vector<uint8_t> res(3 * n);
+        codec::MakeLossyResidual(l.rgb.data(), dense.data(), l.stencil.data(), n, res.data());
+        residual_store.push_back(std::move(res));
+        imgs.push_back({residual_store.back().data(), l.stencil.data(), p.frame.width, p.frame.height});
+      } else {
+        imgs.push_back({l.rgb.data(), l.stencil.data(), p.frame.width, p.frame.height});
+      }
       texels += p.frame.texels();
       for (uint8_t s : l.stencil) covered += s;
     }
