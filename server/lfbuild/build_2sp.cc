@@ -144,13 +144,7 @@ int RunBuild2sp(int argc, char** argv, const MergedParts* merged) {
     if (flags.WasSet("--shard")) {
       BuildPart part;
       BuildPartInfo& pi = part.info;
-      pi.command = "2sp";
-      pi.args = CanonicalBuildArgs(argc, argv);
-      pi.scene = scene_name;
-      pi.scene_fingerprint = fingerprint;
-      pi.shard = shard.index;
-      pi.shards = shard.count;
-      std::tie(pi.first, pi.end) = ShardRange(shard.index, shard.count, model::kTopPairs);
+      pi = NewPartInfo("2sp", argc, argv, scene_name, fingerprint, shard, model::kTopPairs);
       pi.max_level = bo.max_level;
       pi.transform = xf;
       pi.triangles = triangles;
@@ -165,21 +159,10 @@ int RunBuild2sp(int argc, char** argv, const MergedParts* merged) {
         rays += t.rays;
         for (const auto& l : t.rgb) nodes += l.size();
       }
-      if (Status s = WriteBuildPart(part, out); !s.ok()) return Fail(s);
-      std::error_code ec;
-      uint64_t bytes = std::filesystem::file_size(out, ec);
-      double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-      if (json) {
-        nlohmann::json j = {{"kind", "2sp"}, {"part", out}, {"shard", shard.index}, {"shards", shard.count},
-                            {"first_pair", pi.first}, {"end_pair", pi.end}, {"nodes", nodes}, {"rays_traced", rays},
-                            {"scene_fingerprint", fingerprint}, {"bytes", bytes},
-                            {"load_seconds", std::chrono::duration<double>(t1 - t0).count()}, {"build_seconds", secs}};
-        std::printf("%s\n", j.dump().c_str());
-      } else {
-        std::fprintf(stderr, "lfbuild 2sp: %s: shard %u/%u, pairs [%u, %u), %llu nodes, %llu bytes in %.2f s -> %s\n",
-                     scene_name.c_str(), shard.index, shard.count, pi.first, pi.end,
-                     static_cast<unsigned long long>(nodes), static_cast<unsigned long long>(bytes), secs, out.c_str());
-      }
+      nlohmann::json report = {{"first_pair", pi.first}, {"end_pair", pi.end}, {"nodes", nodes}, {"rays_traced", rays}};
+      std::string what = "pairs [" + std::to_string(pi.first) + ", " + std::to_string(pi.end) + "), " +
+                         std::to_string(nodes) + " nodes";
+      if (Status s = WriteAndReportPart(part, out, json, std::move(report), what, t0, t1); !s.ok()) return Fail(s);
       return 0;
     }
     built = BuildTwoSphere(**tracer, bo, &bs);

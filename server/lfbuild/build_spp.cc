@@ -134,13 +134,7 @@ int RunBuildSpp(int argc, char** argv, const MergedParts* merged) {
     if (flags.WasSet("--shard")) {
       BuildPart part;
       BuildPartInfo& pi = part.info;
-      pi.command = "spp";
-      pi.args = CanonicalBuildArgs(argc, argv);
-      pi.scene = scene_name;
-      pi.scene_fingerprint = fingerprint;
-      pi.shard = shard.index;
-      pi.shards = shard.count;
-      std::tie(pi.first, pi.end) = ShardRange(shard.index, shard.count, kSppRootFaces);
+      pi = NewPartInfo("spp", argc, argv, scene_name, fingerprint, shard, kSppRootFaces);
       pi.max_level = level;
       pi.transform = xf;
       pi.background = (*tracer)->background();
@@ -149,21 +143,10 @@ int RunBuildSpp(int argc, char** argv, const MergedParts* merged) {
           BuildSppShard(**tracer, o, static_cast<int>(pi.first), static_cast<int>(pi.end));
       if (!owners.ok()) return fail(owners.status());
       part.owners = std::move(owners).value();
-      if (Status s = WriteBuildPart(part, out); !s.ok()) return fail(s);
-      std::error_code ec;
-      uint64_t bytes = std::filesystem::file_size(out, ec);
-      double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-      if (json) {
-        nlohmann::json j = {{"kind", "spp"}, {"part", out}, {"shard", shard.index}, {"shards", shard.count},
-                            {"first_face", pi.first}, {"end_face", pi.end}, {"images", part.owners.size()},
-                            {"scene_fingerprint", fingerprint}, {"bytes", bytes},
-                            {"load_seconds", std::chrono::duration<double>(t1 - t0).count()}, {"build_seconds", secs}};
-        std::printf("%s\n", j.dump().c_str());
-      } else {
-        std::fprintf(stderr, "lfbuild spp: %s: shard %u/%u, root pencils [%u, %u), %zu images, %llu bytes in %.2f s -> %s\n",
-                     scene_name.c_str(), shard.index, shard.count, pi.first, pi.end, part.owners.size(),
-                     static_cast<unsigned long long>(bytes), secs, out.c_str());
-      }
+      nlohmann::json report = {{"first_face", pi.first}, {"end_face", pi.end}, {"images", part.owners.size()}};
+      std::string what = "root pencils [" + std::to_string(pi.first) + ", " + std::to_string(pi.end) + "), " +
+                         std::to_string(part.owners.size()) + " images";
+      if (Status s = WriteAndReportPart(part, out, json, std::move(report), what, t0, t1); !s.ok()) return fail(s);
       return 0;
     }
     r = BuildSpp(**tracer, o);

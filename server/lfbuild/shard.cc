@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cstdio>
 #include <cstdlib>
+#include <filesystem>
 #include <string>
 
 #include "common/util/file.h"
@@ -56,6 +57,45 @@ std::vector<std::string> CanonicalBuildArgs(int argc, char** argv) {
 Status WriteBuildPart(const BuildPart& part, const std::string& out) {
   LF_ASSIGN_OR_RETURN(std::vector<uint8_t> bytes, EncodeBuildPart(part));
   return WriteFileAtomic(out, bytes);
+}
+
+BuildPartInfo NewPartInfo(const char* command, int argc, char** argv, const std::string& scene,
+                          const std::string& fingerprint, ShardSpec shard, uint32_t roots) {
+  BuildPartInfo pi;
+  pi.command = command;
+  pi.args = CanonicalBuildArgs(argc, argv);
+  pi.scene = scene;
+  pi.scene_fingerprint = fingerprint;
+  pi.shard = shard.index;
+  pi.shards = shard.count;
+  std::tie(pi.first, pi.end) = ShardRange(shard.index, shard.count, roots);
+  return pi;
+}
+
+Status WriteAndReportPart(const BuildPart& part, const std::string& out, bool json, nlohmann::json report,
+                          const std::string& what, std::chrono::steady_clock::time_point t0,
+                          std::chrono::steady_clock::time_point t1) {
+  LF_RETURN_IF_ERROR(WriteBuildPart(part, out));
+  const BuildPartInfo& pi = part.info;
+  std::error_code ec;
+  const uint64_t bytes = std::filesystem::file_size(out, ec);
+  const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  if (json) {
+    report["kind"] = pi.command;
+    report["part"] = out;
+    report["shard"] = pi.shard;
+    report["shards"] = pi.shards;
+    report["scene_fingerprint"] = pi.scene_fingerprint;
+    report["bytes"] = bytes;
+    report["load_seconds"] = std::chrono::duration<double>(t1 - t0).count();
+    report["build_seconds"] = secs;
+    std::printf("%s\n", report.dump().c_str());
+  } else {
+    std::fprintf(stderr, "lfbuild %s: %s: shard %u/%u, %s, %llu bytes in %.2f s -> %s\n", pi.command.c_str(),
+                 pi.scene.c_str(), pi.shard, pi.shards, what.c_str(), static_cast<unsigned long long>(bytes), secs,
+                 out.c_str());
+  }
+  return Status::Ok();
 }
 
 int RunMerge(int argc, char** argv) {
