@@ -100,6 +100,12 @@ bool NearLoop(const uint8_t* src, const uint8_t* mask, uint32_t w, uint32_t h, i
     }
   return true;
 }
+
+// Destroys an initialised libaom encoder or decoder context on scope exit.
+struct AomContextCloser {
+  aom_codec_ctx_t* ctx;
+  ~AomContextCloser() { aom_codec_destroy(ctx); }
+};
 }  // namespace
 
 StatusOr<std::vector<uint8_t>> EncodeNearLosslessImage(const uint8_t* rgb, const uint8_t* mask, uint32_t w,
@@ -333,10 +339,7 @@ StatusOr<std::vector<uint8_t>> EncodeAv1Image(const uint8_t* rgb, const uint8_t*
   aom_codec_ctx_t ctx;
   if (aom_codec_enc_init(&ctx, iface, &cfg, 0) != AOM_CODEC_OK)
     return Status::Internal("AV1 image: aom_codec_enc_init failed");
-  struct Closer {
-    aom_codec_ctx_t* c;
-    ~Closer() { aom_codec_destroy(c); }
-  } closer{&ctx};
+  AomContextCloser closer{&ctx};
   aom_codec_control(&ctx, AOME_SET_CPUUSED, speed);
   aom_codec_control(&ctx, AOME_SET_CQ_LEVEL, cq);
   aom_codec_control(&ctx, AOME_SET_TUNING, AOM_TUNE_PSNR);
@@ -431,10 +434,7 @@ StatusOr<std::vector<uint8_t>> DecodeAv1(std::span<const uint8_t> blob, uint32_t
   aom_codec_ctx_t ctx;
   if (aom_codec_dec_init(&ctx, iface, &cfg, 0) != AOM_CODEC_OK)
     return Status::Internal("AV1 image: aom_codec_dec_init failed");
-  struct Closer {
-    aom_codec_ctx_t* c;
-    ~Closer() { aom_codec_destroy(c); }
-  } closer{&ctx};
+  AomContextCloser closer{&ctx};
   if (aom_codec_decode(&ctx, obu.data(), obu.size(), nullptr) != AOM_CODEC_OK)
     return Status::Corruption("AV1 image: frame does not decode (truncated or corrupted)");
   aom_codec_iter_t it = nullptr;
