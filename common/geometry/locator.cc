@@ -28,6 +28,11 @@ constexpr double kCellMargin = 2e-6;
 // Child slot from the mask of negative centre-plane dots (bit k: plane k):
 // the first negative plane k gives slot k + 1, none gives slot 0.
 constexpr uint32_t kSlotLut = 0x12131210u;
+// The AVX-512 batch kernel prefetches the lanes' entries of the tables
+// larger than this (the 2SP level-5 centre planes, 2.2 MB; the fine cells,
+// 1.2 MB); smaller tables stay in L2 (1 MB a core here) and the per-lane
+// prefetch loop would cost more than it saves (measured).
+constexpr size_t kPrefetchBytes = 600000;
 
 inline glm::dvec3 UnitNormal(const glm::dvec3& a, const glm::dvec3& b) {
   glm::dvec3 n = Cross(a, b - a);  // = a x b, accurate for close a, b
@@ -373,6 +378,15 @@ PatchId Locator::FinishFast(const glm::dvec3& p, int lv, uint32_t dense, int lev
   return Descend(*d, id, CornersOf(id), 0, level);
 }
 
+bool Locator::HasAvx512() {
+#if defined(__x86_64__)
+  static const bool k = HasAvx2() && __builtin_cpu_supports("avx512f");
+  return k;
+#else
+  return false;
+#endif
+}
+
 bool Locator::HasAvx2() {
 #if defined(__x86_64__)
   static const bool k = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
@@ -391,9 +405,21 @@ void Locator::LocateBatch(const glm::dvec3* p, size_t n, int level, PatchId* out
     for (size_t i = 0; i < n; ++i) out[i] = Locate(p[i], level);
     return;
   }
-  const bool avx2 = path != BatchPath::kScalar && HasAvx2();
-  for (size_t b = 0; b < n; b += kBatchBlock)
-    LocateBlock(p + b, static_cast<int>(std::min<size_t>(kBatchBlock, n - b)), level, out + b, avx2);
+  const BatchPath k = ResolveBatchPath(path);
+  for (size_t b = 0; b < n; b += kBatchBlock) {
+    const int m = static_cast<int>(std::min<size_t>(kBatchBlock, n - b));
+    if (k == BatchPath::kAvx512) LocateBlockAvx512(p + b, m, level, out + b);
+    else LocateBlock(p + b, m, level, out + b, k == BatchPath::kAvx2);
+  }
+}
+
+Locator::BatchPath Locator::ResolveBatchPath(BatchPath path) {
+  if (path == BatchPath::kAuto || path == BatchPath::kAvx512) {
+    if (HasAvx512()) return BatchPath::kAvx512;
+    path = BatchPath::kAvx2;
+  }
+  if (path == BatchPath::kAvx2 && HasAvx2()) return BatchPath::kAvx2;
+  return BatchPath::kScalar;
 }
 
 void Locator::LocateBlock(const glm::dvec3* p, int n, int level, PatchId* out, bool avx2) const {
@@ -568,7 +594,203 @@ __attribute__((target("avx2,fma"))) void Locator::DescendLanesAvx2(const float* 
     }
   }
 }
+
+// GCC 12's AVX-512 headers trip -Wmaybe-uninitialized on their own
+// _mm512_undefined_* placeholders (a false positive).
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+__attribute__((target("avx512f,avx2,fma"))) void Locator::LocateBlockAvx512(const glm::dvec3* p, int n, int level,
+                                                                             PatchId* out) const {
+  // Lanes of 16; a block is up to 4 groups, each pass runs over all groups
+  // so the groups' gathers (independent cache misses) are in flight together.
+  alignas(64) float ux[kBatchBlock], uy[kBatchBlock], uz[kBatchBlock];
+  alignas(64) int32_t start[kBatchBlock];
+  alignas(64) uint32_t dense[kBatchBlock];
+  alignas(64) uint32_t entry[kBatchBlock];
+  uint8_t ok[kBatchBlock];
+  const int groups = (n + 15) / 16;
+  __mmask16 okm[kBatchBlock / 16], cand[kBatchBlock / 16];
+  // Software prefetch only for the tables that do not stay in L2 (its cost,
+  // a scalar loop over the lanes, exceeds the gain for the small ones).
+  bool big[kFastLevels + 1];
+  for (int k = 0; k <= kFastLevels; ++k)
+    big[k] = (static_cast<size_t>(TopFaces(g_)) << (2 * k)) * sizeof(FPlanes) > kPrefetchBytes;
+  const bool big_cells = fast_cells_.size() * sizeof(uint32_t) > kPrefetchBytes;
+  const __m512i vlevel = _mm512_set1_epi32(level);
+  // Pass 1a: directions, the arithmetic of FastPrepareImpl (double
+  // normalisation, rounded to float), 8 points per step: 24 doubles in three
+  // loads, de-interleaved by two-source permutes.
+  const __m512i ix1 = _mm512_setr_epi64(0, 3, 6, 9, 12, 15, 0, 0), ix2 = _mm512_setr_epi64(0, 1, 2, 3, 4, 5, 10, 13);
+  const __m512i iy1 = _mm512_setr_epi64(1, 4, 7, 10, 13, 0, 0, 0), iy2 = _mm512_setr_epi64(0, 1, 2, 3, 4, 8, 11, 14);
+  const __m512i iz1 = _mm512_setr_epi64(2, 5, 8, 11, 14, 0, 0, 0), iz2 = _mm512_setr_epi64(0, 1, 2, 3, 4, 9, 12, 15);
+  alignas(64) static const double tmp_zero[24] = {};
+  for (int g = 0; g < 2 * groups; ++g) {
+    const int cnt = std::clamp(n - 8 * g, 0, 8);
+    const double* src = tmp_zero;
+    alignas(64) double tmp[24];
+    if (cnt == 8) {
+      src = &p[8 * g].x;
+    } else if (cnt > 0) {
+      std::memset(tmp, 0, sizeof(tmp));
+      std::memcpy(tmp, &p[8 * g].x, sizeof(double) * 3 * cnt);
+      src = tmp;
+    }
+    const __m512d a = _mm512_loadu_pd(src), b = _mm512_loadu_pd(src + 8), c = _mm512_loadu_pd(src + 16);
+    const __m512d x = _mm512_permutex2var_pd(_mm512_permutex2var_pd(a, ix1, b), ix2, c);
+    const __m512d y = _mm512_permutex2var_pd(_mm512_permutex2var_pd(a, iy1, b), iy2, c);
+    const __m512d z = _mm512_permutex2var_pd(_mm512_permutex2var_pd(a, iz1, b), iz2, c);
+    const __m512d n2 = _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(x, x), _mm512_mul_pd(y, y)), _mm512_mul_pd(z, z));
+    const __mmask8 v = _mm512_cmp_pd_mask(n2, _mm512_set1_pd(1e-200), _CMP_GE_OQ) &
+                       _mm512_cmp_pd_mask(n2, _mm512_set1_pd(1e200), _CMP_LE_OQ) &
+                       static_cast<__mmask8>((1u << cnt) - 1);
+    const __m512d s = _mm512_div_pd(_mm512_set1_pd(1.0), _mm512_sqrt_pd(n2));
+    _mm256_store_ps(ux + 8 * g, _mm512_cvtpd_ps(_mm512_maskz_mul_pd(v, x, s)));
+    _mm256_store_ps(uy + 8 * g, _mm512_cvtpd_ps(_mm512_maskz_mul_pd(v, y, s)));
+    _mm256_store_ps(uz + 8 * g, _mm512_cvtpd_ps(_mm512_maskz_mul_pd(v, z, s)));
+    if (g & 1) okm[g / 2] = static_cast<__mmask16>(okm[g / 2] | (v << 8));
+    else okm[g / 2] = v;
+  }
+  // Pass 1b: fine-grid rows (gathered), then cells (gathered), then the
+  // start entries decoded.
+  const __m512 vgf = _mm512_set1_ps(static_cast<float>(GF));
+  const __m512i abs_i = _mm512_set1_epi32(0x7FFFFFFF);
+  __m512i zc[kBatchBlock / 16], rowv[kBatchBlock / 16];
+  for (int g = 0; g < groups; ++g) {
+    const __m512 ax = _mm512_mul_ps(_mm512_castsi512_ps(_mm512_and_si512(_mm512_castps_si512(_mm512_load_ps(ux + 16 * g)), abs_i)), vgf);
+    const __m512 ay = _mm512_mul_ps(_mm512_castsi512_ps(_mm512_and_si512(_mm512_castps_si512(_mm512_load_ps(uy + 16 * g)), abs_i)), vgf);
+    const __m512 az = _mm512_mul_ps(_mm512_castsi512_ps(_mm512_and_si512(_mm512_castps_si512(_mm512_load_ps(uz + 16 * g)), abs_i)), vgf);
+    okm[g] &= _mm512_cmp_ps_mask(ax, vgf, _CMP_LT_OQ) & _mm512_cmp_ps_mask(ay, vgf, _CMP_LT_OQ) &
+              _mm512_cmp_ps_mask(az, vgf, _CMP_LT_OQ);
+    rowv[g] = _mm512_add_epi32(_mm512_mullo_epi32(_mm512_cvttps_epi32(ax), _mm512_set1_epi32(GF)), _mm512_cvttps_epi32(ay));
+    zc[g] = _mm512_cvttps_epi32(az);
+  }
+  const int* rows = reinterpret_cast<const int*>(fast_rows_.data());
+  static_assert(sizeof(FastRow) == 8, "FastRow gathered as two 32-bit words");
+  const __m512i vcpo = _mm512_set1_epi32(fast_cells_per_octant_);
+  __m512i cellv[kBatchBlock / 16];
+  for (int g = 0; g < groups; ++g) {
+    const __m512i st = _mm512_mask_i32gather_epi32(_mm512_setzero_si512(), okm[g], rowv[g], rows, 8);
+    const __m512i fl = _mm512_mask_i32gather_epi32(_mm512_setzero_si512(), okm[g], rowv[g], rows + 1, 8);
+    const __m512i fz = _mm512_srai_epi32(_mm512_slli_epi32(fl, 16), 16), lz = _mm512_srai_epi32(fl, 16);
+    okm[g] &= _mm512_cmp_epi32_mask(zc[g], fz, _MM_CMPINT_NLT) & _mm512_cmp_epi32_mask(zc[g], lz, _MM_CMPINT_LE);
+    const __m512i sx = _mm512_srli_epi32(_mm512_castps_si512(_mm512_load_ps(ux + 16 * g)), 31);
+    const __m512i sy = _mm512_srli_epi32(_mm512_castps_si512(_mm512_load_ps(uy + 16 * g)), 31);
+    const __m512i sz = _mm512_srli_epi32(_mm512_castps_si512(_mm512_load_ps(uz + 16 * g)), 31);
+    const __m512i oct = _mm512_or_si512(sx, _mm512_or_si512(_mm512_slli_epi32(sy, 1), _mm512_slli_epi32(sz, 2)));
+    cellv[g] = _mm512_add_epi32(_mm512_add_epi32(_mm512_mullo_epi32(oct, vcpo), st), _mm512_sub_epi32(zc[g], fz));
+    // The cells' loads start now; the gathers below find them in flight.
+    alignas(64) int32_t ci[16];
+    _mm512_store_si512(ci, cellv[g]);
+    if (big_cells)
+      for (unsigned m = okm[g]; m; m &= m - 1) __builtin_prefetch(&fast_cells_[ci[__builtin_ctz(m)]]);
+  }
+  const int* cells = reinterpret_cast<const int*>(fast_cells_.data());
+  int kmin = level;
+  for (int g = 0; g < groups; ++g) {
+    const __m512i e = _mm512_mask_i32gather_epi32(_mm512_setzero_si512(), okm[g], cellv[g], cells, 4);
+    cand[g] = _mm512_mask_test_epi32_mask(okm[g], e, _mm512_set1_epi32(static_cast<int>(0x80000000u)));
+    okm[g] &= static_cast<__mmask16>(~cand[g]);
+    const __m512i k = _mm512_srli_epi32(e, 24);
+    const __m512i sh = _mm512_slli_epi32(_mm512_max_epi32(_mm512_sub_epi32(k, vlevel), _mm512_setzero_si512()), 1);
+    const __m512i d = _mm512_srlv_epi32(_mm512_and_si512(e, _mm512_set1_epi32(0xFFFFFF)), sh);
+    // Idle lanes start at `level` (no steps).
+    const __m512i kk = _mm512_mask_blend_epi32(okm[g], vlevel, _mm512_min_epi32(k, vlevel));
+    _mm512_store_si512(start + 16 * g, kk);
+    _mm512_store_si512(dense + 16 * g, d);
+    _mm512_store_si512(entry + 16 * g, e);
+    kmin = std::min(kmin, _mm512_reduce_min_epi32(kk));
+  }
+  for (int g = 0; g < groups; ++g) {  // the first plane entry of each lane's descent
+    const __mmask16 m = okm[g] & _mm512_cmp_epi32_mask(_mm512_load_si512(start + 16 * g), vlevel, _MM_CMPINT_LT);
+    for (unsigned b = m; b; b &= b - 1) {
+      const int i = 16 * g + __builtin_ctz(b);
+      if (!big[start[i]]) continue;
+      const char* q = reinterpret_cast<const char*>(centre_[start[i]] + dense[i]);
+      __builtin_prefetch(q);
+      __builtin_prefetch(q + sizeof(FPlanes) - 1);
+    }
+  }
+  // Candidate-face cells (rare): the listed top face robustly containing the
+  // point starts the descent at level 0, as in LocateBlock.
+  for (int g = 0; g < groups; ++g) {
+    for (unsigned m = cand[g]; m; m &= m - 1) {
+      const int i = 16 * g + __builtin_ctz(m);
+      const uint8_t* f = &fast_faces_[entry[i] & 0xFFFF];
+      const int cnt = static_cast<int>((entry[i] >> 16) & 0xFF);
+      int j = 0;
+      while (j < cnt && !RobustInside(&own_[0][f[j]].x[0], ux[i], uy[i], uz[i])) ++j;
+      if (j == cnt) continue;
+      // Scalar steps down to the block's other lanes' start (the vector
+      // steps would run mostly masked for these few lanes).
+      uint32_t d = f[j];
+      if (!FastDescend(FastDir{ux[i], uy[i], uz[i]}, 0, &d, kmin)) continue;
+      start[i] = kmin;
+      dense[i] = d;
+      okm[g] = static_cast<__mmask16>(okm[g] | (1u << (i - 16 * g)));
+    }
+  }
+  // Pass 2: the descent, level by level over all groups: 9 gathers of the
+  // lanes' centre-plane entries, the 3 dots (the FMAs of DescendLanesAvx2),
+  // the slot from the sign masks through a 16-entry table, lanes not yet at
+  // their start level masked out.
+  const __m512 bound = _mm512_set1_ps(kFastBound);
+  const __m512i lut = _mm512_setr_epi32(0, 1, 2, 1, 3, 1, 2, 1, 0, 1, 2, 1, 3, 1, 2, 1);
+  const __m512i one = _mm512_set1_epi32(1), two = _mm512_set1_epi32(2), four = _mm512_set1_epi32(4);
+  __m512 vx[kBatchBlock / 16], vy[kBatchBlock / 16], vz[kBatchBlock / 16];
+  __m512i vd[kBatchBlock / 16], vs[kBatchBlock / 16];
+  for (int g = 0; g < groups; ++g) {
+    vx[g] = _mm512_load_ps(ux + 16 * g);
+    vy[g] = _mm512_load_ps(uy + 16 * g);
+    vz[g] = _mm512_load_ps(uz + 16 * g);
+    vd[g] = _mm512_load_si512(dense + 16 * g);
+    vs[g] = _mm512_load_si512(start + 16 * g);
+  }
+  for (int k = kmin; k < level; ++k) {
+    const float* t = &centre_[k]->x[0];
+    const __m512i vk = _mm512_set1_epi32(k);
+    for (int g = 0; g < groups; ++g) {
+      const __mmask16 m = okm[g] & _mm512_cmp_epi32_mask(vs[g], vk, _MM_CMPINT_LE);
+      if (!m) continue;
+      const __m512i idx = _mm512_add_epi32(_mm512_slli_epi32(vd[g], 3), vd[g]);  // 9 floats an entry
+      const __m512 z0 = _mm512_setzero_ps();
+#define LF_GAT(j) _mm512_mask_i32gather_ps(z0, m, idx, t + (j), 4)
+      const __m512 d0 = _mm512_fmadd_ps(vz[g], LF_GAT(6), _mm512_fmadd_ps(vy[g], LF_GAT(3), _mm512_mul_ps(vx[g], LF_GAT(0))));
+      const __m512 d1 = _mm512_fmadd_ps(vz[g], LF_GAT(7), _mm512_fmadd_ps(vy[g], LF_GAT(4), _mm512_mul_ps(vx[g], LF_GAT(1))));
+      const __m512 d2 = _mm512_fmadd_ps(vz[g], LF_GAT(8), _mm512_fmadd_ps(vy[g], LF_GAT(5), _mm512_mul_ps(vx[g], LF_GAT(2))));
+#undef LF_GAT
+#define LF_NEAR(d) \
+  _mm512_cmp_ps_mask(_mm512_castsi512_ps(_mm512_and_si512(_mm512_castps_si512(d), abs_i)), bound, _CMP_LE_OQ)
+      okm[g] &= static_cast<__mmask16>(~(m & (LF_NEAR(d0) | LF_NEAR(d1) | LF_NEAR(d2))));
+#undef LF_NEAR
+      const __m512 zero = _mm512_setzero_ps();
+      const __m512i neg = _mm512_or_si512(
+          _mm512_maskz_mov_epi32(_mm512_cmp_ps_mask(d0, zero, _CMP_LT_OQ), one),
+          _mm512_or_si512(_mm512_maskz_mov_epi32(_mm512_cmp_ps_mask(d1, zero, _CMP_LT_OQ), two),
+                          _mm512_maskz_mov_epi32(_mm512_cmp_ps_mask(d2, zero, _CMP_LT_OQ), four)));
+      vd[g] = _mm512_mask_add_epi32(vd[g], m, _mm512_slli_epi32(vd[g], 2), _mm512_permutexvar_epi32(neg, lut));
+      if (k + 1 < level && big[k + 1]) {  // the lanes' next entries, used after the other groups' turns
+        alignas(64) uint32_t di[16];
+        _mm512_store_si512(di, vd[g]);
+        const FPlanes* next = centre_[k + 1];
+        for (unsigned b = m; b; b &= b - 1) {
+          const char* q = reinterpret_cast<const char*>(next + di[__builtin_ctz(b)]);
+          __builtin_prefetch(q);
+          __builtin_prefetch(q + sizeof(FPlanes) - 1);
+        }
+      }
+    }
+  }
+  for (int g = 0; g < groups; ++g) {
+    _mm512_store_si512(dense + 16 * g, vd[g]);
+    for (int j = 0; j < 16; ++j) ok[16 * g + j] = (okm[g] >> j) & 1;
+  }
+  FinishBlock(p, n, level, dense, ok, out);
+}
+#pragma GCC diagnostic pop
 #else
+void Locator::LocateBlockAvx512(const glm::dvec3* p, int n, int level, PatchId* out) const {
+  LocateBlock(p, n, level, out, false);
+}
 void Locator::DirectionsAvx2(const glm::dvec3*, int, float*, float*, float*, uint8_t*) {}  // not called
 void Locator::DescendLanesAvx2(const float* ux, const float* uy, const float* uz, const int32_t* start,
                                uint32_t* dense, uint8_t* ok, int n, int level) const {

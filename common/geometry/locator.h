@@ -62,6 +62,15 @@
 // and levels past kFastLevels finish with the exact descent, so the answers
 // are Locate's. The AVX2 dots use fused multiply-add: the error bound above
 // holds for them too (one rounding fewer).
+// The AVX-512 kernel (kAuto where the CPU has avx512f) runs every pass 16
+// lanes wide: directions in double (8 points from 3 loads and two-source
+// permutes), the fine-grid row and cell as gathers, the descent level by
+// level over the block's 4 groups with 9 masked gathers of each lane's
+// centre-plane entry, the same FMAs, the slot from a 16-entry permute and
+// lanes still above their start level masked (no branches per lane).
+// Candidate-face lanes take scalar float steps down to the block's shallowest
+// start level; entries of the tables larger than L2 (2SP level 5, the fine
+// cells) are prefetched a group's turn ahead.
 // Brute force (LocateBruteForce): tests all top-level faces exactly, then
 // descends keeping every child that contains the point within 1e-12 rad and
 // returns the one that contains it exactly: an independent reference.
@@ -137,10 +146,16 @@ class Locator {
   // "Batched location" above). Rows of a raster or a builder's sample grid go
   // here. `path` selects the kernel (kAuto: AVX2 when the CPU has it); tests
   // and benchmarks compare them.
-  enum class BatchPath { kAuto, kScalar, kAvx2 };
+  // kAuto: AVX-512 when the CPU has it, else AVX2, else scalar; a kernel the
+  // CPU lacks falls back to the next one down (kAvx512 -> kAvx2 -> kScalar).
+  enum class BatchPath { kAuto, kScalar, kAvx2, kAvx512 };
   void LocateBatch(const glm::dvec3* p, size_t n, int level, PatchId* out, BatchPath path = BatchPath::kAuto) const;
-  // True if this CPU runs the AVX2 batch kernel (kAuto uses it).
+  // True if this CPU runs the AVX2 batch kernel.
   static bool HasAvx2();
+  // True if this CPU runs the AVX-512 batch kernel (kAuto uses it).
+  static bool HasAvx512();
+  // The kernel `path` runs on this CPU (kAuto resolved, fallbacks applied).
+  static BatchPath ResolveBatchPath(BatchPath path);
   // Reference: from all top-level faces (see above).
   PatchId LocateBruteForce(const glm::dvec3& p, int level) const;
 
@@ -184,6 +199,9 @@ class Locator {
   // Batch kernels: one block of at most kBatchBlock points.
   static constexpr int kBatchBlock = 64;
   void LocateBlock(const glm::dvec3* p, int n, int level, PatchId* out, bool avx2) const;
+  // AVX-512: every pass 16 lanes wide (gathers of the rows, cells and plane
+  // entries; masked, branch-free descent).
+  void LocateBlockAvx512(const glm::dvec3* p, int n, int level, PatchId* out) const;
   // Descends lanes [0, n) from (start[i], dense[i]) to `level`; ok[i] cleared
   // where a test fell within the float bound.
   void FinishBlock(const glm::dvec3* p, int n, int level, const uint32_t* dense, const uint8_t* ok,

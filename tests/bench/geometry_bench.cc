@@ -82,10 +82,14 @@ void BM_LocateCoherent2sp(benchmark::State& state) {
 BENCHMARK(BM_LocateCoherent2sp)->Arg(6);
 
 // Batched location: rows of 256 points per call, random (Points()) or
-// coherent (Walk()); args: level, kernel (0 auto = AVX2 here, 1 scalar).
+// coherent (Walk()); args: level, kernel (0 auto = AVX-512 where the CPU
+// has it, 1 scalar, 2 AVX2); the counter `kernel` is the one that ran (0
+// scalar, 2 AVX2, 3 AVX-512).
 void BatchBench(benchmark::State& state, Generator g, const std::vector<glm::dvec3>& pts) {
   const int level = static_cast<int>(state.range(0));
-  const auto path = state.range(1) == 1 ? Locator::BatchPath::kScalar : Locator::BatchPath::kAuto;
+  const auto path = state.range(1) == 1   ? Locator::BatchPath::kScalar
+                    : state.range(1) == 2 ? Locator::BatchPath::kAvx2
+                                          : Locator::BatchPath::kAuto;
   const Locator& loc = Loc(g);
   constexpr size_t kRow = 256;
   std::vector<PatchId> out(kRow);
@@ -99,14 +103,15 @@ void BatchBench(benchmark::State& state, Generator g, const std::vector<glm::dve
   state.SetItemsProcessed(state.iterations() * kRow);
   state.counters["ns_per_point"] = benchmark::Counter(static_cast<double>(state.iterations() * kRow),
                                                       benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
-  state.counters["avx2"] = path == Locator::BatchPath::kAuto && Locator::HasAvx2();
+  const auto ran = Locator::ResolveBatchPath(path);
+  state.counters["kernel"] = ran == Locator::BatchPath::kScalar ? 0 : ran == Locator::BatchPath::kAvx2 ? 2 : 3;
 }
 void BM_LocateBatch2sp(benchmark::State& s) { BatchBench(s, Generator::k2SP, Points()); }
 void BM_LocateBatchSpp(benchmark::State& s) { BatchBench(s, Generator::kSPP, Points()); }
 void BM_LocateBatchCoherent2sp(benchmark::State& s) { BatchBench(s, Generator::k2SP, Walk()); }
-BENCHMARK(BM_LocateBatch2sp)->ArgsProduct({{3, 5, 6, 9}, {0, 1}});
-BENCHMARK(BM_LocateBatchSpp)->ArgsProduct({{6}, {0, 1}});
-BENCHMARK(BM_LocateBatchCoherent2sp)->ArgsProduct({{6}, {0, 1}});
+BENCHMARK(BM_LocateBatch2sp)->ArgsProduct({{3, 5, 6, 9}, {0, 1, 2}});
+BENCHMARK(BM_LocateBatchSpp)->ArgsProduct({{6}, {0, 1, 2}});
+BENCHMARK(BM_LocateBatchCoherent2sp)->ArgsProduct({{6}, {0, 1, 2}});
 
 // The 300x300 patch map at level 6, the sphere filling the view; args:
 // threads (0 = all), path (0 = batched rows, 1 = one LocateWithHint a pixel).

@@ -162,6 +162,7 @@ TEST(Locator, BatchEqualsBruteForce) {
   const double nan = std::numeric_limits<double>::quiet_NaN(), inf = std::numeric_limits<double>::infinity();
   std::vector<Locator::BatchPath> paths = {Locator::BatchPath::kScalar, Locator::BatchPath::kAuto};
   if (Locator::HasAvx2()) paths.push_back(Locator::BatchPath::kAvx2);
+  if (Locator::HasAvx512()) paths.push_back(Locator::BatchPath::kAvx512);
   for (Generator g : {Generator::k2SP, Generator::kSPP}) {
     const Locator& loc = Loc(g);
     for (int level = 0; level <= 9; ++level) {
@@ -208,6 +209,45 @@ TEST(Locator, BatchEqualsBruteForce) {
   std::vector<PatchId> out(70);
   small.LocateBatch(p.data(), p.size(), 2, out.data());
   for (PatchId id : out) ASSERT_EQ(id, small.LocateBruteForce(p[0], 2));
+}
+
+// Kernel selection: kAuto takes the widest kernel the CPU runs, a forced
+// kernel the CPU lacks falls back, kScalar is always scalar.
+TEST(Locator, BatchPathResolution) {
+  using P = Locator::BatchPath;
+  EXPECT_EQ(Locator::ResolveBatchPath(P::kScalar), P::kScalar);
+  const P widest = Locator::HasAvx512() ? P::kAvx512 : Locator::HasAvx2() ? P::kAvx2 : P::kScalar;
+  EXPECT_EQ(Locator::ResolveBatchPath(P::kAuto), widest);
+  EXPECT_EQ(Locator::ResolveBatchPath(P::kAvx512), widest);
+  EXPECT_EQ(Locator::ResolveBatchPath(P::kAvx2), Locator::HasAvx2() ? P::kAvx2 : P::kScalar);
+  if (Locator::HasAvx512()) EXPECT_TRUE(Locator::HasAvx2());
+}
+
+// Every kernel at the deep levels (exact descent past the float tables) up
+// to kMaxLevel, and on points scaled far from unit length (the float
+// directions' range checks): the same answers as the scalar Locate.
+TEST(Locator, BatchDeepLevelsAndScales) {
+  std::mt19937_64 rng(77);
+  std::normal_distribution<double> nd;
+  std::vector<glm::dvec3> pts;
+  for (int i = 0; i < 300; ++i) {
+    glm::dvec3 p(nd(rng), nd(rng), nd(rng));
+    const double scales[] = {1.0, 1e-120, 1e-99, 1e99, 1e150, 3.0};
+    pts.push_back(p * scales[i % 6]);
+  }
+  for (Generator g : {Generator::k2SP, Generator::kSPP}) {
+    const Locator& loc = Loc(g);
+    for (int level : {0, 3, 6, 7, 12, 16, 20, 24}) {
+      for (auto path : {Locator::BatchPath::kScalar, Locator::BatchPath::kAvx2, Locator::BatchPath::kAvx512}) {
+        std::vector<PatchId> got(pts.size());
+        loc.LocateBatch(pts.data(), pts.size(), level, got.data(), path);
+        for (size_t i = 0; i < pts.size(); ++i) {
+          ASSERT_EQ(got[i], loc.Locate(pts[i], level)) << GeneratorName(g) << " level " << level << " i " << i;
+          if (level >= 16 && i % 10 == 0) ASSERT_EQ(got[i], loc.LocateBruteForce(pts[i], level));
+        }
+      }
+    }
+  }
 }
 
 TEST(Locator, ScaleInvarianceByPowersOfTwo) {
