@@ -124,7 +124,6 @@ void TwoSphereRenderer::Render(const Camera& cam, const TwoSphereRenderOptions& 
   constexpr int kRowsPerBlock = 4;
   ParallelForBlocks(cam.height, kRowsPerBlock, o.threads, [&](int64_t y0, int64_t y1) {
     fill_background(static_cast<size_t>(y0) * cam.width, static_cast<size_t>(y1) * cam.width);
-    Locator::Hint hs{}, hd{};  // value-initialised: id is PatchId::None()
     Locator::Hint hv[6];
     for (auto& h : hv) h.id = PatchId::None();
     // The last constant-kernel lookup (Lookup is a pure function of its
@@ -134,6 +133,65 @@ void TwoSphereRenderer::Render(const Camera& cam, const TwoSphereRenderOptions& 
     uint32_t last_rgb = 0;
     int64_t hits = 0, lookups = 0, level_sum = 0;
     int used = -1;
+    // A pixel's colour from its line's two patches (the per-pixel part).
+    auto shade = [&](int x, int y, int level, const glm::dvec3& entry, const glm::dvec3& exit, PatchId s,
+                     PatchId e) {
+          float* px = out->at(x, y);
+          if (s.is_none() || e.is_none()) return;
+          if (!linear) {
+            if (s != last_s || e != last_e || level != last_level) {
+              last_rgb = m.Lookup(s, e, level);
+              last_s = s;
+              last_e = e;
+              last_level = level;
+            }
+            ++lookups;
+            px[0] = lut[last_rgb & 255];
+            px[1] = lut[(last_rgb >> 8) & 255];
+            px[2] = lut[(last_rgb >> 16) & 255];
+            return;
+          }
+          PatchId vs[3], ve[3];
+          double ws[3], we[3];
+          DualSamples(loc, entry, level, s, loc.CornersOf(s), &hv[0], vs, ws);
+          DualSamples(loc, exit, level, e, loc.CornersOf(e), &hv[3], ve, we);
+          float r = 0, g = 0, b = 0;
+          for (int i = 0; i < 3; ++i) {
+            if (ws[i] == 0) continue;
+            for (int j = 0; j < 3; ++j) {
+              float w = static_cast<float>(ws[i] * we[j]);
+              if (w == 0) continue;
+              uint32_t rgb = m.Lookup(vs[i], ve[j], level);
+              ++lookups;
+              r += w * lut[rgb & 255];
+              g += w * lut[(rgb >> 8) & 255];
+              b += w * lut[(rgb >> 16) & 255];
+            }
+          }
+          px[0] = r;
+          px[1] = g;
+          px[2] = b;
+    };
+    // The entry and exit points of a row are located together
+    // (Locator::LocateBatch, one call per run of pixels at the same level),
+    // then shaded in raster order; flushed when the row changes or the
+    // buffer fills. No allocation: fixed buffers on the stack.
+    constexpr int kRowBuf = 256;
+    glm::dvec3 ent[kRowBuf], ext[kRowBuf];
+    PatchId ids_s[kRowBuf], ids_e[kRowBuf];
+    int xs[kRowBuf], lvs[kRowBuf];
+    int row_y = -1, count = 0;
+    auto flush = [&] {
+      for (int a = 0; a < count;) {
+        int b = a + 1;
+        while (b < count && lvs[b] == lvs[a]) ++b;
+        loc.LocateBatch(ent + a, static_cast<size_t>(b - a), lvs[a], ids_s + a);
+        loc.LocateBatch(ext + a, static_cast<size_t>(b - a), lvs[a], ids_e + a);
+        a = b;
+      }
+      for (int i = 0; i < count; ++i) shade(xs[i], row_y, lvs[i], ent[i], ext[i], ids_s[i], ids_e[i]);
+      count = 0;
+    };
     raster.Run(
         [&](int x, int y, const geometry::SphereHit& hit) {
           int level = deepest;
@@ -160,45 +218,15 @@ void TwoSphereRenderer::Render(const Camera& cam, const TwoSphereRenderOptions& 
           ++hits;
           level_sum += level;
           if (level > used) used = level;
-          float* px = out->at(x, y);
-          PatchId s = loc.LocateWithHint(hit.entry, level, &hs);
-          PatchId e = loc.LocateWithHint(hit.exit, level, &hd);
-          if (s.is_none() || e.is_none()) return;
-          if (!linear) {
-            if (s != last_s || e != last_e || level != last_level) {
-              last_rgb = m.Lookup(s, e, level);
-              last_s = s;
-              last_e = e;
-              last_level = level;
-            }
-            ++lookups;
-            px[0] = lut[last_rgb & 255];
-            px[1] = lut[(last_rgb >> 8) & 255];
-            px[2] = lut[(last_rgb >> 16) & 255];
-            return;
-          }
-          PatchId vs[3], ve[3];
-          double ws[3], we[3];
-          DualSamples(loc, hit.entry, level, s, loc.CornersOf(s), &hv[0], vs, ws);
-          DualSamples(loc, hit.exit, level, e, loc.CornersOf(e), &hv[3], ve, we);
-          float r = 0, g = 0, b = 0;
-          for (int i = 0; i < 3; ++i) {
-            if (ws[i] == 0) continue;
-            for (int j = 0; j < 3; ++j) {
-              float w = static_cast<float>(ws[i] * we[j]);
-              if (w == 0) continue;
-              uint32_t rgb = m.Lookup(vs[i], ve[j], level);
-              ++lookups;
-              r += w * lut[rgb & 255];
-              g += w * lut[(rgb >> 8) & 255];
-              b += w * lut[(rgb >> 16) & 255];
-            }
-          }
-          px[0] = r;
-          px[1] = g;
-          px[2] = b;
+          if ((y != row_y || count == kRowBuf) && count > 0) flush();
+          row_y = y;
+          xs[count] = x;
+          lvs[count] = level;
+          ent[count] = hit.entry;
+          ext[count++] = hit.exit;
         },
         static_cast<int>(y0), static_cast<int>(y1));
+    if (count > 0) flush();
     hit_total += hits;
     lookup_total += lookups;
     level_sum_total += level_sum;
