@@ -38,11 +38,20 @@ RasterStats RenderPatchMap(const Locator& loc, int level, const Camera& cam, uin
     PatchId ids[kRow];
     int row_y = -1, count = 0;
     int xs[kRow];
+    // Neighbouring pixels often share a patch: its colour is hashed once.
+    PatchId last = PatchId::None();
+    uint8_t last_rgb[3] = {0, 0, 0};
     auto flush = [&] {
       loc.LocateBatch(pts, count, level, ids);
       uint8_t* line = rgb + 3 * static_cast<size_t>(row_y) * w;
-      for (int i = 0; i < count; ++i)
-        if (!ids[i].is_none()) PatchColour(ids[i], line + 3 * xs[i]);
+      for (int i = 0; i < count; ++i) {
+        if (ids[i].is_none()) continue;
+        if (ids[i] != last) {
+          PatchColour(ids[i], last_rgb);
+          last = ids[i];
+        }
+        std::memcpy(line + 3 * xs[i], last_rgb, 3);
+      }
       count = 0;
     };
     RasterStats st = raster.RunEntry(
