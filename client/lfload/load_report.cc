@@ -46,7 +46,8 @@ Percentiles ComputePercentiles(std::vector<double> v) {
 nlohmann::json BuildReport(const LoadOptions& o, const LoadResult& r, const ReportContext& ctx) {
   using nlohmann::json;
   size_t completed = 0, errors = 0, unfinished = 0;
-  uint64_t bytes = 0, chunks = 0, data = 0, raw = 0, views = 0;
+  uint64_t bytes = 0, chunks = 0, data = 0, raw = 0, views = 0, reconnects = 0, reconnected = 0, verified = 0;
+  std::map<std::string, size_t> reconnect_kinds;
   std::vector<double> ttfl, ttc, conn, welcome, start, first_chunk;
   std::map<std::string, size_t> kinds;
   size_t max_levels = 0;
@@ -68,6 +69,13 @@ nlohmann::json BuildReport(const LoadOptions& o, const LoadResult& r, const Repo
       // Group by the text before any per-stream numbers get too specific.
       std::string k = s.error.substr(0, 160);
       if (kinds.size() < 20 || kinds.count(k)) ++kinds[k];
+    }
+    reconnects += s.reconnects;
+    reconnected += s.reconnects > 0;
+    verified += s.verified_chunks;
+    if (!s.reconnect_cause.empty()) {
+      std::string k = s.reconnect_cause.substr(0, 160);
+      if (reconnect_kinds.size() < 20 || reconnect_kinds.count(k)) ++reconnect_kinds[k];
     }
     bytes += s.bytes;
     chunks += s.chunks;
@@ -115,11 +123,20 @@ nlohmann::json BuildReport(const LoadOptions& o, const LoadResult& r, const Repo
   j["view_updates_sent"] = views;
   j["throughput_mbps"] = Round3(static_cast<double>(bytes) * 8 / 1e6 / std::max(r.active_s, 1e-6));
   j["peak_open_connections"] = r.peak_open;
+  // Connections opened again after a drop or a retryable server error (the
+  // stream resumed with what it held), over all streams.
+  j["reconnects"] = reconnects;
+  j["streams_reconnected"] = reconnected;
+  j["reconnect_kinds"] = json::object();  // the first cause per stream that reconnected
+  for (const auto& [k, n] : reconnect_kinds) j["reconnect_kinds"][k] = n;
+  j["verified_chunks"] = verified;  // identical to the model file (--verify-dir)
   j["error_kinds"] = json::object();
   for (const auto& [k, n] : kinds) j["error_kinds"][k] = n;
   j["options"] = {{"duration_s", o.duration_s}, {"ramp_up_s", o.ramp_up_s},   {"repeat", o.repeat},
                   {"hold", o.hold},             {"threads", o.threads},       {"max_level", o.max_level},
-                  {"decode", o.decode},         {"view_updates_hz", o.view_updates_hz}};
+                  {"decode", o.decode},         {"view_updates_hz", o.view_updates_hz},
+                  {"reconnect_attempts", o.reconnect_attempts}, {"io_timeout_ms", o.io_timeout_ms},
+                  {"verify", !o.verify_dir.empty()}};
   j["per_model"] = json::object();
   for (size_t i = 0; i < o.models.size(); ++i) {
     Percentiles a = ComputePercentiles(pm[i].ttfl), b = ComputePercentiles(pm[i].ttc);
@@ -215,6 +232,21 @@ std::string FormatReport(const nlohmann::json& j) {
                 static_cast<unsigned long long>(j["chunks"].get<uint64_t>()), j["active_s"].get<double>(),
                 j["throughput_mbps"].get<double>(), j["peak_open_connections"].get<int>());
   o += line;
+  if (j.value("reconnects", uint64_t{0}) > 0) {
+    std::snprintf(line, sizeof(line), "  %llu reconnects (%llu streams resumed)\n",
+                  static_cast<unsigned long long>(j["reconnects"].get<uint64_t>()),
+                  static_cast<unsigned long long>(j["streams_reconnected"].get<uint64_t>()));
+    o += line;
+    for (const auto& [k, v] : j["reconnect_kinds"].items()) {
+      std::snprintf(line, sizeof(line), "  reconnect x%zu: %s\n", v.get<size_t>(), k.c_str());
+      o += line;
+    }
+  }
+  if (j.value("verified_chunks", uint64_t{0}) > 0) {
+    std::snprintf(line, sizeof(line), "  %llu chunks identical to the model files\n",
+                  static_cast<unsigned long long>(j["verified_chunks"].get<uint64_t>()));
+    o += line;
+  }
   std::snprintf(line, sizeof(line), "  lfload: %.2f s CPU, %.1f MiB max RSS\n", j["client"]["cpu_seconds"].get<double>(),
                 j["client"]["max_rss_bytes"].get<double>() / 1048576.0);
   o += line;

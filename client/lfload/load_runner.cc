@@ -10,6 +10,7 @@
 #include <chrono>
 #include <cmath>
 #include <memory>
+#include <optional>
 #include <random>
 #include <thread>
 #include <unordered_set>
@@ -66,6 +67,7 @@ struct Shared {
   tcp::endpoint endpoint;
   std::vector<std::shared_ptr<const std::string>> opening;  // Hello + Subscribe per model
   proto::ServerLimits limits;
+  std::vector<std::optional<codec::ModelReader>> verify;  // per model of the mix, with verify_dir
   Clock::time_point t0, deadline;
   std::atomic<int> open{0}, peak{0};
 };
@@ -80,9 +82,16 @@ class Session : public std::enable_shared_from_this<Session> {
   int client() const { return rec_.client; }
 
  private:
+  void Connect();  // a new connection (the first, or a reconnect)
   void OnConnect(const boost::system::error_code& ec);
   void DoRead();
   void OnRead(const boost::system::error_code& ec, size_t n);
+  // The connection is lost (or the server asked to come back): reconnect
+  // after a backoff and resume, or fail once reconnect_attempts is spent.
+  void Lost(const std::string& why);
+  void CloseSocket();
+  void ScheduleIdleCheck();
+  std::string Where() const;
   // false when the session has ended
   bool HandleFrame(std::span<const uint8_t> frame);
   bool HandleChunk(const ChunkView& c);
@@ -96,13 +105,22 @@ class Session : public std::enable_shared_from_this<Session> {
   Worker* w_;
   Shared* sh_;
   tcp::socket sock_;
-  asio::steady_timer timer_;
-  proto::FrameDecoder dec_;
+  asio::steady_timer timer_;        // connect timeout, view updates
+  asio::steady_timer retry_timer_;  // reconnect backoff
+  asio::steady_timer idle_timer_;   // io_timeout_ms checks
+  std::optional<proto::FrameDecoder> dec_;  // one per connection
   StreamRecord rec_;
-  Clock::time_point begin_;
+  Clock::time_point begin_, last_read_;
   bool connected_ = false, started_ = false, complete_ = false, done_ = false;
   bool writing_ = false;
   std::string view_buf_;
+  // Connections: handlers of an older connection (gen != gen_) do nothing.
+  uint32_t gen_ = 0;
+  int failures_ = 0;               // consecutive connections that brought no new chunk
+  uint64_t chunks_at_connect_ = 0;
+  bool conn_started_ = false;      // this connection's StreamStart arrived
+  uint64_t fingerprint_ = 0;
+  std::string resume_buf_;         // Hello + Subscribe(held_chunks, fingerprint)
   // Stream state (after StreamStart).
   uint32_t chunk_count_ = 0, max_level_ = 0;
   std::vector<uint32_t> level_begin_, per_level_, held_per_level_;
@@ -201,7 +219,7 @@ class Worker {
 };
 
 Session::Session(Worker* w, int client, int model)
-    : w_(w), sh_(w->shared()), sock_(w->io()), timer_(w->io()), dec_((256u << 20) + 4096, kReadBuffer) {
+    : w_(w), sh_(w->shared()), sock_(w->io()), timer_(w->io()), retry_timer_(w->io()), idle_timer_(w->io()) {
   rec_.client = client;
   rec_.model = model;
 }
@@ -209,13 +227,41 @@ Session::Session(Worker* w, int client, int model)
 void Session::Start() {
   begin_ = Clock::now();
   rec_.start_s = std::chrono::duration<double>(begin_ - sh_->t0).count();
+  if (sh_->opt->io_timeout_ms > 0) ScheduleIdleCheck();
+  Connect();
+}
+
+std::string Session::Where() const {
+  return sh_->endpoint.address().to_string() + ":" + std::to_string(sh_->endpoint.port());
+}
+
+void Session::Connect() {
+  const uint32_t gen = ++gen_;
+  connected_ = false;
+  conn_started_ = false;
+  chunks_at_connect_ = rec_.chunks;
+  dec_.emplace((256u << 20) + 4096, kReadBuffer);
   auto self = shared_from_this();
   timer_.expires_after(std::chrono::milliseconds(sh_->opt->connect_timeout_ms));
-  timer_.async_wait([this, self](const boost::system::error_code& ec) {
-    if (!ec && !connected_ && !done_) Fail("connect to " + sh_->endpoint.address().to_string() + ":" +
-                                           std::to_string(sh_->endpoint.port()) + " timed out");
+  timer_.async_wait([this, self, gen](const boost::system::error_code& ec) {
+    if (!ec && gen == gen_ && !connected_ && !done_) Lost("connect to " + Where() + " timed out");
   });
-  sock_.async_connect(sh_->endpoint, [this, self](const boost::system::error_code& ec) { OnConnect(ec); });
+  sock_.async_connect(sh_->endpoint, [this, self, gen](const boost::system::error_code& ec) {
+    if (gen == gen_) OnConnect(ec);
+  });
+}
+
+void Session::ScheduleIdleCheck() {
+  auto self = shared_from_this();
+  const int every = std::max(10, sh_->opt->io_timeout_ms / 4);
+  idle_timer_.expires_after(std::chrono::milliseconds(every));
+  idle_timer_.async_wait([this, self](const boost::system::error_code& ec) {
+    if (ec || done_) return;
+    if (connected_ && !complete_ && Clock::now() - last_read_ > std::chrono::milliseconds(sh_->opt->io_timeout_ms)) {
+      Lost("no data from the server for " + std::to_string(sh_->opt->io_timeout_ms) + " ms");
+    }
+    ScheduleIdleCheck();
+  });
 }
 
 void Session::Stop() {
@@ -223,16 +269,58 @@ void Session::Stop() {
   Done(complete_ ? Outcome::kCompleted : Outcome::kUnfinished);
 }
 
+void Session::CloseSocket() {
+  boost::system::error_code ignored;
+  if (connected_) --sh_->open;
+  connected_ = false;
+  sock_.shutdown(tcp::socket::shutdown_both, ignored);
+  sock_.close(ignored);
+}
+
+void Session::Lost(const std::string& why) {
+  if (done_) return;
+  CloseSocket();
+  ++gen_;  // whatever the old connection still has in flight is ignored
+  writing_ = false;
+  timer_.cancel();
+  if (rec_.chunks > chunks_at_connect_) {
+    failures_ = 0;  // this connection brought new chunks
+  }
+  if (++failures_ > sh_->opt->reconnect_attempts) {
+    Fail(sh_->opt->reconnect_attempts == 0
+             ? why
+             : "gave up after " + std::to_string(failures_) + " failed connections to " + Where() +
+                   " (--reconnect-attempts " + std::to_string(sh_->opt->reconnect_attempts) + "), the last: " + why);
+    return;
+  }
+  ++rec_.reconnects;
+  if (rec_.reconnect_cause.empty()) rec_.reconnect_cause = why;
+  const int backoff = std::min(2000, sh_->opt->reconnect_backoff_ms << std::min(failures_ - 1, 6));
+  const uint32_t gen = gen_;
+  auto self = shared_from_this();
+  retry_timer_.expires_after(std::chrono::milliseconds(backoff));
+  retry_timer_.async_wait([this, self, gen](const boost::system::error_code& ec) {
+    if (!ec && gen == gen_ && !done_) Connect();
+  });
+}
+
 void Session::OnConnect(const boost::system::error_code& ec) {
   if (done_) return;
   if (ec) {
-    Fail("connect to " + sh_->endpoint.address().to_string() + ":" + std::to_string(sh_->endpoint.port()) + ": " +
-         ec.message());
+    const std::string why = "connect to " + Where() + ": " + ec.message();
+    // Reconnects resume a stream that got going; a server that was never
+    // reached is an error at once.
+    if (rec_.connect_ms < 0) {
+      Fail(why);
+    } else {
+      Lost(why);
+    }
     return;
   }
   connected_ = true;
+  last_read_ = Clock::now();
   timer_.cancel();
-  rec_.connect_ms = Ms(begin_, Clock::now());
+  if (rec_.connect_ms < 0) rec_.connect_ms = Ms(begin_, Clock::now());
   int open = ++sh_->open;
   int peak = sh_->peak.load();
   while (open > peak && !sh_->peak.compare_exchange_weak(peak, open)) {
@@ -240,21 +328,49 @@ void Session::OnConnect(const boost::system::error_code& ec) {
   boost::system::error_code ignored;
   sock_.set_option(tcp::no_delay(true), ignored);
   auto self = shared_from_this();
-  auto buf = sh_->opening[rec_.model];
+  std::shared_ptr<const std::string> buf = sh_->opening[rec_.model];
+  if (started_) {
+    // Resuming: the same opening, but the Subscribe lists what is held.
+    resume_buf_.clear();
+    proto::ClientMessage hello;
+    hello.mutable_hello()->set_protocol_version(proto::kProtocolVersion);
+    hello.mutable_hello()->set_client_name("lfload");
+    hello.mutable_hello()->set_access_token(sh_->opt->access_token);
+    proto::ClientMessage sub;
+    proto::Subscribe* s = sub.mutable_subscribe();
+    s->set_stream_id(kStreamId);
+    s->set_model(sh_->opt->models[static_cast<size_t>(rec_.model)].name);
+    s->set_max_level(sh_->opt->max_level < 0 ? UINT32_MAX : static_cast<uint32_t>(sh_->opt->max_level));
+    std::string bits((held_.size() + 7) / 8, '\0');
+    for (size_t i = 0; i < held_.size(); ++i)
+      if (held_[i]) bits[i >> 3] = static_cast<char>(bits[i >> 3] | (1 << (i & 7)));
+    s->set_held_chunks(std::move(bits));
+    s->set_fingerprint(fingerprint_);
+    if (!proto::AppendFrame(hello, 65536, &resume_buf_).ok() ||
+        !proto::AppendFrame(sub, size_t{1} << 20, &resume_buf_).ok()) {
+      Fail("cannot frame the resuming subscribe");
+      return;
+    }
+    buf = std::make_shared<const std::string>(resume_buf_);
+  }
+  const uint32_t gen = gen_;
   writing_ = true;
-  asio::async_write(sock_, asio::buffer(*buf), [this, self, buf](const boost::system::error_code& ec, size_t) {
+  asio::async_write(sock_, asio::buffer(*buf), [this, self, buf, gen](const boost::system::error_code& ec, size_t) {
+    if (gen != gen_ || done_) return;
     writing_ = false;
-    if (done_) return;
-    if (ec) Fail("sending hello/subscribe: " + ec.message());
+    if (ec) Lost("sending hello/subscribe: " + ec.message());
   });
   DoRead();
 }
 
 void Session::DoRead() {
-  std::span<uint8_t> room = dec_.Prepare(1);
+  std::span<uint8_t> room = dec_->Prepare(1);
   auto self = shared_from_this();
+  const uint32_t gen = gen_;
   sock_.async_read_some(asio::buffer(room.data(), std::min(room.size(), kReadBuffer)),
-                        [this, self](const boost::system::error_code& ec, size_t n) { OnRead(ec, n); });
+                        [this, self, gen](const boost::system::error_code& ec, size_t n) {
+                          if (gen == gen_) OnRead(ec, n);
+                        });
 }
 
 void Session::OnRead(const boost::system::error_code& ec, size_t n) {
@@ -265,28 +381,31 @@ void Session::OnRead(const boost::system::error_code& ec, size_t n) {
         Done(Outcome::kCompleted);
         return;
       }
-      Status s = dec_.Finish();
-      Fail("server closed the connection after " + std::to_string(rec_.chunks) + " of " +
+      Status s = dec_->Finish();
+      Lost("server closed the connection after " + std::to_string(rec_.chunks) + " of " +
            (started_ ? std::to_string(rec_.chunks_expected) : std::string("?")) + " chunks" +
            (s.ok() ? "" : " (" + s.message() + ")"));
     } else {
-      Fail("read: " + ec.message());
+      Lost("read: " + ec.message());
     }
     return;
   }
-  dec_.Commit(n);
+  last_read_ = Clock::now();
+  dec_->Commit(n);
   rec_.bytes += n;
+  const uint32_t gen = gen_;
   for (;;) {
     std::span<const uint8_t> frame;
-    proto::FrameDecoder::Result r = dec_.Next(&frame);
+    proto::FrameDecoder::Result r = dec_->Next(&frame);
     if (r == proto::FrameDecoder::Result::kNeedMore) break;
     if (r == proto::FrameDecoder::Result::kError) {
-      Fail("bad frame: " + dec_.status().message());
+      Fail("bad frame: " + dec_->status().message());
       return;
     }
     if (!HandleFrame(frame)) return;
+    if (gen != gen_) return;  // the frame ended this connection (a retryable error): a reconnect is under way
   }
-  if (complete_) dec_.ShrinkIfIdle();
+  if (complete_) dec_->ShrinkIfIdle();
   DoRead();
 }
 
@@ -308,7 +427,7 @@ bool Session::HandleFrame(std::span<const uint8_t> frame) {
 }
 
 bool Session::HandleChunk(const ChunkView& c) {
-  if (!started_) {
+  if (!conn_started_) {
     Fail("chunk before stream_start");
     return false;
   }
@@ -333,8 +452,20 @@ bool Session::HandleChunk(const ChunkView& c) {
     return false;
   }
   if (held_[c.index]) {
-    Fail("chunk " + std::to_string(c.index) + " received twice");
+    Fail("chunk " + std::to_string(c.index) + " received twice" +
+         (rec_.reconnects > 0 ? " (after " + std::to_string(rec_.reconnects) + " reconnects)" : std::string()));
     return false;
+  }
+  if (const auto& v = sh_->verify[static_cast<size_t>(rec_.model)]; v) {
+    const codec::ChunkInfo& info = v->chunks()[c.index];
+    std::span<const uint8_t> want = v->stored_chunk(c.index);
+    if (info.level != c.level || info.key != c.key || info.raw_size != c.raw_size || info.crc32c != c.crc32c ||
+        static_cast<uint32_t>(info.compression) != c.compression || want.size() != c.data.size() ||
+        !std::equal(want.begin(), want.end(), c.data.begin())) {
+      Fail("chunk " + std::to_string(c.index) + " differs from " + v->name());
+      return false;
+    }
+    ++rec_.verified_chunks;
   }
   if (sh_->opt->decode) {
     if (c.compression > 1) {
@@ -385,11 +516,39 @@ bool Session::HandleMessage(const proto::ServerMessage& m) {
       return true;
     case proto::ServerMessage::kStreamStart: {
       const proto::StreamStart& s = m.stream_start();
-      if (started_) {
+      if (conn_started_) {
         Fail("second stream_start");
         return false;
       }
+      conn_started_ = true;
+      if (started_) {
+        // A resumed stream (possibly another server behind a balancer): the
+        // same model, and exactly the chunks not yet held to come.
+        const uint32_t left = rec_.chunks_expected - static_cast<uint32_t>(rec_.chunks);
+        if (s.fingerprint() != fingerprint_) {
+          Fail("model '" + s.model() + "' changed while resuming (fingerprint differs)");
+          return false;
+        }
+        if (s.chunk_count() != chunk_count_ || s.max_level() != max_level_ ||
+            !std::equal(per_level_.begin(), per_level_.end(), s.chunks_per_level().begin(), s.chunks_per_level().end()) ||
+            s.chunks_to_send() != left) {
+          Fail("resumed stream_start announces " + std::to_string(s.chunks_to_send()) + " chunks to send, " +
+               std::to_string(left) + " are missing (or other counts)");
+          return false;
+        }
+        if (sh_->opt->view_updates_hz > 0) ScheduleView();
+        return true;
+      }
       started_ = true;
+      fingerprint_ = s.fingerprint();
+      if (const auto& v = sh_->verify[static_cast<size_t>(rec_.model)]; v) {
+        std::span<const uint8_t> h = v->header_message();
+        if (s.chunk_count() != v->chunks().size() || s.header().size() != h.size() ||
+            !std::equal(h.begin(), h.end(), reinterpret_cast<const uint8_t*>(s.header().data()))) {
+          Fail("stream_start of '" + s.model() + "' differs from " + v->name() + " (header or chunk count)");
+          return false;
+        }
+      }
       rec_.stream_start_ms = Ms(begin_, Clock::now());
       chunk_count_ = s.chunk_count();
       max_level_ = s.max_level();
@@ -436,8 +595,18 @@ bool Session::HandleMessage(const proto::ServerMessage& m) {
     }
     case proto::ServerMessage::kError: {
       const proto::Error& e = m.error();
-      Fail("server error " + proto::ErrorCode_Name(e.code()) + ": " + e.message());
-      return false;
+      std::string why = "server error " + proto::ErrorCode_Name(e.code()) + ": " + e.message();
+      switch (e.code()) {
+        case proto::ERROR_TIMEOUT:
+        case proto::ERROR_SHUTTING_DOWN:
+        case proto::ERROR_LIMIT:
+        case proto::ERROR_INTERNAL:
+          Lost(why);  // another connection (another server) may do
+          return true;
+        default:
+          Fail(why);
+          return false;
+      }
     }
     case proto::ServerMessage::kPong:
     case proto::ServerMessage::kCatalog:
@@ -483,9 +652,11 @@ void Session::SendView() {
   ++rec_.view_updates;
   writing_ = true;
   auto self = shared_from_this();
-  asio::async_write(sock_, asio::buffer(view_buf_), [this, self](const boost::system::error_code& ec, size_t) {
+  const uint32_t gen = gen_;
+  asio::async_write(sock_, asio::buffer(view_buf_), [this, self, gen](const boost::system::error_code& ec, size_t) {
+    if (gen != gen_) return;
     writing_ = false;
-    if (!done_ && ec) Fail("sending view update: " + ec.message());
+    if (!done_ && ec) Lost("sending view update: " + ec.message());
   });
 }
 
@@ -500,11 +671,10 @@ void Session::Done(Outcome outcome) {
   done_ = true;
   rec_.outcome = outcome;
   rec_.end_ms = Ms(begin_, Clock::now());
-  boost::system::error_code ignored;
   timer_.cancel();
-  if (connected_) --sh_->open;
-  sock_.shutdown(tcp::socket::shutdown_both, ignored);
-  sock_.close(ignored);
+  retry_timer_.cancel();
+  idle_timer_.cancel();
+  CloseSocket();
   bool again = outcome == Outcome::kCompleted && !sh_->opt->hold;
   w_->Finished(this, std::move(rec_), again);
 }
@@ -640,6 +810,9 @@ StatusOr<LoadResult> RunLoad(const LoadOptions& o) {
   if (!(o.ramp_up_s >= 0) || !std::isfinite(o.ramp_up_s)) return Status::InvalidArgument("--ramp-up must be >= 0 seconds");
   if (!(o.view_updates_hz >= 0) || o.view_updates_hz > 1000) return Status::InvalidArgument("--view-updates must be in 0..1000 Hz");
   if (o.models.empty()) return Status::InvalidArgument("--model: no model given");
+  if (o.reconnect_attempts < 0 || o.reconnect_attempts > 1000) return Status::InvalidArgument("--reconnect-attempts must be in 0..1000");
+  if (o.reconnect_backoff_ms < 1 || o.reconnect_backoff_ms > 60000) return Status::InvalidArgument("--reconnect-backoff-ms must be in 1..60000");
+  if (o.io_timeout_ms < 0) return Status::InvalidArgument("--io-timeout-ms must be >= 0");
 
   Shared sh;
   sh.opt = &o;
@@ -657,6 +830,13 @@ StatusOr<LoadResult> RunLoad(const LoadOptions& o) {
     sub.mutable_subscribe()->set_max_level(o.max_level < 0 ? UINT32_MAX : static_cast<uint32_t>(o.max_level));
     LF_RETURN_IF_ERROR(proto::AppendFrame(sub, 65536, s.get()));
     sh.opening.push_back(s);
+    if (o.verify_dir.empty()) {
+      sh.verify.emplace_back();
+      continue;
+    }
+    StatusOr<codec::ModelReader> r = codec::ModelReader::Open(o.verify_dir + "/" + m.name + ".lfm");
+    if (!r.ok()) return r.status().WithContext("--verify-dir");
+    sh.verify.emplace_back(std::move(r).value());
   }
 
   // The model of each client: weighted, seeded, the same for a seed.

@@ -12,6 +12,17 @@
 // Times are measured per stream from the moment its connect starts:
 // connect, first level (every chunk of level 0 held), each later level, and
 // complete (StreamComplete after every chunk announced in StreamStart).
+//
+// Reconnects: a connection that fails, is closed, falls silent for
+// io_timeout_ms, or ends with a retryable server error (TIMEOUT,
+// SHUTTING_DOWN, LIMIT, INTERNAL) before its stream completes is opened again
+// (through a balancer: on whichever server answers) after a backoff, and the
+// stream resumes with Subscribe.held_chunks + fingerprint, so nothing arrives
+// twice (a chunk held already is an error) and nothing is missing. A
+// connection that brings no new chunk counts as a failure; after
+// reconnect_attempts consecutive failures the stream fails naming the last
+// cause. With verify_dir, every chunk (and the header) is compared byte for
+// byte with the model file DIR/NAME.lfm.
 #pragma once
 
 #include <cstdint>
@@ -48,6 +59,10 @@ struct LoadOptions {
   int connect_timeout_ms = 5000;
   std::string access_token;
   uint64_t seed = 1;
+  int reconnect_attempts = 10;      // consecutive failed connections per stream before giving up (0: never reconnect)
+  int reconnect_backoff_ms = 50;    // doubles per failure, up to 2 s
+  int io_timeout_ms = 30000;        // silence on an open stream that counts as a dropped connection
+  std::string verify_dir;           // non-empty: compare every chunk with DIR/NAME.lfm
 };
 
 enum class Outcome { kCompleted, kError, kUnfinished };
@@ -71,6 +86,9 @@ struct StreamRecord {
   uint32_t chunks_expected = 0;   // StreamStart.chunks_to_send
   uint32_t view_updates = 0;
   uint64_t server_bytes_reported = 0;  // StreamComplete.bytes_sent
+  uint32_t reconnects = 0;        // connections opened again after the first
+  uint64_t verified_chunks = 0;   // chunks found identical to the model file (verify_dir)
+  std::string reconnect_cause;    // why the first reconnect happened
   Outcome outcome = Outcome::kUnfinished;
   std::string error;
 };

@@ -48,6 +48,14 @@ int Run(int argc, char** argv) {
   f.Add("--threads", &o.threads, "I/O threads of lfload (sessions are spread over them)");
   f.Add("--connect-timeout-ms", &o.connect_timeout_ms, "per-connection connect timeout");
   f.Add("--access-token", &o.access_token, "access token for servers that require one");
+  f.Add("--reconnect-attempts", &o.reconnect_attempts,
+        "a stream whose connection drops (or that a server sends away: SHUTTING_DOWN, LIMIT, TIMEOUT, INTERNAL)\n"
+        "reconnects and resumes with the chunks it holds; give up after this many consecutive connections\n"
+        "without a new chunk (0: never reconnect)");
+  f.Add("--reconnect-backoff-ms", &o.reconnect_backoff_ms, "wait before a reconnect; doubles per failure, up to 2 s");
+  f.Add("--io-timeout-ms", &o.io_timeout_ms, "silence on an open stream that counts as a dropped connection (0: none)");
+  f.Add("--verify-dir", &o.verify_dir,
+        "compare every chunk received (and the header) byte for byte with DIR/NAME.lfm (the served files)");
   f.Add("--seed", &seed, "seed of the model mix");
   f.Add("--metrics-url", &metrics_url, "lfserve's metrics endpoint, http://HOST:PORT/metrics: scraped before, during, after");
   f.Add("--server-pid", &server_pid, "lfserve's pid on this machine: CPU and RSS from /proc/<pid>");
@@ -83,6 +91,9 @@ int Run(int argc, char** argv) {
   if (o.threads < 1 || o.threads > 64) return usage("--threads must be in 1..64");
   if (!(o.view_updates_hz >= 0 && o.view_updates_hz <= 1000)) return usage("--view-updates must be in 0..1000 Hz");
   if (o.connect_timeout_ms < 1) return usage("--connect-timeout-ms must be positive");
+  if (o.reconnect_attempts < 0 || o.reconnect_attempts > 1000) return usage("--reconnect-attempts must be in 0..1000");
+  if (o.reconnect_backoff_ms < 1 || o.reconnect_backoff_ms > 60000) return usage("--reconnect-backoff-ms must be in 1..60000");
+  if (o.io_timeout_ms < 0) return usage("--io-timeout-ms must be >= 0");
   if (o.max_level < -1 || o.max_level > 31) return usage("--max-level must be -1..31");
   if (sample_ms < 10) return usage("--sample-ms must be at least 10");
   if (server_pid < 0) return usage("--server-pid must be a pid");

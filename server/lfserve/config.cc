@@ -87,6 +87,7 @@ Status ParseConfigToml(const std::string& text, const std::string& origin, Serve
         {"idle_timeout_ms", IntKey(&l.idle_timeout_ms)},
         {"write_timeout_ms", IntKey(&l.write_timeout_ms)},
         {"shutdown_grace_ms", IntKey(&l.shutdown_grace_ms)},
+        {"drain_ms", IntKey(&l.drain_ms)},
         {"socket_send_buffer_bytes", IntKey(&l.socket_send_buffer_bytes)},
         {"newcomer_yield_bytes", IntKey(&l.newcomer_yield_bytes)},
         {"newcomer_timeout_ms", IntKey(&l.newcomer_timeout_ms)},
@@ -147,6 +148,7 @@ Status FinishConfig(ServerConfig* c) {
       {"idle_timeout_ms", l.idle_timeout_ms, 1, 86400000},
       {"write_timeout_ms", l.write_timeout_ms, 1, 3600000},
       {"shutdown_grace_ms", l.shutdown_grace_ms, 0, 3600000},
+      {"drain_ms", l.drain_ms, 0, 3600000},
       {"socket_send_buffer_bytes", l.socket_send_buffer_bytes, 0, 1ll << 30},
       {"newcomer_yield_bytes", l.newcomer_yield_bytes, 0, 1ll << 30},
       {"newcomer_timeout_ms", l.newcomer_timeout_ms, 1, 3600000},
@@ -210,6 +212,9 @@ int ParseCommandLine(int argc, char** argv, ServerConfig* out) {
   flags.Add("--idle-timeout-ms", &l.idle_timeout_ms, "no stream and no message");
   flags.Add("--write-timeout-ms", &l.write_timeout_ms, "a write making no progress");
   flags.Add("--shutdown-grace-ms", &l.shutdown_grace_ms, "SIGTERM: time for sessions to flush");
+  flags.Add("--drain-ms", &l.drain_ms,
+            "SIGTERM: first drain this long (GET /ready on the metrics listener answers 503, so a balancer "
+            "takes the server out; serving goes on), then shut down (0: at once)");
   flags.Add("--socket-send-buffer-bytes", &l.socket_send_buffer_bytes, "SO_SNDBUF per session (0: OS default)");
   flags.Add("--newcomer-yield-bytes", &l.newcomer_yield_bytes,
             "while a session has not sent its level 0, the others write at most this many bytes at a time "
@@ -256,6 +261,7 @@ int ParseCommandLine(int argc, char** argv, ServerConfig* out) {
   LF_OVERRIDE("--idle-timeout-ms", limits.idle_timeout_ms);
   LF_OVERRIDE("--write-timeout-ms", limits.write_timeout_ms);
   LF_OVERRIDE("--shutdown-grace-ms", limits.shutdown_grace_ms);
+  LF_OVERRIDE("--drain-ms", limits.drain_ms);
   LF_OVERRIDE("--socket-send-buffer-bytes", limits.socket_send_buffer_bytes);
   LF_OVERRIDE("--newcomer-yield-bytes", limits.newcomer_yield_bytes);
   LF_OVERRIDE("--newcomer-timeout-ms", limits.newcomer_timeout_ms);

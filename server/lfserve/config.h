@@ -10,7 +10,7 @@
 //   [limits] max_clients, max_connections_per_address, max_frame_bytes,
 //            send_queue_bytes, control_queue_bytes, max_held_bitmap_bytes,
 //            handshake_timeout_ms, frame_timeout_ms, idle_timeout_ms,
-//            write_timeout_ms, shutdown_grace_ms, socket_send_buffer_bytes,
+//            write_timeout_ms, shutdown_grace_ms, drain_ms, socket_send_buffer_bytes,
 //            newcomer_yield_bytes, newcomer_timeout_ms, unsent_bytes_low_water,
 //            view_update_interval_ms, max_client_messages_per_second
 #pragma once
@@ -55,6 +55,10 @@ struct Limits {
   int64_t idle_timeout_ms = 120000;           // no stream and nothing received
   int64_t write_timeout_ms = 30000;           // one write making no progress
   int64_t shutdown_grace_ms = 5000;           // SIGTERM: time for sessions to flush
+  // SIGTERM: first this long "draining" (GET /ready answers 503 so a balancer
+  // takes the server out; accepting and streaming go on), then the shutdown
+  // above. 0: shut down at once.
+  int64_t drain_ms = 0;
   int64_t socket_send_buffer_bytes = 0;       // SO_SNDBUF per session; 0: the OS default
   // Newcomers first: while any session's stream has not finished sending level
   // 0 (a "newcomer"), every other session writes at most this many bytes at a

@@ -56,6 +56,7 @@ std::string Metrics::RenderPrometheus() const {
   One(&o, "models", "gauge", "Models in the catalog.", models);
   One(&o, "models_skipped", "gauge", "Model files refused at the last (re)load.", models_skipped);
   One(&o, "catalog_reloads_total", "counter", "Catalog reloads (SIGHUP).", catalog_reloads);
+  One(&o, "ready", "gauge", "0 loading the catalog, 1 ready (GET /ready: 200), 2 draining after SIGTERM.", ready);
   One(&o, "newcomers", "gauge", "Sessions whose stream has not yet sent level 0.", newcomers);
   One(&o, "newcomer_yields_total", "counter", "Writes capped at newcomer_yield_bytes while newcomers waited.",
       newcomer_yields);

@@ -18,7 +18,9 @@
 //   view_updates_coalesced_total (replaced by a later one before taking effect),
 //   view_updates_unseen_total (took effect but saw none of the sphere: order kept),
 //   send_writable_waits_total (times a writer waited for TCP_NOTSENT_LOWAT),
-//   client_read_pauses_total (max_client_messages_per_second reached)
+//   client_read_pauses_total (max_client_messages_per_second reached),
+//   ready (gauge: 0 loading the catalog, 1 ready, 2 draining after SIGTERM;
+//   GET /ready answers 200 only for 1)
 #pragma once
 
 #include <array>
@@ -29,6 +31,8 @@
 #include "protocol/lfproto.pb.h"
 
 namespace lf::serve {
+
+enum class Readiness : int64_t { kLoading = 0, kReady = 1, kDraining = 2 };
 
 enum class RejectReason { kMaxClients = 0, kPerAddress, kShuttingDown, kCount };
 
@@ -49,6 +53,7 @@ struct Metrics {
   std::atomic<int64_t> newcomer_yield_write_bytes_max{0};
   std::atomic<uint64_t> view_updates{0}, view_updates_applied{0}, view_updates_coalesced{0}, view_updates_unseen{0};
   std::atomic<uint64_t> writable_waits{0}, read_pauses{0};
+  std::atomic<int64_t> ready{static_cast<int64_t>(Readiness::kLoading)};
 
   void CountError(proto::ErrorCode code) {
     int c = static_cast<int>(code);

@@ -52,10 +52,17 @@ struct MetricsServer::Impl : std::enable_shared_from_this<Impl> {
       res.result(http::status::ok);
       res.set(http::field::content_type, "text/plain; version=0.0.4; charset=utf-8");
       res.body() = metrics.RenderPrometheus();
+    } else if (req.method() == http::verb::get && (target == "/ready" || target.substr(0, 7) == "/ready?")) {
+      // Readiness for a balancer: 200 once the catalog is loaded, 503 while
+      // loading or draining after SIGTERM.
+      const auto r = static_cast<Readiness>(metrics.ready.load());
+      res.result(r == Readiness::kReady ? http::status::ok : http::status::service_unavailable);
+      res.set(http::field::content_type, "text/plain");
+      res.body() = r == Readiness::kReady ? "ready\n" : r == Readiness::kDraining ? "draining\n" : "loading\n";
     } else {
       res.result(http::status::not_found);
       res.set(http::field::content_type, "text/plain");
-      res.body() = "not found: try GET /metrics\n";
+      res.body() = "not found: try GET /metrics or GET /ready\n";
     }
     res.prepare_payload();
     co_await http::async_write(stream, res, asio::redirect_error(asio::use_awaitable, ec));

@@ -1,5 +1,6 @@
 // The HTTP metrics endpoint (Boost.Beast): GET /metrics answers the
-// Prometheus text format; anything else 404. One request per connection,
+// Prometheus text format; GET /ready answers 200 "ready" once the catalog is
+// loaded, 503 "loading" / "draining" (after SIGTERM) otherwise; anything else 404. One request per connection,
 // requests over 8 KiB or slower than 5 s are dropped.
 #pragma once
 

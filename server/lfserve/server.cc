@@ -234,6 +234,15 @@ struct Server::Impl {
         });
         continue;
       }
+      metrics.ready.store(static_cast<int64_t>(Readiness::kDraining));
+      if (config.limits.drain_ms > 0) {
+        // Draining: GET /ready answers 503 so a balancer stops sending new
+        // sessions here; whatever still arrives is served, and live streams go on.
+        log::Info("drain", {{"signal", sig}, {"drain_ms", config.limits.drain_ms}, {"sessions", registry.size()}});
+        asio::steady_timer t(ioc);
+        t.expires_after(std::chrono::milliseconds(config.limits.drain_ms));
+        co_await t.async_wait(asio::redirect_error(asio::use_awaitable, ec));
+      }
       log::Info("shutdown", {{"signal", sig}, {"sessions", registry.size()}});
       co_await Stop();
       co_return;
@@ -271,6 +280,8 @@ struct Server::Impl {
       std::fprintf(stderr, "lfserve: %s\n", s.ToString().c_str());
       return 1;
     }
+    // The catalog is loaded (Setup): ready for GET /ready.
+    metrics.ready.store(static_cast<int64_t>(Readiness::kReady));
     if (metrics_server) {
       std::printf("metrics on %s\n", EndpointText(metrics_server->local_endpoint()).c_str());
       metrics_server->Start();

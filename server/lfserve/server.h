@@ -1,8 +1,9 @@
 // lfserve's top level: loads the catalog, listens (plain TCP or TLS), accepts
 // into one strand per session, runs the io_context on a pool of threads, and
 // handles signals: SIGHUP reloads the catalog (live sessions keep their
-// models), SIGTERM/SIGINT stop accepting, tell every session (finishing the
-// frames in flight) and exit once they are gone or the grace time is over.
+// models), SIGTERM/SIGINT first drain for limits.drain_ms (GET /ready answers
+// 503, serving goes on), then stop accepting, tell every session (finishing
+// the frames in flight) and exit once they are gone or the grace time is over.
 #pragma once
 
 #include <memory>

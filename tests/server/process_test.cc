@@ -369,6 +369,42 @@ TEST_F(ProcessTest, MetricsEndpoint) {
   EXPECT_NE(nf->find("404"), std::string::npos);
 }
 
+// Issue 13 (a serving fleet): GET /ready is what a balancer's health check
+// asks. 200 once the catalog is loaded; after SIGTERM with --drain-ms, 503
+// "draining" while the server still serves (new sessions included), then the
+// usual shutdown.
+TEST_F(ProcessTest, ReadyEndpointAndDrainOnSigterm) {
+  Start({"--metrics-listen", "127.0.0.1:0", "--drain-ms", "1500"});
+  auto r = testing::HttpGet(server_->metrics_address(), "/ready");
+  ASSERT_TRUE(r.ok()) << r.status().ToString();
+  EXPECT_NE(r->find("HTTP/1.1 200 OK"), std::string::npos) << *r;
+  EXPECT_NE(r->find("\r\n\r\nready\n"), std::string::npos) << *r;
+  auto m = testing::HttpGet(server_->metrics_address(), "/metrics");
+  ASSERT_TRUE(m.ok());
+  EXPECT_NE(m->find("lfserve_ready 1"), std::string::npos) << *m;
+  auto c = Open();
+  ASSERT_TRUE(c->Handshake("", "t", kWaitMs).ok());
+  auto t0 = std::chrono::steady_clock::now();
+  server_->Signal(SIGTERM);
+  ASSERT_TRUE(server_->WaitForLog("drain", kWaitMs)) << server_->Log();
+  auto d = testing::HttpGet(server_->metrics_address(), "/ready");
+  ASSERT_TRUE(d.ok()) << d.status().ToString();
+  EXPECT_NE(d->find("HTTP/1.1 503 Service Unavailable"), std::string::npos) << *d;
+  EXPECT_NE(d->find("draining"), std::string::npos) << *d;
+  // Draining still serves: a whole new stream completes.
+  ExpectGoodStream();
+  // Then the shutdown tells the open session, after the drain time.
+  EXPECT_EQ(ExpectError(*c), "ERROR_SHUTTING_DOWN: the server is shutting down [fatal]");
+  EXPECT_GE(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), 1.4);
+  c.reset();
+  EXPECT_EQ(server_->Stop(SIGTERM, kWaitMs), 0);
+}
+
+TEST_F(ProcessTest, DrainMsIsChecked) {
+  auto s = ServerProcess::Start({"--models", *dir_, "--drain-ms", "-1"});
+  EXPECT_FALSE(s.ok());
+}
+
 TEST_F(ProcessTest, ReloadOnSighupKeepsSessionsAndSkipsDamagedFiles) {
   const std::string dir = testing::MakeTempDir("lfserve-reload-");
   testing::SyntheticModel first = testing::WriteSppModel(dir, "first", 2, 1000);

@@ -382,6 +382,70 @@ TEST_F(LfloadServer, TimeBoundLeavesHeldSessionsCompleted) {
   EXPECT_GE(j["elapsed_s"].get<double>(), 0.5);
 }
 
+// Issue 13 (a serving fleet): a dropped connection is opened again and the
+// stream resumes with what it holds. The server here drops every connection
+// after 3 chunks; lfload used to fail every stream ("server closed the
+// connection after 3 of 12 chunks").
+TEST_F(LfloadServer, ReconnectsAndResumesWithoutDuplicates) {
+  lf::testing::Server dropping;
+  ASSERT_TRUE(dropping.Start({LFSERVE_BIN, "--listen", "127.0.0.1:0", "--models", dir_ + "/models", "--log-level",
+                              "warn", "--debug-drop-after-chunks", "3"},
+                             dir_));
+  auto r = lf::testing::RunProgram({LFLOAD_BIN, "--connect", dropping.address(), "--model", "small", "--clients", "5",
+                                    "--decode", "--verify-dir", dir_ + "/models", "--reconnect-backoff-ms", "5",
+                                    "--json"},
+                                   dir_);
+  ASSERT_EQ(r.exit_code, 0) << r.err << r.out;
+  auto j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["completed"], 5);
+  EXPECT_EQ(j["errors"], 0);
+  // 12 chunks, 3 per connection, each connection dropped after its third
+  // chunk (before StreamComplete): a fifth connection gets StreamStart with
+  // nothing left to send and StreamComplete, so 4 reconnects per stream.
+  EXPECT_EQ(j["chunks"], 5 * chunks_);
+  EXPECT_EQ(j["verified_chunks"], 5 * chunks_);
+  EXPECT_EQ(j["reconnects"], 5 * (chunks_ / 3));
+  EXPECT_EQ(j["streams_reconnected"], 5);
+
+  // Without reconnects the first drop is the stream's error.
+  auto q = lf::testing::RunProgram({LFLOAD_BIN, "--connect", dropping.address(), "--model", "small", "--clients", "2",
+                                    "--reconnect-attempts", "0", "--json"},
+                                   dir_);
+  EXPECT_EQ(q.exit_code, 1);
+  auto k = nlohmann::json::parse(q.out);
+  EXPECT_EQ(k["errors"], 2);
+  EXPECT_EQ(k["reconnects"], 0);
+  EXPECT_NE(q.out.find("server closed the connection after 3 of 12 chunks"), std::string::npos) << q.out;
+}
+
+// A stream whose server goes away for good gives up after its limit, naming
+// the cause.
+TEST_F(LfloadServer, GivesUpAfterReconnectAttempts) {
+  auto* server = new lf::testing::Server;
+  ASSERT_TRUE(server->Start({LFSERVE_BIN, "--listen", "127.0.0.1:0", "--models", dir_ + "/models", "--log-level",
+                             "warn", "--debug-drop-after-chunks", "1"},
+                            dir_));
+  std::string address = server->address();
+  // Each connection brings one chunk, so failures never add up while the
+  // server runs; once it is gone every connect is refused.
+  std::thread killer([server] {
+    std::this_thread::sleep_for(std::chrono::milliseconds(150));
+    delete server;
+  });
+  auto r = lf::testing::RunProgram({LFLOAD_BIN, "--connect", address, "--model", "small", "--clients", "1",
+                                    "--no-preflight", "--reconnect-attempts", "3", "--reconnect-backoff-ms", "100",
+                                    "--json"},
+                                   dir_);
+  killer.join();
+  EXPECT_EQ(r.exit_code, 1) << r.out;
+  auto j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["errors"], 1);
+  EXPECT_NE(r.out.find("gave up after 4 failed connections to " + address + " (--reconnect-attempts 3)"),
+            std::string::npos)
+      << r.out;
+  EXPECT_NE(r.out.find("Connection refused"), std::string::npos) << r.out;
+}
+
 TEST(LfloadBadInput, UnreachableServer) {
   std::string dir = lf::testing::TempDir("lfload_bad");
   // Port 1 on loopback: nothing listens there in a test environment.
