@@ -20,6 +20,7 @@ PACKAGES=(
   clang libclang-rt-14-dev
   file systemd
   slurm-wlm munge
+  haproxy
 )
 
 missing=()

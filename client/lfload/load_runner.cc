@@ -246,6 +246,12 @@ void Session::Connect() {
   timer_.async_wait([this, self, gen](const boost::system::error_code& ec) {
     if (!ec && gen == gen_ && !connected_ && !done_) Lost("connect to " + Where() + " timed out");
   });
+  if (sh_->opt->receive_buffer_bytes > 0) {
+    // Before the connect, so the window is small from the SYN on.
+    boost::system::error_code ec;
+    if (!sock_.is_open()) sock_.open(sh_->endpoint.protocol(), ec);
+    if (!ec) sock_.set_option(asio::socket_base::receive_buffer_size(sh_->opt->receive_buffer_bytes), ec);
+  }
   sock_.async_connect(sh_->endpoint, [this, self, gen](const boost::system::error_code& ec) {
     if (gen == gen_) OnConnect(ec);
   });
@@ -512,7 +518,7 @@ void Session::AdvanceLevels() {
 bool Session::HandleMessage(const proto::ServerMessage& m) {
   switch (m.msg_case()) {
     case proto::ServerMessage::kWelcome:
-      rec_.welcome_ms = Ms(begin_, Clock::now());
+      if (rec_.welcome_ms < 0) rec_.welcome_ms = Ms(begin_, Clock::now());  // the first connection's
       return true;
     case proto::ServerMessage::kStreamStart: {
       const proto::StreamStart& s = m.stream_start();
@@ -813,6 +819,7 @@ StatusOr<LoadResult> RunLoad(const LoadOptions& o) {
   if (o.reconnect_attempts < 0 || o.reconnect_attempts > 1000) return Status::InvalidArgument("--reconnect-attempts must be in 0..1000");
   if (o.reconnect_backoff_ms < 1 || o.reconnect_backoff_ms > 60000) return Status::InvalidArgument("--reconnect-backoff-ms must be in 1..60000");
   if (o.io_timeout_ms < 0) return Status::InvalidArgument("--io-timeout-ms must be >= 0");
+  if (o.receive_buffer_bytes < 0) return Status::InvalidArgument("--receive-buffer-bytes must be >= 0");
 
   Shared sh;
   sh.opt = &o;

@@ -63,6 +63,7 @@ struct LoadOptions {
   int reconnect_backoff_ms = 50;    // doubles per failure, up to 2 s
   int io_timeout_ms = 30000;        // silence on an open stream that counts as a dropped connection
   std::string verify_dir;           // non-empty: compare every chunk with DIR/NAME.lfm
+  int receive_buffer_bytes = 0;     // SO_RCVBUF per connection (0: the OS default, autotuned)
 };
 
 enum class Outcome { kCompleted, kError, kUnfinished };

@@ -54,6 +54,8 @@ int Run(int argc, char** argv) {
         "without a new chunk (0: never reconnect)");
   f.Add("--reconnect-backoff-ms", &o.reconnect_backoff_ms, "wait before a reconnect; doubles per failure, up to 2 s");
   f.Add("--io-timeout-ms", &o.io_timeout_ms, "silence on an open stream that counts as a dropped connection (0: none)");
+  f.Add("--receive-buffer-bytes", &o.receive_buffer_bytes,
+        "SO_RCVBUF per connection (0: the OS default): a small one keeps most of a stream on the server's side");
   f.Add("--verify-dir", &o.verify_dir,
         "compare every chunk received (and the header) byte for byte with DIR/NAME.lfm (the served files)");
   f.Add("--seed", &seed, "seed of the model mix");
@@ -94,6 +96,7 @@ int Run(int argc, char** argv) {
   if (o.reconnect_attempts < 0 || o.reconnect_attempts > 1000) return usage("--reconnect-attempts must be in 0..1000");
   if (o.reconnect_backoff_ms < 1 || o.reconnect_backoff_ms > 60000) return usage("--reconnect-backoff-ms must be in 1..60000");
   if (o.io_timeout_ms < 0) return usage("--io-timeout-ms must be >= 0");
+  if (o.receive_buffer_bytes < 0 || o.receive_buffer_bytes > (1 << 30)) return usage("--receive-buffer-bytes must be in 0..1073741824");
   if (o.max_level < -1 || o.max_level > 31) return usage("--max-level must be -1..31");
   if (sample_ms < 10) return usage("--sample-ms must be at least 10");
   if (server_pid < 0) return usage("--server-pid must be a pid");
