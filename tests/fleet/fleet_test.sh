@@ -61,6 +61,7 @@ hstat() {
   python3 - "$T/haproxy/haproxy.sock" <<'PY'
 import socket, sys
 s = socket.socket(socket.AF_UNIX)
+s.settimeout(3)
 s.connect(sys.argv[1]); s.sendall(b"show stat\n")
 d = b""
 while True:
@@ -84,6 +85,7 @@ run_load() {  # NAME FAULT...
   "$lfload" --connect "$front" --model cube --clients "$CLIENTS" --ramp-up 1 --duration 60 --threads 2 \
     --receive-buffer-bytes 16384 --decode --verify-dir "$T/models" --json >"$T/$name.json" 2>"$T/$name.err" &
   local lp=$!
+  pids+=($lp)
   "$@"
   wait $lp
   local rc=$?
@@ -109,14 +111,18 @@ if bad: print("FAIL:", "; ".join(bad)); sys.exit(1)
 PY
 }
 
-# kill -9 the first lfserve 0.4 s into the run (about 80 clients have
-# started), when HAProxy has client sessions open on it: "mid-stream".
+# SIGTERM (below): the second lfserve once HAProxy has 5 or more client
+# sessions on it; it drains for 1 s (--drain-ms) and then shuts down.
+# kill -9 the first lfserve once HAProxy has 5 or more client sessions open
+# on it: "mid-stream".
 # (lfserve itself may have handed a whole stream to the kernel and HAProxy by
 # then: those clients still get every byte and need no reconnect; the others
 # reconnect and resume.)
 kill9() {
-  sleep 0.4
-  hstat > "$T/at-kill"
+  for _ in $(seq 100); do
+    hstat > "$T/at-kill"
+    grep -E '^lfserve1 UP current=([5-9]|[1-9][0-9])' "$T/at-kill" >/dev/null && break
+  done
   kill -9 "${spid[0]}"
   echo "kill -9 of lfserve1; HAProxy then: $(tr '\n' ';' < "$T/at-kill")"
 }
@@ -125,15 +131,20 @@ grep -E '^lfserve1 UP current=[1-9]' "$T/at-kill" >/dev/null || fail "lfserve1 h
 hstat | grep '^lfserve1 DOWN' >/dev/null || { hstat; fail "HAProxy does not show the killed lfserve DOWN"; }
 
 drain() {
-  sleep 0.4
-  hstat > "$T/at-term"
+  for _ in $(seq 100); do
+    hstat > "$T/at-term"
+    grep -E '^lfserve2 UP current=([5-9]|[1-9][0-9])' "$T/at-term" >/dev/null && break
+  done
   kill -TERM "${spid[1]}"
   echo "SIGTERM to lfserve2; HAProxy then: $(tr '\n' ';' < "$T/at-term")"
   # While it drains its /ready is 503 and HAProxy takes it out.
   for _ in $(seq 20); do hstat | grep '^lfserve2 DOWN' >/dev/null && break; sleep 0.05; done
 }
 run_load drain drain
+grep -E '^lfserve2 UP current=[1-9]' "$T/at-term" >/dev/null || fail "lfserve2 had no client sessions when it got SIGTERM"
 hstat | grep '^lfserve2 DOWN' >/dev/null || { hstat; fail "HAProxy did not take the draining lfserve out"; }
+for _ in $(seq 150); do kill -0 "${spid[1]}" 2>/dev/null || break; sleep 0.1; done
+kill -0 "${spid[1]}" 2>/dev/null && fail "the drained lfserve did not exit within 15 s of the drain"
 wait "${spid[1]}"
 rc=$?
 [[ $rc == 0 ]] || fail "the drained lfserve exited with $rc"
