@@ -27,8 +27,10 @@ newcomer_timeout_ms = 750
 send_queue_bytes = 131072
 unsent_bytes_low_water = 8192
 view_update_interval_ms = 0
+drain_ms = 2500
 )";
   ASSERT_TRUE(ParseConfigToml(text, "x.toml", &c).ok());
+  EXPECT_EQ(c.limits.drain_ms, 2500);
   EXPECT_EQ(c.listen, "0.0.0.0:9000");
   EXPECT_EQ(c.models_dir, "/srv/models");
   EXPECT_EQ(c.threads, 4);
