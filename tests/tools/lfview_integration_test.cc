@@ -395,17 +395,47 @@ TEST_F(LfviewTest, ControllerFollowsSimulatedCostAndSettlesNearTarget) {
 TEST_F(LfviewTest, KernelAutoPicksDepthKernelAndDepthCorrectionByCost) {
   // --kernel auto: the controller picks depth x kernel x depth correction.
   // The CPU renderer on one thread with --clock cpu (a busy shared machine
-  // does not inflate the measure), 160x120, target 5 frames/s (200 ms): at
-  // cost factor 1 every configuration fits (linear-large + depth correction
-  // at level 2 takes a few ms), so the best one is drawn; at factor 100 it
-  // does not (it would be several hundred ms) and a configuration of lower
-  // expected quality is chosen; back at 1, the best again.
+  // does not inflate the measure), 160x120, target 5 frames/s (200 ms).
+  // First the best configuration (linear-large + depth correction at level 2,
+  // the deepest) is drawn alone and its frame time measured; the expensive
+  // phase's cost factor is derived from it, so that there the best costs 2.5x
+  // the target whatever this build's speed (about 5 ms optimised, 5-8x that
+  // under ASan): at factor 1 the best fits (a few % of the target) and is
+  // drawn; at factor F it does not and a configuration of lower expected
+  // quality is chosen; back at 1, the best again.
+  // --sync-decode: every frame draws what has arrived (under ASan the decode
+  // worker can take longer than the first phase's cheap frames).
+  const std::string common = " --headless --model tp --renderer cpu --threads 1 --clock cpu --width 160 --height 120 "
+                             "--target-fps 5 --sync-decode";
+  std::string best_log = Dir("auto_best.jsonl");
+  Result m = Sh(View(common + " --kernel linear-large --depth-correction --depth 2 --frames 12 --until-complete "
+                     "--json-log " + best_log));
+  ASSERT_EQ(m.code, 0) << m.out;
+  auto best_lines = ReadLog(best_log);
+  std::vector<double> best_frames;  // the frames of the whole model (the first frame sets the renderer up)
+  for (size_t i = 1; i < best_lines.size(); ++i) {
+    ASSERT_TRUE(best_lines[i]["depth_correct"].get<bool>()) << best_lines[i].dump();
+    if (best_lines[i]["complete"].get<bool>() && best_lines[i]["level"].get<int>() == 2) {
+      best_frames.push_back(best_lines[i]["frame_ms"]);
+    }
+  }
+  ASSERT_GE(best_frames.size(), 4u) << "too few frames of the whole model at level 2 in " << best_log;
+  const double target_ms = 200.0, best_ms = Median(best_frames);
+  ASSERT_GT(best_ms, 0.0);
+  ASSERT_LT(best_ms, 0.25 * target_ms) << "the best configuration must fit the target at factor 1 with room";
+  const double factor = std::min(1000.0, 2.5 * target_ms / best_ms);
+  char schedule[64];
+  std::snprintf(schedule, sizeof schedule, "1,%.3f@20,1@44", factor);
+  std::printf("best configuration %.2f ms a frame; --simulate-cost %s\n", best_ms, schedule);
+
   std::string log = Dir("auto.jsonl");
-  Result r = Sh(View("--headless --model tp --kernel auto --renderer cpu --threads 1 --clock cpu --width 160 "
-                     "--height 120 --target-fps 5 --frames 50 --simulate-cost 1,100@12,1@36 --json-log " + log));
+  // The expensive phase spins about 10 s of this thread's CPU: on a loaded machine that is
+  // more wall time than lfview's default 60 s --timeout-ms.
+  Result r = Sh(View(common + " --kernel auto --frames 64 --simulate-cost " + schedule +
+                     " --timeout-ms 200000 --json-log " + log));
   ASSERT_EQ(r.code, 0) << r.out;
   auto lines = ReadLog(log);
-  ASSERT_EQ(lines.size(), 50u);
+  ASSERT_EQ(lines.size(), 64u);
   auto quality = [](const nlohmann::json& j) {
     std::string k = j["kernel"];
     return j["depth"].get<double>() + (k == "linear-large" ? 1.0 : k == "linear-small" ? 0.5 : 0.0) +
@@ -417,12 +447,17 @@ TEST_F(LfviewTest, KernelAutoPicksDepthKernelAndDepthCorrectionByCost) {
   EXPECT_EQ(lines[0]["kernel"], "constant");  // the first frame is the cheapest configuration
   EXPECT_FALSE(lines[0]["depth_correct"].get<bool>());
   EXPECT_EQ(lines[0]["depth"].get<double>(), 0.0);
-  for (int i = 8; i < 12; ++i) EXPECT_TRUE(is_best(lines[i])) << lines[i].dump();
-  for (int i = 31; i < 36; ++i) {
-    EXPECT_DOUBLE_EQ(lines[i]["sim_factor"].get<double>(), 100.0);
-    EXPECT_LE(quality(lines[i]), 4.0 - 1.0) << lines[i].dump();
+  // Each phase leaves the controller a dozen frames or more to settle.
+  for (int i = 16; i < 20; ++i) EXPECT_TRUE(is_best(lines[i])) << lines[i].dump();
+  std::vector<double> expensive;
+  for (int i = 39; i < 44; ++i) {
+    EXPECT_NEAR(lines[i]["sim_factor"].get<double>(), factor, 1e-3);
+    EXPECT_LE(quality(lines[i]), 4.0 - 0.5) << lines[i].dump();
+    expensive.push_back(lines[i]["frame_ms"]);
   }
-  for (int i = 46; i < 50; ++i) EXPECT_TRUE(is_best(lines[i])) << lines[i].dump();
+  // ... and what it draws there is near the target, not the best's 2.5x.
+  EXPECT_LE(Median(expensive), 1.5 * target_ms);
+  for (int i = 60; i < 64; ++i) EXPECT_TRUE(is_best(lines[i])) << lines[i].dump();
 }
 
 TEST_F(LfviewTest, ServerGone) {
