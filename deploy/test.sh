@@ -1,17 +1,22 @@
 #!/usr/bin/env bash
-# The README's second command: installs what is missing, builds, runs every test;
-# then the sanitizer stages (docs/hardening.md, "Sanitizers"):
-#   build-asan  the whole suite (no benchmarks, no packaging tests) under ASan + UBSan
-#   build-tsan  the protocol, server and client tests under TSan
-# They run when LF_SANITIZERS=1 (CI does not run them yet: docs/hardening.md,
-# "Sanitizers", says what a clean run of them gives).
+# The README's second command (CI runs it: .ci/run): installs what is missing,
+# builds, runs every test; then the sanitizer stages (docs/testing.md says what
+# runs where and how long each stage takes; docs/hardening.md, "Sanitizers"):
+#   asan-build, asan-tests  the whole suite (no benchmarks, no packaging tests)
+#                           under ASan + UBSan, in build-asan/
+#   tsan-build, tsan-tests  the protocol, server and client tests under TSan,
+#                           in build-tsan/
 # Both are -O1 -g1 (line tables) unity builds of the default compiler (gcc 12: clang 14
 # cannot compile lfserve's coroutines with libstdc++ 12), compiled under `nice -n 10`.
 # Every sanitizer report, in a test or in a process a test started (lfserve,
 # lfview, lfbuild ...), fails the stage: reports go to <tree>/sanitizer-logs/.
 #
+# They run when LF_SANITIZERS=1; CI (.ci/run, without it) does not run them yet
+# (docs/testing.md, "Sanitizer stages", says what a run of them gives).
 #   LF_SANITIZERS=1 ./deploy/test.sh         # every stage, the sanitizer trees too
 #   LF_ONLY_SANITIZERS=1 ./deploy/test.sh    # only the sanitizer stages
+# A compiler cache is used when asked for the CMake way, e.g.
+#   CMAKE_CXX_COMPILER_LAUNCHER=ccache CMAKE_C_COMPILER_LAUNCHER=ccache ./deploy/test.sh
 set -euo pipefail
 cd "$(dirname "$0")/.."
 ROOT=$PWD
