@@ -451,7 +451,9 @@ TEST_F(ProcessTest, SigtermShutsDownGracefully) {
   EXPECT_EQ(ExpectError(*c), "ERROR_SHUTTING_DOWN: the server is shutting down [fatal]");
   ExpectClosed(*c);
   c.reset();
-  EXPECT_EQ(server_->Stop(SIGTERM, kWaitMs), 0);
+  // Wait for the exit the first SIGTERM started (signal 0 sends nothing): a second
+  // SIGTERM while the shutdown is still running (a slow TSan build) kills lfserve (143).
+  EXPECT_EQ(server_->Stop(0, kWaitMs), 0);
   EXPECT_TRUE(server_->Log().find("shutdown_done sessions_left=0") != std::string::npos) << server_->Log();
 }
 
