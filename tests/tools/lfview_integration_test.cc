@@ -368,8 +368,10 @@ TEST_F(LfviewTest, ControllerFollowsSimulatedCostAndSettlesNearTarget) {
   // does not inflate the measure): factor 4, then 16 from frame 40, then 4
   // again from frame 80, at 30 frames/s (33.3 ms).
   std::string log = Dir("ctl.jsonl");
+  // --timeout-ms: the frames spin about 5 s of this thread's CPU, more than lfview's
+  // default 60 s of wall time when the thread gets a fraction of a loaded machine.
   Result r = Sh(View("--headless --model t2 --frames 120 --target-fps 30 --simulate-cost 4,16@40,4@80 "
-                  "--clock cpu --threads 1 --json-log " + log));
+                  "--clock cpu --threads 1 --timeout-ms 200000 --json-log " + log));
   ASSERT_EQ(r.code, 0) << r.out;
   auto lines = ReadLog(log);
   ASSERT_EQ(lines.size(), 120u);
