@@ -20,28 +20,14 @@
 #include "client/lfview/camera_trace.h"
 #include "common/render/image_io.h"
 #include "common/render/metrics.h"
+#include "tests/util/shell.h"
 
 namespace {
 
 namespace fs = std::filesystem;
 
-struct Result {
-  int code = -1;
-  std::string out;  // stdout + stderr
-};
-
-Result Sh(const std::string& cmd) {
-  Result r;
-  std::string full = cmd + " 2>&1";
-  FILE* p = popen(full.c_str(), "r");
-  if (!p) return r;
-  char buf[4096];
-  size_t n;
-  while ((n = fread(buf, 1, sizeof buf, p)) > 0) r.out.append(buf, n);
-  int st = pclose(p);
-  r.code = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-  return r;
-}
+using Result = lf::testing::ShellRun;  // rc, out (stdout + stderr)
+constexpr auto Sh = lf::testing::RunShell;
 
 std::vector<nlohmann::json> ReadLog(const std::string& path) {
   std::vector<nlohmann::json> v;
@@ -80,12 +66,12 @@ class LfviewTest : public ::testing::Test {
     if (!fs::exists(m + "/t2.lfm")) {
       Result a = Sh(std::string(LFBUILD_BIN) + " 2sp --scene torus --max-level 2 --rays-per-pair 1 --codebook 64 "
                     "--zstd-level 3 --quiet -o " + m + "/t2.lfm");
-      ASSERT_EQ(a.code, 0) << a.out;
+      ASSERT_EQ(a.rc, 0) << a.out;
     }
     if (!fs::exists(m + "/tp.lfm")) {
       Result b = Sh(std::string(LFBUILD_BIN) + " spp --scene torus --level 2 --resolution 32 --zstd-level 3 --quiet -o " +
                     m + "/tp.lfm");
-      ASSERT_EQ(b.code, 0) << b.out;
+      ASSERT_EQ(b.rc, 0) << b.out;
     }
     StartServer();
   }
@@ -131,7 +117,7 @@ TEST_F(LfviewTest, HeadlessWritesFramesAndOneLogLinePerFrame) {
     std::string out = Dir(std::string("hl_") + model), log = out + ".jsonl";
     Result r = Sh(View(std::string("--headless --model ") + model + " --frames 8 --out " + out + " --json-log " + log +
                     " --width 160 --height 120 --camera-path orbit"));
-    ASSERT_EQ(r.code, 0) << r.out;
+    ASSERT_EQ(r.rc, 0) << r.out;
     auto lines = ReadLog(log);
     ASSERT_EQ(lines.size(), 8u);
     for (size_t i = 0; i < lines.size(); ++i) {
@@ -164,9 +150,9 @@ TEST_F(LfviewTest, ExrAndCpuFallbackAgreeWithGl) {
     std::string common = std::string("--headless --model ") + model +
                          " --frames 1 --until-complete --depth 9 --width 200 --height 150 --save-every 1000";
     Result a = Sh(View(common + " --out " + gl + " --json-log " + gl + ".jsonl"));
-    ASSERT_EQ(a.code, 0) << a.out;
+    ASSERT_EQ(a.rc, 0) << a.out;
     Result b = Sh(View(common + " --renderer cpu --exr --out " + cpu + " --json-log " + cpu + ".jsonl"));
-    ASSERT_EQ(b.code, 0) << b.out;
+    ASSERT_EQ(b.rc, 0) << b.out;
     auto la = ReadLog(gl + ".jsonl"), lb = ReadLog(cpu + ".jsonl");
     ASSERT_FALSE(lb.empty());
     EXPECT_EQ(lb.back()["renderer"], "cpu");
@@ -199,9 +185,9 @@ TEST_F(LfviewTest, DecodeWorkerGivesTheSynchronousFinalFrame) {
                            " --frames 1 --until-complete --depth 9 --width 160 --height 120 --save-every 1000";
       std::string a = Dir(std::string("dw_async_") + renderer + model), b = Dir(std::string("dw_sync_") + renderer + model);
       Result ra = Sh(View(common + " --out " + a + " --json-log " + a + ".jsonl"));
-      ASSERT_EQ(ra.code, 0) << ra.out;
+      ASSERT_EQ(ra.rc, 0) << ra.out;
       Result rb = Sh(View(common + " --sync-decode --out " + b + " --json-log " + b + ".jsonl"));
-      ASSERT_EQ(rb.code, 0) << rb.out;
+      ASSERT_EQ(rb.rc, 0) << rb.out;
       auto la = ReadLog(a + ".jsonl"), lb = ReadLog(b + ".jsonl");
       ASSERT_FALSE(la.empty());
       ASSERT_FALSE(lb.empty());
@@ -226,9 +212,9 @@ TEST_F(LfviewTest, SppKernelsDrawnByTheGpuMatchTheCpuRenderer) {
     std::string common = std::string("--headless --model tp --kernel ") + kernel +
                          " --frames 1 --until-complete --depth 9 --width 240 --height 180 --save-every 1000 --exr";
     Result a = Sh(View(common + " --renderer gl --out " + gl + " --json-log " + gl + ".jsonl"));
-    ASSERT_EQ(a.code, 0) << "EGL must work here (Mesa surfaceless): " << a.out;
+    ASSERT_EQ(a.rc, 0) << "EGL must work here (Mesa surfaceless): " << a.out;
     Result b = Sh(View(common + " --renderer cpu --out " + cpu + " --json-log " + cpu + ".jsonl"));
-    ASSERT_EQ(b.code, 0) << b.out;
+    ASSERT_EQ(b.rc, 0) << b.out;
     auto la = ReadLog(gl + ".jsonl"), lb = ReadLog(cpu + ".jsonl");
     ASSERT_FALSE(la.empty());
     ASSERT_FALSE(lb.empty());
@@ -265,9 +251,9 @@ TEST_F(LfviewTest, SppDepthCorrectionDrawnByTheGpuMatchesTheCpuRenderer) {
     std::string common = std::string("--headless --model tp --depth-correction --kernel ") + kernel +
                          " --frames 1 --until-complete --depth 9 --width 640 --height 480 --save-every 1000 --exr";
     Result a = Sh(View(common + " --renderer gl --out " + gl + " --json-log " + gl + ".jsonl"));
-    ASSERT_EQ(a.code, 0) << "EGL must work here (Mesa surfaceless): " << a.out;
+    ASSERT_EQ(a.rc, 0) << "EGL must work here (Mesa surfaceless): " << a.out;
     Result b = Sh(View(common + " --renderer cpu --out " + cpu + " --json-log " + cpu + ".jsonl"));
-    ASSERT_EQ(b.code, 0) << b.out;
+    ASSERT_EQ(b.rc, 0) << b.out;
     auto la = ReadLog(gl + ".jsonl"), lb = ReadLog(cpu + ".jsonl");
     ASSERT_FALSE(la.empty());
     ASSERT_FALSE(lb.empty());
@@ -286,7 +272,7 @@ TEST_F(LfviewTest, SppDepthCorrectionDrawnByTheGpuMatchesTheCpuRenderer) {
   Result c = Sh(View("--headless --model tp --kernel constant --frames 1 --until-complete --depth 9 --width 640 "
                      "--height 480 --save-every 1000 --exr --renderer gl --out " + plain + " --json-log " + plain +
                      ".jsonl"));
-  ASSERT_EQ(c.code, 0) << c.out;
+  ASSERT_EQ(c.rc, 0) << c.out;
   auto lc = ReadLog(plain + ".jsonl");
   ASSERT_FALSE(lc.empty());
   EXPECT_FALSE(lc.back()["depth_correct"].get<bool>());
@@ -294,17 +280,17 @@ TEST_F(LfviewTest, SppDepthCorrectionDrawnByTheGpuMatchesTheCpuRenderer) {
 }
 
 TEST_F(LfviewTest, WindowUnderXvfbMatchesHeadless) {
-  if (Sh("command -v xvfb-run").code != 0) GTEST_SKIP() << "xvfb-run not installed";
+  if (Sh("command -v xvfb-run").rc != 0) GTEST_SKIP() << "xvfb-run not installed";
   for (const char* model : {"t2", "tp"}) {
     std::string win = Dir(std::string("win_") + model), hl = Dir(std::string("hlw_") + model);
     std::string common = std::string("--model ") + model + " --frames 3 --depth 9 --width 320 --height 240 --save-every 1000";
     // Wait for the whole model first in both runs: headless by --until-complete,
     // the window by a first headless pass being done (the stream is fast).
     Result h = Sh(View("--headless --until-complete " + common + " --out " + hl + " --json-log " + hl + ".jsonl"));
-    ASSERT_EQ(h.code, 0) << h.out;
+    ASSERT_EQ(h.rc, 0) << h.out;
     Result w = Sh("xvfb-run -a -s '-screen 0 1280x720x24' " +
                View(common + " --frames 40 --out " + win + " --json-log " + win + ".jsonl"));
-    ASSERT_EQ(w.code, 0) << w.out;
+    ASSERT_EQ(w.rc, 0) << w.out;
     auto lw = ReadLog(win + ".jsonl");
     ASSERT_EQ(lw.size(), 40u);
     EXPECT_EQ(lw.back()["renderer"], "gl-window");
@@ -332,7 +318,7 @@ TEST_F(LfviewTest, PsnrAgainstFinalRisesAsLevelsComplete) {
                        "--simulate-bandwidth " +
                     rate + " --save-on-level "
                     "--save-every 100000 --width 200 --height 150 --out " + out + " --json-log " + log));
-    ASSERT_EQ(r.code, 0) << r.out;
+    ASSERT_EQ(r.rc, 0) << r.out;
     auto lines = ReadLog(log);
     ASSERT_FALSE(lines.empty());
     int levels = lines.back()["levels_complete"];
@@ -372,7 +358,7 @@ TEST_F(LfviewTest, ControllerFollowsSimulatedCostAndSettlesNearTarget) {
   // default 60 s of wall time when the thread gets a fraction of a loaded machine.
   Result r = Sh(View("--headless --model t2 --frames 120 --target-fps 30 --simulate-cost 4,16@40,4@80 "
                   "--clock cpu --threads 1 --timeout-ms 200000 --json-log " + log));
-  ASSERT_EQ(r.code, 0) << r.out;
+  ASSERT_EQ(r.rc, 0) << r.out;
   auto lines = ReadLog(log);
   ASSERT_EQ(lines.size(), 120u);
   auto phase = [&](int a, int b, std::vector<double>* ms, std::vector<double>* depth) {
@@ -412,7 +398,7 @@ TEST_F(LfviewTest, KernelAutoPicksDepthKernelAndDepthCorrectionByCost) {
   std::string best_log = Dir("auto_best.jsonl");
   Result m = Sh(View(common + " --kernel linear-large --depth-correction --depth 2 --frames 12 --until-complete "
                      "--json-log " + best_log));
-  ASSERT_EQ(m.code, 0) << m.out;
+  ASSERT_EQ(m.rc, 0) << m.out;
   auto best_lines = ReadLog(best_log);
   std::vector<double> best_frames;  // the frames of the whole model (the first frame sets the renderer up)
   for (size_t i = 1; i < best_lines.size(); ++i) {
@@ -435,7 +421,7 @@ TEST_F(LfviewTest, KernelAutoPicksDepthKernelAndDepthCorrectionByCost) {
   // more wall time than lfview's default 60 s --timeout-ms.
   Result r = Sh(View(common + " --kernel auto --frames 64 --simulate-cost " + schedule +
                      " --timeout-ms 200000 --json-log " + log));
-  ASSERT_EQ(r.code, 0) << r.out;
+  ASSERT_EQ(r.rc, 0) << r.out;
   auto lines = ReadLog(log);
   ASSERT_EQ(lines.size(), 64u);
   auto quality = [](const nlohmann::json& j) {
@@ -465,13 +451,13 @@ TEST_F(LfviewTest, KernelAutoPicksDepthKernelAndDepthCorrectionByCost) {
 TEST_F(LfviewTest, ServerGone) {
   // A port nobody listens on: bind-and-close to find one.
   Result r = Sh(std::string(LFVIEW_BIN) + " --headless --connect 127.0.0.1:1 --model t2 --frames 2");
-  EXPECT_EQ(r.code, 1) << r.out;
+  EXPECT_EQ(r.rc, 1) << r.out;
   EXPECT_NE(r.out.find("cannot reach lfserve at 127.0.0.1:1"), std::string::npos) << r.out;
 }
 
 TEST_F(LfviewTest, UnknownModelNamesTheCatalog) {
   Result r = Sh(View("--headless --model nope --frames 2"));
-  EXPECT_EQ(r.code, 1) << r.out;
+  EXPECT_EQ(r.rc, 1) << r.out;
   EXPECT_NE(r.out.find("unknown model 'nope'"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("t2"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("tp"), std::string::npos) << r.out;
@@ -489,14 +475,14 @@ TEST_F(LfviewTest, BadFlagsAreRefused) {
   };
   for (const auto& c : cases) {
     Result r = Sh(View(c.args));
-    EXPECT_NE(r.code, 0) << c.args;
+    EXPECT_NE(r.rc, 0) << c.args;
     EXPECT_NE(r.out.find(c.message), std::string::npos) << c.args << "\n" << r.out;
   }
   Result bad = Sh(std::string(LFVIEW_BIN) + " --headless --connect nowhere --model t2");
-  EXPECT_EQ(bad.code, 1);
+  EXPECT_EQ(bad.rc, 1);
   EXPECT_NE(bad.out.find("--connect: expected HOST:PORT, got 'nowhere'"), std::string::npos) << bad.out;
   Result help = Sh(std::string(LFVIEW_BIN) + " --help");
-  EXPECT_EQ(help.code, 0);
+  EXPECT_EQ(help.rc, 0);
   EXPECT_NE(help.out.find("--simulate-cost"), std::string::npos);
 }
 
@@ -507,9 +493,9 @@ TEST_F(LfviewTest, ConnectionCutMidStreamResumesToTheSameImage) {
   std::string common = " --headless --model tp --frames 1 --until-complete --depth 9 --width 200 --height 150 "
                        "--save-every 100000";
   Result a = Sh(View(common + " --debug-drop-after-chunks 40 --out " + cut + " --json-log " + cut + ".jsonl"));
-  ASSERT_EQ(a.code, 0) << a.out;
+  ASSERT_EQ(a.rc, 0) << a.out;
   Result b = Sh(View(common + " --out " + ref + " --json-log " + ref + ".jsonl"));
-  ASSERT_EQ(b.code, 0) << b.out;
+  ASSERT_EQ(b.rc, 0) << b.out;
   auto la = ReadLog(cut + ".jsonl"), lb = ReadLog(ref + ".jsonl");
   ASSERT_TRUE(la.back()["complete"].get<bool>());
   EXPECT_EQ(la.back()["bytes_received"], lb.back()["bytes_received"]) << "a resumed stream re-sent chunks";
@@ -528,7 +514,7 @@ TEST_F(LfviewTest, StopsCleanlyWhileStreaming) {
   // the path of closing it while streaming.)
   Result r = Sh("timeout 30 " + View("--headless --model tp --frames 1 --debug-drop-after-chunks 5 --json-log " +
                                   Dir("stop.jsonl")));
-  EXPECT_EQ(r.code, 0) << r.out;
+  EXPECT_EQ(r.rc, 0) << r.out;
   auto lines = ReadLog(Dir("stop.jsonl"));
   ASSERT_EQ(lines.size(), 1u);
 }
@@ -563,7 +549,7 @@ TEST_F(LfviewTest, CameraTraceIsReplayedLoggedRecordedAndSaved) {
   Result r = Sh(View("--headless --model tp --camera-trace " + trace + " --duration-ms 1800 --target-fps 20 "
                      "--width 96 --height 72 --save-frames --out " + out + " --json-log " + log +
                      " --record-camera " + rec));
-  ASSERT_EQ(r.code, 0) << r.out;
+  ASSERT_EQ(r.rc, 0) << r.out;
   auto lines = ReadLog(log);
   ASSERT_GE(lines.size(), 3u);
   bool moved = false;
@@ -623,7 +609,7 @@ TEST_F(LfviewTest, WholeFilePolicyShowsOnlyTheBackgroundUntilComplete) {
   Result r = Sh(View("--headless --model t2 --policy whole-file --frames 1 --until-complete --realtime "
                      "--target-fps 30 --simulate-bandwidth 300000 --width 80 --height 60 --save-frames --out " + out +
                      " --json-log " + log));
-  ASSERT_EQ(r.code, 0) << r.out;
+  ASSERT_EQ(r.rc, 0) << r.out;
   auto lines = ReadLog(log);
   ASSERT_GE(lines.size(), 4u) << "the stream completed before a background frame was drawn";
   int final_levels = lines.back()["levels_complete"];
@@ -654,7 +640,7 @@ TEST_F(LfviewTest, WholeFilePolicyShowsOnlyTheBackgroundUntilComplete) {
 TEST_F(LfviewTest, PoliciesAreLoggedAndBadTracesRefused) {
   std::string log = Dir("bf.jsonl");
   Result r = Sh(View("--headless --model tp --policy breadth-first --frames 2 --width 64 --height 48 --json-log " + log));
-  ASSERT_EQ(r.code, 0) << r.out;
+  ASSERT_EQ(r.rc, 0) << r.out;
   auto lines = ReadLog(log);
   ASSERT_EQ(lines.size(), 2u);
   EXPECT_EQ(lines[0]["policy"], "breadth-first");
@@ -667,19 +653,19 @@ TEST_F(LfviewTest, PoliciesAreLoggedAndBadTracesRefused) {
       << R"({"t_ms": 10, "eye": [0, 0, 3], "target": [0, 0, 3], "up": [0, 1, 0], "fov_deg": 40})" "\n";
   }
   Result b = Sh(View("--headless --model tp --frames 2 --camera-trace " + bad));
-  EXPECT_EQ(b.code, 1) << b.out;
+  EXPECT_EQ(b.rc, 1) << b.out;
   EXPECT_NE(b.out.find(bad + ":2:"), std::string::npos) << b.out;
   EXPECT_NE(b.out.find("same point"), std::string::npos) << b.out;
   Result p = Sh(View("--headless --model tp --policy nearest"));
-  EXPECT_NE(p.code, 0);
+  EXPECT_NE(p.rc, 0);
   EXPECT_NE(p.out.find("--policy"), std::string::npos) << p.out;
   Result sf = Sh(View("--headless --model tp --save-frames"));
-  EXPECT_EQ(sf.code, 1);
+  EXPECT_EQ(sf.rc, 1);
   EXPECT_NE(sf.out.find("--save-frames needs --out"), std::string::npos) << sf.out;
 }
 
 TEST_F(LfviewTest, WindowReplaysATraceAndRecordsIt) {
-  if (Sh("command -v xvfb-run").code != 0) GTEST_SKIP() << "xvfb-run not installed";
+  if (Sh("command -v xvfb-run").rc != 0) GTEST_SKIP() << "xvfb-run not installed";
   std::string trace = Dir("win.trace.jsonl");
   {
     std::ofstream t(trace);
@@ -692,7 +678,7 @@ TEST_F(LfviewTest, WindowReplaysATraceAndRecordsIt) {
   Result w = Sh("xvfb-run -a -s '-screen 0 1280x720x24' " +
                 View("--model tp --width 160 --height 120 --camera-trace " + trace + " --frames 5 --target-fps 20 "
                      "--record-camera " + rec + " --save-frames --out " + out + " --json-log " + log));
-  ASSERT_EQ(w.code, 0) << w.out;
+  ASSERT_EQ(w.rc, 0) << w.out;
   auto lines = ReadLog(log);
   ASSERT_GE(lines.size(), 3u);
   for (const auto& l : lines) {
