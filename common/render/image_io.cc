@@ -167,10 +167,24 @@ StatusOr<Image> DecodePng(const std::string& path, const std::vector<uint8_t>& b
   return out;
 }
 
+// Whether an EXR data window of w x h pixels fits a file of `file_bytes`:
+// beyond the absolute cap, a window cannot hold more pixels than the file's
+// bytes could expand to (no EXR compression beats ~1000:1 on 6-byte pixels).
+bool ExrWindowFits(long long w, long long h, size_t file_bytes) {
+  return w > 0 && h > 0 && w * h <= kMaxImagePixels && w * h <= 1100LL * static_cast<long long>(file_bytes) + 4096;
+}
+std::string ExrWindowText(long long w, long long h, size_t file_bytes) {
+  return "data window " + std::to_string(w) + "x" + std::to_string(h) + " is out of range for a " +
+         std::to_string(file_bytes) + "-byte file";
+}
+
 // Walks the EXR header's attributes (name, type, int32 size, value) before
 // OpenEXR parses it: OpenEXR 3.1 allocates an attribute's declared size before
 // reading it (a 441-byte file declaring 1.6 GB took 1.6 GB and 5 s), so every
-// size must fit in the file. Multi-part files have several headers.
+// size must fit in the file; and it sizes its line buffers from the data
+// window when the file is opened (a 468-byte file declaring a 16,777,233-pixel
+// line took 237 MB), so every data window is checked here too. Multi-part
+// files have several headers.
 Status CheckExrHeaders(const std::string& path, const std::vector<uint8_t>& bytes) {
   auto bad = [&](const std::string& what) { return Status::Corruption(path + ": damaged EXR header: " + what); };
   if (bytes.size() < 8) return bad("truncated");
@@ -197,6 +211,16 @@ Status CheckExrHeaders(const std::string& path, const std::vector<uint8_t>& byte
       pos += 4;
       if (size > bytes.size() - pos)
         return bad("attribute '" + name + "' of " + std::to_string(size) + " bytes runs past the end of the file");
+      if (name == "dataWindow" && type == "box2i" && size == 16) {
+        int32_t box[4];  // xMin, yMin, xMax, yMax, little-endian
+        for (int k = 0; k < 4; ++k) {
+          const uint8_t* b = bytes.data() + pos + 4 * k;
+          box[k] = static_cast<int32_t>(uint32_t{b[0]} | (uint32_t{b[1]} << 8) | (uint32_t{b[2]} << 16) |
+                                        (uint32_t{b[3]} << 24));
+        }
+        const long long w = int64_t{box[2]} - box[0] + 1, h = int64_t{box[3]} - box[1] + 1;
+        if (!ExrWindowFits(w, h, bytes.size())) return bad(ExrWindowText(w, h, bytes.size()));
+      }
       pos += size;
     }
     if (!multipart || empty_header) return Status::Ok();
@@ -211,12 +235,8 @@ StatusOr<Image> DecodeExr(const std::string& path, const std::vector<uint8_t>& b
     Imath::Box2i dw = file.dataWindow();
     long long w = static_cast<long long>(dw.max.x) - dw.min.x + 1;
     long long h = static_cast<long long>(dw.max.y) - dw.min.y + 1;
-    // Beyond the absolute cap, a window cannot hold more pixels than the file's
-    // bytes could expand to (no EXR compression beats ~1000:1 on 6-byte pixels).
-    if (w <= 0 || h <= 0 || w * h > kMaxImagePixels ||
-        w * h > 1100LL * static_cast<long long>(bytes.size()) + 4096)
-      return Status::Corruption(path + ": EXR data window " + std::to_string(w) + "x" + std::to_string(h) +
-                                " is out of range for a " + std::to_string(bytes.size()) + "-byte file");
+    if (!ExrWindowFits(w, h, bytes.size()))
+      return Status::Corruption(path + ": EXR " + ExrWindowText(w, h, bytes.size()));
     Imf::Array2D<Imf::Rgba> px(h, w);
     file.setFrameBuffer(&px[0][0] - dw.min.x - static_cast<long long>(dw.min.y) * w, 1, w);
     file.readPixels(dw.min.y, dw.max.y);

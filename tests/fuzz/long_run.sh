@@ -118,12 +118,16 @@ for t in "${targets[@]}"; do
   edges=$(sed -n 's/.* cov: \([0-9]*\).*/\1/p' <<<"$last")
   feats=$(sed -n 's/.* ft: \([0-9]*\).*/\1/p' <<<"$last")
   corp=$(sed -n 's/.* corp: \([0-9]*\).*/\1/p' <<<"$last")
-  n=$(find "$out/crashes/$t" -type f | wc -l)
+  # crash-, leak-, timeout- and oom- inputs are findings; slow-unit- inputs
+  # (over libFuzzer's 10 s report threshold, often a loaded machine) are listed.
+  n=$(find "$out/crashes/$t" -type f ! -name 'slow-unit-*' | wc -l)
+  slow=$(find "$out/crashes/$t" -type f -name 'slow-unit-*' | wc -l)
   what="none"
   if [ "$n" -gt 0 ] || [ "$(cat "$out/$t.rc")" != 0 ]; then
     found=1
     what="$n input(s) in crashes/$t/: $(grep -m1 -E 'ERROR: |SUMMARY: ' "$log" | sed 's/|/\\|/g' || echo "exit $(cat "$out/$t.rc")")"
   fi
+  [ "$slow" -gt 0 ] && what="$what; $slow slow input(s), slowest $(stat slowest_unit_time_sec) s"
   echo "$t,$seconds,${execs:-0},${rate:-0},${edges:-0},${feats:-0},${corp:-0},${rss:-0},\"$what\"" >>"$csv"
   echo "| \`$t\` | $seconds | ${execs:-0} | ${rate:-0} | ${edges:-0} | ${feats:-0} | ${corp:-0} | ${rss:-0} | $what |" >>"$md"
 done

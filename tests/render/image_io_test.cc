@@ -1,3 +1,4 @@
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -144,6 +145,31 @@ TEST_F(ImageIoTest, ReadMissingAndUnknown) {
   ASSERT_FALSE(r.ok());
   EXPECT_EQ(r.status().code(), Status::Code::kCorruption);
   EXPECT_NE(r.status().message().find("empty.exr: empty file"), std::string::npos);
+}
+
+// An EXR whose data window is far larger than its bytes could hold is refused
+// from the header, before OpenEXR opens it (OpenEXR sizes its line buffers from
+// the window: a 468-byte file declaring a 16,777,233-pixel line took 237 MB).
+TEST_F(ImageIoTest, HugeExrDataWindowIsRefusedBeforeOpening) {
+  std::string p = Path("w.exr");
+  ASSERT_TRUE(WriteImage(p, Gradient(16, 12)).ok());
+  auto bytes = ReadFileBytes(p);
+  ASSERT_TRUE(bytes.ok());
+  const std::string key("dataWindow\0box2i\0", 17);
+  auto it = std::search(bytes->begin(), bytes->end(), key.begin(), key.end());
+  ASSERT_NE(it, bytes->end());
+  size_t v = static_cast<size_t>(it - bytes->begin()) + key.size() + 4;  // past the int32 size
+  const int32_t box[4] = {0, 0, 16777232, 0};                           // 16,777,233 x 1
+  for (int k = 0; k < 4; ++k)
+    for (int b = 0; b < 4; ++b) (*bytes)[v + 4 * k + b] = static_cast<uint8_t>(static_cast<uint32_t>(box[k]) >> (8 * b));
+  std::string bad = Path("wide.exr");
+  WriteBytes(bad, *bytes);
+  auto r = ReadImage(bad);
+  ASSERT_FALSE(r.ok());
+  EXPECT_EQ(r.status().code(), Status::Code::kCorruption);
+  EXPECT_NE(r.status().message().find("wide.exr: damaged EXR header: data window 16777233x1 is out of range"),
+            std::string::npos)
+      << r.status().ToString();
 }
 
 // Every truncation of a PNG and an EXR is refused with Corruption naming the file.
