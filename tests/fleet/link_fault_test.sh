@@ -131,6 +131,10 @@ if bad: print("FAIL:", "; ".join(bad)); sys.exit(1)
 PY
 }
 
+# 0. No fault: the time the others compare with.
+nofault() { :; }
+run_fault no_fault nofault
+
 # 1. Link down for 3 s, then up (with LFVIEW, a headless lfview streams through it too).
 flap() {
   if [[ -n $lfview ]]; then
