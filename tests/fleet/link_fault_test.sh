@@ -82,9 +82,8 @@ start_server
 # Established client connections seen from the server's side.
 conns() { ip netns exec "$NS_S" ss -tnH state established "sport = :$PORT" | wc -l; }
 # Wait until every client is streaming, then a little more: "mid-stream".
-EXTRA=0  # other clients (lfview) streaming meanwhile
 wait_streaming() {
-  for _ in $(seq 200); do [[ $(conns) -ge $((CLIENTS + EXTRA)) ]] && break; sleep 0.02; done
+  for _ in $(seq 200); do [[ $(conns) -ge $CLIENTS ]] && break; sleep 0.02; done
   sleep 0.3
 }
 
@@ -136,8 +135,20 @@ nofault() { :; }
 run_fault no_fault nofault
 
 # 1. Link down for 3 s, then up (with LFVIEW, a headless lfview streams through it too).
+# lfview starts once lfload's streams share the link (alone on it, its stream
+# could finish before the fault), and the link goes down at its first frame.
+start_view() {
+  tv0=$(date +%s.%N)
+  ip netns exec "$NS_C" "$lfview" --headless --renderer cpu --threads 1 --width 64 --height 48 \
+    --connect "$ADDR_S:$PORT" --model cube --frames 2 --until-complete --realtime --target-fps 20 \
+    --timeout-ms 40000 --json-log "$T/lfview.jsonl" >"$T/lfview.out" 2>"$T/lfview.err" &
+  vp=$!
+  pids+=($vp)
+  for _ in $(seq 250); do [[ -s $T/lfview.jsonl ]] && break; sleep 0.02; done
+}
 flap() {
   if [[ -n $lfview ]]; then
+    start_view
     [[ -s $T/lfview.jsonl ]] || fail "lfview logged no frame before the link went down"
     tail -n 1 "$T/lfview.jsonl" | grep -q '"complete":false' || fail "lfview's stream was complete before the fault"
   fi
@@ -146,22 +157,11 @@ flap() {
   sleep 3
   link up || fail "link up"
 }
-if [[ -n $lfview ]]; then
-  tv0=$(date +%s.%N)
-  ip netns exec "$NS_C" "$lfview" --headless --renderer cpu --threads 1 --width 64 --height 48 \
-    --connect "$ADDR_S:$PORT" --model cube --frames 2 --until-complete --realtime --target-fps 20 \
-    --timeout-ms 40000 --json-log "$T/lfview.jsonl" >"$T/lfview.out" 2>"$T/lfview.err" &
-  vp=$!
-  pids+=($vp)
-  EXTRA=1
-  for _ in $(seq 250); do [[ -s $T/lfview.jsonl && $(conns) -ge 1 ]] && break; sleep 0.02; done
-fi
 run_fault link_down_3s flap
 if [[ -n $lfview ]]; then
   wait $vp
   vrc=$?
   tv=$(echo "$(date +%s.%N) - $tv0" | bc)
-  EXTRA=0
   [[ $vrc == 0 ]] || { tail -5 "$T/lfview.err"; fail "lfview exited $vrc after the 3 s link-down"; }
   tail -n 1 "$T/lfview.jsonl" | grep -q '"complete":true' || { tail -n 1 "$T/lfview.jsonl"; fail "lfview's stream did not complete"; }
   line=$(printf 'link_down_3s lfview: exit 0, stream complete after %.2f s, %s frames' "$tv" "$(wc -l < "$T/lfview.jsonl")")
