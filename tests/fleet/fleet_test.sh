@@ -13,6 +13,7 @@
 # deploy/install-deps.sh). With OUT_DIR the two lfload reports are kept there.
 set -uo pipefail
 lfbuild=${1:?LFBUILD} lfserve=${2:?LFSERVE} lfload=${3:?LFLOAD} src=${4:?SOURCE_DIR} out=${5:-}
+here=$(cd "$(dirname "$0")" && pwd)  # check_lfload.py
 fail() { echo "FAIL: $*"; exit 1; }
 command -v haproxy >/dev/null || fail "haproxy not found: deploy/install-deps.sh installs it (apt-get install haproxy)"
 command -v python3 >/dev/null || fail "python3 not found"
@@ -91,24 +92,8 @@ run_load() {  # NAME FAULT...
   local rc=$?
   local t1=$(date +%s.%N)
   [[ -n $out ]] && mkdir -p "$out" && cp "$T/$name.json" "$out/$name.json"
-  python3 - "$T/$name.json" "$name" "$CLIENTS" "$chunks" "$rc" "$(echo "$t1 - $t0" | bc)" <<'PY' || { cat "$T/$name.err"; fail "$name: see above"; }
-import json, sys
-path, name, clients, chunks, rc, wall = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4]), int(sys.argv[5]), sys.argv[6]
-j = json.load(open(path))
-print(f"{name}: lfload exit {rc}, {j['completed']}/{clients} completed, {j['errors']} errors, "
-      f"{j['unfinished']} unfinished, {j['reconnects']} reconnects ({j['streams_reconnected']} streams), "
-      f"ttc p50 {j['ttc_ms']['p50']:.0f} ms p99 {j['ttc_ms']['p99']:.0f} ms max {j['ttc_ms']['max']:.0f} ms, "
-      f"active {j['active_s']} s, wall {float(wall):.2f} s")
-for k, v in list(j["reconnect_kinds"].items())[:3]: print(f"  reconnect x{v}: {k}")
-for k, v in j["error_kinds"].items(): print(f"  error x{v}: {k}")
-bad = []
-if rc != 0: bad.append(f"lfload exit {rc}")
-if j["completed"] != clients or j["errors"] or j["unfinished"]: bad.append("not every client completed")
-# Each chunk once per stream (lfload fails a stream on a second copy) and each identical to the file.
-if j["chunks"] != clients * chunks: bad.append(f"{j['chunks']} chunks received, {clients * chunks} expected")
-if j["verified_chunks"] != clients * chunks: bad.append(f"{j['verified_chunks']} chunks verified")
-if bad: print("FAIL:", "; ".join(bad)); sys.exit(1)
-PY
+  "$here/check_lfload.py" "$T/$name.json" "$name" "$CLIENTS" "$chunks" "$rc" "$(echo "$t1 - $t0" | bc)" \
+    || { cat "$T/$name.err"; fail "$name: see above"; }
 }
 
 # SIGTERM (below): the second lfserve once HAProxy has 5 or more client

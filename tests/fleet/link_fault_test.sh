@@ -18,6 +18,7 @@
 # namespaces, veth or tbf. LF_LINK_FAULT_TIMES=FILE appends one line per fault.
 set -uo pipefail
 lfbuild=${1:?LFBUILD} lfserve=${2:?LFSERVE} lfload=${3:?LFLOAD} lfview=${4:-}
+here=$(cd "$(dirname "$0")" && pwd)  # check_lfload.py
 skip() { echo "SKIP: $*"; exit 77; }
 fail() { echo "FAIL: $*"; exit 1; }
 [[ $(id -u) -eq 0 ]] || skip "needs root (ip netns add, ip link, tc)"
@@ -107,27 +108,8 @@ run_fault() {  # NAME FAULT
   wait $lp
   local rc=$?
   local wall=$(echo "$(date +%s.%N) - $t0" | bc)
-  python3 - "$T/$name.json" "$name" "$CLIENTS" "$rc" "$wall" "${LF_LINK_FAULT_TIMES:-}" "$chunks" <<'PY' || { cat "$T/$name.err"; fail "$name: see above"; }
-import json, sys
-path, name, clients, rc, wall, times = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4]), float(sys.argv[5]), sys.argv[6]
-chunks = int(sys.argv[7])
-j = json.load(open(path))
-line = (f"{name}: lfload exit {rc}, {j['completed']}/{clients} completed, {j['errors']} errors, "
-        f"{j['unfinished']} unfinished, {j['reconnects']} reconnects, {j['chunks']} chunks "
-        f"({j['verified_chunks']} verified), ttc p50 {j['ttc_ms']['p50']:.0f} ms max {j['ttc_ms']['max']:.0f} ms, "
-        f"wall {wall:.2f} s")
-print(line)
-if times: open(times, "a").write(line + "\n")
-for k, v in list(j["reconnect_kinds"].items())[:3]: print(f"  reconnect x{v}: {k}")
-for k, v in j["error_kinds"].items(): print(f"  error x{v}: {k}")
-bad = []
-if rc != 0: bad.append(f"lfload exit {rc}")
-if j["completed"] != clients or j["errors"] or j["unfinished"]: bad.append("not every stream completed")
-# Each chunk once per stream (lfload fails a stream on a second copy) and each identical to the file.
-if j["chunks"] != clients * chunks: bad.append(f"{j['chunks']} chunks received, {clients * chunks} expected")
-if j["verified_chunks"] != j["chunks"]: bad.append(f"{j['verified_chunks']} of {j['chunks']} chunks verified")
-if bad: print("FAIL:", "; ".join(bad)); sys.exit(1)
-PY
+  "$here/check_lfload.py" "$T/$name.json" "$name" "$CLIENTS" "$chunks" "$rc" "$wall" "${LF_LINK_FAULT_TIMES:-}" \
+    || { cat "$T/$name.err"; fail "$name: see above"; }
 }
 
 # 0. No fault: the time the others compare with.
