@@ -4,8 +4,6 @@
 if(NOT CMAKE_UNITY_BUILD)
   return()
 endif()
-# lfbuild: main.cc holds weak fallbacks of the subcommands the other files define.
-set_source_files_properties(${PROJECT_SOURCE_DIR}/server/lfbuild/main.cc DIRECTORY server PROPERTIES SKIP_UNITY_BUILD_INCLUSION ON)
 # Generated protobuf sources: each has file-local tables of the same names.
 set_source_files_properties(${PROJECT_BINARY_DIR}/common/model/two_sphere.pb.cc
   ${PROJECT_BINARY_DIR}/common/model/spp.pb.cc

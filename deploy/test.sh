@@ -11,9 +11,11 @@
 # Every sanitizer report, in a test or in a process a test started (lfserve,
 # lfview, lfbuild ...), fails the stage: reports go to <tree>/sanitizer-logs/.
 #
-# They run when LF_SANITIZERS=1; CI (.ci/run, without it) does not run them yet
-# (docs/testing.md, "Sanitizer stages", says what a run of them gives).
-#   LF_SANITIZERS=1 ./deploy/test.sh         # every stage, the sanitizer trees too
+# The ASan tree leaves out the two tests whose assertions are about frame times
+# (ASAN_EXCLUDE below): sanitizers change the relative cost of the renderer's
+# modes, which is what those tests measure; they run in the normal tree.
+#   ./deploy/test.sh                         # every stage (what CI runs)
+#   LF_SANITIZERS=0 ./deploy/test.sh         # the normal tree only
 #   LF_ONLY_SANITIZERS=1 ./deploy/test.sh    # only the sanitizer stages
 # A compiler cache is used when asked for the CMake way, e.g.
 #   CMAKE_CXX_COMPILER_LAUNCHER=ccache CMAKE_C_COMPILER_LAUNCHER=ccache ./deploy/test.sh
@@ -58,8 +60,8 @@ if [ "${LF_ONLY_SANITIZERS:-0}" != 1 ]; then
   stage_done
 fi
 
-if [ "${LF_SANITIZERS:-0}" != 1 ] && [ "${LF_ONLY_SANITIZERS:-0}" != 1 ]; then
-  echo "test.sh: sanitizer stages not run (LF_SANITIZERS=1 runs them)"
+if [ "${LF_SANITIZERS:-1}" = 0 ] && [ "${LF_ONLY_SANITIZERS:-0}" != 1 ]; then
+  echo "test.sh: sanitizer stages not run (LF_SANITIZERS=0)"
   exit 0
 fi
 
@@ -101,8 +103,10 @@ configure_sanitized build-asan address -DLF_FUZZ_MUTATIONS=200 \
 nice -n 10 cmake --build build-asan -j "$JOBS"
 stage_done
 
+# Frame-time assertions (the frame-rate controller against simulated costs).
+ASAN_EXCLUDE='^LfviewTest\.(ControllerFollowsSimulatedCostAndSettlesNearTarget|KernelAutoPicksDepthKernelAndDepthCorrectionByCost)$'
 stage asan-tests
-run_sanitized build-asan
+run_sanitized build-asan -E "$ASAN_EXCLUDE"
 stage_done
 
 # TSan: the multi-threaded networking code (server sessions, client library,

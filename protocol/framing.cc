@@ -53,30 +53,30 @@ FrameDecoder::FrameDecoder(size_t max_frame_bytes, size_t initial_capacity)
     : max_frame_(std::min<size_t>(max_frame_bytes, UINT32_MAX)),
       initial_capacity_(std::max<size_t>(initial_capacity, kMaxVarint32Bytes)) {}
 
-int FrameDecoder::ParsePrefix(uint32_t* n, size_t* prefix_len) {
+FrameDecoder::Prefix FrameDecoder::ParsePrefix(uint32_t* n, size_t* prefix_len) {
   uint32_t v = 0;
   size_t avail = end_ - begin_;
   for (size_t i = 0; i < kMaxVarint32Bytes; ++i) {
-    if (i >= avail) return 0;
+    if (i >= avail) return Prefix::kNeedMore;
     uint8_t b = buf_[begin_ + i];
     if (i == kMaxVarint32Bytes - 1) {
       if (b & 0x80) {
         status_ = Status::Corruption("frame length prefix is longer than 5 bytes");
-        return -1;
+        return Prefix::kError;
       }
       if (b > 0x0F) {
         status_ = Status::Corruption("frame length prefix exceeds 32 bits");
-        return -1;
+        return Prefix::kError;
       }
     }
     v |= static_cast<uint32_t>(b & 0x7F) << (7 * i);
     if (!(b & 0x80)) {
       *n = v;
       *prefix_len = i + 1;
-      return 1;
+      return Prefix::kComplete;
     }
   }
-  return 0;  // unreachable
+  return Prefix::kNeedMore;  // unreachable
 }
 
 void FrameDecoder::Reserve(size_t total) {
@@ -107,9 +107,9 @@ std::span<uint8_t> FrameDecoder::Prepare(size_t min_bytes) {
   size_t plen = 0;
   if (status_.ok() && end_ > begin_) {
     Status saved = status_;
-    int r = ParsePrefix(&n, &plen);
-    if (r == 1 && n <= max_frame_) target = std::max(target, plen + n);
-    if (r < 0) status_ = saved;  // reported by Next()
+    Prefix r = ParsePrefix(&n, &plen);
+    if (r == Prefix::kComplete && n <= max_frame_) target = std::max(target, plen + n);
+    if (r == Prefix::kError) status_ = saved;  // reported by Next()
   }
   size_t buffered = end_ - begin_;
   target = std::max(target, std::min(buffered + min_bytes, kMaxVarint32Bytes + max_frame_));
@@ -149,9 +149,9 @@ FrameDecoder::Result FrameDecoder::Next(std::span<const uint8_t>* frame) {
   }
   uint32_t n = 0;
   size_t plen = 0;
-  int r = ParsePrefix(&n, &plen);
-  if (r < 0) return Result::kError;
-  if (r == 0) return Result::kNeedMore;
+  Prefix r = ParsePrefix(&n, &plen);
+  if (r == Prefix::kError) return Result::kError;
+  if (r == Prefix::kNeedMore) return Result::kNeedMore;
   if (n > max_frame_) {
     status_ = Status::ResourceExhausted("frame of " + std::to_string(n) + " bytes exceeds the limit of " +
                                         std::to_string(max_frame_) + " bytes");

@@ -71,8 +71,10 @@ class FrameDecoder {
   void ShrinkIfIdle();
 
  private:
-  // Parses the prefix at begin_: 1 = complete (*n, *prefix_len), 0 = need more, -1 = error.
-  int ParsePrefix(uint32_t* n, size_t* prefix_len);
+  enum class Prefix { kComplete, kNeedMore, kError };
+  // Parses the length prefix at begin_: kComplete sets *n and *prefix_len;
+  // kError sets status_.
+  Prefix ParsePrefix(uint32_t* n, size_t* prefix_len);
   // Makes the buffer hold at least `total` bytes from begin_ (moving the
   // buffered bytes to the front, or into a larger buffer, only when needed).
   void Reserve(size_t total);

@@ -12,11 +12,11 @@
 find_package(glm REQUIRED)
 add_library(lf_view_core STATIC
   bitmap_font.cc camera_trace.cc camera_trace_gen.cc frame_log.cc orbit_camera.cc sim_cost.cc)
-target_link_libraries(lf_view_core PUBLIC lf_util glm::glm)
+target_link_libraries(lf_view_core PUBLIC lf_util glm::glm PRIVATE lf_warnings)
 
 # lftrace: writes the shipped camera traces (deploy/traces/) and checks traces.
 add_executable(lftrace lftrace.cc)
-target_link_libraries(lftrace PRIVATE lf_view_core lf_util)
+target_link_libraries(lftrace PRIVATE lf_view_core lf_util lf_warnings)
 
 if(NOT LF_BUILD_VIEWER)
   return()
@@ -28,11 +28,12 @@ find_package(PkgConfig REQUIRED)
 pkg_check_modules(EPOXY REQUIRED IMPORTED_TARGET epoxy)
 
 add_library(lf_view_gl STATIC gl_context.cc gl_util.cc)
-target_link_libraries(lf_view_gl PUBLIC lf_view_core lf_render PkgConfig::EPOXY glfw OpenGL::EGL)
+target_link_libraries(lf_view_gl PUBLIC lf_view_core lf_render PkgConfig::EPOXY glfw OpenGL::EGL PRIVATE lf_warnings)
 
 find_package(Threads REQUIRED)
 add_library(lf_view_models STATIC view_common.cc tsp_view.cc spp_view.cc model_background.cc)
-target_link_libraries(lf_view_models PUBLIC lf_view_gl lf_view_core lf_client lf_render lf_model lf_util Threads::Threads)
+target_link_libraries(lf_view_models PUBLIC lf_view_gl lf_view_core lf_client lf_render lf_model lf_util Threads::Threads
+  PRIVATE lf_warnings)
 
 add_executable(lfview main.cc viewer.cc)
-target_link_libraries(lfview PRIVATE lf_view_models lf_view_gl lf_view_core lf_client lf_render lf_model lf_util)
+target_link_libraries(lfview PRIVATE lf_view_models lf_view_gl lf_view_core lf_client lf_render lf_model lf_util lf_warnings)

@@ -54,8 +54,7 @@ struct CatalogInfo {
 
 StatusOr<CatalogInfo> FetchCatalog(const client::ConnectOptions& copt, const std::string& token) {
   LF_ASSIGN_OR_RETURN(auto conn, client::Connection::Open(copt));
-  LF_ASSIGN_OR_RETURN(proto::Welcome w, conn->Handshake(token, "lfview", 5000));
-  (void)w;
+  LF_RETURN_IF_ERROR(conn->Handshake(token, "lfview", 5000).status());
   proto::ClientMessage m;
   m.mutable_catalog_request();
   LF_RETURN_IF_ERROR(conn->Send(m));
@@ -326,7 +325,9 @@ int Viewer::ChooseMode(ModelView& view, const Camera& camera, double* depth) {
   ModeController::Choice c = mode_controller_.Choose(q_min, q_max, [&](int m, double q) {
     return view.UnitsFor(q, camera, ms[m].kernel, ms[m].depth_correct);
   });
-  (void)view.SetKernel(ms[c.mode].kernel);
+  if (Status st = view.SetKernel(ms[c.mode].kernel); !st.ok()) {
+    log::Warn("set_kernel_failed", {{"kernel", ms[c.mode].kernel}, {"error", st.ToString()}});
+  }
   view.set_depth_correction(ms[c.mode].depth_correct);
   *depth = c.depth;
   return c.mode;
@@ -580,7 +581,9 @@ int Viewer::Run() {
         auto ks = stream_->view->kernels();
         auto it = std::find(ks.begin(), ks.end(), stream_->view->kernel());
         size_t i = it == ks.end() ? 0 : (it - ks.begin() + 1) % ks.size();
-        (void)stream_->view->SetKernel(ks[i]);
+        if (Status st = stream_->view->SetKernel(ks[i]); !st.ok()) {
+          log::Warn("set_kernel_failed", {{"kernel", ks[i]}, {"error", st.ToString()}});
+        }
       }
       if (input.toggle_depth) {
         input.toggle_depth = false;

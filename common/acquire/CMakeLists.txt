@@ -1,10 +1,7 @@
 # lf_acquire: scenes (assimp meshes, built-in scenes), the Embree tracer, the
-# ground-truth renderer, and (added by their parts) the 2SP and SPP builders.
-# Every .cc here is in the library (CONFIGURE_DEPENDS); builder authors add
-# their extra libraries as one target_link_libraries line each below.
-file(GLOB LF_ACQUIRE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cc)
-add_library(lf_acquire STATIC ${LF_ACQUIRE_SOURCES})
+# ground-truth renderer, the 2SP and SPP builders and the parts of a sharded build.
+add_library(lf_acquire STATIC
+  build_2sp.cc build_part.cc build_spp.cc builtin_scenes.cc ground_truth.cc scene.cc tracer.cc)
 target_include_directories(lf_acquire PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(lf_acquire PUBLIC lf_util lf_render glm::glm PRIVATE embree assimp::assimp)
-target_link_libraries(lf_acquire PUBLIC lf_model lf_codec lf_geometry)  # SPP builder (build_spp.cc)
-target_link_libraries(lf_acquire PUBLIC lf_model lf_geometry)  # 2SP builder (build_2sp.cc)
+target_link_libraries(lf_acquire PUBLIC lf_util lf_render lf_model lf_codec lf_geometry glm::glm
+  PRIVATE lf_warnings embree assimp::assimp)

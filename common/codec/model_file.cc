@@ -101,9 +101,9 @@ Status CheckChunkInfo(const ChunkInfo& c, const std::string& where) {
     return Status::Corruption(where + ": uncompressed chunk with raw size " +
                               std::to_string(c.raw_size) + " != stored size " +
                               std::to_string(c.stored_size));
-  if (c.level > kMaxLevel)
+  if (c.level > kMaxChunkLevel)
     return Status::Corruption(where + ": level " + std::to_string(c.level) + " above " +
-                              std::to_string(kMaxLevel));
+                              std::to_string(kMaxChunkLevel));
   return Status::Ok();
 }
 
@@ -218,9 +218,9 @@ Status ModelWriter::AddStoredChunk(const ChunkInfo& in, std::span<const uint8_t>
   if (chunks_.size() >= kMaxChunkCount)
     return Status::InvalidArgument(where + ": more than " + std::to_string(kMaxChunkCount) +
                                    " chunks");
-  if (in.level > kMaxLevel)
+  if (in.level > kMaxChunkLevel)
     return Status::InvalidArgument(where + ": level " + std::to_string(in.level) + " above " +
-                                   std::to_string(kMaxLevel));
+                                   std::to_string(kMaxChunkLevel));
   if (!chunks_.empty() && in.level < chunks_.back().level)
     return Status::InvalidArgument(where + ": level " + std::to_string(in.level) +
                                    " after level " + std::to_string(chunks_.back().level) +

@@ -64,7 +64,7 @@ class ModelWriter {
 
   // Compresses raw (zstd at `zstd_level`, or stores raw if that is not smaller)
   // and appends it; chunks must be added in transmission order (level ascending).
-  // InvalidArgument on a decreasing level, a level above kMaxLevel, a chunk above
+  // InvalidArgument on a decreasing level, a level above kMaxChunkLevel, a chunk above
   // kMaxChunkRawSize or too many chunks.
   Status AddChunk(uint32_t level, uint64_t key, std::span<const uint8_t> raw,
                   int zstd_level = kDefaultZstdLevel);

@@ -72,7 +72,7 @@ inline constexpr uint32_t kMaxHeaderSize = 64u << 20;        // model header (co
 inline constexpr uint32_t kMaxChunkCount = 1u << 24;
 inline constexpr uint32_t kMaxChunkRawSize = 1u << 30;       // 1 GiB after decompression
 inline constexpr uint32_t kMaxChunkStoredSize = 1u << 30;
-inline constexpr uint32_t kMaxLevel = 31;                    // a chunk's level field
+inline constexpr uint32_t kMaxChunkLevel = 31;                    // a chunk's level field
 inline constexpr uint64_t kMaxFileSize = uint64_t{1} << 42;  // 4 TiB
 
 // zstd level used when the caller does not give one.

@@ -441,7 +441,7 @@ StatusOr<std::vector<uint8_t>> RecodeTwoSphereChunk(std::span<const uint8_t> b, 
   if (codebook_size > codec::kMaxCodebookSize)
     return Status::InvalidArgument("2SP codebook size " + std::to_string(codebook_size) + " is above 65536");
   if (b.size() < kChunkHeaderSize) return bad("payload shorter than the 28-byte header");
-  if (GetU32(&b[kOffMagic]) != kChunkMagic) return bad("bad payload magic");
+  if (GetU32(&b[kOffChunkMagic]) != kChunkMagic) return bad("bad payload magic");
   const uint8_t version = b[kOffVersion];
   if (!IsTwoSphereFormat(version)) return bad("unsupported payload version " + std::to_string(version));
   std::vector<uint8_t> out(b.begin(), b.begin() + kChunkHeaderSize);
@@ -508,7 +508,7 @@ Status DecodeChunkInto(const RawChunk& rc, int max_level, const TwoSphereModel::
   auto bad = [&](const std::string& what) { return Status::Corruption(ChunkName(info) + ": " + what); };
   if (b.size() < kChunkHeaderSize)
     return bad("payload of " + std::to_string(b.size()) + " bytes is shorter than the 28-byte header");
-  if (GetU32(&b[kOffMagic]) != kChunkMagic) return bad("bad payload magic");
+  if (GetU32(&b[kOffChunkMagic]) != kChunkMagic) return bad("bad payload magic");
   const uint8_t version = b[kOffVersion];
   if (!IsTwoSphereFormat(version)) return bad("unsupported payload version " + std::to_string(version));
   const uint32_t level = b[kOffLevel];

@@ -33,7 +33,7 @@ inline constexpr int kMaxTwoSphereLevel = 10;
 // Payload header: "2SPC" magic, version, level, reserved, pairs, counts.
 inline constexpr uint32_t kChunkMagic = 0x43505332;  // bytes '2' 'S' 'P' 'C'
 inline constexpr uint32_t kChunkHeaderSize = 28;
-inline constexpr uint32_t kOffMagic = 0;       // u32
+inline constexpr uint32_t kOffChunkMagic = 0;       // u32
 inline constexpr uint32_t kOffVersion = 4;     // u8
 inline constexpr uint32_t kOffLevel = 5;       // u8
 inline constexpr uint32_t kOffReserved = 6;    // u16 zero

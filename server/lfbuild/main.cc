@@ -6,21 +6,6 @@
 #include "common/util/version.h"
 #include "server/lfbuild/commands.h"
 
-namespace lf::build {
-namespace {
-int NotBuilt(const char* name) {
-  std::fprintf(stderr, "lfbuild: '%s' is not available in this build\n", name);
-  return 2;
-}
-}  // namespace
-
-__attribute__((weak)) int RunBuild2sp(int, char**, const MergedParts*) { return NotBuilt("2sp"); }
-__attribute__((weak)) int RunBuildSpp(int, char**, const MergedParts*) { return NotBuilt("spp"); }
-__attribute__((weak)) int RunMerge(int, char**) { return NotBuilt("merge"); }
-__attribute__((weak)) int RunListScenes(int, char**) { return NotBuilt("--list-scenes"); }
-
-}  // namespace lf::build
-
 namespace {
 void Usage(FILE* out) {
   std::fputs(

@@ -6,16 +6,12 @@ add_library(lfserve_lib STATIC
   metrics.cc session_registry.cc
   transport.cc frame_reader.cc session.cc server.cc metrics_server.cc)
 target_include_directories(lfserve_lib PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(lfserve_lib PUBLIC lf_protocol lf_codec lf_util glm::glm
-  OpenSSL::SSL OpenSSL::Crypto PRIVATE PkgConfig::TOMLPP)
-if(TARGET lf_geometry)
-  target_link_libraries(lfserve_lib PUBLIC lf_geometry)
-  target_compile_definitions(lfserve_lib PRIVATE LF_HAVE_GEOMETRY=1)
-endif()
+target_link_libraries(lfserve_lib PUBLIC lf_protocol lf_codec lf_geometry lf_util glm::glm
+  OpenSSL::SSL OpenSSL::Crypto PRIVATE lf_warnings PkgConfig::TOMLPP)
 lf_use_asio(lfserve_lib)
 target_link_libraries(lfserve_lib PUBLIC Boost::headers Threads::Threads)
 target_precompile_headers(lfserve_lib PRIVATE
   $<$<COMPILE_LANGUAGE:CXX>:${CMAKE_CURRENT_SOURCE_DIR}/asio_pch.h>)
 
 add_executable(lfserve main.cc)
-target_link_libraries(lfserve PRIVATE lfserve_lib)
+target_link_libraries(lfserve PRIVATE lfserve_lib lf_warnings)

@@ -116,7 +116,10 @@ struct Server::Impl {
     m.mutable_error()->set_message(message);
     m.mutable_error()->set_fatal(true);
     std::string frame;
-    (void)proto::AppendFrame(m, UINT32_MAX, &frame);
+    if (Status st = proto::AppendFrame(m, UINT32_MAX, &frame); !st.ok()) {
+      log::Error("reject_frame_failed", {{"error", st.ToString()}});
+      co_return;
+    }
     error_code ec;
     asio::steady_timer t(s.get_executor());
     t.expires_after(std::chrono::seconds(2));

@@ -4,16 +4,12 @@
 #include <algorithm>
 #include <cmath>
 
-#include "server/lfserve/view_priority.h"
-
-#ifdef LF_HAVE_GEOMETRY
 #include "common/geometry/sphere.h"
-#endif
+#include "server/lfserve/view_priority.h"
 
 namespace lf::serve {
 
 std::unique_ptr<ViewPriority> MakeViewPriority(const codec::ModelReader& reader) {
-#ifdef LF_HAVE_GEOMETRY
   namespace g = lf::geometry;
   const auto& chunks = reader.chunks();
   if (reader.kind() == codec::ModelKind::kSpherePlane) {
@@ -38,10 +34,6 @@ std::unique_ptr<ViewPriority> MakeViewPriority(const codec::ModelReader& reader)
   std::vector<uint64_t> keys(chunks.size());
   for (size_t i = 0; i < chunks.size(); ++i) keys[i] = chunks[i].key;
   return MakeTwoSpherePriority(std::move(centres), 2 * std::sin(radius / 2), std::move(keys));
-#else
-  (void)reader;
-  return nullptr;
-#endif
 }
 
 }  // namespace lf::serve

@@ -9,19 +9,14 @@
 
 #include <nlohmann/json.hpp>
 
-#include "common/codec/model_describe.h"
 #include "common/codec/model_file.h"
 #include "common/model/spp_model.h"
 #include "common/model/two_sphere.h"
 #include "common/util/flags.h"
 #include "server/lftool/commands.h"
+#include "server/lftool/model_describe.h"
 
 namespace lf::tool {
-
-// Weak default; see common/codec/model_describe.h.
-__attribute__((weak)) nlohmann::json DescribeParams(lf::codec::ModelKind, const std::string&) {
-  return nullptr;
-}
 
 namespace {
 

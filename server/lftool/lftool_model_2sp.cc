@@ -13,6 +13,7 @@
 #include "common/util/file.h"
 #include "common/util/flags.h"
 #include "server/lftool/commands.h"
+#include "server/lftool/model_describe.h"
 
 namespace lf::tool {
 

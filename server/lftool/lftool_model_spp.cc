@@ -8,6 +8,7 @@
 
 #include "common/model/spp.pb.h"
 #include "common/model/spp_model.h"
+#include "server/lftool/model_describe.h"
 
 namespace lf::tool {
 

@@ -6,7 +6,7 @@
 //   lftool render --model m.lfm --eye ... --out frame.exr [renderer flags]
 //
 // The model branch dispatches on the model file's kind to RenderModel2sp /
-// RenderModelSpp (render_hooks.h), which the 2SP and SPP parts provide.
+// RenderModelSpp (render_hooks.h: lftool_render_2sp.cc, lftool_render_spp.cc).
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -27,16 +27,6 @@
 #include "server/lftool/render_hooks.h"
 
 namespace lf::tool {
-
-// Weak defaults: the 2SP / SPP parts provide the real ones.
-__attribute__((weak)) int RenderModel2sp(const std::string&, int, char**) {
-  std::fprintf(stderr, "lftool render: 2SP model rendering is not available in this build\n");
-  return 2;
-}
-__attribute__((weak)) int RenderModelSpp(const std::string&, int, char**) {
-  std::fprintf(stderr, "lftool render: SPP model rendering is not available in this build\n");
-  return 2;
-}
 
 void AddRenderFlags(Flags* f, RenderRequest* r) {
   f->Add("--scene", &r->scene, "ground truth: a built-in scene name or a mesh file (lfbuild --list-scenes)");

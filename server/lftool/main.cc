@@ -10,22 +10,6 @@
 #include "server/lftool/commands.h"
 
 namespace lf::tool {
-namespace {
-
-int NotBuilt(const char* name) {
-  std::fprintf(stderr, "lftool: '%s' is not available in this build\n", name);
-  return 2;
-}
-
-}  // namespace
-
-// Weak defaults: the file that implements a command provides the strong symbol.
-__attribute__((weak)) int RunSphere(int, char**) { return NotBuilt("sphere"); }
-__attribute__((weak)) int RunModel(int, char**) { return NotBuilt("model"); }
-__attribute__((weak)) int RunRender(int, char**) { return NotBuilt("render"); }
-__attribute__((weak)) int RunCompare(int, char**) { return NotBuilt("compare"); }
-__attribute__((weak)) int RunEval(int, char**) { return NotBuilt("eval"); }
-__attribute__((weak)) int RunEvalSession(int, char**) { return NotBuilt("eval-session"); }
 
 // `lftool truth SCENE [camera flags]` is `lftool render --scene SCENE [camera flags]`.
 int RunTruth(int argc, char** argv) {

@@ -8,8 +8,8 @@
 // camera/output flags, identical for every renderer), AllowPositional for the
 // model, plus its own flags (--levels, --kernel, --depth-correct, --tmax, ...),
 // then RenderRequest::MakeCamera(), render, WriteImage(req.out, image).
-// Each part implements its function (strong symbol) in its own file, e.g.
-// server/lftool/lftool_render_2sp.cc; the weak defaults here say "not built".
+// Each kind implements its function in its own file: lftool_render_2sp.cc and
+// lftool_render_spp.cc.
 #pragma once
 
 #include <array>

@@ -54,3 +54,6 @@ endif()
 
 # ---- 2SP chunk decode speed: coding 1 (plain + zstd) vs coding 2 (rANS) ------
 lf_add_bench(two_sphere_decode_bench SOURCES two_sphere_decode_bench.cc LIBS lf_model lf_codec lf_util)
+
+# ---- codec: VQ training and encoding (docs/model-files.md) -------------------
+lf_add_bench(codec_bench SOURCES codec_bench.cc LIBS lf_codec)

@@ -15,8 +15,6 @@
 #include "server/lfserve/view_priority.h"
 #include "tests/server/test_support.h"
 
-#ifdef LF_HAVE_GEOMETRY_TESTS
-#endif
 #include "common/geometry/sphere.h"
 
 namespace lf::client {

@@ -1,10 +1,3 @@
-add_executable(codec_test model_file_test.cc vq_test.cc image_codec_test.cc lftool_model_test.cc)
+add_executable(codec_test model_file_test.cc vq_test.cc image_codec_test.cc)
 target_link_libraries(codec_test PRIVATE lf_codec GTest::gtest_main)
-target_compile_definitions(codec_test PRIVATE LFTOOL_PATH="$<TARGET_FILE:lftool>")
-add_dependencies(codec_test lftool)
 gtest_discover_tests(codec_test)
-
-if(LF_BUILD_BENCHMARKS)
-  add_executable(codec_bench codec_bench.cc)
-  target_link_libraries(codec_bench PRIVATE lf_codec benchmark::benchmark)
-endif()

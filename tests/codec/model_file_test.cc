@@ -163,7 +163,7 @@ TEST(ModelFile, WriterRejectsBadInput) {
   Status s = w.AddChunk(1, 0, x);
   EXPECT_EQ(s.ToString(),
             "InvalidArgument: chunk 1: level 1 after level 2 (chunks must be added level by level)");
-  EXPECT_EQ(w.AddChunk(kMaxLevel + 1, 0, x).code(), Status::Code::kInvalidArgument);
+  EXPECT_EQ(w.AddChunk(kMaxChunkLevel + 1, 0, x).code(), Status::Code::kInvalidArgument);
   EXPECT_EQ(w.AddChunk(3, 0, x, 1000).code(), Status::Code::kInvalidArgument);
   // Header of the wrong kind, or not a header at all.
   auto h = HeaderBytes(ModelKind::kSpherePlane);

@@ -73,7 +73,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     const ChunkInfo& c = chunks[i];
     LF_FUZZ_CHECK(c.index == i);
     LF_FUZZ_CHECK(c.offset == offset);
-    LF_FUZZ_CHECK(c.level <= kMaxLevel);
+    LF_FUZZ_CHECK(c.level <= kMaxChunkLevel);
     LF_FUZZ_CHECK(c.raw_size <= kMaxChunkRawSize && c.stored_size <= kMaxChunkStoredSize);
     LF_FUZZ_CHECK(i == 0 || c.level >= chunks[i - 1].level);
     LF_FUZZ_CHECK(r->stored_chunk(c.index).size() == c.stored_size);

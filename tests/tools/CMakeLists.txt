@@ -6,6 +6,13 @@ if(TARGET lf_view_core)
   gtest_discover_tests(lfview_core_test)
 endif()
 
+# ---- lftool model: info / verify / recode of model files, the binary.
+add_executable(lftool_model_test lftool_model_test.cc)
+target_link_libraries(lftool_model_test PRIVATE lf_codec nlohmann_json::nlohmann_json GTest::gtest_main)
+target_compile_definitions(lftool_model_test PRIVATE LFTOOL_PATH="$<TARGET_FILE:lftool>")
+add_dependencies(lftool_model_test lftool)
+gtest_discover_tests(lftool_model_test)
+
 # ---- lfload (issue 7): parsers of outside data, and the binary against a real
 # lfserve (synthetic model, 20 clients). Owned by the load part.
 if(TARGET lfload AND TARGET lfserve)
