@@ -21,6 +21,7 @@ option(LF_NATIVE "Compile for the build machine's CPU (-march=native)" OFF)
 
 # Warnings for our own code only: every library and executable of the product
 # and the tests links lf_warnings (PRIVATE, so nothing outside the build sees it).
+# (The exported libraries name it inside $<BUILD_INTERFACE:...>.)
 add_library(lf_warnings INTERFACE)
 target_compile_options(lf_warnings INTERFACE -Wall -Wextra)
 if(LF_NATIVE)

@@ -5,7 +5,7 @@ add_library(lf_client STATIC lib/connection.cc lib/partial_model.cc lib/stream_c
 target_include_directories(lf_client PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}/lightfield>)
 target_link_libraries(lf_client PUBLIC lf_protocol lf_codec lf_util OpenSSL::SSL OpenSSL::Crypto Threads::Threads
-  PRIVATE lf_warnings)
+  PRIVATE $<BUILD_INTERFACE:lf_warnings>)
 
 add_subdirectory(lfview)
 add_subdirectory(lfload)

@@ -9,4 +9,4 @@ protobuf_generate(TARGET lf_protocol
   PROTOC_OUT_DIR ${PROJECT_BINARY_DIR}/protocol)
 target_include_directories(lf_protocol PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}> $<BUILD_INTERFACE:${PROJECT_BINARY_DIR}>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}/lightfield>)
-target_link_libraries(lf_protocol PUBLIC lf_util protobuf::libprotobuf PRIVATE lf_warnings)
+target_link_libraries(lf_protocol PUBLIC lf_util protobuf::libprotobuf PRIVATE $<BUILD_INTERFACE:lf_warnings>)

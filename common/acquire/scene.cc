@@ -423,24 +423,19 @@ Status CheckOffHeader(const std::string& path) {
   return Status::Ok();
 }
 
-}  // namespace
 
-StatusOr<Scene> LoadMeshScene(const std::string& path) {
-  bool is_dir = false;
-  if (!FileExists(path, &is_dir))
-    return Status::NotFound(path + ": no such file or built-in scene (see 'lfbuild --list-scenes')");
-  if (is_dir) return Status::InvalidArgument(path + ": is a directory, not a mesh file");
-
+// Reads `path` with assimp: headers checked first (a file that declares more
+// than it holds is refused before the importer allocates), non-finite
+// coordinates refused before post-processing (joining vertices would merge
+// NaNs away). The scene belongs to `importer`.
+StatusOr<const aiScene*> ImportMesh(const std::string& path, Assimp::Importer* importer) {
   LF_RETURN_IF_ERROR(CheckPlyHeader(path));
   LF_RETURN_IF_ERROR(CheckOffHeader(path));
-  Assimp::Importer importer;
-  importer.SetPropertyInteger(AI_CONFIG_PP_SBP_REMOVE, aiPrimitiveType_POINT | aiPrimitiveType_LINE);
+  importer->SetPropertyInteger(AI_CONFIG_PP_SBP_REMOVE, aiPrimitiveType_POINT | aiPrimitiveType_LINE);
   const unsigned flags = aiProcess_Triangulate | aiProcess_JoinIdenticalVertices | aiProcess_PreTransformVertices |
                          aiProcess_GenSmoothNormals | aiProcess_SortByPType | aiProcess_ValidateDataStructure;
-  // Read raw first: non-finite coordinates must be caught before post-processing
-  // (joining vertices would silently merge NaNs away).
-  const aiScene* ai = importer.ReadFile(path, 0);
-  if (!ai) return Status::Corruption(path + ": cannot read mesh: " + importer.GetErrorString());
+  const aiScene* ai = importer->ReadFile(path, 0);
+  if (!ai) return Status::Corruption(path + ": cannot read mesh: " + importer->GetErrorString());
   if (ai->mFlags & AI_SCENE_FLAGS_INCOMPLETE)
     return Status::Corruption(path + ": mesh file is incomplete (assimp flagged the scene as incomplete)");
   for (unsigned mi = 0; mi < ai->mNumMeshes; ++mi) {
@@ -452,24 +447,15 @@ StatusOr<Scene> LoadMeshScene(const std::string& path) {
                                        " has a non-finite coordinate");
     }
   }
-  ai = importer.ApplyPostProcessing(flags);
-  if (!ai) return Status::Corruption(path + ": cannot process mesh: " + importer.GetErrorString());
+  ai = importer->ApplyPostProcessing(flags);
+  if (!ai) return Status::Corruption(path + ": cannot process mesh: " + importer->GetErrorString());
+  return ai;
+}
 
-  Scene scene;
-  scene.name = path;
-  {
-    size_t dot = path.find_last_of('.');
-    scene.source = dot == std::string::npos ? "mesh" : path.substr(dot + 1);
-    for (char& ch : scene.source) ch = static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
-  }
-  std::map<std::string, int> tex_cache;
-  for (unsigned i = 0; i < ai->mNumMaterials; ++i) {
-    Material m = ConvertMaterial(ai->mMaterials[i]);
-    m.texture = LoadMaterialTexture(path, ai, ai->mMaterials[i], &tex_cache, &scene.textures);
-    scene.materials.push_back(m);
-  }
-  if (scene.materials.empty()) scene.materials.push_back(Material{});
-
+// Appends the triangle meshes of `ai` (vertices, normals, colours, uvs,
+// triangles with their materials); degenerate triangles are counted and dropped.
+Status AppendMeshes(const std::string& path, const aiScene* ai, Scene* out) {
+  Scene& scene = *out;
   bool any_colors = false, any_uvs = false;
   for (unsigned mi = 0; mi < ai->mNumMeshes; ++mi) {
     const aiMesh* m = ai->mMeshes[mi];
@@ -523,49 +509,83 @@ StatusOr<Scene> LoadMeshScene(const std::string& path) {
     }
     ++scene.meshes;
   }
+  return Status::Ok();
+}
+
+// Keep only referenced vertices' extent: unreferenced vertices would loosen
+// the bounds, so compact the vertex arrays to those used by triangles.
+void CompactVertices(Scene* out) {
+  Scene& scene = *out;
+  std::vector<uint32_t> remap(scene.positions.size(), UINT32_MAX);
+  uint32_t next = 0;
+  for (auto& t : scene.triangles)
+    for (int k = 0; k < 3; ++k) {
+      uint32_t& r = remap[t[k]];
+      if (r == UINT32_MAX) r = next++;
+    }
+  if (next != scene.positions.size()) {
+    auto compact = [&](auto& v) {
+      if (v.empty()) return;
+      std::remove_reference_t<decltype(v)> out(next);
+      for (size_t i = 0; i < remap.size(); ++i)
+        if (remap[i] != UINT32_MAX) out[remap[i]] = v[i];
+      v.swap(out);
+    };
+    compact(scene.positions);
+    compact(scene.normals);
+    compact(scene.colors);
+    compact(scene.uvs);
+  }
+  for (auto& t : scene.triangles) t = glm::uvec3(remap[t.x], remap[t.y], remap[t.z]);
+}
+
+// Vertices with no usable normal get the area-weighted face normal.
+void FillMissingNormals(Scene* out) {
+  Scene& scene = *out;
+  std::vector<glm::dvec3> acc(scene.positions.size(), glm::dvec3(0.0));
+  bool need = false;
+  for (const auto& n : scene.normals) need |= (n == glm::vec3(0.0f));
+  if (need) {
+    for (auto& t : scene.triangles) {
+      glm::dvec3 e = glm::cross(scene.positions[t.y] - scene.positions[t.x], scene.positions[t.z] - scene.positions[t.x]);
+      for (int k = 0; k < 3; ++k) acc[t[k]] += e;
+    }
+    for (size_t i = 0; i < scene.normals.size(); ++i)
+      if (scene.normals[i] == glm::vec3(0.0f) && glm::length(acc[i]) > 0)
+        scene.normals[i] = glm::vec3(glm::normalize(acc[i]));
+  }
+}
+
+}  // namespace
+
+StatusOr<Scene> LoadMeshScene(const std::string& path) {
+  bool is_dir = false;
+  if (!FileExists(path, &is_dir))
+    return Status::NotFound(path + ": no such file or built-in scene (see 'lfbuild --list-scenes')");
+  if (is_dir) return Status::InvalidArgument(path + ": is a directory, not a mesh file");
+  Assimp::Importer importer;
+  LF_ASSIGN_OR_RETURN(const aiScene* ai, ImportMesh(path, &importer));
+
+  Scene scene;
+  scene.name = path;
+  {
+    size_t dot = path.find_last_of('.');
+    scene.source = dot == std::string::npos ? "mesh" : path.substr(dot + 1);
+    for (char& ch : scene.source) ch = static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
+  }
+  std::map<std::string, int> tex_cache;
+  for (unsigned i = 0; i < ai->mNumMaterials; ++i) {
+    Material m = ConvertMaterial(ai->mMaterials[i]);
+    m.texture = LoadMaterialTexture(path, ai, ai->mMaterials[i], &tex_cache, &scene.textures);
+    scene.materials.push_back(m);
+  }
+  if (scene.materials.empty()) scene.materials.push_back(Material{});
+  LF_RETURN_IF_ERROR(AppendMeshes(path, ai, &scene));
   if (scene.triangles.empty())
     return Status::InvalidArgument(path + ": mesh has no triangles (" + std::to_string(ai->mNumMeshes) + " meshes, " +
                                    std::to_string(scene.degenerate_triangles_dropped) + " degenerate faces dropped)");
-  // Keep only referenced vertices' extent: unreferenced vertices would loosen
-  // the bounds, so compact the vertex arrays to those used by triangles.
-  {
-    std::vector<uint32_t> remap(scene.positions.size(), UINT32_MAX);
-    uint32_t next = 0;
-    for (auto& t : scene.triangles)
-      for (int k = 0; k < 3; ++k) {
-        uint32_t& r = remap[t[k]];
-        if (r == UINT32_MAX) r = next++;
-      }
-    if (next != scene.positions.size()) {
-      auto compact = [&](auto& v) {
-        if (v.empty()) return;
-        std::remove_reference_t<decltype(v)> out(next);
-        for (size_t i = 0; i < remap.size(); ++i)
-          if (remap[i] != UINT32_MAX) out[remap[i]] = v[i];
-        v.swap(out);
-      };
-      compact(scene.positions);
-      compact(scene.normals);
-      compact(scene.colors);
-      compact(scene.uvs);
-    }
-    for (auto& t : scene.triangles) t = glm::uvec3(remap[t.x], remap[t.y], remap[t.z]);
-  }
-  // Vertices with no usable normal get the area-weighted face normal.
-  {
-    std::vector<glm::dvec3> acc(scene.positions.size(), glm::dvec3(0.0));
-    bool need = false;
-    for (const auto& n : scene.normals) need |= (n == glm::vec3(0.0f));
-    if (need) {
-      for (auto& t : scene.triangles) {
-        glm::dvec3 e = glm::cross(scene.positions[t.y] - scene.positions[t.x], scene.positions[t.z] - scene.positions[t.x]);
-        for (int k = 0; k < 3; ++k) acc[t[k]] += e;
-      }
-      for (size_t i = 0; i < scene.normals.size(); ++i)
-        if (scene.normals[i] == glm::vec3(0.0f) && glm::length(acc[i]) > 0)
-          scene.normals[i] = glm::vec3(glm::normalize(acc[i]));
-    }
-  }
+  CompactVertices(&scene);
+  FillMissingNormals(&scene);
   LF_RETURN_IF_ERROR(NormalizeToUnitSphere(&scene));
   scene.lights = DefaultLights();
   scene.ambient = glm::vec3(0.12f);

@@ -10,4 +10,4 @@ protobuf_generate(TARGET lf_codec
   PROTOC_OUT_DIR ${PROJECT_BINARY_DIR}/common/codec)
 target_include_directories(lf_codec PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}> $<BUILD_INTERFACE:${PROJECT_BINARY_DIR}>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}/lightfield>)
-target_link_libraries(lf_codec PUBLIC lf_util protobuf::libprotobuf PRIVATE lf_warnings zstd::libzstd_shared PkgConfig::WEBP PkgConfig::AOM)
+target_link_libraries(lf_codec PUBLIC lf_util protobuf::libprotobuf PRIVATE $<BUILD_INTERFACE:lf_warnings> zstd::libzstd_shared PkgConfig::WEBP PkgConfig::AOM)

@@ -3,4 +3,4 @@ add_library(lf_util STATIC checksum.cc file.cc flags.cc log.cc parallel.cc progr
 set_source_files_properties(version.cc PROPERTIES COMPILE_DEFINITIONS "LF_VERSION=\"${PROJECT_VERSION}\"")
 target_include_directories(lf_util PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}/lightfield>)
-target_link_libraries(lf_util PUBLIC Threads::Threads nlohmann_json::nlohmann_json PRIVATE lf_warnings)
+target_link_libraries(lf_util PUBLIC Threads::Threads nlohmann_json::nlohmann_json PRIVATE $<BUILD_INTERFACE:lf_warnings>)

@@ -265,157 +265,156 @@ int Usage(const std::string& m) {
   return 2;
 }
 
-}  // namespace
-
-int RunEval(int argc, char** argv) {
-  Flags f("lftool eval",
-          "Sweeps build and render parameters for a scene and measures, per point: bytes, build time,\n"
-          "time to stream over loopback (lfserve on port 0 + lfload), render time, and PSNR / SSIM against\n"
-          "the ground truth over the standard viewpoints. Writes DIR/eval.csv, DIR/eval.json and plots\n"
-          "(deploy/plots/trade_plots.py). --tiny is a seconds-long grid for tests.");
+// One sweep's state, filled phase by phase (RunEval calls them in order).
+struct Sweep {
   EvalOptions o;
+  std::string lfbuild, lfserve, lfload, self, plot_script = DefaultPlotScript();
+  bool no_plots = false, keep = false;
+  std::string dir, models_dir, renders, logs, truth_dir;
+  Clock::time_point t_all;
+  std::vector<Camera> cams;
+  std::vector<Image> truth;
+  std::vector<BuildPoint> builds;
+  std::map<std::string, ModelFacts> facts;
+  std::vector<Row> rows;
+  int render_count = 0;
+
+  std::vector<std::string> CameraArgs(const Camera& c) const;
+  Status FindTools();
+  Status RenderTruth();
+  Status BuildModels();
+  Status StreamModels();
+  Status RenderRows();
+  Status RenderRow(const BuildPoint& b, const RenderConfig& rc, int prefix, Row* row);
+  Status WriteReports() const;
+  Status Plot() const;
+};
+
+// The grid's list flags, as given on the command line.
+struct GridText {
   std::string kinds = "2sp,spp", levels = "2,3", spp_levels, thresholds = "2e-4", codebooks = "4096",
               kernels = "constant,linear,linear-small", planes = "depth", dc = "off,on", tmins = "4", tmaxs = "64",
               prefixes;
-  std::string lfbuild_bin, lfserve_bin, lfload_bin, plot_script = DefaultPlotScript();
-  bool tiny = false, no_plots = false, keep = false;
-  f.Add("--scene", &o.scene, "a built-in scene or a mesh file (lfbuild --list-scenes)");
-  f.Add("--out", &o.out, "output directory (created; eval.csv, eval.json, *.png, models/, renders/, logs/)");
-  f.Add("--kinds", &kinds, "model kinds: 2sp, spp or 2sp,spp");
-  f.Add("--levels", &levels, "levels to build (2SP --max-level; SPP --level unless --spp-levels)");
-  f.Add("--spp-levels", &spp_levels, "SPP pencil levels (default: --levels)");
-  f.Add("--thresholds", &thresholds, "2SP refinement thresholds (inf = uniform)");
-  f.Add("--codebooks", &codebooks, "2SP VQ codebook sizes (0 = no VQ)");
-  f.Add("--planes", &planes, "SPP planes: center, fit, depth, multi (depth correction needs depth or multi)");
-  f.Add("--kernels", &kernels, "render kernels; each applies to the kinds that know it (2SP: constant, linear; "
-                                "SPP: constant, linear-small, linear-large)");
-  f.Add("--depth-correct", &dc, "SPP depth correction: off, on or off,on");
-  f.Add("--tmin", &tmins, "SPP depth correction --tmin values (pixels^2)");
-  f.Add("--tmax", &tmaxs, "SPP depth correction --tmax values (pixels^2)");
-  f.Add("--prefixes", &prefixes, "streaming prefixes to render, as last level held (default: every level)");
-  f.Add("--views", &o.views, "standard viewpoints used (1..8)");
-  f.Add("--width", &o.width, "render width");
-  f.Add("--height", &o.height, "render height");
-  f.Add("--supersample", &o.supersample, "ground truth rays per pixel side");
-  f.Add("--threads", &o.threads, "threads for builds and renders (0 = all cores)");
-  f.Add("--rays-per-pair", &o.rays_per_pair, "2SP build --rays-per-pair");
-  f.Add("--spp-resolution", &o.spp_resolution, "SPP build --resolution");
-  f.Add("--stream-clients", &o.stream_clients, "streams per model, one after another (times are their medians)");
-  f.Add("--build-2sp-flags", &o.build_2sp_extra, "extra flags for lfbuild 2sp (space-separated)");
-  f.Add("--build-spp-flags", &o.build_spp_extra, "extra flags for lfbuild spp (space-separated)");
-  f.Add("--tiny", &tiny, "a tiny grid (levels 1,2, 64x64, 2 views, few rays) for tests; explicit flags still win");
-  f.Add("--lfbuild", &lfbuild_bin, "lfbuild binary (default: next to lftool)");
-  f.Add("--lfserve", &lfserve_bin, "lfserve binary (default: next to lftool, lfserve/lfserve)");
-  f.Add("--lfload", &lfload_bin, "lfload binary (default: ../client/lfload/lfload from lftool)");
-  f.Add("--plot-script", &plot_script, "the plotting script (python3)");
-  f.Add("--no-plots", &no_plots, "write the CSV only");
-  f.Add("--keep-renders", &keep, "keep every rendered image (default: only view 0 of each row)");
-  f.Require("--scene");
-  f.Require("--out");
-  if (int rc = f.ParseOrExit(argc, argv); rc >= 0) return rc;
+};
 
-  if (tiny) {
-    auto dflt = [&](const char* flag, auto* var, auto value) {
-      if (!f.WasSet(flag)) *var = value;
-    };
-    dflt("--levels", &levels, std::string("1,2"));
-    dflt("--codebooks", &codebooks, std::string("64"));
-    dflt("--kernels", &kernels, std::string("constant,linear-small"));
-    dflt("--depth-correct", &dc, std::string("off"));
-    dflt("--views", &o.views, 2);
-    dflt("--width", &o.width, 48);
-    dflt("--height", &o.height, 48);
-    dflt("--supersample", &o.supersample, 1);
-    dflt("--rays-per-pair", &o.rays_per_pair, 1);
-    dflt("--spp-resolution", &o.spp_resolution, 24);
-    dflt("--stream-clients", &o.stream_clients, 3);
-  }
-  if (Status s = ParseList("--kinds", kinds, &o.kinds); !s.ok()) return Usage(s.message());
-  for (const auto& k : o.kinds)
-    if (k != "2sp" && k != "spp") return Usage("--kinds: unknown kind '" + k + "' (2sp, spp)");
-  if (Status s = ParseList("--levels", levels, &o.levels); !s.ok()) return Usage(s.message());
-  if (Status s = ParseList("--spp-levels", spp_levels.empty() ? levels : spp_levels, &o.spp_levels); !s.ok())
-    return Usage(s.message());
-  for (int l : o.levels)
-    if (l < 0 || l > 12) return Usage("--levels: " + std::to_string(l) + " is outside 0..12");
-  if (Status s = ParseList("--thresholds", thresholds, &o.thresholds); !s.ok()) return Usage(s.message());
-  for (double t : o.thresholds)
-    if (t < 0) return Usage("--thresholds must be >= 0");
-  if (Status s = ParseList("--codebooks", codebooks, &o.codebooks); !s.ok()) return Usage(s.message());
-  if (Status s = ParseList("--kernels", kernels, &o.kernels); !s.ok()) return Usage(s.message());
-  for (const auto& k : o.kernels)
+// --tiny: a seconds-long grid; flags given explicitly still win.
+void ApplyTinyDefaults(const Flags& f, GridText* g, EvalOptions* o) {
+  auto dflt = [&](const char* flag, auto* var, auto value) {
+    if (!f.WasSet(flag)) *var = value;
+  };
+  dflt("--levels", &g->levels, std::string("1,2"));
+  dflt("--codebooks", &g->codebooks, std::string("64"));
+  dflt("--kernels", &g->kernels, std::string("constant,linear-small"));
+  dflt("--depth-correct", &g->dc, std::string("off"));
+  dflt("--views", &o->views, 2);
+  dflt("--width", &o->width, 48);
+  dflt("--height", &o->height, 48);
+  dflt("--supersample", &o->supersample, 1);
+  dflt("--rays-per-pair", &o->rays_per_pair, 1);
+  dflt("--spp-resolution", &o->spp_resolution, 24);
+  dflt("--stream-clients", &o->stream_clients, 3);
+}
+
+// Parses and checks the grid's lists into `o` (InvalidArgument naming the flag).
+Status ParseGrid(const GridText& g, EvalOptions* o) {
+  if (Status s = ParseList("--kinds", g.kinds, &o->kinds); !s.ok()) return s;
+  for (const auto& k : o->kinds)
+    if (k != "2sp" && k != "spp") return Status::InvalidArgument("--kinds: unknown kind '" + k + "' (2sp, spp)");
+  if (Status s = ParseList("--levels", g.levels, &o->levels); !s.ok()) return s;
+  if (Status s = ParseList("--spp-levels", g.spp_levels.empty() ? g.levels : g.spp_levels, &o->spp_levels); !s.ok())
+    return s;
+  for (int l : o->levels)
+    if (l < 0 || l > 12) return Status::InvalidArgument("--levels: " + std::to_string(l) + " is outside 0..12");
+  if (Status s = ParseList("--thresholds", g.thresholds, &o->thresholds); !s.ok()) return s;
+  for (double t : o->thresholds)
+    if (t < 0) return Status::InvalidArgument("--thresholds must be >= 0");
+  if (Status s = ParseList("--codebooks", g.codebooks, &o->codebooks); !s.ok()) return s;
+  if (Status s = ParseList("--kernels", g.kernels, &o->kernels); !s.ok()) return s;
+  for (const auto& k : o->kernels)
     if (!Has(k2spKernels, k) && !Has(kSppKernels, k))
-      return Usage("--kernels: unknown kernel '" + k + "' (constant, linear, linear-small, linear-large)");
-  if (Status s = ParseList("--planes", planes, &o.planes); !s.ok()) return Usage(s.message());
+      return Status::InvalidArgument("--kernels: unknown kernel '" + k + "' (constant, linear, linear-small, linear-large)");
+  if (Status s = ParseList("--planes", g.planes, &o->planes); !s.ok()) return s;
   std::vector<std::string> dcs;
-  if (Status s = ParseList("--depth-correct", dc, &dcs); !s.ok()) return Usage(s.message());
+  if (Status s = ParseList("--depth-correct", g.dc, &dcs); !s.ok()) return s;
   for (const auto& d : dcs) {
-    if (d != "on" && d != "off") return Usage("--depth-correct: '" + d + "' is not on or off");
-    o.depth_correct.push_back(d == "on");
+    if (d != "on" && d != "off") return Status::InvalidArgument("--depth-correct: '" + d + "' is not on or off");
+    o->depth_correct.push_back(d == "on");
   }
-  if (Status s = ParseList("--tmin", tmins, &o.tmins); !s.ok()) return Usage(s.message());
-  if (Status s = ParseList("--tmax", tmaxs, &o.tmaxs); !s.ok()) return Usage(s.message());
-  if (!prefixes.empty()) {
-    if (Status s = ParseList("--prefixes", prefixes, &o.prefixes); !s.ok()) return Usage(s.message());
+  if (Status s = ParseList("--tmin", g.tmins, &o->tmins); !s.ok()) return s;
+  if (Status s = ParseList("--tmax", g.tmaxs, &o->tmaxs); !s.ok()) return s;
+  if (!g.prefixes.empty()) {
+    if (Status s = ParseList("--prefixes", g.prefixes, &o->prefixes); !s.ok()) return s;
   }
-  if (o.stream_clients < 1 || o.stream_clients > 100) return Usage("--stream-clients must be in 1..100");
-  if (o.views < 1 || o.views > kStandardViewpointCount) return Usage("--views must be in 1..8");
-  if (o.width < 8 || o.height < 8 || o.width > 2048 || o.height > 2048) return Usage("--width/--height must be in 8..2048");
-  for (const std::string& kind : o.kinds) {
-    if (ConfigsFor(kind, o).empty()) return Usage("no --kernels value applies to " + kind);
+  if (o->stream_clients < 1 || o->stream_clients > 100) return Status::InvalidArgument("--stream-clients must be in 1..100");
+  if (o->views < 1 || o->views > kStandardViewpointCount) return Status::InvalidArgument("--views must be in 1..8");
+  if (o->width < 8 || o->height < 8 || o->width > 2048 || o->height > 2048) return Status::InvalidArgument("--width/--height must be in 8..2048");
+  for (const std::string& kind : o->kinds) {
+    if (ConfigsFor(kind, *o).empty()) return Status::InvalidArgument("no --kernels value applies to " + kind);
   }
+  return Status::Ok();
+}
 
-  // Binaries and the plot script.
-  auto lfbuild = FindBinary(lfbuild_bin, "lfbuild", {"lfbuild", "../lfbuild"});
-  if (!lfbuild.ok()) return Fail(lfbuild.status());
-  auto lfserve = FindBinary(lfserve_bin, "lfserve", {"lfserve/lfserve", "lfserve", "../lfserve/lfserve"});
-  if (!lfserve.ok()) return Fail(lfserve.status());
-  auto lfload = FindBinary(lfload_bin, "lfload", {"../client/lfload/lfload", "lfload", "../lfload/lfload"});
-  if (!lfload.ok()) return Fail(lfload.status());
+Status Sweep::FindTools() {
+  auto build = FindBinary(lfbuild, "lfbuild", {"lfbuild", "../lfbuild"});
+  if (!build.ok()) return build.status();
+  lfbuild = *build;
+  auto serve = FindBinary(lfserve, "lfserve", {"lfserve/lfserve", "lfserve", "../lfserve/lfserve"});
+  if (!serve.ok()) return serve.status();
+  lfserve = *serve;
+  auto load = FindBinary(lfload, "lfload", {"../client/lfload/lfload", "lfload", "../lfload/lfload"});
+  if (!load.ok()) return load.status();
+  lfload = *load;
   std::error_code ec;
-  std::string self = fs::read_symlink("/proc/self/exe", ec).string();
-  if (ec) return Fail(Status::IOError("cannot find lftool itself (/proc/self/exe)"));
-  if (!no_plots && !fs::exists(plot_script)) return Fail(Status::NotFound("--plot-script " + plot_script + ": no such file"));
+  self = fs::read_symlink("/proc/self/exe", ec).string();
+  if (ec) return Status::IOError("cannot find lftool itself (/proc/self/exe)");
+  if (!no_plots && !fs::exists(plot_script)) return Status::NotFound("--plot-script " + plot_script + ": no such file");
 
-  const std::string dir = o.out, models_dir = dir + "/models", renders = dir + "/renders", logs = dir + "/logs",
-                    truth_dir = dir + "/truth";
+  dir = o.out;
+  models_dir = dir + "/models";
+  renders = dir + "/renders";
+  logs = dir + "/logs";
+  truth_dir = dir + "/truth";
   for (const std::string& d : {dir, models_dir, renders, logs, truth_dir}) {
     fs::create_directories(d, ec);
-    if (ec) return Fail(Status::IOError(d + ": " + ec.message()));
+    if (ec) return Status::IOError(d + ": " + ec.message());
   }
-  auto t_all = Clock::now();
+  return Status::Ok();
+}
 
-  // 1. Ground truth over the standard viewpoints.
-  std::vector<Camera> cams = StandardViewpoints(o.width, o.height);
+std::vector<std::string> Sweep::CameraArgs(const Camera& c) const {
+  char fov[32];
+  std::snprintf(fov, sizeof fov, "%.17g", c.fov_y_deg);
+  char e[160], t[160], u[160];
+  std::snprintf(e, sizeof e, "%.17g,%.17g,%.17g", c.eye.x, c.eye.y, c.eye.z);
+  std::snprintf(t, sizeof t, "%.17g,%.17g,%.17g", c.target.x, c.target.y, c.target.z);
+  std::snprintf(u, sizeof u, "%.17g,%.17g,%.17g", c.up.x, c.up.y, c.up.z);
+  return std::vector<std::string>{"--eye", e, "--target", t, "--up", u, "--fov", fov,
+                                  "--width", std::to_string(c.width), "--height", std::to_string(c.height),
+                                  "--threads", std::to_string(o.threads)};
+}
+
+// 1. Ground truth over the standard viewpoints.
+Status Sweep::RenderTruth() {
+  cams = StandardViewpoints(o.width, o.height);
   cams.resize(static_cast<size_t>(o.views));
-  auto camera_args = [&](const Camera& c) {
-    char fov[32];
-    std::snprintf(fov, sizeof fov, "%.17g", c.fov_y_deg);
-    char e[160], t[160], u[160];
-    std::snprintf(e, sizeof e, "%.17g,%.17g,%.17g", c.eye.x, c.eye.y, c.eye.z);
-    std::snprintf(t, sizeof t, "%.17g,%.17g,%.17g", c.target.x, c.target.y, c.target.z);
-    std::snprintf(u, sizeof u, "%.17g,%.17g,%.17g", c.up.x, c.up.y, c.up.z);
-    return std::vector<std::string>{"--eye", e, "--target", t, "--up", u, "--fov", fov,
-                                    "--width", std::to_string(c.width), "--height", std::to_string(c.height),
-                                    "--threads", std::to_string(o.threads)};
-  };
-  std::vector<Image> truth;
   for (size_t i = 0; i < cams.size(); ++i) {
     std::string path = truth_dir + "/view" + std::to_string(i) + ".exr";
     std::vector<std::string> a = {self, "render", "--scene", o.scene, "--out", path, "--supersample",
                                   std::to_string(o.supersample), "--json"};
-    auto ca = camera_args(cams[i]);
+    auto ca = CameraArgs(cams[i]);
     a.insert(a.end(), ca.begin(), ca.end());
     auto j = RunJson(a, logs, "truth" + std::to_string(i));
-    if (!j.ok()) return Fail(j.status().WithContext("ground truth of view " + std::to_string(i)));
+    if (!j.ok()) return j.status().WithContext("ground truth of view " + std::to_string(i));
     auto img = ReadImage(path);
-    if (!img.ok()) return Fail(img.status());
+    if (!img.ok()) return img.status();
     truth.push_back(std::move(img).value());
   }
   log::Info("eval_truth", {{"views", cams.size()}, {"seconds", Since(t_all)}});
+  return Status::Ok();
+}
 
-  // 2. Builds.
-  std::vector<BuildPoint> builds;
+// 2. Builds.
+Status Sweep::BuildModels() {
   for (const std::string& kind : o.kinds) {
     if (kind == "2sp") {
       for (int l : o.levels)
@@ -434,10 +433,9 @@ int RunEval(int argc, char** argv) {
         }
     }
   }
-  std::map<std::string, ModelFacts> facts;
   for (const BuildPoint& b : builds) {
     std::string path = models_dir + "/" + b.id + ".lfm";
-    std::vector<std::string> a = {*lfbuild, b.kind, "--scene", o.scene, "-o", path, "--json", "--quiet",
+    std::vector<std::string> a = {lfbuild, b.kind, "--scene", o.scene, "-o", path, "--json", "--quiet",
                                   "--threads", std::to_string(o.threads)};
     if (b.kind == "2sp") {
       a.insert(a.end(), {"--max-level", std::to_string(b.level), "--threshold", Num(b.threshold), "--codebook",
@@ -450,39 +448,41 @@ int RunEval(int argc, char** argv) {
     }
     double secs = 0;
     auto j = RunJson(a, logs, "build_" + b.id, &secs);
-    if (!j.ok()) return Fail(j.status().WithContext("building " + b.id));
+    if (!j.ok()) return j.status().WithContext("building " + b.id);
     auto mf = ReadFacts(path);
-    if (!mf.ok()) return Fail(mf.status());
+    if (!mf.ok()) return mf.status();
     mf->build_s = secs;
     mf->build_json = *j;
     log::Info("eval_built", {{"model", b.id}, {"bytes", mf->bytes}, {"nodes", mf->nodes}, {"seconds", secs}});
     facts[b.id] = std::move(mf).value();
   }
+  return Status::Ok();
+}
 
-  // 3. Streaming over loopback: one lfserve for all models, one lfload client each.
-  {
-    ServerProcess server;
-    if (Status s = server.Start({*lfserve, "--listen", "127.0.0.1:0", "--models", models_dir, "--log-level", "warn"},
-                                logs + "/lfserve.err", "listening on ");
-        !s.ok())
-      return Fail(s);
-    for (const BuildPoint& b : builds) {
-      // Clients one after another (spread over the ramp-up); the medians are reported.
-      double ramp = 0.05 * o.stream_clients;
-      auto j = RunJson({*lfload, "--connect", server.address(), "--model", b.id, "--clients",
-                        std::to_string(o.stream_clients), "--ramp-up", Num(ramp), "--decode", "--duration",
-                        Num(120 + ramp), "--json"},
-                       logs, "stream_" + b.id);
-      if (!j.ok()) return Fail(j.status().WithContext("streaming " + b.id));
-      ModelFacts& mf = facts[b.id];
-      mf.stream_ms = (*j)["ttc_ms"]["p50"].get<double>();
-      for (const auto& l : (*j)["level_ms"]) mf.level_ms.push_back(l["p50"].get<double>());
-    }
+// 3. Streaming over loopback: one lfserve for all models, one lfload client each.
+Status Sweep::StreamModels() {
+  ServerProcess server;
+  if (Status s = server.Start({lfserve, "--listen", "127.0.0.1:0", "--models", models_dir, "--log-level", "warn"},
+                              logs + "/lfserve.err", "listening on ");
+      !s.ok())
+    return s;
+  for (const BuildPoint& b : builds) {
+    // Clients one after another (spread over the ramp-up); the medians are reported.
+    double ramp = 0.05 * o.stream_clients;
+    auto j = RunJson({lfload, "--connect", server.address(), "--model", b.id, "--clients",
+                      std::to_string(o.stream_clients), "--ramp-up", Num(ramp), "--decode", "--duration",
+                      Num(120 + ramp), "--json"},
+                     logs, "stream_" + b.id);
+    if (!j.ok()) return j.status().WithContext("streaming " + b.id);
+    ModelFacts& mf = facts[b.id];
+    mf.stream_ms = (*j)["ttc_ms"]["p50"].get<double>();
+    for (const auto& l : (*j)["level_ms"]) mf.level_ms.push_back(l["p50"].get<double>());
   }
+  return Status::Ok();
+}
 
-  // 4. Renders and comparisons.
-  std::vector<Row> rows;
-  int render_count = 0;
+// 4. Renders and comparisons.
+Status Sweep::RenderRows() {
   for (const BuildPoint& b : builds) {
     const ModelFacts& mf = facts[b.id];
     std::string path = models_dir + "/" + b.id + ".lfm";
@@ -512,56 +512,68 @@ int RunEval(int argc, char** argv) {
                                                    ? mf.bytes_through_level[p]
                                                    : mf.bytes);
         row.stream_ms = p < static_cast<int>(mf.level_ms.size()) ? mf.level_ms[p] : mf.stream_ms;
-        double psnr = 0, ssim = 0, ms = 0, psnr_min = 1e9;
-        for (size_t v = 0; v < cams.size(); ++v) {
-          std::string tag = b.id + "_" + rc.Label() + "_p" + std::to_string(p) + "_v" + std::to_string(v);
-          for (char& c : tag)
-            if (c == '/' || c == '@' || c == '+') c = '-';
-          std::string img_path = renders + "/" + tag + ".exr";
-          std::vector<std::string> a = {self, "render", "--model", path, "--out", img_path, "--json",
-                                        "--kernel", rc.kernel};
-          auto ca = camera_args(cams[v]);
-          a.insert(a.end(), ca.begin(), ca.end());
-          if (b.kind == "2sp") {
-            a.insert(a.end(), {"--levels", std::to_string(p + 1)});
-          } else {
-            uint64_t chunks = 0;
-            for (int l = 0; l <= p && l < static_cast<int>(mf.chunks_per_level.size()); ++l) chunks += mf.chunks_per_level[l];
-            a.insert(a.end(), {"--chunks", std::to_string(chunks)});
-            if (rc.depth_correct) a.insert(a.end(), {"--depth-correct", "--tmin", Num(rc.tmin), "--tmax", Num(rc.tmax)});
-          }
-          auto j = RunJson(a, logs, "render_" + tag);
-          if (!j.ok()) return Fail(j.status().WithContext("rendering " + tag));
-          auto img = ReadImage(img_path);
-          if (!img.ok()) return Fail(img.status());
-          auto cmp = CompareImages(truth[v], *img);
-          if (!cmp.ok()) return Fail(cmp.status().WithContext(tag));
-          psnr += cmp->psnr_db;
-          ssim += cmp->ssim;
-          psnr_min = std::min(psnr_min, cmp->psnr_db);
-          ms += (*j)["render_seconds"].get<double>() * 1000;
-          if (!keep && v > 0) fs::remove(img_path, ec);
-          ++render_count;
-        }
-        double n = static_cast<double>(cams.size());
-        row.psnr = psnr / n;
-        row.ssim = ssim / n;
-        row.psnr_min = psnr_min;
-        row.render_ms = ms / n;
+        if (Status s = RenderRow(b, rc, p, &row); !s.ok()) return s;
         rows.push_back(row);
       }
     }
     log::Info("eval_rendered", {{"model", b.id}, {"rows", rows.size()}, {"renders", render_count}});
   }
+  return Status::Ok();
+}
 
-  // 5. CSV and JSON.
+// One row: the model `b` at `prefix` with `rc`, over every view.
+Status Sweep::RenderRow(const BuildPoint& b, const RenderConfig& rc, int p, Row* row) {
+  const ModelFacts& mf = facts[b.id];
+  std::string path = models_dir + "/" + b.id + ".lfm";
+  std::error_code ec;
+  double psnr = 0, ssim = 0, ms = 0, psnr_min = 1e9;
+  for (size_t v = 0; v < cams.size(); ++v) {
+    std::string tag = b.id + "_" + rc.Label() + "_p" + std::to_string(p) + "_v" + std::to_string(v);
+    for (char& c : tag)
+      if (c == '/' || c == '@' || c == '+') c = '-';
+    std::string img_path = renders + "/" + tag + ".exr";
+    std::vector<std::string> a = {self, "render", "--model", path, "--out", img_path, "--json",
+                                  "--kernel", rc.kernel};
+    auto ca = CameraArgs(cams[v]);
+    a.insert(a.end(), ca.begin(), ca.end());
+    if (b.kind == "2sp") {
+      a.insert(a.end(), {"--levels", std::to_string(p + 1)});
+    } else {
+      uint64_t chunks = 0;
+      for (int l = 0; l <= p && l < static_cast<int>(mf.chunks_per_level.size()); ++l) chunks += mf.chunks_per_level[l];
+      a.insert(a.end(), {"--chunks", std::to_string(chunks)});
+      if (rc.depth_correct) a.insert(a.end(), {"--depth-correct", "--tmin", Num(rc.tmin), "--tmax", Num(rc.tmax)});
+    }
+    auto j = RunJson(a, logs, "render_" + tag);
+    if (!j.ok()) return j.status().WithContext("rendering " + tag);
+    auto img = ReadImage(img_path);
+    if (!img.ok()) return img.status();
+    auto cmp = CompareImages(truth[v], *img);
+    if (!cmp.ok()) return cmp.status().WithContext(tag);
+    psnr += cmp->psnr_db;
+    ssim += cmp->ssim;
+    psnr_min = std::min(psnr_min, cmp->psnr_db);
+    ms += (*j)["render_seconds"].get<double>() * 1000;
+    if (!keep && v > 0) fs::remove(img_path, ec);
+    ++render_count;
+  }
+  double n = static_cast<double>(cams.size());
+  row->psnr = psnr / n;
+  row->ssim = ssim / n;
+  row->psnr_min = psnr_min;
+  row->render_ms = ms / n;
+  return Status::Ok();
+}
+
+// 5. CSV and JSON.
+Status Sweep::WriteReports() const {
   std::string csv =
       "scene,kind,model,level,threshold,codebook,plane,kernel,depth_correct,tmin,tmax,prefix_level,full,"
       "bytes,prefix_bytes,nodes,build_s,stream_ms,stream_total_ms,render_ms,psnr_db,psnr_min_db,ssim\n";
   nlohmann::json jrows = nlohmann::json::array();
   auto nan_or = [](double v) { return std::isnan(v) ? std::string("") : Num(v); };
   for (const Row& r : rows) {
-    const ModelFacts& mf = facts[r.b->id];
+    const ModelFacts& mf = facts.at(r.b->id);
     char tail[512];
     std::snprintf(tail, sizeof tail, "%d,%d,%llu,%.0f,%llu,%.4f,%.3f,%.3f,%.3f,%.4f,%.4f,%.5f", r.prefix_level,
                   r.full ? 1 : 0, static_cast<unsigned long long>(mf.bytes), r.prefix_bytes,
@@ -589,7 +601,7 @@ int RunEval(int argc, char** argv) {
   }
   nlohmann::json jmodels = nlohmann::json::object();
   for (const BuildPoint& b : builds) {
-    const ModelFacts& mf = facts[b.id];
+    const ModelFacts& mf = facts.at(b.id);
     jmodels[b.id] = {{"kind", b.kind},          {"level", b.level},
                      {"bytes", mf.bytes},       {"nodes", mf.nodes},
                      {"nodes_per_level", mf.nodes_per_level}, {"chunks_per_level", mf.chunks_per_level},
@@ -608,26 +620,88 @@ int RunEval(int argc, char** argv) {
   auto bytes = [](const std::string& s) {
     return std::span<const uint8_t>(reinterpret_cast<const uint8_t*>(s.data()), s.size());
   };
-  if (Status s = WriteFileAtomic(dir + "/eval.csv", bytes(csv)); !s.ok()) return Fail(s);
+  if (Status s = WriteFileAtomic(dir + "/eval.csv", bytes(csv)); !s.ok()) return s;
   std::string js = report.dump(1) + "\n";
-  if (Status s = WriteFileAtomic(dir + "/eval.json", bytes(js)); !s.ok()) return Fail(s);
+  if (Status s = WriteFileAtomic(dir + "/eval.json", bytes(js)); !s.ok()) return s;
+  return Status::Ok();
+}
 
-  // 6. Plots.
-  if (!no_plots) {
-    auto r = Run({"/usr/bin/python3", plot_script, "--csv", dir + "/eval.csv", "--out", dir, "--title", o.scene}, logs,
-                 "plots");
-    if (!r.ok()) return Fail(r.status());
-    if (r->exit_code != 0) {
-      return Fail(Status::Internal("plot script " + plot_script + " failed (exit " + std::to_string(r->exit_code) +
-                                   "): " + r->err.substr(0, 600)));
-    }
+// 6. Plots.
+Status Sweep::Plot() const {
+  auto r = Run({"/usr/bin/python3", plot_script, "--csv", dir + "/eval.csv", "--out", dir, "--title", o.scene}, logs,
+               "plots");
+  if (!r.ok()) return r.status();
+  if (r->exit_code != 0) {
+    return Status::Internal("plot script " + plot_script + " failed (exit " + std::to_string(r->exit_code) +
+                            "): " + r->err.substr(0, 600));
   }
-  std::printf("%s\n", nlohmann::json({{"csv", dir + "/eval.csv"},
-                                      {"json", dir + "/eval.json"},
-                                      {"rows", rows.size()},
-                                      {"models", builds.size()},
-                                      {"renders", render_count},
-                                      {"seconds", Since(t_all)}})
+  return Status::Ok();
+}
+
+}  // namespace
+
+int RunEval(int argc, char** argv) {
+  Flags f("lftool eval",
+          "Sweeps build and render parameters for a scene and measures, per point: bytes, build time,\n"
+          "time to stream over loopback (lfserve on port 0 + lfload), render time, and PSNR / SSIM against\n"
+          "the ground truth over the standard viewpoints. Writes DIR/eval.csv, DIR/eval.json and plots\n"
+          "(deploy/plots/trade_plots.py). --tiny is a seconds-long grid for tests.");
+  Sweep w;
+  EvalOptions& o = w.o;
+  GridText g;
+  bool tiny = false;
+  f.Add("--scene", &o.scene, "a built-in scene or a mesh file (lfbuild --list-scenes)");
+  f.Add("--out", &o.out, "output directory (created; eval.csv, eval.json, *.png, models/, renders/, logs/)");
+  f.Add("--kinds", &g.kinds, "model kinds: 2sp, spp or 2sp,spp");
+  f.Add("--levels", &g.levels, "levels to build (2SP --max-level; SPP --level unless --spp-levels)");
+  f.Add("--spp-levels", &g.spp_levels, "SPP pencil levels (default: --levels)");
+  f.Add("--thresholds", &g.thresholds, "2SP refinement thresholds (inf = uniform)");
+  f.Add("--codebooks", &g.codebooks, "2SP VQ codebook sizes (0 = no VQ)");
+  f.Add("--planes", &g.planes, "SPP planes: center, fit, depth, multi (depth correction needs depth or multi)");
+  f.Add("--kernels", &g.kernels, "render kernels; each applies to the kinds that know it (2SP: constant, linear; "
+                                "SPP: constant, linear-small, linear-large)");
+  f.Add("--depth-correct", &g.dc, "SPP depth correction: off, on or off,on");
+  f.Add("--tmin", &g.tmins, "SPP depth correction --tmin values (pixels^2)");
+  f.Add("--tmax", &g.tmaxs, "SPP depth correction --tmax values (pixels^2)");
+  f.Add("--prefixes", &g.prefixes, "streaming prefixes to render, as last level held (default: every level)");
+  f.Add("--views", &o.views, "standard viewpoints used (1..8)");
+  f.Add("--width", &o.width, "render width");
+  f.Add("--height", &o.height, "render height");
+  f.Add("--supersample", &o.supersample, "ground truth rays per pixel side");
+  f.Add("--threads", &o.threads, "threads for builds and renders (0 = all cores)");
+  f.Add("--rays-per-pair", &o.rays_per_pair, "2SP build --rays-per-pair");
+  f.Add("--spp-resolution", &o.spp_resolution, "SPP build --resolution");
+  f.Add("--stream-clients", &o.stream_clients, "streams per model, one after another (times are their medians)");
+  f.Add("--build-2sp-flags", &o.build_2sp_extra, "extra flags for lfbuild 2sp (space-separated)");
+  f.Add("--build-spp-flags", &o.build_spp_extra, "extra flags for lfbuild spp (space-separated)");
+  f.Add("--tiny", &tiny, "a tiny grid (levels 1,2, 64x64, 2 views, few rays) for tests; explicit flags still win");
+  f.Add("--lfbuild", &w.lfbuild, "lfbuild binary (default: next to lftool)");
+  f.Add("--lfserve", &w.lfserve, "lfserve binary (default: next to lftool, lfserve/lfserve)");
+  f.Add("--lfload", &w.lfload, "lfload binary (default: ../client/lfload/lfload from lftool)");
+  f.Add("--plot-script", &w.plot_script, "the plotting script (python3)");
+  f.Add("--no-plots", &w.no_plots, "write the CSV only");
+  f.Add("--keep-renders", &w.keep, "keep every rendered image (default: only view 0 of each row)");
+  f.Require("--scene");
+  f.Require("--out");
+  if (int rc = f.ParseOrExit(argc, argv); rc >= 0) return rc;
+
+  if (tiny) ApplyTinyDefaults(f, &g, &o);
+  if (Status s = ParseGrid(g, &o); !s.ok()) return Usage(s.message());
+  if (Status s = w.FindTools(); !s.ok()) return Fail(s);
+  w.t_all = Clock::now();
+  for (Status (Sweep::*phase)() : {&Sweep::RenderTruth, &Sweep::BuildModels, &Sweep::StreamModels, &Sweep::RenderRows}) {
+    if (Status s = (w.*phase)(); !s.ok()) return Fail(s);
+  }
+  if (Status s = w.WriteReports(); !s.ok()) return Fail(s);
+  if (!w.no_plots) {
+    if (Status s = w.Plot(); !s.ok()) return Fail(s);
+  }
+  std::printf("%s\n", nlohmann::json({{"csv", w.dir + "/eval.csv"},
+                                      {"json", w.dir + "/eval.json"},
+                                      {"rows", w.rows.size()},
+                                      {"models", w.builds.size()},
+                                      {"renders", w.render_count},
+                                      {"seconds", Since(w.t_all)}})
                           .dump()
                           .c_str());
   return 0;
