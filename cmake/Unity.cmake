@@ -1,4 +1,4 @@
-# Unity builds (-DCMAKE_UNITY_BUILD=ON: the sanitizer trees of deploy/test.sh).
+# Unity builds (-DCMAKE_UNITY_BUILD=ON: every tree deploy/test.sh builds).
 # Translation units that cannot share a unity file with their neighbours, and why.
 # Everything else of a target is compiled in batches of CMAKE_UNITY_BUILD_BATCH_SIZE.
 if(NOT CMAKE_UNITY_BUILD)

@@ -52,7 +52,8 @@ if [ "${LF_ONLY_SANITIZERS:-0}" != 1 ]; then
   stage_done
 
   stage build
-  ./deploy/build.sh
+  # Unity batches (as the sanitizer trees): the same program, fewer compiler runs.
+  ./deploy/build.sh -DCMAKE_UNITY_BUILD=ON -DCMAKE_UNITY_BUILD_BATCH_SIZE=16
   stage_done
 
   stage tests
