@@ -28,6 +28,16 @@ const char* MessageName(const ClientMessage& m) {
   return "unknown";
 }
 
+ServerMessage MakeError(ErrorCode code, const std::string& message, bool fatal, uint32_t stream_id) {
+  ServerMessage m;
+  Error* e = m.mutable_error();
+  e->set_code(code);
+  e->set_message(message);
+  e->set_fatal(fatal);
+  if (stream_id != 0) e->set_stream_id(stream_id);
+  return m;
+}
+
 const char* MessageName(const ServerMessage& m) {
   switch (m.msg_case()) {
     case ServerMessage::kWelcome: return "welcome";

@@ -55,4 +55,8 @@ Status ValidateView(const View& v, const ClientLimits& limits);
 const char* MessageName(const ClientMessage& m);
 const char* MessageName(const ServerMessage& m);
 
+// The server's Error message (protocol/README.md, "Errors"); stream_id 0 = the
+// connection.
+ServerMessage MakeError(ErrorCode code, const std::string& message, bool fatal, uint32_t stream_id = 0);
+
 }  // namespace lf::proto

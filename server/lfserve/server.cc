@@ -15,6 +15,7 @@
 
 #include "common/util/log.h"
 #include "protocol/framing.h"
+#include "protocol/validate.h"
 #include "server/lfserve/metrics.h"
 #include "server/lfserve/metrics_server.h"
 #include "server/lfserve/model_store.h"
@@ -111,10 +112,7 @@ struct Server::Impl {
   static constexpr int kMaxTlsRejects = 32;
   std::atomic<int> tls_rejects{0};
   asio::awaitable<void> Reject(tcp::socket s, std::string message) {
-    proto::ServerMessage m;
-    m.mutable_error()->set_code(proto::ERROR_LIMIT);
-    m.mutable_error()->set_message(message);
-    m.mutable_error()->set_fatal(true);
+    proto::ServerMessage m = proto::MakeError(proto::ERROR_LIMIT, message, /*fatal=*/true);
     std::string frame;
     if (Status st = proto::AppendFrame(m, UINT32_MAX, &frame); !st.ok()) {
       log::Error("reject_frame_failed", {{"error", st.ToString()}});

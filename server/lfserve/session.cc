@@ -8,6 +8,7 @@
 
 #include "common/util/log.h"
 #include "protocol/framing.h"
+#include "protocol/validate.h"
 #include "server/lfserve/stream_start_frame.h"
 
 namespace lf::serve {
@@ -136,12 +137,7 @@ void Session::QueueFrame(ControlFrame f) {
 void Session::Error(proto::ErrorCode code, const std::string& message, uint32_t stream_id) {
   ctx_.metrics.CountError(code);
   log::Info("client_error", {{"id", id_}, {"peer", peer_}, {"code", proto::ErrorCode_Name(code)}, {"message", message}});
-  proto::ServerMessage m;
-  proto::Error* e = m.mutable_error();
-  e->set_code(code);
-  e->set_message(message);
-  e->set_stream_id(stream_id);
-  Queue(m);
+  Queue(proto::MakeError(code, message, /*fatal=*/false, stream_id));
 }
 
 void Session::Fail(proto::ErrorCode code, const std::string& message) {
@@ -155,12 +151,7 @@ void Session::Fail(proto::ErrorCode code, const std::string& message) {
     Close(close_reason_);
     return;
   }
-  proto::ServerMessage m;
-  proto::Error* e = m.mutable_error();
-  e->set_code(code);
-  e->set_message(message);
-  e->set_fatal(true);
-  if (stream_) e->set_stream_id(stream_->id);
+  proto::ServerMessage m = proto::MakeError(code, message, /*fatal=*/true, stream_ ? stream_->id : 0);
   stream_.reset();
   newcomer_.Leave();
   close_reason_ = proto::ErrorCode_Name(code).c_str();

@@ -135,3 +135,18 @@ TEST(ValidateServerMessage, StreamStartAndChunk) {
 
 }  // namespace
 }  // namespace lf::proto
+
+TEST(MakeError, FieldsAndValidity) {
+  ServerLimits lim;
+  ServerMessage m = MakeError(ERROR_LIMIT, "ResourceExhausted: too many sessions", /*fatal=*/true);
+  ASSERT_TRUE(m.has_error());
+  EXPECT_EQ(m.error().code(), ERROR_LIMIT);
+  EXPECT_EQ(m.error().message(), "ResourceExhausted: too many sessions");
+  EXPECT_TRUE(m.error().fatal());
+  EXPECT_EQ(m.error().stream_id(), 0u);
+  EXPECT_TRUE(ValidateServerMessage(m, lim).ok());
+  ServerMessage s = MakeError(ERROR_UNKNOWN_MODEL, "unknown model x", /*fatal=*/false, 7);
+  EXPECT_FALSE(s.error().fatal());
+  EXPECT_EQ(s.error().stream_id(), 7u);
+  EXPECT_STREQ(MessageName(s), "error");
+}
