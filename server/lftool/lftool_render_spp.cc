@@ -135,6 +135,116 @@ StatusOr<std::vector<Image>> Truth(const std::string& scene_name, const std::vec
   return out;
 }
 
+// One frame to req.out (and its PSNR / SSIM with --scene).
+int RenderOne(const std::string& model_path, const RenderRequest& req, const SppRenderOptions& opt,
+              const model::SppModel& m, const SppRenderer& renderer, double load_s) {
+  if (req.out.empty()) {
+    std::fprintf(stderr, "lftool render: --out FILE.png|FILE.exr is required\n");
+    return 2;
+  }
+  StatusOr<Camera> cam = req.MakeCamera();
+  if (!cam.ok()) {
+    std::fprintf(stderr, "lftool render: %s\n", cam.status().message().c_str());
+    return 2;
+  }
+  if (opt.depth_correct && !m.has_depth())
+    std::fprintf(stderr, "lftool render: warning: the model has no depth maps (plane %s); --depth-correct ignored\n",
+                 model::SppPlaneName(m.plane()));
+  SppRenderStats st;
+  auto t1 = std::chrono::steady_clock::now();
+  Image img = renderer.Render(*cam, opt, &st);
+  double render_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count();
+  if (Status s = WriteImage(req.out, img); !s.ok()) return Fail(s);
+  nlohmann::json j = {{"kind", "spp"},          {"model", model_path},   {"out", req.out},
+                      {"width", cam->width},    {"height", cam->height}, {"kernel", SppKernelName(opt.kernel)},
+                      {"depth_correct", opt.depth_correct}, {"tmax", opt.tmax}, {"tmin", opt.tmin},
+                      {"level", opt.level},     {"pencils_received", m.pencil_count()},
+                      {"load_seconds", load_s}, {"render_seconds", render_s}, {"stats", StatsJson(st)}};
+  if (!req.scene.empty()) {
+    auto truth = Truth(req.scene, {*cam}, req.supersample, req.threads, "");
+    if (!truth.ok()) return Fail(truth.status());
+    auto cmp = CompareImages((*truth)[0], img);
+    if (!cmp.ok()) return Fail(cmp.status());
+    j["psnr_db"] = cmp->psnr_db;
+    j["ssim"] = cmp->ssim;
+  }
+  if (req.json) std::printf("%s\n", j.dump().c_str());
+  else
+    std::fprintf(stderr, "lftool render: %s: %dx%d, %lld triangles, %.4f s -> %s\n", model_path.c_str(), cam->width,
+                 cam->height, static_cast<long long>(st.triangles), render_s, req.out.c_str());
+  return 0;
+}
+
+// The sweep's levels and configurations (defaults: opt's level, kernel and depth correction).
+Status ParseSweep(const std::string& levels_text, const std::string& configs_text, const SppRenderOptions& opt,
+                  std::vector<int>* levels, std::vector<Config>* configs) {
+  for (const auto& t : Split(levels_text, ',')) {
+    int64_t v;
+    if (!ParseInt64(t, &v) || v < -1 || v > model::kSppMaxLevel)
+      return Status::InvalidArgument("--levels: bad level '" + t + "'");
+    levels->push_back(static_cast<int>(v));
+  }
+  if (levels->empty()) levels->push_back(opt.level);
+  if (configs_text.empty()) {
+    configs->push_back({std::string(SppKernelName(opt.kernel)) + (opt.depth_correct ? "+dc" : ""), opt});
+    return Status::Ok();
+  }
+  for (const auto& t : Split(configs_text, ',')) {
+    LF_ASSIGN_OR_RETURN(Config c, ParseConfig(t, opt));
+    if (Status s = CheckOptions(c.opt); !s.ok()) return s.WithContext(t);
+    configs->push_back(c);
+  }
+  return Status::Ok();
+}
+
+// One sweep row: configuration c at `level` over every view, against the truth.
+StatusOr<nlohmann::json> SweepRow(const SppRenderer& renderer, const std::vector<Camera>& cams,
+                                  const std::vector<Image>& truth, const Config& c, int level,
+                                  const std::string& out_prefix) {
+  SppRenderOptions o = c.opt;
+  o.level = level;
+  double psnr = 0, ssim = 0, psnr_min = 1e9, secs = 0, max_angle = 0;
+  int64_t tris = 0, marches = 0, steps = 0;
+  int level_drawn = 0;
+  bool dc = false;
+  for (size_t i = 0; i < cams.size(); ++i) {
+    SppRenderStats st;
+    auto t1 = std::chrono::steady_clock::now();
+    Image img = renderer.Render(cams[i], o, &st);
+    secs += std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count();
+    LF_ASSIGN_OR_RETURN(ImageComparison cmp, CompareImages(truth[i], img));
+    psnr += cmp.psnr_db;
+    ssim += cmp.ssim;
+    psnr_min = std::min(psnr_min, cmp.psnr_db);
+    tris += st.triangles;
+    marches += st.marches;
+    steps += st.march_steps;
+    max_angle = std::max(max_angle, st.max_angle_deg);
+    level_drawn = st.level_drawn;
+    dc = st.depth_corrected;
+    if (i == 0 && !out_prefix.empty()) {
+      std::string name = c.text;
+      for (char& ch : name)
+        if (ch == '/' || ch == '@' || ch == '+') ch = '_';
+      LF_RETURN_IF_ERROR(WritePng(out_prefix + std::to_string(level_drawn) + "-" + name + ".png", img));
+    }
+  }
+  double n = static_cast<double>(cams.size());
+  return nlohmann::json{{"level", level_drawn},
+                        {"config", c.text},
+                        {"kernel", SppKernelName(o.kernel)},
+                        {"depth_correct", dc},
+                        {"tmax", o.tmax},
+                        {"tmin", o.tmin},
+                        {"psnr_mean", psnr / n},
+                        {"psnr_min", psnr_min},
+                        {"ssim_mean", ssim / n},
+                        {"render_ms_mean", 1e3 * secs / n},
+                        {"triangles_mean", tris / n},
+                        {"steps_per_march", marches ? double(steps) / marches : 0.0},
+                        {"max_angle_deg", max_angle}};
+}
+
 }  // namespace
 
 int RenderModelSpp(const std::string& model_path, int argc, char** argv) {
@@ -178,44 +288,7 @@ int RenderModelSpp(const std::string& model_path, int argc, char** argv) {
   if (!m.ok()) return Fail(m.status());
   double load_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   SppRenderer renderer(*m);
-
-  if (!standard) {
-    if (req.out.empty()) {
-      std::fprintf(stderr, "lftool render: --out FILE.png|FILE.exr is required\n");
-      return 2;
-    }
-    StatusOr<Camera> cam = req.MakeCamera();
-    if (!cam.ok()) {
-      std::fprintf(stderr, "lftool render: %s\n", cam.status().message().c_str());
-      return 2;
-    }
-    if (opt.depth_correct && !m->has_depth())
-      std::fprintf(stderr, "lftool render: warning: the model has no depth maps (plane %s); --depth-correct ignored\n",
-                   model::SppPlaneName(m->plane()));
-    SppRenderStats st;
-    auto t1 = std::chrono::steady_clock::now();
-    Image img = renderer.Render(*cam, opt, &st);
-    double render_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count();
-    if (Status s = WriteImage(req.out, img); !s.ok()) return Fail(s);
-    nlohmann::json j = {{"kind", "spp"},          {"model", model_path},   {"out", req.out},
-                        {"width", cam->width},    {"height", cam->height}, {"kernel", SppKernelName(opt.kernel)},
-                        {"depth_correct", opt.depth_correct}, {"tmax", opt.tmax}, {"tmin", opt.tmin},
-                        {"level", opt.level},     {"pencils_received", m->pencil_count()},
-                        {"load_seconds", load_s}, {"render_seconds", render_s}, {"stats", StatsJson(st)}};
-    if (!req.scene.empty()) {
-      auto truth = Truth(req.scene, {*cam}, req.supersample, req.threads, "");
-      if (!truth.ok()) return Fail(truth.status());
-      auto cmp = CompareImages((*truth)[0], img);
-      if (!cmp.ok()) return Fail(cmp.status());
-      j["psnr_db"] = cmp->psnr_db;
-      j["ssim"] = cmp->ssim;
-    }
-    if (req.json) std::printf("%s\n", j.dump().c_str());
-    else
-      std::fprintf(stderr, "lftool render: %s: %dx%d, %lld triangles, %.4f s -> %s\n", model_path.c_str(), cam->width,
-                   cam->height, static_cast<long long>(st.triangles), render_s, req.out.c_str());
-    return 0;
-  }
+  if (!standard) return RenderOne(model_path, req, opt, *m, renderer, load_s);
 
   // ---- accuracy sweep ----
   if (req.scene.empty()) {
@@ -225,77 +298,21 @@ int RenderModelSpp(const std::string& model_path, int argc, char** argv) {
   if (req.width <= 0 || req.height <= 0 || req.width > 4096 || req.height > 4096)
     return Fail(Status::InvalidArgument("--width and --height must be in 1..4096"));
   std::vector<int> levels;
-  for (const auto& t : Split(levels_text, ',')) {
-    int64_t v;
-    if (!ParseInt64(t, &v) || v < -1 || v > model::kSppMaxLevel)
-      return Fail(Status::InvalidArgument("--levels: bad level '" + t + "'"));
-    levels.push_back(static_cast<int>(v));
-  }
-  if (levels.empty()) levels.push_back(opt.level);
   std::vector<Config> configs;
-  if (configs_text.empty()) {
-    configs.push_back({std::string(SppKernelName(opt.kernel)) + (opt.depth_correct ? "+dc" : ""), opt});
-  } else {
-    for (const auto& t : Split(configs_text, ',')) {
-      auto c = ParseConfig(t, opt);
-      if (!c.ok()) return Fail(c.status());
-      if (Status s = CheckOptions(c->opt); !s.ok()) return Fail(s.WithContext(t));
-      configs.push_back(*c);
-    }
-  }
+  if (Status s = ParseSweep(levels_text, configs_text, opt, &levels, &configs); !s.ok()) return Fail(s);
   std::vector<Camera> cams = StandardViewpoints(req.width, req.height);
   auto truth = Truth(req.scene, cams, req.supersample, req.threads, truth_dir);
   if (!truth.ok()) return Fail(truth.status());
   nlohmann::json rows = nlohmann::json::array();
   for (int level : levels) {
     for (const Config& c : configs) {
-      SppRenderOptions o = c.opt;
-      o.level = level;
-      double psnr = 0, ssim = 0, psnr_min = 1e9, secs = 0, max_angle = 0;
-      int64_t tris = 0, marches = 0, steps = 0;
-      int level_drawn = 0;
-      bool dc = false;
-      for (size_t i = 0; i < cams.size(); ++i) {
-        SppRenderStats st;
-        auto t1 = std::chrono::steady_clock::now();
-        Image img = renderer.Render(cams[i], o, &st);
-        secs += std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count();
-        auto cmp = CompareImages((*truth)[i], img);
-        if (!cmp.ok()) return Fail(cmp.status());
-        psnr += cmp->psnr_db;
-        ssim += cmp->ssim;
-        psnr_min = std::min(psnr_min, cmp->psnr_db);
-        tris += st.triangles;
-        marches += st.marches;
-        steps += st.march_steps;
-        max_angle = std::max(max_angle, st.max_angle_deg);
-        level_drawn = st.level_drawn;
-        dc = st.depth_corrected;
-        if (i == 0 && !out_prefix.empty()) {
-          std::string name = c.text;
-          for (char& ch : name)
-            if (ch == '/' || ch == '@' || ch == '+') ch = '_';
-          if (Status s = WritePng(out_prefix + std::to_string(level_drawn) + "-" + name + ".png", img); !s.ok())
-            return Fail(s);
-        }
-      }
-      double n = static_cast<double>(cams.size());
-      rows.push_back({{"level", level_drawn},
-                      {"config", c.text},
-                      {"kernel", SppKernelName(o.kernel)},
-                      {"depth_correct", dc},
-                      {"tmax", o.tmax},
-                      {"tmin", o.tmin},
-                      {"psnr_mean", psnr / n},
-                      {"psnr_min", psnr_min},
-                      {"ssim_mean", ssim / n},
-                      {"render_ms_mean", 1e3 * secs / n},
-                      {"triangles_mean", tris / n},
-                      {"steps_per_march", marches ? double(steps) / marches : 0.0},
-                      {"max_angle_deg", max_angle}});
+      StatusOr<nlohmann::json> row = SweepRow(renderer, cams, *truth, c, level, out_prefix);
+      if (!row.ok()) return Fail(row.status());
       if (!req.json)
-        std::fprintf(stderr, "level %d %-28s psnr %.2f dB ssim %.4f  %.1f ms\n", level_drawn, c.text.c_str(), psnr / n,
-                     ssim / n, 1e3 * secs / n);
+        std::fprintf(stderr, "level %d %-28s psnr %.2f dB ssim %.4f  %.1f ms\n", (*row)["level"].get<int>(),
+                     c.text.c_str(), (*row)["psnr_mean"].get<double>(), (*row)["ssim_mean"].get<double>(),
+                     (*row)["render_ms_mean"].get<double>());
+      rows.push_back(std::move(row).value());
     }
   }
   nlohmann::json j = {{"kind", "spp_eval"}, {"model", model_path}, {"scene", req.scene},
@@ -305,5 +322,4 @@ int RenderModelSpp(const std::string& model_path, int argc, char** argv) {
   if (req.json) std::printf("%s\n", j.dump().c_str());
   return 0;
 }
-
 }  // namespace lf::tool
