@@ -133,8 +133,6 @@ TEST(ValidateServerMessage, StreamStartAndChunk) {
   EXPECT_EQ(ValidateServerMessage(m, lim).ToString(), "InvalidArgument: chunk.compression 7 is unknown");
 }
 
-}  // namespace
-}  // namespace lf::proto
 
 TEST(MakeError, FieldsAndValidity) {
   ServerLimits lim;
@@ -150,3 +148,6 @@ TEST(MakeError, FieldsAndValidity) {
   EXPECT_EQ(s.error().stream_id(), 7u);
   EXPECT_STREQ(MessageName(s), "error");
 }
+
+}  // namespace
+}  // namespace lf::proto
