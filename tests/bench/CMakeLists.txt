@@ -5,6 +5,9 @@
 function(lf_add_bench name)
   cmake_parse_arguments(B "" "" "SOURCES;LIBS" ${ARGN})
   add_executable(${name} ${B_SOURCES})
+  # One translation unit per file even in unity builds: geometry_bench's HEALPix
+  # and S2 files each define `uint64`, and a benchmark gains nothing from batching.
+  set_target_properties(${name} PROPERTIES UNITY_BUILD OFF)
   target_link_libraries(${name} PRIVATE ${B_LIBS} benchmark::benchmark benchmark::benchmark_main)
 endfunction()
 
