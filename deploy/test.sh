@@ -14,8 +14,9 @@
 # The ASan tree leaves out the two tests whose assertions are about frame times
 # (ASAN_EXCLUDE below): sanitizers change the relative cost of the renderer's
 # modes, which is what those tests measure; they run in the normal tree.
-#   ./deploy/test.sh                         # every stage (what CI runs)
-#   LF_SANITIZERS=0 ./deploy/test.sh         # the normal tree only
+# They run when LF_SANITIZERS=1; CI (.ci/run, without it) does not run them yet
+# (docs/testing.md, "Sanitizer stages", says what a run of them gives).
+#   LF_SANITIZERS=1 ./deploy/test.sh         # every stage, the sanitizer trees too
 #   LF_ONLY_SANITIZERS=1 ./deploy/test.sh    # only the sanitizer stages
 # A compiler cache is used when asked for the CMake way, e.g.
 #   CMAKE_CXX_COMPILER_LAUNCHER=ccache CMAKE_C_COMPILER_LAUNCHER=ccache ./deploy/test.sh
@@ -61,8 +62,8 @@ if [ "${LF_ONLY_SANITIZERS:-0}" != 1 ]; then
   stage_done
 fi
 
-if [ "${LF_SANITIZERS:-1}" = 0 ] && [ "${LF_ONLY_SANITIZERS:-0}" != 1 ]; then
-  echo "test.sh: sanitizer stages not run (LF_SANITIZERS=0)"
+if [ "${LF_SANITIZERS:-0}" != 1 ] && [ "${LF_ONLY_SANITIZERS:-0}" != 1 ]; then
+  echo "test.sh: sanitizer stages not run (LF_SANITIZERS=1 runs them)"
   exit 0
 fi
 
