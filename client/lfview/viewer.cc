@@ -29,6 +29,7 @@
 #include "client/lfview/view_policy.h"
 #include "common/render/image_io.h"
 #include "common/util/flags.h"
+#include "common/util/host_port.h"
 #include "common/util/log.h"
 
 namespace lf::view {
@@ -54,8 +55,7 @@ struct CatalogInfo {
 
 StatusOr<CatalogInfo> FetchCatalog(const client::ConnectOptions& copt, const std::string& token) {
   LF_ASSIGN_OR_RETURN(auto conn, client::Connection::Open(copt));
-  LF_ASSIGN_OR_RETURN(proto::Welcome w, conn->Handshake(token, "lfview", 5000));
-  (void)w;
+  LF_RETURN_IF_ERROR(conn->Handshake(token, "lfview", 5000).status());
   proto::ClientMessage m;
   m.mutable_catalog_request();
   LF_RETURN_IF_ERROR(conn->Send(m));
@@ -157,6 +157,58 @@ void OnKey(GLFWwindow* w, int key, int, int action, int) {
   }
 }
 
+// What a phase of the frame loop tells the loop: go on to the next phase,
+// start the next frame without this one, end the run (summary and exit code
+// as usual), or fail at once (the phase has printed why; exit code 1).
+enum class Step { kGoOn, kNextFrame, kEnd, kFail };
+
+Step Failed(const std::string& message) {
+  Fail(message);
+  return Step::kFail;
+}
+
+// The frame loop's state from one frame to the next.
+struct LoopState {
+  int64_t frame = 0;             // frames drawn and logged so far
+  int last_saved_level = 0;      // --save-on-level: levels_complete at the last level frame
+  double fps_ema = 0;            // the overlay's frame rate
+  double last_frame_end = 0;
+  double last_draw_ms = 0;       // the previous frame's drawing (bounds this frame's update)
+  int exit_code = 0;
+  std::optional<FrameRecord> last_record;  // the summary line's
+};
+
+// One frame, filled phase by phase (Viewer::RunFrame).
+struct FrameState {
+  // What has arrived (UpdateModel).
+  std::shared_ptr<client::PartialModel> pm;  // null before the stream starts
+  uint64_t visible_bytes = 0;    // the chunks under `limit`
+  uint32_t limit = 0;            // chunks [0, limit) may be shown
+  int levels_complete = 0;
+  bool arrived_complete = false; // the stream is complete and every chunk is under `limit`
+  double t_update = 0;           // the frame's start (the pacing anchor)
+  double update_ms = 0;
+  bool decoding = false;
+  bool complete = false;         // everything has arrived and is in the drawn model
+  // Waiting for level 0 (WaitForLevel0).
+  bool waiting_for_level0 = false;
+  bool background_only = false;  // draw the model's background, not the model
+  // The camera (TakeCamera).
+  int width = 0, height = 0;
+  double t_ms = 0;
+  Camera camera;
+  // Drawing (DrawAndMeasure).
+  double depth = 0;
+  int mode = -1;                 // --kernel auto: the mode drawn
+  DrawResult draw;
+  Image cpu_image;               // the CPU renderers' frame
+  double factor = 1;             // --simulate-cost
+  double frame_ms = 0;
+  // The record and the end conditions (MakeRecord, IsLastFrame).
+  FrameRecord record;
+  bool is_last = false;
+};
+
 class Viewer {
  public:
   explicit Viewer(const ViewerOptions& o) : o_(o), controller_(o.target_fps), mode_controller_(o.target_fps) {}
@@ -164,11 +216,31 @@ class Viewer {
   int Run();
 
  private:
+  // Setup, in order (each returns an error message, or "").
   std::string CheckOptions();
   Status OpenOutputs();
-  std::string CreateBackend(std::string* renderer);
+  std::string ParseAddress();
+  std::string CreateBackend();
+  std::string FetchCatalogAndModel(std::string* model);
+  void InitInput();
+  std::string OpenFirstStream(const std::string& model);
+  int SetUp();  // -1 to go on, else the exit code
+  // The frame loop: one frame, phase by phase, then the end of the run.
+  Step RunFrame();
+  Step HandleWindowInput();
+  Step UpdateModel(FrameState& f);
+  Step WaitForLevel0(FrameState& f);
+  Step TakeCamera(FrameState& f);
+  Step DrawAndMeasure(FrameState& f);
+  void MakeRecord(FrameState& f) const;
+  bool IsLastFrame(const FrameState& f) const;
+  Step Present(FrameState& f);
+  Step EndFrame(const FrameState& f);
+  int Finish();
+  // Helpers.
   Status OpenStream(const std::string& name, const Camera& camera);
-  Camera CameraAt(double t_ms, int width, int height, const Input& input, int64_t frame, int64_t frames) const;
+  void FrameSize(int* width, int* height) const;
+  Camera CameraAt(double t_ms, int width, int height) const;
   Status RecordCamera(const Camera& camera, double t_ms);
   void SendView(const Camera& camera);
   Status DrawBackground(const client::PartialModel& pm, const Camera& camera, Image* cpu_out, DrawResult* result);
@@ -178,7 +250,7 @@ class Viewer {
   Status SaveImage(const std::string& stem, const Image& img);
   void PollStream();
   std::vector<std::string> OverlayLines(const FrameRecord& r, double fps) const;
-  int ChooseMode(ModelView& view, const Camera& camera, double* depth);
+  StatusOr<int> ChooseMode(ModelView& view, const Camera& camera, double* depth);
 
   ViewerOptions o_;
   client::ConnectOptions copt_;
@@ -192,6 +264,9 @@ class Viewer {
   double t0_ = 0;
   double stream_t0_ = 0;
   bool gl_ok_ = false;
+  bool window_ = false;             // a GLFW window (else headless)
+  std::string renderer_;            // the log's: "cpu" or the GL backend's name
+  int64_t frames_ = -1;             // frames to draw; < 0: no limit
   StreamPolicy policy_ = StreamPolicy::kView;
   std::optional<CameraTrace> trace_;
   bool realtime_ = false;           // pace frames at the target rate
@@ -202,6 +277,12 @@ class Viewer {
   std::optional<CameraPose> last_recorded_;
   ViewUpdateLimiter view_limiter_;
   std::optional<glm::vec3> background_;  // --policy whole-file, from the header
+  Input input_;                     // the window's callbacks change it
+  // GL objects (unused without GL); after gl_ and stream_, so released first.
+  RenderTarget target_;
+  Blitter blitter_;
+  TextOverlay overlay_;
+  LoopState loop_;
 };
 
 Status Viewer::OpenStream(const std::string& name, const Camera& camera) {
@@ -318,7 +399,7 @@ std::vector<std::string> Viewer::OverlayLines(const FrameRecord& r, double fps) 
 
 // --kernel auto: the mode controller picks kernel, depth correction and depth
 // (a --depth given fixes the depth); the view is set to the chosen mode.
-int Viewer::ChooseMode(ModelView& view, const Camera& camera, double* depth) {
+StatusOr<int> Viewer::ChooseMode(ModelView& view, const Camera& camera, double* depth) {
   std::vector<DrawMode> modes = MakeDrawModes(view.kernels(), view.supports_depth_correction());
   if (modes.size() != mode_controller_.modes().size()) mode_controller_.SetModes(modes);
   const auto& ms = mode_controller_.modes();
@@ -326,7 +407,7 @@ int Viewer::ChooseMode(ModelView& view, const Camera& camera, double* depth) {
   ModeController::Choice c = mode_controller_.Choose(q_min, q_max, [&](int m, double q) {
     return view.UnitsFor(q, camera, ms[m].kernel, ms[m].depth_correct);
   });
-  (void)view.SetKernel(ms[c.mode].kernel);
+  LF_RETURN_IF_ERROR(view.SetKernel(ms[c.mode].kernel));
   view.set_depth_correction(ms[c.mode].depth_correct);
   *depth = c.depth;
   return c.mode;
@@ -380,9 +461,10 @@ Status Viewer::OpenOutputs() {
 }
 
 // Headless: EGL surfaceless, else (unless --renderer gl) the CPU renderers;
-// window: GLFW. Returns an error message, or "".
-std::string Viewer::CreateBackend(std::string* renderer) {
-  *renderer = "cpu";
+// window: GLFW; then the GL objects the loop draws with. Returns an error
+// message, or "".
+std::string Viewer::CreateBackend() {
+  renderer_ = "cpu";
   if (o_.headless) {
     if (o_.renderer == "cpu") return "";
     auto ctx = GlContext::CreateHeadless();
@@ -399,22 +481,24 @@ std::string Viewer::CreateBackend(std::string* renderer) {
     gl_ = std::move(*ctx);
   }
   gl_ok_ = true;
-  *renderer = gl_->backend_name();
-  log::Info("renderer", {{"renderer", *renderer}, {"gl", gl_->Describe()}});
-  return "";
+  window_ = gl_->window() != nullptr;
+  renderer_ = gl_->backend_name();
+  log::Info("renderer", {{"renderer", renderer_}, {"gl", gl_->Describe()}});
+  Status s = blitter_.Init();
+  if (s.ok()) s = overlay_.Init();
+  return s.ok() ? "" : s.ToString();
 }
 
 // The camera of the frame taken at t_ms: the trace's pose, else the window's
 // orbit camera, else --camera-path. Its up is made unit and perpendicular to
 // the view direction, so the log's camera is the one drawn.
-Camera Viewer::CameraAt(double t_ms, int width, int height, const Input& input, int64_t frame,
-                        int64_t frames) const {
+Camera Viewer::CameraAt(double t_ms, int width, int height) const {
   Camera c;
   if (trace_) {
     c = trace_->At(t_ms).ToCamera(width, height);
   } else {
-    bool window = gl_ && gl_->window();
-    OrbitCamera orbit = window ? input.orbit : CameraOnPath(path_, input.orbit, frame, std::max<int64_t>(frames, 1));
+    OrbitCamera orbit =
+        window_ ? input_.orbit : CameraOnPath(path_, input_.orbit, loop_.frame, std::max<int64_t>(frames_, 1));
     c = orbit.ToCamera(width, height);
   }
   c.up = OrthonormalUp(c.eye, c.target, c.up, c.up);
@@ -466,355 +550,394 @@ Status Viewer::DrawBackground(const client::PartialModel& pm, const Camera& came
   return Status::Ok();
 }
 
-int Viewer::Run() {
-  if (std::string e = CheckOptions(); !e.empty()) return Fail(e);
-  // --frames: headless default 60 unless --duration-ms bounds the run; < 0 = no limit.
-  const int64_t frames = o_.frames >= 0 ? o_.frames : (o_.headless && duration_ms_ == 0 ? 60 : -1);
-  if (Status s = OpenOutputs(); !s.ok()) return Fail(s.message());
-
-  // Server address.
-  {
-    auto colon = o_.connect.rfind(':');
-    int64_t port = 0;
-    if (colon == std::string::npos || !ParseInt64(o_.connect.substr(colon + 1), &port) || port < 1 || port > 65535) {
-      return Fail("--connect: expected HOST:PORT, got '" + o_.connect + "'");
-    }
-    copt_.host = o_.connect.substr(0, colon);
-    if (copt_.host.size() > 2 && copt_.host.front() == '[') copt_.host = copt_.host.substr(1, copt_.host.size() - 2);
-    copt_.port = static_cast<uint16_t>(port);
-    copt_.tls = o_.tls;
-    copt_.tls_ca_file = o_.tls_ca_file;
+// The server's address, from --connect.
+std::string Viewer::ParseAddress() {
+  uint16_t port = 0;
+  if (!SplitHostPort(o_.connect, &copt_.host, &port).ok() || port == 0) {
+    return "--connect: expected HOST:PORT, got '" + o_.connect + "'";
   }
+  copt_.port = port;
+  copt_.tls = o_.tls;
+  copt_.tls_ca_file = o_.tls_ca_file;
+  return "";
+}
 
-  // Rendering backend first, so the clock below counts the network only.
-  std::string renderer;
-  if (std::string e = CreateBackend(&renderer); !e.empty()) return Fail(e);
-  RenderTarget target;
-  Blitter blitter;
-  TextOverlay overlay;
-  if (gl_ok_) {
-    Status s = blitter.Init();
-    if (s.ok()) s = overlay.Init();
-    if (!s.ok()) return Fail(s.ToString());
-  }
-  const bool window = gl_ && gl_->window();
-
-  // t_ms = 0: lfview starts connecting (catalog request, then the stream;
-  // the first view's GL setup in between is taken out below).
+// t_ms = 0: lfview starts connecting (the catalog request, then the stream).
+// `model` is --model, else the catalog's first.
+std::string Viewer::FetchCatalogAndModel(std::string* model) {
   t0_ = NowMs();
   auto cat = FetchCatalog(copt_, o_.access_token);
-  if (!cat.ok()) return Fail("cannot reach lfserve at " + o_.connect + ": " + cat.status().ToString());
+  if (!cat.ok()) return "cannot reach lfserve at " + o_.connect + ": " + cat.status().ToString();
   catalog_ = *cat;
-  std::string model = o_.model;
-  if (model.empty()) {
-    if (catalog_.models.empty()) return Fail("the server at " + o_.connect + " serves no models");
-    model = catalog_.models.front().name();
+  *model = o_.model;
+  if (model->empty()) {
+    if (catalog_.models.empty()) return "the server at " + o_.connect + " serves no models";
+    *model = catalog_.models.front().name();
   }
-  if (!catalog_.Find(model)) {
-    return Fail("unknown model '" + model + "' (the catalog at " + o_.connect + " has: " + catalog_.Names() + ")");
+  if (!catalog_.Find(*model)) {
+    return "unknown model '" + *model + "' (the catalog at " + o_.connect + " has: " + catalog_.Names() + ")";
   }
-  if (window) gl_->SetTitle("lfview - " + model);
+  if (window_) gl_->SetTitle("lfview - " + *model);
+  return "";
+}
 
-  Input input;
-  input.orbit.yaw_deg = o_.yaw;
-  input.orbit.pitch_deg = o_.pitch;
-  input.orbit.distance = o_.distance;
-  input.orbit.fov_y_deg = o_.fov;
-  input.orbit.Normalize();
-  input.home = input.orbit;
-  if (window) {
-    GLFWwindow* w = gl_->window();
-    glfwSetWindowUserPointer(w, &input);
-    glfwSetMouseButtonCallback(w, OnMouseButton);
-    glfwSetCursorPosCallback(w, OnCursor);
-    glfwSetScrollCallback(w, OnScroll);
-    glfwSetKeyCallback(w, OnKey);
-  }
-  auto frame_size = [&](int* w, int* h) {
-    *w = o_.width;
-    *h = o_.height;
-    if (window) gl_->FramebufferSize(w, h);
-  };
-  {
-    int fw, fh;
-    frame_size(&fw, &fh);
-    Status os = OpenStream(model, CameraAt(0, std::max(fw, 16), std::max(fh, 16), input, 0, frames));
-    if (!os.ok()) return Fail(os.message());
-    // The view's GL setup (shaders, buffers) runs before its stream connects
-    // and is the viewer's start-up, not the network's: it is not counted.
-    t0_ += gl_init_ms_;
-  }
+// The orbit camera from the flags; a window's callbacks change it.
+void Viewer::InitInput() {
+  input_.orbit.yaw_deg = o_.yaw;
+  input_.orbit.pitch_deg = o_.pitch;
+  input_.orbit.distance = o_.distance;
+  input_.orbit.fov_y_deg = o_.fov;
+  input_.orbit.Normalize();
+  input_.home = input_.orbit;
+  if (!window_) return;
+  GLFWwindow* w = gl_->window();
+  glfwSetWindowUserPointer(w, &input_);
+  glfwSetMouseButtonCallback(w, OnMouseButton);
+  glfwSetCursorPosCallback(w, OnCursor);
+  glfwSetScrollCallback(w, OnScroll);
+  glfwSetKeyCallback(w, OnKey);
+}
 
-  int64_t frame = 0;
-  int last_saved_level = 0;
-  double fps_ema = 0, last_frame_end = NowMs();
-  double last_draw_ms = 0;
-  int exit_code = 0;
-  std::optional<FrameRecord> last_record;
-  const double run_limit_ms = static_cast<double>(o_.timeout_ms) + duration_ms_;
+std::string Viewer::OpenFirstStream(const std::string& model) {
+  int fw, fh;
+  FrameSize(&fw, &fh);
+  Status os = OpenStream(model, CameraAt(0, std::max(fw, 16), std::max(fh, 16)));
+  if (!os.ok()) return os.message();
+  // The view's GL setup (shaders, buffers) runs before its stream connects
+  // and is the viewer's start-up, not the network's: it is not counted.
+  t0_ += gl_init_ms_;
+  return "";
+}
 
+int Viewer::SetUp() {
+  if (std::string e = CheckOptions(); !e.empty()) return Fail(e);
+  // --frames: headless default 60 unless --duration-ms bounds the run; < 0 = no limit.
+  frames_ = o_.frames >= 0 ? o_.frames : (o_.headless && duration_ms_ == 0 ? 60 : -1);
+  if (Status s = OpenOutputs(); !s.ok()) return Fail(s.message());
+  if (std::string e = ParseAddress(); !e.empty()) return Fail(e);
+  // The rendering backend first, so that t_ms counts the network only.
+  if (std::string e = CreateBackend(); !e.empty()) return Fail(e);
+  std::string model;
+  if (std::string e = FetchCatalogAndModel(&model); !e.empty()) return Fail(e);
+  InitInput();
+  if (std::string e = OpenFirstStream(model); !e.empty()) return Fail(e);
+  loop_.last_frame_end = NowMs();
+  return -1;
+}
+
+int Viewer::Run() {
+  if (int rc = SetUp(); rc >= 0) return rc;
   for (;;) {
-    if (window) {
-      gl_->PollEvents();
-      if (gl_->ShouldClose()) {
-        if (stream_ && !stream_->complete) std::fprintf(stderr, "lfview: window closed while streaming; stopping\n");
-        break;
-      }
-      if (input.model_step != 0 && !catalog_.models.empty()) {
-        int n = static_cast<int>(catalog_.models.size());
-        int cur = 0;
-        for (int i = 0; i < n; ++i) if (catalog_.models[i].name() == stream_->name) cur = i;
-        std::string next = catalog_.models[((cur + input.model_step) % n + n) % n].name();
-        input.model_step = 0;
-        int fw, fh;
-        frame_size(&fw, &fh);
-        Status s = OpenStream(next, CameraAt(NowMs() - t0_, std::max(fw, 16), std::max(fh, 16), input, frame, frames));
-        if (!s.ok()) {
-          std::fprintf(stderr, "lfview: %s\n", s.ToString().c_str());
-          return 1;
-        }
-        gl_->SetTitle("lfview - " + next);
-      }
-      if (input.next_kernel) {
-        input.next_kernel = false;
-        auto ks = stream_->view->kernels();
-        auto it = std::find(ks.begin(), ks.end(), stream_->view->kernel());
-        size_t i = it == ks.end() ? 0 : (it - ks.begin() + 1) % ks.size();
-        (void)stream_->view->SetKernel(ks[i]);
-      }
-      if (input.toggle_depth) {
-        input.toggle_depth = false;
-        stream_->view->set_depth_correction(!stream_->view->depth_correction());
-      }
-      if (input.fps_scale != 1.0) {
-        controller_.set_target_fps(std::clamp(controller_.target_fps() * input.fps_scale, 1.0, 1000.0));
-        mode_controller_.set_target_fps(controller_.target_fps());
-        input.fps_scale = 1.0;
-      }
-    }
-    PollStream();
+    Step step = RunFrame();
+    if (step == Step::kFail) return 1;
+    if (step == Step::kEnd) break;
+  }
+  return Finish();
+}
 
-    // What has arrived.
-    auto pm = stream_->client->model();
-    uint64_t visible_bytes = 0;
-    uint32_t limit = 0;
-    int levels_complete = 0;
-    if (pm) {
-      limit = ChunkLimit(*pm, &visible_bytes);
-      levels_complete = LevelsComplete(*pm, limit);
-    }
-    const bool arrived_complete = stream_->complete && pm && limit >= pm->chunk_count();
-    // Decoding runs on the view's worker; the frame shows what is decoded.
-    const double t_update = NowMs();
-    if (pm && (policy_ != StreamPolicy::kWholeFile || arrived_complete)) {
-      bool done_visible = (stream_->complete || !stream_->failure.empty()) && limit >= pm->chunk_count();
-      stream_->view->set_update_budget_ms(std::max(2.0, controller_.target_ms() - last_draw_ms - 2.0));
-      auto changed = stream_->view->Update(*pm, limit, done_visible);
-      if (!changed.ok()) {
-        std::fprintf(stderr, "lfview: model '%s': %s\n", stream_->name.c_str(), changed.status().ToString().c_str());
-        return 1;
-      }
-      if (o_.depth_correction && !stream_->view->depth_correction() && stream_->view->supports_depth_correction()) {
-        stream_->view->set_depth_correction(true);
-      }
-    }
-    const double update_ms = NowMs() - t_update;
-    const bool decoding = pm && stream_->view->decoding();
-    // Complete: everything has arrived and is in the drawn model.
-    const bool stream_visible_complete = arrived_complete && !decoding;
-    // --policy whole-file: nothing of the model until all of it is here (and
-    // decoded). Every policy: the model's background (from its header) until
-    // level 0 is drawable, so all policies show the same while they wait.
-    // (Paced runs only: the window and --realtime show a frame every target_ms;
-    // an unpaced headless run's --frames are frames of the model.)
-    const bool not_ready = pm && policy_ != StreamPolicy::kWholeFile && !stream_->view->ready();
-    const bool waiting_for_level0 = not_ready && (window || realtime_);
-    const bool background_only =
-        pm && ((policy_ == StreamPolicy::kWholeFile && !stream_visible_complete) || waiting_for_level0);
-    if (!pm || not_ready) {
-      if (!stream_->failure.empty()) {
-        return Fail("no data for '" + stream_->name + "': " + stream_->failure);
-      }
-      if (NowMs() - stream_t0_ > static_cast<double>(o_.timeout_ms)) {
-        return Fail("no data: level 0 of '" + stream_->name + "' did not arrive within " +
-                    std::to_string(o_.timeout_ms) + " ms");
-      }
-    }
-    if (!pm || (not_ready && !waiting_for_level0)) {
-      // Nothing drawable yet: wait (window: keep the window responsive).
-      if (window) {
-        int fw, fh;
-        gl_->FramebufferSize(&fw, &fh);
-        glBindFramebuffer(GL_FRAMEBUFFER, 0);
-        glViewport(0, 0, fw, fh);
-        glClearColor(0.05f, 0.05f, 0.08f, 1.0f);
-        glClear(GL_COLOR_BUFFER_BIT);
-        overlay.Draw({"connecting to " + o_.connect + " / waiting for '" + stream_->name + "' level 0"}, fw, fh);
-        gl_->SwapBuffers();
-      }
-      std::this_thread::sleep_for(std::chrono::milliseconds(5));
-      continue;
-    }
+Step Viewer::RunFrame() {
+  if (window_) {
+    if (Step s = HandleWindowInput(); s != Step::kGoOn) return s;
+  }
+  PollStream();
+  FrameState f;
+  Step s = UpdateModel(f);
+  if (s == Step::kGoOn) s = WaitForLevel0(f);
+  if (s == Step::kGoOn) s = TakeCamera(f);
+  if (s == Step::kGoOn) s = DrawAndMeasure(f);
+  if (s != Step::kGoOn) return s;
+  MakeRecord(f);
+  f.is_last = IsLastFrame(f);
+  s = Present(f);
+  return s == Step::kGoOn ? EndFrame(f) : s;
+}
 
-    // Camera: taken at the frame's t_ms.
+void Viewer::FrameSize(int* width, int* height) const {
+  *width = o_.width;
+  *height = o_.height;
+  if (window_) gl_->FramebufferSize(width, height);
+}
+
+// The window's events: close, M/N another model, K the next kernel, D depth
+// correction, +/- the target rate (the camera is moved by the callbacks).
+Step Viewer::HandleWindowInput() {
+  gl_->PollEvents();
+  if (gl_->ShouldClose()) {
+    if (stream_ && !stream_->complete) std::fprintf(stderr, "lfview: window closed while streaming; stopping\n");
+    return Step::kEnd;
+  }
+  if (input_.model_step != 0 && !catalog_.models.empty()) {
+    int n = static_cast<int>(catalog_.models.size());
+    int cur = 0;
+    for (int i = 0; i < n; ++i) if (catalog_.models[i].name() == stream_->name) cur = i;
+    std::string next = catalog_.models[((cur + input_.model_step) % n + n) % n].name();
+    input_.model_step = 0;
     int fw, fh;
-    frame_size(&fw, &fh);
-    if (fw < 16 || fh < 16) {  // minimised
-      std::this_thread::sleep_for(std::chrono::milliseconds(20));
-      continue;
-    }
-    // The frame's time is its start (the pacing anchor, before the update), so
-    // paced frames are logged target_ms apart whatever each update took.
-    const double t_ms = t_update - t0_;
-    if (duration_ms_ > 0 && t_ms >= duration_ms_ &&
-        (!o_.headless || !o_.until_complete || stream_visible_complete || !stream_->failure.empty())) {
-      break;  // --duration-ms reached (a late frame; the last is normally predicted below)
-    }
-    Camera camera = CameraAt(t_ms, fw, fh, input, frame, frames);
-    SendView(camera);
-    stream_->view->set_decode_eye(camera.eye);
-    if (Status s = RecordCamera(camera, t_ms); !s.ok()) return Fail(s.ToString());
-
-    // Choose the depth, draw, measure.
-    ModelView& view = *stream_->view;
-    double depth = 0;
-    int mode = -1;
-    if (!background_only) {
-      depth = o_.fixed_depth >= 0 ? std::min(o_.fixed_depth, view.max_depth())
-                                  : controller_.Choose(0.0, view.max_depth(),
-                                                       [&](double q) { return view.Units(q, camera); });
-      if (o_.kernel == "auto") mode = ChooseMode(view, camera, &depth);
-    }
-    if (gl_ok_) {
-      Status s = target.Resize(fw, fh);
-      if (!s.ok()) return Fail(s.ToString());
-      target.Bind();
-    }
-    DrawResult dr;
-    Image cpu_image;
-    const bool cpu_clock = o_.clock == "cpu";
-    double t_draw = NowMs();
-    double c_draw = cpu_clock ? ThreadCpuMs() : 0.0;
-    Status ds = background_only ? DrawBackground(*pm, camera, &cpu_image, &dr)
-                                : view.Draw(depth, camera, gl_ok_, &target, &cpu_image, &dr);
-    if (!ds.ok()) return Fail("drawing '" + stream_->name + "': " + ds.ToString());
-    if (gl_ok_) glFinish();
-    last_draw_ms = NowMs() - t_draw;
-    double factor = schedule_.FactorAt(frame);
-    double frame_ms;
-    if (cpu_clock) {
-      double real_ms = ThreadCpuMs() - c_draw;
-      if (factor > 1.0) BusyWaitCpuUntil(c_draw, factor * real_ms);
-      frame_ms = ThreadCpuMs() - c_draw;
-    } else {
-      double real_ms = NowMs() - t_draw;
-      if (factor > 1.0) BusyWaitUntil(t_draw, factor * real_ms);
-      frame_ms = NowMs() - t_draw;
-    }
-    if (mode >= 0) mode_controller_.Observe(mode, dr.units, frame_ms); else controller_.Observe(dr.units, frame_ms);
-
-    FrameRecord r;
-    r.frame = frame;
-    r.t_ms = t_ms;
-    r.levels_complete = levels_complete;
-    r.bytes_received = o_.simulate_bandwidth > 0 ? visible_bytes : stream_->client->stats().bytes_received;
-    r.depth = depth;
-    r.level = dr.level;
-    r.kernel = view.kernel();
-    r.frame_ms = frame_ms;
-    r.update_ms = update_ms;
-    r.decoding = decoding;
-    r.target_ms = controller_.target_ms();
-    r.units = dr.units;
-    r.ms_per_unit = mode >= 0 ? mode_controller_.ms_per_unit(mode) : controller_.ms_per_unit();
-    r.sim_factor = factor;
-    r.renderer = renderer;
-    r.path = dr.path;
-    r.kind = view.kind_name();
-    r.model = stream_->name;
-    r.depth_correction = view.depth_correction();
-    r.complete = stream_visible_complete;
-    r.eye = {camera.eye.x, camera.eye.y, camera.eye.z};
-    r.target = {camera.target.x, camera.target.y, camera.target.z};
-    r.up = {camera.up.x, camera.up.y, camera.up.z};
-    r.fov_deg = camera.fov_y_deg;
-    r.width = fw;
-    r.height = fh;
-    r.policy = StreamPolicyName(policy_);
-
-    // The last frame: --frames and --duration-ms (whichever comes first; the
-    // next paced frame would start at or after the duration), and headless
-    // with --until-complete not before the stream is complete.
-    bool limit_reached = (frames >= 0 && frame + 1 >= frames) ||
-                         (duration_ms_ > 0 && t_ms + controller_.target_ms() >= duration_ms_);
-    bool is_last = o_.headless ? limit_reached && (!o_.until_complete || stream_visible_complete ||
-                                                   !stream_->failure.empty())
-                               : limit_reached;
-    bool want_save = !o_.out_dir.empty() && (o_.save_frames || frame % o_.save_every == 0 || is_last);
-    // A level's frame once the drawn model has it (the decode worker caught up).
-    bool level_save = !o_.out_dir.empty() && o_.save_on_level && levels_complete > last_saved_level && !decoding &&
-                      !waiting_for_level0;
-    Image shown;
-    if (window) {
-      glBindFramebuffer(GL_FRAMEBUFFER, 0);
-      glViewport(0, 0, fw, fh);
-      blitter.Draw(target.color_texture(), true, false);
-      if ((want_save || level_save) && !o_.save_overlay) shown = ReadBackBufferSrgb(fw, fh);
-      overlay.Draw(OverlayLines(r, fps_ema), fw, fh);
-      if ((want_save || level_save) && o_.save_overlay) shown = ReadBackBufferSrgb(fw, fh);
-      gl_->SwapBuffers();
-    } else if (want_save || level_save) {
-      shown = gl_ok_ ? target.ReadLinear() : std::move(cpu_image);
-    }
-    if (want_save) {
-      char stem[32];
-      std::snprintf(stem, sizeof stem, "frame_%06lld", static_cast<long long>(frame));
-      Status s = SaveImage(stem, shown);
-      if (!s.ok()) return Fail(s.ToString());
-      r.image = std::filesystem::path(FramePath(stem)).filename().string();
-    }
-    if (level_save) {
-      std::string stem = "level_" + std::to_string(levels_complete - 1);
-      Status s = SaveImage(stem, shown);
-      if (!s.ok()) return Fail(s.ToString());
-      last_saved_level = levels_complete;
-      if (r.image.empty()) r.image = std::filesystem::path(FramePath(stem)).filename().string();
-    }
-    if (log_.is_open()) {
-      Status s = log_.Write(r);
-      if (!s.ok()) return Fail(s.ToString());
-    }
-    double end = NowMs();
-    double interval = end - last_frame_end;
-    last_frame_end = end;
-    if (interval > 0) fps_ema = fps_ema == 0 ? 1000.0 / interval : 0.9 * fps_ema + 0.1 * 1000.0 / interval;
-    last_record = r;
-    ++frame;
-
-    if (window || realtime_) {
-      // Pace to the target: a frame (its update, then its drawing) starts
-      // every target_ms at most.
-      double spare = controller_.target_ms() - (NowMs() - t_update);
-      if (spare > 1) std::this_thread::sleep_for(std::chrono::microseconds(static_cast<int64_t>(spare * 1000)));
-    }
-    if (is_last) break;
-    if (!window && NowMs() - t0_ > run_limit_ms) {
-      std::fprintf(stderr, "lfview: timed out after %lld ms (%lld frames; stream %s)\n",
-                   static_cast<long long>(run_limit_ms), static_cast<long long>(frame),
-                   stream_->complete ? "complete" : "incomplete");
-      exit_code = 1;
-      break;
+    FrameSize(&fw, &fh);
+    Status s = OpenStream(next, CameraAt(NowMs() - t0_, std::max(fw, 16), std::max(fh, 16)));
+    if (!s.ok()) return Failed(s.ToString());
+    gl_->SetTitle("lfview - " + next);
+  }
+  if (input_.next_kernel) {
+    input_.next_kernel = false;
+    auto ks = stream_->view->kernels();
+    auto it = std::find(ks.begin(), ks.end(), stream_->view->kernel());
+    size_t i = it == ks.end() ? 0 : (it - ks.begin() + 1) % ks.size();
+    if (Status s = stream_->view->SetKernel(ks[i]); !s.ok()) {
+      std::fprintf(stderr, "lfview: kernel '%s': %s\n", ks[i].c_str(), s.ToString().c_str());
     }
   }
-  if (stream_ && !stream_->failure.empty()) exit_code = 1;
-  if (!o_.quiet && last_record) {
+  if (input_.toggle_depth) {
+    input_.toggle_depth = false;
+    stream_->view->set_depth_correction(!stream_->view->depth_correction());
+  }
+  if (input_.fps_scale != 1.0) {
+    controller_.set_target_fps(std::clamp(controller_.target_fps() * input_.fps_scale, 1.0, 1000.0));
+    mode_controller_.set_target_fps(controller_.target_fps());
+    input_.fps_scale = 1.0;
+  }
+  return Step::kGoOn;
+}
+
+// What has arrived, and the view updated with it (decoding runs on the view's
+// worker; the frame shows what is decoded).
+Step Viewer::UpdateModel(FrameState& f) {
+  f.pm = stream_->client->model();
+  if (f.pm) {
+    f.limit = ChunkLimit(*f.pm, &f.visible_bytes);
+    f.levels_complete = LevelsComplete(*f.pm, f.limit);
+  }
+  f.arrived_complete = stream_->complete && f.pm && f.limit >= f.pm->chunk_count();
+  f.t_update = NowMs();
+  if (f.pm && (policy_ != StreamPolicy::kWholeFile || f.arrived_complete)) {
+    bool done_visible = (stream_->complete || !stream_->failure.empty()) && f.limit >= f.pm->chunk_count();
+    stream_->view->set_update_budget_ms(std::max(2.0, controller_.target_ms() - loop_.last_draw_ms - 2.0));
+    auto changed = stream_->view->Update(*f.pm, f.limit, done_visible);
+    if (!changed.ok()) return Failed("model '" + stream_->name + "': " + changed.status().ToString());
+    if (o_.depth_correction && !stream_->view->depth_correction() && stream_->view->supports_depth_correction()) {
+      stream_->view->set_depth_correction(true);
+    }
+  }
+  f.update_ms = NowMs() - f.t_update;
+  f.decoding = f.pm && stream_->view->decoding();
+  f.complete = f.arrived_complete && !f.decoding;
+  return Step::kGoOn;
+}
+
+// --policy whole-file: nothing of the model until all of it is here (and
+// decoded). Every policy: the model's background (from its header) until
+// level 0 is drawable, so all policies show the same while they wait.
+// (Paced runs only: the window and --realtime show a frame every target_ms;
+// an unpaced headless run's --frames are frames of the model.) Nothing
+// drawable yet: wait (a window stays responsive) until --timeout-ms.
+Step Viewer::WaitForLevel0(FrameState& f) {
+  const bool not_ready = f.pm && policy_ != StreamPolicy::kWholeFile && !stream_->view->ready();
+  f.waiting_for_level0 = not_ready && (window_ || realtime_);
+  f.background_only = f.pm && ((policy_ == StreamPolicy::kWholeFile && !f.complete) || f.waiting_for_level0);
+  if (!f.pm || not_ready) {
+    if (!stream_->failure.empty()) return Failed("no data for '" + stream_->name + "': " + stream_->failure);
+    if (NowMs() - stream_t0_ > static_cast<double>(o_.timeout_ms)) {
+      return Failed("no data: level 0 of '" + stream_->name + "' did not arrive within " +
+                    std::to_string(o_.timeout_ms) + " ms");
+    }
+  }
+  if (f.pm && !(not_ready && !f.waiting_for_level0)) return Step::kGoOn;
+  if (window_) {
+    int fw, fh;
+    gl_->FramebufferSize(&fw, &fh);
+    glBindFramebuffer(GL_FRAMEBUFFER, 0);
+    glViewport(0, 0, fw, fh);
+    glClearColor(0.05f, 0.05f, 0.08f, 1.0f);
+    glClear(GL_COLOR_BUFFER_BIT);
+    overlay_.Draw({"connecting to " + o_.connect + " / waiting for '" + stream_->name + "' level 0"}, fw, fh);
+    gl_->SwapBuffers();
+  }
+  std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  return Step::kNextFrame;
+}
+
+// The camera, taken at the frame's t_ms, sent to the server and recorded.
+Step Viewer::TakeCamera(FrameState& f) {
+  FrameSize(&f.width, &f.height);
+  if (f.width < 16 || f.height < 16) {  // minimised
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    return Step::kNextFrame;
+  }
+  // The frame's time is its start (the pacing anchor, before the update), so
+  // paced frames are logged target_ms apart whatever each update took.
+  f.t_ms = f.t_update - t0_;
+  if (duration_ms_ > 0 && f.t_ms >= duration_ms_ &&
+      (!o_.headless || !o_.until_complete || f.complete || !stream_->failure.empty())) {
+    return Step::kEnd;  // --duration-ms reached (a late frame; the last is normally predicted by IsLastFrame)
+  }
+  f.camera = CameraAt(f.t_ms, f.width, f.height);
+  SendView(f.camera);
+  stream_->view->set_decode_eye(f.camera.eye);
+  if (Status s = RecordCamera(f.camera, f.t_ms); !s.ok()) return Failed(s.ToString());
+  return Step::kGoOn;
+}
+
+// Choose the depth (and with --kernel auto the mode), draw, and measure the
+// drawing (--simulate-cost stretches it) for the controller.
+Step Viewer::DrawAndMeasure(FrameState& f) {
+  ModelView& view = *stream_->view;
+  if (!f.background_only) {
+    f.depth = o_.fixed_depth >= 0 ? std::min(o_.fixed_depth, view.max_depth())
+                                  : controller_.Choose(0.0, view.max_depth(),
+                                                       [&](double q) { return view.Units(q, f.camera); });
+    if (o_.kernel == "auto") {
+      StatusOr<int> mode = ChooseMode(view, f.camera, &f.depth);
+      if (!mode.ok()) return Failed(mode.status().ToString());
+      f.mode = *mode;
+    }
+  }
+  if (gl_ok_) {
+    if (Status s = target_.Resize(f.width, f.height); !s.ok()) return Failed(s.ToString());
+    target_.Bind();
+  }
+  const bool cpu_clock = o_.clock == "cpu";
+  double t_draw = NowMs();
+  double c_draw = cpu_clock ? ThreadCpuMs() : 0.0;
+  Status ds = f.background_only ? DrawBackground(*f.pm, f.camera, &f.cpu_image, &f.draw)
+                                : view.Draw(f.depth, f.camera, gl_ok_, &target_, &f.cpu_image, &f.draw);
+  if (!ds.ok()) return Failed("drawing '" + stream_->name + "': " + ds.ToString());
+  if (gl_ok_) glFinish();
+  loop_.last_draw_ms = NowMs() - t_draw;
+  f.factor = schedule_.FactorAt(loop_.frame);
+  if (cpu_clock) {
+    double real_ms = ThreadCpuMs() - c_draw;
+    if (f.factor > 1.0) BusyWaitCpuUntil(c_draw, f.factor * real_ms);
+    f.frame_ms = ThreadCpuMs() - c_draw;
+  } else {
+    double real_ms = NowMs() - t_draw;
+    if (f.factor > 1.0) BusyWaitUntil(t_draw, f.factor * real_ms);
+    f.frame_ms = NowMs() - t_draw;
+  }
+  if (f.mode >= 0) {
+    mode_controller_.Observe(f.mode, f.draw.units, f.frame_ms);
+  } else {
+    controller_.Observe(f.draw.units, f.frame_ms);
+  }
+  return Step::kGoOn;
+}
+
+// The frame's log record (its image is named by Present).
+void Viewer::MakeRecord(FrameState& f) const {
+  const ModelView& view = *stream_->view;
+  FrameRecord& r = f.record;
+  r.frame = loop_.frame;
+  r.t_ms = f.t_ms;
+  r.levels_complete = f.levels_complete;
+  r.bytes_received = o_.simulate_bandwidth > 0 ? f.visible_bytes : stream_->client->stats().bytes_received;
+  r.depth = f.depth;
+  r.level = f.draw.level;
+  r.kernel = view.kernel();
+  r.frame_ms = f.frame_ms;
+  r.update_ms = f.update_ms;
+  r.decoding = f.decoding;
+  r.target_ms = controller_.target_ms();
+  r.units = f.draw.units;
+  r.ms_per_unit = f.mode >= 0 ? mode_controller_.ms_per_unit(f.mode) : controller_.ms_per_unit();
+  r.sim_factor = f.factor;
+  r.renderer = renderer_;
+  r.path = f.draw.path;
+  r.kind = view.kind_name();
+  r.model = stream_->name;
+  r.depth_correction = view.depth_correction();
+  r.complete = f.complete;
+  r.eye = {f.camera.eye.x, f.camera.eye.y, f.camera.eye.z};
+  r.target = {f.camera.target.x, f.camera.target.y, f.camera.target.z};
+  r.up = {f.camera.up.x, f.camera.up.y, f.camera.up.z};
+  r.fov_deg = f.camera.fov_y_deg;
+  r.width = f.width;
+  r.height = f.height;
+  r.policy = StreamPolicyName(policy_);
+}
+
+// The last frame: --frames and --duration-ms (whichever comes first; the
+// next paced frame would start at or after the duration), and headless
+// with --until-complete not before the stream is complete.
+bool Viewer::IsLastFrame(const FrameState& f) const {
+  bool limit_reached = (frames_ >= 0 && loop_.frame + 1 >= frames_) ||
+                       (duration_ms_ > 0 && f.t_ms + controller_.target_ms() >= duration_ms_);
+  if (!o_.headless) return limit_reached;
+  return limit_reached && (!o_.until_complete || f.complete || !stream_->failure.empty());
+}
+
+// Show the frame (window: with the overlay), save it (--out) and log it.
+Step Viewer::Present(FrameState& f) {
+  FrameRecord& r = f.record;
+  bool want_save = !o_.out_dir.empty() && (o_.save_frames || loop_.frame % o_.save_every == 0 || f.is_last);
+  // A level's frame once the drawn model has it (the decode worker caught up).
+  bool level_save = !o_.out_dir.empty() && o_.save_on_level && f.levels_complete > loop_.last_saved_level &&
+                    !f.decoding && !f.waiting_for_level0;
+  Image shown;
+  if (window_) {
+    glBindFramebuffer(GL_FRAMEBUFFER, 0);
+    glViewport(0, 0, f.width, f.height);
+    blitter_.Draw(target_.color_texture(), true, false);
+    if ((want_save || level_save) && !o_.save_overlay) shown = ReadBackBufferSrgb(f.width, f.height);
+    overlay_.Draw(OverlayLines(r, loop_.fps_ema), f.width, f.height);
+    if ((want_save || level_save) && o_.save_overlay) shown = ReadBackBufferSrgb(f.width, f.height);
+    gl_->SwapBuffers();
+  } else if (want_save || level_save) {
+    shown = gl_ok_ ? target_.ReadLinear() : std::move(f.cpu_image);
+  }
+  if (want_save) {
+    char stem[32];
+    std::snprintf(stem, sizeof stem, "frame_%06lld", static_cast<long long>(loop_.frame));
+    if (Status s = SaveImage(stem, shown); !s.ok()) return Failed(s.ToString());
+    r.image = std::filesystem::path(FramePath(stem)).filename().string();
+  }
+  if (level_save) {
+    std::string stem = "level_" + std::to_string(f.levels_complete - 1);
+    if (Status s = SaveImage(stem, shown); !s.ok()) return Failed(s.ToString());
+    loop_.last_saved_level = f.levels_complete;
+    if (r.image.empty()) r.image = std::filesystem::path(FramePath(stem)).filename().string();
+  }
+  if (log_.is_open()) {
+    if (Status s = log_.Write(r); !s.ok()) return Failed(s.ToString());
+  }
+  return Step::kGoOn;
+}
+
+// The frame rate, pacing to the target (a frame, its update then its
+// drawing, starts every target_ms at most), and the end of the run.
+Step Viewer::EndFrame(const FrameState& f) {
+  double end = NowMs();
+  double interval = end - loop_.last_frame_end;
+  loop_.last_frame_end = end;
+  if (interval > 0) {
+    loop_.fps_ema = loop_.fps_ema == 0 ? 1000.0 / interval : 0.9 * loop_.fps_ema + 0.1 * 1000.0 / interval;
+  }
+  loop_.last_record = f.record;
+  ++loop_.frame;
+  if (window_ || realtime_) {
+    double spare = controller_.target_ms() - (NowMs() - f.t_update);
+    if (spare > 1) std::this_thread::sleep_for(std::chrono::microseconds(static_cast<int64_t>(spare * 1000)));
+  }
+  if (f.is_last) return Step::kEnd;
+  const double run_limit_ms = static_cast<double>(o_.timeout_ms) + duration_ms_;
+  if (!window_ && NowMs() - t0_ > run_limit_ms) {
+    std::fprintf(stderr, "lfview: timed out after %lld ms (%lld frames; stream %s)\n",
+                 static_cast<long long>(run_limit_ms), static_cast<long long>(loop_.frame),
+                 stream_->complete ? "complete" : "incomplete");
+    loop_.exit_code = 1;
+    return Step::kEnd;
+  }
+  return Step::kGoOn;
+}
+
+// The summary line, then streaming stopped and the files closed.
+int Viewer::Finish() {
+  if (stream_ && !stream_->failure.empty()) loop_.exit_code = 1;
+  if (!o_.quiet && loop_.last_record) {
+    const FrameRecord& r = *loop_.last_record;
     std::printf("lfview: %s '%s' (%s): %lld frames, levels %d complete%s, %llu bytes, last depth %.2f "
                 "kernel %s, frame %.2f ms (target %.2f), renderer %s, policy %s\n",
-                last_record->kind.c_str(), last_record->model.c_str(), o_.connect.c_str(),
-                static_cast<long long>(frame), last_record->levels_complete,
-                last_record->complete ? " (stream complete)" : "", last_record->bytes_received,
-                last_record->depth, last_record->kernel.c_str(), last_record->frame_ms, last_record->target_ms,
-                last_record->renderer.c_str(), last_record->policy.c_str());
+                r.kind.c_str(), r.model.c_str(), o_.connect.c_str(), static_cast<long long>(loop_.frame),
+                r.levels_complete, r.complete ? " (stream complete)" : "", r.bytes_received, r.depth,
+                r.kernel.c_str(), r.frame_ms, r.target_ms, r.renderer.c_str(), r.policy.c_str());
   }
   // Stop streaming and release GL objects before the context goes.
   if (stream_) {
@@ -825,7 +948,7 @@ int Viewer::Run() {
     Status cs = w->Close();
     if (!cs.ok()) return Fail(cs.ToString());
   }
-  return exit_code;
+  return loop_.exit_code;
 }
 
 }  // namespace

@@ -59,8 +59,7 @@ void StreamClient::WakeIo() {
 Status StreamClient::ConnectAndSubscribe(int number) {
   connection_number_ = number;
   LF_ASSIGN_OR_RETURN(std::unique_ptr<Connection> conn, Connection::Open(opt_.connect));
-  LF_ASSIGN_OR_RETURN(proto::Welcome w, conn->Handshake(opt_.access_token, opt_.client_name, opt_.io_timeout_ms));
-  (void)w;
+  LF_RETURN_IF_ERROR(conn->Handshake(opt_.access_token, opt_.client_name, opt_.io_timeout_ms).status());
   proto::ClientMessage m;
   proto::Subscribe* s = m.mutable_subscribe();
   s->set_stream_id(++stream_id_);
@@ -132,26 +131,35 @@ void StreamClient::Stop() {
   Finish(Status::Unavailable("stopped"));
 }
 
+// Why the connection ends: said in cause_ and a kDisconnected event, then
+// Run reconnects.
+StreamClient::Outcome StreamClient::Disconnect(Status cause, uint32_t index, uint32_t level) {
+  cause_ = std::move(cause);
+  Emit({StreamEvent::Kind::kDisconnected, index, level, 0, cause_.ToString()});
+  return Outcome::kReconnect;
+}
+
+// The queued view updates and cancels, stamped with the current stream id.
+std::optional<StreamClient::Outcome> StreamClient::SendOutbox() {
+  std::deque<proto::ClientMessage> out;
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    out.swap(outbox_);
+  }
+  for (auto& m : out) {
+    if (m.has_view_update()) m.mutable_view_update()->set_stream_id(stream_id_);
+    if (m.has_cancel()) m.mutable_cancel()->set_stream_id(stream_id_);
+    if (Status s = conn_->Send(m); !s.ok()) return Disconnect(s);
+  }
+  return std::nullopt;
+}
+
 StreamClient::Outcome StreamClient::Pump() {
   auto last_receive = Clock::now();
   for (;;) {
     if (stop_) return Outcome::kFail;
     if (drop_now_.exchange(false)) conn_->Abort();
-    std::deque<proto::ClientMessage> out;
-    {
-      std::lock_guard<std::mutex> lock(mu_);
-      out.swap(outbox_);
-    }
-    for (auto& m : out) {
-      if (m.has_view_update()) m.mutable_view_update()->set_stream_id(stream_id_);
-      if (m.has_cancel()) m.mutable_cancel()->set_stream_id(stream_id_);
-      Status s = conn_->Send(m);
-      if (!s.ok()) {
-        cause_ = s;
-        Emit({StreamEvent::Kind::kDisconnected, 0, 0, 0, s.ToString()});
-        return Outcome::kReconnect;
-      }
-    }
+    if (std::optional<Outcome> o = SendOutbox()) return *o;
     std::span<const uint8_t> chunk_data;  // a chunk's data, in the connection's receive buffer
     StatusOr<std::optional<proto::ServerMessage>> r = conn_->Receive(opt_.io_timeout_ms, wake_fd_, &chunk_data);
     if (!r.ok()) {
@@ -159,134 +167,142 @@ StreamClient::Outcome StreamClient::Pump() {
       // said so, not taken for a network drop.
       const bool violation =
           r.status().code() == Status::Code::kInvalidArgument || r.status().code() == Status::Code::kCorruption;
-      cause_ = violation ? r.status().WithContext("protocol violation by the server") : r.status();
-      Emit({StreamEvent::Kind::kDisconnected, 0, 0, 0, cause_.ToString()});
-      return Outcome::kReconnect;
+      return Disconnect(violation ? r.status().WithContext("protocol violation by the server") : r.status());
     }
-    if (!*r) {
+    if (!*r) {  // woken (or the receive timed out)
       uint64_t v;
       (void)!::read(wake_fd_, &v, sizeof v);
       if (Clock::now() - last_receive > std::chrono::milliseconds(opt_.io_timeout_ms)) {
-        cause_ = Status::Unavailable("no message from the server for " + std::to_string(opt_.io_timeout_ms) + " ms");
-        Emit({StreamEvent::Kind::kDisconnected, 0, 0, 0, cause_.ToString()});
-        return Outcome::kReconnect;
+        return Disconnect(
+            Status::Unavailable("no message from the server for " + std::to_string(opt_.io_timeout_ms) + " ms"));
       }
       continue;
     }
     last_receive = Clock::now();
-    proto::ServerMessage& m = **r;
-    switch (m.msg_case()) {
-      case proto::ServerMessage::kStreamStart: {
-        const proto::StreamStart& st = m.stream_start();
-        if (st.stream_id() != stream_id_) break;
-        std::lock_guard<std::mutex> lock(mu_);
-        if (!model_) {
-          StatusOr<std::shared_ptr<PartialModel>> pm = PartialModel::Create(st);
-          if (!pm.ok()) {
-            final_ = pm.status();
-            done_ = true;
-            cv_.notify_all();
-            return Outcome::kFail;
-          }
-          model_ = *pm;
-        } else if (model_->fingerprint() != st.fingerprint()) {
-          final_ = Status::Corruption("model '" + opt_.model + "' changed while resuming");
-          done_ = true;
-          cv_.notify_all();
-          return Outcome::kFail;
-        } else if (st.chunk_count() != model_->chunk_count() ||
-                   static_cast<uint32_t>(st.chunks_per_level_size()) != model_->levels()) {
-          cause_ = Status::Corruption("protocol violation by the server: stream_start of model '" + opt_.model +
-                                      "' has the same fingerprint but other chunk counts");
-          Emit({StreamEvent::Kind::kDisconnected, 0, 0, 0, cause_.ToString()});
-          return Outcome::kReconnect;
-        }
-        stream_max_level_ = st.max_level();
-        cv_.notify_all();
-        break;
-      }
-      case proto::ServerMessage::kChunk: {
-        proto::Chunk& c = *m.mutable_chunk();
-        if (c.stream_id() != stream_id_) break;
-        std::shared_ptr<PartialModel> pm = model();
-        if (!pm) {
-          Finish(Status::Corruption("chunk before stream_start"));
-          return Outcome::kFail;
-        }
-        const uint32_t index = c.index(), level = c.level();
-        if (chunk_data.empty()) chunk_data = {reinterpret_cast<const uint8_t*>(c.data().data()), c.data().size()};
-        const uint64_t size = chunk_data.size();
-        if (pm->has_chunk(index)) {
-          // The server never sends a chunk twice (held ones are listed in the
-          // Subscribe): a duplicate is a violation, and a stream of them must
-          // not end in "complete".
-          {
-            std::lock_guard<std::mutex> lock(mu_);
-            ++stats_.duplicate_chunks;
-          }
-          cause_ = Status::Corruption("protocol violation by the server: chunk " + std::to_string(index) +
-                                      " received twice");
-          Emit({StreamEvent::Kind::kDisconnected, index, level, 0, cause_.ToString()});
-          return Outcome::kReconnect;
-        } else {
-          Status s = pm->Insert(c, chunk_data);
-          if (!s.ok()) {
-            Emit({StreamEvent::Kind::kError, index, level, 0, s.ToString()});
-            Finish(s);
-            return Outcome::kFail;
-          }
-        }
-        {
-          std::lock_guard<std::mutex> lock(mu_);
-          ++stats_.chunks_received;
-          stats_.bytes_received += size;
-        }
-        // Waiters wait for whole levels: wake them only when one completes, not per chunk.
-        if (pm->held_in_level(level) == pm->chunks_in_level(level)) cv_.notify_all();
-        Emit({StreamEvent::Kind::kChunk, index, level, 0, {}});
-        if (opt_.debug_drop_after_chunks > 0 && ++chunks_this_connection_ == opt_.debug_drop_after_chunks) {
-          conn_->Abort();
-        }
-        break;
-      }
-      case proto::ServerMessage::kLevelComplete:
-        if (m.level_complete().stream_id() != stream_id_) break;
-        Emit({StreamEvent::Kind::kLevelComplete, m.level_complete().level(), 0, 0, {}});
-        cv_.notify_all();
-        break;
-      case proto::ServerMessage::kStreamComplete: {
-        if (m.stream_complete().stream_id() != stream_id_) break;
-        std::shared_ptr<PartialModel> pm = model();
-        if (!m.stream_complete().cancelled() && (!pm || pm->complete_levels() <= stream_max_level_)) {
-          uint32_t want = pm ? pm->level_begin(stream_max_level_ + 1) : 0, held = 0;
-          for (uint32_t l = 0; pm && l <= stream_max_level_; ++l) held += pm->held_in_level(l);
-          cause_ = Status::Corruption("protocol violation by the server: stream complete with " +
-                                      std::to_string(want - held) + " of the " + std::to_string(want) +
-                                      " chunks of levels 0-" + std::to_string(stream_max_level_) + " missing");
-          Emit({StreamEvent::Kind::kDisconnected, 0, 0, 0, cause_.ToString()});
-          return Outcome::kReconnect;
-        }
-        Emit({StreamEvent::Kind::kStreamComplete, m.stream_complete().cancelled() ? 1u : 0u, 0, 0, {}});
-        Finish(Status::Ok());
-        return Outcome::kDone;
-      }
-      case proto::ServerMessage::kError: {
-        const proto::Error& e = m.error();
-        Emit({StreamEvent::Kind::kError, static_cast<uint32_t>(e.code()), 0, 0, e.message()});
-        if (Permanent(e.code())) {
-          Finish(StatusFromError(e));
-          return Outcome::kFail;
-        }
-        if (e.fatal()) {
-          cause_ = StatusFromError(e);
-          return Outcome::kReconnect;
-        }
-        break;
-      }
-      default:
-        break;
-    }
+    if (std::optional<Outcome> o = Handle(**r, chunk_data)) return *o;
   }
+}
+
+// One message from the server (messages of an earlier stream id are ignored).
+std::optional<StreamClient::Outcome> StreamClient::Handle(proto::ServerMessage& m,
+                                                          std::span<const uint8_t> chunk_data) {
+  switch (m.msg_case()) {
+    case proto::ServerMessage::kStreamStart:
+      if (m.stream_start().stream_id() != stream_id_) return std::nullopt;
+      return OnStreamStart(m.stream_start());
+    case proto::ServerMessage::kChunk:
+      if (m.chunk().stream_id() != stream_id_) return std::nullopt;
+      return OnChunk(*m.mutable_chunk(), chunk_data);
+    case proto::ServerMessage::kLevelComplete:
+      if (m.level_complete().stream_id() != stream_id_) return std::nullopt;
+      Emit({StreamEvent::Kind::kLevelComplete, m.level_complete().level(), 0, 0, {}});
+      cv_.notify_all();
+      return std::nullopt;
+    case proto::ServerMessage::kStreamComplete:
+      if (m.stream_complete().stream_id() != stream_id_) return std::nullopt;
+      return OnStreamComplete(m.stream_complete());
+    case proto::ServerMessage::kError:
+      return OnError(m.error());
+    default:
+      return std::nullopt;
+  }
+}
+
+// The first StreamStart creates the model; one after a reconnect must be of
+// the same model (fingerprint) with the same chunks.
+std::optional<StreamClient::Outcome> StreamClient::OnStreamStart(const proto::StreamStart& st) {
+  std::lock_guard<std::mutex> lock(mu_);
+  if (!model_) {
+    StatusOr<std::shared_ptr<PartialModel>> pm = PartialModel::Create(st);
+    if (!pm.ok()) {
+      final_ = pm.status();
+      done_ = true;
+      cv_.notify_all();
+      return Outcome::kFail;
+    }
+    model_ = *pm;
+  } else if (model_->fingerprint() != st.fingerprint()) {
+    final_ = Status::Corruption("model '" + opt_.model + "' changed while resuming");
+    done_ = true;
+    cv_.notify_all();
+    return Outcome::kFail;
+  } else if (st.chunk_count() != model_->chunk_count() ||
+             static_cast<uint32_t>(st.chunks_per_level_size()) != model_->levels()) {
+    return Disconnect(Status::Corruption("protocol violation by the server: stream_start of model '" + opt_.model +
+                                         "' has the same fingerprint but other chunk counts"));
+  }
+  stream_max_level_ = st.max_level();
+  cv_.notify_all();
+  return std::nullopt;
+}
+
+std::optional<StreamClient::Outcome> StreamClient::OnChunk(proto::Chunk& c, std::span<const uint8_t> chunk_data) {
+  std::shared_ptr<PartialModel> pm = model();
+  if (!pm) {
+    Finish(Status::Corruption("chunk before stream_start"));
+    return Outcome::kFail;
+  }
+  const uint32_t index = c.index(), level = c.level();
+  if (chunk_data.empty()) chunk_data = {reinterpret_cast<const uint8_t*>(c.data().data()), c.data().size()};
+  const uint64_t size = chunk_data.size();
+  if (pm->has_chunk(index)) {
+    // The server never sends a chunk twice (held ones are listed in the
+    // Subscribe): a duplicate is a violation, and a stream of them must
+    // not end in "complete".
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      ++stats_.duplicate_chunks;
+    }
+    return Disconnect(
+        Status::Corruption("protocol violation by the server: chunk " + std::to_string(index) + " received twice"),
+        index, level);
+  }
+  if (Status s = pm->Insert(c, chunk_data); !s.ok()) {
+    Emit({StreamEvent::Kind::kError, index, level, 0, s.ToString()});
+    Finish(s);
+    return Outcome::kFail;
+  }
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    ++stats_.chunks_received;
+    stats_.bytes_received += size;
+  }
+  // Waiters wait for whole levels: wake them only when one completes, not per chunk.
+  if (pm->held_in_level(level) == pm->chunks_in_level(level)) cv_.notify_all();
+  Emit({StreamEvent::Kind::kChunk, index, level, 0, {}});
+  if (opt_.debug_drop_after_chunks > 0 && ++chunks_this_connection_ == opt_.debug_drop_after_chunks) {
+    conn_->Abort();
+  }
+  return std::nullopt;
+}
+
+// Complete (not cancelled) only with every chunk of levels 0..max_level held.
+std::optional<StreamClient::Outcome> StreamClient::OnStreamComplete(const proto::StreamComplete& sc) {
+  std::shared_ptr<PartialModel> pm = model();
+  if (!sc.cancelled() && (!pm || pm->complete_levels() <= stream_max_level_)) {
+    uint32_t want = pm ? pm->level_begin(stream_max_level_ + 1) : 0, held = 0;
+    for (uint32_t l = 0; pm && l <= stream_max_level_; ++l) held += pm->held_in_level(l);
+    return Disconnect(Status::Corruption("protocol violation by the server: stream complete with " +
+                                         std::to_string(want - held) + " of the " + std::to_string(want) +
+                                         " chunks of levels 0-" + std::to_string(stream_max_level_) + " missing"));
+  }
+  Emit({StreamEvent::Kind::kStreamComplete, sc.cancelled() ? 1u : 0u, 0, 0, {}});
+  Finish(Status::Ok());
+  return Outcome::kDone;
+}
+
+// A permanent error ends the stream; a fatal one the connection.
+std::optional<StreamClient::Outcome> StreamClient::OnError(const proto::Error& e) {
+  Emit({StreamEvent::Kind::kError, static_cast<uint32_t>(e.code()), 0, 0, e.message()});
+  if (Permanent(e.code())) {
+    Finish(StatusFromError(e));
+    return Outcome::kFail;
+  }
+  if (e.fatal()) {
+    cause_ = StatusFromError(e);
+    return Outcome::kReconnect;
+  }
+  return std::nullopt;
 }
 
 void StreamClient::Run() {

@@ -20,6 +20,7 @@
 #include <memory>
 #include <mutex>
 #include <optional>
+#include <span>
 #include <string>
 #include <thread>
 
@@ -92,6 +93,14 @@ class StreamClient {
   enum class Outcome { kDone, kReconnect, kFail };
   Status ConnectAndSubscribe(int connection_number);
   Outcome Pump();  // one connection's life
+  // Pump's steps: each returns the connection's outcome, or nullopt to go on.
+  std::optional<Outcome> SendOutbox();
+  std::optional<Outcome> Handle(proto::ServerMessage& m, std::span<const uint8_t> chunk_data);
+  std::optional<Outcome> OnStreamStart(const proto::StreamStart& st);
+  std::optional<Outcome> OnChunk(proto::Chunk& c, std::span<const uint8_t> chunk_data);
+  std::optional<Outcome> OnStreamComplete(const proto::StreamComplete& sc);
+  std::optional<Outcome> OnError(const proto::Error& e);
+  Outcome Disconnect(Status cause, uint32_t index = 0, uint32_t level = 0);
   void Run();
   void Emit(StreamEvent e);
   void Finish(Status s);

@@ -19,6 +19,7 @@
 #include <cstdint>
 #include <string>
 
+#include "common/util/host_port.h"
 #include "common/util/status.h"
 
 namespace lf::serve {
@@ -100,7 +101,7 @@ Status FinishConfig(ServerConfig* config);
 // otherwise the exit code (0 after --help, 2 on a bad flag or file).
 int ParseCommandLine(int argc, char** argv, ServerConfig* config);
 
-// "host:port" or "[v6]:port"; port 0 allowed.
-Status SplitHostPort(const std::string& address, std::string* host, uint16_t* port);
+// "host:port" or "[v6]:port"; port 0 allowed (common/util/host_port.h).
+using ::lf::SplitHostPort;
 
 }  // namespace lf::serve
