@@ -2,18 +2,24 @@
 // so results written per index are deterministic whatever the thread count;
 // only the order in which blocks run varies.
 //
-// The loops run on a persistent process-wide pool of worker threads (started
-// on first use, grown to the largest thread count asked for, never stopped):
-// a loop costs a wake-up, not a thread start. One loop uses the pool at a
-// time; a loop started while the pool is busy (another thread's loop, or a
-// loop nested inside a loop's body) starts its own threads as before, so
-// nesting and concurrent callers stay correct (so do loops in a forked child).
+// The loops run on a persistent process-wide WorkerPool (started on first use,
+// grown to the largest thread count asked for, its threads joined at exit): a
+// loop costs a wake-up, not a thread start. One loop uses the pool at a time.
+//   - A loop nested inside a pool loop's body runs its blocks serially on the
+//     calling thread (the outer loop already occupies every worker).
+//   - A loop started by another thread while the pool is busy starts its own
+//     threads, as every loop once did (so do loops in a forked child and loops
+//     run from static destructors after the pool is gone).
+// Exceptions thrown by a loop body never escape a worker thread: the first one
+// is rethrown to the loop's caller once every thread has finished.
 #pragma once
 
 #include <algorithm>
 #include <atomic>
 #include <cstdint>
+#include <condition_variable>
 #include <exception>
+#include <memory>
 #include <mutex>
 #include <thread>
 #include <vector>
@@ -27,11 +33,46 @@ inline int ThreadCount(int requested = 0) {
   return h ? static_cast<int>(h) : 1;
 }
 
+// A set of persistent worker threads that run one function on several
+// threads at once. Threads start when a Run first needs them and are joined
+// by the destructor. Thread-safe; one Run at a time (a concurrent Run returns
+// false without running anything).
+class WorkerPool {
+ public:
+  WorkerPool();
+  ~WorkerPool();  // REQUIRES: no Run in progress
+  WorkerPool(const WorkerPool&) = delete;
+  WorkerPool& operator=(const WorkerPool&) = delete;
+
+  // Runs fn(ctx) on `threads` threads at once (the caller and threads - 1
+  // workers) and returns when all have returned; false (nothing run) if the
+  // pool is busy or the process is a fork of the one that started the
+  // workers. If fn throws, the first exception is rethrown here after every
+  // thread has returned; workers survive it.
+  bool Run(int threads, void (*fn)(void*), void* ctx);
+  int thread_count() const;  // workers started so far
+
+ private:
+  void Loop(int index, uint64_t seen);
+
+  std::atomic<bool> busy_{false};
+  mutable std::mutex mu_;
+  std::condition_variable work_cv_, done_cv_;
+  // Guarded by mu_: the workers, and the current Run's function and state.
+  std::unique_ptr<std::vector<std::thread>> workers_;
+  uint64_t generation_ = 0;
+  bool stop_ = false;
+  int wanted_ = 0, pending_ = 0;
+  void (*fn_)(void*) = nullptr;
+  void* ctx_ = nullptr;
+  std::exception_ptr error_;
+};
+
 namespace internal {
-// Runs fn(ctx) on `threads` threads at once (the caller and threads - 1
-// pool workers) and returns when all have returned; false (nothing run) if
-// the pool is busy. fn must not throw.
+// RunOnPool on the process-wide pool (false: busy, forked, or gone at exit).
 bool RunOnPool(int threads, void (*fn)(void*), void* ctx);
+// True on a thread that is running a pool loop's body.
+bool InPoolLoop();
 }  // namespace internal
 
 // Benchmarks compare the pool with a thread start per loop (the default is
@@ -47,7 +88,7 @@ void ParallelForBlocks(int64_t n, int64_t block, int threads, Fn&& fn) {
   block = std::max<int64_t>(1, block);
   int64_t blocks = (n + block - 1) / block;
   int t = static_cast<int>(std::min<int64_t>(ThreadCount(threads), blocks));
-  if (t <= 1) {
+  if (t <= 1 || internal::InPoolLoop()) {
     for (int64_t b = 0; b < blocks; ++b) fn(b * block, std::min(n, (b + 1) * block));
     return;
   }

@@ -7,6 +7,8 @@
 #include <atomic>
 #include <cstring>
 #include <filesystem>
+#include <mutex>
+#include <set>
 #include <stdexcept>
 #include <string>
 #include <thread>
@@ -189,6 +191,108 @@ TEST(Parallel, PoolRepeatedNestedAndConcurrent) {
   ParallelFor(1000, 2, [&](int64_t i) { sum2 += i; });
   SetParallelUsePool(true);
   EXPECT_EQ(sum2.load(), sum.load());
+}
+
+// Static destruction runs after the process-wide pool (constructed on first
+// use, later than this object) is gone: a loop from here must still run (on
+// threads of its own). A failure ends every test process with status 3.
+struct LoopAtExit {
+  ~LoopAtExit() {
+    std::atomic<int64_t> sum{0};
+    ParallelFor(1000, 2, [&](int64_t i) { sum += i; }, 7);
+    if (sum.load() != 999 * 1000 / 2) ::_exit(3);
+  }
+} g_loop_at_exit;
+
+int LiveThreads() {
+  int n = 0;
+  for (const auto& e : std::filesystem::directory_iterator("/proc/self/task")) n += e.is_directory();
+  return n;
+}
+
+// A WorkerPool of its own: threads start on the first Run that needs them,
+// are reused by later Runs, and are joined by the destructor; an exception on
+// any thread (caller or worker) reaches the caller after all have returned
+// and leaves the pool usable; a concurrent Run is refused, not queued.
+TEST(Parallel, WorkerPoolLifetimeErrorsAndConcurrency) {
+  const int before = LiveThreads();
+  {
+    WorkerPool pool;
+    EXPECT_EQ(pool.thread_count(), 0);
+    struct Ctx {
+      std::mutex mu;
+      std::set<std::thread::id> ids;
+      std::atomic<int> calls{0};
+      std::atomic<bool> throw_on_worker{false};
+      std::thread::id caller;
+    } ctx;
+    ctx.caller = std::this_thread::get_id();
+    auto fn = [](void* p) {
+      auto* c = static_cast<Ctx*>(p);
+      {
+        std::lock_guard<std::mutex> lock(c->mu);
+        c->ids.insert(std::this_thread::get_id());
+      }
+      c->calls++;
+      if (c->throw_on_worker && std::this_thread::get_id() != c->caller) throw std::runtime_error("worker");
+    };
+    ASSERT_TRUE(pool.Run(3, fn, &ctx));
+    EXPECT_EQ(ctx.calls.load(), 3);
+    EXPECT_EQ(ctx.ids.size(), 3u);
+    EXPECT_EQ(pool.thread_count(), 2);
+    EXPECT_EQ(LiveThreads(), before + 2);
+    for (int r = 0; r < 50; ++r) ASSERT_TRUE(pool.Run(3, fn, &ctx));
+    EXPECT_EQ(ctx.ids.size(), 3u);  // the same threads every time
+    EXPECT_EQ(LiveThreads(), before + 2);
+    ctx.throw_on_worker = true;
+    EXPECT_THROW(pool.Run(3, fn, &ctx), std::runtime_error);
+    ctx.throw_on_worker = false;
+    ctx.calls = 0;
+    ASSERT_TRUE(pool.Run(2, fn, &ctx));  // fewer threads than started: the rest stay asleep
+    EXPECT_EQ(ctx.calls.load(), 2);
+    // A Run from inside a Run (this pool busy) is refused.
+    struct Nest {
+      WorkerPool* pool;
+      std::atomic<int> refused{0};
+    } nest{&pool};
+    ASSERT_TRUE(pool.Run(2, [](void* p) {
+      auto* n = static_cast<Nest*>(p);
+      if (!n->pool->Run(2, [](void*) {}, nullptr)) n->refused++;
+    }, &nest));
+    EXPECT_EQ(nest.refused.load(), 2);
+  }
+  EXPECT_EQ(LiveThreads(), before);  // the destructor joined its workers
+  {
+    WorkerPool never_used;  // destroying a pool that started nothing
+  }
+  EXPECT_EQ(LiveThreads(), before);
+}
+
+// ParallelFor nested in a pool loop's body runs serially on the body's thread
+// (no threads started: the workers are busy with the outer loop).
+TEST(Parallel, NestedLoopRunsOnTheCallingThread) {
+  ASSERT_TRUE(ParallelUsesPool());
+  ParallelFor(4, 2, [](int64_t) {}, 1);  // the pool has its workers
+  const int threads = LiveThreads();
+  std::atomic<int> mismatched{0}, inner_calls{0};
+  std::atomic<int> max_threads{0};
+  ParallelFor(8, 2, [&](int64_t) {
+    const auto outer = std::this_thread::get_id();
+    ParallelFor(100, 2, [&](int64_t) {
+      if (std::this_thread::get_id() != outer) mismatched++;
+      inner_calls++;
+    }, 1);
+    int now = LiveThreads();
+    int seen = max_threads.load();
+    while (now > seen && !max_threads.compare_exchange_weak(seen, now)) {}
+  }, 1);
+  EXPECT_EQ(inner_calls.load(), 800);
+  EXPECT_EQ(mismatched.load(), 0);
+  EXPECT_EQ(max_threads.load(), threads);
+  // An exception in a nested loop reaches the outer caller.
+  EXPECT_THROW(ParallelFor(8, 2, [](int64_t i) {
+    ParallelFor(10, 2, [&](int64_t j) { if (i == 5 && j == 7) throw std::runtime_error("nested"); }, 1);
+  }, 1), std::runtime_error);
 }
 
 // A child forked after the pool started (no workers there) still runs loops.
