@@ -5,6 +5,7 @@
 #include <atomic>
 #include <cmath>
 #include <limits>
+#include <mutex>
 
 #include "common/geometry/sphere.h"
 #include "common/util/parallel.h"
@@ -239,6 +240,7 @@ struct ScreenTri {
   glm::dvec3 x[3];    // corner points
   glm::dvec3 c[3];    // the node's corner directions (linear-small)
   double hit[3];      // depth correction: 1 where the corner ray met the surface
+  uint32_t live;      // linear-large: bit i set if neighbour i can weigh > 0 in the triangle
 };
 
 using Neighbours = SppNeighbours;
@@ -338,22 +340,20 @@ void CollectSppTrianglesInto(const SppModel& m, const Camera& cam, int level, st
 }
 
 void BuildSppNeighbours(const SppModel& model, const std::vector<SppTriangle>& tris, SppKernel kernel,
-                        const glm::dvec3& eye, std::vector<SppNeighbours>* tables, std::vector<int>* tri_table) {
+                        const glm::dvec3& eye, std::vector<SppNeighbours>* tables, std::vector<int>* tri_table,
+                        SppNodeIndex* index) {
   std::vector<Neighbours>& nbrs = *tables;
   std::vector<int>& tri_nbr = *tri_table;
   nbrs.clear();
   tri_nbr.assign(tris.size(), -1);
   if (kernel != SppKernel::kConstant) {
-    // node id -> table entry: open addressing in a per-thread buffer that
-    // keeps its capacity from frame to frame (no allocation per frame).
-    struct Slot {
-      uint64_t key;
-      int value;
-    };
-    static thread_local std::vector<Slot> by_node;
+    // node id -> table entry: open addressing in the caller's index, which
+    // keeps its capacity from call to call (no allocation once warm).
+    SppNodeIndex local;
+    std::vector<SppNodeIndex::Slot>& by_node = (index ? *index : local).slots;
     size_t cap = 16;
     while (cap < 2 * tris.size()) cap *= 2;
-    by_node.assign(cap, Slot{~uint64_t{0}, -1});  // ~0 is PatchId::None, never a drawn node
+    by_node.assign(cap, SppNodeIndex::Slot{~uint64_t{0}, -1});  // ~0 is PatchId::None, never a drawn node
     const size_t mask = cap - 1;
     for (size_t i = 0; i < tris.size(); ++i) {
       PatchId id = tris[i].node;
@@ -396,7 +396,7 @@ void BuildSppNeighbours(const SppModel& model, const std::vector<SppTriangle>& t
         double chord = (glm::length(c[0] - c[1]) + glm::length(c[1] - c[2]) + glm::length(c[2] - c[0])) / 3.0;
         nb.r2 = (0.9 * chord) * (0.9 * chord);
       }
-      by_node[pos] = Slot{id.id(), static_cast<int>(nbrs.size())};
+      by_node[pos] = SppNodeIndex::Slot{id.id(), static_cast<int>(nbrs.size())};
       tri_nbr[i] = static_cast<int>(nbrs.size());
       nbrs.push_back(nb);
     }
@@ -405,7 +405,7 @@ void BuildSppNeighbours(const SppModel& model, const std::vector<SppTriangle>& t
 
 // ---- renderer -----------------------------------------------------------------
 
-SppRenderer::SppRenderer(const SppModel& m) : model_(m) {
+SppRenderer::SppRenderer(const SppModel& m) : model_(m), buffers_(std::make_unique<HeldBuffers>()) {
   views_.resize(m.pencil_count());
   for (size_t i = 0; i < m.pencil_count(); ++i) {
     const auto& p = m.pencil(i);
@@ -453,8 +453,23 @@ struct FrameContext {
   bool dc;
 };
 
-inline const SppRenderer::LayerView& LayerOf(const FrameContext& fc, int pencil, int layer) {
-  return (*fc.views)[pencil].layers[layer];
+// Linear-large: the neighbours of `nb` that can get a positive weight
+// somewhere in the spherical triangle of line directions `dirs` (bit i for
+// neighbour i). The triangle lies in the cap around its centroid m reaching
+// its farthest corner, so |w - d_q| >= |m - d_q| - rad for every w in it;
+// neighbours with |m - d_q| - rad clearly above R can only get weight 0 (the
+// margin covers rounding of the pixel directions), so skipping them changes
+// no pixel.
+uint32_t LiveNeighbours(const FrameContext& fc, const Neighbours* nb, const glm::dvec3* dirs) {
+  if (fc.opt.kernel != SppKernel::kLinearLarge || !nb) return ~uint32_t{0};
+  glm::dvec3 m = glm::normalize(dirs[0] + dirs[1] + dirs[2]);
+  double rad = 0;
+  for (int k = 0; k < 3; ++k) rad = std::max(rad, glm::length(dirs[k] - m));
+  const double reach = std::sqrt(nb->r2) * (1.0 + 1e-6) + rad + 1e-9;
+  uint32_t live = 0;
+  for (int i = 0; i < nb->count; ++i)
+    if (glm::length(m - (*fc.views)[nb->pencil[i]].d) <= reach) live |= 1u << i;
+  return live;
 }
 
 // Shades one pixel: line direction w (unit, towards the eye), eye ray r = -w,
@@ -510,6 +525,7 @@ inline glm::vec3 Shade(const FrameContext& fc, const ScreenTri& t, const Neighbo
       glm::vec3 acc = wp * cp;
       float wsum = wp;
       for (int i = 0; i < nb->count; ++i) {
+        if (!(t.live >> i & 1u)) continue;
         int q = nb->pencil[i];
         const auto& vq = views[q];
         double u = 1.0 - glm::dot(w - vq.d, w - vq.d) / nb->r2;
@@ -524,149 +540,489 @@ inline glm::vec3 Shade(const FrameContext& fc, const ScreenTri& t, const Neighbo
   }
 }
 
+// A screen triangle's rasterisation set-up: its pixel box within the band,
+// edge functions and perspective-divided attributes in counter-clockwise
+// corner order.
+struct RasterSetup {
+  int xmin, xmax, ymin, ymax;
+  double A[3], B[3], C[3];
+  bool incl[3], narrow[3];
+  double inv_ar;
+  double iz[3], u_iz[3], v_iz[3], h_iz[3];
+  glm::dvec3 x_iz[3];
+  bool all_hit;
+};
+
+// Edge function of edge (u -> v) at point p: (v - u) x (p - u); inside when
+// all are >= 0 with the top-left rule for zeros. Computed from the edge's
+// endpoints in a canonical (lexicographic) order and negated when the
+// triangle runs the other way, so two triangles sharing an edge get exactly
+// opposite values; with the top-left rule for zeros every pixel centre on a
+// shared edge belongs to exactly one of them.
+inline void EdgeSetup(const glm::dvec2& u, const glm::dvec2& v, double* A, double* B, double* C, bool* incl) {
+  bool flip = (v.x < u.x) || (v.x == u.x && v.y < u.y);
+  const glm::dvec2& p = flip ? v : u;
+  const glm::dvec2& q = flip ? u : v;
+  double a = -(q.y - p.y), b = q.x - p.x;
+  double c = -(a * p.x + b * p.y);
+  if (flip) {
+    a = -a;
+    b = -b;
+    c = -c;
+  }
+  *A = a;
+  *B = b;
+  *C = c;
+  *incl = (a > 0) || (a == 0 && b < 0);
+}
+
+// False if the triangle is degenerate or covers no pixel of rows [y0, y1).
+bool SetUpRaster(const ScreenTri& t, int W, int y0, int y1, RasterSetup* rs) {
+  const glm::dvec2 &p0 = t.scr[0], &p1 = t.scr[1], &p2 = t.scr[2];
+  double area2 = (p1.x - p0.x) * (p2.y - p0.y) - (p1.y - p0.y) * (p2.x - p0.x);
+  if (!(std::abs(area2) > 0)) return false;
+  // Orient counter-clockwise in (x, y-down) terms: area2 > 0.
+  int i0 = 0, i1 = 1, i2 = 2;
+  if (area2 < 0) std::swap(i1, i2);
+  const glm::dvec2 &a = t.scr[i0], &b = t.scr[i1], &c = t.scr[i2];
+  rs->inv_ar = 1.0 / std::abs(area2);
+  rs->xmin = std::max(0, static_cast<int>(std::floor(std::min({a.x, b.x, c.x}) - 0.5)));
+  rs->xmax = std::min(W - 1, static_cast<int>(std::ceil(std::max({a.x, b.x, c.x}) - 0.5)));
+  rs->ymin = std::max(y0, static_cast<int>(std::floor(std::min({a.y, b.y, c.y}) - 0.5)));
+  rs->ymax = std::min(y1 - 1, static_cast<int>(std::ceil(std::max({a.y, b.y, c.y}) - 0.5)));
+  if (rs->xmin > rs->xmax || rs->ymin > rs->ymax) return false;
+  EdgeSetup(b, c, &rs->A[0], &rs->B[0], &rs->C[0], &rs->incl[0]);  // weight of a
+  EdgeSetup(c, a, &rs->A[1], &rs->B[1], &rs->C[1], &rs->incl[1]);  // weight of b
+  EdgeSetup(a, b, &rs->A[2], &rs->B[2], &rs->C[2], &rs->incl[2]);  // weight of c
+  const int idx[3] = {i0, i1, i2};
+  for (int k = 0; k < 3; ++k) {
+    rs->iz[k] = t.inv_z[idx[k]];
+    rs->u_iz[k] = t.uv[idx[k]].x * rs->iz[k];
+    rs->v_iz[k] = t.uv[idx[k]].y * rs->iz[k];
+    rs->x_iz[k] = t.x[idx[k]] * rs->iz[k];
+    rs->h_iz[k] = t.hit[idx[k]] * rs->iz[k];
+  }
+  rs->all_hit = t.hit[0] == 1.0 && t.hit[1] == 1.0 && t.hit[2] == 1.0;
+  // Per row, the span of pixel centres inside is narrowed from the edge lines
+  // (widened by a pixel; edges too close to horizontal for an accurate bound
+  // are left out); the exact edge test still decides every pixel, so the
+  // narrowing changes no pixel, only how many are tested.
+  for (int k = 0; k < 3; ++k)
+    rs->narrow[k] = std::abs(rs->A[k]) > 1e-9 * (std::abs(rs->B[k]) * (rs->ymax + 1) + std::abs(rs->C[k]));
+  return true;
+}
+
+// Rasterises one set-up triangle: every pixel centre inside is shaded.
 template <SppKernel K>
-void RasterRows(const FrameContext& fc, const std::vector<ScreenTri>& tris, const std::vector<Neighbours>& nbrs,
-                const std::vector<int>& list, int y0, int y1, Image* img, double* min_dot, int64_t* pixels) {
-  const int W = fc.cam.width;
+void RasterTriangle(const FrameContext& fc, const ScreenTri& t, const Neighbours* nb, const RasterSetup& rs,
+                    Image* img, double* md, int64_t* px_count) {
+  for (int y = rs.ymin; y <= rs.ymax; ++y) {
+    double py = y + 0.5;
+    int xa = rs.xmin, xb = rs.xmax;
+    for (int k = 0; k < 3; ++k) {
+      if (!rs.narrow[k]) continue;
+      double xe = -(rs.B[k] * py + rs.C[k]) / rs.A[k] - 0.5;  // pixel index whose centre is on edge k
+      if (rs.A[k] > 0) {
+        if (xe - 1.0 > xa) xa = xe - 1.0 > rs.xmax ? rs.xmax + 1 : static_cast<int>(std::floor(xe - 1.0));
+      } else if (xe + 1.0 < xb) {
+        xb = xe + 1.0 < rs.xmin ? rs.xmin - 1 : static_cast<int>(std::ceil(xe + 1.0));
+      }
+    }
+    for (int x = xa; x <= xb; ++x) {
+      double pxx = x + 0.5;
+      double e[3];
+      bool in = true;
+      for (int k = 0; k < 3; ++k) {
+        e[k] = rs.A[k] * pxx + rs.B[k] * py + rs.C[k];
+        if (e[k] < 0 || (e[k] == 0 && !rs.incl[k])) {
+          in = false;
+          break;
+        }
+      }
+      if (!in) continue;
+      double l0 = e[0] * rs.inv_ar, l1 = e[1] * rs.inv_ar, l2 = e[2] * rs.inv_ar;
+      double wz = l0 * rs.iz[0] + l1 * rs.iz[1] + l2 * rs.iz[2];
+      double inv = 1.0 / wz;
+      glm::dvec2 uv((l0 * rs.u_iz[0] + l1 * rs.u_iz[1] + l2 * rs.u_iz[2]) * inv,
+                    (l0 * rs.v_iz[0] + l1 * rs.v_iz[1] + l2 * rs.v_iz[2]) * inv);
+      // Depth correction at a silhouette: the corners' hit flags,
+      // interpolated, are the pixel's coverage; the pencil's colour is
+      // blended over the background by it (a hard cut at one half drew the
+      // depth map's texel staircase and lost PSNR to the constant kernel's
+      // blurred edges at small pencil images).
+      float cover = 1.0f;
+      if (!rs.all_hit) {
+        double h = (l0 * rs.h_iz[0] + l1 * rs.h_iz[1] + l2 * rs.h_iz[2]) * inv;
+        cover = static_cast<float>(std::clamp(h, 0.0, 1.0));
+        if (cover <= 0.0f) {
+          img->set(x, y, fc.bg.r, fc.bg.g, fc.bg.b);
+          ++*px_count;
+          continue;
+        }
+      }
+      glm::dvec3 xp(0.0), w(0.0);
+      if constexpr (K != SppKernel::kConstant) xp = (l0 * rs.x_iz[0] + l1 * rs.x_iz[1] + l2 * rs.x_iz[2]) * inv;
+      if (K != SppKernel::kConstant || fc.opt.measure_angles) {
+        glm::dvec3 ray = Camera::Direction(fc.f, fc.cam.width, fc.cam.height, pxx, py);
+        w = -ray / std::sqrt(glm::dot(ray, ray));
+        *md = std::min(*md, glm::dot(w, (*fc.views)[t.pencil].d));
+      }
+      glm::vec3 col = Shade<K>(fc, t, nb, w, uv, xp);
+      if (cover < 1.0f) col = cover * col + (1.0f - cover) * fc.bg;
+      img->set(x, y, col.r, col.g, col.b);
+      ++*px_count;
+    }
+  }
+}
+
+template <SppKernel K>
+void RasterRows(const FrameContext& fc, const std::vector<Neighbours>& nbrs, const std::vector<const ScreenTri*>& list,
+                int y0, int y1, Image* img, double* min_dot, int64_t* pixels) {
   double md = 1.0;
   int64_t px_count = 0;
-  for (int ti : list) {
-    const ScreenTri& t = tris[ti];
-    const Neighbours* nb = t.nbr >= 0 ? &nbrs[t.nbr] : nullptr;
-    const glm::dvec2 &p0 = t.scr[0], &p1 = t.scr[1], &p2 = t.scr[2];
-    double area2 = (p1.x - p0.x) * (p2.y - p0.y) - (p1.y - p0.y) * (p2.x - p0.x);
-    if (!(std::abs(area2) > 0)) continue;
-    // Orient counter-clockwise in (x, y-down) terms: area2 > 0.
-    int i0 = 0, i1 = 1, i2 = 2;
-    if (area2 < 0) std::swap(i1, i2);
-    const glm::dvec2 &a = t.scr[i0], &b = t.scr[i1], &c = t.scr[i2];
-    double ar = std::abs(area2);
-    const double inv_ar = 1.0 / ar;
-    int xmin = std::max(0, static_cast<int>(std::floor(std::min({a.x, b.x, c.x}) - 0.5)));
-    int xmax = std::min(W - 1, static_cast<int>(std::ceil(std::max({a.x, b.x, c.x}) - 0.5)));
-    int ymin = std::max(y0, static_cast<int>(std::floor(std::min({a.y, b.y, c.y}) - 0.5)));
-    int ymax = std::min(y1 - 1, static_cast<int>(std::ceil(std::max({a.y, b.y, c.y}) - 0.5)));
-    if (xmin > xmax || ymin > ymax) continue;
-    // Edge function of edge (u -> v) at point p: (v - u) x (p - u); inside when
-    // all are >= 0 with the top-left rule for zeros.
-    // Edge functions computed from the edge's endpoints in a canonical
-    // (lexicographic) order and negated when the triangle runs the other way,
-    // so two triangles sharing an edge get exactly opposite values; with the
-    // top-left rule for zeros every pixel centre on a shared edge belongs to
-    // exactly one of them.
-    auto setup = [](const glm::dvec2& u, const glm::dvec2& v, double* A, double* B, double* C, bool* incl) {
-      bool flip = (v.x < u.x) || (v.x == u.x && v.y < u.y);
-      const glm::dvec2& p = flip ? v : u;
-      const glm::dvec2& q = flip ? u : v;
-      double a = -(q.y - p.y), b = q.x - p.x;
-      double c = -(a * p.x + b * p.y);
-      if (flip) {
-        a = -a;
-        b = -b;
-        c = -c;
-      }
-      *A = a;
-      *B = b;
-      *C = c;
-      *incl = (a > 0) || (a == 0 && b < 0);
-    };
-    double A[3], B[3], C[3];
-    bool incl[3];
-    setup(b, c, &A[0], &B[0], &C[0], &incl[0]);  // weight of a
-    setup(c, a, &A[1], &B[1], &C[1], &incl[1]);  // weight of b
-    setup(a, b, &A[2], &B[2], &C[2], &incl[2]);  // weight of c
-    const int idx[3] = {i0, i1, i2};
-    double iz[3], u_iz[3], v_iz[3], h_iz[3];
-    glm::dvec3 x_iz[3];
-    for (int k = 0; k < 3; ++k) {
-      iz[k] = t.inv_z[idx[k]];
-      u_iz[k] = t.uv[idx[k]].x * iz[k];
-      v_iz[k] = t.uv[idx[k]].y * iz[k];
-      x_iz[k] = t.x[idx[k]] * iz[k];
-      h_iz[k] = t.hit[idx[k]] * iz[k];
-    }
-    const bool all_hit = t.hit[0] == 1.0 && t.hit[1] == 1.0 && t.hit[2] == 1.0;
-    // Per row, the span of pixel centres inside is narrowed from the edge lines
-    // (widened by a pixel; edges too close to horizontal for an accurate bound
-    // are left out); the exact edge test below still decides every pixel, so
-    // the narrowing changes no pixel, only how many are tested.
-    bool narrow[3];
-    for (int k = 0; k < 3; ++k) narrow[k] = std::abs(A[k]) > 1e-9 * (std::abs(B[k]) * (ymax + 1) + std::abs(C[k]));
-    for (int y = ymin; y <= ymax; ++y) {
-      double py = y + 0.5;
-      int xa = xmin, xb = xmax;
-      for (int k = 0; k < 3; ++k) {
-        if (!narrow[k]) continue;
-        double xe = -(B[k] * py + C[k]) / A[k] - 0.5;  // pixel index whose centre is on edge k
-        if (A[k] > 0) {
-          if (xe - 1.0 > xa) xa = xe - 1.0 > xmax ? xmax + 1 : static_cast<int>(std::floor(xe - 1.0));
-        } else if (xe + 1.0 < xb) {
-          xb = xe + 1.0 < xmin ? xmin - 1 : static_cast<int>(std::ceil(xe + 1.0));
-        }
-      }
-      for (int x = xa; x <= xb; ++x) {
-        double pxx = x + 0.5;
-        double e[3];
-        bool in = true;
-        for (int k = 0; k < 3; ++k) {
-          e[k] = A[k] * pxx + B[k] * py + C[k];
-          if (e[k] < 0 || (e[k] == 0 && !incl[k])) {
-            in = false;
-            break;
-          }
-        }
-        if (!in) continue;
-        double l0 = e[0] * inv_ar, l1 = e[1] * inv_ar, l2 = e[2] * inv_ar;
-        double wz = l0 * iz[0] + l1 * iz[1] + l2 * iz[2];
-        double inv = 1.0 / wz;
-        glm::dvec2 uv((l0 * u_iz[0] + l1 * u_iz[1] + l2 * u_iz[2]) * inv, (l0 * v_iz[0] + l1 * v_iz[1] + l2 * v_iz[2]) * inv);
-        // Depth correction at a silhouette: the corners' hit flags,
-        // interpolated, are the pixel's coverage; the pencil's colour is
-        // blended over the background by it (a hard cut at one half drew the
-        // depth map's texel staircase and lost PSNR to the constant kernel's
-        // blurred edges at small pencil images).
-        float cover = 1.0f;
-        if (!all_hit) {
-          double h = (l0 * h_iz[0] + l1 * h_iz[1] + l2 * h_iz[2]) * inv;
-          cover = static_cast<float>(std::clamp(h, 0.0, 1.0));
-          if (cover <= 0.0f) {
-            img->set(x, y, fc.bg.r, fc.bg.g, fc.bg.b);
-            ++px_count;
-            continue;
-          }
-        }
-        glm::dvec3 xp(0.0), w(0.0);
-        if constexpr (K != SppKernel::kConstant) xp = (l0 * x_iz[0] + l1 * x_iz[1] + l2 * x_iz[2]) * inv;
-        if (K != SppKernel::kConstant || fc.opt.measure_angles) {
-          glm::dvec3 ray = Camera::Direction(fc.f, fc.cam.width, fc.cam.height, pxx, py);
-          w = -ray / std::sqrt(glm::dot(ray, ray));
-          md = std::min(md, glm::dot(w, (*fc.views)[t.pencil].d));
-        }
-        glm::vec3 col = Shade<K>(fc, t, nb, w, uv, xp);
-        if (cover < 1.0f) col = cover * col + (1.0f - cover) * fc.bg;
-        img->set(x, y, col.r, col.g, col.b);
-        ++px_count;
-      }
-    }
+  RasterSetup rs;
+  for (const ScreenTri* tp : list) {
+    const ScreenTri& t = *tp;
+    if (!SetUpRaster(t, fc.cam.width, y0, y1, &rs)) continue;
+    RasterTriangle<K>(fc, t, t.nbr >= 0 ? &nbrs[t.nbr] : nullptr, rs, img, &md, &px_count);
   }
   *min_dot = std::min(*min_dot, md);
   *pixels += px_count;
 }
 
+// ---- depth correction ---------------------------------------------------------
+
+// A depth-corrected corner: its line direction, screen position and the
+// surface point its eye ray hit (or the proxy point on a miss).
+struct Corner {
+  glm::dvec3 dir;
+  glm::dvec2 scr;
+  glm::dvec3 x;
+  double vz;
+  double z;
+  bool hit;
+};
+
+// The corners marched for one pencil triangle, by their position in the
+// triangle's subdivision lattice (corner k of the pencil triangle at
+// (0,0), (256,0), (0,256); a midpoint at its endpoints' mean). A corner on an
+// edge shared by two sub-triangles is marched once; Midpoint is symmetric and
+// a fixed function of the edge's endpoints, so the corner is the one either
+// side would march. Open addressing with a stamp per pencil (no clearing).
+class CornerCache {
+ public:
+  void NextTriangle() {
+    ++stamp_;
+    count_ = 0;
+  }
+  // The entry of lattice point `key`; *found tells whether it holds a corner.
+  Corner* Find(uint32_t key, bool* found) {
+    if (slots_.empty() || 2 * (count_ + 1) > slots_.size()) Grow();
+    size_t mask = slots_.size() - 1;
+    size_t pos = (key * 0x9E3779B1u) >> 8 & mask;
+    while (slots_[pos].stamp == stamp_ && slots_[pos].key != key) pos = (pos + 1) & mask;
+    Slot& s = slots_[pos];
+    *found = s.stamp == stamp_;
+    if (!*found) {
+      s.stamp = stamp_;
+      s.key = key;
+      ++count_;
+    }
+    return &s.corner;
+  }
+  size_t capacity_bytes() const { return slots_.capacity() * sizeof(Slot); }
+
+ private:
+  struct Slot {
+    uint32_t stamp = 0, key = 0;
+    Corner corner;
+  };
+  void Grow() {
+    std::vector<Slot> old;
+    old.swap(slots_);
+    slots_.assign(std::max<size_t>(1024, 2 * old.size()), Slot{});
+    const uint32_t cur = stamp_;
+    ++stamp_;  // every new slot (stamp 0) and no old one is current
+    count_ = 0;
+    for (const Slot& o : old)
+      if (o.stamp == cur) {
+        bool found;
+        *Find(o.key, &found) = o.corner;
+      }
+  }
+  std::vector<Slot> slots_;
+  uint32_t stamp_ = 1;
+  size_t count_ = 0;
+};
+
+constexpr uint32_t kLattice = 1u << kMaxSplitDepth;  // lattice steps along a pencil triangle's edge
+
+struct LatticeCorner {
+  Corner c;
+  uint32_t i, j;  // lattice position
+};
+
+// One pencil triangle's depth-corrected screen triangles (appended to *out).
+class DepthCorrector {
+ public:
+  DepthCorrector(const FrameContext& fc, const SppRenderer::PencilView& v, const SppTriangle& t, int nbr,
+                 const Neighbours* nb, const geometry::Corners& node_c, CornerCache* cache,
+                 std::vector<ScreenTri>* out)
+      : fc_(fc), v_(v), l_(v.layers[t.layer]), t_(t), nbr_(nbr), nb_(nb), node_c_(node_c), cache_(cache),
+        out_(out), ztol_(fc.opt.depth_tolerance * v.texel) {}
+
+  void Run(int64_t* marches, int64_t* steps) {
+    cache_->NextTriangle();
+    LatticeCorner a{Make(t_.dirs[0]), 0, 0}, b{Make(t_.dirs[1]), kLattice, 0}, c{Make(t_.dirs[2]), 0, kLattice};
+    Split(a, b, c, 0);
+    *marches += marches_;
+    *steps += steps_;
+  }
+
+ private:
+  Corner Make(const glm::dvec3& dir) {
+    Corner c;
+    c.dir = dir;
+    glm::dvec3 r = -dir;
+    Camera::Project(fc_.f, fc_.cam.width, fc_.cam.height, r, &c.scr.x, &c.scr.y);
+    MarchResult mr = March(v_, l_, fc_.cam.eye, r);
+    ++marches_;
+    steps_ += mr.steps;
+    c.hit = mr.hit;
+    c.x = mr.hit ? mr.x : ProxyPoint(v_, l_, fc_.cam.eye, r);
+    c.z = glm::dot(c.x, v_.d);
+    c.vz = glm::dot(c.x - fc_.cam.eye, fc_.f.forward);
+    return c;
+  }
+  LatticeCorner Mid(const LatticeCorner& p, const LatticeCorner& q) {
+    LatticeCorner m;
+    m.i = (p.i + q.i) / 2;
+    m.j = (p.j + q.j) / 2;
+    bool found = false;
+    Corner* slot = cache_->Find(m.i * (kLattice + 1) + m.j, &found);
+    if (!found) *slot = Make(geometry::Midpoint(p.c.dir, q.c.dir));
+    m.c = *slot;
+    return m;
+  }
+  bool WantsSplit(const Corner& a, const Corner& b, const Corner& c, int depth) const {
+    double area = 0.5 * std::abs((b.scr.x - a.scr.x) * (c.scr.y - a.scr.y) - (b.scr.y - a.scr.y) * (c.scr.x - a.scr.x));
+    if (!(depth < kMaxSplitDepth && area > kMinSplitArea)) return false;
+    if (area > fc_.opt.tmax) return true;
+    if (!(area > fc_.opt.tmin)) return false;
+    int hits = a.hit + b.hit + c.hit;
+    if (hits != 0 && hits != 3) return true;
+    return hits == 3 && std::max({a.z, b.z, c.z}) - std::min({a.z, b.z, c.z}) > ztol_;
+  }
+  void Split(const LatticeCorner& a, const LatticeCorner& b, const LatticeCorner& c, int depth) {
+    if (WantsSplit(a.c, b.c, c.c, depth)) {
+      LatticeCorner ab = Mid(a, b), bc = Mid(b, c), ca = Mid(c, a);
+      Split(bc, ca, ab, depth + 1);
+      Split(a, ab, ca, depth + 1);
+      Split(ab, b, bc, depth + 1);
+      Split(ca, bc, c, depth + 1);
+      return;
+    }
+    if (!(a.c.vz > 0 && b.c.vz > 0 && c.c.vz > 0)) return;
+    ScreenTri s;
+    s.pencil = t_.pencil;
+    s.layer = t_.layer;
+    s.nbr = nbr_;
+    const Corner* cs[3] = {&a.c, &b.c, &c.c};
+    glm::dvec3 dirs[3];
+    for (int k = 0; k < 3; ++k) {
+      s.scr[k] = cs[k]->scr;
+      s.inv_z[k] = 1.0 / cs[k]->vz;
+      s.uv[k] = TexCoord(v_, cs[k]->x);
+      s.x[k] = cs[k]->x;
+      s.c[k] = node_c_[k];
+      s.hit[k] = cs[k]->hit ? 1.0 : 0.0;
+      dirs[k] = cs[k]->dir;
+    }
+    s.live = LiveNeighbours(fc_, nb_, dirs);
+    out_->push_back(s);
+  }
+
+  const FrameContext& fc_;
+  const SppRenderer::PencilView& v_;
+  const SppRenderer::LayerView& l_;
+  const SppTriangle& t_;
+  const int nbr_;
+  const Neighbours* nb_;
+  const geometry::Corners& node_c_;
+  CornerCache* cache_;
+  std::vector<ScreenTri>* out_;
+  const double ztol_;
+  int64_t marches_ = 0, steps_ = 0;
+};
+
+// The screen triangle of a pencil triangle without depth correction.
+ScreenTri ProxyScreenTri(const FrameContext& fc, const SppTriangle& t, int nbr, const Neighbours* nb,
+                         const geometry::Corners& node_c) {
+  ScreenTri s;
+  s.pencil = t.pencil;
+  s.layer = t.layer;
+  s.nbr = nbr;
+  for (int k = 0; k < 3; ++k) {
+    s.scr[k] = t.screen[k];
+    s.inv_z[k] = 1.0 / t.view_z[k];
+    s.uv[k] = t.tex[k];
+    s.x[k] = t.points[k];
+    s.c[k] = node_c[k];
+    s.hit[k] = 1.0;
+  }
+  s.live = LiveNeighbours(fc, nb, t.dirs.data());
+  return s;
+}
+
 }  // namespace
 
-// Per-thread frame buffers, reused from frame to frame.
-struct SppFrameScratch {
+// The frame's working buffers, held by the renderer and reused.
+struct SppFrameBuffers {
   std::vector<SppTriangle> tris;
   std::vector<Neighbours> nbrs;
   std::vector<int> tri_nbr;
-  std::vector<ScreenTri> screen;
-  std::vector<std::vector<ScreenTri>> block_screen;  // depth correction: per block of triangles
+  SppNodeIndex node_index;
+  // Screen triangles per block of pencil triangles (one block without depth
+  // correction), in order: the frame's list is their concatenation.
+  std::vector<std::vector<ScreenTri>> block_screen;
   std::vector<int64_t> block_marches, block_steps;
-  std::vector<std::vector<int>> lists;
+  std::vector<CornerCache> caches;  // depth correction: one per worker slot
+  std::vector<std::vector<const ScreenTri*>> lists;  // per band of rows
   std::vector<double> min_dot;
   std::vector<int64_t> pixels;
+
+  size_t CapacityBytes() const {
+    size_t n = tris.capacity() * sizeof(SppTriangle) + nbrs.capacity() * sizeof(Neighbours) +
+               tri_nbr.capacity() * sizeof(int) + node_index.slots.capacity() * sizeof(SppNodeIndex::Slot) +
+               block_screen.capacity() * sizeof(block_screen[0]) + lists.capacity() * sizeof(lists[0]) +
+               (block_marches.capacity() + block_steps.capacity() + pixels.capacity()) * sizeof(int64_t) +
+               min_dot.capacity() * sizeof(double) + caches.capacity() * sizeof(CornerCache);
+    for (const auto& b : block_screen) n += b.capacity() * sizeof(ScreenTri);
+    for (const auto& c : caches) n += c.capacity_bytes();
+    for (const auto& l : lists) n += l.capacity() * sizeof(const ScreenTri*);
+    return n;
+  }
 };
+
+struct SppRenderer::HeldBuffers {
+  std::mutex mu;  // held by the Render using `buffers`
+  SppFrameBuffers buffers;
+};
+
+SppRenderer::~SppRenderer() = default;
+SppRenderer::SppRenderer(SppRenderer&&) noexcept = default;
+
+size_t SppRenderer::BufferCapacityBytes() const {
+  std::lock_guard<std::mutex> lock(buffers_->mu);
+  return buffers_->buffers.CapacityBytes();
+}
+
+namespace {
+
+// Screen triangles of the frame into fb->block_screen: corners from the
+// proxy, or depth-corrected and split. Depth correction runs blocks of
+// pencil triangles on the pool, each worker slot with its corner cache.
+void MakeScreenTriangles(const FrameContext& fc, SppFrameBuffers* fb, SppRenderStats* st) {
+  const auto& tris = fb->tris;
+  const int64_t n = static_cast<int64_t>(tris.size());
+  constexpr int64_t kTriBlock = 4;
+  const int64_t blocks = fc.dc ? (n + kTriBlock - 1) / kTriBlock : 1;
+  if (static_cast<int64_t>(fb->block_screen.size()) < blocks) fb->block_screen.resize(blocks);
+  fb->block_marches.assign(blocks, 0);
+  fb->block_steps.assign(blocks, 0);
+  auto run_block = [&](int64_t b, CornerCache* cache) {
+    std::vector<ScreenTri>& out = fb->block_screen[b];
+    out.clear();
+    const int64_t i_end = fc.dc ? std::min(n, (b + 1) * kTriBlock) : n;
+    for (int64_t i = fc.dc ? b * kTriBlock : 0; i < i_end; ++i) {
+      const SppTriangle& t = tris[i];
+      const int nbr = fb->tri_nbr[i];
+      const Neighbours* nb = nbr >= 0 ? &fb->nbrs[nbr] : nullptr;
+      // The node's corners: only the linear-small kernel's barycentrics need them.
+      geometry::Corners node_c{};
+      if (fc.opt.kernel == SppKernel::kLinearSmall) node_c = geometry::PatchCorners(Generator::kSPP, t.node);
+      if (!fc.dc) {
+        out.push_back(ProxyScreenTri(fc, t, nbr, nb, node_c));
+        continue;
+      }
+      DepthCorrector(fc, (*fc.views)[t.pencil], t, nbr, nb, node_c, cache, &out)
+          .Run(&fb->block_marches[b], &fb->block_steps[b]);
+    }
+  };
+  if (!fc.dc) {
+    run_block(0, nullptr);
+  } else {
+    // Worker slots take blocks in turn (the blocks' outputs do not depend on
+    // which slot ran them).
+    const int slots = static_cast<int>(std::min<int64_t>(ThreadCount(fc.opt.threads), blocks));
+    if (static_cast<int>(fb->caches.size()) < slots) fb->caches.resize(slots);
+    std::atomic<int64_t> next{0};
+    ParallelFor(slots, slots, [&](int64_t slot) {
+      for (int64_t b = next.fetch_add(1); b < blocks; b = next.fetch_add(1)) run_block(b, &fb->caches[slot]);
+    }, 1);
+  }
+  st->triangles = 0;
+  for (int64_t b = 0; b < blocks; ++b) {
+    st->triangles += static_cast<int64_t>(fb->block_screen[b].size());
+    st->marches += fb->block_marches[b];
+    st->march_steps += fb->block_steps[b];
+  }
+  for (size_t b = blocks; b < fb->block_screen.size(); ++b) fb->block_screen[b].clear();
+}
+
+constexpr int kBand = 16;  // rows per rasterisation band
+
+// Bins the screen triangles by bands of rows (in the frame's order).
+void BinBands(const Camera& cam, int bands, SppFrameBuffers* fb) {
+  auto& lists = fb->lists;
+  if (static_cast<int>(lists.size()) < bands) lists.resize(bands);
+  for (auto& l : lists) l.clear();
+  for (const auto& block : fb->block_screen)
+    for (const ScreenTri& s : block) {
+      double y_lo = std::min({s.scr[0].y, s.scr[1].y, s.scr[2].y}), y_hi = std::max({s.scr[0].y, s.scr[1].y, s.scr[2].y});
+      double x_lo = std::min({s.scr[0].x, s.scr[1].x, s.scr[2].x}), x_hi = std::max({s.scr[0].x, s.scr[1].x, s.scr[2].x});
+      if (!(y_hi >= 0 && y_lo <= cam.height && x_hi >= 0 && x_lo <= cam.width)) continue;
+      int b0 = std::clamp(static_cast<int>(std::floor((y_lo - 1) / kBand)), 0, bands - 1);
+      int b1 = std::clamp(static_cast<int>(std::floor((y_hi + 1) / kBand)), 0, bands - 1);
+      for (int b = b0; b <= b1; ++b) lists[b].push_back(&s);
+    }
+}
+
+// Fills *img with the background and rasterises the bands in parallel.
+void RasterBands(const FrameContext& fc, SppFrameBuffers* fb, Image* img, SppRenderStats* st) {
+  const Camera& cam = fc.cam;
+  img->width = cam.width;
+  img->height = cam.height;
+  img->rgb.resize(3 * img->pixel_count());  // keeps the capacity of a reused image
+  for (size_t k = 0; k < img->pixel_count(); ++k) {
+    img->rgb[3 * k] = fc.bg.r;
+    img->rgb[3 * k + 1] = fc.bg.g;
+    img->rgb[3 * k + 2] = fc.bg.b;
+  }
+  const int bands = (cam.height + kBand - 1) / kBand;
+  BinBands(cam, bands, fb);
+  fb->min_dot.assign(bands, 1.0);
+  fb->pixels.assign(bands, 0);
+  ParallelFor(bands, fc.opt.threads, [&](int64_t b) {
+    int y0 = static_cast<int>(b) * kBand, y1 = std::min(cam.height, y0 + kBand);
+    double* md = &fb->min_dot[b];
+    int64_t* px = &fb->pixels[b];
+    switch (fc.opt.kernel) {
+      case SppKernel::kConstant: RasterRows<SppKernel::kConstant>(fc, fb->nbrs, fb->lists[b], y0, y1, img, md, px); break;
+      case SppKernel::kLinearSmall: RasterRows<SppKernel::kLinearSmall>(fc, fb->nbrs, fb->lists[b], y0, y1, img, md, px); break;
+      case SppKernel::kLinearLarge: RasterRows<SppKernel::kLinearLarge>(fc, fb->nbrs, fb->lists[b], y0, y1, img, md, px); break;
+    }
+  }, 1);
+  double md = 1.0;
+  for (int b = 0; b < bands; ++b) {
+    md = std::min(md, fb->min_dot[b]);
+    st->pixels += fb->pixels[b];
+  }
+  if (fc.opt.kernel != SppKernel::kConstant || fc.opt.measure_angles)
+    st->max_angle_deg = std::acos(std::clamp(md, -1.0, 1.0)) * 180.0 / M_PI;
+}
+
+}  // namespace
 
 Image SppRenderer::Render(const Camera& cam, const SppRenderOptions& opt, SppRenderStats* stats) const {
   Image img;
@@ -675,11 +1031,11 @@ Image SppRenderer::Render(const Camera& cam, const SppRenderOptions& opt, SppRen
 }
 
 void SppRenderer::Render(const Camera& cam, const SppRenderOptions& opt, Image* out, SppRenderStats* stats) const {
-  static thread_local SppFrameScratch scratch;
-  SppFrameScratch& sc = scratch;
+  std::unique_lock<std::mutex> lock(buffers_->mu, std::try_to_lock);
+  SppFrameBuffers own;  // only for a Render concurrent with another on this renderer
+  SppFrameBuffers& fb = lock.owns_lock() ? buffers_->buffers : own;
   SppRenderStats st;
-  std::vector<SppTriangle>& tris = sc.tris;
-  CollectSppTrianglesInto(model_, cam, opt.level, &tris, &st);
+  CollectSppTrianglesInto(model_, cam, opt.level, &fb.tris, &st);
   FrameContext fc;
   fc.model = &model_;
   fc.views = &views_;
@@ -690,176 +1046,9 @@ void SppRenderer::Render(const Camera& cam, const SppRenderOptions& opt, Image* 
   fc.lut = SrgbLut();
   fc.dc = opt.depth_correct && model_.has_depth();
   st.depth_corrected = fc.dc;
-
-  // Neighbour tables per node drawn (linear kernels).
-  std::vector<Neighbours>& nbrs = sc.nbrs;
-  std::vector<int>& tri_nbr = sc.tri_nbr;
-  BuildSppNeighbours(model_, tris, opt.kernel, cam.eye, &nbrs, &tri_nbr);
-
-  // Screen triangles: corners from the proxy, or depth-corrected and split.
-  // Depth correction marches in blocks of triangles on the pool; the blocks'
-  // outputs are joined in order (the same list as one pass in order).
-  std::vector<ScreenTri>& screen = sc.screen;
-  screen.clear();
-  constexpr int64_t kTriBlock = 32;
-  const int64_t tri_blocks = fc.dc ? (static_cast<int64_t>(tris.size()) + kTriBlock - 1) / kTriBlock : 1;
-  if (static_cast<int64_t>(sc.block_screen.size()) < tri_blocks) sc.block_screen.resize(tri_blocks);
-  sc.block_marches.assign(tri_blocks, 0);
-  sc.block_steps.assign(tri_blocks, 0);
-  auto screen_tris = [&](int64_t block, int64_t i_begin, int64_t i_end, std::vector<ScreenTri>& out) {
-  int64_t& marches = sc.block_marches[block];
-  int64_t& steps = sc.block_steps[block];
-  for (int64_t i = i_begin; i < i_end; ++i) {
-    const SppTriangle& t = tris[i];
-    // The node's corners: only the linear-small kernel's barycentrics need them.
-    geometry::Corners node_c{};
-    if (opt.kernel == SppKernel::kLinearSmall) node_c = geometry::PatchCorners(Generator::kSPP, t.node);
-    if (!fc.dc) {
-      ScreenTri s;
-      s.pencil = t.pencil;
-      s.layer = t.layer;
-      s.nbr = tri_nbr[i];
-      for (int k = 0; k < 3; ++k) {
-        s.scr[k] = t.screen[k];
-        s.inv_z[k] = 1.0 / t.view_z[k];
-        s.uv[k] = t.tex[k];
-        s.x[k] = t.points[k];
-        s.c[k] = node_c[k];
-        s.hit[k] = 1.0;
-      }
-      out.push_back(s);
-      continue;
-    }
-    const PencilView& v = views_[t.pencil];
-    const LayerView& l = v.layers[t.layer];
-    struct Corner {
-      glm::dvec3 dir;
-      glm::dvec2 scr;
-      glm::dvec3 x;
-      double vz;
-      bool hit;
-      double z;
-    };
-    auto make = [&](const glm::dvec3& dir) {
-      Corner c;
-      c.dir = dir;
-      glm::dvec3 r = -dir;
-      Camera::Project(fc.f, cam.width, cam.height, r, &c.scr.x, &c.scr.y);
-      MarchResult mr = March(v, l, cam.eye, r);
-      ++marches;
-      steps += mr.steps;
-      c.hit = mr.hit;
-      c.x = mr.hit ? mr.x : ProxyPoint(v, l, cam.eye, r);
-      c.z = glm::dot(c.x, v.d);
-      c.vz = glm::dot(c.x - cam.eye, fc.f.forward);
-      return c;
-    };
-    const double ztol = opt.depth_tolerance * v.texel;
-    auto rec = [&](auto& self, const Corner& a, const Corner& b, const Corner& c, int depth) -> void {
-      double area = 0.5 * std::abs((b.scr.x - a.scr.x) * (c.scr.y - a.scr.y) - (b.scr.y - a.scr.y) * (c.scr.x - a.scr.x));
-      bool split = false;
-      if (depth < kMaxSplitDepth && area > kMinSplitArea) {
-        if (area > opt.tmax) {
-          split = true;
-        } else if (area > opt.tmin) {
-          int hits = a.hit + b.hit + c.hit;
-          if (hits != 0 && hits != 3) split = true;
-          else if (hits == 3 && std::max({a.z, b.z, c.z}) - std::min({a.z, b.z, c.z}) > ztol) split = true;
-        }
-      }
-      if (split) {
-        Corner ab = make(geometry::Midpoint(a.dir, b.dir));
-        Corner bc = make(geometry::Midpoint(b.dir, c.dir));
-        Corner ca = make(geometry::Midpoint(c.dir, a.dir));
-        self(self, bc, ca, ab, depth + 1);
-        self(self, a, ab, ca, depth + 1);
-        self(self, ab, b, bc, depth + 1);
-        self(self, ca, bc, c, depth + 1);
-        return;
-      }
-      if (!(a.vz > 0 && b.vz > 0 && c.vz > 0)) return;
-      ScreenTri s;
-      s.pencil = t.pencil;
-      s.layer = t.layer;
-      s.nbr = tri_nbr[i];
-      const Corner* cs[3] = {&a, &b, &c};
-      for (int k = 0; k < 3; ++k) {
-        s.scr[k] = cs[k]->scr;
-        s.inv_z[k] = 1.0 / cs[k]->vz;
-        s.uv[k] = TexCoord(v, cs[k]->x);
-        s.x[k] = cs[k]->x;
-        s.c[k] = node_c[k];
-        s.hit[k] = cs[k]->hit ? 1.0 : 0.0;
-      }
-      out.push_back(s);
-    };
-    rec(rec, make(t.dirs[0]), make(t.dirs[1]), make(t.dirs[2]), 0);
-  }
-  };
-  if (!fc.dc) {
-    screen.reserve(tris.size());
-    screen_tris(0, 0, static_cast<int64_t>(tris.size()), screen);
-  } else {
-    ParallelFor(tri_blocks, opt.threads, [&](int64_t b) {
-      sc.block_screen[b].clear();
-      screen_tris(b, b * kTriBlock, std::min<int64_t>(static_cast<int64_t>(tris.size()), (b + 1) * kTriBlock),
-                  sc.block_screen[b]);
-    }, 1);
-    for (int64_t b = 0; b < tri_blocks; ++b)
-      screen.insert(screen.end(), sc.block_screen[b].begin(), sc.block_screen[b].end());
-  }
-  int64_t marches = 0, steps = 0;
-  for (int64_t b = 0; b < tri_blocks; ++b) {
-    marches += sc.block_marches[b];
-    steps += sc.block_steps[b];
-  }
-  st.triangles = static_cast<int64_t>(screen.size());
-  st.marches = marches;
-  st.march_steps = steps;
-
-  // Bin by bands of rows and rasterise in parallel.
-  Image& img = *out;
-  img.width = cam.width;
-  img.height = cam.height;
-  img.rgb.resize(3 * img.pixel_count());  // keeps the capacity of a reused image
-  for (size_t k = 0; k < img.pixel_count(); ++k) {
-    img.rgb[3 * k] = fc.bg.r;
-    img.rgb[3 * k + 1] = fc.bg.g;
-    img.rgb[3 * k + 2] = fc.bg.b;
-  }
-  constexpr int kBand = 16;
-  int bands = (cam.height + kBand - 1) / kBand;
-  std::vector<std::vector<int>>& lists = sc.lists;
-  if (static_cast<int>(lists.size()) < bands) lists.resize(bands);
-  for (int b = 0; b < bands; ++b) lists[b].clear();
-  for (size_t i = 0; i < screen.size(); ++i) {
-    const auto& s = screen[i];
-    double y_lo = std::min({s.scr[0].y, s.scr[1].y, s.scr[2].y}), y_hi = std::max({s.scr[0].y, s.scr[1].y, s.scr[2].y});
-    double x_lo = std::min({s.scr[0].x, s.scr[1].x, s.scr[2].x}), x_hi = std::max({s.scr[0].x, s.scr[1].x, s.scr[2].x});
-    if (!(y_hi >= 0 && y_lo <= cam.height && x_hi >= 0 && x_lo <= cam.width)) continue;
-    int b0 = std::clamp(static_cast<int>(std::floor((y_lo - 1) / kBand)), 0, bands - 1);
-    int b1 = std::clamp(static_cast<int>(std::floor((y_hi + 1) / kBand)), 0, bands - 1);
-    for (int b = b0; b <= b1; ++b) lists[b].push_back(static_cast<int>(i));
-  }
-  std::vector<double>& min_dot = sc.min_dot;
-  std::vector<int64_t>& pixels = sc.pixels;
-  min_dot.assign(bands, 1.0);
-  pixels.assign(bands, 0);
-  ParallelFor(bands, opt.threads, [&](int64_t b) {
-    int y0 = static_cast<int>(b) * kBand, y1 = std::min(cam.height, y0 + kBand);
-    switch (opt.kernel) {
-      case SppKernel::kConstant: RasterRows<SppKernel::kConstant>(fc, screen, nbrs, lists[b], y0, y1, &img, &min_dot[b], &pixels[b]); break;
-      case SppKernel::kLinearSmall: RasterRows<SppKernel::kLinearSmall>(fc, screen, nbrs, lists[b], y0, y1, &img, &min_dot[b], &pixels[b]); break;
-      case SppKernel::kLinearLarge: RasterRows<SppKernel::kLinearLarge>(fc, screen, nbrs, lists[b], y0, y1, &img, &min_dot[b], &pixels[b]); break;
-    }
-  }, 1);
-  double md = 1.0;
-  for (int b = 0; b < bands; ++b) {
-    md = std::min(md, min_dot[b]);
-    st.pixels += pixels[b];
-  }
-  if (opt.kernel != SppKernel::kConstant || opt.measure_angles)
-    st.max_angle_deg = std::acos(std::clamp(md, -1.0, 1.0)) * 180.0 / M_PI;
+  BuildSppNeighbours(model_, fb.tris, opt.kernel, cam.eye, &fb.nbrs, &fb.tri_nbr, &fb.node_index);
+  MakeScreenTriangles(fc, &fb, &st);
+  RasterBands(fc, &fb, out, &st);
   if (stats) *stats = st;
 }
 

@@ -50,6 +50,7 @@
 
 #include <array>
 #include <cstdint>
+#include <memory>
 #include <optional>
 #include <string_view>
 #include <vector>
@@ -128,27 +129,48 @@ struct SppNeighbours {
   double r2 = 0;  // linear-large radius^2 (chord)
 };
 
+// BuildSppNeighbours' node -> table entry hash, kept by a caller that wants
+// no allocation from call to call.
+struct SppNodeIndex {
+  struct Slot {
+    uint64_t key;
+    int value;
+  };
+  std::vector<Slot> slots;
+};
+
 // The neighbour tables of `tris`' nodes for `kernel` (nothing for constant):
 // *tables gets one entry per distinct node, (*tri_table)[i] the entry of
-// tris[i] (-1 for constant). Both are overwritten (capacity is reused).
+// tris[i] (-1 for constant). Both are overwritten (capacity is reused; so is
+// *index's, if given).
 void BuildSppNeighbours(const model::SppModel& model, const std::vector<SppTriangle>& tris, SppKernel kernel,
-                        const glm::dvec3& eye, std::vector<SppNeighbours>* tables, std::vector<int>* tri_table);
+                        const glm::dvec3& eye, std::vector<SppNeighbours>* tables, std::vector<int>* tri_table,
+                        SppNodeIndex* index = nullptr);
+
+struct SppFrameBuffers;  // render_spp.cc: one frame's working buffers
 
 // Holds per-pencil lookups for a model; the model must outlive it. Render is
-// const and may run from several threads. The frame's working buffers
-// (triangles, neighbour tables, screen triangles, bins) are kept per calling
-// thread and reused, so only the returned Image is allocated per frame (none
-// with the Image* overload); the
+// const and may run from several threads. The renderer holds the frame's
+// working buffers (triangles, neighbour tables, screen triangles, bins,
+// march caches) and reuses them from frame to frame: once they have grown to
+// a view's size, a frame allocates nothing but the returned Image (nothing
+// with the Image* overload). A Render that finds them in use by another
+// thread's Render uses buffers of its own for that frame. The
 // depth-correction marches and the rasterisation run on the worker pool
 // (common/util/parallel.h), in fixed blocks: the image does not depend on the
 // thread count.
 class SppRenderer {
  public:
   explicit SppRenderer(const model::SppModel& model);
+  ~SppRenderer();
+  SppRenderer(SppRenderer&&) noexcept;
   Image Render(const Camera& camera, const SppRenderOptions& options, SppRenderStats* stats = nullptr) const;
   // The same into *out, reusing its storage (a frame loop that keeps its
   // Image allocates nothing per frame).
   void Render(const Camera& camera, const SppRenderOptions& options, Image* out, SppRenderStats* stats = nullptr) const;
+  // Bytes reserved by the held frame buffers (sum of capacities): stays the
+  // same over repeated frames of views it has already drawn.
+  size_t BufferCapacityBytes() const;
 
   // Internal per-pencil data (public for the implementation's helpers).
   struct LayerView {
@@ -168,8 +190,10 @@ class SppRenderer {
   };
 
  private:
+  struct HeldBuffers;
   const model::SppModel& model_;
   std::vector<PencilView> views_;
+  std::unique_ptr<HeldBuffers> buffers_;
 };
 
 // Convenience: SppRenderer(model).Render(...).

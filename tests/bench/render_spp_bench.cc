@@ -11,8 +11,10 @@
 // without depth correction) beside Embree's 1-spp shaded trace of the same
 // mesh and view (RenderGroundTruth, supersample 1: `lftool truth
 // --supersample 1`), all cores.
+#include <cstdio>
 #include <cstdlib>
 #include <memory>
+#include <string>
 
 #include <benchmark/benchmark.h>
 
@@ -22,9 +24,18 @@
 #include "common/acquire/tracer.h"
 #include "common/codec/model_file.h"
 #include "common/render/render_spp.h"
+#include "common/util/checksum.h"
 #include "common/util/parallel.h"
 
 namespace {
+
+// The frame's CRC-32C over its float pixels, as a label ("crc=xxxxxxxx"):
+// identical images across builds and options have identical labels.
+std::string CrcLabel(const lf::Image& img) {
+  char crc[32];
+  std::snprintf(crc, sizeof crc, "crc=%08x", lf::Crc32c(img.rgb.data(), img.rgb.size() * sizeof(float)));
+  return crc;
+}
 
 const lf::model::SppModel& Model() {
   static std::unique_ptr<lf::model::SppModel> m = [] {
@@ -66,6 +77,7 @@ void Render(benchmark::State& state, lf::SppKernel kernel, bool dc, bool measure
   state.counters["fps"] = benchmark::Counter(static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
   state.counters["triangles"] = static_cast<double>(st.triangles);
   state.counters["pencils"] = static_cast<double>(st.pencils_drawn);
+  state.SetLabel(CrcLabel(img));
 }
 
 void BM_SppConstant(benchmark::State& s) { Render(s, lf::SppKernel::kConstant, false); }
@@ -116,6 +128,7 @@ const Mesh& MeshData() {
   return m;
 }
 
+// Args: pool (0) or a thread start per loop (1); threads (0 = all cores).
 void MeshFrame(benchmark::State& state, bool dc) {
   const Mesh& m = MeshData();
   lf::SppRenderer r(*m.model);
@@ -123,6 +136,7 @@ void MeshFrame(benchmark::State& state, bool dc) {
   lf::SppRenderOptions o;
   o.kernel = lf::SppKernel::kLinearLarge;
   o.depth_correct = dc;
+  o.threads = static_cast<int>(state.range(1));
   lf::SppRenderStats st;
   lf::SetParallelUsePool(state.range(0) == 0);
   lf::Image img;
@@ -136,31 +150,43 @@ void MeshFrame(benchmark::State& state, bool dc) {
   state.counters["pencils"] = static_cast<double>(st.pencils_drawn);
   state.counters["march_steps"] = static_cast<double>(st.march_steps);
   state.counters["level"] = st.level_drawn;
+  state.counters["marches"] = static_cast<double>(st.marches);
+  state.SetLabel(CrcLabel(img));
 }
 void BM_MeshLinearLarge(benchmark::State& s) { MeshFrame(s, false); }
 void BM_MeshLinearLargeDepthCorrected(benchmark::State& s) { MeshFrame(s, true); }
+// Arg: threads (0 = all cores).
 void BM_MeshEmbreeTrace1spp(benchmark::State& state) {
   const Mesh& m = MeshData();
   lf::Camera cam = lf::StandardViewpoints(512, 512)[0];
   for (auto _ : state) {
-    lf::Image img = lf::RenderGroundTruth(*m.tracer, cam, 0, 1);
+    lf::Image img = lf::RenderGroundTruth(*m.tracer, cam, static_cast<int>(state.range(0)), 1);
     benchmark::DoNotOptimize(img.rgb.data());
   }
 }
 
 const bool kMeshRegistered = [] {
   if (!std::getenv("LF_SPP_BENCH_MODEL") || !std::getenv("LF_SPP_BENCH_SCENE")) return false;
+  // Process CPU time beside wall-clock time: on a shared machine the CPU
+  // time of all threads is the steadier measure of the work a frame takes.
   benchmark::RegisterBenchmark("BM_MeshEmbreeTrace1spp", BM_MeshEmbreeTrace1spp)
-      ->Unit(benchmark::kMillisecond)
-      ->UseRealTime();
-  benchmark::RegisterBenchmark("BM_MeshLinearLarge", BM_MeshLinearLarge)
-      ->Arg(0)
-      ->Unit(benchmark::kMillisecond)
-      ->UseRealTime();
-  benchmark::RegisterBenchmark("BM_MeshLinearLargeDepthCorrected", BM_MeshLinearLargeDepthCorrected)
       ->Arg(0)
       ->Arg(1)
       ->Unit(benchmark::kMillisecond)
+      ->MeasureProcessCPUTime()
+      ->UseRealTime();
+  benchmark::RegisterBenchmark("BM_MeshLinearLarge", BM_MeshLinearLarge)
+      ->Args({0, 0})
+      ->Args({0, 1})
+      ->Unit(benchmark::kMillisecond)
+      ->MeasureProcessCPUTime()
+      ->UseRealTime();
+  benchmark::RegisterBenchmark("BM_MeshLinearLargeDepthCorrected", BM_MeshLinearLargeDepthCorrected)
+      ->Args({0, 0})
+      ->Args({1, 0})
+      ->Args({0, 1})
+      ->Unit(benchmark::kMillisecond)
+      ->MeasureProcessCPUTime()
       ->UseRealTime();
   return true;
 }();

@@ -4,16 +4,93 @@
 // image of another size, and CollectSppTrianglesInto.
 #include <gtest/gtest.h>
 
+#include <atomic>
+#include <cstdio>
+#include <cstdlib>
+#include <new>
+#include <string>
+
 #include "common/acquire/ground_truth.h"
 #include "common/render/render_spp.h"
+#include "common/util/checksum.h"
 #include "common/util/parallel.h"
 #include "tests/model/spp_test_util.h"
+
+// Every allocation of the process is counted (the frame test below asserts
+// that a warm frame makes none).
+namespace {
+std::atomic<int64_t> g_allocations{0};
+}  // namespace
+void* operator new(size_t n) {
+  g_allocations.fetch_add(1, std::memory_order_relaxed);
+  if (void* p = std::malloc(n ? n : 1)) return p;
+  throw std::bad_alloc();
+}
+void* operator new[](size_t n) { return operator new(n); }
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete[](void* p) noexcept { std::free(p); }
+void operator delete(void* p, size_t) noexcept { std::free(p); }
+void operator delete[](void* p, size_t) noexcept { std::free(p); }
 
 namespace lf {
 namespace {
 
-TEST(SppRenderReuse, PoolSpawnSerialAndReusedBuffersAreBitIdentical) {
+const model::SppModel& TorusModel() {
   static model::SppModel m = testing::MustLoad(testing::MustBuild("torus", testing::Tiny(2, 32)).file);
+  return m;
+}
+
+// Frame CRC-32Cs (float pixels) of the renderer before its frame buffers
+// moved into the renderer, the worker pool became a class and the
+// rasteriser was split: 3 kernels x (proxy, depth-corrected) x views 0 and 3
+// of a level-2 torus, 96x80. Changing any of them changes a frame.
+TEST(SppRenderReuse, FramesMatchTheRecordedCrcs) {
+  const auto& m = TorusModel();
+  SppRenderer r(m);
+  const auto views = StandardViewpoints(96, 80);
+  std::string got;
+  for (SppKernel k : {SppKernel::kConstant, SppKernel::kLinearSmall, SppKernel::kLinearLarge})
+    for (bool dc : {false, true})
+      for (int v : {0, 3}) {
+        SppRenderOptions o;
+        o.kernel = k;
+        o.depth_correct = dc;
+        Image img = r.Render(views[v], o);
+        char buf[16];
+        std::snprintf(buf, sizeof buf, "%08x ", Crc32c(img.rgb.data(), img.rgb.size() * sizeof(float)));
+        got += buf;
+      }
+  EXPECT_EQ(got, "9d1bec35 9983714c 78a06a8e 955151da ecff7c3a 62265248 c9f74101 70086cb3 e36411b2 98217b87 ba88d820 10ed31e4 ");
+}
+
+// Frames on one renderer reuse its buffers: after the first frame of each
+// view, frames allocate nothing (the pool's workers are running by then, and
+// the Image* overload reuses the image) and the buffers' capacity stays the
+// same.
+TEST(SppRenderReuse, WarmFramesAllocateNothing) {
+  const auto& m = TorusModel();
+  SppRenderer r(m);
+  const auto views = StandardViewpoints(96, 80);
+  Image img;
+  for (SppKernel k : {SppKernel::kConstant, SppKernel::kLinearSmall, SppKernel::kLinearLarge})
+    for (bool dc : {false, true}) {
+      SppRenderOptions o;
+      o.kernel = k;
+      o.depth_correct = dc;
+      o.threads = 2;
+      for (int v : {0, 3, 5}) r.Render(views[v], o, &img);  // warm: the buffers grow to these views
+      const size_t capacity = r.BufferCapacityBytes();
+      ASSERT_GT(capacity, 0u);
+      const int64_t before = g_allocations.load();
+      for (int round = 0; round < 3; ++round)
+        for (int v : {5, 0, 3}) r.Render(views[v], o, &img);
+      EXPECT_EQ(g_allocations.load() - before, 0) << SppKernelName(k) << " dc " << dc;
+      EXPECT_EQ(r.BufferCapacityBytes(), capacity) << SppKernelName(k) << " dc " << dc;
+    }
+}
+
+TEST(SppRenderReuse, PoolSpawnSerialAndReusedBuffersAreBitIdentical) {
+  const auto& m = TorusModel();
   ASSERT_TRUE(m.has_depth());
   SppRenderer r(m);
   const auto views = StandardViewpoints(96, 80);
