@@ -240,7 +240,6 @@ struct ScreenTri {
   glm::dvec3 x[3];    // corner points
   glm::dvec3 c[3];    // the node's corner directions (linear-small)
   double hit[3];      // depth correction: 1 where the corner ray met the surface
-  uint32_t live;      // linear-large: bit i set if neighbour i can weigh > 0 in the triangle
 };
 
 using Neighbours = SppNeighbours;
@@ -453,25 +452,6 @@ struct FrameContext {
   bool dc;
 };
 
-// Linear-large: the neighbours of `nb` that can get a positive weight
-// somewhere in the spherical triangle of line directions `dirs` (bit i for
-// neighbour i). The triangle lies in the cap around its centroid m reaching
-// its farthest corner, so |w - d_q| >= |m - d_q| - rad for every w in it;
-// neighbours with |m - d_q| - rad clearly above R can only get weight 0 (the
-// margin covers rounding of the pixel directions), so skipping them changes
-// no pixel.
-uint32_t LiveNeighbours(const FrameContext& fc, const Neighbours* nb, const glm::dvec3* dirs) {
-  if (fc.opt.kernel != SppKernel::kLinearLarge || !nb) return ~uint32_t{0};
-  glm::dvec3 m = glm::normalize(dirs[0] + dirs[1] + dirs[2]);
-  double rad = 0;
-  for (int k = 0; k < 3; ++k) rad = std::max(rad, glm::length(dirs[k] - m));
-  const double reach = std::sqrt(nb->r2) * (1.0 + 1e-6) + rad + 1e-9;
-  uint32_t live = 0;
-  for (int i = 0; i < nb->count; ++i)
-    if (glm::length(m - (*fc.views)[nb->pencil[i]].d) <= reach) live |= 1u << i;
-  return live;
-}
-
 // Shades one pixel: line direction w (unit, towards the eye), eye ray r = -w,
 // p's interpolated texel coordinates uv and surface/proxy point x.
 template <SppKernel K>
@@ -525,7 +505,6 @@ inline glm::vec3 Shade(const FrameContext& fc, const ScreenTri& t, const Neighbo
       glm::vec3 acc = wp * cp;
       float wsum = wp;
       for (int i = 0; i < nb->count; ++i) {
-        if (!(t.live >> i & 1u)) continue;
         int q = nb->pencil[i];
         const auto& vq = views[q];
         double u = 1.0 - glm::dot(w - vq.d, w - vq.d) / nb->r2;
@@ -708,51 +687,58 @@ struct Corner {
 // (0,0), (256,0), (0,256); a midpoint at its endpoints' mean). A corner on an
 // edge shared by two sub-triangles is marched once; Midpoint is symmetric and
 // a fixed function of the edge's endpoints, so the corner is the one either
-// side would march. Open addressing with a stamp per pencil (no clearing).
+// side would march. The corners are stored densely; the index is open
+// addressing over a table sized to the current triangle (small triangles stay
+// in L1), slots current when they carry this triangle's stamp (no clearing).
 class CornerCache {
  public:
   void NextTriangle() {
+    dense_.clear();
+    size_ = kStartSize;
+    if (index_.size() < size_) index_.assign(size_, 0);
     ++stamp_;
-    count_ = 0;
   }
-  // The entry of lattice point `key`; *found tells whether it holds a corner.
-  Corner* Find(uint32_t key, bool* found) {
-    if (slots_.empty() || 2 * (count_ + 1) > slots_.size()) Grow();
-    size_t mask = slots_.size() - 1;
-    size_t pos = (key * 0x9E3779B1u) >> 8 & mask;
-    while (slots_[pos].stamp == stamp_ && slots_[pos].key != key) pos = (pos + 1) & mask;
-    Slot& s = slots_[pos];
-    *found = s.stamp == stamp_;
-    if (!*found) {
-      s.stamp = stamp_;
-      s.key = key;
-      ++count_;
+  // The corner of lattice point `key`, or null (then Add it).
+  const Corner* Find(uint32_t key) const {
+    const size_t mask = size_ - 1;
+    for (size_t pos = Hash(key) & mask;; pos = (pos + 1) & mask) {
+      uint64_t slot = index_[pos];
+      if (static_cast<uint32_t>(slot >> 32) != stamp_) return nullptr;
+      const Entry& e = dense_[static_cast<uint32_t>(slot)];
+      if (e.key == key) return &e.corner;
     }
-    return &s.corner;
   }
-  size_t capacity_bytes() const { return slots_.capacity() * sizeof(Slot); }
+  // REQUIRES: Find(key) is null.
+  void Add(uint32_t key, const Corner& c) {
+    dense_.push_back(Entry{key, c});
+    if (2 * dense_.size() > size_) {
+      size_ *= 2;
+      if (index_.size() < size_) index_.assign(size_, 0);
+      ++stamp_;  // re-index every corner of this triangle at the new size
+      for (size_t i = 0; i < dense_.size(); ++i) Insert(dense_[i].key, static_cast<uint32_t>(i));
+    } else {
+      Insert(key, static_cast<uint32_t>(dense_.size() - 1));
+    }
+  }
+  size_t capacity_bytes() const { return index_.capacity() * sizeof(uint64_t) + dense_.capacity() * sizeof(Entry); }
 
  private:
-  struct Slot {
-    uint32_t stamp = 0, key = 0;
+  static constexpr size_t kStartSize = 1024;
+  struct Entry {
+    uint32_t key;
     Corner corner;
   };
-  void Grow() {
-    std::vector<Slot> old;
-    old.swap(slots_);
-    slots_.assign(std::max<size_t>(1024, 2 * old.size()), Slot{});
-    const uint32_t cur = stamp_;
-    ++stamp_;  // every new slot (stamp 0) and no old one is current
-    count_ = 0;
-    for (const Slot& o : old)
-      if (o.stamp == cur) {
-        bool found;
-        *Find(o.key, &found) = o.corner;
-      }
+  static size_t Hash(uint32_t key) { return (key * 0x9E3779B1u) >> 8; }
+  void Insert(uint32_t key, uint32_t value) {
+    const size_t mask = size_ - 1;
+    size_t pos = Hash(key) & mask;
+    while (static_cast<uint32_t>(index_[pos] >> 32) == stamp_) pos = (pos + 1) & mask;
+    index_[pos] = uint64_t{stamp_} << 32 | value;
   }
-  std::vector<Slot> slots_;
-  uint32_t stamp_ = 1;
-  size_t count_ = 0;
+  std::vector<uint64_t> index_;  // stamp << 32 | index into dense_
+  std::vector<Entry> dense_;
+  size_t size_ = kStartSize;
+  uint32_t stamp_ = 0;
 };
 
 constexpr uint32_t kLattice = 1u << kMaxSplitDepth;  // lattice steps along a pencil triangle's edge
@@ -766,9 +752,8 @@ struct LatticeCorner {
 class DepthCorrector {
  public:
   DepthCorrector(const FrameContext& fc, const SppRenderer::PencilView& v, const SppTriangle& t, int nbr,
-                 const Neighbours* nb, const geometry::Corners& node_c, CornerCache* cache,
-                 std::vector<ScreenTri>* out)
-      : fc_(fc), v_(v), l_(v.layers[t.layer]), t_(t), nbr_(nbr), nb_(nb), node_c_(node_c), cache_(cache),
+                 const geometry::Corners& node_c, CornerCache* cache, std::vector<ScreenTri>* out)
+      : fc_(fc), v_(v), l_(v.layers[t.layer]), t_(t), nbr_(nbr), node_c_(node_c), cache_(cache),
         out_(out), ztol_(fc.opt.depth_tolerance * v.texel) {}
 
   void Run(int64_t* marches, int64_t* steps) {
@@ -798,10 +783,13 @@ class DepthCorrector {
     LatticeCorner m;
     m.i = (p.i + q.i) / 2;
     m.j = (p.j + q.j) / 2;
-    bool found = false;
-    Corner* slot = cache_->Find(m.i * (kLattice + 1) + m.j, &found);
-    if (!found) *slot = Make(geometry::Midpoint(p.c.dir, q.c.dir));
-    m.c = *slot;
+    const uint32_t key = m.i * (kLattice + 1) + m.j;
+    if (const Corner* c = cache_->Find(key)) {
+      m.c = *c;
+    } else {
+      m.c = Make(geometry::Midpoint(p.c.dir, q.c.dir));
+      cache_->Add(key, m.c);
+    }
     return m;
   }
   bool WantsSplit(const Corner& a, const Corner& b, const Corner& c, int depth) const {
@@ -828,7 +816,6 @@ class DepthCorrector {
     s.layer = t_.layer;
     s.nbr = nbr_;
     const Corner* cs[3] = {&a.c, &b.c, &c.c};
-    glm::dvec3 dirs[3];
     for (int k = 0; k < 3; ++k) {
       s.scr[k] = cs[k]->scr;
       s.inv_z[k] = 1.0 / cs[k]->vz;
@@ -836,9 +823,7 @@ class DepthCorrector {
       s.x[k] = cs[k]->x;
       s.c[k] = node_c_[k];
       s.hit[k] = cs[k]->hit ? 1.0 : 0.0;
-      dirs[k] = cs[k]->dir;
     }
-    s.live = LiveNeighbours(fc_, nb_, dirs);
     out_->push_back(s);
   }
 
@@ -847,7 +832,6 @@ class DepthCorrector {
   const SppRenderer::LayerView& l_;
   const SppTriangle& t_;
   const int nbr_;
-  const Neighbours* nb_;
   const geometry::Corners& node_c_;
   CornerCache* cache_;
   std::vector<ScreenTri>* out_;
@@ -856,8 +840,7 @@ class DepthCorrector {
 };
 
 // The screen triangle of a pencil triangle without depth correction.
-ScreenTri ProxyScreenTri(const FrameContext& fc, const SppTriangle& t, int nbr, const Neighbours* nb,
-                         const geometry::Corners& node_c) {
+ScreenTri ProxyScreenTri(const SppTriangle& t, int nbr, const geometry::Corners& node_c) {
   ScreenTri s;
   s.pencil = t.pencil;
   s.layer = t.layer;
@@ -870,7 +853,6 @@ ScreenTri ProxyScreenTri(const FrameContext& fc, const SppTriangle& t, int nbr, 
     s.c[k] = node_c[k];
     s.hit[k] = 1.0;
   }
-  s.live = LiveNeighbours(fc, nb, t.dirs.data());
   return s;
 }
 
@@ -937,15 +919,14 @@ void MakeScreenTriangles(const FrameContext& fc, SppFrameBuffers* fb, SppRenderS
     for (int64_t i = fc.dc ? b * kTriBlock : 0; i < i_end; ++i) {
       const SppTriangle& t = tris[i];
       const int nbr = fb->tri_nbr[i];
-      const Neighbours* nb = nbr >= 0 ? &fb->nbrs[nbr] : nullptr;
       // The node's corners: only the linear-small kernel's barycentrics need them.
       geometry::Corners node_c{};
       if (fc.opt.kernel == SppKernel::kLinearSmall) node_c = geometry::PatchCorners(Generator::kSPP, t.node);
       if (!fc.dc) {
-        out.push_back(ProxyScreenTri(fc, t, nbr, nb, node_c));
+        out.push_back(ProxyScreenTri(t, nbr, node_c));
         continue;
       }
-      DepthCorrector(fc, (*fc.views)[t.pencil], t, nbr, nb, node_c, cache, &out)
+      DepthCorrector(fc, (*fc.views)[t.pencil], t, nbr, node_c, cache, &out)
           .Run(&fb->block_marches[b], &fb->block_steps[b]);
     }
   };

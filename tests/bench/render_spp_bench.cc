@@ -68,6 +68,7 @@ void Render(benchmark::State& state, lf::SppKernel kernel, bool dc, bool measure
   lf::SppRenderStats st;
   lf::SetParallelUsePool(state.range(1) == 0);
   lf::Image img;
+  r.Render(cam, o, &img, &st);  // warm-up: the renderer's buffers and the image grow to this view
   for (auto _ : state) {
     r.Render(cam, o, &img, &st);
     benchmark::DoNotOptimize(img.rgb.data());
@@ -140,6 +141,7 @@ void MeshFrame(benchmark::State& state, bool dc) {
   lf::SppRenderStats st;
   lf::SetParallelUsePool(state.range(0) == 0);
   lf::Image img;
+  r.Render(cam, o, &img, &st);  // warm-up: the renderer's buffers and the image grow to this view
   for (auto _ : state) {
     r.Render(cam, o, &img, &st);
     benchmark::DoNotOptimize(img.rgb.data());
