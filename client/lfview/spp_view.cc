@@ -916,7 +916,7 @@ class SppView final : public ModelView {
   // Node records of the frame's triangles (linear kernels; layouts above).
   // False when they exceed the GL's buffer-texture size.
   bool BuildNodeRecords(const Camera& camera) {
-    BuildSppNeighbours(*model_, tris_, kernel_, camera.eye, &nbrs_, &tri_nbr_);
+    BuildSppNeighbours(*model_, tris_, kernel_, camera.eye, &nbrs_, &tri_nbr_, &node_index_);
     const bool small = kernel_ == SppKernel::kLinearSmall;
     const int stride = 4 * kSmallNodeTexels;
     node_records_.assign(small ? nbrs_.size() * stride : 0, -1.0f);
@@ -1230,6 +1230,7 @@ class SppView final : public ModelView {
   std::vector<SppTriangle> tris_;
   std::vector<SppNeighbours> nbrs_;
   std::vector<int> tri_nbr_;
+  SppNodeIndex node_index_;  // BuildSppNeighbours' hash, reused from frame to frame
   std::vector<float> node_records_;
   std::vector<char> node_seen_;
   struct Candidate {

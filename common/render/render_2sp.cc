@@ -80,6 +80,142 @@ inline void DualSamples(const Locator& loc, const glm::dvec3& p, int level, Patc
   geometry::Corners t{centre, ri, rj};
   Barycentric(p, t, w);
 }
+// The constants of one frame.
+struct Frame2sp {
+  const model::TwoSphereModel* m;
+  const Locator* loc;
+  const float* lut;
+  glm::dvec3 eye;
+  int deepest;
+  bool prefilter, linear;
+  double pixel_angle;  // radians near the view centre; footprint = distance x angle
+  double log2_edge0;
+  double fp_deepest, fp_fast;  // footprints at most these give the deepest level
+};
+
+// The level a pixel's line is drawn at: the deepest, or coarser where the
+// pixel's footprint on the sphere is larger than that level's patches.
+inline int PixelLevel(const Frame2sp& fr, const geometry::SphereHit& hit) {
+  int level = fr.deepest;
+  if (!fr.prefilter) return level;
+  glm::dvec3 d = hit.exit - hit.entry;
+  double t = hit.t_entry > 0 ? hit.t_entry : hit.t_exit;
+  // |o + t d - o| = t |d_pixel|; recover |d_pixel| from the chord.
+  double chord_t = hit.t_exit - hit.t_entry;
+  // Most pixels of a close view: the footprint is clearly below fp_deepest,
+  // decided without sqrt, division or log2 (squares with a further 1e-6
+  // margin; inf/NaN fall through to the formula, which then gives the same
+  // level as always).
+  const double ta = t * fr.pixel_angle, tb = fr.fp_fast * chord_t;
+  if (chord_t > 0 && ta * ta * glm::dot(d, d) <= tb * tb) return level;
+  double dl = glm::length(d);
+  double dist = chord_t > 0 ? t * dl / chord_t : glm::length(hit.entry - fr.eye);
+  double fp = dist * fr.pixel_angle;
+  if (fp > 0 && !(fp <= fr.fp_deepest)) {
+    double l = std::floor(fr.log2_edge0 - std::log2(fp) + 0.5);
+    if (l < level) level = l < 0 ? 0 : static_cast<int>(l);
+  }
+  return level;
+}
+
+// Renders the pixels of a block of rows, in raster order. The entry and exit
+// points of a row are located together (Locator::LocateBatch, one call per
+// run of pixels at the same level), then shaded; flushed when the row changes
+// or the buffer fills. No allocation: fixed buffers.
+class RowBlock {
+ public:
+  RowBlock(const Frame2sp& fr, Image* out) : fr_(fr), out_(out) {
+    for (auto& h : hv_) h.id = PatchId::None();
+  }
+  void Add(int x, int y, const geometry::SphereHit& hit) {
+    const int level = PixelLevel(fr_, hit);
+    ++hits;
+    level_sum += level;
+    if (level > used) used = level;
+    if ((y != row_y_ || count_ == kRowBuf) && count_ > 0) Flush();
+    row_y_ = y;
+    xs_[count_] = x;
+    lvs_[count_] = level;
+    ent_[count_] = hit.entry;
+    ext_[count_++] = hit.exit;
+  }
+  void Finish() {
+    if (count_ > 0) Flush();
+  }
+
+  int64_t hits = 0, lookups = 0, level_sum = 0;
+  int used = -1;
+
+ private:
+  static constexpr int kRowBuf = 256;
+
+  void Flush() {
+    for (int a = 0; a < count_;) {
+      int b = a + 1;
+      while (b < count_ && lvs_[b] == lvs_[a]) ++b;
+      fr_.loc->LocateBatch(ent_ + a, static_cast<size_t>(b - a), lvs_[a], ids_s_ + a);
+      fr_.loc->LocateBatch(ext_ + a, static_cast<size_t>(b - a), lvs_[a], ids_e_ + a);
+      a = b;
+    }
+    for (int i = 0; i < count_; ++i) Shade(xs_[i], row_y_, lvs_[i], ent_[i], ext_[i], ids_s_[i], ids_e_[i]);
+    count_ = 0;
+  }
+
+  // A pixel's colour from its line's two patches.
+  void Shade(int x, int y, int level, const glm::dvec3& entry, const glm::dvec3& exit, PatchId s, PatchId e) {
+    float* px = out_->at(x, y);
+    if (s.is_none() || e.is_none()) return;
+    const float* lut = fr_.lut;
+    if (!fr_.linear) {
+      // The last lookup (Lookup is a pure function of its arguments):
+      // neighbouring pixels often name the same line.
+      if (s != last_s_ || e != last_e_ || level != last_level_) {
+        last_rgb_ = fr_.m->Lookup(s, e, level);
+        last_s_ = s;
+        last_e_ = e;
+        last_level_ = level;
+      }
+      ++lookups;
+      px[0] = lut[last_rgb_ & 255];
+      px[1] = lut[(last_rgb_ >> 8) & 255];
+      px[2] = lut[(last_rgb_ >> 16) & 255];
+      return;
+    }
+    const Locator& loc = *fr_.loc;
+    PatchId vs[3], ve[3];
+    double ws[3], we[3];
+    DualSamples(loc, entry, level, s, loc.CornersOf(s), &hv_[0], vs, ws);
+    DualSamples(loc, exit, level, e, loc.CornersOf(e), &hv_[3], ve, we);
+    float r = 0, g = 0, b = 0;
+    for (int i = 0; i < 3; ++i) {
+      if (ws[i] == 0) continue;
+      for (int j = 0; j < 3; ++j) {
+        float w = static_cast<float>(ws[i] * we[j]);
+        if (w == 0) continue;
+        uint32_t rgb = fr_.m->Lookup(vs[i], ve[j], level);
+        ++lookups;
+        r += w * lut[rgb & 255];
+        g += w * lut[(rgb >> 8) & 255];
+        b += w * lut[(rgb >> 16) & 255];
+      }
+    }
+    px[0] = r;
+    px[1] = g;
+    px[2] = b;
+  }
+
+  const Frame2sp& fr_;
+  Image* out_;
+  Locator::Hint hv_[6];
+  PatchId last_s_ = PatchId::None(), last_e_ = PatchId::None();
+  int last_level_ = -1;
+  uint32_t last_rgb_ = 0;
+  glm::dvec3 ent_[kRowBuf], ext_[kRowBuf];
+  PatchId ids_s_[kRowBuf], ids_e_[kRowBuf];
+  int xs_[kRowBuf], lvs_[kRowBuf];
+  int row_y_ = -1, count_ = 0;
+};
+
 }  // namespace
 
 void TwoSphereRenderer::Render(const Camera& cam, const TwoSphereRenderOptions& o, Image* out,
@@ -107,131 +243,34 @@ void TwoSphereRenderer::Render(const Camera& cam, const TwoSphereRenderOptions& 
   deepest = std::min(deepest, locator_->max_level());
   const geometry::SphereRaster raster(cam);
   const Camera::Frame& f = raster.frame();
-  // Pixel angle (radians) near the view centre; footprint = distance x angle.
-  const double pixel_angle = 2.0 * f.tan_half_y / cam.height * std::max(o.footprint_scale, 1e-6);
-  const bool prefilter = o.prefilter;
-  const bool linear = o.kernel == TwoSphereKernel::kLinear;
-  const double log2_edge0 = std::log2(edge0_);
-  // Footprints at most this give level >= deepest in the formula below
+  Frame2sp fr;
+  fr.m = &model_;
+  fr.loc = locator_.get();
+  fr.lut = lut_.data();
+  fr.eye = cam.eye;
+  fr.deepest = deepest;
+  fr.prefilter = o.prefilter;
+  fr.linear = o.kernel == TwoSphereKernel::kLinear;
+  fr.pixel_angle = 2.0 * f.tan_half_y / cam.height * std::max(o.footprint_scale, 1e-6);
+  fr.log2_edge0 = std::log2(edge0_);
+  // Footprints at most this give level >= deepest in PixelLevel's formula
   // (with a 1e-6 relative margin, far above its rounding): no log2 needed.
-  const double fp_deepest = std::exp2(log2_edge0 + 0.5 - deepest) * (1.0 - 1e-6);
-  const double fp_fast = fp_deepest * (1.0 - 1e-6);
-  const float* lut = lut_.data();
-  const model::TwoSphereModel& m = model_;
-  const Locator& loc = *locator_;
+  fr.fp_deepest = std::exp2(fr.log2_edge0 + 0.5 - deepest) * (1.0 - 1e-6);
+  fr.fp_fast = fr.fp_deepest * (1.0 - 1e-6);
   std::atomic<int64_t> hit_total{0}, lookup_total{0}, level_sum_total{0};
   std::atomic<int> deepest_used{-1};
   constexpr int kRowsPerBlock = 4;
   ParallelForBlocks(cam.height, kRowsPerBlock, o.threads, [&](int64_t y0, int64_t y1) {
     fill_background(static_cast<size_t>(y0) * cam.width, static_cast<size_t>(y1) * cam.width);
-    Locator::Hint hv[6];
-    for (auto& h : hv) h.id = PatchId::None();
-    // The last constant-kernel lookup (Lookup is a pure function of its
-    // arguments): neighbouring pixels often name the same line.
-    PatchId last_s = PatchId::None(), last_e = PatchId::None();
-    int last_level = -1;
-    uint32_t last_rgb = 0;
-    int64_t hits = 0, lookups = 0, level_sum = 0;
-    int used = -1;
-    // A pixel's colour from its line's two patches (the per-pixel part).
-    auto shade = [&](int x, int y, int level, const glm::dvec3& entry, const glm::dvec3& exit, PatchId s,
-                     PatchId e) {
-          float* px = out->at(x, y);
-          if (s.is_none() || e.is_none()) return;
-          if (!linear) {
-            if (s != last_s || e != last_e || level != last_level) {
-              last_rgb = m.Lookup(s, e, level);
-              last_s = s;
-              last_e = e;
-              last_level = level;
-            }
-            ++lookups;
-            px[0] = lut[last_rgb & 255];
-            px[1] = lut[(last_rgb >> 8) & 255];
-            px[2] = lut[(last_rgb >> 16) & 255];
-            return;
-          }
-          PatchId vs[3], ve[3];
-          double ws[3], we[3];
-          DualSamples(loc, entry, level, s, loc.CornersOf(s), &hv[0], vs, ws);
-          DualSamples(loc, exit, level, e, loc.CornersOf(e), &hv[3], ve, we);
-          float r = 0, g = 0, b = 0;
-          for (int i = 0; i < 3; ++i) {
-            if (ws[i] == 0) continue;
-            for (int j = 0; j < 3; ++j) {
-              float w = static_cast<float>(ws[i] * we[j]);
-              if (w == 0) continue;
-              uint32_t rgb = m.Lookup(vs[i], ve[j], level);
-              ++lookups;
-              r += w * lut[rgb & 255];
-              g += w * lut[(rgb >> 8) & 255];
-              b += w * lut[(rgb >> 16) & 255];
-            }
-          }
-          px[0] = r;
-          px[1] = g;
-          px[2] = b;
-    };
-    // The entry and exit points of a row are located together
-    // (Locator::LocateBatch, one call per run of pixels at the same level),
-    // then shaded in raster order; flushed when the row changes or the
-    // buffer fills. No allocation: fixed buffers on the stack.
-    constexpr int kRowBuf = 256;
-    glm::dvec3 ent[kRowBuf], ext[kRowBuf];
-    PatchId ids_s[kRowBuf], ids_e[kRowBuf];
-    int xs[kRowBuf], lvs[kRowBuf];
-    int row_y = -1, count = 0;
-    auto flush = [&] {
-      for (int a = 0; a < count;) {
-        int b = a + 1;
-        while (b < count && lvs[b] == lvs[a]) ++b;
-        loc.LocateBatch(ent + a, static_cast<size_t>(b - a), lvs[a], ids_s + a);
-        loc.LocateBatch(ext + a, static_cast<size_t>(b - a), lvs[a], ids_e + a);
-        a = b;
-      }
-      for (int i = 0; i < count; ++i) shade(xs[i], row_y, lvs[i], ent[i], ext[i], ids_s[i], ids_e[i]);
-      count = 0;
-    };
-    raster.Run(
-        [&](int x, int y, const geometry::SphereHit& hit) {
-          int level = deepest;
-          if (prefilter) {
-            glm::dvec3 d = hit.exit - hit.entry;
-            double t = hit.t_entry > 0 ? hit.t_entry : hit.t_exit;
-            // |o + t d - o| = t |d_pixel|; recover |d_pixel| from the chord.
-            double chord_t = hit.t_exit - hit.t_entry;
-            // Most pixels of a close view: the footprint is clearly below
-            // fp_deepest, decided without sqrt, division or log2 (squares
-            // with a further 1e-6 margin; inf/NaN fall through to the
-            // formula, which then gives the same level as always).
-            const double ta = t * pixel_angle, tb = fp_fast * chord_t;
-            if (!(chord_t > 0 && ta * ta * glm::dot(d, d) <= tb * tb)) {
-              double dl = glm::length(d);
-              double dist = chord_t > 0 ? t * dl / chord_t : glm::length(hit.entry - cam.eye);
-              double fp = dist * pixel_angle;
-              if (fp > 0 && !(fp <= fp_deepest)) {
-                double l = std::floor(log2_edge0 - std::log2(fp) + 0.5);
-                if (l < level) level = l < 0 ? 0 : static_cast<int>(l);
-              }
-            }
-          }
-          ++hits;
-          level_sum += level;
-          if (level > used) used = level;
-          if ((y != row_y || count == kRowBuf) && count > 0) flush();
-          row_y = y;
-          xs[count] = x;
-          lvs[count] = level;
-          ent[count] = hit.entry;
-          ext[count++] = hit.exit;
-        },
-        static_cast<int>(y0), static_cast<int>(y1));
-    if (count > 0) flush();
-    hit_total += hits;
-    lookup_total += lookups;
-    level_sum_total += level_sum;
+    RowBlock rows(fr, out);
+    raster.Run([&](int x, int y, const geometry::SphereHit& hit) { rows.Add(x, y, hit); }, static_cast<int>(y0),
+               static_cast<int>(y1));
+    rows.Finish();
+    hit_total += rows.hits;
+    lookup_total += rows.lookups;
+    level_sum_total += rows.level_sum;
     int cur = deepest_used.load();
-    while (used > cur && !deepest_used.compare_exchange_weak(cur, used)) {
+    while (rows.used > cur && !deepest_used.compare_exchange_weak(cur, rows.used)) {
     }
   });
   st.pixels_hit = hit_total.load();

@@ -95,6 +95,16 @@ BENCHMARK(BM_Render2sp)
     ->Args({0, 1, 1})->Args({0, 0, 1})->Args({1, 1, 1})->Args({1, 0, 1})
     ->Args({0, 0, 0})->Args({1, 0, 0})
     ->Unit(benchmark::kMillisecond)->UseRealTime();
+// The same frames with a thread start per parallel loop instead of the worker
+// pool (SetParallelUsePool(false)): the pool's gain, side by side.
+void BM_Render2spThreadStart(benchmark::State& state) {
+  lf::SetParallelUsePool(false);
+  RenderCase(state, BuiltModel());
+  lf::SetParallelUsePool(true);
+}
+BENCHMARK(BM_Render2spThreadStart)
+    ->Args({0, 0, 1})->Args({1, 0, 1})
+    ->Unit(benchmark::kMillisecond)->UseRealTime();
 
 // One case set per file of LF_2SP_BENCH_FILES (registered before main runs).
 const int kFileCases = [] {
