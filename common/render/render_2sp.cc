@@ -22,6 +22,15 @@ TwoSphereRenderer::TwoSphereRenderer(const model::TwoSphereModel& model) : model
   // so the frame is the same as with a locator of the deepest level held.
   int deepest = std::clamp(std::max(model.max_level(), model.levels_held() - 1), 0, geometry::kMaxLevel);
   locator_ = geometry::SharedLocator(geometry::Generator::k2SP, deepest);
+  // Per top-level pair: the deepest level L with the pair held at 0 .. L.
+  pair_depth_.assign(model::kTopPairs, -1);
+  for (size_t p = 0; p < model::kTopPairs; ++p) {
+    int d = -1;
+    while (d + 1 < model.levels_held() && model.levels[d + 1].pair_held.size() > p &&
+           model.levels[d + 1].pair_held[p] != 0)
+      ++d;
+    pair_depth_[p] = static_cast<int8_t>(d);
+  }
   for (int i = 0; i < 256; ++i) lut_[i] = SrgbToLinear(i / 255.0f);
   double sum = 0;
   for (int f = 0; f < 60; ++f) {
@@ -119,6 +128,7 @@ void TwoSphereRenderer::Render(const Camera& cam, const TwoSphereRenderOptions& 
   const float* lut = lut_.data();
   const model::TwoSphereModel& m = model_;
   const Locator& loc = *locator_;
+  const int8_t* pair_depth = pair_depth_.data();
   std::atomic<int64_t> hit_total{0}, lookup_total{0}, level_sum_total{0};
   std::atomic<int> deepest_used{-1};
   constexpr int kRowsPerBlock = 4;
@@ -189,7 +199,30 @@ void TwoSphereRenderer::Render(const Camera& cam, const TwoSphereRenderOptions& 
         loc.LocateBatch(ext + a, static_cast<size_t>(b - a), lvs[a], ids_e + a);
         a = b;
       }
-      for (int i = 0; i < count; ++i) shade(xs[i], row_y, lvs[i], ent[i], ext[i], ids_s[i], ids_e[i]);
+      for (int i = 0; i < count; ++i) {
+        PatchId s = ids_s[i], e = ids_e[i];
+        int level = lvs[i];
+        // A pair not held at the lookup level (a chunk of a deeper level
+        // not received yet) is drawn at the deepest level it holds: its
+        // patches' ancestors there, so the linear kernel interpolates
+        // between that level's patch centres (the frame of the levels
+        // held, not that level's nodes as blocks on the finer level's
+        // geometry). The constant kernel's node is the same either way.
+        if (!s.is_none() && !e.is_none()) {
+          const int held = pair_depth[s.face() * model::kTopFaces2sp + e.face()];
+          if (held < level) {
+            const int up = level - std::max(held, 0);
+            for (int k = 0; k < up; ++k) {
+              s = s.Parent();
+              e = e.Parent();
+            }
+            level -= up;
+          }
+        }
+        level_sum += level;
+        if (level > used) used = level;
+        shade(xs[i], row_y, level, ent[i], ext[i], s, e);
+      }
       count = 0;
     };
     raster.Run(
@@ -216,8 +249,6 @@ void TwoSphereRenderer::Render(const Camera& cam, const TwoSphereRenderOptions& 
             }
           }
           ++hits;
-          level_sum += level;
-          if (level > used) used = level;
           if ((y != row_y || count == kRowBuf) && count > 0) flush();
           row_y = y;
           xs[count] = x;

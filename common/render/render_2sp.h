@@ -26,6 +26,11 @@
 //             midpoint, so it is continuous across edges away from vertices;
 //             colours are blended in linear light.
 //
+// Partial models (a streaming client's): a pixel whose top-level pair is not
+// held at its lookup level (the chunk of that level not received yet) is drawn
+// at the deepest level held for that pair, with that level's geometry: exactly
+// the frame of the levels held there (tested). Complete models are unaffected.
+//
 // Pixels that miss the sphere get the model's background. The inner loop has
 // no allocation, virtual calls or exceptions.
 #pragma once
@@ -33,6 +38,7 @@
 #include <array>
 #include <cstdint>
 #include <memory>
+#include <vector>
 
 #include "common/geometry/camera.h"
 #include "common/geometry/locator.h"
@@ -83,6 +89,10 @@ class TwoSphereRenderer {
   std::shared_ptr<const geometry::Locator> locator_;
   std::array<float, 256> lut_;  // sRGB8 -> linear
   double edge0_;                // mean top-level edge angle
+  // Per top-level pair (src_face * 60 + dst_face): the deepest level held for
+  // it (levels 0 .. that all held; -1: none). A pixel whose pair is not held
+  // at its lookup level is drawn at this level (a partial model).
+  std::vector<int8_t> pair_depth_;
 };
 
 }  // namespace lf

@@ -24,6 +24,7 @@
 #include "common/acquire/tracer.h"
 #include "common/codec/model_file.h"
 #include "common/geometry/locator.h"
+#include "common/geometry/ray_sphere.h"
 #include "common/geometry/sphere.h"
 #include "common/model/two_sphere.h"
 #include "common/model/two_sphere_rans.h"
@@ -323,6 +324,64 @@ TEST_F(TwoSphereCodec, ProgressivePrefixEqualsLevelCap) {
       EXPECT_EQ(a.rgb, b.rgb) << "k=" << k << " " << TwoSphereKernelName(kernel);
     }
   }
+}
+
+// A streaming client's partial model: the deepest level held for only some
+// top-level pairs. A pixel whose pair lacks that level is drawn exactly as by
+// the levels complete (both kernels: the linear kernel interpolates between
+// the centres of the level the pair holds, not that level's nodes laid on the
+// finer level's patches); the pixels of pairs that hold it are drawn from it.
+TEST_F(TwoSphereCodec, PartialLevelDrawsTheLevelsHeldWherePairsLackIt) {
+  codec::ModelReader r = Reader(FileBytes(*built_, 256, 0, model::kTwoSphereFormatStreams, 4096));
+  auto chunks = RawChunks(r);
+  std::vector<model::RawChunk> some;
+  int l2 = 0, l2_kept = 0;
+  for (const auto& c : chunks) {
+    if (c.info.level < 2) some.push_back(c);
+    else if (l2++ % 2 == 0) { some.push_back(c); ++l2_kept; }
+  }
+  ASSERT_GE(l2, 3);
+  auto partial = model::DecodeTwoSphereChunks(r.header_message(), some);
+  auto prefix = model::DecodeTwoSphereChunks(r.header_message(),
+      std::vector<model::RawChunk>(some.begin(), some.end() - l2_kept));
+  auto full = model::DecodeTwoSphereChunks(r.header_message(), chunks);
+  ASSERT_TRUE(partial.ok() && prefix.ok() && full.ok());
+  ASSERT_EQ(partial->levels_held(), 3);
+  ASSERT_EQ(prefix->levels_held(), 2);
+  TwoSphereRenderer rp(*partial), ra(*prefix), rf(*full);
+  const geometry::Locator loc(Generator::k2SP, 0);
+  int64_t lacking = 0, holding = 0, holding_deeper = 0;
+  for (const glm::dvec3& eye : {glm::dvec3(1.8, 1.1, 2.0), glm::dvec3(-2.2, 0.4, 1.0), glm::dvec3(0.3, -1.9, -1.6)}) {
+    Camera cam;
+    cam.eye = eye;
+    cam.width = cam.height = 64;
+    for (auto kernel : {TwoSphereKernel::kConstant, TwoSphereKernel::kLinear}) {
+      TwoSphereRenderOptions o;
+      o.kernel = kernel;
+      o.prefilter = false;
+      Image p = rp.Render(cam, o), a = ra.Render(cam, o), f = rf.Render(cam, o);
+      geometry::SphereRaster(cam).Run([&](int x, int y, const geometry::SphereHit& hit) {
+        const int pair = loc.Locate(hit.entry, 0).face() * model::kTopFaces2sp + loc.Locate(hit.exit, 0).face();
+        const float* pp = p.at(x, y);
+        const float* pa = a.at(x, y);
+        const float* pf = f.at(x, y);
+        if (partial->levels[2].pair_held[pair] == 0) {
+          ++lacking;
+          EXPECT_TRUE(pp[0] == pa[0] && pp[1] == pa[1] && pp[2] == pa[2])
+              << TwoSphereKernelName(kernel) << " pixel " << x << "," << y;
+        } else {
+          ++holding;
+          if (kernel == TwoSphereKernel::kConstant) {
+            EXPECT_TRUE(pp[0] == pf[0] && pp[1] == pf[1] && pp[2] == pf[2]) << "pixel " << x << "," << y;
+          }
+          holding_deeper += pp[0] != pa[0] || pp[1] != pa[1] || pp[2] != pa[2];
+        }
+      }, 0, cam.height);
+    }
+  }
+  EXPECT_GT(lacking, 500);
+  EXPECT_GT(holding, 500);
+  EXPECT_GT(holding_deeper, 100) << "the pairs that hold level 2 are drawn from it";
 }
 
 TEST_F(TwoSphereCodec, PartialChunkSets) {
