@@ -57,7 +57,7 @@ class TwoSphereView final : public ModelView {
     return blitter_.Init();
   }
 
-  StatusOr<bool> Update(const client::PartialModel& pm, uint32_t chunk_limit, bool force) override {
+  StatusOr<bool> Update(const client::PartialModel& pm, uint32_t chunk_limit, bool /*force: every new chunk is decoded anyway*/) override {
     bool changed = Collect();
     LF_RETURN_IF_ERROR(job_status_);
     if (job_posted_) return changed;
@@ -65,8 +65,10 @@ class TwoSphereView final : public ModelView {
     uint32_t held = 0;
     for (uint32_t i = 0; i < limit; ++i) held += pm.has_chunk(i) ? 1 : 0;
     if (held == posted_held_) return changed;
-    // Decoding rebuilds the whole model from all chunks held; do it when a
-    // level completes (or when asked), not for every chunk.
+    // A job whenever chunks arrived and the worker is free: it decodes only
+    // the chunks not decoded before (below), so the view's chunks, which the
+    // server sends first within a level, are drawn as they arrive; chunks
+    // arriving while a job runs go together into the next.
     int complete = 0;
     for (uint32_t l = 0; l < pm.levels(); ++l) {
       bool all = true;
@@ -80,7 +82,6 @@ class TwoSphereView final : public ModelView {
       log::Debug("tsp_level_seen", {{"levels_complete", complete}, {"held", held}});
       seen_complete_ = complete;
     }
-    if (!force && complete == posted_complete_ && posted_held_ > 0) return changed;
     // The worker gets the chunks (shared, immutable payloads) and the header.
     std::vector<std::shared_ptr<const client::ReceivedChunk>> chunks;
     chunks.reserve(held);
@@ -94,17 +95,18 @@ class TwoSphereView final : public ModelView {
     post_ms_ = NowMsSteady();
     worker_.TryRun([this, chunks = std::move(chunks), header_copy = std::move(header_copy), complete] {
       const double t0 = NowMsSteady();
-      // Incremental: the levels complete at the last job are kept (base_,
-      // the worker's own) and only the chunks of deeper levels are decoded
-      // onto them (ExtendTwoSphereChunks: the same nodes as a rebuild from
-      // all chunks).
+      // Incremental: the levels decoded at the last job, complete ones and
+      // the partial one after them, are kept (base_, the worker's own) and
+      // only the chunks not in them are decoded onto them
+      // (ExtendTwoSphereChunks: the same nodes as a rebuild from all chunks).
       model::TwoSphereModel base = std::move(base_);
       base_ = {};
       const uint32_t from = static_cast<uint32_t>(base.levels_held());
       std::vector<model::RawChunk> raw;
       raw.reserve(chunks.size());
       for (const auto& c : chunks) {
-        if (c->info.level < from) continue;
+        if (c->info.level + 1 < from) continue;
+        if (c->info.level + 1 == from && base.levels[c->info.level].pair_held[c->info.key >> 32] != 0) continue;
         auto bytes = c->raw();
         raw.push_back({c->info, std::vector<uint8_t>(bytes.begin(), bytes.end())});
       }
@@ -121,10 +123,10 @@ class TwoSphereView final : public ModelView {
       }
       auto d = std::make_unique<Decoded>();
       d->model = std::make_unique<model::TwoSphereModel>(std::move(m).value());
-      // The next job's base: a copy of the complete levels, unless every
-      // level is complete (nothing more can come: the drawn model is the
-      // worker's, not copied).
-      if (model::CompleteLevelCount(*d->model) <= d->model->max_level()) base_ = model::CompleteLevels(*d->model);
+      // The next job's base: a copy of the complete levels and the partial
+      // one after them, unless every level is complete (nothing more can
+      // come: the drawn model is the worker's, not copied).
+      if (model::CompleteLevelCount(*d->model) <= d->model->max_level()) base_ = model::ExtendableLevels(*d->model);
       const double t3 = NowMsSteady();
       // With the shared locator still building, the renderer is made by the
       // render thread once it is there (Collect), so the worker can go on

@@ -627,6 +627,95 @@ Status ParseChunkHeader(std::span<const uint8_t> header_message, TwoSphereParams
   return Status::Ok();
 }
 
+// Points the refined nodes of `upm` at their children in `lev` (the next
+// level), kAbsent for pairs `lev` does not hold.
+void LinkLevel(TwoSphereModel::Level* upm, const TwoSphereModel::Level& lev) {
+  for (uint32_t q = 0; q < kTopPairs; ++q) {
+    if (!upm->pair_held[q]) continue;
+    uint64_t next = lev.pair_start[q];
+    for (uint64_t i = upm->pair_start[q]; i < upm->pair_start[q + 1]; ++i) {
+      if (upm->child[i] == kLeaf) continue;
+      if (lev.pair_held[q]) {
+        upm->child[i] = static_cast<uint32_t>(next);
+        next += 16;
+      } else {
+        upm->child[i] = kAbsent;
+      }
+    }
+  }
+}
+
+// Nodes of pair q at a level whose level above is `up` (null: level 0): 1 at
+// level 0, 16 per refined node of q above.
+uint64_t PairNodes(const TwoSphereModel::Level* up, uint32_t q) {
+  if (!up) return 1;
+  uint64_t n = 0;
+  for (uint64_t i = up->pair_start[q]; i < up->pair_start[q + 1]; ++i) n += up->child[i] != kLeaf ? 16 : 0;
+  return n;
+}
+
+// Adds the chunks of `chunks` at base's last level L (partial: some pairs not
+// held) to it, in pair order, and relinks level L - 1; the other chunks are
+// left in *chunks. REQUIRES: levels 0 .. L-1 complete, L >= 1.
+Status MergeIntoLastLevel(const codec::VqCodebook* bookp, std::vector<RawChunk>* chunks, TwoSphereModel* mp) {
+  TwoSphereModel& m = *mp;
+  const uint32_t L = static_cast<uint32_t>(m.levels_held() - 1);
+  std::vector<RawChunk> same, rest;
+  for (auto& c : *chunks) (c.info.level == L ? same : rest).push_back(std::move(c));
+  *chunks = std::move(rest);
+  if (same.empty()) return Status::Ok();
+  std::sort(same.begin(), same.end(), [](const RawChunk& a, const RawChunk& b) { return a.info.key < b.info.key; });
+  const TwoSphereModel::Level& old = m.levels[L];
+  const TwoSphereModel::Level* up = &m.levels[L - 1];
+  // Each new chunk decoded on its own; where its pairs begin in it.
+  std::vector<TwoSphereModel::Level> fresh(same.size());
+  std::vector<uint32_t> owner(kTopPairs, UINT32_MAX);  // pair -> index in `same`
+  std::vector<uint64_t> at(kTopPairs, 0);              // pair -> first node in its chunk's level
+  for (size_t k = 0; k < same.size(); ++k) {
+    const RawChunk& rc = same[k];
+    uint32_t first = static_cast<uint32_t>(rc.info.key >> 32), last = static_cast<uint32_t>(rc.info.key);
+    if (first > last || last >= kTopPairs) return Status::Corruption(ChunkName(rc.info) + ": pair range outside 0..3599");
+    for (uint32_t q = first; q <= last; ++q) {
+      if (old.pair_held[q] || owner[q] != UINT32_MAX)
+        return Status::Corruption(ChunkName(rc.info) + ": overlaps pairs level " + std::to_string(L) + " already holds");
+      owner[q] = static_cast<uint32_t>(k);
+    }
+    fresh[k].pair_held.assign(kTopPairs, 0);
+    LF_RETURN_IF_ERROR(DecodeChunkInto(rc, m.max_level(), up, bookp, &fresh[k]));
+    uint64_t off = 0;
+    for (uint32_t q = first; q <= last; ++q) {
+      at[q] = off;
+      off += PairNodes(up, q);
+    }
+  }
+  TwoSphereModel::Level merged;
+  merged.pair_held = old.pair_held;
+  merged.pair_start.assign(kTopPairs + 1, 0);
+  uint64_t total = old.rgb.size();
+  for (const auto& f : fresh) total += f.rgb.size();
+  if (total >= kAbsent) return Status::ResourceExhausted("level " + std::to_string(L) + ": more than 2^32 - 2 nodes");
+  merged.rgb.reserve(total);
+  merged.child.reserve(total);
+  for (uint32_t q = 0; q < kTopPairs; ++q) {
+    merged.pair_start[q] = merged.rgb.size();
+    if (old.pair_held[q]) {
+      merged.rgb.insert(merged.rgb.end(), old.rgb.begin() + old.pair_start[q], old.rgb.begin() + old.pair_start[q + 1]);
+      merged.child.insert(merged.child.end(), old.child.begin() + old.pair_start[q],
+                          old.child.begin() + old.pair_start[q + 1]);
+    } else if (owner[q] != UINT32_MAX) {
+      const auto& f = fresh[owner[q]];
+      const uint64_t n = PairNodes(up, q);
+      merged.rgb.insert(merged.rgb.end(), f.rgb.begin() + at[q], f.rgb.begin() + at[q] + n);
+      merged.child.insert(merged.child.end(), f.child.begin() + at[q], f.child.begin() + at[q] + n);
+      merged.pair_held[q] = 1;
+    }
+  }
+  merged.pair_start[kTopPairs] = merged.rgb.size();
+  m.levels[L] = std::move(merged);
+  LinkLevel(&m.levels[L - 1], m.levels[L]);
+  return Status::Ok();
+}
+
 // Decodes `chunks` into `m` from level m->levels_held() on (the levels before
 // are complete: every pair held); level levels_held() - 1's child links are
 // redone. The body of DecodeTwoSphereChunks.
@@ -707,22 +796,7 @@ Status DecodeLevelsInto(const codec::VqCodebook* bookp, std::vector<RawChunk> ch
       break;
     }
     // Link the level above to this one.
-    if (up) {
-      auto& upm = m.levels[l - 1];
-      for (uint32_t q = 0; q < kTopPairs; ++q) {
-        if (!upm.pair_held[q]) continue;
-        uint64_t next = lev.pair_start[q];
-        for (uint64_t i = upm.pair_start[q]; i < upm.pair_start[q + 1]; ++i) {
-          if (upm.child[i] == kLeaf) continue;
-          if (lev.pair_held[q]) {
-            upm.child[i] = static_cast<uint32_t>(next);
-            next += 16;
-          } else {
-            upm.child[i] = kAbsent;
-          }
-        }
-      }
-    }
+    if (up) LinkLevel(&m.levels[l - 1], lev);
     m.levels.push_back(std::move(lev));
   }
   return Status::Ok();
@@ -754,6 +828,18 @@ int CompleteLevelCount(const TwoSphereModel& m) {
   return k;
 }
 
+TwoSphereModel ExtendableLevels(const TwoSphereModel& m) {
+  TwoSphereModel out;
+  out.params = m.params;
+  out.background_rgb = m.background_rgb;
+  const int k = std::min(CompleteLevelCount(m) + 1, m.levels_held());
+  out.levels.assign(m.levels.begin(), m.levels.begin() + k);
+  if (k > 0)
+    for (uint32_t& c : out.levels.back().child)
+      if (c != kLeaf) c = kAbsent;
+  return out;
+}
+
 TwoSphereModel CompleteLevels(const TwoSphereModel& m) {
   TwoSphereModel out;
   out.params = m.params;
@@ -775,11 +861,17 @@ StatusOr<TwoSphereModel> ExtendTwoSphereChunks(std::span<const uint8_t> header_m
   if (base.levels_held() > base.max_level() + 1)
     return Status::InvalidArgument("2SP extend: the base model has more levels than params.max_level + 1");
   const int whole = CompleteLevelCount(base);
-  if (whole < base.levels_held())
-    return Status::InvalidArgument("2SP extend: level " + std::to_string(whole) + " of the base model is not complete");
+  if (whole < base.levels_held() - 1)
+    return Status::InvalidArgument("2SP extend: level " + std::to_string(whole) +
+                                   " of the base model is not complete and not its last");
   for (const auto& lev : base.levels)
-    if (lev.pair_start.size() != kTopPairs + 1 || lev.child.size() != lev.rgb.size())
+    if (lev.pair_start.size() != kTopPairs + 1 || lev.child.size() != lev.rgb.size() ||
+        lev.pair_held.size() != kTopPairs || lev.pair_start[kTopPairs] != lev.rgb.size())
       return Status::InvalidArgument("2SP extend: the base model's levels are malformed");
+  if (whole == 0 && base.levels_held() > 0)
+    return Status::InvalidArgument("2SP extend: level 0 of the base model is not complete");
+  if (whole == base.levels_held() - 1 && whole > 0)
+    LF_RETURN_IF_ERROR(MergeIntoLastLevel(has_book ? &book : nullptr, &chunks, &base));
   LF_RETURN_IF_ERROR(DecodeLevelsInto(has_book ? &book : nullptr, std::move(chunks), &base, pending));
   return base;
 }

@@ -172,14 +172,21 @@ int CompleteLevelCount(const TwoSphereModel& m);
 // `m` cut to its complete prefix (a copy of those levels; params, background).
 TwoSphereModel CompleteLevels(const TwoSphereModel& m);
 
-// Continues DecodeTwoSphereChunks: `base` holds only complete levels (every
-// pair held at each; the complete prefix of an earlier result, e.g. the levels
-// that were complete when it was decoded) and `chunks` are chunks of deeper
-// levels. The result is DecodeTwoSphereChunks(header_message, base's chunks +
-// chunks), node for node (tested), for the cost of the new levels only.
-// InvalidArgument if base's params differ from the header's or a base level
-// is incomplete; Corruption as DecodeTwoSphereChunks, and for a chunk at a
-// level base already holds.
+// `m` cut to its complete prefix and the first incomplete level after it
+// (a copy; the last level's child links cleared): what ExtendTwoSphereChunks
+// extends by the chunks not in it.
+TwoSphereModel ExtendableLevels(const TwoSphereModel& m);
+
+// Continues DecodeTwoSphereChunks: `base` holds complete levels (every pair
+// held at each) and possibly, as its last level, a partial one
+// (ExtendableLevels or CompleteLevels of an earlier result); `chunks` are
+// chunks of that partial level's missing pairs and of deeper levels. The
+// result is DecodeTwoSphereChunks(header_message, base's chunks + chunks),
+// node for node (tested), for the cost of the new chunks only (plus a copy of
+// the partial level). InvalidArgument if base's params differ from the
+// header's or a level before its last is incomplete; Corruption as
+// DecodeTwoSphereChunks, and for a chunk at a level base holds completely or
+// at pairs its partial level holds.
 StatusOr<TwoSphereModel> ExtendTwoSphereChunks(std::span<const uint8_t> header_message, TwoSphereModel base,
                                                std::vector<RawChunk> chunks, int* pending = nullptr);
 

@@ -472,6 +472,22 @@ TEST_F(TwoSphereCodec, ExtendingTheCompleteLevelsEqualsTheFullDecode) {
       auto ext = model::ExtendTwoSphereChunks(header, std::move(base), rest);
       ASSERT_TRUE(ext.ok()) << ext.status().ToString();
       ExpectSameNodes(*ext, *full, "n=" + std::to_string(n) + " m=" + std::to_string(m));
+      // The same from the complete levels and the partial one after them:
+      // only the chunks it lacks are decoded.
+      TwoSphereModel base2 = model::ExtendableLevels(*before);
+      EXPECT_EQ(base2.levels_held(), std::min(model::CompleteLevelCount(*before) + 1, before->levels_held()));
+      std::vector<bool> in_base(chunks.size(), false);
+      for (size_t i = 0; i < m; ++i) {
+        const int lv = static_cast<int>(chunks[i].info.level);
+        const uint32_t q = static_cast<uint32_t>(chunks[i].info.key >> 32);
+        in_base[i] = lv < base2.levels_held() && base2.levels[lv].pair_held[q] != 0;
+      }
+      std::vector<model::RawChunk> rest2;
+      for (size_t i = 0; i < n; ++i)
+        if (!in_base[i]) rest2.push_back(chunks[i]);
+      auto ext2 = model::ExtendTwoSphereChunks(header, std::move(base2), rest2);
+      ASSERT_TRUE(ext2.ok()) << ext2.status().ToString();
+      ExpectSameNodes(*ext2, *full, "partial base n=" + std::to_string(n) + " m=" + std::to_string(m));
     }
   }
   // The complete model extends to itself.
@@ -500,9 +516,19 @@ TEST_F(TwoSphereCodec, ExtendRefusesAnIncompleteBaseAndChunksItHolds) {
   ASSERT_TRUE(partial.ok());
   ASSERT_EQ(partial->levels_held(), 2);
   EXPECT_EQ(model::CompleteLevelCount(*partial), 1);
-  auto bad = model::ExtendTwoSphereChunks(header, *partial, {});
+  // A partial last level extends; a chunk at pairs it holds is refused.
+  auto last_partial = model::ExtendTwoSphereChunks(header, *partial, {});
+  ASSERT_TRUE(last_partial.ok()) << last_partial.status().ToString();
+  ExpectCorruption(model::ExtendTwoSphereChunks(header, *partial, {some.back()}).status(), "already holds");
+  // A partial level before the last is refused.
+  auto two_partial = model::DecodeTwoSphereChunks(header, chunks);
+  ASSERT_TRUE(two_partial.ok());
+  ASSERT_EQ(two_partial->levels_held(), 3);
+  two_partial->levels[1].pair_held[7] = 0;
+  auto bad = model::ExtendTwoSphereChunks(header, *two_partial, {});
   EXPECT_EQ(bad.status().code(), Status::Code::kInvalidArgument) << bad.status().ToString();
-  EXPECT_NE(bad.status().message().find("level 1 of the base model is not complete"), std::string::npos);
+  EXPECT_NE(bad.status().message().find("level 1 of the base model is not complete and not its last"),
+            std::string::npos);
   // A chunk of a level the base holds completely.
   auto again = model::ExtendTwoSphereChunks(header, model::CompleteLevels(*partial), {chunks[0]});
   ExpectCorruption(again.status(), "already complete");
