@@ -25,7 +25,10 @@ WIDTH=${WIDTH:-320}
 HEIGHT=${HEIGHT:-320}
 FPS=${FPS:-15}
 SPP_ARGS=${SPP_ARGS:-"--level 2 --resolution 256 --plane fit --target-psnr 38"}
-TSP_ARGS=${TSP_ARGS:-"--max-level 3 --threshold 3e-3 --rays-per-pair 2 --codebook 4096 --seed 1"}
+# 2SP at level 4 (5.9 MB: its transfer takes ~1.9 s at 25 Mbit/s, so the order
+# of the chunks matters; the build takes 1.3 min of CPU, ~3 min on a loaded
+# 2-core machine).
+TSP_ARGS=${TSP_ARGS:-"--max-level 4 --threshold 3e-3 --rays-per-pair 2 --codebook 4096 --seed 1"}
 EXTRA=${EXTRA:-}
 # The viewer's CPU renderer by default: on these GPU-less machines Mesa's
 # llvmpipe takes seconds to compile the first frame's shaders under load,
@@ -48,7 +51,10 @@ stem=$(basename "${SCENE%.*}")
 declare -A MODEL
 for kind in $KINDS; do
   m="$OUT/models/${stem}-${kind}.lfm"
-  if [ ! -f "$m" ]; then
+  args=$SPP_ARGS
+  [ "$kind" = 2sp ] && args=$TSP_ARGS
+  # Rebuilt when the build flags differ from those it was built with.
+  if [ ! -f "$m" ] || [ "$(cat "$m.args" 2>/dev/null)" != "$args" ]; then
     echo "== building $m" >&2
     if [ "$kind" = spp ]; then
       # shellcheck disable=SC2086
@@ -57,6 +63,7 @@ for kind in $KINDS; do
       # shellcheck disable=SC2086
       "$LFBUILD" 2sp --scene "$SCENE" $TSP_ARGS -o "$m" --quiet --json > "$m.json"
     fi
+    echo "$args" > "$m.args"
   fi
   MODEL[$kind]=$m
 done

@@ -43,6 +43,11 @@ class ModelView {
   virtual bool decoding() const { return false; }
   // Time Update() may spend uploading decoded data to the GL per call.
   virtual void set_update_budget_ms(double) {}
+  // Progressive display (2SP): each decode job takes the chunks of one level
+  // only (the shallowest not decoded), so every level is drawn before the
+  // next is decoded; off (default, --policy whole-file): one job decodes all
+  // chunks handed over.
+  virtual void set_level_by_level(bool) {}
   // The eye the frames are drawn from: decoding goes where it looks first
   // (SPP: within a level, pencils facing the eye first).
   virtual void set_decode_eye(const glm::dvec3&) {}

@@ -52,6 +52,7 @@ class TwoSphereView final : public ModelView {
   }
 
   const char* kind_name() const override { return "2sp"; }
+  void set_level_by_level(bool on) override { level_by_level_ = on; }
   Status InitGl() override {
     gl_ready_ = true;
     return blitter_.Init();
@@ -93,7 +94,8 @@ class TwoSphereView final : public ModelView {
     auto header = pm.header_message();
     std::vector<uint8_t> header_copy(header.begin(), header.end());
     post_ms_ = NowMsSteady();
-    worker_.TryRun([this, chunks = std::move(chunks), header_copy = std::move(header_copy), complete] {
+    worker_.TryRun([this, chunks = std::move(chunks), header_copy = std::move(header_copy), complete,
+                    one_level = level_by_level_] {
       const double t0 = NowMsSteady();
       // Incremental: the levels decoded at the last job, complete ones and
       // the partial one after them, are kept (base_, the worker's own) and
@@ -110,11 +112,22 @@ class TwoSphereView final : public ModelView {
         auto bytes = c->raw();
         raw.push_back({c->info, std::vector<uint8_t>(bytes.begin(), bytes.end())});
       }
+      // Level by level: the chunks of deeper levels wait for the next job,
+      // so this level is drawn first.
+      size_t deferred = 0;
+      if (one_level && !raw.empty()) {
+        uint32_t lowest = raw.front().info.level;
+        for (const auto& c : raw) lowest = std::min(lowest, c.info.level);
+        const size_t before = raw.size();
+        std::erase_if(raw, [lowest](const model::RawChunk& c) { return c.info.level > lowest; });
+        deferred = before - raw.size();
+      }
       const size_t decoded_chunks = raw.size();
       const double t1 = NowMsSteady();
       const double c1 = ThreadCpuMs();
-      auto m = from > 0 ? model::ExtendTwoSphereChunks(header_copy, std::move(base), std::move(raw))
-                        : model::DecodeTwoSphereChunks(header_copy, std::move(raw));
+      int pending = 0;
+      auto m = from > 0 ? model::ExtendTwoSphereChunks(header_copy, std::move(base), std::move(raw), &pending)
+                        : model::DecodeTwoSphereChunks(header_copy, std::move(raw), &pending);
       const double t2 = NowMsSteady();
       const double decode_cpu_ms = ThreadCpuMs() - c1;
       if (!m.ok()) {
@@ -123,6 +136,9 @@ class TwoSphereView final : public ModelView {
       }
       auto d = std::make_unique<Decoded>();
       d->model = std::make_unique<model::TwoSphereModel>(std::move(m).value());
+      // Deferred chunks go into the next job, unless nothing here could be
+      // decoded (chunks whose level above has not arrived: they wait for it).
+      d->more = deferred > 0 && static_cast<size_t>(pending) < decoded_chunks;
       // The next job's base: a copy of the complete levels and the partial
       // one after them, unless every level is complete (nothing more can
       // come: the drawn model is the worker's, not copied).
@@ -135,7 +151,7 @@ class TwoSphereView final : public ModelView {
         d->renderer = std::make_unique<TwoSphereRenderer>(*d->model);
       const double t4 = NowMsSteady();
       log::Debug("tsp_decode", {{"chunks", chunks.size()}, {"decoded_chunks", decoded_chunks},
-                                {"from_level", from}, {"levels_complete", complete},
+                                {"from_level", from}, {"levels_complete", complete}, {"deferred_chunks", deferred},
                                 {"wait_ms", t0 - post_ms_}, {"copy_ms", t1 - t0}, {"decode_ms", t2 - t1},
                                 {"decode_cpu_ms", decode_cpu_ms}, {"base_ms", t3 - t2}, {"renderer_ms", t4 - t3},
                                 {"renderer_deferred", d->renderer == nullptr}});
@@ -214,6 +230,7 @@ class TwoSphereView final : public ModelView {
   struct Decoded {
     std::unique_ptr<model::TwoSphereModel> model;
     std::unique_ptr<TwoSphereRenderer> renderer;
+    bool more = false;  // chunks handed over were left for the next job
     ~Decoded() { renderer.reset(); }
   };
   // The renderer of `m` would share the locator being built here (and so
@@ -238,6 +255,7 @@ class TwoSphereView final : public ModelView {
   bool Collect() {
     if (job_posted_ && worker_.idle()) {
       job_posted_ = false;
+      if (job_result_ && job_result_->more) posted_held_ = 0;  // the next Update posts the rest
       if (job_result_) pending_ = std::move(job_result_);
       job_result_.reset();
     }
@@ -259,6 +277,7 @@ class TwoSphereView final : public ModelView {
   uint32_t posted_held_ = 0;    // chunks of the last job posted
   int posted_complete_ = -1;    // complete levels then
   bool job_posted_ = false;
+  bool level_by_level_ = false;
   double post_ms_ = 0;
   int seen_complete_ = 0;
   static double NowMsSteady() {

@@ -214,6 +214,9 @@ Status Viewer::OpenStream(const std::string& name, const Camera& camera) {
   s->view = e->kind() == proto::MODEL_KIND_SPHERE_PLANE
                 ? MakeSppView(o_.threads, o_.sync_decode)
                 : MakeTwoSphereView(o_.threads, o_.sync_decode, static_cast<int>(e->max_level()));
+  // Progressive policies draw each level before the next is decoded;
+  // whole-file decodes everything in one go once it has arrived.
+  s->view->set_level_by_level(policy_ != StreamPolicy::kWholeFile);
   Status ks = s->view->SetKernel(o_.kernel == "auto" ? "constant" : o_.kernel);
   if (!ks.ok()) {
     // In a window, a kernel that does not fit the new model's kind falls back.

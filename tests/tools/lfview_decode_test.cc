@@ -229,6 +229,43 @@ TEST_F(DecodeTest, TwoSphereIncrementalLevelsDrawTheFullRebuildsFrame) {
       }
 }
 
+// Level by level (the progressive policies): with the whole stream handed
+// over at once, each Update's job decodes one more level, so every level is
+// drawn before the next is decoded; the last frame is the full decode's.
+TEST_F(DecodeTest, TwoSphereLevelByLevelDrawsEachLevelFirst) {
+  codec::ModelReader r = Open("t2.lfm");
+  uint32_t levels = 0;
+  for (const auto& c : r.chunks()) levels = std::max(levels, c.level + 1);
+  ASSERT_GE(levels, 3u);
+  auto pm = Start(r);
+  std::vector<model::RawChunk> all;
+  for (const auto& c : r.chunks()) {
+    ASSERT_TRUE(pm->Insert(Wire(r, c.index)).ok());
+    auto raw = r.ReadChunk(c.index);
+    ASSERT_TRUE(raw.ok());
+    all.push_back({c, std::move(raw).value()});
+  }
+  for (bool by_level : {true, false}) {
+    SCOPED_TRACE(by_level ? "level by level" : "all at once");
+    auto v = MakeTwoSphereView(2, /*sync_decode=*/true, -1);
+    v->set_level_by_level(by_level);
+    for (uint32_t l = 0; l < levels; ++l) {
+      auto u = v->Update(*pm, pm->chunk_count(), true);
+      ASSERT_TRUE(u.ok()) << u.status().ToString();
+      ASSERT_TRUE(v->ready());
+      EXPECT_EQ(v->max_depth(), by_level ? static_cast<double>(l) : levels - 1.0);
+    }
+    auto u = v->Update(*pm, pm->chunk_count(), true);
+    ASSERT_TRUE(u.ok());
+    EXPECT_FALSE(*u) << "nothing more to decode";
+    EXPECT_FALSE(v->decoding());
+    auto full = model::DecodeTwoSphereChunks(r.header_message(), all);
+    ASSERT_TRUE(full.ok());
+    TwoSphereRenderer renderer(*full);
+    ExpectIdentical(renderer.Render(Cam(), {}), Draw(v.get()));
+  }
+}
+
 TEST_F(DecodeTest, UpdateReturnsBeforeTheWorkerHasDecoded) {
   // The whole SPP model handed over at once: the first Update only posts the
   // job, so the view is still decoding right after it (a synchronous view
