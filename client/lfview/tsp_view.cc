@@ -29,7 +29,8 @@ constexpr int kMinSide = 16;
 
 class TwoSphereView final : public ModelView {
  public:
-  TwoSphereView(int threads, bool sync_decode, int locator_level) : threads_(threads), worker_(sync_decode) {
+  TwoSphereView(int threads, bool sync_decode, int locator_level)
+      : threads_(threads), sync_decode_(sync_decode), worker_(sync_decode) {
     if (locator_level < 0) return;
     // The renderer's locator tables take a few hundred ms to build and do
     // not depend on the data: they are built on a thread of their own from
@@ -59,6 +60,18 @@ class TwoSphereView final : public ModelView {
   }
 
   StatusOr<bool> Update(const client::PartialModel& pm, uint32_t chunk_limit, bool /*force: every new chunk is decoded anyway*/) override {
+    // Synchronous: every level's job here, one after the other (nothing is
+    // drawn between them, so level by level changes nothing but the order).
+    bool changed = false;
+    do {
+      auto u = UpdateOnce(pm, chunk_limit);
+      if (!u.ok()) return u.status();
+      changed = *u || changed;
+    } while (sync_decode_ && deferred_);
+    return changed;
+  }
+
+  StatusOr<bool> UpdateOnce(const client::PartialModel& pm, uint32_t chunk_limit) {
     bool changed = Collect();
     LF_RETURN_IF_ERROR(job_status_);
     if (job_posted_) return changed;
@@ -162,8 +175,9 @@ class TwoSphereView final : public ModelView {
     return changed;
   }
 
-  // A job running, or a decoded model waiting for the locator.
-  bool decoding() const override { return job_posted_ || pending_ != nullptr; }
+  // A job running, chunks left for the next job, or a decoded model waiting
+  // for the locator.
+  bool decoding() const override { return job_posted_ || deferred_ || pending_ != nullptr; }
 
   bool ready() const override { return model_ && model_->levels_held() > 0; }
   double max_depth() const override { return ready() ? model_->levels_held() - 1 : 0.0; }
@@ -224,6 +238,7 @@ class TwoSphereView final : public ModelView {
 
  private:
   int threads_;
+  bool sync_decode_;
   bool gl_ready_ = false;
   TwoSphereKernel kernel_ = TwoSphereKernel::kConstant;
   // A decoded model and its renderer (which refers to it).
@@ -255,7 +270,10 @@ class TwoSphereView final : public ModelView {
   bool Collect() {
     if (job_posted_ && worker_.idle()) {
       job_posted_ = false;
-      if (job_result_ && job_result_->more) posted_held_ = 0;  // the next Update posts the rest
+      if (job_result_) {
+        deferred_ = job_result_->more;
+        if (deferred_) posted_held_ = 0;  // the next Update posts the rest
+      }
       if (job_result_) pending_ = std::move(job_result_);
       job_result_.reset();
     }
@@ -278,6 +296,7 @@ class TwoSphereView final : public ModelView {
   int posted_complete_ = -1;    // complete levels then
   bool job_posted_ = false;
   bool level_by_level_ = false;
+  bool deferred_ = false;  // the last job left chunks handed over for the next
   double post_ms_ = 0;
   int seen_complete_ = 0;
   static double NowMsSteady() {

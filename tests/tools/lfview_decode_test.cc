@@ -230,8 +230,9 @@ TEST_F(DecodeTest, TwoSphereIncrementalLevelsDrawTheFullRebuildsFrame) {
 }
 
 // Level by level (the progressive policies): with the whole stream handed
-// over at once, each Update's job decodes one more level, so every level is
-// drawn before the next is decoded; the last frame is the full decode's.
+// over at once, the worker's jobs take one level each, so every level is drawn
+// before the next is decoded; the last frame is the full decode's. A
+// synchronous view decodes them all within one Update (it never lags).
 TEST_F(DecodeTest, TwoSphereLevelByLevelDrawsEachLevelFirst) {
   codec::ModelReader r = Open("t2.lfm");
   uint32_t levels = 0;
@@ -245,25 +246,33 @@ TEST_F(DecodeTest, TwoSphereLevelByLevelDrawsEachLevelFirst) {
     ASSERT_TRUE(raw.ok());
     all.push_back({c, std::move(raw).value()});
   }
-  for (bool by_level : {true, false}) {
-    SCOPED_TRACE(by_level ? "level by level" : "all at once");
-    auto v = MakeTwoSphereView(2, /*sync_decode=*/true, -1);
-    v->set_level_by_level(by_level);
-    for (uint32_t l = 0; l < levels; ++l) {
-      auto u = v->Update(*pm, pm->chunk_count(), true);
-      ASSERT_TRUE(u.ok()) << u.status().ToString();
-      ASSERT_TRUE(v->ready());
-      EXPECT_EQ(v->max_depth(), by_level ? static_cast<double>(l) : levels - 1.0);
+  auto full = model::DecodeTwoSphereChunks(r.header_message(), all);
+  ASSERT_TRUE(full.ok());
+  const Image want = TwoSphereRenderer(*full).Render(Cam(), {});
+  for (bool sync : {false, true})
+    for (bool by_level : {true, false}) {
+      SCOPED_TRACE(std::string(sync ? "sync " : "worker ") + (by_level ? "level by level" : "all at once"));
+      auto v = MakeTwoSphereView(2, sync, -1);
+      v->set_level_by_level(by_level);
+      std::vector<double> depths;  // the drawn model's depth after each Update that changed it
+      auto t0 = std::chrono::steady_clock::now();
+      for (;;) {
+        auto u = v->Update(*pm, pm->chunk_count(), true);
+        ASSERT_TRUE(u.ok()) << u.status().ToString();
+        if (*u) depths.push_back(v->max_depth());
+        if (!v->decoding()) break;
+        ASSERT_LT(std::chrono::steady_clock::now() - t0, std::chrono::seconds(60));
+        std::this_thread::sleep_for(std::chrono::milliseconds(1));
+      }
+      std::vector<double> each_level;
+      for (uint32_t l = 0; l < levels; ++l) each_level.push_back(l);
+      if (by_level && !sync) {
+        EXPECT_EQ(depths, each_level);
+      } else {
+        EXPECT_EQ(depths, std::vector<double>{levels - 1.0});
+      }
+      ExpectIdentical(want, Draw(v.get()));
     }
-    auto u = v->Update(*pm, pm->chunk_count(), true);
-    ASSERT_TRUE(u.ok());
-    EXPECT_FALSE(*u) << "nothing more to decode";
-    EXPECT_FALSE(v->decoding());
-    auto full = model::DecodeTwoSphereChunks(r.header_message(), all);
-    ASSERT_TRUE(full.ok());
-    TwoSphereRenderer renderer(*full);
-    ExpectIdentical(renderer.Render(Cam(), {}), Draw(v.get()));
-  }
 }
 
 TEST_F(DecodeTest, UpdateReturnsBeforeTheWorkerHasDecoded) {
