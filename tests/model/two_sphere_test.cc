@@ -520,6 +520,25 @@ TEST_F(TwoSphereCodec, ExtendRefusesAnIncompleteBaseAndChunksItHolds) {
   auto last_partial = model::ExtendTwoSphereChunks(header, *partial, {});
   ASSERT_TRUE(last_partial.ok()) << last_partial.status().ToString();
   ExpectCorruption(model::ExtendTwoSphereChunks(header, *partial, {some.back()}).status(), "already holds");
+  // A truncated, an oversized and a corrupted chunk of the partial level are
+  // named as in the full decode.
+  std::vector<model::RawChunk> l1_rest;
+  for (const auto& c : chunks)
+    if (c.info.level == 1 && partial->levels[1].pair_held[c.info.key >> 32] == 0) l1_rest.push_back(c);
+  ASSERT_FALSE(l1_rest.empty());
+  auto edited = [&](auto edit) {
+    std::vector<model::RawChunk> v = l1_rest;
+    edit(&v[0].payload);
+    return model::ExtendTwoSphereChunks(header, *partial, v).status();
+  };
+  ExpectCorruption(edited([](auto* p) { p->resize(10); }), "shorter than the 28-byte header");
+  ExpectCorruption(edited([](auto* p) { p->push_back(0); }), "");
+  ExpectCorruption(edited([](auto* p) { (*p)[0] ^= 1; }), "bad payload magic");
+  {
+    auto ok = model::ExtendTwoSphereChunks(header, *partial, l1_rest);
+    ASSERT_TRUE(ok.ok()) << ok.status().ToString();
+    EXPECT_EQ(model::CompleteLevelCount(*ok), 2);
+  }
   // A partial level before the last is refused.
   auto two_partial = model::DecodeTwoSphereChunks(header, chunks);
   ASSERT_TRUE(two_partial.ok());
