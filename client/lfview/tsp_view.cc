@@ -29,7 +29,8 @@ constexpr int kMinSide = 16;
 
 class TwoSphereView final : public ModelView {
  public:
-  TwoSphereView(int threads, bool sync_decode, int locator_level) : threads_(threads), worker_(sync_decode) {
+  TwoSphereView(int threads, bool sync_decode, int locator_level)
+      : threads_(threads), sync_decode_(sync_decode), worker_(sync_decode) {
     if (locator_level < 0) return;
     // The renderer's locator tables take a few hundred ms to build and do
     // not depend on the data: they are built on a thread of their own from
@@ -52,12 +53,25 @@ class TwoSphereView final : public ModelView {
   }
 
   const char* kind_name() const override { return "2sp"; }
+  void set_level_by_level(bool on) override { level_by_level_ = on; }
   Status InitGl() override {
     gl_ready_ = true;
     return blitter_.Init();
   }
 
-  StatusOr<bool> Update(const client::PartialModel& pm, uint32_t chunk_limit, bool force) override {
+  StatusOr<bool> Update(const client::PartialModel& pm, uint32_t chunk_limit, bool /*force: every new chunk is decoded anyway*/) override {
+    // Synchronous: every level's job here, one after the other (nothing is
+    // drawn between them, so level by level changes nothing but the order).
+    bool changed = false;
+    do {
+      auto u = UpdateOnce(pm, chunk_limit);
+      if (!u.ok()) return u.status();
+      changed = *u || changed;
+    } while (sync_decode_ && deferred_);
+    return changed;
+  }
+
+  StatusOr<bool> UpdateOnce(const client::PartialModel& pm, uint32_t chunk_limit) {
     bool changed = Collect();
     LF_RETURN_IF_ERROR(job_status_);
     if (job_posted_) return changed;
@@ -65,8 +79,10 @@ class TwoSphereView final : public ModelView {
     uint32_t held = 0;
     for (uint32_t i = 0; i < limit; ++i) held += pm.has_chunk(i) ? 1 : 0;
     if (held == posted_held_) return changed;
-    // Decoding rebuilds the whole model from all chunks held; do it when a
-    // level completes (or when asked), not for every chunk.
+    // A job whenever chunks arrived and the worker is free: it decodes only
+    // the chunks not decoded before (below), so the view's chunks, which the
+    // server sends first within a level, are drawn as they arrive; chunks
+    // arriving while a job runs go together into the next.
     int complete = 0;
     for (uint32_t l = 0; l < pm.levels(); ++l) {
       bool all = true;
@@ -80,7 +96,6 @@ class TwoSphereView final : public ModelView {
       log::Debug("tsp_level_seen", {{"levels_complete", complete}, {"held", held}});
       seen_complete_ = complete;
     }
-    if (!force && complete == posted_complete_ && posted_held_ > 0) return changed;
     // The worker gets the chunks (shared, immutable payloads) and the header.
     std::vector<std::shared_ptr<const client::ReceivedChunk>> chunks;
     chunks.reserve(held);
@@ -92,27 +107,40 @@ class TwoSphereView final : public ModelView {
     auto header = pm.header_message();
     std::vector<uint8_t> header_copy(header.begin(), header.end());
     post_ms_ = NowMsSteady();
-    worker_.TryRun([this, chunks = std::move(chunks), header_copy = std::move(header_copy), complete] {
+    worker_.TryRun([this, chunks = std::move(chunks), header_copy = std::move(header_copy), complete,
+                    one_level = level_by_level_] {
       const double t0 = NowMsSteady();
-      // Incremental: the levels complete at the last job are kept (base_,
-      // the worker's own) and only the chunks of deeper levels are decoded
-      // onto them (ExtendTwoSphereChunks: the same nodes as a rebuild from
-      // all chunks).
+      // Incremental: the levels decoded at the last job, complete ones and
+      // the partial one after them, are kept (base_, the worker's own) and
+      // only the chunks not in them are decoded onto them
+      // (ExtendTwoSphereChunks: the same nodes as a rebuild from all chunks).
       model::TwoSphereModel base = std::move(base_);
       base_ = {};
       const uint32_t from = static_cast<uint32_t>(base.levels_held());
       std::vector<model::RawChunk> raw;
       raw.reserve(chunks.size());
       for (const auto& c : chunks) {
-        if (c->info.level < from) continue;
+        if (c->info.level + 1 < from) continue;
+        if (c->info.level + 1 == from && base.levels[c->info.level].pair_held[c->info.key >> 32] != 0) continue;
         auto bytes = c->raw();
         raw.push_back({c->info, std::vector<uint8_t>(bytes.begin(), bytes.end())});
+      }
+      // Level by level: the chunks of deeper levels wait for the next job,
+      // so this level is drawn first.
+      size_t deferred = 0;
+      if (one_level && !raw.empty()) {
+        uint32_t lowest = raw.front().info.level;
+        for (const auto& c : raw) lowest = std::min(lowest, c.info.level);
+        const size_t before = raw.size();
+        std::erase_if(raw, [lowest](const model::RawChunk& c) { return c.info.level > lowest; });
+        deferred = before - raw.size();
       }
       const size_t decoded_chunks = raw.size();
       const double t1 = NowMsSteady();
       const double c1 = ThreadCpuMs();
-      auto m = from > 0 ? model::ExtendTwoSphereChunks(header_copy, std::move(base), std::move(raw))
-                        : model::DecodeTwoSphereChunks(header_copy, std::move(raw));
+      int pending = 0;
+      auto m = from > 0 ? model::ExtendTwoSphereChunks(header_copy, std::move(base), std::move(raw), &pending)
+                        : model::DecodeTwoSphereChunks(header_copy, std::move(raw), &pending);
       const double t2 = NowMsSteady();
       const double decode_cpu_ms = ThreadCpuMs() - c1;
       if (!m.ok()) {
@@ -121,10 +149,13 @@ class TwoSphereView final : public ModelView {
       }
       auto d = std::make_unique<Decoded>();
       d->model = std::make_unique<model::TwoSphereModel>(std::move(m).value());
-      // The next job's base: a copy of the complete levels, unless every
-      // level is complete (nothing more can come: the drawn model is the
-      // worker's, not copied).
-      if (model::CompleteLevelCount(*d->model) <= d->model->max_level()) base_ = model::CompleteLevels(*d->model);
+      // Deferred chunks go into the next job, unless nothing here could be
+      // decoded (chunks whose level above has not arrived: they wait for it).
+      d->more = deferred > 0 && static_cast<size_t>(pending) < decoded_chunks;
+      // The next job's base: a copy of the complete levels and the partial
+      // one after them, unless every level is complete (nothing more can
+      // come: the drawn model is the worker's, not copied).
+      if (model::CompleteLevelCount(*d->model) <= d->model->max_level()) base_ = model::ExtendableLevels(*d->model);
       const double t3 = NowMsSteady();
       // With the shared locator still building, the renderer is made by the
       // render thread once it is there (Collect), so the worker can go on
@@ -133,7 +164,7 @@ class TwoSphereView final : public ModelView {
         d->renderer = std::make_unique<TwoSphereRenderer>(*d->model);
       const double t4 = NowMsSteady();
       log::Debug("tsp_decode", {{"chunks", chunks.size()}, {"decoded_chunks", decoded_chunks},
-                                {"from_level", from}, {"levels_complete", complete},
+                                {"from_level", from}, {"levels_complete", complete}, {"deferred_chunks", deferred},
                                 {"wait_ms", t0 - post_ms_}, {"copy_ms", t1 - t0}, {"decode_ms", t2 - t1},
                                 {"decode_cpu_ms", decode_cpu_ms}, {"base_ms", t3 - t2}, {"renderer_ms", t4 - t3},
                                 {"renderer_deferred", d->renderer == nullptr}});
@@ -144,8 +175,9 @@ class TwoSphereView final : public ModelView {
     return changed;
   }
 
-  // A job running, or a decoded model waiting for the locator.
-  bool decoding() const override { return job_posted_ || pending_ != nullptr; }
+  // A job running, chunks left for the next job, or a decoded model waiting
+  // for the locator.
+  bool decoding() const override { return job_posted_ || deferred_ || pending_ != nullptr; }
 
   bool ready() const override { return model_ && model_->levels_held() > 0; }
   double max_depth() const override { return ready() ? model_->levels_held() - 1 : 0.0; }
@@ -206,12 +238,14 @@ class TwoSphereView final : public ModelView {
 
  private:
   int threads_;
+  bool sync_decode_;
   bool gl_ready_ = false;
   TwoSphereKernel kernel_ = TwoSphereKernel::kConstant;
   // A decoded model and its renderer (which refers to it).
   struct Decoded {
     std::unique_ptr<model::TwoSphereModel> model;
     std::unique_ptr<TwoSphereRenderer> renderer;
+    bool more = false;  // chunks handed over were left for the next job
     ~Decoded() { renderer.reset(); }
   };
   // The renderer of `m` would share the locator being built here (and so
@@ -236,6 +270,10 @@ class TwoSphereView final : public ModelView {
   bool Collect() {
     if (job_posted_ && worker_.idle()) {
       job_posted_ = false;
+      if (job_result_) {
+        deferred_ = job_result_->more;
+        if (deferred_) posted_held_ = 0;  // the next Update posts the rest
+      }
       if (job_result_) pending_ = std::move(job_result_);
       job_result_.reset();
     }
@@ -257,6 +295,8 @@ class TwoSphereView final : public ModelView {
   uint32_t posted_held_ = 0;    // chunks of the last job posted
   int posted_complete_ = -1;    // complete levels then
   bool job_posted_ = false;
+  bool level_by_level_ = false;
+  bool deferred_ = false;  // the last job left chunks handed over for the next
   double post_ms_ = 0;
   int seen_complete_ = 0;
   static double NowMsSteady() {

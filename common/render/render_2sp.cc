@@ -22,6 +22,15 @@ TwoSphereRenderer::TwoSphereRenderer(const model::TwoSphereModel& model) : model
   // so the frame is the same as with a locator of the deepest level held.
   int deepest = std::clamp(std::max(model.max_level(), model.levels_held() - 1), 0, geometry::kMaxLevel);
   locator_ = geometry::SharedLocator(geometry::Generator::k2SP, deepest);
+  // Per top-level pair: the deepest level L with the pair held at 0 .. L.
+  pair_depth_.assign(model::kTopPairs, -1);
+  for (size_t p = 0; p < model::kTopPairs; ++p) {
+    int d = -1;
+    while (d + 1 < model.levels_held() && model.levels[d + 1].pair_held.size() > p &&
+           model.levels[d + 1].pair_held[p] != 0)
+      ++d;
+    pair_depth_[p] = static_cast<int8_t>(d);
+  }
   for (int i = 0; i < 256; ++i) lut_[i] = SrgbToLinear(i / 255.0f);
   double sum = 0;
   for (int f = 0; f < 60; ++f) {
@@ -91,6 +100,9 @@ struct Frame2sp {
   double pixel_angle;  // radians near the view centre; footprint = distance x angle
   double log2_edge0;
   double fp_deepest, fp_fast;  // footprints at most these give the deepest level
+  // Per top-level pair (start face x 60 + end face): the deepest level held
+  // with every level above it (-1: none).
+  const int8_t* pair_depth;
 };
 
 // The level a pixel's line is drawn at: the deepest, or coarser where the
@@ -130,8 +142,6 @@ class RowBlock {
   void Add(int x, int y, const geometry::SphereHit& hit) {
     const int level = PixelLevel(fr_, hit);
     ++hits;
-    level_sum += level;
-    if (level > used) used = level;
     if ((y != row_y_ || count_ == kRowBuf) && count_ > 0) Flush();
     row_y_ = y;
     xs_[count_] = x;
@@ -157,8 +167,32 @@ class RowBlock {
       fr_.loc->LocateBatch(ext_ + a, static_cast<size_t>(b - a), lvs_[a], ids_e_ + a);
       a = b;
     }
-    for (int i = 0; i < count_; ++i) Shade(xs_[i], row_y_, lvs_[i], ent_[i], ext_[i], ids_s_[i], ids_e_[i]);
+    for (int i = 0; i < count_; ++i) {
+      PatchId s = ids_s_[i], e = ids_e_[i];
+      const int level = HeldLevel(lvs_[i], &s, &e);
+      level_sum += level;
+      if (level > used) used = level;
+      Shade(xs_[i], row_y_, level, ent_[i], ext_[i], s, e);
+    }
     count_ = 0;
+  }
+
+  // A pair not held at the lookup level (a chunk of a deeper level not
+  // received yet) is drawn at the deepest level it holds: its patches'
+  // ancestors there, so the linear kernel interpolates between that level's
+  // patch centres (the frame of the levels held, not that level's nodes as
+  // blocks on the finer level's geometry). The constant kernel's node is the
+  // same either way. Returns the level drawn.
+  int HeldLevel(int level, PatchId* s, PatchId* e) const {
+    if (s->is_none() || e->is_none()) return level;
+    const int held = fr_.pair_depth[s->face() * model::kTopFaces2sp + e->face()];
+    if (held >= level) return level;
+    const int up = level - std::max(held, 0);
+    for (int k = 0; k < up; ++k) {
+      *s = s->Parent();
+      *e = e->Parent();
+    }
+    return level - up;
   }
 
   // A pixel's colour from its line's two patches.
@@ -257,6 +291,7 @@ void TwoSphereRenderer::Render(const Camera& cam, const TwoSphereRenderOptions& 
   // (with a 1e-6 relative margin, far above its rounding): no log2 needed.
   fr.fp_deepest = std::exp2(fr.log2_edge0 + 0.5 - deepest) * (1.0 - 1e-6);
   fr.fp_fast = fr.fp_deepest * (1.0 - 1e-6);
+  fr.pair_depth = pair_depth_.data();
   std::atomic<int64_t> hit_total{0}, lookup_total{0}, level_sum_total{0};
   std::atomic<int> deepest_used{-1};
   constexpr int kRowsPerBlock = 4;

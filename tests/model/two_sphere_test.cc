@@ -24,6 +24,7 @@
 #include "common/acquire/tracer.h"
 #include "common/codec/model_file.h"
 #include "common/geometry/locator.h"
+#include "common/geometry/ray_sphere.h"
 #include "common/geometry/sphere.h"
 #include "common/model/two_sphere.h"
 #include "common/model/two_sphere_rans.h"
@@ -325,6 +326,64 @@ TEST_F(TwoSphereCodec, ProgressivePrefixEqualsLevelCap) {
   }
 }
 
+// A streaming client's partial model: the deepest level held for only some
+// top-level pairs. A pixel whose pair lacks that level is drawn exactly as by
+// the levels complete (both kernels: the linear kernel interpolates between
+// the centres of the level the pair holds, not that level's nodes laid on the
+// finer level's patches); the pixels of pairs that hold it are drawn from it.
+TEST_F(TwoSphereCodec, PartialLevelDrawsTheLevelsHeldWherePairsLackIt) {
+  codec::ModelReader r = Reader(FileBytes(*built_, 256, 0, model::kTwoSphereFormatStreams, 4096));
+  auto chunks = RawChunks(r);
+  std::vector<model::RawChunk> some;
+  int l2 = 0, l2_kept = 0;
+  for (const auto& c : chunks) {
+    if (c.info.level < 2) some.push_back(c);
+    else if (l2++ % 2 == 0) { some.push_back(c); ++l2_kept; }
+  }
+  ASSERT_GE(l2, 3);
+  auto partial = model::DecodeTwoSphereChunks(r.header_message(), some);
+  auto prefix = model::DecodeTwoSphereChunks(r.header_message(),
+      std::vector<model::RawChunk>(some.begin(), some.end() - l2_kept));
+  auto full = model::DecodeTwoSphereChunks(r.header_message(), chunks);
+  ASSERT_TRUE(partial.ok() && prefix.ok() && full.ok());
+  ASSERT_EQ(partial->levels_held(), 3);
+  ASSERT_EQ(prefix->levels_held(), 2);
+  TwoSphereRenderer rp(*partial), ra(*prefix), rf(*full);
+  const geometry::Locator loc(Generator::k2SP, 0);
+  int64_t lacking = 0, holding = 0, holding_deeper = 0;
+  for (const glm::dvec3& eye : {glm::dvec3(1.8, 1.1, 2.0), glm::dvec3(-2.2, 0.4, 1.0), glm::dvec3(0.3, -1.9, -1.6)}) {
+    Camera cam;
+    cam.eye = eye;
+    cam.width = cam.height = 64;
+    for (auto kernel : {TwoSphereKernel::kConstant, TwoSphereKernel::kLinear}) {
+      TwoSphereRenderOptions o;
+      o.kernel = kernel;
+      o.prefilter = false;
+      Image p = rp.Render(cam, o), a = ra.Render(cam, o), f = rf.Render(cam, o);
+      geometry::SphereRaster(cam).Run([&](int x, int y, const geometry::SphereHit& hit) {
+        const int pair = loc.Locate(hit.entry, 0).face() * model::kTopFaces2sp + loc.Locate(hit.exit, 0).face();
+        const float* pp = p.at(x, y);
+        const float* pa = a.at(x, y);
+        const float* pf = f.at(x, y);
+        if (partial->levels[2].pair_held[pair] == 0) {
+          ++lacking;
+          EXPECT_TRUE(pp[0] == pa[0] && pp[1] == pa[1] && pp[2] == pa[2])
+              << TwoSphereKernelName(kernel) << " pixel " << x << "," << y;
+        } else {
+          ++holding;
+          if (kernel == TwoSphereKernel::kConstant) {
+            EXPECT_TRUE(pp[0] == pf[0] && pp[1] == pf[1] && pp[2] == pf[2]) << "pixel " << x << "," << y;
+          }
+          holding_deeper += pp[0] != pa[0] || pp[1] != pa[1] || pp[2] != pa[2];
+        }
+      }, 0, cam.height);
+    }
+  }
+  EXPECT_GT(lacking, 500);
+  EXPECT_GT(holding, 500);
+  EXPECT_GT(holding_deeper, 100) << "the pairs that hold level 2 are drawn from it";
+}
+
 TEST_F(TwoSphereCodec, PartialChunkSets) {
   codec::ModelReader r = Reader(*vq_file_);
   auto chunks = RawChunks(r);
@@ -413,6 +472,22 @@ TEST_F(TwoSphereCodec, ExtendingTheCompleteLevelsEqualsTheFullDecode) {
       auto ext = model::ExtendTwoSphereChunks(header, std::move(base), rest);
       ASSERT_TRUE(ext.ok()) << ext.status().ToString();
       ExpectSameNodes(*ext, *full, "n=" + std::to_string(n) + " m=" + std::to_string(m));
+      // The same from the complete levels and the partial one after them:
+      // only the chunks it lacks are decoded.
+      TwoSphereModel base2 = model::ExtendableLevels(*before);
+      EXPECT_EQ(base2.levels_held(), std::min(model::CompleteLevelCount(*before) + 1, before->levels_held()));
+      std::vector<bool> in_base(chunks.size(), false);
+      for (size_t i = 0; i < m; ++i) {
+        const int lv = static_cast<int>(chunks[i].info.level);
+        const uint32_t q = static_cast<uint32_t>(chunks[i].info.key >> 32);
+        in_base[i] = lv < base2.levels_held() && base2.levels[lv].pair_held[q] != 0;
+      }
+      std::vector<model::RawChunk> rest2;
+      for (size_t i = 0; i < n; ++i)
+        if (!in_base[i]) rest2.push_back(chunks[i]);
+      auto ext2 = model::ExtendTwoSphereChunks(header, std::move(base2), rest2);
+      ASSERT_TRUE(ext2.ok()) << ext2.status().ToString();
+      ExpectSameNodes(*ext2, *full, "partial base n=" + std::to_string(n) + " m=" + std::to_string(m));
     }
   }
   // The complete model extends to itself.
@@ -441,9 +516,38 @@ TEST_F(TwoSphereCodec, ExtendRefusesAnIncompleteBaseAndChunksItHolds) {
   ASSERT_TRUE(partial.ok());
   ASSERT_EQ(partial->levels_held(), 2);
   EXPECT_EQ(model::CompleteLevelCount(*partial), 1);
-  auto bad = model::ExtendTwoSphereChunks(header, *partial, {});
+  // A partial last level extends; a chunk at pairs it holds is refused.
+  auto last_partial = model::ExtendTwoSphereChunks(header, *partial, {});
+  ASSERT_TRUE(last_partial.ok()) << last_partial.status().ToString();
+  ExpectCorruption(model::ExtendTwoSphereChunks(header, *partial, {some.back()}).status(), "already holds");
+  // A truncated, an oversized and a corrupted chunk of the partial level are
+  // named as in the full decode.
+  std::vector<model::RawChunk> l1_rest;
+  for (const auto& c : chunks)
+    if (c.info.level == 1 && partial->levels[1].pair_held[c.info.key >> 32] == 0) l1_rest.push_back(c);
+  ASSERT_FALSE(l1_rest.empty());
+  auto edited = [&](auto edit) {
+    std::vector<model::RawChunk> v = l1_rest;
+    edit(&v[0].payload);
+    return model::ExtendTwoSphereChunks(header, *partial, v).status();
+  };
+  ExpectCorruption(edited([](auto* p) { p->resize(10); }), "shorter than the 28-byte header");
+  ExpectCorruption(edited([](auto* p) { p->push_back(0); }), "");
+  ExpectCorruption(edited([](auto* p) { (*p)[0] ^= 1; }), "bad payload magic");
+  {
+    auto ok = model::ExtendTwoSphereChunks(header, *partial, l1_rest);
+    ASSERT_TRUE(ok.ok()) << ok.status().ToString();
+    EXPECT_EQ(model::CompleteLevelCount(*ok), 2);
+  }
+  // A partial level before the last is refused.
+  auto two_partial = model::DecodeTwoSphereChunks(header, chunks);
+  ASSERT_TRUE(two_partial.ok());
+  ASSERT_EQ(two_partial->levels_held(), 3);
+  two_partial->levels[1].pair_held[7] = 0;
+  auto bad = model::ExtendTwoSphereChunks(header, *two_partial, {});
   EXPECT_EQ(bad.status().code(), Status::Code::kInvalidArgument) << bad.status().ToString();
-  EXPECT_NE(bad.status().message().find("level 1 of the base model is not complete"), std::string::npos);
+  EXPECT_NE(bad.status().message().find("level 1 of the base model is not complete and not its last"),
+            std::string::npos);
   // A chunk of a level the base holds completely.
   auto again = model::ExtendTwoSphereChunks(header, model::CompleteLevels(*partial), {chunks[0]});
   ExpectCorruption(again.status(), "already complete");

@@ -229,6 +229,52 @@ TEST_F(DecodeTest, TwoSphereIncrementalLevelsDrawTheFullRebuildsFrame) {
       }
 }
 
+// Level by level (the progressive policies): with the whole stream handed
+// over at once, the worker's jobs take one level each, so every level is drawn
+// before the next is decoded; the last frame is the full decode's. A
+// synchronous view decodes them all within one Update (it never lags).
+TEST_F(DecodeTest, TwoSphereLevelByLevelDrawsEachLevelFirst) {
+  codec::ModelReader r = Open("t2.lfm");
+  uint32_t levels = 0;
+  for (const auto& c : r.chunks()) levels = std::max(levels, c.level + 1);
+  ASSERT_GE(levels, 3u);
+  auto pm = Start(r);
+  std::vector<model::RawChunk> all;
+  for (const auto& c : r.chunks()) {
+    ASSERT_TRUE(pm->Insert(Wire(r, c.index)).ok());
+    auto raw = r.ReadChunk(c.index);
+    ASSERT_TRUE(raw.ok());
+    all.push_back({c, std::move(raw).value()});
+  }
+  auto full = model::DecodeTwoSphereChunks(r.header_message(), all);
+  ASSERT_TRUE(full.ok());
+  const Image want = TwoSphereRenderer(*full).Render(Cam(), {});
+  for (bool sync : {false, true})
+    for (bool by_level : {true, false}) {
+      SCOPED_TRACE(std::string(sync ? "sync " : "worker ") + (by_level ? "level by level" : "all at once"));
+      auto v = MakeTwoSphereView(2, sync, -1);
+      v->set_level_by_level(by_level);
+      std::vector<double> depths;  // the drawn model's depth after each Update that changed it
+      auto t0 = std::chrono::steady_clock::now();
+      for (;;) {
+        auto u = v->Update(*pm, pm->chunk_count(), true);
+        ASSERT_TRUE(u.ok()) << u.status().ToString();
+        if (*u) depths.push_back(v->max_depth());
+        if (!v->decoding()) break;
+        ASSERT_LT(std::chrono::steady_clock::now() - t0, std::chrono::seconds(60));
+        std::this_thread::sleep_for(std::chrono::milliseconds(1));
+      }
+      std::vector<double> each_level;
+      for (uint32_t l = 0; l < levels; ++l) each_level.push_back(l);
+      if (by_level && !sync) {
+        EXPECT_EQ(depths, each_level);
+      } else {
+        EXPECT_EQ(depths, std::vector<double>{levels - 1.0});
+      }
+      ExpectIdentical(want, Draw(v.get()));
+    }
+}
+
 TEST_F(DecodeTest, UpdateReturnsBeforeTheWorkerHasDecoded) {
   // The whole SPP model handed over at once: the first Update only posts the
   // job, so the view is still decoding right after it (a synchronous view
