@@ -26,7 +26,15 @@ class MessageLite;
 
 namespace lf::proto {
 
-inline constexpr uint32_t kProtocolVersion = 1;
+// Protocol versions (protocol/README.md): 1, StreamStart carries the whole
+// model header; 2, a 2SP stream's StreamStart may hold back the header's
+// codebooks (StreamStart.header_rest_bytes), sent in a HeaderRest before the
+// first chunk of level 1. A server speaks every version from
+// kMinProtocolVersion to kProtocolVersion, the one the Hello names.
+inline constexpr uint32_t kProtocolVersion1 = 1;
+inline constexpr uint32_t kProtocolVersion2 = 2;
+inline constexpr uint32_t kMinProtocolVersion = kProtocolVersion1;
+inline constexpr uint32_t kProtocolVersion = kProtocolVersion2;
 inline constexpr size_t kMaxVarint32Bytes = 5;
 
 // Bytes of varint32(n).

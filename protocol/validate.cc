@@ -33,6 +33,7 @@ const char* MessageName(const ServerMessage& m) {
     case ServerMessage::kWelcome: return "welcome";
     case ServerMessage::kCatalog: return "catalog";
     case ServerMessage::kStreamStart: return "stream_start";
+    case ServerMessage::kHeaderRest: return "header_rest";
     case ServerMessage::kChunk: return "chunk";
     case ServerMessage::kLevelComplete: return "level_complete";
     case ServerMessage::kStreamComplete: return "stream_complete";
@@ -151,6 +152,11 @@ Status ValidateServerMessage(const ServerMessage& m, const ServerLimits& limits)
       if (s.header().size() > limits.max_header_bytes) {
         return TooLong("stream_start.header", s.header().size(), limits.max_header_bytes);
       }
+      if (s.header_rest_bytes() > limits.max_header_bytes - s.header().size()) {
+        return Status::InvalidArgument("stream_start.header_rest_bytes " + std::to_string(s.header_rest_bytes()) +
+                                       " makes the header longer than the limit of " +
+                                       std::to_string(limits.max_header_bytes) + " bytes");
+      }
       if (s.chunk_count() > limits.max_chunk_count) {
         return Status::InvalidArgument("stream_start.chunk_count " + std::to_string(s.chunk_count()) +
                                        " is over the limit of " + std::to_string(limits.max_chunk_count));
@@ -194,6 +200,12 @@ Status ValidateServerMessage(const ServerMessage& m, const ServerLimits& limits)
     case ServerMessage::kError:
       if (m.error().message().size() > limits.max_text_bytes) {
         return TooLong("error.message", m.error().message().size(), limits.max_text_bytes);
+      }
+      return Status::Ok();
+    case ServerMessage::kHeaderRest:
+      // Whether it is the size StreamStart announced is the stream's to check.
+      if (m.header_rest().data().size() > limits.max_header_bytes) {
+        return TooLong("header_rest.data", m.header_rest().data().size(), limits.max_header_bytes);
       }
       return Status::Ok();
     case ServerMessage::kLevelComplete:

@@ -21,7 +21,41 @@ const char* kDeltaMetrics[] = {
     "lfserve_streams_cancelled_total",
 };
 
+// lfserve's histograms of the way to level 0 (milliseconds).
+const char* kPhaseHistograms[] = {"accept_queue_ms", "accept_to_hello_ms", "hello_to_welcome_ms",
+                                  "subscribe_to_level0_ms", "accept_to_level0_ms"};
+
 }  // namespace
+
+HistogramDelta DeltaHistogram(const MetricMap& before, const MetricMap& after, const std::string& name) {
+  HistogramDelta h;
+  auto value = [](const MetricMap& m, const std::string& k) {
+    auto it = m.find(k);
+    return it == m.end() ? 0.0 : it->second;
+  };
+  const std::string prefix = name + "_bucket{le=\"";
+  std::vector<std::pair<double, double>> buckets;  // upper bound, cumulative count in the run
+  for (auto it = after.lower_bound(prefix); it != after.end() && it->first.rfind(prefix, 0) == 0; ++it) {
+    std::string le = it->first.substr(prefix.size());
+    le = le.substr(0, le.find('"'));
+    double bound = le == "+Inf" ? INFINITY : std::atof(le.c_str());
+    buckets.emplace_back(bound, it->second - value(before, it->first));
+  }
+  std::sort(buckets.begin(), buckets.end());
+  double n = value(after, name + "_count") - value(before, name + "_count");
+  if (buckets.empty() || !(n > 0)) return h;
+  h.n = static_cast<size_t>(n);
+  h.mean = (value(after, name + "_sum") - value(before, name + "_sum")) / n;
+  auto rank = [&](double q) -> double {
+    const double want = std::ceil(q * n);
+    for (const auto& [bound, count] : buckets)
+      if (count >= want) return bound;
+    return INFINITY;
+  };
+  h.p50_le = rank(0.5);
+  h.p99_le = rank(0.99);
+  return h;
+}
 
 Percentiles ComputePercentiles(std::vector<double> v) {
   v.erase(std::remove_if(v.begin(), v.end(), [](double x) { return !(x >= 0); }), v.end());
@@ -48,7 +82,7 @@ nlohmann::json BuildReport(const LoadOptions& o, const LoadResult& r, const Repo
   size_t completed = 0, errors = 0, unfinished = 0;
   uint64_t bytes = 0, chunks = 0, data = 0, raw = 0, views = 0, reconnects = 0, reconnected = 0, verified = 0;
   std::map<std::string, size_t> reconnect_kinds;
-  std::vector<double> ttfl, ttc, conn, welcome, start, first_chunk;
+  std::vector<double> ttfl, ttc, conn, welcome, start, first_chunk, hello_sent, launch_lag;
   std::map<std::string, size_t> kinds;
   size_t max_levels = 0;
   for (const StreamRecord& s : r.streams) max_levels = std::max(max_levels, s.level_ms.size());
@@ -84,6 +118,8 @@ nlohmann::json BuildReport(const LoadOptions& o, const LoadResult& r, const Repo
     views += s.view_updates;
     ttfl.push_back(s.first_level_ms);
     conn.push_back(s.connect_ms);
+    hello_sent.push_back(s.hello_sent_ms);
+    launch_lag.push_back(s.launch_lag_ms);
     welcome.push_back(s.welcome_ms);
     start.push_back(s.stream_start_ms);
     first_chunk.push_back(s.first_chunk_ms);
@@ -110,6 +146,8 @@ nlohmann::json BuildReport(const LoadOptions& o, const LoadResult& r, const Repo
   j["welcome_ms"] = ToJson(ComputePercentiles(welcome));
   j["stream_start_ms"] = ToJson(ComputePercentiles(start));
   j["first_chunk_ms"] = ToJson(ComputePercentiles(first_chunk));
+  j["hello_sent_ms"] = ToJson(ComputePercentiles(hello_sent));
+  j["launch_lag_ms"] = ToJson(ComputePercentiles(launch_lag));  // lfload's own loop: began this late
   json lv = json::array();
   for (size_t l = 0; l < level.size(); ++l) {
     Percentiles p = ComputePercentiles(level[l]);
@@ -186,6 +224,14 @@ nlohmann::json BuildReport(const LoadOptions& o, const LoadResult& r, const Repo
       }
       d["lfserve_errors_total(all codes)"] = errs;
       srv["metrics_delta"] = d;
+      json phases = json::object();
+      for (const char* name : kPhaseHistograms) {
+        HistogramDelta h = DeltaHistogram(b.metrics, a.metrics, std::string("lfserve_") + name);
+        if (h.n > 0) {
+          phases[name] = {{"n", h.n}, {"mean", Round3(h.mean)}, {"p50_le", h.p50_le}, {"p99_le", h.p99_le}};
+        }
+      }
+      srv["phases_ms"] = phases;
       double peak_sessions = 0;
       for (const auto& s : samples) {
         auto it = s.metrics.find("lfserve_sessions_active");

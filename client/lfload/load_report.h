@@ -9,7 +9,12 @@
 //   error_kinds {text: count}, per_model {name: {...}}, client {...},
 //   server {...} when a probe ran: cpu_seconds, cpu_percent, rss_bytes_before,
 //   rss_bytes_peak, rss_bytes_after, rss_per_client_bytes, samples [...],
-//   metrics_delta {name: after - before}.
+//   metrics_delta {name: after - before}, phases_ms {histogram: {n, mean,
+//   p50_le, p99_le}} (lfserve's way-to-level-0 histograms over the run: the
+//   bucket bound at or below which half / 99% fell; +Inf is JSON null).
+//   The client's side of that way: connect_ms, hello_sent_ms, welcome_ms,
+//   stream_start_ms, first_chunk_ms, ttfl_ms (each from the stream's connect
+//   start), launch_lag_ms (how late lfload began the stream after its plan).
 #pragma once
 
 #include <string>
@@ -36,6 +41,14 @@ struct ReportContext {
   double client_max_rss_bytes = 0;
   const ServerProbe* probe = nullptr;  // null or not enabled: no server section
 };
+
+// A Prometheus histogram NAME (NAME_bucket{le="..."}, NAME_sum, NAME_count)
+// over a run: after - before. n == 0 when the histogram is absent.
+struct HistogramDelta {
+  size_t n = 0;
+  double mean = 0, p50_le = 0, p99_le = 0;  // the bucket bound reached by half / 99%
+};
+HistogramDelta DeltaHistogram(const MetricMap& before, const MetricMap& after, const std::string& name);
 
 nlohmann::json BuildReport(const LoadOptions& o, const LoadResult& r, const ReportContext& ctx);
 // The human table of the same figures.

@@ -77,7 +77,7 @@ class Worker;
 class Session : public std::enable_shared_from_this<Session> {
  public:
   Session(Worker* w, int client, int model);
-  void Start();
+  void Start(double planned_s);  // planned_s: the planned start since t0 (< 0: a repeat)
   void Stop();  // the deadline: close now
   int client() const { return rec_.client; }
 
@@ -119,6 +119,9 @@ class Session : public std::enable_shared_from_this<Session> {
   int failures_ = 0;               // consecutive connections that brought no new chunk
   uint64_t chunks_at_connect_ = 0;
   bool conn_started_ = false;      // this connection's StreamStart arrived
+  uint32_t rest_expected_ = 0;     // protocol 2: this connection's StreamStart.header_rest_bytes
+  bool rest_received_ = false;     // ... and its HeaderRest arrived
+  size_t header_prefix_ = 0;       // StreamStart.header's size (the HeaderRest continues it)
   uint64_t fingerprint_ = 0;
   std::string resume_buf_;         // Hello + Subscribe(held_chunks, fingerprint)
   // Stream state (after StreamStart).
@@ -162,10 +165,10 @@ class Worker {
   }
 
  private:
-  void Launch(int client, int model) {
+  void Launch(int client, int model, double planned_s = -1) {
     auto s = std::make_shared<Session>(this, client, model);
     live_.insert(s.get());
-    s->Start();
+    s->Start(planned_s);
   }
 
   void ScheduleLaunch() {
@@ -173,7 +176,7 @@ class Worker {
     while (next_ < clients_.size() &&
            sh_->t0 + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(start_at_[next_])) <= now) {
       ++active_;
-      Launch(clients_[next_], models_[next_]);
+      Launch(clients_[next_], models_[next_], start_at_[next_]);
       ++next_;
     }
     if (next_ < clients_.size()) {
@@ -224,9 +227,10 @@ Session::Session(Worker* w, int client, int model)
   rec_.model = model;
 }
 
-void Session::Start() {
+void Session::Start(double planned_s) {
   begin_ = Clock::now();
   rec_.start_s = std::chrono::duration<double>(begin_ - sh_->t0).count();
+  if (planned_s >= 0) rec_.launch_lag_ms = std::max(0.0, (rec_.start_s - planned_s) * 1000);
   if (sh_->opt->io_timeout_ms > 0) ScheduleIdleCheck();
   Connect();
 }
@@ -239,6 +243,8 @@ void Session::Connect() {
   const uint32_t gen = ++gen_;
   connected_ = false;
   conn_started_ = false;
+  rest_expected_ = 0;
+  rest_received_ = false;
   chunks_at_connect_ = rec_.chunks;
   dec_.emplace((256u << 20) + 4096, kReadBuffer);
   auto self = shared_from_this();
@@ -339,7 +345,7 @@ void Session::OnConnect(const boost::system::error_code& ec) {
     // Resuming: the same opening, but the Subscribe lists what is held.
     resume_buf_.clear();
     proto::ClientMessage hello;
-    hello.mutable_hello()->set_protocol_version(proto::kProtocolVersion);
+    hello.mutable_hello()->set_protocol_version(sh_->opt->protocol_version);
     hello.mutable_hello()->set_client_name("lfload");
     hello.mutable_hello()->set_access_token(sh_->opt->access_token);
     proto::ClientMessage sub;
@@ -364,7 +370,11 @@ void Session::OnConnect(const boost::system::error_code& ec) {
   asio::async_write(sock_, asio::buffer(*buf), [this, self, buf, gen](const boost::system::error_code& ec, size_t) {
     if (gen != gen_ || done_) return;
     writing_ = false;
-    if (ec) Lost("sending hello/subscribe: " + ec.message());
+    if (ec) {
+      Lost("sending hello/subscribe: " + ec.message());
+      return;
+    }
+    if (rec_.hello_sent_ms < 0) rec_.hello_sent_ms = Ms(begin_, Clock::now());
   });
   DoRead();
 }
@@ -457,6 +467,11 @@ bool Session::HandleChunk(const ChunkView& c) {
          std::to_string(max_level_));
     return false;
   }
+  if (level >= 1 && rest_expected_ > 0 && !rest_received_) {
+    Fail("chunk " + std::to_string(c.index) + " of level " + std::to_string(level) +
+         " before the header_rest that stream_start announced");
+    return false;
+  }
   if (held_[c.index]) {
     Fail("chunk " + std::to_string(c.index) + " received twice" +
          (rec_.reconnects > 0 ? " (after " + std::to_string(rec_.reconnects) + " reconnects)" : std::string()));
@@ -527,6 +542,8 @@ bool Session::HandleMessage(const proto::ServerMessage& m) {
         return false;
       }
       conn_started_ = true;
+      rest_expected_ = s.header_rest_bytes();
+      header_prefix_ = s.header().size();
       if (started_) {
         // A resumed stream (possibly another server behind a balancer): the
         // same model, and exactly the chunks not yet held to come.
@@ -549,8 +566,10 @@ bool Session::HandleMessage(const proto::ServerMessage& m) {
       fingerprint_ = s.fingerprint();
       if (const auto& v = sh_->verify[static_cast<size_t>(rec_.model)]; v) {
         std::span<const uint8_t> h = v->header_message();
-        if (s.chunk_count() != v->chunks().size() || s.header().size() != h.size() ||
-            !std::equal(h.begin(), h.end(), reinterpret_cast<const uint8_t*>(s.header().data()))) {
+        // Protocol 2: the header may end in a HeaderRest (checked when it comes).
+        if (s.chunk_count() != v->chunks().size() || s.header().size() + s.header_rest_bytes() != h.size() ||
+            !std::equal(h.begin(), h.begin() + static_cast<std::ptrdiff_t>(s.header().size()),
+                        reinterpret_cast<const uint8_t*>(s.header().data()))) {
           Fail("stream_start of '" + s.model() + "' differs from " + v->name() + " (header or chunk count)");
           return false;
         }
@@ -576,6 +595,42 @@ bool Session::HandleMessage(const proto::ServerMessage& m) {
     }
     case proto::ServerMessage::kLevelComplete:
       return true;  // the client's own count decides (AdvanceLevels)
+    case proto::ServerMessage::kHeaderRest: {
+      const proto::HeaderRest& r = m.header_rest();
+      if (!conn_started_) {
+        Fail("header_rest before stream_start");
+        return false;
+      }
+      if (r.stream_id() != kStreamId) {
+        Fail("header_rest of stream " + std::to_string(r.stream_id()) + ", expected " + std::to_string(kStreamId));
+        return false;
+      }
+      if (rest_expected_ == 0 || rest_received_) {
+        Fail(rest_received_ ? "second header_rest" : "header_rest that stream_start did not announce");
+        return false;
+      }
+      if (r.data().size() != rest_expected_) {
+        Fail("header_rest of " + std::to_string(r.data().size()) + " bytes, stream_start announced " +
+             std::to_string(rest_expected_));
+        return false;
+      }
+      rest_received_ = true;
+      if (const auto& v = sh_->verify[static_cast<size_t>(rec_.model)]; v) {
+        if (header_prefix_ + r.data().size() != v->header_message().size()) {
+          Fail("stream_start header and header_rest of '" + v->name() + "' make " +
+               std::to_string(header_prefix_ + r.data().size()) + " bytes, the model file's header " +
+               std::to_string(v->header_message().size()));
+          return false;
+        }
+        std::span<const uint8_t> h = v->header_message().subspan(header_prefix_);
+        if (!std::equal(h.begin(), h.end(), reinterpret_cast<const uint8_t*>(r.data().data()), 
+                        reinterpret_cast<const uint8_t*>(r.data().data()) + r.data().size())) {
+          Fail("header_rest of '" + v->name() + "' differs from the model file's header");
+          return false;
+        }
+      }
+      return true;
+    }
     case proto::ServerMessage::kStreamComplete: {
       const proto::StreamComplete& c = m.stream_complete();
       if (!started_) {
@@ -730,7 +785,7 @@ StatusOr<std::vector<CatalogModel>> Preflight(const LoadOptions& o) {
   if (ec) return Status::Unavailable("cannot connect to " + where + ": " + ec.message());
   std::string out;
   proto::ClientMessage hello;
-  hello.mutable_hello()->set_protocol_version(proto::kProtocolVersion);
+  hello.mutable_hello()->set_protocol_version(o.protocol_version);
   hello.mutable_hello()->set_client_name("lfload-preflight");
   hello.mutable_hello()->set_access_token(o.access_token);
   LF_RETURN_IF_ERROR(proto::AppendFrame(hello, 65536, &out));
@@ -827,7 +882,7 @@ StatusOr<LoadResult> RunLoad(const LoadOptions& o) {
   for (const ModelWeight& m : o.models) {
     auto s = std::make_shared<std::string>();
     proto::ClientMessage hello;
-    hello.mutable_hello()->set_protocol_version(proto::kProtocolVersion);
+    hello.mutable_hello()->set_protocol_version(o.protocol_version);
     hello.mutable_hello()->set_client_name("lfload");
     hello.mutable_hello()->set_access_token(o.access_token);
     LF_RETURN_IF_ERROR(proto::AppendFrame(hello, 65536, s.get()));

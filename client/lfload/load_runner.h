@@ -10,7 +10,7 @@
 // `duration_s`, when whatever is still open is closed and counted unfinished.
 //
 // Times are measured per stream from the moment its connect starts:
-// connect, first level (every chunk of level 0 held), each later level, and
+// connect, Hello + Subscribe written, Welcome, StreamStart, the first chunk, first level (every chunk of level 0 held), each later level, and
 // complete (StreamComplete after every chunk announced in StreamStart).
 //
 // Reconnects: a connection that fails, is closed, falls silent for
@@ -64,6 +64,7 @@ struct LoadOptions {
   int io_timeout_ms = 30000;        // silence on an open stream that counts as a dropped connection
   std::string verify_dir;           // non-empty: compare every chunk with DIR/NAME.lfm
   int receive_buffer_bytes = 0;     // SO_RCVBUF per connection (0: the OS default, autotuned)
+  uint32_t protocol_version = 2;    // the Hello's: 2 (header codebooks may follow level 0) or 1 (all in StreamStart)
 };
 
 enum class Outcome { kCompleted, kError, kUnfinished };
@@ -72,7 +73,9 @@ struct StreamRecord {
   int client = 0;
   int model = 0;             // index into LoadOptions::models
   double start_s = 0;        // since the run began
+  double launch_lag_ms = -1;      // the session began this late after its planned start (lfload's own loop)
   double connect_ms = -1;
+  double hello_sent_ms = -1;     // the Hello + Subscribe write done
   double welcome_ms = -1;
   double stream_start_ms = -1;   // StreamStart read
   double first_chunk_ms = -1;    // the first Chunk read

@@ -15,6 +15,7 @@
 #include "client/lfload/server_probe.h"
 #include "common/util/file.h"
 #include "common/util/flags.h"
+#include "protocol/framing.h"
 
 namespace {
 
@@ -27,6 +28,7 @@ int Run(int argc, char** argv) {
   lf::load::LoadOptions o;
   std::string connect = "127.0.0.1:7878", models, metrics_url;
   int server_pid = 0, sample_ms = 250;
+  int64_t protocol_version = lf::proto::kProtocolVersion;
   bool json = false, no_preflight = false;
   std::string trace;
   int64_t seed = 1;
@@ -56,6 +58,9 @@ int Run(int argc, char** argv) {
   f.Add("--io-timeout-ms", &o.io_timeout_ms, "silence on an open stream that counts as a dropped connection (0: none)");
   f.Add("--receive-buffer-bytes", &o.receive_buffer_bytes,
         "SO_RCVBUF per connection (0: the OS default): a small one keeps most of a stream on the server's side");
+  f.Add("--protocol-version", &protocol_version,
+        "protocol version of the Hello: 2 (a 2SP model's codebooks come after level 0, in a HeaderRest) or 1\n"
+        "(the whole model header in StreamStart, as older clients)");
   f.Add("--verify-dir", &o.verify_dir,
         "compare every chunk received (and the header) byte for byte with DIR/NAME.lfm (the served files)");
   f.Add("--seed", &seed, "seed of the model mix");
@@ -99,6 +104,11 @@ int Run(int argc, char** argv) {
   if (o.receive_buffer_bytes < 0 || o.receive_buffer_bytes > (1 << 30)) return usage("--receive-buffer-bytes must be in 0..1073741824");
   if (o.max_level < -1 || o.max_level > 31) return usage("--max-level must be -1..31");
   if (sample_ms < 10) return usage("--sample-ms must be at least 10");
+  if (protocol_version < lf::proto::kMinProtocolVersion || protocol_version > lf::proto::kProtocolVersion) {
+    return usage("--protocol-version must be " + std::to_string(lf::proto::kMinProtocolVersion) + ".." +
+                 std::to_string(lf::proto::kProtocolVersion));
+  }
+  o.protocol_version = static_cast<uint32_t>(protocol_version);
   if (server_pid < 0) return usage("--server-pid must be a pid");
 
   if (!metrics_url.empty()) {

@@ -334,7 +334,9 @@ StatusOr<std::optional<proto::ServerMessage>> Connection::Receive(int timeout_ms
 
 StatusOr<proto::Welcome> Connection::Handshake(const std::string& token, const std::string& name, int timeout_ms) {
   proto::ClientMessage hello;
-  hello.mutable_hello()->set_protocol_version(proto::kProtocolVersion);
+  // Version 1: this library reads the whole model header from StreamStart
+  // (it does not take protocol 2's HeaderRest); every server speaks 1.
+  hello.mutable_hello()->set_protocol_version(proto::kProtocolVersion1);
   hello.mutable_hello()->set_client_name(name);
   hello.mutable_hello()->set_access_token(token);
   LF_RETURN_IF_ERROR(Send(hello));

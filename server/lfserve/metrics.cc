@@ -1,5 +1,7 @@
 #include "server/lfserve/metrics.h"
 
+#include <cstdio>
+
 namespace lf::serve {
 namespace {
 
@@ -29,6 +31,34 @@ template <class T>
 void One(std::string* out, const char* name, const char* type, const char* help, const T& v) {
   Family(out, name, type, help);
   Sample(out, name, v);
+}
+
+void Histogram(std::string* out, const char* name, const char* help, const MsHistogram& h) {
+  Family(out, name, "histogram", help);
+  uint64_t cumulative = 0;
+  char le[32];
+  for (size_t i = 0; i <= MsHistogram::kBounds.size(); ++i) {
+    cumulative += h.counts[i].load(std::memory_order_relaxed);
+    if (i < MsHistogram::kBounds.size()) {
+      std::snprintf(le, sizeof le, "%g", MsHistogram::kBounds[i]);
+    } else {
+      std::snprintf(le, sizeof le, "+Inf");
+    }
+    *out += "lfserve_";
+    *out += name;
+    *out += "_bucket{le=\"";
+    *out += le;
+    *out += "\"} " + std::to_string(cumulative) + "\n";
+  }
+  char sum[64];
+  std::snprintf(sum, sizeof sum, "%.3f", static_cast<double>(h.sum_us.load(std::memory_order_relaxed)) / 1000);
+  *out += "lfserve_";
+  *out += name;
+  *out += "_sum ";
+  *out += sum;
+  *out += "\nlfserve_";
+  *out += name;
+  *out += "_count " + std::to_string(cumulative) + "\n";
 }
 
 }  // namespace
@@ -75,6 +105,15 @@ std::string Metrics::RenderPrometheus() const {
   One(&o, "client_read_pauses_total", "counter",
       "Times a session paused reading because its client sent more than max_client_messages_per_second.",
       read_pauses);
+  Histogram(&o, "accept_queue_ms", "Handshake completed (its last ACK) to accept(), ms (TCP_INFO, jiffy resolution).",
+            accept_queue_ms);
+  Histogram(&o, "accept_to_hello_ms", "accept() to the Hello parsed, ms.", accept_to_hello_ms);
+  Histogram(&o, "hello_to_welcome_ms", "Hello parsed to the write carrying Welcome done, ms.", hello_to_welcome_ms);
+  Histogram(&o, "subscribe_to_level0_ms",
+            "Subscribe parsed to the write carrying LevelComplete(0) done (StreamStart and level 0's chunks), ms.",
+            subscribe_to_level0_ms);
+  Histogram(&o, "accept_to_level0_ms", "accept() to the write carrying LevelComplete(0) done, ms.",
+            accept_to_level0_ms);
   return o;
 }
 

@@ -20,9 +20,20 @@
 //   send_writable_waits_total (times a writer waited for TCP_NOTSENT_LOWAT),
 //   client_read_pauses_total (max_client_messages_per_second reached),
 //   ready (gauge: 0 loading the catalog, 1 ready, 2 draining after SIGTERM;
-//   GET /ready answers 200 only for 1)
+//   GET /ready answers 200 only for 1),
+//   the way to level 0, histograms in milliseconds (_bucket{le}, _sum, _count),
+//   one observation per session (per stream for the last two):
+//     accept_queue_ms      the handshake's last ACK to accept() (TCP_INFO
+//                          tcpi_last_ack_recv: the kernel's accept queue, in
+//                          jiffies, a few ms resolution)
+//     accept_to_hello_ms   accept() to the Hello parsed
+//     hello_to_welcome_ms  Hello parsed to the write carrying Welcome done
+//     subscribe_to_level0_ms  Subscribe parsed to the write carrying
+//                          LevelComplete(0) done (StreamStart and level 0's chunks)
+//     accept_to_level0_ms  accept() to that same write done
 #pragma once
 
+#include <algorithm>
 #include <array>
 #include <atomic>
 #include <cstdint>
@@ -35,6 +46,19 @@ namespace lf::serve {
 enum class Readiness : int64_t { kLoading = 0, kReady = 1, kDraining = 2 };
 
 enum class RejectReason { kMaxClients = 0, kPerAddress, kShuttingDown, kCount };
+
+// A fixed-bucket histogram of milliseconds, lock-free.
+struct MsHistogram {
+  static constexpr std::array<double, 14> kBounds = {1, 2, 5, 10, 20, 50, 100, 150, 200, 300, 500, 1000, 2000, 5000};
+  std::array<std::atomic<uint64_t>, kBounds.size() + 1> counts{};  // the last: above every bound
+  std::atomic<uint64_t> sum_us{0};
+  void Observe(double ms) {
+    size_t i = 0;
+    while (i < kBounds.size() && ms > kBounds[i]) ++i;
+    counts[i].fetch_add(1, std::memory_order_relaxed);
+    sum_us.fetch_add(static_cast<uint64_t>(std::max(0.0, ms) * 1000), std::memory_order_relaxed);
+  }
+};
 
 struct Metrics {
   std::atomic<int64_t> sessions_active{0};
@@ -54,6 +78,7 @@ struct Metrics {
   std::atomic<uint64_t> view_updates{0}, view_updates_applied{0}, view_updates_coalesced{0}, view_updates_unseen{0};
   std::atomic<uint64_t> writable_waits{0}, read_pauses{0};
   std::atomic<int64_t> ready{static_cast<int64_t>(Readiness::kLoading)};
+  MsHistogram accept_queue_ms, accept_to_hello_ms, hello_to_welcome_ms, subscribe_to_level0_ms, accept_to_level0_ms;
 
   void CountError(proto::ErrorCode code) {
     int c = static_cast<int>(code);

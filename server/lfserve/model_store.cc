@@ -229,6 +229,7 @@ StatusOr<std::shared_ptr<const Model>> LoadModel(const std::string& path, const 
     return Status::Unavailable(path + ": the file changed size while it was being opened; reload again");
   }
   m->header.assign(m->reader.header_message().begin(), m->reader.header_message().end());
+  m->header_deferred_at = DeferredHeaderOffset(static_cast<uint32_t>(m->reader.kind()), m->header);
   const auto& chunks = m->reader.chunks();
   uint32_t levels = chunks.empty() ? 1 : chunks.back().level + 1;
   m->chunks_per_level.assign(levels, 0);

@@ -108,6 +108,9 @@ struct Model {
   int fd = -1;  // the verified file, open for pread (the same inode as the map)
   std::shared_ptr<FileLease> lease;  // null when leases are not enabled
   std::vector<uint8_t> header;  // a copy of the model header message (StreamStart)
+  // Protocol 2: StreamStart carries header[0, header_deferred_at), a HeaderRest
+  // the rest (DeferredHeaderOffset; header.size(): nothing deferred).
+  size_t header_deferred_at = 0;
 
   uint32_t levels() const { return static_cast<uint32_t>(chunks_per_level.size()); }
 };

@@ -161,6 +161,14 @@ struct Server::Impl {
     tcp::endpoint remote = s.remote_endpoint(ec);
     if (ec) return;
     s.set_option(tcp::no_delay(true), ec);
+    // How long the connection waited in the kernel's accept queue: the time
+    // since the client's last segment (the handshake's ACK, or the Hello if it
+    // came already), so a lower bound; jiffies.
+    tcp_info ti{};
+    socklen_t tl = sizeof ti;
+    if (::getsockopt(s.native_handle(), IPPROTO_TCP, TCP_INFO, &ti, &tl) == 0) {
+      metrics.accept_queue_ms.Observe(static_cast<double>(ti.tcpi_last_ack_recv));
+    }
     // The writer takes the next chunk only when the kernel holds fewer unsent
     // bytes than this, so a view change reorders what has not gone out yet.
     int lowat = static_cast<int>(config.unsent_low_water());
@@ -192,7 +200,7 @@ struct Server::Impl {
   // One asynchronous accept, then whatever else is already in the backlog (up
   // to kAcceptBurst, non-blocking) in the same turn: a burst of connections is
   // not admitted one per turn of an event loop busy with other sessions.
-  static constexpr int kAcceptBurst = 128;
+  static constexpr int kAcceptBurst = 1024;
   asio::awaitable<void> do_accept() {
     error_code nb;
     acceptor.non_blocking(true, nb);

@@ -26,18 +26,6 @@ std::string Printable(const std::string& s) {
 
 std::chrono::milliseconds Ms(int64_t ms) { return std::chrono::milliseconds(ms); }
 
-// A batch written from a model's map under its lease: ends the mapped write
-// (which may release a broken lease) however the batch ends.
-struct MappedWrite {
-  FileLease* lease = nullptr;
-  MappedWrite() = default;
-  MappedWrite(const MappedWrite&) = delete;
-  MappedWrite& operator=(const MappedWrite&) = delete;
-  ~MappedWrite() {
-    if (lease) lease->EndMapped();
-  }
-};
-
 }  // namespace
 
 Session::Session(ServerContext& ctx, asio::ip::tcp::socket socket, asio::ssl::context* tls, std::string address,
@@ -68,6 +56,7 @@ Session::~Session() {
 void Session::Start() {
   id_ = ctx_.registry.Register(address_, weak_from_this());
   auto now = Clock::now();
+  accepted_at_ = now;
   last_activity_ = now;
   handshake_deadline_ = now + Ms(ctx_.config.limits.handshake_timeout_ms);
   log::Debug("session_open", {{"id", id_}, {"peer", peer_}, {"tls", transport_.tls()}});
@@ -115,7 +104,7 @@ void Session::Queue(const proto::ServerMessage& m) {
     log::Error("encode_failed", {{"id", id_}, {"error", s.ToString()}});
     return;
   }
-  QueueFrame({std::move(frame), {}, {}, nullptr, false, false, {}});
+  QueueFrame({std::move(frame), {}, {}, nullptr, false, false, {}, false});
 }
 
 void Session::QueueFrame(ControlFrame f) {
@@ -295,7 +284,7 @@ void Session::Handle(proto::ClientMessage& m) {
       r.mutable_pong()->set_nonce(m.ping().nonce());
       std::string frame;
       (void)proto::AppendFrame(r, UINT32_MAX, &frame);
-      QueueFrame({std::move(frame), {}, {}, nullptr, /*pong=*/true, false, {}});
+      QueueFrame({std::move(frame), {}, {}, nullptr, /*pong=*/true, false, {}, false});
       return;
     }
     case proto::ClientMessage::MSG_NOT_SET:
@@ -309,9 +298,10 @@ void Session::HandleHello(const proto::Hello& h) {
     Fail(proto::ERROR_UNEXPECTED_MESSAGE, "hello sent twice");
     return;
   }
-  if (h.protocol_version() != proto::kProtocolVersion) {
+  if (h.protocol_version() < proto::kMinProtocolVersion || h.protocol_version() > proto::kProtocolVersion) {
     Fail(proto::ERROR_VERSION_MISMATCH, "protocol version " + std::to_string(h.protocol_version()) +
-                                            " is not supported; this server speaks version " +
+                                            " is not supported; this server speaks versions " +
+                                            std::to_string(proto::kMinProtocolVersion) + " to " +
                                             std::to_string(proto::kProtocolVersion));
     return;
   }
@@ -335,18 +325,27 @@ void Session::HandleHello(const proto::Hello& h) {
     ctx_.registry.NoteAuthSuccess(address_);
   }
   handshake_done_ = true;
+  protocol_ = h.protocol_version();
+  hello_at_ = Clock::now();
+  ctx_.metrics.accept_to_hello_ms.Observe(std::chrono::duration<double, std::milli>(hello_at_ - accepted_at_).count());
   ctx_.registry.MarkHello(id_);
   log::Info("session_hello", {{"id", id_}, {"peer", peer_}, {"client", Printable(h.client_name())}});
   proto::ServerMessage r;
   proto::Welcome* w = r.mutable_welcome();
-  w->set_protocol_version(proto::kProtocolVersion);
+  w->set_protocol_version(protocol_);  // the client's: this server speaks it
   w->set_server_name(ctx_.config.server_name);
   w->set_max_client_frame_bytes(static_cast<uint32_t>(ctx_.config.limits.max_frame_bytes));
   // The largest frame this connection will carry, for the catalog of now; a
   // model a later reload adds with larger frames is refused on this connection.
   announced_frame_bytes_ = std::min<uint64_t>(ctx_.store.snapshot()->max_frame_bytes, UINT32_MAX);
   w->set_max_server_frame_bytes(static_cast<uint32_t>(announced_frame_bytes_));
-  Queue(r);
+  ControlFrame f;
+  if (Status st = proto::AppendFrame(r, UINT32_MAX, &f.head); !st.ok()) {
+    log::Error("encode_failed", {{"id", id_}, {"error", st.ToString()}});
+    return;
+  }
+  f.welcome = true;
+  QueueFrame(std::move(f));
 }
 
 void Session::HandleSubscribe(const proto::Subscribe& s) {
@@ -392,6 +391,7 @@ void Session::HandleSubscribe(const proto::Subscribe& s) {
   ++stream_serial_;
   newcomer_.Enter();
   newcomer_since_ = Clock::now();
+  subscribe_at_ = newcomer_since_;
   proto::StreamStart start;
   proto::StreamStart* st = &start;
   st->set_stream_id(s.stream_id());
@@ -404,8 +404,16 @@ void Session::HandleSubscribe(const proto::Subscribe& s) {
   st->set_chunks_to_send(stream_->scheduler.chunks_to_send());
   log::Info("stream_start", {{"id", id_}, {"stream", s.stream_id()}, {"model", model->name},
                              {"max_level", max_level}, {"chunks_to_send", stream_->scheduler.chunks_to_send()}});
+  // Protocol 2: the header's codebooks wait for the first chunk of level 1
+  // (level 0 does not use them), so a burst of newcomers gets its level 0
+  // without them; a stream of level 0 only never gets them.
+  const size_t cut = protocol_ >= proto::kProtocolVersion2 ? model->header_deferred_at : model->header.size();
+  if (cut < model->header.size()) {
+    st->set_header_rest_bytes(static_cast<uint32_t>(model->header.size() - cut));
+    stream_->header_rest_pending = max_level >= 1;
+  }
   ControlFrame f;
-  f.data = model->header;
+  f.data = std::span<const uint8_t>(model->header).first(cut);
   AppendStreamStartFrame(start, f.data, &f.head, &f.tail);
   f.keep = model;
   QueueFrame(std::move(f));
@@ -413,42 +421,277 @@ void Session::HandleSubscribe(const proto::Subscribe& s) {
 
 // ---- Writing -----------------------------------------------------------------
 
-asio::awaitable<void> Session::do_write() {
-  auto self = shared_from_this();
+void Session::WriteBatch::Reset() {
+  EndLease();
+  model.reset();
+  segments.clear();
+  bytes = 0;
+  chunks = 0;
+  only_pongs = true;
+  welcome = level0_out = drop = false;
+}
+
+void Session::TakeControl(WriteBatch& b) {
+  while (!control_.empty()) {
+    ControlFrame& f = control_.front();
+    b.only_pongs = b.only_pongs && f.pong;
+    b.welcome = b.welcome || f.welcome;
+    b.bytes += f.head.size() + f.data.size() + f.tail.size();
+    b.segments.push_back(std::move(f));
+    control_.pop_front();
+  }
+  control_bytes_ = 0;
+}
+
+void Session::FillFromScheduler(WriteBatch& b, size_t unsent) {
   const size_t budget = static_cast<size_t>(ctx_.config.limits.send_queue_bytes);
   const size_t low_water = static_cast<size_t>(ctx_.config.unsent_low_water());
-  const size_t yield_bytes = static_cast<size_t>(ctx_.config.limits.newcomer_yield_bytes);
   const uint64_t drop_after = static_cast<uint64_t>(ctx_.config.debug_drop_after_chunks);
-  using Segment = ControlFrame;
-  std::vector<Segment> batch;
-  std::vector<asio::const_buffer> buffers, slice;
-  while (!closed_) {
-    batch.clear();
-    size_t bytes = 0;
-    bool only_pongs = true;  // a batch of pongs alone is no activity (idle timeout)
-    while (!control_.empty()) {
-      const ControlFrame& f = control_.front();
-      only_pongs = only_pongs && f.pong;
-      bytes += f.head.size() + f.data.size() + f.tail.size();
-      batch.push_back(std::move(control_.front()));
-      control_.pop_front();
+  const Model& model = *b.model;
+  ApplyPendingView(Clock::now());
+  // Zero copy while the model's read lease holds: no one can write or
+  // truncate the file until this batch's write is done (EndLease).
+  if (model.lease && model.lease->BeginMapped()) b.lease = model.lease.get();
+  while (stream_) {
+    std::optional<Scheduler::Item> item = stream_->scheduler.Peek();
+    if (!item) break;
+    if (item->kind == Scheduler::Item::Kind::kChunk) {
+      const codec::ChunkInfo& c = model.reader.chunks()[item->value];
+      if (stream_->header_rest_pending && c.level >= 1) {
+        // Protocol 2: the rest of the header, from the model's own memory.
+        ControlFrame rest;
+        rest.data = std::span<const uint8_t>(model.header).subspan(model.header_deferred_at);
+        AppendHeaderRestFrame(stream_->id, rest.data.size(), &rest.head);
+        rest.keep = b.model;
+        b.bytes += rest.head.size() + rest.data.size();
+        b.segments.push_back(std::move(rest));
+        stream_->header_rest_pending = false;
+      }
+      const proto::Chunk meta = ChunkFrameMeta(c, stream_->id);
+      ControlFrame seg;
+      proto::AppendChunkFrameHeader(meta, c.stored_size, &seg.head);
+      const size_t frame = seg.head.size() + c.stored_size;
+      const bool fits = unsent + b.bytes + frame <= budget;
+      if (!fits && !(b.chunks == 0 && unsent < low_water)) break;
+      // The bytes as verified, or the stream ends: never a chunk that
+      // fails its CRC, never a StreamComplete after one.
+      Status read = Status::Ok();
+      if (b.lease) {
+        seg.data = model.reader.file_bytes().subspan(c.offset, c.stored_size);
+        seg.from_map = true;
+      } else {
+        read = ReadStoredChunk(model, item->value, &seg.head);
+      }
+      if (!read.ok()) {
+        log::Error("model_file_changed", {{"id", id_}, {"model", model.name}, {"error", read.ToString()}});
+        const uint32_t sid = stream_->id;
+        stream_.reset();
+        newcomer_.Leave();
+        Error(proto::ERROR_MODEL_CHANGED, read.message() + "; the stream is ended (the server reloads on SIGHUP)", sid);
+        break;
+      }
+      stream_->scheduler.Next();
+      b.bytes += frame;
+      stream_->bytes_sent += c.stored_size;
+      b.segments.push_back(std::move(seg));
+      ++chunks_this_connection_;
+      ++b.chunks;
+      if (drop_after > 0 && chunks_this_connection_ >= drop_after) {
+        b.drop = true;
+        break;
+      }
+      continue;
     }
-    control_bytes_ = 0;
-    std::shared_ptr<const Model> model;  // keeps the mapping alive during the write
-    MappedWrite mapped;                   // declared after `model`: ends before it
-    bool drop = false;
-    bool level0_out = false;  // the batch ends with LevelComplete(0) of stream `serial`
-    const uint64_t serial = stream_serial_;
-    size_t batch_chunks = 0;
+    stream_->scheduler.Next();
+    proto::ServerMessage m;
+    if (item->kind == Scheduler::Item::Kind::kLevelComplete) {
+      proto::LevelComplete* lc = m.mutable_level_complete();
+      lc->set_stream_id(stream_->id);
+      lc->set_level(item->value);
+      lc->set_chunks_in_level(model.chunks_per_level[item->value]);
+      b.level0_out = item->value == 0;
+    } else {
+      proto::StreamComplete* sc = m.mutable_stream_complete();
+      sc->set_stream_id(stream_->id);
+      sc->set_chunks_sent(stream_->scheduler.chunks_sent());
+      sc->set_bytes_sent(stream_->bytes_sent);
+      ctx_.metrics.streams_completed.fetch_add(1, std::memory_order_relaxed);
+      log::Info("stream_complete", {{"id", id_}, {"stream", stream_->id}, {"chunks", stream_->scheduler.chunks_sent()},
+                                    {"bytes", stream_->bytes_sent}});
+      stream_.reset();
+    }
+    ControlFrame seg;
+    (void)proto::AppendFrame(m, UINT32_MAX, &seg.head);
+    b.bytes += seg.head.size();
+    b.segments.push_back(std::move(seg));
+    b.only_pongs = false;
+    // Level 0 goes out alone: this stream's deeper levels then wait like
+    // every other established stream's while newcomers remain.
+    if (b.level0_out) break;
+  }
+  if (b.chunks == 0) b.EndLease();  // nothing from the map: no lease held while waiting
+}
+
+// While other sessions' level 0 is waiting, a batch of chunks goes out in
+// slices of newcomer_yield_bytes with a turn of the executor between.
+bool Session::CappedNow(const WriteBatch& b, size_t left) const {
+  const size_t yield_bytes = static_cast<size_t>(ctx_.config.limits.newcomer_yield_bytes);
+  return yield_bytes > 0 && b.chunks > 0 && !newcomer_.in() && newcomer_.others() > 0 && left > yield_bytes;
+}
+
+// One write that does not wait, straight from the map (plain TCP); then what
+// it left of the chunks from the map is copied while the lease still holds
+// (frame heads, StreamStart and the rest are the batch's or the model's own
+// memory): the lease is never held across a wait for the peer, so a writer of
+// the file waits microseconds. With TLS all of the chunks are copied (the TLS
+// layer encrypts later). Leaves in b.buffers what is still to be written.
+bool Session::SendFromMap(WriteBatch& b, bool capped, size_t* left) {
+  const size_t yield_bytes = static_cast<size_t>(ctx_.config.limits.newcomer_yield_bytes);
+  size_t n = 0;
+  if (!transport_.tls()) {
+    error_code ec;
+    write_started_ = Clock::now();
+    n = transport_.TrySend(b.buffers, capped ? yield_bytes : *left, ec);
+    if (ec) {
+      ctx_.metrics.send_queue_bytes.fetch_sub(queued_reported_, std::memory_order_relaxed);
+      queued_reported_ = 0;
+      Close(closed_ ? close_reason_ : "write error");
+      return false;
+    }
+    last_activity_ = Clock::now();
+    bytes_out_ += n;
+    ctx_.metrics.bytes_sent.fetch_add(n, std::memory_order_relaxed);
+    ctx_.metrics.send_queue_bytes.fetch_sub(static_cast<int64_t>(n), std::memory_order_relaxed);
+    queued_reported_ -= static_cast<int64_t>(n);
+    *left -= n;
+  }
+  b.buffers.clear();
+  size_t skip = n;
+  auto piece = [&](const void* data, size_t size, std::string* copy) {
+    if (skip >= size) {
+      skip -= size;
+      return;
+    }
+    const char* p = static_cast<const char*>(data) + skip;
+    size -= skip;
+    skip = 0;
+    if (copy) {
+      copy->assign(p, size);
+      p = copy->data();
+    }
+    b.buffers.emplace_back(p, size);
+  };
+  for (ControlFrame& seg : b.segments) {
+    piece(seg.head.data(), seg.head.size(), nullptr);
+    if (!seg.data.empty()) piece(seg.data.data(), seg.data.size(), seg.from_map ? &seg.copy : nullptr);
+    if (!seg.tail.empty()) piece(seg.tail.data(), seg.tail.size(), nullptr);
+  }
+  b.EndLease();
+  if (capped && n > 0 && *left > 0) {
+    ctx_.metrics.newcomer_yields.fetch_add(1, std::memory_order_relaxed);
+    Metrics::NoteMax(ctx_.metrics.newcomer_yield_write_bytes_max, static_cast<int64_t>(n));
+  }
+  return true;
+}
+
+asio::awaitable<bool> Session::WriteSliced(WriteBatch& b) {
+  b.buffers.clear();
+  for (const ControlFrame& s : b.segments) {
+    b.buffers.emplace_back(s.head.data(), s.head.size());
+    if (!s.data.empty()) b.buffers.emplace_back(s.data.data(), s.data.size());
+    if (!s.tail.empty()) b.buffers.emplace_back(s.tail.data(), s.tail.size());
+  }
+  int64_t q = static_cast<int64_t>(b.bytes);
+  ctx_.metrics.send_queue_bytes.fetch_add(q - queued_reported_, std::memory_order_relaxed);
+  queued_reported_ = q;
+  ctx_.metrics.NoteQueue(q);
+  const size_t yield_bytes = static_cast<size_t>(ctx_.config.limits.newcomer_yield_bytes);
+  size_t left = b.bytes, first = 0, offset = 0;
+  if (b.lease) {
+    const bool capped = CappedNow(b, left);
+    const size_t before = left;
+    if (!SendFromMap(b, capped, &left)) co_return false;
+    if (capped && left < before && left > 0) co_await asio::post(transport_.socket().get_executor(), asio::use_awaitable);
+  }
+  std::vector<asio::const_buffer>& buffers = b.buffers;
+  while (left > 0) {
+    const bool capped = CappedNow(b, left);
+    const size_t limit = capped ? yield_bytes : left;
+    b.slice.clear();
+    size_t take = 0;
+    for (size_t i = first; i < buffers.size() && take < limit; ++i) {
+      size_t skip = i == first ? offset : 0;
+      size_t n = std::min(buffers[i].size() - skip, limit - take);
+      b.slice.emplace_back(static_cast<const uint8_t*>(buffers[i].data()) + skip, n);
+      take += n;
+    }
+    write_in_flight_ = true;
+    write_started_ = Clock::now();
+    error_code ec;
+    size_t n = co_await transport_.Write(b.slice, ec);
+    write_in_flight_ = false;
+    if (!b.only_pongs || b.chunks > 0) last_activity_ = Clock::now();
+    bytes_out_ += n;
+    ctx_.metrics.bytes_sent.fetch_add(n, std::memory_order_relaxed);
+    if (ec) {
+      ctx_.metrics.send_queue_bytes.fetch_sub(queued_reported_, std::memory_order_relaxed);
+      queued_reported_ = 0;
+      Close(closed_ ? close_reason_ : "write error");
+      co_return false;
+    }
+    left -= n;
+    int64_t sent = static_cast<int64_t>(n);
+    ctx_.metrics.send_queue_bytes.fetch_sub(sent, std::memory_order_relaxed);
+    queued_reported_ -= sent;
+    for (size_t adv = n; adv > 0;) {
+      size_t avail = buffers[first].size() - offset;
+      if (adv < avail) {
+        offset += adv;
+        adv = 0;
+      } else {
+        adv -= avail;
+        ++first;
+        offset = 0;
+      }
+    }
+    if (capped) {
+      ctx_.metrics.newcomer_yields.fetch_add(1, std::memory_order_relaxed);
+      Metrics::NoteMax(ctx_.metrics.newcomer_yield_write_bytes_max, sent);
+      co_await asio::post(transport_.socket().get_executor(), asio::use_awaitable);
+    }
+  }
+  co_return true;
+}
+
+// A batch is on its way (written to the kernel): the way-to-level-0 figures.
+void Session::NoteWritten(const WriteBatch& b) {
+  const auto now = Clock::now();
+  auto ms = [&](Clock::time_point since) { return std::chrono::duration<double, std::milli>(now - since).count(); };
+  if (b.welcome) ctx_.metrics.hello_to_welcome_ms.Observe(ms(hello_at_));
+  if (b.level0_out && b.serial == stream_serial_) {
+    ctx_.metrics.subscribe_to_level0_ms.Observe(ms(subscribe_at_));
+    ctx_.metrics.accept_to_level0_ms.Observe(ms(accepted_at_));
+    newcomer_.Leave();
+  }
+}
+
+asio::awaitable<void> Session::do_write() {
+  auto self = shared_from_this();
+  const size_t low_water = static_cast<size_t>(ctx_.config.unsent_low_water());
+  WriteBatch b;
+  while (!closed_) {
+    b.Reset();
+    b.serial = stream_serial_;
+    TakeControl(b);
     if (stream_ && !closing_) {
-      model = stream_->model;
+      b.model = stream_->model;
       // Committed but not on the wire: what the kernel has not sent yet. The
       // next chunk is taken only if it still fits in the budget with it, or,
       // when no chunk is in this batch, if the kernel is below the low-water
       // mark; otherwise wait until it is (TCP_NOTSENT_LOWAT makes the socket
       // writable exactly then).
       const size_t unsent = transport_.UnsentBytes();
-      if (batch.empty() && unsent >= low_water) {
+      if (b.segments.empty() && unsent >= low_water) {
         write_in_flight_ = true;  // the write timeout covers a client that does not read
         write_started_ = Clock::now();
         error_code ec;
@@ -461,84 +704,9 @@ asio::awaitable<void> Session::do_write() {
         }
         continue;
       }
-      ApplyPendingView(Clock::now());
-      // Zero copy while the model's read lease holds: no one can write or
-      // truncate the file until this batch's write is done (mapped.End()).
-      if (model->lease && model->lease->BeginMapped()) mapped.lease = model->lease.get();
-      while (stream_) {
-        std::optional<Scheduler::Item> item = stream_->scheduler.Peek();
-        if (!item) break;
-        proto::ServerMessage m;
-        if (item->kind == Scheduler::Item::Kind::kChunk) {
-          const codec::ChunkInfo& c = model->reader.chunks()[item->value];
-          const proto::Chunk meta = ChunkFrameMeta(c, stream_->id);
-          Segment seg;
-          proto::AppendChunkFrameHeader(meta, c.stored_size, &seg.head);
-          const size_t frame = seg.head.size() + c.stored_size;
-          const bool fits = unsent + bytes + frame <= budget;
-          if (!fits && !(batch_chunks == 0 && unsent < low_water)) break;
-          // The bytes as verified, or the stream ends: never a chunk that
-          // fails its CRC, never a StreamComplete after one.
-          Status read = Status::Ok();
-          if (mapped.lease) {
-            seg.data = model->reader.file_bytes().subspan(c.offset, c.stored_size);
-            seg.from_map = true;
-          } else {
-            read = ReadStoredChunk(*model, item->value, &seg.head);
-          }
-          if (!read.ok()) {
-            log::Error("model_file_changed", {{"id", id_}, {"model", model->name}, {"error", read.ToString()}});
-            const uint32_t sid = stream_->id;
-            stream_.reset();
-            newcomer_.Leave();
-            Error(proto::ERROR_MODEL_CHANGED, read.message() + "; the stream is ended (the server reloads on SIGHUP)",
-                  sid);
-            break;
-          }
-          stream_->scheduler.Next();
-          bytes += frame;
-          stream_->bytes_sent += c.stored_size;
-          batch.push_back(std::move(seg));
-          ++chunks_this_connection_;
-          ++batch_chunks;
-          if (drop_after > 0 && chunks_this_connection_ >= drop_after) {
-            drop = true;
-            break;
-          }
-          continue;
-        }
-        stream_->scheduler.Next();
-        if (item->kind == Scheduler::Item::Kind::kLevelComplete) {
-          proto::LevelComplete* lc = m.mutable_level_complete();
-          lc->set_stream_id(stream_->id);
-          lc->set_level(item->value);
-          lc->set_chunks_in_level(model->chunks_per_level[item->value]);
-          level0_out = item->value == 0;
-        } else {
-          proto::StreamComplete* sc = m.mutable_stream_complete();
-          sc->set_stream_id(stream_->id);
-          sc->set_chunks_sent(stream_->scheduler.chunks_sent());
-          sc->set_bytes_sent(stream_->bytes_sent);
-          ctx_.metrics.streams_completed.fetch_add(1, std::memory_order_relaxed);
-          log::Info("stream_complete", {{"id", id_}, {"stream", stream_->id}, {"chunks", stream_->scheduler.chunks_sent()},
-                                        {"bytes", stream_->bytes_sent}});
-          stream_.reset();
-        }
-        Segment seg;
-        (void)proto::AppendFrame(m, UINT32_MAX, &seg.head);
-        bytes += seg.head.size();
-        batch.push_back(std::move(seg));
-        only_pongs = false;
-        // Level 0 goes out alone: this stream's deeper levels then wait like
-        // every other established stream's while newcomers remain.
-        if (level0_out) break;
-      }
+      FillFromScheduler(b, unsent);
     }
-    if (batch_chunks == 0 && mapped.lease) {  // nothing from the map: no lease held while waiting
-      mapped.lease->EndMapped();
-      mapped.lease = nullptr;
-    }
-    if (batch.empty()) {
+    if (b.segments.empty()) {
       if (closing_) {
         transport_.ShutdownSend();
         linger_deadline_ = Clock::now() + Ms(std::min<int64_t>(2000, ctx_.config.limits.handshake_timeout_ms));
@@ -552,126 +720,10 @@ asio::awaitable<void> Session::do_write() {
       co_await wake_.async_wait(asio::redirect_error(asio::use_awaitable, ec));
       continue;
     }
-    buffers.clear();
-    for (const Segment& s : batch) {
-      buffers.emplace_back(s.head.data(), s.head.size());
-      if (!s.data.empty()) buffers.emplace_back(s.data.data(), s.data.size());
-      if (!s.tail.empty()) buffers.emplace_back(s.tail.data(), s.tail.size());
-    }
-    int64_t q = static_cast<int64_t>(bytes);
-    ctx_.metrics.send_queue_bytes.fetch_add(q - queued_reported_, std::memory_order_relaxed);
-    queued_reported_ = q;
-    ctx_.metrics.NoteQueue(q);
-    // The batch goes out in one write, or, while other sessions' level 0 is
-    // waiting, in slices of yield_bytes with a turn of the executor between.
-    size_t left = bytes, first = 0, offset = 0;
-    auto capped_now = [&] {
-      return yield_bytes > 0 && batch_chunks > 0 && !newcomer_.in() && newcomer_.others() > 0 && left > yield_bytes;
-    };
-    if (mapped.lease) {
-      // One write that does not wait, straight from the map (plain TCP); then
-      // what it left of the chunks from the map is copied while the lease
-      // still holds (frame heads, StreamStart and the rest are the batch's or
-      // the model's own memory): the lease is never held across a wait for
-      // the peer, so a writer of the file waits microseconds. With TLS all of
-      // the chunks are copied (the TLS layer encrypts later).
-      const bool capped = capped_now();
-      size_t n = 0;
-      if (!transport_.tls()) {
-        error_code ec;
-        write_started_ = Clock::now();
-        n = transport_.TrySend(buffers, capped ? yield_bytes : left, ec);
-        if (ec) {
-          ctx_.metrics.send_queue_bytes.fetch_sub(queued_reported_, std::memory_order_relaxed);
-          queued_reported_ = 0;
-          Close(closed_ ? close_reason_ : "write error");
-          co_return;
-        }
-        last_activity_ = Clock::now();
-        bytes_out_ += n;
-        ctx_.metrics.bytes_sent.fetch_add(n, std::memory_order_relaxed);
-        ctx_.metrics.send_queue_bytes.fetch_sub(static_cast<int64_t>(n), std::memory_order_relaxed);
-        queued_reported_ -= static_cast<int64_t>(n);
-        left -= n;
-      }
-      buffers.clear();
-      size_t skip = n;
-      auto piece = [&](const void* data, size_t size, std::string* copy) {
-        if (skip >= size) {
-          skip -= size;
-          return;
-        }
-        const char* p = static_cast<const char*>(data) + skip;
-        size -= skip;
-        skip = 0;
-        if (copy) {
-          copy->assign(p, size);
-          p = copy->data();
-        }
-        buffers.emplace_back(p, size);
-      };
-      for (Segment& seg : batch) {
-        piece(seg.head.data(), seg.head.size(), nullptr);
-        if (!seg.data.empty()) piece(seg.data.data(), seg.data.size(), seg.from_map ? &seg.copy : nullptr);
-        if (!seg.tail.empty()) piece(seg.tail.data(), seg.tail.size(), nullptr);
-      }
-      mapped.lease->EndMapped();
-      mapped.lease = nullptr;
-      if (capped && n > 0 && left > 0) {
-        ctx_.metrics.newcomer_yields.fetch_add(1, std::memory_order_relaxed);
-        Metrics::NoteMax(ctx_.metrics.newcomer_yield_write_bytes_max, static_cast<int64_t>(n));
-        co_await asio::post(transport_.socket().get_executor(), asio::use_awaitable);
-      }
-    }
-    while (left > 0) {
-      const bool capped = capped_now();
-      const size_t limit = capped ? yield_bytes : left;
-      slice.clear();
-      size_t take = 0;
-      for (size_t i = first; i < buffers.size() && take < limit; ++i) {
-        size_t skip = i == first ? offset : 0;
-        size_t n = std::min(buffers[i].size() - skip, limit - take);
-        slice.emplace_back(static_cast<const uint8_t*>(buffers[i].data()) + skip, n);
-        take += n;
-      }
-      write_in_flight_ = true;
-      write_started_ = Clock::now();
-      error_code ec;
-      size_t n = co_await transport_.Write(slice, ec);
-      write_in_flight_ = false;
-      if (!only_pongs || batch_chunks > 0) last_activity_ = Clock::now();
-      bytes_out_ += n;
-      ctx_.metrics.bytes_sent.fetch_add(n, std::memory_order_relaxed);
-      if (ec) {
-        ctx_.metrics.send_queue_bytes.fetch_sub(queued_reported_, std::memory_order_relaxed);
-        queued_reported_ = 0;
-        Close(closed_ ? close_reason_ : "write error");
-        co_return;
-      }
-      left -= n;
-      int64_t sent = static_cast<int64_t>(n);
-      ctx_.metrics.send_queue_bytes.fetch_sub(sent, std::memory_order_relaxed);
-      queued_reported_ -= sent;
-      for (size_t adv = n; adv > 0;) {
-        size_t avail = buffers[first].size() - offset;
-        if (adv < avail) {
-          offset += adv;
-          adv = 0;
-        } else {
-          adv -= avail;
-          ++first;
-          offset = 0;
-        }
-      }
-      if (capped) {
-        ctx_.metrics.newcomer_yields.fetch_add(1, std::memory_order_relaxed);
-        Metrics::NoteMax(ctx_.metrics.newcomer_yield_write_bytes_max, sent);
-        co_await asio::post(transport_.socket().get_executor(), asio::use_awaitable);
-      }
-    }
-    ctx_.metrics.chunks_sent.fetch_add(batch_chunks, std::memory_order_relaxed);
-    if (level0_out && serial == stream_serial_) newcomer_.Leave();
-    if (drop) {
+    if (!co_await WriteSliced(b)) co_return;
+    ctx_.metrics.chunks_sent.fetch_add(b.chunks, std::memory_order_relaxed);
+    NoteWritten(b);
+    if (b.drop) {
       log::Info("debug_drop", {{"id", id_}, {"chunks", chunks_this_connection_}});
       close_reason_ = "debug drop";
       Close("debug drop");

@@ -31,11 +31,13 @@
 #include <optional>
 #include <span>
 #include <string>
+#include <vector>
 
 #include <boost/asio/awaitable.hpp>
 #include <boost/asio/steady_timer.hpp>
 #include <boost/asio/strand.hpp>
 
+#include "protocol/framing.h"
 #include "protocol/lfproto.pb.h"
 #include "protocol/validate.h"
 #include "server/lfserve/config.h"
@@ -76,6 +78,7 @@ class Session final : public SessionHandle, public std::enable_shared_from_this<
     std::shared_ptr<const Model> model;
     Scheduler scheduler;
     uint64_t bytes_sent = 0;
+    bool header_rest_pending = false;  // protocol 2: a HeaderRest goes before the first chunk of level >= 1
   };
 
   boost::asio::awaitable<void> do_read();
@@ -107,6 +110,7 @@ class Session final : public SessionHandle, public std::enable_shared_from_this<
   // All below: touched only on the strand.
   bool transport_ready_ = false;  // TLS handshake done (plain: at once)
   bool handshake_done_ = false;
+  uint32_t protocol_ = proto::kProtocolVersion1;  // the Hello's version
   bool closing_ = false;  // fatal error queued: flush, half-close, drain
   bool closed_ = false;
   const char* close_reason_ = "";
@@ -122,8 +126,41 @@ class Session final : public SessionHandle, public std::enable_shared_from_this<
     // the first write leaves of it is copied into `copy` before the lease ends.
     bool from_map = false;
     std::string copy;
+    bool welcome = false;  // the Welcome (for the hello_to_welcome_ms histogram)
   };
   void QueueFrame(ControlFrame f);
+  // One write of do_write: the queued replies, then what the scheduler adds.
+  // Reused from write to write (its vectors keep their capacity).
+  struct WriteBatch {
+    std::vector<ControlFrame> segments;
+    size_t bytes = 0;
+    size_t chunks = 0;
+    bool only_pongs = true;  // a batch of pongs alone is no activity (idle timeout)
+    bool welcome = false;    // carries the Welcome
+    bool level0_out = false; // ends with LevelComplete(0) of stream `serial`
+    bool drop = false;       // debug_drop_after_chunks reached
+    uint64_t serial = 0;
+    std::shared_ptr<const Model> model;  // keeps the mapping alive during the write
+    FileLease* lease = nullptr;          // a mapped write is open on it (BeginMapped)
+    std::vector<boost::asio::const_buffer> buffers, slice;
+    void EndLease() {
+      if (lease) lease->EndMapped();
+      lease = nullptr;
+    }
+    void Reset();
+    ~WriteBatch() { EndLease(); }
+  };
+  // The phases of do_write: take the control queue; fill from the scheduler
+  // (chunks while they fit the budget, LevelComplete, StreamComplete); write
+  // it, from the map first, then in slices. WriteSliced returns false when the
+  // session was closed (a write error).
+  void TakeControl(WriteBatch& b);
+  void FillFromScheduler(WriteBatch& b, size_t unsent);
+  boost::asio::awaitable<bool> WriteSliced(WriteBatch& b);
+  // The write from the map that does not wait, and the copy of what it left.
+  bool SendFromMap(WriteBatch& b, bool capped, size_t* left);
+  bool CappedNow(const WriteBatch& b, size_t left) const;
+  void NoteWritten(const WriteBatch& b);
   std::deque<ControlFrame> control_;
   size_t control_bytes_ = 0;
   std::optional<Stream> stream_;
@@ -139,6 +176,7 @@ class Session final : public SessionHandle, public std::enable_shared_from_this<
   int64_t queued_reported_ = 0;  // this session's share of metrics.send_queue_bytes
   NewcomerMark newcomer_;        // in while the current stream's level 0 is not out
   Clock::time_point newcomer_since_;
+  Clock::time_point accepted_at_, hello_at_, subscribe_at_;  // the way to level 0 (Metrics histograms)
   uint64_t stream_serial_ = 0;   // subscriptions started on this connection
   uint64_t chunks_this_connection_ = 0;
   uint64_t bytes_in_ = 0, bytes_out_ = 0;

@@ -35,7 +35,8 @@ std::vector<uint8_t> Payload(std::mt19937& rng, size_t n, bool compressible) {
   return p;
 }
 
-std::vector<uint8_t> Header(codec::ModelKind kind, const std::string& name, const std::vector<uint32_t>& per_level) {
+std::vector<uint8_t> Header(codec::ModelKind kind, const std::string& name, const std::vector<uint32_t>& per_level,
+                            size_t codebook_bytes = 0) {
   model::ModelHeader h;
   h.set_kind(codec::ToProtoKind(kind));
   h.set_name(name);
@@ -45,18 +46,28 @@ std::vector<uint8_t> Header(codec::ModelKind kind, const std::string& name, cons
   h.set_max_level(static_cast<uint32_t>(per_level.size() - 1));
   for (uint32_t n : per_level) h.add_nodes_per_level(n);
   h.set_build_json("{\"synthetic\":true}");
+  if (codebook_bytes > 0) {  // a 2SP block codebook's shape: 48 bytes per entry
+    model::Codebook* cb = h.add_codebooks();
+    cb->set_name("2sp_block_rgb_residual");
+    cb->set_dimension(48);
+    cb->set_count(static_cast<uint32_t>((codebook_bytes + 47) / 48));
+    cb->set_encoding(model::Codebook::UINT8);
+    std::string data(cb->count() * 48, '\0');
+    for (size_t i = 0; i < data.size(); ++i) data[i] = static_cast<char>(i * 131 + 17);
+    cb->set_data(data);
+  }
   std::string s = h.SerializeAsString();
   return {s.begin(), s.end()};
 }
 
 SyntheticModel Finish(codec::ModelWriter& w, codec::ModelKind kind, const std::string& dir, const std::string& name,
-                      const std::vector<uint32_t>& per_level) {
+                      const std::vector<uint32_t>& per_level, size_t codebook_bytes = 0) {
   SyntheticModel m;
   m.name = name;
   m.path = dir + "/" + name + ".lfm";
   m.kind = kind;
   m.chunks_per_level = per_level;
-  std::vector<uint8_t> header = Header(kind, name, per_level);
+  std::vector<uint8_t> header = Header(kind, name, per_level, codebook_bytes);
   Status s = w.Finish(m.path, header);
   if (!s.ok()) {
     std::fprintf(stderr, "synthetic model: %s\n", s.ToString().c_str());
@@ -96,7 +107,7 @@ SyntheticModel WriteSppModel(const std::string& dir, const std::string& name, in
 
 SyntheticModel WriteTwoSphereModel(const std::string& dir, const std::string& name,
                                    const std::vector<uint32_t>& chunks_per_level, size_t bytes_per_chunk,
-                                   uint32_t seed) {
+                                   uint32_t seed, size_t codebook_bytes) {
   std::mt19937 rng(seed);
   codec::ModelWriter w(codec::ModelKind::kTwoSphere);
   for (size_t l = 0; l < chunks_per_level.size(); ++l) {
@@ -108,7 +119,7 @@ SyntheticModel WriteTwoSphereModel(const std::string& dir, const std::string& na
       if (!s.ok()) std::abort();
     }
   }
-  return Finish(w, codec::ModelKind::kTwoSphere, dir, name, chunks_per_level);
+  return Finish(w, codec::ModelKind::kTwoSphere, dir, name, chunks_per_level, codebook_bytes);
 }
 
 StatusOr<std::unique_ptr<ServerProcess>> ServerProcess::Start(std::vector<std::string> args, const std::string& binary) {

@@ -32,10 +32,12 @@ std::string MakeTempDir(const std::string& prefix);
 SyntheticModel WriteSppModel(const std::string& dir, const std::string& name, int levels, size_t bytes_per_chunk,
                              uint32_t seed = 1);
 // 2SP: chunks_per_level[l] chunks per level, each an even share of the 3,600
-// top-level pairs: key = (first_pair << 32) | last_pair.
+// top-level pairs: key = (first_pair << 32) | last_pair. codebook_bytes > 0:
+// the header holds a block codebook of about that many bytes (its last field,
+// as lfbuild writes it), which protocol 2 defers.
 SyntheticModel WriteTwoSphereModel(const std::string& dir, const std::string& name,
                                    const std::vector<uint32_t>& chunks_per_level, size_t bytes_per_chunk,
-                                   uint32_t seed = 2);
+                                   uint32_t seed = 2, size_t codebook_bytes = 0);
 
 class ServerProcess {
  public:

@@ -250,6 +250,22 @@ TEST(Report, NearestRankPercentiles) {
   EXPECT_EQ(ComputePercentiles({NAN, 3}).n, 1u);
 }
 
+TEST(Report, ServerPhaseHistogramsOverTheRun) {
+  MetricMap before = {{"lfserve_x_ms_bucket{le=\"1\"}", 5}, {"lfserve_x_ms_bucket{le=\"10\"}", 5},
+                      {"lfserve_x_ms_bucket{le=\"100\"}", 5}, {"lfserve_x_ms_bucket{le=\"+Inf\"}", 5},
+                      {"lfserve_x_ms_sum", 2}, {"lfserve_x_ms_count", 5}};
+  MetricMap after = {{"lfserve_x_ms_bucket{le=\"1\"}", 5}, {"lfserve_x_ms_bucket{le=\"10\"}", 55},
+                     {"lfserve_x_ms_bucket{le=\"100\"}", 104}, {"lfserve_x_ms_bucket{le=\"+Inf\"}", 105},
+                     {"lfserve_x_ms_sum", 2002}, {"lfserve_x_ms_count", 105}};
+  HistogramDelta h = DeltaHistogram(before, after, "lfserve_x_ms");
+  EXPECT_EQ(h.n, 100u);
+  EXPECT_DOUBLE_EQ(h.mean, 20);
+  EXPECT_EQ(h.p50_le, 10);   // 50 of 100 at or below 10
+  EXPECT_EQ(h.p99_le, 100);  // 99 at or below 100
+  EXPECT_EQ(DeltaHistogram(before, after, "lfserve_absent_ms").n, 0u);
+  EXPECT_EQ(DeltaHistogram(after, after, "lfserve_x_ms").n, 0u);  // nothing in the run
+}
+
 TEST(ModelMix, Parses) {
   auto m = ParseModelMix("a:3,b");
   ASSERT_TRUE(m.ok());
@@ -337,6 +353,15 @@ TEST_F(LfloadServer, TwentyClientsCompleteAndAgreeWithTheServer) {
   EXPECT_GE(extra, 0);
   EXPECT_LT(extra, 1024);
   EXPECT_TRUE(j["server"].contains("cpu_seconds"));
+  // lfserve's side of the way to level 0: one observation per session.
+  for (const char* h : {"accept_queue_ms", "accept_to_hello_ms", "hello_to_welcome_ms", "subscribe_to_level0_ms",
+                        "accept_to_level0_ms"}) {
+    EXPECT_EQ(j["server"]["phases_ms"][h]["n"], 20) << h;
+  }
+  EXPECT_LE(j["server"]["phases_ms"]["subscribe_to_level0_ms"]["mean"].get<double>(),
+            j["server"]["phases_ms"]["accept_to_level0_ms"]["mean"].get<double>());
+  EXPECT_EQ(j["hello_sent_ms"]["n"], 20);
+  EXPECT_EQ(j["launch_lag_ms"]["n"], 20);
   EXPECT_GT(j["server"]["rss_bytes_peak"].get<double>(), 0);
   EXPECT_GT(j["view_updates_sent"].get<double>(), -1);
 }
@@ -372,6 +397,59 @@ TEST_F(LfloadServer, UnknownModelIsAClearError) {
   EXPECT_EQ(j["errors"], 2);
   EXPECT_EQ(j["completed"], 0);
   EXPECT_NE(q.out.find("ERROR_UNKNOWN_MODEL"), std::string::npos) << q.out;
+}
+
+// Protocol 2: a model whose header ends in a codebook streams it in a
+// HeaderRest after level 0; protocol 1 (older clients) gets it in StreamStart.
+// Both verify byte for byte against the file, with and without reconnects.
+TEST_F(LfloadServer, CodebookFollowsLevelZeroInProtocolTwoAndOldClientsGetItFirst) {
+  constexpr size_t kCodebook = 20000;
+  ASSERT_EQ(::mkdir((dir_ + "/cb").c_str(), 0755), 0);
+  ASSERT_GT(lf::testing::WriteSyntheticModel(dir_ + "/cb/cb.lfm", 3, 2, 500, kCodebook), 0);
+  lf::testing::Server server;
+  ASSERT_TRUE(server.Start({LFSERVE_BIN, "--listen", "127.0.0.1:0", "--models", dir_ + "/cb", "--log-level", "warn"},
+                           dir_));
+  auto run = [&](const std::string& version, const std::string& max_level) {
+    auto r = lf::testing::RunProgram({LFLOAD_BIN, "--connect", server.address(), "--model", "cb", "--clients", "3",
+                                      "--verify-dir", dir_ + "/cb", "--protocol-version", version, "--max-level",
+                                      max_level, "--json"},
+                                     dir_);
+    EXPECT_EQ(r.exit_code, 0) << r.err << r.out;
+    return nlohmann::json::parse(r.out);
+  };
+  auto v2 = run("2", "-1"), v1 = run("1", "-1");
+  EXPECT_EQ(v2["completed"], 3);
+  EXPECT_EQ(v1["completed"], 3);
+  EXPECT_EQ(v2["verified_chunks"], 3 * 6);
+  EXPECT_EQ(v1["verified_chunks"], 3 * 6);
+  // The whole header either way: a HeaderRest frame costs a few bytes more.
+  const double extra = v2["bytes_received"].get<double>() - v1["bytes_received"].get<double>();
+  EXPECT_GT(extra, 0);
+  EXPECT_LT(extra, 3 * 24);
+  // Level 0 only: protocol 2 never sends the codebook.
+  auto l2 = run("2", "0"), l1 = run("1", "0");
+  EXPECT_EQ(l2["completed"], 3);
+  EXPECT_EQ(l1["completed"], 3);
+  EXPECT_GT(l1["bytes_received"].get<double>() - l2["bytes_received"].get<double>(), 3.0 * kCodebook);
+  // Reconnects: every resumed connection gets its own StreamStart, and its
+  // HeaderRest before its first chunk above level 0.
+  lf::testing::Server dropping;
+  ASSERT_TRUE(dropping.Start({LFSERVE_BIN, "--listen", "127.0.0.1:0", "--models", dir_ + "/cb", "--log-level", "warn",
+                              "--debug-drop-after-chunks", "2"},
+                             dir_));
+  auto d = lf::testing::RunProgram({LFLOAD_BIN, "--connect", dropping.address(), "--model", "cb", "--clients", "2",
+                                    "--verify-dir", dir_ + "/cb", "--reconnect-backoff-ms", "5", "--json"},
+                                   dir_);
+  ASSERT_EQ(d.exit_code, 0) << d.err << d.out;
+  auto dj = nlohmann::json::parse(d.out);
+  EXPECT_EQ(dj["verified_chunks"], 2 * 6);
+  EXPECT_GE(dj["reconnects"].get<int>(), 2 * 2);
+  // Bad flag.
+  auto bad = lf::testing::RunProgram({LFLOAD_BIN, "--connect", server.address(), "--model", "cb",
+                                      "--protocol-version", "3"},
+                                     dir_);
+  EXPECT_EQ(bad.exit_code, 2);
+  EXPECT_NE(bad.err.find("--protocol-version must be 1..2"), std::string::npos) << bad.err;
 }
 
 TEST_F(LfloadServer, TimeBoundLeavesHeldSessionsCompleted) {

@@ -121,8 +121,10 @@ class Server {
 
 // A 2SP-kind container with `levels` levels of `per_level` chunks of pseudo-random
 // bytes each: enough for the server to stream (it checks the container, not the
-// payload's meaning). Returns the number of chunks.
-inline int WriteSyntheticModel(const std::string& path, int levels, int per_level, size_t bytes_per_chunk) {
+// payload's meaning). Returns the number of chunks. codebook_bytes > 0: the
+// header ends in a codebook of that many bytes (as lfbuild's 2SP models do).
+inline int WriteSyntheticModel(const std::string& path, int levels, int per_level, size_t bytes_per_chunk,
+                               size_t codebook_bytes = 0) {
   codec::ModelWriter w(codec::ModelKind::kTwoSphere);
   uint32_t x = 12345;
   int n = 0;
@@ -142,6 +144,15 @@ inline int WriteSyntheticModel(const std::string& path, int levels, int per_leve
   h.set_name("synthetic");
   h.set_max_level(static_cast<uint32_t>(levels - 1));
   for (int l = 0; l < levels; ++l) h.add_nodes_per_level(static_cast<uint64_t>(per_level));
+  if (codebook_bytes > 0) {
+    auto* cb = h.add_codebooks();
+    cb->set_name("2sp_block_rgb_residual");
+    cb->set_dimension(1);
+    cb->set_count(static_cast<uint32_t>(codebook_bytes));
+    std::string data(codebook_bytes, '\0');
+    for (size_t i = 0; i < data.size(); ++i) data[i] = static_cast<char>(i * 7 + 3);
+    cb->set_data(data);
+  }
   std::string hb = h.SerializeAsString();
   auto s = w.Finish(path, std::span<const uint8_t>(reinterpret_cast<const uint8_t*>(hb.data()), hb.size()));
   return s.ok() ? n : -1;
