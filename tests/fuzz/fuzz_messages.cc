@@ -65,6 +65,8 @@ std::vector<lf::fuzz::Bytes> lf::fuzz::Seeds() {
       seeds.push_back(b);
     }
   auto server = StreamMessages(TwoSphereFile(16));
+  for (proto::ServerMessage& m : StreamMessagesV2(TwoSphereFile(16)))  // protocol 2: StreamStart + HeaderRest
+    if (m.has_stream_start() || m.has_header_rest()) server.insert(server.begin() + 1, m);
   proto::ServerMessage w;
   w.mutable_welcome()->set_protocol_version(1);
   w.mutable_welcome()->set_server_name("lfserve");

@@ -331,6 +331,30 @@ std::vector<proto::ServerMessage> StreamMessages(const Bytes& file) {
   return out;
 }
 
+std::vector<proto::ServerMessage> StreamMessagesV2(const Bytes& file) {
+  std::vector<proto::ServerMessage> v1 = StreamMessages(file);
+  codec::ModelReader r = Must(codec::ModelReader::FromBytes(file, "seed.lfm"), "seed reader");
+  model::ModelHeader head = r.header(), rest;
+  *rest.mutable_codebooks() = head.codebooks();
+  head.clear_codebooks();
+  std::vector<proto::ServerMessage> out;
+  for (proto::ServerMessage& m : v1) {
+    if (m.has_stream_start() && rest.codebooks_size() > 0) {
+      m.mutable_stream_start()->set_header(head.SerializeAsString());
+      m.mutable_stream_start()->set_header_rest_bytes(static_cast<uint32_t>(rest.ByteSizeLong()));
+    }
+    if (m.has_chunk() && m.chunk().level() >= 1 && rest.codebooks_size() > 0) {
+      proto::ServerMessage hr;
+      hr.mutable_header_rest()->set_stream_id(1);
+      hr.mutable_header_rest()->set_data(rest.SerializeAsString());
+      out.push_back(hr);
+      rest.clear_codebooks();
+    }
+    out.push_back(m);
+  }
+  return out;
+}
+
 std::vector<proto::ClientMessage> SampleClientMessages() {
   std::vector<proto::ClientMessage> v(6);
   v[0].mutable_hello()->set_protocol_version(proto::kProtocolVersion);

@@ -42,6 +42,9 @@ std::vector<const Bytes*> AllModelFiles();
 // The server's frames payloads (not length-prefixed) streaming `file`:
 // StreamStart, then one Chunk message per chunk, LevelComplete, StreamComplete.
 std::vector<proto::ServerMessage> StreamMessages(const Bytes& file);
+// Protocol 2's form of the same stream: the header without its codebooks in
+// StreamStart (header_rest_bytes), a HeaderRest before the first chunk above level 0.
+std::vector<proto::ServerMessage> StreamMessagesV2(const Bytes& file);
 // One ClientMessage of each kind.
 std::vector<proto::ClientMessage> SampleClientMessages();
 

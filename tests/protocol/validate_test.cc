@@ -103,6 +103,46 @@ TEST(ValidateView, Extremes) {
   EXPECT_EQ(ValidateClientMessage(none, lim).ToString(), "InvalidArgument: view_update has no view");
 }
 
+// Protocol 2: StreamStart.header_rest_bytes and HeaderRest, against the header
+// limit (the sum for StreamStart; a HeaderRest alone). Truncated and corrupted
+// HeaderRest frames do not parse.
+TEST(ValidateServerMessage, HeaderRest) {
+  ServerLimits lim;
+  lim.max_header_bytes = 100;
+  ServerMessage m;
+  StreamStart* s = m.mutable_stream_start();
+  s->add_chunks_per_level(1);
+  s->set_chunk_count(1);
+  s->set_header(std::string(60, 'h'));
+  s->set_header_rest_bytes(40);
+  EXPECT_TRUE(ValidateServerMessage(m, lim).ok());
+  s->set_header_rest_bytes(41);
+  EXPECT_EQ(ValidateServerMessage(m, lim).ToString(),
+            "InvalidArgument: stream_start.header_rest_bytes 41 makes the header longer than the limit of 100 bytes");
+  s->set_header_rest_bytes(UINT32_MAX);
+  EXPECT_FALSE(ValidateServerMessage(m, lim).ok());
+  ServerMessage r;
+  r.mutable_header_rest()->set_stream_id(1);
+  r.mutable_header_rest()->set_data(std::string(100, 'c'));
+  EXPECT_TRUE(ValidateServerMessage(r, lim).ok());
+  EXPECT_EQ(MessageName(r), std::string("header_rest"));
+  r.mutable_header_rest()->set_data(std::string(101, 'c'));
+  EXPECT_EQ(ValidateServerMessage(r, lim).ToString(), "InvalidArgument: header_rest.data is 101 bytes, over the limit of 100");
+  // The wire form, truncated at every byte and with a length beyond its end.
+  r.mutable_header_rest()->set_data(std::string(50, 'c'));
+  std::string wire = r.SerializeAsString();
+  for (size_t n = 1; n < wire.size(); ++n) {
+    auto p = ParseServerMessage({reinterpret_cast<const uint8_t*>(wire.data()), n}, lim);
+    EXPECT_FALSE(p.ok()) << n;
+  }
+  std::string bad = wire;
+  bad[bad.size() - 51] = static_cast<char>(90);  // data's length says 90, 50 bytes follow
+  EXPECT_FALSE(ParseServerMessage({reinterpret_cast<const uint8_t*>(bad.data()), bad.size()}, lim).ok());
+  auto ok = ParseServerMessage({reinterpret_cast<const uint8_t*>(wire.data()), wire.size()}, lim);
+  ASSERT_TRUE(ok.ok());
+  EXPECT_EQ(ok->header_rest().data().size(), 50u);
+}
+
 TEST(ValidateServerMessage, StreamStartAndChunk) {
   ServerLimits lim;
   lim.max_chunk_bytes = 10;

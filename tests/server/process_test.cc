@@ -120,8 +120,20 @@ TEST_F(ProcessTest, WrongProtocolVersion) {
   auto c = Open();
   SendBytes(*c, HelloFrame(7));
   EXPECT_EQ(ExpectError(*c),
-            "ERROR_VERSION_MISMATCH: protocol version 7 is not supported; this server speaks version 1 [fatal]");
+            "ERROR_VERSION_MISMATCH: protocol version 7 is not supported; this server speaks versions 1 to 2 [fatal]");
   ExpectClosed(*c);
+  auto z = Open();
+  SendBytes(*z, HelloFrame(0));
+  EXPECT_EQ(ExpectError(*z),
+            "ERROR_VERSION_MISMATCH: protocol version 0 is not supported; this server speaks versions 1 to 2 [fatal]");
+  // Both versions are spoken, each answered in its own.
+  for (uint32_t v : {1u, 2u}) {
+    auto k = Open();
+    SendBytes(*k, HelloFrame(v));
+    auto w = k->Receive(kWaitMs);
+    ASSERT_TRUE(w.ok() && w->has_value() && (*w)->has_welcome()) << v;
+    EXPECT_EQ((*w)->welcome().protocol_version(), v);
+  }
   ExpectGoodStream();
 }
 
@@ -148,6 +160,68 @@ TEST_F(ProcessTest, AccessToken) {
   o.access_token = "nope";
   StreamClient sc(o);
   EXPECT_EQ(sc.Start().ToString(), "InvalidArgument: ERROR_UNAUTHENTICATED: the access token is wrong");
+}
+
+// Protocol 2 holds a 2SP header's codebooks back until level 0 is out;
+// protocol 1 gets the header whole in StreamStart. Either way the header is
+// the file's, byte for byte, and the order is StreamStart, level 0,
+// LevelComplete(0), [HeaderRest], level 1...
+TEST_F(ProcessTest, CodebooksFollowLevelZeroInProtocolTwo) {
+  const std::string dir = testing::MakeTempDir("lfserve-cb-");
+  SyntheticModel m = testing::WriteTwoSphereModel(dir, "cb", {1, 2, 2}, 600, 2, 30000);
+  auto reader = codec::ModelReader::FromBytes(m.bytes, "cb.lfm");
+  ASSERT_TRUE(reader.ok());
+  const auto hm = reader->header_message();
+  const std::string header(hm.begin(), hm.end());
+  auto s = ServerProcess::Start({"--models", dir});
+  ASSERT_TRUE(s.ok()) << s.status().ToString();
+  ConnectOptions co;
+  co.port = (*s)->port();
+  for (uint32_t version : {1u, 2u}) {
+    for (uint32_t max_level : {0u, 2u}) {
+      auto c = Connection::Open(co);
+      ASSERT_TRUE(c.ok());
+      SendBytes(**c, HelloFrame(version));
+      proto::ClientMessage sub;
+      sub.mutable_subscribe()->set_stream_id(5);
+      sub.mutable_subscribe()->set_model("cb");
+      sub.mutable_subscribe()->set_max_level(max_level);
+      ASSERT_TRUE((*c)->Send(sub).ok());
+      std::string got, order;
+      uint32_t rest = 0;
+      for (bool done = false; !done;) {
+        auto r = (*c)->Receive(kWaitMs);
+        ASSERT_TRUE(r.ok() && r->has_value()) << version << " " << max_level;
+        const proto::ServerMessage& msg = **r;
+        if (msg.has_stream_start()) {
+          got = msg.stream_start().header();
+          rest = msg.stream_start().header_rest_bytes();
+          order += "S";
+        } else if (msg.has_header_rest()) {
+          EXPECT_EQ(msg.header_rest().stream_id(), 5u);
+          EXPECT_EQ(msg.header_rest().data().size(), rest);
+          got += msg.header_rest().data();
+          order += "R";
+        } else if (msg.has_chunk()) {
+          order += std::to_string(msg.chunk().level());
+        } else if (msg.has_level_complete()) {
+          order += "L";
+        } else if (msg.has_stream_complete()) {
+          done = true;
+        }
+      }
+      if (version == 1) {
+        EXPECT_EQ(rest, 0u);
+        EXPECT_EQ(got, header);
+        EXPECT_EQ(order, max_level == 0 ? "S0L" : "S0L11L22L");
+      } else {
+        EXPECT_GT(rest, 30000u);
+        EXPECT_LT(header.size() - rest, 200u);  // the rest of the header is small
+        EXPECT_EQ(got, max_level == 0 ? header.substr(0, header.size() - rest) : header);
+        EXPECT_EQ(order, max_level == 0 ? "S0L" : "S0LR11L22L");
+      }
+    }
+  }
 }
 
 TEST_F(ProcessTest, UnknownModelAndCatalog) {
