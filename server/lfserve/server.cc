@@ -200,7 +200,7 @@ struct Server::Impl {
   // One asynchronous accept, then whatever else is already in the backlog (up
   // to kAcceptBurst, non-blocking) in the same turn: a burst of connections is
   // not admitted one per turn of an event loop busy with other sessions.
-  static constexpr int kAcceptBurst = 1024;
+  static constexpr int kAcceptBurst = 128;
   asio::awaitable<void> do_accept() {
     error_code nb;
     acceptor.non_blocking(true, nb);
