@@ -9,7 +9,9 @@
 //             file changed in place ends the stream with ERROR_MODEL_CHANGED).
 //             So a ViewUpdate or Cancel finds at
 //             most max(send_queue_bytes, low water + one chunk) committed in
-//             the old order. A batch ends after LevelComplete(0). ViewUpdates
+//             the old order. A batch ends after LevelComplete(0). Protocol
+//             2: a 2SP header's codebooks (held back from StreamStart) go
+//             in a HeaderRest just before the first chunk of level 1. ViewUpdates
 //             only store the latest view; it takes effect before the next
 //             chunk is pulled, at most once per view_update_interval_ms. Newcomers first: from
 //             Subscribe until the write carrying LevelComplete(0) is done (or
