@@ -162,6 +162,14 @@ struct Server::Impl {
     tcp::endpoint remote = s.remote_endpoint(ec);
     if (ec) return;
     s.set_option(tcp::no_delay(true), ec);
+    // How long the connection waited in the kernel's accept queue: the time
+    // since the client's last segment (the handshake's ACK, or the Hello if it
+    // came already), so a lower bound; jiffies.
+    tcp_info ti{};
+    socklen_t tl = sizeof ti;
+    if (::getsockopt(s.native_handle(), IPPROTO_TCP, TCP_INFO, &ti, &tl) == 0) {
+      metrics.accept_queue_ms.Observe(static_cast<double>(ti.tcpi_last_ack_recv));
+    }
     // The writer takes the next chunk only when the kernel holds fewer unsent
     // bytes than this, so a view change reorders what has not gone out yet.
     int lowat = static_cast<int>(config.unsent_low_water());
