@@ -15,7 +15,7 @@ namespace lf {
 namespace {
 
 constexpr char kPartName[] = "lfbuild part";
-constexpr size_t kSppRecordBytes = 248;
+constexpr size_t kSppRecordBytes = 264;
 
 struct Fnv {
   uint64_t h = 0xcbf29ce484222325ull;

@@ -659,10 +659,12 @@ StatusOr<SppBuildResult> Assemble(const SppBuildOptions& o, const SppSceneInfo& 
                           {"layers_per_image_coding", total.coding_layers},
                           {"depth_per_coding", {{"lossless16", total.depth_coding_bytes[0]},
                                                 {"bounded", total.depth_coding_bytes[1]},
-                                                {"bounded_range", total.depth_coding_bytes[2]}}},
+                                                {"bounded_range", total.depth_coding_bytes[2]},
+                                                {"bounded_warp", total.depth_coding_bytes[3]}}},
                           {"layers_per_depth_coding", {{"lossless16", total.depth_coding_layers[0]},
                                                        {"bounded", total.depth_coding_layers[1]},
-                                                       {"bounded_range", total.depth_coding_layers[2]}}}};
+                                                       {"bounded_range", total.depth_coding_layers[2]},
+                                                       {"bounded_warp", total.depth_coding_layers[3]}}}};
   nlohmann::json report = {
       {"kind", "spp"},
       {"scene", o.scene},

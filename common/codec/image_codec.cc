@@ -16,7 +16,7 @@ namespace lf::codec {
 namespace {
 
 enum BlobType : uint8_t { kImage = 1, kResidual = 2, kStencil = 3, kDepth = 4, kDepthBounded = 8, kDepthBoundedRange = 9,
-                        kStencilRange = 10 };
+                        kStencilRange = 10, kDepthBoundedWarp = 12 };
 constexpr uint8_t kBlobMagic = 'L';
 
 Status CheckDims(uint32_t w, uint32_t h, uint32_t c) {
@@ -351,12 +351,12 @@ StatusOr<EncodedDepth> EncodeDepth(const float* depth, const uint8_t* mask, uint
 
 namespace {
 StatusOr<std::vector<float>> DecodeDepthBounded(std::span<const uint8_t> blob, uint32_t w, uint32_t h,
-                                                const uint8_t* mask);
+                                                const uint8_t* mask, const float* prediction);
 }  // namespace
 
 StatusOr<std::vector<float>> DecodeDepth(std::span<const uint8_t> blob, uint32_t w, uint32_t h,
-                                         const uint8_t* mask) {
-  if (DepthBlobCoding(blob) >= 1) return DecodeDepthBounded(blob, w, h, mask);
+                                         const uint8_t* mask, const float* prediction) {
+  if (DepthBlobCoding(blob) >= 1) return DecodeDepthBounded(blob, w, h, mask, prediction);
   const uint8_t* extra;
   const size_t n = size_t{w} * h;
   LF_ASSIGN_OR_RETURN(std::vector<uint8_t> payload,
@@ -384,6 +384,7 @@ int DepthBlobCoding(std::span<const uint8_t> blob) {
   if (blob[1] == kDepth) return 0;
   if (blob[1] == kDepthBounded) return 1;
   if (blob[1] == kDepthBoundedRange) return 2;
+  if (blob[1] == kDepthBoundedWarp) return 3;
   return -1;
 }
 
@@ -415,7 +416,9 @@ constexpr uint32_t kBoundedCoarse = 8;  // stride of the first pass's grid
 // Decoder: u_in null, symbols read from [*sym_in, sym_end); false when they
 // run out or a reconstruction leaves [-8, umax + 8].
 constexpr int kBoundedPasses = 7;   // the coarse grid, then diagonal and axial for s = 4, 2, 1
-constexpr int kBoundedClasses = 5;  // neighbourhood classes (BoundedLoop)
+// Neighbourhood classes (BoundedLoop): 0..4 interpolated, 5..7 (depth coding
+// 3 only) predicted by the warped parent depth.
+constexpr int kBoundedClasses = 8;
 
 // Symbols of the byte coding (depth coding 1): zigzag, one byte below 255,
 // else 255 and the zigzag value as u32.
@@ -458,7 +461,7 @@ struct BoundedContexts {
   static constexpr int kMaxExponent = 40;
   uint16_t zero[kBoundedPasses][kBoundedClasses];
   uint16_t sign[kBoundedPasses];
-  uint16_t mag[3][2][kUnary];
+  uint16_t mag[3][3][kUnary];
   uint16_t expo[kMaxExponent + 1];
   BoundedContexts() {
     for (auto& r : zero)
@@ -470,7 +473,7 @@ struct BoundedContexts {
     for (auto& p : expo) p = kRangeProbHalf;
   }
   static int PassGroup(int pass) { return pass == 0 ? 0 : (pass < 5 ? 1 : 2); }
-  static int ClassGroup(int cls) { return cls >= 3 ? 1 : 0; }
+  static int ClassGroup(int cls) { return cls >= 5 ? 2 : (cls >= 3 ? 1 : 0); }
 };
 struct RangeSymbolWriter {
   RangeEncoder* rc;
@@ -526,11 +529,21 @@ struct RangeSymbolReader {
 // of them are covered and their reconstructions span less than 1, less than
 // 4, or at least 4 quantiser steps; 3 when only some are covered; 4 when
 // none is.
+// warp (depth coding 3, else null): per texel the warped parent depth on the
+// fine grid, clamped to [0, umax], or -1 where there is none. A covered texel
+// with one is predicted by it instead of its neighbours, in class 5, 6 or 7
+// when it differs from the neighbours' prediction by less than 1, less than
+// 4, or at least 4 quantiser steps.
 template <bool kEncode, class Coder>
 bool BoundedLoop(const int64_t* u_in, const uint8_t* mask, uint32_t w, uint32_t h, int64_t umax, int64_t* rec,
-                 Coder& coder) {
+                 Coder& coder, const int64_t* warp = nullptr) {
   auto code = [&](size_t k, int64_t pred, int pass, int cls) -> bool {
     pred = std::clamp<int64_t>(pred, 0, umax);
+    if (warp && mask[k] && warp[k] >= 0) {
+      const int64_t d = warp[k] > pred ? warp[k] - pred : pred - warp[k];
+      cls = d < kBoundedStep ? 5 : (d < 4 * kBoundedStep ? 6 : 7);
+      pred = warp[k];
+    }
     if (!mask[k]) {
       rec[k] = pred;
       return true;
@@ -615,15 +628,30 @@ inline float BoundedValue(double lo, double step, int64_t q) {
   return static_cast<float>(lo + static_cast<double>(q) * step);
 }
 
+// The warped parent depth of depth coding 3 on the fine grid (BoundedLoop).
+std::vector<int64_t> WarpOnGrid(const float* prediction, const uint8_t* mask, size_t n, double lo, double step,
+                                int64_t umax) {
+  std::vector<int64_t> g(n, -1);
+  for (size_t k = 0; k < n; ++k) {
+    if (!mask[k] || !std::isfinite(prediction[k])) continue;
+    const double u = std::round((double{prediction[k]} - lo) / step);
+    g[k] = u <= 0 ? 0 : (u >= static_cast<double>(umax) ? umax : static_cast<int64_t>(u));
+  }
+  return g;
+}
+
 StatusOr<std::vector<float>> DecodeDepthBounded(std::span<const uint8_t> blob, uint32_t w, uint32_t h,
-                                                const uint8_t* mask) {
+                                                const uint8_t* mask, const float* prediction) {
   if (!mask) return Status::Corruption("bounded depth blob: no stencil to decode it with");
+  if (blob.size() >= 2 && blob[1] == kDepthBoundedWarp && !prediction)
+    return Status::Corruption("warp-predicted depth blob: no parent depth to predict from");
   if (Status s = CheckDims(w, h, 1); !s.ok()) return s;
   const size_t n = size_t{w} * h;
   if (blob.size() < kImageBlobHeaderSize + kBoundedExtra)
     return Status::Corruption("bounded depth blob of " + std::to_string(blob.size()) +
                               " bytes is shorter than its header");
-  const bool range = blob[1] == kDepthBoundedRange;
+  const BlobType type = static_cast<BlobType>(blob[1]);
+  const bool range = type == kDepthBoundedRange || type == kDepthBoundedWarp;
   const uint8_t* ex = blob.data() + kImageBlobHeaderSize;
   double lo, step;
   std::memcpy(&lo, ex, 8);
@@ -640,7 +668,7 @@ StatusOr<std::vector<float>> DecodeDepthBounded(std::span<const uint8_t> blob, u
   std::vector<int64_t> rec(n);
   if (range) {
     // nsym: the range coder's bytes, which are the rest of the blob.
-    LF_RETURN_IF_ERROR(CheckHeader(blob, kDepthBoundedRange, w, h, 1, kBoundedExtra));
+    LF_RETURN_IF_ERROR(CheckHeader(blob, type, w, h, 1, kBoundedExtra));
     const size_t have = blob.size() - kImageBlobHeaderSize - kBoundedExtra;
     if (nsym != have)
       return Status::Corruption("bounded depth blob: " + std::to_string(have) + " coded bytes, the header says " +
@@ -651,7 +679,9 @@ StatusOr<std::vector<float>> DecodeDepthBounded(std::span<const uint8_t> blob, u
     RangeDecoder rd(blob.subspan(kImageBlobHeaderSize + kBoundedExtra));
     BoundedContexts cx;
     RangeSymbolReader reader{&rd, &cx};
-    if (!BoundedLoop<false>(nullptr, mask, w, h, umax, rec.data(), reader))
+    std::vector<int64_t> warp;
+    if (type == kDepthBoundedWarp) warp = WarpOnGrid(prediction, mask, n, lo, step, umax);
+    if (!BoundedLoop<false>(nullptr, mask, w, h, umax, rec.data(), reader, warp.empty() ? nullptr : warp.data()))
       return Status::Corruption("bounded depth blob: symbols run out or leave the range");
     if (rd.Position() != nsym || rd.Overrun() > 5)
       return Status::Corruption("bounded depth blob: the coded symbols end " +
@@ -684,9 +714,10 @@ StatusOr<std::vector<float>> DecodeDepthBounded(std::span<const uint8_t> blob, u
 }  // namespace
 
 StatusOr<EncodedDepth> EncodeDepthBounded(const float* depth, const uint8_t* mask, uint32_t w, uint32_t h,
-                                          double max_error, int level, int coding) {
+                                          double max_error, int level, int coding, const float* prediction) {
   LF_RETURN_IF_ERROR(CheckDims(w, h, 1));
-  if (coding != 1 && coding != 2) return Status::InvalidArgument("bounded depth: coding " + std::to_string(coding));
+  if (coding == 3 && !prediction) return Status::InvalidArgument("bounded depth: coding 3 needs a prediction");
+  if (coding < 1 || coding > 3) return Status::InvalidArgument("bounded depth: coding " + std::to_string(coding));
   if (!mask) return Status::InvalidArgument("bounded depth needs a mask");
   if (!(max_error > 0) || !(max_error <= 8))
     return Status::InvalidArgument("bounded depth: max error " + std::to_string(max_error) + " outside (0, 8]");
@@ -722,7 +753,9 @@ StatusOr<EncodedDepth> EncodeDepthBounded(const float* depth, const uint8_t* mas
     RangeEncoder re(&sym);
     BoundedContexts cx;
     RangeSymbolWriter writer{&re, &cx};
-    BoundedLoop<true>(u.data(), mask, w, h, umax, rec.data(), writer);
+    std::vector<int64_t> warp;
+    if (coding == 3) warp = WarpOnGrid(prediction, mask, n, lo, step, umax);
+    BoundedLoop<true>(u.data(), mask, w, h, umax, rec.data(), writer, warp.empty() ? nullptr : warp.data());
     re.Finish();
   }
   for (size_t i = 0; i < n; ++i)
@@ -741,7 +774,7 @@ StatusOr<EncodedDepth> EncodeDepthBounded(const float* depth, const uint8_t* mas
   }
   e.bytes.assign(kImageBlobHeaderSize, 0);
   e.bytes[0] = kBlobMagic;
-  e.bytes[1] = kDepthBoundedRange;
+  e.bytes[1] = coding == 3 ? kDepthBoundedWarp : kDepthBoundedRange;
   e.bytes[2] = 1;
   Put32(&e.bytes[4], w);
   Put32(&e.bytes[8], h);

@@ -70,10 +70,12 @@ struct EncodedDepth {
 };
 StatusOr<EncodedDepth> EncodeDepth(const float* depth, const uint8_t* mask, uint32_t width,
                                    uint32_t height, int zstd_level = 19);
-// Decodes either depth coding: the 16-bit blob above (type 4; mask unused) or
-// the bounded blob below (type 8; mask required, the same the encoder had).
+// Decodes any depth coding: the 16-bit blob above (type 4; mask unused) or
+// the bounded blobs below (types 8, 9, 12; mask required, the same the
+// encoder had; type 12 also needs the encoder's prediction, else Corruption).
 StatusOr<std::vector<float>> DecodeDepth(std::span<const uint8_t> blob, uint32_t width,
-                                         uint32_t height, const uint8_t* mask = nullptr);
+                                         uint32_t height, const uint8_t* mask = nullptr,
+                                         const float* prediction = nullptr);
 
 // Bounded-error depth (blob type 8): no valid pixel's decoded depth is off by
 // more than max_error (> 0, same units as the depth). Each valid depth is
@@ -110,12 +112,23 @@ inline constexpr double kMaxBoundedDepthSteps = 16777216.0;  // 2^24
 // continued by an Exp-Golomb code. The decoder also refuses a byte count that
 // disagrees with the blob, more than 5 * covered + 16 bytes, magnitudes of 2^40
 // or more, and symbols that do not end where the bytes do.
-// coding: 1 (type 8) or 2 (type 9).
+//
+// Blob type 12 (depth coding 3) is type 9 with a prediction from outside (the
+// parent pencil's decoded depth warped to this one, common/model/spp_model.h
+// WarpDepth): prediction[k] (+inf or NaN where there is none) is put on the
+// fine grid (round((prediction - lo) / fine), clamped to [0, umax]), and every
+// covered texel that has one is predicted by it instead of its neighbours'
+// mean, its zero flag in one of 3 more classes (the prediction differs from
+// the neighbours' by < 1, < 4, >= 4 quantiser steps; per pass) and its
+// magnitude in a third class group. The same header, bound and checks as
+// type 9; the decoder needs the same prediction the encoder had.
+// coding: 1 (type 8), 2 (type 9) or 3 (type 12, prediction required).
 StatusOr<EncodedDepth> EncodeDepthBounded(const float* depth, const uint8_t* mask, uint32_t width,
                                           uint32_t height, double max_error, int zstd_level = 19,
-                                          int coding = 1);
+                                          int coding = 1, const float* prediction = nullptr);
 // 0 for a 16-bit depth blob (type 4), 1 for a bounded one (type 8), 2 for a
-// range-coded bounded one (type 9), -1 otherwise.
+// range-coded bounded one (type 9), 3 for a warp-predicted one (type 12), -1
+// otherwise.
 int DepthBlobCoding(std::span<const uint8_t> blob);
 
 }  // namespace lf::codec

@@ -222,6 +222,33 @@ void WarpPredictionDense(const SppPencil& parent, int layer, const SppFrame& cf,
   codec::FillUncovered(out, valid.data(), cf.width, cf.height);
 }
 
+void WarpDepth(const SppPencil& parent, int layer, const SppFrame& cf, const uint8_t* child_stencil, float* out) {
+  const size_t n = cf.texels();
+  std::fill(out, out + n, std::numeric_limits<float>::infinity());
+  const SppFrame& pf = parent.frame;
+  const SppLayer& pl = parent.layers[layer];
+  if (pl.depth.size() != pf.texels() || pl.stencil.size() != pf.texels()) return;
+  const double inv = 1.0 / cf.texel;
+  const int cw = static_cast<int>(cf.width), ch = static_cast<int>(cf.height);
+  for (uint32_t j = 0; j < pf.height; ++j) {
+    const double t = pf.t0 + (j + 0.5) * pf.texel;
+    for (uint32_t i = 0; i < pf.width; ++i) {
+      const size_t pk = static_cast<size_t>(j) * pf.width + i;
+      if (!pl.stencil[pk] || !std::isfinite(pl.depth[pk])) continue;
+      const double s = pf.s0 + (i + 0.5) * pf.texel;
+      const glm::dvec3 x = s * pf.axis_s + t * pf.axis_t + static_cast<double>(pl.depth[pk]) * pf.dir;
+      const double fi = (glm::dot(x, cf.axis_s) - cf.s0) * inv - 0.5;
+      const double fj = (glm::dot(x, cf.axis_t) - cf.t0) * inv - 0.5;
+      if (!(fi > -0.5 && fi < cw - 0.5 && fj > -0.5 && fj < ch - 0.5)) continue;
+      const int ii = static_cast<int>(std::floor(fi + 0.5)), jj = static_cast<int>(std::floor(fj + 0.5));
+      const size_t k = static_cast<size_t>(jj) * cf.width + static_cast<size_t>(ii);
+      if (!child_stencil[k]) continue;
+      const float z = static_cast<float>(glm::dot(x, cf.dir));
+      if (!std::isfinite(out[k]) || z > out[k]) out[k] = z;  // the nearest surface (z towards the viewer)
+    }
+  }
+}
+
 namespace {
 
 // The rate target's choice for one layer: the cheapest coding whose covered
@@ -503,53 +530,191 @@ StatusOr<TargetChoice> ChooseForTarget(const SppLayer& l, const SppFrame& f, con
 
 }  // namespace
 
+namespace {
+
+// The settings of one EncodeSppChunk call, checked (CheckEncodeArgs).
+struct EncodeArgs {
+  const SppPencil* parent;
+  bool has_depth, warp;
+  int zstd_level, quality, max_error;
+  double target_psnr, depth_error;
+  int quality_hint;
+  bool target = false, depth_auto = false, lossy = false;
+  bool use_warp = false;    // colour predicted from the warped (decoded) parent
+  bool depth_warp = false;  // bounded depth predicted from the parent's warped depth (coding 3)
+  double radius = 0;        // the pencil's angular radius
+};
+
+Status CheckEncodeArgs(const SppPencil& p, const std::string& ctx, EncodeArgs* a) {
+  const SppFrame& f = p.frame;
+  if (f.width == 0 || f.height == 0 || f.width > kSppMaxResolution || f.height > kSppMaxResolution)
+    return Status::InvalidArgument(ctx + ": image size out of range");
+  if (p.layers.empty() || p.layers.size() > kSppMaxLayers)
+    return Status::InvalidArgument(ctx + ": layer count out of range");
+  if (a->quality < 0 || a->quality > 100) return Status::InvalidArgument(ctx + ": quality outside 0..100");
+  if (a->max_error < 0 || a->max_error > 32) return Status::InvalidArgument(ctx + ": max error outside 0..32");
+  if (a->quality > 0 && a->max_error > 0)
+    return Status::InvalidArgument(ctx + ": quality and max error are exclusive");
+  a->target = a->target_psnr != 0;
+  if (a->target && (!(a->target_psnr >= kSppMinTargetPsnr) || !(a->target_psnr <= kSppMaxTargetPsnr)))
+    return Status::InvalidArgument(ctx + ": target PSNR outside 20..60 dB");
+  if (a->target && (a->quality > 0 || a->max_error > 0))
+    return Status::InvalidArgument(ctx + ": target PSNR excludes quality and max error");
+  a->depth_auto = a->depth_error == kSppDepthAuto;
+  if (a->depth_auto && !a->target)
+    return Status::InvalidArgument(ctx + ": automatic depth bound needs a target PSNR");
+  if (!a->depth_auto && !(a->depth_error >= 0 && a->depth_error <= kSppMaxDepthError))
+    return Status::InvalidArgument(ctx + ": depth max error outside 0..8 texels");
+  a->radius = geometry::AngularRadius(geometry::PatchCorners(Generator::kSPP, p.id));
+  a->lossy = a->quality > 0 || a->max_error > 0;
+  const bool has_parent = a->warp && a->parent != nullptr && a->parent->layers.size() == p.layers.size();
+  // Near-lossless and rate-target children may be predicted from the warped
+  // parent too: the caller then passes the parent as the decoder will see it
+  // (reconstructed).
+  a->use_warp = (!a->lossy || a->max_error > 0) && has_parent;
+  a->depth_warp = has_parent && a->has_depth;
+  return Status::Ok();
+}
+
+// Codes one layer's depth (bounded, warp-predicted when the parent is there,
+// or lossless) into *blob and the decoder's depth into decoded->depth;
+// returns the colour's share of the target (the target less the depth's
+// parallax error when the rate target chooses the bound).
+StatusOr<double> EncodeLayerDepth(const SppPencil& p, size_t li, const SppFrame& wf, const EncodeArgs& a,
+                                  SppLayer* decoded, std::vector<uint8_t>* blob, SppChunkStats* st) {
+  const SppLayer& l = p.layers[li];
+  const SppFrame& f = p.frame;
+  double colour_target = a.target_psnr;
+  double e = a.depth_error, depth_mse = 0;
+  if (a.depth_auto) {
+    e = ChooseDepthError(l, f, a.radius, a.target_psnr, &depth_mse);
+    // The colour gets what the depth's parallax error leaves of the target.
+    colour_target = -10.0 * std::log10((255.0 * 255.0 * std::pow(10.0, -a.target_psnr / 10.0) - depth_mse) /
+                                       (255.0 * 255.0));
+  }
+  // New files: the bounded depth range coded, warp-predicted for children.
+  const int coding = e > 0 ? (a.depth_warp ? 3 : 2) : 0;
+  for (size_t r = 0; r < kSppDepthLadder.size(); ++r)
+    if (kSppDepthLadder[r] == e) ++st->depth_error_layers[r];
+  std::vector<float> prediction;
+  if (coding == 3) {
+    prediction.resize(f.texels());
+    WarpDepth(*a.parent, static_cast<int>(li), wf, l.stencil.data(), prediction.data());
+  }
+  codec::EncodedDepth ed;
+  if (coding != 0) {
+    LF_ASSIGN_OR_RETURN(ed, codec::EncodeDepthBounded(l.depth.data(), l.stencil.data(), f.width, f.height,
+                                                      e * f.texel, a.zstd_level, coding,
+                                                      prediction.empty() ? nullptr : prediction.data()));
+  } else {
+    LF_ASSIGN_OR_RETURN(ed, codec::EncodeDepth(l.depth.data(), l.stencil.data(), f.width, f.height, a.zstd_level));
+  }
+  *blob = std::move(ed.bytes);
+  st->depth_max_error = std::max(st->depth_max_error, ed.max_error);
+  st->depth_coding_bytes[coding] += blob->size();
+  ++st->depth_coding_layers[coding];
+  LF_ASSIGN_OR_RETURN(decoded->depth, codec::DecodeDepth(*blob, f.width, f.height, l.stencil.data(),
+                                                         prediction.empty() ? nullptr : prediction.data()));
+  return colour_target;
+}
+
+// One layer's colour: the rate target's choice, or the mode's coding (and the
+// residual against the warped parent when smaller). *recon_rgb gets the
+// decoded image when the rate target knows it.
+struct LayerImage {
+  std::vector<uint8_t> blob;
+  uint8_t coding = 0;
+};
+StatusOr<LayerImage> EncodeLayerColour(const SppPencil& p, size_t li, const SppFrame& wf, const EncodeArgs& a,
+                                       const SppLayer& decoded, double colour_target, SppChunkStats* st,
+                                       std::vector<uint8_t>* recon_rgb) {
+  const SppLayer& l = p.layers[li];
+  const SppFrame& f = p.frame;
+  const size_t n = f.texels();
+  LayerImage out;
+  if (a.target) {
+    std::vector<uint8_t> dense, warp_pred;
+    if (a.use_warp) {
+      dense.resize(3 * n);
+      warp_pred.resize(3 * n);
+      WarpPredictionDense(*a.parent, static_cast<int>(li), wf, decoded, dense.data());
+      WarpPrediction(*a.parent, static_cast<int>(li), wf, decoded, warp_pred.data());
+    }
+    LF_ASSIGN_OR_RETURN(TargetChoice tc, ChooseForTarget(l, f, a.use_warp ? dense.data() : nullptr,
+                                                         a.use_warp ? warp_pred.data() : nullptr, colour_target,
+                                                         a.zstd_level, a.quality_hint));
+    if (li == 0) st->webp_quality = tc.quality;
+    if (recon_rgb && !tc.rgb.empty()) *recon_rgb = std::move(tc.rgb);
+    if (tc.coding != 0) {
+      out.blob = std::move(tc.blob);
+      out.coding = tc.coding;
+      st->image_lossy += out.blob.size();
+      if (codec::IsAv1Blob(out.blob)) st->image_av1 += out.blob.size();
+      if (out.coding >= 4) ++st->residual_layers;
+      return out;
+    }
+  }
+  if (a.max_error > 0) {
+    LF_ASSIGN_OR_RETURN(out.blob, codec::EncodeNearLosslessImage(l.rgb.data(), l.stencil.data(), f.width, f.height,
+                                                                 a.max_error, a.zstd_level));
+    st->image_lossy += out.blob.size();
+    out.coding = 3;
+  } else if (a.lossy) {
+    LF_ASSIGN_OR_RETURN(out.blob,
+                        codec::EncodeLossyImage(l.rgb.data(), l.stencil.data(), f.width, f.height, a.quality));
+    st->image_lossy += out.blob.size();
+    out.coding = 2;
+  } else {
+    LF_ASSIGN_OR_RETURN(out.blob, codec::EncodeImage(l.rgb.data(), f.width, f.height, 3, a.zstd_level));
+    st->image_predictive += out.blob.size();
+  }
+  if (!a.use_warp) return out;
+  std::vector<uint8_t> prediction(3 * n), residual;
+  WarpPrediction(*a.parent, static_cast<int>(li), wf, decoded, prediction.data());
+  if (a.max_error > 0) {
+    LF_ASSIGN_OR_RETURN(residual, codec::EncodeNearLosslessImage(l.rgb.data(), l.stencil.data(), f.width, f.height,
+                                                                 a.max_error, a.zstd_level, prediction.data()));
+  } else {
+    LF_ASSIGN_OR_RETURN(residual,
+                        codec::EncodeResidual(l.rgb.data(), prediction.data(), f.width, f.height, 3, a.zstd_level));
+  }
+  st->image_residual += residual.size();
+  if (residual.size() < out.blob.size()) {
+    out.blob = std::move(residual);
+    out.coding = a.max_error > 0 ? 4 : 1;
+    ++st->residual_layers;
+  }
+  return out;
+}
+
+void WriteChunkHead(const SppPencil& p, bool has_depth, Writer* w) {
+  const SppFrame& f = p.frame;
+  w->U32(kSppChunkMagic);
+  w->U8(kSppChunkVersion);
+  w->U8(static_cast<uint8_t>(p.layers.size()));
+  w->U8(has_depth ? 1 : 0);  // flags
+  w->U8(0);
+  w->U64(p.id.id());
+  for (double v : {f.axis_s.x, f.axis_s.y, f.axis_s.z, f.s0, f.t0, f.texel}) w->F64(v);
+  w->U32(f.width);
+  w->U32(f.height);
+}
+
+}  // namespace
+
 StatusOr<std::vector<uint8_t>> EncodeSppChunk(const SppPencil& p, const SppPencil* parent, bool has_depth,
                                               bool warp, int zstd_level, SppChunkStats* stats, int quality,
                                               int max_error, double target_psnr, double depth_error,
                                               int quality_hint, SppPencil* recon) {
   const SppFrame& f = p.frame;
   const std::string ctx = PencilName(p.id);
-  if (f.width == 0 || f.height == 0 || f.width > kSppMaxResolution || f.height > kSppMaxResolution)
-    return Status::InvalidArgument(ctx + ": image size out of range");
-  if (p.layers.empty() || p.layers.size() > kSppMaxLayers)
-    return Status::InvalidArgument(ctx + ": layer count out of range");
+  EncodeArgs a{parent, has_depth, warp, zstd_level, quality, max_error, target_psnr, depth_error, quality_hint};
+  LF_RETURN_IF_ERROR(CheckEncodeArgs(p, ctx, &a));
   const size_t n = f.texels();
-  if (quality < 0 || quality > 100) return Status::InvalidArgument(ctx + ": quality outside 0..100");
-  if (max_error < 0 || max_error > 32) return Status::InvalidArgument(ctx + ": max error outside 0..32");
-  if (quality > 0 && max_error > 0) return Status::InvalidArgument(ctx + ": quality and max error are exclusive");
-  const bool target = target_psnr != 0;
-  if (target && (!(target_psnr >= kSppMinTargetPsnr) || !(target_psnr <= kSppMaxTargetPsnr)))
-    return Status::InvalidArgument(ctx + ": target PSNR outside 20..60 dB");
-  if (target && (quality > 0 || max_error > 0))
-    return Status::InvalidArgument(ctx + ": target PSNR excludes quality and max error");
-  const bool depth_auto = depth_error == kSppDepthAuto;
-  if (depth_auto && !target) return Status::InvalidArgument(ctx + ": automatic depth bound needs a target PSNR");
-  if (!depth_auto && !(depth_error >= 0 && depth_error <= kSppMaxDepthError))
-    return Status::InvalidArgument(ctx + ": depth max error outside 0..8 texels");
-  const double radius = geometry::AngularRadius(geometry::PatchCorners(Generator::kSPP, p.id));
-  const bool lossy = quality > 0 || max_error > 0;
-  // Near-lossless and rate-target children may be predicted from the warped
-  // parent too: the caller then passes the parent as the decoder will see it
-  // (reconstructed).
-  bool use_warp = (!lossy || max_error > 0) && warp && parent != nullptr && parent->layers.size() == p.layers.size();
   std::vector<uint8_t> out;
   Writer w(&out);
-  w.U32(kSppChunkMagic);
-  w.U8(kSppChunkVersion);
-  w.U8(static_cast<uint8_t>(p.layers.size()));
-  w.U8(has_depth ? 1 : 0);
-  w.U8(0);
-  w.U64(p.id.id());
-  w.F64(f.axis_s.x);
-  w.F64(f.axis_s.y);
-  w.F64(f.axis_s.z);
-  w.F64(f.s0);
-  w.F64(f.t0);
-  w.F64(f.texel);
-  w.U32(f.width);
-  w.U32(f.height);
+  WriteChunkHead(p, has_depth, &w);
   SppChunkStats st;
-  std::vector<uint8_t> prediction;
   // The frame as the decoder rebuilds it (direction from the id, axis_t from
   // the stored axis_s): the warps must see the decoder's bits.
   SppFrame wf = f;
@@ -580,96 +745,14 @@ StatusOr<std::vector<uint8_t>> EncodeSppChunk(const SppPencil& p, const SppPenci
     decoded.stencil = l.stencil;
     double colour_target = target_psnr;
     if (has_depth) {
-      double e = depth_error, depth_mse = 0;
-      if (depth_auto) {
-        e = ChooseDepthError(l, f, radius, target_psnr, &depth_mse);
-        // The colour gets what the depth's parallax error leaves of the target.
-        colour_target = -10.0 * std::log10((255.0 * 255.0 * std::pow(10.0, -target_psnr / 10.0) - depth_mse) /
-                                           (255.0 * 255.0));
-      }
-      const int coding = e > 0 ? 2 : 0;  // new files: the range-coded bounded depth
-      for (size_t r = 0; r < kSppDepthLadder.size(); ++r)
-        if (kSppDepthLadder[r] == e) ++st.depth_error_layers[r];
-      codec::EncodedDepth ed;
-      if (coding != 0) {
-        LF_ASSIGN_OR_RETURN(ed, codec::EncodeDepthBounded(l.depth.data(), l.stencil.data(), f.width, f.height,
-                                                          e * f.texel, zstd_level, coding));
-      } else {
-        LF_ASSIGN_OR_RETURN(ed, codec::EncodeDepth(l.depth.data(), l.stencil.data(), f.width, f.height, zstd_level));
-      }
-      depth_blob = std::move(ed.bytes);
-      st.depth_max_error = std::max(st.depth_max_error, ed.max_error);
-      st.depth_coding_bytes[coding] += depth_blob.size();
-      ++st.depth_coding_layers[coding];
-      LF_ASSIGN_OR_RETURN(decoded.depth, codec::DecodeDepth(depth_blob, f.width, f.height, l.stencil.data()));
+      LF_ASSIGN_OR_RETURN(colour_target, EncodeLayerDepth(p, li, wf, a, &decoded, &depth_blob, &st));
     }
     // The renderer's kernel blends several images' texels: the colour's
     // coding error reaches the rendered result reduced (kSppColourBlendDb).
-    if (target) colour_target -= kSppColourBlendDb;
-    std::vector<uint8_t> image;
-    uint8_t coding = 0;
-    bool done = false;  // the rate target chose a lossy coding
-    if (target) {
-      std::vector<uint8_t> dense, warp_pred;
-      if (use_warp) {
-        dense.resize(3 * n);
-        warp_pred.resize(3 * n);
-        WarpPredictionDense(*parent, static_cast<int>(li), wf, decoded, dense.data());
-        WarpPrediction(*parent, static_cast<int>(li), wf, decoded, warp_pred.data());
-      }
-      LF_ASSIGN_OR_RETURN(TargetChoice tc, ChooseForTarget(l, f, use_warp ? dense.data() : nullptr,
-                                                           use_warp ? warp_pred.data() : nullptr, colour_target,
-                                                           zstd_level, quality_hint));
-      if (li == 0) st.webp_quality = tc.quality;
-      if (recon && !tc.rgb.empty()) recon->layers[li].rgb = std::move(tc.rgb);
-      if (tc.coding != 0) {
-        image = std::move(tc.blob);
-        coding = tc.coding;
-        done = true;
-        st.image_lossy += image.size();
-        if (codec::IsAv1Blob(image)) st.image_av1 += image.size();
-        if (coding >= 4) ++st.residual_layers;
-      }
-    }
-    if (done) {
-    } else if (max_error > 0) {
-      LF_ASSIGN_OR_RETURN(image, codec::EncodeNearLosslessImage(l.rgb.data(), l.stencil.data(), f.width, f.height,
-                                                                max_error, zstd_level));
-      st.image_lossy += image.size();
-      coding = 3;
-    } else if (lossy) {
-      LF_ASSIGN_OR_RETURN(image, codec::EncodeLossyImage(l.rgb.data(), l.stencil.data(), f.width, f.height, quality));
-      st.image_lossy += image.size();
-      coding = 2;
-    } else {
-      LF_ASSIGN_OR_RETURN(image, codec::EncodeImage(l.rgb.data(), f.width, f.height, 3, zstd_level));
-      st.image_predictive += image.size();
-    }
-    if (done) {
-    } else if (use_warp && max_error > 0) {
-      prediction.resize(3 * n);
-      WarpPrediction(*parent, static_cast<int>(li), wf, decoded, prediction.data());
-      LF_ASSIGN_OR_RETURN(std::vector<uint8_t> residual,
-                          codec::EncodeNearLosslessImage(l.rgb.data(), l.stencil.data(), f.width, f.height,
-                                                         max_error, zstd_level, prediction.data()));
-      st.image_residual += residual.size();
-      if (residual.size() < image.size()) {
-        image = std::move(residual);
-        coding = 4;
-        ++st.residual_layers;
-      }
-    } else if (use_warp) {
-      prediction.resize(3 * n);
-      WarpPrediction(*parent, static_cast<int>(li), wf, decoded, prediction.data());
-      LF_ASSIGN_OR_RETURN(std::vector<uint8_t> residual,
-                          codec::EncodeResidual(l.rgb.data(), prediction.data(), f.width, f.height, 3, zstd_level));
-      st.image_residual += residual.size();
-      if (residual.size() < image.size()) {
-        image = std::move(residual);
-        coding = 1;
-        ++st.residual_layers;
-      }
-    }
+    if (a.target) colour_target -= kSppColourBlendDb;
+    LF_ASSIGN_OR_RETURN(LayerImage img, EncodeLayerColour(p, li, wf, a, decoded, colour_target, &st,
+                                                          recon ? &recon->layers[li].rgb : nullptr));
+    const uint8_t coding = img.coding;
     if (recon) {
       SppLayer& rl = recon->layers[li];
       rl.z_start = l.z_start;
@@ -679,20 +762,20 @@ StatusOr<std::vector<uint8_t>> EncodeSppChunk(const SppPencil& p, const SppPenci
       if (coding == 0 || coding == 1) rl.rgb = l.rgb;  // lossless
       else if (coding == 3 || coding == 4 || rl.rgb.empty()) recon_known = false;
     }
-    st.image_chosen += image.size();
+    st.image_chosen += img.blob.size();
     ++st.coding_layers[coding];
     st.stencil += stencil.size();
     st.depth += depth_blob.size();
     w.U8(coding);
     w.Blob(stencil);
     if (has_depth) w.Blob(depth_blob);
-    w.Blob(image);
+    w.Blob(img.blob);
   }
   st.chunk = out.size();
   if (stats) *stats = st;
   if (recon && !recon_known) {
     LF_ASSIGN_OR_RETURN(*recon, DecodeSppChunk(out, p.id, static_cast<uint32_t>(p.layers.size()), has_depth,
-                                               kSppMaxResolution, use_warp ? parent : nullptr));
+                                               kSppMaxResolution, a.use_warp || a.depth_warp ? parent : nullptr));
   }
   return out;
 }
@@ -754,7 +837,15 @@ StatusOr<SppPencil> DecodeSppChunk(std::span<const uint8_t> payload, PatchId exp
     l.stencil = std::move(st).value();
     if (has_depth) {
       LF_ASSIGN_OR_RETURN(auto dblob, r.Blob("depth"));
-      auto d = codec::DecodeDepth(dblob, f.width, f.height, l.stencil.data());
+      std::vector<float> prediction;
+      if (codec::DepthBlobCoding(dblob) == 3) {
+        if (parent == nullptr || parent->layers.size() != nl)
+          return Status::Corruption(lctx + ": warp-predicted depth but no parent depth to predict from");
+        prediction.resize(n);
+        WarpDepth(*parent, static_cast<int>(li), f, l.stencil.data(), prediction.data());
+      }
+      auto d = codec::DecodeDepth(dblob, f.width, f.height, l.stencil.data(),
+                                  prediction.empty() ? nullptr : prediction.data());
       if (!d.ok()) return d.status().WithContext(lctx + ": depth");
       l.depth = std::move(d).value();
       for (size_t k = 0; k < n; ++k)

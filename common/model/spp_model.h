@@ -125,9 +125,10 @@ struct SppChunkStats {
   uint64_t chunk = 0;             // the whole payload
   double depth_max_error = 0;     // largest |decoded - true| depth
   // Depth codings: 0 lossless 16-bit (blob type 4), 1 bounded (type 8), 2
-  // bounded and range coded (type 9).
-  std::array<uint64_t, 3> depth_coding_bytes{};
-  std::array<uint64_t, 3> depth_coding_layers{};
+  // bounded and range coded (type 9), 3 the same predicted from the parent's
+  // warped depth (type 12).
+  std::array<uint64_t, 4> depth_coding_bytes{};
+  std::array<uint64_t, 4> depth_coding_layers{};
   // Layers per depth bound of kSppDepthLadder (index 0: lossless).
   std::array<uint64_t, 6> depth_error_layers{};
   int webp_quality = 0;  // rate target: layer 0's search quality (64 - AV1 cq; codings 2, 5), else 0
@@ -174,6 +175,15 @@ void WarpPrediction(const SppPencil& parent, int layer, const SppFrame& child_fr
 // nearest-texel warp, 444,737 B with (1) and (2). out: width*height*3.
 void WarpPredictionDense(const SppPencil& parent, int layer, const SppFrame& child_frame,
                          const SppLayer& child_layer, uint8_t* out);
+
+// The prediction of depth coding 3 (common/codec/image_codec.h, blob type
+// 12): `parent`'s decoded layer depth warped to the child. Every covered
+// parent texel's surface point is projected into the child's frame and lands
+// on the nearest child texel; where several land, the nearest to the viewer
+// (largest z) wins; child texels uncovered in `child_stencil` or hit by none
+// get +inf. out: child width*height depths along the child's direction.
+void WarpDepth(const SppPencil& parent, int layer, const SppFrame& child_frame, const uint8_t* child_stencil,
+               float* out);
 
 // Encodes one pencil. `parent` is the image-owning node whose image the
 // pencil's parent shows (needed when warp is true and the pencil is not a

@@ -1,7 +1,8 @@
 // Fuzz target: common/codec/image_codec.h, the SPP image decoders
 // (DecodeImage, DecodeResidual, DecodeStencil of the packed and of the
 // range-coded stencil, DecodeDepth of the 16-bit and of the bounded-error depth
-// blobs, zstd-packed and range-coded, the latter with a fixed stencil).
+// blobs, zstd-packed, range-coded and warp-predicted, with a fixed stencil and
+// a fixed prediction).
 // Input: [u8 decoder][u8 width][u8 height][u8 channels][blob].
 // Invariants of a success: the output has the size the caller asked for;
 // stencils are 0/1; depths are finite or +inf (bounded: finite exactly where
@@ -14,6 +15,13 @@
 #include "tests/fuzz/fuzz_seeds.h"
 
 namespace {
+
+// The prediction of warp-predicted depth blobs (type 12): a ramp with holes.
+std::vector<float> Prediction(size_t n) {
+  std::vector<float> p(n);
+  for (size_t i = 0; i < n; ++i) p[i] = i % 7 == 5 ? INFINITY : 0.25f + 0.0105f * static_cast<float>(i);
+  return p;
+}
 
 std::vector<uint8_t> Pattern(size_t n, uint32_t salt) {
   std::vector<uint8_t> v(n);
@@ -78,7 +86,8 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     case 4: {  // bounded depth: decoded with a stencil, finite exactly where it is set
       std::vector<uint8_t> mask(n);
       for (size_t i = 0; i < n; ++i) mask[i] = (i % 3) != 0;
-      auto d = DecodeDepth(blob, w, h, mask.data());
+      const std::vector<float> prediction = Prediction(n);
+      auto d = DecodeDepth(blob, w, h, mask.data(), prediction.data());
       // A 16-bit blob decodes without the mask (its zero code marks the holes;
       // DecodeSppChunk checks them against the stencil).
       if (!d.ok() || DepthBlobCoding(blob) < 1) return 0;
@@ -98,6 +107,17 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
           if (mask[i]) LF_FUZZ_CHECK(std::fabs(double((*back)[i]) - (*d)[i]) <= 0.01);
         if (first.empty()) first = *back;
         else LF_FUZZ_CHECK(std::memcmp(first.data(), back->data(), n * sizeof(float)) == 0);
+      }
+      // The warp-predicted coding keeps the bound too (its reconstruction is
+      // its own).
+      auto warped = EncodeDepthBounded(d->data(), mask.data(), w, h, 0.01, 1, 3, prediction.data());
+      LF_FUZZ_CHECK(warped.ok() || warped.status().code() == lf::Status::Code::kInvalidArgument);
+      if (warped.ok()) {
+        LF_FUZZ_CHECK(DepthBlobCoding(warped->bytes) == 3);
+        auto back = DecodeDepth(warped->bytes, w, h, mask.data(), prediction.data());
+        LF_FUZZ_CHECK(back.ok());
+        for (size_t i = 0; i < n; ++i)
+          if (mask[i]) LF_FUZZ_CHECK(std::fabs(double((*back)[i]) - (*d)[i]) <= 0.01);
       }
       break;
     }
@@ -133,6 +153,8 @@ std::vector<lf::fuzz::Bytes> lf::fuzz::Seeds() {
     add(3, w, h, 0, EncodeDepth(depth.data(), mask.data(), w, h, 3)->bytes);
     add(4, w, h, 0, EncodeDepthBounded(depth.data(), mask.data(), w, h, 0.004, 3)->bytes);
     add(4, w, h, 0, EncodeDepthBounded(depth.data(), mask.data(), w, h, 0.004, 3, 2)->bytes);
+    add(4, w, h, 0,
+        EncodeDepthBounded(depth.data(), mask.data(), w, h, 0.004, 3, 3, Prediction(mask.size()).data())->bytes);
   }
   return seeds;
 }

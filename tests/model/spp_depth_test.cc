@@ -1,5 +1,5 @@
 // SPP bounded-error depth (common/codec/image_codec.h EncodeDepthBounded, blob
-// types 8 and 9; `lfbuild spp --depth-max-error E`, and the rate target's per-image
+// types 8, 9 and 12 (predicted from the parent's warped depth); `lfbuild spp --depth-max-error E`, and the rate target's per-image
 // choice): the blob's bound, round trip and bad input; builds whose depth stays
 // within E texels with the stencil exact; the rate target's determinism across
 // thread counts; and files written before the bounded coding existed (kept in
@@ -175,8 +175,10 @@ TEST(BoundedDepth, BadArgumentsAndCorruptBlobs) {
 TEST(BoundedDepth, RangeCodedCorruptBlobs) {
   DepthMap m;
   const uint32_t w = m.w, h = m.h;
+  EXPECT_EQ(codec::EncodeDepthBounded(m.d.data(), m.mask.data(), w, h, 0.01, 3, 4).status().ToString(),
+            "InvalidArgument: bounded depth: coding 4");
   EXPECT_EQ(codec::EncodeDepthBounded(m.d.data(), m.mask.data(), w, h, 0.01, 3, 3).status().ToString(),
-            "InvalidArgument: bounded depth: coding 3");
+            "InvalidArgument: bounded depth: coding 3 needs a prediction");
   auto e = codec::EncodeDepthBounded(m.d.data(), m.mask.data(), w, h, 0.002, 3, 2);
   ASSERT_TRUE(e.ok());
   const std::vector<uint8_t>& b = e->bytes;
@@ -222,6 +224,90 @@ TEST(BoundedDepth, RangeCodedCorruptBlobs) {
   EXPECT_EQ(codec::DecodeDepth(b, w, h, fewer.data()).status().code(), Status::Code::kCorruption);
 }
 
+// A prediction of DepthMap's depth as a warped parent gives it: off by a
+// little (within the parent's coarser reconstruction), missing in a few holes
+// and wrong on a band along the step edge (disocclusion).
+std::vector<float> Predicted(const DepthMap& m, double off) {
+  std::vector<float> p = m.d;
+  for (uint32_t j = 0; j < m.h; ++j)
+    for (uint32_t i = 0; i < m.w; ++i) {
+      const size_t k = j * m.w + i;
+      if (!m.mask[k]) continue;
+      if ((i * 7 + j * 3) % 23 == 0) p[k] = INFINITY;                       // no parent texel landed here
+      else if (i == 41 || i == 42) p[k] -= 0.1f;                           // the background across the edge
+      else p[k] += static_cast<float>(off * std::sin(0.37 * i + 0.11 * j));  // the parent's error
+    }
+  return p;
+}
+
+// Depth coding 3 (blob type 12): the bound holds whatever the prediction, a
+// good prediction makes it smaller than coding 2, the decoder needs the same
+// prediction, and bad blobs (truncated at every length, one byte more,
+// flipped bytes) are a Corruption or decode finite exactly on the stencil.
+TEST(BoundedDepth, WarpPredictedCoding) {
+  DepthMap m;
+  const uint32_t w = m.w, h = m.h;
+  const double bound = 0.002;
+  auto plain = codec::EncodeDepthBounded(m.d.data(), m.mask.data(), w, h, bound, 3, 2);
+  ASSERT_TRUE(plain.ok());
+  const std::vector<float> good = Predicted(m, 0.3 * bound);
+  std::vector<float> bad = good;  // a useless prediction: the bound must still hold
+  for (size_t k = 0; k < bad.size(); ++k) bad[k] = static_cast<float>(0.05 * ((k * 37) % 11));
+  for (const std::vector<float>* pred : std::initializer_list<const std::vector<float>*>{&good, &bad}) {
+    auto e = codec::EncodeDepthBounded(m.d.data(), m.mask.data(), w, h, bound, 3, 3, pred->data());
+    ASSERT_TRUE(e.ok()) << e.status().ToString();
+    EXPECT_EQ(codec::DepthBlobCoding(e->bytes), 3);
+    EXPECT_LE(e->max_error, bound);
+    auto back = codec::DecodeDepth(e->bytes, w, h, m.mask.data(), pred->data());
+    ASSERT_TRUE(back.ok()) << back.status().ToString();
+    double worst = 0;
+    for (size_t k = 0; k < m.d.size(); ++k) {
+      ASSERT_EQ(std::isfinite((*back)[k]), m.mask[k] != 0) << k;
+      if (m.mask[k]) worst = std::max(worst, std::fabs(double((*back)[k]) - m.d[k]));
+    }
+    EXPECT_EQ(worst, e->max_error);
+    if (pred == &good) {
+      EXPECT_LT(e->bytes.size() * 10, plain->bytes.size() * 8);  // >= 20% smaller
+    }
+  }
+  auto e = codec::EncodeDepthBounded(m.d.data(), m.mask.data(), w, h, bound, 3, 3, good.data());
+  ASSERT_TRUE(e.ok());
+  const std::vector<uint8_t>& b = e->bytes;
+  auto decode = [&](const std::vector<uint8_t>& blob) {
+    return codec::DecodeDepth(blob, w, h, m.mask.data(), good.data()).status().ToString();
+  };
+  ASSERT_EQ(decode(b), "OK");
+  EXPECT_EQ(codec::DecodeDepth(b, w, h, m.mask.data()).status().ToString(),
+            "Corruption: warp-predicted depth blob: no parent depth to predict from");
+  // Another prediction decodes to other depths (the bound is not kept).
+  auto other = codec::DecodeDepth(b, w, h, m.mask.data(), bad.data());
+  EXPECT_TRUE(!other.ok() || *other != *codec::DecodeDepth(b, w, h, m.mask.data(), good.data()));
+  for (size_t len = 0; len < b.size(); ++len) {
+    std::vector<uint8_t> cut(b.begin(), b.begin() + len);
+    EXPECT_EQ(codec::DecodeDepth(cut, w, h, m.mask.data(), good.data()).status().code(), Status::Code::kCorruption)
+        << len;
+  }
+  const uint32_t nbytes = b[36] | b[37] << 8 | b[38] << 16 | uint32_t{b[39]} << 24;
+  EXPECT_EQ(nbytes, b.size() - 40);
+  auto longer = b;
+  longer.push_back(0);
+  EXPECT_EQ(decode(longer), "Corruption: bounded depth blob: " + std::to_string(nbytes + 1) +
+                                " coded bytes, the header says " + std::to_string(nbytes));
+  int corrupt = 0;
+  for (size_t at = 16; at < b.size(); ++at) {
+    auto flip = b;
+    flip[at] ^= 0x5a;
+    auto d = codec::DecodeDepth(flip, w, h, m.mask.data(), good.data());
+    if (d.ok()) {
+      for (size_t k = 0; k < m.mask.size(); ++k) ASSERT_EQ(std::isfinite((*d)[k]), m.mask[k] != 0);
+    } else {
+      EXPECT_EQ(d.status().code(), Status::Code::kCorruption);
+      ++corrupt;
+    }
+  }
+  EXPECT_GT(corrupt, 0);
+}
+
 // lfbuild spp --depth-max-error E: the stencil exact, every covered depth
 // within E texels of the lossless build's, depth bytes smaller, reported per
 // depth coding; E = 0 is the lossless coding.
@@ -233,12 +319,18 @@ TEST(SppDepth, BuildKeepsTheBoundAndTheStencil) {
   const auto& lb = lossless.report["bytes"];
   const auto& bb = bounded.report["bytes"];
   EXPECT_LT(bb["depth"].get<uint64_t>() * 2, lb["depth"].get<uint64_t>()) << bb.dump();
-  EXPECT_EQ(bb["depth_per_coding"]["bounded_range"].get<uint64_t>(), bb["depth"].get<uint64_t>());
+  // Roots range coded on their own (coding 2), children predicted from the
+  // parent's warped depth (coding 3).
+  EXPECT_EQ(bb["depth_per_coding"]["bounded_range"].get<uint64_t>() +
+                bb["depth_per_coding"]["bounded_warp"].get<uint64_t>(),
+            bb["depth"].get<uint64_t>());
+  EXPECT_GT(bb["depth_per_coding"]["bounded_warp"].get<uint64_t>(), 0u);
   EXPECT_EQ(bb["depth_per_coding"]["bounded"].get<uint64_t>(), 0u);
   EXPECT_EQ(bb["depth_per_coding"]["lossless16"].get<uint64_t>(), 0u);
   EXPECT_EQ(lb["depth_per_coding"]["lossless16"].get<uint64_t>(), lb["depth"].get<uint64_t>());
-  EXPECT_EQ(bb["layers_per_depth_coding"]["bounded_range"].get<uint64_t>(),
-            bounded.report["images"].get<uint64_t>());
+  EXPECT_EQ(bb["layers_per_depth_coding"]["bounded_range"].get<uint64_t>(), 20u);
+  EXPECT_EQ(bb["layers_per_depth_coding"]["bounded_warp"].get<uint64_t>(),
+            bounded.report["images"].get<uint64_t>() - 20u);
   EXPECT_EQ(bounded.report["depth_error_texels"].get<double>(), 2.0);
   // Colour stays lossless; the children's warp uses the decoded (coarser)
   // depth, so their residuals cost a little more.
@@ -320,6 +412,39 @@ TEST(SppDepth, RateTargetChoosesTheBoundAndIsDeterministic) {
   auto exact = MustBuild("torus", o);
   EXPECT_EQ(exact.report["bytes"]["depth_per_coding"]["bounded"].get<uint64_t>(), 0u);
   EXPECT_EQ(exact.report["bytes"]["depth_per_coding"]["bounded_range"].get<uint64_t>(), 0u);
+  EXPECT_EQ(exact.report["bytes"]["depth_per_coding"]["bounded_warp"].get<uint64_t>(), 0u);
+  EXPECT_GT(one.report["bytes"]["depth_per_coding"]["bounded_warp"].get<uint64_t>(), 0u);
+  // Without the warp the children's depth is coded on its own (coding 2).
+  auto nw_report = MustBuild("torus", nw).report;
+  EXPECT_EQ(nw_report["bytes"]["depth_per_coding"]["bounded_warp"].get<uint64_t>(), 0u);
+}
+
+// A child whose depth is warp-predicted (coding 3) does not decode without its
+// parent, nor against another parent whose depth differs.
+TEST(SppDepth, WarpPredictedDepthNeedsItsParent) {
+  auto o = Tiny(1, 24);
+  o.depth_max_error = 2;
+  auto built = MustBuild("torus", o);
+  auto r = codec::ModelReader::FromBytes(built.file, "t.lfm");
+  ASSERT_TRUE(r.ok());
+  SppModel m = MustLoad(built.file);
+  const auto& chunks = r->chunks();
+  ASSERT_EQ(chunks.size(), 80u);
+  const auto& c = chunks[20];  // the first child
+  auto raw = r->ReadChunk(c.index);
+  ASSERT_TRUE(raw.ok());
+  geometry::PatchId id(c.key);
+  const model::SppPencil& parent = m.pencil(static_cast<size_t>(m.ImageOf(id.Parent())));
+  auto good = model::DecodeSppChunk(*raw, id, 1, true, 26, &parent);
+  ASSERT_TRUE(good.ok()) << good.status().ToString();
+  EXPECT_EQ(good->layers[0].depth, m.pencil(c.index).layers[0].depth);
+  EXPECT_EQ(model::DecodeSppChunk(*raw, id, 1, true, 26, nullptr).status().ToString(),
+            "Corruption: pencil " + std::to_string(c.key) +
+                " (level 1): layer 0: warp-predicted depth but no parent depth to predict from");
+  model::SppPencil moved = parent;
+  for (float& z : moved.layers[0].depth) z += 0.05f;
+  auto wrong = model::DecodeSppChunk(*raw, id, 1, true, 26, &moved);
+  EXPECT_TRUE(!wrong.ok() || wrong->layers[0].depth != good->layers[0].depth);
 }
 
 constexpr uint64_t kOldTargetRgbHash = 17148047497591313408ull;
@@ -352,6 +477,41 @@ TEST(SppDepth, OldFilesStillDecode) {
   for (size_t i = 0; i < m.pencil_count(); ++i)
     for (uint8_t v : m.pencil(i).layers[0].rgb) h = (h ^ v) * 1099511628211ull;
   EXPECT_EQ(h, kOldTargetRgbHash);
+}
+
+// FNV-1a of every decoded image and depth of spp_v2_target.lfm; the previous
+// lftool rendered this file to the same pixels.
+constexpr uint64_t kV2TargetHash = 15444621081030217189ull;
+
+// A file written before depth coding 3 existed (the previous lfbuild: torus,
+// level 1, 24 texels, --target-psnr 36, children's depth in coding 2, AV1
+// colour) decodes to the same bits.
+TEST(SppDepth, RangeCodedDepthFilesStillDecode) {
+  auto bytes = ReadFileBytes(std::string(LF_MODEL_TEST_DATA) + "/spp_v2_target.lfm");
+  ASSERT_TRUE(bytes.ok()) << bytes.status().ToString();
+  SppModel m = MustLoad(*bytes);
+  ASSERT_EQ(m.pencil_count(), 80u);
+  uint64_t h = 1469598103934665603ull;
+  for (size_t i = 0; i < m.pencil_count(); ++i) {
+    const auto& l = m.pencil(i).layers[0];
+    for (uint8_t v : l.rgb) h = (h ^ v) * 1099511628211ull;
+    for (float z : l.depth) {
+      uint32_t u;
+      std::memcpy(&u, &z, 4);
+      for (int b = 0; b < 4; ++b) h = (h ^ ((u >> (8 * b)) & 0xff)) * 1099511628211ull;
+    }
+  }
+  EXPECT_EQ(h, kV2TargetHash);
+  auto r = codec::ModelReader::FromBytes(*bytes, "v2");
+  ASSERT_TRUE(r.ok());
+  auto raw = r->ReadChunk(40);
+  ASSERT_TRUE(raw.ok());
+  // Its children's depth blobs are coding 2 (type 9): after the fixed part, the
+  // layer's 32 bytes, the coding byte and the stencil blob.
+  const size_t at = model::kSppChunkFixedSize + 32 + 1;
+  const uint32_t ns = (*raw)[at] | (*raw)[at + 1] << 8 | (*raw)[at + 2] << 16 | uint32_t{(*raw)[at + 3]} << 24;
+  const size_t d = at + 4 + ns + 4;
+  EXPECT_EQ(codec::DepthBlobCoding(std::span<const uint8_t>(raw->data() + d, raw->size() - d)), 2);
 }
 
 }  // namespace
