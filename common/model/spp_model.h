@@ -48,7 +48,11 @@
 // The depth blob is self-describing: depth coding 0 is the 16-bit blob (type
 // 4), 1 the bounded-error blob (type 8, written by earlier builds), 2 the same
 // bounded-error depth range coded (type 9, written by --depth-max-error or
-// --target-psnr); 1 and 2 are decoded with this layer's stencil. The stencil
+// --target-psnr for roots and without the warp), 3 the same predicted from
+// the parent's decoded depth warped to this pencil (type 12, WarpDepth; the
+// children of such builds with the warp); 1..3 are decoded with this layer's
+// stencil, 3 also with the parent. With bounded depth and the warp, `parent`
+// of EncodeSppChunk must be the parent as decoded. The stencil
 // blob is type 3 (earlier builds) or the range-coded type 10.
 // Blobs are common/codec/image_codec.h blobs. The warp prediction uses only
 // data the decoder has in the same order (the parent's decoded image and this

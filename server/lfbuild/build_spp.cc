@@ -59,7 +59,8 @@ int RunBuildSpp(int argc, char** argv, const MergedParts* merged) {
             "depth maps: 0 = lossless 16-bit (default without --target-psnr); 0 < E <= 8 = no covered texel's depth "
             "off by more than E texels along the pencil's direction (stencil stays exact); default with "
             "--target-psnr: chosen per image so the parallax error it causes plus the colour error meet the target");
-  flags.Add("--no-warp", &no_warp, "code every image on its own (no warped-parent residuals)");
+  flags.Add("--no-warp", &no_warp,
+            "code every image on its own (no warped-parent residuals, no depth predicted from the parent)");
   flags.Add("--threads", &threads, "worker threads (0 = all cores)");
   flags.Add("--json", &json, "print one JSON object with the build statistics");
   flags.Add("--quiet", &quiet, "no progress bar");
