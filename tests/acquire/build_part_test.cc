@@ -139,7 +139,7 @@ TEST(BuildPart, StructurallyWrongChunksBehindGoodChecksums) {
   expect(Encode(q), "1 tree levels");
   expect(WithChunk(p, 0, {1, 2, 3}), "truncated tree header");
   BuildPart s = SampleSppPart();
-  expect(WithChunk(s, 1, std::vector<uint8_t>(100, 0)), "shorter than the 248-byte record");
+  expect(WithChunk(s, 1, std::vector<uint8_t>(100, 0)), "shorter than the 264-byte record");
   std::vector<uint8_t> nan_rec(300, 0xff);  // every f64 a NaN
   expect(WithChunk(s, 2, nan_rec), "not finite");
   BuildPart out_of_face = s;
