@@ -113,9 +113,17 @@ StatusOr<std::vector<uint8_t>> Wrap(BlobType type, uint32_t w, uint32_t h, uint3
 }
 
 std::string BlobName(BlobType type) {
-  static const char* kNames[] = {"", "image", "residual", "stencil", "depth", "", "", "", "bounded depth",
-                                 "bounded depth", "stencil"};
-  return kNames[type];
+  switch (type) {
+    case kImage: return "image";
+    case kResidual: return "residual";
+    case kStencil:
+    case kStencilRange: return "stencil";
+    case kDepth: return "depth";
+    case kDepthBounded:
+    case kDepthBoundedRange:
+    case kDepthBoundedWarp: return "bounded depth";
+  }
+  return "blob type " + std::to_string(static_cast<int>(type));
 }
 
 // Checks a blob's header (type, dimensions) and that `extra_size` bytes follow it.
