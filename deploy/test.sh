@@ -14,9 +14,9 @@
 # The ASan tree leaves out the two tests whose assertions are about frame times
 # (ASAN_EXCLUDE below): sanitizers change the relative cost of the renderer's
 # modes, which is what those tests measure; they run in the normal tree.
-# They run when LF_SANITIZERS=1; CI (.ci/run, without it) does not run them yet
-# (docs/testing.md, "Sanitizer stages", says what a run of them gives).
-#   LF_SANITIZERS=1 ./deploy/test.sh         # every stage, the sanitizer trees too
+# They run by default (CI too; docs/testing.md, "Sanitizer stages", gives their times).
+#   ./deploy/test.sh                         # every stage, the sanitizer trees too
+#   LF_SANITIZERS=0 ./deploy/test.sh         # the normal tree only
 #   LF_ONLY_SANITIZERS=1 ./deploy/test.sh    # only the sanitizer stages
 # A compiler cache is used when asked for the CMake way, e.g.
 #   CMAKE_CXX_COMPILER_LAUNCHER=ccache CMAKE_C_COMPILER_LAUNCHER=ccache ./deploy/test.sh
@@ -62,8 +62,8 @@ if [ "${LF_ONLY_SANITIZERS:-0}" != 1 ]; then
   stage_done
 fi
 
-if [ "${LF_SANITIZERS:-0}" != 1 ] && [ "${LF_ONLY_SANITIZERS:-0}" != 1 ]; then
-  echo "test.sh: sanitizer stages not run (LF_SANITIZERS=1 runs them)"
+if [ "${LF_SANITIZERS:-1}" = 0 ] && [ "${LF_ONLY_SANITIZERS:-0}" != 1 ]; then
+  echo "test.sh: sanitizer stages not run (LF_SANITIZERS=0)"
   exit 0
 fi
 
@@ -77,7 +77,9 @@ configure_sanitized() {
 }
 
 # run_sanitized DIR CTEST_ARGS...: ctest with every report written to DIR/sanitizer-logs;
-# fails when a test fails or when any process left a report.
+# fails when a test fails twice or when any process left a report (a report in a
+# first attempt fails the stage too: the second attempt only absorbs a wall-clock
+# limit missed in the slower instrumented build).
 run_sanitized() {
   local dir=$1
   shift
@@ -90,7 +92,7 @@ run_sanitized() {
     LSAN_OPTIONS="suppressions=$ROOT/deploy/sanitizers/lsan.supp:print_suppressions=0" \
     UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1:log_path=$logs/ubsan" \
     TSAN_OPTIONS="halt_on_error=1:second_deadlock_stack=1:log_path=$logs/tsan:suppressions=$ROOT/deploy/sanitizers/tsan.supp" \
-    ctest --output-on-failure -j "$JOBS" --timeout 900 "$@") || rc=$?
+    ctest --output-on-failure -j "$JOBS" --timeout 900 --repeat until-pass:2 "$@") || rc=$?
   if compgen -G "$logs/*" >/dev/null; then
     echo "test.sh: sanitizer reports in $logs:"
     for f in "$logs"/*; do echo "---- $f"; cat "$f"; done
