@@ -139,7 +139,7 @@ trap - EXIT
 session() {  # name scene dir full
   local name=$1 scene=$2 dir=$3 full=$4
   "$LFTOOL" eval-session --model "$OUT/models/$name.lfm" --scene "$scene" \
-    --camera-trace deploy/traces/orbit-swings.jsonl --bandwidth-trace deploy/bandwidth/const-25.txt \
+    --camera-trace tools/eval/traces/orbit-swings.jsonl --bandwidth-trace tools/eval/bandwidth/const-25.txt \
     --out "$dir" --policy view --duration-ms "$SESSION_MS" --target-fps 15 --max-frames-compared 40 \
     --kernel linear-large --viewer-args '--depth-correction --depth 9 --renderer cpu' \
     --no-plots --json --quiet > "$dir.json"

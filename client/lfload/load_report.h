@@ -1,7 +1,7 @@
 // lfload's report: percentiles of the per-stream times, totals, the server's
 // figures from its metrics / /proc, as one JSON object or a human table.
 //
-// JSON keys (stable; deploy/plots and tests read them):
+// JSON keys (stable; tools/eval/plots and tests read them):
 //   clients, streams, completed, errors, unfinished, elapsed_s, active_s,
 //   ttfl_ms {p50,p95,p99,max,mean,n}, ttc_ms {...}, connect_ms {...},
 //   level_ms [{level, p50, p99, n}], bytes_received, chunks, chunk_data_bytes,

@@ -14,7 +14,7 @@ add_library(lf_view_core STATIC
   bitmap_font.cc camera_trace.cc camera_trace_gen.cc frame_log.cc orbit_camera.cc sim_cost.cc)
 target_link_libraries(lf_view_core PUBLIC lf_util glm::glm PRIVATE lf_warnings)
 
-# lftrace: writes the shipped camera traces (deploy/traces/) and checks traces.
+# lftrace: writes the shipped camera traces (tools/eval/traces/) and checks traces.
 add_executable(lftrace lftrace.cc)
 target_link_libraries(lftrace PRIVATE lf_view_core lf_util lf_warnings)
 

@@ -1,5 +1,5 @@
-// The camera traces shipped in deploy/traces/ (regenerate them with
-// deploy/traces/generate.sh, which runs `lftrace generate`). Each is a
+// The camera traces shipped in tools/eval/traces/ (regenerate them with
+// tools/eval/traces/generate.sh, which runs `lftrace generate`). Each is a
 // function of time sampled into keys; CameraTrace::At replays it.
 //
 //   slow-orbit    eye at 3.0 from the centre, one turn of yaw over the

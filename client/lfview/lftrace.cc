@@ -1,6 +1,6 @@
 // lftrace: writes and checks lfview camera traces (camera_trace.h).
 //
-//   lftrace generate slow-orbit -o deploy/traces/slow-orbit.jsonl
+//   lftrace generate slow-orbit -o tools/eval/traces/slow-orbit.jsonl
 //   lftrace check FILE            # validates; prints poses, duration, bounds
 #include <cstdint>
 #include <cstdio>

@@ -3,7 +3,7 @@
 // stream over loopback (an lfserve on port 0 and lfload), render time, and PSNR
 // / SSIM against the ground truth over the standard viewpoints
 // (common/acquire/ground_truth.h). Writes DIR/eval.csv and DIR/eval.json and
-// draws the plots with deploy/plots/trade_plots.py.
+// draws the plots with tools/eval/plots/trade_plots.py.
 //
 //   lftool eval --scene spheres --kinds 2sp,spp --levels 2,3 --thresholds 2e-4,1e-3
 //               --codebooks 256,4096 --kernels constant,linear,linear-small
@@ -118,7 +118,7 @@ std::string DefaultPlotScript() {
   fs::path file(__FILE__);
   if (file.is_relative()) file = fs::path(SelfDir()) / file;
   fs::path src = file.lexically_normal().parent_path().parent_path().parent_path();
-  return (src / "deploy" / "plots" / "trade_plots.py").string();
+  return (src / "tools" / "eval" / "plots" / "trade_plots.py").string();
 }
 
 // ---- The grid ------------------------------------------------------------------
@@ -645,7 +645,7 @@ int RunEval(int argc, char** argv) {
           "Sweeps build and render parameters for a scene and measures, per point: bytes, build time,\n"
           "time to stream over loopback (lfserve on port 0 + lfload), render time, and PSNR / SSIM against\n"
           "the ground truth over the standard viewpoints. Writes DIR/eval.csv, DIR/eval.json and plots\n"
-          "(deploy/plots/trade_plots.py). --tiny is a seconds-long grid for tests.");
+          "(tools/eval/plots/trade_plots.py). --tiny is a seconds-long grid for tests.");
   Sweep w;
   EvalOptions& o = w.o;
   GridText g;

@@ -1,8 +1,8 @@
 // lftool eval-session: what a user sees, frame by frame, while a model streams
 // over a shaped link and the camera moves.
 //
-//   lftool eval-session --model m.lfm --scene spheres --camera-trace deploy/traces/X.jsonl
-//                       --bandwidth-trace deploy/bandwidth/const-25.txt --out /tmp/es --policy all --json
+//   lftool eval-session --model m.lfm --scene spheres --camera-trace tools/eval/traces/X.jsonl
+//                       --bandwidth-trace tools/eval/bandwidth/const-25.txt --out /tmp/es --policy all --json
 //
 // For each policy asked for it: makes a shaped link (shaped_link.h: two network
 // namespaces joined by a veth pair under tc tbf following the bandwidth trace;
@@ -12,7 +12,7 @@
 // the ground truth at each compared frame's camera (the same Camera and
 // RenderGroundTruth as `lftool truth`, each distinct camera once) and measures
 // PSNR and SSIM (common/render/metrics.h). Writes DIR/<policy>/frames.csv,
-// DIR/session.json and DIR/session.png (deploy/plots/session_plot.py).
+// DIR/session.json and DIR/session.png (tools/eval/plots/session_plot.py).
 #include <unistd.h>
 
 #include <algorithm>
@@ -63,7 +63,7 @@ std::string DefaultPlotScript() {
   fs::path file(__FILE__);
   if (file.is_relative()) file = fs::path(SelfDir()) / file;
   fs::path src = file.lexically_normal().parent_path().parent_path().parent_path();
-  return (src / "deploy" / "plots" / "session_plot.py").string();
+  return (src / "tools" / "eval" / "plots" / "session_plot.py").string();
 }
 
 int Fail(const Status& s) {

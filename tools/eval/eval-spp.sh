@@ -3,8 +3,8 @@
 # (the 8 standard viewpoints, PSNR and SSIM), for a built-in scene and two
 # assimp test meshes. Prints markdown tables; raw JSON goes to $OUT.
 #
-#   BUILD_DIR=build ./deploy/eval-spp.sh            # defaults sized for a 2-core machine
-#   RES=96 VIEW=256 ./deploy/eval-spp.sh           # closer to the paper's sizes (much slower)
+#   BUILD_DIR=build ./tools/eval/eval-spp.sh            # defaults sized for a 2-core machine
+#   RES=96 VIEW=256 ./tools/eval/eval-spp.sh           # closer to the paper's sizes (much slower)
 #
 # Per scene: one uniform level-$LEVEL model (plane depth) rendered at levels
 # 2..$LEVEL (a level-L render of it is exactly a level-L model: the hierarchy's
@@ -12,7 +12,7 @@
 # depth correction, and several --tmax/--tmin; then adaptive models at several
 # pencil budgets against the uniform levels.
 set -euo pipefail
-cd "$(dirname "$0")/.."
+cd "$(dirname "$0")/../.."
 B=${BUILD_DIR:-build}
 OUT=${OUT:-eval-spp-out}
 RES=${RES:-40}        # texels along each pencil image's longer axis

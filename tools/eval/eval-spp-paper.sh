@@ -7,9 +7,9 @@
 # a markdown table and the PSNR-against-bytes plot (docs/spp-eval.md).
 #
 #   deploy/build.sh && cmake --build build -j2 --target lfbuild lftool
-#   SCENES=/usr/share/assimp/models/Collada/duck.dae LEVELS=3 PARTS=lossless deploy/eval-spp-paper.sh
-#   PARTS="aa rate" deploy/eval-spp-paper.sh      # more rows; rows already measured are kept
-#   PARTS=report deploy/eval-spp-paper.sh         # CSV, table and plot from the rows measured so far
+#   SCENES=/usr/share/assimp/models/Collada/duck.dae LEVELS=3 PARTS=lossless tools/eval/eval-spp-paper.sh
+#   PARTS="aa rate" tools/eval/eval-spp-paper.sh      # more rows; rows already measured are kept
+#   PARTS=report tools/eval/eval-spp-paper.sh         # CSV, table and plot from the rows measured so far
 #
 # Rows are staged: each finished row leaves $WORK/rows/NAME.{build,eval,wall}.json
 # and is skipped by later runs (RERUN=1 measures it again), so a shared machine
@@ -24,7 +24,7 @@
 # CONFIGS (the six kernel configurations), THREADS (0 = all cores), KEEP=1 keeps
 # the model files. Wall time of every row goes to its .wall.json and the table.
 set -euo pipefail
-ROOT=$(cd "$(dirname "$0")/.." && pwd)
+ROOT=$(cd "$(dirname "$0")/../.." && pwd)
 BUILD_DIR=${BUILD_DIR:-$ROOT/build}
 case $BUILD_DIR in /*) ;; *) BUILD_DIR=$ROOT/$BUILD_DIR ;; esac
 WORK=${WORK:-/tmp/lf-eval-spp}
@@ -113,6 +113,6 @@ echo "eval-spp-paper: parts '$PARTS' measured in $(( $(date +%s) - T0 )) s" >&2
 
 if has report; then
   mkdir -p "$OUT"
-  "$PY" "$ROOT/deploy/plots/spp_eval_plots.py" --rows "$WORK/rows" --out "$OUT" --prefix spp-eval \
+  "$PY" "$ROOT/tools/eval/plots/spp_eval_plots.py" --rows "$WORK/rows" --out "$OUT" --prefix spp-eval \
       --title "SPP, $RES-texel pencils, ${VIEW}x$VIEW views"
 fi

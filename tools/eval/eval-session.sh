@@ -4,20 +4,20 @@
 # over each bandwidth trace (a real shaped link as root: network namespaces +
 # tc tbf; else a paced relay), and writes the plots and one table.
 #
-#   BUILD=build ./deploy/eval-session.sh            # OUT=eval-session-out
-#   DOCS=1 ./deploy/eval-session.sh                 # also copy plots + table to docs/img/
+#   BUILD=build ./tools/eval/eval-session.sh            # OUT=eval-session-out
+#   DOCS=1 ./tools/eval/eval-session.sh                 # also copy plots + table to docs/img/
 #
 # Everything is overridable: SCENE, CAMERA (lfview camera trace), TRACES
-# (names in deploy/bandwidth/), DURATION_MS, WIDTH, HEIGHT, FPS, KINDS,
+# (names in tools/eval/bandwidth/), DURATION_MS, WIDTH, HEIGHT, FPS, KINDS,
 # SPP_ARGS / TSP_ARGS (lfbuild flags), KERNEL_SPP / KERNEL_2SP, VIEWER_ARGS
 # (lfview flags), LFTOOL / LFBUILD / LFSERVE (binaries), EXTRA (more
 # eval-session flags).
 set -euo pipefail
-cd "$(dirname "$0")/.."
+cd "$(dirname "$0")/../.."
 BUILD=${BUILD:-build}
 OUT=${OUT:-eval-session-out}
 SCENE=${SCENE:-/usr/share/assimp/models/PLY/Wuson.ply}
-CAMERA=${CAMERA:-deploy/traces/orbit-swings.jsonl}
+CAMERA=${CAMERA:-tools/eval/traces/orbit-swings.jsonl}
 TRACES=${TRACES:-"const-5 const-25 const-100"}
 KINDS=${KINDS:-"2sp spp"}
 DURATION_MS=${DURATION_MS:-7800}
@@ -77,13 +77,13 @@ for kind in $KINDS; do
     [ "$kind" = 2sp ] && kernel=$KERNEL_2SP
     # shellcheck disable=SC2086
     "$LFTOOL" eval-session --kernel "$kernel" --model "${MODEL[$kind]}" --scene "$SCENE" --camera-trace "$CAMERA" \
-      --bandwidth-trace "deploy/bandwidth/$tr.txt" --out "$dir" --policy all --duration-ms "$DURATION_MS" \
+      --bandwidth-trace "tools/eval/bandwidth/$tr.txt" --out "$dir" --policy all --duration-ms "$DURATION_MS" \
       --width "$WIDTH" --height "$HEIGHT" --target-fps "$FPS" --lfserve "$LFSERVE" \
-      --plot-script "$PWD/deploy/plots/session_plot.py" --viewer-args "$VIEWER_ARGS" $EXTRA --json > "$dir.json"
+      --plot-script "$PWD/tools/eval/plots/session_plot.py" --viewer-args "$VIEWER_ARGS" $EXTRA --json > "$dir.json"
     specs+=("${kind} ${tr}=$dir/session.json")
   done
 done
-python3 deploy/plots/session_table.py "${specs[@]}" | tee "$OUT/table.md"
+python3 tools/eval/plots/session_table.py "${specs[@]}" | tee "$OUT/table.md"
 if [ "${DOCS:-0}" = 1 ]; then
   mkdir -p docs/img
   for kind in $KINDS; do

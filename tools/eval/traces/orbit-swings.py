@@ -6,7 +6,7 @@ object within 250 ms (smoothstep), and again, alternating direction: 6 holds,
 "recorded head motion" of eval-session (docs/session-quality.md). Keys every
 10 ms within swings, at the ends of holds.
 
-  deploy/traces/orbit-swings.py > deploy/traces/orbit-swings.jsonl
+  tools/eval/traces/orbit-swings.py > tools/eval/traces/orbit-swings.jsonl
 """
 import json
 import math

@@ -4,7 +4,7 @@
 # --threads T/P each and the merge (--threads T); checks the bytes are equal
 # and prints one JSON line per build with wall and CPU seconds.
 #
-#   deploy/shard-bench.sh build/server/lfbuild N P T 2sp|spp FLAGS...
+#   tools/eval/shard-bench.sh build/server/lfbuild N P T 2sp|spp FLAGS...
 set -euo pipefail
 lfbuild=$1 n=$2 par=$3 threads=$4
 shift 4

@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""Tables and the PSNR-against-bytes plot of deploy/eval-spp-paper.sh.
+"""Tables and the PSNR-against-bytes plot of tools/eval/eval-spp-paper.sh.
 
   spp_eval_plots.py --rows WORK/rows --out DIR [--prefix spp-eval] [--title TEXT]
 

@@ -4,7 +4,7 @@
 #   docs/img/load-scale.png                                      (lfserve + lfload)
 # and the tables behind them, docs/img/*-table.md.
 #
-#   deploy/build.sh && deploy/trade.sh
+#   deploy/build.sh && tools/eval/trade.sh
 #
 # Environment: BUILD_DIR (default build), OUT (default docs/img), WORK (scratch,
 # default /tmp/lf-trade), QUICK=1 (the --tiny grids and 100,1000 clients: a
@@ -16,7 +16,7 @@
 # PARTS (default "eval load"; "plots" redraws the eval plots from the CSVs
 # already in $WORK without measuring again).
 set -euo pipefail
-ROOT=$(cd "$(dirname "$0")/.." && pwd)
+ROOT=$(cd "$(dirname "$0")/../.." && pwd)
 BUILD_DIR=${BUILD_DIR:-$ROOT/build}
 case $BUILD_DIR in /*) ;; *) BUILD_DIR=$ROOT/$BUILD_DIR ;; esac
 OUT=${OUT:-$ROOT/docs/img}
@@ -66,7 +66,7 @@ run_eval() {  # NAME ARGS...
     echo "trade.sh: lftool eval $name -> $dir" >&2
     "$LFTOOL" eval --out "$dir" --no-plots "$@" >"$WORK/eval-$name.summary.json"
   fi
-  $PY "$ROOT/deploy/plots/trade_plots.py" --csv "$dir/eval.csv" --out "$OUT" --prefix "trade-$name-" \
+  $PY "$ROOT/tools/eval/plots/trade_plots.py" --csv "$dir/eval.csv" --out "$OUT" --prefix "trade-$name-" \
       --title "$name" >&2
   mv "$OUT/trade-$name-trade_table.md" "$OUT/trade-$name-table.md"
   cp "$dir/eval.csv" "$OUT/trade-$name.csv"
@@ -83,10 +83,10 @@ has load || { echo "trade.sh: done in $(( $(date +%s) - T0 )) s; plots and table
 echo "trade.sh: load scale ($CLIENTS clients)" >&2
 "$LFBUILD" 2sp --scene spheres --max-level 2 --codebook 1024 --threads "$THREADS" --quiet \
     -o "$WORK/load-small.lfm" >/dev/null
-$PY "$ROOT/deploy/plots/load_scale.py" --lfserve "$LFSERVE" --lfload "$LFLOAD" --model-file "$WORK/load-small.lfm" \
+$PY "$ROOT/tools/eval/plots/load_scale.py" --lfserve "$LFSERVE" --lfload "$LFLOAD" --model-file "$WORK/load-small.lfm" \
     --out "$WORK/load" --clients "$CLIENTS" --rate 1000 --hold 3 --repeats "$REPEATS" --nice "$NICE" >&2
 # The same 1,000 clients all at once (no ramp-up): the worst case for connects.
-$PY "$ROOT/deploy/plots/load_scale.py" --lfserve "$LFSERVE" --lfload "$LFLOAD" --model-file "$WORK/load-small.lfm" \
+$PY "$ROOT/tools/eval/plots/load_scale.py" --lfserve "$LFSERVE" --lfload "$LFLOAD" --model-file "$WORK/load-small.lfm" \
     --out "$WORK/load" --clients 1000 --rate 1e9 --hold 3 --repeats "$REPEATS" --nice "$NICE" --prefix burst- >&2
 cp "$WORK/load/load_scale.png" "$OUT/load-scale.png"
 cp "$WORK/load/load_table.md" "$OUT/load-table.md"

@@ -7,14 +7,14 @@
 # configuration, and PSNR per progressive prefix (--levels K) for the deepest
 # model of each scene. Prints markdown tables; raw JSON lines go to OUT/*.jsonl.
 #
-#   deploy/eval-2sp.sh                       # defaults below (a few minutes, 2 cores)
-#   SCENES="spheres" LEVELS="2 3 4 5" THRESHOLDS="1e-4 1e-3 1e-2" deploy/eval-2sp.sh
+#   tools/eval/eval-2sp.sh                       # defaults below (a few minutes, 2 cores)
+#   SCENES="spheres" LEVELS="2 3 4 5" THRESHOLDS="1e-4 1e-3 1e-2" tools/eval/eval-2sp.sh
 #
 # Environment: BUILD (build dir with server/lfbuild and server/lftool), OUT,
 # SCENES, LEVELS, THRESHOLDS, CODEBOOKS, CODEBOOK (the default), K (rays per
 # pair), SIZE (render width = height), THREADS.
 set -euo pipefail
-ROOT="$(cd "$(dirname "$0")/.." && pwd)"
+ROOT="$(cd "$(dirname "$0")/../.." && pwd)"
 BUILD="${BUILD:-$ROOT/build}"
 OUT="${OUT:-/tmp/eval-2sp}"
 SCENES="${SCENES:-spheres /usr/share/assimp/models/PLY/Wuson.ply /usr/share/assimp/models/OBJ/spider.obj}"
