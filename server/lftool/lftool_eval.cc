@@ -109,17 +109,7 @@ StatusOr<nlohmann::json> RunJson(const std::vector<std::string>& argv, const std
   }
 }
 
-// ---- Finding the other binaries: FindBinary (subprocess.h) ----------------------
-
-std::string DefaultPlotScript() {
-  // This file is server/lftool/lftool_eval.cc: the repository root is three up.
-  // A relative __FILE__ is relative to where it was compiled, the build tree's
-  // server/ directory, which is where lftool itself is.
-  fs::path file(__FILE__);
-  if (file.is_relative()) file = fs::path(SelfDir()) / file;
-  fs::path src = file.lexically_normal().parent_path().parent_path().parent_path();
-  return (src / "tools" / "eval" / "plots" / "trade_plots.py").string();
-}
+// ---- Finding the other binaries and the plot script: subprocess.h --------------
 
 // ---- The grid ------------------------------------------------------------------
 
@@ -268,7 +258,7 @@ int Usage(const std::string& m) {
 // One sweep's state, filled phase by phase (RunEval calls them in order).
 struct Sweep {
   EvalOptions o;
-  std::string lfbuild, lfserve, lfload, self, plot_script = DefaultPlotScript();
+  std::string lfbuild, lfserve, lfload, self, plot_script = EvalPlotScript("trade_plots.py");
   bool no_plots = false, keep = false;
   std::string dir, models_dir, renders, logs, truth_dir;
   Clock::time_point t_all;

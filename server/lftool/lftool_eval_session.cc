@@ -56,16 +56,6 @@ struct Options {
 
 const char* const kPolicies[] = {"whole-file", "breadth-first", "view"};
 
-std::string DefaultPlotScript() {
-  // This file is server/lftool/lftool_eval_session.cc: the repository root is
-  // three up. A relative __FILE__ is relative to where it was compiled, the
-  // build tree's server/ directory, which is where lftool itself is.
-  fs::path file(__FILE__);
-  if (file.is_relative()) file = fs::path(SelfDir()) / file;
-  fs::path src = file.lexically_normal().parent_path().parent_path().parent_path();
-  return (src / "tools" / "eval" / "plots" / "session_plot.py").string();
-}
-
 int Fail(const Status& s) {
   std::fprintf(stderr, "lftool eval-session: %s\n", s.message().c_str());
   return 1;
@@ -136,33 +126,26 @@ struct Context {
   GroundTruthCache* truth;
 };
 
-// One session with one policy: stream, log, compare. Returns the summary.
-StatusOr<json> RunPolicy(const Context& c, const std::string& policy, bool* fell_back) {
-  const Options& o = c.o;
-  std::string dir = o.out + "/" + policy;
-  std::error_code ec;
-  fs::remove_all(dir, ec);
-  fs::create_directories(dir + "/frames", ec);
-  if (ec) return Status::IOError(dir + ": cannot create: " + ec.message());
-
-  std::unique_ptr<ShapedLink> link;
-  if (!o.simulate_bandwidth && !*fell_back) {
+// The policy's link: the netns link unless --simulate-bandwidth or an earlier
+// policy fell back (then, and when it cannot be made, the paced relay).
+StatusOr<std::unique_ptr<ShapedLink>> OpenLink(const Context& c, const std::string& dir, bool* fell_back) {
+  if (!c.o.simulate_bandwidth && !*fell_back) {
     auto l = MakeNetnsLink(c.trace, dir);
-    if (l.ok()) {
-      link = std::move(*l);
-    } else {
-      *fell_back = true;
-      std::fprintf(stderr,
-                   "eval-session: no shaped network link (%s): falling back to --simulate-bandwidth, a user-space "
-                   "relay on loopback paced by the same trace\n",
-                   l.status().message().c_str());
-    }
+    if (l.ok()) return std::move(*l);
+    *fell_back = true;
+    std::fprintf(stderr,
+                 "eval-session: no shaped network link (%s): falling back to --simulate-bandwidth, a user-space "
+                 "relay on loopback paced by the same trace\n",
+                 l.status().message().c_str());
   }
-  if (!link) {
-    LF_ASSIGN_OR_RETURN(link, MakeRelayLink(c.trace));
-  }
-  Say(o, "[" + policy + "] link: " + link->Describe());
+  return MakeRelayLink(c.trace);
+}
 
+// lfserve on the link's server side, headless lfview on its client side for
+// --duration-ms; the viewer's JSON log is dir/log.jsonl.
+Status StreamThroughLink(const Context& c, const std::string& policy, const std::string& dir, ShapedLink* link,
+                         const std::string& log_path) {
+  const Options& o = c.o;
   ServerProcess server;
   std::vector<std::string> sargv = link->ServerPrefix();
   for (const std::string& a : {c.lfserve, std::string("--listen"), link->ServerListenAddress(), std::string("--models"),
@@ -171,7 +154,6 @@ StatusOr<json> RunPolicy(const Context& c, const std::string& policy, bool* fell
   LF_RETURN_IF_ERROR(server.Start(sargv, dir + "/lfserve.err", "listening on "));
   LF_ASSIGN_OR_RETURN(std::string connect, link->Attach(server.address()));
 
-  std::string log_path = dir + "/log.jsonl";
   std::vector<std::string> vargv = link->ClientPrefix();
   for (const std::string& a :
        {c.lfview, std::string("--headless"), std::string("--connect"), connect, std::string("--model"), c.model_name,
@@ -200,45 +182,40 @@ StatusOr<json> RunPolicy(const Context& c, const std::string& policy, bool* fell
     return Status::Internal("lfview failed (exit " + std::to_string(vr.exit_code) + ", log " + dir +
                             "/lfview.err): " + e);
   }
+  return Status::Ok();
+}
 
-  LF_ASSIGN_OR_RETURN(std::vector<LoggedFrame> frames, LoadFrameLog(log_path));
-  if (frames.empty()) return Status::Internal("lfview logged no frames (" + log_path + ")");
-
+// The compared frames' PSNR / SSIM against the ground truth at their cameras:
+// filled into `rows`, and one QualitySample per compared frame.
+StatusOr<std::vector<QualitySample>> CompareFrames(const Context& c, const std::string& policy, const std::string& dir,
+                                                   const std::string& log_path, const std::vector<LoggedFrame>& frames,
+                                                   std::vector<Row>* rows) {
+  const Options& o = c.o;
   std::vector<size_t> chosen = ChooseCompared(frames.size(), o.compare_stride, o.max_frames_compared);
-  std::vector<Row> rows(frames.size());
-  for (size_t i = 0; i < frames.size(); ++i) {
-    const LoggedFrame& f = frames[i];
-    rows[i] = Row{f.t_ms, f.frame, f.levels_complete, f.bytes_received, c.trace.MbitAt(f.t_ms), false, f.complete};
-  }
   Say(o, "[" + policy + "] " + std::to_string(frames.size()) + " frames in " + Fmt("%.0f", frames.back().t_ms) +
              " ms; comparing " + std::to_string(chosen.size()) + " with the ground truth");
   std::vector<QualitySample> samples;
-  double sum_psnr = 0, sum_ssim = 0;
-  {
-    Progress progress("compare " + policy, chosen.size(), "frames", o.quiet);
-    for (size_t i : chosen) {
-      const LoggedFrame& f = frames[i];
-      if (f.image.empty())
-        return Status::Internal(log_path + ": frame " + std::to_string(f.frame) +
-                                " has no 'image' (the viewer saved no frame for it)");
-      std::string img_path = dir + "/frames/" + f.image;
-      LF_ASSIGN_OR_RETURN(Image shown, ReadImage(img_path));
-      const Image& truth = c.truth->Get(f.camera);
-      StatusOr<ImageComparison> cmp = CompareImages(shown, truth);
-      if (!cmp.ok())
-        return Status::Internal(img_path + " vs the ground truth at its camera: " + cmp.status().message());
-      rows[i].compared = true;
-      rows[i].psnr = cmp->psnr_db;
-      rows[i].ssim = cmp->ssim;
-      sum_psnr += cmp->psnr_db;
-      sum_ssim += cmp->ssim;
-      samples.push_back({f.t_ms, cmp->ssim});
-      progress.Add();
-    }
+  Progress progress("compare " + policy, chosen.size(), "frames", o.quiet);
+  for (size_t i : chosen) {
+    const LoggedFrame& f = frames[i];
+    if (f.image.empty())
+      return Status::Internal(log_path + ": frame " + std::to_string(f.frame) +
+                              " has no 'image' (the viewer saved no frame for it)");
+    std::string img_path = dir + "/frames/" + f.image;
+    LF_ASSIGN_OR_RETURN(Image shown, ReadImage(img_path));
+    const Image& truth = c.truth->Get(f.camera);
+    StatusOr<ImageComparison> cmp = CompareImages(shown, truth);
+    if (!cmp.ok()) return Status::Internal(img_path + " vs the ground truth at its camera: " + cmp.status().message());
+    (*rows)[i].compared = true;
+    (*rows)[i].psnr = cmp->psnr_db;
+    (*rows)[i].ssim = cmp->ssim;
+    samples.push_back({f.t_ms, cmp->ssim});
+    progress.Add();
   }
-  if (!o.keep) fs::remove_all(dir + "/frames", ec);
+  return samples;
+}
 
-  // Per-frame CSV.
+Status WriteFramesCsv(const std::string& path, const std::vector<Row>& rows) {
   std::ostringstream csv;
   csv << "t_ms,frame,psnr_db,ssim,levels_complete,bytes_received,mbit,complete\n";
   for (const Row& r : rows) {
@@ -246,10 +223,20 @@ StatusOr<json> RunPolicy(const Context& c, const std::string& policy, bool* fell
         << (r.compared ? Fmt("%.5f", r.ssim) : "") << ',' << r.levels_complete << ',' << r.bytes << ','
         << Fmt("%g", r.mbit) << ',' << (r.complete ? 1 : 0) << '\n';
   }
-  std::string csv_text = csv.str();
-  LF_RETURN_IF_ERROR(WriteFileAtomic(dir + "/frames.csv", {reinterpret_cast<const uint8_t*>(csv_text.data()),
-                                                           csv_text.size()}));
+  std::string text = csv.str();
+  return WriteFileAtomic(path, {reinterpret_cast<const uint8_t*>(text.data()), text.size()});
+}
 
+// The policy's summary object (keys: docs/session-quality.md).
+json SummarizePolicy(const Options& o, const std::string& policy, const std::string& dir, const std::string& log_path,
+                     const std::string& link_kind, const std::vector<LoggedFrame>& frames,
+                     const std::vector<Row>& rows, const std::vector<QualitySample>& samples) {
+  double sum_psnr = 0, sum_ssim = 0;
+  for (const Row& r : rows)
+    if (r.compared) {
+      sum_psnr += r.psnr;
+      sum_ssim += r.ssim;
+    }
   json tts = json::object(), rec = json::object();
   for (double thr : {0.90, 0.95}) {
     std::string k = Fmt("%.2f", thr);
@@ -259,28 +246,55 @@ StatusOr<json> RunPolicy(const Context& c, const std::string& policy, bool* fell
   }
   auto first_complete = std::find_if(frames.begin(), frames.end(), [](const LoggedFrame& f) { return f.complete; });
   double n = static_cast<double>(samples.size());
-  json j = {{"policy", policy},
-            {"frames", frames.size()},
-            {"frames_compared", samples.size()},
-            {"duration_ms", frames.back().t_ms},
-            {"mean_psnr_db", sum_psnr / n},
-            {"mean_ssim", sum_ssim / n},
-            {"mean_ssim_time_weighted", TimeWeightedMean(samples, std::max<double>(frames.back().t_ms, o.duration_ms))},
-            {"first_frame_ms", frames.front().t_ms},
-            {"time_to_ssim_ms", tts},
-            {"recovery_ms", rec},
-            {"bytes_received", frames.back().bytes_received},
-            {"levels_complete", frames.back().levels_complete},
-            {"complete_ms", first_complete == frames.end() ? json(nullptr) : json(first_complete->t_ms)},
-            {"link", link->kind()},
-            {"csv", dir + "/frames.csv"},
-            {"log", log_path}};
-  return j;
+  return {{"policy", policy},
+          {"frames", frames.size()},
+          {"frames_compared", samples.size()},
+          {"duration_ms", frames.back().t_ms},
+          {"mean_psnr_db", sum_psnr / n},
+          {"mean_ssim", sum_ssim / n},
+          {"mean_ssim_time_weighted", TimeWeightedMean(samples, std::max<double>(frames.back().t_ms, o.duration_ms))},
+          {"first_frame_ms", frames.front().t_ms},
+          {"time_to_ssim_ms", tts},
+          {"recovery_ms", rec},
+          {"bytes_received", frames.back().bytes_received},
+          {"levels_complete", frames.back().levels_complete},
+          {"complete_ms", first_complete == frames.end() ? json(nullptr) : json(first_complete->t_ms)},
+          {"link", link_kind},
+          {"csv", dir + "/frames.csv"},
+          {"log", log_path}};
 }
 
-}  // namespace
+// One session with one policy: stream, log, compare. Returns the summary.
+StatusOr<json> RunPolicy(const Context& c, const std::string& policy, bool* fell_back) {
+  const Options& o = c.o;
+  std::string dir = o.out + "/" + policy;
+  std::error_code ec;
+  fs::remove_all(dir, ec);
+  fs::create_directories(dir + "/frames", ec);
+  if (ec) return Status::IOError(dir + ": cannot create: " + ec.message());
 
-int RunEvalSession(int argc, char** argv) {
+  LF_ASSIGN_OR_RETURN(std::unique_ptr<ShapedLink> link, OpenLink(c, dir, fell_back));
+  Say(o, "[" + policy + "] link: " + link->Describe());
+  std::string log_path = dir + "/log.jsonl";
+  LF_RETURN_IF_ERROR(StreamThroughLink(c, policy, dir, link.get(), log_path));
+
+  LF_ASSIGN_OR_RETURN(std::vector<LoggedFrame> frames, LoadFrameLog(log_path));
+  if (frames.empty()) return Status::Internal("lfview logged no frames (" + log_path + ")");
+  std::vector<Row> rows(frames.size());
+  for (size_t i = 0; i < frames.size(); ++i) {
+    const LoggedFrame& f = frames[i];
+    rows[i] = Row{f.t_ms, f.frame, f.levels_complete, f.bytes_received, c.trace.MbitAt(f.t_ms), false, f.complete};
+  }
+  LF_ASSIGN_OR_RETURN(std::vector<QualitySample> samples, CompareFrames(c, policy, dir, log_path, frames, &rows));
+  if (!o.keep) fs::remove_all(dir + "/frames", ec);
+  LF_RETURN_IF_ERROR(WriteFramesCsv(dir + "/frames.csv", rows));
+  return SummarizePolicy(o, policy, dir, log_path, link->kind(), frames, rows, samples);
+}
+
+// Parses and checks the flags: -1 to go on, else the exit code.
+int ParseOptions(int argc, char** argv, Options* out) {
+  Options& o = *out;
+  o.plot_script = EvalPlotScript("session_plot.py");
   Flags f("lftool eval-session",
           "Streams a model through a shaped link (network namespaces + tc tbf following a bandwidth\n"
           "trace; without root or netns a paced user-space relay on loopback) to headless lfview\n"
@@ -289,8 +303,6 @@ int RunEvalSession(int argc, char** argv) {
           "DIR/session.json and DIR/session.png. --policy all runs whole-file, breadth-first and view\n"
           "one after the other (the JSON then maps each policy to its object).\n"
           "Bandwidth trace: lines 't_ms, mbit' (first at 0). Camera trace: lfview's --camera-trace.");
-  Options o;
-  o.plot_script = DefaultPlotScript();
   f.Add("--model", &o.model, "the model file (.lfm) to stream");
   f.Add("--scene", &o.scene, "the scene the model was built from (ground truth): built-in name or mesh");
   f.Add("--camera-trace", &o.camera_trace, "camera trace, JSON lines {t_ms, eye, target, up, fov_deg}");
@@ -341,38 +353,101 @@ int RunEvalSession(int argc, char** argv) {
                  "--max-frames-compared >= 0\n");
     return 2;
   }
+  return -1;
+}
 
-  // Inputs first, so a wrong file is named before anything starts.
+// What the sessions need from outside, found and checked before anything
+// starts, so a wrong file is named first.
+struct Inputs {
+  BandwidthTrace trace;
+  std::string lfserve, lfview;
+};
+
+StatusOr<Inputs> CheckInputs(const Options& o) {
   std::error_code ec;
-  if (!fs::is_regular_file(o.model, ec)) return Fail(Status::NotFound("--model " + o.model + ": no such model file"));
-  StatusOr<BandwidthTrace> trace = BandwidthTrace::Load(o.bandwidth_trace);
-  if (!trace.ok()) return Fail(trace.status());
-  if (Status s = CheckCameraTrace(o.camera_trace); !s.ok()) return Fail(s);
-  StatusOr<std::string> lfserve = FindBinary(o.lfserve_bin, "lfserve", {"lfserve/lfserve", "../lfserve/lfserve", "lfserve"});
-  if (!lfserve.ok()) return Fail(lfserve.status());
-  StatusOr<std::string> lfview =
-      FindBinary(o.lfview_bin, "lfview", {"../client/lfview/lfview", "../../client/lfview/lfview", "lfview"});
-  if (!lfview.ok()) return Fail(lfview.status());
+  if (!fs::is_regular_file(o.model, ec)) return Status::NotFound("--model " + o.model + ": no such model file");
+  LF_ASSIGN_OR_RETURN(BandwidthTrace trace, BandwidthTrace::Load(o.bandwidth_trace));
+  LF_RETURN_IF_ERROR(CheckCameraTrace(o.camera_trace));
+  LF_ASSIGN_OR_RETURN(std::string lfserve,
+                      FindBinary(o.lfserve_bin, "lfserve", {"lfserve/lfserve", "../lfserve/lfserve", "lfserve"}));
+  LF_ASSIGN_OR_RETURN(std::string lfview, FindBinary(o.lfview_bin, "lfview",
+                                                     {"../client/lfview/lfview", "../../client/lfview/lfview", "lfview"}));
   if (!o.no_plots && !fs::exists(o.plot_script))
-    return Fail(Status::NotFound("--plot-script " + o.plot_script + ": no such file (or pass --no-plots)"));
+    return Status::NotFound("--plot-script " + o.plot_script + ": no such file (or pass --no-plots)");
+  return Inputs{std::move(trace), std::move(lfserve), std::move(lfview)};
+}
+
+// lfserve serves a directory: DIR/models, with a symlink named after the model.
+Status LinkModel(const Options& o, const std::string& models_dir, const std::string& name) {
+  std::error_code ec;
+  fs::create_directories(models_dir, ec);
+  fs::remove(models_dir + "/" + name + ".lfm", ec);
+  fs::create_symlink(fs::absolute(o.model), models_dir + "/" + name + ".lfm", ec);
+  if (ec) return Status::IOError(models_dir + ": cannot link the model: " + ec.message());
+  return Status::Ok();
+}
+
+// DIR/session.png from the policies' CSVs.
+Status Plot(const Options& o, const std::string& name, const BandwidthTrace& trace, const std::vector<json>& results) {
+  Say(o, "plotting " + o.out + "/session.png");
+  std::vector<std::string> pargv = {"/usr/bin/python3", o.plot_script, "--out", o.out + "/session.png",
+                                    "--trace", o.bandwidth_trace, "--title",
+                                    name + ", " + trace.Describe() + " Mbit/s, " + results[0]["link"].get<std::string>()};
+  for (const json& r : results) {
+    pargv.push_back("--csv");
+    pargv.push_back(r["policy"].get<std::string>() + "=" + r["csv"].get<std::string>());
+  }
+  auto pr = RunProcess(pargv, o.out, "plot", 120);
+  if (!pr.ok()) return pr.status();
+  if (pr->exit_code != 0)
+    return Status::Internal("plot script failed (exit " + std::to_string(pr->exit_code) + ", log " + o.out +
+                            "/plot.err): " + pr->err.substr(0, 400));
+  return Status::Ok();
+}
+
+// The summary on stdout: the JSON with --json, else a table.
+void PrintSummary(const Options& o, const json& summary, const std::vector<json>& results) {
+  if (o.json) {
+    std::printf("%s\n", summary.dump().c_str());
+    return;
+  }
+  std::printf("%-14s %7s %9s %9s %8s %10s %10s %12s %s\n", "policy", "frames", "psnr_db", "ssim", "levels",
+              "t_0.90_ms", "t_0.95_ms", "bytes", "link");
+  for (const json& r : results) {
+    auto t = [&](const char* k) {
+      const json& v = r["time_to_ssim_ms"][k];
+      return v.is_null() ? std::string("never") : Fmt("%.0f", v.get<double>());
+    };
+    std::printf("%-14s %7zu %9.2f %9.4f %8d %10s %10s %12llu %s\n", r["policy"].get<std::string>().c_str(),
+                r["frames"].get<size_t>(), r["mean_psnr_db"].get<double>(), r["mean_ssim"].get<double>(),
+                r["levels_complete"].get<int>(), t("0.90").c_str(), t("0.95").c_str(),
+                r["bytes_received"].get<unsigned long long>(), r["link"].get<std::string>().c_str());
+  }
+  std::printf("wrote %s/session.json%s\n", o.out.c_str(), o.no_plots ? "" : (" and " + o.out + "/session.png").c_str());
+}
+
+}  // namespace
+
+int RunEvalSession(int argc, char** argv) {
+  Options o;
+  if (int rc = ParseOptions(argc, argv, &o); rc >= 0) return rc;
+  StatusOr<Inputs> in = CheckInputs(o);
+  if (!in.ok()) return Fail(in.status());
+  const BandwidthTrace* trace = &in->trace;
   Say(o, "loading scene " + o.scene + " for the ground truth");
   StatusOr<std::unique_ptr<GroundTruthCache>> truth = GroundTruthCache::Create(o.scene, o.threads, o.supersample);
   if (!truth.ok()) return Fail(Status::InvalidArgument("--scene " + o.scene + ": " + truth.status().message()));
 
+  std::error_code ec;
   fs::create_directories(o.out, ec);
   if (ec) return Fail(Status::IOError("--out " + o.out + ": " + ec.message()));
   o.out = fs::absolute(o.out).lexically_normal().string();
   cleanup::InstallHandlers();
-
-  // lfserve serves a directory: a symlink named after the model.
   std::string models_dir = o.out + "/models";
   std::string name = fs::path(o.model).stem().string();
-  fs::create_directories(models_dir, ec);
-  fs::remove(models_dir + "/" + name + ".lfm", ec);
-  fs::create_symlink(fs::absolute(o.model), models_dir + "/" + name + ".lfm", ec);
-  if (ec) return Fail(Status::IOError(models_dir + ": cannot link the model: " + ec.message()));
+  if (Status s = LinkModel(o, models_dir, name); !s.ok()) return Fail(s);
 
-  Context ctx{o, *trace, *lfserve, *lfview, models_dir, name, truth->get()};
+  Context ctx{o, *trace, in->lfserve, in->lfview, models_dir, name, truth->get()};
   std::vector<std::string> policies;
   if (o.policy == "all") policies.assign(std::begin(kPolicies), std::end(kPolicies));
   else policies.push_back(o.policy);
@@ -406,38 +481,9 @@ int RunEvalSession(int argc, char** argv) {
              std::to_string((*truth)->lookups()) + " compared frames");
 
   if (!o.no_plots) {
-    Say(o, "plotting " + o.out + "/session.png");
-    std::vector<std::string> pargv = {"/usr/bin/python3", o.plot_script, "--out", o.out + "/session.png",
-                                      "--trace", o.bandwidth_trace, "--title",
-                                      name + ", " + trace->Describe() + " Mbit/s, " + results[0]["link"].get<std::string>()};
-    for (const json& r : results) {
-      pargv.push_back("--csv");
-      pargv.push_back(r["policy"].get<std::string>() + "=" + r["csv"].get<std::string>());
-    }
-    auto pr = RunProcess(pargv, o.out, "plot", 120);
-    if (!pr.ok()) return Fail(pr.status());
-    if (pr->exit_code != 0)
-      return Fail(Status::Internal("plot script failed (exit " + std::to_string(pr->exit_code) + ", log " + o.out +
-                                   "/plot.err): " + pr->err.substr(0, 400)));
+    if (Status s = Plot(o, name, *trace, results); !s.ok()) return Fail(s);
   }
-
-  if (o.json) {
-    std::printf("%s\n", summary.dump().c_str());
-  } else {
-    std::printf("%-14s %7s %9s %9s %8s %10s %10s %12s %s\n", "policy", "frames", "psnr_db", "ssim", "levels",
-                "t_0.90_ms", "t_0.95_ms", "bytes", "link");
-    for (const json& r : results) {
-      auto t = [&](const char* k) {
-        const json& v = r["time_to_ssim_ms"][k];
-        return v.is_null() ? std::string("never") : Fmt("%.0f", v.get<double>());
-      };
-      std::printf("%-14s %7zu %9.2f %9.4f %8d %10s %10s %12llu %s\n", r["policy"].get<std::string>().c_str(),
-                  r["frames"].get<size_t>(), r["mean_psnr_db"].get<double>(), r["mean_ssim"].get<double>(),
-                  r["levels_complete"].get<int>(), t("0.90").c_str(), t("0.95").c_str(),
-                  r["bytes_received"].get<unsigned long long>(), r["link"].get<std::string>().c_str());
-    }
-    std::printf("wrote %s/session.json%s\n", o.out.c_str(), o.no_plots ? "" : (" and " + o.out + "/session.png").c_str());
-  }
+  PrintSummary(o, summary, results);
   return 0;
 }
 

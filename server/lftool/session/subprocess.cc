@@ -179,6 +179,16 @@ StatusOr<std::string> FindBinary(const std::string& given, const std::string& fl
                           " PATH");
 }
 
+std::string EvalPlotScript(const std::string& name) {
+  // This file is server/lftool/session/subprocess.cc: the repository root is
+  // four up. A relative __FILE__ is relative to where it was compiled, the build
+  // tree's server/ directory, which is where lftool itself is.
+  fs::path file(__FILE__);
+  if (file.is_relative()) file = fs::path(SelfDir()) / file;
+  fs::path src = file.lexically_normal().parent_path().parent_path().parent_path().parent_path();
+  return (src / "tools" / "eval" / "plots" / name).string();
+}
+
 std::string FirstExecutable(const std::vector<std::string>& candidates) {
   for (const auto& c : candidates)
     if (IsExecutable(c)) return c;

@@ -54,6 +54,8 @@ bool IsExecutable(const std::string& path);
 // for r in `relative`; NotFound naming every place looked at.
 StatusOr<std::string> FindBinary(const std::string& given, const std::string& flag_name,
                                  const std::vector<std::string>& relative);
+// tools/eval/plots/<name> of the source tree this lftool was built from.
+std::string EvalPlotScript(const std::string& name);
 // The first of `candidates` that is executable, or "".
 std::string FirstExecutable(const std::vector<std::string>& candidates);
 
