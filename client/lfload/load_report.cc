@@ -77,99 +77,117 @@ Percentiles ComputePercentiles(std::vector<double> v) {
   return p;
 }
 
-nlohmann::json BuildReport(const LoadOptions& o, const LoadResult& r, const ReportContext& ctx) {
-  using nlohmann::json;
+namespace {
+
+using nlohmann::json;
+
+// Counts `text` under its first 160 characters (the text before any per-stream
+// numbers get too specific), for at most 20 different kinds.
+void CountKind(std::map<std::string, size_t>* kinds, const std::string& text) {
+  if (text.empty()) return;
+  std::string k = text.substr(0, 160);
+  if (kinds->size() < 20 || kinds->count(k)) ++(*kinds)[k];
+}
+
+// The streams' outcomes, sums and per-phase times, over all streams and per model.
+struct Tally {
   size_t completed = 0, errors = 0, unfinished = 0;
   uint64_t bytes = 0, chunks = 0, data = 0, raw = 0, views = 0, reconnects = 0, reconnected = 0, verified = 0;
-  std::map<std::string, size_t> reconnect_kinds;
+  std::map<std::string, size_t> kinds, reconnect_kinds;
   std::vector<double> ttfl, ttc, conn, welcome, start, first_chunk, hello_sent, launch_lag;
-  std::map<std::string, size_t> kinds;
-  size_t max_levels = 0;
-  for (const StreamRecord& s : r.streams) max_levels = std::max(max_levels, s.level_ms.size());
-  std::vector<std::vector<double>> level(max_levels);
+  std::vector<std::vector<double>> level;
   struct PerModel {
     size_t completed = 0, errors = 0, unfinished = 0;
     std::vector<double> ttfl, ttc;
   };
-  std::vector<PerModel> pm(o.models.size());
+  std::vector<PerModel> pm;
+};
+
+Tally TallyStreams(const LoadOptions& o, const LoadResult& r) {
+  Tally t;
+  size_t max_levels = 0;
+  for (const StreamRecord& s : r.streams) max_levels = std::max(max_levels, s.level_ms.size());
+  t.level.resize(max_levels);
+  t.pm.resize(o.models.size());
   for (const StreamRecord& s : r.streams) {
-    PerModel& m = pm[static_cast<size_t>(s.model)];
+    Tally::PerModel& m = t.pm[static_cast<size_t>(s.model)];
     switch (s.outcome) {
-      case Outcome::kCompleted: ++completed; ++m.completed; break;
-      case Outcome::kError: ++errors; ++m.errors; break;
-      case Outcome::kUnfinished: ++unfinished; ++m.unfinished; break;
+      case Outcome::kCompleted: ++t.completed; ++m.completed; break;
+      case Outcome::kError: ++t.errors; ++m.errors; break;
+      case Outcome::kUnfinished: ++t.unfinished; ++m.unfinished; break;
     }
-    if (!s.error.empty()) {
-      // Group by the text before any per-stream numbers get too specific.
-      std::string k = s.error.substr(0, 160);
-      if (kinds.size() < 20 || kinds.count(k)) ++kinds[k];
-    }
-    reconnects += s.reconnects;
-    reconnected += s.reconnects > 0;
-    verified += s.verified_chunks;
-    if (!s.reconnect_cause.empty()) {
-      std::string k = s.reconnect_cause.substr(0, 160);
-      if (reconnect_kinds.size() < 20 || reconnect_kinds.count(k)) ++reconnect_kinds[k];
-    }
-    bytes += s.bytes;
-    chunks += s.chunks;
-    data += s.chunk_data_bytes;
-    raw += s.raw_bytes;
-    views += s.view_updates;
-    ttfl.push_back(s.first_level_ms);
-    conn.push_back(s.connect_ms);
-    hello_sent.push_back(s.hello_sent_ms);
-    launch_lag.push_back(s.launch_lag_ms);
-    welcome.push_back(s.welcome_ms);
-    start.push_back(s.stream_start_ms);
-    first_chunk.push_back(s.first_chunk_ms);
+    CountKind(&t.kinds, s.error);
+    t.reconnects += s.reconnects;
+    t.reconnected += s.reconnects > 0;
+    t.verified += s.verified_chunks;
+    CountKind(&t.reconnect_kinds, s.reconnect_cause);
+    t.bytes += s.bytes;
+    t.chunks += s.chunks;
+    t.data += s.chunk_data_bytes;
+    t.raw += s.raw_bytes;
+    t.views += s.view_updates;
+    t.ttfl.push_back(s.first_level_ms);
+    t.conn.push_back(s.connect_ms);
+    t.hello_sent.push_back(s.hello_sent_ms);
+    t.launch_lag.push_back(s.launch_lag_ms);
+    t.welcome.push_back(s.welcome_ms);
+    t.start.push_back(s.stream_start_ms);
+    t.first_chunk.push_back(s.first_chunk_ms);
     if (s.outcome == Outcome::kCompleted) {
-      ttc.push_back(s.complete_ms);
+      t.ttc.push_back(s.complete_ms);
       m.ttc.push_back(s.complete_ms);
     }
     m.ttfl.push_back(s.first_level_ms);
-    for (size_t l = 0; l < s.level_ms.size(); ++l) level[l].push_back(s.level_ms[l]);
+    for (size_t l = 0; l < s.level_ms.size(); ++l) t.level[l].push_back(s.level_ms[l]);
   }
-  json j;
-  j["target"] = ctx.target;
+  return t;
+}
+
+json KindsJson(const std::map<std::string, size_t>& kinds) {
+  json j = json::object();
+  for (const auto& [k, n] : kinds) j[k] = n;
+  return j;
+}
+
+// The client side's keys: outcomes, times, volumes, options, per model.
+void AddStreamKeys(const LoadOptions& o, const LoadResult& r, const Tally& t, json* out) {
+  json& j = *out;
   j["clients"] = o.clients;
   j["streams"] = r.streams.size();
-  j["completed"] = completed;
-  j["errors"] = errors;
-  j["unfinished"] = unfinished;
+  j["completed"] = t.completed;
+  j["errors"] = t.errors;
+  j["unfinished"] = t.unfinished;
   j["elapsed_s"] = Round3(r.elapsed_s);
   j["active_s"] = Round3(r.active_s);
-  j["ttfl_ms"] = ToJson(ComputePercentiles(ttfl));
-  j["ttc_ms"] = ToJson(ComputePercentiles(ttc));
-  j["connect_ms"] = ToJson(ComputePercentiles(conn));
+  j["ttfl_ms"] = ToJson(ComputePercentiles(t.ttfl));
+  j["ttc_ms"] = ToJson(ComputePercentiles(t.ttc));
+  j["connect_ms"] = ToJson(ComputePercentiles(t.conn));
   // The first level's way, step by step (every time from the stream's connect start).
-  j["welcome_ms"] = ToJson(ComputePercentiles(welcome));
-  j["stream_start_ms"] = ToJson(ComputePercentiles(start));
-  j["first_chunk_ms"] = ToJson(ComputePercentiles(first_chunk));
-  j["hello_sent_ms"] = ToJson(ComputePercentiles(hello_sent));
-  j["launch_lag_ms"] = ToJson(ComputePercentiles(launch_lag));  // lfload's own loop: began this late
+  j["welcome_ms"] = ToJson(ComputePercentiles(t.welcome));
+  j["stream_start_ms"] = ToJson(ComputePercentiles(t.start));
+  j["first_chunk_ms"] = ToJson(ComputePercentiles(t.first_chunk));
+  j["hello_sent_ms"] = ToJson(ComputePercentiles(t.hello_sent));
+  j["launch_lag_ms"] = ToJson(ComputePercentiles(t.launch_lag));  // lfload's own loop: began this late
   json lv = json::array();
-  for (size_t l = 0; l < level.size(); ++l) {
-    Percentiles p = ComputePercentiles(level[l]);
+  for (size_t l = 0; l < t.level.size(); ++l) {
+    Percentiles p = ComputePercentiles(t.level[l]);
     lv.push_back({{"level", l}, {"p50", p.p50}, {"p99", p.p99}, {"n", p.n}});
   }
   j["level_ms"] = lv;
-  j["bytes_received"] = bytes;
-  j["chunks"] = chunks;
-  j["chunk_data_bytes"] = data;
-  j["raw_bytes"] = raw;
-  j["view_updates_sent"] = views;
-  j["throughput_mbps"] = Round3(static_cast<double>(bytes) * 8 / 1e6 / std::max(r.active_s, 1e-6));
+  j["bytes_received"] = t.bytes;
+  j["chunks"] = t.chunks;
+  j["chunk_data_bytes"] = t.data;
+  j["raw_bytes"] = t.raw;
+  j["view_updates_sent"] = t.views;
+  j["throughput_mbps"] = Round3(static_cast<double>(t.bytes) * 8 / 1e6 / std::max(r.active_s, 1e-6));
   j["peak_open_connections"] = r.peak_open;
   // Connections opened again after a drop or a retryable server error (the
   // stream resumed with what it held), over all streams.
-  j["reconnects"] = reconnects;
-  j["streams_reconnected"] = reconnected;
-  j["reconnect_kinds"] = json::object();  // the first cause per stream that reconnected
-  for (const auto& [k, n] : reconnect_kinds) j["reconnect_kinds"][k] = n;
-  j["verified_chunks"] = verified;  // identical to the model file (--verify-dir)
-  j["error_kinds"] = json::object();
-  for (const auto& [k, n] : kinds) j["error_kinds"][k] = n;
+  j["reconnects"] = t.reconnects;
+  j["streams_reconnected"] = t.reconnected;
+  j["reconnect_kinds"] = KindsJson(t.reconnect_kinds);  // the first cause per stream that reconnected
+  j["verified_chunks"] = t.verified;  // identical to the model file (--verify-dir)
+  j["error_kinds"] = KindsJson(t.kinds);
   j["options"] = {{"duration_s", o.duration_s}, {"ramp_up_s", o.ramp_up_s},   {"repeat", o.repeat},
                   {"hold", o.hold},             {"threads", o.threads},       {"max_level", o.max_level},
                   {"decode", o.decode},         {"view_updates_hz", o.view_updates_hz},
@@ -177,82 +195,100 @@ nlohmann::json BuildReport(const LoadOptions& o, const LoadResult& r, const Repo
                   {"verify", !o.verify_dir.empty()}};
   j["per_model"] = json::object();
   for (size_t i = 0; i < o.models.size(); ++i) {
-    Percentiles a = ComputePercentiles(pm[i].ttfl), b = ComputePercentiles(pm[i].ttc);
+    Percentiles a = ComputePercentiles(t.pm[i].ttfl), b = ComputePercentiles(t.pm[i].ttc);
     j["per_model"][o.models[i].name] = {{"weight", o.models[i].weight},
-                                        {"completed", pm[i].completed},
-                                        {"errors", pm[i].errors},
-                                        {"unfinished", pm[i].unfinished},
+                                        {"completed", t.pm[i].completed},
+                                        {"errors", t.pm[i].errors},
+                                        {"unfinished", t.pm[i].unfinished},
                                         {"ttfl_p99_ms", a.p99},
                                         {"ttc_p99_ms", b.p99}};
   }
+}
+
+// The server's /proc figures over the run (CPU, RSS before, peak, after).
+void AddProcKeys(const LoadOptions& o, const ServerSample& b, const ServerSample& a,
+                 const std::vector<ServerSample>& samples, json* srv) {
+  double peak = std::max(a.rss_bytes, b.rss_bytes);
+  for (const auto& s : samples) peak = std::max(peak, s.rss_bytes);
+  double cpu = a.cpu_seconds - b.cpu_seconds;
+  double span = std::max(a.t - b.t, 1e-6);
+  (*srv)["cpu_seconds"] = Round3(cpu);
+  (*srv)["cpu_percent"] = Round3(100 * cpu / span);
+  (*srv)["rss_bytes_before"] = b.rss_bytes;
+  (*srv)["rss_bytes_peak"] = peak;
+  (*srv)["rss_bytes_after"] = a.rss_bytes;
+  (*srv)["rss_per_client_bytes"] = Round3((peak - b.rss_bytes) / std::max(1, o.clients));
+}
+
+// The server's metrics over the run: counter deltas, the way to level 0, the
+// peak of active sessions.
+void AddMetricsKeys(const ServerSample& b, const ServerSample& a, const std::vector<ServerSample>& samples,
+                    json* srv) {
+  json d = json::object();
+  for (const char* name : kDeltaMetrics) {
+    auto x = a.metrics.find(name), y = b.metrics.find(name);
+    if (x != a.metrics.end() && y != b.metrics.end()) d[name] = x->second - y->second;
+  }
+  double errs = 0;
+  for (const auto& [k, v] : a.metrics) {
+    if (k.rfind("lfserve_errors_total", 0) == 0 || k.rfind("lfserve_connections_rejected_total", 0) == 0) {
+      auto y = b.metrics.find(k);
+      double dv = v - (y == b.metrics.end() ? 0 : y->second);
+      if (dv != 0) d[k] = dv;
+      if (k.rfind("lfserve_errors_total", 0) == 0) errs += dv;
+    }
+  }
+  d["lfserve_errors_total(all codes)"] = errs;
+  (*srv)["metrics_delta"] = d;
+  json phases = json::object();
+  for (const char* name : kPhaseHistograms) {
+    HistogramDelta h = DeltaHistogram(b.metrics, a.metrics, std::string("lfserve_") + name);
+    if (h.n > 0) {
+      phases[name] = {{"n", h.n}, {"mean", Round3(h.mean)}, {"p50_le", h.p50_le}, {"p99_le", h.p99_le}};
+    }
+  }
+  (*srv)["phases_ms"] = phases;
+  double peak_sessions = 0;
+  for (const auto& s : samples) {
+    auto it = s.metrics.find("lfserve_sessions_active");
+    if (it != s.metrics.end()) peak_sessions = std::max(peak_sessions, it->second);
+  }
+  (*srv)["sessions_active_peak"] = peak_sessions;
+}
+
+json ServerJson(const LoadOptions& o, const ServerProbe& probe) {
+  const ServerSample& b = probe.before();
+  const ServerSample& a = probe.after();
+  std::vector<ServerSample> samples = probe.samples();
+  json srv;
+  if (b.has_proc && a.has_proc) AddProcKeys(o, b, a, samples, &srv);
+  if (b.has_metrics && a.has_metrics) AddMetricsKeys(b, a, samples, &srv);
+  json ss = json::array();
+  for (const auto& s : samples) {
+    json e = {{"t", Round3(s.t)}};
+    if (s.has_proc) {
+      e["cpu_seconds"] = Round3(s.cpu_seconds - b.cpu_seconds);
+      e["rss_bytes"] = s.rss_bytes;
+    }
+    auto it = s.metrics.find("lfserve_sessions_active");
+    if (it != s.metrics.end()) e["sessions_active"] = it->second;
+    ss.push_back(e);
+  }
+  srv["samples"] = ss;
+  return srv;
+}
+
+}  // namespace
+
+nlohmann::json BuildReport(const LoadOptions& o, const LoadResult& r, const ReportContext& ctx) {
+  json j;
+  j["target"] = ctx.target;
+  AddStreamKeys(o, r, TallyStreams(o, r), &j);
   j["client"] = {{"cpu_seconds", Round3(ctx.client_cpu_seconds)},
                  {"max_rss_bytes", ctx.client_max_rss_bytes},
                  {"decode_seconds", Round3(r.decode_seconds)},
                  {"fd_limit", ctx.fd_limit}};
-
-  if (ctx.probe && ctx.probe->enabled()) {
-    const ServerSample& b = ctx.probe->before();
-    const ServerSample& a = ctx.probe->after();
-    std::vector<ServerSample> samples = ctx.probe->samples();
-    json srv;
-    if (b.has_proc && a.has_proc) {
-      double peak = std::max(a.rss_bytes, b.rss_bytes);
-      for (const auto& s : samples) peak = std::max(peak, s.rss_bytes);
-      double cpu = a.cpu_seconds - b.cpu_seconds;
-      double span = std::max(a.t - b.t, 1e-6);
-      srv["cpu_seconds"] = Round3(cpu);
-      srv["cpu_percent"] = Round3(100 * cpu / span);
-      srv["rss_bytes_before"] = b.rss_bytes;
-      srv["rss_bytes_peak"] = peak;
-      srv["rss_bytes_after"] = a.rss_bytes;
-      srv["rss_per_client_bytes"] = Round3((peak - b.rss_bytes) / std::max(1, o.clients));
-    }
-    if (b.has_metrics && a.has_metrics) {
-      json d = json::object();
-      for (const char* name : kDeltaMetrics) {
-        auto x = a.metrics.find(name), y = b.metrics.find(name);
-        if (x != a.metrics.end() && y != b.metrics.end()) d[name] = x->second - y->second;
-      }
-      double errs = 0;
-      for (const auto& [k, v] : a.metrics) {
-        if (k.rfind("lfserve_errors_total", 0) == 0 || k.rfind("lfserve_connections_rejected_total", 0) == 0) {
-          auto y = b.metrics.find(k);
-          double dv = v - (y == b.metrics.end() ? 0 : y->second);
-          if (dv != 0) d[k] = dv;
-          if (k.rfind("lfserve_errors_total", 0) == 0) errs += dv;
-        }
-      }
-      d["lfserve_errors_total(all codes)"] = errs;
-      srv["metrics_delta"] = d;
-      json phases = json::object();
-      for (const char* name : kPhaseHistograms) {
-        HistogramDelta h = DeltaHistogram(b.metrics, a.metrics, std::string("lfserve_") + name);
-        if (h.n > 0) {
-          phases[name] = {{"n", h.n}, {"mean", Round3(h.mean)}, {"p50_le", h.p50_le}, {"p99_le", h.p99_le}};
-        }
-      }
-      srv["phases_ms"] = phases;
-      double peak_sessions = 0;
-      for (const auto& s : samples) {
-        auto it = s.metrics.find("lfserve_sessions_active");
-        if (it != s.metrics.end()) peak_sessions = std::max(peak_sessions, it->second);
-      }
-      srv["sessions_active_peak"] = peak_sessions;
-    }
-    json ss = json::array();
-    for (const auto& s : samples) {
-      json e = {{"t", Round3(s.t)}};
-      if (s.has_proc) {
-        e["cpu_seconds"] = Round3(s.cpu_seconds - b.cpu_seconds);
-        e["rss_bytes"] = s.rss_bytes;
-      }
-      auto it = s.metrics.find("lfserve_sessions_active");
-      if (it != s.metrics.end()) e["sessions_active"] = it->second;
-      ss.push_back(e);
-    }
-    srv["samples"] = ss;
-    j["server"] = srv;
-  }
+  if (ctx.probe && ctx.probe->enabled()) j["server"] = ServerJson(o, *ctx.probe);
   return j;
 }
 

@@ -258,6 +258,168 @@ Status StreamsToPlain(std::span<const uint8_t> streams, uint32_t G, uint32_t V, 
 
 }  // namespace
 
+namespace {
+
+// The block codebook, trained on a deterministic sample of the VQ groups
+// (exactly min(vq_total, max_training_vectors) of them, evenly spread).
+Status TrainBlockCodebook(const TwoSphereModel& m, const std::vector<LevelGroups>& groups, uint64_t vq_total,
+                          const TwoSphereEncodeOptions& opt, codec::VqCodebook* book, TwoSphereEncoded* out) {
+  const int held = m.levels_held();
+  uint64_t want = std::min<uint64_t>(vq_total, opt.max_training_vectors);
+  std::vector<float> train;
+  train.reserve(want * kBlockDimension);
+  uint64_t seen = 0;
+  for (int l = 1; l < held; ++l) {
+    const auto& g = groups[l];
+    for (size_t i = 0; i < g.parent.size(); ++i) {
+      if (!g.is_vq[i]) continue;
+      // Keep exactly `want` of the vq_total vectors, evenly spread.
+      bool keep = (seen * want) / vq_total != ((seen + 1) * want) / vq_total;
+      ++seen;
+      if (!keep) continue;
+      size_t at = train.size();
+      train.resize(at + kBlockDimension);
+      GroupVector(m, l, g.parent[i], train.data() + at);
+    }
+  }
+  codec::VqOptions vo;
+  vo.codebook_size = opt.codebook_size;
+  vo.seed = opt.seed;
+  vo.threads = opt.threads;
+  vo.max_training_vectors = opt.max_training_vectors;
+  LF_ASSIGN_OR_RETURN(*book, codec::TrainVq(train, kBlockDimension, vo));
+  book->ToProto(&out->codebook, /*quantize_8bit=*/true, /*include_tree=*/false, "2sp_block_rgb_residual");
+  out->has_codebook = true;
+  out->stats.codebook_entries = book->size();
+  out->stats.codebook_bytes = out->codebook.ByteSizeLong();
+  return Status::Ok();
+}
+
+// Each level's VQ groups' codes (in group order); the reconstruction RMSE
+// with the stored 8-bit entries, as a reader decodes them.
+Status EncodeVqGroups(const TwoSphereModel& m, const std::vector<LevelGroups>& groups, const codec::VqCodebook& book,
+                      const lf::model::Codebook& codebook, const TwoSphereEncodeOptions& opt,
+                      std::vector<std::vector<uint16_t>>* codes, double* rmse) {
+  const int held = m.levels_held();
+  // Decode with the stored (8-bit) entries, as a reader will.
+  LF_ASSIGN_OR_RETURN(codec::VqCodebook stored, codec::VqCodebook::FromProto(codebook));
+  double sse = 0;
+  uint64_t n = 0;
+  for (int l = 1; l < held; ++l) {
+    const auto& g = groups[l];
+    std::vector<uint32_t> idx;
+    for (size_t i = 0; i < g.parent.size(); ++i)
+      if (g.is_vq[i]) idx.push_back(static_cast<uint32_t>(i));
+    std::vector<float> vecs(idx.size() * kBlockDimension);
+    ParallelFor(static_cast<int64_t>(idx.size()), opt.threads, [&](int64_t k) {
+      GroupVector(m, l, g.parent[idx[k]], vecs.data() + k * kBlockDimension);
+    }, 1024);
+    (*codes)[l].assign(idx.size(), 0);
+    LF_RETURN_IF_ERROR(book.EncodeAll(vecs, (*codes)[l], opt.threads));
+    std::vector<float> dec(kBlockDimension);
+    for (size_t k = 0; k < idx.size(); ++k) {
+      stored.Decode((*codes)[l][k], dec.data());
+      uint32_t prgb = m.levels[l - 1].rgb[g.parent[idx[k]]];
+      for (uint32_t d = 0; d < kBlockDimension; ++d) {
+        double p = RgbChannel(prgb, d % 3);
+        double v = ClampByte(p + 255.0 * dec[d]);
+        double e = v - (p + 255.0 * vecs[k * kBlockDimension + d]);
+        sse += e * e;
+        ++n;
+      }
+    }
+  }
+  *rmse = n ? std::sqrt(sse / n) : 0;
+  return Status::Ok();
+}
+
+// Level 0: one chunk of the 3600 roots.
+EncodedChunk EncodeLevel0(const TwoSphereModel& m) {
+  EncodedChunk c;
+  c.level = 0;
+  c.first_pair = 0;
+  c.last_pair = kTopPairs - 1;
+  const auto& l0 = m.levels[0];
+  PutHeader(&c.payload, 0, 0, kTopPairs - 1, kTopPairs, kTopPairs, 0);
+  for (uint32_t p = 0; p < kTopPairs; ++p) c.payload.push_back(l0.child[p] == kLeaf ? 0 : 1);
+  for (uint32_t p = 0; p < kTopPairs; ++p)
+    for (int ch = 0; ch < 3; ++ch) c.payload.push_back(RgbChannel(l0.rgb[p], ch));
+  return c;
+}
+
+// Level l >= 1: chunks by ranges of pairs of about target_chunk_raw_bytes.
+void EncodeLevelChunks(const TwoSphereModel& m, int l, const LevelGroups& g, const std::vector<uint16_t>& codes,
+                       const TwoSphereEncodeOptions& opt, TwoSphereEncoded* out) {
+  // Code index of each VQ group, in group order.
+  std::vector<uint32_t> vq_rank(g.parent.size(), 0);
+  {
+    uint32_t r = 0;
+    for (size_t i = 0; i < g.parent.size(); ++i) vq_rank[i] = g.is_vq[i] ? r++ : 0;
+  }
+  std::vector<uint64_t> pair_bytes(kTopPairs);
+  for (uint32_t p = 0; p < kTopPairs; ++p) {
+    uint64_t b = 0;
+    for (uint64_t i = g.pair_groups_start[p]; i < g.pair_groups_start[p + 1]; ++i)
+      b += g.is_vq[i] ? 2 : kExplicitGroupBytes;
+    pair_bytes[p] = b + (g.pair_groups_start[p + 1] - g.pair_groups_start[p] + 7) / 8;
+  }
+  const auto& cur = m.levels[l];
+  const auto& up = m.levels[l - 1];
+  for (auto [first, last] : SplitRanges(pair_bytes, opt.target_chunk_raw_bytes)) {
+    uint64_t g0 = g.pair_groups_start[first], g1 = g.pair_groups_start[last + 1];
+    uint32_t G = static_cast<uint32_t>(g1 - g0), V = 0;
+    for (uint64_t i = g0; i < g1; ++i) V += g.is_vq[i];
+    EncodedChunk c;
+    c.level = l;
+    c.first_pair = first;
+    c.last_pair = last;
+    c.payload.reserve(kChunkHeaderSize + (G + 7) / 8 + 2 * V + kExplicitGroupBytes * (G - V));
+    PutHeader(&c.payload, l, first, last, 16 * G, G, V);
+    size_t bm = c.payload.size();
+    c.payload.resize(bm + (G + 7) / 8, 0);
+    for (uint64_t i = g0; i < g1; ++i)
+      if (g.is_vq[i]) c.payload[bm + (i - g0) / 8] |= static_cast<uint8_t>(1u << ((i - g0) % 8));
+    for (uint64_t i = g0; i < g1; ++i)
+      if (g.is_vq[i]) PutU16(&c.payload, codes[vq_rank[i]]);
+    for (uint64_t i = g0; i < g1; ++i) {
+      if (g.is_vq[i]) continue;
+      uint32_t c0 = up.child[g.parent[i]];
+      uint16_t mask = 0;
+      for (uint32_t k = 0; k < kChildren; ++k)
+        if (cur.child[c0 + k] != kLeaf) mask |= static_cast<uint16_t>(1u << k);
+      PutU16(&c.payload, mask);
+    }
+    for (uint64_t i = g0; i < g1; ++i) {
+      if (g.is_vq[i]) continue;
+      uint32_t prgb = up.rgb[g.parent[i]];
+      uint32_t c0 = up.child[g.parent[i]];
+      for (uint32_t k = 0; k < kChildren; ++k)
+        for (int ch = 0; ch < 3; ++ch)
+          c.payload.push_back(static_cast<uint8_t>(RgbChannel(cur.rgb[c0 + k], ch) - RgbChannel(prgb, ch)));
+    }
+    out->stats.vq_groups += V;
+    out->stats.explicit_groups += G - V;
+    out->chunks.push_back(std::move(c));
+  }
+}
+
+// The chunks in opt.chunk_coding (they are built in coding 1, plain).
+Status RecodeChunks(const TwoSphereEncodeOptions& opt, TwoSphereEncoded* out) {
+  const uint32_t alphabet = out->has_codebook ? out->stats.codebook_entries : 0;
+  std::vector<Status> errors(out->chunks.size());
+  ParallelFor(static_cast<int64_t>(out->chunks.size()), opt.threads, [&](int64_t i) {
+    auto r = RecodeTwoSphereChunk(out->chunks[i].payload, alphabet, opt.chunk_coding, opt.zstd_level);
+    if (r.ok())
+      out->chunks[i].payload = std::move(r).value();
+    else
+      errors[i] = r.status();
+  }, 1);
+  for (const Status& e : errors) LF_RETURN_IF_ERROR(e);
+  return Status::Ok();
+}
+
+}  // namespace
+
 StatusOr<TwoSphereEncoded> EncodeTwoSphere(const TwoSphereModel& m, const TwoSphereEncodeOptions& opt) {
   LF_RETURN_IF_ERROR(CheckComplete(m));
   if (opt.codebook_size > codec::kMaxCodebookSize)
@@ -272,151 +434,16 @@ StatusOr<TwoSphereEncoded> EncodeTwoSphere(const TwoSphereModel& m, const TwoSph
     groups[l] = ClassifyGroups(m, l, use_vq);
     for (uint8_t v : groups[l].is_vq) vq_total += v;
   }
-
-  // ---- Train the block codebook on a deterministic sample of VQ groups.
   codec::VqCodebook book;
   std::vector<std::vector<uint16_t>> codes(held);
   if (vq_total > 0) {
-    uint64_t want = std::min<uint64_t>(vq_total, opt.max_training_vectors);
-    std::vector<float> train;
-    train.reserve(want * kBlockDimension);
-    uint64_t seen = 0;
-    for (int l = 1; l < held; ++l) {
-      const auto& g = groups[l];
-      for (size_t i = 0; i < g.parent.size(); ++i) {
-        if (!g.is_vq[i]) continue;
-        // Keep exactly `want` of the vq_total vectors, evenly spread.
-        bool keep = (seen * want) / vq_total != ((seen + 1) * want) / vq_total;
-        ++seen;
-        if (!keep) continue;
-        size_t at = train.size();
-        train.resize(at + kBlockDimension);
-        GroupVector(m, l, g.parent[i], train.data() + at);
-      }
-    }
-    codec::VqOptions vo;
-    vo.codebook_size = opt.codebook_size;
-    vo.seed = opt.seed;
-    vo.threads = opt.threads;
-    vo.max_training_vectors = opt.max_training_vectors;
-    LF_ASSIGN_OR_RETURN(book, codec::TrainVq(train, kBlockDimension, vo));
-    book.ToProto(&out.codebook, /*quantize_8bit=*/true, /*include_tree=*/false, "2sp_block_rgb_residual");
-    out.has_codebook = true;
-    out.stats.codebook_entries = book.size();
-    out.stats.codebook_bytes = out.codebook.ByteSizeLong();
-    // Decode with the stored (8-bit) entries, as a reader will.
-    LF_ASSIGN_OR_RETURN(codec::VqCodebook stored, codec::VqCodebook::FromProto(out.codebook));
-    double sse = 0;
-    uint64_t n = 0;
-    for (int l = 1; l < held; ++l) {
-      const auto& g = groups[l];
-      std::vector<uint32_t> idx;
-      for (size_t i = 0; i < g.parent.size(); ++i)
-        if (g.is_vq[i]) idx.push_back(static_cast<uint32_t>(i));
-      std::vector<float> vecs(idx.size() * kBlockDimension);
-      ParallelFor(static_cast<int64_t>(idx.size()), opt.threads, [&](int64_t k) {
-        GroupVector(m, l, g.parent[idx[k]], vecs.data() + k * kBlockDimension);
-      }, 1024);
-      codes[l].assign(idx.size(), 0);
-      LF_RETURN_IF_ERROR(book.EncodeAll(vecs, codes[l], opt.threads));
-      std::vector<float> dec(kBlockDimension);
-      for (size_t k = 0; k < idx.size(); ++k) {
-        stored.Decode(codes[l][k], dec.data());
-        uint32_t prgb = m.levels[l - 1].rgb[g.parent[idx[k]]];
-        for (uint32_t d = 0; d < kBlockDimension; ++d) {
-          double p = RgbChannel(prgb, d % 3);
-          double v = ClampByte(p + 255.0 * dec[d]);
-          double e = v - (p + 255.0 * vecs[k * kBlockDimension + d]);
-          sse += e * e;
-          ++n;
-        }
-      }
-    }
-    out.stats.vq_rmse = n ? std::sqrt(sse / n) : 0;
+    LF_RETURN_IF_ERROR(TrainBlockCodebook(m, groups, vq_total, opt, &book, &out));
+    LF_RETURN_IF_ERROR(EncodeVqGroups(m, groups, book, out.codebook, opt, &codes, &out.stats.vq_rmse));
   }
-
-  // ---- Level 0: one chunk of 3600 roots.
-  {
-    EncodedChunk c;
-    c.level = 0;
-    c.first_pair = 0;
-    c.last_pair = kTopPairs - 1;
-    const auto& l0 = m.levels[0];
-    PutHeader(&c.payload, 0, 0, kTopPairs - 1, kTopPairs, kTopPairs, 0);
-    for (uint32_t p = 0; p < kTopPairs; ++p) c.payload.push_back(l0.child[p] == kLeaf ? 0 : 1);
-    for (uint32_t p = 0; p < kTopPairs; ++p)
-      for (int ch = 0; ch < 3; ++ch) c.payload.push_back(RgbChannel(l0.rgb[p], ch));
-    out.chunks.push_back(std::move(c));
-  }
-
-  // ---- Levels >= 1: chunks by ranges of pairs.
-  for (int l = 1; l < held; ++l) {
-    const auto& g = groups[l];
-    // Code index of each VQ group, in group order.
-    std::vector<uint32_t> vq_rank(g.parent.size(), 0);
-    {
-      uint32_t r = 0;
-      for (size_t i = 0; i < g.parent.size(); ++i) vq_rank[i] = g.is_vq[i] ? r++ : 0;
-    }
-    std::vector<uint64_t> pair_bytes(kTopPairs);
-    for (uint32_t p = 0; p < kTopPairs; ++p) {
-      uint64_t b = 0;
-      for (uint64_t i = g.pair_groups_start[p]; i < g.pair_groups_start[p + 1]; ++i)
-        b += g.is_vq[i] ? 2 : kExplicitGroupBytes;
-      pair_bytes[p] = b + (g.pair_groups_start[p + 1] - g.pair_groups_start[p] + 7) / 8;
-    }
-    const auto& cur = m.levels[l];
-    const auto& up = m.levels[l - 1];
-    for (auto [first, last] : SplitRanges(pair_bytes, opt.target_chunk_raw_bytes)) {
-      uint64_t g0 = g.pair_groups_start[first], g1 = g.pair_groups_start[last + 1];
-      uint32_t G = static_cast<uint32_t>(g1 - g0), V = 0;
-      for (uint64_t i = g0; i < g1; ++i) V += g.is_vq[i];
-      EncodedChunk c;
-      c.level = l;
-      c.first_pair = first;
-      c.last_pair = last;
-      c.payload.reserve(kChunkHeaderSize + (G + 7) / 8 + 2 * V + kExplicitGroupBytes * (G - V));
-      PutHeader(&c.payload, l, first, last, 16 * G, G, V);
-      size_t bm = c.payload.size();
-      c.payload.resize(bm + (G + 7) / 8, 0);
-      for (uint64_t i = g0; i < g1; ++i)
-        if (g.is_vq[i]) c.payload[bm + (i - g0) / 8] |= static_cast<uint8_t>(1u << ((i - g0) % 8));
-      for (uint64_t i = g0; i < g1; ++i)
-        if (g.is_vq[i]) PutU16(&c.payload, codes[l][vq_rank[i]]);
-      for (uint64_t i = g0; i < g1; ++i) {
-        if (g.is_vq[i]) continue;
-        uint32_t c0 = up.child[g.parent[i]];
-        uint16_t mask = 0;
-        for (uint32_t k = 0; k < kChildren; ++k)
-          if (cur.child[c0 + k] != kLeaf) mask |= static_cast<uint16_t>(1u << k);
-        PutU16(&c.payload, mask);
-      }
-      for (uint64_t i = g0; i < g1; ++i) {
-        if (g.is_vq[i]) continue;
-        uint32_t prgb = up.rgb[g.parent[i]];
-        uint32_t c0 = up.child[g.parent[i]];
-        for (uint32_t k = 0; k < kChildren; ++k)
-          for (int ch = 0; ch < 3; ++ch)
-            c.payload.push_back(static_cast<uint8_t>(RgbChannel(cur.rgb[c0 + k], ch) - RgbChannel(prgb, ch)));
-      }
-      out.stats.vq_groups += V;
-      out.stats.explicit_groups += G - V;
-      out.chunks.push_back(std::move(c));
-    }
-  }
+  out.chunks.push_back(EncodeLevel0(m));
+  for (int l = 1; l < held; ++l) EncodeLevelChunks(m, l, groups[l], codes[l], opt, &out);
   for (const auto& c : out.chunks) out.stats.plain_payload_bytes += c.payload.size();
-  if (opt.chunk_coding != kTwoSphereFormatPlain) {
-    const uint32_t alphabet = out.has_codebook ? out.stats.codebook_entries : 0;
-    std::vector<Status> errors(out.chunks.size());
-    ParallelFor(static_cast<int64_t>(out.chunks.size()), opt.threads, [&](int64_t i) {
-      auto r = RecodeTwoSphereChunk(out.chunks[i].payload, alphabet, opt.chunk_coding, opt.zstd_level);
-      if (r.ok())
-        out.chunks[i].payload = std::move(r).value();
-      else
-        errors[i] = r.status();
-    }, 1);
-    for (const Status& e : errors) LF_RETURN_IF_ERROR(e);
-  }
+  if (opt.chunk_coding != kTwoSphereFormatPlain) LF_RETURN_IF_ERROR(RecodeChunks(opt, &out));
   for (const auto& c : out.chunks) out.stats.raw_payload_bytes += c.payload.size();
   return out;
 }
