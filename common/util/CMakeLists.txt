@@ -1,4 +1,5 @@
-add_library(lf_util STATIC checksum.cc file.cc flags.cc host_port.cc log.cc parallel.cc progress.cc version.cc)
+add_library(lf_util STATIC checksum.cc file.cc flags.cc host_port.cc log.cc parallel.cc progress.cc subcommands.cc
+  version.cc)
 # The one place the version reaches the code (every tool's --version).
 set_source_files_properties(version.cc PROPERTIES COMPILE_DEFINITIONS "LF_VERSION=\"${PROJECT_VERSION}\"")
 target_include_directories(lf_util PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>

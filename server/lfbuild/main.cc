@@ -1,9 +1,8 @@
 // lfbuild: makes 2SP and SPP light-field models from meshes and built-in scenes.
 #include <cstdio>
-#include <exception>
 #include <string>
 
-#include "common/util/version.h"
+#include "common/util/subcommands.h"
 #include "server/lfbuild/commands.h"
 
 namespace {
@@ -25,32 +24,16 @@ void Usage(FILE* out) {
       "Run 'lfbuild 2sp --help', 'lfbuild spp --help' or 'lfbuild merge --help' for flags.\n",
       out);
 }
+
+const lf::Subcommand kCommands[] = {
+    {"2sp", [](int argc, char** argv) { return lf::build::RunBuild2sp(argc, argv); }},
+    {"spp", [](int argc, char** argv) { return lf::build::RunBuildSpp(argc, argv); }},
+    {"merge", lf::build::RunMerge},
+    {"--list-scenes", lf::build::RunListScenes},
+    {"list-scenes", lf::build::RunListScenes},
+};
 }  // namespace
 
 int main(int argc, char** argv) {
-  if (argc < 2) {
-    Usage(stderr);
-    return 2;
-  }
-  std::string cmd = argv[1];
-  try {
-    if (cmd == "--help" || cmd == "-h") {
-      Usage(stdout);
-      return 0;
-    }
-    if (cmd == "--version") {
-      std::printf("%s\n", lf::VersionLine("lfbuild").c_str());
-      return 0;
-    }
-    if (cmd == "--list-scenes" || cmd == "list-scenes") return lf::build::RunListScenes(argc - 1, argv + 1);
-    if (cmd == "2sp") return lf::build::RunBuild2sp(argc - 1, argv + 1);
-    if (cmd == "spp") return lf::build::RunBuildSpp(argc - 1, argv + 1);
-    if (cmd == "merge") return lf::build::RunMerge(argc - 1, argv + 1);
-  } catch (const std::exception& e) {
-    std::fprintf(stderr, "lfbuild %s: error: %s\n", cmd.c_str(), e.what());
-    return 1;
-  }
-  std::fprintf(stderr, "lfbuild: unknown command '%s'\n\n", cmd.c_str());
-  Usage(stderr);
-  return 2;
+  return lf::RunSubcommand({"lfbuild", "command", Usage, /*version=*/true}, kCommands, argc, argv);
 }

@@ -13,6 +13,7 @@
 #include "common/model/spp_model.h"
 #include "common/model/two_sphere.h"
 #include "common/util/flags.h"
+#include "common/util/subcommands.h"
 #include "server/lftool/commands.h"
 #include "server/lftool/model_describe.h"
 
@@ -247,21 +248,8 @@ int RunVerify(int argc, char** argv) {
 }  // namespace
 
 int RunModel(int argc, char** argv) {
-  if (argc < 2) {
-    ModelUsage(stderr);
-    return 2;
-  }
-  std::string sub = argv[1];
-  if (sub == "--help" || sub == "-h" || sub == "help") {
-    ModelUsage(stdout);
-    return 0;
-  }
-  if (sub == "info") return RunInfo(argc - 1, argv + 1);
-  if (sub == "verify") return RunVerify(argc - 1, argv + 1);
-  if (sub == "recode") return RunModelRecode2sp(argc - 1, argv + 1);
-  std::fprintf(stderr, "lftool model: unknown subcommand '%s'\n\n", sub.c_str());
-  ModelUsage(stderr);
-  return 2;
+  static const Subcommand kSubcommands[] = {{"info", RunInfo}, {"verify", RunVerify}, {"recode", RunModelRecode2sp}};
+  return RunSubcommand({"lftool model", "subcommand", ModelUsage}, kSubcommands, argc, argv);
 }
 
 }  // namespace lf::tool

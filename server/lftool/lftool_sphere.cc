@@ -24,6 +24,7 @@
 #include "common/render/image.h"
 #include "common/render/image_io.h"
 #include "common/util/flags.h"
+#include "common/util/subcommands.h"
 #include "server/lftool/commands.h"
 
 namespace lf::tool {
@@ -89,7 +90,7 @@ int RunStats(int argc, char** argv) {
   bool json = false;
   gl.AddTo(&f);
   f.Add("--json", &json, "print one JSON object instead of a table");
-  if (int rc = f.ParseOrExit(argc, argv, 2); rc >= 0) return rc;
+  if (int rc = f.ParseOrExit(argc, argv); rc >= 0) return rc;
   int rc = 0;
   if (!gl.Check("stats", kMaxStatsLevel, &rc)) return rc;
   Stats s;
@@ -152,7 +153,7 @@ int RunLocate(int argc, char** argv) {
           "the exit status is 1 if any line was bad.");
   GenLevel gl;
   gl.AddTo(&f);
-  if (int rc = f.ParseOrExit(argc, argv, 2); rc >= 0) return rc;
+  if (int rc = f.ParseOrExit(argc, argv); rc >= 0) return rc;
   int rc = 0;
   if (!gl.Check("locate", geometry::kMaxLevel, &rc)) return rc;
   geometry::Locator loc(gl.g, gl.level);
@@ -208,7 +209,7 @@ int RunRaster(int argc, char** argv) {
   f.Add("--threads", &threads, "threads (0 = all cores)");
   f.Add("--out", &out, "output PNG file");
   f.Require("--out");
-  if (int rc = f.ParseOrExit(argc, argv, 2); rc >= 0) return rc;
+  if (int rc = f.ParseOrExit(argc, argv); rc >= 0) return rc;
   int rc = 0;
   if (!gl.Check("raster", geometry::kMaxLevel, &rc)) return rc;
   if (width < 1 || width > 16384 || height < 1 || height > 16384)
@@ -267,21 +268,8 @@ void Usage(FILE* out) {
 }  // namespace
 
 int RunSphere(int argc, char** argv) {
-  if (argc < 2) {
-    Usage(stderr);
-    return 2;
-  }
-  std::string sub = argv[1];
-  if (sub == "--help" || sub == "-h" || sub == "help") {
-    Usage(stdout);
-    return 0;
-  }
-  if (sub == "stats") return RunStats(argc, argv);
-  if (sub == "locate") return RunLocate(argc, argv);
-  if (sub == "raster") return RunRaster(argc, argv);
-  std::fprintf(stderr, "lftool sphere: unknown subcommand '%s'\n\n", sub.c_str());
-  Usage(stderr);
-  return 2;
+  static const Subcommand kSubcommands[] = {{"stats", RunStats}, {"locate", RunLocate}, {"raster", RunRaster}};
+  return RunSubcommand({"lftool sphere", "subcommand", Usage}, kSubcommands, argc, argv);
 }
 
 }  // namespace lf::tool

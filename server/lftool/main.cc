@@ -2,11 +2,10 @@
 // images and measures the speed/accuracy trade.
 #include <cstdio>
 #include <cstring>
-#include <exception>
 #include <string>
 #include <vector>
 
-#include "common/util/version.h"
+#include "common/util/subcommands.h"
 #include "server/lftool/commands.h"
 
 namespace lf::tool {
@@ -35,13 +34,7 @@ int RunTruth(int argc, char** argv) {
 
 namespace {
 
-struct Command {
-  const char* name;
-  int (*run)(int, char**);
-  const char* help;
-};
-
-const Command kCommands[] = {
+const lf::Subcommand kCommands[] = {
     {"sphere", lf::tool::RunSphere, "sphere subdivisions: stats, locate, raster"},
     {"model", lf::tool::RunModel, "model files: info, verify"},
     {"render", lf::tool::RunRender, "render a model (2SP or SPP) or the ground truth to EXR/PNG"},
@@ -57,37 +50,12 @@ void Usage(FILE* out) {
       "Inspects sphere subdivisions and light-field models, renders and measures.\n\n"
       "Commands:\n",
       out);
-  for (const auto& c : kCommands) std::fprintf(out, "  %-13s %s\n", c.name, c.help);
+  lf::PrintSubcommands(out, kCommands, 13);
   std::fputs("  --version     print the version\n\nRun 'lftool COMMAND --help' for a command's flags.\n", out);
 }
 
 }  // namespace
 
 int main(int argc, char** argv) {
-  if (argc < 2) {
-    Usage(stderr);
-    return 2;
-  }
-  std::string cmd = argv[1];
-  if (cmd == "--help" || cmd == "-h" || cmd == "help") {
-    Usage(stdout);
-    return 0;
-  }
-  if (cmd == "--version") {
-    std::printf("%s\n", lf::VersionLine("lftool").c_str());
-    return 0;
-  }
-  for (const auto& c : kCommands) {
-    if (cmd == c.name) {
-      try {
-        return c.run(argc - 1, argv + 1);
-      } catch (const std::exception& e) {
-        std::fprintf(stderr, "lftool %s: error: %s\n", c.name, e.what());
-        return 1;
-      }
-    }
-  }
-  std::fprintf(stderr, "lftool: unknown command '%s'\n\n", cmd.c_str());
-  Usage(stderr);
-  return 2;
+  return lf::RunSubcommand({"lftool", "command", Usage, /*version=*/true}, kCommands, argc, argv);
 }
