@@ -43,6 +43,20 @@ void AddRenderFlags(Flags* f, RenderRequest* r) {
   f->Add("--json", &r->json, "print one JSON object describing the render");
 }
 
+bool RenderRequest::OutputCamera(Camera* cam) const {
+  if (out.empty()) {
+    std::fprintf(stderr, "lftool render: --out FILE.png|FILE.exr is required\n");
+    return false;
+  }
+  StatusOr<Camera> c = MakeCamera();
+  if (!c.ok()) {
+    std::fprintf(stderr, "lftool render: %s\n", c.status().message().c_str());
+    return false;
+  }
+  *cam = *c;
+  return true;
+}
+
 StatusOr<Camera> RenderRequest::MakeCamera() const {
   auto finite3 = [](const std::array<double, 3>& a) {
     return std::isfinite(a[0]) && std::isfinite(a[1]) && std::isfinite(a[2]);
@@ -161,16 +175,9 @@ int RunRender(int argc, char** argv) {
     std::fprintf(stderr, "lftool render: give --scene SCENE (ground truth) or --model FILE.lfm\n");
     return 2;
   }
-  if (req.out.empty()) {
-    std::fprintf(stderr, "lftool render: --out FILE.png|FILE.exr is required\n");
-    return 2;
-  }
-  StatusOr<Camera> cam = req.MakeCamera();
-  if (!cam.ok()) {
-    std::fprintf(stderr, "lftool render: %s\n", cam.status().message().c_str());
-    return 2;
-  }
-  return RenderTruth(req, *cam);
+  Camera cam;
+  if (!req.OutputCamera(&cam)) return 2;
+  return RenderTruth(req, cam);
 }
 
 }  // namespace lf::tool

@@ -138,30 +138,23 @@ StatusOr<std::vector<Image>> Truth(const std::string& scene_name, const std::vec
 // One frame to req.out (and its PSNR / SSIM with --scene).
 int RenderOne(const std::string& model_path, const RenderRequest& req, const SppRenderOptions& opt,
               const model::SppModel& m, const SppRenderer& renderer, double load_s) {
-  if (req.out.empty()) {
-    std::fprintf(stderr, "lftool render: --out FILE.png|FILE.exr is required\n");
-    return 2;
-  }
-  StatusOr<Camera> cam = req.MakeCamera();
-  if (!cam.ok()) {
-    std::fprintf(stderr, "lftool render: %s\n", cam.status().message().c_str());
-    return 2;
-  }
+  Camera cam;
+  if (!req.OutputCamera(&cam)) return 2;
   if (opt.depth_correct && !m.has_depth())
     std::fprintf(stderr, "lftool render: warning: the model has no depth maps (plane %s); --depth-correct ignored\n",
                  model::SppPlaneName(m.plane()));
   SppRenderStats st;
   auto t1 = std::chrono::steady_clock::now();
-  Image img = renderer.Render(*cam, opt, &st);
+  Image img = renderer.Render(cam, opt, &st);
   double render_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count();
   if (Status s = WriteImage(req.out, img); !s.ok()) return Fail(s);
   nlohmann::json j = {{"kind", "spp"},          {"model", model_path},   {"out", req.out},
-                      {"width", cam->width},    {"height", cam->height}, {"kernel", SppKernelName(opt.kernel)},
+                      {"width", cam.width},    {"height", cam.height}, {"kernel", SppKernelName(opt.kernel)},
                       {"depth_correct", opt.depth_correct}, {"tmax", opt.tmax}, {"tmin", opt.tmin},
                       {"level", opt.level},     {"pencils_received", m.pencil_count()},
                       {"load_seconds", load_s}, {"render_seconds", render_s}, {"stats", StatsJson(st)}};
   if (!req.scene.empty()) {
-    auto truth = Truth(req.scene, {*cam}, req.supersample, req.threads, "");
+    auto truth = Truth(req.scene, {cam}, req.supersample, req.threads, "");
     if (!truth.ok()) return Fail(truth.status());
     auto cmp = CompareImages((*truth)[0], img);
     if (!cmp.ok()) return Fail(cmp.status());
@@ -170,8 +163,8 @@ int RenderOne(const std::string& model_path, const RenderRequest& req, const Spp
   }
   if (req.json) std::printf("%s\n", j.dump().c_str());
   else
-    std::fprintf(stderr, "lftool render: %s: %dx%d, %lld triangles, %.4f s -> %s\n", model_path.c_str(), cam->width,
-                 cam->height, static_cast<long long>(st.triangles), render_s, req.out.c_str());
+    std::fprintf(stderr, "lftool render: %s: %dx%d, %lld triangles, %.4f s -> %s\n", model_path.c_str(), cam.width,
+                 cam.height, static_cast<long long>(st.triangles), render_s, req.out.c_str());
   return 0;
 }
 

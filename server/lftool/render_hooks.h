@@ -36,6 +36,9 @@ struct RenderRequest {
   bool json = false;
   // The camera from the flags; InvalidArgument naming the flag if unusable.
   StatusOr<Camera> MakeCamera() const;
+  // What every render to a file needs: --out given and a usable camera. On a
+  // problem prints "lftool render: ..." and returns false (exit code 2).
+  bool OutputCamera(Camera* cam) const;
 };
 
 // Registers the common flags on `flags`, bound to `req` (so the model renderers
