@@ -30,21 +30,7 @@ class PartialModelTest : public ::testing::Test {
     start_.add_chunks_per_level(3);
     start_.set_max_level(1);
   }
-  proto::Chunk WireChunk(uint32_t i) {
-    const codec::ChunkInfo& c = reader_->chunks()[i];
-    proto::Chunk w;
-    w.set_stream_id(1);
-    w.set_index(c.index);
-    w.set_level(c.level);
-    w.set_key(c.key);
-    w.set_offset(c.offset);
-    w.set_raw_size(c.raw_size);
-    w.set_crc32c(c.crc32c);
-    w.set_compression(static_cast<uint32_t>(c.compression));
-    auto s = reader_->stored_chunk(i);
-    w.set_data(s.data(), s.size());
-    return w;
-  }
+  proto::Chunk WireChunk(uint32_t i) { return testing::WireChunk(*reader_, i); }
   std::string dir_;
   testing::SyntheticModel model_;
   std::optional<codec::ModelReader> reader_;

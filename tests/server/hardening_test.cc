@@ -17,7 +17,7 @@
 #include "common/util/checksum.h"
 #include "common/util/file.h"
 #include "protocol/framing.h"
-#include "tests/server/test_support.h"
+#include "tests/server/server_fixture.h"
 
 namespace lf::client {
 namespace {
@@ -30,39 +30,11 @@ constexpr int kHardeningWaitMs = 30000;
 
 double Since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
-class HardeningTest : public ::testing::Test {
+class HardeningTest : public testing::LfserveTest {
  protected:
-  void Start(const std::string& dir, std::vector<std::string> extra = {}) {
-    std::vector<std::string> args = {"--models", dir};
-    args.insert(args.end(), extra.begin(), extra.end());
-    auto s = ServerProcess::Start(args);
-    ASSERT_TRUE(s.ok()) << s.status().ToString();
-    server_ = std::move(*s);
-  }
-  ConnectOptions Co() {
-    ConnectOptions o;
-    o.port = server_->port();
-    return o;
-  }
-  std::unique_ptr<Connection> Open(ConnectOptions o) {
-    auto c = Connection::Open(o);
-    EXPECT_TRUE(c.ok()) << c.status().ToString();
-    return c.ok() ? std::move(*c) : nullptr;
-  }
-  // "CODE: text [fatal]" of the next Error, "closed" or "timeout".
+  void Start(const std::string& dir, std::vector<std::string> extra = {}) { StartServing(dir, extra); }
   static std::string NextError(Connection& c, int timeout_ms = kHardeningWaitMs) {
-    auto deadline = Clock::now() + std::chrono::milliseconds(timeout_ms);
-    for (;;) {
-      int left = static_cast<int>(std::chrono::duration_cast<std::chrono::milliseconds>(deadline - Clock::now()).count());
-      if (left <= 0) return "timeout";
-      auto m = c.Receive(left);
-      if (!m.ok()) return "closed: " + m.status().ToString();
-      if (!m->has_value()) return "timeout";
-      if ((*m)->has_error()) {
-        const proto::Error& e = (*m)->error();
-        return proto::ErrorCode_Name(e.code()) + ": " + e.message() + (e.fatal() ? " [fatal]" : "");
-      }
-    }
+    return LfserveTest::NextError(c, timeout_ms);
   }
   static proto::ClientMessage Subscribe(const std::string& model, uint32_t id = 1) {
     proto::ClientMessage m;
@@ -117,8 +89,6 @@ class HardeningTest : public ::testing::Test {
     }
     return out;
   }
-
-  std::unique_ptr<ServerProcess> server_;
 };
 
 // Finding 1: `cp other.lfm served.lfm` (same inode) mid-stream.
@@ -193,14 +163,7 @@ TEST_F(HardeningTest, DamagedReplacementOnSighupKeepsLastGoodVersion) {
   ASSERT_TRUE(server_->WaitForLog("catalog_loaded dir=" + dir + " models=1 skipped=2", kHardeningWaitMs)) << server_->Log();
   EXPECT_NE(server_->Log().find("model_kept file=" + dir + "/m.lfm"), std::string::npos) << server_->Log();
   EXPECT_NE(server_->Log().find("model_skipped file=" + dir + "/n.lfm"), std::string::npos) << server_->Log();
-  StreamOptions so;
-  so.connect = Co();
-  so.model = "m";
-  StreamClient c(so);
-  ASSERT_TRUE(c.Start().ok());
-  Status s = c.Wait(kHardeningWaitMs);
-  ASSERT_TRUE(s.ok()) << s.ToString();
-  EXPECT_TRUE(*c.model()->AssembleFile() == good.bytes);
+  ASSERT_NO_FATAL_FAILURE(ExpectWholeStream("m", good.bytes, kHardeningWaitMs));
   // A good file put in place later is picked up.
   SyntheticModel fixed = testing::WriteSppModel(dir, "m", 3, 1000, 9);
   server_->Signal(SIGHUP);

@@ -14,7 +14,7 @@
 #include "client/lib/connection.h"
 #include "client/lib/stream_client.h"
 #include "protocol/framing.h"
-#include "tests/server/test_support.h"
+#include "tests/server/server_fixture.h"
 
 namespace lf::client {
 namespace {
@@ -24,7 +24,7 @@ using testing::SyntheticModel;
 
 constexpr int kNewcomerWaitMs = 30000;
 
-class NewcomerTest : public ::testing::Test {
+class NewcomerTest : public testing::LfserveTest {
  protected:
   static void SetUpTestSuite() {
     dir_ = new std::string(testing::MakeTempDir("lfserve-newcomer-"));
@@ -44,15 +44,7 @@ class NewcomerTest : public ::testing::Test {
     std::vector<std::string> args = {"--models", *dir_, "--metrics-listen", "127.0.0.1:0",
                                      "--socket-send-buffer-bytes", "16384"};
     args.insert(args.end(), extra.begin(), extra.end());
-    auto s = ServerProcess::Start(args);
-    ASSERT_TRUE(s.ok()) << s.status().ToString();
-    server_ = std::move(*s);
-  }
-  ConnectOptions Co(int receive_buffer = 0) {
-    ConnectOptions o;
-    o.port = server_->port();
-    o.receive_buffer_bytes = receive_buffer;
-    return o;
+    StartServer(args);
   }
   // The value of one unlabelled lfserve_ series; INT64_MIN if absent.
   int64_t Metric(const std::string& name) {
@@ -76,12 +68,13 @@ class NewcomerTest : public ::testing::Test {
   // A connection with a small receive buffer that subscribes and does not read.
   std::unique_ptr<Connection> Subscribe(const std::string& model, uint32_t stream_id, int receive_buffer = 4096,
                                         const std::string& held = "", uint64_t fingerprint = 0) {
-    auto c = Connection::Open(Co(receive_buffer));
-    EXPECT_TRUE(c.ok()) << c.status().ToString();
-    if (!c.ok()) return nullptr;
-    EXPECT_TRUE((*c)->Handshake("", "newcomer", kNewcomerWaitMs).ok());
-    SubscribeOn(**c, model, stream_id, held, fingerprint);
-    return std::move(*c);
+    ConnectOptions o = Co();
+    o.receive_buffer_bytes = receive_buffer;
+    auto c = Open(o);
+    if (!c) return nullptr;
+    EXPECT_TRUE(c->Handshake("", "newcomer", kNewcomerWaitMs).ok());
+    SubscribeOn(*c, model, stream_id, held, fingerprint);
+    return c;
   }
   void SubscribeOn(Connection& c, const std::string& model, uint32_t stream_id, const std::string& held = "",
                    uint64_t fingerprint = 0) {
@@ -132,7 +125,6 @@ class NewcomerTest : public ::testing::Test {
 
   static std::string* dir_;
   static SyntheticModel *small_, *stuck_, *large_;
-  std::unique_ptr<ServerProcess> server_;
 };
 std::string* NewcomerTest::dir_ = nullptr;
 SyntheticModel* NewcomerTest::small_ = nullptr;
@@ -148,16 +140,7 @@ TEST_F(NewcomerTest, EstablishedReaderWritesBoundedSlicesWhileANewcomerWaits) {
   ASSERT_EQ(WaitMetric("newcomers", 1), 1);
   // The established session: a fast reader of a 6.9 MB model. Past its own
   // level 0 it must yield, in writes of at most 8 KiB, and still finish.
-  StreamOptions o;
-  o.connect = Co();
-  o.model = "large";
-  StreamClient big(o);
-  ASSERT_TRUE(big.Start().ok());
-  Status s = big.Wait(kNewcomerWaitMs);
-  ASSERT_TRUE(s.ok()) << s.ToString();
-  auto file = big.model()->AssembleFile();
-  ASSERT_TRUE(file.ok());
-  EXPECT_TRUE(*file == large_->bytes);
+  ASSERT_NO_FATAL_FAILURE(ExpectWholeStream("large", large_->bytes, kNewcomerWaitMs));
   EXPECT_EQ(Metric("newcomers"), 1);  // the waiting one, still
   int64_t yields = Metric("newcomer_yields_total");
   int64_t largest = Metric("newcomer_yield_write_bytes_max");

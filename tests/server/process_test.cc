@@ -12,7 +12,7 @@
 #include "client/lib/connection.h"
 #include "client/lib/stream_client.h"
 #include "protocol/framing.h"
-#include "tests/server/test_support.h"
+#include "tests/server/server_fixture.h"
 
 namespace lf::client {
 namespace {
@@ -22,7 +22,7 @@ using testing::SyntheticModel;
 
 constexpr int kWaitMs = 30000;
 
-class ProcessTest : public ::testing::Test {
+class ProcessTest : public testing::LfserveTest {
  protected:
   static void SetUpTestSuite() {
     dir_ = new std::string(testing::MakeTempDir("lfserve-proc-"));
@@ -32,35 +32,9 @@ class ProcessTest : public ::testing::Test {
     delete model_;
     delete dir_;
   }
-  void Start(std::vector<std::string> extra = {}) {
-    std::vector<std::string> args = {"--models", *dir_};
-    args.insert(args.end(), extra.begin(), extra.end());
-    auto s = ServerProcess::Start(args);
-    ASSERT_TRUE(s.ok()) << s.status().ToString();
-    server_ = std::move(*s);
-  }
-  ConnectOptions Co() {
-    ConnectOptions o;
-    o.port = server_->port();
-    return o;
-  }
-  std::unique_ptr<Connection> Open() {
-    auto c = Connection::Open(Co());
-    EXPECT_TRUE(c.ok()) << c.status().ToString();
-    return c.ok() ? std::move(*c) : nullptr;
-  }
-  // The next message, which must be an Error; returns "CODE: text" (+ " [fatal]").
-  std::string ExpectError(Connection& c) {
-    for (;;) {
-      auto m = c.Receive(kWaitMs);
-      if (!m.ok()) return "receive failed: " + m.status().ToString();
-      if (!m->has_value()) return "timeout";
-      if ((*m)->has_error()) {
-        const proto::Error& e = (*m)->error();
-        return proto::ErrorCode_Name(e.code()) + ": " + e.message() + (e.fatal() ? " [fatal]" : "");
-      }
-    }
-  }
+  void Start(std::vector<std::string> extra = {}) { StartServing(*dir_, extra); }
+  // The next Error: "CODE: text" (+ " [fatal]").
+  static std::string ExpectError(Connection& c) { return NextError(c, kWaitMs); }
   // After a fatal error the server closes: the next receive reports it.
   void ExpectClosed(Connection& c) {
     auto m = c.Receive(kWaitMs);
@@ -69,18 +43,10 @@ class ProcessTest : public ::testing::Test {
   }
   // A full, verified stream of the model.
   void ExpectGoodStream(int* out_connections = nullptr) {
-    StreamOptions o;
-    o.connect = Co();
-    o.model = "spp";
-    StreamClient c(o);
-    ASSERT_TRUE(c.Start().ok());
-    Status s = c.Wait(kWaitMs);
-    ASSERT_TRUE(s.ok()) << s.ToString();
-    auto file = c.model()->AssembleFile();
-    ASSERT_TRUE(file.ok());
-    EXPECT_TRUE(*file == model_->bytes);
-    EXPECT_EQ(c.stats().duplicate_chunks, 0u);
-    if (out_connections) *out_connections = c.stats().connections;
+    StreamStats st;
+    ASSERT_NO_FATAL_FAILURE(ExpectWholeStream("spp", model_->bytes, kWaitMs, &st));
+    EXPECT_EQ(st.duplicate_chunks, 0u);
+    if (out_connections) *out_connections = st.connections;
   }
   void SendBytes(Connection& c, const std::string& bytes) {
     ASSERT_TRUE(c.SendRaw({reinterpret_cast<const uint8_t*>(bytes.data()), bytes.size()}).ok());
@@ -96,7 +62,6 @@ class ProcessTest : public ::testing::Test {
 
   static std::string* dir_;
   static SyntheticModel* model_;
-  std::unique_ptr<ServerProcess> server_;
 };
 std::string* ProcessTest::dir_ = nullptr;
 SyntheticModel* ProcessTest::model_ = nullptr;

@@ -15,6 +15,7 @@
 #include <sstream>
 #include <thread>
 
+#include "server/lfserve/model_store.h"
 #include "common/codec/model_header.pb.h"
 #include "common/geometry/patch_id.h"
 #include "common/util/file.h"
@@ -273,6 +274,13 @@ StatusOr<std::string> HttpGet(const std::string& address, const std::string& pat
   }
   ::close(fd);
   return out;
+}
+
+proto::Chunk WireChunk(const codec::ModelReader& r, uint32_t i, uint32_t stream_id) {
+  proto::Chunk w = serve::ChunkFrameMeta(r.chunks()[i], stream_id);
+  auto d = r.stored_chunk(i);
+  w.set_data(d.data(), d.size());
+  return w;
 }
 
 }  // namespace lf::testing

@@ -13,6 +13,7 @@
 
 #include "common/codec/model_file.h"
 #include "common/util/status.h"
+#include "protocol/lfproto.pb.h"
 
 namespace lf::testing {
 
@@ -71,6 +72,9 @@ class ServerProcess {
   std::mutex mu_;        // guards status_ and the reaping of pid_
   int status_ = -1;
 };
+
+// Chunk `i` of `r` as lfserve sends it: its ChunkFrameMeta and stored bytes.
+proto::Chunk WireChunk(const codec::ModelReader& r, uint32_t i, uint32_t stream_id = 1);
 
 // GET http://address/path over a plain socket; the whole response (headers and body).
 StatusOr<std::string> HttpGet(const std::string& address, const std::string& path);

@@ -34,7 +34,7 @@
 #include "common/codec/model_file.h"
 #include "protocol/lfproto.pb.h"
 #include "server/lfserve/view_priority.h"
-#include "tests/server/test_support.h"
+#include "tests/server/server_fixture.h"
 
 namespace lf {
 namespace {
@@ -176,7 +176,7 @@ class RawClient {
   uint64_t consumed_ = 0;
 };
 
-class ViewOrderTest : public ::testing::Test {
+class ViewOrderTest : public testing::LfserveTest {
  protected:
   static void SetUpTestSuite() {
     dir_ = new std::string(testing::MakeTempDir("lfserve-view-"));
@@ -186,13 +186,7 @@ class ViewOrderTest : public ::testing::Test {
     delete model_;
     delete dir_;
   }
-  void Start(std::vector<std::string> extra = {}) {
-    std::vector<std::string> args = {"--models", *dir_};
-    args.insert(args.end(), extra.begin(), extra.end());
-    auto s = testing::ServerProcess::Start(args);
-    ASSERT_TRUE(s.ok()) << s.status().ToString();
-    server_ = std::move(*s);
-  }
+  void Start(std::vector<std::string> extra = {}) { StartServing(*dir_, extra); }
   // Handshake and Subscribe with view `v`; returns the StreamStart.
   void Subscribe(RawClient& c, const proto::View& v) {
     ASSERT_TRUE(c.ok());
@@ -237,7 +231,6 @@ class ViewOrderTest : public ::testing::Test {
 
   static std::string* dir_;
   static testing::SyntheticModel* model_;
-  std::unique_ptr<testing::ServerProcess> server_;
 };
 std::string* ViewOrderTest::dir_ = nullptr;
 testing::SyntheticModel* ViewOrderTest::model_ = nullptr;

@@ -62,7 +62,7 @@ endif()
 # integration test's models). Owned by the viewer part.
 if(TARGET lf_view_models AND TARGET lfbuild)
   add_executable(lfview_decode_test lfview_decode_test.cc)
-  target_link_libraries(lfview_decode_test PRIVATE lf_view_models GTest::gtest_main)
+  target_link_libraries(lfview_decode_test PRIVATE lf_view_models lf_serve_test_support GTest::gtest_main)
   target_compile_definitions(lfview_decode_test PRIVATE LFBUILD_BIN="$<TARGET_FILE:lfbuild>"
     LFVIEW_TEST_MODELS="${CMAKE_CURRENT_BINARY_DIR}/lfview_models")
   add_dependencies(lfview_decode_test lfbuild)

@@ -21,6 +21,7 @@
 #include "common/model/two_sphere.h"
 #include "common/render/render_2sp.h"
 #include "common/util/checksum.h"
+#include "tests/server/test_support.h"
 
 namespace lf::view {
 namespace {
@@ -75,21 +76,7 @@ class DecodeTest : public ::testing::Test {
     return *pm;
   }
 
-  static proto::Chunk Wire(const codec::ModelReader& r, uint32_t i) {
-    const codec::ChunkInfo& c = r.chunks()[i];
-    proto::Chunk w;
-    w.set_stream_id(1);
-    w.set_index(c.index);
-    w.set_level(c.level);
-    w.set_key(c.key);
-    w.set_offset(c.offset);
-    w.set_raw_size(c.raw_size);
-    w.set_crc32c(c.crc32c);
-    w.set_compression(static_cast<uint32_t>(c.compression));
-    auto d = r.stored_chunk(i);
-    w.set_data(d.data(), d.size());
-    return w;
-  }
+  static proto::Chunk Wire(const codec::ModelReader& r, uint32_t i) { return lf::testing::WireChunk(r, i); }
 
   static Camera Cam() {
     Camera c;
