@@ -8,23 +8,10 @@
 
 #include "common/codec/image_codec.h"
 #include "common/codec/vq.h"
+#include "tests/codec/vq_blocks.h"
 
 namespace lf::codec {
 namespace {
-
-std::vector<float> Blocks(size_t n, uint32_t seed) {
-  std::mt19937 rng(seed);
-  std::uniform_real_distribution<float> u(0.f, 1.f), g(-0.1f, 0.1f);
-  std::normal_distribution<float> nz(0.f, 0.02f);
-  std::vector<float> v(n * 48);
-  for (size_t i = 0; i < n; ++i) {
-    float c[3] = {u(rng), u(rng), u(rng)}, gx = g(rng), gy = g(rng);
-    for (int y = 0; y < 4; ++y)
-      for (int x = 0; x < 4; ++x)
-        for (int k = 0; k < 3; ++k) v[i * 48 + (y * 4 + x) * 3 + k] = c[k] + gx * x + gy * y + nz(rng);
-  }
-  return v;
-}
 
 const std::vector<float>& Data() {
   static const std::vector<float> v = Blocks(1 << 20, 11);

@@ -102,6 +102,15 @@ class LfviewTest : public ::testing::Test {
     return std::string(LFVIEW_BIN) + " --connect " + address_ + " " + args;
   }
   static std::string Dir(const std::string& name) { return (dir_ / name).string(); }
+  // lfview ARGS --out OUT --json-log OUT.jsonl must succeed (`what`: what a
+  // failure means) and log frames; *log gets the log's lines.
+  static void ViewInto(const std::string& args, const std::string& out, std::vector<nlohmann::json>* log,
+                       const std::string& what = "") {
+    Result r = Sh(View(args + " --out " + out + " --json-log " + out + ".jsonl"));
+    ASSERT_EQ(r.rc, 0) << what << r.out;
+    *log = ReadLog(out + ".jsonl");
+    ASSERT_FALSE(log->empty()) << out << ".jsonl has no frames";
+  }
 
   static fs::path dir_;
   static std::string address_;
@@ -149,12 +158,9 @@ TEST_F(LfviewTest, ExrAndCpuFallbackAgreeWithGl) {
     std::string gl = Dir(std::string("gl_") + model), cpu = Dir(std::string("cpu_") + model);
     std::string common = std::string("--headless --model ") + model +
                          " --frames 1 --until-complete --depth 9 --width 200 --height 150 --save-every 1000";
-    Result a = Sh(View(common + " --out " + gl + " --json-log " + gl + ".jsonl"));
-    ASSERT_EQ(a.rc, 0) << a.out;
-    Result b = Sh(View(common + " --renderer cpu --exr --out " + cpu + " --json-log " + cpu + ".jsonl"));
-    ASSERT_EQ(b.rc, 0) << b.out;
-    auto la = ReadLog(gl + ".jsonl"), lb = ReadLog(cpu + ".jsonl");
-    ASSERT_FALSE(lb.empty());
+    std::vector<nlohmann::json> la, lb;
+    ASSERT_NO_FATAL_FAILURE(ViewInto(common, gl, &la));
+    ASSERT_NO_FATAL_FAILURE(ViewInto(common + " --renderer cpu --exr", cpu, &lb));
     EXPECT_EQ(lb.back()["renderer"], "cpu");
     EXPECT_TRUE(lb.back()["complete"].get<bool>());
     std::string last_a = gl + "/frame_" + std::string(6 - std::to_string(la.size() - 1).size(), '0') +
@@ -184,13 +190,9 @@ TEST_F(LfviewTest, DecodeWorkerGivesTheSynchronousFinalFrame) {
       std::string common = std::string("--headless --model ") + model + " --renderer " + renderer + kernel +
                            " --frames 1 --until-complete --depth 9 --width 160 --height 120 --save-every 1000";
       std::string a = Dir(std::string("dw_async_") + renderer + model), b = Dir(std::string("dw_sync_") + renderer + model);
-      Result ra = Sh(View(common + " --out " + a + " --json-log " + a + ".jsonl"));
-      ASSERT_EQ(ra.rc, 0) << ra.out;
-      Result rb = Sh(View(common + " --sync-decode --out " + b + " --json-log " + b + ".jsonl"));
-      ASSERT_EQ(rb.rc, 0) << rb.out;
-      auto la = ReadLog(a + ".jsonl"), lb = ReadLog(b + ".jsonl");
-      ASSERT_FALSE(la.empty());
-      ASSERT_FALSE(lb.empty());
+      std::vector<nlohmann::json> la, lb;
+      ASSERT_NO_FATAL_FAILURE(ViewInto(common, a, &la));
+      ASSERT_NO_FATAL_FAILURE(ViewInto(common + " --sync-decode", b, &lb));
       EXPECT_TRUE(la.back()["complete"].get<bool>());
       EXPECT_FALSE(la.back()["decoding"].get<bool>());
       EXPECT_TRUE(la.back().contains("update_ms"));
@@ -211,13 +213,9 @@ TEST_F(LfviewTest, SppKernelsDrawnByTheGpuMatchTheCpuRenderer) {
     std::string gl = Dir(std::string("gk_") + kernel), cpu = Dir(std::string("ck_") + kernel);
     std::string common = std::string("--headless --model tp --kernel ") + kernel +
                          " --frames 1 --until-complete --depth 9 --width 240 --height 180 --save-every 1000 --exr";
-    Result a = Sh(View(common + " --renderer gl --out " + gl + " --json-log " + gl + ".jsonl"));
-    ASSERT_EQ(a.rc, 0) << "EGL must work here (Mesa surfaceless): " << a.out;
-    Result b = Sh(View(common + " --renderer cpu --out " + cpu + " --json-log " + cpu + ".jsonl"));
-    ASSERT_EQ(b.rc, 0) << b.out;
-    auto la = ReadLog(gl + ".jsonl"), lb = ReadLog(cpu + ".jsonl");
-    ASSERT_FALSE(la.empty());
-    ASSERT_FALSE(lb.empty());
+    std::vector<nlohmann::json> la, lb;
+    ASSERT_NO_FATAL_FAILURE(ViewInto(common + " --renderer gl", gl, &la, "EGL must work here (Mesa surfaceless): "));
+    ASSERT_NO_FATAL_FAILURE(ViewInto(common + " --renderer cpu", cpu, &lb));
     EXPECT_EQ(la.back()["renderer"], "gl-egl") << kernel;
     EXPECT_EQ(la.back()["path"], "gpu-triangles") << kernel;
     EXPECT_EQ(la.back()["kernel"], kernel);
@@ -250,13 +248,9 @@ TEST_F(LfviewTest, SppDepthCorrectionDrawnByTheGpuMatchesTheCpuRenderer) {
     std::string gl = Dir(std::string("gdc_") + kernel), cpu = Dir(std::string("cdc_") + kernel);
     std::string common = std::string("--headless --model tp --depth-correction --kernel ") + kernel +
                          " --frames 1 --until-complete --depth 9 --width 640 --height 480 --save-every 1000 --exr";
-    Result a = Sh(View(common + " --renderer gl --out " + gl + " --json-log " + gl + ".jsonl"));
-    ASSERT_EQ(a.rc, 0) << "EGL must work here (Mesa surfaceless): " << a.out;
-    Result b = Sh(View(common + " --renderer cpu --out " + cpu + " --json-log " + cpu + ".jsonl"));
-    ASSERT_EQ(b.rc, 0) << b.out;
-    auto la = ReadLog(gl + ".jsonl"), lb = ReadLog(cpu + ".jsonl");
-    ASSERT_FALSE(la.empty());
-    ASSERT_FALSE(lb.empty());
+    std::vector<nlohmann::json> la, lb;
+    ASSERT_NO_FATAL_FAILURE(ViewInto(common + " --renderer gl", gl, &la, "EGL must work here (Mesa surfaceless): "));
+    ASSERT_NO_FATAL_FAILURE(ViewInto(common + " --renderer cpu", cpu, &lb));
     EXPECT_EQ(la.back()["path"], "gpu-triangles") << kernel;
     EXPECT_TRUE(la.back()["depth_correct"].get<bool>()) << kernel;
     EXPECT_TRUE(lb.back()["depth_correct"].get<bool>()) << kernel;
