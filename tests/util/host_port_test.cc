@@ -19,34 +19,25 @@ Split SplitOf(const std::string& address) {
   return s;
 }
 
+// `address` splits into `host` and `port`.
+void ExpectSplit(const std::string& address, const std::string& host, uint16_t port) {
+  Split s = SplitOf(address);
+  ASSERT_TRUE(s.status.ok()) << address << ": " << s.status.ToString();
+  EXPECT_EQ(s.host, host) << address;
+  EXPECT_EQ(s.port, port) << address;
+}
+
 TEST(SplitHostPort, NamesAndIpv4) {
-  Split s = SplitOf("127.0.0.1:7878");
-  ASSERT_TRUE(s.status.ok()) << s.status.ToString();
-  EXPECT_EQ(s.host, "127.0.0.1");
-  EXPECT_EQ(s.port, 7878);
-  s = SplitOf("lf.example.org:65535");
-  ASSERT_TRUE(s.status.ok()) << s.status.ToString();
-  EXPECT_EQ(s.host, "lf.example.org");
-  EXPECT_EQ(s.port, 65535);
-  s = SplitOf("localhost:0");  // a listener's "any free port"
-  ASSERT_TRUE(s.status.ok()) << s.status.ToString();
-  EXPECT_EQ(s.port, 0);
+  ExpectSplit("127.0.0.1:7878", "127.0.0.1", 7878);
+  ExpectSplit("lf.example.org:65535", "lf.example.org", 65535);
+  ExpectSplit("localhost:0", "localhost", 0);  // a listener's "any free port"
 }
 
 TEST(SplitHostPort, Ipv6) {
-  Split s = SplitOf("[::1]:7878");
-  ASSERT_TRUE(s.status.ok()) << s.status.ToString();
-  EXPECT_EQ(s.host, "::1");
-  EXPECT_EQ(s.port, 7878);
-  s = SplitOf("[fe80::1%eth0]:1");
-  ASSERT_TRUE(s.status.ok()) << s.status.ToString();
-  EXPECT_EQ(s.host, "fe80::1%eth0");
-  EXPECT_EQ(s.port, 1);
+  ExpectSplit("[::1]:7878", "::1", 7878);
+  ExpectSplit("[fe80::1%eth0]:1", "fe80::1%eth0", 1);
   // Without brackets the last colon separates the port.
-  s = SplitOf("::1:7878");
-  ASSERT_TRUE(s.status.ok()) << s.status.ToString();
-  EXPECT_EQ(s.host, "::1");
-  EXPECT_EQ(s.port, 7878);
+  ExpectSplit("::1:7878", "::1", 7878);
 }
 
 TEST(SplitHostPort, ErrorsQuoteTheAddress) {

@@ -15,6 +15,7 @@
 #include <condition_variable>
 #include <cstring>
 
+#include "common/util/host_port.h"
 #include "server/lftool/session/subprocess.h"
 
 namespace lf::tool {
@@ -24,14 +25,6 @@ using Clock = std::chrono::steady_clock;
 
 int64_t NowNs() {
   return std::chrono::duration_cast<std::chrono::nanoseconds>(Clock::now().time_since_epoch()).count();
-}
-
-StatusOr<std::pair<std::string, int>> SplitHostPort(const std::string& a) {
-  size_t c = a.rfind(':');
-  if (c == std::string::npos || c == 0 || c + 1 == a.size()) return Status::InvalidArgument("bad address '" + a + "'");
-  int port = std::atoi(a.c_str() + c + 1);
-  if (port <= 0 || port > 65535) return Status::InvalidArgument("bad port in '" + a + "'");
-  return std::make_pair(a.substr(0, c), port);
 }
 
 // ---- netns + tc tbf ------------------------------------------------------------
@@ -231,9 +224,10 @@ StatusOr<std::unique_ptr<ShapedLink>> MakeRelayLink(const BandwidthTrace& trace)
 Status PacedRelay::Start(const std::string& upstream, const BandwidthTrace& trace) {
   Stop();
   stop_ = false;
-  LF_ASSIGN_OR_RETURN(auto hp, SplitHostPort(upstream));
-  upstream_host_ = hp.first;
-  upstream_port_ = hp.second;
+  uint16_t port = 0;
+  LF_RETURN_IF_ERROR(lf::SplitHostPort(upstream, &upstream_host_, &port));
+  if (port == 0) return Status::InvalidArgument("address '" + upstream + "' has no port to connect to");
+  upstream_port_ = port;
   trace_ = trace;
   listen_fd_ = ::socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC, 0);
   if (listen_fd_ < 0) return Status::IOError(std::string("relay socket: ") + std::strerror(errno));
