@@ -49,12 +49,8 @@ std::vector<lf::fuzz::Bytes> lf::fuzz::Seeds() {
         for (size_t i = 0; i < img.size(); ++i) img[i] = static_cast<uint8_t>(100 + (i * 13) % 60);
         for (size_t i = 0; mk && i < mask.size(); ++i)
           if (!mask[i]) img[3 * i] = img[3 * i + 1] = img[3 * i + 2] = 0;
-        Bytes b;
-        PutU8(&b, static_cast<uint8_t>(w));
-        PutU8(&b, static_cast<uint8_t>(h));
-        PutU8(&b, mk);
-        PutBytes(&b, *EncodeAv1Image(img.data(), mk ? mask.data() : nullptr, w, h, 30, 8, c420));
-        seeds.push_back(b);
+        seeds.push_back(HeadedSeed({static_cast<uint8_t>(w), static_cast<uint8_t>(h), mk},
+                                   *EncodeAv1Image(img.data(), mk ? mask.data() : nullptr, w, h, 30, 8, c420)));
       }
   return seeds;
 }

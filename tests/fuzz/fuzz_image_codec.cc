@@ -129,13 +129,8 @@ std::vector<lf::fuzz::Bytes> lf::fuzz::Seeds() {
   using namespace lf::codec;
   std::vector<Bytes> seeds;
   auto add = [&](uint8_t which, uint32_t w, uint32_t h, uint32_t ch, const std::vector<uint8_t>& blob) {
-    Bytes b;
-    PutU8(&b, which);
-    PutU8(&b, static_cast<uint8_t>(w));
-    PutU8(&b, static_cast<uint8_t>(h));
-    PutU8(&b, static_cast<uint8_t>(ch));
-    PutBytes(&b, blob);
-    seeds.push_back(b);
+    seeds.push_back(
+        HeadedSeed({which, static_cast<uint8_t>(w), static_cast<uint8_t>(h), static_cast<uint8_t>(ch)}, blob));
   };
   for (auto [w, h, ch] : {std::array<uint32_t, 3>{8, 8, 3}, {5, 3, 1}, {16, 2, 4}, {1, 1, 2}}) {
     std::vector<uint8_t> img = Pattern(size_t{w} * h * ch, 1);

@@ -56,13 +56,7 @@ std::vector<lf::fuzz::Bytes> lf::fuzz::Seeds() {
   using namespace lf::codec;
   std::vector<Bytes> seeds;
   auto add = [&](uint8_t which, uint32_t w, uint32_t h, uint8_t mask, const std::vector<uint8_t>& blob) {
-    Bytes b;
-    PutU8(&b, which);
-    PutU8(&b, static_cast<uint8_t>(w));
-    PutU8(&b, static_cast<uint8_t>(h));
-    PutU8(&b, mask);
-    PutBytes(&b, blob);
-    seeds.push_back(b);
+    seeds.push_back(HeadedSeed({which, static_cast<uint8_t>(w), static_cast<uint8_t>(h), mask}, blob));
   };
   for (auto [w, h] : {std::array<uint32_t, 2>{16, 16}, {7, 3}}) {
     for (uint8_t mk : {0, 1}) {

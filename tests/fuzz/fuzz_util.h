@@ -15,6 +15,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <initializer_list>
 #include <span>
 #include <string>
 #include <vector>
@@ -86,6 +87,14 @@ inline void PutBlob(Bytes* b, std::span<const uint8_t> s) {
 inline void PutBlob(Bytes* b, const std::string& s) {
   PutU32(b, static_cast<uint32_t>(s.size()));
   PutBytes(b, s);
+}
+// A seed of the image coders' targets: a few leading bytes (which coder, the
+// size, a channel count or mask flag: as the target reads them with U8) and
+// then the coded blob.
+inline Bytes HeadedSeed(std::initializer_list<uint8_t> head, std::span<const uint8_t> blob) {
+  Bytes b(head);
+  PutBytes(&b, blob);
+  return b;
 }
 inline Bytes ToBytes(const std::string& s) { return Bytes(s.begin(), s.end()); }
 inline std::span<const uint8_t> AsSpan(const std::string& s) {
