@@ -22,6 +22,15 @@ constexpr int GF = Locator::kFastCellsPerOctantAxis;
 // Float fast path error bound (see locator.h): |computed float dot - exact
 // u.n| <= 4.2e-7 for unit u, n; decisions need |dot| > kFastBound.
 constexpr float kFastBound = 1e-6f;
+// The same for a direction first rotated in float into face 0's frame (the
+// AVX-512 kernel's symmetric descent, see sym_): the float matrix is within
+// 1.1e-7 of R_f^T (entries rounded), the rotated components add <= 1.8e-7
+// each (3-term float dot, |row| = |u| = 1), so the rotated direction is
+// within 1.2e-7 + 1.1e-7 + 3.1e-7 = 5.4e-7 of R_f^T u; with the float
+// normal (1.2e-7), the dot's rounding (1.8e-7) and the checked deviation of
+// f's planes from the rotated face-0 planes (1e-9), |computed - exact|
+// <= 8.5e-7: decisions need |dot| > 2e-6.
+constexpr float kRotBound = 2e-6f;
 // A fast cell's start patch contains all 8 cell corners with this margin
 // (unit dot products), so it robustly contains every direction of the cell.
 constexpr double kCellMargin = 2e-6;
@@ -161,6 +170,44 @@ Locator::Locator(Generator g, int max_level) : g_(g), max_level_(max_level) {
 
 void Locator::BuildFast() {
   fast_levels_ = std::min(max_level_, kFastLevels);
+  CentreNormals centre_d;
+  std::array<glm::dvec3, 3 * kMaxTopFaces> own_top;
+  BuildFastPlanes(&centre_d, &own_top);
+  BuildFastRows();
+  BuildFastCells(centre_d, own_top);
+  BuildFastSymmetry(centre_d);
+}
+
+void Locator::BuildFastSymmetry(const CentreNormals& centre_d) {
+  const int faces = TopFaces(g_);
+  const Corners& c0 = TopCorners(g_, 0);
+  const glm::dmat3 inv0 = glm::inverse(glm::dmat3(c0[0], c0[1], c0[2]));
+  rot_.assign(9 * static_cast<size_t>(faces) + 16, 0.0f);  // +16: slack for vector loads
+  sym_ = fast_levels_ > 0;
+  for (int f = 0; f < faces && sym_; ++f) {
+    const Corners& c = TopCorners(g_, f);
+    const glm::dmat3 r = glm::dmat3(c[0], c[1], c[2]) * inv0;
+    const glm::dmat3 e = glm::transpose(r) * r;
+    for (int i = 0; i < 3; ++i)
+      for (int j = 0; j < 3; ++j) {
+        sym_ &= std::abs(e[i][j] - (i == j ? 1.0 : 0.0)) < 1e-12;
+        rot_[9 * f + 3 * i + j] = static_cast<float>(r[i][j]);
+      }
+    sym_ &= glm::determinant(r) > 0;
+    for (int k = 0; k < fast_levels_ && sym_; ++k) {
+      const size_t per_face = size_t{1} << (2 * k);
+      for (size_t i = 0; i < per_face && sym_; ++i)
+        for (int pl = 0; pl < 3; ++pl) {
+          const glm::dvec3 d = r * centre_d[k][i][pl] - centre_d[k][f * per_face + i][pl];
+          sym_ &= glm::dot(d, d) < 1e-18;
+        }
+    }
+  }
+}
+
+// The float plane tables (centre planes, then own planes, per level) and
+// their double originals for the cell construction.
+void Locator::BuildFastPlanes(CentreNormals* centre_d_out, std::array<glm::dvec3, 3 * kMaxTopFaces>* own_top_out) {
   const int faces = TopFaces(g_);
   const int own_levels = std::max(fast_levels_, 1);  // own_[0]: top faces, always
   size_t total = 0;
@@ -172,9 +219,9 @@ void Locator::BuildFast() {
     t->y[k] = static_cast<float>(n.y);
     t->z[k] = static_cast<float>(n.z);
   };
-  // Double unit normals of the centre planes, for the cell construction.
-  std::vector<std::vector<std::array<glm::dvec3, 3>>> centre_d(fast_levels_);
-  std::array<glm::dvec3, 3 * kMaxTopFaces> own_top;
+  CentreNormals& centre_d = *centre_d_out;
+  centre_d.assign(fast_levels_, {});
+  std::array<glm::dvec3, 3 * kMaxTopFaces>& own_top = *own_top_out;
   std::vector<Corners> level_corners(faces);
   for (int f = 0; f < faces; ++f) level_corners[f] = TopCorners(g_, f);
   FPlanes* next_table = fast_tables_.data();
@@ -206,7 +253,9 @@ void Locator::BuildFast() {
     }
     level_corners = std::move(next);
   }
+}
 
+void Locator::BuildFastRows() {
   // Fine cell grid, one octant's addressing (cells meeting the shell
   // 1 +- 1e-5, so approximately normalised directions find a cell).
   const double h = 1.0 / GF;
@@ -227,6 +276,11 @@ void Locator::BuildFast() {
       }
     }
   fast_cells_per_octant_ = count;
+}
+
+void Locator::BuildFastCells(const CentreNormals& centre_d, const std::array<glm::dvec3, 3 * kMaxTopFaces>& own_top) {
+  const int faces = TopFaces(g_);
+  const int count = fast_cells_per_octant_;
   fast_cells_.assign(static_cast<size_t>(count) * 8, 0);
   // Per cell: the deepest patch (level <= fast_levels_) holding all 8 corners
   // with margin kCellMargin; else the top faces not excluded by one plane.
@@ -406,10 +460,14 @@ void Locator::LocateBatch(const glm::dvec3* p, size_t n, int level, PatchId* out
     return;
   }
   const BatchPath k = ResolveBatchPath(path);
+  if (k == BatchPath::kAvx512) {
+    for (size_t b = 0; b < n; b += kAvx512Block)
+      LocateBlockAvx512(p + b, static_cast<int>(std::min<size_t>(kAvx512Block, n - b)), level, out + b);
+    return;
+  }
   for (size_t b = 0; b < n; b += kBatchBlock) {
     const int m = static_cast<int>(std::min<size_t>(kBatchBlock, n - b));
-    if (k == BatchPath::kAvx512) LocateBlockAvx512(p + b, m, level, out + b);
-    else LocateBlock(p + b, m, level, out + b, k == BatchPath::kAvx2);
+    LocateBlock(p + b, m, level, out + b, k == BatchPath::kAvx2);
   }
 }
 
@@ -599,27 +657,37 @@ __attribute__((target("avx2,fma"))) void Locator::DescendLanesAvx2(const float* 
 // _mm512_undefined_* placeholders (a false positive).
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+// The AVX-512 kernel's block: float directions and lane masks, then the
+// answers (dense index at the query level, -1: undecided, left to Locate)
+// and the queue of lanes still above the query level (+16: slack for full
+// vector loads and stores at the queue's end).
+struct Locator::Avx512Lanes {
+  static constexpr int kGroups = kAvx512Block / 16;
+  alignas(64) float ux[kAvx512Block], uy[kAvx512Block], uz[kAvx512Block];
+  alignas(64) int32_t dense[kAvx512Block];
+  __mmask16 okm[kGroups];
+  int queued = 0;
+  alignas(64) int32_t qi[kAvx512Block + 16], qk[kAvx512Block + 16], qd[kAvx512Block + 16];
+  alignas(64) float qx[kAvx512Block + 16], qy[kAvx512Block + 16], qz[kAvx512Block + 16];
+};
+
 __attribute__((target("avx512f,avx2,fma"))) void Locator::LocateBlockAvx512(const glm::dvec3* p, int n, int level,
                                                                              PatchId* out) const {
-  // Lanes of 16; a block is up to 4 groups, each pass runs over all groups
-  // so the groups' gathers (independent cache misses) are in flight together.
-  alignas(64) float ux[kBatchBlock], uy[kBatchBlock], uz[kBatchBlock];
-  alignas(64) int32_t start[kBatchBlock];
-  alignas(64) uint32_t dense[kBatchBlock];
-  alignas(64) uint32_t entry[kBatchBlock];
-  uint8_t ok[kBatchBlock];
+  Avx512Lanes b;
+  Avx512Directions(p, n, &b);
+  Avx512Cells(n, level, &b);
+  Avx512Descend(level, &b);
+  uint8_t ok[kAvx512Block];
+  for (int i = 0; i < n; ++i) ok[i] = b.dense[i] >= 0;
+  FinishBlock(p, n, level, reinterpret_cast<const uint32_t*>(b.dense), ok, out);
+}
+
+// Pass 1: directions, the arithmetic of FastPrepareImpl (double
+// normalisation, rounded to float), 8 points per step: 24 doubles in three
+// loads, de-interleaved by two-source permutes. okm: lanes with a direction.
+__attribute__((target("avx512f,avx2,fma"))) void Locator::Avx512Directions(const glm::dvec3* p, int n,
+                                                                            Avx512Lanes* b) {
   const int groups = (n + 15) / 16;
-  __mmask16 okm[kBatchBlock / 16], cand[kBatchBlock / 16];
-  // Software prefetch only for the tables that do not stay in L2 (its cost,
-  // a scalar loop over the lanes, exceeds the gain for the small ones).
-  bool big[kFastLevels + 1];
-  for (int k = 0; k <= kFastLevels; ++k)
-    big[k] = (static_cast<size_t>(TopFaces(g_)) << (2 * k)) * sizeof(FPlanes) > kPrefetchBytes;
-  const bool big_cells = fast_cells_.size() * sizeof(uint32_t) > kPrefetchBytes;
-  const __m512i vlevel = _mm512_set1_epi32(level);
-  // Pass 1a: directions, the arithmetic of FastPrepareImpl (double
-  // normalisation, rounded to float), 8 points per step: 24 doubles in three
-  // loads, de-interleaved by two-source permutes.
   const __m512i ix1 = _mm512_setr_epi64(0, 3, 6, 9, 12, 15, 0, 0), ix2 = _mm512_setr_epi64(0, 1, 2, 3, 4, 5, 10, 13);
   const __m512i iy1 = _mm512_setr_epi64(1, 4, 7, 10, 13, 0, 0, 0), iy2 = _mm512_setr_epi64(0, 1, 2, 3, 4, 8, 11, 14);
   const __m512i iz1 = _mm512_setr_epi64(2, 5, 8, 11, 14, 0, 0, 0), iz2 = _mm512_setr_epi64(0, 1, 2, 3, 4, 9, 12, 15);
@@ -635,161 +703,251 @@ __attribute__((target("avx512f,avx2,fma"))) void Locator::LocateBlockAvx512(cons
       std::memcpy(tmp, &p[8 * g].x, sizeof(double) * 3 * cnt);
       src = tmp;
     }
-    const __m512d a = _mm512_loadu_pd(src), b = _mm512_loadu_pd(src + 8), c = _mm512_loadu_pd(src + 16);
-    const __m512d x = _mm512_permutex2var_pd(_mm512_permutex2var_pd(a, ix1, b), ix2, c);
-    const __m512d y = _mm512_permutex2var_pd(_mm512_permutex2var_pd(a, iy1, b), iy2, c);
-    const __m512d z = _mm512_permutex2var_pd(_mm512_permutex2var_pd(a, iz1, b), iz2, c);
+    const __m512d a = _mm512_loadu_pd(src), bb = _mm512_loadu_pd(src + 8), c = _mm512_loadu_pd(src + 16);
+    const __m512d x = _mm512_permutex2var_pd(_mm512_permutex2var_pd(a, ix1, bb), ix2, c);
+    const __m512d y = _mm512_permutex2var_pd(_mm512_permutex2var_pd(a, iy1, bb), iy2, c);
+    const __m512d z = _mm512_permutex2var_pd(_mm512_permutex2var_pd(a, iz1, bb), iz2, c);
     const __m512d n2 = _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(x, x), _mm512_mul_pd(y, y)), _mm512_mul_pd(z, z));
     const __mmask8 v = _mm512_cmp_pd_mask(n2, _mm512_set1_pd(1e-200), _CMP_GE_OQ) &
                        _mm512_cmp_pd_mask(n2, _mm512_set1_pd(1e200), _CMP_LE_OQ) &
                        static_cast<__mmask8>((1u << cnt) - 1);
     const __m512d s = _mm512_div_pd(_mm512_set1_pd(1.0), _mm512_sqrt_pd(n2));
-    _mm256_store_ps(ux + 8 * g, _mm512_cvtpd_ps(_mm512_maskz_mul_pd(v, x, s)));
-    _mm256_store_ps(uy + 8 * g, _mm512_cvtpd_ps(_mm512_maskz_mul_pd(v, y, s)));
-    _mm256_store_ps(uz + 8 * g, _mm512_cvtpd_ps(_mm512_maskz_mul_pd(v, z, s)));
-    if (g & 1) okm[g / 2] = static_cast<__mmask16>(okm[g / 2] | (v << 8));
-    else okm[g / 2] = v;
+    _mm256_store_ps(b->ux + 8 * g, _mm512_cvtpd_ps(_mm512_maskz_mul_pd(v, x, s)));
+    _mm256_store_ps(b->uy + 8 * g, _mm512_cvtpd_ps(_mm512_maskz_mul_pd(v, y, s)));
+    _mm256_store_ps(b->uz + 8 * g, _mm512_cvtpd_ps(_mm512_maskz_mul_pd(v, z, s)));
+    if (g & 1) b->okm[g / 2] = static_cast<__mmask16>(b->okm[g / 2] | (v << 8));
+    else b->okm[g / 2] = v;
   }
-  // Pass 1b: fine-grid rows (gathered), then cells (gathered), then the
-  // start entries decoded.
+}
+
+// Pass 2: fine-grid rows (gathered), cells (gathered), the start entries
+// decoded: a lane whose start is the query level is answered, one above it
+// is queued for the descent, a candidate-face lane takes the listed top
+// face robustly containing it (scalar, rare) and is queued at level 0.
+__attribute__((target("avx512f,avx2,fma"))) void Locator::Avx512Cells(int n, int level, Avx512Lanes* b) const {
+  const int groups = (n + 15) / 16;
+  const bool big_cells = fast_cells_.size() * sizeof(uint32_t) > kPrefetchBytes;
+  const __m512i vlevel = _mm512_set1_epi32(level);
   const __m512 vgf = _mm512_set1_ps(static_cast<float>(GF));
   const __m512i abs_i = _mm512_set1_epi32(0x7FFFFFFF);
-  __m512i zc[kBatchBlock / 16], rowv[kBatchBlock / 16];
-  for (int g = 0; g < groups; ++g) {
-    const __m512 ax = _mm512_mul_ps(_mm512_castsi512_ps(_mm512_and_si512(_mm512_castps_si512(_mm512_load_ps(ux + 16 * g)), abs_i)), vgf);
-    const __m512 ay = _mm512_mul_ps(_mm512_castsi512_ps(_mm512_and_si512(_mm512_castps_si512(_mm512_load_ps(uy + 16 * g)), abs_i)), vgf);
-    const __m512 az = _mm512_mul_ps(_mm512_castsi512_ps(_mm512_and_si512(_mm512_castps_si512(_mm512_load_ps(uz + 16 * g)), abs_i)), vgf);
-    okm[g] &= _mm512_cmp_ps_mask(ax, vgf, _CMP_LT_OQ) & _mm512_cmp_ps_mask(ay, vgf, _CMP_LT_OQ) &
-              _mm512_cmp_ps_mask(az, vgf, _CMP_LT_OQ);
-    rowv[g] = _mm512_add_epi32(_mm512_mullo_epi32(_mm512_cvttps_epi32(ax), _mm512_set1_epi32(GF)), _mm512_cvttps_epi32(ay));
-    zc[g] = _mm512_cvttps_epi32(az);
-  }
   const int* rows = reinterpret_cast<const int*>(fast_rows_.data());
   static_assert(sizeof(FastRow) == 8, "FastRow gathered as two 32-bit words");
   const __m512i vcpo = _mm512_set1_epi32(fast_cells_per_octant_);
-  __m512i cellv[kBatchBlock / 16];
+  __m512i cellv[Avx512Lanes::kGroups];
   for (int g = 0; g < groups; ++g) {
-    const __m512i st = _mm512_mask_i32gather_epi32(_mm512_setzero_si512(), okm[g], rowv[g], rows, 8);
-    const __m512i fl = _mm512_mask_i32gather_epi32(_mm512_setzero_si512(), okm[g], rowv[g], rows + 1, 8);
+    const __m512 x = _mm512_load_ps(b->ux + 16 * g), y = _mm512_load_ps(b->uy + 16 * g), z = _mm512_load_ps(b->uz + 16 * g);
+    const __m512 ax = _mm512_mul_ps(_mm512_castsi512_ps(_mm512_and_si512(_mm512_castps_si512(x), abs_i)), vgf);
+    const __m512 ay = _mm512_mul_ps(_mm512_castsi512_ps(_mm512_and_si512(_mm512_castps_si512(y), abs_i)), vgf);
+    const __m512 az = _mm512_mul_ps(_mm512_castsi512_ps(_mm512_and_si512(_mm512_castps_si512(z), abs_i)), vgf);
+    __mmask16 ok = b->okm[g] & _mm512_cmp_ps_mask(ax, vgf, _CMP_LT_OQ) & _mm512_cmp_ps_mask(ay, vgf, _CMP_LT_OQ) &
+                   _mm512_cmp_ps_mask(az, vgf, _CMP_LT_OQ);
+    const __m512i row = _mm512_add_epi32(_mm512_mullo_epi32(_mm512_cvttps_epi32(ax), _mm512_set1_epi32(GF)),
+                                         _mm512_cvttps_epi32(ay));
+    const __m512i zc = _mm512_cvttps_epi32(az);
+    const __m512i st = _mm512_mask_i32gather_epi32(_mm512_setzero_si512(), ok, row, rows, 8);
+    const __m512i fl = _mm512_mask_i32gather_epi32(_mm512_setzero_si512(), ok, row, rows + 1, 8);
     const __m512i fz = _mm512_srai_epi32(_mm512_slli_epi32(fl, 16), 16), lz = _mm512_srai_epi32(fl, 16);
-    okm[g] &= _mm512_cmp_epi32_mask(zc[g], fz, _MM_CMPINT_NLT) & _mm512_cmp_epi32_mask(zc[g], lz, _MM_CMPINT_LE);
-    const __m512i sx = _mm512_srli_epi32(_mm512_castps_si512(_mm512_load_ps(ux + 16 * g)), 31);
-    const __m512i sy = _mm512_srli_epi32(_mm512_castps_si512(_mm512_load_ps(uy + 16 * g)), 31);
-    const __m512i sz = _mm512_srli_epi32(_mm512_castps_si512(_mm512_load_ps(uz + 16 * g)), 31);
+    ok &= _mm512_cmp_epi32_mask(zc, fz, _MM_CMPINT_NLT) & _mm512_cmp_epi32_mask(zc, lz, _MM_CMPINT_LE);
+    const __m512i sx = _mm512_srli_epi32(_mm512_castps_si512(x), 31);
+    const __m512i sy = _mm512_srli_epi32(_mm512_castps_si512(y), 31);
+    const __m512i sz = _mm512_srli_epi32(_mm512_castps_si512(z), 31);
     const __m512i oct = _mm512_or_si512(sx, _mm512_or_si512(_mm512_slli_epi32(sy, 1), _mm512_slli_epi32(sz, 2)));
-    cellv[g] = _mm512_add_epi32(_mm512_add_epi32(_mm512_mullo_epi32(oct, vcpo), st), _mm512_sub_epi32(zc[g], fz));
-    // The cells' loads start now; the gathers below find them in flight.
-    alignas(64) int32_t ci[16];
-    _mm512_store_si512(ci, cellv[g]);
-    if (big_cells)
-      for (unsigned m = okm[g]; m; m &= m - 1) __builtin_prefetch(&fast_cells_[ci[__builtin_ctz(m)]]);
+    cellv[g] = _mm512_add_epi32(_mm512_add_epi32(_mm512_mullo_epi32(oct, vcpo), st), _mm512_sub_epi32(zc, fz));
+    b->okm[g] = ok;
+    if (big_cells) {  // the cells' loads start now; the gathers below find them in flight
+      alignas(64) int32_t ci[16];
+      _mm512_store_si512(ci, cellv[g]);
+      for (unsigned m = ok; m; m &= m - 1) __builtin_prefetch(&fast_cells_[ci[__builtin_ctz(m)]]);
+    }
   }
   const int* cells = reinterpret_cast<const int*>(fast_cells_.data());
-  int kmin = level;
+  const __m512i iota = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
+  int q = 0;
+  alignas(64) uint32_t entry[kAvx512Block];
+  __mmask16 cand[Avx512Lanes::kGroups];
   for (int g = 0; g < groups; ++g) {
-    const __m512i e = _mm512_mask_i32gather_epi32(_mm512_setzero_si512(), okm[g], cellv[g], cells, 4);
-    cand[g] = _mm512_mask_test_epi32_mask(okm[g], e, _mm512_set1_epi32(static_cast<int>(0x80000000u)));
-    okm[g] &= static_cast<__mmask16>(~cand[g]);
+    const __mmask16 ok = b->okm[g];
+    const __m512i e = _mm512_mask_i32gather_epi32(_mm512_setzero_si512(), ok, cellv[g], cells, 4);
+    _mm512_store_si512(entry + 16 * g, e);
+    cand[g] = _mm512_mask_test_epi32_mask(ok, e, _mm512_set1_epi32(static_cast<int>(0x80000000u)));
     const __m512i k = _mm512_srli_epi32(e, 24);
     const __m512i sh = _mm512_slli_epi32(_mm512_max_epi32(_mm512_sub_epi32(k, vlevel), _mm512_setzero_si512()), 1);
     const __m512i d = _mm512_srlv_epi32(_mm512_and_si512(e, _mm512_set1_epi32(0xFFFFFF)), sh);
-    // Idle lanes start at `level` (no steps).
-    const __m512i kk = _mm512_mask_blend_epi32(okm[g], vlevel, _mm512_min_epi32(k, vlevel));
-    _mm512_store_si512(start + 16 * g, kk);
-    _mm512_store_si512(dense + 16 * g, d);
-    _mm512_store_si512(entry + 16 * g, e);
-    kmin = std::min(kmin, _mm512_reduce_min_epi32(kk));
+    const __m512i kk = _mm512_min_epi32(k, vlevel);
+    const __mmask16 plain = ok & static_cast<__mmask16>(~cand[g]);
+    const __mmask16 done = plain & _mm512_cmp_epi32_mask(kk, vlevel, _MM_CMPINT_EQ);
+    _mm512_store_si512(b->dense + 16 * g, _mm512_mask_mov_epi32(_mm512_set1_epi32(-1), done, d));
+    const __mmask16 go = plain & static_cast<__mmask16>(~done);
+    _mm512_storeu_si512(b->qi + q, _mm512_maskz_compress_epi32(go, _mm512_add_epi32(iota, _mm512_set1_epi32(16 * g))));
+    _mm512_storeu_si512(b->qk + q, _mm512_maskz_compress_epi32(go, kk));
+    _mm512_storeu_si512(b->qd + q, _mm512_maskz_compress_epi32(go, d));
+    _mm512_storeu_ps(b->qx + q, _mm512_maskz_compress_ps(go, _mm512_load_ps(b->ux + 16 * g)));
+    _mm512_storeu_ps(b->qy + q, _mm512_maskz_compress_ps(go, _mm512_load_ps(b->uy + 16 * g)));
+    _mm512_storeu_ps(b->qz + q, _mm512_maskz_compress_ps(go, _mm512_load_ps(b->uz + 16 * g)));
+    q += __builtin_popcount(go);
   }
-  for (int g = 0; g < groups; ++g) {  // the first plane entry of each lane's descent
-    const __mmask16 m = okm[g] & _mm512_cmp_epi32_mask(_mm512_load_si512(start + 16 * g), vlevel, _MM_CMPINT_LT);
-    for (unsigned b = m; b; b &= b - 1) {
-      const int i = 16 * g + __builtin_ctz(b);
-      if (!big[start[i]]) continue;
-      const char* q = reinterpret_cast<const char*>(centre_[start[i]] + dense[i]);
-      __builtin_prefetch(q);
-      __builtin_prefetch(q + sizeof(FPlanes) - 1);
-    }
-  }
-  // Candidate-face cells (rare): the listed top face robustly containing the
-  // point starts the descent at level 0, as in LocateBlock.
   for (int g = 0; g < groups; ++g) {
     for (unsigned m = cand[g]; m; m &= m - 1) {
       const int i = 16 * g + __builtin_ctz(m);
       const uint8_t* f = &fast_faces_[entry[i] & 0xFFFF];
       const int cnt = static_cast<int>((entry[i] >> 16) & 0xFF);
       int j = 0;
-      while (j < cnt && !RobustInside(&own_[0][f[j]].x[0], ux[i], uy[i], uz[i])) ++j;
-      if (j == cnt) continue;
-      // Scalar steps down to the block's other lanes' start (the vector
-      // steps would run mostly masked for these few lanes).
-      uint32_t d = f[j];
-      if (!FastDescend(FastDir{ux[i], uy[i], uz[i]}, 0, &d, kmin)) continue;
-      start[i] = kmin;
-      dense[i] = d;
-      okm[g] = static_cast<__mmask16>(okm[g] | (1u << (i - 16 * g)));
+      while (j < cnt && !RobustInside(&own_[0][f[j]].x[0], b->ux[i], b->uy[i], b->uz[i])) ++j;
+      if (j == cnt) continue;  // undecided: Locate
+      if (level == 0) {
+        b->dense[i] = f[j];
+        continue;
+      }
+      b->qi[q] = i;
+      b->qk[q] = 0;
+      b->qd[q] = f[j];
+      b->qx[q] = b->ux[i];
+      b->qy[q] = b->uy[i];
+      b->qz[q] = b->uz[i];
+      ++q;
     }
   }
-  // Pass 2: the descent, level by level over all groups: 9 gathers of the
-  // lanes' centre-plane entries, the 3 dots (the FMAs of DescendLanesAvx2),
-  // the slot from the sign masks through a 16-entry table, lanes not yet at
-  // their start level masked out.
-  const __m512 bound = _mm512_set1_ps(kFastBound);
-  const __m512i lut = _mm512_setr_epi32(0, 1, 2, 1, 3, 1, 2, 1, 0, 1, 2, 1, 3, 1, 2, 1);
-  const __m512i one = _mm512_set1_epi32(1), two = _mm512_set1_epi32(2), four = _mm512_set1_epi32(4);
-  __m512 vx[kBatchBlock / 16], vy[kBatchBlock / 16], vz[kBatchBlock / 16];
-  __m512i vd[kBatchBlock / 16], vs[kBatchBlock / 16];
-  for (int g = 0; g < groups; ++g) {
-    vx[g] = _mm512_load_ps(ux + 16 * g);
-    vy[g] = _mm512_load_ps(uy + 16 * g);
-    vz[g] = _mm512_load_ps(uz + 16 * g);
-    vd[g] = _mm512_load_si512(dense + 16 * g);
-    vs[g] = _mm512_load_si512(start + 16 * g);
+  b->queued = q;
+  if (!sym_) return;
+  // Symmetric descent: each queued point rotated into face 0's frame by its
+  // top face's R_f^T (the face: the start's dense index >> 2 * level).
+  const float* rot = rot_.data();
+  for (int j = 0; j < q; j += 16) {
+    const __mmask16 m = static_cast<__mmask16>(q - j >= 16 ? 0xFFFFu : (1u << (q - j)) - 1);
+    const __m512i k = _mm512_maskz_loadu_epi32(m, b->qk + j), d = _mm512_maskz_loadu_epi32(m, b->qd + j);
+    const __m512i r9 = _mm512_mullo_epi32(_mm512_srlv_epi32(d, _mm512_slli_epi32(k, 1)), _mm512_set1_epi32(9));
+    const __m512 x = _mm512_loadu_ps(b->qx + j), y = _mm512_loadu_ps(b->qy + j), z = _mm512_loadu_ps(b->qz + j);
+    __m512 out[3];
+    for (int i = 0; i < 3; ++i) {
+      const __m512 r0 = _mm512_mask_i32gather_ps(_mm512_setzero_ps(), m, r9, rot + 3 * i, 4);
+      const __m512 r1 = _mm512_mask_i32gather_ps(_mm512_setzero_ps(), m, r9, rot + 3 * i + 1, 4);
+      const __m512 r2 = _mm512_mask_i32gather_ps(_mm512_setzero_ps(), m, r9, rot + 3 * i + 2, 4);
+      out[i] = _mm512_fmadd_ps(z, r2, _mm512_fmadd_ps(y, r1, _mm512_mul_ps(x, r0)));
+    }
+    _mm512_storeu_ps(b->qx + j, out[0]);
+    _mm512_storeu_ps(b->qy + j, out[1]);
+    _mm512_storeu_ps(b->qz + j, out[2]);
   }
-  for (int k = kmin; k < level; ++k) {
-    const float* t = &centre_[k]->x[0];
-    const __m512i vk = _mm512_set1_epi32(k);
-    for (int g = 0; g < groups; ++g) {
-      const __mmask16 m = okm[g] & _mm512_cmp_epi32_mask(vs[g], vk, _MM_CMPINT_LE);
+}
+
+// Pass 3: the descent. Each lane carries its own point, level and dense
+// index; a step gathers the lane's centre-plane entry (9 floats at
+// 9 * (table offset of its level + dense)), takes the 3 dots (one multiply,
+// two FMAs), the slot from the sign mask through a 16-entry permute and
+// drops lanes within the float bound. A lane that reaches the query level
+// (or fails) writes its answer (scatter) and takes the next queued point
+// (expand), so the gathers run with full lanes until the queue drains.
+// Four streams of 16 lanes are interleaved so their gathers overlap.
+__attribute__((target("avx512f,avx2,fma"))) void Locator::Avx512Descend(int level, Avx512Lanes* b) const {
+  constexpr int kStreams = 4;
+  const int queued = b->queued;
+  if (queued == 0) return;
+  const float* base = &fast_tables_[0].x[0];
+  alignas(64) int32_t off[16] = {};
+  int first_big = level;  // levels >= first_big have tables beyond L2: prefetched
+  for (int k = 0; k < fast_levels_; ++k) {
+    off[k] = static_cast<int32_t>(centre_[k] - fast_tables_.data());
+    if (first_big == level && k < level &&
+        (static_cast<size_t>(TopFaces(g_)) << (2 * k)) * sizeof(FPlanes) > kPrefetchBytes)
+      first_big = k;
+  }
+  // Symmetric descent: every lane reads face 0's entries (the index below
+  // the face bits); those tables stay in L2, so nothing is prefetched.
+  alignas(64) int32_t low[16];
+  for (int k = 0; k < 16; ++k) low[k] = sym_ ? static_cast<int32_t>((1u << (2 * std::min(k, 15))) - 1) : -1;
+  if (sym_) first_big = level;
+  const __m512i offv = _mm512_load_si512(off), lowv = _mm512_load_si512(low);
+  const __m512i vlevel = _mm512_set1_epi32(level), vbig = _mm512_set1_epi32(first_big);
+  const __m512i nine = _mm512_set1_epi32(9), one = _mm512_set1_epi32(1), two = _mm512_set1_epi32(2),
+                four = _mm512_set1_epi32(4), minus1 = _mm512_set1_epi32(-1);
+  const __m512i abs_i = _mm512_set1_epi32(0x7FFFFFFF);
+  const __m512 bound = _mm512_set1_ps(sym_ ? kRotBound : kFastBound), zero = _mm512_setzero_ps();
+  const __m512i lut = _mm512_setr_epi32(0, 1, 2, 1, 3, 1, 2, 1, 0, 1, 2, 1, 3, 1, 2, 1);
+  __m512 vx[kStreams], vy[kStreams], vz[kStreams];
+  __m512i vk[kStreams], vd[kStreams], vi[kStreams];
+  __mmask16 act[kStreams];
+  int head = 0;
+  // Fills the free lanes `freem` of stream s from the queue; returns the
+  // lanes filled.
+#define LF_REFILL(s, freem, filled)                                                     \
+  do {                                                                                  \
+    const int rem = queued - head;                                                      \
+    unsigned fill = (freem) & 0xFFFFu;                                                  \
+    if (rem <= 0) fill = 0;                                                             \
+    while (__builtin_popcount(fill) > rem) fill &= ~(1u << (31 - __builtin_clz(fill))); \
+    const __mmask16 f = static_cast<__mmask16>(fill);                                   \
+    if (f) {                                                                            \
+      vx[s] = _mm512_mask_expand_ps(vx[s], f, _mm512_loadu_ps(b->qx + head));           \
+      vy[s] = _mm512_mask_expand_ps(vy[s], f, _mm512_loadu_ps(b->qy + head));           \
+      vz[s] = _mm512_mask_expand_ps(vz[s], f, _mm512_loadu_ps(b->qz + head));           \
+      vk[s] = _mm512_mask_expand_epi32(vk[s], f, _mm512_loadu_si512(b->qk + head));     \
+      vd[s] = _mm512_mask_expand_epi32(vd[s], f, _mm512_loadu_si512(b->qd + head));     \
+      vi[s] = _mm512_mask_expand_epi32(vi[s], f, _mm512_loadu_si512(b->qi + head));     \
+      head += __builtin_popcount(fill);                                                 \
+    }                                                                                   \
+    filled = f;                                                                         \
+  } while (0)
+  for (int s = 0; s < kStreams; ++s) {
+    vx[s] = vy[s] = vz[s] = zero;
+    vk[s] = vd[s] = vi[s] = _mm512_setzero_si512();
+    LF_REFILL(s, 0xFFFFu, act[s]);
+  }
+  for (bool any = true; any;) {
+    any = false;
+    for (int s = 0; s < kStreams; ++s) {
+      const __mmask16 m = act[s];
       if (!m) continue;
-      const __m512i idx = _mm512_add_epi32(_mm512_slli_epi32(vd[g], 3), vd[g]);  // 9 floats an entry
-      const __m512 z0 = _mm512_setzero_ps();
-#define LF_GAT(j) _mm512_mask_i32gather_ps(z0, m, idx, t + (j), 4)
-      const __m512 d0 = _mm512_fmadd_ps(vz[g], LF_GAT(6), _mm512_fmadd_ps(vy[g], LF_GAT(3), _mm512_mul_ps(vx[g], LF_GAT(0))));
-      const __m512 d1 = _mm512_fmadd_ps(vz[g], LF_GAT(7), _mm512_fmadd_ps(vy[g], LF_GAT(4), _mm512_mul_ps(vx[g], LF_GAT(1))));
-      const __m512 d2 = _mm512_fmadd_ps(vz[g], LF_GAT(8), _mm512_fmadd_ps(vy[g], LF_GAT(5), _mm512_mul_ps(vx[g], LF_GAT(2))));
+      const __m512i idx = _mm512_mullo_epi32(
+          _mm512_add_epi32(_mm512_permutexvar_epi32(vk[s], offv),
+                           _mm512_and_si512(vd[s], _mm512_permutexvar_epi32(vk[s], lowv))),
+          nine);
+#define LF_GAT(j) _mm512_mask_i32gather_ps(zero, m, idx, base + (j), 4)
+      const __m512 d0 = _mm512_fmadd_ps(vz[s], LF_GAT(6), _mm512_fmadd_ps(vy[s], LF_GAT(3), _mm512_mul_ps(vx[s], LF_GAT(0))));
+      const __m512 d1 = _mm512_fmadd_ps(vz[s], LF_GAT(7), _mm512_fmadd_ps(vy[s], LF_GAT(4), _mm512_mul_ps(vx[s], LF_GAT(1))));
+      const __m512 d2 = _mm512_fmadd_ps(vz[s], LF_GAT(8), _mm512_fmadd_ps(vy[s], LF_GAT(5), _mm512_mul_ps(vx[s], LF_GAT(2))));
 #undef LF_GAT
 #define LF_NEAR(d) \
   _mm512_cmp_ps_mask(_mm512_castsi512_ps(_mm512_and_si512(_mm512_castps_si512(d), abs_i)), bound, _CMP_LE_OQ)
-      okm[g] &= static_cast<__mmask16>(~(m & (LF_NEAR(d0) | LF_NEAR(d1) | LF_NEAR(d2))));
+      const __mmask16 bad = m & (LF_NEAR(d0) | LF_NEAR(d1) | LF_NEAR(d2));
 #undef LF_NEAR
-      const __m512 zero = _mm512_setzero_ps();
       const __m512i neg = _mm512_or_si512(
           _mm512_maskz_mov_epi32(_mm512_cmp_ps_mask(d0, zero, _CMP_LT_OQ), one),
           _mm512_or_si512(_mm512_maskz_mov_epi32(_mm512_cmp_ps_mask(d1, zero, _CMP_LT_OQ), two),
                           _mm512_maskz_mov_epi32(_mm512_cmp_ps_mask(d2, zero, _CMP_LT_OQ), four)));
-      vd[g] = _mm512_mask_add_epi32(vd[g], m, _mm512_slli_epi32(vd[g], 2), _mm512_permutexvar_epi32(neg, lut));
-      if (k + 1 < level && big[k + 1]) {  // the lanes' next entries, used after the other groups' turns
-        alignas(64) uint32_t di[16];
-        _mm512_store_si512(di, vd[g]);
-        const FPlanes* next = centre_[k + 1];
-        for (unsigned b = m; b; b &= b - 1) {
-          const char* q = reinterpret_cast<const char*>(next + di[__builtin_ctz(b)]);
+      vd[s] = _mm512_mask_add_epi32(vd[s], m, _mm512_slli_epi32(vd[s], 2), _mm512_permutexvar_epi32(neg, lut));
+      vk[s] = _mm512_mask_add_epi32(vk[s], m, vk[s], one);
+      const __mmask16 done = bad | (m & _mm512_cmp_epi32_mask(vk[s], vlevel, _MM_CMPINT_EQ));
+      __mmask16 live = m;
+      if (done) {
+        _mm512_mask_i32scatter_epi32(b->dense, done, vi[s], _mm512_mask_mov_epi32(vd[s], bad, minus1), 4);
+        live = static_cast<__mmask16>(m & ~done);
+        __mmask16 filled;
+        LF_REFILL(s, ~static_cast<unsigned>(live), filled);
+        live |= filled;
+      }
+      act[s] = live;
+      any |= live != 0;
+      // The next entries of lanes on the tables beyond L2, used after the
+      // other streams' turns.
+      const __mmask16 pf = live & _mm512_cmp_epi32_mask(vk[s], vbig, _MM_CMPINT_NLT);
+      if (pf) {
+        alignas(64) int32_t qi[16];
+        _mm512_store_si512(
+            qi, _mm512_mullo_epi32(_mm512_add_epi32(_mm512_permutexvar_epi32(vk[s], offv), vd[s]), nine));
+        for (unsigned bits = pf; bits; bits &= bits - 1) {
+          const char* q = reinterpret_cast<const char*>(base + qi[__builtin_ctz(bits)]);
           __builtin_prefetch(q);
           __builtin_prefetch(q + sizeof(FPlanes) - 1);
         }
       }
     }
   }
-  for (int g = 0; g < groups; ++g) {
-    _mm512_store_si512(dense + 16 * g, vd[g]);
-    for (int j = 0; j < 16; ++j) ok[16 * g + j] = (okm[g] >> j) & 1;
-  }
-  FinishBlock(p, n, level, dense, ok, out);
+#undef LF_REFILL
 }
 #pragma GCC diagnostic pop
 #else
 void Locator::LocateBlockAvx512(const glm::dvec3* p, int n, int level, PatchId* out) const {
-  LocateBlock(p, n, level, out, false);
+  for (int b = 0; b < n; b += kBatchBlock) LocateBlock(p + b, std::min(kBatchBlock, n - b), level, out + b, false);
 }
 void Locator::DirectionsAvx2(const glm::dvec3*, int, float*, float*, float*, uint8_t*) {}  // not called
 void Locator::DescendLanesAvx2(const float* ux, const float* uy, const float* uz, const int32_t* start,

@@ -87,6 +87,7 @@
 // called from any number of threads.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <memory>
 #include <vector>
@@ -191,7 +192,13 @@ class Locator {
     int32_t start;
     int16_t first_z, last_z;
   };
+  // Double unit normals of the centre planes per level (for the fine cells).
+  using CentreNormals = std::vector<std::vector<std::array<glm::dvec3, 3>>>;
   void BuildFast();
+  void BuildFastPlanes(CentreNormals* centre_d, std::array<glm::dvec3, 3 * kMaxTopFaces>* own_top);
+  void BuildFastRows();
+  void BuildFastCells(const CentreNormals& centre_d, const std::array<glm::dvec3, 3 * kMaxTopFaces>& own_top);
+  void BuildFastSymmetry(const CentreNormals& centre_d);
   // Dense index at `level` (<= fast_levels_) of the patch containing u, or
   // false if some test was within the error bound.
   bool FastLocate(const FastDir& u, int level, uint32_t* dense) const;
@@ -200,8 +207,14 @@ class Locator {
   static constexpr int kBatchBlock = 64;
   void LocateBlock(const glm::dvec3* p, int n, int level, PatchId* out, bool avx2) const;
   // AVX-512: every pass 16 lanes wide (gathers of the rows, cells and plane
-  // entries; masked, branch-free descent).
+  // entries); the descent keeps 16-lane streams full from a queue of the
+  // block's undecided points (see "Batched location").
+  static constexpr int kAvx512Block = 256;
+  struct Avx512Lanes;  // the block's lanes (locator.cc)
   void LocateBlockAvx512(const glm::dvec3* p, int n, int level, PatchId* out) const;
+  static void Avx512Directions(const glm::dvec3* p, int n, Avx512Lanes* b);
+  void Avx512Cells(int n, int level, Avx512Lanes* b) const;
+  void Avx512Descend(int level, Avx512Lanes* b) const;
   // Descends lanes [0, n) from (start[i], dense[i]) to `level`; ok[i] cleared
   // where a test fell within the float bound.
   void FinishBlock(const glm::dvec3* p, int n, int level, const uint32_t* dense, const uint8_t* ok,
@@ -224,6 +237,14 @@ class Locator {
   // set: bits 0..15 offset into fast_faces_, bits 16..23 count.
   std::vector<uint32_t> fast_cells_;
   std::vector<uint8_t> fast_faces_;
+  // Top-face symmetry (the AVX-512 kernel): sym_ when every top face f is a
+  // rotation R_f of face 0 (corners in order) and every centre plane of f's
+  // patches is R_f of face 0's, within 1e-9 (checked at build); then a
+  // point rotated by R_f^T descends face 0's tables (49 KB at level 5
+  // instead of 60 faces' 2.2 MB). rot_[9 f + 3 i + j] = R_f[i][j] (glm
+  // columns): component i of R_f^T u is rot_[9 f + 3 i ..] . u.
+  bool sym_ = false;
+  std::vector<float> rot_;
 
   Generator g_;
   int max_level_;
