@@ -31,6 +31,12 @@ constexpr float kFastBound = 1e-6f;
 // f's planes from the rotated face-0 planes (1e-9), |computed - exact|
 // <= 8.5e-7: decisions need |dot| > 2e-6.
 constexpr float kRotBound = 2e-6f;
+// The face grid's cells are tested expanded by this (gnomonic units): the
+// float (a, b) of a rotated direction is within (5.4e-7 + 1.2e-7 + 1.8e-7)
+// * (1 + |a|) / (u.c) < 4e-6 of the exact one (u.c > 0.5, |a| < 1), plus
+// the index arithmetic's rounding (< 1e-7), so the exact direction lies in
+// the expanded cell.
+constexpr double kFaceGridPad = 1e-5;
 // A fast cell's start patch contains all 8 cell corners with this margin
 // (unit dot products), so it robustly contains every direction of the cell.
 constexpr double kCellMargin = 2e-6;
@@ -176,6 +182,58 @@ void Locator::BuildFast() {
   BuildFastRows();
   BuildFastCells(centre_d, own_top);
   BuildFastSymmetry(centre_d);
+  if (sym_) BuildFaceGrid(centre_d);
+}
+
+void Locator::BuildFaceGrid(const CentreNormals& centre_d) {
+  constexpr int N = kFaceGrid;
+  const Corners& c0 = TopCorners(g_, 0);
+  const glm::dvec3 c = Normalize(c0[0] + c0[1] + c0[2]);
+  const glm::dvec3 t = c0[1] - c0[0];
+  const glm::dvec3 e1 = Normalize(t - glm::dot(t, c) * c), e2 = glm::cross(c, e1);
+  double amin = 1e300, amax = -1e300, bmin = 1e300, bmax = -1e300;
+  for (const glm::dvec3& v : c0) {
+    const double a = glm::dot(v, e1) / glm::dot(v, c), b = glm::dot(v, e2) / glm::dot(v, c);
+    amin = std::min(amin, a), amax = std::max(amax, a), bmin = std::min(bmin, b), bmax = std::max(bmax, b);
+  }
+  const double w = std::max(amax - amin, bmax - bmin) * 1.02 + 1e-3, h = w / N;
+  const double a0 = 0.5 * (amin + amax) - 0.5 * w, b0 = 0.5 * (bmin + bmax) - 0.5 * w;
+  const glm::dvec3 fr[3] = {c, e1, e2};
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) face_frame_[3 * i + j] = static_cast<float>(fr[i][j]);
+  grid_a0_ = static_cast<float>(a0);
+  grid_b0_ = static_cast<float>(b0);
+  grid_inv_h_ = static_cast<float>(1.0 / h);
+  face_grid_.assign(static_cast<size_t>(N) * N + 2, 0);
+  ParallelFor(N, 0, [&](int64_t ib) {
+    for (int ia = 0; ia < N; ++ia) {
+      std::array<glm::dvec3, 4> cc;  // the cell's corners, expanded by kFaceGridPad
+      for (int s = 0; s < 4; ++s) {
+        const double a = a0 + (ia + (s & 1)) * h + ((s & 1) ? kFaceGridPad : -kFaceGridPad);
+        const double b = b0 + (ib + (s >> 1)) * h + ((s >> 1) ? kFaceGridPad : -kFaceGridPad);
+        cc[s] = Normalize(c + a * e1 + b * e2);
+      }
+      uint32_t dense = 0;
+      int k = 0;
+      for (; k < fast_levels_; ++k) {
+        int slot = -1;
+        for (int s = 0; s < 4 && slot != -2; ++s) {
+          uint32_t mask = 0;
+          for (int e = 0; e < 3; ++e) {
+            const double dd = glm::dot(cc[s], centre_d[k][dense][e]);
+            if (std::abs(dd) < kCellMargin) slot = -2;
+            mask |= (dd < 0 ? 1u : 0u) << e;
+          }
+          const int sl = static_cast<int>((kSlotLut >> (4 * mask)) & 15);
+          if (slot == -1) slot = sl;
+          else if (slot != sl) slot = -2;
+        }
+        if (slot < 0) break;
+        dense = 4 * dense + static_cast<uint32_t>(slot);
+      }
+      face_grid_[static_cast<size_t>(ib) * N + ia] = static_cast<uint16_t>((k << 12) | dense);
+    }
+  });
 }
 
 void Locator::BuildFastSymmetry(const CentreNormals& centre_d) {
@@ -808,26 +866,73 @@ __attribute__((target("avx512f,avx2,fma"))) void Locator::Avx512Cells(int n, int
     }
   }
   b->queued = q;
-  if (!sym_) return;
-  // Symmetric descent: each queued point rotated into face 0's frame by its
-  // top face's R_f^T (the face: the start's dense index >> 2 * level).
+  if (sym_) Avx512FaceStarts(level, b);
+}
+
+// Symmetric descent: each queued point rotated into face 0's frame by its
+// top face's R_f^T (the face: the start's dense index >> 2 * level), then
+// its start replaced by the face grid's where that is deeper; points whose
+// start reaches the query level are answered, the others stay queued (the
+// queue compacted in place).
+__attribute__((target("avx512f,avx2,fma"))) void Locator::Avx512FaceStarts(int level, Avx512Lanes* b) const {
+  const int q = b->queued;
   const float* rot = rot_.data();
+  const int* grid = reinterpret_cast<const int*>(face_grid_.data());  // 16-bit entries, gathered as 32
+  const __m512 fc[3] = {_mm512_set1_ps(face_frame_[0]), _mm512_set1_ps(face_frame_[1]), _mm512_set1_ps(face_frame_[2])};
+  const __m512 f1[3] = {_mm512_set1_ps(face_frame_[3]), _mm512_set1_ps(face_frame_[4]), _mm512_set1_ps(face_frame_[5])};
+  const __m512 f2[3] = {_mm512_set1_ps(face_frame_[6]), _mm512_set1_ps(face_frame_[7]), _mm512_set1_ps(face_frame_[8])};
+  const __m512 a0 = _mm512_set1_ps(grid_a0_), b0 = _mm512_set1_ps(grid_b0_), ih = _mm512_set1_ps(grid_inv_h_);
+  const __m512 gn = _mm512_set1_ps(static_cast<float>(kFaceGrid)), zero = _mm512_setzero_ps();
+  const __m512i vlevel = _mm512_set1_epi32(level);
+  int w = 0;
   for (int j = 0; j < q; j += 16) {
     const __mmask16 m = static_cast<__mmask16>(q - j >= 16 ? 0xFFFFu : (1u << (q - j)) - 1);
     const __m512i k = _mm512_maskz_loadu_epi32(m, b->qk + j), d = _mm512_maskz_loadu_epi32(m, b->qd + j);
-    const __m512i r9 = _mm512_mullo_epi32(_mm512_srlv_epi32(d, _mm512_slli_epi32(k, 1)), _mm512_set1_epi32(9));
+    const __m512i qi = _mm512_maskz_loadu_epi32(m, b->qi + j);
+    const __m512i face = _mm512_srlv_epi32(d, _mm512_slli_epi32(k, 1));
+    const __m512i r9 = _mm512_mullo_epi32(face, _mm512_set1_epi32(9));
     const __m512 x = _mm512_loadu_ps(b->qx + j), y = _mm512_loadu_ps(b->qy + j), z = _mm512_loadu_ps(b->qz + j);
-    __m512 out[3];
+    __m512 u[3];
     for (int i = 0; i < 3; ++i) {
-      const __m512 r0 = _mm512_mask_i32gather_ps(_mm512_setzero_ps(), m, r9, rot + 3 * i, 4);
-      const __m512 r1 = _mm512_mask_i32gather_ps(_mm512_setzero_ps(), m, r9, rot + 3 * i + 1, 4);
-      const __m512 r2 = _mm512_mask_i32gather_ps(_mm512_setzero_ps(), m, r9, rot + 3 * i + 2, 4);
-      out[i] = _mm512_fmadd_ps(z, r2, _mm512_fmadd_ps(y, r1, _mm512_mul_ps(x, r0)));
+      const __m512 r0 = _mm512_mask_i32gather_ps(zero, m, r9, rot + 3 * i, 4);
+      const __m512 r1 = _mm512_mask_i32gather_ps(zero, m, r9, rot + 3 * i + 1, 4);
+      const __m512 r2 = _mm512_mask_i32gather_ps(zero, m, r9, rot + 3 * i + 2, 4);
+      u[i] = _mm512_fmadd_ps(z, r2, _mm512_fmadd_ps(y, r1, _mm512_mul_ps(x, r0)));
     }
-    _mm512_storeu_ps(b->qx + j, out[0]);
-    _mm512_storeu_ps(b->qy + j, out[1]);
-    _mm512_storeu_ps(b->qz + j, out[2]);
+    // Gnomonic coordinates in face 0's frame, the grid cell, its entry.
+#define LF_DOT3(f) _mm512_fmadd_ps(u[2], f[2], _mm512_fmadd_ps(u[1], f[1], _mm512_mul_ps(u[0], f[0])))
+    const __m512 vc = LF_DOT3(fc);
+    const __m512 inv = _mm512_div_ps(_mm512_set1_ps(1.0f), vc);
+    const __m512 ga = _mm512_mul_ps(_mm512_sub_ps(_mm512_mul_ps(LF_DOT3(f1), inv), a0), ih);
+    const __m512 gb = _mm512_mul_ps(_mm512_sub_ps(_mm512_mul_ps(LF_DOT3(f2), inv), b0), ih);
+#undef LF_DOT3
+    const __mmask16 in = m & _mm512_cmp_ps_mask(vc, _mm512_set1_ps(0.5f), _CMP_GT_OQ) &
+                         _mm512_cmp_ps_mask(ga, zero, _CMP_GE_OQ) & _mm512_cmp_ps_mask(ga, gn, _CMP_LT_OQ) &
+                         _mm512_cmp_ps_mask(gb, zero, _CMP_GE_OQ) & _mm512_cmp_ps_mask(gb, gn, _CMP_LT_OQ);
+    const __m512i cell = _mm512_add_epi32(_mm512_mullo_epi32(_mm512_cvttps_epi32(gb), _mm512_set1_epi32(kFaceGrid)),
+                                          _mm512_cvttps_epi32(ga));
+    const __m512i e = _mm512_and_si512(_mm512_mask_i32gather_epi32(_mm512_setzero_si512(), in, cell, grid, 2),
+                                       _mm512_set1_epi32(0xFFFF));
+    const __m512i k2 = _mm512_srli_epi32(e, 12);
+    const __mmask16 deeper = in & _mm512_cmp_epi32_mask(k2, k, _MM_CMPINT_GT);
+    const __m512i k2c = _mm512_min_epi32(k2, vlevel);
+    const __m512i l2 = _mm512_srlv_epi32(_mm512_and_si512(e, _mm512_set1_epi32(0xFFF)),
+                                         _mm512_slli_epi32(_mm512_sub_epi32(k2, k2c), 1));
+    const __m512i nk = _mm512_mask_mov_epi32(k, deeper, k2c);
+    const __m512i nd = _mm512_mask_mov_epi32(
+        d, deeper, _mm512_or_si512(_mm512_sllv_epi32(face, _mm512_slli_epi32(k2c, 1)), l2));
+    const __mmask16 done = m & _mm512_cmp_epi32_mask(nk, vlevel, _MM_CMPINT_EQ);
+    if (done) _mm512_mask_i32scatter_epi32(b->dense, done, qi, nd, 4);
+    const __mmask16 keep = m & static_cast<__mmask16>(~done);
+    _mm512_storeu_si512(b->qi + w, _mm512_maskz_compress_epi32(keep, qi));
+    _mm512_storeu_si512(b->qk + w, _mm512_maskz_compress_epi32(keep, nk));
+    _mm512_storeu_si512(b->qd + w, _mm512_maskz_compress_epi32(keep, nd));
+    _mm512_storeu_ps(b->qx + w, _mm512_maskz_compress_ps(keep, u[0]));
+    _mm512_storeu_ps(b->qy + w, _mm512_maskz_compress_ps(keep, u[1]));
+    _mm512_storeu_ps(b->qz + w, _mm512_maskz_compress_ps(keep, u[2]));
+    w += __builtin_popcount(keep);
   }
+  b->queued = w;
 }
 
 // Pass 3: the descent. Each lane carries its own point, level and dense

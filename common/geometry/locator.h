@@ -199,6 +199,7 @@ class Locator {
   void BuildFastRows();
   void BuildFastCells(const CentreNormals& centre_d, const std::array<glm::dvec3, 3 * kMaxTopFaces>& own_top);
   void BuildFastSymmetry(const CentreNormals& centre_d);
+  void BuildFaceGrid(const CentreNormals& centre_d);
   // Dense index at `level` (<= fast_levels_) of the patch containing u, or
   // false if some test was within the error bound.
   bool FastLocate(const FastDir& u, int level, uint32_t* dense) const;
@@ -214,6 +215,7 @@ class Locator {
   void LocateBlockAvx512(const glm::dvec3* p, int n, int level, PatchId* out) const;
   static void Avx512Directions(const glm::dvec3* p, int n, Avx512Lanes* b);
   void Avx512Cells(int n, int level, Avx512Lanes* b) const;
+  void Avx512FaceStarts(int level, Avx512Lanes* b) const;
   void Avx512Descend(int level, Avx512Lanes* b) const;
   // Descends lanes [0, n) from (start[i], dense[i]) to `level`; ok[i] cleared
   // where a test fell within the float bound.
@@ -245,6 +247,17 @@ class Locator {
   // columns): component i of R_f^T u is rot_[9 f + 3 i ..] . u.
   bool sym_ = false;
   std::vector<float> rot_;
+  // With sym_: a kFaceGrid^2 grid over face 0's gnomonic projection (the
+  // plane tangent at its centre c, axes e1, e2; a = u.e1 / u.c, b = u.e2 /
+  // u.c); each cell stores the deepest face-0 patch (level <= fast_levels_)
+  // whose centre planes put the whole cell, expanded by kFaceGridPad, on
+  // one side with margin: (level << 12) | dense within face 0. A rotated
+  // point starts its descent there (about one step to level 6, instead of
+  // three and a half from the fine cells).
+  static constexpr int kFaceGrid = 256;
+  std::vector<uint16_t> face_grid_;  // [ib * kFaceGrid + ia], +2 slack
+  float face_frame_[9] = {};         // c, e1, e2
+  float grid_a0_ = 0, grid_b0_ = 0, grid_inv_h_ = 0;
 
   Generator g_;
   int max_level_;
