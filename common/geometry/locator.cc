@@ -240,7 +240,9 @@ void Locator::BuildFastSymmetry(const CentreNormals& centre_d) {
   const int faces = TopFaces(g_);
   const Corners& c0 = TopCorners(g_, 0);
   const glm::dmat3 inv0 = glm::inverse(glm::dmat3(c0[0], c0[1], c0[2]));
-  rot_.assign(9 * static_cast<size_t>(faces) + 16, 0.0f);  // +16: slack for vector loads
+  rot_.assign(9 * static_cast<size_t>(faces), 0.0f);
+  rot_cols_.assign(9 * 64, 0.0f);
+  static_assert(kMaxTopFaces <= 64, "rot_cols_ holds 64 faces a column");
   sym_ = fast_levels_ > 0;
   for (int f = 0; f < faces && sym_; ++f) {
     const Corners& c = TopCorners(g_, f);
@@ -252,6 +254,7 @@ void Locator::BuildFastSymmetry(const CentreNormals& centre_d) {
         rot_[9 * f + 3 * i + j] = static_cast<float>(r[i][j]);
       }
     sym_ &= glm::determinant(r) > 0;
+    for (int e = 0; e < 9; ++e) rot_cols_[64 * e + f] = rot_[9 * f + e];
     for (int k = 0; k < fast_levels_ && sym_; ++k) {
       const size_t per_face = size_t{1} << (2 * k);
       for (size_t i = 0; i < per_face && sym_; ++i)
@@ -769,7 +772,13 @@ __attribute__((target("avx512f,avx2,fma"))) void Locator::Avx512Directions(const
     const __mmask8 v = _mm512_cmp_pd_mask(n2, _mm512_set1_pd(1e-200), _CMP_GE_OQ) &
                        _mm512_cmp_pd_mask(n2, _mm512_set1_pd(1e200), _CMP_LE_OQ) &
                        static_cast<__mmask8>((1u << cnt) - 1);
-    const __m512d s = _mm512_div_pd(_mm512_set1_pd(1.0), _mm512_sqrt_pd(n2));
+    // 1 / sqrt(n2): the 14-bit estimate and two Newton steps (relative
+    // error < 1e-15, far inside the direction's 1.2e-7 bound: the float
+    // rounding, 6e-8 a component, dominates).
+    __m512d s = _mm512_rsqrt14_pd(_mm512_maskz_mov_pd(v, n2));
+    const __m512d half_n2 = _mm512_mul_pd(_mm512_set1_pd(0.5), n2), three_halves = _mm512_set1_pd(1.5);
+    s = _mm512_mul_pd(s, _mm512_fnmadd_pd(half_n2, _mm512_mul_pd(s, s), three_halves));
+    s = _mm512_mul_pd(s, _mm512_fnmadd_pd(half_n2, _mm512_mul_pd(s, s), three_halves));
     _mm256_store_ps(b->ux + 8 * g, _mm512_cvtpd_ps(_mm512_maskz_mul_pd(v, x, s)));
     _mm256_store_ps(b->uy + 8 * g, _mm512_cvtpd_ps(_mm512_maskz_mul_pd(v, y, s)));
     _mm256_store_ps(b->uz + 8 * g, _mm512_cvtpd_ps(_mm512_maskz_mul_pd(v, z, s)));
@@ -876,7 +885,7 @@ __attribute__((target("avx512f,avx2,fma"))) void Locator::Avx512Cells(int n, int
 // queue compacted in place).
 __attribute__((target("avx512f,avx2,fma"))) void Locator::Avx512FaceStarts(int level, Avx512Lanes* b) const {
   const int q = b->queued;
-  const float* rot = rot_.data();
+  const float* rotc = rot_cols_.data();
   const int* grid = reinterpret_cast<const int*>(face_grid_.data());  // 16-bit entries, gathered as 32
   const __m512 fc[3] = {_mm512_set1_ps(face_frame_[0]), _mm512_set1_ps(face_frame_[1]), _mm512_set1_ps(face_frame_[2])};
   const __m512 f1[3] = {_mm512_set1_ps(face_frame_[3]), _mm512_set1_ps(face_frame_[4]), _mm512_set1_ps(face_frame_[5])};
@@ -890,15 +899,20 @@ __attribute__((target("avx512f,avx2,fma"))) void Locator::Avx512FaceStarts(int l
     const __m512i k = _mm512_maskz_loadu_epi32(m, b->qk + j), d = _mm512_maskz_loadu_epi32(m, b->qd + j);
     const __m512i qi = _mm512_maskz_loadu_epi32(m, b->qi + j);
     const __m512i face = _mm512_srlv_epi32(d, _mm512_slli_epi32(k, 1));
-    const __m512i r9 = _mm512_mullo_epi32(face, _mm512_set1_epi32(9));
     const __m512 x = _mm512_loadu_ps(b->qx + j), y = _mm512_loadu_ps(b->qy + j), z = _mm512_loadu_ps(b->qz + j);
-    __m512 u[3];
-    for (int i = 0; i < 3; ++i) {
-      const __m512 r0 = _mm512_mask_i32gather_ps(zero, m, r9, rot + 3 * i, 4);
-      const __m512 r1 = _mm512_mask_i32gather_ps(zero, m, r9, rot + 3 * i + 1, 4);
-      const __m512 r2 = _mm512_mask_i32gather_ps(zero, m, r9, rot + 3 * i + 2, 4);
-      u[i] = _mm512_fmadd_ps(z, r2, _mm512_fmadd_ps(y, r1, _mm512_mul_ps(x, r0)));
+    // The face's matrix entries by permutes of the 64-entry columns of rotc
+    // (faces < 64), not gathers.
+    const __mmask16 hi = _mm512_test_epi32_mask(face, _mm512_set1_epi32(32));
+    __m512 r[9];
+    for (int e = 0; e < 9; ++e) {
+      const float* col = rotc + 64 * e;
+      const __m512 lo = _mm512_permutex2var_ps(_mm512_loadu_ps(col), face, _mm512_loadu_ps(col + 16));
+      const __m512 up = _mm512_permutex2var_ps(_mm512_loadu_ps(col + 32), face, _mm512_loadu_ps(col + 48));
+      r[e] = _mm512_mask_blend_ps(hi, lo, up);
     }
+    __m512 u[3];
+    for (int i = 0; i < 3; ++i)
+      u[i] = _mm512_fmadd_ps(z, r[3 * i + 2], _mm512_fmadd_ps(y, r[3 * i + 1], _mm512_mul_ps(x, r[3 * i])));
     // Gnomonic coordinates in face 0's frame, the grid cell, its entry.
 #define LF_DOT3(f) _mm512_fmadd_ps(u[2], f[2], _mm512_fmadd_ps(u[1], f[1], _mm512_mul_ps(u[0], f[0])))
     const __m512 vc = LF_DOT3(fc);

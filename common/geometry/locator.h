@@ -247,6 +247,8 @@ class Locator {
   // columns): component i of R_f^T u is rot_[9 f + 3 i ..] . u.
   bool sym_ = false;
   std::vector<float> rot_;
+  // rot_cols_[64 e + f] = rot_[9 f + e] (entry e of every face: permuted).
+  std::vector<float> rot_cols_;
   // With sym_: a kFaceGrid^2 grid over face 0's gnomonic projection (the
   // plane tangent at its centre c, axes e1, e2; a = u.e1 / u.c, b = u.e2 /
   // u.c); each cell stores the deepest face-0 patch (level <= fast_levels_)
@@ -254,7 +256,7 @@ class Locator {
   // one side with margin: (level << 12) | dense within face 0. A rotated
   // point starts its descent there (about one step to level 6, instead of
   // three and a half from the fine cells).
-  static constexpr int kFaceGrid = 256;
+  static constexpr int kFaceGrid = 512;
   std::vector<uint16_t> face_grid_;  // [ib * kFaceGrid + ia], +2 slack
   float face_frame_[9] = {};         // c, e1, e2
   float grid_a0_ = 0, grid_b0_ = 0, grid_inv_h_ = 0;
