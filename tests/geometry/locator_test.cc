@@ -130,7 +130,8 @@ std::vector<glm::dvec3> Adversarial(Generator g, int level) {
       glm::dvec3 n = glm::normalize(glm::cross(u, v));
       // 1e-15 and below: the exact fallback; around the float fast path's
       // bound (1e-6 on unit dot products): its decisions at their margin.
-      for (double eps : {1e-15, -1e-15, 1e-16, -1e-16, 3e-17, 5e-7, -5e-7, 1.1e-6, -1.1e-6, 2e-6, -2e-6, 1e-5, -1e-5})
+      for (double eps : {1e-15, -1e-15, 1e-16, -1e-16, 3e-17, 5e-7, -5e-7, 1.1e-6, -1.1e-6, 2e-6, -2e-6, 2.2e-6, -2.2e-6,
+                         1e-5, -1e-5})
         for (double t : {0.5, 0.25, 1e-9, 1 - 1e-9}) pts.push_back(glm::normalize(u + t * (v - u)) + eps * n);
     }
   }
@@ -179,9 +180,9 @@ TEST(Locator, BatchEqualsBruteForce) {
       for (size_t i = 0; i < pts.size(); ++i) want[i] = loc.LocateBruteForce(pts[i], level);
       for (auto path : paths) {
         std::vector<PatchId> got(pts.size());
-        const size_t sizes[] = {1, 7, 8, 63, 64, 65, 200, 1000};
+        const size_t sizes[] = {1, 7, 8, 63, 64, 65, 200, 1000, 255, 256, 257};
         for (size_t b = 0, s = 0; b < pts.size(); ++s) {
-          const size_t m = std::min(sizes[s % 8], pts.size() - b);
+          const size_t m = std::min(sizes[s % std::size(sizes)], pts.size() - b);
           loc.LocateBatch(&pts[b], m, level, &got[b], path);
           b += m;
         }
@@ -209,6 +210,47 @@ TEST(Locator, BatchEqualsBruteForce) {
   std::vector<PatchId> out(70);
   small.LocateBatch(p.data(), p.size(), 2, out.data());
   for (PatchId id : out) ASSERT_EQ(id, small.LocateBruteForce(p[0], 2));
+}
+
+// The AVX-512 kernel's symmetric descent (points rotated into top face 0's
+// frame, starts from the face grid): at the float tables' deepest levels,
+// vertices, edge midpoints and points at the rotated bound's margins
+// (2e-6) and the face grid's padding (1e-5) around edges of patches of
+// every top face, against the brute force, in blocks of 256 and their
+// remainders.
+TEST(Locator, BatchAvx512SymmetricEdges) {
+  if (!Locator::HasAvx512()) GTEST_SKIP() << "no AVX-512 on this CPU";
+  for (Generator g : {Generator::k2SP, Generator::kSPP}) {
+    const Locator& loc = Loc(g);
+    for (int level : {4, 5, 6}) {
+      std::mt19937_64 rng(31 + level);
+      std::vector<glm::dvec3> pts;
+      const uint64_t per_face = PatchCount(g, level) / TopFaces(g);
+      for (int f = 0; f < TopFaces(g); ++f)
+        for (int s = 0; s < 6; ++s) {
+          const Corners c = PatchCorners(g, PatchId::FromDense(level, f * per_face + rng() % per_face));
+          for (int k = 0; k < 3; ++k) {
+            const glm::dvec3 &u = c[(k + 1) % 3], &v = c[(k + 2) % 3];
+            const glm::dvec3 n = glm::normalize(glm::cross(u, v));
+            pts.push_back(c[k]);
+            pts.push_back(Midpoint(u, v));
+            for (double eps : {0.0, 1e-16, -1e-16, 1.9e-6, -1.9e-6, 2.1e-6, -2.1e-6, 4e-6, -4e-6, 1e-5, -1e-5})
+              for (double t : {0.5, 0.3, 1e-7}) pts.push_back(glm::normalize(u + t * (v - u)) + eps * n);
+          }
+        }
+      std::vector<PatchId> got(pts.size());
+      for (size_t b = 0, s = 0; b < pts.size(); ++s) {
+        const size_t m = std::min<size_t>(s % 2 ? 256 : 301, pts.size() - b);
+        loc.LocateBatch(&pts[b], m, level, &got[b], Locator::BatchPath::kAvx512);
+        b += m;
+      }
+      int bad = 0;
+      for (size_t i = 0; i < pts.size(); ++i)
+        if (got[i] != loc.LocateBruteForce(pts[i], level) && bad++ < 5)
+          ADD_FAILURE() << GeneratorName(g) << " level " << level << " i " << i;
+      ASSERT_EQ(bad, 0);
+    }
+  }
 }
 
 // Kernel selection: kAuto takes the widest kernel the CPU runs, a forced
