@@ -62,15 +62,23 @@
 // and levels past kFastLevels finish with the exact descent, so the answers
 // are Locate's. The AVX2 dots use fused multiply-add: the error bound above
 // holds for them too (one rounding fewer).
-// The AVX-512 kernel (kAuto where the CPU has avx512f) runs every pass 16
-// lanes wide: directions in double (8 points from 3 loads and two-source
-// permutes), the fine-grid row and cell as gathers, the descent level by
-// level over the block's 4 groups with 9 masked gathers of each lane's
-// centre-plane entry, the same FMAs, the slot from a 16-entry permute and
-// lanes still above their start level masked (no branches per lane).
-// Candidate-face lanes take scalar float steps down to the block's shallowest
-// start level; entries of the tables larger than L2 (2SP level 5, the fine
-// cells) are prefetched a group's turn ahead.
+// The AVX-512 kernel (kAuto where the CPU has avx512f) takes blocks of 256
+// points, every pass 16 lanes wide: directions in double (8 points from 3
+// loads and two-source permutes; 1/sqrt by rsqrt14 and two Newton steps),
+// the fine-grid row and cell as gathers. Then the top-face symmetry: every
+// top face f of both generators is a rotation R_f of face 0 (corners in
+// order) and its patches' planes are R_f of face 0's (checked at build to
+// 1e-9, else the kernel keeps the per-face tables), so each point is
+// rotated by R_f^T in float (bound 2e-6 instead of 1e-6 for the extra
+// rounding) and descends face 0's tables (49 KB to level 5 instead of
+// 2.2 MB). Its start is the deeper of the fine cell's and a 512^2 grid's
+// over face 0's gnomonic projection (cells padded by 1e-5 and kept on one
+// side of every centre plane with margin; about one step to level 6). The
+// descent keeps four 16-lane streams full from the block's queue of
+// undecided points: a lane that reaches the level scatters its answer and
+// takes the next point (expand), so the 9 gathers of a step run full.
+// Candidate-face lanes take the listed face robustly containing them
+// (scalar) and join the queue at level 0.
 // Brute force (LocateBruteForce): tests all top-level faces exactly, then
 // descends keeping every child that contains the point within 1e-12 rad and
 // returns the one that contains it exactly: an independent reference.
