@@ -62,15 +62,23 @@
 // and levels past kFastLevels finish with the exact descent, so the answers
 // are Locate's. The AVX2 dots use fused multiply-add: the error bound above
 // holds for them too (one rounding fewer).
-// The AVX-512 kernel (kAuto where the CPU has avx512f) runs every pass 16
-// lanes wide: directions in double (8 points from 3 loads and two-source
-// permutes), the fine-grid row and cell as gathers, the descent level by
-// level over the block's 4 groups with 9 masked gathers of each lane's
-// centre-plane entry, the same FMAs, the slot from a 16-entry permute and
-// lanes still above their start level masked (no branches per lane).
-// Candidate-face lanes take scalar float steps down to the block's shallowest
-// start level; entries of the tables larger than L2 (2SP level 5, the fine
-// cells) are prefetched a group's turn ahead.
+// The AVX-512 kernel (kAuto where the CPU has avx512f) takes blocks of 256
+// points, every pass 16 lanes wide: directions in double (8 points from 3
+// loads and two-source permutes; 1/sqrt by rsqrt14 and two Newton steps),
+// the fine-grid row and cell as gathers. Then the top-face symmetry: every
+// top face f of both generators is a rotation R_f of face 0 (corners in
+// order) and its patches' planes are R_f of face 0's (checked at build to
+// 1e-9, else the kernel keeps the per-face tables), so each point is
+// rotated by R_f^T in float (bound 2e-6 instead of 1e-6 for the extra
+// rounding) and descends face 0's tables (49 KB to level 5 instead of
+// 2.2 MB). Its start is the deeper of the fine cell's and a 512^2 grid's
+// over face 0's gnomonic projection (cells padded by 1e-5 and kept on one
+// side of every centre plane with margin; about one step to level 6). The
+// descent keeps four 16-lane streams full from the block's queue of
+// undecided points: a lane that reaches the level scatters its answer and
+// takes the next point (expand), so the 9 gathers of a step run full.
+// Candidate-face lanes take the listed face robustly containing them
+// (scalar) and join the queue at level 0.
 // Brute force (LocateBruteForce): tests all top-level faces exactly, then
 // descends keeping every child that contains the point within 1e-12 rad and
 // returns the one that contains it exactly: an independent reference.
@@ -87,6 +95,7 @@
 // called from any number of threads.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <memory>
 #include <vector>
@@ -191,7 +200,14 @@ class Locator {
     int32_t start;
     int16_t first_z, last_z;
   };
+  // Double unit normals of the centre planes per level (for the fine cells).
+  using CentreNormals = std::vector<std::vector<std::array<glm::dvec3, 3>>>;
   void BuildFast();
+  void BuildFastPlanes(CentreNormals* centre_d, std::array<glm::dvec3, 3 * kMaxTopFaces>* own_top);
+  void BuildFastRows();
+  void BuildFastCells(const CentreNormals& centre_d, const std::array<glm::dvec3, 3 * kMaxTopFaces>& own_top);
+  void BuildFastSymmetry(const CentreNormals& centre_d);
+  void BuildFaceGrid(const CentreNormals& centre_d);
   // Dense index at `level` (<= fast_levels_) of the patch containing u, or
   // false if some test was within the error bound.
   bool FastLocate(const FastDir& u, int level, uint32_t* dense) const;
@@ -200,8 +216,15 @@ class Locator {
   static constexpr int kBatchBlock = 64;
   void LocateBlock(const glm::dvec3* p, int n, int level, PatchId* out, bool avx2) const;
   // AVX-512: every pass 16 lanes wide (gathers of the rows, cells and plane
-  // entries; masked, branch-free descent).
+  // entries); the descent keeps 16-lane streams full from a queue of the
+  // block's undecided points (see "Batched location").
+  static constexpr int kAvx512Block = 256;
+  struct Avx512Lanes;  // the block's lanes (locator.cc)
   void LocateBlockAvx512(const glm::dvec3* p, int n, int level, PatchId* out) const;
+  static void Avx512Directions(const glm::dvec3* p, int n, Avx512Lanes* b);
+  void Avx512Cells(int n, int level, Avx512Lanes* b) const;
+  void Avx512FaceStarts(int level, Avx512Lanes* b) const;
+  void Avx512Descend(int level, Avx512Lanes* b) const;
   // Descends lanes [0, n) from (start[i], dense[i]) to `level`; ok[i] cleared
   // where a test fell within the float bound.
   void FinishBlock(const glm::dvec3* p, int n, int level, const uint32_t* dense, const uint8_t* ok,
@@ -224,6 +247,27 @@ class Locator {
   // set: bits 0..15 offset into fast_faces_, bits 16..23 count.
   std::vector<uint32_t> fast_cells_;
   std::vector<uint8_t> fast_faces_;
+  // Top-face symmetry (the AVX-512 kernel): sym_ when every top face f is a
+  // rotation R_f of face 0 (corners in order) and every centre plane of f's
+  // patches is R_f of face 0's, within 1e-9 (checked at build); then a
+  // point rotated by R_f^T descends face 0's tables (49 KB at level 5
+  // instead of 60 faces' 2.2 MB). rot_[9 f + 3 i + j] = R_f[i][j] (glm
+  // columns): component i of R_f^T u is rot_[9 f + 3 i ..] . u.
+  bool sym_ = false;
+  std::vector<float> rot_;
+  // rot_cols_[64 e + f] = rot_[9 f + e] (entry e of every face: permuted).
+  std::vector<float> rot_cols_;
+  // With sym_: a kFaceGrid^2 grid over face 0's gnomonic projection (the
+  // plane tangent at its centre c, axes e1, e2; a = u.e1 / u.c, b = u.e2 /
+  // u.c); each cell stores the deepest face-0 patch (level <= fast_levels_)
+  // whose centre planes put the whole cell, expanded by kFaceGridPad, on
+  // one side with margin: (level << 12) | dense within face 0. A rotated
+  // point starts its descent there (about one step to level 6, instead of
+  // three and a half from the fine cells).
+  static constexpr int kFaceGrid = 512;
+  std::vector<uint16_t> face_grid_;  // [ib * kFaceGrid + ia], +2 slack
+  float face_frame_[9] = {};         // c, e1, e2
+  float grid_a0_ = 0, grid_b0_ = 0, grid_inv_h_ = 0;
 
   Generator g_;
   int max_level_;
