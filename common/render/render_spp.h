@@ -34,9 +34,13 @@
 // half, so silhouettes run between texel centres, not along texel squares);
 // a screen triangle is split
 // into 4 (at its directions' midpoints) while its area exceeds tmax, and
-// further while its corners disagree (some rays miss, or corner depths differ
-// by more than depth_tolerance texels) and its area exceeds tmin (splits stop
-// at depth 8 below a pencil or below 0.05 pixels^2 whatever the thresholds say); the corner
+// further while its corners disagree and its area exceeds tmin (splits stop
+// at depth 8 below a pencil or below 0.05 pixels^2 whatever the thresholds
+// say). Corners disagree when some rays miss, or when their depths differ by
+// more than depth_tolerance texels AND the depth map leaves the plane through
+// the three surface points by more than depth_tolerance / 8 texels at an
+// edge's midpoint or the centroid (a flat triangle is interpolated exactly
+// whatever its slope, so sloped flat surfaces are not split). The corner
 // surface points are interpolated perspective-correctly inside, and so are the
 // corners' hit flags: their interpolation is the pixel's coverage, blending the
 // pencil's colour over the background along silhouettes.
@@ -72,7 +76,7 @@ struct SppRenderOptions {
   bool depth_correct = false;  // needs a model with depth (plane depth or multi)
   double tmax = 64.0;          // px^2, see above
   double tmin = 0.5;           // px^2
-  double depth_tolerance = 2.0;  // texels
+  double depth_tolerance = 2.0;  // texels (corner depths; the flatness test takes 1/8 of it)
   int level = -1;              // deepest level drawn; -1 = everything received
   int threads = 0;             // 0 = all cores
   // Fill SppRenderStats::max_angle_deg for the constant kernel too (a square
@@ -155,7 +159,11 @@ struct SppFrameBuffers;  // render_spp.cc: one frame's working buffers
 // march caches) and reuses them from frame to frame: once they have grown to
 // a view's size, a frame allocates nothing but the returned Image (nothing
 // with the Image* overload). A Render that finds them in use by another
-// thread's Render uses buffers of its own for that frame. The
+// thread's Render uses buffers of its own for that frame. The renderer reads
+// each pencil layer's texels from a copy packed per texel (depth, colour and
+// stencil in 8 bytes), made the first time a frame draws the layer and kept:
+// it grows to at most the model's texel count x 8 bytes, and the frames of a
+// view seen before allocate nothing for it. The
 // depth-correction marches and the rasterisation run on the worker pool
 // (common/util/parallel.h), in fixed blocks: the image does not depend on the
 // thread count.
@@ -187,13 +195,16 @@ class SppRenderer {
     double s0, t0, inv_texel, texel;
     int w, h;
     std::vector<LayerView> layers;
+    int layer_base = 0;  // index of layers[0] among all pencils' layers
   };
 
  private:
   struct HeldBuffers;
+  struct PackedTexels;  // the layers' texels, packed on first use
   const model::SppModel& model_;
   std::vector<PencilView> views_;
   std::unique_ptr<HeldBuffers> buffers_;
+  std::unique_ptr<PackedTexels> packed_;
 };
 
 // Convenience: SppRenderer(model).Render(...).

@@ -40,10 +40,13 @@ const model::SppModel& TorusModel() {
   return m;
 }
 
-// Frame CRC-32Cs (float pixels) of the renderer before its frame buffers
-// moved into the renderer, the worker pool became a class and the
-// rasteriser was split: 3 kernels x (proxy, depth-corrected) x views 0 and 3
-// of a level-2 torus, 96x80. Changing any of them changes a frame.
+// Frame CRC-32Cs (float pixels): 3 kernels x (proxy, depth-corrected) x
+// views 0 and 3 of a level-2 torus, 96x80. The proxy frames are the
+// renderer's from before its frame buffers moved into the renderer, the
+// worker pool became a class, the rasteriser was split and the texels were
+// packed; the depth-corrected ones are those of the flatness test (flat
+// sloped triangles not split; docs/performance.md has its accuracy sweep).
+// Changing any of them changes a frame.
 TEST(SppRenderReuse, FramesMatchTheRecordedCrcs) {
   const auto& m = TorusModel();
   SppRenderer r(m);
@@ -60,7 +63,7 @@ TEST(SppRenderReuse, FramesMatchTheRecordedCrcs) {
         std::snprintf(buf, sizeof buf, "%08x ", Crc32c(img.rgb.data(), img.rgb.size() * sizeof(float)));
         got += buf;
       }
-  EXPECT_EQ(got, "9d1bec35 9983714c 78a06a8e 955151da ecff7c3a 62265248 c9f74101 70086cb3 e36411b2 98217b87 ba88d820 10ed31e4 ");
+  EXPECT_EQ(got, "9d1bec35 9983714c b48cffc3 608826ec ecff7c3a 62265248 6bb37ec7 e7852a55 e36411b2 98217b87 012a2f83 181b6d50 ");
 }
 
 // Frames on one renderer reuse its buffers: after the first frame of each
