@@ -178,6 +178,17 @@ inline double DepthSmooth(const SppRenderer::PencilView& v, const Texel* tx, dou
   double ai = fi - i0, aj = fj - j0;
   const double wts[4] = {(1 - ai) * (1 - aj), ai * (1 - aj), (1 - ai) * aj, ai * aj};
   double cov = 0, acc = 0;
+  if (i0 >= 0 && j0 >= 0 && i0 + 1 < v.w && j0 + 1 < v.h) {  // all 4 inside: no bounds tests
+    const Texel* row = tx + static_cast<size_t>(j0) * v.w + i0;
+    const Texel* e4[4] = {row, row + 1, row + v.w, row + v.w + 1};
+    for (int q = 0; q < 4; ++q) {
+      if (!e4[q]->covered) continue;
+      cov += wts[q];
+      acc += wts[q] * e4[q]->depth;
+    }
+    if (!(cov >= 0.5)) return -std::numeric_limits<double>::infinity();
+    return acc / cov;
+  }
   for (int q = 0; q < 4; ++q) {
     int i = i0 + (q & 1), j = j0 + (q >> 1);
     if (i < 0 || j < 0 || i >= v.w || j >= v.h) continue;
@@ -251,11 +262,11 @@ MarchResult March(const SppRenderer::PencilView& v, const SppRenderer::LayerView
 // A screen triangle ready for rasterisation.
 struct ScreenTri {
   int pencil, layer, nbr;  // nbr: index into the frame's neighbour table (-1 none)
+  int tri;                 // the pencil triangle (FrameContext::node_corners: linear-small)
   glm::dvec2 scr[3];
   double inv_z[3];
   glm::dvec2 uv[3];   // pencil texel coordinates at the corners
   glm::dvec3 x[3];    // corner points
-  glm::dvec3 c[3];    // the node's corner directions (linear-small)
   double hit[3];      // depth correction: 1 where the corner ray met the surface
 };
 
@@ -482,6 +493,7 @@ struct FrameContext {
   glm::vec3 bg;
   const float* lut;
   bool dc;
+  const geometry::Corners* node_corners;  // per pencil triangle, linear-small only
   const std::atomic<const Texel*>* texels;  // SppRenderer::PackedTexels, by PencilView::layer_base + layer
   const Texel* Texels(const SppRenderer::PencilView& v, int layer) const {
     return texels[v.layer_base + layer].load(std::memory_order_relaxed);
@@ -522,7 +534,8 @@ inline glm::vec3 Shade(const FrameContext& fc, const ScreenTri& t, const Neighbo
     if constexpr (K == SppKernel::kLinearSmall) {
       // Gnomonic barycentrics of w in the node's triangle.
       double beta[3];
-      for (int k = 0; k < 3; ++k) beta[k] = glm::dot(w, glm::cross(t.c[(k + 1) % 3], t.c[(k + 2) % 3]));
+      const geometry::Corners& c = fc.node_corners[t.tri];
+      for (int k = 0; k < 3; ++k) beta[k] = glm::dot(w, glm::cross(c[(k + 1) % 3], c[(k + 2) % 3]));
       double sum = beta[0] + beta[1] + beta[2];
       if (!(std::abs(sum) > 1e-300)) return cp;
       int k = 0;
@@ -798,8 +811,8 @@ struct LatticeCorner {
 class DepthCorrector {
  public:
   DepthCorrector(const FrameContext& fc, const SppRenderer::PencilView& v, const SppTriangle& t, int nbr,
-                 const geometry::Corners& node_c, CornerCache* cache, std::vector<ScreenTri>* out)
-      : fc_(fc), v_(v), l_(v.layers[t.layer]), tx_(fc.Texels(v, t.layer)), t_(t), nbr_(nbr), node_c_(node_c), cache_(cache),
+                 int tri, CornerCache* cache, std::vector<ScreenTri>* out)
+      : fc_(fc), v_(v), l_(v.layers[t.layer]), tx_(fc.Texels(v, t.layer)), t_(t), nbr_(nbr), tri_(tri), cache_(cache),
         out_(out), ztol_(fc.opt.depth_tolerance * v.texel), ftol_(fc.opt.depth_tolerance * v.texel / 8.0) {}
 
   void Run(int64_t* marches, int64_t* steps) {
@@ -875,13 +888,13 @@ class DepthCorrector {
     s.pencil = t_.pencil;
     s.layer = t_.layer;
     s.nbr = nbr_;
+    s.tri = tri_;
     const Corner* cs[3] = {&a.c, &b.c, &c.c};
     for (int k = 0; k < 3; ++k) {
       s.scr[k] = cs[k]->scr;
       s.inv_z[k] = 1.0 / cs[k]->vz;
       s.uv[k] = TexCoord(v_, cs[k]->x);
       s.x[k] = cs[k]->x;
-      s.c[k] = node_c_[k];
       s.hit[k] = cs[k]->hit ? 1.0 : 0.0;
     }
     out_->push_back(s);
@@ -893,7 +906,7 @@ class DepthCorrector {
   const Texel* tx_;
   const SppTriangle& t_;
   const int nbr_;
-  const geometry::Corners& node_c_;
+  const int tri_;
   CornerCache* cache_;
   std::vector<ScreenTri>* out_;
   const double ztol_;
@@ -902,17 +915,17 @@ class DepthCorrector {
 };
 
 // The screen triangle of a pencil triangle without depth correction.
-ScreenTri ProxyScreenTri(const SppTriangle& t, int nbr, const geometry::Corners& node_c) {
+ScreenTri ProxyScreenTri(const SppTriangle& t, int nbr, int tri) {
   ScreenTri s;
   s.pencil = t.pencil;
   s.layer = t.layer;
   s.nbr = nbr;
+  s.tri = tri;
   for (int k = 0; k < 3; ++k) {
     s.scr[k] = t.screen[k];
     s.inv_z[k] = 1.0 / t.view_z[k];
     s.uv[k] = t.tex[k];
     s.x[k] = t.points[k];
-    s.c[k] = node_c[k];
     s.hit[k] = 1.0;
   }
   return s;
@@ -925,6 +938,7 @@ struct SppFrameBuffers {
   std::vector<SppTriangle> tris;
   std::vector<Neighbours> nbrs;
   std::vector<int> tri_nbr;
+  std::vector<geometry::Corners> node_corners;  // linear-small: the pencil triangles' node corners
   SppNodeIndex node_index;
   // Screen triangles per block of pencil triangles (one block without depth
   // correction), in order: the frame's list is their concatenation.
@@ -937,7 +951,7 @@ struct SppFrameBuffers {
 
   size_t CapacityBytes() const {
     size_t n = tris.capacity() * sizeof(SppTriangle) + nbrs.capacity() * sizeof(Neighbours) +
-               tri_nbr.capacity() * sizeof(int) + node_index.slots.capacity() * sizeof(SppNodeIndex::Slot) +
+               tri_nbr.capacity() * sizeof(int) + node_corners.capacity() * sizeof(geometry::Corners) + node_index.slots.capacity() * sizeof(SppNodeIndex::Slot) +
                block_screen.capacity() * sizeof(block_screen[0]) + lists.capacity() * sizeof(lists[0]) +
                (block_marches.capacity() + block_steps.capacity() + pixels.capacity()) * sizeof(int64_t) +
                min_dot.capacity() * sizeof(double) + caches.capacity() * sizeof(CornerCache);
@@ -981,14 +995,11 @@ void MakeScreenTriangles(const FrameContext& fc, SppFrameBuffers* fb, SppRenderS
     for (int64_t i = fc.dc ? b * kTriBlock : 0; i < i_end; ++i) {
       const SppTriangle& t = tris[i];
       const int nbr = fb->tri_nbr[i];
-      // The node's corners: only the linear-small kernel's barycentrics need them.
-      geometry::Corners node_c{};
-      if (fc.opt.kernel == SppKernel::kLinearSmall) node_c = geometry::PatchCorners(Generator::kSPP, t.node);
       if (!fc.dc) {
-        out.push_back(ProxyScreenTri(t, nbr, node_c));
+        out.push_back(ProxyScreenTri(t, nbr, static_cast<int>(i)));
         continue;
       }
-      DepthCorrector(fc, (*fc.views)[t.pencil], t, nbr, node_c, cache, &out)
+      DepthCorrector(fc, (*fc.views)[t.pencil], t, nbr, static_cast<int>(i), cache, &out)
           .Run(&fb->block_marches[b], &fb->block_steps[b]);
     }
   };
@@ -1115,6 +1126,11 @@ void SppRenderer::Render(const Camera& cam, const SppRenderOptions& opt, Image* 
     for (int i = 0; i < nb.count; ++i)
       if (nb.pencil[i] >= 0) pack(nb.pencil[i], nb.layer[i]);
   fc.texels = packed_->ptr.get();
+  // The node's corners: only the linear-small kernel's barycentrics need them.
+  fb.node_corners.clear();
+  if (opt.kernel == SppKernel::kLinearSmall)
+    for (const SppTriangle& t : fb.tris) fb.node_corners.push_back(geometry::PatchCorners(Generator::kSPP, t.node));
+  fc.node_corners = fb.node_corners.data();
   MakeScreenTriangles(fc, &fb, &st);
   RasterBands(fc, &fb, out, &st);
   if (stats) *stats = st;
