@@ -9,6 +9,8 @@
 #include <cstdlib>
 #include <new>
 #include <string>
+#include <thread>
+#include <vector>
 
 #include "common/acquire/ground_truth.h"
 #include "common/render/render_spp.h"
@@ -138,6 +140,28 @@ TEST(SppRenderReuse, PoolSpawnSerialAndReusedBuffersAreBitIdentical) {
       EXPECT_EQ(tris[i].node, fresh[i].node);
       EXPECT_EQ(tris[i].screen, fresh[i].screen);
     }
+  }
+}
+
+// Fresh renderers' first frames, four at once on one renderer: the threads
+// pack the pencil layers they need concurrently (each layer once, whoever
+// comes first) and every frame equals the same view rendered alone.
+TEST(SppRenderReuse, ConcurrentFirstFramesMatchSerialFrames) {
+  const auto& m = TorusModel();
+  const auto views = StandardViewpoints(96, 80);
+  for (SppKernel k : {SppKernel::kConstant, SppKernel::kLinearLarge}) {
+    SppRenderOptions o;
+    o.kernel = k;
+    o.depth_correct = true;
+    o.threads = 1;
+    std::vector<Image> serial;
+    for (int v = 0; v < 4; ++v) serial.push_back(SppRenderer(m).Render(views[v], o));
+    SppRenderer shared(m);
+    std::vector<Image> got(4);
+    std::vector<std::thread> threads;
+    for (int v = 0; v < 4; ++v) threads.emplace_back([&, v] { got[v] = shared.Render(views[v], o); });
+    for (auto& t : threads) t.join();
+    for (int v = 0; v < 4; ++v) EXPECT_EQ(got[v].rgb, serial[v].rgb) << SppKernelName(k) << " view " << v;
   }
 }
 
