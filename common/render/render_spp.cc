@@ -112,20 +112,9 @@ inline glm::dvec3 ProxyPoint(const SppRenderer::PencilView& v, const SppRenderer
   return e;
 }
 
-// One texel of a pencil layer as the renderer reads it: depth, colour and
-// stencil in 8 bytes, so a bilinear sample (and the nearest-texel depth
-// lookup beside it, one of its 4 texels) reads 2 cache lines instead of the
-// 4-6 of the model's separate colour, stencil and depth planes.
-struct Texel {
-  float depth;  // 0 without depth
-  uint8_t r, g, b;
-  uint8_t covered;  // the stencil
-};
-static_assert(sizeof(Texel) == 8);
-
 // Bilinear sample at continuous texel coordinates (u, v) (texel centres at
 // i + 0.5); uncovered and outside texels are the background.
-inline glm::vec3 Sample(const SppRenderer::PencilView& v, const Texel* tx, double u, double t, const glm::vec3& bg,
+inline glm::vec3 Sample(const SppRenderer::PencilView& v, const SppRenderer::LayerView& l, double u, double t, const glm::vec3& bg,
                         const float* lut) {
   double fi = u - 0.5, fj = t - 0.5;
   if (!(fi > -1.0 && fj > -1.0 && fi < v.w && fj < v.h)) return bg;
@@ -134,11 +123,12 @@ inline glm::vec3 Sample(const SppRenderer::PencilView& v, const Texel* tx, doubl
   glm::vec3 acc(0.0f);
   const float wts[4] = {(1 - ai) * (1 - aj), ai * (1 - aj), (1 - ai) * aj, ai * aj};
   if (i0 >= 0 && j0 >= 0 && i0 + 1 < v.w && j0 + 1 < v.h) {  // all 4 inside: no bounds tests
-    const Texel* row = tx + static_cast<size_t>(j0) * v.w + i0;
-    const Texel* e4[4] = {row, row + 1, row + v.w, row + v.w + 1};
+    const size_t k0 = static_cast<size_t>(j0) * v.w + i0;
+    const size_t k4[4] = {k0, k0 + 1, k0 + v.w, k0 + v.w + 1};
     for (int q = 0; q < 4; ++q) {
-      const Texel& e = *e4[q];
-      acc += wts[q] * (e.covered ? glm::vec3(lut[e.r], lut[e.g], lut[e.b]) : bg);
+      const size_t k = k4[q];
+      const uint8_t* p = l.rgb + 3 * k;
+      acc += wts[q] * (l.stencil[k] ? glm::vec3(lut[p[0]], lut[p[1]], lut[p[2]]) : bg);
     }
     return acc;
   }
@@ -146,8 +136,11 @@ inline glm::vec3 Sample(const SppRenderer::PencilView& v, const Texel* tx, doubl
     int i = i0 + (q & 1), j = j0 + (q >> 1);
     glm::vec3 c = bg;
     if (i >= 0 && j >= 0 && i < v.w && j < v.h) {
-      const Texel& e = tx[static_cast<size_t>(j) * v.w + i];
-      if (e.covered) c = glm::vec3(lut[e.r], lut[e.g], lut[e.b]);
+      size_t k = static_cast<size_t>(j) * v.w + i;
+      if (l.stencil[k]) {
+        const uint8_t* p = l.rgb + 3 * k;
+        c = glm::vec3(lut[p[0]], lut[p[1]], lut[p[2]]);
+      }
     }
     acc += wts[q] * c;
   }
@@ -159,19 +152,19 @@ inline glm::dvec2 TexCoord(const SppRenderer::PencilView& v, const glm::dvec3& x
 }
 
 // Nearest-texel depth at X's position; -inf where nothing is stored.
-inline double DepthAt(const SppRenderer::PencilView& v, const Texel* tx, double s, double t) {
+inline double DepthAt(const SppRenderer::PencilView& v, const SppRenderer::LayerView& l, double s, double t) {
   int i = static_cast<int>(std::floor((s - v.s0) * v.inv_texel));
   int j = static_cast<int>(std::floor((t - v.t0) * v.inv_texel));
   if (i < 0 || j < 0 || i >= v.w || j >= v.h) return -std::numeric_limits<double>::infinity();
-  const Texel& e = tx[static_cast<size_t>(j) * v.w + i];
-  return e.covered ? static_cast<double>(e.depth) : -std::numeric_limits<double>::infinity();
+  size_t k = static_cast<size_t>(j) * v.w + i;
+  return l.stencil[k] ? static_cast<double>(l.depth[k]) : -std::numeric_limits<double>::infinity();
 }
 
 // Depth for the marcher: a continuous heightfield. Bilinear over the covered
 // texels of the 2x2 neighbourhood (weights renormalised), and -inf where the
 // bilinear stencil coverage is below one half, so the silhouette follows the
 // coverage's 0.5 contour between texel centres instead of texel squares.
-inline double DepthSmooth(const SppRenderer::PencilView& v, const Texel* tx, double s, double t) {
+inline double DepthSmooth(const SppRenderer::PencilView& v, const SppRenderer::LayerView& l, double s, double t) {
   double fi = (s - v.s0) * v.inv_texel - 0.5, fj = (t - v.t0) * v.inv_texel - 0.5;
   if (!(fi > -1.0 && fj > -1.0 && fi < v.w && fj < v.h)) return -std::numeric_limits<double>::infinity();
   int i0 = static_cast<int>(std::floor(fi)), j0 = static_cast<int>(std::floor(fj));
@@ -179,12 +172,12 @@ inline double DepthSmooth(const SppRenderer::PencilView& v, const Texel* tx, dou
   const double wts[4] = {(1 - ai) * (1 - aj), ai * (1 - aj), (1 - ai) * aj, ai * aj};
   double cov = 0, acc = 0;
   if (i0 >= 0 && j0 >= 0 && i0 + 1 < v.w && j0 + 1 < v.h) {  // all 4 inside: no bounds tests
-    const Texel* row = tx + static_cast<size_t>(j0) * v.w + i0;
-    const Texel* e4[4] = {row, row + 1, row + v.w, row + v.w + 1};
+    const size_t k0 = static_cast<size_t>(j0) * v.w + i0;
+    const size_t k4[4] = {k0, k0 + 1, k0 + v.w, k0 + v.w + 1};
     for (int q = 0; q < 4; ++q) {
-      if (!e4[q]->covered) continue;
+      if (!l.stencil[k4[q]]) continue;
       cov += wts[q];
-      acc += wts[q] * e4[q]->depth;
+      acc += wts[q] * l.depth[k4[q]];
     }
     if (!(cov >= 0.5)) return -std::numeric_limits<double>::infinity();
     return acc / cov;
@@ -192,10 +185,10 @@ inline double DepthSmooth(const SppRenderer::PencilView& v, const Texel* tx, dou
   for (int q = 0; q < 4; ++q) {
     int i = i0 + (q & 1), j = j0 + (q >> 1);
     if (i < 0 || j < 0 || i >= v.w || j >= v.h) continue;
-    const Texel& e = tx[static_cast<size_t>(j) * v.w + i];
-    if (!e.covered) continue;
+    size_t k = static_cast<size_t>(j) * v.w + i;
+    if (!l.stencil[k]) continue;
     cov += wts[q];
-    acc += wts[q] * e.depth;
+    acc += wts[q] * l.depth[k];
   }
   if (!(cov >= 0.5)) return -std::numeric_limits<double>::infinity();
   return acc / cov;
@@ -209,8 +202,8 @@ struct MarchResult {
 };
 
 // Marches the eye ray E + lambda r (r unit, into the scene) through the depth map.
-MarchResult March(const SppRenderer::PencilView& v, const SppRenderer::LayerView& l, const Texel* tx,
-                  const glm::dvec3& e, const glm::dvec3& r) {
+MarchResult March(const SppRenderer::PencilView& v, const SppRenderer::LayerView& l, const glm::dvec3& e,
+                  const glm::dvec3& r) {
   MarchResult m;
   double rz = glm::dot(r, v.d);
   if (!(rz < -1e-9) || !(l.zmax >= l.zmin)) return m;
@@ -229,13 +222,13 @@ MarchResult March(const SppRenderer::PencilView& v, const SppRenderer::LayerView
   // again.
   const double wall = 4.0 * v.texel + std::abs(rz * dl);
   double prev_l = lt;
-  double prev_d = DepthSmooth(v, tx, se + lt * rs, te + lt * rt);
+  double prev_d = DepthSmooth(v, l, se + lt * rs, te + lt * rt);
   double prev_f = ze + lt * rz - prev_d;
   bool armed = true;
   for (int k = 1; k <= n + 1; ++k) {
     double lam = k <= n ? lt + k * dl : lb + 1e-9;
     double z = ze + lam * rz;
-    double d = DepthSmooth(v, tx, se + lam * rs, te + lam * rt);
+    double d = DepthSmooth(v, l, se + lam * rs, te + lam * rt);
     double f = z - d;
     ++m.steps;
     if (f <= 0 && armed) {
@@ -432,20 +425,8 @@ void BuildSppNeighbours(const SppModel& model, const std::vector<SppTriangle>& t
 
 // ---- renderer -----------------------------------------------------------------
 
-// Packed texels per pencil layer (index PencilView::layer_base + layer). A
-// layer is packed under `mu` the first time a frame needs it; its pointer is
-// published with release order and never changes afterwards.
-struct SppRenderer::PackedTexels {
-  explicit PackedTexels(size_t layers)
-      : ptr(std::make_unique<std::atomic<const Texel*>[]>(layers)), data(layers) {}
-  std::unique_ptr<std::atomic<const Texel*>[]> ptr;
-  std::vector<std::unique_ptr<Texel[]>> data;
-  std::mutex mu;
-};
-
 SppRenderer::SppRenderer(const SppModel& m) : model_(m), buffers_(std::make_unique<HeldBuffers>()) {
   views_.resize(m.pencil_count());
-  size_t layer_count = 0;
   for (size_t i = 0; i < m.pencil_count(); ++i) {
     const auto& p = m.pencil(i);
     PencilView& v = views_[i];
@@ -458,8 +439,6 @@ SppRenderer::SppRenderer(const SppModel& m) : model_(m), buffers_(std::make_uniq
     v.inv_texel = 1.0 / p.frame.texel;
     v.w = static_cast<int>(p.frame.width);
     v.h = static_cast<int>(p.frame.height);
-    v.layer_base = static_cast<int>(layer_count);
-    layer_count += p.layers.size();
     for (const auto& l : p.layers) {
       LayerView lv;
       lv.rgb = l.rgb.data();
@@ -479,7 +458,6 @@ SppRenderer::SppRenderer(const SppModel& m) : model_(m), buffers_(std::make_uniq
       v.layers.push_back(lv);
     }
   }
-  packed_ = std::make_unique<PackedTexels>(layer_count);
 }
 
 namespace {
@@ -494,10 +472,6 @@ struct FrameContext {
   const float* lut;
   bool dc;
   const geometry::Corners* node_corners;  // per pencil triangle, linear-small only
-  const std::atomic<const Texel*>* texels;  // SppRenderer::PackedTexels, by PencilView::layer_base + layer
-  const Texel* Texels(const SppRenderer::PencilView& v, int layer) const {
-    return texels[v.layer_base + layer].load(std::memory_order_relaxed);
-  }
 };
 
 // Shades one pixel: line direction w (unit, towards the eye), eye ray r = -w,
@@ -507,7 +481,7 @@ inline glm::vec3 Shade(const FrameContext& fc, const ScreenTri& t, const Neighbo
                        const glm::dvec2& uv, const glm::dvec3& x) {
   const auto& views = *fc.views;
   const auto& vp = views[t.pencil];
-  glm::vec3 cp = Sample(vp, fc.Texels(vp, t.layer), uv.x, uv.y, fc.bg, fc.lut);
+  glm::vec3 cp = Sample(vp, vp.layers[t.layer], uv.x, uv.y, fc.bg, fc.lut);
   if constexpr (K == SppKernel::kConstant) {
     return cp;
   } else {
@@ -515,12 +489,11 @@ inline glm::vec3 Shade(const FrameContext& fc, const ScreenTri& t, const Neighbo
     auto sample_q = [&](int q, int layer, float* weight) -> glm::vec3 {
       const auto& vq = views[q];
       const auto& lq = vq.layers[layer];
-      const Texel* tq = fc.Texels(vq, layer);
       glm::dvec3 xq;
       if (fc.dc) {
         xq = x;
         if (lq.depth) {  // visibility of the surface point in q
-          double zs = DepthAt(vq, tq, glm::dot(x, vq.a), glm::dot(x, vq.b));
+          double zs = DepthAt(vq, lq, glm::dot(x, vq.a), glm::dot(x, vq.b));
           double tol = fc.opt.depth_tolerance * vq.texel * 2.0;
           if (!(std::abs(zs - glm::dot(x, vq.d)) <= tol)) *weight = 0;
         }
@@ -529,7 +502,7 @@ inline glm::vec3 Shade(const FrameContext& fc, const ScreenTri& t, const Neighbo
       }
       if (*weight == 0) return glm::vec3(0.0f);
       glm::dvec2 u = TexCoord(vq, xq);
-      return Sample(vq, tq, u.x, u.y, fc.bg, fc.lut);
+      return Sample(vq, lq, u.x, u.y, fc.bg, fc.lut);
     };
     if constexpr (K == SppKernel::kLinearSmall) {
       // Gnomonic barycentrics of w in the node's triangle.
@@ -812,7 +785,7 @@ class DepthCorrector {
  public:
   DepthCorrector(const FrameContext& fc, const SppRenderer::PencilView& v, const SppTriangle& t, int nbr,
                  int tri, CornerCache* cache, std::vector<ScreenTri>* out)
-      : fc_(fc), v_(v), l_(v.layers[t.layer]), tx_(fc.Texels(v, t.layer)), t_(t), nbr_(nbr), tri_(tri), cache_(cache),
+      : fc_(fc), v_(v), l_(v.layers[t.layer]), t_(t), nbr_(nbr), tri_(tri), cache_(cache),
         out_(out), ztol_(fc.opt.depth_tolerance * v.texel), ftol_(fc.opt.depth_tolerance * v.texel / 8.0) {}
 
   void Run(int64_t* marches, int64_t* steps) {
@@ -829,7 +802,7 @@ class DepthCorrector {
     c.dir = dir;
     glm::dvec3 r = -dir;
     Camera::Project(fc_.f, fc_.cam.width, fc_.cam.height, r, &c.scr.x, &c.scr.y);
-    MarchResult mr = March(v_, l_, tx_, fc_.cam.eye, r);
+    MarchResult mr = March(v_, l_, fc_.cam.eye, r);
     ++marches_;
     steps_ += mr.steps;
     c.hit = mr.hit;
@@ -869,7 +842,7 @@ class DepthCorrector {
   bool Flat(const Corner& a, const Corner& b, const Corner& c) const {
     const glm::dvec3 pts[4] = {0.5 * (a.x + b.x), 0.5 * (b.x + c.x), 0.5 * (c.x + a.x), (a.x + b.x + c.x) / 3.0};
     for (const glm::dvec3& m : pts) {
-      double d = DepthSmooth(v_, tx_, glm::dot(m, v_.a), glm::dot(m, v_.b));
+      double d = DepthSmooth(v_, l_, glm::dot(m, v_.a), glm::dot(m, v_.b));
       if (!(std::abs(d - glm::dot(m, v_.d)) <= ftol_)) return false;
     }
     return true;
@@ -903,7 +876,6 @@ class DepthCorrector {
   const FrameContext& fc_;
   const SppRenderer::PencilView& v_;
   const SppRenderer::LayerView& l_;
-  const Texel* tx_;
   const SppTriangle& t_;
   const int nbr_;
   const int tri_;
@@ -1101,31 +1073,6 @@ void SppRenderer::Render(const Camera& cam, const SppRenderOptions& opt, Image* 
   fc.dc = opt.depth_correct && model_.has_depth();
   st.depth_corrected = fc.dc;
   BuildSppNeighbours(model_, fb.tris, opt.kernel, cam.eye, &fb.nbrs, &fb.tri_nbr, &fb.node_index);
-  // Every layer the frame reads, packed (the first frame that needs a layer
-  // packs it; later frames find it).
-  auto pack = [&](int pencil, int layer) {
-    std::atomic<const Texel*>& slot = packed_->ptr[views_[pencil].layer_base + layer];
-    if (slot.load(std::memory_order_acquire)) return;
-    std::lock_guard<std::mutex> lock(packed_->mu);
-    if (slot.load(std::memory_order_relaxed)) return;
-    const auto& l = model_.pencil(pencil).layers[layer];
-    const size_t n = l.stencil.size();
-    auto d = std::make_unique<Texel[]>(n);
-    for (size_t k = 0; k < n; ++k) {
-      d[k].depth = l.depth.empty() ? 0.0f : l.depth[k];
-      d[k].r = l.rgb[3 * k];
-      d[k].g = l.rgb[3 * k + 1];
-      d[k].b = l.rgb[3 * k + 2];
-      d[k].covered = l.stencil[k] ? 1 : 0;
-    }
-    slot.store(d.get(), std::memory_order_release);
-    packed_->data[views_[pencil].layer_base + layer] = std::move(d);
-  };
-  for (const SppTriangle& t : fb.tris) pack(t.pencil, t.layer);
-  for (const Neighbours& nb : fb.nbrs)
-    for (int i = 0; i < nb.count; ++i)
-      if (nb.pencil[i] >= 0) pack(nb.pencil[i], nb.layer[i]);
-  fc.texels = packed_->ptr.get();
   // The node's corners: only the linear-small kernel's barycentrics need them.
   fb.node_corners.clear();
   if (opt.kernel == SppKernel::kLinearSmall)

@@ -159,11 +159,7 @@ struct SppFrameBuffers;  // render_spp.cc: one frame's working buffers
 // march caches) and reuses them from frame to frame: once they have grown to
 // a view's size, a frame allocates nothing but the returned Image (nothing
 // with the Image* overload). A Render that finds them in use by another
-// thread's Render uses buffers of its own for that frame. The renderer reads
-// each pencil layer's texels from a copy packed per texel (depth, colour and
-// stencil in 8 bytes), made the first time a frame draws the layer and kept:
-// it grows to at most the model's texel count x 8 bytes, and the frames of a
-// view seen before allocate nothing for it. The
+// thread's Render uses buffers of its own for that frame. The
 // depth-correction marches and the rasterisation run on the worker pool
 // (common/util/parallel.h), in fixed blocks: the image does not depend on the
 // thread count.
@@ -195,16 +191,13 @@ class SppRenderer {
     double s0, t0, inv_texel, texel;
     int w, h;
     std::vector<LayerView> layers;
-    int layer_base = 0;  // index of layers[0] among all pencils' layers
   };
 
  private:
   struct HeldBuffers;
-  struct PackedTexels;  // the layers' texels, packed on first use
   const model::SppModel& model_;
   std::vector<PencilView> views_;
   std::unique_ptr<HeldBuffers> buffers_;
-  std::unique_ptr<PackedTexels> packed_;
 };
 
 // Convenience: SppRenderer(model).Render(...).

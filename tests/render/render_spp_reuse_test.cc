@@ -45,8 +45,8 @@ const model::SppModel& TorusModel() {
 // Frame CRC-32Cs (float pixels): 3 kernels x (proxy, depth-corrected) x
 // views 0 and 3 of a level-2 torus, 96x80. The proxy frames are the
 // renderer's from before its frame buffers moved into the renderer, the
-// worker pool became a class, the rasteriser was split and the texels were
-// packed; the depth-corrected ones are those of the flatness test (flat
+// worker pool became a class and the rasteriser was split; the
+// depth-corrected ones are those of the flatness test (flat
 // sloped triangles not split; docs/performance.md has its accuracy sweep).
 // Changing any of them changes a frame.
 TEST(SppRenderReuse, FramesMatchTheRecordedCrcs) {
@@ -143,9 +143,9 @@ TEST(SppRenderReuse, PoolSpawnSerialAndReusedBuffersAreBitIdentical) {
   }
 }
 
-// Fresh renderers' first frames, four at once on one renderer: the threads
-// pack the pencil layers they need concurrently (each layer once, whoever
-// comes first) and every frame equals the same view rendered alone.
+// Four first frames at once on one renderer (one Render holds the
+// renderer's buffers, the others use their own): every frame equals the same
+// view rendered alone.
 TEST(SppRenderReuse, ConcurrentFirstFramesMatchSerialFrames) {
   const auto& m = TorusModel();
   const auto views = StandardViewpoints(96, 80);
