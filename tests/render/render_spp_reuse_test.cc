@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "common/acquire/ground_truth.h"
+#include "common/render/metrics.h"
 #include "common/render/render_spp.h"
 #include "common/util/checksum.h"
 #include "common/util/parallel.h"
@@ -141,6 +142,36 @@ TEST(SppRenderReuse, PoolSpawnSerialAndReusedBuffersAreBitIdentical) {
       EXPECT_EQ(tris[i].screen, fresh[i].screen);
     }
   }
+}
+
+// Depth correction does not split the cube's flat faces, however they slope:
+// with the default tolerance the frame has about the triangles of a frame
+// with no depth splits at all (silhouettes, tmax, the cube's edges), far
+// fewer than one that splits wherever corner depths differ; and it is as
+// close to the ground truth as the finely split frame.
+TEST(SppRenderReuse, FlatFacesAreNotSplit) {
+  static model::SppModel cube = testing::MustLoad(testing::MustBuild("cube", testing::Tiny(2, 32)).file);
+  SppRenderer r(cube);
+  const Camera cam = StandardViewpoints(96, 80)[1];
+  const Image truth = RenderGroundTruth(testing::SceneTracer("cube"), cam, 1, 2);
+  auto frame = [&](double tol, double* psnr) {
+    SppRenderOptions o;
+    o.kernel = SppKernel::kLinearLarge;
+    o.depth_correct = true;
+    o.depth_tolerance = tol;
+    SppRenderStats st;
+    Image img = r.Render(cam, o, &st);
+    auto cmp = CompareImages(truth, img);
+    EXPECT_TRUE(cmp.ok());
+    *psnr = cmp.ok() ? cmp->psnr_db : 0;
+    return st.triangles;
+  };
+  double p_fine = 0, p_default = 0, p_none = 0;
+  const int64_t fine = frame(1e-4, &p_fine), def = frame(2.0, &p_default), none = frame(1e9, &p_none);
+  std::printf("triangles: fine %lld default %lld none %lld; PSNR %.3f %.3f %.3f dB\n", static_cast<long long>(fine),
+              static_cast<long long>(def), static_cast<long long>(none), p_fine, p_default, p_none);
+  EXPECT_LT(def - none, (fine - none) / 4);
+  EXPECT_GE(p_default, p_fine - 0.05);
 }
 
 // Four first frames at once on one renderer (one Render holds the
