@@ -114,8 +114,8 @@ inline glm::dvec3 ProxyPoint(const SppRenderer::PencilView& v, const SppRenderer
 
 // Bilinear sample at continuous texel coordinates (u, v) (texel centres at
 // i + 0.5); uncovered and outside texels are the background.
-inline glm::vec3 Sample(const SppRenderer::PencilView& v, const SppRenderer::LayerView& l, double u, double t, const glm::vec3& bg,
-                        const float* lut) {
+inline glm::vec3 Sample(const SppRenderer::PencilView& v, const SppRenderer::LayerView& l, double u, double t,
+                        const glm::vec3& bg, const float* lut) {
   double fi = u - 0.5, fj = t - 0.5;
   if (!(fi > -1.0 && fj > -1.0 && fi < v.w && fj < v.h)) return bg;
   int i0 = static_cast<int>(std::floor(fi)), j0 = static_cast<int>(std::floor(fj));
@@ -923,7 +923,8 @@ struct SppFrameBuffers {
 
   size_t CapacityBytes() const {
     size_t n = tris.capacity() * sizeof(SppTriangle) + nbrs.capacity() * sizeof(Neighbours) +
-               tri_nbr.capacity() * sizeof(int) + node_corners.capacity() * sizeof(geometry::Corners) + node_index.slots.capacity() * sizeof(SppNodeIndex::Slot) +
+               tri_nbr.capacity() * sizeof(int) + node_corners.capacity() * sizeof(geometry::Corners) +
+               node_index.slots.capacity() * sizeof(SppNodeIndex::Slot) +
                block_screen.capacity() * sizeof(block_screen[0]) + lists.capacity() * sizeof(lists[0]) +
                (block_marches.capacity() + block_steps.capacity() + pixels.capacity()) * sizeof(int64_t) +
                min_dot.capacity() * sizeof(double) + caches.capacity() * sizeof(CornerCache);
