@@ -122,6 +122,16 @@ inline glm::vec3 Sample(const SppRenderer::PencilView& v, const SppRenderer::Lay
   float ai = static_cast<float>(fi - i0), aj = static_cast<float>(fj - j0);
   glm::vec3 acc(0.0f);
   const float wts[4] = {(1 - ai) * (1 - aj), ai * (1 - aj), (1 - ai) * aj, ai * aj};
+  if (i0 >= 0 && j0 >= 0 && i0 + 1 < v.w && j0 + 1 < v.h) {  // all 4 inside: no bounds tests
+    const size_t k0 = static_cast<size_t>(j0) * v.w + i0;
+    const size_t k4[4] = {k0, k0 + 1, k0 + v.w, k0 + v.w + 1};
+    for (int q = 0; q < 4; ++q) {
+      const size_t k = k4[q];
+      const uint8_t* p = l.rgb + 3 * k;
+      acc += wts[q] * (l.stencil[k] ? glm::vec3(lut[p[0]], lut[p[1]], lut[p[2]]) : bg);
+    }
+    return acc;
+  }
   for (int q = 0; q < 4; ++q) {
     int i = i0 + (q & 1), j = j0 + (q >> 1);
     glm::vec3 c = bg;
@@ -161,6 +171,17 @@ inline double DepthSmooth(const SppRenderer::PencilView& v, const SppRenderer::L
   double ai = fi - i0, aj = fj - j0;
   const double wts[4] = {(1 - ai) * (1 - aj), ai * (1 - aj), (1 - ai) * aj, ai * aj};
   double cov = 0, acc = 0;
+  if (i0 >= 0 && j0 >= 0 && i0 + 1 < v.w && j0 + 1 < v.h) {  // all 4 inside: no bounds tests
+    const size_t k0 = static_cast<size_t>(j0) * v.w + i0;
+    const size_t k4[4] = {k0, k0 + 1, k0 + v.w, k0 + v.w + 1};
+    for (int q = 0; q < 4; ++q) {
+      if (!l.stencil[k4[q]]) continue;
+      cov += wts[q];
+      acc += wts[q] * l.depth[k4[q]];
+    }
+    if (!(cov >= 0.5)) return -std::numeric_limits<double>::infinity();
+    return acc / cov;
+  }
   for (int q = 0; q < 4; ++q) {
     int i = i0 + (q & 1), j = j0 + (q >> 1);
     if (i < 0 || j < 0 || i >= v.w || j >= v.h) continue;
@@ -234,11 +255,11 @@ MarchResult March(const SppRenderer::PencilView& v, const SppRenderer::LayerView
 // A screen triangle ready for rasterisation.
 struct ScreenTri {
   int pencil, layer, nbr;  // nbr: index into the frame's neighbour table (-1 none)
+  int tri;                 // the pencil triangle (FrameContext::node_corners: linear-small)
   glm::dvec2 scr[3];
   double inv_z[3];
   glm::dvec2 uv[3];   // pencil texel coordinates at the corners
   glm::dvec3 x[3];    // corner points
-  glm::dvec3 c[3];    // the node's corner directions (linear-small)
   double hit[3];      // depth correction: 1 where the corner ray met the surface
 };
 
@@ -450,6 +471,7 @@ struct FrameContext {
   glm::vec3 bg;
   const float* lut;
   bool dc;
+  const geometry::Corners* node_corners;  // per pencil triangle, linear-small only
 };
 
 // Shades one pixel: line direction w (unit, towards the eye), eye ray r = -w,
@@ -459,8 +481,7 @@ inline glm::vec3 Shade(const FrameContext& fc, const ScreenTri& t, const Neighbo
                        const glm::dvec2& uv, const glm::dvec3& x) {
   const auto& views = *fc.views;
   const auto& vp = views[t.pencil];
-  const auto& lp = vp.layers[t.layer];
-  glm::vec3 cp = Sample(vp, lp, uv.x, uv.y, fc.bg, fc.lut);
+  glm::vec3 cp = Sample(vp, vp.layers[t.layer], uv.x, uv.y, fc.bg, fc.lut);
   if constexpr (K == SppKernel::kConstant) {
     return cp;
   } else {
@@ -486,7 +507,8 @@ inline glm::vec3 Shade(const FrameContext& fc, const ScreenTri& t, const Neighbo
     if constexpr (K == SppKernel::kLinearSmall) {
       // Gnomonic barycentrics of w in the node's triangle.
       double beta[3];
-      for (int k = 0; k < 3; ++k) beta[k] = glm::dot(w, glm::cross(t.c[(k + 1) % 3], t.c[(k + 2) % 3]));
+      const geometry::Corners& c = fc.node_corners[t.tri];
+      for (int k = 0; k < 3; ++k) beta[k] = glm::dot(w, glm::cross(c[(k + 1) % 3], c[(k + 2) % 3]));
       double sum = beta[0] + beta[1] + beta[2];
       if (!(std::abs(sum) > 1e-300)) return cp;
       int k = 0;
@@ -526,6 +548,8 @@ struct RasterSetup {
   int xmin, xmax, ymin, ymax;
   double A[3], B[3], C[3];
   bool incl[3], narrow[3];
+  double span_slope[3], span_offset[3];  // narrowing: the pixel index on edge k is slope * py + offset
+  bool any_narrow;
   double inv_ar;
   double iz[3], u_iz[3], v_iz[3], h_iz[3];
   glm::dvec3 x_iz[3];
@@ -586,8 +610,16 @@ bool SetUpRaster(const ScreenTri& t, int W, int y0, int y1, RasterSetup* rs) {
   // (widened by a pixel; edges too close to horizontal for an accurate bound
   // are left out); the exact edge test still decides every pixel, so the
   // narrowing changes no pixel, only how many are tested.
-  for (int k = 0; k < 3; ++k)
-    rs->narrow[k] = std::abs(rs->A[k]) > 1e-9 * (std::abs(rs->B[k]) * (rs->ymax + 1) + std::abs(rs->C[k]));
+  // Boxes a few pixels wide are tested whole.
+  rs->any_narrow = false;
+  for (int k = 0; k < 3; ++k) {
+    rs->narrow[k] = rs->xmax - rs->xmin > 2 &&
+                    std::abs(rs->A[k]) > 1e-9 * (std::abs(rs->B[k]) * (rs->ymax + 1) + std::abs(rs->C[k]));
+    if (!rs->narrow[k]) continue;
+    rs->any_narrow = true;
+    rs->span_slope[k] = -rs->B[k] / rs->A[k];
+    rs->span_offset[k] = -rs->C[k] / rs->A[k] - 0.5;
+  }
   return true;
 }
 
@@ -598,9 +630,9 @@ void RasterTriangle(const FrameContext& fc, const ScreenTri& t, const Neighbours
   for (int y = rs.ymin; y <= rs.ymax; ++y) {
     double py = y + 0.5;
     int xa = rs.xmin, xb = rs.xmax;
-    for (int k = 0; k < 3; ++k) {
+    for (int k = 0; k < 3 && rs.any_narrow; ++k) {
       if (!rs.narrow[k]) continue;
-      double xe = -(rs.B[k] * py + rs.C[k]) / rs.A[k] - 0.5;  // pixel index whose centre is on edge k
+      double xe = rs.span_slope[k] * py + rs.span_offset[k];  // pixel index whose centre is on edge k
       if (rs.A[k] > 0) {
         if (xe - 1.0 > xa) xa = xe - 1.0 > rs.xmax ? rs.xmax + 1 : static_cast<int>(std::floor(xe - 1.0));
       } else if (xe + 1.0 < xb) {
@@ -752,9 +784,9 @@ struct LatticeCorner {
 class DepthCorrector {
  public:
   DepthCorrector(const FrameContext& fc, const SppRenderer::PencilView& v, const SppTriangle& t, int nbr,
-                 const geometry::Corners& node_c, CornerCache* cache, std::vector<ScreenTri>* out)
-      : fc_(fc), v_(v), l_(v.layers[t.layer]), t_(t), nbr_(nbr), node_c_(node_c), cache_(cache),
-        out_(out), ztol_(fc.opt.depth_tolerance * v.texel) {}
+                 int tri, CornerCache* cache, std::vector<ScreenTri>* out)
+      : fc_(fc), v_(v), l_(v.layers[t.layer]), t_(t), nbr_(nbr), tri_(tri), cache_(cache),
+        out_(out), ztol_(fc.opt.depth_tolerance * v.texel), ftol_(fc.opt.depth_tolerance * v.texel / 8.0) {}
 
   void Run(int64_t* marches, int64_t* steps) {
     cache_->NextTriangle();
@@ -799,7 +831,21 @@ class DepthCorrector {
     if (!(area > fc_.opt.tmin)) return false;
     int hits = a.hit + b.hit + c.hit;
     if (hits != 0 && hits != 3) return true;
-    return hits == 3 && std::max({a.z, b.z, c.z}) - std::min({a.z, b.z, c.z}) > ztol_;
+    if (!(hits == 3 && std::max({a.z, b.z, c.z}) - std::min({a.z, b.z, c.z}) > ztol_)) return false;
+    return !Flat(a, b, c);
+  }
+  // Does the depth map follow the plane through the three hit points? The
+  // interpolated surface point of a pixel lies on that plane, so a flat
+  // triangle is exact whatever its slope. Tested at the edges' midpoints and
+  // the centroid: a step or a fold between the corners departs from the plane
+  // by half its height at one of them.
+  bool Flat(const Corner& a, const Corner& b, const Corner& c) const {
+    const glm::dvec3 pts[4] = {0.5 * (a.x + b.x), 0.5 * (b.x + c.x), 0.5 * (c.x + a.x), (a.x + b.x + c.x) / 3.0};
+    for (const glm::dvec3& m : pts) {
+      double d = DepthSmooth(v_, l_, glm::dot(m, v_.a), glm::dot(m, v_.b));
+      if (!(std::abs(d - glm::dot(m, v_.d)) <= ftol_)) return false;
+    }
+    return true;
   }
   void Split(const LatticeCorner& a, const LatticeCorner& b, const LatticeCorner& c, int depth) {
     if (WantsSplit(a.c, b.c, c.c, depth)) {
@@ -815,13 +861,13 @@ class DepthCorrector {
     s.pencil = t_.pencil;
     s.layer = t_.layer;
     s.nbr = nbr_;
+    s.tri = tri_;
     const Corner* cs[3] = {&a.c, &b.c, &c.c};
     for (int k = 0; k < 3; ++k) {
       s.scr[k] = cs[k]->scr;
       s.inv_z[k] = 1.0 / cs[k]->vz;
       s.uv[k] = TexCoord(v_, cs[k]->x);
       s.x[k] = cs[k]->x;
-      s.c[k] = node_c_[k];
       s.hit[k] = cs[k]->hit ? 1.0 : 0.0;
     }
     out_->push_back(s);
@@ -832,25 +878,26 @@ class DepthCorrector {
   const SppRenderer::LayerView& l_;
   const SppTriangle& t_;
   const int nbr_;
-  const geometry::Corners& node_c_;
+  const int tri_;
   CornerCache* cache_;
   std::vector<ScreenTri>* out_;
   const double ztol_;
+  const double ftol_;
   int64_t marches_ = 0, steps_ = 0;
 };
 
 // The screen triangle of a pencil triangle without depth correction.
-ScreenTri ProxyScreenTri(const SppTriangle& t, int nbr, const geometry::Corners& node_c) {
+ScreenTri ProxyScreenTri(const SppTriangle& t, int nbr, int tri) {
   ScreenTri s;
   s.pencil = t.pencil;
   s.layer = t.layer;
   s.nbr = nbr;
+  s.tri = tri;
   for (int k = 0; k < 3; ++k) {
     s.scr[k] = t.screen[k];
     s.inv_z[k] = 1.0 / t.view_z[k];
     s.uv[k] = t.tex[k];
     s.x[k] = t.points[k];
-    s.c[k] = node_c[k];
     s.hit[k] = 1.0;
   }
   return s;
@@ -863,6 +910,7 @@ struct SppFrameBuffers {
   std::vector<SppTriangle> tris;
   std::vector<Neighbours> nbrs;
   std::vector<int> tri_nbr;
+  std::vector<geometry::Corners> node_corners;  // linear-small: the pencil triangles' node corners
   SppNodeIndex node_index;
   // Screen triangles per block of pencil triangles (one block without depth
   // correction), in order: the frame's list is their concatenation.
@@ -875,7 +923,8 @@ struct SppFrameBuffers {
 
   size_t CapacityBytes() const {
     size_t n = tris.capacity() * sizeof(SppTriangle) + nbrs.capacity() * sizeof(Neighbours) +
-               tri_nbr.capacity() * sizeof(int) + node_index.slots.capacity() * sizeof(SppNodeIndex::Slot) +
+               tri_nbr.capacity() * sizeof(int) + node_corners.capacity() * sizeof(geometry::Corners) +
+               node_index.slots.capacity() * sizeof(SppNodeIndex::Slot) +
                block_screen.capacity() * sizeof(block_screen[0]) + lists.capacity() * sizeof(lists[0]) +
                (block_marches.capacity() + block_steps.capacity() + pixels.capacity()) * sizeof(int64_t) +
                min_dot.capacity() * sizeof(double) + caches.capacity() * sizeof(CornerCache);
@@ -919,14 +968,11 @@ void MakeScreenTriangles(const FrameContext& fc, SppFrameBuffers* fb, SppRenderS
     for (int64_t i = fc.dc ? b * kTriBlock : 0; i < i_end; ++i) {
       const SppTriangle& t = tris[i];
       const int nbr = fb->tri_nbr[i];
-      // The node's corners: only the linear-small kernel's barycentrics need them.
-      geometry::Corners node_c{};
-      if (fc.opt.kernel == SppKernel::kLinearSmall) node_c = geometry::PatchCorners(Generator::kSPP, t.node);
       if (!fc.dc) {
-        out.push_back(ProxyScreenTri(t, nbr, node_c));
+        out.push_back(ProxyScreenTri(t, nbr, static_cast<int>(i)));
         continue;
       }
-      DepthCorrector(fc, (*fc.views)[t.pencil], t, nbr, node_c, cache, &out)
+      DepthCorrector(fc, (*fc.views)[t.pencil], t, nbr, static_cast<int>(i), cache, &out)
           .Run(&fb->block_marches[b], &fb->block_steps[b]);
     }
   };
@@ -1028,6 +1074,11 @@ void SppRenderer::Render(const Camera& cam, const SppRenderOptions& opt, Image* 
   fc.dc = opt.depth_correct && model_.has_depth();
   st.depth_corrected = fc.dc;
   BuildSppNeighbours(model_, fb.tris, opt.kernel, cam.eye, &fb.nbrs, &fb.tri_nbr, &fb.node_index);
+  // The node's corners: only the linear-small kernel's barycentrics need them.
+  fb.node_corners.clear();
+  if (opt.kernel == SppKernel::kLinearSmall)
+    for (const SppTriangle& t : fb.tris) fb.node_corners.push_back(geometry::PatchCorners(Generator::kSPP, t.node));
+  fc.node_corners = fb.node_corners.data();
   MakeScreenTriangles(fc, &fb, &st);
   RasterBands(fc, &fb, out, &st);
   if (stats) *stats = st;

@@ -34,9 +34,13 @@
 // half, so silhouettes run between texel centres, not along texel squares);
 // a screen triangle is split
 // into 4 (at its directions' midpoints) while its area exceeds tmax, and
-// further while its corners disagree (some rays miss, or corner depths differ
-// by more than depth_tolerance texels) and its area exceeds tmin (splits stop
-// at depth 8 below a pencil or below 0.05 pixels^2 whatever the thresholds say); the corner
+// further while its corners disagree and its area exceeds tmin (splits stop
+// at depth 8 below a pencil or below 0.05 pixels^2 whatever the thresholds
+// say). Corners disagree when some rays miss, or when their depths differ by
+// more than depth_tolerance texels AND the depth map leaves the plane through
+// the three surface points by more than depth_tolerance / 8 texels at an
+// edge's midpoint or the centroid (a flat triangle is interpolated exactly
+// whatever its slope, so sloped flat surfaces are not split). The corner
 // surface points are interpolated perspective-correctly inside, and so are the
 // corners' hit flags: their interpolation is the pixel's coverage, blending the
 // pencil's colour over the background along silhouettes.
@@ -72,7 +76,7 @@ struct SppRenderOptions {
   bool depth_correct = false;  // needs a model with depth (plane depth or multi)
   double tmax = 64.0;          // px^2, see above
   double tmin = 0.5;           // px^2
-  double depth_tolerance = 2.0;  // texels
+  double depth_tolerance = 2.0;  // texels (corner depths; the flatness test takes 1/8 of it)
   int level = -1;              // deepest level drawn; -1 = everything received
   int threads = 0;             // 0 = all cores
   // Fill SppRenderStats::max_angle_deg for the constant kernel too (a square

@@ -9,8 +9,11 @@
 #include <cstdlib>
 #include <new>
 #include <string>
+#include <thread>
+#include <vector>
 
 #include "common/acquire/ground_truth.h"
+#include "common/render/metrics.h"
 #include "common/render/render_spp.h"
 #include "common/util/checksum.h"
 #include "common/util/parallel.h"
@@ -40,10 +43,13 @@ const model::SppModel& TorusModel() {
   return m;
 }
 
-// Frame CRC-32Cs (float pixels) of the renderer before its frame buffers
-// moved into the renderer, the worker pool became a class and the
-// rasteriser was split: 3 kernels x (proxy, depth-corrected) x views 0 and 3
-// of a level-2 torus, 96x80. Changing any of them changes a frame.
+// Frame CRC-32Cs (float pixels): 3 kernels x (proxy, depth-corrected) x
+// views 0 and 3 of a level-2 torus, 96x80. The proxy frames are the
+// renderer's from before its frame buffers moved into the renderer, the
+// worker pool became a class and the rasteriser was split; the
+// depth-corrected ones are those of the flatness test (flat
+// sloped triangles not split; docs/performance.md has its accuracy sweep).
+// Changing any of them changes a frame.
 TEST(SppRenderReuse, FramesMatchTheRecordedCrcs) {
   const auto& m = TorusModel();
   SppRenderer r(m);
@@ -60,7 +66,7 @@ TEST(SppRenderReuse, FramesMatchTheRecordedCrcs) {
         std::snprintf(buf, sizeof buf, "%08x ", Crc32c(img.rgb.data(), img.rgb.size() * sizeof(float)));
         got += buf;
       }
-  EXPECT_EQ(got, "9d1bec35 9983714c 78a06a8e 955151da ecff7c3a 62265248 c9f74101 70086cb3 e36411b2 98217b87 ba88d820 10ed31e4 ");
+  EXPECT_EQ(got, "9d1bec35 9983714c b48cffc3 608826ec ecff7c3a 62265248 6bb37ec7 e7852a55 e36411b2 98217b87 012a2f83 181b6d50 ");
 }
 
 // Frames on one renderer reuse its buffers: after the first frame of each
@@ -135,6 +141,58 @@ TEST(SppRenderReuse, PoolSpawnSerialAndReusedBuffersAreBitIdentical) {
       EXPECT_EQ(tris[i].node, fresh[i].node);
       EXPECT_EQ(tris[i].screen, fresh[i].screen);
     }
+  }
+}
+
+// Depth correction does not split the cube's flat faces, however they slope:
+// with the default tolerance the frame has about the triangles of a frame
+// with no depth splits at all (silhouettes, tmax, the cube's edges), far
+// fewer than one that splits wherever corner depths differ; and it is as
+// close to the ground truth as the finely split frame.
+TEST(SppRenderReuse, FlatFacesAreNotSplit) {
+  static model::SppModel cube = testing::MustLoad(testing::MustBuild("cube", testing::Tiny(2, 32)).file);
+  SppRenderer r(cube);
+  const Camera cam = StandardViewpoints(96, 80)[1];
+  const Image truth = RenderGroundTruth(testing::SceneTracer("cube"), cam, 1, 2);
+  auto frame = [&](double tol, double* psnr) {
+    SppRenderOptions o;
+    o.kernel = SppKernel::kLinearLarge;
+    o.depth_correct = true;
+    o.depth_tolerance = tol;
+    SppRenderStats st;
+    Image img = r.Render(cam, o, &st);
+    auto cmp = CompareImages(truth, img);
+    EXPECT_TRUE(cmp.ok());
+    *psnr = cmp.ok() ? cmp->psnr_db : 0;
+    return st.triangles;
+  };
+  double p_fine = 0, p_default = 0, p_none = 0;
+  const int64_t fine = frame(1e-4, &p_fine), def = frame(2.0, &p_default), none = frame(1e9, &p_none);
+  std::printf("triangles: fine %lld default %lld none %lld; PSNR %.3f %.3f %.3f dB\n", static_cast<long long>(fine),
+              static_cast<long long>(def), static_cast<long long>(none), p_fine, p_default, p_none);
+  EXPECT_LT(def - none, (fine - none) / 4);
+  EXPECT_GE(p_default, p_fine - 0.05);
+}
+
+// Four first frames at once on one renderer (one Render holds the
+// renderer's buffers, the others use their own): every frame equals the same
+// view rendered alone.
+TEST(SppRenderReuse, ConcurrentFirstFramesMatchSerialFrames) {
+  const auto& m = TorusModel();
+  const auto views = StandardViewpoints(96, 80);
+  for (SppKernel k : {SppKernel::kConstant, SppKernel::kLinearLarge}) {
+    SppRenderOptions o;
+    o.kernel = k;
+    o.depth_correct = true;
+    o.threads = 1;
+    std::vector<Image> serial;
+    for (int v = 0; v < 4; ++v) serial.push_back(SppRenderer(m).Render(views[v], o));
+    SppRenderer shared(m);
+    std::vector<Image> got(4);
+    std::vector<std::thread> threads;
+    for (int v = 0; v < 4; ++v) threads.emplace_back([&, v] { got[v] = shared.Render(views[v], o); });
+    for (auto& t : threads) t.join();
+    for (int v = 0; v < 4; ++v) EXPECT_EQ(got[v].rgb, serial[v].rgb) << SppKernelName(k) << " view " << v;
   }
 }
 
