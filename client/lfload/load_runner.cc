@@ -95,7 +95,12 @@ class Session : public std::enable_shared_from_this<Session> {
   // false when the session has ended
   bool HandleFrame(std::span<const uint8_t> frame);
   bool HandleChunk(const ChunkView& c);
+  // Control messages, one function per phase of the stream.
   bool HandleMessage(const proto::ServerMessage& m);
+  bool HandleStreamStart(const proto::StreamStart& s);
+  bool HandleHeaderRest(const proto::HeaderRest& r);
+  bool HandleStreamComplete(const proto::StreamComplete& c);
+  bool HandleError(const proto::Error& e);
   void AdvanceLevels();
   void ScheduleView();
   void SendView();
@@ -171,10 +176,22 @@ class Worker {
     s->Start(planned_s);
   }
 
+  // Starts the sessions that are due, at most kLaunchBatch per turn of the
+  // event loop: between batches the connects, Welcomes and level 0s of the
+  // sessions already started are read (a burst is not one long turn).
+  static constexpr int kLaunchBatch = 16;
   void ScheduleLaunch() {
     auto now = Clock::now();
-    while (next_ < clients_.size() &&
-           sh_->t0 + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(start_at_[next_])) <= now) {
+    for (int n = 0; next_ < clients_.size() &&
+                    sh_->t0 + std::chrono::duration_cast<Clock::duration>(
+                                  std::chrono::duration<double>(start_at_[next_])) <= now;
+         ++n) {
+      if (n == kLaunchBatch) {
+        asio::post(io_, [this] {
+          if (!past_deadline_) ScheduleLaunch();
+        });
+        return;
+      }
       ++active_;
       Launch(clients_[next_], models_[next_], start_at_[next_]);
       ++next_;
@@ -535,140 +552,16 @@ bool Session::HandleMessage(const proto::ServerMessage& m) {
     case proto::ServerMessage::kWelcome:
       if (rec_.welcome_ms < 0) rec_.welcome_ms = Ms(begin_, Clock::now());  // the first connection's
       return true;
-    case proto::ServerMessage::kStreamStart: {
-      const proto::StreamStart& s = m.stream_start();
-      if (conn_started_) {
-        Fail("second stream_start");
-        return false;
-      }
-      conn_started_ = true;
-      rest_expected_ = s.header_rest_bytes();
-      header_prefix_ = s.header().size();
-      if (started_) {
-        // A resumed stream (possibly another server behind a balancer): the
-        // same model, and exactly the chunks not yet held to come.
-        const uint32_t left = rec_.chunks_expected - static_cast<uint32_t>(rec_.chunks);
-        if (s.fingerprint() != fingerprint_) {
-          Fail("model '" + s.model() + "' changed while resuming (fingerprint differs)");
-          return false;
-        }
-        if (s.chunk_count() != chunk_count_ || s.max_level() != max_level_ ||
-            !std::equal(per_level_.begin(), per_level_.end(), s.chunks_per_level().begin(), s.chunks_per_level().end()) ||
-            s.chunks_to_send() != left) {
-          Fail("resumed stream_start announces " + std::to_string(s.chunks_to_send()) + " chunks to send, " +
-               std::to_string(left) + " are missing (or other counts)");
-          return false;
-        }
-        if (sh_->opt->view_updates_hz > 0) ScheduleView();
-        return true;
-      }
-      started_ = true;
-      fingerprint_ = s.fingerprint();
-      if (const auto& v = sh_->verify[static_cast<size_t>(rec_.model)]; v) {
-        std::span<const uint8_t> h = v->header_message();
-        // Protocol 2: the header may end in a HeaderRest (checked when it comes).
-        if (s.chunk_count() != v->chunks().size() || s.header().size() + s.header_rest_bytes() != h.size() ||
-            !std::equal(h.begin(), h.begin() + static_cast<std::ptrdiff_t>(s.header().size()),
-                        reinterpret_cast<const uint8_t*>(s.header().data()))) {
-          Fail("stream_start of '" + s.model() + "' differs from " + v->name() + " (header or chunk count)");
-          return false;
-        }
-      }
-      rec_.stream_start_ms = Ms(begin_, Clock::now());
-      chunk_count_ = s.chunk_count();
-      max_level_ = s.max_level();
-      rec_.chunks_expected = s.chunks_to_send();
-      size_t levels = s.chunks_per_level_size();
-      if (levels == 0 || max_level_ >= levels) {
-        Fail("stream_start: max_level " + std::to_string(max_level_) + " with " + std::to_string(levels) + " levels");
-        return false;
-      }
-      per_level_.assign(s.chunks_per_level().begin(), s.chunks_per_level().end());
-      level_begin_.assign(levels, 0);
-      for (size_t l = 1; l < levels; ++l) level_begin_[l] = level_begin_[l - 1] + per_level_[l - 1];
-      held_per_level_.assign(levels, 0);
-      held_.assign(chunk_count_, false);
-      rec_.level_ms.assign(max_level_ + 1, -1);
-      AdvanceLevels();  // empty levels
-      if (sh_->opt->view_updates_hz > 0) ScheduleView();
-      return true;
-    }
+    case proto::ServerMessage::kStreamStart:
+      return HandleStreamStart(m.stream_start());
     case proto::ServerMessage::kLevelComplete:
       return true;  // the client's own count decides (AdvanceLevels)
-    case proto::ServerMessage::kHeaderRest: {
-      const proto::HeaderRest& r = m.header_rest();
-      if (!conn_started_) {
-        Fail("header_rest before stream_start");
-        return false;
-      }
-      if (r.stream_id() != kStreamId) {
-        Fail("header_rest of stream " + std::to_string(r.stream_id()) + ", expected " + std::to_string(kStreamId));
-        return false;
-      }
-      if (rest_expected_ == 0 || rest_received_) {
-        Fail(rest_received_ ? "second header_rest" : "header_rest that stream_start did not announce");
-        return false;
-      }
-      if (r.data().size() != rest_expected_) {
-        Fail("header_rest of " + std::to_string(r.data().size()) + " bytes, stream_start announced " +
-             std::to_string(rest_expected_));
-        return false;
-      }
-      rest_received_ = true;
-      if (const auto& v = sh_->verify[static_cast<size_t>(rec_.model)]; v) {
-        if (header_prefix_ + r.data().size() != v->header_message().size()) {
-          Fail("stream_start header and header_rest of '" + v->name() + "' make " +
-               std::to_string(header_prefix_ + r.data().size()) + " bytes, the model file's header " +
-               std::to_string(v->header_message().size()));
-          return false;
-        }
-        std::span<const uint8_t> h = v->header_message().subspan(header_prefix_);
-        if (!std::equal(h.begin(), h.end(), reinterpret_cast<const uint8_t*>(r.data().data()), 
-                        reinterpret_cast<const uint8_t*>(r.data().data()) + r.data().size())) {
-          Fail("header_rest of '" + v->name() + "' differs from the model file's header");
-          return false;
-        }
-      }
-      return true;
-    }
-    case proto::ServerMessage::kStreamComplete: {
-      const proto::StreamComplete& c = m.stream_complete();
-      if (!started_) {
-        Fail("stream_complete before stream_start");
-        return false;
-      }
-      if (c.cancelled()) {
-        Fail("stream cancelled by the server");
-        return false;
-      }
-      if (rec_.chunks != rec_.chunks_expected) {
-        Fail("stream_complete after " + std::to_string(rec_.chunks) + " of " + std::to_string(rec_.chunks_expected) +
-             " chunks");
-        return false;
-      }
-      rec_.server_bytes_reported = c.bytes_sent();
-      rec_.complete_ms = Ms(begin_, Clock::now());
-      complete_ = true;
-      timer_.cancel();
-      if (sh_->opt->hold) return true;  // keep reading until the server or the deadline closes it
-      Done(Outcome::kCompleted);
-      return false;
-    }
-    case proto::ServerMessage::kError: {
-      const proto::Error& e = m.error();
-      std::string why = "server error " + proto::ErrorCode_Name(e.code()) + ": " + e.message();
-      switch (e.code()) {
-        case proto::ERROR_TIMEOUT:
-        case proto::ERROR_SHUTTING_DOWN:
-        case proto::ERROR_LIMIT:
-        case proto::ERROR_INTERNAL:
-          Lost(why);  // another connection (another server) may do
-          return true;
-        default:
-          Fail(why);
-          return false;
-      }
-    }
+    case proto::ServerMessage::kHeaderRest:
+      return HandleHeaderRest(m.header_rest());
+    case proto::ServerMessage::kStreamComplete:
+      return HandleStreamComplete(m.stream_complete());
+    case proto::ServerMessage::kError:
+      return HandleError(m.error());
     case proto::ServerMessage::kPong:
     case proto::ServerMessage::kCatalog:
       return true;
@@ -678,6 +571,138 @@ bool Session::HandleMessage(const proto::ServerMessage& m) {
   }
   Fail(std::string("unexpected message ") + proto::MessageName(m));
   return false;
+}
+
+bool Session::HandleStreamStart(const proto::StreamStart& s) {
+  if (conn_started_) {
+    Fail("second stream_start");
+    return false;
+  }
+  conn_started_ = true;
+  rest_expected_ = s.header_rest_bytes();
+  header_prefix_ = s.header().size();
+  if (started_) {
+    // A resumed stream (possibly another server behind a balancer): the
+    // same model, and exactly the chunks not yet held to come.
+    const uint32_t left = rec_.chunks_expected - static_cast<uint32_t>(rec_.chunks);
+    if (s.fingerprint() != fingerprint_) {
+      Fail("model '" + s.model() + "' changed while resuming (fingerprint differs)");
+      return false;
+    }
+    if (s.chunk_count() != chunk_count_ || s.max_level() != max_level_ ||
+        !std::equal(per_level_.begin(), per_level_.end(), s.chunks_per_level().begin(), s.chunks_per_level().end()) ||
+        s.chunks_to_send() != left) {
+      Fail("resumed stream_start announces " + std::to_string(s.chunks_to_send()) + " chunks to send, " +
+           std::to_string(left) + " are missing (or other counts)");
+      return false;
+    }
+    if (sh_->opt->view_updates_hz > 0) ScheduleView();
+    return true;
+  }
+  started_ = true;
+  fingerprint_ = s.fingerprint();
+  if (const auto& v = sh_->verify[static_cast<size_t>(rec_.model)]; v) {
+    std::span<const uint8_t> h = v->header_message();
+    // Protocol 2: the header may end in a HeaderRest (checked when it comes).
+    if (s.chunk_count() != v->chunks().size() || s.header().size() + s.header_rest_bytes() != h.size() ||
+        !std::equal(h.begin(), h.begin() + static_cast<std::ptrdiff_t>(s.header().size()),
+                    reinterpret_cast<const uint8_t*>(s.header().data()))) {
+      Fail("stream_start of '" + s.model() + "' differs from " + v->name() + " (header or chunk count)");
+      return false;
+    }
+  }
+  rec_.stream_start_ms = Ms(begin_, Clock::now());
+  chunk_count_ = s.chunk_count();
+  max_level_ = s.max_level();
+  rec_.chunks_expected = s.chunks_to_send();
+  size_t levels = s.chunks_per_level_size();
+  if (levels == 0 || max_level_ >= levels) {
+    Fail("stream_start: max_level " + std::to_string(max_level_) + " with " + std::to_string(levels) + " levels");
+    return false;
+  }
+  per_level_.assign(s.chunks_per_level().begin(), s.chunks_per_level().end());
+  level_begin_.assign(levels, 0);
+  for (size_t l = 1; l < levels; ++l) level_begin_[l] = level_begin_[l - 1] + per_level_[l - 1];
+  held_per_level_.assign(levels, 0);
+  held_.assign(chunk_count_, false);
+  rec_.level_ms.assign(max_level_ + 1, -1);
+  AdvanceLevels();  // empty levels
+  if (sh_->opt->view_updates_hz > 0) ScheduleView();
+  return true;
+}
+
+bool Session::HandleHeaderRest(const proto::HeaderRest& r) {
+  if (!conn_started_) {
+    Fail("header_rest before stream_start");
+    return false;
+  }
+  if (r.stream_id() != kStreamId) {
+    Fail("header_rest of stream " + std::to_string(r.stream_id()) + ", expected " + std::to_string(kStreamId));
+    return false;
+  }
+  if (rest_expected_ == 0 || rest_received_) {
+    Fail(rest_received_ ? "second header_rest" : "header_rest that stream_start did not announce");
+    return false;
+  }
+  if (r.data().size() != rest_expected_) {
+    Fail("header_rest of " + std::to_string(r.data().size()) + " bytes, stream_start announced " +
+         std::to_string(rest_expected_));
+    return false;
+  }
+  rest_received_ = true;
+  if (const auto& v = sh_->verify[static_cast<size_t>(rec_.model)]; v) {
+    if (header_prefix_ + r.data().size() != v->header_message().size()) {
+      Fail("stream_start header and header_rest of '" + v->name() + "' make " +
+           std::to_string(header_prefix_ + r.data().size()) + " bytes, the model file's header " +
+           std::to_string(v->header_message().size()));
+      return false;
+    }
+    std::span<const uint8_t> h = v->header_message().subspan(header_prefix_);
+    if (!std::equal(h.begin(), h.end(), reinterpret_cast<const uint8_t*>(r.data().data()), 
+                    reinterpret_cast<const uint8_t*>(r.data().data()) + r.data().size())) {
+      Fail("header_rest of '" + v->name() + "' differs from the model file's header");
+      return false;
+    }
+  }
+  return true;
+}
+
+bool Session::HandleStreamComplete(const proto::StreamComplete& c) {
+  if (!started_) {
+    Fail("stream_complete before stream_start");
+    return false;
+  }
+  if (c.cancelled()) {
+    Fail("stream cancelled by the server");
+    return false;
+  }
+  if (rec_.chunks != rec_.chunks_expected) {
+    Fail("stream_complete after " + std::to_string(rec_.chunks) + " of " + std::to_string(rec_.chunks_expected) +
+         " chunks");
+    return false;
+  }
+  rec_.server_bytes_reported = c.bytes_sent();
+  rec_.complete_ms = Ms(begin_, Clock::now());
+  complete_ = true;
+  timer_.cancel();
+  if (sh_->opt->hold) return true;  // keep reading until the server or the deadline closes it
+  Done(Outcome::kCompleted);
+  return false;
+}
+
+bool Session::HandleError(const proto::Error& e) {
+  std::string why = "server error " + proto::ErrorCode_Name(e.code()) + ": " + e.message();
+  switch (e.code()) {
+    case proto::ERROR_TIMEOUT:
+    case proto::ERROR_SHUTTING_DOWN:
+    case proto::ERROR_LIMIT:
+    case proto::ERROR_INTERNAL:
+      Lost(why);  // another connection (another server) may do
+      return true;
+    default:
+      Fail(why);
+      return false;
+  }
 }
 
 void Session::ScheduleView() {

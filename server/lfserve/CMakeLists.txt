@@ -3,7 +3,7 @@
 # The Asio/Beast translation units share one precompiled header.
 add_library(lfserve_lib STATIC
   config.cc model_store.cc scheduler.cc view_priority.cc view_priority_geometry.cc stream_start_frame.cc
-  metrics.cc session_registry.cc
+  metrics.cc session_registry.cc session_gate.cc
   transport.cc frame_reader.cc session.cc server.cc metrics_server.cc)
 target_include_directories(lfserve_lib PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(lfserve_lib PUBLIC lf_protocol lf_codec lf_geometry lf_util glm::glm

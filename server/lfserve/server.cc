@@ -43,7 +43,7 @@ struct Server::Impl {
       : config(std::move(c)),
         store(config.models_dir),
         registry(config.limits, metrics),
-        ctx{config, store, metrics, registry, {}},
+        ctx{config, store, metrics, registry, {}, gate},
         acceptor(ioc),
         signals(ioc, SIGINT, SIGTERM, SIGHUP),
         lease_signals(ioc, SIGIO),
@@ -57,6 +57,7 @@ struct Server::Impl {
   Metrics metrics;
   ModelStore store;
   SessionRegistry registry;
+  Level0Gate gate;
   ServerContext ctx;
   asio::io_context ioc;
   tcp::acceptor acceptor;

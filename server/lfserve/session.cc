@@ -27,6 +27,10 @@ std::string Printable(const std::string& s) {
 
 std::chrono::milliseconds Ms(int64_t ms) { return std::chrono::milliseconds(ms); }
 
+// Level 0 first: the longest a writer past level 0 waits for the gate before
+// it writes one batch anyway (newcomers that keep coming never starve it).
+constexpr int64_t kGateHoldMs = 200;
+
 }  // namespace
 
 Session::Session(ServerContext& ctx, asio::ip::tcp::socket socket, asio::ssl::context* tls, std::string address,
@@ -40,7 +44,8 @@ Session::Session(ServerContext& ctx, asio::ip::tcp::socket socket, asio::ssl::co
       watchdog_timer_(transport_.socket().get_executor()),
       flushed_(transport_.socket().get_executor()),
       read_pause_(transport_.socket().get_executor()),
-      newcomer_(ctx.metrics.newcomers) {
+      newcomer_(ctx.metrics.newcomers),
+      gate_mark_(ctx.gate) {
   ctx_.metrics.sessions_active.fetch_add(1, std::memory_order_relaxed);
   ctx_.metrics.sessions_total.fetch_add(1, std::memory_order_relaxed);
 }
@@ -61,6 +66,8 @@ void Session::Start() {
   last_activity_ = now;
   handshake_deadline_ = now + Ms(ctx_.config.limits.handshake_timeout_ms);
   log::Debug("session_open", {{"id", id_}, {"peer", peer_}, {"tls", transport_.tls()}});
+  // On the way to level 0 with work ready: its Hello is in the socket already.
+  if (!transport_.tls() && transport_.Available() > 0) gate_mark_.Enter();
   auto ex = transport_.socket().get_executor();
   asio::co_spawn(ex, [self = shared_from_this()] { return self->do_read(); }, asio::detached);
   asio::co_spawn(ex, [self = shared_from_this()] { return self->watchdog(); }, asio::detached);
@@ -80,6 +87,7 @@ void Session::Close(const char* reason) {
   if (!*close_reason_) close_reason_ = reason;
   stream_.reset();
   newcomer_.Leave();
+  gate_mark_.Leave();
   transport_.Close();
   wake_.cancel();
   watchdog_timer_.cancel();
@@ -143,6 +151,7 @@ void Session::Fail(proto::ErrorCode code, const std::string& message) {
   proto::ServerMessage m = proto::MakeError(code, message, /*fatal=*/true, stream_ ? stream_->id : 0);
   stream_.reset();
   newcomer_.Leave();
+  gate_mark_.Leave();
   close_reason_ = proto::ErrorCode_Name(code).c_str();
   Queue(m);
   closing_ = true;
@@ -165,7 +174,8 @@ asio::awaitable<void> Session::do_read() {
   asio::co_spawn(transport_.socket().get_executor(), [self] { return self->do_write(); }, asio::detached);
   while (!closed_ && !closing_) {
     uint64_t before = bytes_in_;
-    FrameReader::Result r = co_await reader_.Read(transport_, &bytes_in_);
+    // Without a stream, a session that waits for its peer's next frame leaves the gate.
+    FrameReader::Result r = co_await reader_.Read(transport_, &bytes_in_, stream_ ? nullptr : &gate_mark_);
     ctx_.metrics.bytes_received.fetch_add(bytes_in_ - before, std::memory_order_relaxed);
     if (closed_) break;
     switch (r.kind) {
@@ -267,6 +277,7 @@ void Session::Handle(proto::ClientMessage& m) {
         stream_.reset();
         view_pending_ = false;
         newcomer_.Leave();
+        gate_mark_.Leave();
         Queue(r);
       }
       return;
@@ -381,6 +392,7 @@ void Session::HandleSubscribe(const proto::Subscribe& s) {
   next_view_at_ = {};
   ++stream_serial_;
   newcomer_.Enter();
+  gate_mark_.Enter();
   newcomer_since_ = Clock::now();
   subscribe_at_ = newcomer_since_;
   proto::StreamStart start;
@@ -478,6 +490,7 @@ void Session::FillFromScheduler(WriteBatch& b, size_t unsent) {
         const uint32_t sid = stream_->id;
         stream_.reset();
         newcomer_.Leave();
+        gate_mark_.Leave();
         Error(proto::ERROR_MODEL_CHANGED, read.message() + "; the stream is ended (the server reloads on SIGHUP)", sid);
         break;
       }
@@ -602,6 +615,8 @@ asio::awaitable<bool> Session::WriteSliced(WriteBatch& b) {
     const bool capped = CappedNow(b, left);
     const size_t before = left;
     if (!SendFromMap(b, capped, &left)) co_return false;
+    // The kernel could not take this session's level 0: it waits for its peer now.
+    if (left > 0) gate_mark_.Leave();
     if (capped && left < before && left > 0) co_await asio::post(transport_.socket().get_executor(), asio::use_awaitable);
   }
   std::vector<asio::const_buffer>& buffers = b.buffers;
@@ -663,7 +678,34 @@ void Session::NoteWritten(const WriteBatch& b) {
     ctx_.metrics.subscribe_to_level0_ms.Observe(ms(subscribe_at_));
     ctx_.metrics.accept_to_level0_ms.Observe(ms(accepted_at_));
     newcomer_.Leave();
+    gate_mark_.Leave();
   }
+}
+
+bool Session::GateHolds() const {
+  return ctx_.config.limits.newcomer_yield_bytes > 0 && stream_ && !newcomer_.in() && !gate_mark_.in() &&
+         !gate_pass_ && gate_mark_.others() > 0;
+}
+
+asio::awaitable<void> Session::ParkAtGate() {
+  if (!gate_registered_) {
+    // Woken on this strand when the count reaches 0 (at most one wake-up registered per session).
+    auto ex = transport_.socket().get_executor();
+    std::weak_ptr<Session> weak = weak_from_this();
+    gate_registered_ = ctx_.gate.Park([weak, ex] {
+      asio::post(ex, [weak] {
+        if (auto s = weak.lock()) {
+          s->gate_registered_ = false;
+          s->wake_.cancel();
+        }
+      });
+    });
+    if (!gate_registered_) co_return;  // the count is 0 already
+  }
+  wake_.expires_after(Ms(kGateHoldMs));
+  error_code ec;
+  co_await wake_.async_wait(asio::redirect_error(asio::use_awaitable, ec));
+  if (!ec) gate_pass_ = true;  // kGateHoldMs passed: one batch goes out
 }
 
 asio::awaitable<void> Session::do_write() {
@@ -674,7 +716,12 @@ asio::awaitable<void> Session::do_write() {
     b.Reset();
     b.serial = stream_serial_;
     TakeControl(b);
-    if (stream_ && !closing_) {
+    const bool gated = !closing_ && GateHolds();
+    if (gated && b.segments.empty()) {
+      co_await ParkAtGate();
+      continue;
+    }
+    if (stream_ && !closing_ && !gated) {
       b.model = stream_->model;
       // Committed but not on the wire: what the kernel has not sent yet. The
       // next chunk is taken only if it still fits in the budget with it, or,
@@ -683,6 +730,7 @@ asio::awaitable<void> Session::do_write() {
       // writable exactly then).
       const size_t unsent = transport_.UnsentBytes();
       if (b.segments.empty() && unsent >= low_water) {
+        gate_mark_.Leave();  // waits for its peer to read
         write_in_flight_ = true;  // the write timeout covers a client that does not read
         write_started_ = Clock::now();
         error_code ec;
@@ -695,6 +743,7 @@ asio::awaitable<void> Session::do_write() {
         }
         continue;
       }
+      gate_pass_ = false;
       FillFromScheduler(b, unsent);
     }
     if (b.segments.empty()) {
@@ -747,6 +796,7 @@ asio::awaitable<void> Session::watchdog() {
     }
     if (newcomer_.in() && now - newcomer_since_ > Ms(l.newcomer_timeout_ms)) {
       newcomer_.Leave();
+      gate_mark_.Leave();
       ctx_.metrics.newcomers_expired.fetch_add(1, std::memory_order_relaxed);
       log::Info("newcomer_expired", {{"id", id_}, {"peer", peer_}});
     }

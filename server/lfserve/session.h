@@ -19,6 +19,12 @@
 //             while others count there, a session that does not writes its
 //             batch in slices of newcomer_yield_bytes and yields the executor
 //             between slices, so the newcomers' level 0 gets the event loop.
+//             Level 0 first (session_gate.h): a session is in the server's
+//             Level0Gate from accept (plain TCP, when its Hello is already in
+//             the socket) or Subscribe until its level-0 write is with the
+//             kernel; while others are in it, a session past level 0 writes
+//             no chunks: its writer parks until the count is 0, at most
+//             kGateHoldMs, then writes one batch (in slices) and checks again.
 //   watchdog  handshake, frame, idle and write timeouts
 // Lifetime through shared_from_this: the session ends when all three have
 // returned. A fatal error is queued as an Error message, flushed, the socket
@@ -47,6 +53,7 @@
 #include "server/lfserve/metrics.h"
 #include "server/lfserve/model_store.h"
 #include "server/lfserve/scheduler.h"
+#include "server/lfserve/session_gate.h"
 #include "server/lfserve/session_registry.h"
 #include "server/lfserve/transport.h"
 
@@ -59,6 +66,7 @@ struct ServerContext {
   Metrics& metrics;
   SessionRegistry& registry;
   proto::ClientLimits client_limits;
+  Level0Gate& gate;
 };
 
 class Session final : public SessionHandle, public std::enable_shared_from_this<Session> {
@@ -177,6 +185,13 @@ class Session final : public SessionHandle, public std::enable_shared_from_this<
   std::optional<Clock::time_point> linger_deadline_;
   int64_t queued_reported_ = 0;  // this session's share of metrics.send_queue_bytes
   NewcomerMark newcomer_;        // in while the current stream's level 0 is not out
+  Level0Gate::Mark gate_mark_;   // in while on the way to level 0 with work ready
+  bool gate_registered_ = false; // a wake-up is registered with the gate and not yet run
+  bool gate_pass_ = false;       // the wait timed out: one batch goes out whatever the count
+  // True when this session's writer must not take chunks now (level 0 first).
+  bool GateHolds() const;
+  // Parks the writer until the gate opens or kGateHoldMs pass.
+  boost::asio::awaitable<void> ParkAtGate();
   Clock::time_point newcomer_since_;
   Clock::time_point accepted_at_, hello_at_, subscribe_at_;  // the way to level 0 (Metrics histograms)
   uint64_t stream_serial_ = 0;   // subscriptions started on this connection

@@ -70,6 +70,12 @@ size_t Transport::UnsentBytes() {
   return static_cast<size_t>(n);
 }
 
+size_t Transport::Available() {
+  int n = 0;
+  if (::ioctl(socket().native_handle(), FIONREAD, &n) != 0 || n < 0) return 0;
+  return static_cast<size_t>(n);
+}
+
 asio::awaitable<void> Transport::WaitWritable(error_code& ec) {
   co_await socket().async_wait(tcp::socket::wait_write, asio::redirect_error(asio::use_awaitable, ec));
 }

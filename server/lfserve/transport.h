@@ -30,6 +30,8 @@ class Transport {
   // Bytes the kernel holds that it has not sent yet (SIOCOUTQNSD; with TLS,
   // ciphertext). 0 when unknown.
   size_t UnsentBytes();
+  // Bytes readable now (FIONREAD; with TLS, ciphertext). 0 when unknown.
+  size_t Available();
   // Until the socket is writable: with TCP_NOTSENT_LOWAT set, until the kernel
   // holds fewer unsent bytes than the low-water mark.
   boost::asio::awaitable<void> WaitWritable(error_code& ec);

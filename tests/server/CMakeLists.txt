@@ -7,7 +7,7 @@ add_dependencies(lf_serve_test_support lfserve)
 
 # Unit tests of the server's pieces (no sockets).
 add_executable(lfserve_unit_test scheduler_test.cc config_test.cc model_store_test.cc view_priority_test.cc
-  newcomer_mark_test.cc stream_start_frame_test.cc)
+  newcomer_mark_test.cc stream_start_frame_test.cc session_gate_test.cc)
 target_link_libraries(lfserve_unit_test PRIVATE lfserve_lib lf_serve_test_support GTest::gtest_main)
 gtest_discover_tests(lfserve_unit_test)
 
