@@ -7,7 +7,7 @@ namespace lf::serve {
 namespace asio = boost::asio;
 
 asio::awaitable<FrameReader::Result> FrameReader::Read(Transport& t, uint64_t* bytes_read,
-                                                      Level0Gate::Mark* leave_if_waiting) {
+                                                      const std::function<void()>& before_wait) {
   for (;;) {
     std::span<const uint8_t> frame;
     switch (decoder_.Next(&frame)) {
@@ -27,7 +27,7 @@ asio::awaitable<FrameReader::Result> FrameReader::Read(Transport& t, uint64_t* b
       partial_since_.reset();
       decoder_.ShrinkIfIdle();
     }
-    if (leave_if_waiting && leave_if_waiting->in() && t.Available() == 0) leave_if_waiting->Leave();
+    if (before_wait) before_wait();
     std::span<uint8_t> room = decoder_.Prepare(1);
     boost::system::error_code ec;
     size_t n = co_await t.ReadSome(asio::buffer(room.data(), room.size()), ec);

@@ -5,6 +5,7 @@
 
 #include <chrono>
 #include <cstdint>
+#include <functional>
 #include <optional>
 
 #include <boost/asio/awaitable.hpp>
@@ -12,7 +13,6 @@
 #include "common/util/status.h"
 #include "protocol/framing.h"
 #include "protocol/validate.h"
-#include "server/lfserve/session_gate.h"
 #include "server/lfserve/transport.h"
 
 namespace lf::serve {
@@ -31,9 +31,10 @@ class FrameReader {
   FrameReader(size_t max_frame_bytes, const proto::ClientLimits& limits) : decoder_(max_frame_bytes, 1024), limits_(limits) {}
 
   // The next message, or why there is none. `bytes_read` is increased by what
-  // was read. `leave_if_waiting`: left (Level0Gate) when the read has to wait
-  // for the peer (nothing buffered or in the socket).
-  boost::asio::awaitable<Result> Read(Transport& t, uint64_t* bytes_read, Level0Gate::Mark* leave_if_waiting = nullptr);
+  // was read. `before_wait` (if set) is called when no complete frame is
+  // buffered, just before reading from the transport.
+  boost::asio::awaitable<Result> Read(Transport& t, uint64_t* bytes_read,
+                                      const std::function<void()>& before_wait = {});
   // Reads and discards until the peer closes (after a fatal error).
   boost::asio::awaitable<void> Drain(Transport& t);
 

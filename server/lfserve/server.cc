@@ -204,6 +204,7 @@ struct Server::Impl {
   // not admitted one per turn of an event loop busy with other sessions.
   static constexpr int kAcceptBurst = 128;
   asio::awaitable<void> do_accept() {
+    Level0Gate::Mark backlog_mark(gate);  // in while the last accept turn left connections waiting
     error_code nb;
     acceptor.non_blocking(true, nb);
     for (;;) {
@@ -220,11 +221,22 @@ struct Server::Impl {
         continue;
       }
       Admit(std::move(s));
+      bool drained = nb.failed();
       for (int i = 0; !nb && i < kAcceptBurst && !stopping; ++i) {
         tcp::socket more(asio::make_strand(ioc));
         acceptor.accept(more, ec);
-        if (ec) break;  // would_block: the backlog is empty (other errors: the async accept reports them)
+        if (ec) {  // would_block: the backlog is empty (other errors: the async accept reports them)
+          drained = true;
+          break;
+        }
         Admit(std::move(more));
+      }
+      // Level 0 first: connections still in the kernel's accept queue are on
+      // their way to level 0 too, so writers past level 0 keep waiting.
+      if (drained) {
+        backlog_mark.Leave();
+      } else {
+        backlog_mark.Enter();
       }
     }
   }

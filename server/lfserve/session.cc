@@ -113,7 +113,7 @@ void Session::Queue(const proto::ServerMessage& m) {
     log::Error("encode_failed", {{"id", id_}, {"error", s.ToString()}});
     return;
   }
-  QueueFrame({std::move(frame), {}, {}, nullptr, false, false, {}, false});
+  QueueFrame({std::move(frame), {}, {}, nullptr, false, false, {}, false, 0});
 }
 
 void Session::QueueFrame(ControlFrame f) {
@@ -172,10 +172,15 @@ asio::awaitable<void> Session::do_read() {
   }
   transport_ready_ = true;
   asio::co_spawn(transport_.socket().get_executor(), [self] { return self->do_write(); }, asio::detached);
+  // Before the reader waits for its peer: the replies to what it read go out
+  // at once; without a stream, the session leaves the gate.
+  const std::function<void()> before_wait = [this] {
+    WriteNowIfIdle();
+    if (!stream_ && gate_mark_.in() && transport_.Available() == 0) gate_mark_.Leave();
+  };
   while (!closed_ && !closing_) {
     uint64_t before = bytes_in_;
-    // Without a stream, a session that waits for its peer's next frame leaves the gate.
-    FrameReader::Result r = co_await reader_.Read(transport_, &bytes_in_, stream_ ? nullptr : &gate_mark_);
+    FrameReader::Result r = co_await reader_.Read(transport_, &bytes_in_, before_wait);
     ctx_.metrics.bytes_received.fetch_add(bytes_in_ - before, std::memory_order_relaxed);
     if (closed_) break;
     switch (r.kind) {
@@ -286,7 +291,7 @@ void Session::Handle(proto::ClientMessage& m) {
       r.mutable_pong()->set_nonce(m.ping().nonce());
       std::string frame;
       (void)proto::AppendFrame(r, UINT32_MAX, &frame);
-      QueueFrame({std::move(frame), {}, {}, nullptr, /*pong=*/true, false, {}, false});
+      QueueFrame({std::move(frame), {}, {}, nullptr, /*pong=*/true, false, {}, false, 0});
       return;
     }
     case proto::ClientMessage::MSG_NOT_SET:
@@ -439,6 +444,10 @@ void Session::TakeControl(WriteBatch& b) {
     ControlFrame& f = control_.front();
     b.only_pongs = b.only_pongs && f.pong;
     b.welcome = b.welcome || f.welcome;
+    if (f.level0_serial != 0) {  // the rest of a write begun by WriteNowIfIdle
+      b.level0_out = true;
+      b.serial = f.level0_serial;
+    }
     b.bytes += f.head.size() + f.data.size() + f.tail.size();
     b.segments.push_back(std::move(f));
     control_.pop_front();
@@ -598,7 +607,7 @@ bool Session::SendFromMap(WriteBatch& b, bool capped, size_t* left) {
   return true;
 }
 
-asio::awaitable<bool> Session::WriteSliced(WriteBatch& b) {
+void Session::CollectBuffers(WriteBatch& b) {
   b.buffers.clear();
   for (const ControlFrame& s : b.segments) {
     b.buffers.emplace_back(s.head.data(), s.head.size());
@@ -609,6 +618,54 @@ asio::awaitable<bool> Session::WriteSliced(WriteBatch& b) {
   ctx_.metrics.send_queue_bytes.fetch_add(q - queued_reported_, std::memory_order_relaxed);
   queued_reported_ = q;
   ctx_.metrics.NoteQueue(q);
+}
+
+// The reader is about to wait for its peer and the writer is idle: what the
+// frames just handled queued (Welcome, StreamStart, level 0) goes out now in
+// one write that does not wait, without a turn of the event loop for the
+// writer. What the kernel does not take is copied into one frame at the
+// front of the queue for do_write. Plain TCP, sessions before or in level 0.
+void Session::WriteNowIfIdle() {
+  if (!writer_idle_ || closed_ || closing_ || transport_.tls() || control_.empty()) return;
+  if (stream_ && !newcomer_.in()) return;  // past level 0: the writer's own pace (and the gate)
+  WriteBatch& b = inline_batch_;
+  b.Reset();
+  b.serial = stream_serial_;
+  TakeControl(b);
+  if (stream_) {
+    b.model = stream_->model;
+    FillFromScheduler(b, transport_.UnsentBytes());
+  }
+  if (b.segments.empty()) return;
+  CollectBuffers(b);
+  size_t left = b.bytes;
+  if (!SendFromMap(b, /*capped=*/false, &left)) return;
+  ctx_.metrics.chunks_sent.fetch_add(b.chunks, std::memory_order_relaxed);
+  if (b.drop) {
+    log::Info("debug_drop", {{"id", id_}, {"chunks", chunks_this_connection_}});
+    close_reason_ = "debug drop";
+    Close("debug drop");
+    return;
+  }
+  if (left == 0) {
+    NoteWritten(b);
+    b.Reset();
+    if (stream_ && !control_.empty()) Wake();
+    return;
+  }
+  ControlFrame rest;
+  for (const asio::const_buffer& p : b.buffers) rest.head.append(static_cast<const char*>(p.data()), p.size());
+  rest.welcome = b.welcome;
+  rest.level0_serial = b.level0_out ? b.serial : 0;
+  gate_mark_.Leave();  // the kernel could not take it all: it waits for its peer now
+  control_bytes_ += rest.head.size();
+  control_.push_front(std::move(rest));
+  b.Reset();
+  Wake();
+}
+
+asio::awaitable<bool> Session::WriteSliced(WriteBatch& b) {
+  CollectBuffers(b);
   const size_t yield_bytes = static_cast<size_t>(ctx_.config.limits.newcomer_yield_bytes);
   size_t left = b.bytes, first = 0, offset = 0;
   if (b.lease) {
@@ -757,7 +814,9 @@ asio::awaitable<void> Session::do_write() {
       if (!control_.empty()) continue;  // queued while the batch was built (a stream that failed)
       wake_.expires_at(Clock::time_point::max());
       error_code ec;
+      writer_idle_ = true;
       co_await wake_.async_wait(asio::redirect_error(asio::use_awaitable, ec));
+      writer_idle_ = false;
       continue;
     }
     if (!co_await WriteSliced(b)) co_return;

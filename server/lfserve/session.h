@@ -137,6 +137,7 @@ class Session final : public SessionHandle, public std::enable_shared_from_this<
     bool from_map = false;
     std::string copy;
     bool welcome = false;  // the Welcome (for the hello_to_welcome_ms histogram)
+    uint64_t level0_serial = 0;  // carries the end of stream `level0_serial`'s level 0
   };
   void QueueFrame(ControlFrame f);
   // One write of do_write: the queued replies, then what the scheduler adds.
@@ -170,6 +171,10 @@ class Session final : public SessionHandle, public std::enable_shared_from_this<
   // The write from the map that does not wait, and the copy of what it left.
   bool SendFromMap(WriteBatch& b, bool capped, size_t* left);
   bool CappedNow(const WriteBatch& b, size_t left) const;
+  void CollectBuffers(WriteBatch& b);  // b.buffers from the segments; the queue gauge
+  void WriteNowIfIdle();
+  WriteBatch inline_batch_;
+  bool writer_idle_ = false;  // do_write waits for work (nothing in flight)
   void NoteWritten(const WriteBatch& b);
   std::deque<ControlFrame> control_;
   size_t control_bytes_ = 0;
