@@ -176,22 +176,10 @@ class Worker {
     s->Start(planned_s);
   }
 
-  // Starts the sessions that are due, at most kLaunchBatch per turn of the
-  // event loop: between batches the connects, Welcomes and level 0s of the
-  // sessions already started are read (a burst is not one long turn).
-  static constexpr int kLaunchBatch = 16;
   void ScheduleLaunch() {
     auto now = Clock::now();
-    for (int n = 0; next_ < clients_.size() &&
-                    sh_->t0 + std::chrono::duration_cast<Clock::duration>(
-                                  std::chrono::duration<double>(start_at_[next_])) <= now;
-         ++n) {
-      if (n == kLaunchBatch) {
-        asio::post(io_, [this] {
-          if (!past_deadline_) ScheduleLaunch();
-        });
-        return;
-      }
+    while (next_ < clients_.size() &&
+           sh_->t0 + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(start_at_[next_])) <= now) {
       ++active_;
       Launch(clients_[next_], models_[next_], start_at_[next_]);
       ++next_;

@@ -571,7 +571,7 @@ bool Session::SendFromMap(WriteBatch& b, bool capped, size_t* left) {
       Close(closed_ ? close_reason_ : "write error");
       return false;
     }
-    last_activity_ = Clock::now();
+    if (!b.only_pongs || b.chunks > 0) last_activity_ = Clock::now();  // pongs alone are no activity
     bytes_out_ += n;
     ctx_.metrics.bytes_sent.fetch_add(n, std::memory_order_relaxed);
     ctx_.metrics.send_queue_bytes.fetch_sub(static_cast<int64_t>(n), std::memory_order_relaxed);
