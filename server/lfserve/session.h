@@ -25,6 +25,9 @@
 //             kernel; while others are in it, a session past level 0 writes
 //             no chunks: its writer parks until the count is 0, at most
 //             kGateHoldMs, then writes one batch (in slices) and checks again.
+//             Before do_read waits for its peer, WriteNowIfIdle writes what
+//             the frames just read queued (Welcome, StreamStart, level 0) in
+//             one non-blocking write if the writer is idle (no wake-up turn).
 //   watchdog  handshake, frame, idle and write timeouts
 // Lifetime through shared_from_this: the session ends when all three have
 // returned. A fatal error is queued as an Error message, flushed, the socket
