@@ -25,7 +25,7 @@ DURATION=${DURATION:-10}
 OUT=${OUT:-$(mktemp -d /tmp/lf-burst.XXXXXX)}
 mkdir -p "$MODELS" "$OUT"
 if [[ ! -f $MODELS/small.lfm ]]; then
-  # 154,255 bytes: a 49,931-byte header (49,219 of it the VQ codebook), level 0
+  # About 154 KB: a 49,931-byte header (49,219 of it the VQ codebook), level 0
   # one 5,557-byte chunk, levels 1 and 2 61,117 and 37,462 bytes.
   "$BUILD/server/lfbuild" 2sp --scene spheres --max-level 2 --codebook 1024 -o "$MODELS/small.lfm" >/dev/null
 fi
