@@ -6,7 +6,8 @@ namespace lf::serve {
 
 namespace asio = boost::asio;
 
-asio::awaitable<FrameReader::Result> FrameReader::Read(Transport& t, uint64_t* bytes_read) {
+asio::awaitable<FrameReader::Result> FrameReader::Read(Transport& t, uint64_t* bytes_read,
+                                                      const std::function<void()>& before_wait) {
   for (;;) {
     std::span<const uint8_t> frame;
     switch (decoder_.Next(&frame)) {
@@ -26,6 +27,7 @@ asio::awaitable<FrameReader::Result> FrameReader::Read(Transport& t, uint64_t* b
       partial_since_.reset();
       decoder_.ShrinkIfIdle();
     }
+    if (before_wait) before_wait();
     std::span<uint8_t> room = decoder_.Prepare(1);
     boost::system::error_code ec;
     size_t n = co_await t.ReadSome(asio::buffer(room.data(), room.size()), ec);

@@ -5,6 +5,7 @@
 
 #include <chrono>
 #include <cstdint>
+#include <functional>
 #include <optional>
 
 #include <boost/asio/awaitable.hpp>
@@ -29,8 +30,11 @@ class FrameReader {
 
   FrameReader(size_t max_frame_bytes, const proto::ClientLimits& limits) : decoder_(max_frame_bytes, 1024), limits_(limits) {}
 
-  // The next message, or why there is none. `bytes_read` is increased by what was read.
-  boost::asio::awaitable<Result> Read(Transport& t, uint64_t* bytes_read);
+  // The next message, or why there is none. `bytes_read` is increased by what
+  // was read. `before_wait` (if set) is called when no complete frame is
+  // buffered, just before reading from the transport.
+  boost::asio::awaitable<Result> Read(Transport& t, uint64_t* bytes_read,
+                                      const std::function<void()>& before_wait = {});
   // Reads and discards until the peer closes (after a fatal error).
   boost::asio::awaitable<void> Drain(Transport& t);
 

@@ -43,7 +43,7 @@ struct Server::Impl {
       : config(std::move(c)),
         store(config.models_dir),
         registry(config.limits, metrics),
-        ctx{config, store, metrics, registry, {}},
+        ctx{config, store, metrics, registry, {}, gate},
         acceptor(ioc),
         signals(ioc, SIGINT, SIGTERM, SIGHUP),
         lease_signals(ioc, SIGIO),
@@ -57,6 +57,7 @@ struct Server::Impl {
   Metrics metrics;
   ModelStore store;
   SessionRegistry registry;
+  Level0Gate gate;
   ServerContext ctx;
   asio::io_context ioc;
   tcp::acceptor acceptor;
@@ -203,6 +204,7 @@ struct Server::Impl {
   // not admitted one per turn of an event loop busy with other sessions.
   static constexpr int kAcceptBurst = 128;
   asio::awaitable<void> do_accept() {
+    Level0Gate::Mark backlog_mark(gate);  // in while the last accept turn left connections waiting
     error_code nb;
     acceptor.non_blocking(true, nb);
     for (;;) {
@@ -219,11 +221,22 @@ struct Server::Impl {
         continue;
       }
       Admit(std::move(s));
+      bool drained = nb.failed();
       for (int i = 0; !nb && i < kAcceptBurst && !stopping; ++i) {
         tcp::socket more(asio::make_strand(ioc));
         acceptor.accept(more, ec);
-        if (ec) break;  // would_block: the backlog is empty (other errors: the async accept reports them)
+        if (ec) {  // would_block: the backlog is empty (other errors: the async accept reports them)
+          drained = true;
+          break;
+        }
         Admit(std::move(more));
+      }
+      // Level 0 first: connections still in the kernel's accept queue are on
+      // their way to level 0 too, so writers past level 0 keep waiting.
+      if (drained) {
+        backlog_mark.Leave();
+      } else {
+        backlog_mark.Enter();
       }
     }
   }

@@ -19,6 +19,15 @@
 //             while others count there, a session that does not writes its
 //             batch in slices of newcomer_yield_bytes and yields the executor
 //             between slices, so the newcomers' level 0 gets the event loop.
+//             Level 0 first (session_gate.h): a session is in the server's
+//             Level0Gate from accept (plain TCP, when its Hello is already in
+//             the socket) or Subscribe until its level-0 write is with the
+//             kernel; while others are in it, a session past level 0 writes
+//             no chunks: its writer parks until the count is 0, at most
+//             kGateHoldMs, then writes one batch (in slices) and checks again.
+//             Before do_read waits for its peer, WriteNowIfIdle writes what
+//             the frames just read queued (Welcome, StreamStart, level 0) in
+//             one non-blocking write if the writer is idle (no wake-up turn).
 //   watchdog  handshake, frame, idle and write timeouts
 // Lifetime through shared_from_this: the session ends when all three have
 // returned. A fatal error is queued as an Error message, flushed, the socket
@@ -47,6 +56,7 @@
 #include "server/lfserve/metrics.h"
 #include "server/lfserve/model_store.h"
 #include "server/lfserve/scheduler.h"
+#include "server/lfserve/session_gate.h"
 #include "server/lfserve/session_registry.h"
 #include "server/lfserve/transport.h"
 
@@ -59,6 +69,7 @@ struct ServerContext {
   Metrics& metrics;
   SessionRegistry& registry;
   proto::ClientLimits client_limits;
+  Level0Gate& gate;
 };
 
 class Session final : public SessionHandle, public std::enable_shared_from_this<Session> {
@@ -129,6 +140,7 @@ class Session final : public SessionHandle, public std::enable_shared_from_this<
     bool from_map = false;
     std::string copy;
     bool welcome = false;  // the Welcome (for the hello_to_welcome_ms histogram)
+    uint64_t level0_serial = 0;  // carries the end of stream `level0_serial`'s level 0
   };
   void QueueFrame(ControlFrame f);
   // One write of do_write: the queued replies, then what the scheduler adds.
@@ -162,6 +174,10 @@ class Session final : public SessionHandle, public std::enable_shared_from_this<
   // The write from the map that does not wait, and the copy of what it left.
   bool SendFromMap(WriteBatch& b, bool capped, size_t* left);
   bool CappedNow(const WriteBatch& b, size_t left) const;
+  void CollectBuffers(WriteBatch& b);  // b.buffers from the segments; the queue gauge
+  void WriteNowIfIdle();
+  WriteBatch inline_batch_;
+  bool writer_idle_ = false;  // do_write waits for work (nothing in flight)
   void NoteWritten(const WriteBatch& b);
   std::deque<ControlFrame> control_;
   size_t control_bytes_ = 0;
@@ -177,6 +193,13 @@ class Session final : public SessionHandle, public std::enable_shared_from_this<
   std::optional<Clock::time_point> linger_deadline_;
   int64_t queued_reported_ = 0;  // this session's share of metrics.send_queue_bytes
   NewcomerMark newcomer_;        // in while the current stream's level 0 is not out
+  Level0Gate::Mark gate_mark_;   // in while on the way to level 0 with work ready
+  bool gate_registered_ = false; // a wake-up is registered with the gate and not yet run
+  bool gate_pass_ = false;       // the wait timed out: one batch goes out whatever the count
+  // True when this session's writer must not take chunks now (level 0 first).
+  bool GateHolds() const;
+  // Parks the writer until the gate opens or kGateHoldMs pass.
+  boost::asio::awaitable<void> ParkAtGate();
   Clock::time_point newcomer_since_;
   Clock::time_point accepted_at_, hello_at_, subscribe_at_;  // the way to level 0 (Metrics histograms)
   uint64_t stream_serial_ = 0;   // subscriptions started on this connection
