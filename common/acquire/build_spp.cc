@@ -470,6 +470,10 @@ StatusOr<std::vector<SppOwnerRecord>> EncodeOwners(const std::vector<RenderedPen
   std::vector<SppPencil> decoded(recon ? owners.size() : 0);
   int top_level = 0;
   for (const auto& ow : owners) top_level = std::max(top_level, ow.pencil.id.level());
+  // Images other images are predicted from get the parents' colour allowance.
+  std::vector<char> is_parent(owners.size(), 0);
+  for (int pi : parent_image)
+    if (pi >= 0) is_parent[pi] = 1;
   for (int lv = 0; lv <= top_level; ++lv) {
     if (!recon && lv > 0) break;
     ParallelFor(static_cast<int64_t>(owners.size()), o.threads, [&](int64_t i) {
@@ -483,7 +487,8 @@ StatusOr<std::vector<SppOwnerRecord>> EncodeOwners(const std::vector<RenderedPen
         if (recon) hint = rec[pi].stats.webp_quality;  // only level by level is it there (and the same) for any thread count
       }
       auto c = model::EncodeSppChunk(p, parent, has_depth, o.warp, o.zstd_level, &rec[i].stats, o.quality,
-                                    o.max_error, o.target_psnr, depth_error, hint, recon ? &decoded[i] : nullptr);
+                                    o.max_error, o.target_psnr, depth_error, hint, recon ? &decoded[i] : nullptr,
+                                    is_parent[i] ? model::kSppParentColourBlendDb : model::kSppColourBlendDb);
       if (!c.ok()) {
         errors[i] = c.status();
         return;

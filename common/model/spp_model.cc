@@ -500,8 +500,16 @@ StatusOr<TargetChoice> ChooseForTarget(const SppLayer& l, const SppFrame& f, con
     auto add = [&](const uint8_t* dec, uint8_t* out) { codec::AddLossyResidual(dec, dense, mask, n, out); };
     const bool residual_first =
         HighFrequencyEnergy(residual.data(), mask, f.width, f.height) < HighFrequencyEnergy(rgb, mask, f.width, f.height);
+    // The residual is clamped to 0..255, so where the parent's warp is far off
+    // even the exact residual misses: its reconstruction is the best any
+    // decoded residual gives (per texel), and when that misses the target no
+    // quality does, and the residual search is left out (it would fail after
+    // its costliest, highest-quality trials).
+    add(residual.data(), skip.data());
+    const bool residual_reachable = codec::CoveredPsnr(rgb, skip.data(), mask, n) >= target;
     for (int pass = 0; pass < 2 && bound == SIZE_MAX; ++pass) {
       if (residual_first == (pass == 0)) {
+        if (!residual_reachable) continue;
         LF_ASSIGN_OR_RETURN(bool ok, SearchLossy(residual.data(), mask, rgb, f.width, f.height, target, bound, hint,
                                                 kTargetAv1ResidualSpeed, add, &blob, &q, &img));
         adopt(ok, 5);
@@ -543,6 +551,7 @@ struct EncodeArgs {
   bool use_warp = false;    // colour predicted from the warped (decoded) parent
   bool depth_warp = false;  // bounded depth predicted from the parent's warped depth (coding 3)
   double radius = 0;        // the pencil's angular radius
+  double colour_blend_db = kSppColourBlendDb;
 };
 
 Status CheckEncodeArgs(const SppPencil& p, const std::string& ctx, EncodeArgs* a) {
@@ -556,6 +565,8 @@ Status CheckEncodeArgs(const SppPencil& p, const std::string& ctx, EncodeArgs* a
   if (a->quality > 0 && a->max_error > 0)
     return Status::InvalidArgument(ctx + ": quality and max error are exclusive");
   a->target = a->target_psnr != 0;
+  if (!(a->colour_blend_db >= 0) || !(a->colour_blend_db <= kSppMaxColourBlendDb))
+    return Status::InvalidArgument(ctx + ": colour blend allowance outside 0..10 dB");
   if (a->target && (!(a->target_psnr >= kSppMinTargetPsnr) || !(a->target_psnr <= kSppMaxTargetPsnr)))
     return Status::InvalidArgument(ctx + ": target PSNR outside 20..60 dB");
   if (a->target && (a->quality > 0 || a->max_error > 0))
@@ -705,10 +716,11 @@ void WriteChunkHead(const SppPencil& p, bool has_depth, Writer* w) {
 StatusOr<std::vector<uint8_t>> EncodeSppChunk(const SppPencil& p, const SppPencil* parent, bool has_depth,
                                               bool warp, int zstd_level, SppChunkStats* stats, int quality,
                                               int max_error, double target_psnr, double depth_error,
-                                              int quality_hint, SppPencil* recon) {
+                                              int quality_hint, SppPencil* recon, double colour_blend_db) {
   const SppFrame& f = p.frame;
   const std::string ctx = PencilName(p.id);
   EncodeArgs a{parent, has_depth, warp, zstd_level, quality, max_error, target_psnr, depth_error, quality_hint};
+  a.colour_blend_db = colour_blend_db;
   LF_RETURN_IF_ERROR(CheckEncodeArgs(p, ctx, &a));
   const size_t n = f.texels();
   std::vector<uint8_t> out;
@@ -748,8 +760,8 @@ StatusOr<std::vector<uint8_t>> EncodeSppChunk(const SppPencil& p, const SppPenci
       LF_ASSIGN_OR_RETURN(colour_target, EncodeLayerDepth(p, li, wf, a, &decoded, &depth_blob, &st));
     }
     // The renderer's kernel blends several images' texels: the colour's
-    // coding error reaches the rendered result reduced (kSppColourBlendDb).
-    if (a.target) colour_target -= kSppColourBlendDb;
+    // coding error reaches the rendered result reduced (colour_blend_db).
+    if (a.target) colour_target -= a.colour_blend_db;
     LF_ASSIGN_OR_RETURN(LayerImage img, EncodeLayerColour(p, li, wf, a, decoded, colour_target, &st,
                                                           recon ? &recon->layers[li].rgb : nullptr));
     const uint8_t coding = img.coding;

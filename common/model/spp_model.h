@@ -148,11 +148,16 @@ inline constexpr double kSppDepthAuto = -1;      // EncodeSppChunk: the rate tar
 inline constexpr double kSppDepthErrorShare = 0.25;
 inline constexpr double kSppDepthShiftFloor = 0.5;  // texels of sideways shift always allowed
 // The rate target codes each image's colour to (its share of) the target less
-// this many dB: the rendered image blends several pencils' texels (the
+// an allowance: the rendered image blends several pencils' texels (the
 // linear-large kernel: 3 pencils x 4 texels), which averages their coding
 // errors, so the target is met by the rendered result with less per-image
-// colour (docs/spp-compression.md: measured on the textured truck, level 3).
-inline constexpr double kSppColourBlendDb = 2.0;
+// colour. Images that other images are predicted from (parents) get the
+// smaller kSppParentColourBlendDb: their coding error is also in their
+// children's prediction, and a better parent makes the children's residuals
+// cheaper (docs/spp-compression.md: measured on the textured truck, level 3).
+inline constexpr double kSppColourBlendDb = 4.0;
+inline constexpr double kSppParentColourBlendDb = 1.0;
+inline constexpr double kSppMaxColourBlendDb = 10.0;
 
 // The direction of a pencil: geometry::Centre of its corners.
 glm::dvec3 SppDirection(geometry::PatchId id);
@@ -216,11 +221,15 @@ void WarpDepth(const SppPencil& parent, int layer, const SppFrame& child_frame, 
 // deterministic build passes the same hint for any thread count.
 // recon (optional): receives the pencil exactly as DecodeSppChunk will decode
 // the payload (from the encoder's own reconstructions where it has them).
+// colour_blend_db (rate target, 0..kSppMaxColourBlendDb): the colour's
+// allowance for the renderer's blending (kSppColourBlendDb for images no
+// other image is predicted from, kSppParentColourBlendDb for parents).
 StatusOr<std::vector<uint8_t>> EncodeSppChunk(const SppPencil& pencil, const SppPencil* parent,
                                               bool has_depth, bool warp, int zstd_level,
                                               SppChunkStats* stats, int quality = 0, int max_error = 0,
                                               double target_psnr = 0, double depth_error = 0,
-                                              int quality_hint = 0, SppPencil* recon = nullptr);
+                                              int quality_hint = 0, SppPencil* recon = nullptr,
+                                              double colour_blend_db = kSppColourBlendDb);
 inline constexpr double kSppMinTargetPsnr = 20;
 inline constexpr double kSppMaxTargetPsnr = 60;
 

@@ -23,94 +23,153 @@
 
 namespace lf::build {
 
+namespace {
+
+// The values of lfbuild spp's flags.
+struct SppFlagValues {
+  std::string scene_name, out, plane = "depth", shard_text;
+  int level = 3, resolution = 96, layers = 3, threads = 0, zstd_level = 9, quality = 0, max_error = 0;
+  int texel_samples = 1;
+  int64_t max_pencils = 0;
+  double tolerance = 0, target_psnr = 0, depth_max_error = -1;
+  bool adaptive = false, json = false, no_warp = false, quiet = false;
+};
+
+void AddSppFlags(Flags& flags, SppFlagValues* v) {
+  flags.Add("--scene", &v->scene_name, "built-in scene name or mesh file (lfbuild --list-scenes)");
+  flags.Add("-o,--out", &v->out, "output model file (.lfm), written atomically");
+  flags.Add("--level", &v->level, "pencil level (uniform), or the depth limit with --adaptive");
+  flags.Add("--adaptive", &v->adaptive, "split the pencils with the largest longitudinal error first");
+  flags.Add("--max-pencils", &v->max_pencils, "adaptive: leaf pencil budget (0 = 20 * 4^level)");
+  flags.Add("--tolerance", &v->tolerance, "adaptive: do not split pencils whose error is at most this (unit-sphere units)");
+  flags.Add("--resolution", &v->resolution, "texels along each image's longer axis");
+  flags.Add("--texel-samples", &v->texel_samples,
+            "anti-aliasing: K x K rays per texel (1..8; 1 = one ray through the texel centre): colour = their mean "
+            "(misses = background), stencil = at least half hit, depth = the nearest surface's mean");
+  flags.AddChoice("--plane", &v->plane, {"center", "fit", "depth", "multi"},
+                  "center: plane through the centre; fit: least-squares plane; depth: + depth map; multi: layers");
+  flags.Add("--layers", &v->layers, "--plane multi: number of layers along each direction");
+  flags.Add("--zstd-level", &v->zstd_level, "zstd level of the image blobs (1..22)");
+  flags.Add("--quality", &v->quality, "0 = lossless images (default); 1..100 = lossy WebP colour at that quality (stencil, depth lossless)");
+  flags.Add("--max-error", &v->max_error, "0 = off; 1..32 = near-lossless colour, no sample off by more than this (exclusive with --quality)");
+  flags.Add("--target-psnr", &v->target_psnr,
+            "0 = off; 20..60 dB = rate target for the rendered result: each image's cheapest colour coding "
+            "(skip/lossy residual against the warped decoded parent, AV1 4:4:4, near-lossless) whose covered PSNR reaches "
+            "the colour's share of it less the renderer's blending gain (2 dB); stencil exact, depth bounded");
+  flags.Add("--depth-max-error", &v->depth_max_error,
+            "depth maps: 0 = lossless 16-bit (default without --target-psnr); 0 < E <= 8 = no covered texel's depth "
+            "off by more than E texels along the pencil's direction (stencil stays exact); default with "
+            "--target-psnr: chosen per image so the parallax error it causes plus the colour error meet the target");
+  flags.Add("--no-warp", &v->no_warp,
+            "code every image on its own (no warped-parent residuals, no depth predicted from the parent)");
+  flags.Add("--threads", &v->threads, "worker threads (0 = all cores)");
+  flags.Add("--json", &v->json, "print one JSON object with the build statistics");
+  flags.Add("--quiet", &v->quiet, "no progress bar");
+  flags.Add("--shard", &v->shard_text,
+            "I/N: build only shard I of N (0 <= I < N; the subtrees under root pencils [20 I / N, 20 (I + 1) / N); "
+            "uniform builds only) and write it to -o as a part for 'lfbuild merge' (docs/sharding.md)");
+  flags.Require("--scene");
+  flags.Require("--out");
+}
+
+// The build options of the parsed flags, checked.
+StatusOr<SppBuildOptions> SppOptionsOf(const Flags& flags, const SppFlagValues& v) {
+  if (flags.WasSet("--depth-max-error") && !(v.depth_max_error >= 0))
+    return Status::InvalidArgument("--depth-max-error must be in 0..8 texels (0 = lossless)");
+  if (v.max_pencils < 0) return Status::InvalidArgument("--max-pencils must be >= 0");
+  if (!v.adaptive && (flags.WasSet("--max-pencils") || flags.WasSet("--tolerance")))
+    return Status::InvalidArgument("--max-pencils and --tolerance need --adaptive");
+  if (v.plane != "multi" && flags.WasSet("--layers")) return Status::InvalidArgument("--layers needs --plane multi");
+  SppBuildOptions o;
+  o.level = v.level;
+  o.adaptive = v.adaptive;
+  o.max_pencils = static_cast<uint64_t>(v.max_pencils);
+  o.tolerance = v.tolerance;
+  o.resolution = v.resolution;
+  o.texel_samples = v.texel_samples;
+  o.plane = *model::ParseSppPlane(v.plane);
+  o.layers = v.layers;
+  o.warp = !v.no_warp;
+  o.zstd_level = v.zstd_level;
+  o.quality = v.quality;
+  o.max_error = v.max_error;
+  o.target_psnr = v.target_psnr;
+  o.depth_max_error = flags.WasSet("--depth-max-error") ? v.depth_max_error : -1;
+  o.threads = v.threads;
+  o.progress = !v.quiet;
+  o.scene = v.scene_name;
+  o.name = v.scene_name.substr(v.scene_name.find_last_of('/') + 1);
+  LF_RETURN_IF_ERROR(ValidateSppOptions(o));
+  return o;
+}
+
+// Builds shard `shard` of the scene and writes it to `out` as a part.
+Status BuildAndWritePart(const Tracer& tracer, const SppBuildOptions& o, const SppFlagValues& v, int argc,
+                         char** argv, const std::string& fingerprint, const SceneTransform& xf, const ShardSpec& shard,
+                         std::chrono::steady_clock::time_point t0, std::chrono::steady_clock::time_point t1) {
+  BuildPart part;
+  BuildPartInfo& pi = part.info;
+  pi = NewPartInfo("spp", argc, argv, v.scene_name, fingerprint, shard, kSppRootFaces);
+  pi.max_level = v.level;
+  pi.transform = xf;
+  pi.background = tracer.background();
+  pi.triangles = tracer.stats().triangles;
+  LF_ASSIGN_OR_RETURN(part.owners, BuildSppShard(tracer, o, static_cast<int>(pi.first), static_cast<int>(pi.end)));
+  nlohmann::json report = {{"first_face", pi.first}, {"end_face", pi.end}, {"images", part.owners.size()}};
+  std::string what = "root pencils [" + std::to_string(pi.first) + ", " + std::to_string(pi.end) + "), " +
+                     std::to_string(part.owners.size()) + " images";
+  return WriteAndReportPart(part, v.out, v.json, std::move(report), what, t0, t1);
+}
+
+// Writes the built model and prints its report (JSON or one line).
+Status WriteAndReport(const SppBuildResult& r, const SppFlagValues& v, std::chrono::steady_clock::time_point t0,
+                      std::chrono::steady_clock::time_point t1) {
+  auto t2 = std::chrono::steady_clock::now();
+  LF_RETURN_IF_ERROR(WriteFileAtomic(v.out, r.file));
+  nlohmann::json rep = r.report;
+  rep["out"] = v.out;
+  rep["threads"] = ThreadCount(v.threads);
+  rep["load_seconds"] = std::chrono::duration<double>(t1 - t0).count();
+  rep["build_seconds"] = std::chrono::duration<double>(t2 - t1).count();
+  if (v.json) {
+    std::printf("%s\n", rep.dump().c_str());
+  } else {
+    std::fprintf(stderr, "lfbuild spp: %s: %llu images, %llu leaf pencils, %llu bytes (%.1f:1) in %.2f s -> %s\n",
+                 v.scene_name.c_str(), static_cast<unsigned long long>(rep["images"].get<uint64_t>()),
+                 static_cast<unsigned long long>(rep["leaf_pencils"].get<uint64_t>()),
+                 static_cast<unsigned long long>(r.file.size()), rep["compression_ratio"].get<double>(),
+                 rep["build_seconds"].get<double>(), v.out.c_str());
+  }
+  return Status::Ok();
+}
+
+}  // namespace
+
 int RunBuildSpp(int argc, char** argv, const MergedParts* merged) {
   Flags flags("lfbuild spp",
               "Builds a sphere-plane (SPP) light field: pencils of the geodesic icosahedron\n"
               "(20 at level 0, x4 per level), one orthographic Embree render per pencil on\n"
               "its plane, uniform or adaptive, coded one chunk per pencil (row prediction +\n"
               "zstd, stencil lossless, children against their warped parent).");
-  std::string scene_name, out, plane = "depth";
-  int level = 3, resolution = 96, layers = 3, threads = 0, zstd_level = 9, quality = 0, max_error = 0;
-  int64_t max_pencils = 0;
-  double tolerance = 0, target_psnr = 0, depth_max_error = -1;
-  bool adaptive = false, json = false, no_warp = false, quiet = false;
-  flags.Add("--scene", &scene_name, "built-in scene name or mesh file (lfbuild --list-scenes)");
-  flags.Add("-o,--out", &out, "output model file (.lfm), written atomically");
-  flags.Add("--level", &level, "pencil level (uniform), or the depth limit with --adaptive");
-  flags.Add("--adaptive", &adaptive, "split the pencils with the largest longitudinal error first");
-  flags.Add("--max-pencils", &max_pencils, "adaptive: leaf pencil budget (0 = 20 * 4^level)");
-  flags.Add("--tolerance", &tolerance, "adaptive: do not split pencils whose error is at most this (unit-sphere units)");
-  flags.Add("--resolution", &resolution, "texels along each image's longer axis");
-  int texel_samples = 1;
-  flags.Add("--texel-samples", &texel_samples,
-            "anti-aliasing: K x K rays per texel (1..8; 1 = one ray through the texel centre): colour = their mean "
-            "(misses = background), stencil = at least half hit, depth = the nearest surface's mean");
-  flags.AddChoice("--plane", &plane, {"center", "fit", "depth", "multi"},
-                  "center: plane through the centre; fit: least-squares plane; depth: + depth map; multi: layers");
-  flags.Add("--layers", &layers, "--plane multi: number of layers along each direction");
-  flags.Add("--zstd-level", &zstd_level, "zstd level of the image blobs (1..22)");
-  flags.Add("--quality", &quality, "0 = lossless images (default); 1..100 = lossy WebP colour at that quality (stencil, depth lossless)");
-  flags.Add("--max-error", &max_error, "0 = off; 1..32 = near-lossless colour, no sample off by more than this (exclusive with --quality)");
-  flags.Add("--target-psnr", &target_psnr,
-            "0 = off; 20..60 dB = rate target for the rendered result: each image's cheapest colour coding "
-            "(skip/lossy residual against the warped decoded parent, AV1 4:4:4, near-lossless) whose covered PSNR reaches "
-            "the colour's share of it less the renderer's blending gain (2 dB); stencil exact, depth bounded");
-  flags.Add("--depth-max-error", &depth_max_error,
-            "depth maps: 0 = lossless 16-bit (default without --target-psnr); 0 < E <= 8 = no covered texel's depth "
-            "off by more than E texels along the pencil's direction (stencil stays exact); default with "
-            "--target-psnr: chosen per image so the parallax error it causes plus the colour error meet the target");
-  flags.Add("--no-warp", &no_warp,
-            "code every image on its own (no warped-parent residuals, no depth predicted from the parent)");
-  flags.Add("--threads", &threads, "worker threads (0 = all cores)");
-  flags.Add("--json", &json, "print one JSON object with the build statistics");
-  flags.Add("--quiet", &quiet, "no progress bar");
-  std::string shard_text;
-  flags.Add("--shard", &shard_text,
-            "I/N: build only shard I of N (0 <= I < N; the subtrees under root pencils [20 I / N, 20 (I + 1) / N); "
-            "uniform builds only) and write it to -o as a part for 'lfbuild merge' (docs/sharding.md)");
-  flags.Require("--scene");
-  flags.Require("--out");
+  SppFlagValues v;
+  AddSppFlags(flags, &v);
   if (int rc = flags.ParseOrExit(argc, argv); rc >= 0) return rc;
 
   auto fail = [](const Status& s) {
     std::fprintf(stderr, "lfbuild spp: %s\n", s.ToString().c_str());
     return 1;
   };
-  if (flags.WasSet("--depth-max-error") && !(depth_max_error >= 0))
-    return fail(Status::InvalidArgument("--depth-max-error must be in 0..8 texels (0 = lossless)"));
-  if (max_pencils < 0) return fail(Status::InvalidArgument("--max-pencils must be >= 0"));
-  if (!adaptive && (flags.WasSet("--max-pencils") || flags.WasSet("--tolerance")))
-    return fail(Status::InvalidArgument("--max-pencils and --tolerance need --adaptive"));
-  if (plane != "multi" && flags.WasSet("--layers"))
-    return fail(Status::InvalidArgument("--layers needs --plane multi"));
-  SppBuildOptions o;
-  o.level = level;
-  o.adaptive = adaptive;
-  o.max_pencils = static_cast<uint64_t>(max_pencils);
-  o.tolerance = tolerance;
-  o.resolution = resolution;
-  o.texel_samples = texel_samples;
-  o.plane = *model::ParseSppPlane(plane);
-  o.layers = layers;
-  o.warp = !no_warp;
-  o.zstd_level = zstd_level;
-  o.quality = quality;
-  o.max_error = max_error;
-  o.target_psnr = target_psnr;
-  o.depth_max_error = flags.WasSet("--depth-max-error") ? depth_max_error : -1;
-  o.threads = threads;
-  o.progress = !quiet;
-  o.scene = scene_name;
-  o.name = scene_name.substr(scene_name.find_last_of('/') + 1);
-  if (Status s = ValidateSppOptions(o); !s.ok()) return fail(s);
+  StatusOr<SppBuildOptions> opts = SppOptionsOf(flags, v);
+  if (!opts.ok()) return fail(opts.status());
+  const SppBuildOptions& o = *opts;
 
   if (merged && flags.WasSet("--shard")) return fail(Status::InvalidArgument("the parts' flags hold a --shard"));
   ShardSpec shard;
   if (flags.WasSet("--shard")) {
-    if (adaptive)
+    if (v.adaptive)
       return fail(Status::InvalidArgument(
           "--shard needs a uniform build: --adaptive chooses its splits over all pencils at once"));
-    StatusOr<ShardSpec> sp = ParseShardSpec(shard_text);
+    StatusOr<ShardSpec> sp = ParseShardSpec(v.shard_text);
     if (!sp.ok()) return fail(sp.status());
     shard = *sp;
   }
@@ -125,7 +184,7 @@ int RunBuildSpp(int argc, char** argv, const MergedParts* merged) {
       for (const auto& ow : p.owners) records.push_back(ow);
     r = MergeSppShards(o, SppSceneInfo{pi.transform, pi.background}, std::move(records));
   } else {
-    StatusOr<Scene> scene = LoadScene(scene_name);
+    StatusOr<Scene> scene = LoadScene(v.scene_name);
     if (!scene.ok()) return fail(scene.status());
     const std::string fingerprint = flags.WasSet("--shard") ? SceneFingerprint(*scene) : std::string();
     const SceneTransform xf = scene->transform;
@@ -133,42 +192,13 @@ int RunBuildSpp(int argc, char** argv, const MergedParts* merged) {
     if (!tracer.ok()) return fail(tracer.status());
     t1 = std::chrono::steady_clock::now();
     if (flags.WasSet("--shard")) {
-      BuildPart part;
-      BuildPartInfo& pi = part.info;
-      pi = NewPartInfo("spp", argc, argv, scene_name, fingerprint, shard, kSppRootFaces);
-      pi.max_level = level;
-      pi.transform = xf;
-      pi.background = (*tracer)->background();
-      pi.triangles = (*tracer)->stats().triangles;
-      StatusOr<std::vector<SppOwnerRecord>> owners =
-          BuildSppShard(**tracer, o, static_cast<int>(pi.first), static_cast<int>(pi.end));
-      if (!owners.ok()) return fail(owners.status());
-      part.owners = std::move(owners).value();
-      nlohmann::json report = {{"first_face", pi.first}, {"end_face", pi.end}, {"images", part.owners.size()}};
-      std::string what = "root pencils [" + std::to_string(pi.first) + ", " + std::to_string(pi.end) + "), " +
-                         std::to_string(part.owners.size()) + " images";
-      if (Status s = WriteAndReportPart(part, out, json, std::move(report), what, t0, t1); !s.ok()) return fail(s);
-      return 0;
+      Status s = BuildAndWritePart(**tracer, o, v, argc, argv, fingerprint, xf, shard, t0, t1);
+      return s.ok() ? 0 : fail(s);
     }
     r = BuildSpp(**tracer, o);
   }
   if (!r.ok()) return fail(r.status());
-  auto t2 = std::chrono::steady_clock::now();
-  if (Status s = WriteFileAtomic(out, r->file); !s.ok()) return fail(s);
-  nlohmann::json rep = r->report;
-  rep["out"] = out;
-  rep["threads"] = ThreadCount(threads);
-  rep["load_seconds"] = std::chrono::duration<double>(t1 - t0).count();
-  rep["build_seconds"] = std::chrono::duration<double>(t2 - t1).count();
-  if (json) {
-    std::printf("%s\n", rep.dump().c_str());
-  } else {
-    std::fprintf(stderr, "lfbuild spp: %s: %llu images, %llu leaf pencils, %llu bytes (%.1f:1) in %.2f s -> %s\n",
-                 scene_name.c_str(), static_cast<unsigned long long>(rep["images"].get<uint64_t>()),
-                 static_cast<unsigned long long>(rep["leaf_pencils"].get<uint64_t>()),
-                 static_cast<unsigned long long>(r->file.size()), rep["compression_ratio"].get<double>(),
-                 rep["build_seconds"].get<double>(), out.c_str());
-  }
+  if (Status s = WriteAndReport(*r, v, t0, t1); !s.ok()) return fail(s);
   return 0;
 }
 

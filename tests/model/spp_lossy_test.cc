@@ -456,6 +456,28 @@ TEST(SppLossy, RateTargetKeepsEveryImageAboveTheTarget) {
   EXPECT_EQ(model::EncodeSppChunk(a.pencil(0), nullptr, true, true, 3, &st, 0, 0, 19.5).status().ToString(),
             "InvalidArgument: pencil " + std::to_string(a.pencil(0).id.id()) +
                 " (level 0): target PSNR outside 20..60 dB");
+  // The colour's blend allowance: outside 0..10 dB refused; a larger one codes
+  // the same image to a lower PSNR in fewer bytes.
+  EXPECT_EQ(model::EncodeSppChunk(a.pencil(0), nullptr, true, true, 3, &st, 0, 0, 38, 0, 0, nullptr, 10.5)
+                .status()
+                .ToString(),
+            "InvalidArgument: pencil " + std::to_string(a.pencil(0).id.id()) +
+                " (level 0): colour blend allowance outside 0..10 dB");
+  size_t bytes[2];
+  double psnr[2];
+  const double allowance[2] = {model::kSppParentColourBlendDb, model::kSppColourBlendDb};
+  for (int i = 0; i < 2; ++i) {
+    model::SppPencil rec;
+    auto c = model::EncodeSppChunk(a.pencil(0), nullptr, true, true, 3, &st, 0, 0, 38, 0, 0, &rec, allowance[i]);
+    ASSERT_TRUE(c.ok()) << c.status().ToString();
+    bytes[i] = c->size();
+    const auto& l = a.pencil(0).layers[0];
+    psnr[i] = codec::CoveredPsnr(l.rgb.data(), rec.layers[0].rgb.data(), l.stencil.data(), l.stencil.size());
+  }
+  EXPECT_LT(model::kSppParentColourBlendDb, model::kSppColourBlendDb);
+  EXPECT_LT(bytes[1], bytes[0]);
+  EXPECT_LT(psnr[1], psnr[0]);
+  EXPECT_GE(psnr[1], 38 - model::kSppColourBlendDb);
 }
 
 // A child whose image is exactly its warped parent is skipped (coding 6, no
