@@ -55,7 +55,8 @@ void AddSppFlags(Flags& flags, SppFlagValues* v) {
   flags.Add("--target-psnr", &v->target_psnr,
             "0 = off; 20..60 dB = rate target for the rendered result: each image's cheapest colour coding "
             "(skip/lossy residual against the warped decoded parent, AV1 4:4:4, near-lossless) whose covered PSNR reaches "
-            "the colour's share of it less the renderer's blending gain (2 dB); stencil exact, depth bounded");
+            "the colour's share of it less the renderer's blending gain (4 dB; 1 dB for images that children are "
+            "predicted from); stencil exact, depth bounded");
   flags.Add("--depth-max-error", &v->depth_max_error,
             "depth maps: 0 = lossless 16-bit (default without --target-psnr); 0 < E <= 8 = no covered texel's depth "
             "off by more than E texels along the pencil's direction (stencil stays exact); default with "
