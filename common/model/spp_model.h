@@ -24,40 +24,8 @@
 // plane option). Depth maps (plane options depth and multi) hold z per covered
 // texel; the stencil (1 = covered) is always stored losslessly.
 //
-// Chunk payload (before the container's own zstd), little-endian:
-//   u32 magic "SPPC" | u8 version | u8 layers | u8 flags (bit 0: depth) | u8 0
-//   u64 pencil id
-//   f64 axis_s.x, axis_s.y, axis_s.z | f64 s0, t0, texel | u32 width, height
-//   per layer:
-//     f64 z_start | f64 fit[3] | u8 image coding (0 predictive, 1 residual
-//     against the parent's image warped to this pencil, 2 lossy: a WebP
-//     blob (type 5, --quality) or an AV1 blob (type 11, --target-psnr; files
-//     of earlier rate-target builds hold WebP) (common/codec/lossy_image.h;
-//     uncovered texels decode to 0 from the lossless stencil), 3
-//     near-lossless predictive (common/codec/lossy_image.h, max error 1..32
-//     per sample; written only by a build with --max-error), 4 the same
-//     predicted from the parent's decoded image warped to this pencil,
-//     5 lossy residual: a lossy blob (coding 2's) of
-//     clamp(image - P + 128) where P is the parent's decoded image warped
-//     to this pencil with its holes filled (WarpPredictionDense); decoded
-//     as clamp(P + residual - 128) at covered texels, 6 skip: the image
-//     blob is empty (n = 0) and the image is P at covered texels; codings
-//     5 and 6 are written only by a build with --target-psnr) |
-//     u32 n + n bytes stencil blob | [u32 n + n bytes depth blob] |
-//     u32 n + n bytes image blob
-// The depth blob is self-describing: depth coding 0 is the 16-bit blob (type
-// 4), 1 the bounded-error blob (type 8, written by earlier builds), 2 the same
-// bounded-error depth range coded (type 9, written by --depth-max-error or
-// --target-psnr for roots and without the warp), 3 the same predicted from
-// the parent's decoded depth warped to this pencil (type 12, WarpDepth; the
-// children of such builds with the warp); 1..3 are decoded with this layer's
-// stencil, 3 also with the parent. With bounded depth and the warp, `parent`
-// of EncodeSppChunk must be the parent as decoded. The stencil
-// blob is type 3 (earlier builds) or the range-coded type 10.
-// Blobs are common/codec/image_codec.h blobs. The warp prediction uses only
-// data the decoder has in the same order (the parent's decoded image and this
-// pencil's decoded stencil and depth, or its proxy plane), so it is
-// reproduced exactly.
+// Chunk payload: the byte layout, the image codings 0..6 and the depth and
+// stencil codings are specified in SPP_FORMAT.md beside this header.
 #pragma once
 
 #include <array>
