@@ -211,7 +211,9 @@ struct Server::Impl {
       error_code ec;
       tcp::socket s = co_await acceptor.async_accept(asio::make_strand(ioc), asio::redirect_error(asio::use_awaitable, ec));
       if (ec) {
-        if (!acceptor.is_open() || stopping) co_return;
+        // Stop sets `stopping` before it closes the acceptor from another
+        // thread: test the flag, not the acceptor, whose close may be running.
+        if (stopping || ec == asio::error::operation_aborted) co_return;
         log::Warn("accept_failed", {{"error", ec.message()}});
         if (ec == asio::error::no_descriptors) {
           asio::steady_timer t(ioc);
