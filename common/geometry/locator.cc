@@ -1197,22 +1197,29 @@ PatchId Locator::Locate(const glm::dvec3& p, int level) const {
   return Locate(*d, level);
 }
 
+bool Locator::CoherentFast(const FastDir& u, int lv, uint32_t last, uint32_t* dense) const {
+  // The parent of the last answer, then its grandparent: robustly inside it
+  // (own edge planes, float bound) -> descend from there (see locator.h).
+  for (int up = 1; up <= kHintLevelsUp && up <= lv; ++up) {
+    const int k = lv - up;
+    const uint32_t a = last >> (2 * up);
+    if (RobustInside(&own_[k][a].x[0], u.x, u.y, u.z)) {
+      *dense = a;
+      return FastDescend(u, k, dense, lv);
+    }
+  }
+  return false;
+}
+
 PatchId Locator::LocateWithHint(const glm::dvec3& p, int level, Hint* hint) const {
   if (level < 0 || level > max_level_) return PatchId::None();
   FastDir u;
   if (FastPrepareImpl(p, &u.x)) {
     const int lv = std::min(level, fast_levels_);
     uint32_t dense;
-    if (hint->fast_query_level == level && RobustInside(hint->fast_planes, u.x, u.y, u.z)) {
-      dense = hint->fast_dense;
-      if (FastDescend(u, hint->fast_anc_level, &dense, lv)) return FinishFast(p, lv, dense, level);
-    }
-    if (FastLocate(u, lv, &dense)) {
-      const int a = std::max(0, std::min(level - kHintLevelsUp, fast_levels_ - 1));
-      const uint32_t da = dense >> (2 * (lv - a));
-      std::memcpy(hint->fast_planes, &own_[a][da], sizeof(FPlanes));
-      hint->fast_anc_level = static_cast<int8_t>(a);
-      hint->fast_dense = da;
+    if ((hint->fast_query_level == level && CoherentFast(u, lv, hint->fast_dense, &dense)) ||
+        FastLocate(u, lv, &dense)) {
+      hint->fast_dense = dense;
       hint->fast_query_level = static_cast<int8_t>(level);
       return FinishFast(p, lv, dense, level);
     }

@@ -117,7 +117,8 @@ class Locator {
   // 0..kFastLevels-1 (answers at levels <= kFastLevels without exact work).
   static constexpr int kFastCellsPerOctantAxis = 128;
   static constexpr int kFastLevels = 6;
-  // LocateWithHint keeps the ancestor this many levels above the answer.
+  // LocateWithHint tries the ancestors up to this many levels above the last
+  // answer (parent first).
   static constexpr int kHintLevelsUp = 2;
 
   // Builds the tables for queries up to `max_level`.
@@ -130,11 +131,12 @@ class Locator {
   // The patch at `level` containing direction p; None() for NaN/inf/zero p or
   // a level outside [0, max_level()].
   PatchId Locate(const glm::dvec3& p, int level) const;
-  // Coherent queries (rasters): the hint holds the level-(L - kHintLevelsUp)
-  // ancestor of the last fast answer with its float edge planes (when p is
-  // robustly inside it, the descent starts there), and for the exact path the
-  // last two exact answers with their corners and edge planes. Same answers
-  // as Locate. Updates the hint. A default Hint is empty.
+  // Coherent queries (rasters): the hint holds the last fast answer (level
+  // min(L, kFastLevels)); when p is robustly inside its parent, else its
+  // grandparent (their own float edge planes, the float bound), the descent
+  // starts there; else the full fast path. For the exact path the hint keeps
+  // the last two exact answers with their corners and edge planes. Same
+  // answers as Locate. Updates the hint. A default Hint is empty.
   struct HintEntry {
     PatchId id;
     Corners corners;
@@ -142,13 +144,11 @@ class Locator {
   };
   struct Hint : HintEntry {
     HintEntry second;
-    // Fast path (see "Float fast path" above): an ancestor of the last answer
-    // and its own edge planes as float unit normals; fast_query_level is the
-    // level of the query that set it (-1: empty).
+    // Fast path (see "Float fast path" above): the dense index of the last
+    // fast answer; fast_query_level is the level of the query that set it
+    // (-1: empty).
     int8_t fast_query_level = -1;
-    int8_t fast_anc_level = 0;
     uint32_t fast_dense = 0;
-    float fast_planes[9] = {};
   };
   PatchId LocateWithHint(const glm::dvec3& p, int level, Hint* hint) const;
   // Batched: out[i] = Locate(p[i], level) for i in [0, n) (same answers; see
@@ -212,6 +212,10 @@ class Locator {
   // false if some test was within the error bound.
   bool FastLocate(const FastDir& u, int level, uint32_t* dense) const;
   bool FastDescend(const FastDir& u, int k, uint32_t* dense, int level) const;
+  // Dense index at lv (<= fast_levels_) from an ancestor of `last` (a dense
+  // index at lv) robustly containing u; false if none does or a test fell
+  // within the bound.
+  bool CoherentFast(const FastDir& u, int lv, uint32_t last, uint32_t* dense) const;
   // Batch kernels: one block of at most kBatchBlock points.
   static constexpr int kBatchBlock = 64;
   void LocateBlock(const glm::dvec3* p, int n, int level, PatchId* out, bool avx2) const;

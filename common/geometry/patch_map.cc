@@ -8,18 +8,35 @@
 
 namespace lf::geometry {
 
-void PatchColour(PatchId id, uint8_t rgb[3]) {
+namespace {
+
+// PatchColour's three channels in bits 0..23 (computed in registers: the
+// map's loop stores them without a round trip through memory).
+inline uint32_t PackedColour(PatchId id) {
   uint64_t z = id.id() + 0x9E3779B97F4A7C15ull;  // splitmix64
   z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
   z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
   z ^= z >> 31;
-  for (int c = 0; c < 3; ++c) rgb[c] = static_cast<uint8_t>(48 + ((z >> (16 * c)) & 0xFFFF) * 207 / 0xFFFF);
+  uint32_t rgb = 0;
+  for (int c = 0; c < 3; ++c) rgb |= static_cast<uint32_t>(48 + ((z >> (16 * c)) & 0xFFFF) * 207 / 0xFFFF) << (8 * c);
+  return rgb;
 }
+
+inline void StoreColour(uint32_t rgb, uint8_t* px) {
+  px[0] = static_cast<uint8_t>(rgb);
+  px[1] = static_cast<uint8_t>(rgb >> 8);
+  px[2] = static_cast<uint8_t>(rgb >> 16);
+}
+
+}  // namespace
+
+void PatchColour(PatchId id, uint8_t rgb[3]) { StoreColour(PackedColour(id), rgb); }
 
 RasterStats RenderPatchMap(const Locator& loc, int level, const Camera& cam, uint8_t* rgb, int threads,
                            bool batched) {
   const int w = cam.width, h = cam.height;
-  for (int i = 0; i < w * h; ++i) std::memcpy(rgb + 3 * i, kPatchMapBackground, 3);
+  for (int i = 0; i < w; ++i) std::memcpy(rgb + 3 * i, kPatchMapBackground, 3);
+  for (int y = 1; y < h; ++y) std::memcpy(rgb + 3 * static_cast<size_t>(y) * w, rgb, 3 * static_cast<size_t>(w));
   SphereRaster raster(cam);
   auto rows = [&](int y0, int y1) {
     if (!batched) {
@@ -31,39 +48,26 @@ RasterStats RenderPatchMap(const Locator& loc, int level, const Camera& cam, uin
           },
           y0, y1);
     }
-    // The entry points of one row, located together; flushed when the row
-    // changes or the buffer fills.
-    constexpr int kRow = 512;
-    glm::dvec3 pts[kRow];
-    PatchId ids[kRow];
-    int row_y = -1, count = 0;
-    int xs[kRow];
+    // The entry points of a row chunk (SphereRaster::RunEntryChunks, up to
+    // 512 pixels: a whole row here), located together.
+    PatchId ids[SphereRaster::kChunk];
     // Neighbouring pixels often share a patch: its colour is hashed once.
     PatchId last = PatchId::None();
-    uint8_t last_rgb[3] = {0, 0, 0};
-    auto flush = [&] {
-      loc.LocateBatch(pts, count, level, ids);
-      uint8_t* line = rgb + 3 * static_cast<size_t>(row_y) * w;
-      for (int i = 0; i < count; ++i) {
-        if (ids[i].is_none()) continue;
-        if (ids[i] != last) {
-          PatchColour(ids[i], last_rgb);
-          last = ids[i];
-        }
-        std::memcpy(line + 3 * xs[i], last_rgb, 3);
-      }
-      count = 0;
-    };
-    RasterStats st = raster.RunEntry(
-        [&](int x, int y, const glm::dvec3& entry) {
-          if ((y != row_y || count == kRow) && count > 0) flush();
-          row_y = y;
-          xs[count] = x;
-          pts[count++] = entry;
+    uint32_t last_rgb = 0;
+    return raster.RunEntryChunks(
+        [&](const SphereRaster::EntryChunk& c) {
+          loc.LocateBatch(c.entry, c.count, level, ids);
+          uint8_t* line = rgb + 3 * static_cast<size_t>(c.y) * w;
+          for (int i = 0; i < c.count; ++i) {
+            if (ids[i].is_none()) continue;
+            if (ids[i] != last) {
+              last_rgb = PackedColour(ids[i]);
+              last = ids[i];
+            }
+            StoreColour(last_rgb, line + 3 * c.x[i]);
+          }
         },
         y0, y1);
-    if (count > 0) flush();
-    return st;
   };
   if (threads == 1) return rows(0, h);
   std::atomic<int64_t> tested{0}, hits{0}, visited{0};

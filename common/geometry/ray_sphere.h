@@ -88,10 +88,39 @@ class SphereRaster {
   RasterStats Run(Fn&& fn, int y_begin = 0, int y_end = 1 << 30) const;
   // Same pixels, but only the entry point: calls fn(x, y, const glm::dvec3&
   // entry) with entry bit-identical to Run's hit.entry (no exit point).
+  // Computed a row chunk at a time (RunEntryChunks).
   template <class Fn>
   RasterStats RunEntry(Fn&& fn, int y_begin = 0, int y_end = 1 << 30) const;
 
+  // The hit pixels of up to kChunk consecutive pixels of one row, in order of
+  // x, with entry points bit-identical to Run's hit.entry.
+  static constexpr int kChunk = 512;
+  struct EntryChunk {
+    int y = 0;
+    int count = 0;
+    int x[kChunk];
+    glm::dvec3 entry[kChunk];
+  };
+  // Calls fn(const EntryChunk&) for each chunk with at least one hit, in
+  // raster order (a row span of more than kChunk pixels gives several
+  // chunks); the same pixels and entries as RunEntry. The per-pixel
+  // quadratic runs in vectors (AVX-512 where the CPU has it, else the
+  // compiler's SSE2 code): the same operations in the same order, no fused
+  // multiply-add, so the bits are Run's.
+  template <class Fn>
+  RasterStats RunEntryChunks(Fn&& fn, int y_begin = 0, int y_end = 1 << 30) const;
+
  private:
+  // Forward-difference state of one row span (see Run).
+  struct RowWalk {
+    glm::dvec3 base;  // forward + sy * up
+    double sx, a, b, da, dsx, dda, db;
+  };
+  RowWalk StartSpan(int y, int x) const;
+  // Pixels [x, x + m) of the span (m <= kChunk): the hits into *out
+  // (out->count, x, entry); advances w by m pixels.
+  void EntryChunkHits(RowWalk* w, int x, int m, EntryChunk* out) const;
+
   Camera cam_;
   Camera::Frame f_;
   glm::dvec3 o_;
@@ -158,11 +187,38 @@ RasterStats SphereRaster::Run(Fn&& fn, int y_begin, int y_end) const {
   return st;
 }
 
-// Run with only the entry point: the same pixels and bit-identical entries
-// (the exit point is dead code once fn is inlined).
+template <class Fn>
+RasterStats SphereRaster::RunEntryChunks(Fn&& fn, int y_begin, int y_end) const {
+  RasterStats st;
+  int yb = y_begin > y0_ ? y_begin : y0_;
+  int ye = y_end < y1_ ? y_end : y1_;
+  EntryChunk chunk;
+  for (int y = yb; y < ye; ++y) {
+    RowSpans sp = Spans(y);
+    if (sp.count == 0) continue;
+    ++st.rows_visited;
+    chunk.y = y;
+    for (int s = 0; s < sp.count; ++s) {
+      RowWalk w = StartSpan(y, sp.x0[s]);
+      for (int x = sp.x0[s]; x < sp.x1[s]; x += kChunk) {
+        const int m = sp.x1[s] - x < kChunk ? sp.x1[s] - x : kChunk;
+        EntryChunkHits(&w, x, m, &chunk);
+        st.pixels_tested += m;
+        st.pixels_hit += chunk.count;
+        if (chunk.count > 0) fn(static_cast<const EntryChunk&>(chunk));
+      }
+    }
+  }
+  return st;
+}
+
 template <class Fn>
 RasterStats SphereRaster::RunEntry(Fn&& fn, int y_begin, int y_end) const {
-  return Run([&](int x, int y, const SphereHit& hit) { fn(x, y, hit.entry); }, y_begin, y_end);
+  return RunEntryChunks(
+      [&](const EntryChunk& c) {
+        for (int i = 0; i < c.count; ++i) fn(c.x[i], c.y, c.entry[i]);
+      },
+      y_begin, y_end);
 }
 
 }  // namespace lf::geometry
