@@ -457,11 +457,43 @@ inline bool RobustInside(const float* t, float x, float y, float z) {
 }  // namespace
 
 bool Locator::FastLocate(const FastDir& u, int level, uint32_t* dense) const {
+  return FastLocateRobust(u, level, dense) == level;
+}
+
+int Locator::FastDescendRobust(const FastDir& u, int k, uint32_t* dense_io, int level) const {
+  uint32_t dense = *dense_io;
+  for (; k < level; ++k) {
+    const FPlanes& t = centre_[k][dense];
+    if (k + 1 < level) {
+      const char* nx = reinterpret_cast<const char*>(centre_[k + 1] + 4 * dense);
+      __builtin_prefetch(nx);
+      __builtin_prefetch(nx + 64);
+      __builtin_prefetch(nx + 4 * sizeof(FPlanes) - 1);
+    }
+    const float d0 = u.x * t.x[0] + u.y * t.y[0] + u.z * t.z[0];
+    const float d1 = u.x * t.x[1] + u.y * t.y[1] + u.z * t.z[1];
+    const float d2 = u.x * t.x[2] + u.y * t.y[2] + u.z * t.z[2];
+    if ((std::fabs(d0) <= kFastBound) | (std::fabs(d1) <= kFastBound) | (std::fabs(d2) <= kFastBound)) break;
+    const uint32_t mask = static_cast<uint32_t>(d0 < 0) | (static_cast<uint32_t>(d1 < 0) << 1) |
+                          (static_cast<uint32_t>(d2 < 0) << 2);
+    dense = 4 * dense + ((kSlotLut >> (4 * mask)) & 15);
+  }
+  *dense_io = dense;
+  return k;
+}
+
+PatchId Locator::ExactFrom(const glm::dvec3& p, int k, uint32_t dense, int level) const {
+  const PatchId id = PatchId::FromDense(k, dense);
+  auto d = PrepareDirection(p);  // succeeds: the fast path accepted p
+  return Descend(*d, id, CornersOf(id), 0, level);
+}
+
+int Locator::FastLocateRobust(const FastDir& u, int level, uint32_t* dense) const {
   const float ax = std::fabs(u.x) * GF, ay = std::fabs(u.y) * GF, az = std::fabs(u.z) * GF;
-  if (!(ax < GF && ay < GF && az < GF)) return false;
+  if (!(ax < GF && ay < GF && az < GF)) return -1;
   const int x = static_cast<int>(ax), y = static_cast<int>(ay), z = static_cast<int>(az);
   const FastRow& r = fast_rows_[x * GF + y];
-  if (z < r.first_z || z > r.last_z) return false;
+  if (z < r.first_z || z > r.last_z) return -1;
   const int oct = (std::signbit(u.x) ? 1 : 0) | (std::signbit(u.y) ? 2 : 0) | (std::signbit(u.z) ? 4 : 0);
   const uint32_t e = fast_cells_[static_cast<size_t>(oct) * fast_cells_per_octant_ + r.start + (z - r.first_z)];
   int k;
@@ -471,7 +503,7 @@ bool Locator::FastLocate(const FastDir& u, int level, uint32_t* dense) const {
     const int n = static_cast<int>((e >> 16) & 0xFF);
     int i = 0;
     while (i < n && !RobustInside(&own_[0][f[i]].x[0], u.x, u.y, u.z)) ++i;
-    if (i == n) return false;
+    if (i == n) return -1;
     k = 0;
     d = f[i];
   } else {
@@ -483,7 +515,7 @@ bool Locator::FastLocate(const FastDir& u, int level, uint32_t* dense) const {
     }
   }
   *dense = d;
-  return FastDescend(u, k, dense, level);
+  return FastDescendRobust(u, k, dense, level);
 }
 
 PatchId Locator::FinishFast(const glm::dvec3& p, int lv, uint32_t dense, int level) const {
@@ -1190,8 +1222,11 @@ PatchId Locator::Locate(const glm::dvec3& p, int level) const {
   uint32_t dense;
   // Deeper than the float tables the exact descent from the cell is cheaper
   // than the float descent followed by CornersOf.
-  if (level <= fast_levels_ && FastPrepareImpl(p, &u.x) && FastLocate(u, level, &dense))
-    return PatchId::FromDense(level, dense);
+  if (level <= fast_levels_ && FastPrepareImpl(p, &u.x)) {
+    const int k = FastLocateRobust(u, level, &dense);
+    if (k == level) return PatchId::FromDense(level, dense);
+    if (k >= 0) return ExactFrom(p, k, dense, level);
+  }
   auto d = PrepareDirection(p);
   if (!d) return PatchId::None();
   return Locate(*d, level);
@@ -1217,12 +1252,15 @@ PatchId Locator::LocateWithHint(const glm::dvec3& p, int level, Hint* hint) cons
   if (FastPrepareImpl(p, &u.x)) {
     const int lv = std::min(level, fast_levels_);
     uint32_t dense;
-    if ((hint->fast_query_level == level && CoherentFast(u, lv, hint->fast_dense, &dense)) ||
-        FastLocate(u, lv, &dense)) {
+    int k = -1;
+    if (hint->fast_query_level == level && CoherentFast(u, lv, hint->fast_dense, &dense)) k = lv;
+    if (k != lv) k = FastLocateRobust(u, lv, &dense);
+    if (k == lv) {
       hint->fast_dense = dense;
       hint->fast_query_level = static_cast<int8_t>(level);
       return FinishFast(p, lv, dense, level);
     }
+    if (k >= 0) return ExactFrom(p, k, dense, level);
   }
   auto d = PrepareDirection(p);
   if (!d) return PatchId::None();

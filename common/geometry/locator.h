@@ -212,6 +212,15 @@ class Locator {
   // false if some test was within the error bound.
   bool FastLocate(const FastDir& u, int level, uint32_t* dense) const;
   bool FastDescend(const FastDir& u, int k, uint32_t* dense, int level) const;
+  // The same, stopping at the first test within the bound: returns the
+  // level reached (`level` when done; -1 from FastLocateRobust where the
+  // cell or top-face stage failed), *dense the patch there, which robustly
+  // contains u (every test above it was decided).
+  int FastDescendRobust(const FastDir& u, int k, uint32_t* dense, int level) const;
+  int FastLocateRobust(const FastDir& u, int level, uint32_t* dense) const;
+  // Locate's exact descent from the patch (k, dense) the float path proved
+  // to contain p (the exact fallback of points near a deeper edge).
+  PatchId ExactFrom(const glm::dvec3& p, int k, uint32_t dense, int level) const;
   // Dense index at lv (<= fast_levels_) from an ancestor of `last` (a dense
   // index at lv) robustly containing u; false if none does or a test fell
   // within the bound.

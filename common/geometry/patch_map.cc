@@ -48,26 +48,42 @@ RasterStats RenderPatchMap(const Locator& loc, int level, const Camera& cam, uin
           },
           y0, y1);
     }
-    // The entry points of a row chunk (SphereRaster::RunEntryChunks, up to
-    // 512 pixels: a whole row here), located together.
-    PatchId ids[SphereRaster::kChunk];
+    // The entry points of row chunks (SphereRaster::RunEntryChunks), gathered
+    // into full AVX-512 blocks (4 x 256) and located together.
+    constexpr int kBuf = 1024;
+    glm::dvec3 pts[kBuf];
+    uint32_t where[kBuf];  // pixel index y * w + x
+    PatchId ids[kBuf];
+    int count = 0;
     // Neighbouring pixels often share a patch: its colour is hashed once.
     PatchId last = PatchId::None();
     uint32_t last_rgb = 0;
-    return raster.RunEntryChunks(
+    auto flush = [&] {
+      loc.LocateBatch(pts, count, level, ids);
+      for (int i = 0; i < count; ++i) {
+        if (ids[i].is_none()) continue;
+        if (ids[i] != last) {
+          last_rgb = PackedColour(ids[i]);
+          last = ids[i];
+        }
+        StoreColour(last_rgb, rgb + 3 * static_cast<size_t>(where[i]));
+      }
+      count = 0;
+    };
+    RasterStats st = raster.RunEntryChunks(
         [&](const SphereRaster::EntryChunk& c) {
-          loc.LocateBatch(c.entry, c.count, level, ids);
-          uint8_t* line = rgb + 3 * static_cast<size_t>(c.y) * w;
-          for (int i = 0; i < c.count; ++i) {
-            if (ids[i].is_none()) continue;
-            if (ids[i] != last) {
-              last_rgb = PackedColour(ids[i]);
-              last = ids[i];
-            }
-            StoreColour(last_rgb, line + 3 * c.x[i]);
+          for (int i = 0; i < c.count;) {
+            const int m = std::min(c.count - i, kBuf - count);
+            std::memcpy(pts + count, c.entry + i, sizeof(glm::dvec3) * m);
+            for (int j = 0; j < m; ++j) where[count + j] = static_cast<uint32_t>(c.y * w + c.x[i + j]);
+            count += m;
+            i += m;
+            if (count == kBuf) flush();
           }
         },
         y0, y1);
+    if (count > 0) flush();
+    return st;
   };
   if (threads == 1) return rows(0, h);
   std::atomic<int64_t> tested{0}, hits{0}, visited{0};
