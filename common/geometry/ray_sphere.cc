@@ -1,6 +1,7 @@
 #include "common/geometry/ray_sphere.h"
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <limits>
 #include <utility>
@@ -203,6 +204,7 @@ inline void EntryLane(const RayConsts& k, int i, ChunkLanes* l) {
     _mm512_store_pd(l->ez + i, _mm512_add_pd(oz, _mm512_mul_pd(t0, dz)));
   }
 }
+std::atomic<bool> g_avx512_entries{true};
 bool CpuHasAvx512() {
   static const bool k = __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512dq");
   return k;
@@ -213,6 +215,14 @@ void EntryLanesBase(const RayConsts& k, int m, ChunkLanes* l) {
 }
 
 }  // namespace
+
+void SphereRaster::UseAvx512Entries(bool on) {
+#if defined(__x86_64__)
+  g_avx512_entries.store(on, std::memory_order_relaxed);
+#else
+  (void)on;
+#endif
+}
 
 void SphereRaster::EntryChunkHits(RowWalk* w, int x, int m, EntryChunk* out) const {
   ChunkLanes l;
@@ -236,7 +246,7 @@ void SphereRaster::EntryChunkHits(RowWalk* w, int x, int m, EntryChunk* out) con
   k.c = glm::dot(o_, o_) - 1.0;
   k.inside = inside_;
 #if defined(__x86_64__)
-  if (CpuHasAvx512())
+  if (CpuHasAvx512() && g_avx512_entries.load(std::memory_order_relaxed))
     EntryLanesAvx512(k, m, &l);
   else
 #endif

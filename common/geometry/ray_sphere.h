@@ -109,6 +109,9 @@ class SphereRaster {
   // multiply-add, so the bits are Run's.
   template <class Fn>
   RasterStats RunEntryChunks(Fn&& fn, int y_begin = 0, int y_end = 1 << 30) const;
+  // RunEntryChunks' kernel: AVX-512 where the CPU has it (true, the default)
+  // or the scalar loop (false). For tests and benchmarks; process-wide.
+  static void UseAvx512Entries(bool on);
 
  private:
   // Forward-difference state of one row span (see Run).

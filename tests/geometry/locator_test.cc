@@ -379,5 +379,92 @@ TEST(Locator, HintAcrossLevelsAndNearEdges) {
   }
 }
 
+// Points at distance eps (unit dot products) from the edge (u, v), on the
+// side of n = normalize(u x v): a few positions along it, ends included.
+void NearEdge(const glm::dvec3& u, const glm::dvec3& v, std::vector<glm::dvec3>* out) {
+  const glm::dvec3 n = glm::normalize(glm::cross(u, v));
+  // Below the float error (4.2e-7) the float sign may be wrong: a shortcut
+  // whose margin is too small accepts some of these on the wrong side.
+  for (double eps : {0.0, 1e-16, -1e-16, 1e-9, -1e-9, 3e-8, -3e-8, 1e-7, -1e-7, 2e-7, -2e-7, 3.5e-7, -3.5e-7, 5e-7,
+                     -5e-7, 9e-7, -9e-7, 1.1e-6, -1.1e-6, 2.1e-6, -2.1e-6})
+    for (double t : {0.0, 1e-7, 0.3, 0.5, 0.77, 1 - 1e-7, 1.0}) out->push_back(glm::normalize(u + t * (v - u)) + eps * n);
+}
+
+// Points near the centre planes of patches above the query level (where the
+// float descent stops part way and the exact descent starts from the deepest
+// patch it decided), near the patches' own edges, vertices and top-face
+// edges; in sequences that cross those edges (the hint's parent and
+// grandparent shortcut). Every answer of Locate, LocateWithHint and every
+// LocateBatch kernel must be the brute force's.
+TEST(Locator, ShortcutsNearEdgesEqualBruteForce) {
+  std::vector<Locator::BatchPath> paths = {Locator::BatchPath::kScalar, Locator::BatchPath::kAuto};
+  if (Locator::HasAvx2()) paths.push_back(Locator::BatchPath::kAvx2);
+  for (Generator g : {Generator::k2SP, Generator::kSPP}) {
+    const Locator& loc = Loc(g);
+    std::mt19937_64 rng(77 + static_cast<int>(g));
+    for (int level : {1, 2, 4, 6, 8}) {
+      std::vector<glm::dvec3> pts;
+      for (int s = 0; s < 12; ++s) {
+        // An ancestor level k < level (its centre planes and own edges), and
+        // patches of top faces 0, 1 and random ones (top-face edges at k = 0).
+        const int k = s < 4 ? 0 : static_cast<int>(rng() % static_cast<uint64_t>(std::min(level, 6)));
+        const uint64_t dense = s < 2 ? static_cast<uint64_t>(s) << (2 * k) : rng() % PatchCount(g, k);
+        const Corners c = PatchCorners(g, PatchId::FromDense(k, dense));
+        const glm::dvec3 m[3] = {Midpoint(c[1], c[2]), Midpoint(c[2], c[0]), Midpoint(c[0], c[1])};
+        const glm::dvec3 centre = glm::normalize(c[0] + c[1] + c[2]);
+        for (int e = 0; e < 3; ++e) {
+          // A point deep inside first (sets the hint), then the edge points.
+          pts.push_back(centre);
+          NearEdge(m[(e + 1) % 3], m[(e + 2) % 3], &pts);  // centre plane e
+          pts.push_back(glm::normalize(c[e] + 0.1 * (centre - c[e])));
+          NearEdge(c[(e + 1) % 3], c[(e + 2) % 3], &pts);  // own edge e
+          pts.push_back(c[e]);
+          pts.push_back(m[e]);
+        }
+      }
+      std::vector<PatchId> want(pts.size());
+      for (size_t i = 0; i < pts.size(); ++i) want[i] = loc.LocateBruteForce(pts[i], level);
+      Locator::Hint hint;
+      int bad = 0;
+      for (size_t i = 0; i < pts.size(); ++i) {
+        const PatchId a = loc.Locate(pts[i], level), h = loc.LocateWithHint(pts[i], level, &hint);
+        if ((a != want[i] || h != want[i]) && bad++ < 5)
+          ADD_FAILURE() << GeneratorName(g) << " level " << level << " point " << i << ": Locate " << a.id()
+                        << " hint " << h.id() << " brute " << want[i].id();
+      }
+      for (auto path : paths) {
+        std::vector<PatchId> got(pts.size());
+        loc.LocateBatch(pts.data(), pts.size(), level, got.data(), path);
+        for (size_t i = 0; i < pts.size(); ++i)
+          if (got[i] != want[i] && bad++ < 5)
+            ADD_FAILURE() << GeneratorName(g) << " level " << level << " path " << static_cast<int>(path) << " point "
+                          << i << ": batch " << got[i].id() << " brute " << want[i].id();
+      }
+      ASSERT_EQ(bad, 0);
+    }
+  }
+}
+
+// The hint's shortcut on walks that keep crossing patch and top-face edges:
+// steps of 1e-4..3e-2 rad around a top-face vertex, at every fast level.
+TEST(Locator, HintWalksAcrossTopFaceVertex) {
+  for (Generator g : {Generator::k2SP, Generator::kSPP}) {
+    const Locator& loc = Loc(g);
+    const glm::dvec3 v = TopCorners(g, 0)[0];
+    std::mt19937_64 rng(5);
+    std::normal_distribution<double> nd;
+    for (int level = 0; level <= 6; ++level) {
+      Locator::Hint hint;
+      glm::dvec3 p = v;
+      for (int i = 0; i < 4000; ++i) {
+        const double step = i % 4 == 0 ? 3e-2 : i % 4 == 1 ? 1e-4 : 3e-3;
+        p = glm::normalize(p + step * glm::dvec3(nd(rng), nd(rng), nd(rng)));
+        if (glm::length(p - v) > 0.2) p = glm::normalize(v + 0.01 * glm::dvec3(nd(rng), nd(rng), nd(rng)));
+        ASSERT_EQ(loc.LocateWithHint(p, level, &hint), loc.LocateBruteForce(p, level)) << level << " " << i;
+      }
+    }
+  }
+}
+
 }  // namespace
 }  // namespace lf::geometry

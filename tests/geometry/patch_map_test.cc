@@ -36,21 +36,41 @@ RasterStats PerPixelLocateMap(const Locator& loc, int level, const Camera& cam, 
   });
 }
 
+// RunEntry (row chunks, AVX-512 or scalar kernel) against Run, bit for bit:
+// far and close eyes, an eye inside (every pixel, entries behind it), on the
+// sphere, grazing views of the limb, and rows wider than a chunk (512).
 TEST(PatchMap, RunEntryEqualsRun) {
-  for (glm::dvec3 eye : {glm::dvec3(0, 0.4, 2.6), glm::dvec3(0.3, -0.2, 0.5), glm::dvec3(1.0, 0, 0)}) {
-    SphereRaster r(Cam(eye, 50, 120, 90));
-    std::vector<glm::dvec3> a, b;
-    std::vector<int> pa, pb;
-    RasterStats s1 = r.Run([&](int x, int y, const SphereHit& hit) { a.push_back(hit.entry); pa.push_back(y * 1000 + x); });
-    RasterStats s2 = r.RunEntry([&](int x, int y, const glm::dvec3& e) { b.push_back(e); pb.push_back(y * 1000 + x); });
-    EXPECT_EQ(s1.pixels_hit, s2.pixels_hit);
-    EXPECT_EQ(s1.pixels_tested, s2.pixels_tested);
-    EXPECT_EQ(s1.rows_visited, s2.rows_visited);
-    ASSERT_EQ(pa, pb);
-    ASSERT_EQ(a.size(), b.size());
-    for (size_t i = 0; i < a.size(); ++i) ASSERT_EQ(a[i], b[i]) << i;  // bit-identical
-    EXPECT_GT(a.size(), 0u);
+  struct View {
+    glm::dvec3 eye;
+    double fov;
+    int w, h;
+    glm::dvec3 target = {0, 0, 0};
+  };
+  const View views[] = {{{0, 0.4, 2.6}, 50, 120, 90},      {{0.3, -0.2, 0.5}, 50, 120, 90},
+                        {{1.0, 0, 0}, 50, 120, 90},        {{0, 0, 0}, 100, 1300, 23, {0.3, 1, 0}},
+                        {{0, 0.2, 1.7}, 140, 1100, 41},    {{0, 0, 40}, 0.5, 333, 77, {0.999, 0, 0}},
+                        {{0, 1e-9, -1.0}, 120, 257, 65}};
+  for (bool avx512 : {true, false}) {
+    SphereRaster::UseAvx512Entries(avx512);
+    for (const View& v : views) {
+      SphereRaster r(Cam(v.eye, v.fov, v.w, v.h, v.target));
+      std::vector<glm::dvec3> a, b;
+      std::vector<int> pa, pb;
+      RasterStats s1 =
+          r.Run([&](int x, int y, const SphereHit& hit) { a.push_back(hit.entry); pa.push_back(y * 10000 + x); });
+      RasterStats s2 = r.RunEntry([&](int x, int y, const glm::dvec3& e) { b.push_back(e); pb.push_back(y * 10000 + x); });
+      EXPECT_EQ(s1.pixels_hit, s2.pixels_hit);
+      EXPECT_EQ(s1.pixels_tested, s2.pixels_tested);
+      EXPECT_EQ(s1.rows_visited, s2.rows_visited);
+      ASSERT_EQ(pa, pb) << "avx512 " << avx512 << " eye " << v.eye.z;
+      ASSERT_EQ(a.size(), b.size());
+      for (size_t i = 0; i < a.size(); ++i)  // bit-identical
+        ASSERT_TRUE(a[i].x == b[i].x && a[i].y == b[i].y && a[i].z == b[i].z)
+            << "avx512 " << avx512 << " eye " << v.eye.z << " hit " << i;
+      EXPECT_GT(a.size(), 0u);
+    }
   }
+  SphereRaster::UseAvx512Entries(true);
 }
 
 TEST(PatchMap, HintedMapEqualsFreshLocatePerPixel) {
