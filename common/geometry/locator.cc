@@ -413,27 +413,8 @@ void Locator::BuildFastCells(const CentreNormals& centre_d, const std::array<glm
   }
 }
 
-bool Locator::FastDescend(const FastDir& u, int k, uint32_t* dense_io, int level) const {
-  uint32_t dense = *dense_io;
-  bool bad = false;
-  for (; k < level; ++k) {
-    const FPlanes& t = centre_[k][dense];
-    if (k + 1 < level) {
-      const char* nx = reinterpret_cast<const char*>(centre_[k + 1] + 4 * dense);
-      __builtin_prefetch(nx);
-      __builtin_prefetch(nx + 64);
-      __builtin_prefetch(nx + 4 * sizeof(FPlanes) - 1);
-    }
-    float d0 = u.x * t.x[0] + u.y * t.y[0] + u.z * t.z[0];
-    float d1 = u.x * t.x[1] + u.y * t.y[1] + u.z * t.z[1];
-    float d2 = u.x * t.x[2] + u.y * t.y[2] + u.z * t.z[2];
-    bad |= (std::fabs(d0) <= kFastBound) | (std::fabs(d1) <= kFastBound) | (std::fabs(d2) <= kFastBound);
-    uint32_t mask = static_cast<uint32_t>(d0 < 0) | (static_cast<uint32_t>(d1 < 0) << 1) |
-                    (static_cast<uint32_t>(d2 < 0) << 2);
-    dense = 4 * dense + ((kSlotLut >> (4 * mask)) & 15);
-  }
-  *dense_io = dense;
-  return !bad;
+bool Locator::FastDescend(const FastDir& u, int k, uint32_t* dense, int level) const {
+  return FastDescendRobust(u, k, dense, level) == level;
 }
 
 namespace {

@@ -52,6 +52,13 @@
 //   every accepted test has the sign of the exact predicate on the answer's
 //   own edges: the answer is the exact partition's patch (ties cannot occur
 //   at that margin). Fallback rate: a few 1e-4 per point at level 6.
+//   A point whose float test falls within the bound at some step of the
+//   descent takes the exact descent from the patch reached just before that
+//   step (every test above it was decided, so the point is inside it with
+//   margin), not from its cell (ExactFrom).
+//   LocateWithHint first tests the parent of its last fast answer, then the
+//   grandparent (their own float edge planes, the same bound): a point
+//   robustly inside one descends from there.
 // Batched location (LocateBatch): the float fast path above for blocks of
 // 64 points in three passes: (1) float directions and fine-grid cells for the
 // whole block (independent loads, so the cache misses of random points
@@ -212,7 +219,7 @@ class Locator {
   // false if some test was within the error bound.
   bool FastLocate(const FastDir& u, int level, uint32_t* dense) const;
   bool FastDescend(const FastDir& u, int k, uint32_t* dense, int level) const;
-  // The same, stopping at the first test within the bound: returns the
+  // FastDescend stopping at the first test within the bound: returns the
   // level reached (`level` when done; -1 from FastLocateRobust where the
   // cell or top-face stage failed), *dense the patch there, which robustly
   // contains u (every test above it was decided).

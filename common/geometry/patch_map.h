@@ -19,8 +19,9 @@ void PatchColour(PatchId id, uint8_t rgb[3]);
 
 // Fills rgb (3 * width * height bytes, row-major, top row first) for `cam`.
 // REQUIRES: 0 <= level <= loc.max_level(). threads: 1 = this thread only,
-// 0 = all hardware threads. batched: the entry points of each row go to
-// Locator::LocateBatch (else one LocateWithHint a pixel; the same image).
+// 0 = all hardware threads. batched: the entry points (SphereRaster's row
+// chunks, computed in vectors) go to Locator::LocateBatch in blocks of up to
+// 1,024 (else one LocateWithHint a pixel; the same image). No allocation.
 // Returns the raster's counters.
 RasterStats RenderPatchMap(const Locator& loc, int level, const Camera& cam, uint8_t* rgb, int threads,
                            bool batched = true);

@@ -12,22 +12,22 @@
 #include "common/geometry/patch_map.h"
 #include "common/util/parallel.h"
 #include "tests/bench/bench_points.h"
+#include "tests/geometry/static_locator.h"
 
 namespace lf::geometry {
 namespace {
 
-const Locator& Loc(Generator g) {
-  static const Locator k2sp(Generator::k2SP, 9);
-  static const Locator kspp(Generator::kSPP, 9);
-  return g == Generator::k2SP ? k2sp : kspp;
+const Locator& Loc(Generator g) { return StaticLocator<9>(g); }
+
+std::vector<glm::dvec3> ToDvec3(const std::vector<std::array<double, 3>>& pts) {
+  std::vector<glm::dvec3> out;
+  out.reserve(pts.size());
+  for (auto& p : pts) out.push_back({p[0], p[1], p[2]});
+  return out;
 }
 
 const std::vector<glm::dvec3>& Points() {
-  static const std::vector<glm::dvec3> v = [] {
-    std::vector<glm::dvec3> out;
-    for (auto& p : bench::BenchPoints()) out.push_back({p[0], p[1], p[2]});
-    return out;
-  }();
+  static const std::vector<glm::dvec3> v = ToDvec3(bench::BenchPoints());
   return v;
 }
 
@@ -56,11 +56,7 @@ BENCHMARK(BM_LocateBrute2sp)->Arg(3)->Arg(5)->Arg(6)->Arg(9);
 BENCHMARK(BM_LocateSpp)->Arg(3)->Arg(5)->Arg(6)->Arg(9);
 
 const std::vector<glm::dvec3>& Walk() {
-  static const std::vector<glm::dvec3> v = [] {
-    std::vector<glm::dvec3> out;
-    for (auto& p : bench::BenchWalk()) out.push_back({p[0], p[1], p[2]});
-    return out;
-  }();
+  static const std::vector<glm::dvec3> v = ToDvec3(bench::BenchWalk());
   return v;
 }
 

@@ -11,15 +11,12 @@
 #include <gtest/gtest.h>
 
 #include "common/util/parallel.h"
+#include "tests/geometry/static_locator.h"
 
 namespace lf::geometry {
 namespace {
 
-const Locator& Loc(Generator g) {
-  static const Locator k2sp(Generator::k2SP, kMaxLevel);
-  static const Locator kspp(Generator::kSPP, kMaxLevel);
-  return g == Generator::k2SP ? k2sp : kspp;
-}
+const Locator& Loc(Generator g) { return StaticLocator<kMaxLevel>(g); }
 
 // Checks one point at one level; returns a message or "".
 std::string Check(Generator g, const glm::dvec3& p, int level) {

@@ -7,14 +7,12 @@
 
 #include <gtest/gtest.h>
 
+#include "tests/geometry/static_locator.h"
+
 namespace lf::geometry {
 namespace {
 
-const Locator& MapLoc(Generator g) {
-  static const Locator k2sp(Generator::k2SP, 8);
-  static const Locator kspp(Generator::kSPP, 8);
-  return g == Generator::k2SP ? k2sp : kspp;
-}
+const Locator& MapLoc(Generator g) { return StaticLocator<8>(g); }
 
 Camera Cam(glm::dvec3 eye, double fov, int w, int h, glm::dvec3 target = {0, 0, 0}) {
   Camera cam;
