@@ -4,6 +4,10 @@
 #include <atomic>
 #include <cstring>
 
+#if defined(__x86_64__)
+#include <immintrin.h>
+#endif
+
 #include "common/util/parallel.h"
 
 namespace lf::geometry {
@@ -20,6 +24,51 @@ inline uint32_t PackedColour(PatchId id) {
   uint32_t rgb = 0;
   for (int c = 0; c < 3; ++c) rgb |= static_cast<uint32_t>(48 + ((z >> (16 * c)) & 0xFFFF) * 207 / 0xFFFF) << (8 * c);
   return rgb;
+}
+
+// PackedColour of ids[0..n).
+void PackedColours(const PatchId* ids, int n, uint32_t* out);
+
+#if defined(__x86_64__)
+// GCC 12's AVX-512 headers trip -Wmaybe-uninitialized on their own
+// _mm512_undefined_* (as in locator.cc).
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+// The same 8 ids at a time: the 64-bit multiplies of splitmix64 (AVX-512DQ),
+// then each channel's f * 207 / 0xFFFF as (f * 207 * 0x80008001) >> 47, the
+// compiler's exact division by 0xFFFF for 32-bit operands (f * 207 < 2^24).
+[[gnu::target("avx512f,avx512dq")]] void PackedColoursAvx512(const PatchId* ids, int n, uint32_t* out) {
+  static_assert(sizeof(PatchId) == 8);
+  const __m512i c0 = _mm512_set1_epi64(static_cast<int64_t>(0x9E3779B97F4A7C15ull));
+  const __m512i c1 = _mm512_set1_epi64(static_cast<int64_t>(0xBF58476D1CE4E5B9ull));
+  const __m512i c2 = _mm512_set1_epi64(static_cast<int64_t>(0x94D049BB133111EBull));
+  const __m512i low16 = _mm512_set1_epi64(0xFFFF), k207 = _mm512_set1_epi64(207);
+  const __m512i magic = _mm512_set1_epi64(0x80008001), k48 = _mm512_set1_epi64(48);
+  int i = 0;
+  for (; i + 8 <= n; i += 8) {
+    __m512i z = _mm512_add_epi64(_mm512_loadu_si512(ids + i), c0);
+    z = _mm512_mullo_epi64(_mm512_xor_si512(z, _mm512_srli_epi64(z, 30)), c1);
+    z = _mm512_mullo_epi64(_mm512_xor_si512(z, _mm512_srli_epi64(z, 27)), c2);
+    z = _mm512_xor_si512(z, _mm512_srli_epi64(z, 31));
+    __m512i rgb = _mm512_setzero_si512();
+    for (int c = 0; c < 3; ++c) {
+      const __m512i f = _mm512_and_si512(_mm512_srl_epi64(z, _mm_cvtsi32_si128(16 * c)), low16);
+      const __m512i q = _mm512_srli_epi64(_mm512_mul_epu32(_mm512_mul_epu32(f, k207), magic), 47);
+      rgb = _mm512_or_si512(rgb, _mm512_sll_epi64(_mm512_add_epi64(q, k48), _mm_cvtsi32_si128(8 * c)));
+    }
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(out + i), _mm512_cvtepi64_epi32(rgb));
+  }
+  for (; i < n; ++i) out[i] = PackedColour(ids[i]);
+}
+#pragma GCC diagnostic pop
+#endif
+
+void PackedColours(const PatchId* ids, int n, uint32_t* out) {
+#if defined(__x86_64__)
+  static const bool avx512 = __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512dq");
+  if (avx512) return PackedColoursAvx512(ids, n, out);
+#endif
+  for (int i = 0; i < n; ++i) out[i] = PackedColour(ids[i]);
 }
 
 inline void StoreColour(uint32_t rgb, uint8_t* px) {
@@ -55,19 +104,12 @@ RasterStats RenderPatchMap(const Locator& loc, int level, const Camera& cam, uin
     uint32_t where[kBuf];  // pixel index y * w + x
     PatchId ids[kBuf];
     int count = 0;
-    // Neighbouring pixels often share a patch: its colour is hashed once.
-    PatchId last = PatchId::None();
-    uint32_t last_rgb = 0;
+    uint32_t colours[kBuf];
     auto flush = [&] {
       loc.LocateBatch(pts, count, level, ids);
-      for (int i = 0; i < count; ++i) {
-        if (ids[i].is_none()) continue;
-        if (ids[i] != last) {
-          last_rgb = PackedColour(ids[i]);
-          last = ids[i];
-        }
-        StoreColour(last_rgb, rgb + 3 * static_cast<size_t>(where[i]));
-      }
+      PackedColours(ids, count, colours);
+      for (int i = 0; i < count; ++i)
+        if (!ids[i].is_none()) StoreColour(colours[i], rgb + 3 * static_cast<size_t>(where[i]));
       count = 0;
     };
     RasterStats st = raster.RunEntryChunks(
