@@ -71,6 +71,13 @@ TEST(PatchMap, RunEntryEqualsRun) {
   SphereRaster::UseAvx512Entries(true);
 }
 
+// The vector colour hash (patch_map.cc) divides f * 207 by 0xFFFF as a
+// multiply and shift: equal for every 16-bit field f. The map tests compare
+// its colours with PatchColour's pixel by pixel.
+TEST(PatchMap, ColourDivisionByMultiplyShift) {
+  for (uint64_t f = 0; f <= 0xFFFF; ++f) ASSERT_EQ(f * 207 / 0xFFFF, (f * 207 * 0x80008001ull) >> 47) << f;
+}
+
 TEST(PatchMap, HintedMapEqualsFreshLocatePerPixel) {
   struct View {
     glm::dvec3 eye;
