@@ -52,6 +52,13 @@
 //   every accepted test has the sign of the exact predicate on the answer's
 //   own edges: the answer is the exact partition's patch (ties cannot occur
 //   at that margin). Fallback rate: a few 1e-4 per point at level 6.
+//   A point whose float test falls within the bound at some step of the
+//   descent takes the exact descent from the patch reached just before that
+//   step (every test above it was decided, so the point is inside it with
+//   margin), not from its cell (ExactFrom).
+//   LocateWithHint first tests the parent of its last fast answer, then the
+//   grandparent (their own float edge planes, the same bound): a point
+//   robustly inside one descends from there.
 // Batched location (LocateBatch): the float fast path above for blocks of
 // 64 points in three passes: (1) float directions and fine-grid cells for the
 // whole block (independent loads, so the cache misses of random points
@@ -117,7 +124,8 @@ class Locator {
   // 0..kFastLevels-1 (answers at levels <= kFastLevels without exact work).
   static constexpr int kFastCellsPerOctantAxis = 128;
   static constexpr int kFastLevels = 6;
-  // LocateWithHint keeps the ancestor this many levels above the answer.
+  // LocateWithHint tries the ancestors up to this many levels above the last
+  // answer (parent first).
   static constexpr int kHintLevelsUp = 2;
 
   // Builds the tables for queries up to `max_level`.
@@ -130,11 +138,12 @@ class Locator {
   // The patch at `level` containing direction p; None() for NaN/inf/zero p or
   // a level outside [0, max_level()].
   PatchId Locate(const glm::dvec3& p, int level) const;
-  // Coherent queries (rasters): the hint holds the level-(L - kHintLevelsUp)
-  // ancestor of the last fast answer with its float edge planes (when p is
-  // robustly inside it, the descent starts there), and for the exact path the
-  // last two exact answers with their corners and edge planes. Same answers
-  // as Locate. Updates the hint. A default Hint is empty.
+  // Coherent queries (rasters): the hint holds the last fast answer (level
+  // min(L, kFastLevels)); when p is robustly inside its parent, else its
+  // grandparent (their own float edge planes, the float bound), the descent
+  // starts there; else the full fast path. For the exact path the hint keeps
+  // the last two exact answers with their corners and edge planes. Same
+  // answers as Locate. Updates the hint. A default Hint is empty.
   struct HintEntry {
     PatchId id;
     Corners corners;
@@ -142,13 +151,11 @@ class Locator {
   };
   struct Hint : HintEntry {
     HintEntry second;
-    // Fast path (see "Float fast path" above): an ancestor of the last answer
-    // and its own edge planes as float unit normals; fast_query_level is the
-    // level of the query that set it (-1: empty).
+    // Fast path (see "Float fast path" above): the dense index of the last
+    // fast answer; fast_query_level is the level of the query that set it
+    // (-1: empty).
     int8_t fast_query_level = -1;
-    int8_t fast_anc_level = 0;
     uint32_t fast_dense = 0;
-    float fast_planes[9] = {};
   };
   PatchId LocateWithHint(const glm::dvec3& p, int level, Hint* hint) const;
   // Batched: out[i] = Locate(p[i], level) for i in [0, n) (same answers; see
@@ -212,6 +219,19 @@ class Locator {
   // false if some test was within the error bound.
   bool FastLocate(const FastDir& u, int level, uint32_t* dense) const;
   bool FastDescend(const FastDir& u, int k, uint32_t* dense, int level) const;
+  // FastDescend stopping at the first test within the bound: returns the
+  // level reached (`level` when done; -1 from FastLocateRobust where the
+  // cell or top-face stage failed), *dense the patch there, which robustly
+  // contains u (every test above it was decided).
+  int FastDescendRobust(const FastDir& u, int k, uint32_t* dense, int level) const;
+  int FastLocateRobust(const FastDir& u, int level, uint32_t* dense) const;
+  // Locate's exact descent from the patch (k, dense) the float path proved
+  // to contain p (the exact fallback of points near a deeper edge).
+  PatchId ExactFrom(const glm::dvec3& p, int k, uint32_t dense, int level) const;
+  // Dense index at lv (<= fast_levels_) from an ancestor of `last` (a dense
+  // index at lv) robustly containing u; false if none does or a test fell
+  // within the bound.
+  bool CoherentFast(const FastDir& u, int lv, uint32_t last, uint32_t* dense) const;
   // Batch kernels: one block of at most kBatchBlock points.
   static constexpr int kBatchBlock = 64;
   void LocateBlock(const glm::dvec3* p, int n, int level, PatchId* out, bool avx2) const;
