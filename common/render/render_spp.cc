@@ -6,6 +6,7 @@
 #include <cmath>
 #include <limits>
 #include <mutex>
+#include <type_traits>
 
 #include "common/geometry/sphere.h"
 #include "common/util/parallel.h"
@@ -112,6 +113,37 @@ inline glm::dvec3 ProxyPoint(const SppRenderer::PencilView& v, const SppRenderer
   return e;
 }
 
+// The four texels of a bilinear stencil at lower-left texel (i0, j0) of a
+// w x h image, with their weights for fractions (ai, aj): fn(weight, k,
+// inside) for q = 0..3 (i0 + (q & 1), j0 + (q >> 1)) in that order, k the
+// texel index; `inside` is std::true_type for a texel in the image (k valid)
+// and std::false_type for one outside (k = 0). Stencils wholly inside take no
+// bounds tests. One piece of code for the colour sample, the heightfield
+// lookup and the neighbour samples.
+template <typename T, typename Fn>
+inline void BilinearTexels(int w, int h, int i0, int j0, T ai, T aj, Fn&& fn) {
+  const T wts[4] = {(1 - ai) * (1 - aj), ai * (1 - aj), (1 - ai) * aj, ai * aj};
+  if (i0 >= 0 && j0 >= 0 && i0 + 1 < w && j0 + 1 < h) {  // all 4 inside: no bounds tests
+    const size_t k0 = static_cast<size_t>(j0) * w + i0;
+    const size_t k4[4] = {k0, k0 + 1, k0 + w, k0 + w + 1};
+    for (int q = 0; q < 4; ++q) fn(wts[q], k4[q], std::true_type{});
+    return;
+  }
+  for (int q = 0; q < 4; ++q) {
+    int i = i0 + (q & 1), j = j0 + (q >> 1);
+    if (i >= 0 && j >= 0 && i < w && j < h)
+      fn(wts[q], static_cast<size_t>(j) * w + i, std::true_type{});
+    else
+      fn(wts[q], size_t{0}, std::false_type{});
+  }
+}
+
+// Colour of a layer's texel k in linear RGB (the background where uncovered).
+inline glm::vec3 TexelColour(const SppRenderer::LayerView& l, size_t k, const glm::vec3& bg, const float* lut) {
+  const uint8_t* p = l.rgb + 3 * k;
+  return l.stencil[k] ? glm::vec3(lut[p[0]], lut[p[1]], lut[p[2]]) : bg;
+}
+
 // Bilinear sample at continuous texel coordinates (u, v) (texel centres at
 // i + 0.5); uncovered and outside texels are the background.
 inline glm::vec3 Sample(const SppRenderer::PencilView& v, const SppRenderer::LayerView& l, double u, double t,
@@ -119,31 +151,14 @@ inline glm::vec3 Sample(const SppRenderer::PencilView& v, const SppRenderer::Lay
   double fi = u - 0.5, fj = t - 0.5;
   if (!(fi > -1.0 && fj > -1.0 && fi < v.w && fj < v.h)) return bg;
   int i0 = static_cast<int>(std::floor(fi)), j0 = static_cast<int>(std::floor(fj));
-  float ai = static_cast<float>(fi - i0), aj = static_cast<float>(fj - j0);
   glm::vec3 acc(0.0f);
-  const float wts[4] = {(1 - ai) * (1 - aj), ai * (1 - aj), (1 - ai) * aj, ai * aj};
-  if (i0 >= 0 && j0 >= 0 && i0 + 1 < v.w && j0 + 1 < v.h) {  // all 4 inside: no bounds tests
-    const size_t k0 = static_cast<size_t>(j0) * v.w + i0;
-    const size_t k4[4] = {k0, k0 + 1, k0 + v.w, k0 + v.w + 1};
-    for (int q = 0; q < 4; ++q) {
-      const size_t k = k4[q];
-      const uint8_t* p = l.rgb + 3 * k;
-      acc += wts[q] * (l.stencil[k] ? glm::vec3(lut[p[0]], lut[p[1]], lut[p[2]]) : bg);
-    }
-    return acc;
-  }
-  for (int q = 0; q < 4; ++q) {
-    int i = i0 + (q & 1), j = j0 + (q >> 1);
-    glm::vec3 c = bg;
-    if (i >= 0 && j >= 0 && i < v.w && j < v.h) {
-      size_t k = static_cast<size_t>(j) * v.w + i;
-      if (l.stencil[k]) {
-        const uint8_t* p = l.rgb + 3 * k;
-        c = glm::vec3(lut[p[0]], lut[p[1]], lut[p[2]]);
-      }
-    }
-    acc += wts[q] * c;
-  }
+  BilinearTexels(v.w, v.h, i0, j0, static_cast<float>(fi - i0), static_cast<float>(fj - j0),
+                 [&](float wt, size_t k, auto inside) {
+                   if constexpr (decltype(inside)::value)
+                     acc += wt * TexelColour(l, k, bg, lut);
+                   else
+                     acc += wt * bg;
+                 });
   return acc;
 }
 
@@ -168,28 +183,14 @@ inline double DepthSmooth(const SppRenderer::PencilView& v, const SppRenderer::L
   double fi = (s - v.s0) * v.inv_texel - 0.5, fj = (t - v.t0) * v.inv_texel - 0.5;
   if (!(fi > -1.0 && fj > -1.0 && fi < v.w && fj < v.h)) return -std::numeric_limits<double>::infinity();
   int i0 = static_cast<int>(std::floor(fi)), j0 = static_cast<int>(std::floor(fj));
-  double ai = fi - i0, aj = fj - j0;
-  const double wts[4] = {(1 - ai) * (1 - aj), ai * (1 - aj), (1 - ai) * aj, ai * aj};
   double cov = 0, acc = 0;
-  if (i0 >= 0 && j0 >= 0 && i0 + 1 < v.w && j0 + 1 < v.h) {  // all 4 inside: no bounds tests
-    const size_t k0 = static_cast<size_t>(j0) * v.w + i0;
-    const size_t k4[4] = {k0, k0 + 1, k0 + v.w, k0 + v.w + 1};
-    for (int q = 0; q < 4; ++q) {
-      if (!l.stencil[k4[q]]) continue;
-      cov += wts[q];
-      acc += wts[q] * l.depth[k4[q]];
+  BilinearTexels(v.w, v.h, i0, j0, fi - i0, fj - j0, [&](double wt, size_t k, auto inside) {
+    if constexpr (decltype(inside)::value) {
+      if (!l.stencil[k]) return;
+      cov += wt;
+      acc += wt * l.depth[k];
     }
-    if (!(cov >= 0.5)) return -std::numeric_limits<double>::infinity();
-    return acc / cov;
-  }
-  for (int q = 0; q < 4; ++q) {
-    int i = i0 + (q & 1), j = j0 + (q >> 1);
-    if (i < 0 || j < 0 || i >= v.w || j >= v.h) continue;
-    size_t k = static_cast<size_t>(j) * v.w + i;
-    if (!l.stencil[k]) continue;
-    cov += wts[q];
-    acc += wts[q] * l.depth[k];
-  }
+  });
   if (!(cov >= 0.5)) return -std::numeric_limits<double>::infinity();
   return acc / cov;
 }

@@ -56,6 +56,28 @@ const lf::model::SppModel& Model() {
   return *m;
 }
 
+// Renders `cam` with `o` on r over the benchmark's iterations (one warm-up
+// frame first: the renderer's buffers and the image grow to this view), with
+// the worker pool (use_pool) or a thread start per loop; the label is the
+// last frame's CRC. Returns the last frame's statistics.
+lf::SppRenderStats RunFrames(benchmark::State& state, const lf::SppRenderer& r, const lf::Camera& cam,
+                             const lf::SppRenderOptions& o, bool use_pool) {
+  lf::SppRenderStats st;
+  lf::SetParallelUsePool(use_pool);
+  lf::Image img;
+  r.Render(cam, o, &img, &st);
+  for (auto _ : state) {
+    r.Render(cam, o, &img, &st);
+    benchmark::DoNotOptimize(img.rgb.data());
+  }
+  lf::SetParallelUsePool(true);
+  state.counters["pool"] = use_pool;
+  state.counters["triangles"] = static_cast<double>(st.triangles);
+  state.counters["pencils"] = static_cast<double>(st.pencils_drawn);
+  state.SetLabel(CrcLabel(img));
+  return st;
+}
+
 void Render(benchmark::State& state, lf::SppKernel kernel, bool dc, bool measure_angles = false) {
   const auto& m = Model();
   lf::SppRenderer r(m);
@@ -65,20 +87,8 @@ void Render(benchmark::State& state, lf::SppKernel kernel, bool dc, bool measure
   o.depth_correct = dc;
   o.measure_angles = measure_angles;
   o.level = static_cast<int>(state.range(0));
-  lf::SppRenderStats st;
-  lf::SetParallelUsePool(state.range(1) == 0);
-  lf::Image img;
-  r.Render(cam, o, &img, &st);  // warm-up: the renderer's buffers and the image grow to this view
-  for (auto _ : state) {
-    r.Render(cam, o, &img, &st);
-    benchmark::DoNotOptimize(img.rgb.data());
-  }
-  lf::SetParallelUsePool(true);
-  state.counters["pool"] = state.range(1) == 0;
+  RunFrames(state, r, cam, o, state.range(1) == 0);
   state.counters["fps"] = benchmark::Counter(static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
-  state.counters["triangles"] = static_cast<double>(st.triangles);
-  state.counters["pencils"] = static_cast<double>(st.pencils_drawn);
-  state.SetLabel(CrcLabel(img));
 }
 
 void BM_SppConstant(benchmark::State& s) { Render(s, lf::SppKernel::kConstant, false); }
@@ -138,22 +148,10 @@ void MeshFrame(benchmark::State& state, bool dc) {
   o.kernel = lf::SppKernel::kLinearLarge;
   o.depth_correct = dc;
   o.threads = static_cast<int>(state.range(1));
-  lf::SppRenderStats st;
-  lf::SetParallelUsePool(state.range(0) == 0);
-  lf::Image img;
-  r.Render(cam, o, &img, &st);  // warm-up: the renderer's buffers and the image grow to this view
-  for (auto _ : state) {
-    r.Render(cam, o, &img, &st);
-    benchmark::DoNotOptimize(img.rgb.data());
-  }
-  lf::SetParallelUsePool(true);
-  state.counters["pool"] = state.range(0) == 0;
-  state.counters["triangles"] = static_cast<double>(st.triangles);
-  state.counters["pencils"] = static_cast<double>(st.pencils_drawn);
+  const lf::SppRenderStats st = RunFrames(state, r, cam, o, state.range(0) == 0);
   state.counters["march_steps"] = static_cast<double>(st.march_steps);
   state.counters["level"] = st.level_drawn;
   state.counters["marches"] = static_cast<double>(st.marches);
-  state.SetLabel(CrcLabel(img));
 }
 void BM_MeshLinearLarge(benchmark::State& s) { MeshFrame(s, false); }
 void BM_MeshLinearLargeDepthCorrected(benchmark::State& s) { MeshFrame(s, true); }

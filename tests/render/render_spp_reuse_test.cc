@@ -20,20 +20,23 @@
 #include "tests/model/spp_test_util.h"
 
 // Every allocation of the process is counted (the frame test below asserts
-// that a warm frame makes none).
+// that a warm frame makes none). The replacements are not inlined: inlined
+// into a caller, the compiler would see std::free paired with a new
+// expression's allocation (-Wmismatched-new-delete); they are a matched pair
+// (malloc / free) however they are called.
 namespace {
 std::atomic<int64_t> g_allocations{0};
 }  // namespace
-void* operator new(size_t n) {
+__attribute__((noinline)) void* operator new(size_t n) {
   g_allocations.fetch_add(1, std::memory_order_relaxed);
   if (void* p = std::malloc(n ? n : 1)) return p;
   throw std::bad_alloc();
 }
-void* operator new[](size_t n) { return operator new(n); }
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete[](void* p) noexcept { std::free(p); }
-void operator delete(void* p, size_t) noexcept { std::free(p); }
-void operator delete[](void* p, size_t) noexcept { std::free(p); }
+__attribute__((noinline)) void* operator new[](size_t n) { return operator new(n); }
+__attribute__((noinline)) void operator delete(void* p) noexcept { std::free(p); }
+__attribute__((noinline)) void operator delete[](void* p) noexcept { std::free(p); }
+__attribute__((noinline)) void operator delete(void* p, size_t) noexcept { std::free(p); }
+__attribute__((noinline)) void operator delete[](void* p, size_t) noexcept { std::free(p); }
 
 namespace lf {
 namespace {
