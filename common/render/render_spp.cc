@@ -267,6 +267,92 @@ struct ScreenTri {
 using Neighbours = SppNeighbours;
 static_assert(SppNeighbours::kMax == kMaxNeighbours);
 
+// Depth-corrected linear-large: one neighbour table's pencils in float lanes
+// (lane 0 the node's own pencil, lanes 1..count-1 its neighbours), so the
+// per-pixel weights, texel coordinates and depths of all of them are one
+// loop over 16 lanes the compiler vectorises. Float is enough: a texel
+// coordinate is x . (a / texel) - s0 / texel with |x| <= ~1 and at most a few
+// hundred texels, about 1e-5 texels of rounding; a depth x . d about 1e-7
+// against a tolerance of 4 texels.
+struct LaneTable {
+  static constexpr int kLanes = 16;
+  static_assert(kLanes >= kMaxNeighbours + 1);
+  int count = 0;
+  float inv_r2 = 0;
+  alignas(64) float dx[kLanes], dy[kLanes], dz[kLanes];  // pencil direction
+  alignas(64) float ax[kLanes], ay[kLanes], az[kLanes], s_off[kLanes];  // axis_s / texel, -s0 / texel
+  alignas(64) float bx[kLanes], by[kLanes], bz[kLanes], t_off[kLanes];  // axis_t / texel, -t0 / texel
+  float tol[kLanes];                              // visibility tolerance along d
+  const SppRenderer::LayerView* layer[kLanes];    // null beyond count
+  int w[kLanes], h[kLanes];
+};
+
+// Lane l of *t: pencil view v, layer l (null: a padding lane, which no pixel
+// weights).
+void SetLane(LaneTable* t, int i, const SppRenderer::PencilView* v, const SppRenderer::LayerView* l, double tol_texels) {
+  if (!v) {
+    t->dx[i] = t->dy[i] = t->dz[i] = 4.0f;  // |w - d|^2 > 27 > any r2: weight < 0
+    t->ax[i] = t->ay[i] = t->az[i] = t->s_off[i] = 0;
+    t->bx[i] = t->by[i] = t->bz[i] = t->t_off[i] = 0;
+    t->tol[i] = 0;
+    t->layer[i] = nullptr;
+    t->w[i] = t->h[i] = 0;
+    return;
+  }
+  t->dx[i] = static_cast<float>(v->d.x);
+  t->dy[i] = static_cast<float>(v->d.y);
+  t->dz[i] = static_cast<float>(v->d.z);
+  t->ax[i] = static_cast<float>(v->a.x * v->inv_texel);
+  t->ay[i] = static_cast<float>(v->a.y * v->inv_texel);
+  t->az[i] = static_cast<float>(v->a.z * v->inv_texel);
+  t->s_off[i] = static_cast<float>(-v->s0 * v->inv_texel);
+  t->bx[i] = static_cast<float>(v->b.x * v->inv_texel);
+  t->by[i] = static_cast<float>(v->b.y * v->inv_texel);
+  t->bz[i] = static_cast<float>(v->b.z * v->inv_texel);
+  t->t_off[i] = static_cast<float>(-v->t0 * v->inv_texel);
+  t->tol[i] = static_cast<float>(tol_texels * v->texel * 2.0);
+  t->layer[i] = l;
+  t->w[i] = v->w;
+  t->h[i] = v->h;
+}
+
+// One lane table per neighbour table (same index), for the tables the
+// triangles use.
+void BuildLaneTables(const std::vector<SppRenderer::PencilView>& views, const std::vector<SppTriangle>& tris,
+                     const std::vector<int>& tri_nbr, const std::vector<SppNeighbours>& nbrs, double tol_texels,
+                     std::vector<LaneTable>* out) {
+  out->resize(nbrs.size());
+  for (LaneTable& t : *out) t.count = 0;
+  for (size_t i = 0; i < tris.size(); ++i) {
+    const int n = tri_nbr[i];
+    if (n < 0 || (*out)[n].count > 0) continue;
+    LaneTable& t = (*out)[n];
+    const SppNeighbours& nb = nbrs[n];
+    const auto& vp = views[tris[i].pencil];
+    t.count = 1 + nb.count;
+    t.inv_r2 = static_cast<float>(1.0 / nb.r2);
+    SetLane(&t, 0, &vp, &vp.layers[tris[i].layer], tol_texels);
+    for (int k = 0; k < nb.count; ++k) {
+      const auto& vq = views[nb.pencil[k]];
+      SetLane(&t, 1 + k, &vq, &vq.layers[nb.layer[k]], tol_texels);
+    }
+    for (int k = t.count; k < LaneTable::kLanes; ++k) SetLane(&t, k, nullptr, nullptr, 0);
+  }
+}
+
+// x clamped to [-8, 2^24] (NaN to -8): a range an int holds.
+inline float ClampTexel(float x) {
+  const float c = x >= -8.0f ? x : -8.0f;
+  return c <= 16777216.0f ? c : 16777216.0f;
+}
+// floor(x), exact, vectorisable (truncation, then one down where it rounded
+// up). REQUIRES: x in an int's range.
+inline int FloorToInt(float x) {
+  const int t = static_cast<int>(x);
+  return t - static_cast<int>(x < static_cast<float>(t));
+}
+
+
 }  // namespace
 
 // ---- triangle collection ------------------------------------------------------
@@ -473,7 +559,72 @@ struct FrameContext {
   const float* lut;
   bool dc;
   const geometry::Corners* node_corners;  // per pencil triangle, linear-small only
+  const LaneTable* lanes;                 // per neighbour table, depth-corrected linear-large only
 };
+
+// Depth-corrected linear-large over lane table L: p's colour cp (sampled at
+// its interpolated texel coordinates), the pixel's line direction w and
+// surface point x. The same weights, visibility test and samples as Shade's
+// double loop, in float.
+inline glm::vec3 ShadeLanes(const FrameContext& fc, const LaneTable& L, const glm::dvec3& w, const glm::vec3& cp,
+                            const glm::dvec3& x) {
+  constexpr int kL = LaneTable::kLanes;
+  const float wx = static_cast<float>(w.x), wy = static_cast<float>(w.y), wz = static_cast<float>(w.z);
+  const float X = static_cast<float>(x.x), Y = static_cast<float>(x.y), Z = static_cast<float>(x.z);
+  alignas(64) float u[kL], dz[kL], f[4][kL];
+  for (int l = 0; l < kL; ++l) {
+    const float ex = wx - L.dx[l], ey = wy - L.dy[l], ez = wz - L.dz[l];
+    u[l] = 1.0f - (ex * ex + ey * ey + ez * ez) * L.inv_r2;
+    const float fi = X * L.ax[l] + Y * L.ay[l] + Z * L.az[l] + L.s_off[l];
+    const float fj = X * L.bx[l] + Y * L.by[l] + Z * L.bz[l] + L.t_off[l];
+    dz[l] = X * L.dx[l] + Y * L.dy[l] + Z * L.dz[l];  // x's depth along the lane's direction
+    f[0][l] = ClampTexel(fi);  // nearest texel
+    f[1][l] = ClampTexel(fj);
+    f[2][l] = ClampTexel(fi - 0.5f);  // bilinear: texel centres at i + 0.5
+    f[3][l] = ClampTexel(fj - 0.5f);
+  }
+  // A second loop: with the clamps in the first, the compiler sees control
+  // flow and vectorises neither.
+  alignas(64) int ni[kL], nj[kL], bi[kL], bj[kL];
+  alignas(64) float ai[kL], aj[kL];
+  for (int l = 0; l < kL; ++l) {
+    ni[l] = FloorToInt(f[0][l]);
+    nj[l] = FloorToInt(f[1][l]);
+    bi[l] = FloorToInt(f[2][l]);
+    bj[l] = FloorToInt(f[3][l]);
+    ai[l] = f[2][l] - static_cast<float>(bi[l]);
+    aj[l] = f[3][l] - static_cast<float>(bj[l]);
+  }
+  const float wp = u[0] > 0 ? u[0] * u[0] : 1e-6f;
+  glm::vec3 acc = wp * cp;
+  float wsum = wp;
+  const glm::vec3 bg = fc.bg;
+  for (int l = 1; l < L.count; ++l) {
+    if (!(u[l] > 0)) continue;
+    const SppRenderer::LayerView& lq = *L.layer[l];
+    const int W = L.w[l], H = L.h[l];
+    if (lq.depth) {  // visibility of the surface point in q (nearest texel)
+      const int i = ni[l], j = nj[l];
+      if (i < 0 || j < 0 || i >= W || j >= H) continue;
+      const size_t k = static_cast<size_t>(j) * W + i;
+      if (!lq.stencil[k] || !(std::abs(lq.depth[k] - dz[l]) <= L.tol[l])) continue;
+    }
+    const float wq = u[l] * u[l];
+    glm::vec3 c = bg;
+    if (bi[l] >= -1 && bj[l] >= -1 && bi[l] < W && bj[l] < H) {
+      c = glm::vec3(0.0f);
+      BilinearTexels(W, H, bi[l], bj[l], ai[l], aj[l], [&](float wt, size_t k, auto inside) {
+        if constexpr (decltype(inside)::value)
+          c += wt * TexelColour(lq, k, bg, fc.lut);
+        else
+          c += wt * bg;
+      });
+    }
+    acc += wq * c;
+    wsum += wq;
+  }
+  return acc / wsum;
+}
 
 // Shades one pixel: line direction w (unit, towards the eye), eye ray r = -w,
 // p's interpolated texel coordinates uv and surface/proxy point x.
@@ -522,6 +673,8 @@ inline glm::vec3 Shade(const FrameContext& fc, const ScreenTri& t, const Neighbo
       glm::vec3 cq = sample_q(q, nb->layer[k], &wq);
       if (wq == 0) return cp;
       return static_cast<float>(1.0 - a) * cp + static_cast<float>(a) * cq;
+    } else if (fc.lanes) {
+      return ShadeLanes(fc, fc.lanes[t.nbr], w, cp, x);
     } else {
       double wp_d = 1.0 - glm::dot(w - vp.d, w - vp.d) / nb->r2;
       float wp = static_cast<float>(wp_d > 0 ? wp_d * wp_d : 1e-6);
@@ -911,6 +1064,7 @@ struct SppFrameBuffers {
   std::vector<SppTriangle> tris;
   std::vector<Neighbours> nbrs;
   std::vector<int> tri_nbr;
+  std::vector<LaneTable> lanes;  // depth-corrected linear-large: per neighbour table
   std::vector<geometry::Corners> node_corners;  // linear-small: the pencil triangles' node corners
   SppNodeIndex node_index;
   // Screen triangles per block of pencil triangles (one block without depth
@@ -924,7 +1078,8 @@ struct SppFrameBuffers {
 
   size_t CapacityBytes() const {
     size_t n = tris.capacity() * sizeof(SppTriangle) + nbrs.capacity() * sizeof(Neighbours) +
-               tri_nbr.capacity() * sizeof(int) + node_corners.capacity() * sizeof(geometry::Corners) +
+               tri_nbr.capacity() * sizeof(int) + lanes.capacity() * sizeof(LaneTable) +
+               node_corners.capacity() * sizeof(geometry::Corners) +
                node_index.slots.capacity() * sizeof(SppNodeIndex::Slot) +
                block_screen.capacity() * sizeof(block_screen[0]) + lists.capacity() * sizeof(lists[0]) +
                (block_marches.capacity() + block_steps.capacity() + pixels.capacity()) * sizeof(int64_t) +
@@ -1080,6 +1235,11 @@ void SppRenderer::Render(const Camera& cam, const SppRenderOptions& opt, Image* 
   if (opt.kernel == SppKernel::kLinearSmall)
     for (const SppTriangle& t : fb.tris) fb.node_corners.push_back(geometry::PatchCorners(Generator::kSPP, t.node));
   fc.node_corners = fb.node_corners.data();
+  fc.lanes = nullptr;
+  if (fc.dc && opt.kernel == SppKernel::kLinearLarge) {
+    BuildLaneTables(views_, fb.tris, fb.tri_nbr, fb.nbrs, opt.depth_tolerance, &fb.lanes);
+    fc.lanes = fb.lanes.data();
+  }
   MakeScreenTriangles(fc, &fb, &st);
   RasterBands(fc, &fb, out, &st);
   if (stats) *stats = st;

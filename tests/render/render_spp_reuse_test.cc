@@ -69,7 +69,7 @@ TEST(SppRenderReuse, FramesMatchTheRecordedCrcs) {
         std::snprintf(buf, sizeof buf, "%08x ", Crc32c(img.rgb.data(), img.rgb.size() * sizeof(float)));
         got += buf;
       }
-  EXPECT_EQ(got, "9d1bec35 9983714c b48cffc3 608826ec ecff7c3a 62265248 6bb37ec7 e7852a55 e36411b2 98217b87 012a2f83 181b6d50 ");
+  EXPECT_EQ(got, "9d1bec35 9983714c b48cffc3 608826ec ecff7c3a 62265248 6bb37ec7 e7852a55 e36411b2 98217b87 744f451f 7cde5a43 ");
 }
 
 // Frames on one renderer reuse its buffers: after the first frame of each
