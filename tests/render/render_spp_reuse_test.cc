@@ -51,7 +51,8 @@ const model::SppModel& TorusModel() {
 // renderer's from before its frame buffers moved into the renderer, the
 // worker pool became a class and the rasteriser was split; the
 // depth-corrected ones are those of the flatness test (flat
-// sloped triangles not split; docs/performance.md has its accuracy sweep).
+// sloped triangles not split), the depth-corrected linear-large ones those
+// of its float lanes (docs/performance.md has both accuracy sweeps).
 // Changing any of them changes a frame.
 TEST(SppRenderReuse, FramesMatchTheRecordedCrcs) {
   const auto& m = TorusModel();
