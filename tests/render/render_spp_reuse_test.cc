@@ -20,20 +20,23 @@
 #include "tests/model/spp_test_util.h"
 
 // Every allocation of the process is counted (the frame test below asserts
-// that a warm frame makes none).
+// that a warm frame makes none). The replacements are not inlined: inlined
+// into a caller, the compiler would see std::free paired with a new
+// expression's allocation (-Wmismatched-new-delete); they are a matched pair
+// (malloc / free) however they are called.
 namespace {
 std::atomic<int64_t> g_allocations{0};
 }  // namespace
-void* operator new(size_t n) {
+__attribute__((noinline)) void* operator new(size_t n) {
   g_allocations.fetch_add(1, std::memory_order_relaxed);
   if (void* p = std::malloc(n ? n : 1)) return p;
   throw std::bad_alloc();
 }
-void* operator new[](size_t n) { return operator new(n); }
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete[](void* p) noexcept { std::free(p); }
-void operator delete(void* p, size_t) noexcept { std::free(p); }
-void operator delete[](void* p, size_t) noexcept { std::free(p); }
+__attribute__((noinline)) void* operator new[](size_t n) { return operator new(n); }
+__attribute__((noinline)) void operator delete(void* p) noexcept { std::free(p); }
+__attribute__((noinline)) void operator delete[](void* p) noexcept { std::free(p); }
+__attribute__((noinline)) void operator delete(void* p, size_t) noexcept { std::free(p); }
+__attribute__((noinline)) void operator delete[](void* p, size_t) noexcept { std::free(p); }
 
 namespace lf {
 namespace {
@@ -48,7 +51,8 @@ const model::SppModel& TorusModel() {
 // renderer's from before its frame buffers moved into the renderer, the
 // worker pool became a class and the rasteriser was split; the
 // depth-corrected ones are those of the flatness test (flat
-// sloped triangles not split; docs/performance.md has its accuracy sweep).
+// sloped triangles not split), the depth-corrected linear-large ones those
+// of its float lanes (docs/performance.md has both accuracy sweeps).
 // Changing any of them changes a frame.
 TEST(SppRenderReuse, FramesMatchTheRecordedCrcs) {
   const auto& m = TorusModel();
@@ -66,7 +70,7 @@ TEST(SppRenderReuse, FramesMatchTheRecordedCrcs) {
         std::snprintf(buf, sizeof buf, "%08x ", Crc32c(img.rgb.data(), img.rgb.size() * sizeof(float)));
         got += buf;
       }
-  EXPECT_EQ(got, "9d1bec35 9983714c b48cffc3 608826ec ecff7c3a 62265248 6bb37ec7 e7852a55 e36411b2 98217b87 012a2f83 181b6d50 ");
+  EXPECT_EQ(got, "9d1bec35 9983714c b48cffc3 608826ec ecff7c3a 62265248 6bb37ec7 e7852a55 e36411b2 98217b87 744f451f 7cde5a43 ");
 }
 
 // Frames on one renderer reuse its buffers: after the first frame of each
