@@ -16,7 +16,7 @@ namespace lf::codec {
 namespace {
 
 enum BlobType : uint8_t { kImage = 1, kResidual = 2, kStencil = 3, kDepth = 4, kDepthBounded = 8, kDepthBoundedRange = 9,
-                        kStencilRange = 10, kDepthBoundedWarp = 12 };
+                        kStencilRange = 10, kDepthBoundedWarp = 12, kStencilPredicted = 13 };
 constexpr uint8_t kBlobMagic = 'L';
 
 Status CheckDims(uint32_t w, uint32_t h, uint32_t c) {
@@ -117,7 +117,8 @@ std::string BlobName(BlobType type) {
     case kImage: return "image";
     case kResidual: return "residual";
     case kStencil:
-    case kStencilRange: return "stencil";
+    case kStencilRange:
+    case kStencilPredicted: return "stencil";
     case kDepth: return "depth";
     case kDepthBounded:
     case kDepthBoundedRange:
@@ -256,6 +257,60 @@ constexpr size_t kStencilContexts = 1024;
 
 }  // namespace
 
+namespace {
+
+// Type 13's context of pixel (x, y): its 4 causal neighbours (x-1..x+1 one row
+// up, x-1 on its row; 0 outside the image) times its coverage class.
+constexpr size_t kStencilCoverageClasses = 8;
+constexpr size_t kStencilPredictedContexts = 16 * kStencilCoverageClasses;
+inline uint32_t StencilPredictedContext(const uint8_t* m, const uint8_t* cls, uint32_t w, uint32_t x, uint32_t y) {
+  const size_t k = size_t{y} * w + x;
+  const uint32_t up = y > 0 ? (x > 0 ? m[k - w - 1] : 0u) | uint32_t{m[k - w]} << 1 |
+                                  (x + 1 < w ? uint32_t{m[k - w + 1]} << 2 : 0u)
+                            : 0u;
+  const uint32_t left = x > 0 ? uint32_t{m[k - 1]} << 3 : 0u;
+  return (up | left) * kStencilCoverageClasses + cls[k];
+}
+
+// The stencil's raw header and `extra` zero bytes after it (types 10, 13).
+std::vector<uint8_t> StencilHeader(BlobType type, uint32_t w, uint32_t h, size_t extra) {
+  std::vector<uint8_t> out(kImageBlobHeaderSize + extra, 0);
+  out[0] = kBlobMagic;
+  out[1] = type;
+  out[2] = 1;
+  Put32(&out[4], w);
+  Put32(&out[8], h);
+  return out;
+}
+
+// Decodes the range-coded bits of a stencil (types 10, 13): one bit per pixel
+// in raster order with the model models[context(mask, x, y)]; refuses more
+// bytes than a stencil needs and bits that do not end where `coded` does
+// (`exact`, type 13, whose length is the blob's: read to its last byte and not
+// past it; type 10, whose length is in its header: up to 5 bytes past it).
+template <typename Model, typename Context>
+StatusOr<std::vector<uint8_t>> DecodeStencilBits(std::span<const uint8_t> coded, uint32_t w, uint32_t h,
+                                                 std::vector<Model> models, Context context, bool exact) {
+  const size_t n = size_t{w} * h;
+  if (coded.size() > n / 4 + 64)
+    return Status::Corruption("stencil blob: " + std::to_string(coded.size()) + " coded bytes for " +
+                              std::to_string(n) + " pixels");
+  std::vector<uint8_t> mask(n);
+  RangeDecoder rd(coded);
+  for (uint32_t y = 0; y < h; ++y) {
+    if (rd.Overrun() > 8) return Status::Corruption("stencil blob: the coded bits run out");
+    for (uint32_t x = 0; x < w; ++x) mask[size_t{y} * w + x] = rd.Bit(&models[context(mask.data(), x, y)]) ? 1 : 0;
+  }
+  if (rd.Position() != coded.size() || rd.Overrun() > (exact ? 0 : 5) || (exact && !rd.EndedExactly()))
+    return Status::Corruption("stencil blob: the coded bits end " +
+                              std::to_string(static_cast<int64_t>(rd.Position() + rd.Overrun()) -
+                                             static_cast<int64_t>(coded.size())) +
+                              " bytes from where its bytes do");
+  return mask;
+}
+
+}  // namespace
+
 StatusOr<std::vector<uint8_t>> EncodeStencilRange(const uint8_t* mask, uint32_t w, uint32_t h) {
   LF_RETURN_IF_ERROR(CheckDims(w, h, 1));
   const size_t n = size_t{w} * h;
@@ -267,19 +322,65 @@ StatusOr<std::vector<uint8_t>> EncodeStencilRange(const uint8_t* mask, uint32_t 
   for (uint32_t y = 0; y < h; ++y)
     for (uint32_t x = 0; x < w; ++x) re.Bit(&p[StencilContext(m.data(), w, x, y)], m[size_t{y} * w + x] != 0);
   re.Finish();
-  std::vector<uint8_t> out(kImageBlobHeaderSize + 4, 0);
-  out[0] = kBlobMagic;
-  out[1] = kStencilRange;
-  out[2] = 1;
-  Put32(&out[4], w);
-  Put32(&out[8], h);
+  std::vector<uint8_t> out = StencilHeader(kStencilRange, w, h, 4);
   Put32(&out[16], static_cast<uint32_t>(coded.size()));
   out.insert(out.end(), coded.begin(), coded.end());
   return out;
 }
 
-StatusOr<std::vector<uint8_t>> DecodeStencil(std::span<const uint8_t> blob, uint32_t w,
-                                             uint32_t h) {
+void StencilCoverageClasses(const uint8_t* coverage, uint32_t w, uint32_t h, std::vector<uint8_t>* classes) {
+  const size_t n = size_t{w} * h;
+  classes->assign(n, 0);
+  if (coverage == nullptr) return;
+  // Summed-area table of the map: the covered count of any box in 4 reads.
+  const size_t sw = size_t{w} + 1;
+  std::vector<uint32_t> sat(sw * (size_t{h} + 1), 0);
+  for (uint32_t y = 0; y < h; ++y)
+    for (uint32_t x = 0; x < w; ++x)
+      sat[(y + 1) * sw + x + 1] = (coverage[size_t{y} * w + x] ? 1u : 0u) + sat[y * sw + x + 1] +
+                                  sat[(y + 1) * sw + x] - sat[y * sw + x];
+  auto box = [&](uint32_t x, uint32_t y, uint32_t r) {
+    const size_t x0 = x >= r ? x - r : 0, y0 = y >= r ? y - r : 0;
+    const size_t x1 = std::min<size_t>(size_t{x} + r + 1, w), y1 = std::min<size_t>(size_t{y} + r + 1, h);
+    return sat[y1 * sw + x1] - sat[y0 * sw + x1] - sat[y1 * sw + x0] + sat[y0 * sw + x0];
+  };
+  for (uint32_t y = 0; y < h; ++y)
+    for (uint32_t x = 0; x < w; ++x) {
+      const uint32_t n9 = box(x, y, 1);
+      uint8_t c;
+      if (coverage[size_t{y} * w + x])
+        c = n9 >= 9 ? 7 : n9 >= 7 ? 6 : n9 >= 4 ? 5 : 4;
+      else
+        c = n9 == 0 ? (box(x, y, 2) == 0 ? 0 : 1) : n9 <= 3 ? 2 : 3;
+      (*classes)[size_t{y} * w + x] = c;
+    }
+}
+
+StatusOr<std::vector<uint8_t>> EncodeStencilPredicted(const uint8_t* mask, const uint8_t* coverage, uint32_t w,
+                                                      uint32_t h) {
+  LF_RETURN_IF_ERROR(CheckDims(w, h, 1));
+  const size_t n = size_t{w} * h;
+  std::vector<uint8_t> m(n), cls;
+  for (size_t k = 0; k < n; ++k) m[k] = mask[k] ? 1 : 0;
+  StencilCoverageClasses(coverage, w, h, &cls);
+  std::vector<uint8_t> out = StencilHeader(kStencilPredicted, w, h, 1);
+  out[kImageBlobHeaderSize] = coverage ? 1 : 0;  // flags
+  RangeEncoder re(&out);
+  std::vector<CountingBit> models(kStencilPredictedContexts);
+  for (uint32_t y = 0; y < h; ++y)
+    for (uint32_t x = 0; x < w; ++x)
+      re.Bit(&models[StencilPredictedContext(m.data(), cls.data(), w, x, y)], m[size_t{y} * w + x] != 0);
+  re.Finish();
+  return out;
+}
+
+bool StencilBlobPredicted(std::span<const uint8_t> blob) {
+  return blob.size() > kImageBlobHeaderSize && blob[0] == kBlobMagic && blob[1] == kStencilPredicted &&
+         (blob[kImageBlobHeaderSize] & 1) != 0;
+}
+
+StatusOr<std::vector<uint8_t>> DecodeStencil(std::span<const uint8_t> blob, uint32_t w, uint32_t h,
+                                             const uint8_t* coverage) {
   if (blob.size() >= 2 && blob[1] == kStencilRange) {
     LF_RETURN_IF_ERROR(CheckHeader(blob, kStencilRange, w, h, 1, 4));
     const uint32_t nbytes = Get32(blob.data() + kImageBlobHeaderSize);
@@ -287,24 +388,25 @@ StatusOr<std::vector<uint8_t>> DecodeStencil(std::span<const uint8_t> blob, uint
     if (nbytes != have)
       return Status::Corruption("stencil blob: " + std::to_string(have) + " coded bytes, the header says " +
                                 std::to_string(nbytes));
-    const size_t n = size_t{w} * h;
-    if (nbytes > n / 4 + 64)
-      return Status::Corruption("stencil blob: " + std::to_string(nbytes) + " coded bytes for " +
-                                std::to_string(n) + " pixels");
-    std::vector<uint8_t> mask(n);
-    RangeDecoder rd(blob.subspan(kImageBlobHeaderSize + 4));
-    std::vector<uint16_t> p(kStencilContexts, kRangeProbHalf);
-    for (uint32_t y = 0; y < h; ++y) {
-      if (rd.Overrun() > 8) return Status::Corruption("stencil blob: the coded bits run out");
-      for (uint32_t x = 0; x < w; ++x)
-        mask[size_t{y} * w + x] = rd.Bit(&p[StencilContext(mask.data(), w, x, y)]) ? 1 : 0;
-    }
-    if (rd.Position() != nbytes || rd.Overrun() > 5)
-      return Status::Corruption("stencil blob: the coded bits end " +
-                                std::to_string(static_cast<int64_t>(rd.Position() + rd.Overrun()) -
-                                               static_cast<int64_t>(nbytes)) +
-                                " bytes from where its bytes do");
-    return mask;
+    return DecodeStencilBits(blob.subspan(kImageBlobHeaderSize + 4), w, h,
+                             std::vector<uint16_t>(kStencilContexts, kRangeProbHalf),
+                             [w](const uint8_t* m, uint32_t x, uint32_t y) { return StencilContext(m, w, x, y); },
+                             /*exact=*/false);
+  }
+  if (blob.size() >= 2 && blob[1] == kStencilPredicted) {
+    LF_RETURN_IF_ERROR(CheckHeader(blob, kStencilPredicted, w, h, 1, 1));
+    const uint8_t flags = blob[kImageBlobHeaderSize];
+    if (flags > 1) return Status::Corruption("stencil blob: unknown flags " + std::to_string(flags));
+    if (flags == 1 && coverage == nullptr)
+      return Status::Corruption("stencil blob: predicted from a coverage map, but there is none to predict from");
+    std::vector<uint8_t> cls;
+    StencilCoverageClasses(flags ? coverage : nullptr, w, h, &cls);
+    return DecodeStencilBits(blob.subspan(kImageBlobHeaderSize + 1), w, h,
+                             std::vector<CountingBit>(kStencilPredictedContexts),
+                             [&cls, w](const uint8_t* m, uint32_t x, uint32_t y) {
+                               return StencilPredictedContext(m, cls.data(), w, x, y);
+                             },
+                             /*exact=*/true);
   }
   const uint8_t* extra;
   const size_t stride = (size_t{w} + 7) / 8;

@@ -57,8 +57,33 @@ StatusOr<std::vector<uint8_t>> EncodeStencil(const uint8_t* mask, uint32_t width
 // n that disagrees with the blob or exceeds pixels / 4 + 64, and bits that do
 // not end where the bytes do.
 StatusOr<std::vector<uint8_t>> EncodeStencilRange(const uint8_t* mask, uint32_t width, uint32_t height);
+// The stencil predicted from a coverage map (blob type 13): `coverage`
+// (width*height, nonzero = covered; null: none) is what the decoder can
+// rebuild before the stencil, e.g. the parent pencil's stencil warped to this
+// one (common/model/spp_model.h WarpCoverage). After the header: [u8 flags]
+// (bit 0: predicted from a coverage map; other bits 0), then the bytes of
+// common/codec/range_coder.h to the end of the blob: one bit per pixel in
+// raster order, coded with a CountingBit per context: its 4 causal neighbours
+// (x-1..x+1 one row up, x-1 on its row) times the class of the coverage
+// around it (StencilCoverageClass; class 0 everywhere when not predicted).
+StatusOr<std::vector<uint8_t>> EncodeStencilPredicted(const uint8_t* mask, const uint8_t* coverage,
+                                                      uint32_t width, uint32_t height);
+// Decodes stencil types 3, 10 and 13. A type-13 blob predicted from a coverage
+// map needs the encoder's map (else Corruption); the others ignore it. For
+// types 10 and 13 it refuses more coded bytes than pixels / 4 + 64, and bits
+// that do not end where the bytes do.
 StatusOr<std::vector<uint8_t>> DecodeStencil(std::span<const uint8_t> blob, uint32_t width,
-                                             uint32_t height);
+                                             uint32_t height, const uint8_t* coverage = nullptr);
+// Whether a stencil blob is of type 13 and predicted from a coverage map (its
+// decoder needs the map); false for anything else.
+bool StencilBlobPredicted(std::span<const uint8_t> blob);
+// The coverage class of pixel (x, y) of type 13 (0..7): whether the map covers
+// it, and how many of its 3x3 neighbourhood (and, when none, of its 5x5) do:
+// uncovered with 0 / 0 in 5x5, 0 / some in 5x5, 1..3, 4..8 covered around it
+// -> 0, 1, 2, 3; covered with 1..3, 4..6, 7..8, all 9 covered -> 4, 5, 6, 7.
+// `classes` gets width*height classes.
+void StencilCoverageClasses(const uint8_t* coverage, uint32_t width, uint32_t height,
+                            std::vector<uint8_t>* classes);
 
 // Depth quantised to 16 bits over [min, max] of the valid pixels. A pixel is
 // valid when mask is null or mask[i] != 0; valid depths must be finite (else

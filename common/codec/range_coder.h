@@ -34,6 +34,29 @@ inline void AdaptRangeProb(uint16_t* p, bool bit) {
     *p = static_cast<uint16_t>(*p - (*p >> kRangeAdaptShift));
 }
 
+// A probability for sparse contexts: it starts at 1/2 and moves 1 / (n + 1.5)
+// of the way towards each of its first bits (n = bits seen so far: the
+// Krichevsky-Trofimov running estimate, so a context seen twice already
+// predicts well), from kCountingBitLimit bits on by 1 / (kCountingBitLimit +
+// 1.5) (it keeps adapting). 16-bit probability of a 0; integer arithmetic only.
+// The 12-bit probability it gives Encode / Decode reaches 4095 / 4096 (a
+// texel of a long run costs ~0.0004 bit, against ~0.011 bit at Bit()'s floor).
+inline constexpr uint32_t kCountingBitLimit = 20;
+struct CountingBit {
+  uint16_t p = 1u << 15;  // probability of a 0, of 2^16
+  uint8_t n = 0;
+  uint32_t P12() const {
+    const uint32_t q = p >> 4;
+    return q < 1 ? 1 : q > 4095 ? 4095 : q;
+  }
+  void Update(bool bit) {
+    const int32_t target = bit ? 0 : 65536;
+    // Truncation towards 0 keeps p inside [1, 65535].
+    p = static_cast<uint16_t>(p + (target - int32_t{p}) * 2 / (2 * int32_t{n} + 3));
+    if (n < kCountingBitLimit) ++n;
+  }
+};
+
 class RangeEncoder {
  public:
   explicit RangeEncoder(std::vector<uint8_t>* out) : out_(out) {}
@@ -56,6 +79,11 @@ class RangeEncoder {
   void Bit(uint16_t* p, bool bit) {
     Encode(*p, bit);
     AdaptRangeProb(p, bit);
+  }
+  // Codes `bit` with the counting probability *m and updates it.
+  void Bit(CountingBit* m, bool bit) {
+    Encode(m->P12(), bit);
+    m->Update(bit);
   }
   // A bit at probability 1/2 (no context).
   void Direct(bool bit) {
@@ -121,6 +149,11 @@ class RangeDecoder {
   bool Bit(uint16_t* p) {
     const bool bit = Decode(*p);
     AdaptRangeProb(p, bit);
+    return bit;
+  }
+  bool Bit(CountingBit* m) {
+    const bool bit = Decode(m->P12());
+    m->Update(bit);
     return bit;
   }
   bool Direct() {

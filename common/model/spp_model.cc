@@ -90,20 +90,8 @@ class Reader {
     LF_RETURN_IF_ERROR(Need(1, what));
     return b_[pos_++];
   }
-  StatusOr<uint32_t> U32(const char* what) {
-    LF_RETURN_IF_ERROR(Need(4, what));
-    uint32_t v = 0;
-    for (int i = 0; i < 4; ++i) v |= uint32_t{b_[pos_ + i]} << (8 * i);
-    pos_ += 4;
-    return v;
-  }
-  StatusOr<uint64_t> U64(const char* what) {
-    LF_RETURN_IF_ERROR(Need(8, what));
-    uint64_t v = 0;
-    for (int i = 0; i < 8; ++i) v |= uint64_t{b_[pos_ + i]} << (8 * i);
-    pos_ += 8;
-    return v;
-  }
+  StatusOr<uint32_t> U32(const char* what) { return Little<uint32_t>(what); }
+  StatusOr<uint64_t> U64(const char* what) { return Little<uint64_t>(what); }
   StatusOr<double> F64(const char* what) {
     LF_ASSIGN_OR_RETURN(uint64_t v, U64(what));
     double d;
@@ -122,6 +110,15 @@ class Reader {
   const std::string& ctx() const { return ctx_; }
 
  private:
+  template <typename T>
+  StatusOr<T> Little(const char* what) {
+    LF_RETURN_IF_ERROR(Need(sizeof(T), what));
+    T v = 0;
+    for (size_t i = 0; i < sizeof(T); ++i) v |= T{b_[pos_ + i]} << (8 * i);
+    pos_ += sizeof(T);
+    return v;
+  }
+
   std::span<const uint8_t> b_;
   size_t pos_ = 0;
   std::string ctx_;
@@ -247,6 +244,35 @@ void WarpDepth(const SppPencil& parent, int layer, const SppFrame& cf, const uin
       if (!std::isfinite(out[k]) || z > out[k]) out[k] = z;  // the nearest surface (z towards the viewer)
     }
   }
+}
+
+void WarpCoverage(const SppPencil& parent, int layer, const SppFrame& cf, uint8_t* out) {
+  constexpr int kSamples = 3;  // per parent texel side
+  const size_t n = cf.texels();
+  std::fill(out, out + n, 0);
+  const SppFrame& pf = parent.frame;
+  const SppLayer& pl = parent.layers[layer];
+  const bool depth = !pl.depth.empty();
+  if (pl.stencil.size() != pf.texels() || (depth && pl.depth.size() != pf.texels())) return;
+  const double inv = 1.0 / cf.texel;
+  const int cw = static_cast<int>(cf.width), ch = static_cast<int>(cf.height);
+  for (uint32_t j = 0; j < pf.height; ++j)
+    for (uint32_t i = 0; i < pf.width; ++i) {
+      const size_t pk = static_cast<size_t>(j) * pf.width + i;
+      if (!pl.stencil[pk] || (depth && !std::isfinite(pl.depth[pk]))) continue;
+      for (int sj = 0; sj < kSamples; ++sj)
+        for (int si = 0; si < kSamples; ++si) {
+          const double s = pf.s0 + (i + (si + 0.5) / kSamples) * pf.texel;
+          const double t = pf.t0 + (j + (sj + 0.5) / kSamples) * pf.texel;
+          const double z = depth ? static_cast<double>(pl.depth[pk]) : pl.ProxyZ(s, t);
+          const glm::dvec3 x = s * pf.axis_s + t * pf.axis_t + z * pf.dir;
+          const double fi = (glm::dot(x, cf.axis_s) - cf.s0) * inv - 0.5;
+          const double fj = (glm::dot(x, cf.axis_t) - cf.t0) * inv - 0.5;
+          if (!(fi > -0.5 && fi < cw - 0.5 && fj > -0.5 && fj < ch - 0.5)) continue;
+          const int ii = static_cast<int>(std::floor(fi + 0.5)), jj = static_cast<int>(std::floor(fj + 0.5));
+          out[static_cast<size_t>(jj) * cf.width + static_cast<size_t>(ii)] = 1;
+        }
+    }
 }
 
 namespace {
@@ -550,6 +576,7 @@ struct EncodeArgs {
   bool target = false, depth_auto = false, lossy = false;
   bool use_warp = false;    // colour predicted from the warped (decoded) parent
   bool depth_warp = false;  // bounded depth predicted from the parent's warped depth (coding 3)
+  bool stencil_warp = false;  // stencil predicted from the parent's WarpCoverage (type 13, flag 1)
   double radius = 0;        // the pencil's angular radius
   double colour_blend_db = kSppColourBlendDb;
 };
@@ -584,6 +611,10 @@ Status CheckEncodeArgs(const SppPencil& p, const std::string& ctx, EncodeArgs* a
   // (reconstructed).
   a->use_warp = (!a->lossy || a->max_error > 0) && has_parent;
   a->depth_warp = has_parent && a->has_depth;
+  // The coverage warp needs the parent's depth as decoded: the caller passes
+  // the decoded parent with near-lossless colour, a target or bounded depth;
+  // without depth the warp uses the (exact) proxy plane.
+  a->stencil_warp = has_parent && (!a->has_depth || a->max_error > 0 || a->target || a->depth_error != 0);
   return Status::Ok();
 }
 
@@ -749,8 +780,14 @@ StatusOr<std::vector<uint8_t>> EncodeSppChunk(const SppPencil& p, const SppPenci
     st.raw += 3 * n + (n + 7) / 8 + (has_depth ? 2 * n : 0);
     w.F64(l.z_start);
     for (double c : l.fit) w.F64(c);
+    std::vector<uint8_t> coverage;
+    if (a.stencil_warp) {
+      coverage.resize(n);
+      WarpCoverage(*parent, static_cast<int>(li), wf, coverage.data());
+    }
     LF_ASSIGN_OR_RETURN(std::vector<uint8_t> stencil,
-                        codec::EncodeStencilRange(l.stencil.data(), f.width, f.height));
+                        codec::EncodeStencilPredicted(l.stencil.data(), coverage.empty() ? nullptr : coverage.data(),
+                                                      f.width, f.height));
     std::vector<uint8_t> depth_blob;
     SppLayer decoded;  // what the decoder will see for the warp: stencil, depth, fit
     decoded.fit = l.fit;
@@ -787,14 +824,18 @@ StatusOr<std::vector<uint8_t>> EncodeSppChunk(const SppPencil& p, const SppPenci
   if (stats) *stats = st;
   if (recon && !recon_known) {
     LF_ASSIGN_OR_RETURN(*recon, DecodeSppChunk(out, p.id, static_cast<uint32_t>(p.layers.size()), has_depth,
-                                               kSppMaxResolution, a.use_warp || a.depth_warp ? parent : nullptr));
+                                               kSppMaxResolution,
+                                               a.use_warp || a.depth_warp || a.stencil_warp ? parent : nullptr));
   }
   return out;
 }
 
-StatusOr<SppPencil> DecodeSppChunk(std::span<const uint8_t> payload, PatchId expected, uint32_t layers,
-                                   bool has_depth, uint32_t max_side, const SppPencil* parent) {
-  Reader r(payload, PencilName(expected));
+namespace {
+
+// The chunk's head (magic .. height) checked against what the model expects;
+// the pencil's frame rebuilt as the encoder's warps saw it.
+Status DecodeChunkHead(Reader& r, PatchId expected, uint32_t layers, bool has_depth, uint32_t max_side,
+                       SppPencil* p) {
   const std::string& ctx = r.ctx();
   LF_ASSIGN_OR_RETURN(uint32_t magic, r.U32("magic"));
   if (magic != kSppChunkMagic) return Status::Corruption(ctx + ": bad chunk magic");
@@ -812,9 +853,8 @@ StatusOr<SppPencil> DecodeSppChunk(std::span<const uint8_t> payload, PatchId exp
   if (id != expected.id())
     return Status::Corruption(ctx + ": payload names pencil " + std::to_string(id) + ", the chunk table " +
                               std::to_string(expected.id()));
-  SppPencil p;
-  p.id = expected;
-  SppFrame& f = p.frame;
+  p->id = expected;
+  SppFrame& f = p->frame;
   f.dir = SppDirection(expected);
   LF_ASSIGN_OR_RETURN(f.axis_s.x, r.F64("axis"));
   LF_ASSIGN_OR_RETURN(f.axis_s.y, r.F64("axis"));
@@ -832,90 +872,121 @@ StatusOr<SppPencil> DecodeSppChunk(std::span<const uint8_t> payload, PatchId exp
   if (f.width == 0 || f.height == 0 || f.width > max_side || f.height > max_side)
     return Status::Corruption(ctx + ": image size " + std::to_string(f.width) + "x" + std::to_string(f.height) +
                               " out of range (at most " + std::to_string(max_side) + ")");
+  p->layers.resize(nl);
+  return Status::Ok();
+}
+
+bool HasParentLayers(const SppPencil* parent, const SppPencil& p) {
+  return parent != nullptr && parent->layers.size() == p.layers.size();
+}
+
+// Layer li's stencil and (with depth) depth, the warp-predicted codings from
+// the parent.
+Status DecodeLayerShape(Reader& r, const SppPencil* parent, uint32_t li, bool has_depth, const std::string& lctx,
+                        SppPencil* p) {
+  const SppFrame& f = p->frame;
+  SppLayer& l = p->layers[li];
   const size_t n = f.texels();
-  p.layers.resize(nl);
-  for (uint32_t li = 0; li < nl; ++li) {
+  LF_ASSIGN_OR_RETURN(auto sblob, r.Blob("stencil"));
+  std::vector<uint8_t> coverage;
+  if (codec::StencilBlobPredicted(sblob)) {
+    if (!HasParentLayers(parent, *p))
+      return Status::Corruption(lctx + ": warp-predicted stencil but no parent stencil to predict from");
+    coverage.resize(n);
+    WarpCoverage(*parent, static_cast<int>(li), f, coverage.data());
+  }
+  auto st = codec::DecodeStencil(sblob, f.width, f.height, coverage.empty() ? nullptr : coverage.data());
+  if (!st.ok()) return st.status().WithContext(lctx + ": stencil");
+  l.stencil = std::move(st).value();
+  if (!has_depth) return Status::Ok();
+  LF_ASSIGN_OR_RETURN(auto dblob, r.Blob("depth"));
+  std::vector<float> prediction;
+  if (codec::DepthBlobCoding(dblob) == 3) {
+    if (!HasParentLayers(parent, *p))
+      return Status::Corruption(lctx + ": warp-predicted depth but no parent depth to predict from");
+    prediction.resize(n);
+    WarpDepth(*parent, static_cast<int>(li), f, l.stencil.data(), prediction.data());
+  }
+  auto d = codec::DecodeDepth(dblob, f.width, f.height, l.stencil.data(),
+                              prediction.empty() ? nullptr : prediction.data());
+  if (!d.ok()) return d.status().WithContext(lctx + ": depth");
+  l.depth = std::move(d).value();
+  for (size_t k = 0; k < n; ++k)
+    if ((l.stencil[k] != 0) != std::isfinite(l.depth[k]))
+      return Status::Corruption(lctx + ": depth and stencil disagree at texel " + std::to_string(k));
+  return Status::Ok();
+}
+
+// Layer li's colour in image coding `coding` (0..6) from its blob.
+Status DecodeLayerImage(std::span<const uint8_t> iblob, uint8_t coding, const SppPencil* parent, uint32_t li,
+                        const std::string& lctx, SppPencil* p) {
+  const SppFrame& f = p->frame;
+  SppLayer& l = p->layers[li];
+  const size_t n = f.texels();
+  StatusOr<std::vector<uint8_t>> img = std::vector<uint8_t>{};
+  if (coding == 5 || coding == 6) {
+    if (!HasParentLayers(parent, *p))
+      return Status::Corruption(lctx + (coding == 5 ? ": lossy residual image" : ": skipped image") +
+                                " but no parent image to predict from");
+    if (coding == 6 && !iblob.empty())
+      return Status::Corruption(lctx + ": skipped image has a " + std::to_string(iblob.size()) +
+                                "-byte blob, expected none");
+    std::vector<uint8_t> pred(3 * n);
+    WarpPredictionDense(*parent, static_cast<int>(li), f, l, pred.data());
+    std::vector<uint8_t> residual;
+    if (coding == 5) {
+      auto res = codec::DecodeLossyImage(iblob, f.width, f.height, l.stencil.data());
+      if (!res.ok()) return res.status().WithContext(lctx + ": image");
+      residual = std::move(res).value();
+    } else {
+      residual.assign(3 * n, 128);
+    }
+    l.rgb.resize(3 * n);
+    codec::AddLossyResidual(residual.data(), pred.data(), l.stencil.data(), n, l.rgb.data());
+    return Status::Ok();
+  }
+  if (coding == 1 || coding == 4) {
+    if (!HasParentLayers(parent, *p))
+      return Status::Corruption(lctx + (coding == 4 ? ": warp-predicted image" : ": residual-coded image") +
+                                " but no parent image to predict from");
+    std::vector<uint8_t> pred(3 * n);
+    WarpPrediction(*parent, static_cast<int>(li), f, l, pred.data());
+    img = coding == 4 ? codec::DecodeNearLosslessImage(iblob, f.width, f.height, l.stencil.data(), pred.data())
+                      : codec::DecodeResidual(iblob, pred.data(), f.width, f.height, 3);
+  } else if (coding == 3) {
+    img = codec::DecodeNearLosslessImage(iblob, f.width, f.height, l.stencil.data());
+  } else if (coding == 2) {
+    img = codec::DecodeLossyImage(iblob, f.width, f.height, l.stencil.data());
+  } else {
+    img = codec::DecodeImage(iblob, f.width, f.height, 3);
+  }
+  if (!img.ok()) return img.status().WithContext(lctx + ": image");
+  l.rgb = std::move(img).value();
+  return Status::Ok();
+}
+
+}  // namespace
+
+StatusOr<SppPencil> DecodeSppChunk(std::span<const uint8_t> payload, PatchId expected, uint32_t layers,
+                                   bool has_depth, uint32_t max_side, const SppPencil* parent) {
+  Reader r(payload, PencilName(expected));
+  SppPencil p;
+  LF_RETURN_IF_ERROR(DecodeChunkHead(r, expected, layers, has_depth, max_side, &p));
+  for (uint32_t li = 0; li < p.layers.size(); ++li) {
     SppLayer& l = p.layers[li];
-    const std::string lctx = ctx + ": layer " + std::to_string(li);
+    const std::string lctx = r.ctx() + ": layer " + std::to_string(li);
     LF_ASSIGN_OR_RETURN(l.z_start, r.F64("layer depth"));
     for (double& c : l.fit) {
       LF_ASSIGN_OR_RETURN(c, r.F64("fit plane"));
     }
     LF_ASSIGN_OR_RETURN(uint8_t coding, r.U8("image coding"));
     if (coding > 6) return Status::Corruption(lctx + ": unknown image coding " + std::to_string(coding));
-    LF_ASSIGN_OR_RETURN(auto sblob, r.Blob("stencil"));
-    auto st = codec::DecodeStencil(sblob, f.width, f.height);
-    if (!st.ok()) return st.status().WithContext(lctx + ": stencil");
-    l.stencil = std::move(st).value();
-    if (has_depth) {
-      LF_ASSIGN_OR_RETURN(auto dblob, r.Blob("depth"));
-      std::vector<float> prediction;
-      if (codec::DepthBlobCoding(dblob) == 3) {
-        if (parent == nullptr || parent->layers.size() != nl)
-          return Status::Corruption(lctx + ": warp-predicted depth but no parent depth to predict from");
-        prediction.resize(n);
-        WarpDepth(*parent, static_cast<int>(li), f, l.stencil.data(), prediction.data());
-      }
-      auto d = codec::DecodeDepth(dblob, f.width, f.height, l.stencil.data(),
-                                  prediction.empty() ? nullptr : prediction.data());
-      if (!d.ok()) return d.status().WithContext(lctx + ": depth");
-      l.depth = std::move(d).value();
-      for (size_t k = 0; k < n; ++k)
-        if ((l.stencil[k] != 0) != std::isfinite(l.depth[k]))
-          return Status::Corruption(lctx + ": depth and stencil disagree at texel " + std::to_string(k));
-    }
+    LF_RETURN_IF_ERROR(DecodeLayerShape(r, parent, li, has_depth, lctx, &p));
     LF_ASSIGN_OR_RETURN(auto iblob, r.Blob("image"));
-    if (coding == 5 || coding == 6) {
-      if (parent == nullptr || parent->layers.size() != nl)
-        return Status::Corruption(lctx + (coding == 5 ? ": lossy residual image" : ": skipped image") +
-                                  " but no parent image to predict from");
-      if (coding == 6 && !iblob.empty())
-        return Status::Corruption(lctx + ": skipped image has a " + std::to_string(iblob.size()) +
-                                  "-byte blob, expected none");
-      std::vector<uint8_t> pred(3 * n);
-      WarpPredictionDense(*parent, static_cast<int>(li), f, l, pred.data());
-      std::vector<uint8_t> residual;
-      if (coding == 5) {
-        auto res = codec::DecodeLossyImage(iblob, f.width, f.height, l.stencil.data());
-        if (!res.ok()) return res.status().WithContext(lctx + ": image");
-        residual = std::move(res).value();
-      } else {
-        residual.assign(3 * n, 128);
-      }
-      l.rgb.resize(3 * n);
-      codec::AddLossyResidual(residual.data(), pred.data(), l.stencil.data(), n, l.rgb.data());
-    } else if (coding == 4) {
-      if (parent == nullptr || parent->layers.size() != nl)
-        return Status::Corruption(lctx + ": warp-predicted image but no parent image to predict from");
-      std::vector<uint8_t> pred(3 * n);
-      WarpPrediction(*parent, static_cast<int>(li), f, l, pred.data());
-      auto img = codec::DecodeNearLosslessImage(iblob, f.width, f.height, l.stencil.data(), pred.data());
-      if (!img.ok()) return img.status().WithContext(lctx + ": image");
-      l.rgb = std::move(img).value();
-    } else if (coding == 3) {
-      auto img = codec::DecodeNearLosslessImage(iblob, f.width, f.height, l.stencil.data());
-      if (!img.ok()) return img.status().WithContext(lctx + ": image");
-      l.rgb = std::move(img).value();
-    } else if (coding == 2) {
-      auto img = codec::DecodeLossyImage(iblob, f.width, f.height, l.stencil.data());
-      if (!img.ok()) return img.status().WithContext(lctx + ": image");
-      l.rgb = std::move(img).value();
-    } else if (coding == 0) {
-      auto img = codec::DecodeImage(iblob, f.width, f.height, 3);
-      if (!img.ok()) return img.status().WithContext(lctx + ": image");
-      l.rgb = std::move(img).value();
-    } else {
-      if (parent == nullptr || parent->layers.size() != nl)
-        return Status::Corruption(lctx + ": residual-coded image but no parent image to predict from");
-      std::vector<uint8_t> pred(3 * n);
-      WarpPrediction(*parent, static_cast<int>(li), f, l, pred.data());
-      auto img = codec::DecodeResidual(iblob, pred.data(), f.width, f.height, 3);
-      if (!img.ok()) return img.status().WithContext(lctx + ": image");
-      l.rgb = std::move(img).value();
-    }
+    LF_RETURN_IF_ERROR(DecodeLayerImage(iblob, coding, parent, li, lctx, &p));
   }
   if (r.remaining() != 0)
-    return Status::Corruption(ctx + ": " + std::to_string(r.remaining()) + " trailing bytes");
+    return Status::Corruption(r.ctx() + ": " + std::to_string(r.remaining()) + " trailing bytes");
   return p;
 }
 

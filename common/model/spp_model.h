@@ -162,6 +162,17 @@ void WarpPredictionDense(const SppPencil& parent, int layer, const SppFrame& chi
 void WarpDepth(const SppPencil& parent, int layer, const SppFrame& child_frame, const uint8_t* child_stencil,
                float* out);
 
+// The prediction of the stencil coding of children (common/codec/image_codec.h,
+// blob type 13): `parent`'s layer stencil warped to the child without the
+// child's depth (which is decoded after the stencil). Each covered parent
+// texel is sampled at 3x3 points spread over it, each point lifted to the
+// surface by the parent's decoded depth (its proxy plane without depth) and
+// projected into the child's frame; the child texel nearest to it gets 1 (the
+// samples close the gaps a texel-to-texel splat leaves when the parent's
+// texels are the larger ones). Every other texel gets 0. out: child
+// width*height.
+void WarpCoverage(const SppPencil& parent, int layer, const SppFrame& child_frame, uint8_t* out);
+
 // Encodes one pencil. `parent` is the image-owning node whose image the
 // pencil's parent shows (needed when warp is true and the pencil is not a
 // root). Stencil texels are forced consistent: rgb of uncovered texels must be
@@ -187,6 +198,10 @@ void WarpDepth(const SppPencil& parent, int layer, const SppFrame& child_frame, 
 // quality_hint (rate target): the parent's SppChunkStats::webp_quality, where
 // the WebP quality search starts (0: none). The bytes depend on it, so a
 // deterministic build passes the same hint for any thread count.
+// The stencil is stencil blob type 13, predicted from the parent's
+// WarpCoverage for children when warp is on and the decoder's parent depth is
+// known here: without depth, or with --max-error, a target PSNR or bounded
+// depth (`parent` as DECODED); not predicted otherwise.
 // recon (optional): receives the pencil exactly as DecodeSppChunk will decode
 // the payload (from the encoder's own reconstructions where it has them).
 // colour_blend_db (rate target, 0..kSppMaxColourBlendDb): the colour's

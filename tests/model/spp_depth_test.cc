@@ -438,9 +438,11 @@ TEST(SppDepth, WarpPredictedDepthNeedsItsParent) {
   auto good = model::DecodeSppChunk(*raw, id, 1, true, 26, &parent);
   ASSERT_TRUE(good.ok()) << good.status().ToString();
   EXPECT_EQ(good->layers[0].depth, m.pencil(c.index).layers[0].depth);
+  // The stencil, decoded first, is warp-predicted too (its own blob type;
+  // the depth's message: SppStencil.OldStencilCodingsStillDecode).
   EXPECT_EQ(model::DecodeSppChunk(*raw, id, 1, true, 26, nullptr).status().ToString(),
             "Corruption: pencil " + std::to_string(c.key) +
-                " (level 1): layer 0: warp-predicted depth but no parent depth to predict from");
+                " (level 1): layer 0: warp-predicted stencil but no parent stencil to predict from");
   model::SppPencil moved = parent;
   for (float& z : moved.layers[0].depth) z += 0.05f;
   auto wrong = model::DecodeSppChunk(*raw, id, 1, true, 26, &moved);

@@ -472,5 +472,151 @@ TEST(SppCli, BadInput) {
   EXPECT_TRUE(Contains(out, "chunk")) << out;
 }
 
+// ---- The stencil: predicted from the parent's warped coverage -------------
+
+// The offset of layer 0's stencil blob length in a chunk: the fixed part, the
+// layer's z_start and fit (32 bytes) and its image coding byte.
+constexpr size_t kStencilAt = model::kSppChunkFixedSize + 32 + 1;
+
+std::span<const uint8_t> StencilBlob(const std::vector<uint8_t>& chunk) {
+  const uint32_t n = chunk[kStencilAt] | chunk[kStencilAt + 1] << 8 | chunk[kStencilAt + 2] << 16 |
+                     uint32_t{chunk[kStencilAt + 3]} << 24;
+  return std::span<const uint8_t>(chunk.data() + kStencilAt + 4, n);
+}
+
+// The chunk with layer 0's stencil blob replaced.
+std::vector<uint8_t> WithStencil(const std::vector<uint8_t>& chunk, const std::vector<uint8_t>& blob) {
+  const size_t old = StencilBlob(chunk).size();
+  std::vector<uint8_t> out(chunk.begin(), chunk.begin() + kStencilAt);
+  for (int i = 0; i < 4; ++i) out.push_back(static_cast<uint8_t>(blob.size() >> (8 * i)));
+  out.insert(out.end(), blob.begin(), blob.end());
+  out.insert(out.end(), chunk.begin() + kStencilAt + 4 + old, chunk.end());
+  return out;
+}
+
+struct StencilFixture : ::testing::Test {
+  void SetUp() override {
+    auto o = Tiny(1, 24);
+    o.depth_max_error = 2;  // children predicted from the decoded parent
+    built = MustBuild("torus", o);
+    auto r = codec::ModelReader::FromBytes(built.file, "t.lfm");
+    ASSERT_TRUE(r.ok());
+    reader = std::make_unique<codec::ModelReader>(std::move(r).value());
+    model = std::make_unique<SppModel>(MustLoad(built.file));
+    raw = *reader->ReadChunk(20);  // the first child
+    id = PatchId(reader->chunks()[20].key);
+    parent = &model->pencil(static_cast<size_t>(model->ImageOf(id.Parent())));
+  }
+  StatusOr<model::SppPencil> Decode(const std::vector<uint8_t>& chunk, const model::SppPencil* p) const {
+    return model::DecodeSppChunk(chunk, id, 1, true, 26, p);
+  }
+  std::string Prefix() const { return "Corruption: pencil " + std::to_string(id.id()) + " (level 1): layer 0: "; }
+  SppBuildResult built;
+  std::unique_ptr<codec::ModelReader> reader;
+  std::unique_ptr<SppModel> model;
+  std::vector<uint8_t> raw;
+  PatchId id;
+  const model::SppPencil* parent = nullptr;
+};
+
+// Roots are coded on their own, children from the parent's warped coverage;
+// a predicted stencil needs its parent.
+TEST_F(StencilFixture, ChildrenArePredictedFromTheirParent) {
+  const auto root = *reader->ReadChunk(0);
+  EXPECT_EQ(StencilBlob(root)[1], 13);
+  EXPECT_FALSE(codec::StencilBlobPredicted(StencilBlob(root)));
+  EXPECT_EQ(StencilBlob(raw)[1], 13);
+  EXPECT_TRUE(codec::StencilBlobPredicted(StencilBlob(raw)));
+  auto good = Decode(raw, parent);
+  ASSERT_TRUE(good.ok()) << good.status().ToString();
+  EXPECT_EQ(good->layers[0].stencil, model->pencil(20).layers[0].stencil);
+  EXPECT_EQ(Decode(raw, nullptr).status().ToString(),
+            Prefix() + "warp-predicted stencil but no parent stencil to predict from");
+  // Against a parent whose depth differs the coverage differs: the stencil
+  // decodes to something else or is refused, never crashes.
+  model::SppPencil moved = *parent;
+  for (float& z : moved.layers[0].depth) z += 0.3f;
+  auto wrong = Decode(raw, &moved);
+  EXPECT_TRUE(!wrong.ok() || wrong->layers[0].stencil != good->layers[0].stencil);
+  // The predicted stencils are smaller than the old coding of the same masks.
+  size_t predicted = 0, old = 0;
+  for (size_t i = 20; i < reader->chunks().size(); ++i) {
+    predicted += StencilBlob(*reader->ReadChunk(static_cast<uint32_t>(i))).size();
+    const auto& p = model->pencil(i);
+    old += codec::EncodeStencilRange(p.layers[0].stencil.data(), p.frame.width, p.frame.height)->size();
+  }
+  EXPECT_LT(predicted, old);
+}
+
+// Chunks with the older stencil codings (type 10 range coded, type 3 packed)
+// and the unpredicted type 13 decode to the same pencil; a type-10 child whose
+// depth is warp-predicted then names the depth as what lacks its parent.
+TEST_F(StencilFixture, OldStencilCodingsStillDecode) {
+  auto good = Decode(raw, parent);
+  ASSERT_TRUE(good.ok());
+  const auto& l = good->layers[0];
+  const uint32_t w = good->frame.width, h = good->frame.height;
+  for (auto blob : {*codec::EncodeStencilRange(l.stencil.data(), w, h), *codec::EncodeStencil(l.stencil.data(), w, h),
+                    *codec::EncodeStencilPredicted(l.stencil.data(), nullptr, w, h)}) {
+    const auto chunk = WithStencil(raw, blob);
+    auto d = Decode(chunk, parent);
+    ASSERT_TRUE(d.ok()) << d.status().ToString();
+    EXPECT_EQ(d->layers[0].stencil, l.stencil);
+    EXPECT_EQ(d->layers[0].depth, l.depth);
+    EXPECT_EQ(d->layers[0].rgb, l.rgb);
+    EXPECT_EQ(Decode(chunk, nullptr).status().ToString(),
+              Prefix() + "warp-predicted depth but no parent depth to predict from");
+  }
+  // The committed file of an earlier build holds type-10 stencils.
+  auto bytes = ReadFileBytes(std::string(LF_MODEL_TEST_DATA) + "/spp_v2_target.lfm");
+  ASSERT_TRUE(bytes.ok());
+  auto r = codec::ModelReader::FromBytes(*bytes, "v2");
+  ASSERT_TRUE(r.ok());
+  EXPECT_EQ(StencilBlob(*r->ReadChunk(40))[1], 10);
+  EXPECT_EQ(MustLoad(*bytes).pencil_count(), 80u);
+}
+
+// A predicted stencil blob cut short, grown, flagged or flipped inside a chunk:
+// errors name the pencil, the layer and the stencil.
+TEST_F(StencilFixture, BadStencilBlobs) {
+  const std::vector<uint8_t> blob(StencilBlob(raw).begin(), StencilBlob(raw).end());
+  for (size_t cut : {size_t{0}, size_t{10}, size_t{17}, blob.size() - 1}) {
+    std::vector<uint8_t> b(blob.begin(), blob.begin() + cut);
+    std::string s = Decode(WithStencil(raw, b), parent).status().ToString();
+    EXPECT_TRUE(Contains(s, Prefix() + "stencil: ")) << cut << ": " << s;
+  }
+  auto longer = blob;
+  longer.insert(longer.end(), {0, 0, 0});
+  EXPECT_TRUE(Contains(Decode(WithStencil(raw, longer), parent).status().ToString(),
+                       Prefix() + "stencil: stencil blob: the coded bits end"));
+  auto flags = blob;
+  flags[codec::kImageBlobHeaderSize] = 2;
+  EXPECT_EQ(Decode(WithStencil(raw, flags), parent).status().ToString(),
+            Prefix() + "stencil: stencil blob: unknown flags 2");
+  for (size_t at = codec::kImageBlobHeaderSize + 1; at < blob.size(); ++at) {
+    auto flip = blob;
+    flip[at] ^= 0x5a;
+    auto d = Decode(WithStencil(raw, flip), parent);
+    if (d.ok()) {
+      for (uint8_t v : d->layers[0].stencil) ASSERT_LE(v, 1);
+    } else {
+      EXPECT_EQ(d.status().code(), Status::Code::kCorruption);
+    }
+  }
+}
+
+// A lossless build's parent is not the decoded one (its depth is quantised
+// on the way): its children's stencils are not predicted. Without depth the
+// proxy plane is exact, so they are.
+TEST(SppStencil, PredictedOnlyFromTheDecodersParent) {
+  for (SppPlane plane : {SppPlane::kDepth, SppPlane::kCenter}) {
+    auto built = MustBuild("torus", Tiny(1, 24, plane));
+    auto r = codec::ModelReader::FromBytes(built.file, "t.lfm");
+    ASSERT_TRUE(r.ok());
+    EXPECT_EQ(codec::StencilBlobPredicted(StencilBlob(*r->ReadChunk(20))), plane == SppPlane::kCenter);
+    EXPECT_EQ(MustLoad(built.file).pencil_count(), 80u);
+  }
+}
+
 }  // namespace
 }  // namespace lf
