@@ -1,6 +1,7 @@
 // Fuzz target: common/codec/image_codec.h, the SPP image decoders
 // (DecodeImage, DecodeResidual, DecodeStencil of the packed and of the
-// range-coded stencil, DecodeDepth of the 16-bit and of the bounded-error depth
+// range-coded stencil and of the predicted stencil with a fixed coverage map,
+// DecodeDepth of the 16-bit and of the bounded-error depth
 // blobs, zstd-packed, range-coded and warp-predicted, with a fixed stencil and
 // a fixed prediction).
 // Input: [u8 decoder][u8 width][u8 height][u8 channels][blob].
@@ -23,6 +24,13 @@ std::vector<float> Prediction(size_t n) {
   return p;
 }
 
+// The coverage map of predicted stencil blobs (type 13): stripes with holes.
+std::vector<uint8_t> Coverage(size_t n) {
+  std::vector<uint8_t> c(n);
+  for (size_t i = 0; i < n; ++i) c[i] = (i / 3) % 4 != 0 && i % 11 != 4;
+  return c;
+}
+
 std::vector<uint8_t> Pattern(size_t n, uint32_t salt) {
   std::vector<uint8_t> v(n);
   for (size_t i = 0; i < n; ++i) v[i] = static_cast<uint8_t>((i * 37 + salt * 11) ^ (i >> 3));
@@ -34,7 +42,7 @@ std::vector<uint8_t> Pattern(size_t n, uint32_t salt) {
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   using namespace lf::codec;
   lf::fuzz::Input in(data, size);
-  const uint8_t which = in.U8() % 5;
+  const uint8_t which = in.U8() % 6;
   const uint32_t w = in.U8(), h = in.U8(), ch = in.U8();
   std::span<const uint8_t> blob = in.Rest();
   const size_t n = size_t{w} * h;
@@ -74,6 +82,20 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
       LF_FUZZ_CHECK(ranged.ok());
       auto back2 = DecodeStencil(*ranged, w, h);
       LF_FUZZ_CHECK(back2.ok() && *back2 == *st);
+      break;
+    }
+    case 5: {  // the predicted stencil: re-encoded with the same map it decodes to itself
+      const std::vector<uint8_t> cover = Coverage(n);
+      auto st = DecodeStencil(blob, w, h, cover.data());
+      if (!st.ok()) return 0;
+      LF_FUZZ_CHECK(st->size() == n);
+      for (uint8_t v : *st) LF_FUZZ_CHECK(v <= 1);
+      for (const uint8_t* c : {static_cast<const uint8_t*>(nullptr), static_cast<const uint8_t*>(cover.data())}) {
+        auto again = EncodeStencilPredicted(st->data(), c, w, h);
+        LF_FUZZ_CHECK(again.ok() && StencilBlobPredicted(*again) == (c != nullptr));
+        auto back = DecodeStencil(*again, w, h, c);
+        LF_FUZZ_CHECK(back.ok() && *back == *st);
+      }
       break;
     }
     case 3: {
@@ -145,6 +167,8 @@ std::vector<lf::fuzz::Bytes> lf::fuzz::Seeds() {
     }
     add(2, w, h, 0, *EncodeStencil(mask.data(), w, h, 3));
     add(2, w, h, 0, *EncodeStencilRange(mask.data(), w, h));
+    add(5, w, h, 0, *EncodeStencilPredicted(mask.data(), nullptr, w, h));
+    add(5, w, h, 0, *EncodeStencilPredicted(mask.data(), Coverage(mask.size()).data(), w, h));
     add(3, w, h, 0, EncodeDepth(depth.data(), mask.data(), w, h, 3)->bytes);
     add(4, w, h, 0, EncodeDepthBounded(depth.data(), mask.data(), w, h, 0.004, 3)->bytes);
     add(4, w, h, 0, EncodeDepthBounded(depth.data(), mask.data(), w, h, 0.004, 3, 2)->bytes);

@@ -1,6 +1,8 @@
 // Fuzz target: common/model/spp_model.h SppModel::FromHeader + AddChunk, which
 // runs DecodeSppChunk (every image coding, with the parent pencil for the warp
-// codings) on a streaming client's chunks in arrival order.
+// codings; the children's stencils of the seeds with a decoded parent are
+// predicted from its warped coverage, blob type 13) on a streaming client's
+// chunks in arrival order.
 // Input: [u8 header choice][header blob if chosen]{[u64 key][u32 level]
 // [payload blob]}... Choice < kSppVariants: a seed file's header, else from
 // the input.
