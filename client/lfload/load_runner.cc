@@ -18,6 +18,7 @@
 #include <boost/asio.hpp>
 
 #include "client/lfload/chunk_peek.h"
+#include "client/lib/reconnect_backoff.h"
 #include "common/codec/model_file.h"
 #include "common/util/flags.h"
 #include "protocol/framing.h"
@@ -312,7 +313,8 @@ void Session::Lost(const std::string& why) {
   }
   ++rec_.reconnects;
   if (rec_.reconnect_cause.empty()) rec_.reconnect_cause = why;
-  const int backoff = std::min(2000, sh_->opt->reconnect_backoff_ms << std::min(failures_ - 1, 6));
+  // failures_ counts the drop that brought us here.
+  const int backoff = client::ReconnectBackoffMs(sh_->opt->reconnect_backoff_ms, failures_ - 1);
   const uint32_t gen = gen_;
   auto self = shared_from_this();
   retry_timer_.expires_after(std::chrono::milliseconds(backoff));

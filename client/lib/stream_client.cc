@@ -336,7 +336,7 @@ void StreamClient::Run() {
     }
     for (;;) {
       if (stop_) return;
-      int backoff = std::min(2000, opt_.reconnect_backoff_ms << std::min(failures, 6));
+      const int backoff = ReconnectBackoffMs(opt_.reconnect_backoff_ms, failures);
       {
         std::unique_lock<std::mutex> lock(mu_);
         cv_.wait_for(lock, std::chrono::milliseconds(backoff), [&] { return stop_.load(); });

@@ -1,5 +1,7 @@
 #include "server/lfserve/metrics_server.h"
 
+#include <atomic>
+
 #include <boost/asio.hpp>
 #include <boost/beast/core.hpp>
 #include <boost/beast/http.hpp>
@@ -18,6 +20,7 @@ struct MetricsServer::Impl : std::enable_shared_from_this<Impl> {
   asio::io_context& ioc;
   const Metrics& metrics;
   tcp::acceptor acceptor;
+  std::atomic<bool> stopping{false};  // set by Stop before it closes the acceptor
 
   asio::awaitable<void> do_accept() {
     auto self = shared_from_this();
@@ -25,7 +28,9 @@ struct MetricsServer::Impl : std::enable_shared_from_this<Impl> {
       boost::system::error_code ec;
       tcp::socket s = co_await acceptor.async_accept(asio::make_strand(ioc), asio::redirect_error(asio::use_awaitable, ec));
       if (ec) {
-        if (!acceptor.is_open()) co_return;
+        // Stop sets `stopping` before it closes the acceptor from another
+        // thread: test the flag, not the acceptor, whose close may be running.
+        if (stopping || ec == asio::error::operation_aborted) co_return;
         continue;
       }
       asio::co_spawn(s.get_executor(), serve(std::move(s)), asio::detached);
@@ -94,6 +99,7 @@ void MetricsServer::Start() {
 }
 
 void MetricsServer::Stop() {
+  impl_->stopping = true;
   asio::post(impl_->acceptor.get_executor(), [impl = impl_] {
     boost::system::error_code ec;
     impl->acceptor.close(ec);

@@ -259,7 +259,11 @@ int RenderModelSpp(const std::string& model_path, int argc, char** argv) {
   flags.Add("--depth-correct", &opt.depth_correct, "march corner rays through the depth maps (plane depth or multi)");
   flags.Add("--tmax", &opt.tmax, "depth correction: split screen triangles larger than this (pixels^2)");
   flags.Add("--tmin", &opt.tmin, "depth correction: split disagreeing triangles down to this (pixels^2)");
-  flags.Add("--depth-tolerance", &opt.depth_tolerance, "depth correction: corner depths differing by more texels split");
+  flags.Add("--depth-tolerance", &opt.depth_tolerance,
+            "depth correction, texels: a triangle (area in (tmin, tmax]) splits where its corner depths differ by "
+            "more than this and the depth map leaves the corners' plane by more than 1/8 of it (a flat sloped "
+            "surface does not split); linear kernels drop a neighbour pencil's sample whose depth is off by more "
+            "than twice it");
   flags.Add("--level", &opt.level, "deepest pencil level to draw (-1 = all received)");
   flags.Add("--chunks", &chunks, "use only the first N chunks (a progressive prefix; -1 = all)");
   flags.Add("--standard-views", &standard, "accuracy sweep over the 8 standard viewpoints (needs --scene)");
