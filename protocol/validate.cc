@@ -107,13 +107,25 @@ Status ValidateClientMessage(const ClientMessage& m, const ClientLimits& limits)
   return Status::InvalidArgument("empty or unknown message");
 }
 
-StatusOr<ClientMessage> ParseClientMessage(std::span<const uint8_t> frame, const ClientLimits& limits) {
-  ClientMessage m;
+namespace {
+
+// A frame's message, parsed and then validated against `limits`.
+template <class Message, class Limits>
+StatusOr<Message> ParseAndValidate(std::span<const uint8_t> frame, const Limits& limits,
+                                   Status (*validate)(const Message&, const Limits&)) {
+  Message m;
   if (!m.ParseFromArray(frame.data(), static_cast<int>(frame.size()))) {
-    return Status::Corruption("frame of " + std::to_string(frame.size()) + " bytes is not a ClientMessage");
+    return Status::Corruption("frame of " + std::to_string(frame.size()) + " bytes is not a " +
+                              Message::descriptor()->name());
   }
-  LF_RETURN_IF_ERROR(ValidateClientMessage(m, limits));
+  LF_RETURN_IF_ERROR(validate(m, limits));
   return m;
+}
+
+}  // namespace
+
+StatusOr<ClientMessage> ParseClientMessage(std::span<const uint8_t> frame, const ClientLimits& limits) {
+  return ParseAndValidate<ClientMessage, ClientLimits>(frame, limits, ValidateClientMessage);
 }
 
 Status CheckChunkRawSize(uint64_t raw_size, uint64_t stored_size, uint32_t compression, const ServerLimits& limits) {
@@ -229,12 +241,7 @@ Status ValidateServerMessage(const ServerMessage& m, const ServerLimits& limits)
 }
 
 StatusOr<ServerMessage> ParseServerMessage(std::span<const uint8_t> frame, const ServerLimits& limits) {
-  ServerMessage m;
-  if (!m.ParseFromArray(frame.data(), static_cast<int>(frame.size()))) {
-    return Status::Corruption("frame of " + std::to_string(frame.size()) + " bytes is not a ServerMessage");
-  }
-  LF_RETURN_IF_ERROR(ValidateServerMessage(m, limits));
-  return m;
+  return ParseAndValidate<ServerMessage, ServerLimits>(frame, limits, ValidateServerMessage);
 }
 
 }  // namespace lf::proto

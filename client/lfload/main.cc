@@ -14,6 +14,7 @@
 #include "client/lfload/load_runner.h"
 #include "client/lfload/server_probe.h"
 #include "common/util/file.h"
+#include "common/util/flag_groups.h"
 #include "common/util/flags.h"
 #include "common/util/host_port.h"
 #include "protocol/framing.h"
@@ -46,7 +47,7 @@ int ParseArgs(int argc, char** argv, lf::load::LoadOptions* o, Args* a) {
               "reading its stream (counting, or decoding with --decode). Connects only to --connect (loopback\n"
               "unless --allow-remote) and scrapes only --metrics-url. Exit 0 when every stream completed, 1 when\n"
               "any failed or was unfinished at --duration, 2 on bad flags.");
-  f.Add("--connect", &a->connect, "lfserve address HOST:PORT");
+  lf::AddConnectFlags(&f, &a->connect, &o->access_token);
   f.Add("--model", &a->models, "model(s) to stream: NAME, NAME,NAME or NAME:WEIGHT,NAME:WEIGHT (a weighted mix)");
   f.Add("--clients", &o->clients, "concurrent client sessions");
   f.Add("--duration", &o->duration_s, "bound on time, seconds: whatever is open then is closed (unfinished)");
@@ -58,7 +59,6 @@ int ParseArgs(int argc, char** argv, lf::load::LoadOptions* o, Args* a) {
   f.Add("--view-updates", &o->view_updates_hz, "send this many view updates per second while streaming (0: none)");
   f.Add("--threads", &o->threads, "I/O threads of lfload (sessions are spread over them)");
   f.Add("--connect-timeout-ms", &o->connect_timeout_ms, "per-connection connect timeout");
-  f.Add("--access-token", &o->access_token, "access token for servers that require one");
   f.Add("--reconnect-attempts", &o->reconnect_attempts,
         "a stream whose connection drops (or that a server sends away: SHUTTING_DOWN, LIMIT, TIMEOUT, INTERNAL)\n"
         "reconnects and resumes with the chunks it holds; give up after this many consecutive connections\n"

@@ -2,26 +2,38 @@
 
 #include <algorithm>
 #include <cstdio>
+#include <optional>
+#include <string>
 #include <vector>
 
 namespace lf::view {
 namespace {
 
+// Whether a shader compiled or a program linked (`status`: GL_COMPILE_STATUS
+// or GL_LINK_STATUS): nullopt if it did, else its info log. `get_iv` and
+// `get_log` are glGetShaderiv and glGetShaderInfoLog, or glGetProgramiv and
+// glGetProgramInfoLog.
+template <class GetIv, class GetLog>
+std::optional<std::string> FailureLog(GLuint object, GLenum status, GetIv get_iv, GetLog get_log) {
+  GLint ok = 0;
+  get_iv(object, status, &ok);
+  if (ok) return std::nullopt;
+  GLint len = 0;
+  get_iv(object, GL_INFO_LOG_LENGTH, &len);
+  std::string log(static_cast<size_t>(std::max(len, 1)), '\0');
+  get_log(object, len, nullptr, log.data());
+  return log;
+}
+
 StatusOr<GLuint> Compile(const char* name, GLenum type, const char* src) {
   GLuint s = glCreateShader(type);
   glShaderSource(s, 1, &src, nullptr);
   glCompileShader(s);
-  GLint ok = 0;
-  glGetShaderiv(s, GL_COMPILE_STATUS, &ok);
-  if (!ok) {
-    GLint len = 0;
-    glGetShaderiv(s, GL_INFO_LOG_LENGTH, &len);
-    std::string log(static_cast<size_t>(std::max(len, 1)), '\0');
-    glGetShaderInfoLog(s, len, nullptr, log.data());
+  if (auto log = FailureLog(s, GL_COMPILE_STATUS, glGetShaderiv, glGetShaderInfoLog)) {
     glDeleteShader(s);
     return Status::InvalidArgument(std::string("shader '") + name + "' (" +
                                    (type == GL_VERTEX_SHADER ? "vertex" : "fragment") +
-                                   ") does not compile: " + log);
+                                   ") does not compile: " + *log);
   }
   return s;
 }
@@ -87,15 +99,9 @@ StatusOr<GLuint> BuildProgram(const char* name, const char* vertex_src, const ch
   glLinkProgram(p);
   glDeleteShader(vs);
   glDeleteShader(fs);
-  GLint ok = 0;
-  glGetProgramiv(p, GL_LINK_STATUS, &ok);
-  if (!ok) {
-    GLint len = 0;
-    glGetProgramiv(p, GL_INFO_LOG_LENGTH, &len);
-    std::string log(static_cast<size_t>(std::max(len, 1)), '\0');
-    glGetProgramInfoLog(p, len, nullptr, log.data());
+  if (auto log = FailureLog(p, GL_LINK_STATUS, glGetProgramiv, glGetProgramInfoLog)) {
     glDeleteProgram(p);
-    return Status::InvalidArgument(std::string("program '") + name + "' does not link: " + log);
+    return Status::InvalidArgument(std::string("program '") + name + "' does not link: " + *log);
   }
   return p;
 }

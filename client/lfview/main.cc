@@ -6,6 +6,7 @@
 #include <string>
 
 #include "client/lfview/viewer.h"
+#include "common/util/flag_groups.h"
 #include "common/util/flags.h"
 #include "common/util/log.h"
 
@@ -34,11 +35,8 @@ int main(int argc, char** argv) {
                 "view, Esc/Q quit), or with --headless through EGL (no display needed) or the CPU\n"
                 "renderers, writing frames and one JSON log line per frame.");
     f.Add("--headless", &o.headless, "no window: EGL surfaceless OpenGL, else the CPU renderers");
-    f.Add("--connect", &o.connect, "lfserve address HOST:PORT");
+    lf::AddConnectFlags(&f, &o.connect, &o.access_token, &o.tls, &o.tls_ca_file);
     f.Add("--model", &o.model, "catalog name of the model (window: default the first)");
-    f.Add("--access-token", &o.access_token, "token the server requires, if any");
-    f.Add("--tls", &o.tls, "connect with TLS");
-    f.Add("--tls-ca", &o.tls_ca_file, "PEM file of the CA to trust (TLS)");
     f.Add("--frames", &o.frames,
           "frames to render, then exit (headless default 60, unlimited with --duration-ms; window: until closed)");
     f.Add("--out", &o.out_dir, "directory for frames (PNG; EXR with --exr); created if missing");
@@ -80,13 +78,12 @@ int main(int argc, char** argv) {
     f.Add("--depth-correction", &o.depth_correction, "SPP: depth correction (models with depth maps)");
     f.Add("--depth", &o.fixed_depth, "draw this depth instead of letting the controller choose (>= 0)");
     f.AddChoice("--renderer", &o.renderer, {"auto", "gl", "cpu"}, "headless: auto = EGL if it works, else CPU");
-    f.Add("--width", &o.width, "image width in pixels");
-    f.Add("--height", &o.height, "image height in pixels");
+    lf::AddImageSizeFlags(&f, &o.width, &o.height);
     f.Add("--yaw", &o.yaw, "initial camera yaw, degrees (0 = from +z)");
     f.Add("--pitch", &o.pitch, "initial camera elevation, degrees");
     f.Add("--distance", &o.distance, "initial eye distance from the centre, unit-sphere radii (> 1.25)");
     f.Add("--fov", &o.fov, "vertical field of view, degrees");
-    f.Add("--threads", &o.threads, "CPU renderer threads (0: all cores)");
+    lf::AddWorkerThreadsFlag(&f, &o.threads, "the CPU renderers");
     f.AddChoice("--clock", &o.clock, {"wall", "cpu"},
                 "frame_ms measure: wall time, or this thread's CPU time (shared machines; CPU renderers "
                 "with --threads 1)");

@@ -6,6 +6,8 @@
 #include <algorithm>
 #include <chrono>
 
+#include "client/lib/reconnect_backoff.h"
+
 namespace lf::client {
 namespace {
 

@@ -21,6 +21,20 @@ uint32_t AddMaterial(Scene* s, Material m) {
   return static_cast<uint32_t>(s->materials.size() - 1);
 }
 
+// A Blinn-Phong material (with a mirror share `reflectivity`) added to *s;
+// without `specular` a diffuse one.
+uint32_t AddPhongMaterial(Scene* s, std::string name, const glm::vec3& diffuse,
+                          const glm::vec3& specular = glm::vec3(0.0f), float shininess = 32.0f,
+                          float reflectivity = 0.0f) {
+  Material m;
+  m.name = std::move(name);
+  m.diffuse = diffuse;
+  m.specular = specular;
+  m.shininess = shininess;
+  m.reflectivity = reflectivity;
+  return AddMaterial(s, std::move(m));
+}
+
 void AddTriangle(Scene* s, const glm::dvec3& a, const glm::dvec3& b, const glm::dvec3& c, const glm::vec3& n,
                  uint32_t mat) {
   uint32_t base = static_cast<uint32_t>(s->positions.size());
@@ -65,36 +79,12 @@ Scene Spheres() {
   floor.diffuse2 = glm::vec3(0.18f, 0.2f, 0.24f);
   floor.checker_scale = 5.0f;
   uint32_t floor_m = AddMaterial(&s, floor);
-  Material mirror;
-  mirror.name = "mirror";
-  mirror.diffuse = glm::vec3(0.08f);
-  mirror.specular = glm::vec3(0.5f);
-  mirror.shininess = 200.0f;
-  mirror.reflectivity = 0.85f;
-  uint32_t mirror_m = AddMaterial(&s, mirror);
-  Material red;
-  red.name = "glossy red";
-  red.diffuse = glm::vec3(0.7f, 0.08f, 0.06f);
-  red.specular = glm::vec3(0.45f);
-  red.shininess = 60.0f;
-  red.reflectivity = 0.1f;
-  uint32_t red_m = AddMaterial(&s, red);
-  Material blue;
-  blue.name = "diffuse blue";
-  blue.diffuse = glm::vec3(0.1f, 0.25f, 0.75f);
-  uint32_t blue_m = AddMaterial(&s, blue);
-  Material green;
-  green.name = "diffuse green";
-  green.diffuse = glm::vec3(0.15f, 0.6f, 0.15f);
-  uint32_t green_m = AddMaterial(&s, green);
-  Material yellow;
-  yellow.name = "box yellow";
-  yellow.diffuse = glm::vec3(0.8f, 0.6f, 0.12f);
-  uint32_t yellow_m = AddMaterial(&s, yellow);
-  Material orange = yellow;
-  orange.name = "box orange";
-  orange.diffuse = glm::vec3(0.85f, 0.35f, 0.08f);
-  uint32_t orange_m = AddMaterial(&s, orange);
+  uint32_t mirror_m = AddPhongMaterial(&s, "mirror", glm::vec3(0.08f), glm::vec3(0.5f), 200.0f, 0.85f);
+  uint32_t red_m = AddPhongMaterial(&s, "glossy red", glm::vec3(0.7f, 0.08f, 0.06f), glm::vec3(0.45f), 60.0f, 0.1f);
+  uint32_t blue_m = AddPhongMaterial(&s, "diffuse blue", glm::vec3(0.1f, 0.25f, 0.75f));
+  uint32_t green_m = AddPhongMaterial(&s, "diffuse green", glm::vec3(0.15f, 0.6f, 0.15f));
+  uint32_t yellow_m = AddPhongMaterial(&s, "box yellow", glm::vec3(0.8f, 0.6f, 0.12f));
+  uint32_t orange_m = AddPhongMaterial(&s, "box orange", glm::vec3(0.85f, 0.35f, 0.08f));
 
   // Floor: a disc of radius 1.6 at y = 0, a fan of 96 triangles facing up.
   const int kSeg = 96;
@@ -119,24 +109,14 @@ Scene Cube() {
                                 {0.75f, 0.2f, 0.75f}, {0.15f, 0.25f, 0.85f}, {0.85f, 0.75f, 0.15f}};
   uint32_t mats[6];
   const char* names[6] = {"+x red", "-x cyan", "+y green", "-y magenta", "+z blue", "-z yellow"};
-  for (int i = 0; i < 6; ++i) {
-    Material m;
-    m.name = names[i];
-    m.diffuse = colours[i];
-    mats[i] = AddMaterial(&s, m);
-  }
+  for (int i = 0; i < 6; ++i) mats[i] = AddPhongMaterial(&s, names[i], colours[i]);
   AddBox(&s, glm::dvec3(0.0), glm::dvec3(0.5), 0.0, mats);
   return s;
 }
 
 Scene Torus() {
   Scene s;
-  Material m;
-  m.name = "glossy torus";
-  m.diffuse = glm::vec3(1.0f);
-  m.specular = glm::vec3(0.35f);
-  m.shininess = 40.0f;
-  uint32_t mat = AddMaterial(&s, m);
+  uint32_t mat = AddPhongMaterial(&s, "glossy torus", glm::vec3(1.0f), glm::vec3(0.35f), 40.0f);
   const int kU = 128, kV = 48;
   const double R = 1.0, r = 0.38;
   // Tilted 25 degrees about x so no view is edge-on to a symmetry plane.

@@ -316,18 +316,31 @@ Material ConvertMaterial(const aiMaterial* m) {
   return out;
 }
 
+// The first `max_bytes` of a mesh file (fewer if it is shorter) and the
+// file's size, for the header checks below.
+struct FileHead {
+  std::string bytes;
+  long long file_size = 0;
+};
+StatusOr<FileHead> ReadFileHead(const std::string& path, size_t max_bytes) {
+  FILE* f = std::fopen(path.c_str(), "rb");
+  if (!f) return Status::IOError(path + ": cannot open");
+  FileHead h;
+  h.bytes.resize(max_bytes);
+  h.bytes.resize(std::fread(h.bytes.data(), 1, h.bytes.size(), f));
+  std::fseek(f, 0, SEEK_END);
+  h.file_size = std::ftell(f);
+  std::fclose(f);
+  return h;
+}
+
 // PLY headers declare element counts that assimp allocates up front. Refuse a
 // header whose counts cannot fit in the file (each property of each element
 // takes at least 1 byte in binary, 2 in ASCII: a digit and a separator).
 Status CheckPlyHeader(const std::string& path) {
-  FILE* f = std::fopen(path.c_str(), "rb");
-  if (!f) return Status::IOError(path + ": cannot open");
-  std::string head(65536, '\0');
-  size_t got = std::fread(head.data(), 1, head.size(), f);
-  std::fseek(f, 0, SEEK_END);
-  long long file_size = std::ftell(f);
-  std::fclose(f);
-  head.resize(got);
+  LF_ASSIGN_OR_RETURN(FileHead fh, ReadFileHead(path, 65536));
+  const std::string& head = fh.bytes;
+  const long long file_size = fh.file_size;
   if (head.rfind("ply", 0) != 0) return Status::Ok();
   size_t end = head.find("end_header");
   if (end == std::string::npos) return Status::Ok();  // let assimp report it
@@ -375,14 +388,9 @@ Status CheckOffHeader(const std::string& path) {
   if (size_t dot = path.find_last_of('.'); dot != std::string::npos) ext = path.substr(dot + 1);
   for (char& ch : ext) ch = static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
   if (ext != "off") return Status::Ok();
-  FILE* f = std::fopen(path.c_str(), "rb");
-  if (!f) return Status::IOError(path + ": cannot open");
-  std::string head(4096, '\0');
-  size_t got = std::fread(head.data(), 1, head.size(), f);
-  std::fseek(f, 0, SEEK_END);
-  long long file_size = std::ftell(f);
-  std::fclose(f);
-  head.resize(got);
+  LF_ASSIGN_OR_RETURN(FileHead fh, ReadFileHead(path, 4096));
+  const std::string& head = fh.bytes;
+  const long long file_size = fh.file_size;
   // Tokens of the header, comments (#...) skipped.
   std::vector<std::string> tokens;
   size_t i = 0;

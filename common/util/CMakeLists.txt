@@ -1,4 +1,4 @@
-add_library(lf_util STATIC checksum.cc file.cc flags.cc host_port.cc log.cc parallel.cc progress.cc subcommands.cc
+add_library(lf_util STATIC checksum.cc file.cc flag_groups.cc flags.cc host_port.cc log.cc parallel.cc progress.cc subcommands.cc
   version.cc)
 # The one place the version reaches the code (every tool's --version).
 set_source_files_properties(version.cc PROPERTIES COMPILE_DEFINITIONS "LF_VERSION=\"${PROJECT_VERSION}\"")

@@ -69,43 +69,34 @@ void Flags::Add(const std::string& names, std::string* out, const std::string& h
   f.apply = [out](const std::string& v) { *out = v; return Status::Ok(); };
 }
 
-void Flags::Add(const std::string& names, int* out, const std::string& help) {
+template <class T>
+void Flags::AddInteger(const std::string& names, T* out, const std::string& help, int64_t lo, int64_t hi,
+                       const char* hint, const char* expected) {
   Flag& f = NewFlag(names, help);
   f.default_text = std::to_string(*out);
-  f.value_hint = "INT";
+  f.value_hint = hint;
   std::string n = f.names.back();
-  f.apply = [out, n](const std::string& v) {
+  f.apply = [out, n, lo, hi, expected](const std::string& v) {
     int64_t x;
-    if (!ParseInt64(v, &x) || x < std::numeric_limits<int>::min() || x > std::numeric_limits<int>::max())
-      return Status::InvalidArgument(n + ": expected an integer, got '" + v + "'");
-    *out = static_cast<int>(x);
+    if (!ParseInt64(v, &x) || x < lo || x > hi)
+      return Status::InvalidArgument(n + ": expected " + expected + ", got '" + v + "'");
+    *out = static_cast<T>(x);
     return Status::Ok();
   };
+}
+
+void Flags::Add(const std::string& names, int* out, const std::string& help) {
+  AddInteger(names, out, help, std::numeric_limits<int>::min(), std::numeric_limits<int>::max(), "INT",
+             "an integer");
 }
 
 void Flags::Add(const std::string& names, int64_t* out, const std::string& help) {
-  Flag& f = NewFlag(names, help);
-  f.default_text = std::to_string(*out);
-  f.value_hint = "INT";
-  std::string n = f.names.back();
-  f.apply = [out, n](const std::string& v) {
-    if (!ParseInt64(v, out)) return Status::InvalidArgument(n + ": expected an integer, got '" + v + "'");
-    return Status::Ok();
-  };
+  AddInteger(names, out, help, std::numeric_limits<int64_t>::min(), std::numeric_limits<int64_t>::max(), "INT",
+             "an integer");
 }
 
 void Flags::Add(const std::string& names, uint64_t* out, const std::string& help) {
-  Flag& f = NewFlag(names, help);
-  f.default_text = std::to_string(*out);
-  f.value_hint = "N";
-  std::string n = f.names.back();
-  f.apply = [out, n](const std::string& v) {
-    int64_t x;
-    if (!ParseInt64(v, &x) || x < 0)
-      return Status::InvalidArgument(n + ": expected a non-negative integer, got '" + v + "'");
-    *out = static_cast<uint64_t>(x);
-    return Status::Ok();
-  };
+  AddInteger(names, out, help, 0, std::numeric_limits<int64_t>::max(), "N", "a non-negative integer");
 }
 
 void Flags::Add(const std::string& names, double* out, const std::string& help) {
@@ -169,6 +160,11 @@ void Flags::AllowPositional(const std::string& label, std::vector<std::string>* 
   positional_ = out;
 }
 
+void Flags::RequirePositional(size_t count, const std::string& what) {
+  positional_count_ = count;
+  positional_what_ = what;
+}
+
 Flags::Flag* Flags::Find(const std::string& name) {
   for (auto& f : flags_)
     for (auto& n : f.names)
@@ -222,6 +218,8 @@ Status Flags::Parse(int argc, char** argv, int first) {
   }
   for (auto& f : flags_)
     if (f.required && !f.set) return Status::InvalidArgument("missing required flag " + f.names.back());
+  if (positional_ && positional_count_ != SIZE_MAX && positional_->size() != positional_count_)
+    return Status::InvalidArgument("expected " + positional_what_ + ", got " + std::to_string(positional_->size()));
   return Status::Ok();
 }
 

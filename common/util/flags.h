@@ -38,6 +38,9 @@ class Flags {
   void Require(const std::string& name);
   // Free-standing arguments (not starting with '-') are collected here.
   void AllowPositional(const std::string& label, std::vector<std::string>* out);
+  // With AllowPositional: exactly `count` of them, else the error
+  // "expected <what>, got N" (what: "one FILE.lfm").
+  void RequirePositional(size_t count, const std::string& what);
 
   // Parses argv[first..argc). On --help sets help_requested(), on --version
   // version_requested().
@@ -62,6 +65,11 @@ class Flags {
     std::function<Status(const std::string&)> apply;
   };
   Flag& NewFlag(const std::string& names, const std::string& help);
+  // An integer flag whose value must lie in [lo, hi]; `expected` names what
+  // it takes in the error ("an integer").
+  template <class T>
+  void AddInteger(const std::string& names, T* out, const std::string& help, int64_t lo, int64_t hi,
+                  const char* hint, const char* expected);
   Flag* Find(const std::string& name);
   const Flag* Find(const std::string& name) const;
 
@@ -69,6 +77,8 @@ class Flags {
   std::vector<Flag> flags_;
   std::vector<std::string>* positional_ = nullptr;
   std::string positional_label_;
+  size_t positional_count_ = SIZE_MAX;  // SIZE_MAX: any number
+  std::string positional_what_;
   bool help_ = false;
   bool version_ = false;
 };

@@ -15,6 +15,7 @@
 #include "common/acquire/scene.h"
 #include "common/acquire/tracer.h"
 #include "common/util/file.h"
+#include "common/util/flag_groups.h"
 #include "common/util/flags.h"
 #include "common/util/log.h"
 #include "common/util/parallel.h"
@@ -36,7 +37,7 @@ struct SppFlagValues {
 };
 
 void AddSppFlags(Flags& flags, SppFlagValues* v) {
-  flags.Add("--scene", &v->scene_name, "built-in scene name or mesh file (lfbuild --list-scenes)");
+  AddSceneFlag(&flags, &v->scene_name);
   flags.Add("-o,--out", &v->out, "output model file (.lfm), written atomically");
   flags.Add("--level", &v->level, "pencil level (uniform), or the depth limit with --adaptive");
   flags.Add("--adaptive", &v->adaptive, "split the pencils with the largest longitudinal error first");
@@ -63,7 +64,7 @@ void AddSppFlags(Flags& flags, SppFlagValues* v) {
             "--target-psnr: chosen per image so the parallax error it causes plus the colour error meet the target");
   flags.Add("--no-warp", &v->no_warp,
             "code every image on its own (no warped-parent residuals, no depth predicted from the parent)");
-  flags.Add("--threads", &v->threads, "worker threads (0 = all cores)");
+  AddWorkerThreadsFlag(&flags, &v->threads);
   flags.Add("--json", &v->json, "print one JSON object with the build statistics");
   flags.Add("--quiet", &v->quiet, "no progress bar");
   flags.Add("--shard", &v->shard_text,

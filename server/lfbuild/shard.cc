@@ -8,6 +8,7 @@
 #include <string>
 
 #include "common/util/file.h"
+#include "common/util/flag_groups.h"
 #include "common/util/flags.h"
 #include "server/lfbuild/commands.h"
 
@@ -113,7 +114,7 @@ int RunMerge(int argc, char** argv) {
   bool json = false, quiet = false;
   flags.AllowPositional("PART", &inputs);
   flags.Add("-o,--out", &out, "output model file (.lfm), written atomically");
-  flags.Add("--threads", &threads, "worker threads for the merge's coding (0 = all cores)");
+  AddWorkerThreadsFlag(&flags, &threads, "the merge's coding");
   flags.Add("--json", &json, "print the build statistics as the one-process build does");
   flags.Add("--quiet", &quiet, "no progress output");
   flags.Require("--out");

@@ -22,12 +22,8 @@ int RunCompare(int argc, char** argv) {
   std::vector<std::string> files;
   flags.Add("--json", &json, "print one JSON object: psnr_db, ssim, mse, width, height, psnr_capped");
   flags.AllowPositional("A B", &files);
+  flags.RequirePositional(2, "two image files");
   if (int rc = flags.ParseOrExit(argc, argv); rc >= 0) return rc;
-  if (files.size() != 2) {
-    std::fprintf(stderr, "lftool compare: expected two image files, got %zu\n(run 'lftool compare --help' for usage)\n",
-                 files.size());
-    return 2;
-  }
   StatusOr<Image> a = ReadImage(files[0]);
   if (!a.ok()) {
     std::fprintf(stderr, "lftool compare: %s\n", a.status().ToString().c_str());

@@ -46,6 +46,7 @@
 #include "common/render/image_io.h"
 #include "common/render/metrics.h"
 #include "common/util/file.h"
+#include "common/util/flag_groups.h"
 #include "common/util/flags.h"
 #include "common/util/log.h"
 #include "server/lftool/commands.h"
@@ -345,15 +346,9 @@ Status ParseGrid(const GridText& g, EvalOptions* o) {
 }
 
 Status Sweep::FindTools() {
-  auto build = FindBinary(lfbuild, "lfbuild", {"lfbuild", "../lfbuild"});
-  if (!build.ok()) return build.status();
-  lfbuild = *build;
-  auto serve = FindBinary(lfserve, "lfserve", {"lfserve/lfserve", "lfserve", "../lfserve/lfserve"});
-  if (!serve.ok()) return serve.status();
-  lfserve = *serve;
-  auto load = FindBinary(lfload, "lfload", {"../client/lfload/lfload", "lfload", "../lfload/lfload"});
-  if (!load.ok()) return load.status();
-  lfload = *load;
+  LF_ASSIGN_OR_RETURN(lfbuild, FindProductBinary(lfbuild, "lfbuild"));
+  LF_ASSIGN_OR_RETURN(lfserve, FindProductBinary(lfserve, "lfserve"));
+  LF_ASSIGN_OR_RETURN(lfload, FindProductBinary(lfload, "lfload"));
   std::error_code ec;
   self = fs::read_symlink("/proc/self/exe", ec).string();
   if (ec) return Status::IOError("cannot find lftool itself (/proc/self/exe)");
@@ -640,7 +635,7 @@ int RunEval(int argc, char** argv) {
   EvalOptions& o = w.o;
   GridText g;
   bool tiny = false;
-  f.Add("--scene", &o.scene, "a built-in scene or a mesh file (lfbuild --list-scenes)");
+  AddSceneFlag(&f, &o.scene, "the models' scene and ground truth");
   f.Add("--out", &o.out, "output directory (created; eval.csv, eval.json, *.png, models/, renders/, logs/)");
   f.Add("--kinds", &g.kinds, "model kinds: 2sp, spp or 2sp,spp");
   f.Add("--levels", &g.levels, "levels to build (2SP --max-level; SPP --level unless --spp-levels)");
@@ -655,19 +650,18 @@ int RunEval(int argc, char** argv) {
   f.Add("--tmax", &g.tmaxs, "SPP depth correction --tmax values (pixels^2)");
   f.Add("--prefixes", &g.prefixes, "streaming prefixes to render, as last level held (default: every level)");
   f.Add("--views", &o.views, "standard viewpoints used (1..8)");
-  f.Add("--width", &o.width, "render width");
-  f.Add("--height", &o.height, "render height");
-  f.Add("--supersample", &o.supersample, "ground truth rays per pixel side");
-  f.Add("--threads", &o.threads, "threads for builds and renders (0 = all cores)");
+  AddImageSizeFlags(&f, &o.width, &o.height);
+  AddSupersampleFlag(&f, &o.supersample);
+  AddWorkerThreadsFlag(&f, &o.threads, "builds and renders");
   f.Add("--rays-per-pair", &o.rays_per_pair, "2SP build --rays-per-pair");
   f.Add("--spp-resolution", &o.spp_resolution, "SPP build --resolution");
   f.Add("--stream-clients", &o.stream_clients, "streams per model, one after another (times are their medians)");
   f.Add("--build-2sp-flags", &o.build_2sp_extra, "extra flags for lfbuild 2sp (space-separated)");
   f.Add("--build-spp-flags", &o.build_spp_extra, "extra flags for lfbuild spp (space-separated)");
   f.Add("--tiny", &tiny, "a tiny grid (levels 1,2, 64x64, 2 views, few rays) for tests; explicit flags still win");
-  f.Add("--lfbuild", &w.lfbuild, "lfbuild binary (default: next to lftool)");
-  f.Add("--lfserve", &w.lfserve, "lfserve binary (default: next to lftool, lfserve/lfserve)");
-  f.Add("--lfload", &w.lfload, "lfload binary (default: ../client/lfload/lfload from lftool)");
+  AddProductBinaryFlag(&f, "lfbuild", &w.lfbuild);
+  AddProductBinaryFlag(&f, "lfserve", &w.lfserve);
+  AddProductBinaryFlag(&f, "lfload", &w.lfload);
   f.Add("--plot-script", &w.plot_script, "the plotting script (python3)");
   f.Add("--no-plots", &w.no_plots, "write the CSV only");
   f.Add("--keep-renders", &w.keep, "keep every rendered image (default: only view 0 of each row)");

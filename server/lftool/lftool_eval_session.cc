@@ -30,6 +30,7 @@
 #include "common/render/image_io.h"
 #include "common/render/metrics.h"
 #include "common/util/file.h"
+#include "common/util/flag_groups.h"
 #include "common/util/flags.h"
 #include "common/util/progress.h"
 #include "server/lftool/commands.h"
@@ -304,28 +305,27 @@ int ParseOptions(int argc, char** argv, Options* out) {
           "one after the other (the JSON then maps each policy to its object).\n"
           "Bandwidth trace: lines 't_ms, mbit' (first at 0). Camera trace: lfview's --camera-trace.");
   f.Add("--model", &o.model, "the model file (.lfm) to stream");
-  f.Add("--scene", &o.scene, "the scene the model was built from (ground truth): built-in name or mesh");
+  AddSceneFlag(&f, &o.scene, "the model's scene, the ground truth");
   f.Add("--camera-trace", &o.camera_trace, "camera trace, JSON lines {t_ms, eye, target, up, fov_deg}");
   f.Add("--bandwidth-trace", &o.bandwidth_trace, "bandwidth trace, lines 't_ms, mbit'");
   f.Add("--out", &o.out, "output directory (created)");
   f.AddChoice("--policy", &o.policy, {"view", "breadth-first", "whole-file", "all"},
               "streaming policy of the viewer: view (the product), breadth-first, whole-file, or all three");
-  f.Add("--width", &o.width, "frame width, pixels");
-  f.Add("--height", &o.height, "frame height, pixels");
+  AddImageSizeFlags(&f, &o.width, &o.height);
   f.Add("--duration-ms", &o.duration_ms, "session length from connecting, ms");
   f.Add("--target-fps", &o.target_fps, "viewer frame rate");
   f.Add("--kernel", &o.kernel, "viewer kernel (default: lfview's)");
   f.Add("--compare-stride", &o.compare_stride, "compare every k-th logged frame");
   f.Add("--max-frames-compared", &o.max_frames_compared,
         "compare at most this many frames per policy, evenly spread (0: no limit)");
-  f.Add("--supersample", &o.supersample, "ground truth: S x S rays per pixel (as lftool truth)");
-  f.Add("--threads", &o.threads, "ground-truth threads (0: all cores)");
+  AddSupersampleFlag(&f, &o.supersample);
+  AddWorkerThreadsFlag(&f, &o.threads, "the ground truth");
   f.Add("--keep", &o.keep, "keep the viewer's frames (DIR/<policy>/frames/)");
   f.Add("--simulate-bandwidth", &o.simulate_bandwidth,
         "do not try network namespaces: pace through a user-space relay on loopback");
   f.Add("--viewer-args", &o.viewer_args, "extra lfview flags, space-separated (e.g. '--renderer cpu')");
-  f.Add("--lfserve", &o.lfserve_bin, "lfserve binary (default: next to lftool in the build tree)");
-  f.Add("--lfview", &o.lfview_bin, "lfview binary (default: next to lftool in the build tree)");
+  AddProductBinaryFlag(&f, "lfserve", &o.lfserve_bin);
+  AddProductBinaryFlag(&f, "lfview", &o.lfview_bin);
   f.Add("--plot-script", &o.plot_script, "the plotting script (python3 + matplotlib)");
   f.Add("--no-plots", &o.no_plots, "skip the plot");
   f.Add("--json", &o.json, "print the summary JSON on stdout");
@@ -368,10 +368,8 @@ StatusOr<Inputs> CheckInputs(const Options& o) {
   if (!fs::is_regular_file(o.model, ec)) return Status::NotFound("--model " + o.model + ": no such model file");
   LF_ASSIGN_OR_RETURN(BandwidthTrace trace, BandwidthTrace::Load(o.bandwidth_trace));
   LF_RETURN_IF_ERROR(CheckCameraTrace(o.camera_trace));
-  LF_ASSIGN_OR_RETURN(std::string lfserve,
-                      FindBinary(o.lfserve_bin, "lfserve", {"lfserve/lfserve", "../lfserve/lfserve", "lfserve"}));
-  LF_ASSIGN_OR_RETURN(std::string lfview, FindBinary(o.lfview_bin, "lfview",
-                                                     {"../client/lfview/lfview", "../../client/lfview/lfview", "lfview"}));
+  LF_ASSIGN_OR_RETURN(std::string lfserve, FindProductBinary(o.lfserve_bin, "lfserve"));
+  LF_ASSIGN_OR_RETURN(std::string lfview, FindProductBinary(o.lfview_bin, "lfview"));
   if (!o.no_plots && !fs::exists(o.plot_script))
     return Status::NotFound("--plot-script " + o.plot_script + ": no such file (or pass --no-plots)");
   return Inputs{std::move(trace), std::move(lfserve), std::move(lfview)};

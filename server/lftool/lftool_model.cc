@@ -195,11 +195,8 @@ int RunInfo(int argc, char** argv) {
   f.Add("--chunks", &chunks, "list every chunk of the chunk table");
   f.Add("--no-verify", &no_verify, "skip checking the chunk checksums");
   f.AllowPositional("FILE.lfm", &files);
+  f.RequirePositional(1, "one FILE.lfm");
   if (int rc = f.ParseOrExit(argc, argv); rc >= 0) return rc;
-  if (files.size() != 1) {
-    std::fprintf(stderr, "lftool model info: expected one FILE.lfm, got %zu\n", files.size());
-    return 2;
-  }
   auto r = ModelReader::Open(files[0]);
   if (!r.ok()) {
     std::fprintf(stderr, "lftool model info: %s\n", r.status().ToString().c_str());
@@ -223,11 +220,8 @@ int RunVerify(int argc, char** argv) {
   std::vector<std::string> files;
   f.Add("--json", &json, "print one JSON object");
   f.AllowPositional("FILE.lfm", &files);
+  f.RequirePositional(1, "one FILE.lfm");
   if (int rc = f.ParseOrExit(argc, argv); rc >= 0) return rc;
-  if (files.size() != 1) {
-    std::fprintf(stderr, "lftool model verify: expected one FILE.lfm, got %zu\n", files.size());
-    return 2;
-  }
   auto r = ModelReader::Open(files[0]);
   Status s = r.ok() ? VerifyAndDecodeAll(*r, /*payloads=*/true) : r.status();
   size_t n = r.ok() ? r->chunks().size() : 0;

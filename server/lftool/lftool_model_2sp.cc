@@ -11,6 +11,7 @@
 
 #include "common/model/two_sphere.h"
 #include "common/util/file.h"
+#include "common/util/flag_groups.h"
 #include "common/util/flags.h"
 #include "server/lftool/commands.h"
 #include "server/lftool/model_describe.h"
@@ -52,15 +53,12 @@ int RunModelRecode2sp(int argc, char** argv) {
   f.Add("-o,--out", &out, "output model file (.lfm)");
   f.Add("--coding", &coding, "chunk coding: 1 (plain), 2 (streams), 3 (context-coded streams) or 0 (per chunk coding 3 or 1, the smaller after zstd, as lfbuild)");
   f.Add("--zstd-level", &zstd_level, "zstd level of the chunks (1..22; a chunk is stored raw when zstd is not smaller)");
-  f.Add("--threads", &threads, "worker threads (0 = all cores; the bytes do not depend on it)");
+  AddWorkerThreadsFlag(&f, &threads, "the coding (the bytes do not depend on it)");
   f.Add("--json", &json, "print one JSON object with the sizes");
   f.AllowPositional("IN.lfm", &files);
+  f.RequirePositional(1, "one IN.lfm");
   f.Require("--out");
   if (int rc = f.ParseOrExit(argc, argv); rc >= 0) return rc;
-  if (files.size() != 1) {
-    std::fprintf(stderr, "lftool model recode: expected one IN.lfm, got %zu\n", files.size());
-    return 2;
-  }
   if (coding < 0 || coding > 3) {
     std::fprintf(stderr, "lftool model recode: --coding must be 0, 1, 2 or 3\n");
     return 2;

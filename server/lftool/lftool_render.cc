@@ -22,6 +22,7 @@
 #include "common/acquire/tracer.h"
 #include "common/codec/model_format.h"
 #include "common/render/image_io.h"
+#include "common/util/flag_groups.h"
 #include "common/util/flags.h"
 #include "server/lftool/commands.h"
 #include "server/lftool/render_hooks.h"
@@ -29,17 +30,13 @@
 namespace lf::tool {
 
 void AddRenderFlags(Flags* f, RenderRequest* r) {
-  f->Add("--scene", &r->scene, "ground truth: a built-in scene name or a mesh file (lfbuild --list-scenes)");
+  AddSceneFlag(f, &r->scene, "ground truth");
   f->Add("--model", &r->model, "a light-field model file (.lfm) to render");
   f->Add("-o,--out", &r->out, "output image, .png (sRGB 8-bit) or .exr (linear half)");
-  f->Add("--eye", &r->eye, "eye position X,Y,Z (unit-sphere coordinates)");
-  f->Add("--target,--look", &r->target, "point looked at X,Y,Z");
-  f->Add("--up", &r->up, "up vector X,Y,Z");
-  f->Add("--fov", &r->fov_deg, "vertical field of view, degrees");
-  f->Add("--width", &r->width, "image width, pixels");
-  f->Add("--height", &r->height, "image height, pixels");
-  f->Add("--threads", &r->threads, "worker threads (0 = all cores)");
-  f->Add("--supersample", &r->supersample, "ground truth: S x S rays per pixel");
+  AddCameraPoseFlags(f, &r->eye, &r->target, &r->up, &r->fov_deg);
+  AddImageSizeFlags(f, &r->width, &r->height);
+  AddWorkerThreadsFlag(f, &r->threads);
+  AddSupersampleFlag(f, &r->supersample);
   f->Add("--json", &r->json, "print one JSON object describing the render");
 }
 

@@ -23,6 +23,7 @@
 #include "common/geometry/sphere.h"
 #include "common/render/image.h"
 #include "common/render/image_io.h"
+#include "common/util/flag_groups.h"
 #include "common/util/flags.h"
 #include "common/util/subcommands.h"
 #include "server/lftool/commands.h"
@@ -200,13 +201,9 @@ int RunRaster(int argc, char** argv) {
   double fov = 50;
   std::string out;
   gl.AddTo(&f);
-  f.Add("--width", &width, "image width in pixels");
-  f.Add("--height", &height, "image height in pixels");
-  f.Add("--eye", &eye, "eye position X,Y,Z (the sphere has radius 1 at the origin)");
-  f.Add("--target", &target, "point looked at X,Y,Z");
-  f.Add("--up", &up, "up direction X,Y,Z");
-  f.Add("--fov", &fov, "vertical field of view in degrees, in (0, 180)");
-  f.Add("--threads", &threads, "threads (0 = all cores)");
+  AddImageSizeFlags(&f, &width, &height);
+  AddCameraPoseFlags(&f, &eye, &target, &up, &fov);
+  AddWorkerThreadsFlag(&f, &threads);
   f.Add("--out", &out, "output PNG file");
   f.Require("--out");
   if (int rc = f.ParseOrExit(argc, argv); rc >= 0) return rc;

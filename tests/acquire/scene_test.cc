@@ -12,6 +12,7 @@
 
 #include "common/acquire/scene.h"
 #include "common/util/file.h"
+#include "tests/util/temp_dir_test.h"
 
 namespace lf {
 namespace {
@@ -182,25 +183,19 @@ TEST(Texture, SampleWrapsAndInterpolates) {
   EXPECT_TRUE(std::isfinite(t.Sample(NAN, 0.5f).x));
 }
 
-class BadMeshTest : public ::testing::Test {
- protected:
-  void SetUp() override {
-    dir_ = fs::temp_directory_path() / ("lf_bad_mesh_" + std::to_string(::getpid()));
-    fs::create_directories(dir_);
-  }
-  void TearDown() override { fs::remove_all(dir_); }
-  std::string Write(const std::string& name, const std::string& text) {
-    std::string p = (dir_ / name).string();
-    std::ofstream(p, std::ios::binary) << text;
-    return p;
-  }
-  fs::path dir_;
-};
+using BadMeshTest = testing::TempDirTest;
 
-void ExpectError(const StatusOr<Scene>& s, Status::Code code, const std::string& path, const std::string& what) {
+// Refused with a message that names `path`.
+void ExpectRefused(const StatusOr<Scene>& s, const std::string& path) {
   ASSERT_FALSE(s.ok()) << path;
-  EXPECT_EQ(s.status().code(), code) << s.status().ToString();
   EXPECT_NE(s.status().message().find(path), std::string::npos) << s.status().ToString();
+}
+
+// Refused as `code`, naming `path` and saying `what`.
+void ExpectError(const StatusOr<Scene>& s, Status::Code code, const std::string& path, const std::string& what) {
+  ExpectRefused(s, path);
+  if (s.ok()) return;
+  EXPECT_EQ(s.status().code(), code) << s.status().ToString();
   EXPECT_NE(s.status().message().find(what), std::string::npos) << s.status().ToString();
 }
 
@@ -217,18 +212,14 @@ TEST_F(BadMeshTest, GarbageAndEmpty) {
   std::string p = Write("junk.ply", junk);
   ExpectError(LoadScene(p), Status::Code::kCorruption, p, "cannot read mesh");
   p = Write("empty.obj", "");
-  auto s = LoadScene(p);
-  ASSERT_FALSE(s.ok());
-  EXPECT_NE(s.status().message().find(p), std::string::npos) << s.status().ToString();
+  ExpectRefused(LoadScene(p), p);
   p = Write("unknown.xyzzy", "hello");
   ExpectError(LoadScene(p), Status::Code::kCorruption, p, "cannot read mesh");
 }
 
 TEST_F(BadMeshTest, NoTriangles) {
   std::string p = Write("points.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\np 1\np 2\n");
-  auto s = LoadScene(p);
-  ASSERT_FALSE(s.ok());
-  EXPECT_NE(s.status().message().find(p), std::string::npos) << s.status().ToString();
+  ExpectRefused(LoadScene(p), p);
   // Only degenerate faces.
   p = Write("degenerate.obj", "v 0 0 0\nv 1 0 0\nv 2 0 0\nf 1 2 3\nf 1 1 2\n");
   ExpectError(LoadScene(p), Status::Code::kInvalidArgument, p, "no triangles");
@@ -270,9 +261,7 @@ TEST_F(BadMeshTest, TruncatedAndOversizedPly) {
   ASSERT_TRUE(LoadScene(Write("good.ply", good)).ok());
   // Cut in the body: fewer vertices/faces than declared.
   std::string p = Write("cut.ply", good.substr(0, header.size() + 10));
-  auto s = LoadScene(p);
-  ASSERT_FALSE(s.ok());
-  EXPECT_NE(s.status().message().find(p), std::string::npos) << s.status().ToString();
+  ExpectRefused(LoadScene(p), p);
   // Header claims a billion vertices: refused (no giant allocation, no crash).
   std::string big = good;
   big.replace(big.find("vertex 3"), 8, "vertex 1000000000");
@@ -283,9 +272,7 @@ TEST_F(BadMeshTest, TruncatedAndOversizedPly) {
   ASSERT_TRUE(bin.ok());
   std::string b(bin->begin(), bin->end());
   p = Write("cut_binary.ply", b.substr(0, b.size() - 20));
-  s = LoadScene(p);
-  ASSERT_FALSE(s.ok());
-  EXPECT_NE(s.status().message().find(p), std::string::npos) << s.status().ToString();
+  ExpectRefused(LoadScene(p), p);
 }
 
 // Issue 14, finding 5: assimp-testmodels' invalid/OutOfMemory.off (309

@@ -23,6 +23,7 @@
 #include "protocol/framing.h"
 #include "protocol/validate.h"
 #include "tests/server/test_support.h"
+#include "tests/util/loopback.h"
 
 namespace lf::client {
 namespace {
@@ -37,15 +38,7 @@ class FakeServer {
  public:
   using Script = std::function<bool(FakeServer&, int fd, const proto::Subscribe&)>;
   explicit FakeServer(Script script) : script_(std::move(script)) {
-    fd_ = ::socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC, 0);
-    sockaddr_in a{};
-    a.sin_family = AF_INET;
-    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-    EXPECT_EQ(::bind(fd_, reinterpret_cast<sockaddr*>(&a), sizeof a), 0);
-    EXPECT_EQ(::listen(fd_, 64), 0);
-    socklen_t n = sizeof a;
-    ::getsockname(fd_, reinterpret_cast<sockaddr*>(&a), &n);
-    port_ = ntohs(a.sin_port);
+    fd_ = lf::testing::ListenOnLoopback(64, &port_);
     thread_ = std::thread([this] { Loop(); });
   }
   ~FakeServer() {

@@ -141,6 +141,16 @@ class StreamTest : public ::testing::Test {
     }
   }
 
+  // StreamAndCheck of `m` (its catalog name) with the default options; the
+  // client cuts each connection after `drop_after_chunks` (0: never).
+  void StreamAndCheck(const ServerProcess& s, const SyntheticModel& m, int min_connections,
+                      int drop_after_chunks = 0) {
+    EventLog log;
+    StreamOptions o = Options(s, m.name, &log);
+    o.debug_drop_after_chunks = drop_after_chunks;
+    StreamAndCheck(o, log, m, min_connections);
+  }
+
   static std::string* dir_;
   static SyntheticModel* spp_;
   static SyntheticModel* tsp_;
@@ -152,15 +162,13 @@ SyntheticModel* StreamTest::tsp_ = nullptr;
 TEST_F(StreamTest, SppLevelsInOrderAndByteIdentical) {
   auto server = StartServer();
   ASSERT_NE(server, nullptr);
-  EventLog log;
-  StreamAndCheck(Options(*server, "spp3", &log), log, *spp_, 1);
+  StreamAndCheck(*server, *spp_, 1);
 }
 
 TEST_F(StreamTest, TwoSphereLevelsInOrderAndByteIdentical) {
   auto server = StartServer();
   ASSERT_NE(server, nullptr);
-  EventLog log;
-  StreamAndCheck(Options(*server, "tsp4", &log), log, *tsp_, 1);
+  StreamAndCheck(*server, *tsp_, 1);
 }
 
 TEST_F(StreamTest, MaxLevelStopsEarly) {
@@ -182,23 +190,15 @@ TEST_F(StreamTest, ServerSideCutMidLevelResumes) {
   // the middle of level 1 (20 + 17 of 80).
   auto server = StartServer({"--debug-drop-after-chunks", "37"});
   ASSERT_NE(server, nullptr);
-  EventLog log;
-  StreamAndCheck(Options(*server, "spp3", &log), log, *spp_, 420 / 37);
-  EventLog log2;
-  StreamAndCheck(Options(*server, "tsp4", &log2), log2, *tsp_, 2);
+  StreamAndCheck(*server, *spp_, 420 / 37);
+  StreamAndCheck(*server, *tsp_, 2);
 }
 
 TEST_F(StreamTest, ClientSideCutMidLevelResumes) {
   auto server = StartServer();
   ASSERT_NE(server, nullptr);
-  EventLog log;
-  StreamOptions o = Options(*server, "spp3", &log);
-  o.debug_drop_after_chunks = 45;
-  StreamAndCheck(o, log, *spp_, 420 / 45);
-  EventLog log2;
-  StreamOptions o2 = Options(*server, "tsp4", &log2);
-  o2.debug_drop_after_chunks = 9;
-  StreamAndCheck(o2, log2, *tsp_, 40 / 9);
+  StreamAndCheck(*server, *spp_, 420 / 45, 45);
+  StreamAndCheck(*server, *tsp_, 40 / 9, 9);
 }
 
 TEST_F(StreamTest, ServerKilledAndRestartedResumes) {

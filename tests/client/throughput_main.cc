@@ -236,8 +236,7 @@ int main(int argc, char** argv) {
   std::string iperf3 = "/usr/bin/iperf3";
   lf::Flags f("client_throughput",
               "Streams a synthetic SPP model from lfserve over loopback, side by side with iperf3, and times it.");
-  f.Add("--levels", &levels, "SPP levels (20 * 4^l pencils each)");
-  f.Add("--chunk-bytes", &chunk_bytes, "bytes per pencil chunk (incompressible half, compressible half)");
+  lf::testing::AddSyntheticSppFlags(&f, &levels, &chunk_bytes);
   f.Add("--runs", &runs, "rounds (each: iperf3, store, full, raw TCP)");
   f.Add("--iperf3", &iperf3, "iperf3 binary (empty: skip iperf3)");
   std::string send_queue, low_water, threads = "2";

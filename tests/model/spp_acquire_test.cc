@@ -14,9 +14,7 @@
 namespace lf {
 namespace {
 
-using testing::MustBuild;
-using testing::MustLoad;
-using testing::Tiny;
+using namespace testing;  // the SPP test helpers (tests/model/spp_test_util.h)
 
 // Every decoded pencil of a K = 1 build is the one-ray-per-texel-centre render
 // (the images the builder produced before anti-aliasing existed): colour and
@@ -56,13 +54,8 @@ TEST(SppAcquire, OneSamplePerTexelIsTheTexelCentreRender) {
 TEST(SppAcquire, AntiAliasedBuildIsDeterministicAcrossThreadCounts) {
   SppBuildOptions o = Tiny(1, 20);
   o.texel_samples = 2;
-  o.threads = 1;
-  auto a = MustBuild("spheres", o);
-  o.threads = 3;
-  auto b = MustBuild("spheres", o);
+  auto a = testing::MustBuildSameAcrossThreads("spheres", o, 1, 3);
   EXPECT_EQ(a.report["texel_samples"], 2);
-  ASSERT_FALSE(a.file.empty());
-  EXPECT_EQ(a.file, b.file);
   o.texel_samples = 1;
   EXPECT_NE(MustBuild("spheres", o).file, a.file);
 }

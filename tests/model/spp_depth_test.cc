@@ -18,9 +18,7 @@ namespace lf {
 namespace {
 
 using model::SppModel;
-using testing::MustBuild;
-using testing::MustLoad;
-using testing::Tiny;
+using namespace testing;  // the SPP test helpers (tests/model/spp_test_util.h)
 
 // A 60x40 depth map: a tilted plane and a bump on a disc, a step edge, holes.
 struct DepthMap {
@@ -39,6 +37,54 @@ struct DepthMap {
       }
   }
 };
+
+// Flips one byte at every `stride`-th offset of `blob` from `first` on: each
+// damaged blob either still decodes, with values finite exactly on the
+// stencil `mask`, or is refused as Corruption. Returns how many were refused.
+template <class Decode>
+int CountRefusedByteFlips(const std::vector<uint8_t>& blob, size_t first, size_t stride,
+                          const std::vector<uint8_t>& mask, Decode decode) {
+  int refused = 0;
+  for (size_t at = first; at < blob.size(); at += stride) {
+    auto flip = blob;
+    flip[at] ^= 0x5a;
+    auto d = decode(flip);
+    if (!d.ok()) {
+      EXPECT_EQ(d.status().code(), Status::Code::kCorruption) << "byte " << at;
+      ++refused;
+      continue;
+    }
+    for (size_t k = 0; k < mask.size(); ++k) {
+      if (std::isfinite((*d)[k]) != (mask[k] != 0)) {
+        ADD_FAILURE() << "byte " << at << " flipped: texel " << k << " finite off the stencil or not on it";
+        return refused;
+      }
+    }
+  }
+  return refused;
+}
+
+// The bad-input checks of a bounded depth blob `b` (stencil `mask`), with
+// `decode` its decoder: every truncation is Corruption; the coded-byte count
+// (bytes 36..39) is the length past the 40-byte header, and one byte more is
+// refused naming both; byte flips from `flips_from` on (CountRefusedByteFlips)
+// are refused at least once. Returns the count.
+template <class Decode>
+uint32_t ExpectBoundedBlobChecks(const std::vector<uint8_t>& b, const std::vector<uint8_t>& mask, size_t flips_from,
+                                 Decode decode) {
+  for (size_t len = 0; len < b.size(); ++len) {
+    std::vector<uint8_t> cut(b.begin(), b.begin() + len);
+    EXPECT_EQ(decode(cut).status().code(), Status::Code::kCorruption) << len;
+  }
+  const uint32_t nbytes = b[36] | b[37] << 8 | b[38] << 16 | uint32_t{b[39]} << 24;
+  EXPECT_EQ(nbytes, b.size() - 40);
+  auto longer = b;
+  longer.push_back(0);
+  EXPECT_EQ(decode(longer).status().ToString(), "Corruption: bounded depth blob: " + std::to_string(nbytes + 1) +
+                                                    " coded bytes, the header says " + std::to_string(nbytes));
+  EXPECT_GT(CountRefusedByteFlips(b, flips_from, 1, mask, decode), 0);
+  return nbytes;
+}
 
 class BoundedDepthCoding : public ::testing::TestWithParam<int> {};
 INSTANTIATE_TEST_SUITE_P(Codings, BoundedDepthCoding, ::testing::Values(1, 2));
@@ -153,16 +199,8 @@ TEST(BoundedDepth, BadArgumentsAndCorruptBlobs) {
   auto range = b;
   range[35] = 0x40;
   has(range, "Corruption: bounded depth blob: range of");
-  for (size_t at = 44; at < b.size(); at += 7) {
-    auto flip = b;
-    flip[at] ^= 0x5a;
-    auto d = codec::DecodeDepth(flip, w, h, m.mask.data());
-    if (d.ok()) {  // the frame still decodes: the values stay finite exactly on the stencil
-      for (size_t k = 0; k < m.mask.size(); ++k) ASSERT_EQ(std::isfinite((*d)[k]), m.mask[k] != 0);
-    } else {
-      EXPECT_EQ(d.status().code(), Status::Code::kCorruption);
-    }
-  }
+  CountRefusedByteFlips(b, 44, 7, m.mask,
+                        [&](const std::vector<uint8_t>& x) { return codec::DecodeDepth(x, w, h, m.mask.data()); });
   // A stencil with fewer covered texels than the blob's symbols.
   std::vector<uint8_t> fewer = m.mask;
   for (size_t k = 0; k < fewer.size() / 2; ++k) fewer[k] = 0;
@@ -186,17 +224,10 @@ TEST(BoundedDepth, RangeCodedCorruptBlobs) {
     return codec::DecodeDepth(blob, w, h, m.mask.data()).status().ToString();
   };
   ASSERT_EQ(decode(b), "OK");
-  for (size_t len = 0; len < b.size(); ++len) {
-    std::vector<uint8_t> cut(b.begin(), b.begin() + len);
-    EXPECT_EQ(codec::DecodeDepth(cut, w, h, m.mask.data()).status().code(), Status::Code::kCorruption) << len;
-  }
-  const uint32_t nbytes = b[36] | b[37] << 8 | b[38] << 16 | uint32_t{b[39]} << 24;
-  EXPECT_EQ(nbytes, b.size() - 40);
-  auto longer = b;
-  longer.push_back(0);
-  EXPECT_EQ(decode(longer), "Corruption: bounded depth blob: " + std::to_string(nbytes + 1) +
-                                " coded bytes, the header says " + std::to_string(nbytes));
-  auto both = longer;  // the count agrees with the longer blob: the symbols end before its bytes
+  const uint32_t nbytes = ExpectBoundedBlobChecks(
+      b, m.mask, 40, [&](const std::vector<uint8_t>& x) { return codec::DecodeDepth(x, w, h, m.mask.data()); });
+  auto both = b;  // one byte more, and a count that agrees: the symbols end before its bytes
+  both.push_back(0);
   both[36] = static_cast<uint8_t>(nbytes + 1);
   both[37] = static_cast<uint8_t>((nbytes + 1) >> 8);
   EXPECT_NE(decode(both).find("Corruption: bounded depth blob: the coded symbols end"), std::string::npos)
@@ -206,19 +237,6 @@ TEST(BoundedDepth, RangeCodedCorruptBlobs) {
   huge[36] = static_cast<uint8_t>(huge.size() - 40);
   huge[37] = static_cast<uint8_t>((huge.size() - 40) >> 8);
   EXPECT_NE(decode(huge).find("coded bytes for"), std::string::npos) << decode(huge);
-  int corrupt = 0;
-  for (size_t at = 40; at < b.size(); ++at) {
-    auto flip = b;
-    flip[at] ^= 0x5a;
-    auto d = codec::DecodeDepth(flip, w, h, m.mask.data());
-    if (d.ok()) {
-      for (size_t k = 0; k < m.mask.size(); ++k) ASSERT_EQ(std::isfinite((*d)[k]), m.mask[k] != 0);
-    } else {
-      EXPECT_EQ(d.status().code(), Status::Code::kCorruption);
-      ++corrupt;
-    }
-  }
-  EXPECT_GT(corrupt, 0);
   std::vector<uint8_t> fewer = m.mask;
   for (size_t k = 0; k < fewer.size() / 2; ++k) fewer[k] = 0;
   EXPECT_EQ(codec::DecodeDepth(b, w, h, fewer.data()).status().code(), Status::Code::kCorruption);
@@ -282,30 +300,9 @@ TEST(BoundedDepth, WarpPredictedCoding) {
   // Another prediction decodes to other depths (the bound is not kept).
   auto other = codec::DecodeDepth(b, w, h, m.mask.data(), bad.data());
   EXPECT_TRUE(!other.ok() || *other != *codec::DecodeDepth(b, w, h, m.mask.data(), good.data()));
-  for (size_t len = 0; len < b.size(); ++len) {
-    std::vector<uint8_t> cut(b.begin(), b.begin() + len);
-    EXPECT_EQ(codec::DecodeDepth(cut, w, h, m.mask.data(), good.data()).status().code(), Status::Code::kCorruption)
-        << len;
-  }
-  const uint32_t nbytes = b[36] | b[37] << 8 | b[38] << 16 | uint32_t{b[39]} << 24;
-  EXPECT_EQ(nbytes, b.size() - 40);
-  auto longer = b;
-  longer.push_back(0);
-  EXPECT_EQ(decode(longer), "Corruption: bounded depth blob: " + std::to_string(nbytes + 1) +
-                                " coded bytes, the header says " + std::to_string(nbytes));
-  int corrupt = 0;
-  for (size_t at = 16; at < b.size(); ++at) {
-    auto flip = b;
-    flip[at] ^= 0x5a;
-    auto d = codec::DecodeDepth(flip, w, h, m.mask.data(), good.data());
-    if (d.ok()) {
-      for (size_t k = 0; k < m.mask.size(); ++k) ASSERT_EQ(std::isfinite((*d)[k]), m.mask[k] != 0);
-    } else {
-      EXPECT_EQ(d.status().code(), Status::Code::kCorruption);
-      ++corrupt;
-    }
-  }
-  EXPECT_GT(corrupt, 0);
+  ExpectBoundedBlobChecks(b, m.mask, 16, [&](const std::vector<uint8_t>& x) {
+    return codec::DecodeDepth(x, w, h, m.mask.data(), good.data());
+  });
 }
 
 // lfbuild spp --depth-max-error E: the stencil exact, every covered depth
@@ -352,12 +349,10 @@ TEST(SppDepth, BuildKeepsTheBoundAndTheStencil) {
   EXPECT_LE(worst, 2.0 + 0.01);
   EXPECT_GT(worst, 0.5);
   o.depth_max_error = 8.5;
-  EXPECT_EQ(BuildSpp(testing::SceneTracer("torus"), o).status().ToString(),
-            "InvalidArgument: --depth-max-error must be in 0..8 texels (0 = lossless)");
+  EXPECT_EQ(testing::BuildError("torus", o), "InvalidArgument: --depth-max-error must be in 0..8 texels (0 = lossless)");
   o.depth_max_error = 1;
   o.plane = model::SppPlane::kFit;
-  EXPECT_EQ(BuildSpp(testing::SceneTracer("torus"), o).status().ToString(),
-            "InvalidArgument: --depth-max-error needs --plane depth or multi");
+  EXPECT_EQ(testing::BuildError("torus", o), "InvalidArgument: --depth-max-error needs --plane depth or multi");
   model::SppChunkStats st;
   EXPECT_EQ(model::EncodeSppChunk(a.pencil(0), nullptr, true, true, 3, &st, 0, 0, 0, model::kSppDepthAuto)
                 .status()
@@ -372,11 +367,7 @@ TEST(SppDepth, BuildKeepsTheBoundAndTheStencil) {
 TEST(SppDepth, RateTargetChoosesTheBoundAndIsDeterministic) {
   auto o = Tiny(2, 40);
   o.target_psnr = 36;
-  o.threads = 1;
-  auto one = MustBuild("torus", o);
-  o.threads = 2;
-  auto two = MustBuild("torus", o);
-  EXPECT_EQ(one.file, two.file);
+  auto one = testing::MustBuildSameAcrossThreads("torus", o, 1, 2);
   EXPECT_EQ(one.report["depth_error_texels"].get<double>(), model::kSppDepthAuto);
   auto per = one.report["layers_per_depth_error"]["layers"].get<std::vector<uint64_t>>();
   ASSERT_EQ(per.size(), model::kSppDepthLadder.size());

@@ -17,9 +17,7 @@ namespace lf {
 namespace {
 
 using model::SppModel;
-using testing::MustBuild;
-using testing::MustLoad;
-using testing::Tiny;
+using namespace testing;  // the SPP test helpers (tests/model/spp_test_util.h)
 
 // A 40x30 disk with a colour gradient; outside black and masked off.
 struct Disk {
@@ -91,6 +89,12 @@ TEST(LossyImage, BadArguments) {
             "InvalidArgument: lossy image: size 16384x1 out of range (1..16383 per side)");
 }
 
+// `blob` with byte `at` set to `value`: a damaged header field.
+std::vector<uint8_t> WithByte(std::vector<uint8_t> blob, size_t at, int value) {
+  blob.at(at) = static_cast<uint8_t>(value);
+  return blob;
+}
+
 TEST(LossyImage, TruncatedAndCorruptedBlobs) {
   Disk d;
   auto blob = *codec::EncodeLossyImage(d.rgb.data(), d.mask.data(), d.w, d.h, 80);
@@ -104,18 +108,11 @@ TEST(LossyImage, TruncatedAndCorruptedBlobs) {
   // Cut inside the compressed data: the header parses, the frame does not decode.
   EXPECT_EQ(dec({blob.begin(), blob.end() - blob.size() / 3}),
             "Corruption: lossy image: WebP frame does not decode (truncated or corrupted)");
-  auto b = blob;
-  b[0] = 'L';
-  EXPECT_EQ(dec(b), "Corruption: lossy image: bad blob magic or type");
-  b = blob;
-  b[2] = 4;
-  EXPECT_EQ(dec(b), "Corruption: lossy image: 4 channels, expected 3");
-  b = blob;
-  b[3] = 0;
-  EXPECT_EQ(dec(b), "Corruption: lossy image: quality byte out of range");
-  b = blob;
-  b[4 + 8] ^= 0xff;  // "WEBP" fourcc
-  EXPECT_EQ(dec(b), "Corruption: lossy image: not a WebP frame (" + std::to_string(blob.size() - 4) + " bytes)");
+  EXPECT_EQ(dec(WithByte(blob, 0, 'L')), "Corruption: lossy image: bad blob magic or type");
+  EXPECT_EQ(dec(WithByte(blob, 2, 4)), "Corruption: lossy image: 4 channels, expected 3");
+  EXPECT_EQ(dec(WithByte(blob, 3, 0)), "Corruption: lossy image: quality byte out of range");
+  EXPECT_EQ(dec(WithByte(blob, 4 + 8, blob[4 + 8] ^ 0xff)),  // "WEBP" fourcc
+            "Corruption: lossy image: not a WebP frame (" + std::to_string(blob.size() - 4) + " bytes)");
   EXPECT_EQ(dec(blob, 40, 31), "Corruption: lossy image: WebP frame is 40x30, expected 40x31");
   EXPECT_EQ(dec(blob, 0, 30), "Corruption: lossy image: expected size out of range");
   // Oversized: trailing bytes after the RIFF size still decode the frame (RIFF
@@ -166,22 +163,15 @@ TEST(Av1Image, TruncatedOversizedAndCorruptedBlobs) {
   EXPECT_EQ(dec({blob.begin(), blob.end() - blob.size() / 3}),
             "Corruption: AV1 image: not an AV1 sequence, or truncated (" +
                 std::to_string(blob.size() - blob.size() / 3 - codec::kAv1BlobHeaderSize) + " bytes)");
-  auto b = blob;
-  b[2] = 4;
-  EXPECT_EQ(dec(b), "Corruption: AV1 image: 4 channels, expected 3");
-  b = blob;
-  b[3] = 64;
-  EXPECT_EQ(dec(b), "Corruption: AV1 image: cq byte out of range");
-  b = blob;
-  b[4] = 2;
-  EXPECT_EQ(dec(b), "Corruption: AV1 image: unknown flags 2");
-  b = blob;
-  b[4] = 1;  // says 4:2:0, the frame is 4:4:4
-  EXPECT_EQ(dec(b), "Corruption: AV1 image: decoded frame's size or format disagrees with the blob header");
+  EXPECT_EQ(dec(WithByte(blob, 2, 4)), "Corruption: AV1 image: 4 channels, expected 3");
+  EXPECT_EQ(dec(WithByte(blob, 3, 64)), "Corruption: AV1 image: cq byte out of range");
+  EXPECT_EQ(dec(WithByte(blob, 4, 2)), "Corruption: AV1 image: unknown flags 2");
+  EXPECT_EQ(dec(WithByte(blob, 4, 1)),  // says 4:2:0, the frame is 4:4:4
+            "Corruption: AV1 image: decoded frame's size or format disagrees with the blob header");
   EXPECT_EQ(dec(blob, 40, 31), "Corruption: AV1 image: frame is 40x30, expected 40x31");
   EXPECT_EQ(dec(blob, 0, 30), "Corruption: AV1 image: expected size out of range");
   // Oversized: bytes after the frame are refused or ignored, never a crash.
-  b = blob;
+  auto b = blob;
   b.insert(b.end(), 64, 0xa5);
   std::string over = dec(b);
   EXPECT_TRUE(over == "OK" || over.rfind("Corruption: AV1 image:", 0) == 0) << over;
@@ -298,12 +288,10 @@ TEST(SppLossy, NearLosslessBuildKeepsTheErrorBound) {
   EXPECT_LE(worst, 3);
   EXPECT_GE(worst, 1);
   o.quality = 50;
-  EXPECT_EQ(BuildSpp(testing::SceneTracer("torus"), o).status().ToString(),
-            "InvalidArgument: --quality and --max-error are exclusive");
+  EXPECT_EQ(testing::BuildError("torus", o), "InvalidArgument: --quality and --max-error are exclusive");
   o.quality = 0;
   o.max_error = 33;
-  EXPECT_EQ(BuildSpp(testing::SceneTracer("torus"), o).status().ToString(),
-            "InvalidArgument: --max-error must be in 0..32 (0 = lossless)");
+  EXPECT_EQ(testing::BuildError("torus", o), "InvalidArgument: --max-error must be in 0..32 (0 = lossless)");
 }
 
 Camera View(int i, int size = 64) { return StandardViewpoints(size, size)[i]; }
@@ -324,6 +312,16 @@ double MeanPsnr(const SppModel& m, const std::vector<Image>& truth) {
   return sum / 8;
 }
 
+// The torus at the 8 standard views: `coded` (a lossy build of `lossless`'s
+// options) renders at most 0.5 dB below `lossless` (mean PSNR); prints both.
+void ExpectWithinHalfDbOfLossless(const SppModel& lossless, const SppModel& coded, const std::string& build,
+                                  const std::string& coding) {
+  const std::vector<Image>& truth = TorusTruth();
+  double pa = MeanPsnr(lossless, truth), pb = MeanPsnr(coded, truth);
+  std::printf("%s: lossless %.2f dB, %s %.2f dB (mean of 8 views)\n", build.c_str(), pa, coding.c_str(), pb);
+  EXPECT_GT(pb, pa - 0.5) << "lossless " << pa << " " << coding << " " << pb;
+}
+
 TEST(SppLossy, BuildDecodesAndRendersCloseToLossless) {
   auto o = Tiny(2, 48);
   auto lossless = MustBuild("torus", o);
@@ -339,15 +337,11 @@ TEST(SppLossy, BuildDecodesAndRendersCloseToLossless) {
   EXPECT_EQ(a.params().quality(), 0u);
   ASSERT_EQ(a.pencil_count(), b.pencil_count());
   for (size_t i = 0; i < a.pencil_count(); ++i) ASSERT_EQ(a.pencil(i).layers[0].stencil, b.pencil(i).layers[0].stencil);
-  const std::vector<Image>& truth = TorusTruth();
-  double pa = MeanPsnr(a, truth), pb = MeanPsnr(b, truth);
-  std::printf("torus L2 48 texels: lossless %.2f dB, q90 %.2f dB (mean of 8 views)\n", pa, pb);
   // Measured (torus, level 2, 48 texels, 64x64 views): lossless 28.53 dB, q90 28.33 dB.
-  EXPECT_GT(pb, pa - 0.5) << "lossless " << pa << " lossy " << pb;
+  ExpectWithinHalfDbOfLossless(a, b, "torus L2 48 texels", "q90");
   // Bad quality is refused by the builder.
   o.quality = 101;
-  EXPECT_EQ(BuildSpp(testing::SceneTracer("torus"), o).status().ToString(),
-            "InvalidArgument: --quality must be in 0..100 (0 = lossless)");
+  EXPECT_EQ(testing::BuildError("torus", o), "InvalidArgument: --quality must be in 0..100 (0 = lossless)");
 }
 
 TEST(SppLossy, CorruptedLossyChunkNamesTheImage) {
@@ -440,18 +434,13 @@ TEST(SppLossy, RateTargetKeepsEveryImageAboveTheTarget) {
   // A progressive prefix decodes (children need only their received parents).
   SppModel prefix = MustLoad(tb.file, 50);
   EXPECT_EQ(prefix.pencil_count(), 50u);
-  const std::vector<Image>& truth = TorusTruth();
-  double pa = MeanPsnr(a, truth), pb = MeanPsnr(b, truth);
-  std::printf("torus L2 40 texels: lossless %.2f dB, target 36 dB %.2f dB (mean of 8 views)\n", pa, pb);
-  EXPECT_GT(pb, pa - 0.5) << "lossless " << pa << " target " << pb;
+  ExpectWithinHalfDbOfLossless(a, b, "torus L2 40 texels", "target 36 dB");
   // Bad targets are refused by the builder.
   o.target_psnr = 61;
-  EXPECT_EQ(BuildSpp(testing::SceneTracer("torus"), o).status().ToString(),
-            "InvalidArgument: --target-psnr must be in 20..60 dB (0 = off)");
+  EXPECT_EQ(testing::BuildError("torus", o), "InvalidArgument: --target-psnr must be in 20..60 dB (0 = off)");
   o.target_psnr = 38;
   o.max_error = 2;
-  EXPECT_EQ(BuildSpp(testing::SceneTracer("torus"), o).status().ToString(),
-            "InvalidArgument: --target-psnr excludes --quality and --max-error");
+  EXPECT_EQ(testing::BuildError("torus", o), "InvalidArgument: --target-psnr excludes --quality and --max-error");
   model::SppChunkStats st;
   EXPECT_EQ(model::EncodeSppChunk(a.pencil(0), nullptr, true, true, 3, &st, 0, 0, 19.5).status().ToString(),
             "InvalidArgument: pencil " + std::to_string(a.pencil(0).id.id()) +

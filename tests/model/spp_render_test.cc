@@ -15,9 +15,7 @@ namespace lf {
 namespace {
 
 using model::SppModel;
-using testing::MustBuild;
-using testing::MustLoad;
-using testing::Tiny;
+using namespace testing;  // the SPP test helpers (tests/model/spp_test_util.h)
 
 const SppModel& TorusL2() {
   static SppModel m = MustLoad(MustBuild("torus", Tiny(2, 48)).file);

@@ -44,6 +44,24 @@ inline SppBuildResult MustBuild(const std::string& scene, const SppBuildOptions&
   return r.ok() ? std::move(r).value() : SppBuildResult{};
 }
 
+// The builder's error for `o` ("" for a build that succeeds).
+inline std::string BuildError(const std::string& scene, const SppBuildOptions& o) {
+  auto r = BuildSpp(SceneTracer(scene), o);
+  return r.ok() ? std::string() : r.status().ToString();
+}
+
+// Builds `o` with `threads_a` and with `threads_b` worker threads, expects the
+// same bytes, and returns the first build.
+inline SppBuildResult MustBuildSameAcrossThreads(const std::string& scene, SppBuildOptions o, int threads_a,
+                                                  int threads_b) {
+  o.threads = threads_a;
+  SppBuildResult a = MustBuild(scene, o);
+  o.threads = threads_b;
+  EXPECT_FALSE(a.file.empty());
+  EXPECT_EQ(a.file, MustBuild(scene, o).file) << threads_a << " and " << threads_b << " threads";
+  return a;
+}
+
 inline model::SppModel MustLoad(const std::vector<uint8_t>& file, size_t max_chunks = SIZE_MAX) {
   auto r = codec::ModelReader::FromBytes(file, "test.lfm");
   EXPECT_TRUE(r.ok()) << r.status().ToString();

@@ -13,22 +13,14 @@
 #include "common/render/image.h"
 #include "common/render/image_io.h"
 #include "common/util/file.h"
+#include "tests/util/temp_dir_test.h"
 
 namespace lf {
 namespace {
 
 namespace fs = std::filesystem;
 
-class ImageIoTest : public ::testing::Test {
- protected:
-  void SetUp() override {
-    dir_ = fs::temp_directory_path() / ("lf_image_io_test_" + std::to_string(::getpid()));
-    fs::create_directories(dir_);
-  }
-  void TearDown() override { fs::remove_all(dir_); }
-  std::string Path(const std::string& name) const { return (dir_ / name).string(); }
-  fs::path dir_;
-};
+using ImageIoTest = testing::TempDirTest;
 
 Image Gradient(int w, int h) {
   Image img(w, h);

@@ -35,6 +35,19 @@ class ProcessTest : public testing::LfserveTest {
   void Start(std::vector<std::string> extra = {}) { StartServing(*dir_, extra); }
   // The next Error: "CODE: text" (+ " [fatal]").
   static std::string ExpectError(Connection& c) { return NextError(c, kWaitMs); }
+  // Sends a CatalogRequest on `c`; the Catalog of the reply (empty, and the
+  // test failed, when the reply is not one).
+  static proto::Catalog RequestCatalog(Connection& c) {
+    proto::ClientMessage m;
+    m.mutable_catalog_request();
+    EXPECT_TRUE(c.Send(m).ok());
+    auto r = c.Receive(kWaitMs);
+    if (!(r.ok() && r->has_value() && (*r)->has_catalog())) {
+      ADD_FAILURE() << "no Catalog in reply to a CatalogRequest";
+      return {};
+    }
+    return (*r)->catalog();
+  }
   // After a fatal error the server closes: the next receive reports it.
   void ExpectClosed(Connection& c) {
     auto m = c.Receive(kWaitMs);
@@ -199,13 +212,9 @@ TEST_F(ProcessTest, UnknownModelAndCatalog) {
   ASSERT_TRUE(c->Send(m).ok());
   EXPECT_EQ(ExpectError(*c), "ERROR_UNKNOWN_MODEL: unknown model '../../etc/passwd'");
   // Not fatal: the session goes on.
-  proto::ClientMessage cat;
-  cat.mutable_catalog_request();
-  ASSERT_TRUE(c->Send(cat).ok());
-  auto r = c->Receive(kWaitMs);
-  ASSERT_TRUE(r.ok() && r->has_value() && (*r)->has_catalog());
-  ASSERT_EQ((*r)->catalog().models_size(), 1);
-  const proto::CatalogEntry& e = (*r)->catalog().models(0);
+  const proto::Catalog cat = RequestCatalog(*c);
+  ASSERT_EQ(cat.models_size(), 1);
+  const proto::CatalogEntry& e = cat.models(0);
   EXPECT_EQ(e.name(), "spp");
   EXPECT_EQ(e.kind(), proto::MODEL_KIND_SPHERE_PLANE);
   EXPECT_EQ(e.chunk_count(), 420u);
@@ -467,14 +476,10 @@ TEST_F(ProcessTest, ReloadOnSighupKeepsSessionsAndSkipsDamagedFiles) {
   ASSERT_TRUE(server_->WaitForLog("catalog_loaded dir=" + dir + " models=3 skipped=1", kWaitMs)) << server_->Log();
   EXPECT_NE(server_->Log().find("model_skipped file=" + dir + "/broken.lfm"), std::string::npos) << server_->Log();
   // The session opened before the reload still works and sees the new catalog.
-  proto::ClientMessage cat;
-  cat.mutable_catalog_request();
-  ASSERT_TRUE(c->Send(cat).ok());
-  auto r = c->Receive(kWaitMs);
-  ASSERT_TRUE(r.ok() && r->has_value() && (*r)->has_catalog());
-  ASSERT_EQ((*r)->catalog().models_size(), 3);
-  EXPECT_EQ((*r)->catalog().models(0).name(), "first");
-  EXPECT_EQ((*r)->catalog().models(1).name(), "second");
+  const proto::Catalog cat = RequestCatalog(*c);
+  ASSERT_EQ(cat.models_size(), 3);
+  EXPECT_EQ(cat.models(0).name(), "first");
+  EXPECT_EQ(cat.models(1).name(), "second");
   // The larger model is refused on this connection (non-fatal), served on a new one.
   proto::ClientMessage sub;
   sub.mutable_subscribe()->set_stream_id(4);

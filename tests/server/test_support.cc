@@ -80,6 +80,11 @@ SyntheticModel Finish(codec::ModelWriter& w, codec::ModelKind kind, const std::s
 
 }  // namespace
 
+void AddSyntheticSppFlags(Flags* f, int* levels, int64_t* chunk_bytes) {
+  f->Add("--levels", levels, "SPP levels of the synthetic model (20 * 4^l pencils each)");
+  f->Add("--chunk-bytes", chunk_bytes, "bytes per pencil chunk (incompressible half, compressible half)");
+}
+
 std::string MakeTempDir(const std::string& prefix) {
   const char* t = std::getenv("TMPDIR");
   std::string tmpl = std::string(t && *t ? t : "/tmp") + "/" + prefix + "XXXXXX";

@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "common/codec/model_file.h"
+#include "common/util/flags.h"
 #include "common/util/status.h"
 #include "protocol/lfproto.pb.h"
 
@@ -32,6 +33,10 @@ std::string MakeTempDir(const std::string& prefix);
 // them compressible.
 SyntheticModel WriteSppModel(const std::string& dir, const std::string& name, int levels, size_t bytes_per_chunk,
                              uint32_t seed = 1);
+// --levels and --chunk-bytes of the benchmarks that stream a WriteSppModel:
+// its levels and bytes per chunk.
+void AddSyntheticSppFlags(Flags* f, int* levels, int64_t* chunk_bytes);
+
 // 2SP: chunks_per_level[l] chunks per level, each an even share of the 3,600
 // top-level pairs: key = (first_pair << 32) | last_pair. codebook_bytes > 0:
 // the header holds a block codebook of about that many bytes (its last field,

@@ -120,20 +120,20 @@ double StreamSeconds(uint16_t port, const std::string& model) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  int64_t flooders = 4, rounds = 5, levels = 5, chunk_bytes = 8192, interval_ms = -1, max_messages = -1;
+  int levels = 5;
+  int64_t flooders = 4, rounds = 5, chunk_bytes = 8192, interval_ms = -1, max_messages = -1;
   lf::Flags flags("lfserve_view_flood",
                   "A bystander's stream time alone and while other clients flood lfserve with ViewUpdates.");
   flags.Add("--flooders", &flooders, "clients sending ViewUpdates as fast as they can");
   flags.Add("--rounds", &rounds, "alone/flooded pairs");
-  flags.Add("--levels", &levels, "SPP levels of the synthetic model");
-  flags.Add("--chunk-bytes", &chunk_bytes, "bytes per chunk (half of them compress well)");
+  lf::testing::AddSyntheticSppFlags(&flags, &levels, &chunk_bytes);
   flags.Add("--view-update-interval-ms", &interval_ms,
             "passed to lfserve (0: every update takes effect, no coalescing; -1: lfserve's default)");
   flags.Add("--max-client-messages-per-second", &max_messages, "passed to lfserve (0: no limit; -1: lfserve's default)");
   if (int rc = flags.ParseOrExit(argc, argv); rc >= 0) return rc;
   const std::string dir = lf::testing::MakeTempDir("lfserve-flood-");
   lf::testing::SyntheticModel m =
-      lf::testing::WriteSppModel(dir, "spp", static_cast<int>(levels), static_cast<size_t>(chunk_bytes));
+      lf::testing::WriteSppModel(dir, "spp", levels, static_cast<size_t>(chunk_bytes));
   std::vector<std::string> args = {"--models", dir, "--log-level", "warn"};
   if (interval_ms >= 0) {
     args.push_back("--view-update-interval-ms");

@@ -21,6 +21,7 @@
 #include "protocol/framing.h"
 #include "protocol/lfproto.pb.h"
 #include "tests/tools/tool_process.h"
+#include "tests/util/loopback.h"
 
 namespace lf::load {
 namespace {
@@ -281,6 +282,15 @@ TEST(ModelMix, Parses) {
 
 // ---- Against a real lfserve ---------------------------------------------------
 
+// The JSON report of a run that must fail (exit 1) with `errors` streams in
+// error.
+nlohmann::json FailedRunReport(const lf::testing::RunResult& r, int errors) {
+  EXPECT_EQ(r.exit_code, 1) << r.err;
+  auto j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["errors"], errors) << r.out;
+  return j;
+}
+
 class LfloadServer : public ::testing::Test {
  protected:
   void SetUp() override {
@@ -392,9 +402,7 @@ TEST_F(LfloadServer, UnknownModelIsAClearError) {
   EXPECT_NE(r.err.find("catalog: small"), std::string::npos) << r.err;
   // Without the preflight every stream fails with the server's error.
   auto q = Load({"--model", "nope", "--clients", "2", "--no-preflight", "--json"});
-  EXPECT_EQ(q.exit_code, 1);
-  auto j = nlohmann::json::parse(q.out);
-  EXPECT_EQ(j["errors"], 2);
+  auto j = FailedRunReport(q, 2);
   EXPECT_EQ(j["completed"], 0);
   EXPECT_NE(q.out.find("ERROR_UNKNOWN_MODEL"), std::string::npos) << q.out;
 }
@@ -489,10 +497,7 @@ TEST_F(LfloadServer, ReconnectsAndResumesWithoutDuplicates) {
   auto q = lf::testing::RunProgram({LFLOAD_BIN, "--connect", dropping.address(), "--model", "small", "--clients", "2",
                                     "--reconnect-attempts", "0", "--json"},
                                    dir_);
-  EXPECT_EQ(q.exit_code, 1);
-  auto k = nlohmann::json::parse(q.out);
-  EXPECT_EQ(k["errors"], 2);
-  EXPECT_EQ(k["reconnects"], 0);
+  EXPECT_EQ(FailedRunReport(q, 2)["reconnects"], 0);
   EXPECT_NE(q.out.find("server closed the connection after 3 of 12 chunks"), std::string::npos) << q.out;
 }
 
@@ -533,9 +538,7 @@ TEST(LfloadBadInput, UnreachableServer) {
   auto q = lf::testing::RunProgram({LFLOAD_BIN, "--connect", "127.0.0.1:1", "--model", "m", "--no-preflight",
                                     "--clients", "3", "--json"},
                                    dir);
-  EXPECT_EQ(q.exit_code, 1);
-  auto j = nlohmann::json::parse(q.out);
-  EXPECT_EQ(j["errors"], 3);
+  FailedRunReport(q, 3);
   EXPECT_NE(q.err.find("3 of 3 streams did not complete"), std::string::npos) << q.err;
 }
 
@@ -544,15 +547,7 @@ TEST(LfloadBadInput, UnreachableServer) {
 class SilentServer {
  public:
   explicit SilentServer(std::string reply) : reply_(std::move(reply)) {
-    fd_ = ::socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC, 0);
-    sockaddr_in a{};
-    a.sin_family = AF_INET;
-    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-    EXPECT_EQ(::bind(fd_, reinterpret_cast<sockaddr*>(&a), sizeof a), 0);
-    EXPECT_EQ(::listen(fd_, 16), 0);
-    socklen_t n = sizeof a;
-    ::getsockname(fd_, reinterpret_cast<sockaddr*>(&a), &n);
-    port_ = ntohs(a.sin_port);
+    fd_ = lf::testing::ListenOnLoopback(16, &port_);
     thread_ = std::thread([this] {
       for (;;) {
         int c = ::accept4(fd_, nullptr, nullptr, SOCK_CLOEXEC);

@@ -54,6 +54,12 @@ double Psnr(const std::string& a, const std::string& b) {
   return c.ok() ? c->psnr_db : 0;
 }
 
+// The last frame file of a run (frame_NNNNNN.<ext>, log lines = frames).
+std::string LastFrame(const std::string& dir, size_t frames, const std::string& ext) {
+  std::string n = std::to_string(frames - 1);
+  return dir + "/frame_" + std::string(6 - n.size(), '0') + n + "." + ext;
+}
+
 class LfviewTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
@@ -110,6 +116,35 @@ class LfviewTest : public ::testing::Test {
     ASSERT_EQ(r.rc, 0) << what << r.out;
     *log = ReadLog(out + ".jsonl");
     ASSERT_FALSE(log->empty()) << out << ".jsonl has no frames";
+  }
+
+  // The final frame of model tp with `flags` and `kernel` at width x height,
+  // drawn by the GPU through EGL (--renderer gl: no EGL is a failure, not a
+  // skip) into Dir("g" + tag + "_" + kernel) and by the CPU renderer into
+  // Dir("c" + ...): both complete at the same level, the GPU's through
+  // "gpu-triangles" with that kernel.
+  struct GpuAndCpu {
+    nlohmann::json gpu, cpu;       // the logs' last lines
+    std::string gpu_exr, cpu_exr;  // the last frames
+  };
+  static void DrawOnGpuAndCpu(const std::string& tag, const std::string& flags, const std::string& kernel, int width,
+                              int height, GpuAndCpu* out) {
+    std::string gl = Dir("g" + tag + "_" + kernel), cpu = Dir("c" + tag + "_" + kernel);
+    std::string common = "--headless --model tp " + flags + "--kernel " + kernel +
+                         " --frames 1 --until-complete --depth 9 --width " + std::to_string(width) + " --height " +
+                         std::to_string(height) + " --save-every 1000 --exr";
+    std::vector<nlohmann::json> la, lb;
+    ASSERT_NO_FATAL_FAILURE(ViewInto(common + " --renderer gl", gl, &la, "EGL must work here (Mesa surfaceless): "));
+    ASSERT_NO_FATAL_FAILURE(ViewInto(common + " --renderer cpu", cpu, &lb));
+    out->gpu = la.back();
+    out->cpu = lb.back();
+    EXPECT_EQ(out->gpu["path"], "gpu-triangles") << kernel;
+    EXPECT_EQ(out->gpu["kernel"], kernel);
+    EXPECT_TRUE(out->gpu["complete"].get<bool>()) << kernel;
+    EXPECT_TRUE(out->cpu["complete"].get<bool>()) << kernel;
+    EXPECT_EQ(out->gpu["level"], out->cpu["level"]) << kernel;
+    out->gpu_exr = LastFrame(gl, la.size(), "exr");
+    out->cpu_exr = LastFrame(cpu, lb.size(), "exr");
   }
 
   static fs::path dir_;
@@ -171,12 +206,6 @@ TEST_F(LfviewTest, ExrAndCpuFallbackAgreeWithGl) {
   }
 }
 
-// The last frame file of a run (frame_NNNNNN.<ext>, log lines = frames).
-std::string LastFrame(const std::string& dir, size_t frames, const std::string& ext) {
-  std::string n = std::to_string(frames - 1);
-  return dir + "/frame_" + std::string(6 - n.size(), '0') + n + "." + ext;
-}
-
 TEST_F(LfviewTest, DecodeWorkerGivesTheSynchronousFinalFrame) {
   // The stream decoded on the view's worker (the default) and on the render
   // thread (--sync-decode): the last, fully streamed frame is the same image,
@@ -210,24 +239,14 @@ TEST_F(LfviewTest, SppKernelsDrawnByTheGpuMatchTheCpuRenderer) {
   // renderer's frame; linear-large must differ from constant (the kernel runs).
   std::map<std::string, std::string> gpu_frames;
   for (const char* kernel : {"constant", "linear-small", "linear-large"}) {
-    std::string gl = Dir(std::string("gk_") + kernel), cpu = Dir(std::string("ck_") + kernel);
-    std::string common = std::string("--headless --model tp --kernel ") + kernel +
-                         " --frames 1 --until-complete --depth 9 --width 240 --height 180 --save-every 1000 --exr";
-    std::vector<nlohmann::json> la, lb;
-    ASSERT_NO_FATAL_FAILURE(ViewInto(common + " --renderer gl", gl, &la, "EGL must work here (Mesa surfaceless): "));
-    ASSERT_NO_FATAL_FAILURE(ViewInto(common + " --renderer cpu", cpu, &lb));
-    EXPECT_EQ(la.back()["renderer"], "gl-egl") << kernel;
-    EXPECT_EQ(la.back()["path"], "gpu-triangles") << kernel;
-    EXPECT_EQ(la.back()["kernel"], kernel);
-    EXPECT_TRUE(la.back()["complete"].get<bool>());
-    EXPECT_EQ(lb.back()["path"], "cpu") << kernel;
-    EXPECT_TRUE(lb.back()["complete"].get<bool>());
-    EXPECT_EQ(la.back()["level"], lb.back()["level"]);
-    gpu_frames[kernel] = LastFrame(gl, la.size(), "exr");
+    GpuAndCpu f;
+    ASSERT_NO_FATAL_FAILURE(DrawOnGpuAndCpu("k", "", kernel, 240, 180, &f));
+    EXPECT_EQ(f.gpu["renderer"], "gl-egl") << kernel;
+    EXPECT_EQ(f.cpu["path"], "cpu") << kernel;
+    gpu_frames[kernel] = f.gpu_exr;
     // Measured 66-68 dB (llvmpipe): float vs double and GL's 8-bit filter
     // weights; a missing border or non-premultiplied upload costs far more.
-    double p = Psnr(gpu_frames[kernel], LastFrame(cpu, lb.size(), "exr"));
-    EXPECT_GE(p, 45.0) << kernel;
+    EXPECT_GE(Psnr(f.gpu_exr, f.cpu_exr), 45.0) << kernel;
   }
   // The linear kernels change the image (measured against constant at level
   // 2: linear-small 37.6 dB, linear-large 35.1 dB); a GPU path that ignored
@@ -245,20 +264,12 @@ TEST_F(LfviewTest, SppDepthCorrectionDrawnByTheGpuMatchesTheCpuRenderer) {
   // frame without depth correction (the march runs).
   std::map<std::string, std::string> gpu_frames;
   for (const char* kernel : {"constant", "linear-small", "linear-large"}) {
-    std::string gl = Dir(std::string("gdc_") + kernel), cpu = Dir(std::string("cdc_") + kernel);
-    std::string common = std::string("--headless --model tp --depth-correction --kernel ") + kernel +
-                         " --frames 1 --until-complete --depth 9 --width 640 --height 480 --save-every 1000 --exr";
-    std::vector<nlohmann::json> la, lb;
-    ASSERT_NO_FATAL_FAILURE(ViewInto(common + " --renderer gl", gl, &la, "EGL must work here (Mesa surfaceless): "));
-    ASSERT_NO_FATAL_FAILURE(ViewInto(common + " --renderer cpu", cpu, &lb));
-    EXPECT_EQ(la.back()["path"], "gpu-triangles") << kernel;
-    EXPECT_TRUE(la.back()["depth_correct"].get<bool>()) << kernel;
-    EXPECT_TRUE(lb.back()["depth_correct"].get<bool>()) << kernel;
-    EXPECT_EQ(la.back()["kernel"], kernel);
-    EXPECT_TRUE(la.back()["complete"].get<bool>());
-    EXPECT_EQ(la.back()["level"], lb.back()["level"]);
-    gpu_frames[kernel] = LastFrame(gl, la.size(), "exr");
-    double p = Psnr(gpu_frames[kernel], LastFrame(cpu, lb.size(), "exr"));
+    GpuAndCpu f;
+    ASSERT_NO_FATAL_FAILURE(DrawOnGpuAndCpu("dc", "--depth-correction ", kernel, 640, 480, &f));
+    EXPECT_TRUE(f.gpu["depth_correct"].get<bool>()) << kernel;
+    EXPECT_TRUE(f.cpu["depth_correct"].get<bool>()) << kernel;
+    gpu_frames[kernel] = f.gpu_exr;
+    double p = Psnr(f.gpu_exr, f.cpu_exr);
     std::printf("GPU vs CPU, depth correction, %s: %.2f dB\n", kernel, p);
     EXPECT_GE(p, 40.0) << kernel;
   }

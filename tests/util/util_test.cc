@@ -137,6 +137,34 @@ TEST(Flags, ParsesTypesAndReportsErrors) {
   EXPECT_NE(g.Parse(2, const_cast<char**>(bad4)).message().find("missing value"), std::string::npos);
 }
 
+TEST(Flags, IntegerRangesAndPositionalCount) {
+  int i = 0;
+  int64_t l = 0;
+  uint64_t u = 0;
+  std::vector<std::string> files;
+  Flags f("t", "test");
+  f.Add("--i", &i, "i");
+  f.Add("--l", &l, "l");
+  f.Add("--u", &u, "u");
+  f.AllowPositional("FILE", &files);
+  f.RequirePositional(1, "one FILE");
+  const char* good[] = {"t", "--i", "-7", "--l", "-5000000000", "--u", "5000000000", "a"};
+  ASSERT_TRUE(f.Parse(8, const_cast<char**>(good)).ok());
+  EXPECT_EQ(i, -7);
+  EXPECT_EQ(l, -5000000000LL);
+  EXPECT_EQ(u, 5000000000ULL);
+  const char* over[] = {"t", "--i", "3000000000", "a"};
+  EXPECT_EQ(f.Parse(4, const_cast<char**>(over)).message(), "--i: expected an integer, got '3000000000'");
+  const char* neg[] = {"t", "--u", "-1", "a"};
+  EXPECT_EQ(f.Parse(4, const_cast<char**>(neg)).message(), "--u: expected a non-negative integer, got '-1'");
+  files.clear();
+  const char* two[] = {"t", "a", "b"};
+  EXPECT_EQ(f.Parse(3, const_cast<char**>(two)).message(), "expected one FILE, got 2");
+  files.clear();
+  const char* none[] = {"t"};
+  EXPECT_EQ(f.Parse(1, const_cast<char**>(none)).message(), "expected one FILE, got 0");
+}
+
 TEST(Flags, VersionIsAnsweredBeforeRequiredFlagsAreChecked) {
   std::string out;
   Flags f("lfbuild 2sp", "test");

@@ -15,6 +15,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <mutex>
 #include <sstream>
 #include <thread>
@@ -177,6 +178,24 @@ StatusOr<std::string> FindBinary(const std::string& given, const std::string& fl
   }
   return Status::NotFound(flag_name + " not found (looked at " + Join(tried, ", ") + "); pass --" + flag_name +
                           " PATH");
+}
+
+void AddProductBinaryFlag(Flags* f, const std::string& name, std::string* path) {
+  f->Add("--" + name, path, name + " binary (default: next to lftool in the build tree)");
+}
+
+StatusOr<std::string> FindProductBinary(const std::string& given, const std::string& name) {
+  // Relative to lftool's directory: the build tree (build/server/lftool), then
+  // one directory for every binary (an install).
+  static const std::map<std::string, std::vector<std::string>> kRelative = {
+      {"lfbuild", {"lfbuild", "../lfbuild"}},
+      {"lfserve", {"lfserve/lfserve", "lfserve", "../lfserve/lfserve"}},
+      {"lfview", {"../client/lfview/lfview", "lfview", "../../client/lfview/lfview"}},
+      {"lfload", {"../client/lfload/lfload", "lfload", "../lfload/lfload"}},
+  };
+  auto it = kRelative.find(name);
+  if (it == kRelative.end()) return Status::Internal("not a product binary: " + name);
+  return FindBinary(given, name, it->second);
 }
 
 std::string EvalPlotScript(const std::string& name) {

@@ -10,6 +10,7 @@
 #include <string>
 #include <vector>
 
+#include "common/util/flags.h"
 #include "common/util/status.h"
 
 namespace lf::tool {
@@ -54,6 +55,11 @@ bool IsExecutable(const std::string& path);
 // for r in `relative`; NotFound naming every place looked at.
 StatusOr<std::string> FindBinary(const std::string& given, const std::string& flag_name,
                                  const std::vector<std::string>& relative);
+// One of the product's binaries (lfbuild, lfserve, lfview, lfload) for a
+// command that runs it: --NAME PATH if given, else where the build tree or an
+// install puts it relative to lftool (FindBinary).
+void AddProductBinaryFlag(Flags* f, const std::string& name, std::string* path);
+StatusOr<std::string> FindProductBinary(const std::string& given, const std::string& name);
 // tools/eval/plots/<name> of the source tree this lftool was built from.
 std::string EvalPlotScript(const std::string& name);
 // The first of `candidates` that is executable, or "".

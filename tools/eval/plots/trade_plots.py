@@ -97,19 +97,15 @@ def main():
     title = f" ({a.title})" if a.title else ""
     out = lambda name: os.path.join(a.out, a.prefix + name)  # noqa: E731
 
-    fig, ax = plt.subplots(figsize=(8.8, 4.4))
-    scatter_by_kind(ax, full, "bytes", "model bytes")
-    ax.set_title("PSNR against bytes" + title)
-    fig.tight_layout()
-    fig.savefig(out("psnr_vs_bytes.png"), dpi=110)
-    plt.close(fig)
-
-    fig, ax = plt.subplots(figsize=(8.8, 4.4))
-    scatter_by_kind(ax, full, "render_ms", "render time per frame (ms)")
-    ax.set_title("PSNR against render time" + title)
-    fig.tight_layout()
-    fig.savefig(out("psnr_vs_render_ms.png"), dpi=110)
-    plt.close(fig)
+    # PSNR against one cost, a scatter per kind and kernel with its Pareto front.
+    for key, xlabel, what in (("bytes", "model bytes", "bytes"),
+                              ("render_ms", "render time per frame (ms)", "render time")):
+        fig, ax = plt.subplots(figsize=(8.8, 4.4))
+        scatter_by_kind(ax, full, key, xlabel)
+        ax.set_title(f"PSNR against {what}" + title)
+        fig.tight_layout()
+        fig.savefig(out(f"psnr_vs_{key}.png"), dpi=110)
+        plt.close(fig)
 
     # Streaming: per model, the first configuration rendered at every prefix.
     fig, ax = plt.subplots(figsize=(8.8, 4.4))
