@@ -8,6 +8,12 @@
 namespace lf::proto {
 namespace {
 
+// The error of a field of `bytes` bytes over a limit of `limit`.
+std::string TooLong(const std::string& field, size_t bytes, size_t limit) {
+  return "InvalidArgument: " + field + " is " + std::to_string(bytes) + " bytes, over the limit of " +
+         std::to_string(limit);
+}
+
 std::string Serialize(const google::protobuf::MessageLite& m) { return m.SerializeAsString(); }
 std::span<const uint8_t> Span(const std::string& s) { return {reinterpret_cast<const uint8_t*>(s.data()), s.size()}; }
 
@@ -48,21 +54,17 @@ TEST(ValidateClientMessage, Limits) {
   lim.max_held_bitmap_bytes = 2;
   ClientMessage m;
   m.mutable_hello()->set_client_name("12345");
-  EXPECT_EQ(ValidateClientMessage(m, lim).ToString(),
-            "InvalidArgument: hello.client_name is 5 bytes, over the limit of 4");
+  EXPECT_EQ(ValidateClientMessage(m, lim).ToString(), TooLong("hello.client_name", 5, 4));
   m.mutable_hello()->set_client_name("1234");
   m.mutable_hello()->set_access_token("abcd");
-  EXPECT_EQ(ValidateClientMessage(m, lim).ToString(),
-            "InvalidArgument: hello.access_token is 4 bytes, over the limit of 3");
+  EXPECT_EQ(ValidateClientMessage(m, lim).ToString(), TooLong("hello.access_token", 4, 3));
   m.mutable_subscribe()->set_model("");
   EXPECT_EQ(ValidateClientMessage(m, lim).ToString(), "InvalidArgument: subscribe.model is empty");
   m.mutable_subscribe()->set_model("abcde");
-  EXPECT_EQ(ValidateClientMessage(m, lim).ToString(),
-            "InvalidArgument: subscribe.model is 5 bytes, over the limit of 4");
+  EXPECT_EQ(ValidateClientMessage(m, lim).ToString(), TooLong("subscribe.model", 5, 4));
   m.mutable_subscribe()->set_model("ab");
   m.mutable_subscribe()->set_held_chunks("xyz");
-  EXPECT_EQ(ValidateClientMessage(m, lim).ToString(),
-            "InvalidArgument: subscribe.held_chunks is 3 bytes, over the limit of 2");
+  EXPECT_EQ(ValidateClientMessage(m, lim).ToString(), TooLong("subscribe.held_chunks", 3, 2));
   m.mutable_subscribe()->set_held_chunks("xy");
   EXPECT_TRUE(ValidateClientMessage(m, lim).ok());
 }
@@ -127,7 +129,7 @@ TEST(ValidateServerMessage, HeaderRest) {
   EXPECT_TRUE(ValidateServerMessage(r, lim).ok());
   EXPECT_EQ(MessageName(r), std::string("header_rest"));
   r.mutable_header_rest()->set_data(std::string(101, 'c'));
-  EXPECT_EQ(ValidateServerMessage(r, lim).ToString(), "InvalidArgument: header_rest.data is 101 bytes, over the limit of 100");
+  EXPECT_EQ(ValidateServerMessage(r, lim).ToString(), TooLong("header_rest.data", 101, 100));
   // The wire form, truncated at every byte and with a length beyond its end.
   r.mutable_header_rest()->set_data(std::string(50, 'c'));
   std::string wire = r.SerializeAsString();
@@ -164,7 +166,7 @@ TEST(ValidateServerMessage, StreamStartAndChunk) {
   EXPECT_TRUE(ValidateServerMessage(m, lim).ok());
   Chunk* c = m.mutable_chunk();
   c->set_data(std::string(11, 'x'));
-  EXPECT_EQ(ValidateServerMessage(m, lim).ToString(), "InvalidArgument: chunk.data is 11 bytes, over the limit of 10");
+  EXPECT_EQ(ValidateServerMessage(m, lim).ToString(), TooLong("chunk.data", 11, 10));
   c->set_data("x");
   c->set_raw_size(11);
   EXPECT_EQ(ValidateServerMessage(m, lim).ToString(), "InvalidArgument: chunk.raw_size 11 is over the limit of 10");
