@@ -259,7 +259,9 @@ TEST(Locator, BatchPathResolution) {
   EXPECT_EQ(Locator::ResolveBatchPath(P::kAuto), widest);
   EXPECT_EQ(Locator::ResolveBatchPath(P::kAvx512), widest);
   EXPECT_EQ(Locator::ResolveBatchPath(P::kAvx2), Locator::HasAvx2() ? P::kAvx2 : P::kScalar);
-  if (Locator::HasAvx512()) EXPECT_TRUE(Locator::HasAvx2());
+  if (Locator::HasAvx512()) {
+    EXPECT_TRUE(Locator::HasAvx2());
+  }
 }
 
 // Every kernel at the deep levels (exact descent past the float tables) up
@@ -282,7 +284,9 @@ TEST(Locator, BatchDeepLevelsAndScales) {
         loc.LocateBatch(pts.data(), pts.size(), level, got.data(), path);
         for (size_t i = 0; i < pts.size(); ++i) {
           ASSERT_EQ(got[i], loc.Locate(pts[i], level)) << GeneratorName(g) << " level " << level << " i " << i;
-          if (level >= 16 && i % 10 == 0) ASSERT_EQ(got[i], loc.LocateBruteForce(pts[i], level));
+          if (level >= 16 && i % 10 == 0) {
+            ASSERT_EQ(got[i], loc.LocateBruteForce(pts[i], level));
+          }
         }
       }
     }
