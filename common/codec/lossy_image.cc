@@ -1,4 +1,4 @@
-// Lossy pencil images (WebP): see lossy_image.h.
+// Lossy pencil images (WebP, AV1, near-lossless): see lossy_image.h.
 #include "common/codec/lossy_image.h"
 
 #include <webp/decode.h>
@@ -309,17 +309,88 @@ bool IsAv1Blob(std::span<const uint8_t> blob) {
   return blob.size() >= 2 && blob[0] == kMagicAv1 && blob[1] == kTypeAv1;
 }
 
-StatusOr<std::vector<uint8_t>> EncodeAv1Image(const uint8_t* rgb, const uint8_t* mask, uint32_t w, uint32_t h,
-                                              int cq, int speed, bool chroma420) {
+namespace {
+Status CheckAv1Size(uint32_t w, uint32_t h) {
   if (w == 0 || h == 0 || w > kMaxLossySide || h > kMaxLossySide)
     return Status::InvalidArgument("AV1 image: size " + std::to_string(w) + "x" + std::to_string(h) +
                                    " out of range (1.." + std::to_string(kMaxLossySide) + " per side)");
-  if (cq < 0 || cq > kAv1MaxCq) return Status::InvalidArgument("AV1 image: cq " + std::to_string(cq) + " outside 0..63");
-  if (speed < 0 || speed > 9) return Status::InvalidArgument("AV1 image: speed outside 0..9");
-  const size_t n = static_cast<size_t>(w) * h;
-  std::vector<uint8_t> src(rgb, rgb + 3 * n);
-  if (mask) FillUncovered(src.data(), mask, w, h);
+  return Status::Ok();
+}
 
+// RGB -> the frame's YCbCr planes (4:2:0: the mean of each 2x2 block's chroma).
+void RgbToPlanes(const uint8_t* src, uint32_t w, uint32_t h, bool chroma420, aom_image_t* img) {
+  for (uint32_t j = 0; j < h; ++j)
+    for (uint32_t i = 0; i < w; ++i) {
+      const uint8_t* p = &src[3 * (static_cast<size_t>(j) * w + i)];
+      int y, cb, cr;
+      RgbToYcc(p[0], p[1], p[2], &y, &cb, &cr);
+      img->planes[0][j * img->stride[0] + i] = static_cast<uint8_t>(y);
+      if (chroma420) continue;
+      img->planes[1][j * img->stride[1] + i] = static_cast<uint8_t>(cb);
+      img->planes[2][j * img->stride[2] + i] = static_cast<uint8_t>(cr);
+    }
+  if (!chroma420) return;
+  const uint32_t cw = (w + 1) / 2, ch = (h + 1) / 2;
+  for (uint32_t j = 0; j < ch; ++j)
+    for (uint32_t i = 0; i < cw; ++i) {
+      int sb = 0, sr = 0, m = 0;
+      for (uint32_t dj = 0; dj < 2; ++dj)
+        for (uint32_t di = 0; di < 2; ++di) {
+          const uint32_t x = 2 * i + di, yy = 2 * j + dj;
+          if (x >= w || yy >= h) continue;
+          const uint8_t* p = &src[3 * (static_cast<size_t>(yy) * w + x)];
+          int y, cb, cr;
+          RgbToYcc(p[0], p[1], p[2], &y, &cb, &cr);
+          sb += cb, sr += cr, ++m;
+        }
+      img->planes[1][j * img->stride[1] + i] = static_cast<uint8_t>((sb + m / 2) / m);
+      img->planes[2][j * img->stride[2] + i] = static_cast<uint8_t>((sr + m / 2) / m);
+    }
+}
+
+// A decoded (or reconstructed) frame -> RGB, our own transform; texels with
+// mask 0 (mask may be null) -> 0.
+void PlanesToRgb(const aom_image_t& img, uint32_t w, uint32_t h, bool chroma420, const uint8_t* mask, uint8_t* out) {
+  const bool hbd = img.fmt & AOM_IMG_FMT_HIGHBITDEPTH;
+  auto at = [&](int plane, uint32_t x, uint32_t y) -> int {
+    const uint8_t* row = img.planes[plane] + static_cast<size_t>(y) * img.stride[plane];
+    return hbd ? reinterpret_cast<const uint16_t*>(row)[x] : row[x];
+  };
+  for (uint32_t j = 0; j < h; ++j)
+    for (uint32_t i = 0; i < w; ++i) {
+      const size_t k = static_cast<size_t>(j) * w + i;
+      if (mask && !mask[k]) {
+        out[3 * k] = out[3 * k + 1] = out[3 * k + 2] = 0;
+        continue;
+      }
+      const uint32_t ci = chroma420 ? i / 2 : i, cj = chroma420 ? j / 2 : j;
+      YccToRgb(at(0, i, j), at(1, ci, cj), at(2, ci, cj), &out[3 * k]);
+    }
+}
+}  // namespace
+
+struct Av1Encoder::Impl {
+  aom_codec_ctx_t ctx{};
+  aom_image_t img{};
+  bool ctx_ok = false, img_ok = false;
+  uint32_t w = 0, h = 0;
+  bool chroma420 = false;
+  int64_t pts = 0;
+  ~Impl() {
+    if (ctx_ok) aom_codec_destroy(&ctx);
+    if (img_ok) aom_img_free(&img);
+  }
+};
+
+Av1Encoder::Av1Encoder(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+Av1Encoder::~Av1Encoder() = default;
+
+StatusOr<std::unique_ptr<Av1Encoder>> Av1Encoder::Create(uint32_t w, uint32_t h, bool chroma420) {
+  LF_RETURN_IF_ERROR(CheckAv1Size(w, h));
+  auto impl = std::make_unique<Impl>();
+  impl->w = w;
+  impl->h = h;
+  impl->chroma420 = chroma420;
   aom_codec_iface_t* iface = aom_codec_av1_cx();
   aom_codec_enc_cfg_t cfg;
   if (aom_codec_enc_config_default(iface, &cfg, AOM_USAGE_ALL_INTRA) != AOM_CODEC_OK)
@@ -330,81 +401,74 @@ StatusOr<std::vector<uint8_t>> EncodeAv1Image(const uint8_t* rgb, const uint8_t*
   cfg.g_profile = chroma420 ? 0 : 1;
   cfg.g_bit_depth = AOM_BITS_8;
   cfg.g_input_bit_depth = 8;
-  cfg.g_limit = 1;
+  cfg.g_limit = 1;  // the still-picture sequence header of a one-frame stream, per encode
   cfg.g_lag_in_frames = 0;
   cfg.kf_max_dist = 0;
   cfg.rc_end_usage = AOM_Q;
   cfg.rc_min_quantizer = 0;
   cfg.rc_max_quantizer = 63;
-  aom_codec_ctx_t ctx;
-  if (aom_codec_enc_init(&ctx, iface, &cfg, 0) != AOM_CODEC_OK)
+  if (aom_codec_enc_init(&impl->ctx, iface, &cfg, 0) != AOM_CODEC_OK)
     return Status::Internal("AV1 image: aom_codec_enc_init failed");
-  AomContextCloser closer{&ctx};
-  aom_codec_control(&ctx, AOME_SET_CPUUSED, speed);
-  aom_codec_control(&ctx, AOME_SET_CQ_LEVEL, cq);
-  aom_codec_control(&ctx, AOME_SET_TUNING, AOM_TUNE_PSNR);
-  aom_codec_control(&ctx, AV1E_SET_DELTAQ_MODE, 0);
-  aom_codec_control(&ctx, AV1E_SET_COLOR_RANGE, AOM_CR_FULL_RANGE);
-  aom_codec_control(&ctx, AV1E_SET_MATRIX_COEFFICIENTS, AOM_CICP_MC_BT_601);
-
-  aom_image_t img;
-  if (!aom_img_alloc(&img, chroma420 ? AOM_IMG_FMT_I420 : AOM_IMG_FMT_I444, w, h, 16))
+  impl->ctx_ok = true;
+  aom_codec_control(&impl->ctx, AOME_SET_TUNING, AOM_TUNE_PSNR);
+  aom_codec_control(&impl->ctx, AV1E_SET_DELTAQ_MODE, 0);
+  aom_codec_control(&impl->ctx, AV1E_SET_COLOR_RANGE, AOM_CR_FULL_RANGE);
+  aom_codec_control(&impl->ctx, AV1E_SET_MATRIX_COEFFICIENTS, AOM_CICP_MC_BT_601);
+  // Smooth and filter intra off: on the truck's pencil images and residuals
+  // (rate target, level 2, 128 texels) 0.8% fewer bytes at the same per-image
+  // PSNR target and ~4% less encode time (docs/spp-compression.md).
+  aom_codec_control(&impl->ctx, AV1E_SET_ENABLE_SMOOTH_INTRA, 0);
+  aom_codec_control(&impl->ctx, AV1E_SET_ENABLE_FILTER_INTRA, 0);
+  if (!aom_img_alloc(&impl->img, chroma420 ? AOM_IMG_FMT_I420 : AOM_IMG_FMT_I444, w, h, 16))
     return Status::Internal("AV1 image: aom_img_alloc failed");
-  img.range = AOM_CR_FULL_RANGE;
-  img.mc = AOM_CICP_MC_BT_601;
-  if (chroma420) {
-    const uint32_t cw = (w + 1) / 2, ch = (h + 1) / 2;
-    for (uint32_t j = 0; j < h; ++j)
-      for (uint32_t i = 0; i < w; ++i) {
-        const uint8_t* p = &src[3 * (static_cast<size_t>(j) * w + i)];
-        int y, cb, cr;
-        RgbToYcc(p[0], p[1], p[2], &y, &cb, &cr);
-        img.planes[0][j * img.stride[0] + i] = static_cast<uint8_t>(y);
-      }
-    for (uint32_t j = 0; j < ch; ++j)
-      for (uint32_t i = 0; i < cw; ++i) {
-        int sb = 0, sr = 0, m = 0;
-        for (uint32_t dj = 0; dj < 2; ++dj)
-          for (uint32_t di = 0; di < 2; ++di) {
-            const uint32_t x = 2 * i + di, yy = 2 * j + dj;
-            if (x >= w || yy >= h) continue;
-            const uint8_t* p = &src[3 * (static_cast<size_t>(yy) * w + x)];
-            int y, cb, cr;
-            RgbToYcc(p[0], p[1], p[2], &y, &cb, &cr);
-            sb += cb, sr += cr, ++m;
-          }
-        img.planes[1][j * img.stride[1] + i] = static_cast<uint8_t>((sb + m / 2) / m);
-        img.planes[2][j * img.stride[2] + i] = static_cast<uint8_t>((sr + m / 2) / m);
-      }
-  } else {
-    for (uint32_t j = 0; j < h; ++j)
-      for (uint32_t i = 0; i < w; ++i) {
-        const uint8_t* p = &src[3 * (static_cast<size_t>(j) * w + i)];
-        int y, cb, cr;
-        RgbToYcc(p[0], p[1], p[2], &y, &cb, &cr);
-        img.planes[0][j * img.stride[0] + i] = static_cast<uint8_t>(y);
-        img.planes[1][j * img.stride[1] + i] = static_cast<uint8_t>(cb);
-        img.planes[2][j * img.stride[2] + i] = static_cast<uint8_t>(cr);
-      }
-  }
+  impl->img_ok = true;
+  impl->img.range = AOM_CR_FULL_RANGE;
+  impl->img.mc = AOM_CICP_MC_BT_601;
+  return std::unique_ptr<Av1Encoder>(new Av1Encoder(std::move(impl)));
+}
+
+StatusOr<std::vector<uint8_t>> Av1Encoder::Encode(const uint8_t* rgb, int cq, int speed, std::vector<uint8_t>* decoded,
+                                                  const uint8_t* mask) {
+  if (cq < 0 || cq > kAv1MaxCq) return Status::InvalidArgument("AV1 image: cq " + std::to_string(cq) + " outside 0..63");
+  if (speed < 0 || speed > 9) return Status::InvalidArgument("AV1 image: speed outside 0..9");
+  Impl& m = *impl_;
+  aom_codec_control(&m.ctx, AOME_SET_CPUUSED, speed);
+  aom_codec_control(&m.ctx, AOME_SET_CQ_LEVEL, cq);
+  RgbToPlanes(rgb, m.w, m.h, m.chroma420, &m.img);
   std::vector<uint8_t> out = {kMagicAv1, kTypeAv1, 3, static_cast<uint8_t>(cq),
-                              static_cast<uint8_t>(chroma420 ? 1 : 0)};
-  auto drain = [&]() {
-    aom_codec_iter_t it = nullptr;
-    while (const aom_codec_cx_pkt_t* pkt = aom_codec_get_cx_data(&ctx, &it))
-      if (pkt->kind == AOM_CODEC_CX_FRAME_PKT) {
-        const auto* b = static_cast<const uint8_t*>(pkt->data.frame.buf);
-        out.insert(out.end(), b, b + pkt->data.frame.sz);
-      }
-  };
-  const aom_codec_err_t e = aom_codec_encode(&ctx, &img, 0, 1, 0);
-  aom_img_free(&img);
+                              static_cast<uint8_t>(m.chroma420 ? 1 : 0)};
+  // No lag: the frame's packet comes out of this call (no flush, which would
+  // end the stream).
+  const aom_codec_err_t e = aom_codec_encode(&m.ctx, &m.img, m.pts++, 1, AOM_EFLAG_FORCE_KF);
   if (e != AOM_CODEC_OK) return Status::Internal(std::string("AV1 image: encode failed: ") + aom_codec_err_to_string(e));
-  drain();
-  if (aom_codec_encode(&ctx, nullptr, 0, 0, 0) != AOM_CODEC_OK) return Status::Internal("AV1 image: flush failed");
-  drain();
+  aom_codec_iter_t it = nullptr;
+  while (const aom_codec_cx_pkt_t* pkt = aom_codec_get_cx_data(&m.ctx, &it))
+    if (pkt->kind == AOM_CODEC_CX_FRAME_PKT) {
+      const auto* b = static_cast<const uint8_t*>(pkt->data.frame.buf);
+      out.insert(out.end(), b, b + pkt->data.frame.sz);
+    }
   if (out.size() == kAv1BlobHeaderSize) return Status::Internal("AV1 image: the encoder produced no frame");
+  if (decoded) {
+    aom_image_t rec;
+    if (aom_codec_control(&m.ctx, AV1_GET_NEW_FRAME_IMAGE, &rec) != AOM_CODEC_OK || rec.d_w != m.w ||
+        rec.d_h != m.h || rec.monochrome)
+      return Status::Internal("AV1 image: libaom gives no reconstructed frame");
+    decoded->resize(3 * static_cast<size_t>(m.w) * m.h);
+    PlanesToRgb(rec, m.w, m.h, m.chroma420, mask, decoded->data());
+  }
   return out;
+}
+
+StatusOr<std::vector<uint8_t>> EncodeAv1Image(const uint8_t* rgb, const uint8_t* mask, uint32_t w, uint32_t h,
+                                              int cq, int speed, bool chroma420) {
+  LF_RETURN_IF_ERROR(CheckAv1Size(w, h));
+  if (cq < 0 || cq > kAv1MaxCq) return Status::InvalidArgument("AV1 image: cq " + std::to_string(cq) + " outside 0..63");
+  if (speed < 0 || speed > 9) return Status::InvalidArgument("AV1 image: speed outside 0..9");
+  const size_t n = static_cast<size_t>(w) * h;
+  std::vector<uint8_t> src(rgb, rgb + 3 * n);
+  if (mask) FillUncovered(src.data(), mask, w, h);
+  LF_ASSIGN_OR_RETURN(std::unique_ptr<Av1Encoder> enc, Av1Encoder::Create(w, h, chroma420));
+  return enc->Encode(src.data(), cq, speed);
 }
 
 namespace {
@@ -444,18 +508,8 @@ StatusOr<std::vector<uint8_t>> DecodeAv1(std::span<const uint8_t> blob, uint32_t
   if (img->d_w != w || img->d_h != h || img->bit_depth != 8 ||
       (img->fmt & ~AOM_IMG_FMT_HIGHBITDEPTH) != want || img->monochrome)
     return Status::Corruption("AV1 image: decoded frame's size or format disagrees with the blob header");
-  const bool hbd = img->fmt & AOM_IMG_FMT_HIGHBITDEPTH;
-  auto at = [&](int plane, uint32_t x, uint32_t y) -> int {
-    const uint8_t* row = img->planes[plane] + static_cast<size_t>(y) * img->stride[plane];
-    return hbd ? reinterpret_cast<const uint16_t*>(row)[x] : row[x];
-  };
-  const size_t n = static_cast<size_t>(w) * h;
-  std::vector<uint8_t> out(3 * n);
-  for (uint32_t j = 0; j < h; ++j)
-    for (uint32_t i = 0; i < w; ++i) {
-      const uint32_t ci = c420 ? i / 2 : i, cj = c420 ? j / 2 : j;
-      YccToRgb(at(0, i, j), at(1, ci, cj), at(2, ci, cj), &out[3 * (static_cast<size_t>(j) * w + i)]);
-    }
+  std::vector<uint8_t> out(3 * static_cast<size_t>(w) * h);
+  PlanesToRgb(*img, w, h, c420, nullptr, out.data());
   return out;
 }
 }  // namespace

@@ -15,6 +15,7 @@
 #pragma once
 
 #include <cstdint>
+#include <memory>
 #include <span>
 #include <vector>
 
@@ -51,6 +52,34 @@ inline constexpr size_t kAv1BlobHeaderSize = 5;
 inline constexpr int kAv1MaxCq = 63;
 StatusOr<std::vector<uint8_t>> EncodeAv1Image(const uint8_t* rgb, const uint8_t* mask, uint32_t width,
                                               uint32_t height, int cq, int speed = 8, bool chroma420 = false);
+
+// One libaom encoder for several encodes of images of one size (a quality
+// search): the encoder's set-up (~10% of a 128x80 speed-7/8 encode) is paid
+// once, and each Encode hands back the encoder's own reconstruction, which is
+// the decoder's image bit for bit (no decode per trial). Every Encode is an
+// independent key frame whose blob decodes on its own like EncodeAv1Image's.
+// The bytes of an encode can depend on the encodes made before it by the same
+// encoder (libaom keeps some state across key frames), so callers that need
+// the same bytes for any thread count make the same sequence of encodes with
+// one encoder (one per search), never one encoder per thread.
+class Av1Encoder {
+ public:
+  // Size limits as EncodeAv1Image's.
+  static StatusOr<std::unique_ptr<Av1Encoder>> Create(uint32_t width, uint32_t height, bool chroma420 = false);
+  ~Av1Encoder();
+  Av1Encoder(const Av1Encoder&) = delete;
+  Av1Encoder& operator=(const Av1Encoder&) = delete;
+  // Codes rgb (width*height*3) as it is: no don't-care fill (FillUncovered
+  // it first when some texels are uncovered). decoded (optional) gets the
+  // image DecodeLossyImage(blob, width, height, mask) would give.
+  StatusOr<std::vector<uint8_t>> Encode(const uint8_t* rgb, int cq, int speed, std::vector<uint8_t>* decoded = nullptr,
+                                        const uint8_t* mask = nullptr);
+
+ private:
+  struct Impl;
+  explicit Av1Encoder(std::unique_ptr<Impl> impl);
+  std::unique_ptr<Impl> impl_;
+};
 // True when the blob is an AV1 blob (its first two bytes), else it is WebP's.
 bool IsAv1Blob(std::span<const uint8_t> blob);
 

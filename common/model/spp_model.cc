@@ -298,9 +298,12 @@ StatusOr<bool> SearchLossy(const uint8_t* src, const uint8_t* mask, const uint8_
   // (EncodeAv1Image would make the same fill per call).
   std::vector<uint8_t> filled(src, src + 3 * n);
   codec::FillUncovered(filled.data(), mask, w, h);
-  auto encode = [&](int q, int speed) {
-    return codec::EncodeAv1Image(filled.data(), nullptr, w, h, kAv1MaxQuality - q, speed, /*chroma420=*/false);
-  };
+  // One encoder for every trial of this search (its set-up paid once; the
+  // sequence of encodes depends on this image alone, so the bytes do not
+  // depend on the thread count); each encode hands back the decoded image.
+  LF_ASSIGN_OR_RETURN(std::unique_ptr<codec::Av1Encoder> encoder, codec::Av1Encoder::Create(w, h));
+  std::vector<uint8_t> dec;
+  auto encode = [&](int q, int speed) { return encoder->Encode(filled.data(), kAv1MaxQuality - q, speed, &dec, mask); };
   int lo = 1, hi = max_q;  // untested qualities that may still be the answer
   bool found = false;
   int trials = 0;
@@ -311,7 +314,6 @@ StatusOr<bool> SearchLossy(const uint8_t* src, const uint8_t* mask, const uint8_
   int q = std::clamp(hint > 0 ? hint : 34, 1, max_q);
   while (lo <= hi && !(found && trials >= kMaxLossyTrials)) {
     LF_ASSIGN_OR_RETURN(std::vector<uint8_t> blob, encode(q, search_speed));
-    LF_ASSIGN_OR_RETURN(std::vector<uint8_t> dec, codec::DecodeLossyImage(blob, w, h, mask));
     finish(dec.data(), image.data());
     ++trials;
     const double p = std::min(codec::CoveredPsnr(truth, image.data(), mask, n), 99.0);
@@ -343,7 +345,6 @@ StatusOr<bool> SearchLossy(const uint8_t* src, const uint8_t* mask, const uint8_
   if (found && kTargetAv1FinalSpeed < search_speed) {  // slower (lower) speeds only
     LF_ASSIGN_OR_RETURN(std::vector<uint8_t> blob, encode(*best_q, kTargetAv1FinalSpeed));
     if (blob.size() < best->size()) {
-      LF_ASSIGN_OR_RETURN(std::vector<uint8_t> dec, codec::DecodeLossyImage(blob, w, h, mask));
       finish(dec.data(), image.data());
       if (codec::CoveredPsnr(truth, image.data(), mask, n) >= target) {
         *best = std::move(blob);

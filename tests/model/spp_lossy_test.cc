@@ -153,6 +153,47 @@ TEST(Av1Image, RoundTripCqAndMask) {
             "InvalidArgument: AV1 image: size 0x30 out of range (1..16383 per side)");
 }
 
+// One encoder for a search's trials (codec::Av1Encoder): every blob decodes
+// on its own to the image Encode handed back (the encoder's reconstruction is
+// the decoder's image bit for bit, 4:4:4 and 4:2:0, speeds and cqs mixed), the
+// same sequence of encodes gives the same bytes, and bad arguments are refused.
+TEST(Av1Image, ReusedEncoderHandsBackTheDecodedImage) {
+  Disk d;
+  std::vector<uint8_t> filled = d.rgb;
+  codec::FillUncovered(filled.data(), d.mask.data(), d.w, d.h);
+  const std::pair<int, int> trials[] = {{30, 8}, {22, 8}, {41, 8}, {22, 7}, {12, 7}, {63, 9}, {0, 7}};
+  for (bool c420 : {false, true}) {
+    std::vector<std::vector<uint8_t>> first;
+    for (int run = 0; run < 2; ++run) {
+      auto enc = codec::Av1Encoder::Create(d.w, d.h, c420);
+      ASSERT_TRUE(enc.ok()) << enc.status().ToString();
+      size_t i = 0;
+      for (auto [cq, speed] : trials) {
+        std::vector<uint8_t> rec;
+        auto blob = (*enc)->Encode(filled.data(), cq, speed, &rec, d.mask.data());
+        ASSERT_TRUE(blob.ok()) << blob.status().ToString();
+        EXPECT_TRUE(codec::IsAv1Blob(*blob));
+        EXPECT_EQ((*blob)[3], cq);
+        auto dec = codec::DecodeLossyImage(*blob, d.w, d.h, d.mask.data());
+        ASSERT_TRUE(dec.ok()) << dec.status().ToString();
+        ASSERT_EQ(rec, *dec) << "cq " << cq << " speed " << speed << " 4:2:0 " << c420;
+        if (run == 0) first.push_back(*blob);
+        else EXPECT_EQ(*blob, first[i]) << i;
+        ++i;
+      }
+    }
+    EXPECT_LT(first[2].size(), first[1].size());  // cq 41 smaller than cq 22
+  }
+  auto created = codec::Av1Encoder::Create(d.w, d.h);
+  ASSERT_TRUE(created.ok());
+  codec::Av1Encoder* enc = created->get();
+  EXPECT_EQ(enc->Encode(filled.data(), 64, 8).status().ToString(), "InvalidArgument: AV1 image: cq 64 outside 0..63");
+  EXPECT_EQ(enc->Encode(filled.data(), 30, 10).status().ToString(), "InvalidArgument: AV1 image: speed outside 0..9");
+  EXPECT_TRUE(enc->Encode(filled.data(), 30, 8).ok());  // still usable after refused calls
+  EXPECT_EQ(codec::Av1Encoder::Create(0, d.h).status().ToString(),
+            "InvalidArgument: AV1 image: size 0x30 out of range (1..16383 per side)");
+}
+
 TEST(Av1Image, TruncatedOversizedAndCorruptedBlobs) {
   Disk d;
   auto blob = *codec::EncodeAv1Image(d.rgb.data(), d.mask.data(), d.w, d.h, 30, 8);
