@@ -541,13 +541,30 @@ StatusOr<std::vector<SppOwnerRecord>> BuildUniformOwners(const Tracer& tracer, c
   return EncodeOwners(owners, parent_image, o);
 }
 
-// The model file of coded owners (render order) and their hierarchy.
-StatusOr<SppBuildResult> Assemble(const SppBuildOptions& o, const SppSceneInfo& info,
-                                  const std::vector<SppOwnerRecord>& owners,
-                                  const std::unordered_map<uint64_t, Node>& nodes) {
-  const double depth_error = DepthErrorOf(o);
-  uint64_t budget = o.max_pencils ? o.max_pencils : geometry::PatchCount(Generator::kSPP, o.level);
-  // Transmission order: level, then dense index.
+// Adds one chunk's statistics to the build's total (depth_max_error and
+// webp_quality are not sums: left alone).
+void AddStats(const model::SppChunkStats& s, model::SppChunkStats* total) {
+  total->raw += s.raw;
+  total->stencil += s.stencil;
+  total->depth += s.depth;
+  total->image_predictive += s.image_predictive;
+  total->image_residual += s.image_residual;
+  total->image_chosen += s.image_chosen;
+  total->image_lossy += s.image_lossy;
+  total->image_av1 += s.image_av1;
+  total->residual_layers += s.residual_layers;
+  for (size_t c = 0; c < s.coding_layers.size(); ++c) total->coding_layers[c] += s.coding_layers[c];
+  for (size_t c = 0; c < s.depth_coding_bytes.size(); ++c) {
+    total->depth_coding_bytes[c] += s.depth_coding_bytes[c];
+    total->depth_coding_layers[c] += s.depth_coding_layers[c];
+  }
+  for (size_t c = 0; c < s.depth_error_layers.size(); ++c) total->depth_error_layers[c] += s.depth_error_layers[c];
+  total->chunk += s.chunk;
+}
+
+// Writes the owners' chunks in transmission order (level, then dense index)
+// and sums their statistics.
+StatusOr<model::SppChunkStats> WriteChunks(const std::vector<SppOwnerRecord>& owners, codec::ModelWriter* writer) {
   std::vector<int> order(owners.size());
   for (size_t i = 0; i < order.size(); ++i) order[i] = static_cast<int>(i);
   std::sort(order.begin(), order.end(), [&](int a, int b) {
@@ -555,85 +572,75 @@ StatusOr<SppBuildResult> Assemble(const SppBuildOptions& o, const SppSceneInfo& 
     if (x.level() != y.level()) return x.level() < y.level();
     return x.Dense() < y.Dense();
   });
-  codec::ModelWriter writer(codec::ModelKind::kSpherePlane);
   model::SppChunkStats total;
   for (int i : order) {
     PatchId pid(owners[i].id);
-    LF_RETURN_IF_ERROR(writer.AddChunk(static_cast<uint32_t>(pid.level()), pid.id(), owners[i].payload, 3));
-    const auto& s = owners[i].stats;
-    total.raw += s.raw;
-    total.stencil += s.stencil;
-    total.depth += s.depth;
-    total.image_predictive += s.image_predictive;
-    total.image_residual += s.image_residual;
-    total.image_chosen += s.image_chosen;
-    total.image_lossy += s.image_lossy;
-    total.image_av1 += s.image_av1;
-    total.residual_layers += s.residual_layers;
-    for (size_t c = 0; c < s.coding_layers.size(); ++c) total.coding_layers[c] += s.coding_layers[c];
-    for (size_t c = 0; c < s.depth_coding_bytes.size(); ++c) {
-      total.depth_coding_bytes[c] += s.depth_coding_bytes[c];
-      total.depth_coding_layers[c] += s.depth_coding_layers[c];
-    }
-    for (size_t c = 0; c < s.depth_error_layers.size(); ++c) total.depth_error_layers[c] += s.depth_error_layers[c];
-    total.chunk += s.chunk;
+    LF_RETURN_IF_ERROR(writer->AddChunk(static_cast<uint32_t>(pid.level()), pid.id(), owners[i].payload, 3));
+    AddStats(owners[i].stats, &total);
   }
-  // Predictive-only bytes of the pencils that had a parent (the warp's baseline).
-  uint64_t child_predictive = 0, child_chosen = 0;
-  for (size_t i = 0; i < owners.size(); ++i)
-    if (PatchId(owners[i].id).level() > 0) {
-      child_predictive += owners[i].stats.image_predictive;
-      child_chosen += owners[i].stats.image_chosen;
-    }
+  return total;
+}
 
-  // Statistics per level: nodes, leaves, errors.
+// The hierarchy's statistics per level: nodes, leaves, longitudinal errors.
+struct LevelStats {
   int max_level = 0;
-  for (const auto& [id, nd] : nodes) max_level = std::max(max_level, PatchId(id).level());
-  std::vector<uint64_t> nodes_per_level(max_level + 1, 0), leaves_per_level(max_level + 1, 0);
-  std::vector<double> err_sum(max_level + 1, 0), err_max(max_level + 1, 0), rms_sum(max_level + 1, 0);
+  std::vector<uint64_t> nodes, leaves;
+  std::vector<double> err_sum, err_max, rms_sum;
   uint64_t leaf_total = 0;
-  double err_total = 0, err_worst = 0;
+  double err_total = 0, err_worst = 0, depth_max_error = 0;
+};
+LevelStats LevelStatsOf(const std::vector<SppOwnerRecord>& owners, const std::unordered_map<uint64_t, Node>& nodes) {
+  LevelStats ls;
+  for (const auto& [id, nd] : nodes) ls.max_level = std::max(ls.max_level, PatchId(id).level());
+  const size_t levels = static_cast<size_t>(ls.max_level) + 1;
+  ls.nodes.assign(levels, 0);
+  ls.leaves.assign(levels, 0);
+  ls.err_sum.assign(levels, 0);
+  ls.err_max.assign(levels, 0);
+  ls.rms_sum.assign(levels, 0);
   for (const auto& [idv, nd] : nodes) {
     int l = PatchId(idv).level();
-    ++nodes_per_level[l];
+    ++ls.nodes[l];
     if (nd.split) continue;
-    ++leaves_per_level[l];
-    ++leaf_total;
-    err_sum[l] += nd.error;
-    err_max[l] = std::max(err_max[l], nd.error);
-    rms_sum[l] += owners[nd.image].depth_rms;
-    err_total += nd.error;
-    err_worst = std::max(err_worst, nd.error);
+    ++ls.leaves[l];
+    ++ls.leaf_total;
+    ls.err_sum[l] += nd.error;
+    ls.err_max[l] = std::max(ls.err_max[l], nd.error);
+    ls.rms_sum[l] += owners[nd.image].depth_rms;
+    ls.err_total += nd.error;
+    ls.err_worst = std::max(ls.err_worst, nd.error);
   }
-  double depth_max_error = 0;
-  for (const auto& ow : owners) depth_max_error = std::max(depth_max_error, ow.stats.depth_max_error);
+  for (const auto& ow : owners) ls.depth_max_error = std::max(ls.depth_max_error, ow.stats.depth_max_error);
+  return ls;
+}
 
+// The model's SppParams (the renderer's and client's settings).
+model::SppParams MakeParams(const SppBuildOptions& o, const SppSceneInfo& info, const LevelStats& ls,
+                            const std::vector<double>& starts, const std::vector<double>& bounds_deg,
+                            uint64_t budget, size_t images) {
   model::SppParams params;
   params.set_format_version(model::kSppChunkVersion);
   params.set_resolution(static_cast<uint32_t>(o.resolution));
   params.set_plane(static_cast<model::SppPlaneMode>(static_cast<int>(o.plane)));
-  std::vector<double> starts = LayerStarts(o.plane, o.layers);
   params.set_layers(static_cast<uint32_t>(starts.size()));
   for (double z : starts) params.add_layer_z(z);
   params.set_adaptive(o.adaptive);
   params.set_max_pencils(static_cast<uint32_t>(o.adaptive ? budget : 0));
   params.set_tolerance(o.tolerance);
-  params.set_max_level(static_cast<uint32_t>(max_level));
-  std::vector<double> bounds_deg;
-  for (int l = 0; l <= max_level; ++l) {
-    bounds_deg.push_back(model::SppAngularBoundDeg(l));
-    params.add_angular_bound_deg(bounds_deg.back());
+  params.set_max_level(static_cast<uint32_t>(ls.max_level));
+  for (int l = 0; l <= ls.max_level; ++l) {
+    params.add_angular_bound_deg(bounds_deg[l]);
     auto* le = params.add_level_errors();
     le->set_level(static_cast<uint32_t>(l));
-    le->set_pencils(leaves_per_level[l]);
-    le->set_angular_bound_deg(bounds_deg.back());
-    if (leaves_per_level[l]) {
-      le->set_longitudinal_mean(err_sum[l] / leaves_per_level[l]);
-      le->set_longitudinal_max(err_max[l]);
-      le->set_depth_rms_mean(rms_sum[l] / leaves_per_level[l]);
+    le->set_pencils(ls.leaves[l]);
+    le->set_angular_bound_deg(bounds_deg[l]);
+    if (ls.leaves[l]) {
+      le->set_longitudinal_mean(ls.err_sum[l] / ls.leaves[l]);
+      le->set_longitudinal_max(ls.err_max[l]);
+      le->set_depth_rms_mean(ls.rms_sum[l] / ls.leaves[l]);
     }
   }
-  params.set_depth_max_error(depth_max_error);
+  params.set_depth_max_error(ls.depth_max_error);
   glm::vec3 bg = info.background;
   params.set_background_r(bg.r);
   params.set_background_g(bg.g);
@@ -642,78 +649,99 @@ StatusOr<SppBuildResult> Assemble(const SppBuildOptions& o, const SppSceneInfo& 
   params.set_quality(static_cast<uint32_t>(o.quality));
   params.set_max_error(static_cast<uint32_t>(o.max_error));
   params.set_target_psnr(o.target_psnr);
-  params.set_depth_error_texels(depth_error);
-  params.set_leaf_pencils(leaf_total);
-  params.set_images(owners.size());
+  params.set_depth_error_texels(DepthErrorOf(o));
+  params.set_leaf_pencils(ls.leaf_total);
+  params.set_images(images);
+  return params;
+}
 
-  nlohmann::json bytes = {{"raw", total.raw},
-                          {"stencil", total.stencil},
-                          {"depth", total.depth},
-                          {"image_predictive", total.image_predictive},
-                          {"image_warp_residual_tried", total.image_residual},
-                          {"image_stored", total.image_chosen},
-                          {"image_lossy", total.image_lossy},
-                          {"image_av1", total.image_av1},
-                          {"chunks_payload", total.chunk},
-                          {"chunks_stored", writer.stored_bytes()},
-                          {"warp", {{"child_images_predictive_only", child_predictive},
-                                    {"child_images_with_warp", child_chosen},
-                                    {"saved", static_cast<int64_t>(child_predictive) - static_cast<int64_t>(child_chosen)},
-                                    {"saved_fraction", child_predictive ? 1.0 - double(child_chosen) / child_predictive : 0.0},
-                                    {"residual_layers", total.residual_layers}}},
-                          {"layers_per_image_coding", total.coding_layers},
-                          {"depth_per_coding", {{"lossless16", total.depth_coding_bytes[0]},
-                                                {"bounded", total.depth_coding_bytes[1]},
-                                                {"bounded_range", total.depth_coding_bytes[2]},
-                                                {"bounded_warp", total.depth_coding_bytes[3]}}},
-                          {"layers_per_depth_coding", {{"lossless16", total.depth_coding_layers[0]},
-                                                       {"bounded", total.depth_coding_layers[1]},
-                                                       {"bounded_range", total.depth_coding_layers[2]},
-                                                       {"bounded_warp", total.depth_coding_layers[3]}}}};
+// The build JSON (the header's build_json; the file's own sizes are added later).
+nlohmann::json MakeReport(const SppBuildOptions& o, const std::vector<SppOwnerRecord>& owners, const LevelStats& ls,
+                          const model::SppChunkStats& total, uint64_t chunks_stored, size_t layers,
+                          const std::vector<double>& bounds_deg, uint64_t budget) {
+  // Predictive-only bytes of the pencils that had a parent (the warp's baseline).
+  uint64_t child_predictive = 0, child_chosen = 0;
+  for (const auto& ow : owners)
+    if (PatchId(ow.id).level() > 0) {
+      child_predictive += ow.stats.image_predictive;
+      child_chosen += ow.stats.image_chosen;
+    }
+  const auto& dcb = total.depth_coding_bytes;
+  const auto& dcl = total.depth_coding_layers;
+  nlohmann::json bytes = {
+      {"raw", total.raw},
+      {"stencil", total.stencil},
+      {"depth", total.depth},
+      {"image_predictive", total.image_predictive},
+      {"image_warp_residual_tried", total.image_residual},
+      {"image_stored", total.image_chosen},
+      {"image_lossy", total.image_lossy},
+      {"image_av1", total.image_av1},
+      {"chunks_payload", total.chunk},
+      {"chunks_stored", chunks_stored},
+      {"warp", {{"child_images_predictive_only", child_predictive},
+                {"child_images_with_warp", child_chosen},
+                {"saved", static_cast<int64_t>(child_predictive) - static_cast<int64_t>(child_chosen)},
+                {"saved_fraction", child_predictive ? 1.0 - double(child_chosen) / child_predictive : 0.0},
+                {"residual_layers", total.residual_layers}}},
+      {"layers_per_image_coding", total.coding_layers},
+      {"depth_per_coding",
+       {{"lossless16", dcb[0]}, {"bounded", dcb[1]}, {"bounded_range", dcb[2]}, {"bounded_warp", dcb[3]}}},
+      {"layers_per_depth_coding",
+       {{"lossless16", dcl[0]}, {"bounded", dcl[1]}, {"bounded_range", dcl[2]}, {"bounded_warp", dcl[3]}}}};
   nlohmann::json report = {
       {"kind", "spp"},
       {"scene", o.scene},
       {"plane", model::SppPlaneName(o.plane)},
-      {"layers", starts.size()},
+      {"layers", layers},
       {"resolution", o.resolution},
       {"quality", o.quality},
       {"max_error", o.max_error},
       {"target_psnr", o.target_psnr},
-      {"depth_error_texels", depth_error},
+      {"depth_error_texels", DepthErrorOf(o)},
       {"layers_per_depth_error", {{"ladder_texels", model::kSppDepthLadder}, {"layers", total.depth_error_layers}}},
       {"adaptive", o.adaptive},
       {"level", o.level},
-      {"max_level", max_level},
-      {"pencils_per_level", nodes_per_level},
-      {"leaf_pencils_per_level", leaves_per_level},
-      {"leaf_pencils", leaf_total},
+      {"max_level", ls.max_level},
+      {"pencils_per_level", ls.nodes},
+      {"leaf_pencils_per_level", ls.leaves},
+      {"leaf_pencils", ls.leaf_total},
       {"images", owners.size()},
       {"angular_bound_deg", bounds_deg},
-      {"longitudinal_error", {{"mean", leaf_total ? err_total / leaf_total : 0.0}, {"max", err_worst}}},
-      {"depth_max_error", depth_max_error},
-      {"bytes", bytes}};
+      {"longitudinal_error", {{"mean", ls.leaf_total ? ls.err_total / ls.leaf_total : 0.0}, {"max", ls.err_worst}}},
+      {"depth_max_error", ls.depth_max_error},
+      {"bytes", std::move(bytes)}};
   // Only when anti-aliased: a K = 1 build's header (and file) stays byte for byte what it was.
   if (o.texel_samples != 1) report["texel_samples"] = o.texel_samples;
   if (o.adaptive) {
     report["max_pencils"] = budget;
     report["tolerance"] = o.tolerance;
   }
+  return report;
+}
+
+// The model file of coded owners (render order) and their hierarchy.
+StatusOr<SppBuildResult> Assemble(const SppBuildOptions& o, const SppSceneInfo& info,
+                                  const std::vector<SppOwnerRecord>& owners,
+                                  const std::unordered_map<uint64_t, Node>& nodes) {
+  const uint64_t budget = o.max_pencils ? o.max_pencils : geometry::PatchCount(Generator::kSPP, o.level);
+  codec::ModelWriter writer(codec::ModelKind::kSpherePlane);
+  LF_ASSIGN_OR_RETURN(model::SppChunkStats total, WriteChunks(owners, &writer));
+  const LevelStats ls = LevelStatsOf(owners, nodes);
+  const std::vector<double> starts = LayerStarts(o.plane, o.layers);
+  std::vector<double> bounds_deg;
+  for (int l = 0; l <= ls.max_level; ++l) bounds_deg.push_back(model::SppAngularBoundDeg(l));
+  const model::SppParams params = MakeParams(o, info, ls, starts, bounds_deg, budget, owners.size());
+  nlohmann::json report =
+      MakeReport(o, owners, ls, total, writer.stored_bytes(), starts.size(), bounds_deg, budget);
 
   model::ModelHeader header;
   header.set_kind(model::MODEL_KIND_SPHERE_PLANE);
   header.set_name(o.name);
   header.set_scene(o.scene);
-  const SceneTransform& tf = info.transform;
-  header.mutable_bounds()->set_center_x(tf.center.x);
-  header.mutable_bounds()->set_center_y(tf.center.y);
-  header.mutable_bounds()->set_center_z(tf.center.z);
-  header.mutable_bounds()->set_radius(tf.scale > 0 ? 1.0 / tf.scale : 0.0);
-  header.mutable_transform()->set_scale(tf.scale);
-  header.mutable_transform()->set_translation_x(-tf.scale * tf.center.x);
-  header.mutable_transform()->set_translation_y(-tf.scale * tf.center.y);
-  header.mutable_transform()->set_translation_z(-tf.scale * tf.center.z);
-  header.set_max_level(static_cast<uint32_t>(max_level));
-  for (uint64_t c : nodes_per_level) header.add_nodes_per_level(c);
+  SetModelTransform(info.transform, &header);
+  header.set_max_level(static_cast<uint32_t>(ls.max_level));
+  for (uint64_t c : ls.nodes) header.add_nodes_per_level(c);
   header.set_build_json(report.dump());
   header.set_params(params.SerializeAsString());
   std::string hb = header.SerializeAsString();

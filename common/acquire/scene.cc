@@ -17,6 +17,7 @@
 #include <assimp/scene.h>
 #include <assimp/texture.h>
 
+#include "common/codec/model_header.pb.h"
 #include "common/render/image.h"
 #include "common/util/log.h"
 
@@ -596,6 +597,17 @@ StatusOr<Scene> LoadMeshScene(const std::string& path) {
 StatusOr<Scene> LoadScene(const std::string& name_or_path) {
   if (IsBuiltinScene(name_or_path)) return MakeBuiltinScene(name_or_path);
   return LoadMeshScene(name_or_path);
+}
+
+void SetModelTransform(const SceneTransform& tf, model::ModelHeader* header) {
+  header->mutable_bounds()->set_center_x(tf.center.x);
+  header->mutable_bounds()->set_center_y(tf.center.y);
+  header->mutable_bounds()->set_center_z(tf.center.z);
+  header->mutable_bounds()->set_radius(tf.scale > 0 ? 1.0 / tf.scale : 0.0);
+  header->mutable_transform()->set_scale(tf.scale);
+  header->mutable_transform()->set_translation_x(-tf.scale * tf.center.x);
+  header->mutable_transform()->set_translation_y(-tf.scale * tf.center.y);
+  header->mutable_transform()->set_translation_z(-tf.scale * tf.center.z);
 }
 
 }  // namespace lf

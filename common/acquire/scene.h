@@ -26,6 +26,10 @@
 
 namespace lf {
 
+namespace model {
+class ModelHeader;
+}  // namespace model
+
 struct BoundingSphere {
   glm::dvec3 center{0.0};
   double radius = 0;
@@ -77,6 +81,11 @@ struct SceneTransform {
   glm::dvec3 ToUnit(const glm::dvec3& p) const { return scale * (p - center); }
   glm::dvec3 ToModel(const glm::dvec3& u) const { return u / scale + center; }
 };
+
+// A model file header's bounds (the scene's centre and radius in model space)
+// and transform to unit coordinates (scale, translation) from the scene's
+// transform: the same fields for every model kind.
+void SetModelTransform(const SceneTransform& tf, model::ModelHeader* header);
 
 struct Scene {
   std::string name;    // the built-in name or the mesh path

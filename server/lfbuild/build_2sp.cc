@@ -159,14 +159,7 @@ codec::ModelHeader MakeHeader(const Args& a, const SceneTransform& xf, const Two
   header.set_kind(lf::model::MODEL_KIND_TWO_SPHERE);
   header.set_name(std::filesystem::path(a.out).stem().string());
   header.set_scene(a.scene_name);
-  header.mutable_bounds()->set_center_x(xf.center.x);
-  header.mutable_bounds()->set_center_y(xf.center.y);
-  header.mutable_bounds()->set_center_z(xf.center.z);
-  header.mutable_bounds()->set_radius(xf.scale > 0 ? 1.0 / xf.scale : 0.0);
-  header.mutable_transform()->set_scale(xf.scale);
-  header.mutable_transform()->set_translation_x(-xf.scale * xf.center.x);
-  header.mutable_transform()->set_translation_y(-xf.scale * xf.center.y);
-  header.mutable_transform()->set_translation_z(-xf.scale * xf.center.z);
+  SetModelTransform(xf, &header);
   header.set_max_level(a.bo.max_level);
   for (uint64_t n : bs.nodes_per_level) header.add_nodes_per_level(n);
   if (enc.has_codebook) {
