@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 
 #include "common/acquire/ground_truth.h"
+#include "common/codec/image_codec.h"
 #include "common/codec/lossy_image.h"
 #include "common/render/metrics.h"
 #include "common/render/render_spp.h"
@@ -537,7 +538,13 @@ TEST(SppLossy, SkipAndResidualChunks) {
   ASSERT_TRUE(dec.ok()) << dec.status().ToString();
   EXPECT_EQ(dec->layers[0].rgb, l.rgb);
   const std::string name = "pencil " + std::to_string(child.id.id()) + " (level 1): layer 0";
-  EXPECT_EQ(model::DecodeSppChunk(*chunk, child.id, 1, true, side, nullptr).status().ToString(),
+  // Without its parent the chunk is refused at its first blob that needs the
+  // parent: the stencil, predicted from the parent's warped coverage (type 13).
+  const std::string no_parent = "Corruption: " + name + ": warp-predicted stencil but no parent stencil to predict from";
+  EXPECT_EQ(model::DecodeSppChunk(*chunk, child.id, 1, true, side, nullptr).status().ToString(), no_parent);
+  // With a stencil of its own (type 10, as older files hold) the image is what lacks the parent.
+  const auto own_stencil = WithStencil(*chunk, *codec::EncodeStencilRange(l.stencil.data(), child.frame.width, child.frame.height));
+  EXPECT_EQ(model::DecodeSppChunk(own_stencil, child.id, 1, true, side, nullptr).status().ToString(),
             "Corruption: " + name + ": skipped image but no parent image to predict from");
   // The image blob is last: its u32 length is the payload's last 4 bytes (0).
   ASSERT_EQ(chunk->back(), 0);
@@ -571,8 +578,7 @@ TEST(SppLossy, SkipAndResidualChunks) {
                           dense.data(), l.stencil.data(), n, expect.data());
   EXPECT_EQ(rd->layers[0].rgb, expect);
   EXPECT_GT(codec::CoveredPsnr(want.data(), rd->layers[0].rgb.data(), l.stencil.data(), n), 35.0);
-  EXPECT_EQ(model::DecodeSppChunk(res_chunk, child.id, 1, true, side, nullptr).status().ToString(),
-            "Corruption: " + name + ": lossy residual image but no parent image to predict from");
+  EXPECT_EQ(model::DecodeSppChunk(res_chunk, child.id, 1, true, side, nullptr).status().ToString(), no_parent);
   auto bad = res_chunk;
   bad[bad.size() - blob.size()] = 'X';  // the blob's magic
   EXPECT_EQ(model::DecodeSppChunk(bad, child.id, 1, true, side, &parent).status().ToString(),

@@ -27,6 +27,9 @@ using model::SppPlane;
 using testing::MustBuild;
 using testing::MustLoad;
 using testing::Tiny;
+using testing::kStencilAt;
+using testing::StencilBlob;
+using testing::WithStencil;
 
 bool Contains(const std::string& s, const std::string& part) { return s.find(part) != std::string::npos; }
 
@@ -473,26 +476,6 @@ TEST(SppCli, BadInput) {
 }
 
 // ---- The stencil: predicted from the parent's warped coverage -------------
-
-// The offset of layer 0's stencil blob length in a chunk: the fixed part, the
-// layer's z_start and fit (32 bytes) and its image coding byte.
-constexpr size_t kStencilAt = model::kSppChunkFixedSize + 32 + 1;
-
-std::span<const uint8_t> StencilBlob(const std::vector<uint8_t>& chunk) {
-  const uint32_t n = chunk[kStencilAt] | chunk[kStencilAt + 1] << 8 | chunk[kStencilAt + 2] << 16 |
-                     uint32_t{chunk[kStencilAt + 3]} << 24;
-  return std::span<const uint8_t>(chunk.data() + kStencilAt + 4, n);
-}
-
-// The chunk with layer 0's stencil blob replaced.
-std::vector<uint8_t> WithStencil(const std::vector<uint8_t>& chunk, const std::vector<uint8_t>& blob) {
-  const size_t old = StencilBlob(chunk).size();
-  std::vector<uint8_t> out(chunk.begin(), chunk.begin() + kStencilAt);
-  for (int i = 0; i < 4; ++i) out.push_back(static_cast<uint8_t>(blob.size() >> (8 * i)));
-  out.insert(out.end(), blob.begin(), blob.end());
-  out.insert(out.end(), chunk.begin() + kStencilAt + 4 + old, chunk.end());
-  return out;
-}
 
 struct StencilFixture : ::testing::Test {
   void SetUp() override {
