@@ -45,14 +45,7 @@ std::string Vector(const nlohmann::json& j, const char* key, glm::dvec3* out) {
 }  // namespace
 
 Camera CameraPose::ToCamera(int width, int height) const {
-  Camera c;
-  c.eye = eye;
-  c.target = target;
-  c.up = up;
-  c.fov_y_deg = fov_deg;
-  c.width = width;
-  c.height = height;
-  return c;
+  return Camera::LookAt(eye, target, up, fov_deg, width, height);
 }
 
 CameraPose CameraPose::FromCamera(const Camera& c, double t) {

@@ -44,14 +44,7 @@ glm::dvec3 OrbitCamera::Eye() const {
 }
 
 Camera OrbitCamera::ToCamera(int width, int height) const {
-  Camera c;
-  c.eye = Eye();
-  c.target = target;
-  c.up = glm::dvec3(0, 1, 0);
-  c.fov_y_deg = fov_y_deg;
-  c.width = width;
-  c.height = height;
-  return c;
+  return Camera::LookAt(Eye(), target, glm::dvec3(0, 1, 0), fov_y_deg, width, height);
 }
 
 StatusOr<CameraPath> ParseCameraPath(const std::string& name) {

@@ -20,7 +20,16 @@ struct Camera {
   glm::dvec3 up{0, 1, 0};
   double fov_y_deg = 40.0;
   int width = 300;
-  int height = 300;
+    int height = 300;
+
+  // The camera at `eye` looking at `target` with `up` roughly up, a vertical field of
+  // view of `fov_y_deg` degrees and a width x height image (checked by MakeFrame's
+  // REQUIRES, not here).
+  static Camera LookAt(const glm::dvec3& eye, const glm::dvec3& target, const glm::dvec3& up, double fov_y_deg,
+                       int width, int height) {
+    return Camera{eye, target, up, fov_y_deg, width, height};
+  }
+
 
   // Orthonormal frame: forward (towards target), right, true up.
   struct Frame {

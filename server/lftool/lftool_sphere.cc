@@ -213,13 +213,8 @@ int RunRaster(int argc, char** argv) {
     return Fail("raster", "--width and --height must be in [1, 16384]");
   if (!(fov > 0 && fov < 180)) return Fail("raster", "--fov must be in (0, 180) degrees");
   if (threads < 0) return Fail("raster", "--threads must be >= 0");
-  Camera cam;
-  cam.eye = {eye[0], eye[1], eye[2]};
-  cam.target = {target[0], target[1], target[2]};
-  cam.up = {up[0], up[1], up[2]};
-  cam.fov_y_deg = fov;
-  cam.width = width;
-  cam.height = height;
+  Camera cam = Camera::LookAt({eye[0], eye[1], eye[2]}, {target[0], target[1], target[2]}, {up[0], up[1], up[2]}, fov,
+                              width, height);
   for (int k = 0; k < 3; ++k)
     if (!std::isfinite(cam.eye[k]) || !std::isfinite(cam.target[k]) || !std::isfinite(cam.up[k]))
       return Fail("raster", "--eye, --target and --up must be finite");

@@ -15,13 +15,7 @@ namespace {
 const Locator& MapLoc(Generator g) { return StaticLocator<8>(g); }
 
 Camera Cam(glm::dvec3 eye, double fov, int w, int h, glm::dvec3 target = {0, 0, 0}) {
-  Camera cam;
-  cam.eye = eye;
-  cam.target = target;
-  cam.fov_y_deg = fov;
-  cam.width = w;
-  cam.height = h;
-  return cam;
+  return Camera::LookAt(eye, target, Camera{}.up, fov, w, h);
 }
 
 // Reference: Run's entry points, a fresh Locate for every pixel (no hint).
