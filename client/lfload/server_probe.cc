@@ -14,18 +14,12 @@
 #include <sstream>
 
 #include "common/util/flags.h"
+#include "common/util/text.h"
 
 namespace lf::load {
 namespace {
 
 constexpr size_t kMaxBody = 8u << 20;
-
-std::string Trim(const std::string& s) {
-  size_t a = s.find_first_not_of(" \t\r");
-  if (a == std::string::npos) return "";
-  size_t b = s.find_last_not_of(" \t\r");
-  return s.substr(a, b - a + 1);
-}
 
 bool IsNameChar(char c, bool first) {
   return (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || c == '_' || c == ':' || (!first && c >= '0' && c <= '9');
@@ -63,13 +57,7 @@ double NowSeconds() {
 
 StatusOr<MetricMap> ParsePrometheusText(const std::string& text) {
   MetricMap out;
-  std::istringstream in(text);
-  std::string line;
-  int n = 0;
-  while (std::getline(in, line)) {
-    ++n;
-    std::string l = Trim(line);
-    if (l.empty() || l[0] == '#') continue;
+  LF_RETURN_IF_ERROR(ForEachContentLine(text, [&](int n, const std::string& l) -> Status {
     auto bad = [&](const std::string& why) {
       return Status::Corruption("metrics line " + std::to_string(n) + ": " + why + ": '" + l.substr(0, 120) + "'");
     };
@@ -106,7 +94,8 @@ StatusOr<MetricMap> ParsePrometheusText(const std::string& text) {
     double v;
     if (!ParseValue(value_text, &v)) return bad("bad value");
     out[key] = v;
-  }
+    return Status::Ok();
+  }));
   return out;
 }
 

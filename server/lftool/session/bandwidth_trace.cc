@@ -6,22 +6,16 @@
 #include <sstream>
 
 #include "common/util/flags.h"
+#include "common/util/text.h"
 
 namespace lf::tool {
 
 StatusOr<BandwidthTrace> BandwidthTrace::Parse(const std::string& text, const std::string& name) {
   BandwidthTrace t;
-  std::istringstream in(text);
-  std::string line;
-  int line_no = 0;
-  while (std::getline(in, line)) {
-    ++line_no;
+  LF_RETURN_IF_ERROR(ForEachContentLine(text, [&](int line_no, std::string line) -> Status {
     auto err = [&](const std::string& what) {
       return Status::InvalidArgument(name + ":" + std::to_string(line_no) + ": " + what);
     };
-    if (!line.empty() && line.back() == '\r') line.pop_back();
-    size_t first = line.find_first_not_of(" \t");
-    if (first == std::string::npos || line[first] == '#') continue;
     for (char& c : line)
       if (c == ',' || c == '\t') c = ' ';
     std::istringstream fields(line);
@@ -38,7 +32,8 @@ StatusOr<BandwidthTrace> BandwidthTrace::Parse(const std::string& text, const st
     if (!t.steps_.empty() && !(s.t_ms > t.steps_.back().t_ms))
       return err("t_ms " + f[0] + " is not after the previous step's");
     t.steps_.push_back(s);
-  }
+    return Status::Ok();
+  }));
   if (t.steps_.empty()) return Status::InvalidArgument(name + ": no steps (expected lines 't_ms, mbit')");
   return t;
 }
