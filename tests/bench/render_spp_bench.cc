@@ -13,8 +13,10 @@
 // --supersample 1`), all cores.
 #include <cstdio>
 #include <cstdlib>
+#include <initializer_list>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include <benchmark/benchmark.h>
 
@@ -169,25 +171,14 @@ const bool kMeshRegistered = [] {
   if (!std::getenv("LF_SPP_BENCH_MODEL") || !std::getenv("LF_SPP_BENCH_SCENE")) return false;
   // Process CPU time beside wall-clock time: on a shared machine the CPU
   // time of all threads is the steadier measure of the work a frame takes.
-  benchmark::RegisterBenchmark("BM_MeshEmbreeTrace1spp", BM_MeshEmbreeTrace1spp)
-      ->Arg(0)
-      ->Arg(1)
-      ->Unit(benchmark::kMillisecond)
-      ->MeasureProcessCPUTime()
-      ->UseRealTime();
-  benchmark::RegisterBenchmark("BM_MeshLinearLarge", BM_MeshLinearLarge)
-      ->Args({0, 0})
-      ->Args({0, 1})
-      ->Unit(benchmark::kMillisecond)
-      ->MeasureProcessCPUTime()
-      ->UseRealTime();
-  benchmark::RegisterBenchmark("BM_MeshLinearLargeDepthCorrected", BM_MeshLinearLargeDepthCorrected)
-      ->Args({0, 0})
-      ->Args({1, 0})
-      ->Args({0, 1})
-      ->Unit(benchmark::kMillisecond)
-      ->MeasureProcessCPUTime()
-      ->UseRealTime();
+  auto add = [](const char* name, void (*fn)(benchmark::State&), std::initializer_list<std::vector<int64_t>> args) {
+    benchmark::internal::Benchmark* b = benchmark::RegisterBenchmark(name, fn);
+    for (const std::vector<int64_t>& a : args) b->Args(a);
+    b->Unit(benchmark::kMillisecond)->MeasureProcessCPUTime()->UseRealTime();
+  };
+  add("BM_MeshEmbreeTrace1spp", BM_MeshEmbreeTrace1spp, {{0}, {1}});
+  add("BM_MeshLinearLarge", BM_MeshLinearLarge, {{0, 0}, {0, 1}});
+  add("BM_MeshLinearLargeDepthCorrected", BM_MeshLinearLargeDepthCorrected, {{0, 0}, {1, 0}, {0, 1}});
   return true;
 }();
 

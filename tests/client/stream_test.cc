@@ -3,7 +3,9 @@
 
 #include <algorithm>
 #include <chrono>
+#include <functional>
 #include <map>
+#include <memory>
 #include <mutex>
 #include <set>
 #include <thread>
@@ -141,6 +143,18 @@ class StreamTest : public ::testing::Test {
     }
   }
 
+  // A server with the default flags (server_) and a started client (client_)
+  // of it streaming `model`, its events in log_; `tweak` may change the
+  // client's options first.
+  void StartStreaming(const std::string& model, const std::function<void(StreamOptions&)>& tweak = nullptr) {
+    server_ = StartServer();
+    ASSERT_NE(server_, nullptr);
+    StreamOptions o = Options(*server_, model, &log_);
+    if (tweak) tweak(o);
+    client_ = std::make_unique<StreamClient>(o);
+    ASSERT_TRUE(client_->Start().ok());
+  }
+
   // StreamAndCheck of `m` (its catalog name) with the default options; the
   // client cuts each connection after `drop_after_chunks` (0: never).
   void StreamAndCheck(const ServerProcess& s, const SyntheticModel& m, int min_connections,
@@ -154,6 +168,10 @@ class StreamTest : public ::testing::Test {
   static std::string* dir_;
   static SyntheticModel* spp_;
   static SyntheticModel* tsp_;
+  // StartStreaming's (the client goes first, its log last).
+  EventLog log_;
+  std::unique_ptr<ServerProcess> server_;
+  std::unique_ptr<StreamClient> client_;
 };
 std::string* StreamTest::dir_ = nullptr;
 SyntheticModel* StreamTest::spp_ = nullptr;
@@ -172,17 +190,11 @@ TEST_F(StreamTest, TwoSphereLevelsInOrderAndByteIdentical) {
 }
 
 TEST_F(StreamTest, MaxLevelStopsEarly) {
-  auto server = StartServer();
-  ASSERT_NE(server, nullptr);
-  EventLog log;
-  StreamOptions o = Options(*server, "spp3", &log);
-  o.max_level = 1;
-  StreamClient c(o);
-  ASSERT_TRUE(c.Start().ok());
-  ASSERT_TRUE(c.Wait(kWaitMs).ok());
-  EXPECT_EQ(c.model()->complete_levels(), 2u);
-  EXPECT_EQ(c.model()->held_chunks(), 100u);
-  EXPECT_FALSE(c.model()->AssembleFile().ok());
+  ASSERT_NO_FATAL_FAILURE(StartStreaming("spp3", [](StreamOptions& o) { o.max_level = 1; }));
+  ASSERT_TRUE(client_->Wait(kWaitMs).ok());
+  EXPECT_EQ(client_->model()->complete_levels(), 2u);
+  EXPECT_EQ(client_->model()->held_chunks(), 100u);
+  EXPECT_FALSE(client_->model()->AssembleFile().ok());
 }
 
 TEST_F(StreamTest, ServerSideCutMidLevelResumes) {
@@ -233,28 +245,20 @@ TEST_F(StreamTest, ServerKilledAndRestartedResumes) {
 }
 
 TEST_F(StreamTest, UnknownModelIsAnError) {
-  auto server = StartServer();
-  ASSERT_NE(server, nullptr);
-  EventLog log;
-  StreamClient c(Options(*server, "no-such-model", &log));
-  ASSERT_TRUE(c.Start().ok());
-  EXPECT_EQ(c.Wait(kWaitMs).ToString(), "NotFound: ERROR_UNKNOWN_MODEL: unknown model 'no-such-model'");
+  ASSERT_NO_FATAL_FAILURE(StartStreaming("no-such-model"));
+  EXPECT_EQ(client_->Wait(kWaitMs).ToString(), "NotFound: ERROR_UNKNOWN_MODEL: unknown model 'no-such-model'");
 }
 
 TEST_F(StreamTest, PartialModelIsReadableWhileStreaming) {
-  auto server = StartServer();
-  ASSERT_NE(server, nullptr);
-  EventLog log;
-  StreamClient c(Options(*server, "tsp4", &log));
-  ASSERT_TRUE(c.Start().ok());
-  ASSERT_TRUE(c.WaitForLevel(0, kWaitMs));
-  auto pm = c.model();
+  ASSERT_NO_FATAL_FAILURE(StartStreaming("tsp4"));
+  ASSERT_TRUE(client_->WaitForLevel(0, kWaitMs));
+  auto pm = client_->model();
   EXPECT_EQ(pm->kind(), codec::ModelKind::kTwoSphere);
   EXPECT_EQ(pm->header().name(), "tsp4");
   EXPECT_EQ(pm->level_chunks(0).size(), 4u);
   uint64_t v = 0;
-  while (!c.done()) v = pm->WaitForChange(v, 100);
-  EXPECT_TRUE(c.Wait(kWaitMs).ok());
+  while (!client_->done()) v = pm->WaitForChange(v, 100);
+  EXPECT_TRUE(client_->Wait(kWaitMs).ok());
   EXPECT_EQ(pm->complete_levels(), 4u);
 }
 

@@ -37,24 +37,37 @@ std::vector<uint8_t> Pattern(size_t n, uint32_t salt) {
   return v;
 }
 
+// A lossless coding's round trip: `again` (what decoded, re-encoded) decodes
+// with `decode` to `decoded` again.
+template <class Encoded, class Decode, class Decoded>
+void CheckRoundTrip(const Encoded& again, Decode decode, const Decoded& decoded) {
+  LF_FUZZ_CHECK(again.ok());
+  auto back = decode(*again);
+  LF_FUZZ_CHECK(back.ok() && *back == decoded);
+}
+
+// A decoded stencil: `n` texels, each 0 or 1.
+void CheckStencil(const std::vector<uint8_t>& st, size_t n) {
+  LF_FUZZ_CHECK(st.size() == n);
+  for (uint8_t v : st) LF_FUZZ_CHECK(v <= 1);
+}
+
 }  // namespace
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   using namespace lf::codec;
-  lf::fuzz::Input in(data, size);
-  const uint8_t which = in.U8() % 6;
-  const uint32_t w = in.U8(), h = in.U8(), ch = in.U8();
-  std::span<const uint8_t> blob = in.Rest();
-  const size_t n = size_t{w} * h;
-  switch (which) {
+  // Plain names, not a structured binding: the lambdas below capture them.
+  const lf::fuzz::ImageInput in = lf::fuzz::ReadImageInput(data, size, 6);
+  const uint32_t w = in.w, h = in.h, ch = in.extra;
+  const std::span<const uint8_t> blob = in.blob;
+  const size_t n = in.texels;
+  switch (in.decoder) {
     case 0: {
       auto img = DecodeImage(blob, w, h, ch);
       if (!img.ok()) return 0;
       LF_FUZZ_CHECK(img->size() == n * ch);
-      auto again = EncodeImage(img->data(), w, h, ch, 1);
-      LF_FUZZ_CHECK(again.ok());
-      auto back = DecodeImage(*again, w, h, ch);
-      LF_FUZZ_CHECK(back.ok() && *back == *img);
+      CheckRoundTrip(EncodeImage(img->data(), w, h, ch, 1),
+                     [&](const std::vector<uint8_t>& b) { return DecodeImage(b, w, h, ch); }, *img);
       break;
     }
     case 1: {
@@ -63,38 +76,28 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
       auto img = DecodeResidual(blob, pred.data(), w, h, ch);
       if (!img.ok()) return 0;
       LF_FUZZ_CHECK(img->size() == n * ch);
-      auto again = EncodeResidual(img->data(), pred.data(), w, h, ch, 1);
-      LF_FUZZ_CHECK(again.ok());
-      auto back = DecodeResidual(*again, pred.data(), w, h, ch);
-      LF_FUZZ_CHECK(back.ok() && *back == *img);
+      CheckRoundTrip(EncodeResidual(img->data(), pred.data(), w, h, ch, 1),
+                     [&](const std::vector<uint8_t>& b) { return DecodeResidual(b, pred.data(), w, h, ch); }, *img);
       break;
     }
     case 2: {
       auto st = DecodeStencil(blob, w, h);
       if (!st.ok()) return 0;
-      LF_FUZZ_CHECK(st->size() == n);
-      for (uint8_t v : *st) LF_FUZZ_CHECK(v <= 1);
-      auto again = EncodeStencil(st->data(), w, h, 1);
-      LF_FUZZ_CHECK(again.ok());
-      auto back = DecodeStencil(*again, w, h);
-      LF_FUZZ_CHECK(back.ok() && *back == *st);
-      auto ranged = EncodeStencilRange(st->data(), w, h);
-      LF_FUZZ_CHECK(ranged.ok());
-      auto back2 = DecodeStencil(*ranged, w, h);
-      LF_FUZZ_CHECK(back2.ok() && *back2 == *st);
+      CheckStencil(*st, n);
+      auto decode = [&](const std::vector<uint8_t>& b) { return DecodeStencil(b, w, h); };
+      CheckRoundTrip(EncodeStencil(st->data(), w, h, 1), decode, *st);
+      CheckRoundTrip(EncodeStencilRange(st->data(), w, h), decode, *st);
       break;
     }
     case 5: {  // the predicted stencil: re-encoded with the same map it decodes to itself
       const std::vector<uint8_t> cover = Coverage(n);
       auto st = DecodeStencil(blob, w, h, cover.data());
       if (!st.ok()) return 0;
-      LF_FUZZ_CHECK(st->size() == n);
-      for (uint8_t v : *st) LF_FUZZ_CHECK(v <= 1);
+      CheckStencil(*st, n);
       for (const uint8_t* c : {static_cast<const uint8_t*>(nullptr), static_cast<const uint8_t*>(cover.data())}) {
         auto again = EncodeStencilPredicted(st->data(), c, w, h);
         LF_FUZZ_CHECK(again.ok() && StencilBlobPredicted(*again) == (c != nullptr));
-        auto back = DecodeStencil(*again, w, h, c);
-        LF_FUZZ_CHECK(back.ok() && *back == *st);
+        CheckRoundTrip(again, [&](const std::vector<uint8_t>& b) { return DecodeStencil(b, w, h, c); }, *st);
       }
       break;
     }
@@ -151,8 +154,7 @@ std::vector<lf::fuzz::Bytes> lf::fuzz::Seeds() {
   using namespace lf::codec;
   std::vector<Bytes> seeds;
   auto add = [&](uint8_t which, uint32_t w, uint32_t h, uint32_t ch, const std::vector<uint8_t>& blob) {
-    seeds.push_back(
-        HeadedSeed({which, static_cast<uint8_t>(w), static_cast<uint8_t>(h), static_cast<uint8_t>(ch)}, blob));
+    seeds.push_back(ImageSeed(which, w, h, static_cast<uint8_t>(ch), blob));
   };
   for (auto [w, h, ch] : {std::array<uint32_t, 3>{8, 8, 3}, {5, 3, 1}, {16, 2, 4}, {1, 1, 2}}) {
     std::vector<uint8_t> img = Pattern(size_t{w} * h * ch, 1);

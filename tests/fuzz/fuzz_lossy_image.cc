@@ -26,12 +26,7 @@ std::vector<uint8_t> Pattern(size_t n) {
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   using namespace lf::codec;
-  lf::fuzz::Input in(data, size);
-  const uint8_t which = in.U8() % 3;
-  const uint32_t w = in.U8(), h = in.U8();
-  const uint8_t mask_kind = in.U8();
-  std::span<const uint8_t> blob = in.Rest();
-  const size_t n = size_t{w} * h;
+  const auto [which, w, h, mask_kind, blob, n] = lf::fuzz::ReadImageInput(data, size, 3);
   std::vector<uint8_t> mask = Mask(w, h, mask_kind);
   // WebP may go without a mask; near-lossless needs one (kind 0: all covered).
   const uint8_t* mp = (mask_kind || which != 0) ? mask.data() : nullptr;
@@ -56,7 +51,7 @@ std::vector<lf::fuzz::Bytes> lf::fuzz::Seeds() {
   using namespace lf::codec;
   std::vector<Bytes> seeds;
   auto add = [&](uint8_t which, uint32_t w, uint32_t h, uint8_t mask, const std::vector<uint8_t>& blob) {
-    seeds.push_back(HeadedSeed({which, static_cast<uint8_t>(w), static_cast<uint8_t>(h), mask}, blob));
+    seeds.push_back(ImageSeed(which, w, h, mask, blob));
   };
   for (auto [w, h] : {std::array<uint32_t, 2>{16, 16}, {7, 3}}) {
     for (uint8_t mk : {0, 1}) {

@@ -96,6 +96,29 @@ inline Bytes HeadedSeed(std::initializer_list<uint8_t> head, std::span<const uin
   PutBytes(&b, blob);
   return b;
 }
+// The input of the image coders' targets, as ImageSeed writes it: [u8
+// decoder][u8 width][u8 height][u8 extra: a channel count or a mask kind][blob].
+struct ImageInput {
+  uint8_t decoder;  // the first byte modulo the target's decoder count
+  uint32_t w, h;
+  uint8_t extra;
+  std::span<const uint8_t> blob;
+  size_t texels;  // w * h
+};
+inline ImageInput ReadImageInput(const uint8_t* data, size_t size, uint8_t decoders) {
+  Input in(data, size);
+  ImageInput r;
+  r.decoder = in.U8() % decoders;
+  r.w = in.U8();
+  r.h = in.U8();
+  r.extra = in.U8();
+  r.blob = in.Rest();
+  r.texels = size_t{r.w} * r.h;
+  return r;
+}
+inline Bytes ImageSeed(uint8_t decoder, uint32_t w, uint32_t h, uint8_t extra, std::span<const uint8_t> blob) {
+  return HeadedSeed({decoder, static_cast<uint8_t>(w), static_cast<uint8_t>(h), extra}, blob);
+}
 inline Bytes ToBytes(const std::string& s) { return Bytes(s.begin(), s.end()); }
 inline std::span<const uint8_t> AsSpan(const std::string& s) {
   return {reinterpret_cast<const uint8_t*>(s.data()), s.size()};

@@ -310,9 +310,8 @@ TEST(BoundedDepth, WarpPredictedCoding) {
 // depth coding; E = 0 is the lossless coding.
 TEST(SppDepth, BuildKeepsTheBoundAndTheStencil) {
   auto o = Tiny(1, 40);
-  auto lossless = MustBuild("torus", o);
-  o.depth_max_error = 2;
-  auto bounded = MustBuild("torus", o);
+  auto [lossless, bounded, a, b] =
+      MustBuildLosslessAndCoded("torus", o, [](SppBuildOptions& c) { c.depth_max_error = 2; });
   const auto& lb = lossless.report["bytes"];
   const auto& bb = bounded.report["bytes"];
   EXPECT_LT(bb["depth"].get<uint64_t>() * 2, lb["depth"].get<uint64_t>()) << bb.dump();
@@ -332,7 +331,6 @@ TEST(SppDepth, BuildKeepsTheBoundAndTheStencil) {
   // Colour stays lossless; the children's warp uses the decoded (coarser)
   // depth, so their residuals cost a little more.
   EXPECT_LT(bb["image_stored"].get<double>(), 1.1 * lb["image_stored"].get<double>());
-  SppModel a = MustLoad(lossless.file), b = MustLoad(bounded.file);
   EXPECT_EQ(b.params().depth_error_texels(), 2.0);
   ASSERT_EQ(a.pencil_count(), b.pencil_count());
   double worst = 0;

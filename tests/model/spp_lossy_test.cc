@@ -313,13 +313,10 @@ TEST(NearLosslessImage, BadInput) {
 
 TEST(SppLossy, NearLosslessBuildKeepsTheErrorBound) {
   auto o = Tiny(1, 32);
-  auto lossless = MustBuild("torus", o);
-  o.max_error = 3;
-  auto near = MustBuild("torus", o);
+  auto [lossless, near, a, b] = MustBuildLosslessAndCoded("torus", o, [](SppBuildOptions& c) { c.max_error = 3; });
   EXPECT_EQ(near.report["max_error"].get<int>(), 3);
   EXPECT_LT(near.report["bytes"]["image_stored"].get<uint64_t>(),
             lossless.report["bytes"]["image_stored"].get<uint64_t>());
-  SppModel a = MustLoad(lossless.file), b = MustLoad(near.file);
   EXPECT_EQ(b.params().max_error(), 3u);
   EXPECT_GT(near.report["bytes"]["warp"]["residual_layers"].get<int>(), 0);  // coding 4 used
   ASSERT_EQ(a.pencil_count(), b.pencil_count());
@@ -366,15 +363,12 @@ void ExpectWithinHalfDbOfLossless(const SppModel& lossless, const SppModel& code
 
 TEST(SppLossy, BuildDecodesAndRendersCloseToLossless) {
   auto o = Tiny(2, 48);
-  auto lossless = MustBuild("torus", o);
-  o.quality = 90;
-  auto lossy = MustBuild("torus", o);
+  auto [lossless, lossy, a, b] = MustBuildLosslessAndCoded("torus", o, [](SppBuildOptions& c) { c.quality = 90; });
   EXPECT_EQ(lossy.report["quality"].get<int>(), 90);
   EXPECT_GT(lossy.report["bytes"]["image_lossy"].get<uint64_t>(), 0u);
   EXPECT_EQ(lossless.report["bytes"]["image_lossy"].get<uint64_t>(), 0u);
   EXPECT_LT(lossy.report["bytes"]["image_stored"].get<uint64_t>() * 2,
             lossless.report["bytes"]["image_stored"].get<uint64_t>());
-  SppModel a = MustLoad(lossless.file), b = MustLoad(lossy.file);
   EXPECT_EQ(b.params().quality(), 90u);
   EXPECT_EQ(a.params().quality(), 0u);
   ASSERT_EQ(a.pencil_count(), b.pencil_count());
@@ -449,15 +443,12 @@ TEST(LossyResidual, RoundTripClampAndPsnr) {
 // renderer take the new codings.
 TEST(SppLossy, RateTargetKeepsEveryImageAboveTheTarget) {
   auto o = Tiny(2, 40);
-  auto lossless = MustBuild("torus", o);
-  o.target_psnr = 36;
-  auto tb = MustBuild("torus", o);
+  auto [lossless, tb, a, b] = MustBuildLosslessAndCoded("torus", o, [](SppBuildOptions& c) { c.target_psnr = 36; });
   EXPECT_EQ(tb.report["target_psnr"].get<double>(), 36.0);
   auto codings = tb.report["bytes"]["layers_per_image_coding"].get<std::vector<uint64_t>>();
   ASSERT_EQ(codings.size(), 7u);
   EXPECT_GT(codings[5] + codings[6], 0u) << tb.report["bytes"].dump();  // the warped parent was used
   EXPECT_LT(tb.report["bytes"]["image_stored"].get<uint64_t>(), lossless.report["bytes"]["image_stored"].get<uint64_t>());
-  SppModel a = MustLoad(lossless.file), b = MustLoad(tb.file);
   EXPECT_EQ(b.params().target_psnr(), 36.0);
   ASSERT_EQ(a.pencil_count(), b.pencil_count());
   for (size_t i = 0; i < a.pencil_count(); ++i) {

@@ -380,11 +380,14 @@ TEST_F(ChunkFixture, ResidualNeedsAParent) {
 TEST(SppHeader, BadHeaders) {
   std::vector<uint8_t> junk = {0xff, 0xff, 0xff};
   EXPECT_EQ(SppModel::FromHeader(junk).status().ToString(), "Corruption: SPP model header does not parse");
+  // FromHeader's error for the serialized header `h`.
+  auto error_of = [](const model::ModelHeader& h) {
+    const std::string s = h.SerializeAsString();
+    return SppModel::FromHeader({reinterpret_cast<const uint8_t*>(s.data()), s.size()}).status().ToString();
+  };
   model::ModelHeader h;
   h.set_kind(model::MODEL_KIND_TWO_SPHERE);
-  std::string s = h.SerializeAsString();
-  EXPECT_EQ(SppModel::FromHeader({reinterpret_cast<const uint8_t*>(s.data()), s.size()}).status().ToString(),
-            "InvalidArgument: not an SPP model (kind 1)");
+  EXPECT_EQ(error_of(h), "InvalidArgument: not an SPP model (kind 1)");
   h.set_kind(model::MODEL_KIND_SPHERE_PLANE);
   model::SppParams p;
   p.set_format_version(1);
@@ -392,15 +395,11 @@ TEST(SppHeader, BadHeaders) {
   p.set_layers(1);
   p.set_resolution(0);
   h.set_params(p.SerializeAsString());
-  s = h.SerializeAsString();
-  EXPECT_EQ(SppModel::FromHeader({reinterpret_cast<const uint8_t*>(s.data()), s.size()}).status().ToString(),
-            "Corruption: SPP resolution 0 out of range");
+  EXPECT_EQ(error_of(h), "Corruption: SPP resolution 0 out of range");
   p.set_resolution(16);
   p.set_layers(99);
   h.set_params(p.SerializeAsString());
-  s = h.SerializeAsString();
-  EXPECT_EQ(SppModel::FromHeader({reinterpret_cast<const uint8_t*>(s.data()), s.size()}).status().ToString(),
-            "Corruption: SPP layer count 99 out of range");
+  EXPECT_EQ(error_of(h), "Corruption: SPP layer count 99 out of range");
 }
 
 // ---- command lines ---------------------------------------------------------------

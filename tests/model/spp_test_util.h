@@ -71,6 +71,21 @@ inline model::SppModel MustLoad(const std::vector<uint8_t>& file, size_t max_chu
   return std::move(m).value();
 }
 
+// `scene` built with `o`, then again after `code(o)` sets a coding on `o`
+// (lossy colour, bounded depth, a rate target; `o` keeps it); both files loaded.
+struct LosslessAndCoded {
+  SppBuildResult lossless, coded;
+  model::SppModel a, b;  // loaded from lossless.file and coded.file
+};
+template <class Code>
+LosslessAndCoded MustBuildLosslessAndCoded(const std::string& scene, SppBuildOptions& o, Code code) {
+  SppBuildResult lossless = MustBuild(scene, o);
+  code(o);
+  SppBuildResult coded = MustBuild(scene, o);
+  model::SppModel a = MustLoad(lossless.file), b = MustLoad(coded.file);
+  return {std::move(lossless), std::move(coded), std::move(a), std::move(b)};
+}
+
 // The offset of layer 0's stencil blob length in a chunk: the fixed part, the
 // layer's z_start and fit (32 bytes) and its image coding byte.
 constexpr size_t kStencilAt = model::kSppChunkFixedSize + 32 + 1;

@@ -53,19 +53,29 @@ TEST(ValidateClientMessage, Limits) {
   lim.max_token_bytes = 3;
   lim.max_held_bitmap_bytes = 2;
   ClientMessage m;
-  m.mutable_hello()->set_client_name("12345");
-  EXPECT_EQ(ValidateClientMessage(m, lim).ToString(), TooLong("hello.client_name", 5, 4));
-  m.mutable_hello()->set_client_name("1234");
-  m.mutable_hello()->set_access_token("abcd");
-  EXPECT_EQ(ValidateClientMessage(m, lim).ToString(), TooLong("hello.access_token", 4, 3));
   m.mutable_subscribe()->set_model("");
   EXPECT_EQ(ValidateClientMessage(m, lim).ToString(), "InvalidArgument: subscribe.model is empty");
-  m.mutable_subscribe()->set_model("abcde");
-  EXPECT_EQ(ValidateClientMessage(m, lim).ToString(), TooLong("subscribe.model", 5, 4));
-  m.mutable_subscribe()->set_model("ab");
-  m.mutable_subscribe()->set_held_chunks("xyz");
-  EXPECT_EQ(ValidateClientMessage(m, lim).ToString(), TooLong("subscribe.held_chunks", 3, 2));
-  m.mutable_subscribe()->set_held_chunks("xy");
+  // Each field over its limit is refused, named with its size and the limit;
+  // within the limit, the next field of the same message is tried.
+  const struct {
+    const char* name;
+    std::string* (*field)(ClientMessage&);
+    std::string over, within;
+    size_t limit;
+  } fields[] = {
+      {"hello.client_name", [](ClientMessage& c) { return c.mutable_hello()->mutable_client_name(); }, "12345", "1234",
+       4},
+      {"hello.access_token", [](ClientMessage& c) { return c.mutable_hello()->mutable_access_token(); }, "abcd", "abc",
+       3},
+      {"subscribe.model", [](ClientMessage& c) { return c.mutable_subscribe()->mutable_model(); }, "abcde", "ab", 4},
+      {"subscribe.held_chunks", [](ClientMessage& c) { return c.mutable_subscribe()->mutable_held_chunks(); }, "xyz",
+       "xy", 2},
+  };
+  for (const auto& f : fields) {
+    *f.field(m) = f.over;
+    EXPECT_EQ(ValidateClientMessage(m, lim).ToString(), TooLong(f.name, f.over.size(), f.limit));
+    *f.field(m) = f.within;
+  }
   EXPECT_TRUE(ValidateClientMessage(m, lim).ok());
 }
 
