@@ -24,24 +24,20 @@ using testing::SyntheticModel;
 
 constexpr int kNewcomerWaitMs = 30000;
 
-class NewcomerTest : public testing::LfserveTest {
- protected:
-  static void SetUpTestSuite() {
-    dir_ = new std::string(testing::MakeTempDir("lfserve-newcomer-"));
-    small_ = new SyntheticModel(testing::WriteSppModel(*dir_, "spp", 3, 4096));
+class NewcomerTest : public testing::LfserveModelsTest<NewcomerTest> {
+ public:
+  static constexpr char kModelsDirPrefix[] = "lfserve-newcomer-";
+  static void AddModels(testing::SuiteModels& m) {
+    m.AddSpp("spp", 3, 4096);
     // One level of 20 chunks of 64 KiB: more than the socket buffers hold, so a
     // client that does not read keeps its level 0 pending.
-    stuck_ = new SyntheticModel(testing::WriteSppModel(*dir_, "stuck", 1, 65536));
-    large_ = new SyntheticModel(testing::WriteSppModel(*dir_, "large", 3, 16384));
+    m.AddSpp("stuck", 1, 65536);
+    large_ = &m.AddSpp("large", 3, 16384);
   }
-  static void TearDownTestSuite() {
-    delete small_;
-    delete stuck_;
-    delete large_;
-    delete dir_;
-  }
+
+ protected:
   void Start(std::vector<std::string> extra) {
-    std::vector<std::string> args = {"--models", *dir_, "--metrics-listen", "127.0.0.1:0",
+    std::vector<std::string> args = {"--models", models_->dir, "--metrics-listen", "127.0.0.1:0",
                                      "--socket-send-buffer-bytes", "16384"};
     args.insert(args.end(), extra.begin(), extra.end());
     StartServer(args);
@@ -123,13 +119,8 @@ class NewcomerTest : public testing::LfserveTest {
     }
   }
 
-  static std::string* dir_;
-  static SyntheticModel *small_, *stuck_, *large_;
+  static inline const SyntheticModel* large_ = nullptr;
 };
-std::string* NewcomerTest::dir_ = nullptr;
-SyntheticModel* NewcomerTest::small_ = nullptr;
-SyntheticModel* NewcomerTest::stuck_ = nullptr;
-SyntheticModel* NewcomerTest::large_ = nullptr;
 
 TEST_F(NewcomerTest, EstablishedReaderWritesBoundedSlicesWhileANewcomerWaits) {
   Start({"--newcomer-yield-bytes", "8192", "--newcomer-timeout-ms", "600000"});

@@ -22,17 +22,13 @@ using testing::SyntheticModel;
 
 constexpr int kWaitMs = 30000;
 
-class ProcessTest : public testing::LfserveTest {
+class ProcessTest : public testing::LfserveModelsTest<ProcessTest> {
+ public:
+  static constexpr char kModelsDirPrefix[] = "lfserve-proc-";
+  static void AddModels(testing::SuiteModels& m) { model_ = &m.AddSpp("spp", 3, 4096); }
+
  protected:
-  static void SetUpTestSuite() {
-    dir_ = new std::string(testing::MakeTempDir("lfserve-proc-"));
-    model_ = new SyntheticModel(testing::WriteSppModel(*dir_, "spp", 3, 4096));
-  }
-  static void TearDownTestSuite() {
-    delete model_;
-    delete dir_;
-  }
-  void Start(std::vector<std::string> extra = {}) { StartServing(*dir_, extra); }
+  void Start(std::vector<std::string> extra = {}) { StartServing(models_->dir, extra); }
   // The next Error: "CODE: text" (+ " [fatal]").
   static std::string ExpectError(Connection& c) { return NextError(c, kWaitMs); }
   // Sends a CatalogRequest on `c`; the Catalog of the reply (empty, and the
@@ -73,11 +69,8 @@ class ProcessTest : public testing::LfserveTest {
     return f;
   }
 
-  static std::string* dir_;
-  static SyntheticModel* model_;
+  static inline const SyntheticModel* model_ = nullptr;
 };
-std::string* ProcessTest::dir_ = nullptr;
-SyntheticModel* ProcessTest::model_ = nullptr;
 
 TEST_F(ProcessTest, HelpAndBadFlags) {
   std::string cmd = std::string(LFSERVE_PATH) + " --help";
@@ -449,7 +442,7 @@ TEST_F(ProcessTest, ReadyEndpointAndDrainOnSigterm) {
 }
 
 TEST_F(ProcessTest, DrainMsIsChecked) {
-  auto s = ServerProcess::Start({"--models", *dir_, "--drain-ms", "-1"});
+  auto s = ServerProcess::Start({"--models", models_->dir, "--drain-ms", "-1"});
   EXPECT_FALSE(s.ok());
 }
 

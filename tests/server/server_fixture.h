@@ -4,6 +4,7 @@
 #pragma once
 
 #include <chrono>
+#include <deque>
 #include <memory>
 #include <string>
 #include <vector>
@@ -15,6 +16,19 @@
 #include "tests/server/test_support.h"
 
 namespace lf::testing {
+
+// The models a test suite serves: a temporary directory and the synthetic
+// SPP models written into it (a suite makes one in SetUpTestSuite and deletes
+// it in TearDownTestSuite).
+struct SuiteModels {
+  explicit SuiteModels(const std::string& dir_prefix) : dir(MakeTempDir(dir_prefix)) {}
+  // WriteSppModel into dir; the model lives as long as this.
+  const SyntheticModel& AddSpp(const std::string& name, int levels, size_t bytes_per_chunk) {
+    return models.emplace_back(WriteSppModel(dir, name, levels, bytes_per_chunk));
+  }
+  std::string dir;
+  std::deque<SyntheticModel> models;
+};
 
 class LfserveTest : public ::testing::Test {
  protected:
@@ -78,6 +92,23 @@ class LfserveTest : public ::testing::Test {
   }
 
   std::unique_ptr<ServerProcess> server_;
+};
+
+// LfserveTest of a suite that serves the SuiteModels models_, made before the
+// suite's first test and deleted after its last: Suite::kModelsDirPrefix names
+// the directory, Suite::AddModels(SuiteModels&) writes the models.
+template <class Suite>
+class LfserveModelsTest : public LfserveTest {
+ protected:
+  static void SetUpTestSuite() {
+    models_ = new SuiteModels(Suite::kModelsDirPrefix);
+    Suite::AddModels(*models_);
+  }
+  static void TearDownTestSuite() {
+    delete models_;
+    models_ = nullptr;
+  }
+  static inline SuiteModels* models_ = nullptr;
 };
 
 }  // namespace lf::testing
