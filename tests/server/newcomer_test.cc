@@ -19,7 +19,6 @@
 namespace lf::client {
 namespace {
 
-using testing::ServerProcess;
 using testing::SyntheticModel;
 
 constexpr int kNewcomerWaitMs = 30000;
