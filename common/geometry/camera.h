@@ -20,7 +20,7 @@ struct Camera {
   glm::dvec3 up{0, 1, 0};
   double fov_y_deg = 40.0;
   int width = 300;
-    int height = 300;
+  int height = 300;
 
   // The camera at `eye` looking at `target` with `up` roughly up, a vertical field of
   // view of `fov_y_deg` degrees and a width x height image (checked by MakeFrame's
@@ -29,7 +29,6 @@ struct Camera {
                        int width, int height) {
     return Camera{eye, target, up, fov_y_deg, width, height};
   }
-
 
   // Orthonormal frame: forward (towards target), right, true up.
   struct Frame {
